@@ -1,0 +1,9 @@
+"""Exception types shared by every stage; the CLI turns them into one-line messages."""
+
+
+class LookaroundError(Exception):
+    """Base class of the errors lookaround raises on purpose."""
+
+
+class InputError(LookaroundError, ValueError):
+    """Bad input: wrong shape, NaN, missing or corrupt file. The message names the culprit."""

@@ -1,0 +1,33 @@
+"""Evaluation: ground truth, PR curves, and the paper's summary metrics."""
+
+from lookaround.evaluate.ground_truth import (
+    DEFAULT_RADIUS,
+    Evaluation,
+    evaluate_ball_search,
+    evaluate_matches,
+)
+from lookaround.evaluate.metrics import (
+    PRCurve,
+    PRSummary,
+    auc,
+    f_beta,
+    pr_curve,
+    precision_at_recall,
+    recall_at_precision,
+    summarise,
+)
+
+__all__ = [
+    "DEFAULT_RADIUS",
+    "Evaluation",
+    "PRCurve",
+    "PRSummary",
+    "auc",
+    "evaluate_ball_search",
+    "evaluate_matches",
+    "f_beta",
+    "pr_curve",
+    "precision_at_recall",
+    "recall_at_precision",
+    "summarise",
+]

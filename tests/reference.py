@@ -1,0 +1,131 @@
+"""Plain, obviously-correct reference formulations that the fast kernels are tested against.
+
+``search_loop`` follows the written definition literally, one query, row and velocity at a
+time (as pySeqSLAM does); ``search_shift_add`` is the plain-numpy vectorisation (one shifted
+full-matrix add per trajectory step), which the benchmark also uses as its baseline.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def enhance_contrast_loop(D: np.ndarray, R: int) -> np.ndarray:
+    n = D.shape[0]
+    DD = np.zeros(D.shape)
+    for i in range(n):
+        a = max(0, i - R // 2)
+        b = min(n, i + R // 2 + 1)
+        v = D[a:b, :]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            std = np.std(v, 0, ddof=1) if b - a > 1 else np.zeros(D.shape[1])
+        flat = (v == v[0]).all(axis=0) | (b - a < 2)
+        DD[i, :] = np.where(flat, 0.0, (D[i, :] - np.mean(v, 0)) / np.where(flat, 1.0, std))
+    return DD - DD.min()
+
+
+def _offsets(W: int, vmin: float, vmax: float) -> np.ndarray:
+    move = np.arange(int(vmin * W), int(vmax * W) + 1)
+    v = move.astype(float) / W
+    return np.floor(np.arange(W + 1)[None, :] * v[:, None]).astype(int)
+
+
+def _select(profile: np.ndarray, rwindow: int):
+    """(best row, score) of one profile, or (None, nan)."""
+    best_row = int(np.argmin(profile))
+    best = profile[best_row]
+    if best == np.inf:
+        return None, np.nan
+    window = set(
+        range(max(0, best_row - rwindow // 2), min(len(profile), best_row + rwindow // 2))
+    )
+    outside = [r for r in range(len(profile)) if r not in window]
+    if not outside:
+        return best_row, np.nan
+    second = min(profile[r] for r in outside)
+    if second == 0:
+        return best_row, 1.0
+    return best_row, best / second
+
+
+def search_loop(DD, W, vmin, vmax, rwindow, direction="forward", causal=False):
+    """Literal per-query search: returns (index, score, direction) arrays."""
+    W = W + W % 2
+    h = W // 2
+    n_map, n_query = DD.shape
+    offs = _offsets(W, vmin, vmax)
+    index = np.full(n_query, -1)
+    score = np.full(n_query, np.nan)
+    dirs = np.zeros(n_query, dtype=int)
+
+    def cost(start_row, first_col, sign, o):
+        total = 0.0
+        for k in range(W + 1):
+            row = start_row + sign * o[k]
+            if row < 0 or row >= n_map:
+                return np.inf
+            total += DD[row, first_col + k]
+        return total
+
+    queries = range(W, n_query) if causal else range(h, n_query - h)
+    for q in queries:
+        first_col = q - W if causal else q - h
+        fwd = np.full(n_map, np.inf)
+        bwd = np.full(n_map, np.inf)
+        for r in range(n_map):
+            for o in offs:
+                if causal:  # r is the row at column q
+                    fwd[r] = min(fwd[r], cost(r - o[-1], first_col, 1, o))
+                    bwd[r] = min(bwd[r], cost(r + o[-1], first_col, -1, o))
+                elif direction == "both":  # r is the centre row
+                    fwd[r] = min(fwd[r], cost(r - h, first_col, 1, o))
+                    bwd[r] = min(bwd[r], cost(r + h, first_col, -1, o))
+                else:  # r is the start row
+                    fwd[r] = min(fwd[r], cost(r, first_col, 1, o))
+                    bwd[r] = min(bwd[r], cost(r, first_col, -1, o))
+        if direction == "forward":
+            profile, d, shift = fwd, np.ones(n_map, dtype=int), 0 if causal else h
+        elif direction == "backward":
+            profile, d, shift = bwd, -np.ones(n_map, dtype=int), 0 if causal else -h
+        else:
+            profile = np.minimum(fwd, bwd)
+            d, shift = np.where(fwd <= bwd, 1, -1), 0
+        row, s = _select(profile, rwindow)
+        if row is not None:
+            index[q] = min(max(row + shift, 0), n_map - 1)
+            score[q] = s
+            dirs[q] = d[row]
+    return index, score, dirs
+
+
+def search_shift_add(DD, W=10, vmin=0.8, vmax=1.2, rwindow=10):
+    """Plain-numpy forward centred search: one shifted full-matrix add per step and velocity."""
+    W = W + W % 2
+    h = W // 2
+    n_map, n_query = DD.shape
+    offs = _offsets(W, vmin, vmax)
+    n_valid = n_query - W
+    index = np.full(n_query, -1)
+    score = np.full(n_query, np.nan)
+    if n_valid <= 0:
+        return index, score
+    padded = np.vstack([DD, np.full((int(offs.max()), n_query), np.inf)])
+    profile = np.full((n_map, n_valid), np.inf)
+    for o in offs:
+        total = np.zeros((n_map, n_valid))
+        for k in range(W + 1):
+            total += padded[o[k] : o[k] + n_map, k : k + n_valid]
+        np.minimum(profile, total, out=profile)
+    best_row = np.argmin(profile, axis=0)
+    cols = np.arange(n_valid)
+    best = profile[best_row, cols]
+    rows = np.arange(n_map)[:, None]
+    inside = (rows >= best_row - rwindow // 2) & (rows < best_row + rwindow // 2)
+    second = np.where(inside, np.inf, profile).min(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = np.where(second == 0, 1.0, best / second)
+    ratio = np.where(inside.all(axis=0), np.nan, ratio)
+    ok = np.isfinite(best)
+    index[h : h + n_valid] = np.where(ok, np.minimum(best_row + h, n_map - 1), -1)
+    score[h : h + n_valid] = np.where(ok, ratio, np.nan)
+    return index, score
