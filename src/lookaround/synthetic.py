@@ -16,6 +16,8 @@ import numpy as np
 from lookaround.checks import positive_int
 from lookaround.errors import InputError
 
+_ALIASED_PLACE_WEIGHT = 0.3  # share of the place signal left on aliased stretches
+
 
 @dataclass(frozen=True)
 class SyntheticPair:
@@ -42,7 +44,7 @@ def synthetic_pair(
     spacing: float = 2.5,
     reverse_fraction: float = 0.35,
     dim: int = 64,
-    noise: float = 0.6,
+    noise: float = 1.0,
     aliased_fraction: float = 0.3,
     seed: int = 0,
 ) -> SyntheticPair:
@@ -83,9 +85,10 @@ def synthetic_pair(
     query_xy = _along(route, query_s, lateral=rng.normal(0.0, 1.0, len(query_s)))
 
     field = _PlaceField(dim, rng)
-    strength = _place_strength(length, aliased_fraction, rng)
-    map_desc = _descriptors(field, strength, map_xy, map_s, noise, rng)
-    query_desc = _descriptors(field, strength, query_xy, query_s, noise, rng)
+    common = _PlaceField(dim, rng)  # evaluated on shrunk coordinates: nearly constant
+    aliased = _aliasing(length, aliased_fraction, rng)
+    map_desc = _descriptors(field, common, aliased, map_xy, map_s, noise, rng)
+    query_desc = _descriptors(field, common, aliased, query_xy, query_s, noise, rng)
     return SyntheticPair(map_xy, query_xy, map_desc, query_desc, query_reversed)
 
 
@@ -126,7 +129,7 @@ class _PlaceField:
     """Smooth random vector field of position: random Fourier features."""
 
     def __init__(self, dim: int, rng: np.random.Generator) -> None:
-        wavelength = rng.uniform(15.0, 80.0, dim)
+        wavelength = rng.uniform(30.0, 150.0, dim)
         angle = rng.uniform(0.0, 2 * np.pi, dim)
         self.freq = (2 * np.pi / wavelength)[None, :] * np.stack([np.cos(angle), np.sin(angle)])
         self.phase = rng.uniform(0.0, 2 * np.pi, dim)
@@ -135,20 +138,24 @@ class _PlaceField:
         return np.sqrt(2.0) * np.cos(xy @ self.freq + self.phase)
 
 
-def _place_strength(length: float, aliased_fraction: float, rng: np.random.Generator):
-    """Function of arc length: 1 on distinctive stretches, 0.25 on aliased ones."""
+def _aliasing(length: float, aliased_fraction: float, rng: np.random.Generator):
+    """Function of arc length: True on the perceptually aliased 200 m stretches."""
     n_segments = max(1, int(length // 200))
     weak = rng.random(n_segments) < aliased_fraction
 
-    def strength(s: np.ndarray) -> np.ndarray:
-        seg = np.clip((s // 200).astype(int), 0, n_segments - 1)
-        return np.where(weak[seg], 0.25, 1.0)
+    def aliased(s: np.ndarray) -> np.ndarray:
+        return weak[np.clip((s // 200).astype(int), 0, n_segments - 1)]
 
-    return strength
+    return aliased
 
 
-def _descriptors(field, strength, xy, s, noise, rng) -> np.ndarray:
-    signal = field(xy) * strength(s)[:, None]
+def _descriptors(field, common, aliased, xy, s, noise, rng) -> np.ndarray:
+    """Place signal (mostly a pattern shared by all aliased stretches there) plus noise."""
+    signal = field(xy)
+    weak = aliased(s)
+    signal[weak] = _ALIASED_PLACE_WEIGHT * signal[weak] + np.sqrt(
+        1 - _ALIASED_PLACE_WEIGHT**2
+    ) * common(xy[weak] * 0.2)
     day = rng.normal(0.0, 0.3 * noise, signal.shape[1])  # appearance change of the day
     out = signal + day + rng.normal(0.0, noise, signal.shape)
     return out.astype(np.float32)

@@ -1,0 +1,3 @@
+from lookaround.cli import main
+
+main()

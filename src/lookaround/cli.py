@@ -1,0 +1,158 @@
+"""Command-line interface: parses options and calls one library function per command.
+
+Known errors (bad input, missing files) become a one-line message and exit code 1.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Annotated
+
+import click
+import typer
+from rich.console import Console
+
+from lookaround.errors import LookaroundError
+from lookaround.evaluate import DEFAULT_RADIUS
+from lookaround.match import Direction, Method, Metric
+
+app = typer.Typer(
+    name="lookaround",
+    help="Sequence-based radar place recognition (Look Around You, Gadd et al. 2020).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+console = Console(stderr=True)
+
+
+class Search(str, Enum):
+    """Per-query searches offered by ``lookaround match``."""
+
+    SEQSLAM = "seqslam"  # sequence search over the enhanced difference matrix
+    NN = "nn"  # nearest neighbour over the raw difference matrix
+
+
+@app.command()
+def match(
+    map_descriptors: Annotated[Path, typer.Argument(help="map descriptors, (n_map, d) .npy")],
+    query_descriptors: Annotated[
+        Path, typer.Argument(help="query descriptors, (n_query, d) .npy")
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="matches CSV to write")],
+    search: Annotated[Search, typer.Option(help="sequence search or nearest neighbour")] = (
+        Search.SEQSLAM
+    ),
+    metric: Annotated[Metric, typer.Option(help="descriptor distance")] = Metric.EUCLIDEAN,
+    sequence_length: Annotated[
+        int, typer.Option("--sequence-length", "-W", help="W, query scans per sequence")
+    ] = 10,
+    enhance_window: Annotated[
+        int, typer.Option("--enhance-window", "-R", help="R, contrast enhancement rows")
+    ] = 10,
+    vmin: Annotated[float, typer.Option(help="slowest map rows per query scan")] = 0.8,
+    vmax: Annotated[float, typer.Option(help="fastest map rows per query scan")] = 1.2,
+    rwindow: Annotated[int, typer.Option(help="rows excluded around the best match")] = 10,
+    direction: Annotated[Direction, typer.Option(help="trajectories searched")] = Direction.BOTH,
+    method: Annotated[Method, typer.Option(help="exact, or lines (W-independent)")] = (
+        Method.EXACT
+    ),
+    causal: Annotated[bool, typer.Option(help="window ends at the query (online)")] = False,
+) -> None:
+    """Match query descriptors against map descriptors and write one match per query."""
+    from lookaround.io import load_descriptors, save_matches
+    from lookaround.match import (
+        difference_matrix,
+        enhance_contrast,
+        nearest_neighbour,
+        sequence_search,
+    )
+
+    D = difference_matrix(
+        load_descriptors(map_descriptors), load_descriptors(query_descriptors), metric
+    )
+    if search is Search.NN:
+        matches = nearest_neighbour(D)
+    else:
+        DD = enhance_contrast(D, R=enhance_window)
+        matches = sequence_search(
+            DD,
+            W=sequence_length,
+            vmin=vmin,
+            vmax=vmax,
+            rwindow=rwindow,
+            direction=direction,
+            causal=causal,
+            method=method,
+        )
+    save_matches(matches, out)
+    console.print(f"{int(matches.defined.sum())} of {len(matches)} queries matched -> {out}")
+
+
+@app.command()
+def evaluate(
+    matches_csv: Annotated[Path, typer.Argument(help="matches CSV from 'lookaround match'")],
+    map_poses: Annotated[Path, typer.Option(help="map poses: .npy or text, x y [yaw] or KITTI")],
+    query_poses: Annotated[Path, typer.Option(help="query poses, same formats")],
+    radius: Annotated[float, typer.Option(help="ground-truth radius, metres")] = DEFAULT_RADIUS,
+    out: Annotated[Path | None, typer.Option(help="metrics JSON to write")] = None,
+    plot: Annotated[Path | None, typer.Option(help="PR curve image to write (.png/.pdf)")] = None,
+) -> None:
+    """Precision-recall of matches against ground-truth positions."""
+    from lookaround.evaluate import evaluate_matches
+    from lookaround.io import load_matches, load_positions, save_json
+    from lookaround.report import metrics_table, new_figure, plot_pr_curves, save_figure
+
+    matches = load_matches(matches_csv)
+    result = evaluate_matches(
+        matches, load_positions(map_poses), load_positions(query_poses), radius
+    )
+    typer.echo(metrics_table({matches_csv.stem: result.summary}))
+    if out is not None:
+        save_json({"matches": str(matches_csv), "radius": radius, **result.summary.to_dict()}, out)
+    if plot is not None:
+        fig, ax = new_figure()
+        plot_pr_curves(ax, {matches_csv.stem: result.curve})
+        save_figure(fig, plot)
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("runs/demo"),
+    scans: Annotated[int, typer.Option(help="scans per traversal")] = 2000,
+    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    quick: Annotated[bool, typer.Option(help="small and fast, for smoke tests")] = False,
+) -> None:
+    """Run every search on built-in synthetic data and print the metrics table."""
+    from lookaround.demo import run_demo
+
+    with console.status("starting") as status:
+        result = run_demo(out, n_scans=400 if quick else scans, seed=seed, progress=status.update)
+    typer.echo(result.table)
+    console.print(f"report written to {out}/")
+
+
+def run(argv: list[str] | None = None) -> int:
+    """Run the CLI on ``argv``; return the exit code instead of exiting."""
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        app(args=argv, standalone_mode=False)
+    except click.exceptions.Exit as done:
+        return done.exit_code
+    except click.ClickException as error:
+        error.show()
+        return error.exit_code
+    except click.exceptions.Abort:
+        console.print("aborted")
+        return 130
+    except (LookaroundError, FileNotFoundError, IsADirectoryError, PermissionError) as error:
+        console.print(f"[red]error:[/red] {error}", highlight=False)
+        return 1
+    return 0
+
+
+def main() -> None:
+    sys.exit(run())

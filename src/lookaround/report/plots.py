@@ -1,0 +1,41 @@
+"""Figures. Each function draws on the axis it is given; saving is separate."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from lookaround.evaluate.metrics import PRCurve
+from lookaround.io import atomic_path
+
+
+def plot_pr_curves(ax: Axes, curves: Mapping[str, PRCurve]) -> Axes:
+    """Draw one precision-recall curve per name (recall on x, precision on y)."""
+    for name, curve in curves.items():
+        ax.plot(curve.recall, curve.precision, label=name, linewidth=1.5)
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("recall")
+    ax.set_ylabel("precision")
+    ax.grid(True, alpha=0.3)
+    if curves:
+        ax.legend(loc="lower left", fontsize="small")
+    return ax
+
+
+def new_figure(width: float = 5.0, height: float = 4.0) -> tuple[Figure, Axes]:
+    """A figure with one axis, not attached to any display (no pyplot, no window)."""
+    fig = Figure(figsize=(width, height), layout="constrained")
+    return fig, fig.add_subplot()
+
+
+def save_figure(fig: Figure, path: str | os.PathLike, dpi: int = 150) -> Path:
+    """Save ``fig`` atomically; the format follows the suffix (.png, .pdf)."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")
+    return path
