@@ -19,7 +19,7 @@ def enhance_contrast_loop(D: np.ndarray, R: int) -> np.ndarray:
         v = D[a:b, :]
         with np.errstate(invalid="ignore", divide="ignore"):
             std = np.std(v, 0, ddof=1) if b - a > 1 else np.zeros(D.shape[1])
-        flat = (v == v[0]).all(axis=0) | (b - a < 2)
+        flat = (v == v[0]).all(axis=0) | (b - a < 2) | (std == 0)
         DD[i, :] = np.where(flat, 0.0, (D[i, :] - np.mean(v, 0)) / np.where(flat, 1.0, std))
     return DD - DD.min()
 

@@ -11,7 +11,6 @@ from enum import Enum
 from pathlib import Path
 from typing import Annotated
 
-import click
 import typer
 from rich.console import Console
 
@@ -139,16 +138,10 @@ def run(argv: list[str] | None = None) -> int:
     """Run the CLI on ``argv``; return the exit code instead of exiting."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
-        app(args=argv, standalone_mode=False)
-    except click.exceptions.Exit as done:
-        return done.exit_code
-    except click.ClickException as error:
-        error.show()
-        return error.exit_code
-    except click.exceptions.Abort:
-        console.print("aborted")
-        return 130
-    except (LookaroundError, FileNotFoundError, IsADirectoryError, PermissionError) as error:
+        app(args=argv, prog_name="lookaround")  # usage errors: message + SystemExit(2)
+    except SystemExit as done:
+        return done.code if isinstance(done.code, int) else (0 if done.code is None else 1)
+    except (LookaroundError, OSError) as error:
         console.print(f"[red]error:[/red] {error}", highlight=False)
         return 1
     return 0

@@ -17,6 +17,7 @@ from lookaround.checks import positive_int
 from lookaround.errors import InputError
 
 _ALIASED_PLACE_WEIGHT = 0.3  # share of the place signal left on aliased stretches
+_ALIASED_STRETCH = 100.0  # metres: the route is aliased or not in pieces of this length
 
 
 @dataclass(frozen=True)
@@ -44,7 +45,7 @@ def synthetic_pair(
     spacing: float = 2.5,
     reverse_fraction: float = 0.35,
     dim: int = 64,
-    noise: float = 1.0,
+    noise: float = 1.25,
     aliased_fraction: float = 0.3,
     seed: int = 0,
 ) -> SyntheticPair:
@@ -129,7 +130,7 @@ class _PlaceField:
     """Smooth random vector field of position: random Fourier features."""
 
     def __init__(self, dim: int, rng: np.random.Generator) -> None:
-        wavelength = rng.uniform(30.0, 150.0, dim)
+        wavelength = rng.uniform(15.0, 60.0, dim)
         angle = rng.uniform(0.0, 2 * np.pi, dim)
         self.freq = (2 * np.pi / wavelength)[None, :] * np.stack([np.cos(angle), np.sin(angle)])
         self.phase = rng.uniform(0.0, 2 * np.pi, dim)
@@ -139,12 +140,12 @@ class _PlaceField:
 
 
 def _aliasing(length: float, aliased_fraction: float, rng: np.random.Generator):
-    """Function of arc length: True on the perceptually aliased 200 m stretches."""
-    n_segments = max(1, int(length // 200))
+    """Function of arc length: True on the perceptually aliased stretches."""
+    n_segments = max(1, int(length // _ALIASED_STRETCH))
     weak = rng.random(n_segments) < aliased_fraction
 
     def aliased(s: np.ndarray) -> np.ndarray:
-        return weak[np.clip((s // 200).astype(int), 0, n_segments - 1)]
+        return weak[np.clip((s // _ALIASED_STRETCH).astype(int), 0, n_segments - 1)]
 
     return aliased
 

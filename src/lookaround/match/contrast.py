@@ -17,9 +17,9 @@ def enhance_contrast(D: np.ndarray, R: int = 10) -> np.ndarray:
     ``DD`` is subtracted so that ``DD >= 0``.
 
     Zero spread: where every value of a column's window is the same (or the window has a
-    single row), the entry is neither better nor worse than its neighbours and is set to 0
-    before the global minimum is subtracted. (pySeqSLAM would produce NaN there and spread
-    it over the whole matrix.)
+    single row, or the spread underflows to 0), the entry is neither better nor worse than
+    its neighbours and is set to 0 before the global minimum is subtracted. (pySeqSLAM
+    would produce NaN there and spread it over the whole matrix.)
 
     Args:
         D: ``(n_map, n_query)`` finite difference matrix.
@@ -62,7 +62,7 @@ def _enhance_rows(D, half, out):  # pragma: no cover - compiled
                 dev = row[j] - mean[j]
                 var[j] += dev * dev
         for j in range(n_query):
-            if count < 2 or low[j] == high[j]:
+            if count < 2 or low[j] == high[j] or var[j] == 0.0:
                 out[i, j] = 0.0
             else:
                 out[i, j] = (D[i, j] - mean[j]) / np.sqrt(var[j] / (count - 1))

@@ -1,0 +1,141 @@
+import json
+
+import numpy as np
+import pytest
+
+from lookaround.cli import run
+from lookaround.io import load_matches
+from lookaround.synthetic import synthetic_pair
+
+
+@pytest.fixture(scope="module")
+def pair_files(tmp_path_factory):
+    root = tmp_path_factory.mktemp("pair")
+    pair = synthetic_pair(300, seed=3, noise=0.6)
+    np.save(root / "map.npy", pair.map_desc)
+    np.save(root / "query.npy", pair.query_desc)
+    np.save(root / "map_xy.npy", pair.map_xy)
+    np.savetxt(root / "query_xy.txt", pair.query_xy)
+    return root, pair
+
+
+def test_match_then_evaluate(pair_files, capsys):
+    root, pair = pair_files
+    out = root / "matches.csv"
+    assert (
+        run(
+            [
+                "match",
+                str(root / "map.npy"),
+                str(root / "query.npy"),
+                "--out",
+                str(out),
+                "-W",
+                "20",
+                "--direction",
+                "both",
+            ]
+        )
+        == 0
+    )
+    matches = load_matches(out)
+    assert len(matches) == 300 and matches.defined.sum() == 280
+    assert (
+        run(
+            [
+                "evaluate",
+                str(out),
+                "--map-poses",
+                str(root / "map_xy.npy"),
+                "--query-poses",
+                str(root / "query_xy.txt"),
+                "--out",
+                str(root / "m.json"),
+                "--plot",
+                str(root / "pr.png"),
+            ]
+        )
+        == 0
+    )
+    metrics = json.loads((root / "m.json").read_text())
+    assert metrics["radius"] == 15.0
+    assert 0.5 < metrics["auc"] <= 1.0
+    assert (root / "pr.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "| matches |" in capsys.readouterr().out
+
+
+def test_match_nearest_neighbour(pair_files):
+    root, _ = pair_files
+    out = root / "nn.csv"
+    assert (
+        run(
+            [
+                "match",
+                str(root / "map.npy"),
+                str(root / "query.npy"),
+                "-o",
+                str(out),
+                "--search",
+                "nn",
+            ]
+        )
+        == 0
+    )
+    m = load_matches(out)
+    assert m.defined.all() and (m.direction == 0).all()
+
+
+def test_missing_file_is_one_line_error(pair_files, capsys):
+    root, _ = pair_files
+    code = run(
+        ["match", str(root / "nope.npy"), str(root / "query.npy"), "-o", str(root / "x.csv")]
+    )
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "descriptor file not found" in err and "nope.npy" in err
+    assert "Traceback" not in err
+
+
+def test_mismatched_poses_are_reported(pair_files, capsys):
+    root, _ = pair_files
+    np.save(root / "short.npy", np.zeros((10, 2)))
+    out = root / "m2.csv"
+    run(["match", str(root / "map.npy"), str(root / "query.npy"), "-o", str(out)])
+    code = run(
+        [
+            "evaluate",
+            str(out),
+            "--map-poses",
+            str(root / "map_xy.npy"),
+            "--query-poses",
+            str(root / "short.npy"),
+        ]
+    )
+    assert code == 1
+    assert "matches has 300 queries but query_xy has 10" in capsys.readouterr().err
+
+
+def test_bad_option_value_is_a_usage_error(pair_files, capsys):
+    root, _ = pair_files
+    code = run(
+        [
+            "match",
+            str(root / "map.npy"),
+            str(root / "query.npy"),
+            "-o",
+            str(root / "x.csv"),
+            "--direction",
+            "sideways",
+        ]
+    )
+    assert code == 2
+    assert "sideways" in capsys.readouterr().err
+
+
+def test_demo_quick(tmp_path, capsys):
+    assert run(["demo", "--quick", "--out", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    for row in ("NN top-1", "NN ball search", "SeqSLAM", "LAY"):
+        assert f"| {row} |" in printed
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {"metrics.json", "table.md", "pr_curves.png", "matches_lay.csv"} <= names

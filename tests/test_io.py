@@ -1,0 +1,99 @@
+import gzip
+
+import numpy as np
+import pytest
+
+from lookaround.errors import InputError
+from lookaround.io import (
+    atomic_path,
+    load_descriptors,
+    load_matches,
+    load_positions,
+    save_matches,
+)
+from lookaround.match import Matches
+
+
+def test_matches_round_trip(tmp_path):
+    m = Matches(
+        index=np.array([-1, 3, 0]),
+        score=np.array([np.nan, 0.25, 1 / 3]),
+        direction=np.array([0, -1, 1], dtype=np.int8),
+    )
+    back = load_matches(save_matches(m, tmp_path / "sub" / "m.csv"))
+    np.testing.assert_array_equal(back.index, m.index)
+    np.testing.assert_array_equal(back.direction, m.direction)
+    np.testing.assert_array_equal(back.score, m.score)  # bit-exact, NaN included
+
+
+def test_atomic_path_leaves_nothing_on_failure(tmp_path):
+    target = tmp_path / "out.txt"
+    target.write_text("old")
+    with pytest.raises(RuntimeError), atomic_path(target) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("interrupted")
+    assert target.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.txt"]
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("q,i,s,d\n0,1,0.5,1\n", "expected header"),
+        ("query,map_index,score,direction\n0,1,0.5\n", "malformed|4 columns"),
+        ("query,map_index,score,direction\n1,1,0.5,1\n", "count 0, 1, 2"),
+        ("query,map_index,score,direction\n0,-2,0.5,1\n", "map_index must be an integer"),
+        ("query,map_index,score,direction\n0,1,0.5,2\n", "direction must be"),
+        ("query,map_index,score,direction\n0,x,0.5,1\n", "malformed"),
+    ],
+)
+def test_bad_matches_files(tmp_path, content, message):
+    path = tmp_path / "m.csv"
+    path.write_text(content)
+    with pytest.raises(InputError, match=message):
+        load_matches(path)
+
+
+def test_descriptors(tmp_path):
+    x = np.random.default_rng(0).random((4, 3)).astype(np.float32)
+    np.save(tmp_path / "d.npy", x)
+    np.testing.assert_array_equal(load_descriptors(tmp_path / "d.npy"), x)
+    with pytest.raises(InputError, match="descriptor file not found"):
+        load_descriptors(tmp_path / "missing.npy")
+    (tmp_path / "bad.npy").write_bytes(b"not numpy")
+    with pytest.raises(InputError, match="bad.npy is not a readable .npy array"):
+        load_descriptors(tmp_path / "bad.npy")
+    np.save(tmp_path / "nan.npy", np.array([[1.0, np.nan]]))
+    with pytest.raises(InputError, match="nan.npy contains NaN"):
+        load_descriptors(tmp_path / "nan.npy")
+    np.save(tmp_path / "obj.npy", np.array([{"a": 1}], dtype=object))
+    with pytest.raises(InputError, match="obj.npy is not a readable"):
+        load_descriptors(tmp_path / "obj.npy")
+
+
+def test_positions_formats(tmp_path):
+    xy = np.array([[1.0, 2.0], [3.0, 4.5]])
+    np.save(tmp_path / "p.npy", np.c_[xy, [0.1, 0.2]])
+    np.testing.assert_array_equal(load_positions(tmp_path / "p.npy"), xy)
+    (tmp_path / "p.csv").write_text("# x, y\n1,2\n3,4.5\n")
+    np.testing.assert_array_equal(load_positions(tmp_path / "p.csv"), xy)
+    kitti = "\n".join(f"1 0 0 {x} 0 1 0 {y} 0 0 1 0" for x, y in xy) + "\n"
+    with gzip.open(tmp_path / "p.txt.gz", "wt") as f:
+        f.write(kitti)
+    np.testing.assert_array_equal(load_positions(tmp_path / "p.txt.gz"), xy)
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("", "holds no poses"),
+        ("1 2 3 4\n", "expected 2"),
+        ("1 nan\n", "NaN"),
+        ("1 x\n", "not a readable pose file"),
+    ],
+)
+def test_bad_positions_files(tmp_path, content, message):
+    path = tmp_path / "p.txt"
+    path.write_text(content)
+    with pytest.raises(InputError, match=message):
+        load_positions(path)
