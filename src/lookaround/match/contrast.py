@@ -7,6 +7,8 @@ import numpy as np
 
 from lookaround.checks import finite_matrix, positive_int
 
+_COLUMN_BLOCK = 256  # query columns per block: a window of rows then fits in cache
+
 
 def enhance_contrast(D: np.ndarray, R: int = 10) -> np.ndarray:
     """Normalise each entry against its neighbourhood of map rows.
@@ -36,33 +38,41 @@ def enhance_contrast(D: np.ndarray, R: int = 10) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True, parallel=True, fastmath=False)
+@numba.njit(cache=True, parallel=True)
 def _enhance_rows(D, half, out):  # pragma: no cover - compiled
+    """Two-pass window mean and spread, over blocks of columns so the window stays cached."""
     n_map, n_query = D.shape
-    for i in numba.prange(n_map):
-        first = max(0, i - half)
-        last = min(n_map - 1, i + half)
-        count = last - first + 1
-        mean = np.zeros(n_query)
-        low = D[first].copy()
-        high = D[first].copy()
-        for k in range(first, last + 1):
-            row = D[k]
-            for j in range(n_query):
-                value = row[j]
-                mean[j] += value
-                low[j] = min(low[j], value)
-                high[j] = max(high[j], value)
-        for j in range(n_query):
-            mean[j] /= count
-        var = np.zeros(n_query)
-        for k in range(first, last + 1):
-            row = D[k]
-            for j in range(n_query):
-                dev = row[j] - mean[j]
-                var[j] += dev * dev
-        for j in range(n_query):
-            if count < 2 or low[j] == high[j] or var[j] == 0.0:
-                out[i, j] = 0.0
-            else:
-                out[i, j] = (D[i, j] - mean[j]) / np.sqrt(var[j] / (count - 1))
+    n_blocks = (n_query + _COLUMN_BLOCK - 1) // _COLUMN_BLOCK
+    for block in numba.prange(n_blocks):
+        j0 = block * _COLUMN_BLOCK
+        width = min(n_query, j0 + _COLUMN_BLOCK) - j0
+        mean = np.empty(width)
+        var = np.empty(width)
+        spread = np.empty(width, dtype=np.bool_)
+        for i in range(n_map):
+            first = max(0, i - half)
+            last = min(n_map - 1, i + half)
+            count = last - first + 1
+            mean[:] = 0.0
+            spread[:] = False
+            top = D[first, j0 : j0 + width]
+            for k in range(first, last + 1):
+                row = D[k, j0 : j0 + width]
+                for j in range(width):
+                    mean[j] += row[j]
+                    spread[j] |= row[j] != top[j]
+            for j in range(width):
+                mean[j] /= count
+            var[:] = 0.0
+            for k in range(first, last + 1):
+                row = D[k, j0 : j0 + width]
+                for j in range(width):
+                    dev = row[j] - mean[j]
+                    var[j] += dev * dev
+            centre = D[i, j0 : j0 + width]
+            target = out[i, j0 : j0 + width]
+            for j in range(width):
+                if not spread[j] or var[j] == 0.0:
+                    target[j] = 0.0
+                else:
+                    target[j] = (centre[j] - mean[j]) / np.sqrt(var[j] / (count - 1))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from enum import Enum
 
+import numba
 import numpy as np
 from scipy.spatial.distance import cdist
 
@@ -15,8 +16,6 @@ from lookaround.errors import InputError
 # so everything kept from it has a relative error below d * eps / 1e-4 (< 5e-9 for d = 4096,
 # typically ~1e-11).
 _CANCELLATION_LIMIT = 1e-4
-_REFINE_ROWS = 1024  # map rows checked for cancellation at a time
-_REFINE_CHUNK = 1 << 16  # pairs recomputed per vectorised chunk
 
 
 class Metric(str, Enum):
@@ -58,8 +57,11 @@ def difference_matrix(
     if metric is Metric.COSINE:
         a = _unit_rows(a, "map_desc")
         b = _unit_rows(b, "query_desc")
-        return np.clip(0.5 * _squared_euclidean(a, b), 0.0, 2.0)
-    return np.sqrt(_squared_euclidean(a, b))
+        sq = _squared_euclidean(a, b)
+        sq *= 0.5  # |a - b|^2 / 2 = 1 - cos for unit vectors, without cancellation
+        return np.minimum(sq, 2.0, out=sq)
+    sq = _squared_euclidean(a, b)
+    return np.sqrt(sq, out=sq)
 
 
 def _unit_rows(x: np.ndarray, name: str) -> np.ndarray:
@@ -72,27 +74,30 @@ def _unit_rows(x: np.ndarray, name: str) -> np.ndarray:
 
 
 def _squared_euclidean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Exact-to-~1e-11 squared distances ``(n_a, n_b)`` via BLAS plus refinement."""
+    """Squared distances ``(n_a, n_b)``: BLAS expansion, then exact recomputation of the
+    entries where the expansion cancels (see ``_CANCELLATION_LIMIT``)."""
     # Distances do not change under translation; centring shrinks the norms and hence the
     # cancellation of the expansion.
     centre = (a.sum(axis=0) + b.sum(axis=0)) / (len(a) + len(b))
-    a = a - centre
-    b = b - centre
-    a2 = np.einsum("ij,ij->i", a, a)
-    b2 = np.einsum("ij,ij->i", b, b)
+    a = np.ascontiguousarray(a - centre)
+    b = np.ascontiguousarray(b - centre)
     sq = a @ b.T
-    sq *= -2.0
-    sq += a2[:, None]
-    sq += b2[None, :]
-    np.maximum(sq, 0.0, out=sq)
-    for top in range(0, len(a), _REFINE_ROWS):
-        block = sq[top : top + _REFINE_ROWS]
-        scale = a2[top : top + _REFINE_ROWS, None] + b2[None, :]
-        rows, cols = np.nonzero(block < _CANCELLATION_LIMIT * scale)
-        rows += top
-        for start in range(0, len(rows), _REFINE_CHUNK):
-            r = rows[start : start + _REFINE_CHUNK]
-            c = cols[start : start + _REFINE_CHUNK]
-            diff = a[r] - b[c]
-            sq[r, c] = np.einsum("ij,ij->i", diff, diff)
+    _finish_squared(sq, a, b, np.einsum("ij,ij->i", a, a), np.einsum("ij,ij->i", b, b))
     return sq
+
+
+@numba.njit(cache=True, parallel=True)
+def _finish_squared(sq, a, b, a2, b2):  # pragma: no cover - compiled
+    """In place: ``sq`` holds ``a @ b.T`` on entry and squared distances on exit."""
+    n_a, n_b = sq.shape
+    for i in numba.prange(n_a):
+        row = sq[i]
+        for j in range(n_b):
+            scale = a2[i] + b2[j]
+            value = scale - 2.0 * row[j]
+            if value < _CANCELLATION_LIMIT * scale:
+                value = 0.0
+                for k in range(a.shape[1]):
+                    diff = a[i, k] - b[j, k]
+                    value += diff * diff
+            row[j] = max(value, 0.0)

@@ -1,0 +1,112 @@
+"""Sequence-search benchmark: prints times and ratios measured in this one run.
+
+1. Exact forward search vs the plain-numpy shift-and-add formulation kept in
+   tests/reference.py, on a 2000 x 2000 matrix (W=10, v 0.8-1.2); both directions vs forward.
+2. The W-independent "lines" method on a structured 9000 x 9000 matrix (a synthetic
+   traversal pair, about one Oxford traversal each) at W=60 in both directions, and its
+   difference from the exact method on a slice of 600 queries against the full map.
+
+Run: python benchmarks/bench_search.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from reference import search_shift_add  # noqa: E402
+
+from lookaround.evaluate import evaluate_matches  # noqa: E402
+from lookaround.match import difference_matrix, enhance_contrast, sequence_search  # noqa: E402
+from lookaround.synthetic import synthetic_pair  # noqa: E402
+
+
+def best_of(repeats: int, fn, *args, **kwargs):
+    """(fastest wall time in seconds, result of the last call)."""
+    best = np.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = fn(*args, **kwargs)
+        best = min(best, time.perf_counter() - start)
+    return best, result
+
+
+def exact_vs_numpy(n: int, repeats: int) -> None:
+    rng = np.random.default_rng(0)
+    DD = enhance_contrast(rng.random((n, n)), R=10)
+    for direction in ("forward", "both"):  # compile outside the timing
+        sequence_search(DD[:60, :60], W=10, direction=direction)
+    t_numpy, (ref_index, ref_score) = best_of(repeats, search_shift_add, DD, W=10)
+    t_fwd, fwd = best_of(repeats, sequence_search, DD, W=10, direction="forward")
+    t_both, _ = best_of(repeats, sequence_search, DD, W=10, direction="both")
+    same = np.array_equal(fwd.index, ref_index)
+    ok = ~np.isnan(ref_score)
+    err = float(np.max(np.abs(fwd.score[ok] - ref_score[ok])))
+    print(f"## exact search, {n} x {n}, W=10, v 0.8-1.2 ({numba.get_num_threads()} threads)")
+    print(f"numpy shift-and-add (baseline) {t_numpy:8.3f} s")
+    print(f"exact forward                  {t_fwd:8.3f} s   {t_numpy / t_fwd:6.1f}x faster")
+    print(f"exact both                     {t_both:8.3f} s   {t_both / t_fwd:6.2f}x forward")
+    print(f"forward equals baseline: indices {same}, max score difference {err:.1e}\n")
+
+
+def lines_on_structured(n: int, W: int, R: int, n_compare: int, repeats: int) -> None:
+    start = time.perf_counter()
+    pair = synthetic_pair(n, seed=0)
+    D = difference_matrix(pair.map_desc, pair.query_desc)
+    t_diff = time.perf_counter() - start
+    t_enh, DD = best_of(1, enhance_contrast, D, R=R)
+    sequence_search(DD[:300, :300], W=W, direction="both", method="lines")  # compile
+    t_lines, lines = best_of(repeats, sequence_search, DD, W=W, direction="both", method="lines")
+    print(f"## lines method, structured {n} x {n} (synthetic pair), W={W}, R={R}, both")
+    print(f"difference matrix (64-d)       {t_diff:8.3f} s")
+    print(f"contrast enhancement           {t_enh:8.3f} s")
+    print(f"lines search, 5 slopes         {t_lines:8.3f} s")
+
+    # exact vs lines on a slice of queries against the full map
+    lo = n // 3
+    cols = slice(lo, lo + n_compare)
+    sub = np.ascontiguousarray(DD[:, cols])
+    sequence_search(sub[:100, :100], W=W, direction="both")  # compile
+    t_exact, exact = best_of(1, sequence_search, sub, W=W, direction="both")
+    t_sub, sub_lines = best_of(1, sequence_search, sub, W=W, direction="both", method="lines")
+    both = exact.defined & sub_lines.defined
+    diff = np.abs(exact.index[both] - sub_lines.index[both])
+    n_moves = int(1.2 * W) - int(0.8 * W) + 1
+    print(f"exact vs lines on {n_compare} queries x {n} map rows "
+          f"(exact: {n_moves} velocities per direction)")
+    print(f"  exact {t_exact:.2f} s, lines {t_sub:.2f} s ({t_exact / t_sub:.0f}x)")
+    print(f"  same index {np.mean(diff == 0):.3f}, within 2 rows {np.mean(diff <= 2):.3f}, "
+          f"same direction {np.mean(exact.direction[both] == sub_lines.direction[both]):.3f}")
+    q_xy = pair.query_xy[cols]
+    for name, m in (("exact", exact), ("lines", sub_lines)):
+        s = evaluate_matches(m, pair.map_xy, q_xy).summary
+        print(f"  {name}: AUC {s.auc:.3f}, max F1 {s.max_f1:.3f}, R@P80 {s.recall_at_p80:.3f}")
+    full = evaluate_matches(lines, pair.map_xy, pair.query_xy).summary
+    print(f"lines on all {n} queries: AUC {full.auc:.3f}, max F1 {full.max_f1:.3f}, "
+          f"R@P80 {full.recall_at_p80:.3f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="smaller sizes (smoke test)")
+    args = parser.parse_args()
+    if args.quick:
+        exact_vs_numpy(500, repeats=2)
+        lines_on_structured(1500, W=60, R=37, n_compare=200, repeats=1)
+    else:
+        exact_vs_numpy(2000, repeats=3)
+        lines_on_structured(9000, W=60, R=37, n_compare=600, repeats=2)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"\npeak resident memory of this process: {peak:.0f} MiB")
+
+
+if __name__ == "__main__":
+    main()
