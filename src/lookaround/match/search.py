@@ -136,38 +136,15 @@ def sequence_search(
     rwindow = positive_int(rwindow, "rwindow", minimum=0)
     direction = Direction(direction)
     method = Method(method)
+    n_velocities = positive_int(n_velocities, "n_velocities")
     if not (np.isfinite(vmin) and np.isfinite(vmax) and 0 <= vmin <= vmax):
         raise InputError(f"need finite 0 <= vmin <= vmax, got vmin={vmin}, vmax={vmax}")
     h = W // 2
-    n_map, n_query = DD.shape
-
-    # Each direction is one set of trajectories; the profile row ("anchor") of a trajectory
-    # is its start row (one direction, centred), its centre row (both, centred) or its row
-    # at column q (causal).
-    if method is Method.EXACT:
-        base = trajectory_offsets(W, vmin, vmax)
-        ends = base[:, -1:]
-        if causal:
-            sets = {Direction.FORWARD: base - ends, Direction.BACKWARD: ends - base}
-        elif direction is Direction.BOTH:
-            sets = {Direction.FORWARD: base - h, Direction.BACKWARD: h - base}
-        else:
-            sets = {Direction.FORWARD: base, Direction.BACKWARD: -base}
-    else:
-        n_velocities = positive_int(n_velocities, "n_velocities")
-        slopes = np.unique(np.linspace(vmin, vmax, n_velocities))
-        # (sign, row offset at the reference step, reference step) per direction
-        if causal:
-            sets = {Direction.FORWARD: (1, 0, W), Direction.BACKWARD: (-1, 0, W)}
-        elif direction is Direction.BOTH:
-            sets = {Direction.FORWARD: (1, -h, 0), Direction.BACKWARD: (-1, h, 0)}
-        else:
-            sets = {Direction.FORWARD: (1, 0, 0), Direction.BACKWARD: (-1, 0, 0)}
+    n_query = DD.shape[1]
     wanted = (
         [Direction.FORWARD, Direction.BACKWARD] if direction is Direction.BOTH else [direction]
     )
     signs = np.array([1 if d is Direction.FORWARD else -1 for d in wanted], dtype=np.int8)
-
     if causal:
         first_column, q_lo, q_hi, index_shift = -W, W, n_query, 0
     else:
@@ -180,43 +157,52 @@ def sequence_search(
     if q_hi > q_lo:
         ddt = _transpose(DD)
         if method is Method.EXACT:
-            offsets = np.ascontiguousarray(np.stack([sets[d] for d in wanted]))
+            offsets = _exact_offsets(W, vmin, vmax, wanted, causal)
             _search_exact(
-                ddt,
-                offsets,
-                signs,
-                first_column,
-                q_lo,
-                q_hi,
-                index_shift,
-                rwindow,
-                index,
-                score,
-                dirs,
-            )
+                ddt, offsets, signs, first_column, q_lo, q_hi, index_shift, rwindow,
+                index, score, dirs,
+            )  # fmt: skip
         else:
-            line_sets = np.array([sets[d] for d in wanted], dtype=np.int64)
-            floors = np.floor(
-                np.arange(n_query, dtype=np.float64)[None, :] * slopes[:, None]
-            ).astype(np.int64)
+            slopes = np.unique(np.linspace(vmin, vmax, n_velocities))
+            floors = np.floor(np.arange(n_query)[None, :] * slopes[:, None]).astype(np.int64)
             n_chunks = max(1, min(4 * numba.get_num_threads(), (q_hi - q_lo) // (4 * W + 1)))
             _search_lines(
-                ddt,
-                floors,
-                line_sets,
-                signs,
-                W,
-                first_column,
-                q_lo,
-                q_hi,
-                n_chunks,
-                index_shift,
-                rwindow,
-                index,
-                score,
-                dirs,
-            )
+                ddt, floors, _line_sets(W, wanted, causal), signs, W, first_column, q_lo, q_hi,
+                n_chunks, index_shift, rwindow, index, score, dirs,
+            )  # fmt: skip
     return Matches(index=index, score=score, direction=dirs)
+
+
+def _exact_offsets(
+    W: int, vmin: float, vmax: float, wanted: list[Direction], causal: bool
+) -> np.ndarray:
+    """``(n_sets, n_velocities, W + 1)`` row offsets from each trajectory's profile row.
+
+    The profile row ("anchor") is the start row (one direction, centred), the centre row
+    (both directions, centred) or the row at the query column (causal).
+    """
+    base = trajectory_offsets(W, vmin, vmax)
+    h = W // 2
+    if causal:
+        ends = base[:, -1:]
+        sets = {Direction.FORWARD: base - ends, Direction.BACKWARD: ends - base}
+    elif len(wanted) == 2:
+        sets = {Direction.FORWARD: base - h, Direction.BACKWARD: h - base}
+    else:
+        sets = {Direction.FORWARD: base, Direction.BACKWARD: -base}
+    return np.ascontiguousarray(np.stack([sets[d] for d in wanted]))
+
+
+def _line_sets(W: int, wanted: list[Direction], causal: bool) -> np.ndarray:
+    """``(n_sets, 3)``: (sign, row offset of the anchor at the reference step, that step)."""
+    h = W // 2
+    if causal:
+        sets = {Direction.FORWARD: (1, 0, W), Direction.BACKWARD: (-1, 0, W)}
+    elif len(wanted) == 2:
+        sets = {Direction.FORWARD: (1, -h, 0), Direction.BACKWARD: (-1, h, 0)}
+    else:
+        sets = {Direction.FORWARD: (1, 0, 0), Direction.BACKWARD: (-1, 0, 0)}
+    return np.array([sets[d] for d in wanted], dtype=np.int64)
 
 
 @numba.njit(cache=True, parallel=True)
