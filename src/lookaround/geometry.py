@@ -1,10 +1,16 @@
-"""Planar geometry: positions, ground-truth distances between traversals.
+"""Planar geometry: SE(2) poses, odometry chaining, path registration, ground-truth distances.
 
 Positions are ``(N, 2)`` metres in one world frame; ``(N, 3)`` SE(2) poses ``(x, y, yaw)``
 are accepted wherever positions are and their yaw is ignored.
+
+SE(2) poses are arrays ``(..., 3)`` of ``(x, y, yaw)``: metres and radians, right-handed
+(x forward, y left, yaw counter-clockwise seen from above). ``T_a_b`` maps points from frame
+``b`` into frame ``a``; ``compose(T_a_b, T_b_c) == T_a_c``.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -30,11 +36,17 @@ def check_positions(xy: np.ndarray, name: str) -> np.ndarray:
     return np.ascontiguousarray(xy)
 
 
-def distance_matrix(map_xy: np.ndarray, query_xy: np.ndarray) -> np.ndarray:
-    """``(n_map, n_query)`` float64 Euclidean distances between positions, in metres."""
+def distance_matrix(
+    map_xy: np.ndarray, query_xy: np.ndarray, dtype: type = np.float64
+) -> np.ndarray:
+    """``(n_map, n_query)`` Euclidean distances between positions, in metres.
+
+    Computed in blocks of map rows, so the temporaries stay small; ``dtype=np.float32``
+    halves the output (9000 x 9000 float32 is 324 MB).
+    """
     a = check_positions(map_xy, "map_xy")
     b = check_positions(query_xy, "query_xy")
-    out = np.empty((len(a), len(b)))
+    out = np.empty((len(a), len(b)), dtype=dtype)
     for top in range(0, len(a), _BLOCK_ROWS):
         block = a[top : top + _BLOCK_ROWS]
         dx = block[:, 0, None] - b[None, :, 0]
@@ -62,3 +74,171 @@ def check_radius(radius: float) -> float:
     if not (np.isfinite(radius) and radius > 0):
         raise InputError(f"radius must be a finite distance > 0 metres, got {radius}")
     return float(radius)
+
+
+# --- SE(2) -------------------------------------------------------------------------------
+
+
+def check_poses(poses: np.ndarray, name: str) -> np.ndarray:
+    """Return ``poses`` as a float64 ``(..., 3)`` array of ``(x, y, yaw)``, or raise."""
+    arr = np.asarray(poses, dtype=np.float64)
+    if arr.ndim == 0 or arr.shape[-1] != 3:
+        raise InputError(f"{name} must be SE(2) poses (..., 3) of (x, y, yaw), got {arr.shape}")
+    return arr
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Angles wrapped to ``[-pi, pi)`` radians."""
+    return (np.asarray(angle) + np.pi) % (2 * np.pi) - np.pi
+
+
+def compose(T_a_b: np.ndarray, T_b_c: np.ndarray) -> np.ndarray:
+    """``T_a_c = T_a_b * T_b_c`` for SE(2) poses ``(..., 3)``; broadcasts like numpy."""
+    ab = check_poses(T_a_b, "T_a_b")
+    bc = check_poses(T_b_c, "T_b_c")
+    c, s = np.cos(ab[..., 2]), np.sin(ab[..., 2])
+    x = ab[..., 0] + c * bc[..., 0] - s * bc[..., 1]
+    y = ab[..., 1] + s * bc[..., 0] + c * bc[..., 1]
+    return np.stack([x, y, wrap_angle(ab[..., 2] + bc[..., 2])], axis=-1)
+
+
+def inverse(T_a_b: np.ndarray) -> np.ndarray:
+    """``T_b_a`` for SE(2) poses ``(..., 3)``."""
+    ab = check_poses(T_a_b, "T_a_b")
+    c, s = np.cos(ab[..., 2]), np.sin(ab[..., 2])
+    x = -(c * ab[..., 0] + s * ab[..., 1])
+    y = s * ab[..., 0] - c * ab[..., 1]
+    return np.stack([x, y, wrap_angle(-ab[..., 2])], axis=-1)
+
+
+def transform_points(T_a_b: np.ndarray, xy_b: np.ndarray) -> np.ndarray:
+    """Points ``(N, 2)`` in frame b mapped into frame a by one pose ``T_a_b`` ``(3,)``."""
+    ab = check_poses(T_a_b, "T_a_b").reshape(3)
+    xy = np.asarray(xy_b, dtype=np.float64)[..., :2]
+    c, s = np.cos(ab[2]), np.sin(ab[2])
+    return np.stack(
+        [ab[0] + c * xy[..., 0] - s * xy[..., 1], ab[1] + s * xy[..., 0] + c * xy[..., 1]],
+        axis=-1,
+    )
+
+
+def chain_odometry(T_prev_next: np.ndarray, T_world_first: np.ndarray | None = None) -> np.ndarray:
+    """Chain relative motions ``(N, 3)`` (each ``T_{k-1}_k``) into ``(N + 1, 3)`` poses.
+
+    Pose 0 is ``T_world_first`` (identity by default) and pose ``k`` is
+    ``T_world_first * T_0_1 * ... * T_{k-1}_k``, computed in closed form (cumulative yaw,
+    cumulative rotated steps) rather than by N sequential products.
+    """
+    rel = check_poses(T_prev_next, "T_prev_next")
+    if rel.ndim != 2:
+        raise InputError(f"T_prev_next must be (N, 3) relative motions, got {rel.shape}")
+    start = np.zeros(3) if T_world_first is None else check_poses(T_world_first, "T_world_first")
+    yaw = start[2] + np.concatenate([[0.0], np.cumsum(rel[:, 2])])
+    c, s = np.cos(yaw[:-1]), np.sin(yaw[:-1])
+    steps = np.stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]], axis=-1)
+    xy = start[:2] + np.concatenate([np.zeros((1, 2)), np.cumsum(steps, axis=0)])
+    return np.column_stack([xy, wrap_angle(yaw)])
+
+
+def relative_motions(poses: np.ndarray) -> np.ndarray:
+    """``(N - 1, 3)`` motions ``T_{k-1}_k`` between consecutive poses ``(N, 3)``."""
+    p = check_poses(poses, "poses")
+    return compose(inverse(p[:-1]), p[1:])
+
+
+def path_length(xy: np.ndarray) -> float:
+    """Length in metres of the polyline through ``(N, 2|3)`` positions, skipping NaN steps."""
+    arr = np.asarray(xy, dtype=np.float64)[:, :2]
+    steps = np.hypot(*np.diff(arr, axis=0).T) if len(arr) > 1 else np.zeros(0)
+    return float(np.nansum(steps))
+
+
+def resample_path(xy: np.ndarray, spacing: float) -> np.ndarray:
+    """Indices ``(M,)`` of positions ``(N, 2|3)`` at least ``spacing`` metres apart along the
+    path, so that stops and slow stretches do not dominate a registration."""
+    arr = np.asarray(xy, dtype=np.float64)[:, :2]
+    steps = np.hypot(*np.diff(arr, axis=0).T) if len(arr) > 1 else np.zeros(0)
+    along = np.concatenate([[0.0], np.cumsum(np.nan_to_num(steps))])
+    keep = np.concatenate([[True], np.diff(np.floor(along / check_radius(spacing))) > 0])
+    return np.flatnonzero(keep & np.isfinite(arr).all(axis=1))
+
+
+@dataclass(frozen=True)
+class Registration:
+    """Result of :func:`register_paths`.
+
+    Attributes:
+        T_target_source: ``(3,)`` SE(2) pose mapping source points onto the target.
+        residuals: ``(M,)`` metres from each transformed source point to the target path.
+        inlier_fraction: share of residuals within the kernel scale.
+        iterations: ICP iterations run.
+    """
+
+    T_target_source: np.ndarray
+    residuals: np.ndarray
+    inlier_fraction: float
+    iterations: int
+
+
+def _weighted_rigid_fit(src: np.ndarray, dst: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """SE(2) ``(3,)`` minimising ``sum w |T src - dst|^2`` (closed-form Procrustes)."""
+    w = w / w.sum()
+    mu_s, mu_d = w @ src, w @ dst
+    a, b = src - mu_s, dst - mu_d
+    cross = w @ (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
+    dot = w @ (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])
+    yaw = np.arctan2(cross, dot)
+    c, s = np.cos(yaw), np.sin(yaw)
+    t = mu_d - np.array([c * mu_s[0] - s * mu_s[1], s * mu_s[0] + c * mu_s[1]])
+    return np.array([t[0], t[1], yaw])
+
+
+def register_paths(
+    source_xy: np.ndarray,
+    target_xy: np.ndarray,
+    T_init: np.ndarray | None = None,
+    scale: float = 5.0,
+    max_iterations: int = 200,
+    tolerance: float = 1e-4,
+) -> Registration:
+    """Robust point-to-point ICP in SE(2): align source positions onto a target path.
+
+    Each iteration pairs every source point with its nearest target point (scipy cKDTree)
+    and solves a weighted Procrustes problem with Cauchy weights ``1 / (1 + (r / s)^2)``,
+    so stretches that one path drove and the other did not barely pull. The kernel scale
+    ``s`` starts at the initial median residual (if larger than ``scale``) and halves each
+    time the estimate settles, down to ``scale``: a coarse start does not lock in a wrong
+    local minimum. Settled means the update moves no point by more than ``tolerance`` m.
+
+    Args:
+        source_xy: ``(M, 2|3)`` source positions, metres (subsample them first).
+        target_xy: ``(N, 2|3)`` target positions, metres (dense is fine).
+        T_init: ``(3,)`` initial guess of ``T_target_source``; identity by default.
+        scale: final robust kernel scale, metres.
+        max_iterations: ICP iterations at most, over all scales.
+    """
+    src = check_positions(source_xy, "source_xy")
+    tree = cKDTree(check_positions(target_xy, "target_xy"))
+    scale = check_radius(scale)
+    T = np.zeros(3) if T_init is None else check_poses(T_init, "T_init").reshape(3).copy()
+    extent = float(np.max(np.abs(src - src.mean(axis=0))))
+    current = max(scale, float(np.median(tree.query(transform_points(T, src), k=1)[0])))
+    iterations = 0
+    while iterations < max_iterations:
+        iterations += 1
+        moved = transform_points(T, src)
+        dist, idx = tree.query(moved, k=1)
+        weights = 1.0 / (1.0 + (dist / current) ** 2)
+        delta = _weighted_rigid_fit(moved, tree.data[idx], weights)
+        T = compose(delta, T)
+        if np.hypot(delta[0], delta[1]) + abs(delta[2]) * extent < tolerance:
+            if current <= scale:
+                break
+            current = max(scale, current / 2)
+    residuals, _ = tree.query(transform_points(T, src), k=1)
+    return Registration(
+        T_target_source=T,
+        residuals=residuals,
+        inlier_fraction=float(np.mean(residuals <= scale)) if len(residuals) else 0.0,
+        iterations=iterations,
+    )

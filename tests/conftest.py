@@ -1,0 +1,31 @@
+"""Locating the real data samples in ``shared/data`` (tests that need them skip without)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+
+
+def shared_data_dir() -> Path | None:
+    """``$LOOKAROUND_SHARED_DATA`` if set, else ``<project root>/../shared/data``, if present."""
+    candidates = [
+        os.environ.get("LOOKAROUND_SHARED_DATA"),
+        PROJECT_ROOT / ".." / "shared" / "data",
+    ]
+    for c in candidates:
+        if c and (Path(c) / "README.md").is_file():
+            return Path(c).resolve()
+    return None
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    """The real-data folder, or skip the test."""
+    found = shared_data_dir()
+    if found is None:
+        pytest.skip("real data samples (../shared/data) are not available")
+    return found
