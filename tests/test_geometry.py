@@ -12,6 +12,7 @@ from lookaround.errors import InputError
 from lookaround.geometry import (
     chain_odometry,
     compose,
+    densify_path,
     distance_matrix,
     inverse,
     path_length,
@@ -128,3 +129,12 @@ def test_bad_poses_are_rejected():
         compose(np.zeros(2), np.zeros(3))
     with pytest.raises(InputError, match="relative motions"):
         chain_odometry(np.zeros(3))
+
+
+def test_densify_path_splits_long_steps_and_keeps_vertices():
+    xy = np.array([[0.0, 0.0], [3.0, 0.0], [3.0, 0.5], [np.nan, np.nan], [3.0, 2.5]])
+    dense = densify_path(xy, 1.0)
+    np.testing.assert_allclose(dense[:4], [[0, 0], [1, 0], [2, 0], [3, 0]])
+    assert np.hypot(*np.diff(dense, axis=0).T).max() <= 1.0 + 1e-12
+    np.testing.assert_allclose(dense[-1], [3.0, 2.5])
+    assert {(3.0, 0.5)} <= {tuple(p) for p in dense}

@@ -135,6 +135,51 @@ def demo(
     console.print(f"report written to {out}/")
 
 
+@app.command()
+def info(
+    path: Annotated[Path, typer.Argument(help="sequence folder or KITTI pose file")],
+) -> None:
+    """Describe a radar sequence: format, scans, duration, distance, resolution, poses."""
+    from lookaround.data import open_sequence
+    from lookaround.data.reports import describe_sequence
+
+    for key, value in describe_sequence(open_sequence(path)).items():
+        typer.echo(f"{key:>18}: {value}")
+
+
+@app.command()
+def show(
+    path: Annotated[Path, typer.Argument(help="sequence folder")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="folder for the PNGs")],
+    index: Annotated[int, typer.Option("--index", "-i", help="scan index")] = 0,
+) -> None:
+    """Write the polar and Cartesian pictures of one scan as PNGs."""
+    from lookaround.data import open_sequence
+    from lookaround.data.reports import save_scan_figures
+
+    for written in save_scan_figures(open_sequence(path), index, out):
+        console.print(f"wrote {written}")
+
+
+@app.command()
+def align(
+    map_path: Annotated[Path, typer.Argument(help="map traversal (folder or pose file)")],
+    queries: Annotated[list[Path], typer.Argument(help="traversals to align to the map")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="output folder")],
+) -> None:
+    """Align traversals to a map traversal; write aligned poses, residuals and a plot."""
+    from lookaround.data.reports import align_sequences
+
+    result = align_sequences(map_path, queries, out)
+    for a in result.alignments:
+        s = a.summary()
+        typer.echo(
+            f"{s['name']}: residual median {s['residual_median_m']:.2f} m, "
+            f"p90 {s['residual_p90_m']:.2f} m, common point {s['common_point']}"
+        )
+    console.print(f"aligned poses, alignment.json and alignment.png -> {out}/")
+
+
 def run(argv: list[str] | None = None) -> int:
     """Run the CLI on ``argv``; return the exit code instead of exiting."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")

@@ -163,6 +163,21 @@ def resample_path(xy: np.ndarray, spacing: float) -> np.ndarray:
     return np.flatnonzero(keep & np.isfinite(arr).all(axis=1))
 
 
+def densify_path(xy: np.ndarray, spacing: float) -> np.ndarray:
+    """``(M, 2)`` points along the polyline through ``(N, 2|3)`` positions, at most
+    ``spacing`` metres apart (vertices kept, long steps split); NaN positions dropped."""
+    arr = np.asarray(xy, dtype=np.float64)[:, :2]
+    arr = arr[np.isfinite(arr).all(axis=1)]
+    if len(arr) < 2:
+        return arr.copy()
+    steps = np.diff(arr, axis=0)
+    pieces = np.maximum(1, np.ceil(np.hypot(*steps.T) / check_radius(spacing))).astype(int)
+    seg = np.repeat(np.arange(len(steps)), pieces)
+    frac = np.arange(len(seg)) - np.repeat(np.cumsum(pieces) - pieces, pieces)
+    points = arr[seg] + steps[seg] * (frac / pieces[seg])[:, None]
+    return np.concatenate([points, arr[-1:]])
+
+
 @dataclass(frozen=True)
 class Registration:
     """Result of :func:`register_paths`.
@@ -180,17 +195,28 @@ class Registration:
     iterations: int
 
 
-def _weighted_rigid_fit(src: np.ndarray, dst: np.ndarray, w: np.ndarray) -> np.ndarray:
-    """SE(2) ``(3,)`` minimising ``sum w |T src - dst|^2`` (closed-form Procrustes)."""
-    w = w / w.sum()
-    mu_s, mu_d = w @ src, w @ dst
-    a, b = src - mu_s, dst - mu_d
-    cross = w @ (a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0])
-    dot = w @ (a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1])
-    yaw = np.arctan2(cross, dot)
-    c, s = np.cos(yaw), np.sin(yaw)
-    t = mu_d - np.array([c * mu_s[0] - s * mu_s[1], s * mu_s[0] + c * mu_s[1]])
-    return np.array([t[0], t[1], yaw])
+def _point_to_line_step(
+    moved: np.ndarray, closest: np.ndarray, normals: np.ndarray, w: np.ndarray
+) -> np.ndarray:
+    """SE(2) ``(3,)`` update minimising ``sum w (n . (T p - q))^2``, linearised in yaw."""
+    centre = w @ moved / w.sum()
+    a = moved - centre
+    residual = np.einsum("ij,ij->i", normals, moved - closest)
+    jac = np.column_stack([normals, normals[:, 1] * a[:, 0] - normals[:, 0] * a[:, 1]])
+    lhs = jac.T @ (jac * w[:, None]) + 1e-9 * np.eye(3)  # damped: straight paths
+    dx, dy, dyaw = np.linalg.solve(lhs, -(jac.T @ (w * residual)))
+    c, s = np.cos(dyaw), np.sin(dyaw)
+    rotated = np.array([c * centre[0] - s * centre[1], s * centre[0] + c * centre[1]])
+    t = centre + np.array([dx, dy]) - rotated
+    return np.array([t[0], t[1], dyaw])
+
+
+def _path_normals(path: np.ndarray) -> np.ndarray:
+    """Unit normals ``(N, 2)`` of an ordered polyline (from its neighbouring points)."""
+    tangent = np.gradient(path, axis=0) if len(path) > 1 else np.array([[1.0, 0.0]])
+    norm = np.hypot(*tangent.T)
+    tangent = np.where(norm[:, None] > 0, tangent / np.maximum(norm, 1e-12)[:, None], [1, 0])
+    return np.column_stack([-tangent[:, 1], tangent[:, 0]])
 
 
 def register_paths(
@@ -201,10 +227,11 @@ def register_paths(
     max_iterations: int = 200,
     tolerance: float = 1e-4,
 ) -> Registration:
-    """Robust point-to-point ICP in SE(2): align source positions onto a target path.
+    """Robust point-to-line ICP in SE(2): align source positions onto a target path.
 
     Each iteration pairs every source point with its nearest target point (scipy cKDTree)
-    and solves a weighted Procrustes problem with Cauchy weights ``1 / (1 + (r / s)^2)``,
+    and solves a weighted least-squares problem for the distances along the target path's
+    normal there, with Cauchy weights ``1 / (1 + (r / s)^2)`` of the point distances ``r``,
     so stretches that one path drove and the other did not barely pull. The kernel scale
     ``s`` starts at the initial median residual (if larger than ``scale``) and halves each
     time the estimate settles, down to ``scale``: a coarse start does not lock in a wrong
@@ -212,13 +239,16 @@ def register_paths(
 
     Args:
         source_xy: ``(M, 2|3)`` source positions, metres (subsample them first).
-        target_xy: ``(N, 2|3)`` target positions, metres (dense is fine).
+        target_xy: ``(N, 2|3)`` the target path in driving order, metres, densely sampled
+            (see :func:`densify_path`); its local direction gives the normals.
         T_init: ``(3,)`` initial guess of ``T_target_source``; identity by default.
         scale: final robust kernel scale, metres.
         max_iterations: ICP iterations at most, over all scales.
     """
     src = check_positions(source_xy, "source_xy")
-    tree = cKDTree(check_positions(target_xy, "target_xy"))
+    target = check_positions(target_xy, "target_xy")
+    tree = cKDTree(target)
+    normals = _path_normals(target)
     scale = check_radius(scale)
     T = np.zeros(3) if T_init is None else check_poses(T_init, "T_init").reshape(3).copy()
     extent = float(np.max(np.abs(src - src.mean(axis=0))))
@@ -229,7 +259,7 @@ def register_paths(
         moved = transform_points(T, src)
         dist, idx = tree.query(moved, k=1)
         weights = 1.0 / (1.0 + (dist / current) ** 2)
-        delta = _weighted_rigid_fit(moved, tree.data[idx], weights)
+        delta = _point_to_line_step(moved, target[idx], normals[idx], weights)
         T = compose(delta, T)
         if np.hypot(delta[0], delta[1]) + abs(delta[2]) * extent < tolerance:
             if current <= scale:

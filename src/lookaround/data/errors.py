@@ -1,0 +1,7 @@
+"""The data package's exception type."""
+
+from lookaround.errors import InputError
+
+
+class DataError(InputError):
+    """A dataset file is missing, corrupt or inconsistent; the message names the file."""

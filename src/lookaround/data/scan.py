@@ -1,0 +1,245 @@
+"""Polar scans: decoding the per-row header, the dropped-azimuth policy, range crop and pooling.
+
+A decoded scan is ``(n_azimuths, n_bins)`` float32 power in ``[0, 1]`` (the file's uint8
+divided by 255), azimuth first. Azimuths are the sensor's own angles in radians, measured
+clockwise from x forward seen from above (Navtech sensors spin clockwise; the Oxford,
+MulRan and Boreas SDKs all use this), in ``[0, 2 pi)``.
+
+Dropped azimuths (Oxford scans with 399 of 400 rows, a lost packet): every row is put at
+the azimuth its encoder count says, so rows keep their angle and all scans of a sequence
+share one shape. A missing row is filled by linear interpolation between its two
+neighbouring azimuths (circularly), its angle is the expected one, its row timestamp is
+interpolated, and it is flagged ``valid=False``. Duplicate rows (same azimuth twice) keep
+the first.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from dataclasses import dataclass, field, replace
+from enum import Enum
+from pathlib import Path
+
+import numpy as np
+
+from lookaround.data.errors import DataError
+from lookaround.data.png import read_gray_png
+from lookaround.data.specs import RowHeader
+
+logger = logging.getLogger(__name__)
+
+_POWER_SCALE = 1.0 / 255.0
+
+
+class Pooling(str, Enum):
+    """How range bins are combined when downsampling."""
+
+    MEAN = "mean"
+    MAX = "max"
+
+
+@dataclass(frozen=True)
+class ScanOptions:
+    """Range crop and downsampling applied to every scan as it loads.
+
+    Attributes:
+        max_range: keep bins whose far edge is within this many metres (None: all).
+        downsample: combine this many consecutive bins into one (1: none); a trailing
+            partial group is dropped.
+        pooling: mean or max over each group.
+    """
+
+    max_range: float | None = None
+    downsample: int = 1
+    pooling: Pooling = Pooling.MEAN
+
+    def __post_init__(self) -> None:
+        if self.max_range is not None and not (np.isfinite(self.max_range) and self.max_range > 0):
+            raise DataError(f"max_range must be > 0 metres, got {self.max_range}")
+        if isinstance(self.downsample, bool) or int(self.downsample) != self.downsample:
+            raise DataError(f"downsample must be an integer >= 1, got {self.downsample!r}")
+        if self.downsample < 1:
+            raise DataError(f"downsample must be an integer >= 1, got {self.downsample}")
+        object.__setattr__(self, "pooling", Pooling(self.pooling))
+
+    def output_bins(self, n_bins: int, range_resolution: float) -> int:
+        """Bins per row after cropping and pooling ``n_bins`` raw bins."""
+        keep = n_bins
+        if self.max_range is not None:
+            keep = min(n_bins, int(np.floor(self.max_range / range_resolution + 1e-9)))
+        return keep // self.downsample
+
+
+def reduce_bins(power: np.ndarray, options: ScanOptions, range_resolution: float) -> np.ndarray:
+    """Crop and pool ``(n_azimuths, n_bins)`` uint8 power into float32 in ``[0, 1]``."""
+    n_out = options.output_bins(power.shape[1], range_resolution)
+    f = options.downsample
+    if n_out == 0:
+        raise DataError(
+            f"max_range {options.max_range} m with downsample {f} leaves no range bin "
+            f"({range_resolution} m per bin)"
+        )
+    kept = power[:, : n_out * f]
+    if f == 1:
+        return kept.astype(np.float32) * np.float32(_POWER_SCALE)
+    groups = kept.reshape(len(kept), n_out, f)
+    if options.pooling is Pooling.MAX:
+        return groups.max(axis=2).astype(np.float32) * np.float32(_POWER_SCALE)
+    return groups.sum(axis=2, dtype=np.uint32).astype(np.float32) * np.float32(_POWER_SCALE / f)
+
+
+@dataclass(frozen=True)
+class RadarScan:
+    """One decoded scan.
+
+    Attributes:
+        power: ``(n_azimuths, n_bins)`` float32 in ``[0, 1]``, after the scan options.
+        azimuths: ``(n_azimuths,)`` radians, clockwise from x forward.
+        row_timestamps: ``(n_azimuths,)`` int64 UNIX microseconds, or None if the format
+            stores none.
+        valid: ``(n_azimuths,)`` bool, False for rows the sensor flagged or that were
+            missing and filled in.
+    """
+
+    power: np.ndarray
+    azimuths: np.ndarray
+    row_timestamps: np.ndarray | None
+    valid: np.ndarray
+
+
+def decode_header(image: np.ndarray, header: RowHeader) -> tuple[np.ndarray, ...]:
+    """Split a ``(rows, header.size + bins)`` uint8 image into its parts.
+
+    Returns ``(power (rows, bins) uint8, timestamps (rows,) int64 us, counts (rows,)
+    int64, valid (rows,) bool)``.
+    """
+    meta = np.ascontiguousarray(image[:, : header.size])
+    timestamps = meta[:, header.timestamp].view("<i8")[:, 0].astype(np.int64)
+    counts = meta[:, header.encoder].view("<u2")[:, 0].astype(np.int64)
+    valid = meta[:, header.valid] == header.valid_value
+    return image[:, header.size :], timestamps, counts, valid
+
+
+def infer_azimuth_count(counts: np.ndarray, encoder_size: int, where: str) -> int:
+    """Azimuths per turn from one scan's encoder counts (the median step between rows)."""
+    steps = np.diff(counts) % encoder_size
+    steps = steps[steps > 0]
+    if len(steps) == 0:
+        raise DataError(f"{where}: cannot infer the azimuth count: encoder counts do not move")
+    return int(round(encoder_size / float(np.median(steps))))
+
+
+def regrid_azimuths(
+    power: np.ndarray,
+    counts: np.ndarray,
+    timestamps: np.ndarray,
+    valid: np.ndarray,
+    n_azimuths: int,
+    encoder_size: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Place rows at their encoder azimuths and fill missing ones (see the module docstring).
+
+    Returns ``(power (n_azimuths, bins), azimuths, timestamps, valid)``.
+    """
+    step = encoder_size / n_azimuths
+    slot = np.rint(((counts - counts[0]) % encoder_size) / step).astype(np.int64) % n_azimuths
+    to_radians = 2 * np.pi / encoder_size
+    if len(slot) == n_azimuths and np.array_equal(slot, np.arange(n_azimuths)):
+        return power, (counts % encoder_size) * to_radians, timestamps, valid
+    slots, first = np.unique(slot, return_index=True)
+    out = np.zeros((n_azimuths, power.shape[1]), dtype=power.dtype)
+    out[slots] = power[first]
+    filled = np.zeros(n_azimuths, dtype=bool)
+    filled[slots] = True
+    expected = counts[0] + np.arange(n_azimuths) * step
+    angle_counts = expected.copy()
+    angle_counts[slots] = counts[first]
+    row_ts = np.zeros(n_azimuths, dtype=np.float64)
+    row_ts[slots] = timestamps[first]
+    missing = np.flatnonzero(~filled)
+    # circular neighbours among the filled slots, and the interpolation weight
+    pos = np.searchsorted(slots, missing)
+    prev = slots[(pos - 1) % len(slots)]
+    nxt = slots[pos % len(slots)]
+    gap = (nxt - prev) % n_azimuths
+    gap[gap == 0] = n_azimuths
+    w = (((missing - prev) % n_azimuths) / gap)[:, None]
+    out[missing] = np.rint((1 - w) * out[prev] + w * out[nxt]).astype(power.dtype)
+    period = float(np.median(np.diff(timestamps))) if len(timestamps) > 1 else 0.0
+    row_ts[missing] = row_ts[prev] + ((missing - prev) % n_azimuths) * period
+    ok = np.zeros(n_azimuths, dtype=bool)
+    ok[slots] = valid[first]
+    azimuths = (angle_counts % encoder_size) * to_radians
+    return out, azimuths, np.rint(row_ts).astype(np.int64), ok
+
+
+@dataclass(frozen=True)
+class ScanReader:
+    """Decodes the scan files of one sequence; small and picklable, for worker processes.
+
+    Attributes:
+        header: the per-row header, or None for header-less formats.
+        range_major: the PNG is stored (range, azimuth).
+        n_azimuths: azimuths per scan (inferred from the sequence's first scan).
+        n_bins: raw range bins per row (inferred from the sequence's first scan).
+        range_resolution: metres per raw bin.
+        options: crop and pooling applied on load.
+    """
+
+    header: RowHeader | None
+    range_major: bool
+    n_azimuths: int
+    n_bins: int
+    range_resolution: float
+    options: ScanOptions = field(default_factory=ScanOptions)
+
+    def with_options(self, options: ScanOptions) -> ScanReader:
+        return replace(self, options=options)
+
+    def read(self, path: str | os.PathLike) -> RadarScan:
+        """Decode one scan file."""
+        path = Path(path)
+        image = read_gray_png(path)
+        if self.header is None:
+            return self._read_plain(image, path)
+        width = self.header.size + self.n_bins
+        if image.shape[1] != width:
+            raise DataError(
+                f"{path}: wrong width {image.shape[1]} columns, expected {width} "
+                f"({self.header.size} header bytes + {self.n_bins} bins, as the first scan)"
+            )
+        power, timestamps, counts, valid = decode_header(image, self.header)
+        if len(power) != self.n_azimuths or np.any(np.diff(counts) <= 0):
+            logger.debug(
+                "%s: %d rows for %d azimuths, regridding", path, len(power), self.n_azimuths
+            )
+            power, azimuths, timestamps, valid = regrid_azimuths(
+                power, counts, timestamps, valid, self.n_azimuths, self.header.encoder_size
+            )
+        else:
+            azimuths = (counts % self.header.encoder_size) * (2 * np.pi / self.header.encoder_size)
+        return RadarScan(
+            power=reduce_bins(power, self.options, self.range_resolution),
+            azimuths=azimuths,
+            row_timestamps=timestamps,
+            valid=valid,
+        )
+
+    def _read_plain(self, image: np.ndarray, path: Path) -> RadarScan:
+        power = image.T if self.range_major else image
+        if power.shape != (self.n_azimuths, self.n_bins):
+            raise DataError(
+                f"{path}: wrong size {image.shape[0]} x {image.shape[1]}, expected "
+                f"{self.n_bins} bins x {self.n_azimuths} azimuths as the first scan"
+            )
+        return RadarScan(
+            power=reduce_bins(power, self.options, self.range_resolution),
+            azimuths=np.arange(self.n_azimuths) * (2 * np.pi / self.n_azimuths),
+            row_timestamps=None,
+            valid=np.ones(self.n_azimuths, dtype=bool),
+        )
+
+    def read_power(self, path: str | os.PathLike) -> np.ndarray:
+        """Only the power of one scan (what worker processes send back)."""
+        return self.read(path).power

@@ -1,0 +1,294 @@
+"""The Trajectory and Sequence types: timestamps, poses and lazily loaded scans."""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Iterator
+from collections.abc import Sequence as SequenceABC
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from lookaround.data.errors import DataError
+from lookaround.data.png import read_gray_png
+from lookaround.data.scan import (
+    Pooling,
+    RadarScan,
+    ScanOptions,
+    ScanReader,
+    decode_header,
+    infer_azimuth_count,
+)
+from lookaround.data.specs import FormatSpec
+from lookaround.geometry import check_poses, compose, path_length
+
+logger = logging.getLogger(__name__)
+
+
+def check_timestamps(timestamps: np.ndarray, where: str) -> np.ndarray:
+    """Return ``(N,)`` int64 microseconds, strictly increasing, or raise naming ``where``."""
+    ts = np.asarray(timestamps)
+    if ts.ndim != 1 or (len(ts) and not np.issubdtype(ts.dtype, np.integer)):
+        raise DataError(f"{where}: timestamps must be (N,) integers, got {ts.dtype} {ts.shape}")
+    ts = ts.astype(np.int64)
+    back = np.flatnonzero(np.diff(ts) <= 0)
+    if len(back):
+        k = int(back[0])
+        raise DataError(
+            f"{where}: timestamps are not increasing: entry {k + 1} ({ts[k + 1]}) does not "
+            f"follow entry {k} ({ts[k]})"
+        )
+    return ts
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Timestamped SE(2) poses of one traversal.
+
+    Attributes:
+        name: the traversal's name (usually its folder name).
+        timestamps: ``(N,)`` int64 UNIX microseconds, strictly increasing.
+        poses: ``(N, 3)`` float64 ``(x, y, yaw)`` in one world frame, metres and radians,
+            x forward, y left, yaw counter-clockwise; NaN where unknown.
+        pose_source: where the poses come from (e.g. ``"odometry"``, ``"ins"``).
+    """
+
+    name: str
+    timestamps: np.ndarray
+    poses: np.ndarray
+    pose_source: str = "unknown"
+
+    def __post_init__(self) -> None:
+        ts = check_timestamps(self.timestamps, self.name)
+        poses = check_poses(self.poses, f"{self.name} poses")
+        if poses.shape != (len(ts), 3):
+            raise DataError(f"{self.name}: {len(ts)} timestamps but poses of shape {poses.shape}")
+        object.__setattr__(self, "timestamps", ts)
+        object.__setattr__(self, "poses", np.ascontiguousarray(poses))
+
+    def __len__(self) -> int:
+        return len(self.timestamps)
+
+    @property
+    def xy(self) -> np.ndarray:
+        """``(N, 2)`` positions, metres."""
+        return self.poses[:, :2]
+
+    @property
+    def duration_s(self) -> float:
+        """Seconds from the first to the last timestamp."""
+        return float(self.timestamps[-1] - self.timestamps[0]) * 1e-6 if len(self) else 0.0
+
+    def distance_driven(self) -> float:
+        """Path length in metres over the known positions."""
+        return path_length(self.xy)
+
+    def subset(self, index: slice | np.ndarray) -> Trajectory:
+        """The poses at ``index`` (a slice or increasing indices)."""
+        return replace(self, timestamps=self.timestamps[index], poses=self.poses[index])
+
+    def transformed(self, T_new_world: np.ndarray) -> Trajectory:
+        """The same trajectory expressed in another frame: ``T_new_world * pose``."""
+        return replace(self, poses=compose(T_new_world, self.poses))
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A light handle on one scan: where it is and when and where it was taken."""
+
+    index: int
+    timestamp: int
+    pose: np.ndarray
+    path: Path
+    reader: ScanReader
+
+    def load(self) -> RadarScan:
+        """Decode the scan file."""
+        return self.reader.read(self.path)
+
+
+class Sequence:
+    """A traversal's trajectory with its polar scans, loaded lazily one at a time.
+
+    Build one with :func:`lookaround.data.open_sequence`. ``scan(i)`` decodes one file;
+    ``iter_scans(workers=k)`` decodes many in ``k`` processes.
+    """
+
+    def __init__(
+        self,
+        trajectory: Trajectory,
+        *,
+        format: str,
+        sensor: str,
+        root: Path,
+        scan_paths: SequenceABC[Path] | None,
+        reader: ScanReader | None,
+        valid: np.ndarray | None = None,
+    ) -> None:
+        if scan_paths is not None and len(scan_paths) != len(trajectory):
+            raise DataError(
+                f"{root}: {len(scan_paths)} scan files for {len(trajectory)} timestamps"
+            )
+        self.trajectory = trajectory
+        self.format = format
+        self.sensor = sensor
+        self.root = Path(root)
+        self._paths = None if scan_paths is None else tuple(scan_paths)
+        self._reader = reader
+        self.valid = np.ones(len(trajectory), bool) if valid is None else np.asarray(valid)
+
+    def __repr__(self) -> str:
+        return (
+            f"Sequence({self.name!r}, format={self.format!r}, scans={len(self)}, "
+            f"poses={self.pose_source!r})"
+        )
+
+    def __len__(self) -> int:
+        return len(self.trajectory)
+
+    @property
+    def name(self) -> str:
+        return self.trajectory.name
+
+    @property
+    def timestamps(self) -> np.ndarray:
+        """``(N,)`` int64 UNIX microseconds of the scans."""
+        return self.trajectory.timestamps
+
+    @property
+    def poses(self) -> np.ndarray:
+        """``(N, 3)`` float64 ``(x, y, yaw)`` per scan (NaN where unknown)."""
+        return self.trajectory.poses
+
+    @property
+    def pose_source(self) -> str:
+        return self.trajectory.pose_source
+
+    @property
+    def has_scans(self) -> bool:
+        return self._paths is not None
+
+    @property
+    def options(self) -> ScanOptions:
+        return self._require_reader().options
+
+    @property
+    def range_resolution(self) -> float:
+        """Metres per range bin of the scans as returned (after downsampling)."""
+        reader = self._require_reader()
+        return reader.range_resolution * reader.options.downsample
+
+    @property
+    def n_azimuths(self) -> int:
+        return self._require_reader().n_azimuths
+
+    @property
+    def n_bins(self) -> int:
+        """Range bins per row of the scans as returned (after crop and pooling)."""
+        reader = self._require_reader()
+        return reader.options.output_bins(reader.n_bins, reader.range_resolution)
+
+    def with_options(
+        self,
+        max_range: float | None = None,
+        downsample: int = 1,
+        pooling: Pooling | str = Pooling.MEAN,
+    ) -> Sequence:
+        """The same sequence, its scans cropped to ``max_range`` metres and pooled."""
+        options = ScanOptions(max_range=max_range, downsample=downsample, pooling=pooling)
+        out = Sequence.__new__(Sequence)
+        out.__dict__.update(self.__dict__)
+        out._reader = self._require_reader().with_options(options)
+        return out
+
+    def _require_reader(self) -> ScanReader:
+        if self._reader is None or self._paths is None:
+            raise DataError(f"{self.root}: this sequence has poses only, no scan files")
+        return self._reader
+
+    def _index(self, i: int) -> int:
+        n = len(self)
+        if not -n <= i < n:
+            raise IndexError(f"scan index {i} out of range for {n} scans")
+        return int(i) % n
+
+    def path(self, i: int) -> Path:
+        """The file of scan ``i``."""
+        self._require_reader()
+        return self._paths[self._index(i)]
+
+    def frame(self, i: int) -> Frame:
+        """A light handle on scan ``i``."""
+        i = self._index(i)
+        return Frame(i, int(self.timestamps[i]), self.poses[i], self.path(i), self._reader)
+
+    def __iter__(self) -> Iterator[Frame]:
+        return (self.frame(i) for i in range(len(self)))
+
+    def read(self, i: int) -> RadarScan:
+        """Decode scan ``i`` with its azimuths, row timestamps and valid flags."""
+        return self._require_reader().read(self.path(i))
+
+    def scan(self, i: int) -> np.ndarray:
+        """``(n_azimuths, n_bins)`` float32 power in ``[0, 1]`` of scan ``i``."""
+        return self.read(i).power
+
+    def azimuths(self, i: int) -> np.ndarray:
+        """``(n_azimuths,)`` radians of scan ``i``'s rows, clockwise from x forward."""
+        return self.read(i).azimuths
+
+    def iter_scans(
+        self, indices: SequenceABC[int] | None = None, workers: int = 1, chunksize: int = 8
+    ) -> Iterator[np.ndarray]:
+        """Yield the power of each scan in ``indices`` (all by default), in order.
+
+        With ``workers > 1`` the files are decoded by that many processes; the pool lives
+        only while the iterator runs.
+        """
+        reader = self._require_reader()
+        order = range(len(self)) if indices is None else indices
+        paths = [self.path(i) for i in order]
+        if workers <= 1:
+            yield from (reader.read_power(p) for p in paths)
+            return
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            yield from pool.map(reader.read_power, paths, chunksize=max(1, chunksize))
+
+
+def scan_files(folder: Path, time_divisor: int) -> tuple[list[Path], np.ndarray]:
+    """The ``<timestamp>.png`` files of a folder sorted by time, and their timestamps in us."""
+    try:
+        names = [n for n in os.listdir(folder) if n.endswith(".png")]
+    except FileNotFoundError:
+        raise DataError(f"scan folder not found: {folder}") from None
+    stamps = []
+    for n in names:
+        stem = n[: -len(".png")]
+        if not stem.isdigit():
+            raise DataError(f"{folder / n}: scan file names must be integer timestamps")
+        stamps.append(int(stem))
+    order = np.argsort(np.asarray(stamps, dtype=np.int64), kind="stable")
+    raw = np.asarray(stamps, dtype=np.int64)[order]
+    return [folder / names[k] for k in order], raw // time_divisor
+
+
+def make_reader(spec: FormatSpec, first_scan: Path, range_resolution: float) -> ScanReader:
+    """A reader whose azimuth and bin counts are inferred from a sequence's first scan."""
+    image = read_gray_png(first_scan)
+    header = spec.header
+    if header is None:
+        power = image.T if spec.range_major else image
+        n_azimuths, n_bins = power.shape
+    else:
+        if image.shape[1] <= header.size:
+            raise DataError(
+                f"{first_scan}: wrong width {image.shape[1]} columns: not even the "
+                f"{header.size}-byte row header and one range bin"
+            )
+        _, _, counts, _ = decode_header(image, header)
+        n_azimuths = infer_azimuth_count(counts, header.encoder_size, str(first_scan))
+        n_bins = image.shape[1] - header.size
+    return ScanReader(header, spec.range_major, n_azimuths, n_bins, range_resolution)
