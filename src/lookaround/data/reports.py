@@ -27,6 +27,7 @@ def describe_sequence(seq: Sequence) -> dict:
         "sensor": seq.sensor,
         "scans": len(seq),
         "duration_s": round(seq.trajectory.duration_s, 3),
+        "timestamps": "nominal 4 Hz (no time in the file)" if seq.format == "kitti" else "files",
         "distance_m": round(seq.trajectory.distance_driven(), 1),
         "pose_source": seq.pose_source,
         "poses_known": int(np.isfinite(seq.poses[:, :2]).all(axis=1).sum()),

@@ -1,0 +1,65 @@
+"""The data commands of the CLI: info, show, align."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from lookaround.cli import run
+from lookaround.data import write_kitti_poses, write_oxford
+from lookaround.geometry import compose
+
+
+def test_info_describes_a_sequence(tmp_path, capsys):
+    ts = 1_000_000 + np.arange(5, dtype=np.int64) * 250_000
+    poses = np.column_stack([np.arange(5) * 2.0, np.zeros(5), np.zeros(5)])
+    write_oxford(tmp_path / "seq", ts, np.zeros((5, 16, 50), np.uint8), poses=poses)
+    assert run(["info", str(tmp_path / "seq")]) == 0
+    out = capsys.readouterr().out
+    for expected in (
+        "format: oxford",
+        "scans: 5",
+        "duration_s: 1.0",
+        "distance_m: 8.0",
+        "range_resolution_m: 0.0432",
+        "pose_source: odometry",
+        "range_bins: 50",
+    ):
+        assert expected in out
+
+
+def test_info_on_a_missing_path_is_a_one_line_error(tmp_path, capsys):
+    assert run(["info", str(tmp_path / "absent")]) == 1
+    assert "sequence not found" in capsys.readouterr().err
+
+
+def test_show_writes_polar_and_cartesian_pngs(tmp_path):
+    ts = np.array([7, 8], dtype=np.int64)
+    write_oxford(tmp_path / "seq", ts, np.full((2, 32, 40), 90, np.uint8))
+    assert run(["show", str(tmp_path / "seq"), "--index", "1", "--out", str(tmp_path / "o")]) == 0
+    written = sorted(p.name for p in (tmp_path / "o").iterdir())
+    assert written == ["seq_8_cartesian.png", "seq_8_polar.png"]
+    assert all((tmp_path / "o" / n).read_bytes()[:4] == b"\x89PNG" for n in written)
+
+
+def test_align_writes_poses_residuals_and_a_plot(tmp_path):
+    s = np.linspace(0, 2 * np.pi, 600, endpoint=False)
+    loop = np.column_stack([200 * np.cos(s), 120 * np.sin(2 * s), s + np.pi / 2])
+    loop = np.concatenate([np.repeat(loop[:1], 20, axis=0), loop])  # stopped at the start
+    write_kitti_poses(tmp_path / "a_gt.txt", loop)
+    write_kitti_poses(tmp_path / "b_gt.txt", compose(np.array([5.0, -3.0, 0.1]), loop))
+    out = tmp_path / "aligned"
+    assert (
+        run(["align", str(tmp_path / "a_gt.txt"), str(tmp_path / "b_gt.txt"), "--out", str(out)])
+        == 0
+    )
+    summary = json.loads((out / "alignment.json").read_text())
+    (query,) = summary["queries"]
+    assert query["name"] == "b" and query["residual_p90_m"] < 0.05 and query["common_point"]
+    assert {p.name for p in out.iterdir()} == {
+        "a_aligned.txt",
+        "b_aligned.txt",
+        "alignment.json",
+        "alignment.png",
+    }
