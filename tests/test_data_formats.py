@@ -61,6 +61,11 @@ def test_mulran_layout(mulran):
     assert (seq.n_azimuths, seq.n_bins, seq.range_resolution) == (30, 120, 0.0596)
     np.testing.assert_array_equal(np.rint(seq.scan(2) * 255), images[2].T)
     np.testing.assert_allclose(np.diff(seq.azimuths(0)), 2 * np.pi / 30)
+    pooled = seq.with_options(downsample=2)
+    parallel = list(pooled.iter_scans(workers=2))
+    np.testing.assert_allclose(
+        parallel[2], images[2].T.reshape(30, 60, 2).mean(axis=2) / 255, rtol=1e-6
+    )
     sec = (ns // 1000 - T0_NS // 1000) * 1e-6
     np.testing.assert_allclose(
         seq.poses, np.column_stack([2 * sec, 0 * sec, 0.1 * sec]), atol=1e-9

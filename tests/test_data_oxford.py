@@ -61,8 +61,9 @@ def test_real_gps_poses_agree_with_odometry_distance(tiny, shared_data):
     assert gps.trajectory.distance_driven() == pytest.approx(odo, rel=0.15)
 
 
-def test_iterating_in_two_processes_matches_one(tiny):
-    small = tiny.with_options(downsample=8, pooling="max")
+@pytest.mark.parametrize("pooling", ["mean", "max"])
+def test_iterating_in_two_processes_matches_one(tiny, pooling):
+    small = tiny.with_options(downsample=8, pooling=pooling)
     serial = list(small.iter_scans(indices=range(4)))
     parallel = list(small.iter_scans(indices=range(4), workers=2, chunksize=1))
     assert len(parallel) == 4

@@ -71,8 +71,14 @@ class ScanOptions:
         return keep // self.downsample
 
 
-def reduce_bins(power: np.ndarray, options: ScanOptions, range_resolution: float) -> np.ndarray:
-    """Crop and pool ``(n_azimuths, n_bins)`` uint8 power into float32 in ``[0, 1]``."""
+def pool_bins(
+    power: np.ndarray, options: ScanOptions, range_resolution: float
+) -> tuple[np.ndarray, float]:
+    """Crop and pool ``(n_azimuths, n_bins)`` uint8 power, staying in integers.
+
+    Returns ``(values, scale)``: uint8 (no pooling, max) or uint16 sums (mean), such that
+    ``values * scale`` is the power in ``[0, 1]``. Compact, for sending between processes.
+    """
     n_out = options.output_bins(power.shape[1], range_resolution)
     f = options.downsample
     if n_out == 0:
@@ -82,11 +88,22 @@ def reduce_bins(power: np.ndarray, options: ScanOptions, range_resolution: float
         )
     kept = power[:, : n_out * f]
     if f == 1:
-        return kept.astype(np.float32) * np.float32(_POWER_SCALE)
+        return kept, _POWER_SCALE
     groups = kept.reshape(len(kept), n_out, f)
     if options.pooling is Pooling.MAX:
-        return groups.max(axis=2).astype(np.float32) * np.float32(_POWER_SCALE)
-    return groups.sum(axis=2, dtype=np.uint32).astype(np.float32) * np.float32(_POWER_SCALE / f)
+        return groups.max(axis=2), _POWER_SCALE
+    dtype = np.uint16 if f <= 257 else np.uint32  # 257 * 255 < 2**16
+    return groups.sum(axis=2, dtype=dtype), _POWER_SCALE / f
+
+
+def to_power(values: np.ndarray, scale: float) -> np.ndarray:
+    """float32 power from :func:`pool_bins` output."""
+    return values.astype(np.float32) * np.float32(scale)
+
+
+def reduce_bins(power: np.ndarray, options: ScanOptions, range_resolution: float) -> np.ndarray:
+    """Crop and pool ``(n_azimuths, n_bins)`` uint8 power into float32 in ``[0, 1]``."""
+    return to_power(*pool_bins(power, options, range_resolution))
 
 
 @dataclass(frozen=True)
@@ -203,6 +220,16 @@ class ScanReader:
         image = read_gray_png(path)
         if self.header is None:
             return self._read_plain(image, path)
+        power, azimuths, timestamps, valid = self._decode(image, path)
+        return RadarScan(
+            power=reduce_bins(power, self.options, self.range_resolution),
+            azimuths=azimuths,
+            row_timestamps=timestamps,
+            valid=valid,
+        )
+
+    def _decode(self, image: np.ndarray, path: Path) -> tuple[np.ndarray, ...]:
+        """``(power uint8, azimuths, row timestamps, valid)`` of a header format's image."""
         width = self.header.size + self.n_bins
         if image.shape[1] != width:
             raise DataError(
@@ -219,14 +246,9 @@ class ScanReader:
             )
         else:
             azimuths = (counts % self.header.encoder_size) * (2 * np.pi / self.header.encoder_size)
-        return RadarScan(
-            power=reduce_bins(power, self.options, self.range_resolution),
-            azimuths=azimuths,
-            row_timestamps=timestamps,
-            valid=valid,
-        )
+        return power, azimuths, timestamps, valid
 
-    def _read_plain(self, image: np.ndarray, path: Path) -> RadarScan:
+    def _read_plain(self, image: np.ndarray, path: Path, pooled: bool = True) -> RadarScan:
         power = image.T if self.range_major else image
         if power.shape != (self.n_azimuths, self.n_bins):
             raise DataError(
@@ -234,12 +256,18 @@ class ScanReader:
                 f"{self.n_bins} bins x {self.n_azimuths} azimuths as the first scan"
             )
         return RadarScan(
-            power=reduce_bins(power, self.options, self.range_resolution),
+            power=reduce_bins(power, self.options, self.range_resolution) if pooled else power,
             azimuths=np.arange(self.n_azimuths) * (2 * np.pi / self.n_azimuths),
             row_timestamps=None,
             valid=np.ones(self.n_azimuths, dtype=bool),
         )
 
-    def read_power(self, path: str | os.PathLike) -> np.ndarray:
-        """Only the power of one scan (what worker processes send back)."""
-        return self.read(path).power
+    def read_compact(self, path: str | os.PathLike) -> tuple[np.ndarray, float]:
+        """Only the power of one scan, as :func:`pool_bins` integers and their scale: what
+        worker processes send back (a quarter of the float32 bytes when unpooled)."""
+        image = read_gray_png(path)
+        if self.header is None:
+            power = self._read_plain(image, Path(path), pooled=False).power
+        else:
+            power = self._decode(image, Path(path))[0]
+        return pool_bins(power, self.options, self.range_resolution)

@@ -21,6 +21,7 @@ from lookaround.data.scan import (
     ScanReader,
     decode_header,
     infer_azimuth_count,
+    to_power,
 )
 from lookaround.data.specs import FormatSpec
 from lookaround.geometry import check_poses, compose, path_length
@@ -252,10 +253,11 @@ class Sequence:
         order = range(len(self)) if indices is None else indices
         paths = [self.path(i) for i in order]
         if workers <= 1:
-            yield from (reader.read_power(p) for p in paths)
+            yield from (reader.read(p).power for p in paths)
             return
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            yield from pool.map(reader.read_power, paths, chunksize=max(1, chunksize))
+            for values, scale in pool.map(reader.read_compact, paths, chunksize=max(1, chunksize)):
+                yield to_power(values, scale)
 
 
 def scan_files(folder: Path, time_divisor: int) -> tuple[list[Path], np.ndarray]:
