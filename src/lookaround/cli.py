@@ -179,6 +179,30 @@ def align(
     console.print(f"aligned poses, alignment.json and alignment.png -> {out}/")
 
 
+@app.command()
+def simulate(
+    out: Annotated[Path, typer.Argument(help="folder for one Oxford-layout folder per day")],
+    days: Annotated[int, typer.Option(help="traversals of the route")] = 8,
+    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    blocks: Annotated[int, typer.Option(help="city blocks along each side")] = 8,
+    edges: Annotated[int, typer.Option(help="road segments (block sides) the route drives")] = 24,
+    workers: Annotated[int, typer.Option(help="processes forming scans")] = 2,
+) -> None:
+    """Simulate a city, a route with reverse revisits and DAYS traversals of it."""
+    from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, write_simulation
+
+    config = SimulationConfig(
+        seed=seed,
+        n_days=days,
+        city=CityConfig(blocks_x=blocks, blocks_y=blocks),
+        route=RouteConfig(n_edges=edges, retrace_edges=max(1, edges // 6)),
+    )
+    with console.status("simulating") as status:
+        written = write_simulation(config, out, workers=workers, progress=status.update)
+    for path in written:
+        console.print(f"wrote {path}")
+
+
 def run(argv: list[str] | None = None) -> int:
     """Run the CLI on ``argv``; return the exit code instead of exiting."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")

@@ -9,6 +9,7 @@ reads simulated data too.
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Iterable
 from enum import Enum
@@ -29,13 +30,14 @@ from lookaround.data.specs import (
     KITTI_PERIOD_US,
     NAVTECH_ROW_HEADER,
     OXFORD,
+    OXFORD_CONFIG_FILE,
     OXFORD_GPS_FILE,
     OXFORD_INS_FILE,
     OXFORD_ODOMETRY_HEADER,
     OXFORD_TIMESTAMPS_FILE,
 )
 from lookaround.geometry import check_poses, relative_motions
-from lookaround.io import atomic_path
+from lookaround.io import atomic_path, save_json
 
 
 class PoseSource(str, Enum):
@@ -81,7 +83,10 @@ def load_oxford(
 ) -> Sequence:
     """Open an Oxford Radar RobotCar sequence folder (scans load lazily).
 
-    A folder with ``radar.timestamps`` but no ``radar/`` opens as poses only.
+    A folder with ``radar.timestamps`` but no ``radar/`` opens as poses only. The range
+    resolution is the CTS350-X's 0.0432 m per bin unless the folder has a
+    ``radar_config.json`` (written by lookaround for other resolutions, e.g. simulated
+    data) giving ``{"range_resolution": metres}``.
     """
     root = Path(root)
     timestamps, valid = read_radar_timestamps(root / OXFORD_TIMESTAMPS_FILE)
@@ -96,7 +101,7 @@ def load_oxford(
                 f"{radar_dir}: {len(missing)} of the {len(paths)} scans listed in "
                 f"{OXFORD_TIMESTAMPS_FILE} have no file (first: {missing[0]})"
             )
-        reader = make_reader(OXFORD, paths[0], OXFORD.range_resolution)
+        reader = make_reader(OXFORD, paths[0], _range_resolution(root))
     xyyaw, source = _oxford_poses(root, timestamps, PoseSource(poses), strict_poses)
     return Sequence(
         Trajectory(root.name, timestamps, xyyaw, source.value),
@@ -107,6 +112,19 @@ def load_oxford(
         reader=reader,
         valid=valid,
     )
+
+
+def _range_resolution(root: Path) -> float:
+    config = root / OXFORD_CONFIG_FILE
+    if not config.is_file():
+        return OXFORD.range_resolution
+    try:
+        value = json.loads(config.read_text())["range_resolution"]
+    except (ValueError, KeyError, TypeError) as error:
+        raise DataError(f"{config}: expected {{\"range_resolution\": metres}}: {error}") from None
+    if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+        raise DataError(f"{config}: range_resolution must be a number > 0, got {value!r}")
+    return float(value)
 
 
 def _oxford_poses(
@@ -177,6 +195,7 @@ def write_oxford(
     scans: Iterable[np.ndarray],
     poses: np.ndarray | None = None,
     azimuths: np.ndarray | None = None,
+    range_resolution: float | None = None,
 ) -> Path:
     """Write a sequence in the Oxford layout; return its folder.
 
@@ -188,6 +207,8 @@ def write_oxford(
         poses: optional ``(N, 3)`` poses (x forward, y left, yaw counter-clockwise);
             written as ``gt/radar_odometry.csv`` in Oxford's y-right convention.
         azimuths: optional ``(n_azimuths,)`` radians of the rows (uniform by default).
+        range_resolution: metres per bin, recorded in ``radar_config.json`` when it is not
+            the CTS350-X's 0.0432 m.
 
     Each file is written atomically and ``radar.timestamps`` last, so an interrupted run
     leaves no sequence that claims to be complete.
@@ -209,6 +230,10 @@ def write_oxford(
         if p.shape != (len(ts), 3) or not np.isfinite(p).all():
             raise DataError(f"poses must be finite (N, 3) with N = {len(ts)}, got {p.shape}")
         _write_odometry(root / OXFORD.pose_file, ts, relative_motions(p))
+    if range_resolution is not None and range_resolution != OXFORD.range_resolution:
+        if not (np.isfinite(range_resolution) and range_resolution > 0):
+            raise DataError(f"range_resolution must be > 0 metres, got {range_resolution}")
+        save_json({"range_resolution": float(range_resolution)}, root / OXFORD_CONFIG_FILE)
     with atomic_path(root / OXFORD_TIMESTAMPS_FILE) as tmp, open(tmp, "w") as f:
         f.writelines(f"{t} 1\n" for t in ts)
     return root

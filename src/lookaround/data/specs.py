@@ -84,6 +84,7 @@ OXFORD = FormatSpec(
     pose_end_slack=1,
 )
 OXFORD_TIMESTAMPS_FILE = "radar.timestamps"  # "<us> <valid 0/1>" per scan
+OXFORD_CONFIG_FILE = "radar_config.json"  # lookaround extension: a non-native range resolution
 OXFORD_GPS_FILE = "gps/gps.csv"  # timestamp + ... + northing, easting (UTM), ~5 Hz
 OXFORD_INS_FILE = "gps/ins.csv"  # timestamp + ... + northing, easting, ..., yaw (NED)
 OXFORD_ODOMETRY_HEADER = (

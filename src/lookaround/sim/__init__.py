@@ -1,0 +1,126 @@
+"""Built-in radar simulator: a procedural city, a route with reverse revisits, and a month
+of traversals with ground truth, deterministic for a seed.
+
+>>> from lookaround.sim import SimulationConfig, simulate
+>>> days = simulate(SimulationConfig(seed=0, n_days=4))
+>>> days[0].scan(0).shape
+(400, 512)
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lookaround.errors import InputError
+from lookaround.io import save_json
+from lookaround.sim.radar import RadarConfig, Weather, form_scan
+from lookaround.sim.route import DriveConfig, RouteConfig, drive, plan_route, route_polyline
+from lookaround.sim.traversal import SimulatedSequence, odometry_of, write_simulated
+from lookaround.sim.world import CityConfig, build_city
+
+FIRST_DAY_US = 1_546_938_000_000_000  # 2019-01-08 09:00 UTC, the month the paper drove
+DAY_US = 86_400_000_000
+
+
+@dataclass(frozen=True)
+class SimulationConfig:
+    """Everything that defines a simulated benchmark."""
+
+    seed: int = 0
+    n_days: int = 8
+    city: CityConfig = field(default_factory=CityConfig)
+    route: RouteConfig = field(default_factory=RouteConfig)
+    drive: DriveConfig = field(default_factory=DriveConfig)
+    radar: RadarConfig = field(default_factory=RadarConfig)
+    rainy_probability: float = 0.3
+    motion_distortion: bool = False
+
+    def check(self) -> None:
+        if self.n_days < 1:
+            raise InputError(f"n_days must be >= 1, got {self.n_days}")
+        if not 0 <= self.rainy_probability <= 1:
+            raise InputError(f"rainy_probability must be in [0, 1], got {self.rainy_probability}")
+        self.city.check()
+        self.route.check()
+        self.drive.check()
+        self.radar.check()
+
+
+def write_simulation(
+    config: SimulationConfig,
+    out: str | os.PathLike,
+    workers: int = 1,
+    progress: Callable[[str], None] | None = None,
+) -> list[Path]:
+    """Simulate and write every day in the Oxford layout under ``out``, plus
+    ``simulation.json`` (the configuration). Days already written completely are kept."""
+    out = Path(out)
+    days = simulate(config)
+    save_json(asdict(config), out / "simulation.json")
+    written = []
+    for number, day in enumerate(days, 1):
+        folder = out / day.name
+        if (folder / "radar.timestamps").is_file():  # written last: the day is complete
+            written.append(folder)
+            continue
+        if progress is not None:
+            progress(f"day {number} of {len(days)}: {len(day)} scans -> {folder}")
+        written.append(write_simulated(day, folder, workers=workers))
+    return written
+
+
+def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
+    """One traversal per day of the same route; day 0 drives it forwards (the map)."""
+    config = config or SimulationConfig()
+    config.check()
+    city = build_city(config.city, seed=config.seed)
+    junctions = plan_route(city, config.route, np.random.default_rng([config.seed, 6]))
+    polyline = route_polyline(city, junctions, config.route.lane_offset)
+    days = []
+    for day in range(config.n_days):
+        rng = np.random.default_rng([config.seed, 5, day])
+        reverse = day > 0 and rng.random() < config.drive.reverse_probability
+        start = FIRST_DAY_US + day * DAY_US + int(rng.uniform(0, 8 * 3600)) * 1_000_000
+        timestamps, poses = drive(polyline, config.drive, rng, start, reverse)
+        rainy = rng.random() < config.rainy_probability
+        weather = Weather(
+            noise_db=float(rng.uniform(0.5, 3.0)) if rainy else float(rng.uniform(0.0, 0.5)),
+            attenuation_db_per_km=float(rng.uniform(2.0, 8.0)) if rainy else 0.0,
+        )
+        days.append(
+            SimulatedSequence(
+                name=f"sim-seed{config.seed}-day{day:02d}",
+                timestamps=timestamps,
+                poses=poses,
+                odometry=odometry_of(poses, config.seed, day),
+                reversed_route=reverse,
+                city=city,
+                day=day,
+                radar=config.radar,
+                weather=weather,
+                seed=config.seed,
+                motion_distortion=config.motion_distortion,
+            )
+        )
+    return days
+
+
+__all__ = [
+    "CityConfig",
+    "DriveConfig",
+    "RadarConfig",
+    "RouteConfig",
+    "SimulatedSequence",
+    "SimulationConfig",
+    "Weather",
+    "build_city",
+    "form_scan",
+    "simulate",
+    "write_simulated",
+    "write_simulation",
+]

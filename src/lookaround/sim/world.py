@@ -1,0 +1,320 @@
+"""A procedural 2-D city for the radar simulator.
+
+The city is a perturbed grid of roads. Blocks hold buildings (wall segments with a
+reflectivity), or are open parks with trees; streets have poles. Each day adds its own
+parked cars and its own vegetation; each scan its own moving traffic. Everything that a
+radar sees is either a wall segment (it reflects and occludes) or a point target.
+Positions are metres in the world frame, x east, y north.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from lookaround.errors import InputError
+
+_CELL = 40.0  # metres: side of a spatial-index cell
+
+
+@dataclass(frozen=True)
+class CityConfig:
+    """Parameters of the procedural city (metres unless stated)."""
+
+    blocks_x: int = 8
+    blocks_y: int = 8
+    block_size: float = 110.0
+    road_width: float = 14.0
+    open_fraction: float = 0.25  # blocks that are parks: few walls, trees (aliasing)
+    canyon_fraction: float = 0.3  # blocks with one continuous facade (urban canyons)
+    pole_spacing: float = 25.0
+    tree_density: float = 0.004  # trees per square metre of park
+    parked_car_fraction: float = 0.35  # kerb slots occupied on a given day
+
+    def check(self) -> None:
+        if self.blocks_x < 1 or self.blocks_y < 1:
+            raise InputError(
+                f"the city needs at least one block, got blocks_x={self.blocks_x}, "
+                f"blocks_y={self.blocks_y}"
+            )
+        if not (self.block_size > self.road_width > 0):
+            raise InputError(
+                f"need block_size > road_width > 0, got {self.block_size}, {self.road_width}"
+            )
+        for name in ("open_fraction", "canyon_fraction", "parked_car_fraction"):
+            value = getattr(self, name)
+            if not 0 <= value <= 1:
+                raise InputError(f"{name} must be in [0, 1], got {value}")
+        if self.pole_spacing <= 0 or self.tree_density < 0:
+            raise InputError("pole_spacing must be > 0 and tree_density >= 0")
+
+
+@dataclass
+class Scene:
+    """What the radar can see at one moment.
+
+    Attributes:
+        segments: ``(S, 2, 2)`` wall segments, endpoints in metres.
+        reflectivity: ``(S,)`` in (0, 1].
+        points: ``(P, 2)`` point targets in metres.
+        point_rcs: ``(P,)`` relative radar cross-section of each point (linear).
+    """
+
+    segments: np.ndarray
+    reflectivity: np.ndarray
+    points: np.ndarray
+    point_rcs: np.ndarray
+    _index: _GridIndex | None = field(default=None, repr=False)
+
+    def near(self, xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of the segments and points that may lie within ``radius`` of ``xy``."""
+        if self._index is None:
+            self._index = _GridIndex(self.segments, self.points)
+        return self._index.near(xy, radius)
+
+
+class _GridIndex:
+    """Uniform-grid index of segments (by bounding box) and points, so a query costs the
+    same whatever the city's size."""
+
+    def __init__(self, segments: np.ndarray, points: np.ndarray) -> None:
+        all_xy = np.concatenate([segments.reshape(-1, 2), points, np.zeros((1, 2))])
+        self.origin = all_xy.min(axis=0) - _CELL
+        self.shape = tuple(((all_xy.max(axis=0) - self.origin) // _CELL + 2).astype(int))
+        self.segment_cells = self._bucket_segments(segments)
+        self.point_cells = self._bucket(self._cell_of(points), np.arange(len(points)))
+
+    def _cell_of(self, xy: np.ndarray) -> np.ndarray:
+        ij = ((xy - self.origin) // _CELL).astype(np.int64)
+        return ij[:, 0] * self.shape[1] + ij[:, 1]
+
+    def _bucket(self, cells: np.ndarray, ids: np.ndarray) -> dict[int, np.ndarray]:
+        order = np.argsort(cells, kind="stable")
+        cells, ids = cells[order], ids[order]
+        keys, starts = np.unique(cells, return_index=True)
+        return dict(zip(keys.tolist(), np.split(ids, starts[1:]), strict=True))
+
+    def _bucket_segments(self, segments: np.ndarray) -> dict[int, np.ndarray]:
+        lo = ((segments.min(axis=1) - self.origin) // _CELL).astype(int)
+        hi = ((segments.max(axis=1) - self.origin) // _CELL).astype(int)
+        cells, ids = [], []
+        for s, (a, b) in enumerate(zip(lo, hi, strict=True)):
+            gi, gj = np.meshgrid(np.arange(a[0], b[0] + 1), np.arange(a[1], b[1] + 1))
+            cell = (gi * self.shape[1] + gj).ravel()
+            cells.append(cell)
+            ids.append(np.full(cell.size, s))
+        if not cells:
+            return {}
+        return self._bucket(np.concatenate(cells), np.concatenate(ids))
+
+    def near(self, xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        lo = ((xy - radius - self.origin) // _CELL).astype(int)
+        hi = ((xy + radius - self.origin) // _CELL).astype(int)
+        keys = [
+            i * self.shape[1] + j
+            for i in range(max(lo[0], 0), min(hi[0], self.shape[0] - 1) + 1)
+            for j in range(max(lo[1], 0), min(hi[1], self.shape[1] - 1) + 1)
+        ]
+        empty = np.zeros(0, dtype=np.int64)
+        segs = [self.segment_cells[k] for k in keys if k in self.segment_cells]
+        pts = [self.point_cells[k] for k in keys if k in self.point_cells]
+        seg_ids = np.unique(np.concatenate(segs)) if segs else empty
+        point_ids = np.concatenate(pts) if pts else empty
+        return seg_ids, point_ids
+
+
+@dataclass(frozen=True)
+class City:
+    """The static city plus what changes from day to day.
+
+    Attributes:
+        config: how it was generated.
+        nodes: ``(blocks_x + 1, blocks_y + 1, 2)`` road junction positions in metres.
+        segments, reflectivity: static walls (buildings).
+        poles: ``(P, 2)`` street furniture.
+        trees: ``(T, 2)`` vegetation in parks and along streets.
+        kerb_slots: ``(K, 2, 2)`` parking slots (car rectangles' long axis endpoints).
+        seed: the generating seed.
+    """
+
+    config: CityConfig
+    nodes: np.ndarray
+    segments: np.ndarray
+    reflectivity: np.ndarray
+    poles: np.ndarray
+    trees: np.ndarray
+    kerb_slots: np.ndarray
+    seed: int
+
+    def day(self, day: int, vegetation_change: float = 0.3) -> Scene:
+        """The scene of one day: static walls and poles, that day's parked cars and
+        vegetation (a fraction ``vegetation_change`` of the tree returns differ)."""
+        rng = np.random.default_rng([self.seed, 1, day])
+        occupied = rng.random(len(self.kerb_slots)) < self.config.parked_car_fraction
+        car_segments = _car_boxes(self.kerb_slots[occupied], rng)
+        # foliage: each tree is a handful of scatterers that move a little from day to day
+        jitter = rng.normal(0.0, 0.6, (len(self.trees), 3, 2))
+        foliage = (self.trees[:, None, :] + jitter).reshape(-1, 2)
+        keep = rng.random(len(foliage)) >= vegetation_change * 0.5
+        foliage = foliage[keep]
+        points = np.concatenate([self.poles, foliage])
+        rcs = np.concatenate(
+            [np.full(len(self.poles), 0.6), rng.uniform(0.02, 0.12, len(foliage))]
+        )
+        segments = np.concatenate([self.segments, car_segments])
+        reflectivity = np.concatenate(
+            [self.reflectivity, rng.uniform(0.5, 0.9, len(car_segments))]
+        )
+        return Scene(segments, reflectivity, points, rcs)
+
+
+def build_city(config: CityConfig | None = None, seed: int = 0) -> City:
+    """Generate a city deterministically from ``seed``."""
+    config = config or CityConfig()
+    config.check()
+    rng = np.random.default_rng([seed, 0])
+    bx, by, size = config.blocks_x, config.blocks_y, config.block_size
+    gx, gy = np.meshgrid(np.arange(bx + 1) * size, np.arange(by + 1) * size, indexing="ij")
+    nodes = np.stack([gx, gy], axis=-1) + rng.normal(0.0, 0.06 * size, (bx + 1, by + 1, 2))
+    nodes[0, :, 0] = nodes[0, 0, 0]  # keep the outer roads straight
+    half_road = config.road_width / 2
+
+    segments, reflectivity, trees, poles, slots = [], [], [], [], []
+    for i in range(bx):
+        for j in range(by):
+            corners = nodes[[i, i + 1, i + 1, i], [j, j, j + 1, j + 1]]
+            inner = _shrink(corners, half_road + rng.uniform(1.0, 4.0))
+            kind = rng.random()
+            if kind < config.open_fraction:
+                trees.append(_scatter_in(inner, config.tree_density, rng))
+            elif kind < config.open_fraction + config.canyon_fraction:
+                walls = _facade(inner, rng)
+                segments.append(walls)
+                reflectivity.append(rng.uniform(0.7, 1.0, len(walls)))
+            else:
+                walls = _buildings(inner, rng)
+                segments.append(walls)
+                reflectivity.append(rng.uniform(0.4, 1.0, len(walls)))
+            # street side of the block: poles and parking slots along each edge
+            kerb = _shrink(corners, half_road - 1.0)
+            for e in range(4):
+                a, b = kerb[e], kerb[(e + 1) % 4]
+                poles.append(_along_edge(a, b, config.pole_spacing, rng, jitter=3.0))
+                slots.append(_slots(a, b, rng))
+    segments_arr = np.concatenate(segments) if segments else np.zeros((0, 2, 2))
+    return City(
+        config=config,
+        nodes=nodes,
+        segments=segments_arr,
+        reflectivity=np.concatenate(reflectivity) if reflectivity else np.zeros(0),
+        poles=np.concatenate(poles),
+        trees=np.concatenate(trees) if trees else np.zeros((0, 2)),
+        kerb_slots=np.concatenate(slots),
+        seed=seed,
+    )
+
+
+def moving_traffic(city: City, xy: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
+    """``(4 n, 2, 2)`` wall segments of ``n`` cars on the roads near ``xy`` (metres)."""
+    if n == 0:
+        return np.zeros((0, 2, 2))
+    flat = city.nodes.reshape(-1, 2)
+    near = np.argsort(np.linalg.norm(flat - xy, axis=1))[:9]
+    bx1, by1 = city.nodes.shape[:2]
+    centres, axes = [], []
+    for _ in range(n):
+        a = near[rng.integers(len(near))]
+        i, j = divmod(int(a), by1)
+        di, dj = [(1, 0), (-1, 0), (0, 1), (0, -1)][rng.integers(4)]
+        if not (0 <= i + di < bx1 and 0 <= j + dj < by1):
+            di, dj = -di, -dj
+        b = city.nodes[i + di, j + dj]
+        t = rng.uniform(0.2, 0.8)
+        direction = (b - flat[a]) / np.linalg.norm(b - flat[a])
+        lane = np.array([-direction[1], direction[0]]) * rng.choice([-2.0, 2.0])
+        centres.append(flat[a] + t * (b - flat[a]) + lane)
+        axes.append(direction)
+    centres, axes = np.array(centres), np.array(axes)
+    slots = np.stack([centres - 2.2 * axes, centres + 2.2 * axes], axis=1)
+    return _car_boxes(slots, rng)
+
+
+def _shrink(corners: np.ndarray, inset: float) -> np.ndarray:
+    """Move each corner of a convex quadrilateral towards its centre by ``inset`` metres."""
+    centre = corners.mean(axis=0)
+    out = corners - centre
+    scale = np.maximum(np.linalg.norm(out, axis=1) - inset * np.sqrt(2), 1.0)
+    return centre + out / np.linalg.norm(out, axis=1, keepdims=True) * scale[:, None]
+
+
+def _polygon_segments(poly: np.ndarray) -> np.ndarray:
+    return np.stack([poly, np.roll(poly, -1, axis=0)], axis=1)
+
+
+def _facade(inner: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One large building filling the block: a continuous street wall."""
+    walls = _polygon_segments(inner)
+    # break long walls into pieces so that reflectivity varies along the facade
+    pieces = []
+    for a, b in walls:
+        n = max(1, int(np.linalg.norm(b - a) // 12))
+        t = np.sort(np.concatenate([[0, 1], rng.uniform(0, 1, n - 1)]))
+        pieces.append(np.stack([a + t[:-1, None] * (b - a), a + t[1:, None] * (b - a)], 1))
+    return np.concatenate(pieces)
+
+
+def _buildings(inner: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Separate buildings along the block's edges with alleys between them."""
+    out = []
+    centre = inner.mean(axis=0)
+    for e in range(4):
+        a, b = inner[e], inner[(e + 1) % 4]
+        length = np.linalg.norm(b - a)
+        u = (b - a) / length
+        n_in = (centre - a) - np.dot(centre - a, u) * u
+        n_in /= np.linalg.norm(n_in)
+        s = rng.uniform(0, 6)
+        while s < length - 6:
+            width = min(rng.uniform(8, 25), length - s)
+            depth = rng.uniform(8, 20)
+            setback = rng.uniform(0, 4)
+            p0 = a + u * s + n_in * setback
+            box = np.array([p0, p0 + u * width, p0 + u * width + n_in * depth, p0 + n_in * depth])
+            out.append(_polygon_segments(box))
+            s += width + rng.uniform(2, 10)
+    return np.concatenate(out) if out else np.zeros((0, 2, 2))
+
+
+def _scatter_in(poly: np.ndarray, density: float, rng: np.random.Generator) -> np.ndarray:
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    n = rng.poisson(density * np.prod(hi - lo))
+    return rng.uniform(lo, hi, (n, 2))
+
+
+def _along_edge(a, b, spacing, rng, jitter) -> np.ndarray:
+    length = np.linalg.norm(b - a)
+    n = max(1, int(length // spacing))
+    t = (np.arange(n) + 0.5) / n + rng.normal(0, jitter / length, n)
+    return a + np.clip(t, 0, 1)[:, None] * (b - a)
+
+
+def _slots(a, b, rng) -> np.ndarray:
+    """Parking slots (5 m long) along a kerb from ``a`` to ``b``."""
+    length = np.linalg.norm(b - a)
+    u = (b - a) / length
+    starts = np.arange(8.0, length - 13.0, 6.0)
+    starts = starts[rng.random(len(starts)) < 0.7]
+    return np.stack([a + np.outer(starts, u), a + np.outer(starts + 4.5, u)], axis=1)
+
+
+def _car_boxes(slots: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """``(4 K, 2, 2)`` wall segments of 1.8 m wide cars on the given long-axis segments."""
+    if len(slots) == 0:
+        return np.zeros((0, 2, 2))
+    a, b = slots[:, 0], slots[:, 1]
+    u = (b - a) / np.linalg.norm(b - a, axis=1, keepdims=True)
+    n = np.stack([-u[:, 1], u[:, 0]], axis=1) * 0.9
+    shift = rng.normal(0, 0.2, (len(slots), 1)) * u
+    box = np.stack([a - n + shift, b - n + shift, b + n + shift, a + n + shift], axis=1)
+    return np.concatenate([np.stack([box[:, k], box[:, (k + 1) % 4]], axis=1) for k in range(4)])

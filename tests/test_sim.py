@@ -1,0 +1,120 @@
+import numpy as np
+import pytest
+
+from lookaround.data import open_sequence
+from lookaround.errors import InputError
+from lookaround.sim import (
+    CityConfig,
+    DriveConfig,
+    RadarConfig,
+    RouteConfig,
+    SimulationConfig,
+    build_city,
+    form_scan,
+    simulate,
+)
+from lookaround.sim.traversal import write_simulated
+from lookaround.sim.world import Scene
+
+SMALL = SimulationConfig(
+    seed=1,
+    n_days=2,
+    city=CityConfig(blocks_x=3, blocks_y=3),
+    route=RouteConfig(n_edges=4, retrace_edges=1),
+)
+
+
+def empty_scene(points=(), rcs=(), segments=()):
+    return Scene(
+        segments=np.array(segments, dtype=float).reshape(-1, 2, 2),
+        reflectivity=np.full(len(segments), 1.0),
+        points=np.array(points, dtype=float).reshape(-1, 2),
+        point_rcs=np.array(rcs, dtype=float),
+    )
+
+
+def test_deterministic_per_seed():
+    a, b = simulate(SMALL), simulate(SMALL)
+    np.testing.assert_array_equal(a[1].poses, b[1].poses)
+    np.testing.assert_array_equal(a[1].scan(7), b[1].scan(7))
+    other = simulate(SimulationConfig(seed=2, n_days=1, city=SMALL.city, route=SMALL.route))
+    assert not np.array_equal(other[0].scan(7), a[0].scan(7))
+
+
+def test_rotation_of_the_vehicle_rolls_the_scan():
+    city = build_city(CityConfig(blocks_x=3, blocks_y=3), seed=0)
+    scene = city.day(0)
+    config = RadarConfig()
+    pose = np.array([*(city.nodes[1, 1] + city.nodes[2, 1]) / 2, 0.3])
+    base = form_scan(scene, pose, config)
+    for k in (1, 37, 200):
+        turned = pose + np.array([0, 0, 2 * np.pi * k / config.n_azimuths])
+        np.testing.assert_allclose(
+            form_scan(scene, turned, config), np.roll(base, k, axis=0), atol=1.5 / 255
+        )
+
+
+def test_point_target_appears_at_its_range_and_azimuth():
+    config = RadarConfig()
+    # 30 m ahead and 30 m to the right (azimuth 90 degrees clockwise)
+    scene = empty_scene(points=[[30.0, 0.0], [0.0, -45.0]], rcs=[1.0, 1.0])
+    scan = form_scan(scene, np.zeros(3), config)
+    background = np.median(scan)
+    for azimuth, rng in ((0, 30.0), (100, 45.0)):
+        row = scan[azimuth]
+        assert int(np.argmax(row)) == int(rng / config.range_resolution)
+        assert row.max() > background + 0.1
+
+
+def test_wall_occludes_what_stands_behind_it():
+    config = RadarConfig()
+    pole = [[33.0, 0.0]]  # not at 40 m, where the wall's multipath ghost lies
+    wall = [[[20.0, -5.0], [20.0, 5.0]]]
+    seen = form_scan(empty_scene(pole, [1.0]), np.zeros(3), config)
+    hidden = form_scan(empty_scene(pole, [1.0], wall), np.zeros(3), config)
+    b_pole, b_wall = int(33 / config.range_resolution), int(20 / config.range_resolution)
+    assert seen[0, b_pole] > seen[0, b_pole + 20] + 0.1
+    assert hidden[0, b_pole] <= hidden[0, b_pole + 20] + 2 / 255
+    assert hidden[0, b_wall] > hidden[0, b_wall + 20] + 0.1
+
+
+def test_route_drives_a_stretch_both_ways():
+    day = simulate(SMALL)[0]
+    xy, yaw = day.poses[:, :2], day.poses[:, 2]
+    d = np.linalg.norm(xy[:, None] - xy[None], axis=2)
+    opposite = np.abs(np.angle(np.exp(1j * (yaw[:, None] - yaw[None])))) > 2.5
+    assert ((d < 8) & opposite).any()
+
+
+def test_oxford_layout_round_trip(tmp_path):
+    day = simulate(SMALL)[0]
+    seq = open_sequence(write_simulated(day, tmp_path / day.name))
+    assert len(seq) == len(day) and seq.range_resolution == pytest.approx(0.3024)
+    np.testing.assert_array_equal(seq.timestamps, day.timestamps)
+    np.testing.assert_allclose(seq.scan(3), day.scan(3), atol=1e-6)
+    np.testing.assert_allclose(seq.azimuths(3), day.azimuths(3), atol=1e-9)
+    truth = open_sequence(tmp_path / day.name / "gt" / "ground_truth_kitti.txt")
+    np.testing.assert_allclose(truth.poses[:, :2], day.poses[:, :2], atol=1e-9)
+    np.testing.assert_allclose(
+        np.angle(np.exp(1j * (truth.poses[:, 2] - day.poses[:, 2]))), 0, atol=1e-9
+    )
+
+
+@pytest.mark.parametrize(
+    "config, message",
+    [
+        (SimulationConfig(drive=DriveConfig(cruise_speed=-1.0)), "cruise_speed"),
+        (SimulationConfig(city=CityConfig(blocks_x=0)), "at least one block"),
+        (SimulationConfig(radar=RadarConfig(n_bins=0)), "at least 8 azimuths and 8 range"),
+        (SimulationConfig(n_days=0), "n_days"),
+        (SimulationConfig(route=RouteConfig(n_edges=4, retrace_edges=4)), "retrace_edges"),
+    ],
+)
+def test_bad_parameters(config, message):
+    with pytest.raises(InputError, match=message):
+        simulate(config)
+
+
+def test_bad_pose():
+    with pytest.raises(InputError, match="pose must be finite"):
+        form_scan(empty_scene(), np.array([0.0, np.nan, 0.0]), RadarConfig())
