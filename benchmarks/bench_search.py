@@ -80,18 +80,24 @@ def lines_on_structured(n: int, W: int, R: int, n_compare: int, repeats: int) ->
     both = exact.defined & sub_lines.defined
     diff = np.abs(exact.index[both] - sub_lines.index[both])
     n_moves = int(1.2 * W) - int(0.8 * W) + 1
-    print(f"exact vs lines on {n_compare} queries x {n} map rows "
-          f"(exact: {n_moves} velocities per direction)")
+    print(
+        f"exact vs lines on {n_compare} queries x {n} map rows "
+        f"(exact: {n_moves} velocities per direction)"
+    )
     print(f"  exact {t_exact:.2f} s, lines {t_sub:.2f} s ({t_exact / t_sub:.0f}x)")
-    print(f"  same index {np.mean(diff == 0):.3f}, within 2 rows {np.mean(diff <= 2):.3f}, "
-          f"same direction {np.mean(exact.direction[both] == sub_lines.direction[both]):.3f}")
+    print(
+        f"  same index {np.mean(diff == 0):.3f}, within 2 rows {np.mean(diff <= 2):.3f}, "
+        f"same direction {np.mean(exact.direction[both] == sub_lines.direction[both]):.3f}"
+    )
     q_xy = pair.query_xy[cols]
     for name, m in (("exact", exact), ("lines", sub_lines)):
         s = evaluate_matches(m, pair.map_xy, q_xy).summary
         print(f"  {name}: AUC {s.auc:.3f}, max F1 {s.max_f1:.3f}, R@P80 {s.recall_at_p80:.3f}")
     full = evaluate_matches(lines, pair.map_xy, pair.query_xy).summary
-    print(f"lines on all {n} queries: AUC {full.auc:.3f}, max F1 {full.max_f1:.3f}, "
-          f"R@P80 {full.recall_at_p80:.3f}")
+    print(
+        f"lines on all {n} queries: AUC {full.auc:.3f}, max F1 {full.max_f1:.3f}, "
+        f"R@P80 {full.recall_at_p80:.3f}"
+    )
 
 
 def main() -> None:

@@ -36,7 +36,7 @@ class RadarConfig:
     range_resolution: float = 0.3024  # metres per bin (7 native CTS350-X bins of 0.0432 m)
     rotation_hz: float = 4.0
     beam_width: float = np.deg2rad(2.5)  # -3 dB, radians (with the sidelobes' spread)
-    target_gain: float = 2.0e3  # linear power of a unit target at 10 m, noise median = 1
+    target_gain: float = 5.0e3  # linear power of a unit target at 10 m, noise median = 1
     range_exponent: float = 1.5  # power falls as range ** -exponent
     speckle_looks: float = 6.0  # speckle as strong as averaging this many looks
     ghost_gain: float = 0.03  # multipath ghost power relative to the direct return

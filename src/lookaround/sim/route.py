@@ -36,7 +36,7 @@ class DriveConfig:
     speed_jitter: float = 1.5
     stop_probability: float = 0.35  # per junction
     max_stop: float = 12.0
-    lane_jitter: float = 0.5  # metres, per day
+    lane_jitter: float = 1.5  # metres, per day (lane choice and position)
     heading_jitter: float = np.deg2rad(1.0)  # per scan
     reverse_probability: float = 0.3  # the whole route driven the other way that day
 

@@ -80,8 +80,9 @@ class SimulatedSequence:
         if workers <= 1:
             yield from (self.scan(i) for i in order)
             return
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            yield from pool.map(self.scan, order, chunksize=16)
+        # each worker receives the sequence once and keeps its scene between scans
+        with ProcessPoolExecutor(workers, initializer=_adopt, initargs=(self,)) as pool:
+            yield from pool.map(_scan_of_adopted, order, chunksize=16)
 
     def azimuths(self, index: int) -> np.ndarray:
         """``(n_azimuths,)`` radians of each row of scan ``index``, relative to the heading."""
@@ -117,6 +118,18 @@ class SimulatedSequence:
             raise IndexError(
                 f"scan index {index} out of range for {self.name} ({len(self)} scans)"
             )
+
+
+_adopted: SimulatedSequence | None = None  # the sequence of a worker process
+
+
+def _adopt(sequence: SimulatedSequence) -> None:
+    global _adopted
+    _adopted = sequence
+
+
+def _scan_of_adopted(index: int) -> np.ndarray:
+    return _adopted.scan(index)
 
 
 def write_simulated(

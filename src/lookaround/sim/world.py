@@ -10,6 +10,7 @@ Positions are metres in the world frame, x east, y north.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -147,6 +148,15 @@ class City:
     kerb_slots: np.ndarray
     seed: int
 
+    @cached_property
+    def facade_points(self) -> np.ndarray:
+        """``(F, 2)`` scatterers on the walls (windows, doors, pipes), 0.3 m in front."""
+        return _facade_scatterers(self.segments, np.random.default_rng([self.seed, 7]))[0]
+
+    @cached_property
+    def facade_rcs(self) -> np.ndarray:
+        return _facade_scatterers(self.segments, np.random.default_rng([self.seed, 7]))[1]
+
     def day(self, day: int, vegetation_change: float = 0.3) -> Scene:
         """The scene of one day: static walls and poles, that day's parked cars and
         vegetation (a fraction ``vegetation_change`` of the tree returns differ)."""
@@ -158,9 +168,13 @@ class City:
         foliage = (self.trees[:, None, :] + jitter).reshape(-1, 2)
         keep = rng.random(len(foliage)) >= vegetation_change * 0.5
         foliage = foliage[keep]
-        points = np.concatenate([self.poles, foliage])
+        points = np.concatenate([self.poles, self.facade_points, foliage])
         rcs = np.concatenate(
-            [np.full(len(self.poles), 0.6), rng.uniform(0.02, 0.12, len(foliage))]
+            [
+                np.full(len(self.poles), 0.6),
+                self.facade_rcs,
+                rng.uniform(0.02, 0.12, len(foliage)),
+            ]
         )
         segments = np.concatenate([self.segments, car_segments])
         reflectivity = np.concatenate(
@@ -238,6 +252,21 @@ def moving_traffic(city: City, xy: np.ndarray, rng: np.random.Generator, n: int)
     centres, axes = np.array(centres), np.array(axes)
     slots = np.stack([centres - 2.2 * axes, centres + 2.2 * axes], axis=1)
     return _car_boxes(slots, rng)
+
+
+def _facade_scatterers(segments: np.ndarray, rng: np.random.Generator):
+    """One scatterer per ~3 m of wall, on both faces, with a log-uniform strength."""
+    if len(segments) == 0:
+        return np.zeros((0, 2)), np.zeros(0)
+    a, b = segments[:, 0], segments[:, 1]
+    length = np.linalg.norm(b - a, axis=1)
+    count = np.maximum(1, (length / 3.0).astype(int))
+    seg = np.repeat(np.arange(len(segments)), count)
+    t = rng.random(len(seg))[:, None]
+    u = (b - a)[seg] / length[seg, None]
+    normal = np.stack([-u[:, 1], u[:, 0]], axis=1) * rng.choice([-0.3, 0.3], (len(seg), 1))
+    points = a[seg] + t * (b - a)[seg] + normal
+    return points, 10 ** rng.uniform(-1.5, 0.0, len(seg))
 
 
 def _shrink(corners: np.ndarray, inset: float) -> np.ndarray:
