@@ -10,6 +10,7 @@ from lookaround.sim import (
     RouteConfig,
     SimulationConfig,
     build_city,
+    build_city_along,
     form_scan,
     simulate,
 )
@@ -118,3 +119,23 @@ def test_bad_parameters(config, message):
 def test_bad_pose():
     with pytest.raises(InputError, match="pose must be finite"):
         form_scan(empty_scene(), np.array([0.0, np.nan, 0.0]), RadarConfig())
+
+
+def test_city_around_a_given_path_keeps_the_road_clear(tmp_path):
+    t = np.linspace(0, 2 * np.pi, 400)
+    loop = np.stack([150 * np.cos(t), 90 * np.sin(2 * t)], axis=1)  # a figure of eight
+    city = build_city_along(loop, seed=3)
+    assert len(city.segments) > 100 and len(city.poles) > 10
+    middles = city.segments.mean(axis=1)
+    gap = np.min(np.linalg.norm(middles[:, None] - loop[None], axis=2), axis=1)
+    assert gap.min() > city.config.road_width / 2
+    np.savetxt(tmp_path / "route.txt", loop)
+    day = simulate(SimulationConfig(seed=3, n_days=1, route_file=str(tmp_path / "route.txt")))[0]
+    along = np.min(np.linalg.norm(day.poses[:, None, :2] - loop[None], axis=2), axis=1)
+    assert along.max() < 3.0  # drives the given path
+    assert day.scan(10).shape == (400, 512)
+
+
+def test_city_along_rejects_a_degenerate_path():
+    with pytest.raises(InputError, match="path_xy"):
+        build_city_along(np.zeros((1, 2)))

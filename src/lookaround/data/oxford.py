@@ -121,7 +121,7 @@ def _range_resolution(root: Path) -> float:
     try:
         value = json.loads(config.read_text())["range_resolution"]
     except (ValueError, KeyError, TypeError) as error:
-        raise DataError(f"{config}: expected {{\"range_resolution\": metres}}: {error}") from None
+        raise DataError(f'{config}: expected {{"range_resolution": metres}}: {error}') from None
     if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
         raise DataError(f"{config}: range_resolution must be a number > 0, got {value!r}")
     return float(value)

@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from lookaround.errors import InputError
-from lookaround.io import save_json
+from lookaround.io import load_positions, save_json
 from lookaround.sim.radar import RadarConfig, Weather, form_scan
 from lookaround.sim.route import DriveConfig, RouteConfig, drive, plan_route, route_polyline
 from lookaround.sim.traversal import SimulatedSequence, odometry_of, write_simulated
-from lookaround.sim.world import CityConfig, build_city
+from lookaround.sim.world import CityConfig, build_city, build_city_along, even_path
 
 FIRST_DAY_US = 1_546_938_000_000_000  # 2019-01-08 09:00 UTC, the month the paper drove
 DAY_US = 86_400_000_000
@@ -39,6 +39,7 @@ class SimulationConfig:
     radar: RadarConfig = field(default_factory=RadarConfig)
     rainy_probability: float = 0.3
     motion_distortion: bool = False
+    route_file: str | None = None  # drive this poses file's path (city built around it)
 
     def check(self) -> None:
         if self.n_days < 1:
@@ -78,9 +79,14 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
     """One traversal per day of the same route; day 0 drives it forwards (the map)."""
     config = config or SimulationConfig()
     config.check()
-    city = build_city(config.city, seed=config.seed)
-    junctions = plan_route(city, config.route, np.random.default_rng([config.seed, 6]))
-    polyline = route_polyline(city, junctions, config.route.lane_offset)
+    if config.route_file is None:
+        city = build_city(config.city, seed=config.seed)
+        junctions = plan_route(city, config.route, np.random.default_rng([config.seed, 6]))
+        polyline = route_polyline(city, junctions, config.route.lane_offset)
+    else:
+        path = load_positions(config.route_file)
+        city = build_city_along(path, config.city, seed=config.seed)
+        polyline = even_path(path, 1.0)  # the recorded path already follows its lane
     days = []
     for day in range(config.n_days):
         rng = np.random.default_rng([config.seed, 5, day])
@@ -119,6 +125,7 @@ __all__ = [
     "SimulationConfig",
     "Weather",
     "build_city",
+    "build_city_along",
     "form_scan",
     "simulate",
     "write_simulated",

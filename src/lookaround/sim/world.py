@@ -13,8 +13,10 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from lookaround.errors import InputError
+from lookaround.geometry import densify_path, resample_path
 
 _CELL = 40.0  # metres: side of a spatial-index cell
 
@@ -131,7 +133,9 @@ class City:
 
     Attributes:
         config: how it was generated.
-        nodes: ``(blocks_x + 1, blocks_y + 1, 2)`` road junction positions in metres.
+        nodes: ``(blocks_x + 1, blocks_y + 1, 2)`` road junction positions in metres
+            (empty for a city built around a given path).
+        roads: ``(R, 2, 2)`` road centre-line pieces (about 10 m each) that traffic uses.
         segments, reflectivity: static walls (buildings).
         poles: ``(P, 2)`` street furniture.
         trees: ``(T, 2)`` vegetation in parks and along streets.
@@ -141,6 +145,7 @@ class City:
 
     config: CityConfig
     nodes: np.ndarray
+    roads: np.ndarray
     segments: np.ndarray
     reflectivity: np.ndarray
     poles: np.ndarray
@@ -217,9 +222,17 @@ def build_city(config: CityConfig | None = None, seed: int = 0) -> City:
                 poles.append(_along_edge(a, b, config.pole_spacing, rng, jitter=3.0))
                 slots.append(_slots(a, b, rng))
     segments_arr = np.concatenate(segments) if segments else np.zeros((0, 2, 2))
+    roads = [
+        _pieces(nodes[i, j], nodes[i + di, j + dj])
+        for i in range(bx + 1)
+        for j in range(by + 1)
+        for di, dj in ((1, 0), (0, 1))
+        if i + di <= bx and j + dj <= by
+    ]
     return City(
         config=config,
         nodes=nodes,
+        roads=np.concatenate(roads),
         segments=segments_arr,
         reflectivity=np.concatenate(reflectivity) if reflectivity else np.zeros(0),
         poles=np.concatenate(poles),
@@ -229,29 +242,103 @@ def build_city(config: CityConfig | None = None, seed: int = 0) -> City:
     )
 
 
+def build_city_along(path_xy: np.ndarray, config: CityConfig | None = None, seed: int = 0) -> City:
+    """Generate a city around a given route (e.g. a real traversal's positions).
+
+    Both sides of the road get street walls with gaps, parks with trees, poles and parking
+    slots, as in :func:`build_city`; nothing is placed on the road itself, also where the
+    route crosses or revisits itself.
+
+    Args:
+        path_xy: ``(N, 2)`` positions along the route in metres (any spacing; >= 2 points).
+    """
+    config = config or CityConfig()
+    config.check()
+    path = np.asarray(path_xy, dtype=np.float64)
+    if path.ndim != 2 or path.shape[1] < 2 or len(path) < 2:
+        raise InputError(f"path_xy must be (N, 2) positions with N >= 2, got {path.shape}")
+    path = even_path(path[:, :2], 2.0)
+    if len(path) < 3:
+        raise InputError("path_xy must span at least 4 m")
+    rng = np.random.default_rng([seed, 0])
+    half_road = config.road_width / 2
+    tangent = np.gradient(path, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    n_pieces = max(1, len(path) // 25)  # 50 m stretches
+    kinds = rng.random((n_pieces, 2))
+    segments, reflectivity, trees, poles, slots = [], [], [], [], []
+    for side, sign in enumerate((1.0, -1.0)):
+        setback = half_road + rng.uniform(1.0, 4.0, len(path))
+        wall_line = path + sign * normal * setback[:, None]
+        kerb = path + sign * normal * (half_road - 1.0)
+        for k in range(n_pieces):
+            idx = np.arange(k * 25, min((k + 1) * 25 + 1, len(path)))
+            kind = kinds[k, side]
+            if kind < config.open_fraction:
+                offset = (
+                    sign * normal[idx] * rng.uniform(half_road + 2, half_road + 30, (len(idx), 1))
+                )
+                trees.append(path[idx] + offset)
+            else:
+                keep = rng.random(len(idx) - 1) > (
+                    0.05 if kind < config.open_fraction + config.canyon_fraction else 0.3
+                )
+                pieces = np.stack([wall_line[idx[:-1]], wall_line[idx[1:]]], axis=1)[keep]
+                segments.append(pieces)
+                reflectivity.append(rng.uniform(0.4, 1.0, len(pieces)))
+            poles.append(_along_edge(kerb[idx[0]], kerb[idx[-1]], config.pole_spacing, rng, 3.0))
+            slots.append(_slots(kerb[idx[0]], kerb[idx[-1]], rng))
+    segments_arr = np.concatenate(segments) if segments else np.zeros((0, 2, 2))
+    tree_arr = np.concatenate(trees) if trees else np.zeros((0, 2))
+    # clear the road wherever the route passes, also where it crosses itself
+    road = cKDTree(path)
+    clear = half_road + 0.5
+    reflectivity_arr = np.concatenate(reflectivity) if reflectivity else np.zeros(0)
+    if len(segments_arr):
+        off_road = road.query(segments_arr.mean(axis=1))[0] > clear
+        segments_arr, reflectivity_arr = segments_arr[off_road], reflectivity_arr[off_road]
+    return City(
+        config=config,
+        nodes=np.zeros((0, 0, 2)),
+        roads=np.stack([path[:-1], path[1:]], axis=1),
+        segments=segments_arr,
+        reflectivity=reflectivity_arr,
+        poles=np.concatenate(poles),
+        trees=tree_arr[road.query(tree_arr)[0] > clear] if len(tree_arr) else tree_arr,
+        kerb_slots=np.concatenate(slots),
+        seed=seed,
+    )
+
+
 def moving_traffic(city: City, xy: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
-    """``(4 n, 2, 2)`` wall segments of ``n`` cars on the roads near ``xy`` (metres)."""
-    if n == 0:
+    """``(4 n, 2, 2)`` wall segments of ``n`` cars on the roads within 60 m of ``xy``."""
+    if n == 0 or len(city.roads) == 0:
         return np.zeros((0, 2, 2))
-    flat = city.nodes.reshape(-1, 2)
-    near = np.argsort(np.linalg.norm(flat - xy, axis=1))[:9]
-    bx1, by1 = city.nodes.shape[:2]
-    centres, axes = [], []
-    for _ in range(n):
-        a = near[rng.integers(len(near))]
-        i, j = divmod(int(a), by1)
-        di, dj = [(1, 0), (-1, 0), (0, 1), (0, -1)][rng.integers(4)]
-        if not (0 <= i + di < bx1 and 0 <= j + dj < by1):
-            di, dj = -di, -dj
-        b = city.nodes[i + di, j + dj]
-        t = rng.uniform(0.2, 0.8)
-        direction = (b - flat[a]) / np.linalg.norm(b - flat[a])
-        lane = np.array([-direction[1], direction[0]]) * rng.choice([-2.0, 2.0])
-        centres.append(flat[a] + t * (b - flat[a]) + lane)
-        axes.append(direction)
-    centres, axes = np.array(centres), np.array(axes)
-    slots = np.stack([centres - 2.2 * axes, centres + 2.2 * axes], axis=1)
-    return _car_boxes(slots, rng)
+    middle = city.roads.mean(axis=1)
+    near = np.flatnonzero(np.linalg.norm(middle - xy, axis=1) < 60.0)
+    if len(near) == 0:
+        return np.zeros((0, 2, 2))
+    pick = city.roads[near[rng.integers(len(near), size=n)]]
+    axis = pick[:, 1] - pick[:, 0]
+    axis /= np.maximum(np.linalg.norm(axis, axis=1, keepdims=True), 1e-9)
+    lane = np.stack([-axis[:, 1], axis[:, 0]], axis=1) * rng.choice([-2.0, 2.0], (n, 1))
+    centres = pick[:, 0] + rng.random((n, 1)) * (pick[:, 1] - pick[:, 0]) + lane
+    return _car_boxes(np.stack([centres - 2.2 * axis, centres + 2.2 * axis], axis=1), rng)
+
+
+def _pieces(a: np.ndarray, b: np.ndarray, length: float = 10.0) -> np.ndarray:
+    """``(K, 2, 2)`` the segment a-b cut into pieces of about ``length`` metres."""
+    n = max(1, int(np.linalg.norm(b - a) // length))
+    t = np.linspace(0.0, 1.0, n + 1)[:, None]
+    points = a + t * (b - a)
+    return np.stack([points[:-1], points[1:]], axis=1)
+
+
+def even_path(xy: np.ndarray, step: float) -> np.ndarray:
+    """``(M, 2)`` points about ``step`` metres apart along the polyline through ``xy``
+    (stops and repeated points collapse, long gaps are filled)."""
+    return densify_path(xy[resample_path(xy, step)], step)
 
 
 def _facade_scatterers(segments: np.ndarray, rng: np.random.Generator):
