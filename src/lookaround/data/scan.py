@@ -89,11 +89,18 @@ def pool_bins(
     kept = power[:, : n_out * f]
     if f == 1:
         return kept, _POWER_SCALE
-    groups = kept.reshape(len(kept), n_out, f)
+    # f strided passes over (n_azimuths, n_out) views: much faster than a reduction over a
+    # short last axis
     if options.pooling is Pooling.MAX:
-        return groups.max(axis=2), _POWER_SCALE
+        out = kept[:, 0::f].copy()
+        for k in range(1, f):
+            np.maximum(out, kept[:, k::f], out=out)
+        return out, _POWER_SCALE
     dtype = np.uint16 if f <= 257 else np.uint32  # 257 * 255 < 2**16
-    return groups.sum(axis=2, dtype=dtype), _POWER_SCALE / f
+    out = kept[:, 0::f].astype(dtype)
+    for k in range(1, f):
+        out += kept[:, k::f]
+    return out, _POWER_SCALE / f
 
 
 def to_power(values: np.ndarray, scale: float) -> np.ndarray:
