@@ -185,7 +185,7 @@ def simulate(
     days: Annotated[int, typer.Option(help="traversals of the route")] = 8,
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
     blocks: Annotated[int, typer.Option(help="city blocks along each side")] = 8,
-    edges: Annotated[int, typer.Option(help="road segments (block sides) the route drives")] = 24,
+    edges: Annotated[int, typer.Option(help="road segments (block sides) the route drives")] = 16,
     workers: Annotated[int, typer.Option(help="processes forming scans")] = 2,
 ) -> None:
     """Simulate a city, a route with reverse revisits and DAYS traversals of it."""
@@ -195,7 +195,7 @@ def simulate(
         seed=seed,
         n_days=days,
         city=CityConfig(blocks_x=blocks, blocks_y=blocks),
-        route=RouteConfig(n_edges=edges, retrace_edges=max(1, edges // 6)),
+        route=RouteConfig(n_edges=edges, retrace_edges=max(1, edges // 5)),
     )
     with console.status("simulating") as status:
         written = write_simulation(config, out, workers=workers, progress=status.update)
