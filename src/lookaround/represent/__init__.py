@@ -1,0 +1,43 @@
+"""Scan representations: raw thumbnails and the VGG-16/NetVLAD networks (vanilla, kradar).
+
+Needs the ``net`` extra (PyTorch, faiss-cpu, pytorch-metric-learning, safetensors).
+One interface everywhere: ``embed((N, n_azimuths, n_range_bins) float32 in [0, 1])
+-> (N, d) float32``; see :mod:`lookaround.represent.models`.
+"""
+
+from lookaround.represent.checkpoint import (
+    Checkpoint,
+    load_model,
+    load_weights,
+    read_checkpoint,
+    save_checkpoint,
+)
+from lookaround.represent.models import (
+    REPRESENTATIONS,
+    EmbeddingNet,
+    NetConfig,
+    NetworkRepresentation,
+    RawPolar,
+    Representation,
+    make_net,
+    make_representation,
+)
+from lookaround.represent.vgg import TOTAL_STRIDE, Variant
+
+__all__ = [
+    "REPRESENTATIONS",
+    "TOTAL_STRIDE",
+    "Checkpoint",
+    "EmbeddingNet",
+    "NetConfig",
+    "NetworkRepresentation",
+    "RawPolar",
+    "Representation",
+    "Variant",
+    "load_model",
+    "load_weights",
+    "make_net",
+    "make_representation",
+    "read_checkpoint",
+    "save_checkpoint",
+]

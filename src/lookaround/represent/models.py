@@ -1,0 +1,279 @@
+"""Representations: one interface from polar scans to descriptors, and their registry.
+
+Every representation maps a batch of polar scans ``(N, n_azimuths, n_range_bins)``,
+float32 power in [0, 1], to ``(N, d)`` float32 descriptors compared by Euclidean distance
+(lower = more similar). Registered names (:data:`REPRESENTATIONS`):
+
+- ``raw-polar``: the scan itself, area-downsampled to a thumbnail (default 64 x 64, so
+  d = 4096 like the network), flattened, mean-subtracted and L2-normalised: the paper's
+  "radar scans directly". (The Cartesian thumbnail needs the polar-to-Cartesian
+  conversion of the data loaders and is not here yet.)
+- ``vanilla``: VGG-16 trunk with zero padding and max-pooling, then NetVLAD over all
+  ``H/16 x W/16`` positions.
+- ``kradar``: the rotation-invariant trunk (Kidnapped Radar), then NetVLAD over the
+  ``ceil(W/16)`` range positions left after the azimuth max-pool.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from lookaround.errors import InputError
+from lookaround.represent.netvlad import NetVLAD
+from lookaround.represent.vgg import DEFAULT_WIDTH, TOTAL_STRIDE, Variant, VGG16Trunk
+
+DEFAULT_INPUT_SIZE = (400, 128)  # azimuths x range bins fed to the trunk
+DEFAULT_DESCRIPTOR_SIZE = 4096  # as in the paper
+
+
+def check_scans(scans: Any, name: str = "scans") -> np.ndarray:
+    """Return ``scans`` as a C-contiguous float32 ``(N, n_az, n_bins)`` array in [0, 1]."""
+    arr = np.asarray(scans)
+    if arr.ndim != 3 or 0 in arr.shape:
+        raise InputError(
+            f"{name} must be a non-empty (N, n_azimuths, n_range_bins) array, "
+            f"got shape {arr.shape}"
+        )
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise InputError(f"{name} must hold real numbers, got dtype {arr.dtype}")
+    arr = np.ascontiguousarray(arr, dtype=np.float32)
+    lo, hi = float(arr.min()), float(arr.max())
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        raise InputError(f"{name} contains NaN or inf")
+    if lo < 0.0 or hi > 1.0:
+        raise InputError(f"{name} must be power in [0, 1], got values in [{lo:.4g}, {hi:.4g}]")
+    return arr
+
+
+class Representation(Protocol):
+    """A scan representation: ``embed((N, n_az, n_bins)) -> (N, dim)`` float32."""
+
+    name: str
+    dim: int
+
+    def embed(self, scans: np.ndarray) -> np.ndarray: ...
+
+
+def area_resize(scans: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """Average ``(N, H, W)`` over adaptive windows to ``(N, *size)`` (torch's adaptive pool).
+
+    Window ``i`` of ``out`` along an axis of length ``n`` covers
+    ``[floor(i n / out), ceil((i + 1) n / out))``; integer factors give plain block means.
+    """
+    out = scans
+    for axis, m in ((1, size[0]), (2, size[1])):
+        n = out.shape[axis]
+        if n == m:
+            continue
+        i = np.arange(m)
+        start = (i * n) // m
+        stop = -((-(i + 1) * n) // m)
+        csum = np.cumsum(out, axis=axis, dtype=np.float64)
+        csum = np.concatenate([np.zeros_like(np.take(csum, [0], axis=axis)), csum], axis=axis)
+        width = (stop - start).reshape([-1 if a == axis else 1 for a in range(3)])
+        out = (np.take(csum, stop, axis=axis) - np.take(csum, start, axis=axis)) / width
+    return out.astype(np.float32)
+
+
+class RawPolar:
+    """Raw polar thumbnail: area-downsample, flatten, subtract the mean, L2-normalise."""
+
+    name = "raw-polar"
+
+    def __init__(self, thumbnail: tuple[int, int] = (64, 64)) -> None:
+        if len(thumbnail) != 2 or min(thumbnail) < 1:
+            raise InputError(f"thumbnail must be (n_azimuths, n_range_bins) >= 1, got {thumbnail}")
+        self.thumbnail = (int(thumbnail[0]), int(thumbnail[1]))
+        self.dim = self.thumbnail[0] * self.thumbnail[1]
+
+    def embed(self, scans: np.ndarray) -> np.ndarray:
+        """``(N, n_az, n_bins)`` in [0, 1] -> ``(N, H_t * W_t)`` unit (or zero) rows."""
+        x = area_resize(check_scans(scans), self.thumbnail).reshape(len(scans), -1)
+        x -= x.mean(axis=1, keepdims=True)
+        norm = np.linalg.norm(x, axis=1, keepdims=True)
+        return np.divide(x, norm, out=np.zeros_like(x), where=norm > 0)
+
+
+@dataclass(frozen=True)
+class NetConfig:
+    """Architecture of an embedding network; stored in every checkpoint.
+
+    Attributes:
+        variant: ``"kradar"`` (rotation invariant) or ``"vanilla"``.
+        width: channel multiplier of VGG-16 (1.0 = the paper's 64 ... 512 channels).
+        input_size: ``(n_azimuths, n_range_bins)`` the scans are area-resized to before
+            the trunk; for kradar ``n_azimuths`` must be a multiple of 16.
+        descriptor_size: ``K * C`` of NetVLAD; ``C`` is the trunk's last channel count
+            (512 * width), so ``K = descriptor_size / C`` must be a whole number.
+    """
+
+    variant: str = Variant.KRADAR.value
+    width: float = DEFAULT_WIDTH
+    input_size: tuple[int, int] = DEFAULT_INPUT_SIZE
+    descriptor_size: int = DEFAULT_DESCRIPTOR_SIZE
+
+    def __post_init__(self) -> None:
+        try:
+            variant = Variant(self.variant)
+        except ValueError:
+            names = [v.value for v in Variant]
+            raise InputError(f"variant must be one of {names}, got {self.variant!r}") from None
+        object.__setattr__(self, "variant", variant.value)
+        object.__setattr__(self, "input_size", tuple(int(s) for s in self.input_size))
+        n_az, n_bins = self.input_size
+        if variant is Variant.KRADAR and (n_az < TOTAL_STRIDE or n_az % TOTAL_STRIDE):
+            raise InputError(
+                f"kradar input_size azimuths must be a multiple of {TOTAL_STRIDE}, got {n_az}"
+            )
+        if min(self.input_size) < TOTAL_STRIDE:
+            raise InputError(
+                f"input_size must be at least {TOTAL_STRIDE} x {TOTAL_STRIDE}, "
+                f"got {self.input_size}"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict; :meth:`from_dict` inverts it."""
+        d = asdict(self)
+        d["input_size"] = list(self.input_size)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> NetConfig:
+        """Build from a dict written by :meth:`to_dict` (unknown keys are an error)."""
+        unknown = set(d) - {"variant", "width", "input_size", "descriptor_size"}
+        if unknown:
+            raise InputError(f"unknown network config keys: {sorted(unknown)}")
+        return cls(**{k: tuple(v) if k == "input_size" else v for k, v in d.items()})
+
+
+class EmbeddingNet(nn.Module):
+    """Resize -> VGG-16 trunk (kradar or vanilla) -> NetVLAD.
+
+    Shape: ``(N, n_az, n_bins)`` float32 in [0, 1] -> ``(N, descriptor_size)`` unit rows.
+    """
+
+    def __init__(self, config: NetConfig | None = None) -> None:
+        super().__init__()
+        self.config = config or NetConfig()
+        self.trunk = VGG16Trunk(self.config.variant, self.config.width)
+        channels = self.trunk.out_channels
+        if self.config.descriptor_size % channels:
+            raise InputError(
+                f"descriptor_size {self.config.descriptor_size} is not a multiple of the "
+                f"trunk's {channels} channels (width {self.config.width})"
+            )
+        self.netvlad = NetVLAD(channels, self.config.descriptor_size // channels)
+        # channels-last convolutions are markedly faster on CPU (oneDNN), same results
+        self.to(memory_format=torch.channels_last)
+
+    @property
+    def dim(self) -> int:
+        """Descriptor size."""
+        return self.netvlad.out_dim
+
+    def local_features(self, scans: torch.Tensor) -> torch.Tensor:
+        """Trunk output ``(N, C, H', W')`` of ``(N, n_az, n_bins)`` scans (resized first)."""
+        x = scans[:, None]
+        if tuple(x.shape[-2:]) != self.config.input_size:
+            x = F.adaptive_avg_pool2d(x, self.config.input_size)
+        return self.trunk(x)
+
+    def forward(self, scans: torch.Tensor) -> torch.Tensor:
+        return self.netvlad(self.local_features(scans))
+
+    def init_netvlad(
+        self,
+        scans: Sequence[np.ndarray] | np.ndarray,
+        n_scans: int = 256,
+        max_features: int = 50_000,
+        seed: int = 0,
+        batch_size: int = 16,
+    ) -> None:
+        """Initialise NetVLAD centroids by k-means on trunk features of up to ``n_scans``.
+
+        ``scans``: ``(N, n_az, n_bins)`` array or any indexable of ``(n_az, n_bins)`` scans.
+        """
+        rng = np.random.default_rng(seed)
+        pick = np.sort(rng.permutation(len(scans))[:n_scans])
+        feats = []
+        was_training = self.training
+        self.eval()
+        with torch.no_grad():
+            for top in range(0, len(pick), batch_size):
+                batch = stack_scans(scans, pick[top : top + batch_size])
+                f = self.local_features(torch.from_numpy(batch))
+                feats.append(f.flatten(2).transpose(1, 2).reshape(-1, f.shape[1]).numpy())
+        self.train(was_training)
+        x = np.concatenate(feats)
+        if len(x) > max_features:
+            x = x[rng.choice(len(x), max_features, replace=False)]
+        self.netvlad.init_centroids(x, seed=seed)
+
+
+def stack_scans(scans: Sequence[np.ndarray] | np.ndarray, index: np.ndarray) -> np.ndarray:
+    """``(len(index), n_az, n_bins)`` float32 batch from an array or lazy indexable."""
+    if isinstance(scans, np.ndarray):
+        return check_scans(scans[np.asarray(index)])
+    return check_scans(np.stack([np.asarray(scans[int(i)]) for i in index]))
+
+
+class NetworkRepresentation:
+    """An :class:`EmbeddingNet` behind the :class:`Representation` interface (CPU/GPU)."""
+
+    def __init__(self, net: EmbeddingNet, batch_size: int = 16, device: str = "cpu") -> None:
+        self.net = net.to(device).eval()
+        self.name = net.config.variant
+        self.dim = net.dim
+        self.batch_size = batch_size
+        self.device = device
+
+    def embed(self, scans: np.ndarray) -> np.ndarray:
+        """``(N, n_az, n_bins)`` in [0, 1] -> ``(N, dim)`` float32 unit rows."""
+        x = check_scans(scans)
+        out = np.empty((len(x), self.dim), dtype=np.float32)
+        with torch.no_grad():
+            for top in range(0, len(x), self.batch_size):
+                batch = torch.from_numpy(x[top : top + self.batch_size]).to(self.device)
+                out[top : top + len(batch)] = self.net(batch).cpu().numpy()
+        return out
+
+
+def make_net(config: NetConfig, seed: int = 0) -> EmbeddingNet:
+    """A freshly initialised (untrained) network; ``seed`` fixes its weights."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return EmbeddingNet(config)
+
+
+def _network(variant: Variant) -> Callable[..., Representation]:
+    def build(seed: int = 0, batch_size: int = 16, device: str = "cpu", **config: Any):
+        net = make_net(NetConfig(variant=variant.value, **config), seed=seed)
+        return NetworkRepresentation(net, batch_size=batch_size, device=device)
+
+    build.__doc__ = f"Untrained {variant.value} network (weights from ``seed``)."
+    return build
+
+
+REPRESENTATIONS: dict[str, Callable[..., Representation]] = {
+    "raw-polar": RawPolar,
+    "vanilla": _network(Variant.VANILLA),
+    "kradar": _network(Variant.KRADAR),
+}
+
+
+def make_representation(name: str, **options: Any) -> Representation:
+    """Build a registered representation by name with its options."""
+    try:
+        factory = REPRESENTATIONS[name]
+    except KeyError:
+        raise InputError(
+            f"unknown representation {name!r}; choose from {sorted(REPRESENTATIONS)}"
+        ) from None
+    return factory(**options)

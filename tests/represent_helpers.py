@@ -1,0 +1,50 @@
+"""Helpers for the network tests: structured random polar scans, real Oxford scans."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+_ROOT = Path(__file__).resolve().parents[1]
+OXFORD_HEADER_COLUMNS = 11  # per row: int64 timestamp, uint16 encoder, uint8 valid flag
+
+
+def shared_data() -> Path:
+    """The shared real-data folder: $LOOKAROUND_SHARED_DATA or <project root>/../shared/data."""
+    env = os.environ.get("LOOKAROUND_SHARED_DATA")
+    return Path(env) if env else _ROOT.parent / "shared" / "data"
+
+
+def oxford_scans(n: int) -> np.ndarray:
+    """The first ``n`` real Oxford scans, ``(n, 400, 3768)`` float32 in [0, 1]; else skip."""
+    from PIL import Image
+
+    folder = shared_data() / "oxford-tiny" / "radar"
+    files = sorted(folder.glob("*.png"))[:n] if folder.is_dir() else []
+    if len(files) < n:
+        pytest.skip(f"real Oxford scans not found in {folder}")
+    rows = [np.asarray(Image.open(f))[:, OXFORD_HEADER_COLUMNS:] for f in files]
+    return np.stack(rows).astype(np.float32) / 255.0
+
+
+def place_pattern(rng: np.random.Generator, n_az: int, n_bins: int, n_targets: int = 12):
+    """A random polar 'place': Gaussian targets of random size and power, ``(n_az, n_bins)``."""
+    az = np.arange(n_az)[:, None]
+    rb = np.arange(n_bins)[None, :]
+    out = np.zeros((n_az, n_bins))
+    for _ in range(n_targets):
+        a0, r0 = rng.uniform(0, n_az), rng.uniform(0, n_bins)
+        sa, sr = rng.uniform(1.0, n_az / 12), rng.uniform(1.0, n_bins / 10)
+        da = (az - a0 + n_az / 2) % n_az - n_az / 2  # circular in azimuth
+        out += rng.uniform(0.3, 1.0) * np.exp(-0.5 * ((da / sa) ** 2 + ((rb - r0) / sr) ** 2))
+    return np.clip(out, 0.0, 1.0)
+
+
+def random_scans(n: int, n_az: int, n_bins: int, seed: int) -> np.ndarray:
+    """``(n, n_az, n_bins)`` float32 structured scans of ``n`` different places."""
+    rng = np.random.default_rng(seed)
+    return np.stack([place_pattern(rng, n_az, n_bins) for _ in range(n)]).astype(np.float32)
+
