@@ -48,3 +48,33 @@ def random_scans(n: int, n_az: int, n_bins: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     return np.stack([place_pattern(rng, n_az, n_bins) for _ in range(n)]).astype(np.float32)
 
+
+def place_dataset(
+    n_places: int,
+    per_place: int,
+    n_az: int,
+    n_bins: int,
+    clutter: float,
+    spacing: float,
+    places_seed: int,
+    scans_seed: int,
+):
+    """Scans of places on a line: each its place's pattern, randomly rotated, plus clutter.
+
+    The places (patterns) come from ``places_seed``, the rotations, clutter and positions
+    from ``scans_seed``: two ``scans_seed`` give two traversals of the same places.
+    Returns ``(scans (N, n_az, n_bins) float32, positions (N, 2) metres, place (N,) int)``;
+    place ``p`` is at ``x = p * spacing`` and its scans within 2 m of it.
+    """
+    place_rng = np.random.default_rng(places_seed)
+    patterns = [place_pattern(place_rng, n_az, n_bins) for _ in range(n_places)]
+    rng = np.random.default_rng(scans_seed)
+    scans, xy, place = [], [], []
+    for p, pattern in enumerate(patterns):
+        for _ in range(per_place):
+            scan = 0.6 * np.roll(pattern, rng.integers(n_az), axis=0)
+            scan += clutter * place_pattern(rng, n_az, n_bins, n_targets=8)
+            scans.append(np.clip(scan + 0.05 * rng.random(scan.shape), 0, 1))
+            xy.append((p * spacing + rng.uniform(-2, 2), rng.uniform(-2, 2)))
+            place.append(p)
+    return np.stack(scans).astype(np.float32), np.asarray(xy), np.asarray(place)

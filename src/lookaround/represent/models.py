@@ -17,7 +17,7 @@ float32 power in [0, 1], to ``(N, d)`` float32 descriptors compared by Euclidean
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from typing import Any, Protocol
 
 import numpy as np
@@ -147,7 +147,7 @@ class NetConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> NetConfig:
         """Build from a dict written by :meth:`to_dict` (unknown keys are an error)."""
-        unknown = set(d) - {"variant", "width", "input_size", "descriptor_size"}
+        unknown = set(d) - {f.name for f in fields(cls)}
         if unknown:
             raise InputError(f"unknown network config keys: {sorted(unknown)}")
         return cls(**{k: tuple(v) if k == "input_size" else v for k, v in d.items()})
