@@ -19,19 +19,22 @@ def polar_padded(x: torch.Tensor, h: int) -> torch.Tensor:
 
 
 @pytest.mark.parametrize("kernel_size", [1, 3, 5])
-@pytest.mark.parametrize("n_az", [6, 16])
-def test_polar_conv_equals_convolution_of_explicitly_padded_input(kernel_size, n_az):
+@pytest.mark.parametrize("n_az", [1, 2, 3, 6, 16])
+@pytest.mark.parametrize("grad", [False, True])
+def test_polar_conv_equals_convolution_of_explicitly_padded_input(kernel_size, n_az, grad):
     torch.manual_seed(0)
     conv = PolarConv2d(3, 4, kernel_size)
     x = torch.randn(2, 3, n_az, 7)
     ref = F.conv2d(polar_padded(x, kernel_size // 2), conv.weight, conv.bias)
-    with torch.no_grad():
+    with torch.set_grad_enabled(grad):
         torch.testing.assert_close(conv(x), ref, rtol=1e-5, atol=1e-6)
 
 
-def test_max2x2_stride1_against_loop():
-    x = torch.rand(1, 2, 6, 5)
-    out = max2x2_stride1(x)
+@pytest.mark.parametrize("grad", [False, True])
+def test_max2x2_stride1_against_loop(grad):
+    x = torch.rand(1, 2, 6, 5, requires_grad=grad)
+    out = max2x2_stride1(x).detach()
+    x = x.detach()
     for i in range(6):
         for j in range(5):
             window = x[..., [i, (i + 1) % 6], :][..., :, j : min(j + 2, 5)]
@@ -40,12 +43,14 @@ def test_max2x2_stride1_against_loop():
 
 @pytest.mark.parametrize("blur_size", [1, 3, 5, 7])
 @pytest.mark.parametrize("n_az", [4, 8, 16])
-def test_blurpool_equals_max_then_strided_blur_of_padded_input(blur_size, n_az):
+@pytest.mark.parametrize("grad", [False, True])
+def test_blurpool_equals_max_then_strided_blur_of_padded_input(blur_size, n_az, grad):
     blur = BlurPool2d(2, blur_size)
     x = torch.rand(3, 2, n_az, 9)
     h = blur_size // 2
     ref = F.conv2d(polar_padded(max2x2_stride1(x), h), blur.kernel, stride=2, groups=2)
-    out = blur(x)
+    with torch.set_grad_enabled(grad):
+        out = blur(x)
     assert out.shape == (3, 2, n_az // 2, 5)
     torch.testing.assert_close(out, ref, rtol=1e-5, atol=1e-6)
 

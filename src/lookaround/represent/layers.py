@@ -18,6 +18,8 @@ from torch import nn
 
 def circular_rows(x: torch.Tensor, start: int, stop: int) -> torch.Tensor:
     """Rows ``start .. stop - 1`` of ``(N, C, H, W)``, indices taken modulo ``H``."""
+    if 0 <= start and stop <= x.shape[-2]:
+        return x[..., start:stop, :]  # no wrap: a view, no copy
     rows = torch.arange(start, stop, device=x.device) % x.shape[-2]
     return x.index_select(-2, rows)
 
@@ -40,14 +42,23 @@ class PolarConv2d(nn.Conv2d):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         h, n_az = self.half, x.shape[-2]
+        if not h:
+            return super().forward(x)
+        if n_az <= 2 * h:  # every row wraps: convolve the circularly padded rows
+            return self._valid_rows(x, -h, n_az + h)
+        top = self._valid_rows(x, -h, 2 * h)
+        bottom = self._valid_rows(x, n_az - 2 * h, n_az + h)
+        if torch.is_grad_enabled():  # training: no in-place writes, for a cheap backward
+            return torch.cat([top, self._valid_rows(x, 0, n_az), bottom], dim=-2)
         out = super().forward(x)
-        if h:
-            edge = (0, h)
-            top = circular_rows(x, -h, 2 * h)
-            bottom = circular_rows(x, n_az - 2 * h, n_az + h)
-            out[..., :h, :] = F.conv2d(top, self.weight, self.bias, padding=edge)
-            out[..., n_az - h :, :] = F.conv2d(bottom, self.weight, self.bias, padding=edge)
+        out[..., :h, :] = top
+        out[..., n_az - h :, :] = bottom
         return out
+
+    def _valid_rows(self, x: torch.Tensor, start: int, stop: int) -> torch.Tensor:
+        """Convolution without azimuth padding of input rows ``start .. stop - 1`` (mod H)."""
+        rows = circular_rows(x, start, stop)
+        return F.conv2d(rows, self.weight, self.bias, padding=(0, self.half))
 
 
 def max2x2_stride1(x: torch.Tensor) -> torch.Tensor:
@@ -55,9 +66,13 @@ def max2x2_stride1(x: torch.Tensor) -> torch.Tensor:
 
     The row after the last is the first (circular azimuth); past the last range column
     the window is cut (equal to -inf padding, and to zero padding after a ReLU).
+    Two exact implementations: elementwise maxima (fastest forward, for inference) and
+    ``max_pool2d`` on a padded copy (its backward is far cheaper, for training).
     """
-    n_az = x.shape[-2]
-    rows = torch.maximum(x, circular_rows(x, 1, n_az + 1))
+    if torch.is_grad_enabled() and x.requires_grad:
+        padded = F.pad(torch.cat([x, x[..., :1, :]], dim=-2), (0, 1, 0, 0), mode="replicate")
+        return F.max_pool2d(padded, kernel_size=2, stride=1)
+    rows = torch.maximum(x, circular_rows(x, 1, x.shape[-2] + 1))
     return torch.maximum(rows, F.pad(rows[..., 1:], (0, 1, 0, 0), mode="replicate"))
 
 
@@ -91,17 +106,23 @@ class BlurPool2d(nn.Module):
             raise ValueError(f"BlurPool2d needs an even number of azimuth rows, got {x.shape}")
         h, c, n_az = self.half, self.channels, x.shape[-2]
         x = max2x2_stride1(x)
-        out = F.conv2d(x, self.kernel, stride=2, padding=h, groups=c)
-        # output row j reads input rows 2j - h .. 2j + h; recompute the rows that wrap
+        # output row j reads input rows 2j - h .. 2j + h: the first and last few wrap around
         n_top = (h + 1) // 2
         first_bottom = max(n_top, -(-(n_az - h) // 2))
+        if torch.is_grad_enabled():  # training: no in-place writes, for a cheap backward
+            parts = [(0, n_top), (n_top, first_bottom), (first_bottom, n_az // 2)]
+            return torch.cat([self._rows(x, lo, hi) for lo, hi in parts if lo < hi], dim=-2)
+        out = F.conv2d(x, self.kernel, stride=2, padding=h, groups=c)
         for lo, hi in ((0, n_top), (first_bottom, n_az // 2)):
             if lo < hi:
-                slab = circular_rows(x, 2 * lo - h, 2 * (hi - 1) + h + 1)
-                out[..., lo:hi, :] = F.conv2d(
-                    slab, self.kernel, stride=2, padding=(0, h), groups=c
-                )
+                out[..., lo:hi, :] = self._rows(x, lo, hi)
         return out
+
+    def _rows(self, x: torch.Tensor, lo: int, hi: int) -> torch.Tensor:
+        """Output rows ``lo .. hi - 1`` from the (circularly indexed) input rows they read."""
+        h = self.half
+        slab = circular_rows(x, 2 * lo - h, 2 * (hi - 1) + h + 1)
+        return F.conv2d(slab, self.kernel, stride=2, padding=(0, h), groups=self.channels)
 
 
 class AzimuthMaxPool(nn.Module):
