@@ -203,6 +203,101 @@ def simulate(
         console.print(f"wrote {path}")
 
 
+@app.command()
+def embed(
+    sequences: Annotated[list[Path], typer.Argument(help="sequence folders")],
+    cache: Annotated[Path, typer.Option(help="folder of cached descriptors")],
+    representation: Annotated[
+        str, typer.Option(help="raw-polar, raw-cartesian, vanilla or kradar")
+    ] = "kradar",
+    model: Annotated[
+        Path | None, typer.Option(help="trained network (.safetensors); untrained if absent")
+    ] = None,
+    downsample: Annotated[int, typer.Option(help="pool this many range bins into one")] = 1,
+    max_range: Annotated[float | None, typer.Option(help="crop scans, metres")] = None,
+    workers: Annotated[int, typer.Option(help="processes reading scans")] = 2,
+    batch_size: Annotated[int, typer.Option(help="scans embedded together")] = 32,
+) -> None:
+    """Embed every scan of each sequence; reuse the cache when nothing changed."""
+    from rich.progress import Progress
+
+    from lookaround.data import open_sequence
+    from lookaround.embed import embed_sequence
+    from lookaround.represent import NetworkRepresentation, load_model, make_representation
+
+    loaded = [open_sequence(p, max_range=max_range, downsample=downsample) for p in sequences]
+    if model is not None:
+        rep = NetworkRepresentation(load_model(model))
+    elif representation == "raw-cartesian":
+        rep = make_representation(representation, range_resolution=loaded[0].range_resolution)
+    else:
+        rep = make_representation(representation)
+    with Progress(console=console) as bar:
+        for seq in loaded:
+            task = bar.add_task(seq.name, total=len(seq))
+            result = embed_sequence(
+                seq, rep, cache, batch_size=batch_size, workers=workers,
+                progress=lambda done, total, task=task: bar.update(task, completed=done),
+            )  # fmt: skip
+            bar.update(task, completed=len(seq))
+            state = "reused" if result.reused else "wrote"
+            console.print(f"{state} {result.path} {result.descriptors.shape}")
+
+
+@app.command()
+def train(
+    sequences: Annotated[list[Path], typer.Argument(help="training sequence folders")],
+    out: Annotated[Path, typer.Option(help="checkpoints and history (resumed if present)")],
+    poses: Annotated[
+        list[Path] | None,
+        typer.Option(help="per sequence, poses in one shared frame (KITTI/npy/text)"),
+    ] = None,
+    validate: Annotated[
+        tuple[Path, Path] | None, typer.Option(help="MAP QUERY sequences for recall@1")
+    ] = None,
+    variant: Annotated[str, typer.Option(help="kradar or vanilla")] = "kradar",
+    width: Annotated[float, typer.Option(help="VGG-16 channel multiplier")] = 0.25,
+    input_size: Annotated[
+        tuple[int, int], typer.Option(help="azimuths and range bins fed to the network")
+    ] = (400, 128),
+    descriptor_size: Annotated[int, typer.Option(help="NetVLAD output size")] = 4096,
+    epochs: Annotated[int, typer.Option(help="epochs in total")] = 10,
+    batches_per_epoch: Annotated[
+        int | None, typer.Option(help="default: scans / batch size")
+    ] = None,
+    downsample: Annotated[int, typer.Option(help="pool this many range bins into one")] = 1,
+    max_range: Annotated[float | None, typer.Option(help="crop scans, metres")] = None,
+    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+) -> None:
+    """Train an embedding network with the triplet loss on ground-truth positions."""
+    from lookaround.data import open_sequence
+    from lookaround.io import load_positions
+    from lookaround.represent import NetConfig
+    from lookaround.train import TrainConfig, train_on_sequences
+
+    def load(path: Path):
+        return open_sequence(path, max_range=max_range, downsample=downsample)
+
+    net = NetConfig(
+        variant=variant, width=width, input_size=input_size, descriptor_size=descriptor_size
+    )
+    config = TrainConfig(
+        net=net, epochs=epochs, batches_per_epoch=batches_per_epoch, seed=seed, kmeans_scans=64
+    )
+    result = train_on_sequences(
+        [load(p) for p in sequences],
+        out,
+        config,
+        positions=None if not poses else [load_positions(p) for p in poses],
+        validation=None if validate is None else (load(validate[0]), load(validate[1])),
+    )
+    last = result.history[-1]
+    console.print(
+        f"epoch {int(last['epoch'])}: loss {last['loss']:.4f}, "
+        f"recall@1 {last.get('val_recall_at_1', float('nan')):.3f} -> {result.checkpoint}"
+    )
+
+
 def run(argv: list[str] | None = None) -> int:
     """Run the CLI on ``argv``; return the exit code instead of exiting."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")

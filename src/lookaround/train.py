@@ -421,6 +421,59 @@ def _device(config: TrainConfig, local_rank: int) -> torch.device:
     return torch.device("cpu")
 
 
+class ConcatenatedScans:
+    """The scans of several sequences as one lazy indexable (scan ``i`` loads on demand)."""
+
+    def __init__(self, sequences: Sequence[Any]) -> None:
+        self.sequences = list(sequences)
+        self.starts = np.cumsum([0] + [len(s) for s in self.sequences])
+
+    def __len__(self) -> int:
+        return int(self.starts[-1])
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        if not 0 <= i < len(self):
+            raise IndexError(f"scan {i} out of range for {len(self)} scans")
+        k = int(np.searchsorted(self.starts, i, side="right")) - 1
+        return self.sequences[k].scan(int(i - self.starts[k]))
+
+
+def train_on_sequences(
+    sequences: Sequence[Any],
+    out_dir: str | os.PathLike,
+    config: TrainConfig | None = None,
+    positions: Sequence[np.ndarray] | None = None,
+    validation: tuple[Any, Any] | None = None,
+    progress: bool = True,
+) -> TrainResult:
+    """Train on the scans of ``sequences`` (loaded or simulated), read lazily.
+
+    Args:
+        sequences: traversals whose poses share one world frame.
+        positions: ``(N_k, 2)`` metres per sequence, replacing their own poses (e.g. the
+            aligned poses written by ``lookaround align``).
+        validation: ``(map, query)`` sequences for recall@1 after every epoch.
+    """
+    if not sequences:
+        raise InputError("train needs at least one sequence")
+    if positions is None:
+        positions = [s.poses[:, :2] for s in sequences]
+    if len(positions) != len(sequences):
+        raise InputError(f"{len(positions)} position sets for {len(sequences)} sequences")
+    for seq, xy in zip(sequences, positions, strict=True):
+        if len(xy) != len(seq):
+            raise InputError(f"{seq.name}: {len(seq)} scans but {len(xy)} positions")
+    val = None
+    if validation is not None:
+        map_seq, query_seq = validation
+        val = ValidationSet(
+            ConcatenatedScans([map_seq]), map_seq.poses[:, :2],
+            ConcatenatedScans([query_seq]), query_seq.poses[:, :2],
+        )  # fmt: skip
+    xy = np.concatenate([np.asarray(p, dtype=np.float64)[:, :2] for p in positions])
+    return train(ConcatenatedScans(sequences), xy, out_dir, config, val, progress=progress)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point for ``torchrun ... -m lookaround.train``: arrays from ``.npy`` files."""
     parser = argparse.ArgumentParser(prog="python -m lookaround.train", description=__doc__)

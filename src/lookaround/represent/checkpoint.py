@@ -14,7 +14,6 @@ Nothing is ever unpickled. Every failure to read raises :class:`InputError` nami
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import dataclass, field
@@ -27,6 +26,7 @@ from safetensors.torch import save_file
 
 from lookaround.errors import InputError
 from lookaround.io import atomic_path
+from lookaround.represent.hashing import weights_sha256
 from lookaround.represent.models import EmbeddingNet, NetConfig
 
 FORMAT = "lookaround-net/1"
@@ -53,16 +53,6 @@ class Checkpoint:
     model_state: dict[str, torch.Tensor]
     optimizer_state: dict[str, Any] | None = None
     train: dict[str, Any] = field(default_factory=dict)
-
-
-def weights_sha256(state: dict[str, torch.Tensor]) -> str:
-    """Hex SHA-256 over sorted tensor names, dtypes, shapes and little-endian bytes."""
-    h = hashlib.sha256()
-    for name in sorted(state):
-        t = state[name].detach().cpu().contiguous()
-        h.update(f"{name}|{t.dtype}|{tuple(t.shape)}|".encode())
-        h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
-    return h.hexdigest()
 
 
 def save_checkpoint(

@@ -6,8 +6,9 @@ float32 power in [0, 1], to ``(N, d)`` float32 descriptors compared by Euclidean
 
 - ``raw-polar``: the scan itself, area-downsampled to a thumbnail (default 64 x 64, so
   d = 4096 like the network), flattened, mean-subtracted and L2-normalised: the paper's
-  "radar scans directly". (The Cartesian thumbnail needs the polar-to-Cartesian
-  conversion of the data loaders and is not here yet.)
+  "radar scans directly".
+- ``raw-cartesian``: the scan resampled onto a Cartesian grid (x forward up), averaged
+  down to a thumbnail (default 64 x 64), flattened and normalised likewise.
 - ``vanilla``: VGG-16 trunk with zero padding and max-pooling, then NetVLAD over all
   ``H/16 x W/16`` positions.
 - ``kradar``: the rotation-invariant trunk (Kidnapped Radar), then NetVLAD over the
@@ -25,7 +26,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from lookaround.data.cartesian import polar_to_cartesian
 from lookaround.errors import InputError
+from lookaround.represent.hashing import weights_sha256
 from lookaround.represent.netvlad import NetVLAD
 from lookaround.represent.vgg import DEFAULT_WIDTH, TOTAL_STRIDE, Variant, VGG16Trunk
 
@@ -53,10 +56,15 @@ def check_scans(scans: Any, name: str = "scans") -> np.ndarray:
 
 
 class Representation(Protocol):
-    """A scan representation: ``embed((N, n_az, n_bins)) -> (N, dim)`` float32."""
+    """A scan representation: ``embed((N, n_az, n_bins)) -> (N, dim)`` float32.
+
+    ``key`` identifies what it computes (its settings and, for networks, a hash of the
+    weights): cached descriptors are reused only under the same key.
+    """
 
     name: str
     dim: int
+    key: str
 
     def embed(self, scans: np.ndarray) -> np.ndarray: ...
 
@@ -92,13 +100,54 @@ class RawPolar:
             raise InputError(f"thumbnail must be (n_azimuths, n_range_bins) >= 1, got {thumbnail}")
         self.thumbnail = (int(thumbnail[0]), int(thumbnail[1]))
         self.dim = self.thumbnail[0] * self.thumbnail[1]
+        self.key = f"{self.name}-{self.thumbnail[0]}x{self.thumbnail[1]}"
 
     def embed(self, scans: np.ndarray) -> np.ndarray:
         """``(N, n_az, n_bins)`` in [0, 1] -> ``(N, H_t * W_t)`` unit (or zero) rows."""
         x = area_resize(check_scans(scans), self.thumbnail).reshape(len(scans), -1)
-        x -= x.mean(axis=1, keepdims=True)
-        norm = np.linalg.norm(x, axis=1, keepdims=True)
-        return np.divide(x, norm, out=np.zeros_like(x), where=norm > 0)
+        return _centre_and_normalise(x)
+
+
+def _centre_and_normalise(x: np.ndarray) -> np.ndarray:
+    """Rows minus their mean, scaled to unit L2 norm (zero rows stay zero)."""
+    x = x - x.mean(axis=1, keepdims=True)
+    norm = np.linalg.norm(x, axis=1, keepdims=True)
+    return np.divide(x, norm, out=np.zeros_like(x), where=norm > 0)
+
+
+class RawCartesian:
+    """Raw Cartesian thumbnail: the scan resampled onto a square grid around the sensor
+    (x forward up), area-downsampled, flattened, mean-subtracted and L2-normalised."""
+
+    name = "raw-cartesian"
+
+    def __init__(
+        self, range_resolution: float, max_range: float | None = None, thumbnail: int = 64
+    ) -> None:
+        if not range_resolution > 0:
+            raise InputError(f"range_resolution must be > 0 metres, got {range_resolution}")
+        if max_range is not None and not max_range > 0:
+            raise InputError(f"max_range must be > 0 metres, got {max_range}")
+        if thumbnail < 1:
+            raise InputError(f"thumbnail must be >= 1 pixel, got {thumbnail}")
+        self.range_resolution = float(range_resolution)
+        self.max_range = max_range
+        self.thumbnail = int(thumbnail)
+        self.dim = self.thumbnail**2
+        self.key = f"{self.name}-{self.thumbnail}-{self.range_resolution:g}m-{max_range}"
+
+    def embed(self, scans: np.ndarray) -> np.ndarray:
+        """``(N, n_az, n_bins)`` in [0, 1] -> ``(N, thumbnail**2)`` unit (or zero) rows."""
+        x = check_scans(scans)
+        reach = self.max_range or x.shape[2] * self.range_resolution
+        size = 4 * self.thumbnail  # resample finely, then average down (anti-aliasing)
+        pitch = 2 * reach / size
+        grids = np.stack(
+            [polar_to_cartesian(s, self.range_resolution, size=size, metres_per_pixel=pitch)
+             for s in x]
+        )  # fmt: skip
+        thumbs = area_resize(grids, (self.thumbnail, self.thumbnail)).reshape(len(x), -1)
+        return _centre_and_normalise(thumbs)
 
 
 @dataclass(frozen=True)
@@ -231,6 +280,7 @@ class NetworkRepresentation:
         self.net = net.to(device).eval()
         self.name = net.config.variant
         self.dim = net.dim
+        self.key = f"{self.name}-{weights_sha256(net.state_dict())[:16]}"
         self.batch_size = batch_size
         self.device = device
 
@@ -263,6 +313,7 @@ def _network(variant: Variant) -> Callable[..., Representation]:
 
 REPRESENTATIONS: dict[str, Callable[..., Representation]] = {
     "raw-polar": RawPolar,
+    "raw-cartesian": RawCartesian,
     "vanilla": _network(Variant.VANILLA),
     "kradar": _network(Variant.KRADAR),
 }

@@ -1,0 +1,153 @@
+"""The embedding stage: one descriptor per scan of a sequence, cached on disk.
+
+A sequence's descriptors are stored as ``<cache>/<sequence name>.<representation key>.npy``
+(``(N, d)`` float32, opened memory-mapped) with a JSON sidecar naming the sequence, the
+representation and its key (which includes the network's weight hash). A later call with
+the same sequence and representation reuses the file; anything else recomputes it. The
+array is written under a temporary name and renamed when complete, so an interrupted run
+never leaves a partial cache that looks finished.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from lookaround.errors import InputError
+from lookaround.io import atomic_path, save_json
+
+logger = logging.getLogger(__name__)
+
+FORMAT_VERSION = 1
+
+
+class ScanSequence(Protocol):
+    """What the stage needs of a sequence (a loaded or a simulated one)."""
+
+    name: str
+    timestamps: np.ndarray
+
+    def __len__(self) -> int: ...
+
+    def iter_scans(self, indices: Any = None, workers: int = 1) -> Any: ...
+
+
+class Embedder(Protocol):
+    name: str
+    dim: int
+    key: str
+
+    def embed(self, scans: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class Embeddings:
+    """Cached descriptors of one sequence.
+
+    Attributes:
+        descriptors: ``(N, d)`` float32, memory-mapped read-only.
+        path: the ``.npy`` file.
+        reused: True when the cache was already there.
+    """
+
+    descriptors: np.ndarray
+    path: Path
+    reused: bool
+
+
+def embed_sequence(
+    sequence: ScanSequence,
+    representation: Embedder,
+    cache_dir: str | os.PathLike,
+    *,
+    batch_size: int = 32,
+    workers: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> Embeddings:
+    """Descriptors of every scan of ``sequence``, from the cache when it is current.
+
+    Args:
+        sequence: a :class:`lookaround.data.Sequence` or a simulated sequence.
+        representation: any registered representation (``embed`` + ``key``).
+        cache_dir: folder of the cache files.
+        batch_size: scans embedded together.
+        workers: processes reading (or forming) scans.
+        progress: called as ``progress(done, total)`` after each batch.
+    """
+    if len(sequence) == 0:
+        raise InputError(f"sequence {sequence.name} has no scans to embed")
+    if batch_size < 1:
+        raise InputError(f"batch_size must be >= 1, got {batch_size}")
+    meta = {
+        "format_version": FORMAT_VERSION,
+        "sequence": sequence.name,
+        "n_scans": len(sequence),
+        "first_timestamp": int(sequence.timestamps[0]),
+        "last_timestamp": int(sequence.timestamps[-1]),
+        "scans": _scan_settings(sequence),
+        "representation": representation.name,
+        "representation_key": representation.key,
+        "dim": int(representation.dim),
+    }
+    digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:10]
+    path = Path(cache_dir) / f"{sequence.name}.{representation.key}.{digest}.npy"
+    meta_path = path.with_suffix(".json")
+    if path.is_file() and meta_path.is_file() and _read_json(meta_path) == meta:
+        descriptors = np.load(path, mmap_mode="r", allow_pickle=False)
+        if descriptors.shape == (len(sequence), representation.dim):
+            logger.info("reusing %s", path)
+            return Embeddings(descriptors, path, reused=True)
+    logger.info("embedding %s with %s -> %s", sequence.name, representation.key, path)
+    with atomic_path(path) as tmp:
+        out = np.lib.format.open_memmap(
+            tmp, mode="w+", dtype=np.float32, shape=(len(sequence), representation.dim)
+        )
+        batch: list[np.ndarray] = []
+        done = 0
+        for scan in sequence.iter_scans(workers=workers):
+            batch.append(scan)
+            if len(batch) == batch_size:
+                done = _flush(out, done, batch, representation, progress)
+        if batch:
+            _flush(out, done, batch, representation, progress)
+        out.flush()
+        del out
+    save_json(meta, meta_path)
+    return Embeddings(np.load(path, mmap_mode="r", allow_pickle=False), path, reused=False)
+
+
+def _flush(out, done, batch, representation, progress) -> int:
+    descriptors = representation.embed(np.stack(batch))
+    out[done : done + len(batch)] = descriptors
+    done += len(batch)
+    batch.clear()
+    if progress is not None:
+        progress(done, len(out))
+    return done
+
+
+def _scan_settings(sequence: Any) -> str:
+    """What shapes the scans beyond their files: size, resolution, crop and pooling."""
+    parts = [
+        f"{getattr(sequence, 'n_azimuths', '?')}x{getattr(sequence, 'n_bins', '?')}",
+        f"{getattr(sequence, 'range_resolution', '?')}m",
+    ]
+    for attribute in ("options", "radar", "weather"):  # loader options; simulator settings
+        if hasattr(sequence, attribute):
+            parts.append(repr(getattr(sequence, attribute)))
+    return " ".join(parts)
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
