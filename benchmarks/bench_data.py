@@ -1,7 +1,7 @@
 """Scans per second for reading + downsampling Oxford scans: 2 worker processes versus a
 single-process Pillow baseline, measured in the same run.
 
-    PYTHONPATH=src python benchmarks/bench_data.py [--data ../shared/data] [--scans 264]
+    python benchmarks/bench_data.py [--data ../shared/data] [--scans 1056]
 
 Reads the 11 real Oxford scans of ``oxford-tiny`` over and over (the files sit in the page
 cache, so this measures decoding, not the disk). Without the real data it writes 11
@@ -36,7 +36,7 @@ def baseline(paths: list[Path]) -> float:
 
 def lookaround_rate(seq, indices: list[int], workers: int) -> float:
     start = time.perf_counter()
-    count = sum(1 for _ in seq.iter_scans(indices, workers=workers, chunksize=8))
+    count = sum(1 for _ in seq.iter_scans(indices, workers=workers))
     return count / (time.perf_counter() - start)
 
 
@@ -53,7 +53,7 @@ def main() -> None:
     parser.add_argument(
         "--data", type=Path, default=Path(__file__).resolve().parents[1] / ".." / "shared" / "data"
     )
-    parser.add_argument("--scans", type=int, default=264, help="scans read per measurement")
+    parser.add_argument("--scans", type=int, default=1056, help="scans read per measurement")
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     data = Path(os.environ.get("LOOKAROUND_SHARED_DATA", args.data))

@@ -6,7 +6,7 @@ import logging
 import os
 from collections.abc import Iterator
 from collections.abc import Sequence as SequenceABC
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -242,12 +242,13 @@ class Sequence:
         return self.read(i).azimuths
 
     def iter_scans(
-        self, indices: SequenceABC[int] | None = None, workers: int = 1, chunksize: int = 8
+        self, indices: SequenceABC[int] | None = None, workers: int = 1, chunksize: int = 16
     ) -> Iterator[np.ndarray]:
         """Yield the power of each scan in ``indices`` (all by default), in order.
 
-        With ``workers > 1`` the files are decoded by that many processes; the pool lives
-        only while the iterator runs.
+        With ``workers > 1`` the files are decoded by ``workers - 1`` processes and by this
+        one, which takes every ``workers``-th chunk itself instead of waiting; the pool
+        lives only while the iterator runs.
         """
         reader = self._require_reader()
         order = range(len(self)) if indices is None else indices
@@ -255,9 +256,23 @@ class Sequence:
         if workers <= 1:
             yield from (reader.read(p).power for p in paths)
             return
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            for values, scale in pool.map(reader.read_compact, paths, chunksize=max(1, chunksize)):
-                yield to_power(values, scale)
+        size = max(1, chunksize)
+        chunks = [paths[k : k + size] for k in range(0, len(paths), size)]
+        with ProcessPoolExecutor(max_workers=workers - 1) as pool:
+            pending: dict[int, Future] = {}
+            ahead = 2 * workers  # chunks submitted ahead of the one being yielded
+            for k, chunk in enumerate(chunks):
+                for j in range(k, min(k + ahead, len(chunks))):
+                    if j % workers and j not in pending:
+                        pending[j] = pool.submit(_read_compact_chunk, reader, chunks[j])
+                if k % workers == 0:
+                    yield from (reader.read(p).power for p in chunk)
+                else:
+                    yield from (to_power(v, s) for v, s in pending.pop(k).result())
+
+
+def _read_compact_chunk(reader: ScanReader, paths: list[Path]) -> list[tuple[np.ndarray, float]]:
+    return [reader.read_compact(p) for p in paths]
 
 
 def scan_files(folder: Path, time_divisor: int) -> tuple[list[Path], np.ndarray]:
