@@ -66,6 +66,11 @@ def test_mulran_layout(mulran):
     np.testing.assert_allclose(
         parallel[2], images[2].T.reshape(30, 60, 2).mean(axis=2) / 255, rtol=1e-6
     )
+    order = [3, 0, 2, 2, 1, 3, 0]  # any order, repeats, chunks shared between processes
+    for workers, chunksize in ((2, 1), (3, 2)):
+        got = list(pooled.iter_scans(order, workers=workers, chunksize=chunksize))
+        for scan, i in zip(got, order, strict=True):
+            np.testing.assert_array_equal(scan, pooled.scan(i))
     sec = (ns // 1000 - T0_NS // 1000) * 1e-6
     np.testing.assert_allclose(
         seq.poses, np.column_stack([2 * sec, 0 * sec, 0.1 * sec]), atol=1e-9
