@@ -88,42 +88,21 @@ def test_raw_cartesian_is_rotation_aware_and_normalised(day):
         RawCartesian(0.0)
 
 
-def test_embed_command(day, tmp_path, capsys):
-    folder = write_simulated(day, tmp_path / "seq")
-    code = run(
-        [
-            "embed",
-            str(folder),
-            "--cache",
-            str(tmp_path / "cache"),
-            "--representation",
-            "raw-polar",
-            "--workers",
-            "1",
-        ]
-    )
-    assert code == 0
+@pytest.fixture(scope="module")
+def folder(day, tmp_path_factory):
+    return write_simulated(day, tmp_path_factory.mktemp("written") / "seq")
+
+
+def test_embed_command(folder, tmp_path, capsys):
+    args = ["embed", str(folder), "--cache", str(tmp_path / "cache"), "--representation",
+            "raw-polar", "--workers", "1"]  # fmt: skip
+    assert run(args) == 0
     assert "wrote" in capsys.readouterr().err
-    assert (
-        run(
-            [
-                "embed",
-                str(folder),
-                "--cache",
-                str(tmp_path / "cache"),
-                "--representation",
-                "raw-polar",
-                "--workers",
-                "1",
-            ]
-        )
-        == 0
-    )
+    assert run(args) == 0
     assert "reused" in capsys.readouterr().err
 
 
-def test_train_command_on_simulated_folders(day, tmp_path, capsys):
-    folder = write_simulated(day, tmp_path / "seq")
+def test_train_command_on_simulated_folders(day, folder, tmp_path, capsys):
     truth = folder / "gt" / "ground_truth_kitti.txt"
     out = tmp_path / "run"
     args = [
@@ -173,8 +152,7 @@ def test_train_command_on_simulated_folders(day, tmp_path, capsys):
     assert len(cached) == 1 and np.load(cached[0]).shape == (len(day), 256)
 
 
-def test_train_rejects_mismatched_poses(day, tmp_path, capsys):
-    folder = write_simulated(day, tmp_path / "seq")
+def test_train_rejects_mismatched_poses(day, folder, tmp_path, capsys):
     np.savetxt(tmp_path / "short.txt", np.zeros((5, 2)))
     code = run(
         [
