@@ -26,10 +26,11 @@ def test_raw_polar_thumbnail_known_answer():
 
 
 def test_registry_names_and_one_interface():
-    assert set(REPRESENTATIONS) == {"raw-polar", "vanilla", "kradar"}
+    assert set(REPRESENTATIONS) == {"raw-polar", "raw-cartesian", "vanilla", "kradar"}
     scans = random_scans(3, 64, 48, seed=0)
     for name, options in [
         ("raw-polar", {}),
+        ("raw-cartesian", {"range_resolution": 0.3}),
         ("vanilla", {"input_size": (64, 48)}),
         ("kradar", {"input_size": (64, 48), "width": 0.125}),
     ]:
