@@ -6,7 +6,7 @@ from hypothesis.extra.numpy import arrays
 from reference import search_loop, search_shift_add
 
 from lookaround.errors import InputError
-from lookaround.match import Matches, enhance_contrast, sequence_search
+from lookaround.match import Matches, enhance_contrast, sequence_search, trajectory_costs
 from lookaround.match.search import trajectory_offsets
 
 
@@ -293,3 +293,37 @@ def test_lines_match_exact_on_a_structured_matrix():
     assert both.sum() > 300
     agree = np.abs(exact.index[both] - lines.index[both]) <= 2
     assert agree.mean() > 0.95
+
+
+@pytest.mark.parametrize("direction", ["forward", "backward", "both"])
+@pytest.mark.parametrize("causal", [False, True])
+def test_trajectory_costs_are_the_searched_profiles(direction, causal):
+    rng = np.random.default_rng(11)
+    DD = rng.random((30, 25))
+    W, h = 6, 3
+    costs = trajectory_costs(DD, W=W, vmin=0.5, vmax=1.5, direction=direction, causal=causal)
+    assert costs.shape == DD.shape
+    defined = np.arange(25) >= W if causal else (np.arange(25) >= h) & (np.arange(25) < 25 - h)
+    assert np.isnan(costs[:, ~defined]).all() and not np.isnan(costs[:, defined]).any()
+    offsets = trajectory_offsets(W, 0.5, 1.5)
+    for q in np.flatnonzero(defined)[::4]:
+        for r in range(30):
+            best = np.inf
+            for o in offsets:
+                for sign in {"forward": [1], "backward": [-1], "both": [1, -1]}[direction]:
+                    if causal:
+                        rows = r - sign * o[-1] + sign * o
+                    elif direction == "both":
+                        rows = r - sign * h + sign * o
+                    else:
+                        rows = r + sign * o
+                    if rows.min() >= 0 and rows.max() < 30:
+                        cols = np.arange(q - W, q + 1) if causal else np.arange(q - h, q + h + 1)
+                        best = min(best, DD[rows, cols].sum())
+            assert costs[r, q] == pytest.approx(best, rel=1e-12) or best == costs[r, q] == np.inf
+    m = sequence_search(DD, W=W, vmin=0.5, vmax=1.5, direction=direction, causal=causal)
+    shift = 0 if causal or direction == "both" else (h if direction == "forward" else -h)
+    q = np.flatnonzero(m.defined)
+    np.testing.assert_array_equal(
+        m.index[q], np.clip(np.argmin(costs[:, q], axis=0) + shift, 0, 29)
+    )

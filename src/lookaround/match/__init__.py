@@ -3,7 +3,13 @@
 from lookaround.match.contrast import enhance_contrast
 from lookaround.match.difference import Metric, difference_matrix
 from lookaround.match.nearest import nearest_neighbour
-from lookaround.match.search import Direction, Matches, Method, sequence_search
+from lookaround.match.search import (
+    Direction,
+    Matches,
+    Method,
+    sequence_search,
+    trajectory_costs,
+)
 
 __all__ = [
     "Direction",
@@ -14,4 +20,5 @@ __all__ = [
     "enhance_contrast",
     "nearest_neighbour",
     "sequence_search",
+    "trajectory_costs",
 ]

@@ -130,6 +130,37 @@ def sequence_search(
         minimum outside rows ``[i - rwindow//2, i + rwindow//2)`` of the profile; 0 when the
         second best is +inf, 1 when both are 0, NaN when no row lies outside the window.
     """
+    matches, _ = _run(DD, W, vmin, vmax, rwindow, direction, causal, method, n_velocities,
+                      keep_costs=False)  # fmt: skip
+    return matches
+
+
+def trajectory_costs(
+    DD: np.ndarray,
+    W: int = 10,
+    vmin: float = 0.8,
+    vmax: float = 1.2,
+    direction: Direction | str = Direction.FORWARD,
+    *,
+    causal: bool = False,
+    method: Method | str = Method.EXACT,
+    n_velocities: int = 5,
+) -> np.ndarray:
+    """The match-score matrix the search minimises (the paper's Fig. 4 e-h).
+
+    Returns:
+        ``(n_map, n_query)`` float64: entry ``[r, q]`` is the lowest cost of a trajectory
+        whose profile row is ``r`` for query ``q`` (start row for one direction, centre row
+        for both, row at ``q`` when causal; see :func:`sequence_search`); +inf where no
+        trajectory fits in the map, NaN in the columns that have no window.
+    """
+    _, costs = _run(DD, W, vmin, vmax, 0, direction, causal, method, n_velocities,
+                    keep_costs=True)  # fmt: skip
+    return costs
+
+
+def _run(DD, W, vmin, vmax, rwindow, direction, causal, method, n_velocities, keep_costs):
+    """Validate, run the kernel; return the matches and (if asked) the cost matrix."""
     DD = finite_matrix(DD, "DD", "(n_map, n_query)")
     W = positive_int(W, "W")
     W += W % 2
@@ -140,7 +171,7 @@ def sequence_search(
     if not (np.isfinite(vmin) and np.isfinite(vmax) and 0 <= vmin <= vmax):
         raise InputError(f"need finite 0 <= vmin <= vmax, got vmin={vmin}, vmax={vmax}")
     h = W // 2
-    n_query = DD.shape[1]
+    n_map, n_query = DD.shape
     wanted = (
         [Direction.FORWARD, Direction.BACKWARD] if direction is Direction.BOTH else [direction]
     )
@@ -154,13 +185,15 @@ def sequence_search(
     index = np.full(n_query, -1, dtype=np.int64)
     score = np.full(n_query, np.nan)
     dirs = np.zeros(n_query, dtype=np.int8)
+    # query-major costs, or a 1 x 1 placeholder when not kept
+    costs = np.full((n_query, n_map) if keep_costs else (1, 1), np.nan)
     if q_hi > q_lo:
         ddt = _transpose(DD)
         if method is Method.EXACT:
             offsets = _exact_offsets(W, vmin, vmax, wanted, causal)
             _search_exact(
                 ddt, offsets, signs, first_column, q_lo, q_hi, index_shift, rwindow,
-                index, score, dirs,
+                index, score, dirs, costs,
             )  # fmt: skip
         else:
             slopes = np.unique(np.linspace(vmin, vmax, n_velocities))
@@ -168,9 +201,10 @@ def sequence_search(
             n_chunks = max(1, min(4 * numba.get_num_threads(), (q_hi - q_lo) // (4 * W + 1)))
             _search_lines(
                 ddt, floors, _line_sets(W, wanted, causal), signs, W, first_column, q_lo, q_hi,
-                n_chunks, index_shift, rwindow, index, score, dirs,
+                n_chunks, index_shift, rwindow, index, score, dirs, costs,
             )  # fmt: skip
-    return Matches(index=index, score=score, direction=dirs)
+    matches = Matches(index=index, score=score, direction=dirs)
+    return matches, (np.ascontiguousarray(costs.T) if keep_costs else None)
 
 
 def _exact_offsets(
@@ -260,7 +294,18 @@ def _select(
 
 @numba.njit(cache=True, parallel=True)
 def _search_exact(
-    ddt, offsets, signs, first_column, q_lo, q_hi, index_shift, rwindow, index, score, dirs
+    ddt,
+    offsets,
+    signs,
+    first_column,
+    q_lo,
+    q_hi,
+    index_shift,
+    rwindow,
+    index,
+    score,
+    dirs,
+    profiles,
 ):  # pragma: no cover - compiled
     """Exact trajectory sums; ``ddt`` is ``DD.T`` (query-major), offsets ``(sets, v, W+1)``.
 
@@ -304,6 +349,8 @@ def _search_exact(
                     if total[r] < best[r]:  # strict: ties stay with the first set
                         best[r] = total[r]
                         best_dir[r] = sign
+        if profiles.shape[0] > 1:
+            profiles[q] = profile
         _select(profile, direction, q, index_shift, rwindow, index, score, dirs)
 
 
@@ -323,6 +370,7 @@ def _search_lines(
     index,
     score,
     dirs,
+    profiles,
 ):  # pragma: no cover - compiled
     """Window sums along digital lines ``row = b + sign * floors[j, t]``.
 
@@ -392,4 +440,6 @@ def _search_lines(
                         if value < profile[c]:  # strict: ties stay with the first set
                             profile[c] = value
                             direction[c] = signs[s]
+            if profiles.shape[0] > 1:
+                profiles[q] = profile
             _select(profile, direction, q, index_shift, rwindow, index, score, dirs)
