@@ -79,3 +79,20 @@ def test_non_finite_is_a_value_error(bad):
 def test_window_below_two_is_rejected(R):
     with pytest.raises(InputError, match="R must be >= 2"):
         enhance_contrast(np.ones((5, 5)), R=R)
+
+
+def test_bound_shift_is_column_separable_and_non_negative():
+    rng = np.random.default_rng(3)
+    D = rng.random((60, 12))
+    D[:, 3] = 0.0
+    D[20, 3] = -5.0  # the extreme case: one low value in a flat window
+    bound = enhance_contrast(D, R=10, shift="bound")
+    assert (bound >= -1e-12).all()
+    assert bound.min() < 1e-9  # the bound is attained
+    for j in range(12):  # a column enhanced alone gives the same values
+        np.testing.assert_array_equal(enhance_contrast(D[:, j : j + 1], 10, "bound")[:, 0],
+                                      bound[:, j])
+    minimum = enhance_contrast(D, R=10)
+    np.testing.assert_allclose(bound - bound.min(), minimum, atol=1e-12)
+    with pytest.raises(InputError, match="shift"):
+        enhance_contrast(D, R=10, shift="median")

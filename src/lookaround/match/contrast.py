@@ -6,17 +6,21 @@ import numba
 import numpy as np
 
 from lookaround.checks import finite_matrix, positive_int
+from lookaround.errors import InputError
 
 _COLUMN_BLOCK = 256  # query columns per block: a window of rows then fits in cache
 
 
-def enhance_contrast(D: np.ndarray, R: int = 10) -> np.ndarray:
+def enhance_contrast(D: np.ndarray, R: int = 10, shift: str = "minimum") -> np.ndarray:
     """Normalise each entry against its neighbourhood of map rows.
 
     For map row ``i`` the window is rows ``max(0, i - R//2) .. min(n_map - 1, i + R//2)``;
     each column is standardised over that window,
-    ``DD[i, j] = (D[i, j] - mean) / std`` (``ddof=1``), and finally the global minimum of
-    ``DD`` is subtracted so that ``DD >= 0``.
+    ``DD[i, j] = (D[i, j] - mean) / std`` (``ddof=1``), and finally shifted so that
+    ``DD >= 0``: ``shift="minimum"`` subtracts the global minimum of ``DD`` (pySeqSLAM);
+    ``shift="bound"`` adds ``2h / sqrt(2h + 1)`` (``h = R//2``), the largest magnitude a
+    negative standardised value of a window of at most ``2h + 1`` rows can reach. The bound
+    needs no other column, so a column enhanced online equals the batch result.
 
     Zero spread: where every value of a column's window is the same (or the window has a
     single row, or the spread underflows to 0), the entry is neither better nor worse than
@@ -26,16 +30,29 @@ def enhance_contrast(D: np.ndarray, R: int = 10) -> np.ndarray:
     Args:
         D: ``(n_map, n_query)`` finite difference matrix.
         R: window length in map rows, >= 2 (the paper tunes it; 10 in SeqSLAM).
+        shift: ``"minimum"`` or ``"bound"``, see above.
 
     Returns:
         ``(n_map, n_query)`` float64 enhanced matrix, minimum exactly 0.
     """
     D = finite_matrix(D, "D", "(n_map, n_query)")
     R = positive_int(R, "R", minimum=2)
+    if shift not in ("minimum", "bound"):
+        raise InputError(f"shift must be 'minimum' or 'bound', got {shift!r}")
     out = np.empty_like(D)
     _enhance_rows(D, R // 2, out)
-    out -= out.min()
+    if shift == "minimum":
+        out -= out.min()
+    else:
+        out += z_score_bound(R)
     return out
+
+
+def z_score_bound(R: int) -> float:
+    """``2h / sqrt(2h + 1)``, ``h = R//2``: no window of ``enhance_contrast`` yields a
+    standardised value below minus this."""
+    n = 2 * (R // 2) + 1
+    return (n - 1) / np.sqrt(n)
 
 
 @numba.njit(cache=True, parallel=True)
@@ -76,3 +93,31 @@ def _enhance_rows(D, half, out):  # pragma: no cover - compiled
                     target[j] = 0.0
                 else:
                     target[j] = (centre[j] - mean[j]) / np.sqrt(var[j] / (count - 1))
+
+
+@numba.njit(cache=True, parallel=True)
+def enhance_column(x, half, out):  # pragma: no cover - compiled
+    """One column ``(n_map,)`` of :func:`enhance_contrast` (before the shift), into ``out``.
+
+    Same arithmetic, in the same order, as the matrix kernel, so the values are identical;
+    parallel over rows, for the online localiser.
+    """
+    n = x.shape[0]
+    for i in numba.prange(n):
+        first = max(0, i - half)
+        last = min(n - 1, i + half)
+        count = last - first + 1
+        mean = 0.0
+        spread = False
+        for k in range(first, last + 1):
+            mean += x[k]
+            spread |= x[k] != x[first]
+        mean /= count
+        var = 0.0
+        for k in range(first, last + 1):
+            dev = x[k] - mean
+            var += dev * dev
+        if not spread or var == 0.0:
+            out[i] = 0.0
+        else:
+            out[i] = (x[i] - mean) / np.sqrt(var / (count - 1))

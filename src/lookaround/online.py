@@ -1,0 +1,221 @@
+"""Online localisation: one query scan at a time against a stored map, causally.
+
+Each update takes the live scan's descriptor, computes its distances to every map
+descriptor, contrast-enhances that one column (``enhance_contrast(..., shift="bound")``,
+which needs no other column) and runs the causal sequence search over the last ``W + 1``
+columns (see :func:`lookaround.match.sequence_search` with ``causal=True``). The result
+equals the batch causal search over the same columns.
+
+Memory is ``O(n_map x W)``: the last ``W + 2`` enhanced columns, plus, for the ``"lines"``
+method, one running window sum per slope and direction (``O(n_map)``), updated in
+``O(n_map)`` per scan whatever ``W`` is.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from lookaround.checks import finite_matrix, positive_int
+from lookaround.errors import InputError
+from lookaround.match.contrast import enhance_column, z_score_bound
+from lookaround.match.difference import _finish_squared
+from lookaround.match.search import (
+    Direction,
+    Method,
+    _exact_offsets,
+    _search_exact,
+    _select,
+)
+
+
+@dataclass(frozen=True)
+class Localisation:
+    """The outcome of one update.
+
+    Attributes:
+        index: matched map row, -1 while the window is filling or after a dropped scan.
+        score: best / second best trajectory cost (lower is better), NaN without a match.
+        direction: +1 the map is driven the same way, -1 the other way, 0 no match.
+        pose: ``(3,)`` map pose of the match, when the map has poses (else None).
+        latency_s: seconds this update took.
+    """
+
+    index: int
+    score: float
+    direction: int
+    pose: np.ndarray | None
+    latency_s: float
+
+    @property
+    def matched(self) -> bool:
+        return self.index >= 0
+
+
+class Localiser:
+    """Streaming LAY (or SeqSLAM) localiser over a map of descriptors.
+
+    Args:
+        map_descriptors: ``(n_map, d)`` descriptors of the teach run, in driving order.
+        W, R, vmin, vmax, rwindow, direction, method, n_velocities: as in
+            :func:`lookaround.match.sequence_search` / ``enhance_contrast``; ``rwindow``
+            defaults to ``R``.
+        map_poses: optional ``(n_map, 3)`` poses reported with each match.
+    """
+
+    def __init__(
+        self,
+        map_descriptors: np.ndarray,
+        W: int = 60,
+        R: int = 37,
+        vmin: float = 0.8,
+        vmax: float = 1.2,
+        rwindow: int | None = None,
+        direction: Direction | str = Direction.BOTH,
+        method: Method | str = Method.LINES,
+        n_velocities: int = 5,
+        map_poses: np.ndarray | None = None,
+    ) -> None:
+        desc = finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
+        self.W = positive_int(W, "W") + W % 2
+        self.R = positive_int(R, "R", minimum=2)
+        self.rwindow = positive_int(R if rwindow is None else rwindow, "rwindow", minimum=0)
+        self.direction = Direction(direction)
+        self.method = Method(method)
+        if not (np.isfinite(vmin) and np.isfinite(vmax) and 0 <= vmin <= vmax):
+            raise InputError(f"need finite 0 <= vmin <= vmax, got vmin={vmin}, vmax={vmax}")
+        if map_poses is not None:
+            map_poses = np.asarray(map_poses, dtype=np.float64)
+            if map_poses.shape != (len(desc), 3):
+                raise InputError(
+                    f"map_poses must be ({len(desc)}, 3) like the map, got {map_poses.shape}"
+                )
+        self.map_poses = map_poses
+        self.n_map, self.dim = desc.shape
+        self._centre = desc.mean(axis=0)
+        self._map = np.ascontiguousarray(desc - self._centre)
+        self._map_sq = np.einsum("ij,ij->i", self._map, self._map)
+        wanted = (
+            [Direction.FORWARD, Direction.BACKWARD]
+            if self.direction is Direction.BOTH
+            else [self.direction]
+        )
+        self._signs = np.array([1 if d is Direction.FORWARD else -1 for d in wanted], np.int8)
+        self._offsets = _exact_offsets(self.W, vmin, vmax, wanted, causal=True)
+        self._slopes = np.unique(
+            np.linspace(vmin, vmax, positive_int(n_velocities, "n_velocities"))
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the window (a restart, or after a gap in the scans)."""
+        n_keep = self.W + 2  # W + 1 in the window and the one that just left it
+        self._columns = np.zeros((2 * n_keep, self.n_map))  # each column stored twice
+        self._t = 0  # columns seen since the last reset
+        self._sums = np.zeros((len(self._signs), len(self._slopes), self.n_map))
+
+    def update(self, descriptor: np.ndarray) -> Localisation:
+        """Add the live scan's ``(d,)`` descriptor; return the match for it.
+
+        A descriptor of NaN marks a dropped scan: it resets the window (the trajectory
+        model assumes consecutive scans), and matching resumes ``W + 1`` scans later.
+        """
+        start = time.perf_counter()
+        desc = np.asarray(descriptor, dtype=np.float64).ravel()
+        if desc.shape != (self.dim,):
+            raise InputError(f"descriptor must have {self.dim} values, got shape {desc.shape}")
+        if not np.isfinite(desc).all():
+            self.reset()
+            return Localisation(-1, np.nan, 0, None, time.perf_counter() - start)
+        column = self._enhanced_column(desc)
+        n_keep = self.W + 2
+        slot = self._t % n_keep
+        self._columns[slot] = column
+        self._columns[slot + n_keep] = column
+        t = self._t
+        self._t += 1
+        if self.method is Method.LINES:
+            old = self._columns[(t - self.W - 1) % n_keep] if t > self.W else column[:0]
+            floors = np.floor(np.array([t, max(t - 1, 0), t - self.W - 1, t - self.W])[None, :]
+                              * self._slopes[:, None]).astype(np.int64)  # fmt: skip
+            index, score, direction = _lines_update(
+                self._sums, column, old, floors, self._signs, t > 0, t >= self.W,
+                self.rwindow,
+            )  # fmt: skip
+        elif t >= self.W:
+            first = (t - self.W) % n_keep
+            window = self._columns[first : first + self.W + 1]  # oldest -> newest, contiguous
+            index, score, direction = _exact_window(window, self._offsets, self._signs,
+                                                    self.rwindow)  # fmt: skip
+        else:
+            index, score, direction = -1, np.nan, 0
+        pose = self.map_poses[index] if (index >= 0 and self.map_poses is not None) else None
+        return Localisation(int(index), float(score), int(direction), pose,
+                            time.perf_counter() - start)  # fmt: skip
+
+    def _enhanced_column(self, desc: np.ndarray) -> np.ndarray:
+        """``(n_map,)`` distances to the map, standardised over map rows, shifted >= 0."""
+        b = desc - self._centre
+        sq = (self._map @ b)[:, None]
+        _finish_squared(sq, self._map, b[None, :], self._map_sq, np.array([b @ b]))
+        out = np.empty(self.n_map)
+        enhance_column(np.sqrt(sq[:, 0]), self.R // 2, out)
+        out += z_score_bound(self.R)
+        return out
+
+
+def _exact_window(window, offsets, signs, rwindow):
+    """Causal exact search of the newest column of a ``(W + 1, n_map)`` window."""
+    W = window.shape[0] - 1
+    index = np.full(W + 1, -1, dtype=np.int64)
+    score = np.full(W + 1, np.nan)
+    dirs = np.zeros(W + 1, dtype=np.int8)
+    _search_exact(window, offsets, signs, -W, W, W + 1, 0, rwindow, index, score, dirs,
+                  np.zeros((1, 1)))  # fmt: skip
+    return index[W], score[W], dirs[W]
+
+
+@numba.njit(cache=True)
+def _lines_update(sums, new, old, floors, signs, has_previous, full, rwindow):  # pragma: no cover
+    """Advance the running window sums along every line by one column; search if ``full``.
+
+    ``sums[s, j, e]`` is the sum over the window of the line (sign ``signs[s]``, slope
+    ``j``) that is at row ``e`` in the newest column. ``floors[j]`` holds
+    ``floor(t v_j)`` at ``t``, ``t - 1``, ``t - W - 1`` and ``t - W``.
+    """
+    n_sets, n_slopes, n_map = sums.shape
+    profile = np.full(n_map, np.inf)
+    direction = np.zeros(n_map, dtype=np.int8)
+    shifted = np.empty(n_map)
+    for s in range(n_sets):
+        sign = signs[s]
+        for j in range(n_slopes):
+            line = sums[s, j]
+            step = sign * (floors[j, 0] - floors[j, 1]) if has_previous else 0
+            # the line now at row e was at row e - step in the previous column
+            for e in range(n_map):
+                p = e - step
+                shifted[e] = line[p] if 0 <= p < n_map else 0.0
+            for e in range(n_map):
+                line[e] = shifted[e] + new[e]
+            if old.shape[0] > 0:  # the column leaving the window
+                back = sign * (floors[j, 0] - floors[j, 2])
+                for e in range(n_map):
+                    p = e - back
+                    if 0 <= p < n_map:
+                        line[e] -= old[p]
+            if full:
+                reach = sign * (floors[j, 0] - floors[j, 3])  # rows covered by the window
+                for e in range(max(0, reach), min(n_map, n_map + reach)):
+                    if line[e] < profile[e]:  # strict: ties stay with the first set
+                        profile[e] = line[e]
+                        direction[e] = sign
+    index = np.full(1, -1, dtype=np.int64)
+    score = np.full(1, np.nan)
+    dirs = np.zeros(1, dtype=np.int8)
+    if full:
+        _select(profile, direction, 0, 0, rwindow, index, score, dirs)
+    return index[0], score[0], dirs[0]

@@ -1,0 +1,107 @@
+import numpy as np
+import pytest
+
+from lookaround.errors import InputError
+from lookaround.match import difference_matrix, enhance_contrast, sequence_search
+from lookaround.online import Localiser
+from lookaround.synthetic import synthetic_pair
+
+
+@pytest.fixture(scope="module")
+def pair():
+    return synthetic_pair(300, seed=5)
+
+
+def batch(pair, W, R, direction, method, queries=slice(None)):
+    D = difference_matrix(pair.map_desc, pair.query_desc[queries])
+    DD = enhance_contrast(D, R, shift="bound")
+    return sequence_search(DD, W=W, rwindow=R, direction=direction, causal=True, method=method)
+
+
+def stream(localiser, descriptors):
+    out = [localiser.update(d) for d in descriptors]
+    return (
+        np.array([r.index for r in out]),
+        np.array([r.score for r in out]),
+        np.array([r.direction for r in out]),
+    )
+
+
+@pytest.mark.parametrize("method", ["exact", "lines"])
+@pytest.mark.parametrize("direction", ["forward", "backward", "both"])
+def test_streaming_equals_the_batch_causal_search(pair, method, direction):
+    loc = Localiser(pair.map_desc, W=16, R=10, direction=direction, method=method)
+    index, score, dirs = stream(loc, pair.query_desc)
+    ref = batch(pair, 16, 10, direction, method)
+    np.testing.assert_array_equal(index, ref.index)
+    np.testing.assert_array_equal(dirs, ref.direction)
+    np.testing.assert_allclose(score, ref.score, rtol=1e-9, equal_nan=True)
+
+
+def test_window_fills_before_matching_and_poses_are_reported(pair):
+    poses = np.column_stack([pair.map_xy, np.zeros(len(pair.map_xy))])
+    loc = Localiser(pair.map_desc, W=10, R=10, map_poses=poses)
+    results = [loc.update(d) for d in pair.query_desc[:15]]
+    assert not any(r.matched for r in results[:10]) and all(r.matched for r in results[10:])
+    r = results[-1]
+    np.testing.assert_array_equal(r.pose, poses[r.index])
+    assert r.latency_s > 0 and r.direction in (-1, 1)
+
+
+def test_dropped_scan_restarts_the_window(pair):
+    loc = Localiser(pair.map_desc, W=10, R=10)
+    q = pair.query_desc
+    for d in q[:40]:
+        loc.update(d)
+    gap = loc.update(np.full(q.shape[1], np.nan))
+    assert not gap.matched and np.isnan(gap.score)
+    after = [loc.update(d) for d in q[41:80]]
+    assert not any(r.matched for r in after[:10])
+    # after the restart it behaves like a localiser started at scan 41
+    fresh = Localiser(pair.map_desc, W=10, R=10)
+    again = [fresh.update(d) for d in q[41:80]]
+    assert [r.index for r in after] == [r.index for r in again]
+
+
+def test_finds_the_reversed_stretch(pair):
+    loc = Localiser(pair.map_desc, W=30, R=20, direction="both")
+    results = [loc.update(d) for d in pair.query_desc]
+    reversed_ok = [
+        np.linalg.norm(pair.map_xy[r.index] - pair.query_xy[k]) < 15
+        for k, r in enumerate(results)
+        if r.matched and pair.query_reversed[k]
+    ]
+    assert np.mean(reversed_ok) > 0.6
+    assert (
+        np.mean(
+            [
+                r.direction == -1
+                for k, r in enumerate(results)
+                if r.matched and pair.query_reversed[k]
+            ]
+        )
+        > 0.6
+    )
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"W": 0}, "W must be >= 1"),
+        ({"R": 1}, "R must be >= 2"),
+        ({"vmin": 2.0}, "vmin <= vmax"),
+        ({"direction": "up"}, "up"),
+        ({"map_poses": np.zeros((3, 3))}, "map_poses must be"),
+    ],
+)
+def test_bad_settings(pair, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        Localiser(pair.map_desc, **kwargs)
+
+
+def test_bad_descriptor(pair):
+    loc = Localiser(pair.map_desc, W=4, R=4)
+    with pytest.raises(InputError, match="descriptor must have 64 values"):
+        loc.update(np.zeros(10))
+    with pytest.raises(InputError, match="map_descriptors contains NaN"):
+        Localiser(np.full((5, 3), np.nan))
