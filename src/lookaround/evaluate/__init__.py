@@ -1,5 +1,6 @@
 """Evaluation: ground truth, PR curves, and the paper's summary metrics."""
 
+from lookaround.evaluate.grid import GridChoice, select_grid_point, select_grid_points
 from lookaround.evaluate.ground_truth import (
     DEFAULT_RADIUS,
     Evaluation,
@@ -20,6 +21,7 @@ from lookaround.evaluate.metrics import (
 __all__ = [
     "DEFAULT_RADIUS",
     "Evaluation",
+    "GridChoice",
     "PRCurve",
     "PRSummary",
     "auc",
@@ -29,5 +31,7 @@ __all__ = [
     "pr_curve",
     "precision_at_recall",
     "recall_at_precision",
+    "select_grid_point",
+    "select_grid_points",
     "summarise",
 ]
