@@ -1,10 +1,24 @@
-"""Tables of summary metrics (Table II of the paper)."""
+"""The paper's tables: Table I (chosen R, W) and Table II (summary metrics).
+
+A :class:`Table` is written as Markdown, CSV or LaTeX (booktabs). CSV cells hold the
+registry names (``kradar``, ``lay``) and every number at full precision, so a CSV reads
+back to the same numbers; Markdown and LaTeX show the display names, rounded.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import csv
+import io
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
 
+from lookaround.errors import InputError
+from lookaround.evaluate.grid import GridChoice
 from lookaround.evaluate.metrics import PRSummary
+from lookaround.io import atomic_path
 
 COLUMNS = (
     ("AUC", "auc"),
@@ -14,13 +28,239 @@ COLUMNS = (
     ("R@P=60%", "recall_at_p60"),
     ("R@P=80%", "recall_at_p80"),
 )
+"""Table II columns: (title, :class:`PRSummary` field)."""
+
+REPRESENTATIONS = {
+    "raw-polar": "raw polar",
+    "raw-cartesian": "raw Cartesian",
+    "vanilla": "vanilla",
+    "kradar": "kRadar",
+}
+"""Representation registry names, in table order, and their display names."""
+
+SEARCHES = {"nn": "NN", "seqslam": "SeqSLAM", "lay": "LAY"}
+"""Search registry names, in table order, and their display names."""
+
+SEQUENCE_SEARCHES = ("seqslam", "lay")
+"""The searches that have R and W to tune (Table I)."""
+
+Row = tuple[tuple[str, ...], tuple[float, ...]]
+
+
+@dataclass(frozen=True)
+class Table:
+    """A table of named rows of numbers.
+
+    Attributes:
+        labels: titles of the name columns, e.g. ``("representation", "search")``.
+        columns: titles of the number columns.
+        rows: ``(names, values)`` per row, ``len(names) == len(labels)`` and
+            ``len(values) == len(columns)``; names are registry names.
+        digits: decimals shown in Markdown and LaTeX.
+    """
+
+    labels: tuple[str, ...]
+    columns: tuple[str, ...]
+    rows: tuple[Row, ...]
+    digits: int = 2
+
+    def __post_init__(self) -> None:
+        for names, values in self.rows:
+            if len(names) != len(self.labels) or len(values) != len(self.columns):
+                raise InputError(
+                    f"rows: row {names} has {len(names)} names and {len(values)} values; "
+                    f"expected {len(self.labels)} and {len(self.columns)}"
+                )
+
+
+def _display(name: str) -> str:
+    return REPRESENTATIONS.get(name) or SEARCHES.get(name) or name
+
+
+def _check_row_name(key: object, argument: str) -> tuple[str, str]:
+    if not (isinstance(key, tuple) and len(key) == 2):
+        raise InputError(f"{argument}: keys must be (representation, search), got {key!r}")
+    representation, search = key
+    if representation not in REPRESENTATIONS:
+        raise InputError(
+            f"{argument}: unknown representation {representation!r}; "
+            f"choose from {list(REPRESENTATIONS)}"
+        )
+    if search not in SEARCHES:
+        raise InputError(f"{argument}: unknown search {search!r}; choose from {list(SEARCHES)}")
+    return representation, search
+
+
+def _table_order(key: tuple[str, str]) -> tuple[int, int]:
+    """The paper's order: by search (NN, SeqSLAM, LAY), then representation."""
+    return list(SEARCHES).index(key[1]), list(REPRESENTATIONS).index(key[0])
+
+
+def average_summaries(
+    per_pair: Mapping[tuple[str, str], Sequence[PRSummary]],
+) -> dict[tuple[str, str], PRSummary]:
+    """Mean of every summary field over trajectory pairs, per (representation, search).
+
+    Args:
+        per_pair: ``{(representation, search): [one PRSummary per pair]}``.
+    """
+    if not per_pair:
+        raise InputError("per_pair is empty: no (representation, search) rows to average")
+    means = {}
+    for key, summaries in per_pair.items():
+        _check_row_name(key, "per_pair")
+        if len(summaries) == 0:
+            raise InputError(f"per_pair[{key!r}] holds no pair summaries")
+        mean = {}
+        for field in fields(PRSummary):
+            values = [getattr(s, field.name) for s in summaries]
+            bad = [i for i, v in enumerate(values) if not math.isfinite(v)]
+            if bad:
+                raise InputError(f"per_pair[{key!r}]: {field.name} is not finite in pair {bad[0]}")
+            mean[field.name] = math.fsum(values) / len(values)
+        means[key] = PRSummary(**mean)
+    return means
+
+
+def table_two(rows: Mapping[tuple[str, str], PRSummary]) -> Table:
+    """Table II: one row per (representation, search), the paper's six columns."""
+    if not rows:
+        raise InputError("rows is empty: Table II needs at least one row")
+    entries = []
+    for key, summary in rows.items():
+        _check_row_name(key, "rows")
+        values = tuple(float(getattr(summary, attribute)) for _, attribute in COLUMNS)
+        for (title, _), value in zip(COLUMNS, values, strict=True):
+            if not math.isfinite(value):
+                raise InputError(f"rows[{key!r}]: {title} is not finite ({value})")
+        entries.append((key, values))
+    entries.sort(key=lambda entry: _table_order(entry[0]))
+    return Table(
+        labels=("representation", "search"),
+        columns=tuple(title for title, _ in COLUMNS),
+        rows=tuple(entries),
+    )
+
+
+def table_one(choices: Mapping[tuple[str, str], GridChoice]) -> Table:
+    """Table I: the chosen R and W (scans) per (representation, sequence search)."""
+    if not choices:
+        raise InputError("choices is empty: Table I needs at least one tuned row")
+    entries = []
+    for key, choice in choices.items():
+        representation, search = _check_row_name(key, "choices")
+        if search not in SEQUENCE_SEARCHES:
+            raise InputError(
+                f"choices: search {search!r} has no R or W; use one of {SEQUENCE_SEARCHES}"
+            )
+        entries.append((key, (float(choice.R), float(choice.W))))
+    entries.sort(key=lambda entry: _table_order(entry[0]))
+    return Table(
+        labels=("representation", "search"), columns=("R", "W"), rows=tuple(entries), digits=0
+    )
+
+
+def to_markdown(table: Table) -> str:
+    """Markdown (GitHub pipe table) with display names and ``digits`` decimals."""
+    header = [*table.labels, *table.columns]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for names, values in table.rows:
+        cells = [_display(n) for n in names] + [f"{v:.{table.digits}f}" for v in values]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _number(value: float) -> str:
+    return str(int(value)) if float(value).is_integer() else repr(float(value))
+
+
+def to_csv(table: Table) -> str:
+    """CSV with a header row, registry names and numbers at full precision."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow([*table.labels, *table.columns])
+    for names, values in table.rows:
+        writer.writerow([*names, *(_number(v) for v in values)])
+    return buffer.getvalue()
+
+
+_LATEX_SPECIAL = {c: "\\" + c for c in "%&#_$"}
+
+
+def _latex(text: str) -> str:
+    return "".join(_LATEX_SPECIAL.get(c, c) for c in text)
+
+
+def to_latex(table: Table) -> str:
+    """A booktabs ``tabular`` (``\\toprule``, ``\\midrule``, ``\\bottomrule``), one line a row."""
+    spec = "l" * len(table.labels) + "r" * len(table.columns)
+    lines = [
+        f"\\begin{{tabular}}{{{spec}}}",
+        "\\toprule",
+        " & ".join(_latex(t) for t in (*table.labels, *table.columns)) + " \\\\",
+        "\\midrule",
+    ]
+    for names, values in table.rows:
+        cells = [_latex(_display(n)) for n in names] + [f"{v:.{table.digits}f}" for v in values]
+        lines.append(" & ".join(cells) + " \\\\")
+    lines += ["\\bottomrule", "\\end{tabular}"]
+    return "\n".join(lines) + "\n"
+
+
+FORMATS: dict[str, Callable[[Table], str]] = {"md": to_markdown, "csv": to_csv, "tex": to_latex}
+"""Table file formats by suffix."""
+
+
+def write_table(
+    table: Table, stem: str | os.PathLike, formats: Sequence[str] = ("md", "csv", "tex")
+) -> list[Path]:
+    """Write ``table`` atomically to ``stem.md``, ``stem.csv``, ``stem.tex``; return the paths."""
+    unknown = [f for f in formats if f not in FORMATS]
+    if unknown:
+        raise InputError(f"formats: unknown {unknown}; choose from {list(FORMATS)}")
+    paths = []
+    for suffix in formats:
+        path = Path(f"{os.fspath(stem)}.{suffix}")
+        with atomic_path(path) as tmp:
+            tmp.write_text(FORMATS[suffix](table))
+        paths.append(path)
+    return paths
+
+
+def read_table_csv(path: str | os.PathLike, n_labels: int = 2) -> Table:
+    """Read a CSV written by :func:`write_table`; the first ``n_labels`` columns are names."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"path: table file not found: {path}")
+    with open(path, newline="") as f:
+        lines = list(csv.reader(f))
+    if not lines or len(lines[0]) <= n_labels:
+        raise InputError(f"path: {path} has no header with more than {n_labels} columns")
+    header, body = lines[0], lines[1:]
+    rows = []
+    for number, cells in enumerate(body, start=2):
+        if len(cells) != len(header):
+            raise InputError(
+                f"path: {path} line {number} has {len(cells)} cells, not {len(header)}"
+            )
+        try:
+            values = tuple(float(c) for c in cells[n_labels:])
+        except ValueError as error:
+            raise InputError(f"path: {path} line {number}: {error}") from None
+        rows.append((tuple(cells[:n_labels]), values))
+    return Table(
+        labels=tuple(header[:n_labels]), columns=tuple(header[n_labels:]), rows=tuple(rows)
+    )
 
 
 def metrics_table(rows: Mapping[str, PRSummary], first_column: str = "method") -> str:
     """Markdown table, one row per named summary, the paper's Table II columns."""
-    header = [first_column] + [title for title, _ in COLUMNS]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for name, summary in rows.items():
-        values = [f"{getattr(summary, key):.2f}" for _, key in COLUMNS]
-        lines.append("| " + " | ".join([name, *values]) + " |")
-    return "\n".join(lines)
+    table = Table(
+        labels=(first_column,),
+        columns=tuple(title for title, _ in COLUMNS),
+        rows=tuple(
+            ((name,), tuple(getattr(s, attribute) for _, attribute in COLUMNS))
+            for name, s in rows.items()
+        ),
+    )
+    return to_markdown(table).rstrip("\n")
