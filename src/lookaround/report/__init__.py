@@ -1,6 +1,47 @@
 """Reports: tables and figures. Plot functions draw on a given axis and never call show()."""
 
+from lookaround.report.figures import (
+    FigureFourPanels,
+    figure_four,
+    plot_binarised_scores,
+    plot_difference_matrix,
+    plot_distance_matrix,
+    plot_score_matrix,
+    save_figures,
+)
+from lookaround.report.observations import Observation, Verdict, judge_observations
 from lookaround.report.plots import new_figure, plot_pr_curves, save_figure
-from lookaround.report.tables import metrics_table
+from lookaround.report.tables import (
+    Table,
+    average_summaries,
+    metrics_table,
+    read_table_csv,
+    table_one,
+    table_two,
+    write_table,
+)
+from lookaround.report.writer import write_report
 
-__all__ = ["metrics_table", "new_figure", "plot_pr_curves", "save_figure"]
+__all__ = [
+    "FigureFourPanels",
+    "Observation",
+    "Table",
+    "Verdict",
+    "average_summaries",
+    "figure_four",
+    "judge_observations",
+    "metrics_table",
+    "new_figure",
+    "plot_binarised_scores",
+    "plot_difference_matrix",
+    "plot_distance_matrix",
+    "plot_pr_curves",
+    "plot_score_matrix",
+    "read_table_csv",
+    "save_figure",
+    "save_figures",
+    "table_one",
+    "table_two",
+    "write_report",
+    "write_table",
+]

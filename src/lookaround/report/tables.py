@@ -73,7 +73,8 @@ class Table:
                 )
 
 
-def _display(name: str) -> str:
+def display_name(name: str) -> str:
+    """The display name of a registered representation or search (others unchanged)."""
     return REPRESENTATIONS.get(name) or SEARCHES.get(name) or name
 
 
@@ -165,7 +166,7 @@ def to_markdown(table: Table) -> str:
     header = [*table.labels, *table.columns]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for names, values in table.rows:
-        cells = [_display(n) for n in names] + [f"{v:.{table.digits}f}" for v in values]
+        cells = [display_name(n) for n in names] + [f"{v:.{table.digits}f}" for v in values]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -201,7 +202,9 @@ def to_latex(table: Table) -> str:
         "\\midrule",
     ]
     for names, values in table.rows:
-        cells = [_latex(_display(n)) for n in names] + [f"{v:.{table.digits}f}" for v in values]
+        cells = [_latex(display_name(n)) for n in names] + [
+            f"{v:.{table.digits}f}" for v in values
+        ]
         lines.append(" & ".join(cells) + " \\\\")
     lines += ["\\bottomrule", "\\end{tabular}"]
     return "\n".join(lines) + "\n"

@@ -1,0 +1,87 @@
+"""The Markdown report: Tables I and II, the figures, and the four observations judged."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+from lookaround.evaluate.grid import GridChoice
+from lookaround.evaluate.metrics import PRSummary
+from lookaround.io import atomic_path
+from lookaround.report import observations
+from lookaround.report.observations import judge_observations
+from lookaround.report.tables import display_name, table_one, table_two, to_markdown, write_table
+
+
+def _row(name: tuple[str, str]) -> str:
+    return f"{display_name(name[0])} {display_name(name[1])}"
+
+
+def write_report(
+    out_dir: str | os.PathLike,
+    rows: Mapping[tuple[str, str], PRSummary],
+    choices: Mapping[tuple[str, str], GridChoice] | None = None,
+    figures: Mapping[str, str | os.PathLike] | None = None,
+    title: str = "Look Around You: results",
+) -> Path:
+    """Write ``report.md`` and the tables (``table1.*``, ``table2.*``) into ``out_dir``.
+
+    Args:
+        rows: Table II, ``{(representation, search): mean summary over pairs}``.
+        choices: Table I, the chosen R and W per (representation, sequence search).
+        figures: ``{caption: image path}``; linked relative to ``out_dir`` when inside it.
+    Returns the path of ``report.md``.
+    """
+    out = Path(out_dir)
+    second = table_two(rows)
+    judged = judge_observations(rows)
+    first = table_one(choices) if choices else None
+    write_table(second, out / "table2")
+    lines = [f"# {title}", ""]
+    if first is not None:
+        write_table(first, out / "table1")
+        lines += ["## Table I: chosen R and W (scans)", "", to_markdown(first)]
+    lines += [
+        "## Table II: means over trajectory pairs",
+        "",
+        to_markdown(second),
+        "Tables as CSV and LaTeX: "
+        + ", ".join(
+            f"[{name}]({name})"
+            for name in (
+                *(("table1.csv", "table1.tex") if first is not None else ()),
+                "table2.csv",
+                "table2.tex",
+            )
+        ),
+        "",
+    ]
+    if figures:
+        lines += ["## Figures", ""]
+        for caption, path in figures.items():
+            path = Path(path)
+            link = os.path.relpath(path.resolve(), out.resolve()) if path.is_absolute() else path
+            lines += [f"![{caption}]({Path(link).as_posix()})", "", f"*{caption}*", ""]
+    lines += [
+        "## The paper's observations",
+        "",
+        "Rule: each observation compares candidate rows of Table II with baseline rows on "
+        + " and ".join(title for title, _ in observations.METRICS)
+        + "; a comparison is won when the candidate is strictly greater. All won: held; "
+        "none won: not held; some won: mixed; no rows to compare: untested.",
+        "",
+    ]
+    for observation in judged:
+        lines.append(
+            f"{observation.number}. {observation.statement} **{observation.verdict.value}**"
+        )
+        lines += [
+            f"   - {_row(c.candidate)} vs {_row(c.baseline)}, {c.metric}: "
+            f"{c.candidate_value:.3f} vs {c.baseline_value:.3f} ({'won' if c.won else 'not won'})"
+            for c in observation.comparisons
+        ]
+    path = out / "report.md"
+    with atomic_path(path) as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
+    return path
