@@ -4,15 +4,22 @@ Maps of 10,000 and 100,000 scans (synthetic descriptors along a route), W=60, R=
 directions; the "lines" search (cost independent of W) and, at 10,000, the exact one.
 Each figure is set against the 250 ms a 4 Hz sensor allows, measured in this run.
 
+Then the accuracy and memory of maps stored as float16 or PCA-reduced, against float32.
+
 Run: python benchmarks/bench_online.py [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
+from lookaround.evaluate import evaluate_matches
+from lookaround.mapfile import load_map, save_map
+from lookaround.match import Matches
 from lookaround.online import Localiser
 from lookaround.synthetic import synthetic_pair
 
@@ -28,8 +35,36 @@ def measure(n_map: int, dim: int, method: str, n_updates: int) -> None:
     latency = np.array([loc.update(d).latency_s for d in queries[61:]])
     p50, p99 = np.percentile(latency, [50, 99]) * 1e3
     state = (loc._map.nbytes + loc._columns.nbytes + loc._sums.nbytes) / 2**20
-    print(f"{n_map:>7} scans x {dim:>4}-d, {method:5}: p50 {p50:7.2f} ms, p99 {p99:7.2f} ms "
-          f"({SENSOR_PERIOD_S * 1e3 / p50:5.1f}x faster than 4 Hz), state {state:7.1f} MiB")
+    print(
+        f"{n_map:>7} scans x {dim:>4}-d, {method:5}: p50 {p50:7.2f} ms, p99 {p99:7.2f} ms "
+        f"({SENSOR_PERIOD_S * 1e3 / p50:5.1f}x faster than 4 Hz), state {state:7.1f} MiB"
+    )
+
+
+def storage(n_map: int, dim: int, tmp: Path) -> None:
+    """Accuracy and memory of float16 and PCA-reduced maps against float32."""
+    pair = synthetic_pair(n_map, dim=dim, seed=2)
+    poses = np.column_stack([pair.map_xy, np.zeros(n_map)])
+    ts = np.arange(n_map, dtype=np.int64) * 250_000
+    print(f"\nstored maps, {n_map} scans x {dim}-d synthetic descriptors, W=60, R=37, both:")
+    for name, kwargs in (("float32", {}), ("float16", {"dtype": "float16"}),
+                         ("PCA 128, float32", {"pca_dim": 128}),
+                         ("PCA 64, float16", {"pca_dim": 64, "dtype": "float16"})):  # fmt: skip
+        path = save_map(tmp / name.replace(" ", "_").replace(",", ""), pair.map_desc, poses, ts,
+                        representation="synthetic", representation_key="s", sequence="teach",
+                        **kwargs)  # fmt: skip
+        stored = load_map(path)
+        loc = Localiser.from_map(stored, W=60, R=37, direction="both")
+        results = [loc.update(d) for d in pair.query_desc]
+        matches = Matches(np.array([r.index for r in results]),
+                          np.array([r.score for r in results]),
+                          np.array([r.direction for r in results], dtype=np.int8))  # fmt: skip
+        s = evaluate_matches(matches, pair.map_xy, pair.query_xy).summary
+        size = stored.descriptors.nbytes / 2**20
+        print(
+            f"  {name:18s}: descriptors {size:6.2f} MiB, AUC {s.auc:.3f}, "
+            f"R@P80 {s.recall_at_p80:.3f}"
+        )
 
 
 def main() -> None:
@@ -42,6 +77,8 @@ def main() -> None:
     measure(10_000, 4096, "lines", n // 2)
     if not args.quick:
         measure(100_000, 256, "lines", n)
+    with tempfile.TemporaryDirectory() as tmp:
+        storage(1000 if args.quick else 3000, 512, Path(tmp))
 
 
 if __name__ == "__main__":

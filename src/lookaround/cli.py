@@ -11,6 +11,7 @@ from enum import Enum
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 from rich.console import Console
 
@@ -295,6 +296,96 @@ def train(
     console.print(
         f"epoch {int(last['epoch'])}: loss {last['loss']:.4f}, "
         f"recall@1 {last.get('val_recall_at_1', float('nan')):.3f} -> {result.checkpoint}"
+    )
+
+
+map_app = typer.Typer(help="Stored maps for online localisation.", no_args_is_help=True)
+app.add_typer(map_app, name="map")
+
+
+def _representation(name: str, model: Path | None, range_resolution: float):
+    """The representation a command asked for: a trained model, or a registered name."""
+    from lookaround.represent import NetworkRepresentation, load_model, make_representation
+
+    if model is not None:
+        return NetworkRepresentation(load_model(model))
+    if name == "raw-cartesian":
+        return make_representation(name, range_resolution=range_resolution)
+    return make_representation(name)
+
+
+@map_app.command("build")
+def map_build(
+    sequence: Annotated[Path, typer.Argument(help="the teach run's sequence folder")],
+    out: Annotated[Path, typer.Option(help="map folder to write")],
+    representation: Annotated[str, typer.Option(help="registered representation")] = "kradar",
+    model: Annotated[Path | None, typer.Option(help="trained network (.safetensors)")] = None,
+    dtype: Annotated[str, typer.Option(help="float32 or float16 storage")] = "float32",
+    pca: Annotated[int | None, typer.Option(help="store PCA-reduced to this size")] = None,
+    downsample: Annotated[int, typer.Option(help="pool this many range bins into one")] = 1,
+    max_range: Annotated[float | None, typer.Option(help="crop scans, metres")] = None,
+    workers: Annotated[int, typer.Option(help="processes reading scans")] = 2,
+) -> None:
+    """Embed a teach run and store descriptors, poses and timestamps as a map."""
+    from lookaround.data import open_sequence
+    from lookaround.mapfile import build_map
+
+    seq = open_sequence(sequence, max_range=max_range, downsample=downsample)
+    rep = _representation(representation, model, seq.range_resolution)
+    with console.status(f"embedding {len(seq)} scans of {seq.name}"):
+        path = build_map(seq, rep, out, dtype=dtype, pca_dim=pca, workers=workers)
+    console.print(f"map of {len(seq)} scans ({rep.key}) -> {path}")
+
+
+@app.command()
+def localise(
+    sequence: Annotated[Path, typer.Argument(help="the live run's sequence folder")],
+    map_path: Annotated[
+        Path, typer.Option("--map", help="map folder from 'lookaround map build'")
+    ],
+    out: Annotated[Path, typer.Option(help="matches CSV to write")],
+    representation: Annotated[str, typer.Option(help="as the map was built")] = "kradar",
+    model: Annotated[Path | None, typer.Option(help="as the map was built")] = None,
+    sequence_length: Annotated[int, typer.Option("--sequence-length", "-W")] = 60,
+    enhance_window: Annotated[int, typer.Option("--enhance-window", "-R")] = 37,
+    direction: Annotated[Direction, typer.Option(help="trajectories searched")] = Direction.BOTH,
+    method: Annotated[Method, typer.Option(help="lines (W-independent) or exact")] = (
+        Method.LINES
+    ),
+    downsample: Annotated[int, typer.Option(help="as the map was built")] = 1,
+    max_range: Annotated[float | None, typer.Option(help="as the map was built")] = None,
+) -> None:
+    """Stream a sequence scan by scan through the online localiser; write its matches."""
+    from rich.progress import Progress
+
+    from lookaround.data import open_sequence
+    from lookaround.io import save_matches
+    from lookaround.mapfile import load_map
+    from lookaround.match import Matches
+    from lookaround.online import Localiser
+
+    seq = open_sequence(sequence, max_range=max_range, downsample=downsample)
+    rep = _representation(representation, model, seq.range_resolution)
+    stored = load_map(map_path, expect_key=rep.key)
+    loc = Localiser.from_map(
+        stored, W=sequence_length, R=enhance_window, direction=direction, method=method
+    )
+    results = []
+    with Progress(console=console) as bar:
+        task = bar.add_task(f"localising {seq.name}", total=len(seq))
+        for scan in seq.iter_scans(workers=1):
+            results.append(loc.update(rep.embed(scan[None])[0]))
+            bar.advance(task)
+    matches = Matches(
+        index=np.array([r.index for r in results], dtype=np.int64),
+        score=np.array([r.score for r in results]),
+        direction=np.array([r.direction for r in results], dtype=np.int8),
+    )
+    save_matches(matches, out)
+    latency = np.array([r.latency_s for r in results]) * 1e3
+    console.print(
+        f"{int(matches.defined.sum())} of {len(matches)} scans matched -> {out}; search "
+        f"latency p50 {np.percentile(latency, 50):.2f} ms, p99 {np.percentile(latency, 99):.2f} ms"
     )
 
 

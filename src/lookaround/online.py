@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numba
 import numpy as np
@@ -65,6 +66,8 @@ class Localiser:
             :func:`lookaround.match.sequence_search` / ``enhance_contrast``; ``rwindow``
             defaults to ``R``.
         map_poses: optional ``(n_map, 3)`` poses reported with each match.
+        projection: optional ``(mean (D,), components (d, D))`` applied to each live
+            descriptor first (a map stored PCA-reduced).
     """
 
     def __init__(
@@ -79,6 +82,7 @@ class Localiser:
         method: Method | str = Method.LINES,
         n_velocities: int = 5,
         map_poses: np.ndarray | None = None,
+        projection: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         desc = finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
         self.W = positive_int(W, "W") + W % 2
@@ -96,6 +100,16 @@ class Localiser:
                 )
         self.map_poses = map_poses
         self.n_map, self.dim = desc.shape
+        self._projection = projection
+        if projection is not None:
+            mean, components = (np.asarray(p, dtype=np.float64) for p in projection)
+            if components.shape[0] != self.dim or mean.shape != (components.shape[1],):
+                raise InputError(
+                    f"projection must map ({components.shape[1]},) descriptors to the map's "
+                    f"{self.dim}, got mean {mean.shape} and components {components.shape}"
+                )
+            self._projection = (mean, components)
+            self.dim = components.shape[1]
         self._blas = ThreadpoolController()
         self._centre = desc.mean(axis=0)
         self._map = np.ascontiguousarray(desc - self._centre)
@@ -111,6 +125,16 @@ class Localiser:
             np.linspace(vmin, vmax, positive_int(n_velocities, "n_velocities"))
         )
         self.reset()
+
+    @classmethod
+    def from_map(cls, stored_map: Any, **settings: Any) -> Localiser:
+        """A localiser over a :class:`lookaround.mapfile.StoredMap` (its poses reported,
+        its PCA applied to the live descriptors)."""
+        projection = None
+        if stored_map.pca_components is not None:
+            projection = (stored_map.pca_mean, stored_map.pca_components)
+        return cls(stored_map.descriptors, map_poses=stored_map.poses, projection=projection,
+                   **settings)  # fmt: skip
 
     def reset(self) -> None:
         """Forget the window (a restart, or after a gap in the scans)."""
@@ -132,6 +156,8 @@ class Localiser:
         if not np.isfinite(desc).all():
             self.reset()
             return Localisation(-1, np.nan, 0, None, time.perf_counter() - start)
+        if self._projection is not None:
+            desc = (desc - self._projection[0]) @ self._projection[1].T
         column = self._enhanced_column(desc)
         n_keep = self.W + 2
         slot = self._t % n_keep
