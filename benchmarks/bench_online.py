@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +68,29 @@ def storage(n_map: int, dim: int, tmp: Path) -> None:
         )
 
 
+def end_to_end(n_map: int, n_updates: int) -> None:
+    """Scan in, match out: the default kRadar embeds each live scan, then the update."""
+    from lookaround.represent import make_representation
+
+    rep = make_representation("kradar")
+    rng = np.random.default_rng(0)
+    scans = rng.random((n_updates + 61, 400, 512), dtype=np.float32) * 0.2
+    map_desc = synthetic_pair(n_map, dim=rep.dim, seed=3).map_desc
+    loc = Localiser(map_desc, W=60, R=37, direction="both")
+    times = []
+    for k, scan in enumerate(scans):
+        start = time.perf_counter()
+        loc.update(rep.embed(scan[None])[0])
+        if k >= 61:
+            times.append(time.perf_counter() - start)
+    p50, p99 = np.percentile(times, [50, 99]) * 1e3
+    print(
+        f"\nend to end (kRadar width 0.25 on a 400 x 512 scan, then the update), "
+        f"{n_map} scans x {rep.dim}-d: p50 {p50:.1f} ms, p99 {p99:.1f} ms "
+        f"({SENSOR_PERIOD_S * 1e3 / p50:.1f}x faster than 4 Hz)"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
@@ -77,6 +101,7 @@ def main() -> None:
     measure(10_000, 4096, "lines", n // 2)
     if not args.quick:
         measure(100_000, 256, "lines", n)
+    end_to_end(10_000, 20 if args.quick else 60)
     with tempfile.TemporaryDirectory() as tmp:
         storage(1000 if args.quick else 3000, 512, Path(tmp))
 
