@@ -92,7 +92,7 @@ def main() -> None:
         ax.set_ylim(0, 1)
         ax.legend()
     del axes
-    print(f"figure: {save_figure(fig, args.out)}")
+    print(f"figure: {save_figure(fig, args.out, dpi=80)}")
 
 
 if __name__ == "__main__":
