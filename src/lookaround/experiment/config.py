@@ -1,0 +1,435 @@
+"""The experiment file: TOML parsed into frozen dataclasses, every key checked.
+
+A minimal simulated experiment::
+
+    seed = 0                      # picks the tuning pairs
+    radius = 15.0                 # metres, ground-truth radius
+    tuning_pairs = 2
+    searches = ["nn", "seqslam", "lay"]
+
+    [dataset]
+    kind = "simulated"            # or "real" with sequences = ["folder", ...]
+    seed = 0
+    days = 8
+    [dataset.city]                # optional, fields of lookaround.sim.CityConfig
+    blocks_x = 4
+
+    [split]                       # fractions of each traversal, in time order
+    train = 0.6
+    valid = 0.1
+    test = 0.3
+
+    [traversals]
+    training = [1, 2]             # indices into the dataset's traversals
+    # map = 0                     # default: the first traversal not used for training
+
+    [[representations]]
+    name = "raw-polar"
+    [[representations]]
+    name = "kradar"
+    checkpoint = "weights/kradar.safetensors"   # optional; else untrained with `seed`
+
+    [grid]                        # scans
+    R = [5, 10]
+    W = [10, 20]
+
+Every malformed, missing or unknown key raises :class:`InputError` naming its path, e.g.
+``grid.W[2] must be an integer >= 1``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lookaround.errors import InputError
+from lookaround.evaluate import DEFAULT_RADIUS
+from lookaround.report.tables import REPRESENTATIONS, SEARCHES
+from lookaround.sim import CityConfig, DriveConfig, RadarConfig, RouteConfig, SimulationConfig
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10
+    import tomli as tomllib
+
+NETWORKS = ("vanilla", "kradar")
+"""Representations that are networks (take a checkpoint or an initialisation seed)."""
+
+
+@dataclass(frozen=True)
+class SimulatedDataset:
+    """Simulated traversals: ``simulation`` is passed to :func:`lookaround.sim.simulate`."""
+
+    simulation: SimulationConfig
+
+    @property
+    def n_traversals(self) -> int:
+        return self.simulation.n_days
+
+
+@dataclass(frozen=True)
+class RealDataset:
+    """Recorded traversals.
+
+    Attributes:
+        sequences: sequence folders, opened with :func:`lookaround.data.open_sequence`.
+        poses: optional pose files, one per sequence, aligned into one common frame
+            (``(N, 2|3|12)``, one row per scan); else each sequence's own poses.
+    """
+
+    sequences: tuple[str, ...]
+    poses: tuple[str, ...] | None = None
+
+    @property
+    def n_traversals(self) -> int:
+        return len(self.sequences)
+
+
+@dataclass(frozen=True)
+class Split:
+    """Fractions of each traversal's duration, in time order train | valid | test."""
+
+    train: float
+    valid: float
+    test: float
+
+
+@dataclass(frozen=True)
+class RepresentationSpec:
+    """One representation to compare.
+
+    Attributes:
+        name: a registered representation (``raw-polar``, ``raw-cartesian``, ``vanilla``,
+            ``kradar``).
+        checkpoint: networks only: a trained checkpoint; None = untrained, weights from seed.
+        seed: networks only: the initialisation seed when there is no checkpoint.
+    """
+
+    name: str
+    checkpoint: str | None = None
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Grid-search values (scans): contrast-enhancement windows R, sequence lengths W."""
+
+    R: tuple[int, ...]
+    W: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class SearchOptions:
+    """Sequence-search settings that are not tuned: velocity range and the score window."""
+
+    vmin: float = 0.8
+    vmax: float = 1.2
+    rwindow: int = 10
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """A whole experiment (see the module docstring for the file layout)."""
+
+    dataset: SimulatedDataset | RealDataset
+    split: Split
+    training: tuple[int, ...]
+    representations: tuple[RepresentationSpec, ...]
+    grid: Grid
+    map: int | None = None
+    searches: tuple[str, ...] = tuple(SEARCHES)
+    search: SearchOptions = field(default_factory=SearchOptions)
+    radius: float = DEFAULT_RADIUS
+    tuning_pairs: int = 2
+    seed: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict of every resolved value (dataset kind included)."""
+        out = dataclasses.asdict(self)
+        out["dataset"]["kind"] = (
+            "simulated" if isinstance(self.dataset, SimulatedDataset) else "real"
+        )
+        return out
+
+
+def load_experiment(path: str | os.PathLike) -> ExperimentConfig:
+    """Read and check an experiment file; relative paths resolve against its folder."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"experiment file not found: {path}")
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as error:
+        raise InputError(f"{path}: not valid TOML: {error}") from None
+    return parse_experiment(data, base=path.parent)
+
+
+def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> ExperimentConfig:
+    """Check a parsed experiment table and build the config.
+
+    Args:
+        data: the TOML document as a dict.
+        base: folder that relative sequence, pose and checkpoint paths resolve against.
+    """
+    base = Path(base)
+    top = _Table(data, "")
+    dataset = _dataset(top.table("dataset"), base)
+    split = _split(top.table("split"))
+    traversals = top.table("traversals", required=False)
+    training = traversals.int_list("training", default=[], minimum=0)
+    map_index = traversals.get_int("map", default=None, minimum=0)
+    traversals.done()
+    n = dataset.n_traversals
+    for i, index in enumerate(training):
+        if index >= n:
+            raise InputError(f"traversals.training[{i}] = {index} is not below {n} traversals")
+    if len(set(training)) != len(training):
+        raise InputError("traversals.training lists a traversal twice")
+    if map_index is not None:
+        if map_index >= n:
+            raise InputError(f"traversals.map = {map_index} is not below {n} traversals")
+        if map_index in training:
+            raise InputError(f"traversals.map = {map_index} is a training traversal")
+    representations = _representations(top.array_of_tables("representations"), base)
+    searches = top.str_list("searches", default=list(SEARCHES), choices=tuple(SEARCHES))
+    grid_table = top.table("grid")
+    grid = Grid(R=tuple(grid_table.int_list("R", minimum=2)), W=tuple(grid_table.int_list("W")))
+    grid_table.done()
+    search_table = top.table("search", required=False)
+    options = SearchOptions(
+        vmin=search_table.get_float("vmin", default=0.8, minimum=0.0),
+        vmax=search_table.get_float("vmax", default=1.2, minimum=0.0),
+        rwindow=search_table.get_int("rwindow", default=10, minimum=0),
+    )
+    search_table.done()
+    if options.vmin > options.vmax:
+        raise InputError(f"search.vmin = {options.vmin} exceeds search.vmax = {options.vmax}")
+    config = ExperimentConfig(
+        dataset=dataset,
+        split=split,
+        training=tuple(training),
+        map=map_index,
+        representations=representations,
+        searches=tuple(searches),
+        grid=grid,
+        search=options,
+        radius=top.get_float("radius", default=DEFAULT_RADIUS, minimum=0.0, strict=True),
+        tuning_pairs=top.get_int("tuning_pairs", default=2, minimum=1),
+        seed=top.get_int("seed", default=0),
+    )
+    top.done()
+    return config
+
+
+class _Table:
+    """A TOML table with its key path; each getter checks type and range, ``done`` rejects
+    keys nobody asked for."""
+
+    def __init__(self, data: Any, path: str) -> None:
+        if not isinstance(data, Mapping):
+            raise InputError(f"{path or 'the experiment'} must be a table")
+        self.data, self.path, self.seen = data, path, set()
+
+    def key(self, name: str) -> str:
+        return f"{self.path}.{name}" if self.path else name
+
+    def get(self, name: str, default: Any, required: bool) -> Any:
+        self.seen.add(name)
+        if name not in self.data:
+            if required:
+                raise InputError(f"{self.key(name)} is missing")
+            return default
+        return self.data[name]
+
+    def table(self, name: str, required: bool = True) -> _Table:
+        return _Table(self.get(name, {}, required), self.key(name))
+
+    def array_of_tables(self, name: str) -> list[_Table]:
+        value = self.get(name, None, True)
+        if not isinstance(value, list) or not value:
+            raise InputError(f"{self.key(name)} must be a non-empty array of tables")
+        return [_Table(v, f"{self.key(name)}[{i}]") for i, v in enumerate(value)]
+
+    def get_int(self, name: str, default: Any = ..., minimum: int | None = None) -> Any:
+        value = self.get(name, default, default is ...)
+        if value is default:
+            return value
+        return _check_int(value, self.key(name), minimum)
+
+    def get_float(
+        self, name: str, default: Any = ..., minimum: float = -math.inf, strict: bool = False
+    ) -> Any:
+        value = self.get(name, default, default is ...)
+        if value is default:
+            return value
+        bound = f"> {minimum:g}" if strict else f">= {minimum:g}"
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float)
+            or not math.isfinite(value)
+            or (value <= minimum if strict else value < minimum)
+        ):
+            raise InputError(f"{self.key(name)} must be a number {bound}, got {value!r}")
+        return float(value)
+
+    def get_bool(self, name: str, default: bool) -> bool:
+        value = self.get(name, default, False)
+        if not isinstance(value, bool):
+            raise InputError(f"{self.key(name)} must be true or false, got {value!r}")
+        return value
+
+    def get_str(
+        self, name: str, default: Any = ..., choices: tuple[str, ...] | None = None
+    ) -> Any:
+        value = self.get(name, default, default is ...)
+        if value is default:
+            return value
+        if not isinstance(value, str) or (choices is not None and value not in choices):
+            wanted = f"one of {list(choices)}" if choices else "a string"
+            raise InputError(f"{self.key(name)} must be {wanted}, got {value!r}")
+        return value
+
+    def _list(self, name: str, default: Any) -> Any:
+        value = self.get(name, default, default is ...)
+        if value is not default and not isinstance(value, list):
+            raise InputError(f"{self.key(name)} must be an array, got {value!r}")
+        return value
+
+    def int_list(self, name: str, default: Any = ..., minimum: int = 1) -> list[int]:
+        values = self._list(name, default)
+        if values is not default and not values:
+            raise InputError(f"{self.key(name)} must not be empty")
+        return [_check_int(v, f"{self.key(name)}[{i}]", minimum) for i, v in enumerate(values)]
+
+    def str_list(
+        self, name: str, default: Any = ..., choices: tuple[str, ...] | None = None
+    ) -> list[str]:
+        values = self._list(name, default)
+        if not values:
+            raise InputError(f"{self.key(name)} must not be empty")
+        for i, v in enumerate(values):
+            if not isinstance(v, str) or (choices is not None and v not in choices):
+                wanted = f"one of {list(choices)}" if choices else "a string"
+                raise InputError(f"{self.key(name)}[{i}] must be {wanted}, got {v!r}")
+        if len(set(values)) != len(values):
+            raise InputError(f"{self.key(name)} lists an entry twice")
+        return list(values)
+
+    def rest(self) -> dict[str, Any]:
+        """The keys not asked for yet (marked as seen)."""
+        rest = {k: v for k, v in self.data.items() if k not in self.seen}
+        self.seen.update(rest)
+        return rest
+
+    def done(self) -> None:
+        unknown = [k for k in self.data if k not in self.seen]
+        if unknown:
+            raise InputError(f"{self.key(unknown[0])} is not a known key")
+
+
+def _check_int(value: Any, key: str, minimum: int | None) -> int:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int)
+        or (minimum is not None and value < minimum)
+    ):
+        bound = f" >= {minimum}" if minimum is not None else ""
+        raise InputError(f"{key} must be an integer{bound}, got {value!r}")
+    return value
+
+
+_SIM_PARTS = {"city": CityConfig, "route": RouteConfig, "drive": DriveConfig, "radar": RadarConfig}
+
+
+def _sim_part(table: _Table, cls: type) -> Any:
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    values = {}
+    for name, value in table.rest().items():
+        if name not in known:
+            raise InputError(f"{table.key(name)} is not a known key")
+        default = known[name].default
+        if isinstance(default, bool):
+            ok = isinstance(value, bool)
+        elif isinstance(default, int):
+            ok = isinstance(value, int) and not isinstance(value, bool)
+        else:
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+        if not ok:
+            raise InputError(f"{table.key(name)} must be {type(default).__name__}, got {value!r}")
+        values[name] = float(value) if isinstance(default, float) else value
+    return cls(**values)
+
+
+def _dataset(table: _Table, base: Path) -> SimulatedDataset | RealDataset:
+    kind = table.get_str("kind", choices=("simulated", "real"))
+    if kind == "real":
+        sequences = table.str_list("sequences")
+        poses = table.get("poses", None, False)
+        if poses is not None:
+            poses = table.str_list("poses")
+            if len(poses) != len(sequences):
+                raise InputError(
+                    f"{table.key('poses')} has {len(poses)} files for {len(sequences)} sequences"
+                )
+        table.done()
+        return RealDataset(
+            sequences=tuple(str(base / s) for s in sequences),
+            poses=None if poses is None else tuple(str(base / p) for p in poses),
+        )
+    parts = {name: _sim_part(table.table(name, required=False), cls)
+             for name, cls in _SIM_PARTS.items()}  # fmt: skip
+    simulation = SimulationConfig(
+        seed=table.get_int("seed", default=0),
+        n_days=table.get_int("days", minimum=1),
+        rainy_probability=table.get_float("rainy_probability", default=0.3, minimum=0.0),
+        motion_distortion=table.get_bool("motion_distortion", default=False),
+        **parts,
+    )
+    table.done()
+    try:
+        simulation.check()
+    except InputError as error:
+        raise InputError(f"{table.path}: {error}") from None
+    return SimulatedDataset(simulation)
+
+
+def _split(table: _Table) -> Split:
+    fractions = {
+        name: table.get_float(name, default=0.0, minimum=0.0)
+        for name in ("train", "valid", "test")
+    }
+    table.done()
+    if fractions["test"] <= 0:
+        raise InputError(f"{table.key('test')} must be > 0: the results use the test portion")
+    total = sum(fractions.values())
+    if not math.isclose(total, 1.0, abs_tol=1e-9):
+        raise InputError(f"{table.path}: train + valid + test must be 1, got {total:g}")
+    return Split(**fractions)
+
+
+def _representations(tables: list[_Table], base: Path) -> tuple[RepresentationSpec, ...]:
+    specs = []
+    for table in tables:
+        name = table.get_str("name", choices=tuple(REPRESENTATIONS))
+        checkpoint = seed = None
+        if name in NETWORKS:
+            checkpoint = table.get_str("checkpoint", default=None)
+            seed = table.get_int("seed", default=0)
+        table.done()
+        specs.append(
+            RepresentationSpec(
+                name=name,
+                checkpoint=None if checkpoint is None else str(base / checkpoint),
+                seed=seed or 0,
+            )
+        )
+    names = [s.name for s in specs]
+    if len(set(names)) != len(names):
+        raise InputError("representations lists a representation twice")
+    return tuple(specs)

@@ -1,0 +1,75 @@
+"""The paper's teach-and-repeat protocol (section IV-B, IV-F) as pure functions.
+
+Traversals are numbered in dataset order. The map is the first traversal not reserved for
+training; every other non-training traversal is a query localised against it on its test
+portion. A seeded random choice of queries tunes R and W and is left out of the final
+numbers.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from lookaround.errors import InputError
+
+
+def choose_map(n_traversals: int, training: Sequence[int], map_index: int | None = None) -> int:
+    """The map traversal: ``map_index`` if given, else the first one not in ``training``."""
+    if map_index is not None:
+        if map_index in training or not 0 <= map_index < n_traversals:
+            raise InputError(f"map traversal {map_index} is a training traversal or out of range")
+        return map_index
+    for index in range(n_traversals):
+        if index not in training:
+            return index
+    raise InputError(f"all {n_traversals} traversals are reserved for training: no map is left")
+
+
+def query_traversals(n_traversals: int, training: Sequence[int], map_index: int) -> list[int]:
+    """Every traversal that is neither the map nor a training traversal, in order."""
+    return [i for i in range(n_traversals) if i != map_index and i not in training]
+
+
+def choose_tuning_pairs(queries: Sequence[int], n_pairs: int, seed: int) -> list[int]:
+    """``n_pairs`` queries drawn without replacement with ``seed``, sorted.
+
+    At least one query must remain for the final evaluation.
+    """
+    if not 1 <= n_pairs < len(queries):
+        raise InputError(
+            f"tuning_pairs = {n_pairs} must leave at least one of the {len(queries)} query "
+            "traversals for the final evaluation"
+        )
+    rng = np.random.default_rng(seed)
+    return sorted(int(q) for q in rng.choice(np.asarray(queries), size=n_pairs, replace=False))
+
+
+def final_pairs(queries: Sequence[int], tuning: Sequence[int]) -> list[int]:
+    """The queries evaluated in the final numbers: all but the tuning ones."""
+    return [q for q in queries if q not in tuning]
+
+
+def time_portion(timestamps: np.ndarray, start: float, stop: float) -> tuple[int, int]:
+    """Rows ``[first, last)`` of the scans whose time lies in fraction ``[start, stop)`` of
+    the traversal's duration (``stop = 1`` includes the last scan).
+
+    Args:
+        timestamps: ``(N,)`` increasing, any unit.
+        start, stop: fractions, ``0 <= start < stop <= 1``.
+    """
+    t = np.asarray(timestamps, dtype=np.float64)
+    if t.ndim != 1 or len(t) == 0:
+        raise InputError(f"timestamps must be a non-empty (N,) array, got shape {t.shape}")
+    if not 0 <= start < stop <= 1:
+        raise InputError(f"portion [{start}, {stop}) must satisfy 0 <= start < stop <= 1")
+    duration = t[-1] - t[0]
+    first = int(np.searchsorted(t, t[0] + start * duration, side="left"))
+    last = len(t) if stop >= 1 else int(np.searchsorted(t, t[0] + stop * duration, "left"))
+    return first, last
+
+
+def cut_test_portion(timestamps: np.ndarray, train: float, valid: float) -> tuple[int, int]:
+    """Rows ``[first, last)`` of the test portion: after the train and valid fractions."""
+    return time_portion(timestamps, train + valid, 1.0)

@@ -1,0 +1,126 @@
+"""The experiment file: a valid file parses; every malformed key is named in the error."""
+
+from __future__ import annotations
+
+import copy
+import re
+
+import pytest
+
+from lookaround.errors import InputError
+from lookaround.experiment import (
+    RealDataset,
+    SimulatedDataset,
+    load_experiment,
+    parse_experiment,
+)
+
+VALID = {
+    "seed": 3,
+    "searches": ["nn", "lay"],
+    "dataset": {"kind": "simulated", "seed": 1, "days": 5, "city": {"blocks_x": 2}},
+    "split": {"train": 0.5, "valid": 0.2, "test": 0.3},
+    "traversals": {"training": [1]},
+    "representations": [{"name": "raw-polar"}, {"name": "kradar", "seed": 4}],
+    "grid": {"R": [4, 8], "W": [10, 20, 30]},
+}
+
+
+def with_change(path: str, value: object) -> dict:
+    """``VALID`` with the value at a dotted path (``a.b[1]``) replaced (``...``: deleted)."""
+    data = copy.deepcopy(VALID)
+    *parents, last = path.split(".")
+    node = data
+    for part in parents:
+        name, _, index = part.partition("[")
+        node = node[name] if not index else node[name][int(index[:-1])]
+    name, _, index = last.partition("[")
+    if index:
+        node[name][int(index[:-1])] = value
+    elif value is ...:
+        del node[name]
+    else:
+        node[name] = value
+    return data
+
+
+def test_valid_file_parses(tmp_path):
+    config = parse_experiment(VALID)
+    assert isinstance(config.dataset, SimulatedDataset)
+    assert config.dataset.simulation.n_days == 5
+    assert config.dataset.simulation.city.blocks_x == 2
+    assert config.training == (1,) and config.map is None
+    assert config.grid.W == (10, 20, 30)
+    assert [s.name for s in config.representations] == ["raw-polar", "kradar"]
+    assert config.representations[1].seed == 4 and config.representations[1].checkpoint is None
+    assert config.radius == 15.0 and config.tuning_pairs == 2 and config.seed == 3
+    assert config.searches == ("nn", "lay")
+    assert config.to_dict()["dataset"]["kind"] == "simulated"
+
+
+def test_file_and_real_dataset_paths_resolve_against_its_folder(tmp_path):
+    path = tmp_path / "exp.toml"
+    path.write_text(
+        """
+[dataset]
+kind = "real"
+sequences = ["a", "b", "c"]
+poses = ["a.txt", "b.txt", "c.txt"]
+[split]
+test = 1.0
+[[representations]]
+name = "vanilla"
+checkpoint = "w.safetensors"
+[grid]
+R = [10]
+W = [20]
+"""
+    )
+    config = load_experiment(path)
+    assert isinstance(config.dataset, RealDataset)
+    assert config.dataset.sequences == tuple(str(tmp_path / s) for s in "abc")
+    assert config.dataset.poses[0] == str(tmp_path / "a.txt")
+    assert config.representations[0].checkpoint == str(tmp_path / "w.safetensors")
+    assert config.training == ()
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "message"),
+    [
+        ("grid.W[2]", 0, "grid.W[2] must be an integer >= 1"),
+        ("grid.W[1]", 2.5, "grid.W[1] must be an integer >= 1"),
+        ("grid.R[0]", 1, "grid.R[0] must be an integer >= 2"),
+        ("grid.W", [], "grid.W must not be empty"),
+        ("grid.V", [1], "grid.V is not a known key"),
+        ("grid", ..., "grid is missing"),
+        ("colour", "red", "colour is not a known key"),
+        ("radius", 0, "radius must be a number > 0"),
+        ("tuning_pairs", 0, "tuning_pairs must be an integer >= 1"),
+        ("dataset.kind", "imagined", "dataset.kind must be one of"),
+        ("dataset.days", ..., "dataset.days is missing"),
+        ("dataset.city.blocks_q", 3, "dataset.city.blocks_q is not a known key"),
+        ("dataset.city.blocks_x", "two", "dataset.city.blocks_x must be int"),
+        ("dataset.city.blocks_x", 0, "dataset: "),
+        ("split.test", 0.0, "split.test must be > 0"),
+        ("split.train", 0.9, "split: train + valid + test must be 1"),
+        ("traversals.training[0]", 5, "traversals.training[0] = 5 is not below 5"),
+        ("traversals.map", 1, "traversals.map = 1 is a training traversal"),
+        ("representations[0].name", "sonar", "representations[0].name must be one of"),
+        ("representations[0].checkpoint", "x", "representations[0].checkpoint is not a known"),
+        ("representations[1].seed", -0.5, "representations[1].seed must be an integer"),
+        ("searches[1]", "bfs", "searches[1] must be one of"),
+        ("search", {"vmin": 2.0, "vmax": 1.0}, "search.vmin = 2.0 exceeds search.vmax"),
+    ],
+)
+def test_malformed_key_is_named(path, value, message):
+    with pytest.raises(InputError, match=re.escape(message)):
+        parse_experiment(with_change(path, value))
+
+
+def test_bad_toml_and_missing_file(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[grid\nR = 1")
+    with pytest.raises(InputError, match="not valid TOML"):
+        load_experiment(path)
+    with pytest.raises(InputError, match="not found"):
+        load_experiment(tmp_path / "absent.toml")
