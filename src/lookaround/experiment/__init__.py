@@ -1,4 +1,4 @@
-"""The paper's experiment: an experiment file, the teach-and-repeat protocol."""
+"""The paper's experiment: an experiment file, the teach-and-repeat protocol, the runner."""
 
 from lookaround.experiment.config import (
     ExperimentConfig,
@@ -11,15 +11,19 @@ from lookaround.experiment.config import (
     load_experiment,
     parse_experiment,
 )
+from lookaround.experiment.runner import PairResult, Results, run_experiment
 
 __all__ = [
     "ExperimentConfig",
     "Grid",
+    "PairResult",
     "RealDataset",
     "RepresentationSpec",
+    "Results",
     "SearchOptions",
     "SimulatedDataset",
     "Split",
     "load_experiment",
     "parse_experiment",
+    "run_experiment",
 ]

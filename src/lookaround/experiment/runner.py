@@ -1,0 +1,445 @@
+"""The experiment runner: embed, grid-search R and W on the tuning pairs, evaluate the rest.
+
+Stages and their caches under ``out_dir``:
+
+- ``embeddings/``: descriptors of every map and query traversal per representation
+  (:func:`lookaround.embed.embed_sequence`; whole traversals, sliced to the test portion).
+- ``tasks/<hash>.json``: one file per evaluation task (representation, search, pair, grid
+  point), named by a hash of everything the result depends on (descriptor files, rows,
+  positions, search settings, radius). A rerun loads finished tasks instead of computing.
+
+Tasks run on dask.distributed: a :class:`~distributed.LocalCluster` of two one-thread
+worker processes unless a :class:`~distributed.Client` or a scheduler address is given.
+
+Outputs: ``config.json`` (resolved config, command line, traversal roles),
+``pairs.csv`` (final per-pair metrics), ``grid.csv`` (every tuning task), ``table1.*``,
+``table2.*`` and ``report.md``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import hashlib
+import io
+import json
+import logging
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from distributed import Client, LocalCluster
+
+from lookaround.data import open_sequence
+from lookaround.embed import embed_sequence
+from lookaround.errors import InputError
+from lookaround.evaluate import (
+    GridChoice,
+    PRSummary,
+    evaluate_ball_search,
+    evaluate_matches,
+    select_grid_points,
+)
+from lookaround.experiment.config import (
+    NETWORKS,
+    ExperimentConfig,
+    RealDataset,
+    RepresentationSpec,
+    SimulatedDataset,
+)
+from lookaround.experiment.protocol import (
+    choose_map,
+    choose_tuning_pairs,
+    cut_test_portion,
+    final_pairs,
+    query_traversals,
+)
+from lookaround.io import atomic_path, load_positions, save_json
+from lookaround.match import difference_matrix, enhance_contrast, sequence_search
+from lookaround.report import average_summaries, write_report
+from lookaround.report.tables import SEQUENCE_SEARCHES
+from lookaround.sim import simulate
+
+logger = logging.getLogger(__name__)
+
+TASK_VERSION = 1
+DIRECTIONS = {"seqslam": "forward", "lay": "both"}
+"""Sequence searches and the direction :func:`sequence_search` runs them with."""
+
+_METRICS = tuple(f.name for f in fields(PRSummary))
+
+
+@dataclass(frozen=True)
+class PairResult:
+    """Metrics of one (representation, search) on one map/query pair.
+
+    Attributes:
+        query: the query traversal's index; ``query_name`` its name.
+        role: ``"tuning"`` (grid search) or ``"final"`` (the reported numbers).
+        R, W: the grid point in scans; None for NN.
+    """
+
+    representation: str
+    search: str
+    query: int
+    query_name: str
+    role: str
+    R: int | None
+    W: int | None
+    summary: PRSummary
+
+
+@dataclass(frozen=True)
+class Results:
+    """What :func:`run_experiment` produced.
+
+    Attributes:
+        rows: Table II, mean final summary per (representation, search).
+        choices: Table I, the chosen (R, W) per (representation, sequence search).
+        pairs: every evaluated pair, tuning and final.
+        map_index: the map traversal; ``tuning`` and ``final`` the query traversals.
+        n_tasks: evaluation tasks in the run; ``n_cached`` of them loaded from disk.
+        files: output files by name (``"report"``, ``"pairs"``, ...).
+    """
+
+    rows: dict[tuple[str, str], PRSummary]
+    choices: dict[tuple[str, str], GridChoice]
+    pairs: tuple[PairResult, ...]
+    map_index: int
+    tuning: tuple[int, ...]
+    final: tuple[int, ...]
+    n_tasks: int
+    n_cached: int
+    files: dict[str, Path]
+
+
+@dataclass(frozen=True)
+class _Traversal:
+    name: str
+    rows: tuple[int, int]  # test portion [first, last)
+    xy: np.ndarray  # (n_test, 2) metres
+
+
+def open_traversals(dataset: SimulatedDataset | RealDataset) -> list[Any]:
+    """The dataset's traversals as lazy sequences (simulated days or opened folders)."""
+    if isinstance(dataset, SimulatedDataset):
+        return simulate(dataset.simulation)
+    return [open_sequence(path) for path in dataset.sequences]
+
+
+def _positions(dataset: SimulatedDataset | RealDataset, index: int, sequence: Any) -> np.ndarray:
+    if isinstance(dataset, RealDataset) and dataset.poses is not None:
+        xy = load_positions(dataset.poses[index])
+        if len(xy) != len(sequence):
+            raise InputError(
+                f"dataset.poses[{index}]: {len(xy)} poses for {len(sequence)} scans of "
+                f"{sequence.name}"
+            )
+        return xy
+    return np.asarray(sequence.poses, dtype=np.float64)[:, :2]
+
+
+def build_representation(spec: RepresentationSpec, range_resolution: float) -> Any:
+    """The representation of ``spec``: a checkpoint's network, an untrained seeded one, or a
+    raw thumbnail (``range_resolution`` in metres per bin, for ``raw-cartesian``)."""
+    from lookaround.represent import NetworkRepresentation, load_model, make_representation
+
+    if spec.name in NETWORKS:
+        if spec.checkpoint is not None:
+            return NetworkRepresentation(load_model(spec.checkpoint))
+        return make_representation(spec.name, seed=spec.seed)
+    if spec.name == "raw-cartesian":
+        return make_representation(spec.name, range_resolution=range_resolution)
+    return make_representation(spec.name)
+
+
+def embed_task(
+    dataset: SimulatedDataset | RealDataset, index: int, spec: RepresentationSpec, cache: str
+) -> str:
+    """Embed traversal ``index`` with ``spec`` into the cache; return the ``.npy`` path."""
+    if isinstance(dataset, SimulatedDataset):
+        sequence = simulate(dataset.simulation)[index]
+    else:
+        sequence = open_sequence(dataset.sequences[index])
+    representation = build_representation(spec, sequence.range_resolution)
+    return str(embed_sequence(sequence, representation, cache).path)
+
+
+def evaluate_task(
+    task: dict[str, Any], map_xy: np.ndarray, query_xy: np.ndarray, path: str
+) -> dict[str, float]:
+    """Evaluate one pair at one grid point, save ``{"task", "summary"}`` to ``path``.
+
+    Args:
+        task: descriptor files and test rows of map and query, search, R, W, radius, ...
+        map_xy, query_xy: ``(n, 2)`` positions (metres) of the test rows.
+    Returns the :class:`PRSummary` as a dict.
+    """
+    m0, m1 = task["map_rows"]
+    q0, q1 = task["query_rows"]
+    map_desc = np.load(task["map_descriptors"], mmap_mode="r", allow_pickle=False)[m0:m1]
+    query_desc = np.load(task["query_descriptors"], mmap_mode="r", allow_pickle=False)[q0:q1]
+    D = difference_matrix(np.asarray(map_desc), np.asarray(query_desc))
+    try:
+        if task["search"] == "nn":
+            evaluation = evaluate_ball_search(D, map_xy, query_xy, task["radius"])
+        else:
+            DD = enhance_contrast(D, R=task["R"])
+            matches = sequence_search(
+                DD, W=task["W"], vmin=task["vmin"], vmax=task["vmax"],
+                rwindow=task["rwindow"], direction=DIRECTIONS[task["search"]],
+            )  # fmt: skip
+            evaluation = evaluate_matches(matches, map_xy, query_xy, task["radius"])
+    except InputError as error:
+        raise InputError(
+            f"{task['representation']} {task['search']} on query {task['query_name']}: {error}"
+        ) from None
+    summary = evaluation.summary.to_dict()
+    save_json({"task": task, "summary": summary}, path)
+    return summary
+
+
+def _hash(task: dict[str, Any], *arrays: np.ndarray) -> str:
+    digest = hashlib.sha256(json.dumps(task, sort_keys=True).encode())
+    for array in arrays:
+        digest.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
+    return digest.hexdigest()[:20]
+
+
+def _load_cached(path: Path, task: dict[str, Any]) -> dict[str, float] | None:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if data.get("task") != task or set(data.get("summary", {})) != set(_METRICS):
+        return None
+    return data["summary"]
+
+
+@contextlib.contextmanager
+def _connect(client: Client | str | None, n_workers: int) -> Iterator[Client]:
+    if isinstance(client, Client):
+        yield client
+    elif isinstance(client, str):
+        with Client(client) as connected:
+            yield connected
+    else:
+        with (
+            LocalCluster(
+                n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+            ) as cluster,
+            Client(cluster) as local,
+        ):
+            yield local
+
+
+class _Tasks:
+    """Evaluation tasks with their on-disk cache; counts what was reused."""
+
+    def __init__(self, client: Client, folder: Path) -> None:
+        self.client, self.folder = client, folder
+        self.n_tasks = self.n_cached = 0
+
+    def run(self, jobs: Sequence[tuple[dict[str, Any], np.ndarray, np.ndarray]]) -> list[dict]:
+        results: list[dict | None] = []
+        pending = {}
+        for i, (task, map_xy, query_xy) in enumerate(jobs):
+            path = self.folder / f"{_hash(task, map_xy, query_xy)}.json"
+            cached = _load_cached(path, task)
+            results.append(cached)
+            if cached is None:
+                pending[i] = self.client.submit(
+                    evaluate_task, task, map_xy, query_xy, str(path), pure=False
+                )
+        self.n_tasks += len(jobs)
+        self.n_cached += len(jobs) - len(pending)
+        logger.info("%d tasks: %d cached, %d to run", len(jobs), len(jobs) - len(pending),
+                    len(pending))  # fmt: skip
+        for i, summary in zip(pending, self.client.gather(list(pending.values())), strict=True):
+            results[i] = summary
+        return results  # type: ignore[return-value]
+
+
+def run_experiment(
+    config: ExperimentConfig,
+    out_dir: str | os.PathLike,
+    client: Client | str | None = None,
+    *,
+    command_line: Sequence[str] | None = None,
+    n_workers: int = 2,
+) -> Results:
+    """Run the teach-and-repeat experiment and write its outputs into ``out_dir``.
+
+    Args:
+        config: the experiment (:func:`lookaround.experiment.load_experiment`).
+        out_dir: output folder; caches under it make a rerun resume.
+        client: a dask Client, a scheduler address, or None for a local cluster of
+            ``n_workers`` one-thread processes.
+        command_line: recorded in ``config.json``.
+    """
+    out = Path(out_dir)
+    sequences = open_traversals(config.dataset)
+    n = len(sequences)
+    map_index = choose_map(n, config.training, config.map)
+    queries = query_traversals(n, config.training, map_index)
+    tuning = choose_tuning_pairs(queries, config.tuning_pairs, config.seed)
+    final = final_pairs(queries, tuning)
+    split = config.split
+    traversals = {}
+    for index in (map_index, *queries):
+        sequence = sequences[index]
+        first, last = cut_test_portion(sequence.timestamps, split.train, split.valid)
+        xy = _positions(config.dataset, index, sequence)[first:last]
+        traversals[index] = _Traversal(sequence.name, (first, last), xy)
+    save_json(
+        {
+            "config": config.to_dict(),
+            "command_line": list(command_line) if command_line is not None else None,
+            "map": {"index": map_index, "name": traversals[map_index].name},
+            "tuning": [{"index": q, "name": traversals[q].name} for q in tuning],
+            "final": [{"index": q, "name": traversals[q].name} for q in final],
+            "test_rows": {traversals[i].name: list(t.rows) for i, t in traversals.items()},
+        },
+        out / "config.json",
+    )
+    sequence_searches = [s for s in config.searches if s in SEQUENCE_SEARCHES]
+    with _connect(client, n_workers) as dask:
+        descriptors = _embed_all(dask, config, list(traversals), out / "embeddings")
+        tasks = _Tasks(dask, out / "tasks")
+        base = {"version": TASK_VERSION, "radius": config.radius, "vmin": config.search.vmin,
+                "vmax": config.search.vmax, "rwindow": config.search.rwindow}  # fmt: skip
+
+        def job(rep: str, search: str, q: int, R: int | None, W: int | None) -> tuple:
+            task = {
+                **base, "representation": rep, "search": search, "R": R, "W": W,
+                "map_descriptors": descriptors[rep, map_index],
+                "map_rows": list(traversals[map_index].rows),
+                "query_descriptors": descriptors[rep, q], "query_rows": list(traversals[q].rows),
+                "query_name": traversals[q].name,
+            }  # fmt: skip
+            return task, traversals[map_index].xy, traversals[q].xy
+
+        grid_keys = [
+            (spec.name, search, q, R, W)
+            for spec in config.representations
+            for search in sequence_searches
+            for q in tuning
+            for R in config.grid.R
+            for W in config.grid.W
+        ]
+        grid_summaries = tasks.run([job(*key) for key in grid_keys])
+        per_point: dict[tuple[str, str], dict[tuple[int, int], list[PRSummary]]] = {}
+        pairs = []
+        for (rep, search, q, R, W), summary in zip(grid_keys, grid_summaries, strict=True):
+            per_point.setdefault((rep, search), {}).setdefault((R, W), []).append(
+                PRSummary(**summary)
+            )
+            pairs.append(PairResult(rep, search, q, traversals[q].name, "tuning", R, W,
+                                    PRSummary(**summary)))  # fmt: skip
+        grids = {
+            name: {key: average_summaries({name: summaries})[name]
+                   for key, summaries in points.items()}
+            for name, points in per_point.items()
+        }  # fmt: skip
+        choices = select_grid_points(grids) if grids else {}
+        final_keys = []
+        for spec in config.representations:
+            for search in config.searches:
+                choice = choices.get((spec.name, search))
+                R, W = (choice.R, choice.W) if choice else (None, None)
+                final_keys += [(spec.name, search, q, R, W) for q in final]
+        final_summaries = tasks.run([job(*key) for key in final_keys])
+    per_row: dict[tuple[str, str], list[PRSummary]] = {}
+    for (rep, search, q, R, W), summary in zip(final_keys, final_summaries, strict=True):
+        per_row.setdefault((rep, search), []).append(PRSummary(**summary))
+        pairs.append(PairResult(rep, search, q, traversals[q].name, "final", R, W,
+                                PRSummary(**summary)))  # fmt: skip
+    rows = average_summaries(per_row)
+    files = {
+        "config": out / "config.json",
+        "pairs": _write_pairs(out / "pairs.csv", [p for p in pairs if p.role == "final"]),
+        "grid": _write_pairs(out / "grid.csv", [p for p in pairs if p.role == "tuning"]),
+        "report": write_report(out, rows, choices or None),
+        "table2": out / "table2.md",
+    }
+    if choices:
+        files["table1"] = out / "table1.md"
+    _append_notes(files["report"], config, traversals, map_index, tuning, final)
+    return Results(
+        rows=rows,
+        choices=choices,
+        pairs=tuple(pairs),
+        map_index=map_index,
+        tuning=tuple(tuning),
+        final=tuple(final),
+        n_tasks=tasks.n_tasks,
+        n_cached=tasks.n_cached,
+        files=files,
+    )
+
+
+def _embed_all(
+    client: Client, config: ExperimentConfig, indices: Sequence[int], cache: Path
+) -> dict[tuple[str, int], str]:
+    """``{(representation, traversal): descriptor file}``, embedded on the workers."""
+    keys = [(spec, i) for spec in config.representations for i in indices]
+    futures = [
+        client.submit(embed_task, config.dataset, i, spec, str(cache), pure=False)
+        for spec, i in keys
+    ]
+    paths = client.gather(futures)
+    return {(spec.name, i): path for (spec, i), path in zip(keys, paths, strict=True)}
+
+
+def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(["representation", "search", "query", "query_name", "role", "R", "W",
+                     *_METRICS])  # fmt: skip
+    for p in pairs:
+        writer.writerow([
+            p.representation, p.search, p.query, p.query_name, p.role,
+            "" if p.R is None else p.R, "" if p.W is None else p.W,
+            *(repr(float(getattr(p.summary, m))) for m in _METRICS),
+        ])  # fmt: skip
+    with atomic_path(path) as tmp:
+        tmp.write_text(buffer.getvalue())
+    return path
+
+
+def _append_notes(
+    report: Path,
+    config: ExperimentConfig,
+    traversals: dict[int, _Traversal],
+    map_index: int,
+    tuning: Sequence[int],
+    final: Sequence[int],
+) -> None:
+    """Add the run's protocol and the representations' provenance to ``report.md``."""
+    lines = [
+        "## This run",
+        "",
+        f"- Map: traversal {map_index} ({traversals[map_index].name}); training traversals "
+        f"(excluded): {list(config.training) or 'none'}.",
+        "- Tuning pairs (R and W chosen on these, excluded from Table II): "
+        + ", ".join(f"{q} ({traversals[q].name})" for q in tuning)
+        + ".",
+        "- Final pairs (Table II means): "
+        + ", ".join(f"{q} ({traversals[q].name})" for q in final)
+        + ".",
+        f"- Test portion: the last {config.split.test:.0%} of each traversal by time; "
+        f"ground-truth radius {config.radius:g} m.",
+    ]
+    for spec in config.representations:
+        if spec.name in NETWORKS:
+            origin = (
+                f"trained checkpoint {spec.checkpoint}"
+                if spec.checkpoint is not None
+                else f"UNTRAINED network, weights initialised with seed {spec.seed}"
+            )
+            lines.append(f"- {spec.name}: {origin}.")
+    with atomic_path(report) as tmp:
+        tmp.write_text(report.read_text() + "\n" + "\n".join(lines) + "\n")

@@ -1,0 +1,135 @@
+"""The runner end to end on a tiny simulated experiment, on a real two-worker LocalCluster."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+
+import pytest
+from distributed import Client, LocalCluster
+
+from lookaround.experiment import load_experiment, run_experiment
+from lookaround.report import read_table_csv
+
+TINY = """
+seed = 0
+tuning_pairs = 1
+
+[dataset]
+kind = "simulated"
+seed = 0
+days = 4
+[dataset.city]
+blocks_x = 2
+blocks_y = 2
+[dataset.route]
+n_edges = 3
+retrace_edges = 1
+[dataset.radar]
+n_azimuths = 100
+n_bins = 128
+range_resolution = 1.2
+
+[split]
+train = 0.2
+test = 0.8
+
+[traversals]
+training = [1]
+
+[[representations]]
+name = "raw-polar"
+
+[grid]
+R = [4, 8]
+W = [6, 10]
+"""
+
+OUTPUTS = [
+    "config.json", "pairs.csv", "grid.csv", "report.md",
+    *(f"table{n}.{suffix}" for n in (1, 2) for suffix in ("md", "csv", "tex")),
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def client():
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+        ) as cluster,
+        Client(cluster) as connected,
+    ):
+        yield connected
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory, client):
+    folder = tmp_path_factory.mktemp("experiment")
+    (folder / "tiny.toml").write_text(TINY)
+    config = load_experiment(folder / "tiny.toml")
+    out = folder / "out"
+    return config, out, run_experiment(config, out, client, command_line=["run", "tiny.toml"])
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_every_output_is_written_and_metrics_are_in_range(run):
+    _, out, results = run
+    for name in OUTPUTS:
+        assert (out / name).is_file(), name
+    assert set(results.rows) == {("raw-polar", s) for s in ("nn", "seqslam", "lay")}
+    for summary in results.rows.values():
+        for value in summary.to_dict().values():
+            assert 0.0 <= value <= 1.0
+    assert set(results.choices) == {("raw-polar", "seqslam"), ("raw-polar", "lay")}
+    for choice in results.choices.values():
+        assert choice.R in (4, 8) and choice.W in (6, 10)
+    table2 = read_table_csv(out / "table2.csv")
+    assert {names for names, _ in table2.rows} == set(results.rows)
+    assert all(0.0 <= v <= 1.0 for _, values in table2.rows for v in values)
+    assert "This run" in (out / "report.md").read_text()
+    # 2 sequence searches x 1 tuning pair x 4 grid points, then 3 searches x 1 final pair
+    assert results.n_tasks == 8 + 3 and results.n_cached == 0
+    assert len(list((out / "tasks").glob("*.json"))) == 11
+
+
+def test_tuning_pairs_are_excluded_from_the_final_numbers(run):
+    config, out, results = run
+    assert results.map_index == 0  # traversal 1 is reserved for training
+    assert set(results.tuning) | set(results.final) == {2, 3}
+    assert not set(results.tuning) & set(results.final)
+    final_rows = read_csv(out / "pairs.csv")
+    assert {int(r["query"]) for r in final_rows} == set(results.final)
+    assert {r["role"] for r in final_rows} == {"final"}
+    assert {int(r["query"]) for r in read_csv(out / "grid.csv")} == set(results.tuning)
+    for (rep, search), summary in results.rows.items():
+        mine = [r for r in final_rows if (r["representation"], r["search"]) == (rep, search)]
+        assert math.isclose(summary.auc, sum(float(r["auc"]) for r in mine) / len(mine))
+        chosen = results.choices.get((rep, search))
+        if chosen is not None:
+            assert {(int(r["R"]), int(r["W"])) for r in mine} == {(chosen.R, chosen.W)}
+
+
+def test_a_rerun_recomputes_no_task(run):
+    config, out, first = run
+    tasks = sorted((out / "tasks").glob("*.json"))
+    embeddings = sorted((out / "embeddings").glob("*.npy"))
+    mtimes = {p: p.stat().st_mtime_ns for p in [*tasks, *embeddings]}
+    again = run_experiment(config, out)  # its own LocalCluster this time
+    assert again.n_tasks == first.n_tasks and again.n_cached == first.n_tasks
+    assert sorted((out / "tasks").glob("*.json")) == tasks
+    assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
+    assert again.rows == first.rows and again.choices == first.choices
+
+
+def test_a_wider_grid_computes_only_the_new_points(run, client):
+    config, out, first = run
+    wider = dataclasses.replace(config, grid=dataclasses.replace(config.grid, W=(6, 10, 12)))
+    again = run_experiment(wider, out, client.scheduler.address)  # by scheduler address
+    assert again.n_tasks == 2 * 6 + 3
+    assert again.n_cached >= 2 * 4 + 1  # the old grid points and the NN pair
+    assert again.rows[("raw-polar", "nn")] == first.rows[("raw-polar", "nn")]
