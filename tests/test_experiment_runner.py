@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import json
 import math
 
 import pytest
 from distributed import Client, LocalCluster
 
+from lookaround import cli
 from lookaround.experiment import load_experiment, run_experiment
 from lookaround.report import read_table_csv
 
@@ -133,3 +135,22 @@ def test_a_wider_grid_computes_only_the_new_points(run, client):
     assert again.n_tasks == 2 * 6 + 3
     assert again.n_cached >= 2 * 4 + 1  # the old grid points and the NN pair
     assert again.rows[("raw-polar", "nn")] == first.rows[("raw-polar", "nn")]
+
+
+def test_cli_run_prints_table_two(run, client, capsys):
+    _, out, first = run
+    toml = out.parent / "tiny.toml"
+    argv = ["run", str(toml), "--out", str(out), "--scheduler", client.scheduler.address]
+    assert cli.run(argv) == 0
+    captured = capsys.readouterr()
+    assert "| raw polar | LAY |" in captured.out and "AUC" in captured.out
+    recorded = json.loads((out / "config.json").read_text())["command_line"]
+    assert recorded == ["lookaround", *argv]
+
+
+def test_cli_run_names_the_bad_key(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(TINY.replace("W = [6, 10]", "W = [6, 0]"))
+    assert cli.run(["run", str(bad), "--out", str(tmp_path / "out")]) == 1
+    assert "grid.W[1] must be an integer >= 1" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -298,6 +298,30 @@ def train(
     )
 
 
+@app.command("run")
+def run_command(
+    experiment: Annotated[Path, typer.Argument(help="experiment file (TOML)")],
+    out: Annotated[Path, typer.Option(help="output folder, e.g. runs/NAME")],
+    scheduler: Annotated[
+        str | None, typer.Option(help="dask scheduler address; default: a local cluster")
+    ] = None,
+) -> None:
+    """Run an experiment file: grid search, final pairs, Tables I-II and the report."""
+    from lookaround.experiment import load_experiment, run_experiment
+
+    config = load_experiment(experiment)
+    command_line = ["lookaround", "run", str(experiment), "--out", str(out)]
+    if scheduler is not None:
+        command_line += ["--scheduler", scheduler]
+    with console.status(f"running {experiment} -> {out}"):
+        results = run_experiment(config, out, scheduler, command_line=command_line)
+    typer.echo(results.files["table2"].read_text(), nl=False)
+    console.print(
+        f"{results.n_tasks} tasks ({results.n_cached} from the cache); report: "
+        f"{results.files['report']}"
+    )
+
+
 def run(argv: list[str] | None = None) -> int:
     """Run the CLI on ``argv``; return the exit code instead of exiting."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
