@@ -310,6 +310,7 @@ def run_command(
     from lookaround.experiment import load_experiment, run_experiment
 
     config = load_experiment(experiment)
+    logging.getLogger("distributed").setLevel(logging.WARNING)  # no per-worker chatter
     command_line = ["lookaround", "run", str(experiment), "--out", str(out)]
     if scheduler is not None:
         command_line += ["--scheduler", scheduler]
