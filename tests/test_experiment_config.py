@@ -101,6 +101,7 @@ W = [20]
         ("dataset.city.blocks_q", 3, "dataset.city.blocks_q is not a known key"),
         ("dataset.city.blocks_x", "two", "dataset.city.blocks_x must be int"),
         ("dataset.city.blocks_x", 0, "dataset: "),
+        ("split.by", "space", "split.by must be one of ['time', 'region']"),
         ("split.test", 0.0, "split.test must be > 0"),
         ("split.train", 0.9, "split: train + valid + test must be 1"),
         ("traversals.training[0]", 5, "traversals.training[0] = 5 is not below 5"),

@@ -12,6 +12,7 @@ from lookaround.experiment.protocol import (
     cut_test_portion,
     final_pairs,
     query_traversals,
+    region_portion,
     time_portion,
 )
 
@@ -52,3 +53,18 @@ def test_time_portions_cut_by_fraction_of_duration():
     assert cut_test_portion(t, train=0.0, valid=0.0) == (0, 11)
     with pytest.raises(InputError):
         time_portion(t, 0.5, 0.5)
+
+
+def test_region_portion_follows_the_map_whichever_way_a_traversal_drives():
+    map_xy = np.column_stack([np.arange(100.0), np.zeros(100)])  # 0 .. 99 m along x
+    map_test = cut_test_portion(np.arange(100), train=0.7, valid=0.0)
+    assert map_test == (70, 100)
+    backwards = map_xy[::-1] + [0.3, 1.0]  # the same road the other way, 1 m to the side
+    rows = region_portion(map_xy, map_test, backwards)
+    np.testing.assert_array_equal(rows, np.arange(0, 30))  # its first 30 scans, not its last
+    forwards_slow = np.column_stack([np.arange(0, 100, 0.5) + 0.1, np.zeros(200)])
+    np.testing.assert_array_equal(
+        region_portion(map_xy, map_test, forwards_slow), np.arange(139, 200)
+    )
+    with pytest.raises(InputError, match="finite"):
+        region_portion(map_xy, map_test, np.full((3, 2), np.nan))

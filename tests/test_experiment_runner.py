@@ -13,6 +13,7 @@ from distributed import Client, LocalCluster
 from lookaround import cli
 from lookaround.experiment import load_experiment, run_experiment
 from lookaround.report import read_table_csv
+from lookaround.sim import simulate
 
 TINY = """
 seed = 0
@@ -154,3 +155,17 @@ def test_cli_run_names_the_bad_key(tmp_path, capsys):
     assert cli.run(["run", str(bad), "--out", str(tmp_path / "out")]) == 1
     assert "grid.W[1] must be an integer >= 1" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_region_split_cuts_reversed_queries_where_the_map_was_cut(run, client):
+    config, out, _ = run
+    by_region = dataclasses.replace(config, split=dataclasses.replace(config.split, by="region"))
+    sequences = simulate(config.dataset.simulation)
+    reversed_query = next(q for q in (2, 3) if sequences[q].reversed_route)
+    name = sequences[reversed_query].name
+    by_time = json.loads((out / "config.json").read_text())["test_rows"][name]
+    results = run_experiment(by_region, out / "region", client)
+    rows = json.loads((out / "region" / "config.json").read_text())["test_rows"][name]
+    assert by_time[-1][1] == len(sequences[reversed_query])  # time: its last 80 %
+    assert rows[0][0] == 0  # region: it drives the map's last 80 % first
+    assert results.n_cached == 0 and set(results.rows) == set(run[2].rows)

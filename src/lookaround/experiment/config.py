@@ -15,6 +15,7 @@ A minimal simulated experiment::
     blocks_x = 4
 
     [split]                       # fractions of each traversal, in time order
+    by = "time"                   # or "region": the map's portions, by position
     train = 0.6
     valid = 0.1
     test = 0.3
@@ -61,6 +62,10 @@ else:  # pragma: no cover - Python 3.10
 NETWORKS = ("vanilla", "kradar")
 """Representations that are networks (take a checkpoint or an initialisation seed)."""
 
+SPLITS = ("time", "region")
+"""``time``: each traversal's own fractions of its duration; ``region``: the map's time
+fractions, carried to every other traversal by position (nearest map scan)."""
+
 
 @dataclass(frozen=True)
 class SimulatedDataset:
@@ -93,11 +98,13 @@ class RealDataset:
 
 @dataclass(frozen=True)
 class Split:
-    """Fractions of each traversal's duration, in time order train | valid | test."""
+    """Fractions of the duration, in time order train | valid | test, of each traversal
+    (``by = "time"``) or of the map, carried to the others by position (``"region"``)."""
 
     train: float
     valid: float
     test: float
+    by: str = "time"
 
 
 @dataclass(frozen=True)
@@ -400,6 +407,7 @@ def _dataset(table: _Table, base: Path) -> SimulatedDataset | RealDataset:
 
 
 def _split(table: _Table) -> Split:
+    by = table.get_str("by", default="time", choices=SPLITS)
     fractions = {
         name: table.get_float(name, default=0.0, minimum=0.0)
         for name in ("train", "valid", "test")
@@ -410,7 +418,7 @@ def _split(table: _Table) -> Split:
     total = sum(fractions.values())
     if not math.isclose(total, 1.0, abs_tol=1e-9):
         raise InputError(f"{table.path}: train + valid + test must be 1, got {total:g}")
-    return Split(**fractions)
+    return Split(by=by, **fractions)
 
 
 def _representations(tables: list[_Table], base: Path) -> tuple[RepresentationSpec, ...]:

@@ -2,8 +2,9 @@
 
 Traversals are numbered in dataset order. The map is the first traversal not reserved for
 training; every other non-training traversal is a query localised against it on its test
-portion. A seeded random choice of queries tunes R and W and is left out of the final
-numbers.
+portion: the last fraction of its duration (``time``), or the scans nearest to the map's
+test portion (``region``, the paper's split of the route, for traversals in any direction).
+A seeded random choice of queries tunes R and W and is left out of the final numbers.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from lookaround.errors import InputError
 
@@ -73,3 +75,21 @@ def time_portion(timestamps: np.ndarray, start: float, stop: float) -> tuple[int
 def cut_test_portion(timestamps: np.ndarray, train: float, valid: float) -> tuple[int, int]:
     """Rows ``[first, last)`` of the test portion: after the train and valid fractions."""
     return time_portion(timestamps, train + valid, 1.0)
+
+
+def region_portion(map_xy: np.ndarray, map_rows: tuple[int, int], xy: np.ndarray) -> np.ndarray:
+    """Rows of a traversal in the region of the map's rows ``[first, last)``: those whose
+    nearest map scan by position lies there, whichever way the traversal drives.
+
+    Args:
+        map_xy: ``(n_map, 2)`` map positions, metres; ``xy``: ``(N, 2)`` in the same frame.
+    Returns increasing ``(n,)`` int64 row indices.
+    """
+    map_xy, xy = np.asarray(map_xy, dtype=np.float64), np.asarray(xy, dtype=np.float64)
+    if map_xy.ndim != 2 or map_xy.shape[1] != 2 or xy.ndim != 2 or xy.shape[1] != 2:
+        raise InputError(f"positions must be (N, 2), got {map_xy.shape} and {xy.shape}")
+    if not (np.isfinite(map_xy).all() and np.isfinite(xy).all()):
+        raise InputError("positions must be finite to assign scans to a region")
+    _, nearest = cKDTree(map_xy).query(xy)
+    first, last = map_rows
+    return np.flatnonzero((nearest >= first) & (nearest < last))

@@ -49,6 +49,7 @@ from lookaround.experiment.config import (
     RealDataset,
     RepresentationSpec,
     SimulatedDataset,
+    Split,
 )
 from lookaround.experiment.protocol import (
     choose_map,
@@ -56,6 +57,7 @@ from lookaround.experiment.protocol import (
     cut_test_portion,
     final_pairs,
     query_traversals,
+    region_portion,
 )
 from lookaround.io import atomic_path, load_positions, save_json
 from lookaround.match import difference_matrix, enhance_contrast, sequence_search
@@ -119,7 +121,7 @@ class Results:
 @dataclass(frozen=True)
 class _Traversal:
     name: str
-    rows: tuple[int, int]  # test portion [first, last)
+    runs: tuple[tuple[int, int], ...]  # test rows as [first, last) runs
     xy: np.ndarray  # (n_test, 2) metres
 
 
@@ -178,11 +180,12 @@ def evaluate_task(
         map_xy, query_xy: ``(n, 2)`` positions (metres) of the test rows.
     Returns the :class:`PRSummary` as a dict.
     """
-    m0, m1 = task["map_rows"]
-    q0, q1 = task["query_rows"]
-    map_desc = np.load(task["map_descriptors"], mmap_mode="r", allow_pickle=False)[m0:m1]
-    query_desc = np.load(task["query_descriptors"], mmap_mode="r", allow_pickle=False)[q0:q1]
-    D = difference_matrix(np.asarray(map_desc), np.asarray(query_desc))
+    map_desc = np.load(task["map_descriptors"], mmap_mode="r", allow_pickle=False)
+    query_desc = np.load(task["query_descriptors"], mmap_mode="r", allow_pickle=False)
+    D = difference_matrix(
+        np.asarray(map_desc[_rows(task["map_rows"])]),
+        np.asarray(query_desc[_rows(task["query_rows"])]),
+    )
     try:
         if task["search"] == "nn":
             evaluation = evaluate_ball_search(D, map_xy, query_xy, task["radius"])
@@ -200,6 +203,16 @@ def evaluate_task(
     summary = evaluation.summary.to_dict()
     save_json({"task": task, "summary": summary}, path)
     return summary
+
+
+def _runs(rows: np.ndarray) -> tuple[tuple[int, int], ...]:
+    """Increasing row indices as ``[first, last)`` runs of consecutive rows."""
+    breaks = np.flatnonzero(np.diff(rows) != 1) + 1
+    return tuple((int(r[0]), int(r[-1]) + 1) for r in np.split(rows, breaks) if len(r))
+
+
+def _rows(runs: Sequence[Sequence[int]]) -> np.ndarray:
+    return np.concatenate([np.arange(first, last) for first, last in runs])
 
 
 def _hash(task: dict[str, Any], *arrays: np.ndarray) -> str:
@@ -288,12 +301,21 @@ def run_experiment(
     tuning = choose_tuning_pairs(queries, config.tuning_pairs, config.seed)
     final = final_pairs(queries, tuning)
     split = config.split
+    map_xy = _positions(config.dataset, map_index, sequences[map_index])
+    map_test = cut_test_portion(sequences[map_index].timestamps, split.train, split.valid)
     traversals = {}
     for index in (map_index, *queries):
         sequence = sequences[index]
-        first, last = cut_test_portion(sequence.timestamps, split.train, split.valid)
-        xy = _positions(config.dataset, index, sequence)[first:last]
-        traversals[index] = _Traversal(sequence.name, (first, last), xy)
+        xy = _positions(config.dataset, index, sequence)
+        if split.by == "region" and index != map_index:
+            rows = region_portion(map_xy, map_test, xy)
+        else:
+            rows = np.arange(*cut_test_portion(sequence.timestamps, split.train, split.valid))
+        if len(rows) == 0:
+            raise InputError(
+                f"traversal {index} ({sequence.name}) has no scans in the test portion"
+            )
+        traversals[index] = _Traversal(sequence.name, _runs(rows), xy[rows])
     save_json(
         {
             "config": config.to_dict(),
@@ -301,7 +323,7 @@ def run_experiment(
             "map": {"index": map_index, "name": traversals[map_index].name},
             "tuning": [{"index": q, "name": traversals[q].name} for q in tuning],
             "final": [{"index": q, "name": traversals[q].name} for q in final],
-            "test_rows": {traversals[i].name: list(t.rows) for i, t in traversals.items()},
+            "test_rows": {t.name: [list(r) for r in t.runs] for t in traversals.values()},
         },
         out / "config.json",
     )
@@ -316,8 +338,9 @@ def run_experiment(
             task = {
                 **base, "representation": rep, "search": search, "R": R, "W": W,
                 "map_descriptors": descriptors[rep, map_index],
-                "map_rows": list(traversals[map_index].rows),
-                "query_descriptors": descriptors[rep, q], "query_rows": list(traversals[q].rows),
+                "map_rows": [list(r) for r in traversals[map_index].runs],
+                "query_descriptors": descriptors[rep, q],
+                "query_rows": [list(r) for r in traversals[q].runs],
                 "query_name": traversals[q].name,
             }  # fmt: skip
             return task, traversals[map_index].xy, traversals[q].xy
@@ -430,8 +453,7 @@ def _append_notes(
         "- Final pairs (Table II means): "
         + ", ".join(f"{q} ({traversals[q].name})" for q in final)
         + ".",
-        f"- Test portion: the last {config.split.test:.0%} of each traversal by time; "
-        f"ground-truth radius {config.radius:g} m.",
+        f"- Test portion: {_portion_text(config.split)}; ground-truth radius {config.radius:g} m.",
     ]
     for spec in config.representations:
         if spec.name in NETWORKS:
@@ -443,3 +465,12 @@ def _append_notes(
             lines.append(f"- {spec.name}: {origin}.")
     with atomic_path(report) as tmp:
         tmp.write_text(report.read_text() + "\n" + "\n".join(lines) + "\n")
+
+
+def _portion_text(split: Split) -> str:
+    if split.by == "region":
+        return (
+            f"the region of the map's last {split.test:.0%} by time (each scan assigned by "
+            "its nearest map scan)"
+        )
+    return f"the last {split.test:.0%} of each traversal by time"
