@@ -11,7 +11,9 @@ import pytest
 from distributed import Client, LocalCluster
 
 from lookaround import cli
-from lookaround.experiment import load_experiment, run_experiment
+from lookaround.evaluate import PRSummary
+from lookaround.experiment import PairResult, load_experiment, run_experiment
+from lookaround.experiment.runner import _choose
 from lookaround.report import read_table_csv
 from lookaround.sim import simulate
 
@@ -169,3 +171,24 @@ def test_region_split_cuts_reversed_queries_where_the_map_was_cut(run, client):
     assert by_time[-1][1] == len(sequences[reversed_query])  # time: its last 80 %
     assert rows[0][0] == 0  # region: it drives the map's last 80 % first
     assert results.n_cached == 0 and set(results.rows) == set(run[2].rows)
+
+
+def summary(precision_at_r80):
+    return PRSummary(0.5, 0.5, 0.5, 0.5, 0.5, 0.5, precision_at_r80)
+
+
+def test_grid_search_picks_the_best_mean_over_the_tuning_pairs():
+    scores = {  # (R, W): precision at 80 % recall on tuning pairs 2 and 3
+        (4, 6): (0.9, 0.1),  # best on one pair, mean 0.5
+        (4, 10): (0.6, 0.6),  # best mean
+        (8, 6): (0.2, 0.7),
+        (8, 10): (0.6, 0.6),  # tied with (4, 10): the smaller R wins
+    }
+    grid = [
+        PairResult("kradar", "lay", q, f"day{q}", "tuning", R, W, summary(p))
+        for (R, W), ps in scores.items()
+        for q, p in zip((2, 3), ps, strict=True)
+    ]
+    choice = _choose(grid)[("kradar", "lay")]
+    assert (choice.R, choice.W) == (4, 10) and math.isclose(choice.precision_at_r80, 0.6)
+    assert _choose([]) == {}

@@ -300,6 +300,93 @@ def run_experiment(
     queries = query_traversals(n, config.training, map_index)
     tuning = choose_tuning_pairs(queries, config.tuning_pairs, config.seed)
     final = final_pairs(queries, tuning)
+    traversals = _test_portions(config, sequences, map_index, queries)
+    save_json(
+        {
+            "config": config.to_dict(),
+            "command_line": list(command_line) if command_line is not None else None,
+            "map": {"index": map_index, "name": traversals[map_index].name},
+            "tuning": [{"index": q, "name": traversals[q].name} for q in tuning],
+            "final": [{"index": q, "name": traversals[q].name} for q in final],
+            "test_rows": {t.name: [list(r) for r in t.runs] for t in traversals.values()},
+        },
+        out / "config.json",
+    )
+    with _connect(client, n_workers) as dask:
+        descriptors = _embed_all(dask, config, list(traversals), out / "embeddings")
+        tasks = _Tasks(dask, out / "tasks")
+        base = {"version": TASK_VERSION, "radius": config.radius, "vmin": config.search.vmin,
+                "vmax": config.search.vmax, "rwindow": config.search.rwindow}  # fmt: skip
+
+        def evaluate(role: str, keys: list[tuple]) -> list[PairResult]:
+            """Run ``(representation, search, query, R, W)`` tasks as ``role`` pairs."""
+            jobs = []
+            for rep, search, q, R, W in keys:
+                task = {
+                    **base, "representation": rep, "search": search, "R": R, "W": W,
+                    "map_descriptors": descriptors[rep, map_index],
+                    "map_rows": [list(r) for r in traversals[map_index].runs],
+                    "query_descriptors": descriptors[rep, q],
+                    "query_rows": [list(r) for r in traversals[q].runs],
+                    "query_name": traversals[q].name,
+                }  # fmt: skip
+                jobs.append((task, traversals[map_index].xy, traversals[q].xy))
+            return [
+                PairResult(rep, search, q, traversals[q].name, role, R, W, PRSummary(**summary))
+                for (rep, search, q, R, W), summary in zip(keys, tasks.run(jobs), strict=True)
+            ]
+
+        sequence_searches = [s for s in config.searches if s in SEQUENCE_SEARCHES]
+        grid = evaluate(
+            "tuning",
+            [
+                (spec.name, search, q, R, W)
+                for spec in config.representations
+                for search in sequence_searches
+                for q in tuning
+                for R in config.grid.R
+                for W in config.grid.W
+            ],
+        )
+        choices = _choose(grid)
+        final_keys = []
+        for spec in config.representations:
+            for search in config.searches:
+                choice = choices.get((spec.name, search))
+                R, W = (choice.R, choice.W) if choice else (None, None)
+                final_keys += [(spec.name, search, q, R, W) for q in final]
+        finals = evaluate("final", final_keys)
+    per_row: dict[tuple[str, str], list[PRSummary]] = {}
+    for pair in finals:
+        per_row.setdefault((pair.representation, pair.search), []).append(pair.summary)
+    rows = average_summaries(per_row)
+    files = {
+        "config": out / "config.json",
+        "pairs": _write_pairs(out / "pairs.csv", finals),
+        "grid": _write_pairs(out / "grid.csv", grid),
+        "report": write_report(out, rows, choices or None),
+        "table2": out / "table2.md",
+    }
+    if choices:
+        files["table1"] = out / "table1.md"
+    _append_notes(files["report"], config, traversals, map_index, tuning, final)
+    return Results(
+        rows=rows,
+        choices=choices,
+        pairs=(*grid, *finals),
+        map_index=map_index,
+        tuning=tuple(tuning),
+        final=tuple(final),
+        n_tasks=tasks.n_tasks,
+        n_cached=tasks.n_cached,
+        files=files,
+    )
+
+
+def _test_portions(
+    config: ExperimentConfig, sequences: Sequence[Any], map_index: int, queries: Sequence[int]
+) -> dict[int, _Traversal]:
+    """The test rows and their positions of the map and of every query traversal."""
     split = config.split
     map_xy = _positions(config.dataset, map_index, sequences[map_index])
     map_test = cut_test_portion(sequences[map_index].timestamps, split.train, split.valid)
@@ -312,95 +399,25 @@ def run_experiment(
         else:
             rows = np.arange(*cut_test_portion(sequence.timestamps, split.train, split.valid))
         if len(rows) == 0:
-            raise InputError(
-                f"traversal {index} ({sequence.name}) has no scans in the test portion"
-            )
+            raise InputError(f"traversal {index} ({sequence.name}) has no test scans")
         traversals[index] = _Traversal(sequence.name, _runs(rows), xy[rows])
-    save_json(
+    return traversals
+
+
+def _choose(grid: Sequence[PairResult]) -> dict[tuple[str, str], GridChoice]:
+    """Table I: per (representation, search), the grid point whose mean summary over the
+    tuning pairs has the highest precision at 80 % recall."""
+    per_point: dict[tuple[str, str], dict[tuple[int, int], list[PRSummary]]] = {}
+    for pair in grid:
+        name = (pair.representation, pair.search)
+        per_point.setdefault(name, {}).setdefault((pair.R, pair.W), []).append(pair.summary)
+    if not per_point:
+        return {}
+    return select_grid_points(
         {
-            "config": config.to_dict(),
-            "command_line": list(command_line) if command_line is not None else None,
-            "map": {"index": map_index, "name": traversals[map_index].name},
-            "tuning": [{"index": q, "name": traversals[q].name} for q in tuning],
-            "final": [{"index": q, "name": traversals[q].name} for q in final],
-            "test_rows": {t.name: [list(r) for r in t.runs] for t in traversals.values()},
-        },
-        out / "config.json",
-    )
-    sequence_searches = [s for s in config.searches if s in SEQUENCE_SEARCHES]
-    with _connect(client, n_workers) as dask:
-        descriptors = _embed_all(dask, config, list(traversals), out / "embeddings")
-        tasks = _Tasks(dask, out / "tasks")
-        base = {"version": TASK_VERSION, "radius": config.radius, "vmin": config.search.vmin,
-                "vmax": config.search.vmax, "rwindow": config.search.rwindow}  # fmt: skip
-
-        def job(rep: str, search: str, q: int, R: int | None, W: int | None) -> tuple:
-            task = {
-                **base, "representation": rep, "search": search, "R": R, "W": W,
-                "map_descriptors": descriptors[rep, map_index],
-                "map_rows": [list(r) for r in traversals[map_index].runs],
-                "query_descriptors": descriptors[rep, q],
-                "query_rows": [list(r) for r in traversals[q].runs],
-                "query_name": traversals[q].name,
-            }  # fmt: skip
-            return task, traversals[map_index].xy, traversals[q].xy
-
-        grid_keys = [
-            (spec.name, search, q, R, W)
-            for spec in config.representations
-            for search in sequence_searches
-            for q in tuning
-            for R in config.grid.R
-            for W in config.grid.W
-        ]
-        grid_summaries = tasks.run([job(*key) for key in grid_keys])
-        per_point: dict[tuple[str, str], dict[tuple[int, int], list[PRSummary]]] = {}
-        pairs = []
-        for (rep, search, q, R, W), summary in zip(grid_keys, grid_summaries, strict=True):
-            per_point.setdefault((rep, search), {}).setdefault((R, W), []).append(
-                PRSummary(**summary)
-            )
-            pairs.append(PairResult(rep, search, q, traversals[q].name, "tuning", R, W,
-                                    PRSummary(**summary)))  # fmt: skip
-        grids = {
-            name: {key: average_summaries({name: summaries})[name]
-                   for key, summaries in points.items()}
+            name: {key: average_summaries({name: s})[name] for key, s in points.items()}
             for name, points in per_point.items()
-        }  # fmt: skip
-        choices = select_grid_points(grids) if grids else {}
-        final_keys = []
-        for spec in config.representations:
-            for search in config.searches:
-                choice = choices.get((spec.name, search))
-                R, W = (choice.R, choice.W) if choice else (None, None)
-                final_keys += [(spec.name, search, q, R, W) for q in final]
-        final_summaries = tasks.run([job(*key) for key in final_keys])
-    per_row: dict[tuple[str, str], list[PRSummary]] = {}
-    for (rep, search, q, R, W), summary in zip(final_keys, final_summaries, strict=True):
-        per_row.setdefault((rep, search), []).append(PRSummary(**summary))
-        pairs.append(PairResult(rep, search, q, traversals[q].name, "final", R, W,
-                                PRSummary(**summary)))  # fmt: skip
-    rows = average_summaries(per_row)
-    files = {
-        "config": out / "config.json",
-        "pairs": _write_pairs(out / "pairs.csv", [p for p in pairs if p.role == "final"]),
-        "grid": _write_pairs(out / "grid.csv", [p for p in pairs if p.role == "tuning"]),
-        "report": write_report(out, rows, choices or None),
-        "table2": out / "table2.md",
-    }
-    if choices:
-        files["table1"] = out / "table1.md"
-    _append_notes(files["report"], config, traversals, map_index, tuning, final)
-    return Results(
-        rows=rows,
-        choices=choices,
-        pairs=tuple(pairs),
-        map_index=map_index,
-        tuning=tuple(tuning),
-        final=tuple(final),
-        n_tasks=tasks.n_tasks,
-        n_cached=tasks.n_cached,
-        files=files,
+        }
     )
 
 
