@@ -131,6 +131,20 @@ def test_a_rerun_recomputes_no_task(run):
     assert again.rows == first.rows and again.choices == first.choices
 
 
+def test_a_run_cut_short_computes_only_the_missing_tasks(run, client):
+    config, out, first = run
+    tasks = sorted((out / "tasks").glob("*.json"))
+    lost, kept = tasks[:3], tasks[3:]  # as if the run had stopped before these finished
+    for path in lost:
+        path.unlink()
+    mtimes = {p: p.stat().st_mtime_ns for p in kept}
+    again = run_experiment(config, out, client)
+    assert again.n_cached == first.n_tasks - 3
+    assert all(p.is_file() for p in lost)
+    assert {p: p.stat().st_mtime_ns for p in kept} == mtimes
+    assert again.rows == first.rows and again.choices == first.choices
+
+
 def test_a_wider_grid_computes_only_the_new_points(run, client):
     config, out, first = run
     wider = dataclasses.replace(config, grid=dataclasses.replace(config.grid, W=(6, 10, 12)))
