@@ -96,7 +96,14 @@ def test_every_output_is_written_and_metrics_are_in_range(run):
     table2 = read_table_csv(out / "table2.csv")
     assert {names for names, _ in table2.rows} == set(results.rows)
     assert all(0.0 <= v <= 1.0 for _, values in table2.rows for v in values)
-    assert "This run" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "This run" in report
+    # figures of the first final pair; Fig. 4 needs both networks, absent here
+    for n in (3, 5, 6):
+        image = out / "figures" / f"fig{n}.png"
+        assert image.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"figures/fig{n}.png" in report
+    assert not (out / "figures" / "fig4.png").exists()
     # 2 sequence searches x 1 tuning pair x 4 grid points, then 3 searches x 1 final pair
     assert results.n_tasks == 8 + 3 and results.n_cached == 0
     assert len(list((out / "tasks").glob("*.json"))) == 11

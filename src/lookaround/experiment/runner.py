@@ -51,6 +51,7 @@ from lookaround.experiment.config import (
     SimulatedDataset,
     Split,
 )
+from lookaround.experiment.figures import write_pair_figures
 from lookaround.experiment.protocol import (
     choose_map,
     choose_tuning_pairs,
@@ -360,11 +361,12 @@ def run_experiment(
     for pair in finals:
         per_row.setdefault((pair.representation, pair.search), []).append(pair.summary)
     rows = average_summaries(per_row)
+    figures = _figures(out, config, traversals, map_index, final[0], descriptors, choices)
     files = {
         "config": out / "config.json",
         "pairs": _write_pairs(out / "pairs.csv", finals),
         "grid": _write_pairs(out / "grid.csv", grid),
-        "report": write_report(out, rows, choices or None),
+        "report": write_report(out, rows, choices or None, figures=figures),
         "table2": out / "table2.md",
     }
     if choices:
@@ -381,6 +383,24 @@ def run_experiment(
         n_cached=tasks.n_cached,
         files=files,
     )
+
+
+def _figures(out, config, traversals, map_index, query, descriptors, choices) -> dict:
+    """Figs. 3-6 of the first final pair (see :mod:`lookaround.experiment.figures`)."""
+    map_t, query_t = traversals[map_index], traversals[query]
+
+    def test_rows(path: str, t: _Traversal) -> np.ndarray:
+        return np.asarray(np.load(path, mmap_mode="r", allow_pickle=False)[_rows(t.runs)])
+
+    pair = {
+        spec.name: (test_rows(descriptors[spec.name, map_index], map_t),
+                    test_rows(descriptors[spec.name, query], query_t))
+        for spec in config.representations
+    }  # fmt: skip
+    settings = {"radius": config.radius, "vmin": config.search.vmin,
+                "vmax": config.search.vmax, "rwindow": config.search.rwindow}  # fmt: skip
+    return write_pair_figures(out / "figures", f"{map_t.name} vs {query_t.name}", map_t.xy,
+                              query_t.xy, pair, choices, config.searches, settings)  # fmt: skip
 
 
 def _test_portions(

@@ -1,0 +1,131 @@
+"""The paper's figures for one map/query pair of an experiment (Figs. 3-6).
+
+Drawn from the cached descriptors of the pair's test portions, at the (R, W) the grid
+search chose:
+
+- Fig. 3: the ground-truth distance matrix;
+- Fig. 4: difference matrices before and after enhancement, and forward / backward
+  match-score matrices (:func:`lookaround.match.trajectory_costs`), for vanilla and kRadar
+  (only when the experiment has both);
+- Fig. 5: binarised match-score matrices of the forward search and of the mirrored
+  search (LAY), for kRadar or else the last representation. Thresholds: the 5th
+  percentile of the forward scores and the 2nd of the mirrored ones, so that, as in the
+  paper, the forward search is allowed more matches and still misses reverse revisits;
+- Fig. 6: the PR curves of every (representation, search) row on this pair.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lookaround.evaluate import evaluate_ball_search, evaluate_matches
+from lookaround.evaluate.grid import GridChoice
+from lookaround.geometry import distance_matrix
+from lookaround.match import difference_matrix, enhance_contrast, sequence_search, trajectory_costs
+from lookaround.report import new_figure, plot_pr_curves
+from lookaround.report.figures import (
+    FigureFourPanels,
+    figure_four,
+    plot_binarised_scores,
+    plot_distance_matrix,
+    save_figures,
+)
+from lookaround.report.tables import display_name
+
+FORWARD_PERCENTILE = 5.0
+MIRRORED_PERCENTILE = 2.0
+DIRECTIONS = {"seqslam": "forward", "lay": "both"}
+
+
+def write_pair_figures(
+    out_dir: str | Path,
+    pair_name: str,
+    map_xy: np.ndarray,
+    query_xy: np.ndarray,
+    descriptors: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    choices: Mapping[tuple[str, str], GridChoice],
+    searches: Sequence[str],
+    settings: Mapping[str, Any],
+) -> dict[str, Path]:
+    """Write ``fig3.png`` ... ``fig6.png`` for one pair; return ``{caption: path}``.
+
+    Args:
+        descriptors: ``{representation: (map (n_map, d), query (n_query, d))}`` of the
+            pair's test portions.
+        choices: the grid search's ``(R, W)`` per (representation, sequence search).
+        settings: ``radius``, ``vmin``, ``vmax``, ``rwindow``.
+    """
+    out = Path(out_dir)
+    figures: dict[str, Path] = {}
+
+    fig, ax = new_figure()
+    plot_distance_matrix(ax, distance_matrix(map_xy, query_xy), title=f"ground truth, {pair_name}")
+    figures["Fig. 3: ground-truth distances (m)"] = save_figures(fig, out / "fig3")[0]
+
+    def chosen(rep: str) -> GridChoice | None:
+        return choices.get((rep, "lay")) or choices.get((rep, "seqslam"))
+
+    matrices = {}
+    for rep, (map_desc, query_desc) in descriptors.items():
+        choice = chosen(rep)
+        if choice is None:
+            continue
+        D = difference_matrix(map_desc, query_desc)
+        DD = enhance_contrast(D, R=choice.R)
+        costs = {
+            way: np.where(np.isinf(c), np.nan, c)
+            for way in ("forward", "backward", "both")
+            for c in [trajectory_costs(DD, W=choice.W, vmin=settings["vmin"],
+                                       vmax=settings["vmax"], direction=way)]
+        }  # fmt: skip
+        matrices[rep] = (D, DD, costs)
+
+    if "vanilla" in matrices and "kradar" in matrices:
+        (vd, vdd, vc), (kd, kdd, kc) = matrices["vanilla"], matrices["kradar"]
+        panels = FigureFourPanels(vd, vdd, kd, kdd, vc["forward"], vc["backward"],
+                                  kc["forward"], kc["backward"])  # fmt: skip
+        caption = "Fig. 4: difference and match-score matrices, vanilla vs kRadar"
+        figures[caption] = save_figures(figure_four(panels), out / "fig4")[0]
+
+    if matrices:
+        rep = "kradar" if "kradar" in matrices else list(matrices)[-1]
+        costs = matrices[rep][2]
+        fig = new_figure(width=10, height=4)[0]
+        fig.clear()
+        left, right = fig.subplots(1, 2)
+        for ax, way, pct, name in ((left, "forward", FORWARD_PERCENTILE, "SeqSLAM"),
+                                   (right, "both", MIRRORED_PERCENTILE, "LAY")):  # fmt: skip
+            threshold = float(np.nanpercentile(costs[way], pct))
+            plot_binarised_scores(
+                ax,
+                costs[way],
+                threshold,
+                title=f"{display_name(rep)}, {name}: lowest {pct:g} % of scores",
+            )
+        figures["Fig. 5: binarised match scores"] = save_figures(fig, out / "fig5")[0]
+
+    curves = {}
+    for rep, (map_desc, query_desc) in descriptors.items():
+        D = difference_matrix(map_desc, query_desc)
+        for search in searches:
+            label = f"{display_name(rep)} {display_name(search)}"
+            if search == "nn":
+                curves[label] = evaluate_ball_search(D, map_xy, query_xy, settings["radius"]).curve
+                continue
+            choice = choices.get((rep, search))
+            if choice is None:
+                continue
+            matches = sequence_search(
+                enhance_contrast(D, R=choice.R), W=choice.W, vmin=settings["vmin"],
+                vmax=settings["vmax"], rwindow=settings["rwindow"], direction=DIRECTIONS[search],
+            )  # fmt: skip
+            curves[label] = evaluate_matches(matches, map_xy, query_xy, settings["radius"]).curve
+    fig, ax = new_figure(width=6, height=5)
+    plot_pr_curves(ax, curves)
+    ax.set_title(f"PR curves, {pair_name}")
+    figures["Fig. 6: precision-recall curves"] = save_figures(fig, out / "fig6")[0]
+    return figures
