@@ -204,6 +204,17 @@ def simulate(
         console.print(f"wrote {path}")
 
 
+def _representation(name: str, model: Path | None, range_resolution: float):
+    """The representation a command asked for: a trained model, or a registered name."""
+    from lookaround.represent import NetworkRepresentation, load_model, make_representation
+
+    if model is not None:
+        return NetworkRepresentation(load_model(model))
+    if name == "raw-cartesian":
+        return make_representation(name, range_resolution=range_resolution)
+    return make_representation(name)
+
+
 @app.command()
 def embed(
     sequences: Annotated[list[Path], typer.Argument(help="sequence folders")],
@@ -224,15 +235,9 @@ def embed(
 
     from lookaround.data import open_sequence
     from lookaround.embed import embed_sequence
-    from lookaround.represent import NetworkRepresentation, load_model, make_representation
 
     loaded = [open_sequence(p, max_range=max_range, downsample=downsample) for p in sequences]
-    if model is not None:
-        rep = NetworkRepresentation(load_model(model))
-    elif representation == "raw-cartesian":
-        rep = make_representation(representation, range_resolution=loaded[0].range_resolution)
-    else:
-        rep = make_representation(representation)
+    rep = _representation(representation, model, loaded[0].range_resolution)
     with Progress(console=console) as bar:
         for seq in loaded:
             task = bar.add_task(seq.name, total=len(seq))
@@ -301,17 +306,6 @@ def train(
 
 map_app = typer.Typer(help="Stored maps for online localisation.", no_args_is_help=True)
 app.add_typer(map_app, name="map")
-
-
-def _representation(name: str, model: Path | None, range_resolution: float):
-    """The representation a command asked for: a trained model, or a registered name."""
-    from lookaround.represent import NetworkRepresentation, load_model, make_representation
-
-    if model is not None:
-        return NetworkRepresentation(load_model(model))
-    if name == "raw-cartesian":
-        return make_representation(name, range_resolution=range_resolution)
-    return make_representation(name)
 
 
 @map_app.command("build")
