@@ -27,9 +27,10 @@ from lookaround.synthetic import synthetic_pair
 SENSOR_PERIOD_S = 0.25
 
 
-def measure(n_map: int, dim: int, method: str, n_updates: int) -> None:
+def measure(n_map: int, dim: int, method: str, n_updates: int, precision: str = "float64") -> None:
     pair = synthetic_pair(n_map, dim=dim, seed=1)
-    loc = Localiser(pair.map_desc, W=60, R=37, direction="both", method=method)
+    loc = Localiser(pair.map_desc, W=60, R=37, direction="both", method=method,
+                    precision=precision)  # fmt: skip
     queries = pair.query_desc[: n_updates + 61]
     for d in queries[:61]:  # fill the window (and compile) outside the timing
         loc.update(d)
@@ -37,7 +38,7 @@ def measure(n_map: int, dim: int, method: str, n_updates: int) -> None:
     p50, p99 = np.percentile(latency, [50, 99]) * 1e3
     state = (loc._map.nbytes + loc._columns.nbytes + loc._sums.nbytes) / 2**20
     print(
-        f"{n_map:>7} scans x {dim:>4}-d, {method:5}: p50 {p50:7.2f} ms, p99 {p99:7.2f} ms "
+        f"{n_map:>7} scans x {dim:>4}-d, {method:5} {precision}: p50 {p50:7.2f} ms, p99 {p99:7.2f} ms "
         f"({SENSOR_PERIOD_S * 1e3 / p50:5.1f}x faster than 4 Hz), state {state:7.1f} MiB"
     )
 
@@ -101,6 +102,7 @@ def main() -> None:
     measure(10_000, 4096, "lines", n // 2)
     if not args.quick:
         measure(100_000, 256, "lines", n)
+        measure(100_000, 256, "lines", n, precision="float32")
     end_to_end(10_000, 20 if args.quick else 60)
     with tempfile.TemporaryDirectory() as tmp:
         storage(1000 if args.quick else 3000, 512, Path(tmp))

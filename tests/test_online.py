@@ -105,3 +105,13 @@ def test_bad_descriptor(pair):
         loc.update(np.zeros(10))
     with pytest.raises(InputError, match="map_descriptors contains NaN"):
         Localiser(np.full((5, 3), np.nan))
+
+
+def test_float32_map_matches_float64_almost_everywhere(pair):
+    exact = stream(Localiser(pair.map_desc, W=16, R=10), pair.query_desc)
+    single = stream(Localiser(pair.map_desc, W=16, R=10, precision="float32"), pair.query_desc)
+    assert np.mean(exact[0] == single[0]) > 0.97
+    ok = ~np.isnan(exact[1])
+    np.testing.assert_allclose(single[1][ok], exact[1][ok], rtol=1e-3)
+    with pytest.raises(InputError, match="precision"):
+        Localiser(pair.map_desc, precision="float8")

@@ -68,6 +68,9 @@ class Localiser:
         map_poses: optional ``(n_map, 3)`` poses reported with each match.
         projection: optional ``(mean (D,), components (d, D))`` applied to each live
             descriptor first (a map stored PCA-reduced).
+        precision: ``"float64"`` (results equal the batch search) or ``"float32"``: the
+            map is held and multiplied in float32, half the memory and bandwidth, distances
+            accurate to about 1e-6 relative.
     """
 
     def __init__(
@@ -83,6 +86,7 @@ class Localiser:
         n_velocities: int = 5,
         map_poses: np.ndarray | None = None,
         projection: tuple[np.ndarray, np.ndarray] | None = None,
+        precision: str = "float64",
     ) -> None:
         desc = finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
         self.W = positive_int(W, "W") + W % 2
@@ -111,9 +115,12 @@ class Localiser:
             self._projection = (mean, components)
             self.dim = components.shape[1]
         self._blas = ThreadpoolController()
+        if precision not in ("float64", "float32"):
+            raise InputError(f"precision must be 'float64' or 'float32', got {precision!r}")
         self._centre = desc.mean(axis=0)
-        self._map = np.ascontiguousarray(desc - self._centre)
-        self._map_sq = np.einsum("ij,ij->i", self._map, self._map)
+        centred = desc - self._centre
+        self._map_sq = np.einsum("ij,ij->i", centred, centred)
+        self._map = np.ascontiguousarray(centred, dtype=precision)
         wanted = (
             [Direction.FORWARD, Direction.BACKWARD]
             if self.direction is Direction.BOTH
@@ -186,12 +193,14 @@ class Localiser:
 
     def _enhanced_column(self, desc: np.ndarray) -> np.ndarray:
         """``(n_map,)`` distances to the map, standardised over map rows, shifted >= 0."""
-        b = desc - self._centre
+        b = (desc - self._centre).astype(self._map.dtype)
         # one BLAS thread: spinning BLAS threads would starve the parallel kernels that
         # follow (measured: p99 46 -> 28 ms at 100,000 scans)
         with self._blas.limit(limits=1, user_api="blas"):
-            sq = (self._map @ b).reshape(-1, 1)  # C-contiguous (a [:, None] view is not)
-        _finish_squared(sq, self._map, b[None, :], self._map_sq, np.array([b @ b]))
+            product = self._map @ b
+        sq = product.astype(np.float64, copy=False).reshape(-1, 1)  # C order, unlike [:, None]
+        b2 = np.array([float(b.astype(np.float64) @ b.astype(np.float64))])
+        _finish_squared(sq, self._map, b[None, :], self._map_sq, b2)
         out = np.empty(self.n_map)
         enhance_column(np.sqrt(sq[:, 0]), self.R // 2, out)
         out += z_score_bound(self.R)
