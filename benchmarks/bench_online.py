@@ -38,7 +38,8 @@ def measure(n_map: int, dim: int, method: str, n_updates: int, precision: str = 
     p50, p99 = np.percentile(latency, [50, 99]) * 1e3
     state = (loc._map.nbytes + loc._columns.nbytes + loc._sums.nbytes) / 2**20
     print(
-        f"{n_map:>7} scans x {dim:>4}-d, {method:5} {precision}: p50 {p50:7.2f} ms, p99 {p99:7.2f} ms "
+        f"{n_map:>7} scans x {dim:>4}-d, {method:5} {precision}: "
+        f"p50 {p50:7.2f} ms, p99 {p99:7.2f} ms "
         f"({SENSOR_PERIOD_S * 1e3 / p50:5.1f}x faster than 4 Hz), state {state:7.1f} MiB"
     )
 
