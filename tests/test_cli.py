@@ -132,10 +132,21 @@ def test_bad_option_value_is_a_usage_error(pair_files, capsys):
     assert "sideways" in capsys.readouterr().err
 
 
-def test_demo_quick(tmp_path, capsys):
-    assert run(["demo", "--quick", "--out", str(tmp_path)]) == 0
+def test_synthetic_demo_quick(tmp_path, capsys):
+    assert run(["demo", "--synthetic", "--quick", "--out", str(tmp_path)]) == 0
     printed = capsys.readouterr().out
     for row in ("NN top-1", "NN ball search", "SeqSLAM", "LAY"):
         assert f"| {row} |" in printed
     names = {p.name for p in tmp_path.iterdir()}
     assert {"metrics.json", "table.md", "pr_curves.png", "matches_lay.csv"} <= names
+
+
+def test_experiment_demo_quick(tmp_path, capsys):
+    assert run(["demo", "--quick", "--out", str(tmp_path)]) == 0
+    printed = capsys.readouterr().out
+    for rep in ("raw polar", "raw Cartesian", "vanilla", "kRadar"):
+        for search in ("NN", "SeqSLAM", "LAY"):
+            assert f"| {rep} | {search} |" in printed
+    report = (tmp_path / "experiment" / "report.md").read_text()
+    assert "Table I" in report and "figures/fig4.png" in report
+    assert (tmp_path / "training" / "kradar" / "last.safetensors").is_file()

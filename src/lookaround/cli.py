@@ -122,17 +122,30 @@ def evaluate(
 @app.command()
 def demo(
     out: Annotated[Path, typer.Option(help="output folder")] = Path("runs/demo"),
-    scans: Annotated[int, typer.Option(help="scans per traversal")] = 2000,
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
     quick: Annotated[bool, typer.Option(help="small and fast, for smoke tests")] = False,
+    synthetic: Annotated[
+        bool, typer.Option(help="only the searches, on synthetic descriptors (seconds)")
+    ] = False,
 ) -> None:
-    """Run every search on built-in synthetic data and print the metrics table."""
-    from lookaround.demo import run_demo
+    """The paper's experiment on simulated radar data: simulate, train, embed, evaluate every
+    representation under NN, SeqSLAM and LAY, write the report, print Table II."""
+    if synthetic:
+        from lookaround.demo import run_demo
 
+        with console.status("starting") as status:
+            result = run_demo(out, n_scans=400 if quick else 2000, seed=seed,
+                              progress=status.update)  # fmt: skip
+        typer.echo(result.table)
+        console.print(f"report written to {out}/")
+        return
+    from lookaround.demo import run_experiment_demo
+
+    logging.getLogger("distributed").setLevel(logging.WARNING)
     with console.status("starting") as status:
-        result = run_demo(out, n_scans=400 if quick else scans, seed=seed, progress=status.update)
-    typer.echo(result.table)
-    console.print(f"report written to {out}/")
+        result = run_experiment_demo(out, quick=quick, seed=seed, progress=status.update)
+    typer.echo(result.table, nl=False)
+    console.print(f"report: {result.report}")
 
 
 @app.command()

@@ -94,3 +94,83 @@ def run_demo(
     ax.set_title(f"synthetic pair, {n_scans} scans, {radius:g} m ground truth")
     files.append(save_figure(fig, out / "pr_curves.png"))
     return DemoResult(summaries=summaries, table=table, files=files)
+
+
+@dataclass(frozen=True)
+class ExperimentDemoResult:
+    """Table II of the simulated experiment and where its outputs are."""
+
+    table: str
+    report: Path
+    checkpoints: dict[str, Path]
+
+
+def run_experiment_demo(
+    out_dir: str | os.PathLike,
+    quick: bool = False,
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+) -> ExperimentDemoResult:
+    """The paper's experiment on the built-in simulator, end to end.
+
+    Simulates a small city and several days of a route with a retraced stretch, trains
+    vanilla and kRadar (width 0.125, input 96 x 64, d = 1024) on the reserved training day,
+    then runs the teach-and-repeat experiment (:func:`lookaround.experiment.run_experiment`)
+    with raw polar and Cartesian scans and both networks under NN, SeqSLAM and LAY, and
+    writes Tables I-II, the figures and the report into ``out_dir``. Everything is cached
+    there, so a rerun reuses it.
+    """
+    from lookaround.experiment import run_experiment
+    from lookaround.experiment.config import (
+        ExperimentConfig,
+        Grid,
+        RepresentationSpec,
+        SimulatedDataset,
+        Split,
+    )
+    from lookaround.represent import NetConfig
+    from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
+    from lookaround.train import LAST, TrainConfig, train_on_sequences
+
+    step = progress or (lambda message: log.info(message))
+    out = Path(out_dir)
+    n_days = 4 if quick else 6
+    simulation = SimulationConfig(
+        seed=seed,
+        n_days=n_days,
+        city=CityConfig(blocks_x=2 if quick else 3, blocks_y=2 if quick else 3),
+        route=RouteConfig(n_edges=4 if quick else 8, retrace_edges=1 if quick else 2),
+    )
+    days = simulate(simulation)
+    training = n_days - 1  # the last day is reserved for training
+    checkpoints = {}
+    for variant in ("vanilla", "kradar"):
+        step(f"training {variant} on {days[training].name} ({len(days[training])} scans)")
+        config = TrainConfig(
+            net=NetConfig(variant=variant, width=0.125, input_size=(96, 64),
+                          descriptor_size=1024),
+            epochs=1 if quick else 3, batches_per_epoch=6 if quick else 15, kmeans_scans=64,
+            lr=3e-4, seed=seed,
+        )  # fmt: skip
+        folder = out / "training" / variant  # resumed (or skipped) when already there
+        train_on_sequences([days[training]], folder, config, progress=False)
+        checkpoints[variant] = folder / LAST
+    experiment = ExperimentConfig(
+        dataset=SimulatedDataset(simulation),
+        split=Split(train=0.0, valid=0.0, test=1.0),
+        training=(training,),
+        representations=(
+            RepresentationSpec("raw-polar"),
+            RepresentationSpec("raw-cartesian"),
+            RepresentationSpec("vanilla", checkpoint=str(checkpoints["vanilla"])),
+            RepresentationSpec("kradar", checkpoint=str(checkpoints["kradar"])),
+        ),
+        grid=Grid(R=(10,) if quick else (10, 20), W=(20,) if quick else (20, 40)),
+        tuning_pairs=1,
+        seed=seed,
+    )
+    step(f"running the experiment ({n_days} days) on a local Dask cluster")
+    results = run_experiment(experiment, out / "experiment")
+    return ExperimentDemoResult(
+        results.files["table2"].read_text(), results.files["report"], checkpoints
+    )
