@@ -9,7 +9,7 @@ import logging
 import sys
 from enum import Enum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -139,11 +139,21 @@ def demo(
         typer.echo(result.table)
         console.print(f"report written to {out}/")
         return
+    from rich.progress import Progress
+
     from lookaround.demo import run_experiment_demo
 
     logging.getLogger("distributed").setLevel(logging.WARNING)
-    with console.status("starting") as status:
-        result = run_experiment_demo(out, quick=quick, seed=seed, progress=status.update)
+    with Progress(console=console) as bar:
+        stages: dict[str, Any] = {}
+
+        def tasks_done(stage: str, done: int, total: int) -> None:
+            if stage not in stages:
+                stages[stage] = bar.add_task(stage, total=total)
+            bar.update(stages[stage], completed=done)
+
+        result = run_experiment_demo(out, quick=quick, seed=seed, progress=bar.console.print,
+                                     task_progress=tasks_done)  # fmt: skip
     typer.echo(result.table, nl=False)
     console.print(f"report: {result.report}")
 
@@ -424,6 +434,8 @@ def run_command(
 def run(argv: list[str] | None = None) -> int:
     """Run the CLI on ``argv``; return the exit code instead of exiting."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    for handler in logging.getLogger().handlers:  # libraries that set their own logger
+        handler.setLevel(logging.WARNING)  # levels (dask's INFO) stay quiet too
     try:
         app(args=argv, prog_name="lookaround")  # usage errors: message + SystemExit(2)
     except SystemExit as done:

@@ -110,6 +110,7 @@ def run_experiment_demo(
     quick: bool = False,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
+    task_progress: Callable[[str, int, int], None] | None = None,
 ) -> ExperimentDemoResult:
     """The paper's experiment on the built-in simulator, end to end.
 
@@ -118,7 +119,8 @@ def run_experiment_demo(
     then runs the teach-and-repeat experiment (:func:`lookaround.experiment.run_experiment`)
     with raw polar and Cartesian scans and both networks under NN, SeqSLAM and LAY, and
     writes Tables I-II, the figures and the report into ``out_dir``. Everything is cached
-    there, so a rerun reuses it.
+    there, so a rerun reuses it. ``progress`` gets a message per stage, ``task_progress``
+    ``(stage, done, total)`` while the experiment's tasks finish.
     """
     from lookaround.experiment import run_experiment
     from lookaround.experiment.config import (
@@ -170,7 +172,7 @@ def run_experiment_demo(
         seed=seed,
     )
     step(f"running the experiment ({n_days} days) on a local Dask cluster")
-    results = run_experiment(experiment, out / "experiment")
+    results = run_experiment(experiment, out / "experiment", progress=task_progress)
     return ExperimentDemoResult(
         results.files["table2"].read_text(), results.files["report"], checkpoints
     )

@@ -25,13 +25,13 @@ import io
 import json
 import logging
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from distributed import Client, LocalCluster
+from distributed import Client, LocalCluster, as_completed
 
 from lookaround.data import open_sequence
 from lookaround.embed import embed_sequence
@@ -253,11 +253,13 @@ def _connect(client: Client | str | None, n_workers: int) -> Iterator[Client]:
 class _Tasks:
     """Evaluation tasks with their on-disk cache; counts what was reused."""
 
-    def __init__(self, client: Client, folder: Path) -> None:
-        self.client, self.folder = client, folder
+    def __init__(self, client: Client, folder: Path, progress: Progress | None = None) -> None:
+        self.client, self.folder, self.progress = client, folder, progress
         self.n_tasks = self.n_cached = 0
 
-    def run(self, jobs: Sequence[tuple[dict[str, Any], np.ndarray, np.ndarray]]) -> list[dict]:
+    def run(
+        self, jobs: Sequence[tuple[dict[str, Any], np.ndarray, np.ndarray]], stage: str
+    ) -> list[dict]:
         results: list[dict | None] = []
         pending = {}
         for i, (task, map_xy, query_xy) in enumerate(jobs):
@@ -272,9 +274,23 @@ class _Tasks:
         self.n_cached += len(jobs) - len(pending)
         logger.info("%d tasks: %d cached, %d to run", len(jobs), len(jobs) - len(pending),
                     len(pending))  # fmt: skip
-        for i, summary in zip(pending, self.client.gather(list(pending.values())), strict=True):
+        futures = list(pending.values())
+        _wait(futures, stage, self.progress)
+        for i, summary in zip(pending, self.client.gather(futures), strict=True):
             results[i] = summary
         return results  # type: ignore[return-value]
+
+
+Progress = Callable[[str, int, int], None]  # (stage, done, total)
+
+
+def _wait(futures: list, stage: str, progress: Progress | None) -> None:
+    """Report ``progress(stage, done, total)`` as the futures finish."""
+    if progress is None or not futures:
+        return
+    progress(stage, 0, len(futures))
+    for done, _ in enumerate(as_completed(futures), 1):
+        progress(stage, done, len(futures))
 
 
 def run_experiment(
@@ -284,6 +300,7 @@ def run_experiment(
     *,
     command_line: Sequence[str] | None = None,
     n_workers: int = 2,
+    progress: Progress | None = None,
 ) -> Results:
     """Run the teach-and-repeat experiment and write its outputs into ``out_dir``.
 
@@ -293,6 +310,7 @@ def run_experiment(
         client: a dask Client, a scheduler address, or None for a local cluster of
             ``n_workers`` one-thread processes.
         command_line: recorded in ``config.json``.
+        progress: called as ``progress(stage, done, total)`` while tasks finish.
     """
     out = Path(out_dir)
     sequences = open_traversals(config.dataset)
@@ -314,8 +332,8 @@ def run_experiment(
         out / "config.json",
     )
     with _connect(client, n_workers) as dask:
-        descriptors = _embed_all(dask, config, list(traversals), out / "embeddings")
-        tasks = _Tasks(dask, out / "tasks")
+        descriptors = _embed_all(dask, config, list(traversals), out / "embeddings", progress)
+        tasks = _Tasks(dask, out / "tasks", progress)
         base = {"version": TASK_VERSION, "radius": config.radius, "vmin": config.search.vmin,
                 "vmax": config.search.vmax, "rwindow": config.search.rwindow}  # fmt: skip
 
@@ -334,7 +352,9 @@ def run_experiment(
                 jobs.append((task, traversals[map_index].xy, traversals[q].xy))
             return [
                 PairResult(rep, search, q, traversals[q].name, role, R, W, PRSummary(**summary))
-                for (rep, search, q, R, W), summary in zip(keys, tasks.run(jobs), strict=True)
+                for (rep, search, q, R, W), summary in zip(
+                    keys, tasks.run(jobs, role), strict=True
+                )
             ]
 
         sequence_searches = [s for s in config.searches if s in SEQUENCE_SEARCHES]
@@ -442,7 +462,11 @@ def _choose(grid: Sequence[PairResult]) -> dict[tuple[str, str], GridChoice]:
 
 
 def _embed_all(
-    client: Client, config: ExperimentConfig, indices: Sequence[int], cache: Path
+    client: Client,
+    config: ExperimentConfig,
+    indices: Sequence[int],
+    cache: Path,
+    progress: Progress | None = None,
 ) -> dict[tuple[str, int], str]:
     """``{(representation, traversal): descriptor file}``, embedded on the workers."""
     keys = [(spec, i) for spec in config.representations for i in indices]
@@ -450,6 +474,7 @@ def _embed_all(
         client.submit(embed_task, config.dataset, i, spec, str(cache), pure=False)
         for spec, i in keys
     ]
+    _wait(futures, "embedding", progress)
     paths = client.gather(futures)
     return {(spec.name, i): path for (spec, i), path in zip(keys, paths, strict=True)}
 
