@@ -1,7 +1,9 @@
-"""The built-in demo: every search on a synthetic map/query pair with a reversed stretch.
+"""The built-in demos.
 
-Until the radar simulator and the networks land, the descriptors are synthetic (see
-:mod:`lookaround.synthetic`); the matching and evaluation are the real pipeline.
+- :func:`run_experiment_demo` (``lookaround demo``): the paper's experiment on the radar
+  simulator, from simulation and training to Table II and the report.
+- :func:`run_demo` (``lookaround demo --synthetic``): every search on a synthetic map/query
+  pair of descriptors with a reversed stretch (:mod:`lookaround.synthetic`), in seconds.
 """
 
 from __future__ import annotations
