@@ -102,40 +102,12 @@ def test_map_build_and_localise_commands(tmp_path, capsys):
         == 0
     )
     out = tmp_path / "matches.csv"
-    assert (
-        run(
-            [
-                "localise",
-                str(repeat),
-                "--map",
-                str(tmp_path / "map"),
-                "--out",
-                str(out),
-                "--representation",
-                "raw-polar",
-                "-W",
-                "10",
-                "-R",
-                "10",
-            ]
-        )
-        == 0
-    )
+    localise = ["localise", str(repeat), "--map", str(tmp_path / "map"), "--out", str(out)]
+    assert run([*localise, "--representation", "raw-polar", "-W", "10", "-R", "10"]) == 0
     matches = load_matches(out)
     assert len(matches) == len(np.loadtxt(repeat / "radar.timestamps"))
     assert matches.defined[10:].all() and not matches.defined[:10].any()
     assert "latency p50" in capsys.readouterr().err
     # a map built with another representation is refused with a clear message
-    code = run(
-        [
-            "localise",
-            str(repeat),
-            "--map",
-            str(tmp_path / "map"),
-            "--out",
-            str(out),
-            "--representation",
-            "raw-cartesian",
-        ]
-    )
+    code = run([*localise, "--representation", "raw-cartesian"])
     assert code == 1 and "rebuild the map" in capsys.readouterr().err

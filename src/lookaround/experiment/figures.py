@@ -38,7 +38,7 @@ from lookaround.report.tables import display_name
 
 FORWARD_PERCENTILE = 5.0
 MIRRORED_PERCENTILE = 2.0
-DIRECTIONS = {"seqslam": "forward", "lay": "both"}
+DIRECTIONS = {"seqslam": "forward", "lay": "both"}  # search name -> sequence_search direction
 
 
 def write_pair_figures(
@@ -69,12 +69,12 @@ def write_pair_figures(
     def chosen(rep: str) -> GridChoice | None:
         return choices.get((rep, "lay")) or choices.get((rep, "seqslam"))
 
+    differences = {rep: difference_matrix(m, q) for rep, (m, q) in descriptors.items()}
     matrices = {}
-    for rep, (map_desc, query_desc) in descriptors.items():
+    for rep, D in differences.items():
         choice = chosen(rep)
         if choice is None:
             continue
-        D = difference_matrix(map_desc, query_desc)
         DD = enhance_contrast(D, R=choice.R)
         costs = {
             way: np.where(np.isinf(c), np.nan, c)
@@ -109,8 +109,7 @@ def write_pair_figures(
         figures["Fig. 5: binarised match scores"] = save_figures(fig, out / "fig5")[0]
 
     curves = {}
-    for rep, (map_desc, query_desc) in descriptors.items():
-        D = difference_matrix(map_desc, query_desc)
+    for rep, D in differences.items():
         for search in searches:
             label = f"{display_name(rep)} {display_name(search)}"
             if search == "nn":

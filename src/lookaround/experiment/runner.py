@@ -51,7 +51,7 @@ from lookaround.experiment.config import (
     SimulatedDataset,
     Split,
 )
-from lookaround.experiment.figures import write_pair_figures
+from lookaround.experiment.figures import DIRECTIONS, write_pair_figures
 from lookaround.experiment.protocol import (
     choose_map,
     choose_tuning_pairs,
@@ -69,7 +69,6 @@ from lookaround.sim import simulate
 logger = logging.getLogger(__name__)
 
 TASK_VERSION = 1
-DIRECTIONS = {"seqslam": "forward", "lay": "both"}
 """Sequence searches and the direction :func:`sequence_search` runs them with."""
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
