@@ -10,7 +10,7 @@ def test_all_four_figures_for_both_networks(tmp_path):
     rng = np.random.default_rng(0)
     other = pair.query_desc + rng.normal(0, 0.5, pair.query_desc.shape).astype(np.float32)
     descriptors = {"vanilla": (pair.map_desc, other), "kradar": (pair.map_desc, pair.query_desc)}
-    choices = {(rep, s): GridChoice(R=10, W=10, precision_at_r80=0.5)
+    choices = {(rep, s): GridChoice(R=10, W=10, precision_at_r80=0.5, auc=0.5)
                for rep in descriptors for s in ("seqslam", "lay")}  # fmt: skip
     settings = {"radius": 15.0, "vmin": 0.8, "vmax": 1.2, "rwindow": 10}
     figures = write_pair_figures(tmp_path, "a vs b", pair.map_xy, pair.query_xy, descriptors,

@@ -24,8 +24,8 @@ def curve_with(precision_at_r80: float, n: int = 100):
     return pr_curve(scores, correct, n_positives=n)
 
 
-def summary_with(precision_at_r80: float) -> PRSummary:
-    return PRSummary(0.5, 0.5, 0.5, 0.5, 0.5, 0.5, precision_at_r80)
+def summary_with(precision_at_r80: float, auc: float = 0.5) -> PRSummary:
+    return PRSummary(auc, 0.5, 0.5, 0.5, 0.5, 0.5, precision_at_r80)
 
 
 def test_constructed_curves_have_the_intended_precision():
@@ -38,15 +38,26 @@ def test_picks_the_known_best_point_of_curves():
     grid[(20, 60)] = curve_with(0.8)
     grid[(30, 20)] = curve_with(0.5)
     choice = select_grid_point(grid)
-    assert choice == GridChoice(R=20, W=60, precision_at_r80=pytest.approx(0.8))
+    assert (choice.R, choice.W) == (20, 60)
+    assert choice.precision_at_r80 == pytest.approx(0.8)
 
 
 def test_accepts_summaries():
     grid = {(10, 20): summary_with(0.3), (5, 50): summary_with(0.7), (7, 30): summary_with(0.6)}
-    assert select_grid_point(grid) == GridChoice(R=5, W=50, precision_at_r80=0.7)
+    assert select_grid_point(grid) == GridChoice(R=5, W=50, precision_at_r80=0.7, auc=0.5)
 
 
-def test_ties_go_to_the_smaller_w_then_the_smaller_r():
+def test_ties_go_to_the_higher_auc_first():
+    grid = {
+        (10, 20): summary_with(0.6, auc=0.40),
+        (20, 60): summary_with(0.6, auc=0.55),
+        (5, 40): summary_with(0.6, auc=0.50),
+        (30, 20): summary_with(0.5, auc=0.90),  # a higher AUC does not beat a higher P@R80
+    }
+    assert select_grid_point(grid) == GridChoice(R=20, W=60, precision_at_r80=0.6, auc=0.55)
+
+
+def test_equal_auc_ties_go_to_the_smaller_w_then_the_smaller_r():
     grid = {
         (10, 60): summary_with(0.9),
         (30, 40): summary_with(0.9),
@@ -56,10 +67,17 @@ def test_ties_go_to_the_smaller_w_then_the_smaller_r():
     assert (select_grid_point(grid).R, select_grid_point(grid).W) == (20, 40)
 
 
-def test_no_curve_reaching_80_percent_recall_picks_the_smallest_w_then_r():
-    never = pr_curve(np.arange(3.0), np.array([True, True, False]), n_positives=10)
-    grid = {(9, 30): never, (4, 30): never, (2, 50): never}
-    assert select_grid_point(grid) == GridChoice(R=4, W=30, precision_at_r80=0.0)
+def test_no_curve_reaching_80_percent_recall_picks_the_best_auc():
+    def never(n_correct: int):  # recall never reaches 80 %: n_correct of 10 positives
+        correct = np.r_[np.ones(n_correct, bool), np.zeros(2, bool)]
+        return pr_curve(np.arange(correct.size, dtype=float), correct, n_positives=10)
+
+    grid = {(9, 30): never(3), (4, 30): never(3), (2, 50): never(5), (1, 10): never(1)}
+    choice = select_grid_point(grid)
+    assert (choice.R, choice.W, choice.precision_at_r80) == (2, 50, 0.0)
+    assert choice.auc > 0
+    same = {(9, 30): never(3), (4, 30): never(3), (2, 50): never(3)}
+    assert (select_grid_point(same).R, select_grid_point(same).W) == (4, 30)
 
 
 def test_select_grid_points_tunes_each_row():

@@ -66,8 +66,8 @@ def test_csv_round_trips_the_numbers(tmp_path):
 
 def test_table_one_csv_round_trips_integers(tmp_path):
     choices = {
-        ("kradar", "lay"): GridChoice(37, 60, 0.5),
-        ("vanilla", "seqslam"): GridChoice(34, 50, 0.4),
+        ("kradar", "lay"): GridChoice(37, 60, 0.5, 0.6),
+        ("vanilla", "seqslam"): GridChoice(34, 50, 0.4, 0.5),
     }
     table = table_one(choices)
     assert [n for n, _ in table.rows] == [("vanilla", "seqslam"), ("kradar", "lay")]
@@ -144,7 +144,10 @@ def test_metrics_table_still_writes_the_demo_table():
             "recall_at_p80 is not finite in pair 1",
         ),
         (lambda: table_one({}), "choices"),
-        (lambda: table_one({("kradar", "nn"): GridChoice(1, 2, 0.5)}), "choices: search 'nn'"),
+        (
+            lambda: table_one({("kradar", "nn"): GridChoice(1, 2, 0.5, 0.5)}),
+            "choices: search 'nn'",
+        ),
         (lambda: write_table(table_two(ALL_ROWS), "x", formats=("xlsx",)), "formats"),
         (lambda: read_table_csv("/nonexistent/table.csv"), "path"),
     ],

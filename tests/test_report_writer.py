@@ -77,7 +77,7 @@ def test_report_shows_tables_figures_and_verdicts(tmp_path):
     fig, ax = new_figure()
     plot_distance_matrix(ax, np.ones((3, 3)))
     (png,) = save_figures(fig, tmp_path / "figures" / "fig3")
-    choices = {("kradar", "lay"): GridChoice(37, 60, 0.6)}
+    choices = {("kradar", "lay"): GridChoice(37, 60, 0.6, 0.7)}
     path = write_report(tmp_path, PAPER, choices=choices, figures={"Fig. 3: ground truth": png})
     text = path.read_text()
     assert path == tmp_path / "report.md"
