@@ -90,8 +90,9 @@ def test_bound_shift_is_column_separable_and_non_negative():
     assert (bound >= -1e-12).all()
     assert bound.min() < 1e-9  # the bound is attained
     for j in range(12):  # a column enhanced alone gives the same values
-        np.testing.assert_array_equal(enhance_contrast(D[:, j : j + 1], 10, "bound")[:, 0],
-                                      bound[:, j])
+        np.testing.assert_array_equal(
+            enhance_contrast(D[:, j : j + 1], 10, "bound")[:, 0], bound[:, j]
+        )
     minimum = enhance_contrast(D, R=10)
     np.testing.assert_allclose(bound - bound.min(), minimum, atol=1e-12)
     with pytest.raises(InputError, match="shift"):
