@@ -104,6 +104,7 @@ W = [20]
         ("split.by", "space", "split.by must be one of ['time', 'region']"),
         ("split.test", 0.0, "split.test must be > 0"),
         ("split.train", 0.9, "split: train + valid + test must be 1"),
+        ("split.min_spacing", -2.0, "split.min_spacing must be a number >= 0"),
         ("traversals.training[0]", 5, "traversals.training[0] = 5 is not below 5"),
         ("traversals.map", 1, "traversals.map = 1 is a training traversal"),
         ("representations[0].name", "sonar", "representations[0].name must be one of"),

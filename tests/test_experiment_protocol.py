@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from lookaround.errors import InputError
 from lookaround.experiment.protocol import (
@@ -13,6 +15,7 @@ from lookaround.experiment.protocol import (
     final_pairs,
     query_traversals,
     region_portion,
+    spaced_rows,
     time_portion,
 )
 
@@ -68,3 +71,44 @@ def test_region_portion_follows_the_map_whichever_way_a_traversal_drives():
     )
     with pytest.raises(InputError, match="finite"):
         region_portion(map_xy, map_test, np.full((3, 2), np.nan))
+
+
+def test_spaced_rows_drops_a_stop_and_keeps_the_driving():
+    # 1 m steps, a stop of five scans at x = 3, then 1 m steps again
+    x = np.r_[0.0, 1, 2, 3, 3, 3, 3, 3, 4, 5]
+    xy = np.column_stack([x, np.zeros_like(x)])
+    np.testing.assert_array_equal(spaced_rows(xy, 1.0), [0, 1, 2, 3, 8, 9])
+    np.testing.assert_array_equal(spaced_rows(xy, 2.0), [0, 2, 8])
+    np.testing.assert_array_equal(spaced_rows(xy, 0.0), np.arange(10))
+
+
+def test_spaced_rows_never_keeps_unknown_positions():
+    xy = np.array([[np.nan, 0], [0, 0], [np.nan, np.nan], [5, 0], [5, np.inf], [10, 0]])
+    np.testing.assert_array_equal(spaced_rows(xy, 0.0), [1, 3, 5])
+    np.testing.assert_array_equal(spaced_rows(xy, 6.0), [1, 5])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    steps=st.lists(st.floats(0, 5, allow_nan=False), min_size=1, max_size=60),
+    spacing=st.floats(0, 8, allow_nan=False),
+)
+def test_spaced_rows_spacing_properties(steps, spacing):
+    xy = np.column_stack([np.cumsum(steps), np.zeros(len(steps))])
+    kept = spaced_rows(xy, spacing)
+    assert kept[0] == 0 and (np.diff(kept) > 0).all()
+    # kept rows are at least `spacing` apart, and every dropped row is closer than
+    # `spacing` to the last row kept before it
+    assert (np.diff(xy[kept, 0]) >= spacing).all()
+    last = kept[np.searchsorted(kept, np.arange(len(xy)), side="right") - 1]
+    dropped = np.setdiff1d(np.arange(len(xy)), kept)
+    assert (xy[dropped, 0] - xy[last[dropped], 0] < spacing).all()
+
+
+def test_spaced_rows_rejects_bad_input():
+    with pytest.raises(InputError, match="min_spacing"):
+        spaced_rows(np.zeros((3, 2)), -1.0)
+    with pytest.raises(InputError, match="min_spacing"):
+        spaced_rows(np.zeros((3, 2)), float("nan"))
+    with pytest.raises(InputError, match=r"\(N, 2\)"):
+        spaced_rows(np.zeros((3, 3)), 1.0)

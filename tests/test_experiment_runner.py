@@ -7,6 +7,7 @@ import dataclasses
 import json
 import math
 
+import numpy as np
 import pytest
 from distributed import Client, LocalCluster
 
@@ -191,6 +192,25 @@ def test_region_split_cuts_reversed_queries_where_the_map_was_cut(run, client):
     rows = json.loads((out / "region" / "config.json").read_text())["test_rows"][name]
     assert by_time[-1][1] == len(sequences[reversed_query])  # time: its last 80 %
     assert rows[0][0] == 0  # region: it drives the map's last 80 % first
+    assert results.n_cached == 0 and set(results.rows) == set(run[2].rows)
+
+
+def test_min_spacing_thins_the_test_rows_of_every_traversal(run, client):
+    config, out, _ = run
+    spacing = 6.0
+    spaced = dataclasses.replace(
+        config, split=dataclasses.replace(config.split, min_spacing=spacing)
+    )
+    results = run_experiment(spaced, out / "spaced", client)
+    before = json.loads((out / "config.json").read_text())["test_rows"]
+    after = json.loads((out / "spaced" / "config.json").read_text())["test_rows"]
+    sequences = {s.name: s for s in simulate(config.dataset.simulation)}
+    for name, runs in after.items():
+        rows = np.concatenate([np.arange(a, b) for a, b in runs])
+        full = np.concatenate([np.arange(a, b) for a, b in before[name]])
+        assert set(rows) < set(full)  # a strict subset: stops and close scans dropped
+        steps = np.linalg.norm(np.diff(sequences[name].poses[rows, :2], axis=0), axis=1)
+        assert steps.min() >= spacing
     assert results.n_cached == 0 and set(results.rows) == set(run[2].rows)
 
 

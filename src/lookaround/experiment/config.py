@@ -19,6 +19,7 @@ A minimal simulated experiment::
     train = 0.6
     valid = 0.1
     test = 0.3
+    min_spacing = 0.0             # metres; > 0 thins the test rows, dropping stops
 
     [traversals]
     training = [1, 2]             # indices into the dataset's traversals
@@ -99,12 +100,15 @@ class RealDataset:
 @dataclass(frozen=True)
 class Split:
     """Fractions of the duration, in time order train | valid | test, of each traversal
-    (``by = "time"``) or of the map, carried to the others by position (``"region"``)."""
+    (``by = "time"``) or of the map, carried to the others by position (``"region"``);
+    ``min_spacing`` (metres, 0 = off) keeps only test rows that far apart along the path
+    (:func:`lookaround.experiment.protocol.spaced_rows`)."""
 
     train: float
     valid: float
     test: float
     by: str = "time"
+    min_spacing: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -412,13 +416,14 @@ def _split(table: _Table) -> Split:
         name: table.get_float(name, default=0.0, minimum=0.0)
         for name in ("train", "valid", "test")
     }
+    min_spacing = table.get_float("min_spacing", default=0.0, minimum=0.0)
     table.done()
     if fractions["test"] <= 0:
         raise InputError(f"{table.key('test')} must be > 0: the results use the test portion")
     total = sum(fractions.values())
     if not math.isclose(total, 1.0, abs_tol=1e-9):
         raise InputError(f"{table.path}: train + valid + test must be 1, got {total:g}")
-    return Split(by=by, **fractions)
+    return Split(by=by, min_spacing=min_spacing, **fractions)
 
 
 def _representations(tables: list[_Table], base: Path) -> tuple[RepresentationSpec, ...]:

@@ -5,12 +5,16 @@ training; every other non-training traversal is a query localised against it on 
 portion: the last fraction of its duration (``time``), or the scans nearest to the map's
 test portion (``region``, the paper's split of the route, for traversals in any direction).
 A seeded random choice of queries tunes R and W and is left out of the final numbers.
+Optionally the test rows are thinned to a minimum spacing along the path
+(:func:`spaced_rows`), which drops the scans of stops.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -93,3 +97,41 @@ def region_portion(map_xy: np.ndarray, map_rows: tuple[int, int], xy: np.ndarray
     _, nearest = cKDTree(map_xy).query(xy)
     first, last = map_rows
     return np.flatnonzero((nearest >= first) & (nearest < last))
+
+
+def spaced_rows(xy: np.ndarray, min_spacing: float) -> np.ndarray:
+    """Rows of a path at least ``min_spacing`` metres from the previously kept row.
+
+    The first finite row is kept, then each row whose position is ``>= min_spacing`` from
+    the last kept one. This drops the scans of a stop (a vehicle standing at a junction
+    repeats one place for many scans, which breaks SeqSLAM's constant-speed trajectories)
+    and evens out the spacing of the rest. Rows with unknown (non-finite) positions are
+    never kept.
+
+    Args:
+        xy: ``(N, 2)`` positions along the path, metres, in driving order.
+        min_spacing: metres, ``>= 0``; 0 keeps every finite row.
+    Returns increasing ``(n,)`` int64 row indices.
+    """
+    xy = np.asarray(xy, dtype=np.float64)
+    if xy.ndim != 2 or xy.shape[1] != 2:
+        raise InputError(f"xy must be (N, 2) positions, got shape {xy.shape}")
+    if not (math.isfinite(min_spacing) and min_spacing >= 0):
+        raise InputError(f"min_spacing must be a finite number of metres >= 0, got {min_spacing}")
+    return _spaced_rows(xy, float(min_spacing))
+
+
+@numba.njit(cache=True)
+def _spaced_rows(xy, min_spacing):  # pragma: no cover - compiled
+    keep = np.empty(xy.shape[0], dtype=np.int64)
+    n = 0
+    last_x = last_y = 0.0
+    for i in range(xy.shape[0]):
+        x, y = xy[i, 0], xy[i, 1]
+        if not (np.isfinite(x) and np.isfinite(y)):
+            continue
+        if n == 0 or (x - last_x) ** 2 + (y - last_y) ** 2 >= min_spacing**2:
+            keep[n] = i
+            n += 1
+            last_x, last_y = x, y
+    return keep[:n].copy()

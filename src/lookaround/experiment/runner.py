@@ -59,6 +59,7 @@ from lookaround.experiment.protocol import (
     final_pairs,
     query_traversals,
     region_portion,
+    spaced_rows,
 )
 from lookaround.io import atomic_path, load_positions, save_json
 from lookaround.match import difference_matrix, enhance_contrast, sequence_search
@@ -437,6 +438,8 @@ def _test_portions(
             rows = region_portion(map_xy, map_test, xy)
         else:
             rows = np.arange(*cut_test_portion(sequence.timestamps, split.train, split.valid))
+        if split.min_spacing > 0:
+            rows = rows[spaced_rows(xy[rows], split.min_spacing)]
         if len(rows) == 0:
             raise InputError(f"traversal {index} ({sequence.name}) has no test scans")
         traversals[index] = _Traversal(sequence.name, _runs(rows), xy[rows])
