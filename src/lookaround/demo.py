@@ -161,7 +161,7 @@ def run_experiment_demo(
         checkpoints[variant] = folder / LAST
     experiment = ExperimentConfig(
         dataset=SimulatedDataset(simulation),
-        split=Split(train=0.0, valid=0.0, test=1.0),
+        split=Split(train=0.0, valid=0.0, test=1.0, min_spacing=2.0),
         training=(training,),
         representations=(
             RepresentationSpec("raw-polar"),
@@ -169,7 +169,7 @@ def run_experiment_demo(
             RepresentationSpec("vanilla", checkpoint=str(checkpoints["vanilla"])),
             RepresentationSpec("kradar", checkpoint=str(checkpoints["kradar"])),
         ),
-        grid=Grid(R=(10,) if quick else (10, 20), W=(20,) if quick else (20, 40)),
+        grid=Grid(R=(10, 20) if quick else (10, 20, 40), W=(20,) if quick else (20, 40, 60)),
         tuning_pairs=1,
         seed=seed,
     )
