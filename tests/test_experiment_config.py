@@ -125,3 +125,32 @@ def test_bad_toml_and_missing_file(tmp_path):
         load_experiment(path)
     with pytest.raises(InputError, match="not found"):
         load_experiment(tmp_path / "absent.toml")
+
+
+REAL = {**VALID, "dataset": {"kind": "real", "sequences": ["a", "b", "c", "d", "e"]}}
+
+
+def test_alignment_resolves_against_the_base_folder(tmp_path):
+    data = copy.deepcopy(REAL)
+    data["dataset"]["alignment"] = "aligned/alignment.json"
+    config = parse_experiment(data, base=tmp_path)
+    assert config.dataset.alignment == str(tmp_path / "aligned" / "alignment.json")
+    assert config.dataset.poses is None
+    assert parse_experiment(REAL).dataset.alignment is None
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"alignment": 3}, "dataset.alignment must be a string, got 3"),
+        (
+            {"alignment": "alignment.json", "poses": list("abcde")},
+            "dataset.poses and dataset.alignment both give the poses",
+        ),
+    ],
+)
+def test_bad_alignment_key_is_named(change, message):
+    data = copy.deepcopy(REAL)
+    data["dataset"].update(change)
+    with pytest.raises(InputError, match=re.escape(message)):
+        parse_experiment(data)

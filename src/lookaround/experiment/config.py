@@ -8,7 +8,8 @@ A minimal simulated experiment::
     searches = ["nn", "seqslam", "lay"]
 
     [dataset]
-    kind = "simulated"            # or "real" with sequences = ["folder", ...]
+    kind = "simulated"            # or "real" with sequences = ["folder", ...] and
+                                  # optionally alignment = "aligned/alignment.json"
     seed = 0
     days = 8
     [dataset.city]                # optional, fields of lookaround.sim.CityConfig
@@ -85,11 +86,15 @@ class RealDataset:
     Attributes:
         sequences: sequence folders, opened with :func:`lookaround.data.open_sequence`.
         poses: optional pose files, one per sequence, aligned into one common frame
-            (``(N, 2|3|12)``, one row per scan); else each sequence's own poses.
+            (``(N, 2|3|12)``, one row per scan).
+        alignment: optional ``alignment.json`` of ``lookaround align``: its aligned poses,
+            unknown before each traversal's common point. Without ``poses`` or
+            ``alignment``: each sequence's own poses.
     """
 
     sequences: tuple[str, ...]
     poses: tuple[str, ...] | None = None
+    alignment: str | None = None
 
     @property
     def n_traversals(self) -> int:
@@ -384,10 +389,16 @@ def _dataset(table: _Table, base: Path) -> SimulatedDataset | RealDataset:
                 raise InputError(
                     f"{table.key('poses')} has {len(poses)} files for {len(sequences)} sequences"
                 )
+        alignment = table.get_str("alignment", default=None)
+        if poses is not None and alignment is not None:
+            raise InputError(
+                f"{table.key('poses')} and {table.key('alignment')} both give the poses: keep one"
+            )
         table.done()
         return RealDataset(
             sequences=tuple(str(base / s) for s in sequences),
             poses=None if poses is None else tuple(str(base / p) for p in poses),
+            alignment=None if alignment is None else str(base / alignment),
         )
     parts = {name: _sim_part(table.table(name, required=False), cls)
              for name, cls in _SIM_PARTS.items()}  # fmt: skip

@@ -33,7 +33,8 @@ from typing import Any
 import numpy as np
 from distributed import Client, LocalCluster, as_completed
 
-from lookaround.data import open_sequence
+from lookaround.data import DataError, open_sequence
+from lookaround.data.reports import read_aligned_poses
 from lookaround.embed import embed_sequence
 from lookaround.errors import InputError
 from lookaround.evaluate import (
@@ -132,7 +133,12 @@ def open_traversals(dataset: SimulatedDataset | RealDataset) -> list[Any]:
     return [open_sequence(path) for path in dataset.sequences]
 
 
-def _positions(dataset: SimulatedDataset | RealDataset, index: int, sequence: Any) -> np.ndarray:
+def traversal_positions(
+    dataset: SimulatedDataset | RealDataset, index: int, sequence: Any
+) -> np.ndarray:
+    """``(N, 2)`` positions (metres, the dataset's common frame) of every scan of traversal
+    ``index``: from ``dataset.poses``, ``dataset.alignment`` or the sequence; NaN where
+    unknown (e.g. before the common point of an alignment)."""
     if isinstance(dataset, RealDataset) and dataset.poses is not None:
         xy = load_positions(dataset.poses[index])
         if len(xy) != len(sequence):
@@ -141,6 +147,14 @@ def _positions(dataset: SimulatedDataset | RealDataset, index: int, sequence: An
                 f"{sequence.name}"
             )
         return xy
+    if isinstance(dataset, RealDataset) and dataset.alignment is not None:
+        try:
+            poses = read_aligned_poses(dataset.alignment, sequence.name, len(sequence))
+        except DataError as error:
+            raise InputError(
+                f"dataset.alignment, for dataset.sequences[{index}]: {error}"
+            ) from None
+        return poses[:, :2]
     return np.asarray(sequence.poses, dtype=np.float64)[:, :2]
 
 
@@ -425,21 +439,37 @@ def _figures(out, config, traversals, map_index, query, descriptors, choices) ->
 def _test_portions(
     config: ExperimentConfig, sequences: Sequence[Any], map_index: int, queries: Sequence[int]
 ) -> dict[int, _Traversal]:
-    """The test rows and their positions of the map and of every query traversal."""
+    """The test rows and their positions of the map and of every query traversal.
+
+    Scans with unknown positions are left out: the fractions of the split are of the time
+    span of the known ones, and none of them is a test row.
+    """
     split = config.split
-    map_xy = _positions(config.dataset, map_index, sequences[map_index])
-    map_test = cut_test_portion(sequences[map_index].timestamps, split.train, split.valid)
+
+    def known_positions(index: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(N, 2)`` positions and the increasing rows where they are finite."""
+        xy = traversal_positions(config.dataset, index, sequences[index])
+        known = np.flatnonzero(np.isfinite(xy).all(axis=1))
+        if len(known) == 0:
+            raise InputError(f"traversal {index} ({sequences[index].name}) has no known poses")
+        return xy, known
+
+    def by_time(index: int, known: np.ndarray) -> tuple[int, int]:
+        """The test portion ``[first, last)`` as positions in ``known``."""
+        return cut_test_portion(sequences[index].timestamps[known], split.train, split.valid)
+
+    map_xy, map_known = known_positions(map_index)
+    map_test = by_time(map_index, map_known)
     traversals = {}
     for index in (map_index, *queries):
-        sequence = sequences[index]
-        xy = _positions(config.dataset, index, sequence)
+        xy, known = (map_xy, map_known) if index == map_index else known_positions(index)
         if split.by == "region" and index != map_index:
-            rows = region_portion(map_xy, map_test, xy)
+            rows = known[region_portion(map_xy[map_known], map_test, xy[known])]
         else:
-            rows = np.arange(*cut_test_portion(sequence.timestamps, split.train, split.valid))
+            rows = known[slice(*by_time(index, known))]
         if len(rows) == 0:
-            raise InputError(f"traversal {index} ({sequence.name}) has no test scans")
-        traversals[index] = _Traversal(sequence.name, _runs(rows), xy[rows])
+            raise InputError(f"traversal {index} ({sequences[index].name}) has no test scans")
+        traversals[index] = _Traversal(sequences[index].name, _runs(rows), xy[rows])
     return traversals
 
 
