@@ -55,7 +55,9 @@ def test_valid_file_parses(tmp_path):
     assert config.representations[1].seed == 4 and config.representations[1].checkpoint is None
     assert config.radius == 15.0 and config.tuning_pairs == 2 and config.seed == 3
     assert config.searches == ("nn", "lay")
+    assert config.report.pdf is False
     assert config.to_dict()["dataset"]["kind"] == "simulated"
+    assert parse_experiment({**VALID, "report": {"pdf": True}}).report.pdf is True
 
 
 def test_file_and_real_dataset_paths_resolve_against_its_folder(tmp_path):
@@ -111,6 +113,8 @@ W = [20]
         ("representations[1].seed", -0.5, "representations[1].seed must be an integer"),
         ("searches[1]", "bfs", "searches[1] must be one of"),
         ("search", {"vmin": 2.0, "vmax": 1.0}, "search.vmin = 2.0 exceeds search.vmax"),
+        ("report", {"pdf": "yes"}, "report.pdf must be true or false, got 'yes'"),
+        ("report", {"svg": True}, "report.svg is not a known key"),
     ],
 )
 def test_malformed_key_is_named(path, value, message):

@@ -6,6 +6,7 @@ import csv
 import dataclasses
 import json
 import math
+import shutil
 
 import pytest
 from distributed import Client, LocalCluster
@@ -170,6 +171,23 @@ def test_cli_run_prints_table_two(run, client, capsys):
     assert "| raw polar | LAY |" in captured.out and "AUC" in captured.out
     recorded = json.loads((out / "config.json").read_text())["command_line"]
     assert recorded == ["lookaround", *argv]
+
+
+def test_cli_run_pdf_writes_a_pdf_beside_every_png_figure(run, client, capsys):
+    _, out, first = run
+    pdf_out = out.parent / "pdf"
+    shutil.copytree(out, pdf_out)  # its embeddings are reused
+    toml = out.parent / "tiny.toml"
+    argv = ["run", str(toml), "--out", str(pdf_out), "--scheduler", client.scheduler.address]
+    assert cli.run([*argv, "--pdf"]) == 0
+    pngs = sorted((pdf_out / "figures").glob("*.png"))
+    assert [p.stem for p in pngs] == ["fig3", "fig5", "fig6"]
+    for png in pngs:
+        assert png.with_suffix(".pdf").read_bytes()[:5] == b"%PDF-"
+    recorded = json.loads((pdf_out / "config.json").read_text())
+    assert recorded["config"]["report"] == {"pdf": True}
+    assert recorded["command_line"] == ["lookaround", *argv, "--pdf"]
+    assert not list((out / "figures").glob("*.pdf"))  # PNG only unless asked
 
 
 def test_cli_run_names_the_bad_key(tmp_path, capsys):

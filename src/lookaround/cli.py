@@ -5,6 +5,7 @@ Known errors (bad input, missing files) become a one-line message and exit code 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import sys
 from enum import Enum
@@ -413,15 +414,22 @@ def run_command(
     scheduler: Annotated[
         str | None, typer.Option(help="dask scheduler address; default: a local cluster")
     ] = None,
+    pdf: Annotated[
+        bool, typer.Option("--pdf", help="write each figure as PDF too ([report] pdf)")
+    ] = False,
 ) -> None:
     """Run an experiment file: grid search, final pairs, Tables I-II and the report."""
-    from lookaround.experiment import load_experiment, run_experiment
+    from lookaround.experiment import ReportOptions, load_experiment, run_experiment
 
     config = load_experiment(experiment)
+    if pdf:
+        config = dataclasses.replace(config, report=ReportOptions(pdf=True))
     logging.getLogger("distributed").setLevel(logging.WARNING)  # no per-worker chatter
     command_line = ["lookaround", "run", str(experiment), "--out", str(out)]
     if scheduler is not None:
         command_line += ["--scheduler", scheduler]
+    if pdf:
+        command_line.append("--pdf")
     with console.status(f"running {experiment} -> {out}"):
         results = run_experiment(config, out, scheduler, command_line=command_line)
     typer.echo(results.files["table2"].read_text(), nl=False)

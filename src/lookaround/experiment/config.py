@@ -35,6 +35,9 @@ A minimal simulated experiment::
     R = [5, 10]
     W = [10, 20]
 
+    [report]                      # optional
+    pdf = true                    # each figure as PDF too (always PNG)
+
 Every malformed, missing or unknown key raises :class:`InputError` naming its path, e.g.
 ``grid.W[2] must be an integer >= 1``.
 """
@@ -146,6 +149,13 @@ class SearchOptions:
 
 
 @dataclass(frozen=True)
+class ReportOptions:
+    """What the report writes besides the tables: ``pdf``, each figure as PDF too."""
+
+    pdf: bool = False
+
+
+@dataclass(frozen=True)
 class ExperimentConfig:
     """A whole experiment (see the module docstring for the file layout)."""
 
@@ -157,6 +167,7 @@ class ExperimentConfig:
     map: int | None = None
     searches: tuple[str, ...] = tuple(SEARCHES)
     search: SearchOptions = field(default_factory=SearchOptions)
+    report: ReportOptions = field(default_factory=ReportOptions)
     radius: float = DEFAULT_RADIUS
     tuning_pairs: int = 2
     seed: int = 0
@@ -222,6 +233,9 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
     search_table.done()
     if options.vmin > options.vmax:
         raise InputError(f"search.vmin = {options.vmin} exceeds search.vmax = {options.vmax}")
+    report_table = top.table("report", required=False)
+    report = ReportOptions(pdf=report_table.get_bool("pdf", default=False))
+    report_table.done()
     config = ExperimentConfig(
         dataset=dataset,
         split=split,
@@ -231,6 +245,7 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
         searches=tuple(searches),
         grid=grid,
         search=options,
+        report=report,
         radius=top.get_float("radius", default=DEFAULT_RADIUS, minimum=0.0, strict=True),
         tuning_pairs=top.get_int("tuning_pairs", default=2, minimum=1),
         seed=top.get_int("seed", default=0),

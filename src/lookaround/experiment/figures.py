@@ -50,21 +50,23 @@ def write_pair_figures(
     choices: Mapping[tuple[str, str], GridChoice],
     searches: Sequence[str],
     settings: Mapping[str, Any],
+    pdf: bool = False,
 ) -> dict[str, Path]:
-    """Write ``fig3.png`` ... ``fig6.png`` for one pair; return ``{caption: path}``.
+    """Write ``fig3.png`` ... ``fig6.png`` for one pair; return ``{caption: PNG path}``.
 
     Args:
         descriptors: ``{representation: (map (n_map, d), query (n_query, d))}`` of the
             pair's test portions.
         choices: the grid search's ``(R, W)`` per (representation, sequence search).
         settings: ``radius``, ``vmin``, ``vmax``, ``rwindow``.
+        pdf: write each figure as ``figN.pdf`` too.
     """
     out = Path(out_dir)
     figures: dict[str, Path] = {}
 
     fig, ax = new_figure()
     plot_distance_matrix(ax, distance_matrix(map_xy, query_xy), title=f"ground truth, {pair_name}")
-    figures["Fig. 3: ground-truth distances (m)"] = save_figures(fig, out / "fig3")[0]
+    figures["Fig. 3: ground-truth distances (m)"] = save_figures(fig, out / "fig3", pdf=pdf)[0]
 
     def chosen(rep: str) -> GridChoice | None:
         return choices.get((rep, "lay")) or choices.get((rep, "seqslam"))
@@ -89,7 +91,7 @@ def write_pair_figures(
         panels = FigureFourPanels(vd, vdd, kd, kdd, vc["forward"], vc["backward"],
                                   kc["forward"], kc["backward"])  # fmt: skip
         caption = "Fig. 4: difference and match-score matrices, vanilla vs kRadar"
-        figures[caption] = save_figures(figure_four(panels), out / "fig4")[0]
+        figures[caption] = save_figures(figure_four(panels), out / "fig4", pdf=pdf)[0]
 
     if matrices:
         rep = "kradar" if "kradar" in matrices else list(matrices)[-1]
@@ -106,7 +108,7 @@ def write_pair_figures(
                 threshold,
                 title=f"{display_name(rep)}, {name}: lowest {pct:g} % of scores",
             )
-        figures["Fig. 5: binarised match scores"] = save_figures(fig, out / "fig5")[0]
+        figures["Fig. 5: binarised match scores"] = save_figures(fig, out / "fig5", pdf=pdf)[0]
 
     curves = {}
     for rep, D in differences.items():
@@ -126,5 +128,5 @@ def write_pair_figures(
     fig, ax = new_figure(width=6, height=5)
     plot_pr_curves(ax, curves)
     ax.set_title(f"PR curves, {pair_name}")
-    figures["Fig. 6: precision-recall curves"] = save_figures(fig, out / "fig6")[0]
+    figures["Fig. 6: precision-recall curves"] = save_figures(fig, out / "fig6", pdf=pdf)[0]
     return figures

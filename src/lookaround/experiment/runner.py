@@ -433,7 +433,8 @@ def _figures(out, config, traversals, map_index, query, descriptors, choices) ->
     settings = {"radius": config.radius, "vmin": config.search.vmin,
                 "vmax": config.search.vmax, "rwindow": config.search.rwindow}  # fmt: skip
     return write_pair_figures(out / "figures", f"{map_t.name} vs {query_t.name}", map_t.xy,
-                              query_t.xy, pair, choices, config.searches, settings)  # fmt: skip
+                              query_t.xy, pair, choices, config.searches, settings,
+                              pdf=config.report.pdf)  # fmt: skip
 
 
 def _test_portions(
