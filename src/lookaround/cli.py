@@ -415,7 +415,7 @@ def run_command(
         str | None, typer.Option(help="dask scheduler address; default: a local cluster")
     ] = None,
     pdf: Annotated[
-        bool, typer.Option("--pdf", help="write each figure as PDF too ([report] pdf)")
+        bool, typer.Option("--pdf", help="write each figure as PDF too (as report.pdf = true)")
     ] = False,
 ) -> None:
     """Run an experiment file: grid search, final pairs, Tables I-II and the report."""
