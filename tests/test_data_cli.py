@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from lookaround.cli import run
-from lookaround.data import write_kitti_poses, write_oxford
+from lookaround.data import DataError, write_kitti_poses, write_oxford
+from lookaround.data.reports import read_aligned_poses
 from lookaround.geometry import compose
 
 
@@ -63,3 +65,14 @@ def test_align_writes_poses_residuals_and_a_plot(tmp_path):
         "alignment.json",
         "alignment.png",
     }
+
+
+def test_read_aligned_poses_names_a_missing_or_broken_alignment(tmp_path):
+    with pytest.raises(DataError, match="alignment file not found: .*absent.json"):
+        read_aligned_poses(tmp_path / "absent.json", "a", 10)
+    (tmp_path / "alignment.json").write_text("{not json")
+    with pytest.raises(DataError, match="alignment.json is not readable JSON"):
+        read_aligned_poses(tmp_path / "alignment.json", "a", 10)
+    (tmp_path / "alignment.json").write_text(json.dumps({"map": "a", "queries": []}))
+    with pytest.raises(DataError, match="not an alignment.json of lookaround align: 'map_start'"):
+        read_aligned_poses(tmp_path / "alignment.json", "a", 10)
