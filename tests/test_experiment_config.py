@@ -55,7 +55,9 @@ def test_valid_file_parses(tmp_path):
     assert config.representations[1].seed == 4 and config.representations[1].checkpoint is None
     assert config.radius == 15.0 and config.tuning_pairs == 2 and config.seed == 3
     assert config.searches == ("nn", "lay")
+    assert config.report.pdf is False
     assert config.to_dict()["dataset"]["kind"] == "simulated"
+    assert parse_experiment({**VALID, "report": {"pdf": True}}).report.pdf is True
 
 
 def test_file_and_real_dataset_paths_resolve_against_its_folder(tmp_path):
@@ -112,6 +114,8 @@ W = [20]
         ("representations[1].seed", -0.5, "representations[1].seed must be an integer"),
         ("searches[1]", "bfs", "searches[1] must be one of"),
         ("search", {"vmin": 2.0, "vmax": 1.0}, "search.vmin = 2.0 exceeds search.vmax"),
+        ("report", {"pdf": "yes"}, "report.pdf must be true or false, got 'yes'"),
+        ("report", {"svg": True}, "report.svg is not a known key"),
     ],
 )
 def test_malformed_key_is_named(path, value, message):
@@ -126,3 +130,32 @@ def test_bad_toml_and_missing_file(tmp_path):
         load_experiment(path)
     with pytest.raises(InputError, match="not found"):
         load_experiment(tmp_path / "absent.toml")
+
+
+REAL = {**VALID, "dataset": {"kind": "real", "sequences": ["a", "b", "c", "d", "e"]}}
+
+
+def test_alignment_resolves_against_the_base_folder(tmp_path):
+    data = copy.deepcopy(REAL)
+    data["dataset"]["alignment"] = "aligned/alignment.json"
+    config = parse_experiment(data, base=tmp_path)
+    assert config.dataset.alignment == str(tmp_path / "aligned" / "alignment.json")
+    assert config.dataset.poses is None
+    assert parse_experiment(REAL).dataset.alignment is None
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"alignment": 3}, "dataset.alignment must be a string, got 3"),
+        (
+            {"alignment": "alignment.json", "poses": list("abcde")},
+            "dataset.poses and dataset.alignment both give the poses",
+        ),
+    ],
+)
+def test_bad_alignment_key_is_named(change, message):
+    data = copy.deepcopy(REAL)
+    data["dataset"].update(change)
+    with pytest.raises(InputError, match=re.escape(message)):
+        parse_experiment(data)

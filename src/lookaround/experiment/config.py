@@ -8,7 +8,8 @@ A minimal simulated experiment::
     searches = ["nn", "seqslam", "lay"]
 
     [dataset]
-    kind = "simulated"            # or "real" with sequences = ["folder", ...]
+    kind = "simulated"            # or "real" with sequences = ["folder", ...] and
+                                  # optionally alignment = "aligned/alignment.json"
     seed = 0
     days = 8
     [dataset.city]                # optional, fields of lookaround.sim.CityConfig
@@ -34,6 +35,9 @@ A minimal simulated experiment::
     [grid]                        # scans
     R = [5, 10]
     W = [10, 20]
+
+    [report]                      # optional
+    pdf = true                    # each figure as PDF too (always PNG)
 
 Every malformed, missing or unknown key raises :class:`InputError` naming its path, e.g.
 ``grid.W[2] must be an integer >= 1``.
@@ -86,11 +90,15 @@ class RealDataset:
     Attributes:
         sequences: sequence folders, opened with :func:`lookaround.data.open_sequence`.
         poses: optional pose files, one per sequence, aligned into one common frame
-            (``(N, 2|3|12)``, one row per scan); else each sequence's own poses.
+            (``(N, 2|3|12)``, one row per scan).
+        alignment: optional ``alignment.json`` of ``lookaround align``: its aligned poses,
+            unknown before each traversal's common point. Without ``poses`` or
+            ``alignment``: each sequence's own poses.
     """
 
     sequences: tuple[str, ...]
     poses: tuple[str, ...] | None = None
+    alignment: str | None = None
 
     @property
     def n_traversals(self) -> int:
@@ -145,6 +153,13 @@ class SearchOptions:
 
 
 @dataclass(frozen=True)
+class ReportOptions:
+    """What the report writes besides the tables: ``pdf``, each figure as PDF too."""
+
+    pdf: bool = False
+
+
+@dataclass(frozen=True)
 class ExperimentConfig:
     """A whole experiment (see the module docstring for the file layout)."""
 
@@ -156,6 +171,7 @@ class ExperimentConfig:
     map: int | None = None
     searches: tuple[str, ...] = tuple(SEARCHES)
     search: SearchOptions = field(default_factory=SearchOptions)
+    report: ReportOptions = field(default_factory=ReportOptions)
     radius: float = DEFAULT_RADIUS
     tuning_pairs: int = 2
     seed: int = 0
@@ -221,6 +237,9 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
     search_table.done()
     if options.vmin > options.vmax:
         raise InputError(f"search.vmin = {options.vmin} exceeds search.vmax = {options.vmax}")
+    report_table = top.table("report", required=False)
+    report = ReportOptions(pdf=report_table.get_bool("pdf", default=False))
+    report_table.done()
     config = ExperimentConfig(
         dataset=dataset,
         split=split,
@@ -230,6 +249,7 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
         searches=tuple(searches),
         grid=grid,
         search=options,
+        report=report,
         radius=top.get_float("radius", default=DEFAULT_RADIUS, minimum=0.0, strict=True),
         tuning_pairs=top.get_int("tuning_pairs", default=2, minimum=1),
         seed=top.get_int("seed", default=0),
@@ -388,10 +408,16 @@ def _dataset(table: _Table, base: Path) -> SimulatedDataset | RealDataset:
                 raise InputError(
                     f"{table.key('poses')} has {len(poses)} files for {len(sequences)} sequences"
                 )
+        alignment = table.get_str("alignment", default=None)
+        if poses is not None and alignment is not None:
+            raise InputError(
+                f"{table.key('poses')} and {table.key('alignment')} both give the poses: keep one"
+            )
         table.done()
         return RealDataset(
             sequences=tuple(str(base / s) for s in sequences),
             poses=None if poses is None else tuple(str(base / p) for p in poses),
+            alignment=None if alignment is None else str(base / alignment),
         )
     parts = {name: _sim_part(table.table(name, required=False), cls)
              for name, cls in _SIM_PARTS.items()}  # fmt: skip
