@@ -130,7 +130,7 @@ def _spaced_rows(xy, min_spacing):  # pragma: no cover - compiled
         x, y = xy[i, 0], xy[i, 1]
         if not (np.isfinite(x) and np.isfinite(y)):
             continue
-        if n == 0 or (x - last_x) ** 2 + (y - last_y) ** 2 >= min_spacing**2:
+        if n == 0 or math.hypot(x - last_x, y - last_y) >= min_spacing:
             keep[n] = i
             n += 1
             last_x, last_y = x, y
