@@ -116,11 +116,12 @@ def run_experiment_demo(
 ) -> ExperimentDemoResult:
     """The paper's experiment on the built-in simulator, end to end.
 
-    Simulates a small city and several days of a route with a retraced stretch, trains
-    vanilla and kRadar (width 0.125, input 96 x 64, d = 1024) on the reserved training day,
-    then runs the teach-and-repeat experiment (:func:`lookaround.experiment.run_experiment`)
-    with raw polar and Cartesian scans and both networks under NN, SeqSLAM and LAY, and
-    writes Tables I-II, the figures and the report into ``out_dir``. Everything is cached
+    Simulates a small city and seven days of a route with a retraced stretch, trains
+    vanilla and kRadar (width 0.125, input 96 x 64, d = 1024) on the two reserved training
+    days, then runs the teach-and-repeat experiment
+    (:func:`lookaround.experiment.run_experiment`) with raw polar and Cartesian scans and
+    both networks under NN, SeqSLAM and LAY (test rows 2 m apart, which drops the stops),
+    and writes Tables I-II, the figures and the report into ``out_dir``. Everything is cached
     there, so a rerun reuses it. ``progress`` gets a message per stage, ``task_progress``
     ``(stage, done, total)`` while the experiment's tasks finish.
     """
@@ -138,7 +139,7 @@ def run_experiment_demo(
 
     step = progress or (lambda message: log.info(message))
     out = Path(out_dir)
-    n_days = 4 if quick else 6
+    n_days = 4 if quick else 7
     simulation = SimulationConfig(
         seed=seed,
         n_days=n_days,
@@ -146,23 +147,25 @@ def run_experiment_demo(
         route=RouteConfig(n_edges=4 if quick else 8, retrace_edges=1 if quick else 2),
     )
     days = simulate(simulation)
-    training = n_days - 1  # the last day is reserved for training
+    training = (n_days - 1,) if quick else (n_days - 2, n_days - 1)  # the last days
+    train_days = [days[i] for i in training]
     checkpoints = {}
     for variant in ("vanilla", "kradar"):
-        step(f"training {variant} on {days[training].name} ({len(days[training])} scans)")
+        step(f"training {variant} on {', '.join(d.name for d in train_days)} "
+             f"({sum(len(d) for d in train_days)} scans)")  # fmt: skip
         config = TrainConfig(
             net=NetConfig(variant=variant, width=0.125, input_size=(96, 64),
                           descriptor_size=1024),
-            epochs=1 if quick else 3, batches_per_epoch=6 if quick else 15, kmeans_scans=64,
+            epochs=1 if quick else 6, batches_per_epoch=6 if quick else 20, kmeans_scans=64,
             lr=3e-4, seed=seed,
         )  # fmt: skip
         folder = out / "training" / variant  # resumed (or skipped) when already there
-        train_on_sequences([days[training]], folder, config, progress=False)
+        train_on_sequences(train_days, folder, config, progress=False)
         checkpoints[variant] = folder / LAST
     experiment = ExperimentConfig(
         dataset=SimulatedDataset(simulation),
         split=Split(train=0.0, valid=0.0, test=1.0, min_spacing=2.0),
-        training=(training,),
+        training=training,
         representations=(
             RepresentationSpec("raw-polar"),
             RepresentationSpec("raw-cartesian"),
