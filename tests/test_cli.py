@@ -1,4 +1,7 @@
 import json
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -150,3 +153,13 @@ def test_experiment_demo_quick(tmp_path, capsys):
     report = (tmp_path / "experiment" / "report.md").read_text()
     assert "Table I" in report and "figures/fig4.png" in report
     assert (tmp_path / "training" / "kradar" / "last.safetensors").is_file()
+
+
+@pytest.mark.parametrize("given, expected", [(None, "PASSIVE"), ("ACTIVE", "ACTIVE")])
+def test_importing_lookaround_makes_idle_openmp_threads_sleep_unless_told(given, expected):
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    if given is not None:
+        env["OMP_WAIT_POLICY"] = given
+    code = "import os, lookaround; print(os.environ['OMP_WAIT_POLICY'])"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.strip() == expected

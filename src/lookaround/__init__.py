@@ -7,9 +7,19 @@ Rotational Invariance" (Gadd, De Martini, Newman, 2020). Conventions used everyw
 - ``D[i, j]``: row ``i`` is a map (reference) scan, column ``j`` a query (live) scan;
 - timestamps are int64 UNIX microseconds, distances metres, angles radians;
 - scores: lower is better, for every search.
+
+Importing lookaround sets ``OMP_WAIT_POLICY=PASSIVE`` unless it is already set: PyTorch
+and numba each run an OpenMP thread pool whose idle threads otherwise spin at every
+barrier, and with any other process on the CPU the spinning pools starve each other (an
+online update measured 15-25x slower; see ``benchmarks/bench_contention.py``). OpenMP
+reads the variable when its library loads, so import lookaround before torch, or set it
+in the environment.
 """
 
 import logging
+import os
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from lookaround.errors import InputError, LookaroundError
 
