@@ -84,8 +84,12 @@ def test_report_shows_tables_figures_and_verdicts(tmp_path):
     assert "| kRadar | LAY | 37 | 60 |" in text
     assert "| kRadar | LAY | 0.53 | 0.50 | 0.50 | 0.50 | 0.50 | 0.36 |" in text
     assert "![Fig. 3: ground truth](figures/fig3.png)" in text
-    assert "4. The mirrored search LAY boosts performance over SeqSLAM. **mixed**" in text
-    assert "1. Learned embeddings beat raw polar and Cartesian scans. **untested**" in text
+    assert "4. The mirrored search LAY boosts performance over SeqSLAM. **mixed** (" in text
+    line = next(t for t in text.splitlines() if t.startswith("4. "))
+    block = text.split(line)[1].split("\n\n")[0]
+    n_won, n_all = block.count("(won)"), block.count("(won)") + block.count("(not won)")
+    assert line.endswith(f"**mixed** ({n_won} of {n_all} won)") and 0 < n_won < n_all
+    assert "1. Learned embeddings beat raw polar and Cartesian scans. **untested**\n" in text
     assert "kRadar LAY vs kRadar SeqSLAM, R@P=80%: 0.360 vs 0.370 (not won)" in text
     for name in ("table1.csv", "table1.tex", "table2.csv", "table2.md", "table2.tex"):
         assert (tmp_path / name).is_file()

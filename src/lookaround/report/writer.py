@@ -73,8 +73,12 @@ def write_report(
         "",
     ]
     for observation in judged:
+        comparisons = observation.comparisons
+        won = sum(c.won for c in comparisons)
+        count = f" ({won} of {len(comparisons)} won)" if comparisons else ""
         lines.append(
             f"{observation.number}. {observation.statement} **{observation.verdict.value}**"
+            + count
         )
         lines += [
             f"   - {_row(c.candidate)} vs {_row(c.baseline)}, {c.metric}: "
