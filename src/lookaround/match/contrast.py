@@ -104,20 +104,23 @@ def enhance_column(x, half, out):  # pragma: no cover - compiled
     """
     n = x.shape[0]
     for i in numba.prange(n):
-        first = max(0, i - half)
-        last = min(n - 1, i + half)
-        count = last - first + 1
-        mean = 0.0
-        spread = False
-        for k in range(first, last + 1):
-            mean += x[k]
-            spread |= x[k] != x[first]
-        mean /= count
-        var = 0.0
-        for k in range(first, last + 1):
-            dev = x[k] - mean
-            var += dev * dev
-        if not spread or var == 0.0:
-            out[i] = 0.0
-        else:
-            out[i] = (x[i] - mean) / np.sqrt(var / (count - 1))
+        out[i] = standardise(x, max(0, i - half), min(n - 1, i + half), i)
+
+
+@numba.njit(cache=True)
+def standardise(x, first, last, i):  # pragma: no cover - compiled
+    """``x[i]`` standardised over ``x[first..last]`` (inclusive), as ``enhance_contrast``."""
+    count = last - first + 1
+    mean = 0.0
+    spread = False
+    for k in range(first, last + 1):
+        mean += x[k]
+        spread |= x[k] != x[first]
+    mean /= count
+    var = 0.0
+    for k in range(first, last + 1):
+        dev = x[k] - mean
+        var += dev * dev
+    if not spread or var == 0.0:
+        return 0.0
+    return (x[i] - mean) / np.sqrt(var / (count - 1))

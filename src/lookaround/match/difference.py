@@ -93,11 +93,18 @@ def _finish_squared(sq, a, b, a2, b2):  # pragma: no cover - compiled
     for i in numba.prange(n_a):
         row = sq[i]
         for j in range(n_b):
-            scale = a2[i] + b2[j]
-            value = scale - 2.0 * row[j]
-            if value < _CANCELLATION_LIMIT * scale:
-                value = 0.0
-                for k in range(a.shape[1]):
-                    diff = a[i, k] - b[j, k]
-                    value += diff * diff
-            row[j] = max(value, 0.0)
+            row[j] = refine_squared(row[j], a[i], b[j], a2[i], b2[j])
+
+
+@numba.njit(cache=True)
+def refine_squared(product, a, b, a2, b2):  # pragma: no cover - compiled
+    """``|a - b|^2`` from ``product = a @ b`` and the squared norms, recomputed from the
+    differences where the expansion cancels."""
+    scale = a2 + b2
+    value = scale - 2.0 * product
+    if value < _CANCELLATION_LIMIT * scale:
+        value = 0.0
+        for k in range(a.shape[0]):
+            diff = a[k] - b[k]
+            value += diff * diff
+    return max(value, 0.0)
