@@ -9,6 +9,10 @@ equals the batch causal search over the same columns.
 Memory is ``O(n_map x W)``: the last ``W + 2`` enhanced columns, plus, for the ``"lines"``
 method, one running window sum per slope and direction (``O(n_map)``), updated in
 ``O(n_map)`` per scan whatever ``W`` is.
+
+With ``candidates=K`` (large maps) a faiss index proposes the ``K`` nearest map rows of
+each scan and the search runs only near them (:mod:`lookaround.candidates`): the same
+trajectories, summed over the restricted rows only.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import numba
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
+from lookaround.candidates import CandidateStage, IndexKind, make_index
 from lookaround.checks import finite_matrix, positive_int
 from lookaround.errors import InputError
 from lookaround.match.contrast import enhance_column, z_score_bound
@@ -71,6 +76,13 @@ class Localiser:
         precision: ``"float64"`` (results equal the batch search) or ``"float32"``: the
             map is held and multiplied in float32, half the memory and bandwidth, distances
             accurate to about 1e-6 relative.
+        candidates: None (search the whole map) or ``K``: search only near the ``K`` map
+            rows nearest to each of the last ``W + 1`` scans (``K > n_map`` means
+            ``n_map``); the ``"lines"`` method then re-sums its lines over those rows.
+        candidate_index: the faiss index that proposes the candidates: ``"hnsw"``
+            (approximate, sub-linear), ``"ivf"`` (approximate, quicker to build),
+            ``"flat"`` (exact, ``O(n_map)`` per scan), or an index of your own over
+            ``map_descriptors`` (e.g. built once and saved); see :mod:`lookaround.candidates`.
     """
 
     def __init__(
@@ -87,6 +99,8 @@ class Localiser:
         map_poses: np.ndarray | None = None,
         projection: tuple[np.ndarray, np.ndarray] | None = None,
         precision: str = "float64",
+        candidates: int | None = None,
+        candidate_index: IndexKind | str | Any = IndexKind.HNSW,
     ) -> None:
         desc = finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
         self.W = positive_int(W, "W") + W % 2
@@ -131,6 +145,13 @@ class Localiser:
         self._slopes = np.unique(
             np.linspace(vmin, vmax, positive_int(n_velocities, "n_velocities"))
         )
+        self._stage = None
+        if candidates is not None:
+            K = positive_int(candidates, "candidates")
+            self._stage = CandidateStage(
+                self._map, self._map_sq, make_index(desc, candidate_index), K, self.W,
+                self.R, self.rwindow, self._signs,
+            )  # fmt: skip
         self.reset()
 
     @classmethod
@@ -143,11 +164,20 @@ class Localiser:
         return cls(stored_map.descriptors, map_poses=stored_map.poses, projection=projection,
                    **settings)  # fmt: skip
 
+    @property
+    def searched_rows(self) -> np.ndarray | None:
+        """``(n_intervals, 2)`` int64 ``[start, stop)`` anchor rows the last update searched
+        with candidates (sorted, disjoint; empty before a match); None without."""
+        return None if self._stage is None else self._stage.region
+
     def reset(self) -> None:
         """Forget the window (a restart, or after a gap in the scans)."""
+        self._t = 0  # columns seen since the last reset
+        if self._stage is not None:
+            self._stage.reset()
+            return
         n_keep = self.W + 2  # W + 1 in the window and the one that just left it
         self._columns = np.zeros((2 * n_keep, self.n_map))  # each column stored twice
-        self._t = 0  # columns seen since the last reset
         self._sums = np.zeros((len(self._signs), len(self._slopes), self.n_map))
 
     def update(self, descriptor: np.ndarray) -> Localisation:
@@ -165,6 +195,14 @@ class Localiser:
             return Localisation(-1, np.nan, 0, None, time.perf_counter() - start)
         if self._projection is not None:
             desc = (desc - self._projection[0]) @ self._projection[1].T
+        search = self._candidate_update if self._stage is not None else self._full_update
+        index, score, direction = search(desc)
+        pose = self.map_poses[index] if (index >= 0 and self.map_poses is not None) else None
+        return Localisation(int(index), float(score), int(direction), pose,
+                            time.perf_counter() - start)  # fmt: skip
+
+    def _full_update(self, desc: np.ndarray) -> tuple[int, float, int]:
+        """Add the scan's enhanced column over the whole map; search once the window is full."""
         column = self._enhanced_column(desc)
         n_keep = self.W + 2
         slot = self._t % n_keep
@@ -176,20 +214,32 @@ class Localiser:
             old = self._columns[(t - self.W - 1) % n_keep] if t > self.W else column[:0]
             floors = np.floor(np.array([t, max(t - 1, 0), t - self.W - 1, t - self.W])[None, :]
                               * self._slopes[:, None]).astype(np.int64)  # fmt: skip
-            index, score, direction = _lines_update(
+            return _lines_update(
                 self._sums, column, old, floors, self._signs, t > 0, t >= self.W,
                 self.rwindow,
             )  # fmt: skip
-        elif t >= self.W:
+        if t >= self.W:
             first = (t - self.W) % n_keep
             window = self._columns[first : first + self.W + 1]  # oldest -> newest, contiguous
-            index, score, direction = _exact_window(window, self._offsets, self._signs,
-                                                    self.rwindow)  # fmt: skip
-        else:
-            index, score, direction = -1, np.nan, 0
-        pose = self.map_poses[index] if (index >= 0 and self.map_poses is not None) else None
-        return Localisation(int(index), float(score), int(direction), pose,
-                            time.perf_counter() - start)  # fmt: skip
+            return _exact_window(window, self._offsets, self._signs, self.rwindow)
+        return -1, np.nan, 0
+
+    def _candidate_update(self, desc: np.ndarray) -> tuple[int, float, int]:
+        """Add the scan to the candidate stage; search its region once the window is full."""
+        t = self._t
+        self._t += 1
+        b = (desc - self._centre).astype(self._map.dtype)
+        self._stage.add(t, desc, b, float(b.astype(np.float64) @ b.astype(np.float64)))
+        if t < self.W:
+            return -1, np.nan, 0
+        if self.method is Method.EXACT:
+            offsets = self._offsets
+        else:  # the digital lines through the newest column, relative to it
+            floors = np.floor(np.arange(t - self.W, t + 1)[None, :] * self._slopes[:, None])
+            rows = floors.astype(np.int64) - floors[:, -1:].astype(np.int64)
+            offsets = np.ascontiguousarray(self._signs[:, None, None] * rows[None])
+        with self._blas.limit(limits=1, user_api="blas"):
+            return self._stage.search(t, offsets)
 
     def _enhanced_column(self, desc: np.ndarray) -> np.ndarray:
         """``(n_map,)`` distances to the map, standardised over map rows, shifted >= 0."""

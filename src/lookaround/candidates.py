@@ -1,0 +1,334 @@
+"""Candidate stage of the online localiser, for large maps (issue 7).
+
+A faiss index over the map gives the ``K`` map rows nearest to each live descriptor. A
+causal trajectory that passes candidate row ``c`` at window column ``k`` has its anchor
+(its row at the newest column) among ``c - offsets[s, :, k]``; the union of those anchor
+rows over the candidates of the last ``W + 1`` scans, widened by ``rwindow // 2 + 1`` rows
+on each side (so that the rows just outside the best match's exclusion window take part
+in the second best), is the *region* the search runs over. Enhanced distances are
+computed only at the rows the region's trajectories visit, and kept per window column
+until the column leaves the window.
+
+The match equals the exhaustive search's whenever the region holds the exhaustive best
+anchor row and the row of its second best (up to rounding: the distances are dot products
+of their own, not the exhaustive search's BLAS product).
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+from typing import Any
+
+import numba
+import numpy as np
+
+from lookaround.errors import InputError
+from lookaround.match.contrast import standardise, z_score_bound
+from lookaround.match.difference import refine_squared
+
+HNSW_M = 32  # graph neighbours per node: build time and memory against recall
+HNSW_EF_CONSTRUCTION = 40  # faiss's default
+HNSW_EF_SEARCH = 128  # search breadth (raised to K): about 0.6 ms a query at 100,000 scans
+IVF_TRAIN_PER_LIST = 40  # k-means training points per inverted list (faiss asks for 39)
+IVF_NPROBE = 16  # lists scanned per query, of about sqrt(n_map)
+
+
+class IndexKind(str, Enum):
+    """The faiss index that proposes the candidates."""
+
+    HNSW = "hnsw"  # approximate, sub-linear: IndexHNSWFlat
+    IVF = "ivf"  # approximate, O(sqrt(n_map)) per query, quick to build: IndexIVFFlat
+    FLAT = "flat"  # exact, O(n_map) per query: IndexFlatL2
+
+
+def make_index(map_descriptors: np.ndarray, index: IndexKind | str | Any) -> Any:
+    """The faiss index that proposes the candidates: built over the
+    ``(n_map, d)`` map descriptors for ``"hnsw"``, ``"ivf"`` or ``"flat"`` (with all
+    threads), or a given faiss index over them (checked for its size)."""
+    n_map, dim = map_descriptors.shape
+    if not isinstance(index, str):
+        if getattr(index, "ntotal", None) != n_map or getattr(index, "d", None) != dim:
+            raise InputError(
+                f"candidate_index must be 'hnsw', 'ivf', 'flat' or a faiss index of the {n_map} "
+                f"map descriptors of size {dim}, got {index!r}"
+            )
+        return index
+    try:
+        kind = IndexKind(index)
+    except ValueError:
+        raise InputError(
+            f"candidate_index must be 'hnsw', 'ivf', 'flat' or a faiss index, got {index!r}"
+        ) from None
+    import faiss
+
+    x = np.ascontiguousarray(map_descriptors, dtype=np.float32)
+    if kind is IndexKind.HNSW:
+        built = faiss.IndexHNSWFlat(dim, HNSW_M)
+        built.hnsw.efConstruction = HNSW_EF_CONSTRUCTION
+        built.hnsw.efSearch = HNSW_EF_SEARCH
+    elif kind is IndexKind.IVF:
+        n_lists = max(1, min(int(np.sqrt(n_map)), n_map // IVF_TRAIN_PER_LIST))
+        built = faiss.IndexIVFFlat(faiss.IndexFlatL2(dim), dim, n_lists)
+        sample = np.random.default_rng(0).permutation(n_map)[: IVF_TRAIN_PER_LIST * n_lists]
+        built.train(x[np.sort(sample)])
+        built.nprobe = min(IVF_NPROBE, n_lists)
+    else:
+        built = faiss.IndexFlatL2(dim)
+    built.add(x)
+    return built
+
+
+class CandidateStage:
+    """Candidates of the last ``W + 1`` scans and the restricted causal search.
+
+    Args:
+        map_centred: ``(n_map, d)`` centred map descriptors (float32 or float64), shared
+            with the localiser.
+        map_sq: ``(n_map,)`` float64 squared norms of ``map_centred``.
+        index: faiss index over the (uncentred) map descriptors, see :func:`make_index`.
+        K: candidates per scan (at most ``n_map``).
+        W, R, rwindow: the localiser's settings (``W`` even).
+        signs: ``(n_sets,)`` int8 direction of each trajectory set, +1 forward, -1 backward.
+    """
+
+    def __init__(self, map_centred, map_sq, index, K: int, W: int, R: int, rwindow: int,
+                 signs: np.ndarray) -> None:  # fmt: skip
+        import faiss
+
+        n_map, dim = map_centred.shape
+        self.index = index
+        self.K = min(K, n_map)
+        self._params = None  # an HNSW search must be at least K wide to find K rows
+        if isinstance(index, faiss.IndexHNSW):
+            self._params = faiss.SearchParametersHNSW(efSearch=max(index.hnsw.efSearch, K))
+        self.W = W
+        self.half = R // 2
+        self.bound = z_score_bound(R)
+        self.rwindow = rwindow
+        self.margin = rwindow // 2 + 1
+        self.signs = signs
+        self._map = map_centred
+        self._map_sq = map_sq
+        n_keep = W + 1
+        # per window column and map row: distance and enhanced value, and whether known
+        self._distance = np.zeros((n_keep, n_map))
+        self._enhanced = np.zeros((n_keep, n_map))
+        self._has_distance = np.zeros((n_keep, n_map), dtype=np.bool_)
+        self._has_enhanced = np.zeros((n_keep, n_map), dtype=np.bool_)
+        self._desc = np.zeros((n_keep, dim), dtype=map_centred.dtype)
+        self._desc_sq = np.zeros(n_keep)
+        self._candidates = np.full((n_keep, self.K), -1, dtype=np.int64)
+        self.region = np.zeros((0, 2), dtype=np.int64)
+
+    def reset(self) -> None:
+        """Forget the region (each column's values are dropped when its slot is reused)."""
+        self.region = np.zeros((0, 2), dtype=np.int64)
+
+    def add(self, t: int, desc: np.ndarray, b: np.ndarray, b2: float) -> None:
+        """Column ``t`` (scans since the reset): the ``(d,)`` descriptor ``desc`` (asked of
+        the index), ``b`` the same centred in the map's dtype, ``b2 = |b|^2``."""
+        slot = t % (self.W + 1)
+        self._desc[slot] = b
+        self._desc_sq[slot] = b2
+        self._has_distance[slot] = False
+        self._has_enhanced[slot] = False
+        _, labels = self.index.search(desc[None, :].astype(np.float32), self.K,
+                                      params=self._params)  # fmt: skip
+        self._candidates[slot] = labels[0]
+
+    def search(self, t: int, offsets: np.ndarray) -> tuple[int, float, int]:
+        """Match column ``t`` (``t >= W``) over the region of the window's candidates.
+
+        ``offsets``: ``(n_sets, n_trajectories, W + 1)`` rows of each trajectory relative
+        to its anchor, oldest column first. Returns (index, score, direction).
+        """
+        W = self.W
+        slots = (np.arange(t - W, t + 1) % (W + 1)).astype(np.int64)
+        lo, hi = _region(self._candidates[slots], offsets, self.margin, len(self._map))
+        self.region = np.column_stack([lo, hi])
+        n_map = len(self._map)
+        runs = _claim_visited(self._has_enhanced, slots, lo, hi, offsets.min(axis=1),
+                              offsets.max(axis=1), n_map)  # fmt: skip
+        _distances(self._distance, _claim_windows(self._has_distance, runs, slots, self.half,
+                   n_map), slots, self._desc, self._desc_sq, self._map, self._map_sq)  # fmt: skip
+        _enhance(self._enhanced, self._distance, runs, slots, self.half, self.bound)
+        starts = np.concatenate([[0], np.cumsum(hi - lo)])
+        profile = np.empty(starts[-1])
+        direction = np.zeros(starts[-1], dtype=np.int8)
+        _profile(self._enhanced, slots, offsets, self.signs, lo, hi, starts, profile, direction)
+        return _select_region(profile, direction, lo, hi, starts, n_map, self.rwindow)
+
+
+def _region(candidates, offsets, margin, n_map):
+    """Sorted disjoint anchor-row intervals ``[lo, hi)`` voted for by ``(W + 1, K)``
+    candidate rows (-1: none), each widened by ``margin`` rows and clipped to the map."""
+    first = -offsets.max(axis=1)[:, :, None]  # (n_sets, W + 1, 1): anchor - candidate
+    last = -offsets.min(axis=1)[:, :, None]
+    found = candidates >= 0
+    lo = np.clip(candidates + first - margin, 0, n_map)[:, found].ravel()
+    hi = np.clip(candidates + last + margin + 1, 0, n_map)[:, found].ravel()
+    keep = lo < hi
+    order = np.argsort(lo[keep], kind="stable")
+    lo, hi = lo[keep][order], hi[keep][order]
+    if len(lo) == 0:
+        return lo, hi
+    reach = np.maximum.accumulate(hi)
+    new = np.ones(len(lo), dtype=bool)
+    new[1:] = lo[1:] > reach[:-1]
+    begins = np.flatnonzero(new)
+    ends = np.append(begins[1:] - 1, len(lo) - 1)
+    return lo[begins], reach[ends]
+
+
+@numba.njit(cache=True)
+def _claim_visited(known, slots, lo, hi, off_min, off_max, n_map):  # pragma: no cover
+    """``(n_runs, 3)`` runs (window column, first row, end row) of the rows that the
+    trajectories of anchors ``[lo, hi)`` visit and ``known`` lacks; marks them known.
+
+    ``off_min``, ``off_max``: ``(n_sets, W + 1)`` extreme trajectory offsets per column.
+    """
+    runs = np.empty((1024, 3), dtype=np.int64)
+    n = 0
+    for k in range(slots.shape[0]):
+        for s in range(off_min.shape[0]):
+            for i in range(lo.shape[0]):
+                runs, n = _claim(known[slots[k]], k, max(0, lo[i] + off_min[s, k]),
+                                 min(n_map, hi[i] + off_max[s, k]), runs, n)  # fmt: skip
+    return runs[:n]
+
+
+@numba.njit(cache=True)
+def _claim_windows(known, runs, slots, half, n_map):  # pragma: no cover
+    """Runs of the rows whose distances the standardising windows of ``runs`` need and
+    ``known`` lacks; marks them known."""
+    out = np.empty((1024, 3), dtype=np.int64)
+    n = 0
+    for j in range(runs.shape[0]):
+        k = runs[j, 0]
+        out, n = _claim(known[slots[k]], k, max(0, runs[j, 1] - half),
+                        min(n_map, runs[j, 2] + half), out, n)  # fmt: skip
+    return out[:n]
+
+
+@numba.njit(cache=True)
+def _claim(known, k, first, end, runs, n):  # pragma: no cover
+    """Add the rows of ``[first, end)`` not ``known`` to the ``n`` runs so far (extending
+    the last where they continue it) and mark them known; return the runs (grown when
+    full) and their number."""
+    for r in range(first, end):
+        if known[r]:
+            continue
+        known[r] = True
+        if n > 0 and runs[n - 1, 0] == k and runs[n - 1, 2] == r:
+            runs[n - 1, 2] = r + 1
+            continue
+        if n == runs.shape[0]:
+            grown = np.empty((2 * n, 3), dtype=np.int64)
+            grown[:n] = runs
+            runs = grown
+        runs[n, 0], runs[n, 1], runs[n, 2] = k, r, r + 1
+        n += 1
+    return runs, n
+
+
+@numba.njit(cache=True, parallel=True)
+def _distances(distance, runs, slots, desc, desc_sq, map_, map_sq):  # pragma: no cover
+    """Distances of each run's rows to its column's descriptor, into ``distance``."""
+    for j in numba.prange(runs.shape[0]):
+        slot = slots[runs[j, 0]]
+        b = desc[slot]
+        for i in range(runs[j, 1], runs[j, 2]):
+            product = _dot(map_[i], b)
+            distance[slot, i] = np.sqrt(refine_squared(product, map_[i], b, map_sq[i],
+                                                       desc_sq[slot]))  # fmt: skip
+
+
+@numba.njit(cache=True, fastmath={"reassoc", "contract"})
+def _dot(a, b):  # pragma: no cover
+    """``a @ b`` accumulated in float64 (in any order: vectorised)."""
+    total = 0.0
+    for c in range(a.shape[0]):
+        total += a[c] * b[c]
+    return total
+
+
+@numba.njit(cache=True, parallel=True)
+def _enhance(enhanced, distance, runs, slots, half, bound):  # pragma: no cover
+    """Enhanced values (shifted by ``bound``) of each run's rows, as ``enhance_column``."""
+    n_map = distance.shape[1]
+    for j in numba.prange(runs.shape[0]):
+        slot = slots[runs[j, 0]]
+        for i in range(runs[j, 1], runs[j, 2]):
+            enhanced[slot, i] = standardise(distance[slot], max(0, i - half),
+                                            min(n_map - 1, i + half), i) + bound  # fmt: skip
+
+
+@numba.njit(cache=True, parallel=True)
+def _profile(cache, slots, offsets, signs, lo, hi, starts, profile, direction):  # pragma: no cover
+    """Lowest trajectory cost per anchor row of the region, into ``profile[starts[i]:]``.
+
+    As ``search._search_exact``: costs summed oldest column first, ``+inf`` for a
+    trajectory that leaves the map, ties kept by the first set.
+    """
+    n_sets, n_traj, n_steps = offsets.shape
+    n_map = cache.shape[1]
+    for i in numba.prange(lo.shape[0]):
+        a, b = lo[i], hi[i]
+        best = profile[starts[i] : starts[i] + b - a]
+        best_dir = direction[starts[i] : starts[i] + b - a]
+        best[:] = np.inf
+        total = np.empty(b - a)
+        for s in range(n_sets):
+            for v in range(n_traj):
+                va, vb = a, b  # anchors whose trajectory stays inside the map
+                for k in range(n_steps):
+                    va = max(va, -offsets[s, v, k])
+                    vb = min(vb, n_map - offsets[s, v, k])
+                m = vb - va
+                if m <= 0:
+                    continue
+                for k in range(n_steps):
+                    o = offsets[s, v, k]
+                    values = cache[slots[k], va + o : vb + o]
+                    if k == 0:
+                        for r in range(m):
+                            total[r] = values[r]
+                    else:
+                        for r in range(m):
+                            total[r] += values[r]
+                row_best = best[va - a : vb - a]
+                row_dir = best_dir[va - a : vb - a]
+                for r in range(m):
+                    if total[r] < row_best[r]:  # strict: ties stay with the first set
+                        row_best[r] = total[r]
+                        row_dir[r] = signs[s]
+
+
+@numba.njit(cache=True)
+def _select_region(profile, direction, lo, hi, starts, n_map, rwindow):  # pragma: no cover
+    """As ``search._select`` over a profile that is ``+inf`` outside the region."""
+    best = np.inf
+    best_row = -1
+    best_at = -1
+    for i in range(lo.shape[0]):
+        for r in range(lo[i], hi[i]):
+            if profile[starts[i] + r - lo[i]] < best:
+                best = profile[starts[i] + r - lo[i]]
+                best_row = r
+                best_at = starts[i] + r - lo[i]
+    if best == np.inf:
+        return -1, np.nan, 0
+    first = max(0, best_row - rwindow // 2)
+    end = min(n_map, best_row + rwindow // 2)
+    second = np.inf
+    for i in range(lo.shape[0]):
+        for r in range(lo[i], hi[i]):
+            if r < first or r >= end:
+                second = min(second, profile[starts[i] + r - lo[i]])
+    if first == 0 and end == n_map:
+        score = np.nan
+    elif second == 0.0:
+        score = 1.0
+    else:
+        score = best / second
+    return best_row, score, int(direction[best_at])
