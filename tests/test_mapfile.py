@@ -108,6 +108,16 @@ def test_map_build_and_localise_commands(tmp_path, capsys):
     assert len(matches) == len(np.loadtxt(repeat / "radar.timestamps"))
     assert matches.defined[10:].all() and not matches.defined[:10].any()
     assert "latency p50" in capsys.readouterr().err
+    # with the candidate stage
+    near = tmp_path / "near.csv"
+    many = ["--representation", "raw-polar", "-W", "10", "-R", "10", "--out", str(near)]
+    for kind in ("hnsw", "flat"):
+        assert run([*localise[:-2], *many, "--candidates", "5", "--candidate-index", kind]) == 0
+        near_matches = load_matches(near)
+        np.testing.assert_array_equal(near_matches.defined, matches.defined)
+        assert np.mean(near_matches.index == matches.index) > 0.6  # 0.85 measured
+    assert run([*localise, "--representation", "raw-polar", "--candidates", "0"]) == 1
+    assert "candidates must be >= 1" in capsys.readouterr().err
     # a map built with another representation is refused with a clear message
     code = run([*localise, "--representation", "raw-cartesian"])
     assert code == 1 and "rebuild the map" in capsys.readouterr().err

@@ -15,6 +15,7 @@ import numpy as np
 import typer
 from rich.console import Console
 
+from lookaround.candidates import IndexKind
 from lookaround.errors import LookaroundError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import Direction, Method, Metric
@@ -371,6 +372,12 @@ def localise(
     ),
     downsample: Annotated[int, typer.Option(help="as the map was built")] = 1,
     max_range: Annotated[float | None, typer.Option(help="as the map was built")] = None,
+    candidates: Annotated[
+        int | None, typer.Option(help="search only near the K nearest map rows of each scan")
+    ] = None,
+    candidate_index: Annotated[
+        IndexKind, typer.Option(help="faiss index proposing them (ivf: quicker to build)")
+    ] = IndexKind.HNSW,
 ) -> None:
     """Stream a sequence scan by scan through the online localiser; write its matches."""
     from rich.progress import Progress
@@ -385,8 +392,9 @@ def localise(
     rep = _representation(representation, model, seq.range_resolution)
     stored = load_map(map_path, expect_key=rep.key)
     loc = Localiser.from_map(
-        stored, W=sequence_length, R=enhance_window, direction=direction, method=method
-    )
+        stored, W=sequence_length, R=enhance_window, direction=direction, method=method,
+        candidates=candidates, candidate_index=candidate_index,
+    )  # fmt: skip
     results = []
     with Progress(console=console) as bar:
         task = bar.add_task(f"localising {seq.name}", total=len(seq))
