@@ -55,7 +55,8 @@ def test_equal_to_the_exhaustive_search_where_the_region_holds_best_and_second(p
     DD = enhance_contrast(difference_matrix(pair.map_desc, pair.query_desc), R, shift="bound")
     profiles = trajectory_costs(DD, W=W, direction="both", causal=True)
     full = stream(Localiser(pair.map_desc, W=W, R=R, method="exact"), pair.query_desc)
-    loc = Localiser(pair.map_desc, W=W, R=R, method="exact", candidates=2, candidate_index="flat")
+    loc = Localiser(pair.map_desc, W=W, R=R, method="exact", candidates=2, candidate_votes=1,
+                    candidate_index="flat")  # fmt: skip
     held = 0
     for q, d in enumerate(pair.query_desc):
         result = loc.update(d)
@@ -80,25 +81,27 @@ def test_equal_to_the_exhaustive_search_where_the_region_holds_best_and_second(p
     seed=st.integers(0, 10_000),
     n_map=st.integers(30, 120),
     K=st.integers(1, 8),
+    votes=st.integers(1, 3),
     method=st.sampled_from(["exact", "lines"]),
     direction=st.sampled_from(["forward", "backward", "both"]),
 )
-def test_the_region_holds_every_trajectory_through_a_candidate_and_the_match(
-    seed, n_map, K, method, direction
+def test_the_region_is_the_anchors_with_enough_votes_and_holds_the_match(
+    seed, n_map, K, votes, method, direction
 ):
-    """Each anchor row whose trajectory (any velocity) passes one of the K nearest rows of
-    a window scan is searched, with ``rwindow // 2 + 1`` rows either side."""
+    """An anchor row gets a vote from each candidate cell one of its trajectories (any
+    velocity) passes; those with ``votes`` in one direction are searched, with
+    ``rwindow // 2 + 1`` rows either side."""
     w, r = 6, 4
     rng = np.random.default_rng(seed)
     map_desc = rng.normal(size=(n_map, 8))
     queries = map_desc[rng.integers(0, n_map, 40)] + rng.normal(scale=0.5, size=(40, 8))
     loc = Localiser(map_desc, W=w, R=r, method=method, direction=direction, candidates=K,
-                    candidate_index="flat")  # fmt: skip
-    D = difference_matrix(map_desc, queries)
-    # the K nearest rows of each scan (those clear of float32 rounding at the K-th)
-    nearest = [np.flatnonzero(D[:, q] < np.sort(D[:, q])[K] - 1e-6) for q in range(40)]
+                    candidate_votes=votes, candidate_index="flat")  # fmt: skip
+    flat = faiss.IndexFlatL2(8)  # the candidates, asked one scan at a time as online
+    flat.add(map_desc.astype(np.float32))
+    nearest = [flat.search(q[None].astype(np.float32), K)[1][0] for q in queries]
     base = trajectory_offsets(w, 0.8, 1.2)  # (n_velocities, w + 1), exact trajectories
-    back = {"forward": [1], "backward": [-1], "both": [1, -1]}[direction]
+    signs = {"forward": [1], "backward": [-1], "both": [1, -1]}[direction]
     for q, d in enumerate(queries):
         result = loc.update(d)
         if q < w:
@@ -110,13 +113,16 @@ def test_the_region_holds_every_trajectory_through_a_candidate_and_the_match(
             assert inside(result.index, region)
         if method == "lines":
             continue
-        for k in range(w + 1):
-            for c in nearest[q - w + k]:
-                assert len(nearest[q - w + k]) <= K
-                for sign in back:
-                    for anchor in c + sign * (base[:, w] - base[:, k]):
-                        for row in range(anchor - r // 2 - 1, anchor + r // 2 + 2):
-                            assert not 0 <= row < n_map or inside(row, region)
+        searched = np.zeros(n_map, dtype=bool)
+        for sign in signs:
+            count = np.zeros(n_map + 2 * w + 4, dtype=int)  # anchors may lie off the map
+            for k in range(w + 1):
+                for c in nearest[q - w + k]:
+                    count[np.unique(c + sign * (base[:, w] - base[:, k])) + w + 2] += 1
+            for anchor in np.flatnonzero(count >= votes) - w - 2:
+                searched[max(0, anchor - r // 2 - 1) : max(0, anchor + r // 2 + 2)] = True
+        rows = np.concatenate([np.arange(a, b) for a, b in region]) if len(region) else []
+        np.testing.assert_array_equal(np.flatnonzero(searched), rows)
 
 
 def test_dropped_scans_restart_the_window_as_without_candidates(pair):
@@ -163,6 +169,8 @@ def test_stored_pca_float16_map_and_an_own_index(pair, tmp_path):
         ({"candidates": True}, "candidates must be an integer"),
         ({"candidates": "10"}, "candidates must be an integer"),
         ({"candidates": 5, "candidate_index": "pq"}, "candidate_index must be 'hnsw'"),
+        ({"candidates": 5, "candidate_votes": 0}, "candidate_votes must be >= 1"),
+        ({"candidates": 5, "W": 10, "candidate_votes": 12}, "candidate_votes must be <= W"),
     ],
 )
 def test_bad_candidate_settings(pair, kwargs, message):

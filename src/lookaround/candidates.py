@@ -1,13 +1,16 @@
 """Candidate stage of the online localiser, for large maps (issue 7).
 
-A faiss index over the map gives the ``K`` map rows nearest to each live descriptor. A
-causal trajectory that passes candidate row ``c`` at window column ``k`` has its anchor
-(its row at the newest column) among ``c - offsets[s, :, k]``; the union of those anchor
-rows over the candidates of the last ``W + 1`` scans, widened by ``rwindow // 2 + 1`` rows
-on each side (so that the rows just outside the best match's exclusion window take part
-in the second best), is the *region* the search runs over. Enhanced distances are
-computed only at the rows the region's trajectories visit, and kept per window column
-until the column leaves the window.
+A faiss index over the map gives the ``K`` map rows nearest to each live descriptor: the
+*candidate cells* (window column, row) of the last ``W + 1`` scans. A causal trajectory
+that passes candidate row ``c`` at window column ``k`` has its anchor (its row at the
+newest column) among ``c - offsets[s, :, k]``: the cell votes for those anchors. The
+anchors with at least ``votes`` votes in one trajectory set (forward or backward), widened
+by ``rwindow // 2 + 1`` rows on each side (so that the rows just outside the best match's
+exclusion window take part in the second best), are the *region* the search runs over.
+One vote searches near every candidate; two already leave out most of the false ones,
+which rarely line up (measured: 100,000 scans, K=10: 4,400 anchor rows instead of
+29,000). Enhanced distances are computed only at the rows the region's trajectories visit,
+and kept per window column until the column leaves the window.
 
 The match equals the exhaustive search's whenever the region holds the exhaustive best
 anchor row and the row of its second best (up to rounding: the distances are dot products
@@ -87,12 +90,13 @@ class CandidateStage:
         map_sq: ``(n_map,)`` float64 squared norms of ``map_centred``.
         index: faiss index over the (uncentred) map descriptors, see :func:`make_index`.
         K: candidates per scan (at most ``n_map``).
+        votes: candidate cells an anchor needs to be searched.
         W, R, rwindow: the localiser's settings (``W`` even).
         signs: ``(n_sets,)`` int8 direction of each trajectory set, +1 forward, -1 backward.
     """
 
-    def __init__(self, map_centred, map_sq, index, K: int, W: int, R: int, rwindow: int,
-                 signs: np.ndarray) -> None:  # fmt: skip
+    def __init__(self, map_centred, map_sq, index, K: int, votes: int, W: int, R: int,
+                 rwindow: int, signs: np.ndarray) -> None:  # fmt: skip
         import faiss
 
         n_map, dim = map_centred.shape
@@ -105,6 +109,7 @@ class CandidateStage:
         self.half = R // 2
         self.bound = z_score_bound(R)
         self.rwindow = rwindow
+        self.votes = votes
         self.margin = rwindow // 2 + 1
         self.signs = signs
         self._map = map_centred
@@ -144,7 +149,8 @@ class CandidateStage:
         """
         W = self.W
         slots = (np.arange(t - W, t + 1) % (W + 1)).astype(np.int64)
-        lo, hi = _region(self._candidates[slots], offsets, self.margin, len(self._map))
+        lo, hi = _region(self._candidates[slots], offsets, self.votes, self.margin,
+                         len(self._map))  # fmt: skip
         self.region = np.column_stack([lo, hi])
         n_map = len(self._map)
         runs = _claim_visited(self._has_enhanced, slots, lo, hi, offsets.min(axis=1),
@@ -159,14 +165,35 @@ class CandidateStage:
         return _select_region(profile, direction, lo, hi, starts, n_map, self.rwindow)
 
 
-def _region(candidates, offsets, margin, n_map):
-    """Sorted disjoint anchor-row intervals ``[lo, hi)`` voted for by ``(W + 1, K)``
-    candidate rows (-1: none), each widened by ``margin`` rows and clipped to the map."""
-    first = -offsets.max(axis=1)[:, :, None]  # (n_sets, W + 1, 1): anchor - candidate
-    last = -offsets.min(axis=1)[:, :, None]
+def _region(candidates, offsets, votes, margin, n_map):
+    """Sorted disjoint anchor-row intervals ``[lo, hi)``: the anchors with a trajectory
+    set in which ``votes`` or more of the ``(W + 1, K)`` candidate cells (-1: none) lie on
+    a trajectory of the anchor, widened by ``margin`` rows and clipped to the map."""
     found = candidates >= 0
-    lo = np.clip(candidates + first - margin, 0, n_map)[:, found].ravel()
-    hi = np.clip(candidates + last + margin + 1, 0, n_map)[:, found].ravel()
+    lo, hi = [], []
+    for set_offsets in offsets:  # (n_trajectories, W + 1)
+        # the anchors of the trajectories through row c at column k: c - offsets[:, k]
+        first = (candidates - set_offsets.max(axis=0)[:, None])[found]
+        end = (candidates - set_offsets.min(axis=0)[:, None] + 1)[found]
+        a, b = _covered(first, end, votes)
+        lo.append(a - margin)
+        hi.append(b + margin)
+    return _merged(np.clip(np.concatenate(lo), 0, n_map), np.clip(np.concatenate(hi), 0, n_map))
+
+
+def _covered(lo, hi, votes):
+    """The segments ``[a, b)`` covered by ``votes`` or more of the intervals ``[lo, hi)``."""
+    at = np.concatenate([hi, lo])
+    step = np.concatenate([np.full(len(hi), -1), np.ones(len(lo), dtype=np.int64)])
+    order = np.argsort(at, kind="stable")
+    at, depth = at[order], np.cumsum(step[order])
+    # after the last step at a row, depth holds up to the next row with a step
+    keep = (depth[:-1] >= votes) & (at[1:] > at[:-1])
+    return at[:-1][keep], at[1:][keep]
+
+
+def _merged(lo, hi):
+    """Sorted disjoint union of the non-empty intervals ``[lo, hi)``."""
     keep = lo < hi
     order = np.argsort(lo[keep], kind="stable")
     lo, hi = lo[keep][order], hi[keep][order]

@@ -375,6 +375,9 @@ def localise(
     candidates: Annotated[
         int | None, typer.Option(help="search only near the K nearest map rows of each scan")
     ] = None,
+    candidate_votes: Annotated[
+        int, typer.Option(help="candidates a searched trajectory must pass (1: all near)")
+    ] = 2,
     candidate_index: Annotated[
         IndexKind, typer.Option(help="faiss index proposing them (ivf: quicker to build)")
     ] = IndexKind.HNSW,
@@ -393,7 +396,8 @@ def localise(
     stored = load_map(map_path, expect_key=rep.key)
     loc = Localiser.from_map(
         stored, W=sequence_length, R=enhance_window, direction=direction, method=method,
-        candidates=candidates, candidate_index=candidate_index,
+        candidates=candidates, candidate_votes=candidate_votes,
+        candidate_index=candidate_index,
     )  # fmt: skip
     results = []
     with Progress(console=console) as bar:

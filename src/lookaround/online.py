@@ -76,9 +76,12 @@ class Localiser:
         precision: ``"float64"`` (results equal the batch search) or ``"float32"``: the
             map is held and multiplied in float32, half the memory and bandwidth, distances
             accurate to about 1e-6 relative.
-        candidates: None (search the whole map) or ``K``: search only near the ``K`` map
-            rows nearest to each of the last ``W + 1`` scans (``K > n_map`` means
-            ``n_map``); the ``"lines"`` method then re-sums its lines over those rows.
+        candidates: None (search the whole map) or ``K``: search only the trajectories
+            near the ``K`` map rows nearest to each of the last ``W + 1`` scans
+            (``K > n_map`` means ``n_map``); the ``"lines"`` method then re-sums its lines
+            over those rows.
+        candidate_votes: how many of those candidates the trajectories of a searched row
+            must pass (1: search near every candidate; more: fewer rows, faster).
         candidate_index: the faiss index that proposes the candidates: ``"hnsw"``
             (approximate, sub-linear), ``"ivf"`` (approximate, quicker to build),
             ``"flat"`` (exact, ``O(n_map)`` per scan), or an index of your own over
@@ -100,6 +103,7 @@ class Localiser:
         projection: tuple[np.ndarray, np.ndarray] | None = None,
         precision: str = "float64",
         candidates: int | None = None,
+        candidate_votes: int = 2,
         candidate_index: IndexKind | str | Any = IndexKind.HNSW,
     ) -> None:
         desc = finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
@@ -148,8 +152,14 @@ class Localiser:
         self._stage = None
         if candidates is not None:
             K = positive_int(candidates, "candidates")
+            votes = positive_int(candidate_votes, "candidate_votes")
+            if votes > self.W + 1:
+                raise InputError(
+                    f"candidate_votes must be <= W + 1 = {self.W + 1} (the scans in the "
+                    f"window), got {votes}"
+                )
             self._stage = CandidateStage(
-                self._map, self._map_sq, make_index(desc, candidate_index), K, self.W,
+                self._map, self._map_sq, make_index(desc, candidate_index), K, votes, self.W,
                 self.R, self.rwindow, self._signs,
             )  # fmt: skip
         self.reset()
