@@ -1,6 +1,7 @@
 """Candidate stage (faiss) of the online localiser against the exhaustive search (issue 7).
 
-Synthetic pairs of 100,000 and 1,000,000 scans x 256-d; W=60, R=37, both directions,
+Synthetic pairs of 100,000 (also with twice the descriptor noise, where the candidates
+cost recall) and 1,000,000 scans x 256-d; W=60, R=37, both directions,
 ``precision="float32"``, the "lines" search. The queries are stretches of the query run
 (driven with and against the map), each starting from an empty window. For the exhaustive
 search and for each index, K and number of votes (``candidate_votes``): p50 / p99 search
@@ -48,17 +49,22 @@ def stream(loc: Localiser, queries: np.ndarray, parts: list[np.ndarray]):
 
 
 def section(
-    n_map: int, n_parts: int, part_length: int, plan: dict[str, list[tuple[int, int]]]
+    n_map: int,
+    n_parts: int,
+    part_length: int,
+    plan: dict[str, list[tuple[int, int]]],
+    noise: float = 1.25,
 ) -> None:
-    """``plan``: per index kind, the (K, votes) to measure."""
+    """``plan``: per index kind, the (K, votes) to measure; ``noise``: of the descriptors
+    (``synthetic_pair``'s default 1.25)."""
     start = time.perf_counter()
-    pair = synthetic_pair(n_map, dim=256, seed=1)
+    pair = synthetic_pair(n_map, dim=256, noise=noise, seed=1)
     first = np.linspace(0, len(pair.query_desc) - part_length, n_parts).astype(int)
     parts = [np.arange(f, f + part_length) for f in first]
     query_xy = pair.query_xy[np.concatenate(parts)]
     full = np.concatenate([np.arange(part_length) >= SETTINGS["W"]] * n_parts)  # full windows
-    print(f"\n{n_map} scans x 256-d, {n_parts} stretches of {part_length} scans "
-          f"({time.perf_counter() - start:.0f} s to generate):")  # fmt: skip
+    print(f"\n{n_map} scans x 256-d, noise {noise}, {n_parts} stretches of {part_length} "
+          f"scans ({time.perf_counter() - start:.0f} s to generate):")  # fmt: skip
     ref, ref_latency, _ = stream(Localiser(pair.map_desc, **SETTINGS), pair.query_desc, parts)
     ref_p50 = np.percentile(ref_latency, 50)
 
@@ -107,9 +113,9 @@ def main() -> None:
     if args.quick:
         section(20_000, 2, 120, {"hnsw": [(10, 1), (10, 2), (50, 3)]})
         return
-    section(100_000, 3, 160, {"hnsw": [(10, 1), (10, 2), (50, 2), (50, 3), (200, 3)],
-                              "ivf": [(10, 2)]})  # fmt: skip
-    section(1_000_000, 2, 130, {"ivf": [(10, 1), (10, 2), (50, 2), (50, 3), (200, 3)]})
+    section(100_000, 3, 160, {"hnsw": [(10, 1), (10, 2), (50, 3)], "ivf": [(10, 2)]})
+    section(100_000, 3, 160, {"ivf": [(10, 2), (50, 3)]}, noise=2.5)  # harder: recall costs
+    section(1_000_000, 2, 130, {"ivf": [(10, 1), (10, 2), (50, 3)]})
 
 
 if __name__ == "__main__":

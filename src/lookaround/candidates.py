@@ -8,9 +8,10 @@ anchors with at least ``votes`` votes in one trajectory set (forward or backward
 by ``rwindow // 2 + 1`` rows on each side (so that the rows just outside the best match's
 exclusion window take part in the second best), are the *region* the search runs over.
 One vote searches near every candidate; two already leave out most of the false ones,
-which rarely line up (measured: 100,000 scans, K=10: 4,400 anchor rows instead of
-29,000). Enhanced distances are computed only at the rows the region's trajectories visit,
-and kept per window column until the column leaves the window.
+which rarely line up (docs/online.md has the measurements). Distances and enhanced values
+are computed only at the rows the region's trajectories visit and their contrast
+windows, and kept per window column until the column leaves the window: memory is
+``18 (W + 1) n_map`` bytes at most, like the exhaustive search's columns.
 
 The match equals the exhaustive search's whenever the region holds the exhaustive best
 anchor row and the row of its second best (up to rounding: the distances are dot products
@@ -45,9 +46,9 @@ class IndexKind(str, Enum):
 
 
 def make_index(map_descriptors: np.ndarray, index: IndexKind | str | Any) -> Any:
-    """The faiss index that proposes the candidates: built over the
-    ``(n_map, d)`` map descriptors for ``"hnsw"``, ``"ivf"`` or ``"flat"`` (with all
-    threads), or a given faiss index over them (checked for its size)."""
+    """The faiss index that proposes the candidates: built over the ``(n_map, d)`` map
+    descriptors for ``"hnsw"``, ``"ivf"`` or ``"flat"`` (with all of faiss's threads), or
+    a given faiss index over them (checked for its size)."""
     n_map, dim = map_descriptors.shape
     if not isinstance(index, str):
         if getattr(index, "ntotal", None) != n_map or getattr(index, "d", None) != dim:
@@ -104,7 +105,7 @@ class CandidateStage:
         self.K = min(K, n_map)
         self._params = None  # an HNSW search must be at least K wide to find K rows
         if isinstance(index, faiss.IndexHNSW):
-            self._params = faiss.SearchParametersHNSW(efSearch=max(index.hnsw.efSearch, K))
+            self._params = faiss.SearchParametersHNSW(efSearch=max(index.hnsw.efSearch, self.K))
         self.W = W
         self.half = R // 2
         self.bound = z_score_bound(R)
@@ -147,17 +148,17 @@ class CandidateStage:
         ``offsets``: ``(n_sets, n_trajectories, W + 1)`` rows of each trajectory relative
         to its anchor, oldest column first. Returns (index, score, direction).
         """
-        W = self.W
+        W, n_map = self.W, len(self._map)
         slots = (np.arange(t - W, t + 1) % (W + 1)).astype(np.int64)
-        lo, hi = _region(self._candidates[slots], offsets, self.votes, self.margin,
-                         len(self._map))  # fmt: skip
+        lo, hi = _region(self._candidates[slots], offsets, self.votes, self.margin, n_map)
         self.region = np.column_stack([lo, hi])
-        n_map = len(self._map)
-        runs = _claim_visited(self._has_enhanced, slots, lo, hi, offsets.min(axis=1),
-                              offsets.max(axis=1), n_map)  # fmt: skip
-        _distances(self._distance, _claim_windows(self._has_distance, runs, slots, self.half,
-                   n_map), slots, self._desc, self._desc_sq, self._map, self._map_sq)  # fmt: skip
-        _enhance(self._enhanced, self._distance, runs, slots, self.half, self.bound)
+        # the rows the region's trajectories visit, then the rows of their contrast windows
+        visited = _claim_visited(self._has_enhanced, slots, lo, hi, offsets.min(axis=1),
+                                 offsets.max(axis=1), n_map)  # fmt: skip
+        windows = _claim_windows(self._has_distance, visited, slots, self.half, n_map)
+        _distances(self._distance, windows, slots, self._desc, self._desc_sq, self._map,
+                   self._map_sq)  # fmt: skip
+        _enhance(self._enhanced, self._distance, visited, slots, self.half, self.bound)
         starts = np.concatenate([[0], np.cumsum(hi - lo)])
         profile = np.empty(starts[-1])
         direction = np.zeros(starts[-1], dtype=np.int8)

@@ -11,8 +11,9 @@ method, one running window sum per slope and direction (``O(n_map)``), updated i
 ``O(n_map)`` per scan whatever ``W`` is.
 
 With ``candidates=K`` (large maps) a faiss index proposes the ``K`` nearest map rows of
-each scan and the search runs only near them (:mod:`lookaround.candidates`): the same
-trajectories, summed over the restricted rows only.
+each scan, and the search runs only over the anchor rows whose trajectories pass at least
+``candidate_votes`` of those of the window's scans (:mod:`lookaround.candidates`): the
+same trajectories and costs, with distances computed only where they are needed.
 """
 
 from __future__ import annotations
@@ -248,8 +249,7 @@ class Localiser:
             floors = np.floor(np.arange(t - self.W, t + 1)[None, :] * self._slopes[:, None])
             rows = floors.astype(np.int64) - floors[:, -1:].astype(np.int64)
             offsets = np.ascontiguousarray(self._signs[:, None, None] * rows[None])
-        with self._blas.limit(limits=1, user_api="blas"):
-            return self._stage.search(t, offsets)
+        return self._stage.search(t, offsets)
 
     def _enhanced_column(self, desc: np.ndarray) -> np.ndarray:
         """``(n_map,)`` distances to the map, standardised over map rows, shifted >= 0."""
