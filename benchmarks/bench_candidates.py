@@ -1,6 +1,6 @@
 """Candidate stage (faiss) of the online localiser against the exhaustive search (issue 7).
 
-Synthetic pairs of 100,000 (also with twice the descriptor noise, where the candidates
+Synthetic pairs of 100,000 (also with twice the descriptor noise, where HNSW candidates
 cost recall) and 1,000,000 scans x 256-d; W=60, R=37, both directions,
 ``precision="float32"``, the "lines" search. The queries are stretches of the query run
 (driven with and against the map), each starting from an empty window. For the exhaustive
@@ -111,10 +111,10 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true")
     args = parser.parse_args()
     if args.quick:
-        section(20_000, 2, 120, {"hnsw": [(10, 1), (10, 2), (50, 3)]})
+        section(20_000, 2, 120, {"ivf": [(10, 1), (10, 2)], "hnsw": [(10, 2)]})
         return
-    section(100_000, 3, 160, {"hnsw": [(10, 1), (10, 2), (50, 3)], "ivf": [(10, 2)]})
-    section(100_000, 3, 160, {"ivf": [(10, 2), (50, 3)]}, noise=2.5)  # harder: recall costs
+    section(100_000, 3, 160, {"ivf": [(10, 1), (10, 2)]})
+    section(100_000, 3, 160, {"ivf": [(10, 2), (50, 3)], "hnsw": [(10, 2)]}, noise=2.5)
     section(1_000_000, 2, 130, {"ivf": [(10, 1), (10, 2), (50, 3)]})
 
 

@@ -111,7 +111,7 @@ def test_map_build_and_localise_commands(tmp_path, capsys):
     # with the candidate stage
     near = tmp_path / "near.csv"
     many = ["--representation", "raw-polar", "-W", "10", "-R", "10", "--out", str(near)]
-    for kind in ("hnsw", "flat"):
+    for kind in ("ivf", "hnsw", "flat"):
         assert run([*localise[:-2], *many, "--candidates", "5", "--candidate-index", kind]) == 0
         near_matches = load_matches(near)
         np.testing.assert_array_equal(near_matches.defined, matches.defined)

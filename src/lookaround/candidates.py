@@ -38,10 +38,10 @@ IVF_NPROBE = 16  # lists scanned per query, of about sqrt(n_map)
 
 
 class IndexKind(str, Enum):
-    """The faiss index that proposes the candidates."""
+    """The faiss index that proposes the candidates (docs/online.md: build times, recall)."""
 
-    HNSW = "hnsw"  # approximate, sub-linear: IndexHNSWFlat
-    IVF = "ivf"  # approximate, O(sqrt(n_map)) per query, quick to build: IndexIVFFlat
+    IVF = "ivf"  # approximate, O(sqrt(n_map)) per query, seconds to build: IndexIVFFlat
+    HNSW = "hnsw"  # approximate, sub-linear, minutes to build: IndexHNSWFlat
     FLAT = "flat"  # exact, O(n_map) per query: IndexFlatL2
 
 

@@ -379,8 +379,8 @@ def localise(
         int, typer.Option(help="candidates a searched trajectory must pass (1: all near)")
     ] = 2,
     candidate_index: Annotated[
-        IndexKind, typer.Option(help="faiss index proposing them (ivf: quicker to build)")
-    ] = IndexKind.HNSW,
+        IndexKind, typer.Option(help="faiss index proposing them (hnsw: minutes to build)")
+    ] = IndexKind.IVF,
 ) -> None:
     """Stream a sequence scan by scan through the online localiser; write its matches."""
     from rich.progress import Progress

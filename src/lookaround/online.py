@@ -83,10 +83,11 @@ class Localiser:
             over those rows.
         candidate_votes: how many of those candidates the trajectories of a searched row
             must pass (1: search near every candidate; more: fewer rows, faster).
-        candidate_index: the faiss index that proposes the candidates: ``"hnsw"``
-            (approximate, sub-linear), ``"ivf"`` (approximate, quicker to build),
-            ``"flat"`` (exact, ``O(n_map)`` per scan), or an index of your own over
-            ``map_descriptors`` (e.g. built once and saved); see :mod:`lookaround.candidates`.
+        candidate_index: the faiss index that proposes the candidates: ``"ivf"``
+            (approximate, ``O(sqrt(n_map))`` per scan, seconds to build), ``"hnsw"``
+            (approximate, sub-linear, minutes to build), ``"flat"`` (exact, ``O(n_map)``),
+            or an index of your own over ``map_descriptors`` (e.g. built once and saved);
+            see :mod:`lookaround.candidates`.
     """
 
     def __init__(
@@ -105,7 +106,7 @@ class Localiser:
         precision: str = "float64",
         candidates: int | None = None,
         candidate_votes: int = 2,
-        candidate_index: IndexKind | str | Any = IndexKind.HNSW,
+        candidate_index: IndexKind | str | Any = IndexKind.IVF,
     ) -> None:
         desc = finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
         self.W = positive_int(W, "W") + W % 2
