@@ -88,13 +88,12 @@ def section(
                             candidate_index=index, **SETTINGS)  # fmt: skip
             row(f"{kind} K={K} votes={votes}", *stream(loc, pair.query_desc, parts))
             del loc
-        if kind == "hnsw":
-            query_threads(index, pair.query_desc[:200])
+        query_threads(kind, index, pair.query_desc[:200])
         del index
     print(f"  ({time.perf_counter() - start:.0f} s)")
 
 
-def query_threads(index, queries: np.ndarray) -> None:
+def query_threads(kind: str, index, queries: np.ndarray) -> None:
     """One query at a time (as online) with 1 and with 2 faiss threads."""
     spent = {}
     for threads in (1, 2):
@@ -103,7 +102,7 @@ def query_threads(index, queries: np.ndarray) -> None:
         for q in queries:
             index.search(q[None, :], 50)
         spent[threads] = (time.perf_counter() - t) / len(queries) * 1e3
-    print(f"  hnsw query, K=50: {spent[1]:.2f} ms with 1 faiss thread, {spent[2]:.2f} ms with 2")
+    print(f"  {kind} query, K=50: {spent[1]:.2f} ms with 1 faiss thread, {spent[2]:.2f} ms with 2")
 
 
 def main() -> None:
