@@ -95,6 +95,8 @@ def section(
 
 def query_threads(kind: str, index, queries: np.ndarray) -> None:
     """One query at a time (as online) with 1 and with 2 faiss threads."""
+    for q in queries[:20]:  # warm up
+        index.search(q[None, :], 50)
     spent = {}
     for threads in (1, 2):
         faiss.omp_set_num_threads(threads)
@@ -114,7 +116,7 @@ def main() -> None:
         return
     section(100_000, 3, 160, {"ivf": [(10, 1), (10, 2)]})
     section(100_000, 3, 160, {"ivf": [(10, 2), (50, 3)], "hnsw": [(10, 2)]}, noise=2.5)
-    section(1_000_000, 2, 130, {"ivf": [(10, 1), (10, 2), (50, 3)]})
+    section(1_000_000, 2, 130, {"ivf": [(10, 1), (10, 2), (50, 3), (200, 3)]})
 
 
 if __name__ == "__main__":

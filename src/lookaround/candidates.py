@@ -292,14 +292,16 @@ def _enhance(enhanced, distance, runs, slots, half, bound):  # pragma: no cover
 
 
 @numba.njit(cache=True, parallel=True)
-def _profile(cache, slots, offsets, signs, lo, hi, starts, profile, direction):  # pragma: no cover
+def _profile(
+    enhanced, slots, offsets, signs, lo, hi, starts, profile, direction
+):  # pragma: no cover
     """Lowest trajectory cost per anchor row of the region, into ``profile[starts[i]:]``.
 
     As ``search._search_exact``: costs summed oldest column first, ``+inf`` for a
     trajectory that leaves the map, ties kept by the first set.
     """
     n_sets, n_traj, n_steps = offsets.shape
-    n_map = cache.shape[1]
+    n_map = enhanced.shape[1]
     for i in numba.prange(lo.shape[0]):
         a, b = lo[i], hi[i]
         best = profile[starts[i] : starts[i] + b - a]
@@ -317,7 +319,7 @@ def _profile(cache, slots, offsets, signs, lo, hi, starts, profile, direction): 
                     continue
                 for k in range(n_steps):
                     o = offsets[s, v, k]
-                    values = cache[slots[k], va + o : vb + o]
+                    values = enhanced[slots[k], va + o : vb + o]
                     if k == 0:
                         for r in range(m):
                             total[r] = values[r]
