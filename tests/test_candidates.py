@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from online_helpers import stream
 
 from lookaround.errors import InputError
 from lookaround.mapfile import load_map, save_map
@@ -17,15 +18,6 @@ W, R = 16, 10
 @pytest.fixture(scope="module")
 def pair():
     return synthetic_pair(300, seed=5)
-
-
-def stream(localiser, descriptors):
-    out = [localiser.update(d) for d in descriptors]
-    return (
-        np.array([r.index for r in out]),
-        np.array([r.score for r in out]),
-        np.array([r.direction for r in out]),
-    )
 
 
 def assert_same(a, b):

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from online_helpers import stream
 
 from lookaround.errors import InputError
 from lookaround.match import difference_matrix, enhance_contrast, sequence_search
@@ -16,15 +17,6 @@ def batch(pair, W, R, direction, method, queries=slice(None)):
     D = difference_matrix(pair.map_desc, pair.query_desc[queries])
     DD = enhance_contrast(D, R, shift="bound")
     return sequence_search(DD, W=W, rwindow=R, direction=direction, causal=True, method=method)
-
-
-def stream(localiser, descriptors):
-    out = [localiser.update(d) for d in descriptors]
-    return (
-        np.array([r.index for r in out]),
-        np.array([r.score for r in out]),
-        np.array([r.direction for r in out]),
-    )
 
 
 @pytest.mark.parametrize("method", ["exact", "lines"])
