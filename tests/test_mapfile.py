@@ -118,6 +118,11 @@ def test_map_build_and_localise_commands(tmp_path, capsys):
         assert np.mean(near_matches.index == matches.index) > 0.6  # 0.85 measured
     assert run([*localise, "--representation", "raw-polar", "--candidates", "0"]) == 1
     assert "candidates must be >= 1" in capsys.readouterr().err
+    # float32 arithmetic: nearly the same matches; a bad precision is named
+    assert run([*localise[:-2], *many, "--precision", "float32"]) == 0
+    assert np.mean(load_matches(near).index == matches.index) > 0.9
+    assert run([*localise, "--representation", "raw-polar", "--precision", "half"]) == 1
+    assert "precision must be 'float64' or 'float32'" in capsys.readouterr().err
     # a map built with another representation is refused with a clear message
     code = run([*localise, "--representation", "raw-cartesian"])
     assert code == 1 and "rebuild the map" in capsys.readouterr().err

@@ -382,6 +382,9 @@ def localise(
     candidate_index: Annotated[
         IndexKind, typer.Option(help="faiss index proposing them (hnsw: minutes to build)")
     ] = IndexKind.IVF,
+    precision: Annotated[
+        str, typer.Option(help="float64 (equals the batch search) or float32 (faster)")
+    ] = "float64",
 ) -> None:
     """Stream a sequence scan by scan through the online localiser; write its matches."""
     from rich.progress import Progress
@@ -398,7 +401,7 @@ def localise(
     loc = Localiser.from_map(
         stored, W=sequence_length, R=enhance_window, direction=direction, method=method,
         candidates=candidates, candidate_votes=candidate_votes,
-        candidate_index=candidate_index,
+        candidate_index=candidate_index, precision=precision,
     )  # fmt: skip
     results = []
     with Progress(console=console) as bar:
