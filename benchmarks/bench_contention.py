@@ -22,6 +22,7 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 SETTINGS = {
     "spinning": ({"OMP_WAIT_POLICY": ""}, None),
@@ -69,7 +70,8 @@ def run_setting(env: dict[str, str], threads: int | None, n_updates: int, busy: 
         competitor.start()
     try:
         code = (
-            "import json, sys; sys.path.insert(0, 'benchmarks'); import bench_contention as b; "
+            f"import json, sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+            "import bench_contention as b; "
             f"print(json.dumps(b.measure({n_updates}, {threads!r})))"
         )
         done = subprocess.run(

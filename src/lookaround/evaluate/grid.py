@@ -17,7 +17,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from lookaround.errors import InputError
-from lookaround.evaluate.metrics import PRCurve, PRSummary, precision_at_recall, summarise
+from lookaround.evaluate.metrics import PRCurve, PRSummary, summarise
 
 GridResult = PRCurve | PRSummary
 """What one grid point yields: its PR curve, or that curve's summary."""
@@ -53,8 +53,8 @@ def _grid_key(key: object) -> tuple[int, int]:
 def _scores(result: object, key: tuple[int, int]) -> tuple[float, float]:
     """``(precision at 80 % recall, AUC)`` of one grid point."""
     if isinstance(result, PRCurve):
-        values = (precision_at_recall(result, 0.8), summarise(result).auc)
-    elif isinstance(result, PRSummary):
+        result = summarise(result)
+    if isinstance(result, PRSummary):
         values = (result.precision_at_r80, result.auc)
     else:
         raise InputError(
