@@ -37,12 +37,12 @@ def measure(n_updates: int, threads: int | None) -> dict[str, list[float]]:
     import torch
 
     from lookaround.online import Localiser
-    from lookaround.represent import make_representation
+    from lookaround.registry import build_representation
     from lookaround.synthetic import synthetic_pair
 
     if threads is not None:
         torch.set_num_threads(threads)
-    rep = make_representation("kradar")
+    rep = build_representation("kradar")
     pair = synthetic_pair(10_000, dim=rep.dim, seed=3)
     loc = Localiser(pair.map_desc, W=60, R=37, direction="both")
     for d in pair.query_desc[:61]:  # fill the window (and compile) outside the timing

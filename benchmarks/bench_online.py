@@ -72,9 +72,9 @@ def storage(n_map: int, dim: int, tmp: Path) -> None:
 
 def end_to_end(n_map: int, n_updates: int) -> None:
     """Scan in, match out: the default kRadar embeds each live scan, then the update."""
-    from lookaround.represent import make_representation
+    from lookaround.registry import build_representation
 
-    rep = make_representation("kradar")
+    rep = build_representation("kradar")
     rng = np.random.default_rng(0)
     scans = rng.random((n_updates + 61, 400, 512), dtype=np.float32) * 0.2
     map_desc = synthetic_pair(n_map, dim=rep.dim, seed=3).map_desc

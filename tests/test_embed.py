@@ -4,7 +4,8 @@ import pytest
 from lookaround.cli import run
 from lookaround.embed import embed_sequence
 from lookaround.errors import InputError
-from lookaround.represent import RawCartesian, RawPolar, make_representation
+from lookaround.registry import build_representation
+from lookaround.represent import RawCartesian, RawPolar
 from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
 from lookaround.sim.traversal import write_simulated
 
@@ -51,10 +52,10 @@ def test_changed_representation_or_scans_recompute(day, tmp_path):
     a = embed_sequence(day, RawPolar((16, 16)), tmp_path)
     b = embed_sequence(day, RawPolar((8, 8)), tmp_path)
     assert a.path != b.path and b.descriptors.shape[1] == 64
-    net_a = embed_sequence(day, make_representation("kradar", seed=0, width=0.0625,
+    net_a = embed_sequence(day, build_representation("kradar", seed=0, width=0.0625,
                                                     input_size=(64, 32), descriptor_size=256),
                            tmp_path)  # fmt: skip
-    net_b = embed_sequence(day, make_representation("kradar", seed=1, width=0.0625,
+    net_b = embed_sequence(day, build_representation("kradar", seed=1, width=0.0625,
                                                     input_size=(64, 32), descriptor_size=256),
                            tmp_path)  # fmt: skip
     assert net_a.path != net_b.path  # different weights, different key

@@ -5,7 +5,8 @@ import torch.nn.functional as F
 from represent_helpers import random_scans
 
 from lookaround.errors import InputError
-from lookaround.represent import REPRESENTATIONS, NetConfig, RawPolar, make_representation
+from lookaround.registry import REPRESENTATIONS, build_representation
+from lookaround.represent import NetConfig, RawPolar
 from lookaround.represent.models import area_resize, check_scans
 
 
@@ -34,7 +35,7 @@ def test_registry_names_and_one_interface():
         ("vanilla", {"input_size": (64, 48)}),
         ("kradar", {"input_size": (64, 48), "width": 0.125}),
     ]:
-        rep = make_representation(name, **options)
+        rep = build_representation(name, **options)
         out = rep.embed(scans)
         assert rep.name == name
         assert out.shape == (3, rep.dim) == (3, 4096) and out.dtype == np.float32
@@ -43,15 +44,15 @@ def test_registry_names_and_one_interface():
 
 def test_network_representation_batches_agree_and_seed_fixes_weights():
     scans = random_scans(5, 64, 48, seed=0)
-    a = make_representation("kradar", input_size=(64, 48), seed=3, batch_size=2).embed(scans)
-    b = make_representation("kradar", input_size=(64, 48), seed=3, batch_size=5).embed(scans)
-    c = make_representation("kradar", input_size=(64, 48), seed=4).embed(scans)
+    a = build_representation("kradar", input_size=(64, 48), seed=3, batch_size=2).embed(scans)
+    b = build_representation("kradar", input_size=(64, 48), seed=3, batch_size=5).embed(scans)
+    c = build_representation("kradar", input_size=(64, 48), seed=4).embed(scans)
     np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
     assert np.abs(a - c).max() > 1e-3
 
 
 def test_network_resizes_any_scan_size_to_its_input():
-    rep = make_representation("kradar", input_size=(64, 48), width=0.125)
+    rep = build_representation("kradar", input_size=(64, 48), width=0.125)
     assert rep.embed(random_scans(2, 128, 300, seed=0)).shape == (2, 4096)
 
 
@@ -63,7 +64,7 @@ def test_bad_inputs_are_named():
     with pytest.raises(InputError, match="NaN"):
         check_scans(np.full((1, 4, 4), np.nan))
     with pytest.raises(InputError, match="unknown representation 'sift'"):
-        make_representation("sift")
+        build_representation("sift")
     with pytest.raises(InputError, match="variant must be one of"):
         NetConfig(variant="resnet")
     with pytest.raises(InputError, match="unknown network config keys"):

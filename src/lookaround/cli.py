@@ -20,6 +20,7 @@ from lookaround.candidates import IndexKind
 from lookaround.errors import LookaroundError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import Direction, Method, Metric
+from lookaround.registry import SEARCHES, search_direction
 
 app = typer.Typer(
     name="lookaround",
@@ -31,11 +32,8 @@ app = typer.Typer(
 console = Console(stderr=True)
 
 
-class Search(str, Enum):
-    """Per-query searches offered by ``lookaround match``."""
-
-    SEQSLAM = "seqslam"  # sequence search over the enhanced difference matrix
-    NN = "nn"  # nearest neighbour over the raw difference matrix
+Search = Enum("Search", {name: name for name in SEARCHES}, type=str)
+"""The registered searches (``lookaround.registry.SEARCHES``) as command-line choices."""
 
 
 @app.command()
@@ -45,9 +43,9 @@ def match(
         Path, typer.Argument(help="query descriptors, (n_query, d) .npy")
     ],
     out: Annotated[Path, typer.Option("--out", "-o", help="matches CSV to write")],
-    search: Annotated[Search, typer.Option(help="sequence search or nearest neighbour")] = (
-        Search.SEQSLAM
-    ),
+    search: Annotated[
+        Search, typer.Option(help="nn, seqslam (forward) or lay (both directions)")
+    ] = Search["lay"],
     metric: Annotated[Metric, typer.Option(help="descriptor distance")] = Metric.EUCLIDEAN,
     sequence_length: Annotated[
         int, typer.Option("--sequence-length", "-W", help="W, query scans per sequence")
@@ -58,7 +56,9 @@ def match(
     vmin: Annotated[float, typer.Option(help="slowest map rows per query scan")] = 0.8,
     vmax: Annotated[float, typer.Option(help="fastest map rows per query scan")] = 1.2,
     rwindow: Annotated[int, typer.Option(help="rows excluded around the best match")] = 10,
-    direction: Annotated[Direction, typer.Option(help="trajectories searched")] = Direction.BOTH,
+    direction: Annotated[
+        Direction | None, typer.Option(help="trajectories searched; default: the search's")
+    ] = None,
     method: Annotated[Method, typer.Option(help="exact, or lines (W-independent)")] = (
         Method.EXACT
     ),
@@ -76,7 +76,7 @@ def match(
     D = difference_matrix(
         load_descriptors(map_descriptors), load_descriptors(query_descriptors), metric
     )
-    if search is Search.NN:
+    if search.value == "nn":
         matches = nearest_neighbour(D)
     else:
         DD = enhance_contrast(D, R=enhance_window)
@@ -86,7 +86,7 @@ def match(
             vmin=vmin,
             vmax=vmax,
             rwindow=rwindow,
-            direction=direction,
+            direction=direction or search_direction(search.value),
             causal=causal,
             method=method,
         )
@@ -231,13 +231,12 @@ def simulate(
 
 def _representation(name: str, model: Path | None, range_resolution: float):
     """The representation a command asked for: a trained model, or a registered name."""
-    from lookaround.represent import NetworkRepresentation, load_model, make_representation
+    from lookaround.registry import RepresentationSpec, build_representation
+    from lookaround.represent import NetworkRepresentation, load_model
 
     if model is not None:
         return NetworkRepresentation(load_model(model))
-    if name == "raw-cartesian":
-        return make_representation(name, range_resolution=range_resolution)
-    return make_representation(name)
+    return build_representation(RepresentationSpec(name), range_resolution=range_resolution)
 
 
 @app.command()

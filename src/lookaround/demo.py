@@ -133,6 +133,7 @@ def run_experiment_demo(
         SimulatedDataset,
         Split,
     )
+    from lookaround.registry import NETWORKS
     from lookaround.represent import NetConfig
     from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
     from lookaround.train import LAST, TrainConfig, train_on_sequences
@@ -150,7 +151,7 @@ def run_experiment_demo(
     training = (n_days - 1,) if quick else (n_days - 2, n_days - 1)  # the last days
     train_days = [days[i] for i in training]
     checkpoints = {}
-    for variant in ("vanilla", "kradar"):
+    for variant in NETWORKS:  # vanilla and kRadar
         step(f"training {variant} on {', '.join(d.name for d in train_days)} "
              f"({sum(len(d) for d in train_days)} scans)")  # fmt: skip
         config = TrainConfig(

@@ -56,16 +56,13 @@ from typing import Any
 
 from lookaround.errors import InputError
 from lookaround.evaluate import DEFAULT_RADIUS
-from lookaround.report.tables import REPRESENTATIONS, SEARCHES
+from lookaround.registry import NETWORKS, REPRESENTATIONS, SEARCHES, RepresentationSpec
 from lookaround.sim import CityConfig, DriveConfig, RadarConfig, RouteConfig, SimulationConfig
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
-
-NETWORKS = ("vanilla", "kradar")
-"""Representations that are networks (take a checkpoint or an initialisation seed)."""
 
 SPLITS = ("time", "region")
 """``time``: each traversal's own fractions of its duration; ``region``: the map's time
@@ -117,22 +114,6 @@ class Split:
     test: float
     by: str = "time"
     min_spacing: float = 0.0
-
-
-@dataclass(frozen=True)
-class RepresentationSpec:
-    """One representation to compare.
-
-    Attributes:
-        name: a registered representation (``raw-polar``, ``raw-cartesian``, ``vanilla``,
-            ``kradar``).
-        checkpoint: networks only: a trained checkpoint; None = untrained, weights from seed.
-        seed: networks only: the initialisation seed when there is no checkpoint.
-    """
-
-    name: str
-    checkpoint: str | None = None
-    seed: int = 0
 
 
 @dataclass(frozen=True)

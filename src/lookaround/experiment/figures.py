@@ -26,6 +26,7 @@ from lookaround.evaluate import evaluate_ball_search, evaluate_matches
 from lookaround.evaluate.grid import GridChoice
 from lookaround.geometry import distance_matrix
 from lookaround.match import difference_matrix, enhance_contrast, sequence_search, trajectory_costs
+from lookaround.registry import display_name, search_direction
 from lookaround.report import new_figure, plot_pr_curves
 from lookaround.report.figures import (
     FigureFourPanels,
@@ -34,11 +35,9 @@ from lookaround.report.figures import (
     plot_distance_matrix,
     save_figures,
 )
-from lookaround.report.tables import display_name
 
 FORWARD_PERCENTILE = 5.0
 MIRRORED_PERCENTILE = 2.0
-DIRECTIONS = {"seqslam": "forward", "lay": "both"}  # search name -> sequence_search direction
 
 
 def write_pair_figures(
@@ -122,7 +121,8 @@ def write_pair_figures(
                 continue
             matches = sequence_search(
                 enhance_contrast(D, R=choice.R), W=choice.W, vmin=settings["vmin"],
-                vmax=settings["vmax"], rwindow=settings["rwindow"], direction=DIRECTIONS[search],
+                vmax=settings["vmax"], rwindow=settings["rwindow"],
+                direction=search_direction(search),
             )  # fmt: skip
             curves[label] = evaluate_matches(matches, map_xy, query_xy, settings["radius"]).curve
     fig, ax = new_figure(width=6, height=5)

@@ -45,14 +45,12 @@ from lookaround.evaluate import (
     select_grid_points,
 )
 from lookaround.experiment.config import (
-    NETWORKS,
     ExperimentConfig,
     RealDataset,
-    RepresentationSpec,
     SimulatedDataset,
     Split,
 )
-from lookaround.experiment.figures import DIRECTIONS, write_pair_figures
+from lookaround.experiment.figures import write_pair_figures
 from lookaround.experiment.protocol import (
     choose_map,
     choose_tuning_pairs,
@@ -64,8 +62,14 @@ from lookaround.experiment.protocol import (
 )
 from lookaround.io import atomic_path, load_positions, save_json
 from lookaround.match import difference_matrix, enhance_contrast, sequence_search
+from lookaround.registry import (
+    NETWORKS,
+    SEQUENCE_SEARCHES,
+    RepresentationSpec,
+    build_representation,
+    search_direction,
+)
 from lookaround.report import average_summaries, write_report
-from lookaround.report.tables import SEQUENCE_SEARCHES
 from lookaround.sim import simulate
 
 logger = logging.getLogger(__name__)
@@ -159,20 +163,6 @@ def traversal_positions(
     return np.asarray(sequence.poses, dtype=np.float64)[:, :2]
 
 
-def build_representation(spec: RepresentationSpec, range_resolution: float) -> Any:
-    """The representation of ``spec``: a checkpoint's network, an untrained seeded one, or a
-    raw thumbnail (``range_resolution`` in metres per bin, for ``raw-cartesian``)."""
-    from lookaround.represent import NetworkRepresentation, load_model, make_representation
-
-    if spec.name in NETWORKS:
-        if spec.checkpoint is not None:
-            return NetworkRepresentation(load_model(spec.checkpoint))
-        return make_representation(spec.name, seed=spec.seed)
-    if spec.name == "raw-cartesian":
-        return make_representation(spec.name, range_resolution=range_resolution)
-    return make_representation(spec.name)
-
-
 def embed_task(
     dataset: SimulatedDataset | RealDataset, index: int, spec: RepresentationSpec, cache: str
 ) -> str:
@@ -181,7 +171,7 @@ def embed_task(
         sequence = simulate(dataset.simulation)[index]
     else:
         sequence = open_sequence(dataset.sequences[index])
-    representation = build_representation(spec, sequence.range_resolution)
+    representation = build_representation(spec, range_resolution=sequence.range_resolution)
     return str(embed_sequence(sequence, representation, cache).path)
 
 
@@ -208,7 +198,7 @@ def evaluate_task(
             DD = enhance_contrast(D, R=task["R"])
             matches = sequence_search(
                 DD, W=task["W"], vmin=task["vmin"], vmax=task["vmax"],
-                rwindow=task["rwindow"], direction=DIRECTIONS[task["search"]],
+                rwindow=task["rwindow"], direction=search_direction(task["search"]),
             )  # fmt: skip
             evaluation = evaluate_matches(matches, map_xy, query_xy, task["radius"])
     except InputError as error:

@@ -22,7 +22,8 @@ from dataclasses import dataclass
 from enum import Enum
 
 from lookaround.evaluate.metrics import PRSummary
-from lookaround.report.tables import REPRESENTATIONS, SEARCHES, table_two
+from lookaround.registry import REPRESENTATIONS, SEARCHES, SEQUENCE_SEARCHES
+from lookaround.report.tables import table_two
 
 METRICS = (("AUC", "auc"), ("R@P=80%", "recall_at_p80"))
 """The metrics compared: (title, :class:`PRSummary` field)."""
@@ -74,7 +75,7 @@ def _pairs_one() -> list[tuple[RowName, RowName]]:
 
 
 def _pairs_two() -> list[tuple[RowName, RowName]]:
-    return [((r, s), (r, "nn")) for r in REPRESENTATIONS for s in ("seqslam", "lay")]
+    return [((r, s), (r, "nn")) for r in REPRESENTATIONS for s in SEQUENCE_SEARCHES]
 
 
 def _pairs_three() -> list[tuple[RowName, RowName]]:

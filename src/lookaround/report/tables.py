@@ -19,6 +19,14 @@ from lookaround.errors import InputError
 from lookaround.evaluate.grid import GridChoice
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.io import atomic_path
+from lookaround.registry import (
+    REPRESENTATIONS,
+    SEARCHES,
+    SEQUENCE_SEARCHES,
+    check_representation,
+    check_search,
+    display_name,
+)
 
 COLUMNS = (
     ("AUC", "auc"),
@@ -29,20 +37,6 @@ COLUMNS = (
     ("R@P=80%", "recall_at_p80"),
 )
 """Table II columns: (title, :class:`PRSummary` field)."""
-
-REPRESENTATIONS = {
-    "raw-polar": "raw polar",
-    "raw-cartesian": "raw Cartesian",
-    "vanilla": "vanilla",
-    "kradar": "kRadar",
-}
-"""Representation registry names, in table order, and their display names."""
-
-SEARCHES = {"nn": "NN", "seqslam": "SeqSLAM", "lay": "LAY"}
-"""Search registry names, in table order, and their display names."""
-
-SEQUENCE_SEARCHES = ("seqslam", "lay")
-"""The searches that have R and W to tune (Table I)."""
 
 Row = tuple[tuple[str, ...], tuple[float, ...]]
 
@@ -73,23 +67,11 @@ class Table:
                 )
 
 
-def display_name(name: str) -> str:
-    """The display name of a registered representation or search (others unchanged)."""
-    return REPRESENTATIONS.get(name) or SEARCHES.get(name) or name
-
-
 def _check_row_name(key: object, argument: str) -> tuple[str, str]:
     if not (isinstance(key, tuple) and len(key) == 2):
         raise InputError(f"{argument}: keys must be (representation, search), got {key!r}")
     representation, search = key
-    if representation not in REPRESENTATIONS:
-        raise InputError(
-            f"{argument}: unknown representation {representation!r}; "
-            f"choose from {list(REPRESENTATIONS)}"
-        )
-    if search not in SEARCHES:
-        raise InputError(f"{argument}: unknown search {search!r}; choose from {list(SEARCHES)}")
-    return representation, search
+    return check_representation(representation, argument), check_search(search, argument)
 
 
 def _table_order(key: tuple[str, str]) -> tuple[int, int]:

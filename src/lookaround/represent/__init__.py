@@ -13,20 +13,19 @@ from lookaround.represent.checkpoint import (
     save_checkpoint,
 )
 from lookaround.represent.models import (
-    REPRESENTATIONS,
     EmbeddingNet,
     NetConfig,
     NetworkRepresentation,
     RawCartesian,
     RawPolar,
     Representation,
+    build_kradar,
+    build_vanilla,
     make_net,
-    make_representation,
 )
 from lookaround.represent.vgg import TOTAL_STRIDE, Variant
 
 __all__ = [
-    "REPRESENTATIONS",
     "TOTAL_STRIDE",
     "Checkpoint",
     "EmbeddingNet",
@@ -38,8 +37,9 @@ __all__ = [
     "Variant",
     "load_model",
     "load_weights",
+    "build_kradar",
+    "build_vanilla",
     "make_net",
-    "make_representation",
     "read_checkpoint",
     "save_checkpoint",
 ]

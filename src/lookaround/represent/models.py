@@ -2,7 +2,7 @@
 
 Every representation maps a batch of polar scans ``(N, n_azimuths, n_range_bins)``,
 float32 power in [0, 1], to ``(N, d)`` float32 descriptors compared by Euclidean distance
-(lower = more similar). Registered names (:data:`REPRESENTATIONS`):
+(lower = more similar). Registered in :data:`lookaround.registry.REPRESENTATIONS`:
 
 - ``raw-polar``: the scan itself, area-downsampled to a thumbnail (default 64 x 64, so
   d = 4096 like the network), flattened, mean-subtracted and L2-normalised: the paper's
@@ -17,7 +17,7 @@ float32 power in [0, 1], to ``(N, d)`` float32 descriptors compared by Euclidean
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from typing import Any, Protocol
 
@@ -302,29 +302,18 @@ def make_net(config: NetConfig, seed: int = 0) -> EmbeddingNet:
         return EmbeddingNet(config)
 
 
-def _network(variant: Variant) -> Callable[..., Representation]:
-    def build(seed: int = 0, batch_size: int = 16, device: str = "cpu", **config: Any):
-        net = make_net(NetConfig(variant=variant.value, **config), seed=seed)
-        return NetworkRepresentation(net, batch_size=batch_size, device=device)
-
-    build.__doc__ = f"Untrained {variant.value} network (weights from ``seed``)."
-    return build
-
-
-REPRESENTATIONS: dict[str, Callable[..., Representation]] = {
-    "raw-polar": RawPolar,
-    "raw-cartesian": RawCartesian,
-    "vanilla": _network(Variant.VANILLA),
-    "kradar": _network(Variant.KRADAR),
-}
+def build_vanilla(
+    seed: int = 0, batch_size: int = 16, device: str = "cpu", **config: Any
+) -> NetworkRepresentation:
+    """Untrained vanilla VGG-16/NetVLAD (weights from ``seed``); ``config``: NetConfig fields."""
+    net = make_net(NetConfig(variant=Variant.VANILLA.value, **config), seed=seed)
+    return NetworkRepresentation(net, batch_size=batch_size, device=device)
 
 
-def make_representation(name: str, **options: Any) -> Representation:
-    """Build a registered representation by name with its options."""
-    try:
-        factory = REPRESENTATIONS[name]
-    except KeyError:
-        raise InputError(
-            f"unknown representation {name!r}; choose from {sorted(REPRESENTATIONS)}"
-        ) from None
-    return factory(**options)
+def build_kradar(
+    seed: int = 0, batch_size: int = 16, device: str = "cpu", **config: Any
+) -> NetworkRepresentation:
+    """Untrained rotation-invariant kRadar network (weights from ``seed``); ``config``:
+    NetConfig fields."""
+    net = make_net(NetConfig(variant=Variant.KRADAR.value, **config), seed=seed)
+    return NetworkRepresentation(net, batch_size=batch_size, device=device)

@@ -1,0 +1,166 @@
+"""The project's vocabulary: the searches and representations, and one factory.
+
+Torch-free and small, so that the report, the experiment files, the runner, the CLI and
+the demo all read the same names from here. Adding a representation is one entry in
+:data:`REPRESENTATIONS` plus its own module (built lazily: a network's module, and so
+PyTorch, is imported only when one is built).
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Any
+
+from lookaround.errors import InputError
+
+
+@dataclass(frozen=True)
+class SearchInfo:
+    """A per-query search.
+
+    Attributes:
+        display: the name in tables and figures.
+        direction: the ``sequence_search`` direction (``"forward"``, ``"both"``), or None
+            for a single-scan search (nearest neighbour), which has no R and W to tune.
+    """
+
+    display: str
+    direction: str | None
+
+
+SEARCHES: dict[str, SearchInfo] = {
+    "nn": SearchInfo("NN", None),
+    "seqslam": SearchInfo("SeqSLAM", "forward"),
+    "lay": SearchInfo("LAY", "both"),
+}
+"""Search names, in table order (the paper's: NN, SeqSLAM, LAY)."""
+
+SEQUENCE_SEARCHES: tuple[str, ...] = tuple(n for n, s in SEARCHES.items() if s.direction)
+"""The searches that have R and W to tune (Table I)."""
+
+
+@dataclass(frozen=True)
+class RepresentationInfo:
+    """A scan representation.
+
+    Attributes:
+        display: the name in tables and figures.
+        builder: ``"module:callable"`` that builds it from keyword options.
+        network: a trainable network (takes a checkpoint, or an initialisation seed).
+        needs_range_resolution: takes ``range_resolution`` (metres per bin) as an option.
+    """
+
+    display: str
+    builder: str
+    network: bool = False
+    needs_range_resolution: bool = False
+
+
+REPRESENTATIONS: dict[str, RepresentationInfo] = {
+    "raw-polar": RepresentationInfo("raw polar", "lookaround.represent.models:RawPolar"),
+    "raw-cartesian": RepresentationInfo(
+        "raw Cartesian", "lookaround.represent.models:RawCartesian", needs_range_resolution=True
+    ),
+    "vanilla": RepresentationInfo(
+        "vanilla", "lookaround.represent.models:build_vanilla", network=True
+    ),
+    "kradar": RepresentationInfo(
+        "kRadar", "lookaround.represent.models:build_kradar", network=True
+    ),
+}
+"""Representation names, in table order."""
+
+NETWORKS: tuple[str, ...] = tuple(n for n, r in REPRESENTATIONS.items() if r.network)
+"""Representations that are networks."""
+
+
+@dataclass(frozen=True)
+class RepresentationSpec:
+    """One representation, as an experiment file or a stored map names it.
+
+    Attributes:
+        name: a key of :data:`REPRESENTATIONS`.
+        checkpoint: networks only: a trained checkpoint (``.safetensors``); None = an
+            untrained network whose weights come from ``seed``.
+        seed: networks only: the initialisation seed when there is no checkpoint.
+    """
+
+    name: str
+    checkpoint: str | None = None
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        check_representation(self.name)
+        if self.checkpoint is not None and not REPRESENTATIONS[self.name].network:
+            raise InputError(f"representation {self.name!r} is not a network: no checkpoint")
+
+
+def check_representation(name: str, argument: str = "representation") -> str:
+    """``name`` if it is a registered representation, else InputError naming ``argument``."""
+    if name not in REPRESENTATIONS:
+        raise InputError(
+            f"{argument}: unknown representation {name!r}; choose from {list(REPRESENTATIONS)}"
+        )
+    return name
+
+
+def check_search(name: str, argument: str = "search") -> str:
+    """``name`` if it is a registered search, else InputError naming ``argument``."""
+    if name not in SEARCHES:
+        raise InputError(f"{argument}: unknown search {name!r}; choose from {list(SEARCHES)}")
+    return name
+
+
+def display_name(name: str) -> str:
+    """The display name of a registered representation or search (others unchanged)."""
+    if name in REPRESENTATIONS:
+        return REPRESENTATIONS[name].display
+    if name in SEARCHES:
+        return SEARCHES[name].display
+    return name
+
+
+def search_direction(name: str) -> str:
+    """The ``sequence_search`` direction of a sequence search (``"seqslam"``, ``"lay"``)."""
+    direction = SEARCHES[check_search(name)].direction
+    if direction is None:
+        raise InputError(f"search {name!r} is not a sequence search; it has no direction")
+    return direction
+
+
+def build_representation(
+    spec: RepresentationSpec | str, *, range_resolution: float | None = None, **options: Any
+) -> Any:
+    """The representation of ``spec`` (or of a bare name): a checkpoint's network, an
+    untrained network seeded by ``spec.seed``, or a training-free one.
+
+    Args:
+        spec: what to build; a string is ``RepresentationSpec(name)``.
+        range_resolution: metres per range bin of the scans it will embed; passed to the
+            representations that need it (``raw-cartesian``) and ignored by the others.
+        options: further keyword options of the representation's builder (e.g. a network's
+            ``width``, ``input_size``; a thumbnail's ``size``).
+
+    Returns:
+        An object with ``name``, ``key``, ``dim`` and ``embed(scans) -> (N, dim)``
+        (:class:`lookaround.represent.Representation`).
+    """
+    if isinstance(spec, str):
+        spec = RepresentationSpec(spec)
+    info = REPRESENTATIONS[check_representation(spec.name)]
+    if spec.checkpoint is not None:
+        if options:
+            raise InputError(
+                f"{spec.name}: options {sorted(options)} cannot be set on a trained "
+                f"checkpoint ({spec.checkpoint})"
+            )
+        from lookaround.represent import NetworkRepresentation, load_model
+
+        return NetworkRepresentation(load_model(spec.checkpoint))
+    if info.network:
+        options = {"seed": spec.seed, **options}
+    if info.needs_range_resolution and range_resolution is not None:
+        options = {"range_resolution": range_resolution, **options}
+    module, _, attribute = info.builder.partition(":")
+    return getattr(importlib.import_module(module), attribute)(**options)
