@@ -8,7 +8,7 @@ from online_helpers import stream
 from lookaround.errors import InputError
 from lookaround.mapfile import load_map, save_map
 from lookaround.match import difference_matrix, enhance_contrast, trajectory_costs
-from lookaround.match.search import trajectory_offsets
+from lookaround.match.settings import trajectory_offsets
 from lookaround.online import Localiser
 from lookaround.synthetic import synthetic_pair
 

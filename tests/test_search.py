@@ -7,7 +7,7 @@ from reference import search_loop, search_shift_add
 
 from lookaround.errors import InputError
 from lookaround.match import Matches, enhance_contrast, sequence_search, trajectory_costs
-from lookaround.match.search import trajectory_offsets
+from lookaround.match.settings import trajectory_offsets
 
 
 def assert_same(m: Matches, index, score, direction=None):

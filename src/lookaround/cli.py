@@ -20,6 +20,7 @@ from lookaround.candidates import IndexKind
 from lookaround.errors import LookaroundError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import Direction, Method, Metric
+from lookaround.match.settings import DEFAULT_RWINDOW
 from lookaround.registry import SEARCHES, search_direction
 
 app = typer.Typer(
@@ -55,7 +56,9 @@ def match(
     ] = 10,
     vmin: Annotated[float, typer.Option(help="slowest map rows per query scan")] = 0.8,
     vmax: Annotated[float, typer.Option(help="fastest map rows per query scan")] = 1.2,
-    rwindow: Annotated[int, typer.Option(help="rows excluded around the best match")] = 10,
+    rwindow: Annotated[int, typer.Option(help="rows excluded around the best match")] = (
+        DEFAULT_RWINDOW
+    ),
     direction: Annotated[
         Direction | None, typer.Option(help="trajectories searched; default: the search's")
     ] = None,
@@ -66,30 +69,18 @@ def match(
 ) -> None:
     """Match query descriptors against map descriptors and write one match per query."""
     from lookaround.io import load_descriptors, save_matches
-    from lookaround.match import (
-        difference_matrix,
-        enhance_contrast,
-        nearest_neighbour,
-        sequence_search,
-    )
+    from lookaround.match import SearchSettings, match_descriptors
 
-    D = difference_matrix(
-        load_descriptors(map_descriptors), load_descriptors(query_descriptors), metric
-    )
-    if search.value == "nn":
-        matches = nearest_neighbour(D)
-    else:
-        DD = enhance_contrast(D, R=enhance_window)
-        matches = sequence_search(
-            DD,
-            W=sequence_length,
-            vmin=vmin,
-            vmax=vmax,
-            rwindow=rwindow,
-            direction=direction or search_direction(search.value),
+    settings = None
+    if search.value != "nn":
+        settings = SearchSettings(
+            W=sequence_length, R=enhance_window, vmin=vmin, vmax=vmax, rwindow=rwindow,
+            direction=direction or search_direction(search.value), method=method,
             causal=causal,
-            method=method,
-        )
+        )  # fmt: skip
+    matches = match_descriptors(
+        load_descriptors(map_descriptors), load_descriptors(query_descriptors), settings, metric
+    )
     save_matches(matches, out)
     console.print(f"{int(matches.defined.sum())} of {len(matches)} queries matched -> {out}")
 

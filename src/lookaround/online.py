@@ -31,13 +31,8 @@ from lookaround.checks import finite_matrix, positive_int
 from lookaround.errors import InputError
 from lookaround.match.contrast import enhance_column, z_score_bound
 from lookaround.match.difference import _finish_squared
-from lookaround.match.search import (
-    Direction,
-    Method,
-    _exact_offsets,
-    _search_exact,
-    _select,
-)
+from lookaround.match.search import _search_exact, _select
+from lookaround.match.settings import Direction, Method, SearchSettings
 
 
 @dataclass(frozen=True)
@@ -147,7 +142,9 @@ class Localiser:
             else [self.direction]
         )
         self._signs = np.array([1 if d is Direction.FORWARD else -1 for d in wanted], np.int8)
-        self._offsets = _exact_offsets(self.W, vmin, vmax, wanted, causal=True)
+        self._offsets = SearchSettings(
+            W=self.W, vmin=vmin, vmax=vmax, direction=self.direction, causal=True
+        ).anchor_offsets()
         self._slopes = np.unique(
             np.linspace(vmin, vmax, positive_int(n_velocities, "n_velocities"))
         )

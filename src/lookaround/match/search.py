@@ -25,28 +25,14 @@ Two methods:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
+from typing import Any
 
 import numba
 import numpy as np
 
-from lookaround.checks import finite_matrix, positive_int
+from lookaround.checks import finite_matrix
 from lookaround.errors import InputError
-
-
-class Direction(str, Enum):
-    """Which trajectories the search considers."""
-
-    FORWARD = "forward"  # SeqSLAM: query and map advance together
-    BACKWARD = "backward"  # the map is traversed in the opposite direction
-    BOTH = "both"  # the paper's mirrored search (LAY)
-
-
-class Method(str, Enum):
-    """How trajectory costs are computed."""
-
-    EXACT = "exact"
-    LINES = "lines"
+from lookaround.match.settings import Direction, Method, SearchSettings
 
 
 @dataclass(frozen=True)
@@ -80,45 +66,18 @@ class Matches:
         return self.index >= 0
 
 
-def velocity_moves(W: int, vmin: float, vmax: float) -> np.ndarray:
-    """Integer moves ``m`` (rows per ``W`` columns) searched: ``int(vmin*W) .. int(vmax*W)``."""
-    return np.arange(int(vmin * W), int(vmax * W) + 1, dtype=np.int64)
-
-
-def trajectory_offsets(W: int, vmin: float, vmax: float) -> np.ndarray:
-    """``(n_velocities, W + 1)`` int64 row offsets ``floor(k * v)``, ``v = m / W``.
-
-    Evaluated in float64 as pySeqSLAM does, so that the trajectories are the same ones.
-    """
-    moves = velocity_moves(W, vmin, vmax)
-    k = np.arange(W + 1, dtype=np.int64)
-    return np.floor(k[None, :] * (moves[:, None].astype(np.float64) / W)).astype(np.int64)
-
-
 def sequence_search(
-    DD: np.ndarray,
-    W: int = 10,
-    vmin: float = 0.8,
-    vmax: float = 1.2,
-    rwindow: int = 10,
-    direction: Direction | str = Direction.BOTH,
-    *,
-    causal: bool = False,
-    method: Method | str = Method.EXACT,
-    n_velocities: int = 5,
+    DD: np.ndarray, settings: SearchSettings | None = None, **fields: Any
 ) -> Matches:
     """Best trajectory match for every query column of an enhanced difference matrix.
 
     Args:
         DD: ``(n_map, n_query)`` finite (contrast-enhanced) difference matrix.
-        W: sequence length in query scans (made even: ``W += W % 2``).
-        vmin, vmax: range of map rows travelled per query scan, ``0 <= vmin <= vmax``.
-        rwindow: rows around the best match excluded when looking for the second best.
-        direction: ``"forward"`` (SeqSLAM), ``"backward"`` or ``"both"`` (LAY).
-        causal: use the ``W + 1`` columns ending at ``q`` (online use) instead of the
-            centred window; the index is then the best trajectory's row at column ``q``.
-        method: ``"exact"`` or ``"lines"`` (cost independent of ``W``; see module doc).
-        n_velocities: number of slopes, with ``method="lines"`` only.
+        settings: the search (:class:`SearchSettings`; its ``R`` is not used here), by
+            default ``SearchSettings()``: W=10, v 0.8-1.2, rwindow=10, both directions,
+            exact, centred.
+        fields: :class:`SearchSettings` fields that replace those of ``settings``, e.g.
+            ``W=10, direction="forward", causal=True, method="lines"``.
 
     Returns:
         Matches of length ``n_query``. Centred: defined for ``h <= q < n_query - h``; causal:
@@ -130,23 +89,18 @@ def sequence_search(
         minimum outside rows ``[i - rwindow//2, i + rwindow//2)`` of the profile; 0 when the
         second best is +inf, 1 when both are 0, NaN when no row lies outside the window.
     """
-    matches, _ = _run(DD, W, vmin, vmax, rwindow, direction, causal, method, n_velocities,
-                      keep_costs=False)  # fmt: skip
+    matches, _ = _run(DD, SearchSettings.build(settings, **fields), keep_costs=False)
     return matches
 
 
 def trajectory_costs(
-    DD: np.ndarray,
-    W: int = 10,
-    vmin: float = 0.8,
-    vmax: float = 1.2,
-    direction: Direction | str = Direction.FORWARD,
-    *,
-    causal: bool = False,
-    method: Method | str = Method.EXACT,
-    n_velocities: int = 5,
+    DD: np.ndarray, settings: SearchSettings | None = None, **fields: Any
 ) -> np.ndarray:
     """The match-score matrix the search minimises (the paper's Fig. 4 e-h).
+
+    Args:
+        DD, settings, fields: as :func:`sequence_search`, except that without ``settings``
+            the direction defaults to forward.
 
     Returns:
         ``(n_map, n_query)`` float64: entry ``[r, q]`` is the lowest cost of a trajectory
@@ -154,33 +108,23 @@ def trajectory_costs(
         for both, row at ``q`` when causal; see :func:`sequence_search`); +inf where no
         trajectory fits in the map, NaN in the columns that have no window.
     """
-    _, costs = _run(DD, W, vmin, vmax, 0, direction, causal, method, n_velocities,
-                    keep_costs=True)  # fmt: skip
+    if settings is None:
+        fields.setdefault("direction", Direction.FORWARD)
+    _, costs = _run(DD, SearchSettings.build(settings, **fields), keep_costs=True)
     return costs
 
 
-def _run(DD, W, vmin, vmax, rwindow, direction, causal, method, n_velocities, keep_costs):
+def _run(DD: np.ndarray, settings: SearchSettings, keep_costs: bool):
     """Validate, run the kernel; return the matches and (if asked) the cost matrix."""
     DD = finite_matrix(DD, "DD", "(n_map, n_query)")
-    W = positive_int(W, "W")
-    W += W % 2
-    rwindow = positive_int(rwindow, "rwindow", minimum=0)
-    direction = Direction(direction)
-    method = Method(method)
-    n_velocities = positive_int(n_velocities, "n_velocities")
-    if not (np.isfinite(vmin) and np.isfinite(vmax) and 0 <= vmin <= vmax):
-        raise InputError(f"need finite 0 <= vmin <= vmax, got vmin={vmin}, vmax={vmax}")
-    h = W // 2
+    W, h, signs = settings.W, settings.half, settings.signs
     n_map, n_query = DD.shape
-    wanted = (
-        [Direction.FORWARD, Direction.BACKWARD] if direction is Direction.BOTH else [direction]
-    )
-    signs = np.array([1 if d is Direction.FORWARD else -1 for d in wanted], dtype=np.int8)
-    if causal:
+    if settings.causal:
         first_column, q_lo, q_hi, index_shift = -W, W, n_query, 0
     else:
         first_column, q_lo, q_hi = -h, h, n_query - h
-        index_shift = 0 if direction is Direction.BOTH else int(signs[0]) * h
+        one_way = settings.direction is not Direction.BOTH
+        index_shift = int(signs[0]) * h if one_way else 0
 
     index = np.full(n_query, -1, dtype=np.int64)
     score = np.full(n_query, np.nan)
@@ -189,54 +133,34 @@ def _run(DD, W, vmin, vmax, rwindow, direction, causal, method, n_velocities, ke
     costs = np.full((n_query, n_map) if keep_costs else (1, 1), np.nan)
     if q_hi > q_lo:
         ddt = _transpose(DD)
-        if method is Method.EXACT:
-            offsets = _exact_offsets(W, vmin, vmax, wanted, causal)
+        rwindow = settings.rwindow
+        if settings.method is Method.EXACT:
             _search_exact(
-                ddt, offsets, signs, first_column, q_lo, q_hi, index_shift, rwindow,
-                index, score, dirs, costs,
+                ddt, settings.anchor_offsets(), signs, first_column, q_lo, q_hi, index_shift,
+                rwindow, index, score, dirs, costs,
             )  # fmt: skip
         else:
-            slopes = np.unique(np.linspace(vmin, vmax, n_velocities))
+            slopes = settings.slopes()
             floors = np.floor(np.arange(n_query)[None, :] * slopes[:, None]).astype(np.int64)
             n_chunks = max(1, min(4 * numba.get_num_threads(), (q_hi - q_lo) // (4 * W + 1)))
             _search_lines(
-                ddt, floors, _line_sets(W, wanted, causal), signs, W, first_column, q_lo, q_hi,
+                ddt, floors, _line_sets(settings), signs, W, first_column, q_lo, q_hi,
                 n_chunks, index_shift, rwindow, index, score, dirs, costs,
             )  # fmt: skip
     matches = Matches(index=index, score=score, direction=dirs)
     return matches, (np.ascontiguousarray(costs.T) if keep_costs else None)
 
 
-def _exact_offsets(
-    W: int, vmin: float, vmax: float, wanted: list[Direction], causal: bool
-) -> np.ndarray:
-    """``(n_sets, n_velocities, W + 1)`` row offsets from each trajectory's profile row.
-
-    The profile row ("anchor") is the start row (one direction, centred), the centre row
-    (both directions, centred) or the row at the query column (causal).
-    """
-    base = trajectory_offsets(W, vmin, vmax)
-    h = W // 2
-    if causal:
-        ends = base[:, -1:]
-        sets = {Direction.FORWARD: base - ends, Direction.BACKWARD: ends - base}
-    elif len(wanted) == 2:
-        sets = {Direction.FORWARD: base - h, Direction.BACKWARD: h - base}
-    else:
-        sets = {Direction.FORWARD: base, Direction.BACKWARD: -base}
-    return np.ascontiguousarray(np.stack([sets[d] for d in wanted]))
-
-
-def _line_sets(W: int, wanted: list[Direction], causal: bool) -> np.ndarray:
+def _line_sets(settings: SearchSettings) -> np.ndarray:
     """``(n_sets, 3)``: (sign, row offset of the anchor at the reference step, that step)."""
-    h = W // 2
-    if causal:
+    W, h = settings.W, settings.half
+    if settings.causal:
         sets = {Direction.FORWARD: (1, 0, W), Direction.BACKWARD: (-1, 0, W)}
-    elif len(wanted) == 2:
+    elif settings.direction is Direction.BOTH:
         sets = {Direction.FORWARD: (1, -h, 0), Direction.BACKWARD: (-1, h, 0)}
     else:
         sets = {Direction.FORWARD: (1, 0, 0), Direction.BACKWARD: (-1, 0, 0)}
-    return np.array([sets[d] for d in wanted], dtype=np.int64)
+    return np.array([sets[d] for d in settings.directions], dtype=np.int64)
 
 
 @numba.njit(cache=True, parallel=True)

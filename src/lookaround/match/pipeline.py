@@ -1,0 +1,35 @@
+"""The matching pipeline, written once: difference matrix -> contrast enhancement ->
+sequence search (or nearest neighbour)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lookaround.match.contrast import enhance_contrast
+from lookaround.match.difference import Metric, difference_matrix
+from lookaround.match.nearest import nearest_neighbour
+from lookaround.match.search import Matches, sequence_search
+from lookaround.match.settings import SearchSettings
+
+
+def search_difference(D: np.ndarray, settings: SearchSettings | None) -> Matches:
+    """Matches of every query column of a ``(n_map, n_query)`` difference matrix.
+
+    ``settings`` None: the nearest map row of each query (:func:`nearest_neighbour`).
+    Otherwise ``D`` is contrast-enhanced over ``settings.R`` rows and searched with
+    ``settings`` (:func:`sequence_search`).
+    """
+    if settings is None:
+        return nearest_neighbour(D)
+    return sequence_search(enhance_contrast(D, R=settings.R), settings)
+
+
+def match_descriptors(
+    map_desc: np.ndarray,
+    query_desc: np.ndarray,
+    settings: SearchSettings | None = None,
+    metric: Metric | str = Metric.EUCLIDEAN,
+) -> Matches:
+    """Match ``(n_query, d)`` query descriptors against ``(n_map, d)`` map descriptors:
+    their difference matrix under ``metric``, then :func:`search_difference`."""
+    return search_difference(difference_matrix(map_desc, query_desc, metric), settings)

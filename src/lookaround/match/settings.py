@@ -1,0 +1,172 @@
+"""The settings of a sequence search, validated once.
+
+:class:`SearchSettings` is what the batch search (:func:`lookaround.match.sequence_search`),
+the online localiser, its candidate stage, the experiment runner and the CLI take or
+build: W, R, the velocity range, the score window, the direction, the method and the
+window placement. It makes ``W`` even and derives the trajectories' row offsets, so no
+caller repeats either.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+
+from lookaround.checks import positive_int
+from lookaround.errors import InputError
+
+
+class Direction(str, Enum):
+    """Which trajectories the search considers."""
+
+    FORWARD = "forward"  # SeqSLAM: query and map advance together
+    BACKWARD = "backward"  # the map is traversed in the opposite direction
+    BOTH = "both"  # the paper's mirrored search (LAY)
+
+
+class Method(str, Enum):
+    """How trajectory costs are computed."""
+
+    EXACT = "exact"
+    LINES = "lines"
+
+
+def velocity_moves(W: int, vmin: float, vmax: float) -> np.ndarray:
+    """Integer moves ``m`` (rows per ``W`` columns) searched: ``int(vmin*W) .. int(vmax*W)``."""
+    return np.arange(int(vmin * W), int(vmax * W) + 1, dtype=np.int64)
+
+
+def trajectory_offsets(W: int, vmin: float, vmax: float) -> np.ndarray:
+    """``(n_velocities, W + 1)`` int64 row offsets ``floor(k * v)``, ``v = m / W``, from a
+    trajectory's first row.
+
+    Evaluated in float64 as pySeqSLAM does, so that the trajectories are the same ones.
+    """
+    moves = velocity_moves(W, vmin, vmax)
+    k = np.arange(W + 1, dtype=np.int64)
+    return np.floor(k[None, :] * (moves[:, None].astype(np.float64) / W)).astype(np.int64)
+
+
+DEFAULT_RWINDOW = 10
+"""Rows excluded around the best match when the second best is sought (SeqSLAM's 10)."""
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """A sequence search, checked on construction.
+
+    Attributes:
+        W: sequence length in query scans, made even (``W += W % 2``).
+        R: contrast-enhancement window in map rows, >= 2.
+        vmin, vmax: map rows travelled per query scan, finite, ``0 <= vmin <= vmax``.
+        rwindow: rows around the best match excluded when looking for the second best.
+        direction: forward (SeqSLAM), backward, or both (LAY).
+        method: exact trajectories, or digital lines whose cost does not depend on ``W``.
+        n_velocities: slopes of the lines method (ignored by the exact one).
+        causal: the window is the ``W + 1`` columns ending at the query (online use)
+            instead of the centred ``q - W/2 .. q + W/2``.
+    """
+
+    W: int = 10
+    R: int = 10
+    vmin: float = 0.8
+    vmax: float = 1.2
+    rwindow: int = DEFAULT_RWINDOW
+    direction: Direction = Direction.BOTH
+    method: Method = Method.EXACT
+    n_velocities: int = 5
+    causal: bool = False
+
+    def __post_init__(self) -> None:
+        W = positive_int(self.W, "W")
+        set_ = object.__setattr__  # frozen: normalise the fields once, here
+        set_(self, "W", W + W % 2)
+        set_(self, "R", positive_int(self.R, "R", minimum=2))
+        set_(self, "rwindow", positive_int(self.rwindow, "rwindow", minimum=0))
+        set_(self, "n_velocities", positive_int(self.n_velocities, "n_velocities"))
+        for name, enum in (("direction", Direction), ("method", Method)):
+            try:
+                set_(self, name, enum(getattr(self, name)))
+            except ValueError:
+                choices = [e.value for e in enum]
+                raise InputError(
+                    f"{name} must be one of {choices}, got {getattr(self, name)!r}"
+                ) from None
+        vmin, vmax = float(self.vmin), float(self.vmax)
+        if not (np.isfinite(vmin) and np.isfinite(vmax) and 0 <= vmin <= vmax):
+            raise InputError(f"need finite 0 <= vmin <= vmax, got vmin={vmin}, vmax={vmax}")
+        set_(self, "vmin", vmin)
+        set_(self, "vmax", vmax)
+        set_(self, "causal", bool(self.causal))
+
+    @classmethod
+    def build(cls, settings: SearchSettings | None = None, **fields: Any) -> SearchSettings:
+        """``settings`` (default ``SearchSettings()``) with ``fields`` replaced, checked."""
+        base = cls() if settings is None else settings
+        if not isinstance(base, SearchSettings):
+            raise InputError(f"settings must be a SearchSettings, got {type(base).__name__}")
+        return base.replace(**fields) if fields else base
+
+    def replace(self, **changes: Any) -> SearchSettings:
+        """A copy with ``changes`` applied (and checked); unknown names are an InputError."""
+        unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
+        if unknown:
+            raise InputError(
+                f"unknown search settings {unknown}; known: "
+                f"{[f.name for f in dataclasses.fields(self)]}"
+            )
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields (enums as their values); :meth:`from_dict` reads it back."""
+        out = dataclasses.asdict(self)
+        out["direction"], out["method"] = self.direction.value, self.method.value
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SearchSettings:
+        """The settings of a :meth:`to_dict` dict (checked; unknown keys are an InputError)."""
+        return cls.build(None, **data)
+
+    @property
+    def half(self) -> int:
+        """``h = W / 2``: the centred window spans columns ``q - h .. q + h``."""
+        return self.W // 2
+
+    @property
+    def directions(self) -> tuple[Direction, ...]:
+        """The trajectory sets searched, forward first: one, or both for ``BOTH``."""
+        if self.direction is Direction.BOTH:
+            return (Direction.FORWARD, Direction.BACKWARD)
+        return (self.direction,)
+
+    @property
+    def signs(self) -> np.ndarray:
+        """``(n_sets,)`` int8 row direction of each trajectory set: +1 forward, -1 back."""
+        return np.array([1 if d is Direction.FORWARD else -1 for d in self.directions], np.int8)
+
+    def anchor_offsets(self) -> np.ndarray:
+        """``(n_sets, n_velocities, W + 1)`` int64 rows of every exact trajectory relative
+        to its profile row ("anchor"), oldest column first.
+
+        The anchor is the start row (one direction, centred), the centre row (both
+        directions, centred) or the row at the query column (causal).
+        """
+        base = trajectory_offsets(self.W, self.vmin, self.vmax)
+        h = self.half
+        if self.causal:
+            ends = base[:, -1:]
+            sets = {Direction.FORWARD: base - ends, Direction.BACKWARD: ends - base}
+        elif self.direction is Direction.BOTH:
+            sets = {Direction.FORWARD: base - h, Direction.BACKWARD: h - base}
+        else:
+            sets = {Direction.FORWARD: base, Direction.BACKWARD: -base}
+        return np.ascontiguousarray(np.stack([sets[d] for d in self.directions]))
+
+    def slopes(self) -> np.ndarray:
+        """``(n_slopes,)`` distinct line slopes of the lines method, ``vmin .. vmax``."""
+        return np.unique(np.linspace(self.vmin, self.vmax, self.n_velocities))

@@ -1,0 +1,105 @@
+"""SearchSettings: validation once, even W, derived offsets; the pipeline written once."""
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from lookaround.errors import InputError
+from lookaround.match import (
+    Direction,
+    SearchSettings,
+    difference_matrix,
+    enhance_contrast,
+    match_descriptors,
+    nearest_neighbour,
+    search_difference,
+    sequence_search,
+)
+from lookaround.match.settings import trajectory_offsets
+
+
+def test_defaults_and_even_W():
+    s = SearchSettings()
+    assert (s.W, s.R, s.vmin, s.vmax, s.rwindow) == (10, 10, 0.8, 1.2, 10)
+    assert s.direction is Direction.BOTH and not s.causal
+    assert SearchSettings(W=7).W == 8 and SearchSettings(W=7).half == 4
+    assert SearchSettings(direction="forward").directions == (Direction.FORWARD,)
+    np.testing.assert_array_equal(SearchSettings().signs, [1, -1])
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"W": 0}, "W must be >= 1"),
+        ({"W": 2.5}, "W must be an integer"),
+        ({"R": 1}, "R must be >= 2"),
+        ({"rwindow": -1}, "rwindow must be >= 0"),
+        ({"vmin": 1.5, "vmax": 1.0}, "vmin <= vmax"),
+        ({"vmax": float("nan")}, "vmin <= vmax"),
+        ({"direction": "sideways"}, "direction must be one of"),
+        ({"method": "fast"}, "method must be one of"),
+        ({"n_velocities": 0}, "n_velocities must be >= 1"),
+    ],
+)
+def test_bad_settings_are_named(fields, message):
+    with pytest.raises(InputError, match=message):
+        SearchSettings(**fields)
+
+
+def test_replace_checks_and_names_unknown_fields():
+    s = SearchSettings().replace(W=5, direction="backward")
+    assert s.W == 6 and s.direction is Direction.BACKWARD
+    with pytest.raises(InputError, match=r"unknown search settings \['Wd'\]"):
+        SearchSettings().replace(Wd=3)
+    assert SearchSettings.from_dict(s.to_dict()) == s
+
+
+@given(
+    W=st.integers(1, 30),
+    vmin=st.floats(0, 1.5),
+    spread=st.floats(0, 1),
+    direction=st.sampled_from(list(Direction)),
+    causal=st.booleans(),
+)
+def test_anchor_offsets_are_trajectories_around_their_anchor(W, vmin, spread, direction, causal):
+    s = SearchSettings(W=W, vmin=vmin, vmax=vmin + spread, direction=direction, causal=causal)
+    base = trajectory_offsets(s.W, s.vmin, s.vmax)
+    offsets = s.anchor_offsets()
+    assert offsets.shape == (len(s.directions), *base.shape)
+    for k, d in enumerate(s.directions):
+        sign = 1 if d is Direction.FORWARD else -1
+        # every trajectory is a shifted copy of the base trajectory, in its direction
+        rel = sign * (offsets[k] - offsets[k][:, :1])
+        np.testing.assert_array_equal(rel, base)
+        if causal:  # the anchor is the row at the query, the newest column
+            assert (offsets[k][:, -1] == 0).all()
+        elif direction is Direction.BOTH:  # the centre row: start row + h forward
+            np.testing.assert_array_equal(offsets[k][:, 0], np.full(len(base), -sign * s.half))
+        else:  # the start row
+            assert (offsets[k][:, 0] == 0).all()
+
+
+def test_pipeline_equals_its_stages():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(60, 8)), rng.normal(size=(40, 8))
+    s = SearchSettings(W=6, R=8, direction="both")
+    D = difference_matrix(a, b)
+    expected = sequence_search(enhance_contrast(D, R=8), W=6, direction="both")
+    for got in (match_descriptors(a, b, s), search_difference(D, s)):
+        np.testing.assert_array_equal(got.index, expected.index)
+        np.testing.assert_array_equal(got.score, expected.score)
+        np.testing.assert_array_equal(got.direction, expected.direction)
+    nn = match_descriptors(a, b)  # no settings: nearest neighbour
+    np.testing.assert_array_equal(nn.index, nearest_neighbour(D).index)
+
+
+def test_search_takes_settings_with_overrides():
+    DD = np.random.default_rng(1).random((50, 30))
+    s = SearchSettings(W=8, direction="forward")
+    a = sequence_search(DD, s, causal=True)
+    b = sequence_search(DD, W=8, direction="forward", causal=True)
+    np.testing.assert_array_equal(a.index, b.index)
+    np.testing.assert_array_equal(a.score, b.score)
+    with pytest.raises(InputError, match="settings must be a SearchSettings"):
+        sequence_search(DD, {"W": 8})
