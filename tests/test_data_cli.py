@@ -9,7 +9,7 @@ import pytest
 
 from lookaround.cli import run
 from lookaround.data import DataError, write_kitti_poses, write_oxford
-from lookaround.data.reports import read_aligned_poses
+from lookaround.data.align import read_aligned_poses
 from lookaround.geometry import compose
 
 

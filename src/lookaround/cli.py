@@ -157,7 +157,7 @@ def info(
 ) -> None:
     """Describe a radar sequence: format, scans, duration, distance, resolution, poses."""
     from lookaround.data import open_sequence
-    from lookaround.data.reports import describe_sequence
+    from lookaround.report.sequences import describe_sequence
 
     for key, value in describe_sequence(open_sequence(path)).items():
         typer.echo(f"{key:>18}: {value}")
@@ -171,7 +171,7 @@ def show(
 ) -> None:
     """Write the polar and Cartesian pictures of one scan as PNGs."""
     from lookaround.data import open_sequence
-    from lookaround.data.reports import save_scan_figures
+    from lookaround.report.sequences import save_scan_figures
 
     for written in save_scan_figures(open_sequence(path), index, out):
         console.print(f"wrote {written}")
@@ -184,7 +184,7 @@ def align(
     out: Annotated[Path, typer.Option("--out", "-o", help="output folder")],
 ) -> None:
     """Align traversals to a map traversal; write aligned poses, residuals and a plot."""
-    from lookaround.data.reports import align_sequences
+    from lookaround.report.sequences import align_sequences
 
     result = align_sequences(map_path, queries, out)
     for a in result.alignments:

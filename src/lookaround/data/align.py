@@ -26,14 +26,19 @@ a small rotational offset. Here:
 
 from __future__ import annotations
 
+import json
 import logging
+import os
 from collections.abc import Sequence as SequenceABC
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from lookaround.data.errors import DataError
+from lookaround.data.kitti import write_kitti_poses
+from lookaround.data.poses import read_kitti_poses
 from lookaround.data.sequence import Trajectory
 from lookaround.geometry import (
     compose,
@@ -43,6 +48,7 @@ from lookaround.geometry import (
     resample_path,
     transform_points,
 )
+from lookaround.io import save_json
 
 logger = logging.getLogger(__name__)
 
@@ -259,3 +265,67 @@ def _common_point(
     ]
     best = int(np.argmax(kept))  # argmax keeps the earliest on ties
     return int(starts[best]), [row[best] for row in paired]
+
+
+def write_alignment(result: AlignmentSet, out_dir: str | os.PathLike) -> Path:
+    """Write an alignment's outputs into ``out_dir``; return the ``alignment.json`` path.
+
+    ``alignment.json`` holds the offsets, trims and residuals; ``<name>_aligned.txt`` the
+    KITTI poses of each trimmed traversal in the map frame (the map's included).
+    """
+    out_dir = Path(out_dir)
+    write_kitti_poses(aligned_pose_path(out_dir, result.map.name), result.map.poses)
+    for a in result.alignments:
+        write_kitti_poses(aligned_pose_path(out_dir, a.name), a.aligned.poses)
+    return save_json(
+        {
+            "map": result.map.name,
+            "map_start": result.map_start,
+            "queries": [a.summary() for a in result.alignments],
+        },
+        out_dir / "alignment.json",
+    )
+
+
+def aligned_pose_path(out_dir: str | os.PathLike, name: str) -> Path:
+    """Where :func:`write_alignment` writes traversal ``name``'s aligned poses."""
+    return Path(out_dir) / f"{name}_aligned.txt"
+
+
+def read_aligned_poses(alignment: str | os.PathLike, name: str, n_scans: int) -> np.ndarray:
+    """One pose per scan of traversal ``name`` in the map frame of an ``alignment.json``.
+
+    Reads the ``<name>_aligned.txt`` beside ``alignment.json`` and puts its rows at the
+    scans from the traversal's trim start on (``map_start`` for the map, ``query_start``
+    for a query); the scans before the common point, which the alignment dropped, get NaN.
+
+    Args:
+        alignment: the ``alignment.json`` written by ``lookaround align``.
+        name: the traversal's name (its sequence folder's name).
+        n_scans: scans in the traversal's sequence.
+    Returns ``(n_scans, 3)`` float64 ``(x, y, yaw)``, metres and radians.
+    """
+    path = Path(alignment)
+    try:
+        summary = json.loads(path.read_text())
+        starts = {summary["map"]: summary["map_start"]}
+        starts.update({q["name"]: q["query_start"] for q in summary["queries"]})
+    except FileNotFoundError:
+        raise DataError(f"alignment file not found: {path}") from None
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise DataError(f"{path} is not readable JSON: {error}") from None
+    except (KeyError, TypeError) as error:
+        raise DataError(f"{path} is not an alignment.json of lookaround align: {error}") from None
+    if name not in starts:
+        raise DataError(f"{path} has no traversal {name!r}; it aligned {sorted(starts)}")
+    start = starts[name]
+    trimmed = read_kitti_poses(aligned_pose_path(path.parent, name))
+    if not isinstance(start, int) or start < 0 or len(trimmed) != n_scans - start:
+        raise DataError(
+            f"{aligned_pose_path(path.parent, name)}: {len(trimmed)} poses, but {name} has "
+            f"{n_scans} scans and {path.name} starts it at scan {start!r}: was another "
+            "sequence aligned under this name?"
+        )
+    poses = np.full((n_scans, 3), np.nan)
+    poses[start:] = trimmed
+    return poses

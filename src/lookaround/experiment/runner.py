@@ -34,7 +34,7 @@ import numpy as np
 from distributed import Client, LocalCluster, as_completed
 
 from lookaround.data import DataError, open_sequence
-from lookaround.data.reports import read_aligned_poses
+from lookaround.data.align import read_aligned_poses
 from lookaround.embed import embed_sequence
 from lookaround.errors import InputError
 from lookaround.evaluate import (

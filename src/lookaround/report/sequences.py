@@ -1,8 +1,10 @@
-"""Side effects of the data package: summaries, scan figures, alignment outputs on disk."""
+"""Presentation of radar sequences: summaries, scan pictures, alignment plots.
+
+The commands ``lookaround info``, ``show`` and ``align`` call one function each.
+"""
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Sequence as SequenceABC
 from pathlib import Path
@@ -10,14 +12,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.axes import Axes
 
-from lookaround.data.align import AlignmentSet, align_traversals
-from lookaround.data.cartesian import polar_to_cartesian
-from lookaround.data.errors import DataError
-from lookaround.data.kitti import write_kitti_poses
-from lookaround.data.open import open_sequence
-from lookaround.data.poses import read_kitti_poses
-from lookaround.data.sequence import Sequence
-from lookaround.io import save_json
+from lookaround.data import Sequence, open_sequence, polar_to_cartesian
+from lookaround.data.align import AlignmentSet, align_traversals, write_alignment
 from lookaround.report.plots import new_figure, save_figure
 
 
@@ -108,69 +104,14 @@ def align_sequences(
 ) -> AlignmentSet:
     """Align traversals to a map traversal and write the results to ``out_dir``.
 
-    Writes ``alignment.json`` (offsets, trims, residuals), ``<name>_aligned.txt`` (KITTI
-    poses of each trimmed traversal in the map frame, the map's included) and
-    ``alignment.png``.
+    Writes the outputs of :func:`lookaround.data.align.write_alignment` and
+    ``alignment.png`` (:func:`plot_alignment`).
     """
     out_dir = Path(out_dir)
     seqs = [open_sequence(p) for p in (map_path, *query_paths)]
     result = align_traversals(seqs[0].trajectory, [s.trajectory for s in seqs[1:]])
-    write_kitti_poses(aligned_pose_path(out_dir, result.map.name), result.map.poses)
-    for a in result.alignments:
-        write_kitti_poses(aligned_pose_path(out_dir, a.name), a.aligned.poses)
-    save_json(
-        {
-            "map": result.map.name,
-            "map_start": result.map_start,
-            "queries": [a.summary() for a in result.alignments],
-        },
-        out_dir / "alignment.json",
-    )
+    write_alignment(result, out_dir)
     fig, ax = new_figure(8.0, 8.0)
     plot_alignment(ax, result)
     save_figure(fig, out_dir / "alignment.png")
     return result
-
-
-def aligned_pose_path(out_dir: str | os.PathLike, name: str) -> Path:
-    """Where :func:`align_sequences` writes traversal ``name``'s aligned poses."""
-    return Path(out_dir) / f"{name}_aligned.txt"
-
-
-def read_aligned_poses(alignment: str | os.PathLike, name: str, n_scans: int) -> np.ndarray:
-    """One pose per scan of traversal ``name`` in the map frame of an ``alignment.json``.
-
-    Reads the ``<name>_aligned.txt`` beside ``alignment.json`` and puts its rows at the
-    scans from the traversal's trim start on (``map_start`` for the map, ``query_start``
-    for a query); the scans before the common point, which the alignment dropped, get NaN.
-
-    Args:
-        alignment: the ``alignment.json`` written by ``lookaround align``.
-        name: the traversal's name (its sequence folder's name).
-        n_scans: scans in the traversal's sequence.
-    Returns ``(n_scans, 3)`` float64 ``(x, y, yaw)``, metres and radians.
-    """
-    path = Path(alignment)
-    try:
-        summary = json.loads(path.read_text())
-        starts = {summary["map"]: summary["map_start"]}
-        starts.update({q["name"]: q["query_start"] for q in summary["queries"]})
-    except FileNotFoundError:
-        raise DataError(f"alignment file not found: {path}") from None
-    except (OSError, UnicodeDecodeError, ValueError) as error:
-        raise DataError(f"{path} is not readable JSON: {error}") from None
-    except (KeyError, TypeError) as error:
-        raise DataError(f"{path} is not an alignment.json of lookaround align: {error}") from None
-    if name not in starts:
-        raise DataError(f"{path} has no traversal {name!r}; it aligned {sorted(starts)}")
-    start = starts[name]
-    trimmed = read_kitti_poses(aligned_pose_path(path.parent, name))
-    if not isinstance(start, int) or start < 0 or len(trimmed) != n_scans - start:
-        raise DataError(
-            f"{aligned_pose_path(path.parent, name)}: {len(trimmed)} poses, but {name} has "
-            f"{n_scans} scans and {path.name} starts it at scan {start!r}: was another "
-            "sequence aligned under this name?"
-        )
-    poses = np.full((n_scans, 3), np.nan)
-    poses[start:] = trimmed
-    return poses
