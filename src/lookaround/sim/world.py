@@ -10,7 +10,6 @@ Positions are metres in the world frame, x east, y north.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -141,6 +140,9 @@ class City:
         trees: ``(T, 2)`` vegetation in parks and along streets.
         kerb_slots: ``(K, 2, 2)`` parking slots (car rectangles' long axis endpoints).
         seed: the generating seed.
+        facade_points: ``(F, 2)`` scatterers on the walls (windows, doors, pipes), 0.3 m in
+            front; derived from ``segments`` and ``seed`` when the city is built.
+        facade_rcs: ``(F,)`` their relative radar cross-section (linear).
     """
 
     config: CityConfig
@@ -152,15 +154,13 @@ class City:
     trees: np.ndarray
     kerb_slots: np.ndarray
     seed: int
+    facade_points: np.ndarray = field(init=False, repr=False)
+    facade_rcs: np.ndarray = field(init=False, repr=False)
 
-    @cached_property
-    def facade_points(self) -> np.ndarray:
-        """``(F, 2)`` scatterers on the walls (windows, doors, pipes), 0.3 m in front."""
-        return _facade_scatterers(self.segments, np.random.default_rng([self.seed, 7]))[0]
-
-    @cached_property
-    def facade_rcs(self) -> np.ndarray:
-        return _facade_scatterers(self.segments, np.random.default_rng([self.seed, 7]))[1]
+    def __post_init__(self) -> None:
+        points, rcs = _facade_scatterers(self.segments, np.random.default_rng([self.seed, 7]))
+        object.__setattr__(self, "facade_points", points)  # frozen: set once, here
+        object.__setattr__(self, "facade_rcs", rcs)
 
     def day(self, day: int, vegetation_change: float = 0.3) -> Scene:
         """The scene of one day: static walls and poles, that day's parked cars and
@@ -341,8 +341,11 @@ def even_path(xy: np.ndarray, step: float) -> np.ndarray:
     return densify_path(xy[resample_path(xy, step)], step)
 
 
-def _facade_scatterers(segments: np.ndarray, rng: np.random.Generator):
-    """One scatterer per ~3 m of wall, on both faces, with a log-uniform strength."""
+def _facade_scatterers(
+    segments: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(F, 2)`` scatterers, one per ~3 m of wall on a random face, and their ``(F,)``
+    log-uniform strengths."""
     if len(segments) == 0:
         return np.zeros((0, 2)), np.zeros(0)
     a, b = segments[:, 0], segments[:, 1]
