@@ -14,6 +14,7 @@ from lookaround.geometry import (
     compose,
     densify_path,
     distance_matrix,
+    even_path,
     inverse,
     path_length,
     register_paths,
@@ -138,3 +139,15 @@ def test_densify_path_splits_long_steps_and_keeps_vertices():
     assert np.hypot(*np.diff(dense, axis=0).T).max() <= 1.0 + 1e-12
     np.testing.assert_allclose(dense[-1], [3.0, 2.5])
     assert {(3.0, 0.5)} <= {tuple(p) for p in dense}
+
+
+def test_even_path_collapses_stops_and_fills_gaps():
+    x = np.r_[np.linspace(0, 20, 81), np.full(50, 20.0), np.linspace(20, 30, 41), 45.0, 50.0]
+    xy = np.column_stack([x, np.zeros_like(x), np.ones_like(x)])  # poses: yaw ignored
+    even = even_path(xy, 2.0)
+    assert even.shape == (27, 2)  # 0, 2, ..., 30 m, then the 15 m and 5 m gaps filled
+    np.testing.assert_allclose(even[:16, 0], np.arange(0.0, 31.0, 2.0))
+    steps = np.diff(even[:, 0])
+    assert steps.min() > 1.5 and steps.max() <= 2.0 + 1e-12  # the stop leaves no repeats
+    np.testing.assert_allclose(even[[0, -1]], [[0.0, 0.0], [50.0, 0.0]])
+    assert np.all(even[:, 1] == 0.0)

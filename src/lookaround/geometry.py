@@ -178,6 +178,14 @@ def densify_path(xy: np.ndarray, spacing: float) -> np.ndarray:
     return np.concatenate([points, arr[-1:]])
 
 
+def even_path(xy: np.ndarray, step: float) -> np.ndarray:
+    """``(M, 2)`` points about ``step`` metres apart (at most ``step``) along the polyline
+    through ``(N, 2|3)`` positions in metres: stops and repeated points collapse
+    (:func:`resample_path`), long gaps are filled (:func:`densify_path`); NaN positions
+    are dropped."""
+    return densify_path(xy[resample_path(xy, step)], step)
+
+
 @dataclass(frozen=True)
 class Registration:
     """Result of :func:`register_paths`.

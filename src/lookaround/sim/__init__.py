@@ -17,11 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from lookaround.errors import InputError
+from lookaround.geometry import even_path
 from lookaround.io import load_positions, save_json
 from lookaround.sim.radar import RadarConfig, Weather, form_scan
 from lookaround.sim.route import DriveConfig, RouteConfig, drive, plan_route, route_polyline
 from lookaround.sim.traversal import SimulatedSequence, odometry_of, write_simulated
-from lookaround.sim.world import CityConfig, build_city, build_city_along, even_path
+from lookaround.sim.world import CityConfig, build_city, build_city_along
 
 FIRST_DAY_US = 1_546_938_000_000_000  # 2019-01-08 09:00 UTC, the month the paper drove
 DAY_US = 86_400_000_000

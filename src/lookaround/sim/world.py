@@ -15,7 +15,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from lookaround.errors import InputError
-from lookaround.geometry import densify_path, resample_path
+from lookaround.geometry import even_path
 
 _CELL = 40.0  # metres: side of a spatial-index cell
 
@@ -333,12 +333,6 @@ def _pieces(a: np.ndarray, b: np.ndarray, length: float = 10.0) -> np.ndarray:
     t = np.linspace(0.0, 1.0, n + 1)[:, None]
     points = a + t * (b - a)
     return np.stack([points[:-1], points[1:]], axis=1)
-
-
-def even_path(xy: np.ndarray, step: float) -> np.ndarray:
-    """``(M, 2)`` points about ``step`` metres apart along the polyline through ``xy``
-    (stops and repeated points collapse, long gaps are filled)."""
-    return densify_path(xy[resample_path(xy, step)], step)
 
 
 def _facade_scatterers(
