@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import os
 from collections.abc import Iterator
 from collections.abc import Sequence as SequenceABC
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -273,23 +272,6 @@ class Sequence:
 
 def _read_compact_chunk(reader: ScanReader, paths: list[Path]) -> list[tuple[np.ndarray, float]]:
     return [reader.read_compact(p) for p in paths]
-
-
-def scan_files(folder: Path, time_divisor: int) -> tuple[list[Path], np.ndarray]:
-    """The ``<timestamp>.png`` files of a folder sorted by time, and their timestamps in us."""
-    try:
-        names = [n for n in os.listdir(folder) if n.endswith(".png")]
-    except FileNotFoundError:
-        raise DataError(f"scan folder not found: {folder}") from None
-    stamps = []
-    for n in names:
-        stem = n[: -len(".png")]
-        if not stem.isdigit():
-            raise DataError(f"{folder / n}: scan file names must be integer timestamps")
-        stamps.append(int(stem))
-    order = np.argsort(np.asarray(stamps, dtype=np.int64), kind="stable")
-    raw = np.asarray(stamps, dtype=np.int64)[order]
-    return [folder / names[k] for k in order], raw // time_divisor
 
 
 def make_reader(spec: FormatSpec, first_scan: Path, range_resolution: float) -> ScanReader:
