@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import logging
 from collections.abc import Iterator
 from collections.abc import Sequence as SequenceABC
@@ -197,10 +198,10 @@ class Sequence:
         downsample: int = 1,
         pooling: Pooling | str = Pooling.MEAN,
     ) -> Sequence:
-        """The same sequence, its scans cropped to ``max_range`` metres and pooled."""
+        """The same sequence (a shallow copy: trajectory and files shared), its scans
+        cropped to ``max_range`` metres and pooled."""
         options = ScanOptions(max_range=max_range, downsample=downsample, pooling=pooling)
-        out = Sequence.__new__(Sequence)
-        out.__dict__.update(self.__dict__)
+        out = copy.copy(self)
         out._reader = self._require_reader().with_options(options)
         return out
 
