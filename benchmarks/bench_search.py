@@ -12,21 +12,24 @@ Run: python benchmarks/bench_search.py [--quick]
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import resource
-import sys
 import time
 from pathlib import Path
 
 import numba
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from lookaround.evaluate import evaluate_matches
+from lookaround.match import difference_matrix, enhance_contrast, sequence_search
+from lookaround.synthetic import synthetic_pair
 
-from reference import search_shift_add  # noqa: E402
-
-from lookaround.evaluate import evaluate_matches  # noqa: E402
-from lookaround.match import difference_matrix, enhance_contrast, sequence_search  # noqa: E402
-from lookaround.synthetic import synthetic_pair  # noqa: E402
+# tests/reference.py, loaded from its file: tests/ is not a package and stays off sys.path
+_REFERENCE = importlib.util.spec_from_file_location(
+    "reference", Path(__file__).resolve().parents[1] / "tests" / "reference.py"
+)
+reference = importlib.util.module_from_spec(_REFERENCE)
+_REFERENCE.loader.exec_module(reference)
 
 
 def best_of(repeats: int, fn, *args, **kwargs):
@@ -44,7 +47,7 @@ def exact_vs_numpy(n: int, repeats: int) -> None:
     DD = enhance_contrast(rng.random((n, n)), R=10)
     for direction in ("forward", "both"):  # compile outside the timing
         sequence_search(DD[:60, :60], W=10, direction=direction)
-    t_numpy, (ref_index, ref_score) = best_of(repeats, search_shift_add, DD, W=10)
+    t_numpy, (ref_index, ref_score) = best_of(repeats, reference.search_shift_add, DD, W=10)
     t_fwd, fwd = best_of(repeats, sequence_search, DD, W=10, direction="forward")
     t_both, _ = best_of(repeats, sequence_search, DD, W=10, direction="both")
     same = np.array_equal(fwd.index, ref_index)

@@ -1,8 +1,9 @@
 """Plain, obviously-correct reference formulations that the fast kernels are tested against.
 
 ``search_loop`` follows the written definition literally, one query, row and velocity at a
-time (as pySeqSLAM does); ``search_shift_add`` is the plain-numpy vectorisation (one shifted
-full-matrix add per trajectory step), which the benchmark also uses as its baseline.
+time (as pySeqSLAM does); ``search_lines_loop`` does the same for the W-independent "lines"
+method; ``search_shift_add`` is the plain-numpy vectorisation (one shifted full-matrix add
+per trajectory step), which benchmarks/bench_search.py also uses as its baseline.
 """
 
 from __future__ import annotations
@@ -95,6 +96,45 @@ def search_loop(DD, W, vmin, vmax, rwindow, direction="forward", causal=False):
             index[q] = min(max(row + shift, 0), n_map - 1)
             score[q] = s
             dirs[q] = d[row]
+    return index, score, dirs
+
+
+def search_lines_loop(DD, W, slopes, rwindow, direction, causal):
+    """Literal "lines" search: window sums along the digital lines
+    ``row = b + sign * floor(t * v)`` for each slope ``v``; returns (index, score, direction)."""
+    W += W % 2
+    h = W // 2
+    n_map, n_query = DD.shape
+    index = np.full(n_query, -1)
+    score = np.full(n_query, np.nan)
+    dirs = np.zeros(n_query, dtype=int)
+    signs = {"forward": [1], "backward": [-1], "both": [1, -1]}[direction]
+    queries = range(W, n_query) if causal else range(h, n_query - h)
+    for q in queries:
+        t0 = q - W if causal else q - h
+        profile = np.full(n_map, np.inf)
+        prof_dir = np.zeros(n_map, dtype=int)
+        for sign in signs:
+            d, k_ref = (0, W) if causal else ((-sign * h, 0) if direction == "both" else (0, 0))
+            for v in slopes:
+                for c in range(n_map):
+                    b = c + d - sign * np.floor((t0 + k_ref) * v)
+                    rows = [int(b + sign * np.floor(t * v)) for t in range(t0, t0 + W + 1)]
+                    if min(rows) < 0 or max(rows) >= n_map:
+                        continue
+                    total = sum(DD[r, t0 + k] for k, r in enumerate(rows))
+                    if total < profile[c]:
+                        profile[c], prof_dir[c] = total, sign
+        best = int(np.argmin(profile))
+        if profile[best] == np.inf:
+            continue
+        inside = np.zeros(n_map, bool)
+        inside[max(0, best - rwindow // 2) : min(n_map, best + rwindow // 2)] = True
+        second = profile[~inside].min() if (~inside).any() else np.nan
+        shift = 0 if causal or direction == "both" else signs[0] * h
+        index[q] = min(max(best + shift, 0), n_map - 1)
+        score[q] = np.nan if np.isnan(second) else (1.0 if second == 0 else profile[best] / second)
+        dirs[q] = prof_dir[best]
     return index, score, dirs
 
 

@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-from reference import search_loop, search_shift_add
+from reference import search_lines_loop, search_loop, search_shift_add
 
 from lookaround.errors import InputError
 from lookaround.match import Matches, enhance_contrast, sequence_search, trajectory_costs
@@ -218,44 +218,6 @@ def test_lines_with_unit_speed_equals_exact(direction, causal):
     assert_same(lines, exact.index, exact.score, exact.direction)
 
 
-def lines_reference(DD, W, slopes, rwindow, direction, causal):
-    """Literal window sums along the digital lines row = b + sign * floor(t * v)."""
-    W += W % 2
-    h = W // 2
-    n_map, n_query = DD.shape
-    index = np.full(n_query, -1)
-    score = np.full(n_query, np.nan)
-    dirs = np.zeros(n_query, dtype=int)
-    signs = {"forward": [1], "backward": [-1], "both": [1, -1]}[direction]
-    queries = range(W, n_query) if causal else range(h, n_query - h)
-    for q in queries:
-        t0 = q - W if causal else q - h
-        profile = np.full(n_map, np.inf)
-        prof_dir = np.zeros(n_map, dtype=int)
-        for sign in signs:
-            d, k_ref = (0, W) if causal else ((-sign * h, 0) if direction == "both" else (0, 0))
-            for v in slopes:
-                for c in range(n_map):
-                    b = c + d - sign * np.floor((t0 + k_ref) * v)
-                    rows = [int(b + sign * np.floor(t * v)) for t in range(t0, t0 + W + 1)]
-                    if min(rows) < 0 or max(rows) >= n_map:
-                        continue
-                    total = sum(DD[r, t0 + k] for k, r in enumerate(rows))
-                    if total < profile[c]:
-                        profile[c], prof_dir[c] = total, sign
-        best = int(np.argmin(profile))
-        if profile[best] == np.inf:
-            continue
-        inside = np.zeros(n_map, bool)
-        inside[max(0, best - rwindow // 2) : min(n_map, best + rwindow // 2)] = True
-        second = profile[~inside].min() if (~inside).any() else np.nan
-        shift = 0 if causal or direction == "both" else signs[0] * h
-        index[q] = min(max(best + shift, 0), n_map - 1)
-        score[q] = np.nan if np.isnan(second) else (1.0 if second == 0 else profile[best] / second)
-        dirs[q] = prof_dir[best]
-    return index, score, dirs
-
-
 @settings(max_examples=30, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
@@ -279,7 +241,7 @@ def test_lines_equals_literal_line_sums(seed, shape, W, n_velocities, direction,
         n_velocities=n_velocities,
     )
     slopes = np.unique(np.linspace(0.7, 1.3, n_velocities))
-    assert_same(m, *lines_reference(DD, W, slopes, 4, direction, causal))
+    assert_same(m, *search_lines_loop(DD, W, slopes, 4, direction, causal))
 
 
 def test_lines_match_exact_on_a_structured_matrix():
