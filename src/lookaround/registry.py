@@ -40,6 +40,10 @@ SEQUENCE_SEARCHES: tuple[str, ...] = tuple(n for n, s in SEARCHES.items() if s.d
 """The searches that have R and W to tune (Table I)."""
 
 
+KINDS = ("raw", "network")
+"""The families of representations that the paper's observations compare."""
+
+
 @dataclass(frozen=True)
 class RepresentationInfo:
     """A scan representation.
@@ -47,32 +51,45 @@ class RepresentationInfo:
     Attributes:
         display: the name in tables and figures.
         builder: ``"module:callable"`` that builds it from keyword options.
-        network: a trainable network (takes a checkpoint, or an initialisation seed).
+        kind: ``"raw"`` (the scan itself, the paper's "radar scans directly") or
+            ``"network"`` (trainable: takes a checkpoint, or an initialisation seed).
         needs_range_resolution: takes ``range_resolution`` (metres per bin) as an option.
     """
 
     display: str
     builder: str
-    network: bool = False
+    kind: str
     needs_range_resolution: bool = False
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
+
+    @property
+    def network(self) -> bool:
+        return self.kind == "network"
 
 
 REPRESENTATIONS: dict[str, RepresentationInfo] = {
-    "raw-polar": RepresentationInfo("raw polar", "lookaround.represent.models:RawPolar"),
+    "raw-polar": RepresentationInfo("raw polar", "lookaround.represent.models:RawPolar", "raw"),
     "raw-cartesian": RepresentationInfo(
-        "raw Cartesian", "lookaround.represent.models:RawCartesian", needs_range_resolution=True
-    ),
+        "raw Cartesian",
+        "lookaround.represent.models:RawCartesian",
+        "raw",
+        needs_range_resolution=True,
+    ),  # fmt: skip
     "vanilla": RepresentationInfo(
-        "vanilla", "lookaround.represent.models:build_vanilla", network=True
+        "vanilla", "lookaround.represent.models:build_vanilla", "network"
     ),
-    "kradar": RepresentationInfo(
-        "kRadar", "lookaround.represent.models:build_kradar", network=True
-    ),
+    "kradar": RepresentationInfo("kRadar", "lookaround.represent.models:build_kradar", "network"),
 }
 """Representation names, in table order."""
 
 NETWORKS: tuple[str, ...] = tuple(n for n, r in REPRESENTATIONS.items() if r.network)
 """Representations that are networks."""
+
+RAW_SCANS: tuple[str, ...] = tuple(n for n, r in REPRESENTATIONS.items() if r.kind == "raw")
+"""Representations that are the scans themselves."""
 
 
 @dataclass(frozen=True)

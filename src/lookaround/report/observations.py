@@ -22,7 +22,13 @@ from dataclasses import dataclass
 from enum import Enum
 
 from lookaround.evaluate.metrics import PRSummary
-from lookaround.registry import REPRESENTATIONS, SEARCHES, SEQUENCE_SEARCHES
+from lookaround.registry import (
+    NETWORKS,
+    RAW_SCANS,
+    REPRESENTATIONS,
+    SEARCHES,
+    SEQUENCE_SEARCHES,
+)
 from lookaround.report.tables import table_two
 
 METRICS = (("AUC", "auc"), ("R@P=80%", "recall_at_p80"))
@@ -67,10 +73,7 @@ class Observation:
 
 def _pairs_one() -> list[tuple[RowName, RowName]]:
     return [
-        ((learned, s), (raw, s))
-        for s in SEARCHES
-        for learned in ("vanilla", "kradar")
-        for raw in ("raw-polar", "raw-cartesian")
+        ((learned, s), (raw, s)) for s in SEARCHES for learned in NETWORKS for raw in RAW_SCANS
     ]
 
 
