@@ -7,7 +7,7 @@ from represent_helpers import random_scans
 from lookaround.errors import InputError
 from lookaround.registry import REPRESENTATIONS, build_representation
 from lookaround.represent import NetConfig, RawPolar
-from lookaround.represent.models import area_resize, check_scans
+from lookaround.represent.raw import area_resize, check_scans
 
 
 @pytest.mark.parametrize("size", [(40, 64), (50, 37), (100, 200), (64, 64)])

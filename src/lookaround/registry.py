@@ -58,9 +58,9 @@ class RepresentationInfo:
 
 
 REPRESENTATIONS: dict[str, RepresentationInfo] = {
-    "raw-polar": RepresentationInfo("raw polar", "lookaround.represent.models:RawPolar"),
+    "raw-polar": RepresentationInfo("raw polar", "lookaround.represent.raw:RawPolar"),
     "raw-cartesian": RepresentationInfo(
-        "raw Cartesian", "lookaround.represent.models:RawCartesian", needs_range_resolution=True
+        "raw Cartesian", "lookaround.represent.raw:RawCartesian", needs_range_resolution=True
     ),
     "vanilla": RepresentationInfo(
         "vanilla", "lookaround.represent.models:build_vanilla", network=True

@@ -1,29 +1,54 @@
 """Scan representations: raw thumbnails and the VGG-16/NetVLAD networks (vanilla, kradar).
 
-Needs the ``net`` extra (PyTorch, faiss-cpu, pytorch-metric-learning, safetensors).
-One interface everywhere: ``embed((N, n_azimuths, n_range_bins) float32 in [0, 1])
--> (N, d) float32``; see :mod:`lookaround.represent.models`.
+One interface everywhere (:class:`Representation`): ``embed((N, n_azimuths, n_range_bins)
+float32 in [0, 1]) -> (N, d) float32``; names in :data:`lookaround.registry.REPRESENTATIONS`.
+The raw thumbnails (:mod:`lookaround.represent.raw`) and the protocols
+(:mod:`lookaround.represent.protocols`) need numpy only; the networks, their checkpoints
+and their training (:mod:`lookaround.represent.training`) need the ``net`` extra (PyTorch,
+faiss-cpu, pytorch-metric-learning, safetensors), imported on first use of their names.
 """
 
-from lookaround.represent.checkpoint import (
-    Checkpoint,
-    load_model,
-    load_weights,
-    read_checkpoint,
-    save_checkpoint,
-)
-from lookaround.represent.models import (
-    EmbeddingNet,
-    NetConfig,
-    NetworkRepresentation,
-    RawCartesian,
-    RawPolar,
-    Representation,
-    build_kradar,
-    build_vanilla,
-    make_net,
-)
-from lookaround.represent.vgg import TOTAL_STRIDE, Variant
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from lookaround.represent.protocols import Representation, ScanSequence
+from lookaround.represent.raw import RawCartesian, RawPolar
+
+if TYPE_CHECKING:  # for type checkers; at run time these come from __getattr__
+    from lookaround.represent.checkpoint import (
+        Checkpoint,
+        load_model,
+        load_weights,
+        read_checkpoint,
+        save_checkpoint,
+    )
+    from lookaround.represent.models import (
+        EmbeddingNet,
+        NetConfig,
+        NetworkRepresentation,
+        build_kradar,
+        build_vanilla,
+        make_net,
+    )
+    from lookaround.represent.vgg import TOTAL_STRIDE, Variant
+
+_TORCH_NAMES = {
+    "Checkpoint": "checkpoint",
+    "load_model": "checkpoint",
+    "load_weights": "checkpoint",
+    "read_checkpoint": "checkpoint",
+    "save_checkpoint": "checkpoint",
+    "EmbeddingNet": "models",
+    "NetConfig": "models",
+    "NetworkRepresentation": "models",
+    "build_kradar": "models",
+    "build_vanilla": "models",
+    "make_net": "models",
+    "TOTAL_STRIDE": "vgg",
+    "Variant": "vgg",
+}
 
 __all__ = [
     "TOTAL_STRIDE",
@@ -34,6 +59,7 @@ __all__ = [
     "RawCartesian",
     "RawPolar",
     "Representation",
+    "ScanSequence",
     "Variant",
     "load_model",
     "load_weights",
@@ -43,3 +69,16 @@ __all__ = [
     "read_checkpoint",
     "save_checkpoint",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """The PyTorch-backed names, imported from their module on first access."""
+    if name not in _TORCH_NAMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_TORCH_NAMES[name]}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -1,0 +1,66 @@
+"""The interfaces of the representation stage (torch-free).
+
+- :class:`Representation`: what turns scans into descriptors (the raw thumbnails, the
+  networks, or any object with the same four members).
+- :class:`ScanSequence`: what embedding, training and map building read of a traversal
+  (a loaded :class:`lookaround.data.Sequence` or a simulated
+  :class:`lookaround.sim.SimulatedSequence`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from collections.abc import Sequence as SequenceABC
+from typing import Protocol
+
+import numpy as np
+
+
+class Representation(Protocol):
+    """A scan representation: ``embed((N, n_az, n_bins)) -> (N, dim)`` float32.
+
+    ``key`` identifies what it computes (its settings and, for networks, a hash of the
+    weights): cached descriptors are reused only under the same key.
+    """
+
+    @property
+    def name(self) -> str:
+        """The registered name (:data:`lookaround.registry.REPRESENTATIONS`)."""
+
+    @property
+    def dim(self) -> int:
+        """Descriptor size ``d``."""
+
+    @property
+    def key(self) -> str:
+        """What it computes: settings and, for networks, a hash of the weights."""
+
+    def embed(self, scans: np.ndarray) -> np.ndarray:
+        """``(N, n_az, n_bins)`` float32 power in [0, 1] -> ``(N, dim)`` float32."""
+
+
+class ScanSequence(Protocol):
+    """A traversal: its scans, when and where each was taken."""
+
+    @property
+    def name(self) -> str:
+        """Identifies the traversal (names cache files)."""
+
+    @property
+    def timestamps(self) -> np.ndarray:
+        """``(N,)`` int64 UNIX microseconds, one per scan."""
+
+    @property
+    def poses(self) -> np.ndarray:
+        """``(N, 3)`` float64 x, y (metres), yaw (radians) per scan."""
+
+    def __len__(self) -> int:
+        """Number of scans ``N``."""
+
+    def scan(self, index: int, /) -> np.ndarray:
+        """``(n_azimuths, n_bins)`` float32 power in [0, 1] of scan ``index``."""
+
+    def iter_scans(
+        self, indices: SequenceABC[int] | None = None, workers: int = 1
+    ) -> Iterator[np.ndarray]:
+        """The scans of ``indices`` (all by default) in order, read by ``workers`` processes."""
