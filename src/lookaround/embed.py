@@ -17,35 +17,17 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from lookaround.errors import InputError
 from lookaround.io import atomic_path, save_json
+from lookaround.represent.protocols import Representation, ScanSequence
 
 logger = logging.getLogger(__name__)
 
 FORMAT_VERSION = 1
-
-
-class ScanSequence(Protocol):
-    """What the stage needs of a sequence (a loaded or a simulated one)."""
-
-    name: str
-    timestamps: np.ndarray
-
-    def __len__(self) -> int: ...
-
-    def iter_scans(self, indices: Any = None, workers: int = 1) -> Any: ...
-
-
-class Embedder(Protocol):
-    name: str
-    dim: int
-    key: str
-
-    def embed(self, scans: np.ndarray) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
@@ -65,7 +47,7 @@ class Embeddings:
 
 def embed_sequence(
     sequence: ScanSequence,
-    representation: Embedder,
+    representation: Representation,
     cache_dir: str | os.PathLike,
     *,
     batch_size: int = 32,
@@ -124,7 +106,13 @@ def embed_sequence(
     return Embeddings(np.load(path, mmap_mode="r", allow_pickle=False), path, reused=False)
 
 
-def _flush(out, done, batch, representation, progress) -> int:
+def _flush(
+    out: np.ndarray,
+    done: int,
+    batch: list[np.ndarray],
+    representation: Representation,
+    progress: Callable[[int, int], None] | None,
+) -> int:
     descriptors = representation.embed(np.stack(batch))
     out[done : done + len(batch)] = descriptors
     done += len(batch)
@@ -134,7 +122,7 @@ def _flush(out, done, batch, representation, progress) -> int:
     return done
 
 
-def _scan_settings(sequence: Any) -> str:
+def _scan_settings(sequence: ScanSequence) -> str:
     """What shapes the scans beyond their files: size, resolution, crop and pooling."""
     parts = [
         f"{getattr(sequence, 'n_azimuths', '?')}x{getattr(sequence, 'n_bins', '?')}",

@@ -20,12 +20,15 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from lookaround.errors import InputError
 from lookaround.io import atomic_path, save_json
+
+if TYPE_CHECKING:
+    from lookaround.represent.protocols import Representation, ScanSequence
 
 FORMAT_VERSION = 1
 DTYPES = ("float32", "float16")
@@ -181,8 +184,8 @@ def _sha256(path: Path) -> str:
 
 
 def build_map(
-    sequence: Any,
-    representation: Any,
+    sequence: ScanSequence,
+    representation: Representation,
     out: str | os.PathLike,
     *,
     cache_dir: str | os.PathLike | None = None,
