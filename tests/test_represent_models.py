@@ -6,7 +6,7 @@ from represent_helpers import random_scans
 
 from lookaround.errors import InputError
 from lookaround.registry import REPRESENTATIONS, build_representation
-from lookaround.represent import NetConfig, RawPolar
+from lookaround.represent import NetConfig, NetworkRepresentation, RawPolar, make_net
 from lookaround.represent.raw import area_resize, check_scans
 
 
@@ -74,3 +74,19 @@ def test_bad_inputs_are_named():
 def test_config_round_trip():
     config = NetConfig(variant="vanilla", width=0.5, input_size=(96, 80), descriptor_size=2048)
     assert NetConfig.from_dict(config.to_dict()) == config
+
+
+def test_network_embeds_arrays_and_lazy_indexables_alike_and_keeps_its_mode():
+    net = make_net(NetConfig(width=0.125, input_size=(64, 48), descriptor_size=1024), seed=0)
+    scans = random_scans(5, 64, 48, seed=0)
+    net.train()
+    from_array = net.embed(scans, batch_size=2)
+    from_list = net.embed(list(scans), batch_size=2)  # read scan by scan
+    assert net.training  # restored after the eval-mode pass
+    assert from_array.shape == (5, 1024) and from_array.dtype == np.float32
+    np.testing.assert_array_equal(from_list, from_array)
+    rep = NetworkRepresentation(net, batch_size=2)
+    np.testing.assert_array_equal(rep.embed(scans), from_array)
+    with torch.no_grad():
+        direct = net.eval()(torch.from_numpy(scans[:2])).numpy()
+    np.testing.assert_array_equal(from_array[:2], direct)

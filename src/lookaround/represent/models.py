@@ -122,6 +122,29 @@ class EmbeddingNet(nn.Module):
     def forward(self, scans: torch.Tensor) -> torch.Tensor:
         return self.netvlad(self.local_features(scans))
 
+    def embed(self, scans: Sequence[np.ndarray] | np.ndarray, batch_size: int = 16) -> np.ndarray:
+        """``(N, dim)`` float32 unit rows of ``scans``, computed ``batch_size`` at a time in
+        eval mode without gradients on the network's device (its mode is restored).
+
+        ``scans``: an ``(N, n_az, n_bins)`` array in [0, 1] (checked once), or any
+        indexable of ``(n_az, n_bins)`` scans (read and checked batch by batch).
+        """
+        x = check_scans(scans) if isinstance(scans, np.ndarray) else scans
+        device = next(self.parameters()).device
+        out = np.empty((len(x), self.dim), dtype=np.float32)
+        was_training = self.training
+        self.eval()
+        with torch.no_grad():
+            for top in range(0, len(x), batch_size):
+                stop = min(top + batch_size, len(x))
+                if isinstance(x, np.ndarray):
+                    batch = x[top:stop]
+                else:
+                    batch = stack_scans(x, np.arange(top, stop))
+                out[top:stop] = self(torch.from_numpy(batch).to(device)).cpu().numpy()
+        self.train(was_training)
+        return out
+
     def init_netvlad(
         self,
         scans: Sequence[np.ndarray] | np.ndarray,
@@ -171,13 +194,7 @@ class NetworkRepresentation:
 
     def embed(self, scans: np.ndarray) -> np.ndarray:
         """``(N, n_az, n_bins)`` in [0, 1] -> ``(N, dim)`` float32 unit rows."""
-        x = check_scans(scans)
-        out = np.empty((len(x), self.dim), dtype=np.float32)
-        with torch.no_grad():
-            for top in range(0, len(x), self.batch_size):
-                batch = torch.from_numpy(x[top : top + self.batch_size]).to(self.device)
-                out[top : top + len(batch)] = self.net(batch).cpu().numpy()
-        return out
+        return self.net.embed(scans, self.batch_size)
 
 
 def make_net(config: NetConfig, seed: int = 0) -> EmbeddingNet:
