@@ -13,8 +13,8 @@ import tempfile
 import time
 
 from lookaround.represent import NetConfig
+from lookaround.represent.training import TrainConfig, train_on_sequences
 from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
-from lookaround.train import TrainConfig, train_on_sequences
 
 
 def main() -> None:

@@ -1,4 +1,5 @@
 import csv
+import dataclasses
 import math
 import os
 import subprocess
@@ -12,7 +13,7 @@ from represent_helpers import place_dataset
 
 from lookaround.errors import InputError
 from lookaround.represent import NetConfig, read_checkpoint
-from lookaround.train import PlaceBatches, TrainConfig, ValidationSet, train
+from lookaround.represent.training import PlaceBatches, TrainConfig, ValidationSet, train
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 TINY_NET = NetConfig(width=0.125, input_size=(32, 32), descriptor_size=1024)
@@ -105,6 +106,16 @@ def test_batches_agree_with_the_radii():
                     assert d > config.negative_radius
 
 
+def test_batches_per_epoch_default_to_one_pass_and_split_between_ranks():
+    rng = np.random.default_rng(0)
+    xy = np.column_stack([rng.uniform(0, 500, 400), rng.uniform(0, 20, 400)])
+    config = TrainConfig(places_per_batch=6, scans_per_place=3, negative_radius=40.0)
+    batches = PlaceBatches(xy, config)  # 400 scans // (6 * 3) = 22 batches per epoch
+    assert [batches.per_rank(world) for world in (1, 2, 3, 50)] == [22, 11, 8, 1]
+    fixed = PlaceBatches(xy, dataclasses.replace(config, batches_per_epoch=5))
+    assert [fixed.per_rank(world) for world in (1, 2)] == [5, 3]
+
+
 def test_bad_training_inputs(tiny):
     scans, xy = tiny
     with pytest.raises(InputError, match="24 scans but 23 positions"):
@@ -126,7 +137,7 @@ def test_distributed_training_under_torchrun_with_two_cpu_processes(tiny, tmp_pa
     env = {**os.environ, "PYTHONPATH": str(SRC), "OMP_NUM_THREADS": "1"}
     command = [
         sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node=2",
-        "-m", "lookaround.train", "--scans", str(tmp_path / "scans.npy"),
+        "-m", "lookaround.represent.training", "--scans", str(tmp_path / "scans.npy"),
         "--positions", str(tmp_path / "xy.npy"), "--out", str(tmp_path / "run"),
         "--epochs", "1", "--width", "0.125", "--input-size", "32", "32",
         "--descriptor-size", "1024",

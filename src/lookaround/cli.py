@@ -303,7 +303,7 @@ def train(
     from lookaround.data import open_sequence
     from lookaround.io import load_positions
     from lookaround.represent import NetConfig
-    from lookaround.train import TrainConfig, train_on_sequences
+    from lookaround.represent.training import TrainConfig, train_on_sequences
 
     def load(path: Path):
         return open_sequence(path, max_range=max_range, downsample=downsample)

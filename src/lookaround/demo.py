@@ -135,8 +135,8 @@ def run_experiment_demo(
     )
     from lookaround.registry import NETWORKS
     from lookaround.represent import NetConfig
+    from lookaround.represent.training import LAST, TrainConfig, train_on_sequences
     from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
-    from lookaround.train import LAST, TrainConfig, train_on_sequences
 
     step = progress or (lambda message: log.info(message))
     out = Path(out_dir)

@@ -44,7 +44,8 @@ class Checkpoint:
         model_sha256: hash of the model weights (verified when read).
         model_state: ``state_dict`` of an :class:`EmbeddingNet` with that config.
         optimizer_state: ``torch.optim`` state dict, or None if the file has none.
-        train: training metadata written by :func:`lookaround.train.train` (may be empty).
+        train: training metadata written by :func:`lookaround.represent.training.train`
+            (may be empty).
     """
 
     path: Path

@@ -1,0 +1,135 @@
+"""A training run's state, its checkpoints and its history.
+
+``out_dir/last.safetensors`` holds the weights, the optimiser and the history (a run
+resumes from it); ``best.safetensors`` the weights at the highest validation recall@1;
+``history.csv`` and ``history.png`` the per-epoch rows. Rank 0 writes, atomically.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from lookaround.errors import InputError
+from lookaround.io import atomic_path
+from lookaround.represent.checkpoint import load_weights, read_checkpoint, save_checkpoint
+from lookaround.represent.models import EmbeddingNet, make_net
+from lookaround.represent.training.config import TrainConfig
+from lookaround.represent.training.distributed import Process, barrier
+
+logger = logging.getLogger(__name__)
+
+HISTORY_COLUMNS = ("epoch", "loss", "val_recall_at_1", "mined_triplets", "seconds")
+LAST, BEST = "last.safetensors", "best.safetensors"
+
+
+@dataclass(frozen=True, eq=False)
+class TrainingRun:
+    """One process's training run: what it trains, how, where it writes, and its rows.
+
+    The fields are fixed for the run; ``history`` grows by one row per epoch.
+
+    Attributes:
+        net: the network (not wrapped for DDP), on ``process.device``.
+        optimizer: Adam over the parameters of ``net``.
+        config: the settings.
+        out_dir: where the checkpoints and the history go.
+        process: this process's rank, the world size and its device.
+        history: one row per finished epoch (:data:`HISTORY_COLUMNS`), epoch 0 first.
+    """
+
+    net: EmbeddingNet
+    optimizer: torch.optim.Optimizer
+    config: TrainConfig
+    out_dir: Path
+    process: Process
+    history: list[dict[str, float]]
+
+    def save(self) -> None:
+        """Rank 0 writes ``last`` (and ``best`` at a new best recall), ``history.csv`` and
+        ``history.png``; every rank then waits for the others."""
+        if self.process.leads:
+            meta = {
+                "config": self.config.to_dict(),
+                "history": self.history,
+                "world_size": self.process.world,
+            }
+            save_checkpoint(self.out_dir / LAST, self.net, self.optimizer, train=meta)
+            recalls = [row["val_recall_at_1"] for row in self.history]
+            if not math.isnan(recalls[-1]) and recalls[-1] >= np.nanmax(recalls):
+                save_checkpoint(self.out_dir / BEST, self.net, train=meta)
+            write_history(self.history, self.out_dir / "history.csv")
+            plot_history(self.history, self.out_dir / "history.png")
+        barrier(self.process)
+
+
+def start_run(
+    scans: Sequence[np.ndarray] | np.ndarray,
+    config: TrainConfig,
+    out_dir: Path,
+    process: Process,
+    resume: bool = True,
+) -> TrainingRun:
+    """The run of ``out_dir/last.safetensors`` when ``resume`` and it exists (trained with
+    ``config`` up to ``epochs``), else a fresh network whose NetVLAD is initialised by
+    k-means on trunk features of ``scans`` (``(N, n_az, n_bins)`` array or indexable)."""
+    last = out_dir / LAST
+    if resume and last.is_file():
+        ckpt = read_checkpoint(last)
+        stored = ckpt.train.get("config", {})
+        if {**stored, "epochs": config.epochs} != config.to_dict():
+            raise InputError(
+                f"{last} was trained with another config; pass resume=False or use a new "
+                f"out_dir (stored {stored}, now {config.to_dict()})"
+            )
+        net = EmbeddingNet(ckpt.config)
+        load_weights(net, ckpt)
+        net.to(process.device)  # before the optimiser state, which follows its parameters
+        optimizer = _adam(net, config)
+        if ckpt.optimizer_state is not None:
+            optimizer.load_state_dict(ckpt.optimizer_state)
+        history = [dict(row) for row in ckpt.train["history"]]
+        logger.info("resuming %s after epoch %d", last, history[-1]["epoch"])
+        return TrainingRun(net, optimizer, config, out_dir, process, history)
+    net = make_net(config.net, seed=config.seed)
+    net.init_netvlad(scans, n_scans=config.kmeans_scans, seed=config.seed)
+    net.to(process.device)
+    return TrainingRun(net, _adam(net, config), config, out_dir, process, [])
+
+
+def _adam(net: EmbeddingNet, config: TrainConfig) -> torch.optim.Optimizer:
+    return torch.optim.Adam(net.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+
+
+def write_history(history: list[dict[str, float]], path: str | os.PathLike) -> Path:
+    """Write the per-epoch rows as CSV (columns :data:`HISTORY_COLUMNS`), atomically."""
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=HISTORY_COLUMNS)
+        writer.writeheader()
+        writer.writerows(history)
+    return Path(path)
+
+
+def plot_history(history: list[dict[str, float]], path: str | os.PathLike) -> Path:
+    """Loss and validation recall@1 against epoch, as a PNG (no display needed)."""
+    from lookaround.report.plots import new_figure, save_figure
+
+    fig, ax = new_figure(6.0, 3.5)
+    epochs = [row["epoch"] for row in history]
+    ax.plot(epochs, [row["loss"] for row in history], "o-", color="C0")
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("triplet loss (all triplets)", color="C0")
+    ax.grid(True, alpha=0.3)
+    recall = ax.twinx()
+    recall.plot(epochs, [row["val_recall_at_1"] for row in history], "s-", color="C1")
+    recall.set_ylabel("validation recall@1", color="C1")
+    recall.set_ylim(0, 1.02)
+    return save_figure(fig, path)

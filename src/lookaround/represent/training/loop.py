@@ -1,0 +1,219 @@
+"""The training loop: epochs of steps, each a batch of places, mined and minimised."""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from pytorch_metric_learning.losses import TripletMarginLoss
+from pytorch_metric_learning.miners import TripletMarginMiner
+from pytorch_metric_learning.reducers import MeanReducer
+from torch.nn.parallel import DistributedDataParallel
+from tqdm.auto import tqdm
+
+from lookaround.errors import InputError
+from lookaround.geometry import check_positions
+from lookaround.represent.checkpoint import read_checkpoint
+from lookaround.represent.models import stack_scans
+from lookaround.represent.protocols import ScanSequence
+from lookaround.represent.training.checkpoints import (
+    HISTORY_COLUMNS,
+    LAST,
+    TrainingRun,
+    start_run,
+)
+from lookaround.represent.training.config import TrainConfig
+from lookaround.represent.training.distributed import mean_over_ranks, process_group
+from lookaround.represent.training.sampling import ConcatenatedScans, PlaceBatches
+from lookaround.represent.training.validation import ValidationSet, recall_at_1
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class TrainResult:
+    """Outcome of :func:`train`: the last checkpoint, its model hash (rank 0; empty on the
+    other ranks) and the history rows."""
+
+    checkpoint: Path
+    model_sha256: str
+    history: list[dict[str, float]]
+
+
+def train(
+    scans: Sequence[np.ndarray] | np.ndarray,
+    positions: np.ndarray,
+    out_dir: str | os.PathLike,
+    config: TrainConfig | None = None,
+    validation: ValidationSet | None = None,
+    resume: bool = True,
+    progress: bool = True,
+) -> TrainResult:
+    """Train an :class:`~lookaround.represent.EmbeddingNet` on ``scans`` (``(N, n_az,
+    n_bins)`` array or lazy indexable, float32 in [0, 1]) taken at ``positions`` (``(N, 2)``
+    metres).
+
+    Resumes from ``out_dir/last.safetensors`` when ``resume`` and the file exists (its
+    config must equal ``config`` up to ``epochs``). Epoch 0 measures the untrained network;
+    every epoch appends a history row and saves. Returns the last checkpoint.
+    """
+    config = config or TrainConfig()
+    out_dir = Path(out_dir)
+    xy = check_positions(positions, "positions")
+    if len(xy) != len(scans):
+        raise InputError(f"{len(scans)} scans but {len(xy)} positions")
+    batches = PlaceBatches(xy, config)
+    with process_group(config) as process:
+        run = start_run(scans, config, out_dir, process, resume)
+        step = Step.of(run, scans)
+        for number in range(len(run.history), config.epochs + 1):
+            row = epoch(run, step, batches, number, progress)
+            finish_epoch(run, row, validation)
+            run.save()
+        digest = read_checkpoint(out_dir / LAST).model_sha256 if process.leads else ""
+        return TrainResult(out_dir / LAST, digest, run.history)
+
+
+@dataclass(frozen=True)
+class Step:
+    """One batch: embed, mine triplets, update (when asked), and measure the loss."""
+
+    model: torch.nn.Module
+    optimizer: torch.optim.Optimizer
+    miner: TripletMarginMiner
+    loss_fn: TripletMarginLoss
+    monitor: TripletMarginLoss
+    scans: Sequence[np.ndarray] | np.ndarray
+    device: torch.device
+
+    @classmethod
+    def of(cls, run: TrainingRun, scans: Sequence[np.ndarray] | np.ndarray) -> Step:
+        """The step of ``run`` over ``scans`` (its network wrapped in DDP when distributed)."""
+        margin = run.config.margin
+        return cls(
+            model=run.net if run.process.world == 1 else DistributedDataParallel(run.net),
+            optimizer=run.optimizer,
+            miner=TripletMarginMiner(margin=margin, type_of_triplets=run.config.triplets),
+            loss_fn=TripletMarginLoss(margin=margin),
+            monitor=TripletMarginLoss(margin=margin, reducer=MeanReducer()),
+            scans=scans,
+            device=run.process.device,
+        )
+
+    def __call__(self, index: np.ndarray, labels: np.ndarray, update: bool) -> tuple[float, int]:
+        """``(mean loss over all valid triplets, mined triplets)`` of the scans ``index``
+        with group ``labels`` (both ``(B,)``); one Adam step on the mined ones if
+        ``update``."""
+        x = torch.from_numpy(stack_scans(self.scans, index)).to(self.device)
+        y = torch.from_numpy(labels).to(self.device)
+        with torch.set_grad_enabled(update):
+            emb = self.model(x)
+            mined = self.miner(emb, y)
+            if update:
+                loss = self.loss_fn(emb, y, mined)
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                self.optimizer.step()
+        with torch.no_grad():
+            observed = float(self.monitor(emb.detach(), y))  # mean over all valid triplets
+        return observed, len(mined[0])
+
+
+def epoch(
+    run: TrainingRun, step: Step, batches: PlaceBatches, number: int, progress: bool
+) -> dict[str, float]:
+    """Epoch ``number`` on this rank: its batches drawn from ``(seed, number, rank)``, the
+    network updated on each (except in epoch 0, the untrained network, only measured).
+
+    Returns this rank's row: ``epoch``, mean ``loss``, mean ``mined_triplets`` per batch,
+    ``seconds``.
+    """
+    update = number > 0
+    rng = np.random.default_rng([run.config.seed, number, run.process.rank])
+    step.model.train(update)
+    start = time.perf_counter()
+    losses, mined = [], []
+    bar = tqdm(
+        range(batches.per_rank(run.process.world)),
+        desc=f"epoch {number}/{run.config.epochs}" + ("" if update else " (untrained)"),
+        disable=not progress or not run.process.leads,
+        leave=False,
+    )
+    for _ in bar:
+        loss, n = step(*batches.draw(rng), update)
+        losses.append(loss)
+        mined.append(n)
+        bar.set_postfix(loss=f"{loss:.4f}")
+    return {
+        "epoch": number,
+        "loss": float(np.mean(losses)),
+        "mined_triplets": float(np.mean(mined)),
+        "seconds": time.perf_counter() - start,
+    }
+
+
+def finish_epoch(
+    run: TrainingRun, row: dict[str, float], validation: ValidationSet | None
+) -> None:
+    """Average ``row`` over the ranks, add the validation recall@1 (rank 0; NaN without
+    validation or on the other ranks), log it and append it to ``run.history``."""
+    row["loss"], row["mined_triplets"] = mean_over_ranks(
+        [row["loss"], row["mined_triplets"]], run.process
+    )
+    recall = float("nan")
+    if validation is not None and run.process.leads:
+        recall = recall_at_1(run.net, validation, run.config.positive_radius)
+    row["val_recall_at_1"] = recall
+    logger.info(
+        "epoch %(epoch)d: loss %(loss).4f, val recall@1 %(val_recall_at_1).3f, "
+        "%(mined_triplets).1f triplets/batch, %(seconds).1f s",
+        row,
+    )
+    run.history.append({k: row[k] for k in HISTORY_COLUMNS})
+
+
+def train_on_sequences(
+    sequences: Sequence[ScanSequence],
+    out_dir: str | os.PathLike,
+    config: TrainConfig | None = None,
+    positions: Sequence[np.ndarray] | None = None,
+    validation: tuple[ScanSequence, ScanSequence] | None = None,
+    progress: bool = True,
+) -> TrainResult:
+    """Train on the scans of ``sequences`` (loaded or simulated), read lazily.
+
+    Args:
+        sequences: traversals whose poses share one world frame.
+        out_dir: checkpoints and history (resumed when present).
+        config: the settings (default :class:`TrainConfig`).
+        positions: ``(N_k, 2)`` metres per sequence, replacing their own poses (e.g. the
+            aligned poses written by ``lookaround align``).
+        validation: ``(map, query)`` sequences for recall@1 after every epoch.
+        progress: show a progress bar.
+    """
+    if not sequences:
+        raise InputError("train needs at least one sequence")
+    if positions is None:
+        positions = [s.poses[:, :2] for s in sequences]
+    if len(positions) != len(sequences):
+        raise InputError(f"{len(positions)} position sets for {len(sequences)} sequences")
+    for seq, xy in zip(sequences, positions, strict=True):
+        if len(xy) != len(seq):
+            raise InputError(f"{seq.name}: {len(seq)} scans but {len(xy)} positions")
+    val = None
+    if validation is not None:
+        map_seq, query_seq = validation
+        val = ValidationSet(
+            map_scans=ConcatenatedScans([map_seq]),
+            map_positions=map_seq.poses[:, :2],
+            query_scans=ConcatenatedScans([query_seq]),
+            query_positions=query_seq.poses[:, :2],
+        )
+    xy = np.concatenate([np.asarray(p, dtype=np.float64)[:, :2] for p in positions])
+    return train(ConcatenatedScans(sequences), xy, out_dir, config, val, progress=progress)

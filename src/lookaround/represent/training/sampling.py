@@ -1,0 +1,86 @@
+"""What training draws from: batches of places whose labels mean geometry, and the lazy
+scans of several sequences as one indexable."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from lookaround.errors import InputError
+from lookaround.geometry import check_positions
+from lookaround.represent.protocols import ScanSequence
+from lookaround.represent.training.config import TrainConfig
+
+
+class PlaceBatches:
+    """Draws batches of (scan indices, group labels) whose labels agree with the radii.
+
+    A batch holds up to P groups of M scans (``places_per_batch``, ``scans_per_place``);
+    each group lies within ``positive_radius / 2`` of its centre scan and the centres are
+    more than ``negative_radius + positive_radius`` apart.
+    """
+
+    def __init__(self, positions: np.ndarray, config: TrainConfig) -> None:
+        self.xy = check_positions(positions, "positions")
+        self.p, self.m = config.places_per_batch, config.scans_per_place
+        self.batches_per_epoch = config.batches_per_epoch
+        self.separation = config.negative_radius + config.positive_radius
+        tree = cKDTree(self.xy)
+        self.members = tree.query_ball_point(self.xy, config.positive_radius / 2)
+        self.centres = np.flatnonzero([len(n) >= 2 for n in self.members])
+        if len(self.centres) == 0:
+            raise InputError(
+                f"no two training scans lie within positive_radius / 2 = "
+                f"{config.positive_radius / 2} m of each other: no positive pairs"
+            )
+        if len(self.pick_centres(np.random.default_rng(0))) < 2:
+            raise InputError(
+                f"training positions span too little ground: no two places are more than "
+                f"{self.separation} m apart (negative_radius + positive_radius)"
+            )
+
+    def per_rank(self, world: int) -> int:
+        """Batches each of ``world`` ranks draws per epoch: ``batches_per_epoch`` (default
+        ``N // (P * M)``, at least 1) split between the ranks, at least 1 each."""
+        total = max(1, (self.batches_per_epoch or len(self.xy) // (self.p * self.m)))
+        return max(1, math.ceil(total / world))
+
+    def pick_centres(self, rng: np.random.Generator) -> list[int]:
+        """Up to P centre scans, pairwise more than ``separation`` metres apart."""
+        chosen: list[int] = []
+        for c in rng.permutation(self.centres)[: 64 * self.p]:
+            if all(np.hypot(*(self.xy[c] - self.xy[o])) > self.separation for o in chosen):
+                chosen.append(int(c))
+                if len(chosen) == self.p:
+                    break
+        return chosen
+
+    def draw(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """``(P' * M,)`` scan indices and their group labels (P' <= P groups)."""
+        index, labels = [], []
+        for label, c in enumerate(self.pick_centres(rng)):
+            near = self.members[c]
+            index.extend(rng.choice(near, self.m, replace=len(near) < self.m))
+            labels.extend([label] * self.m)
+        return np.asarray(index), np.asarray(labels)
+
+
+class ConcatenatedScans:
+    """The scans of several sequences as one lazy indexable (scan ``i`` loads on demand)."""
+
+    def __init__(self, sequences: Sequence[ScanSequence]) -> None:
+        self.sequences = list(sequences)
+        self.starts = np.cumsum([0] + [len(s) for s in self.sequences])
+
+    def __len__(self) -> int:
+        return int(self.starts[-1])
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        """``(n_az, n_bins)`` float32 scan ``i`` of the concatenation."""
+        if not 0 <= i < len(self):
+            raise IndexError(f"scan {i} out of range for {len(self)} scans")
+        k = int(np.searchsorted(self.starts, i, side="right")) - 1
+        return self.sequences[k].scan(int(i - self.starts[k]))
