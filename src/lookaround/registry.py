@@ -71,10 +71,10 @@ class RepresentationInfo:
 
 
 REPRESENTATIONS: dict[str, RepresentationInfo] = {
-    "raw-polar": RepresentationInfo("raw polar", "lookaround.represent.models:RawPolar", "raw"),
+    "raw-polar": RepresentationInfo("raw polar", "lookaround.represent.raw:RawPolar", "raw"),
     "raw-cartesian": RepresentationInfo(
         "raw Cartesian",
-        "lookaround.represent.models:RawCartesian",
+        "lookaround.represent.raw:RawCartesian",
         "raw",
         needs_range_resolution=True,
     ),  # fmt: skip
