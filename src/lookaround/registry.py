@@ -77,7 +77,7 @@ REPRESENTATIONS: dict[str, RepresentationInfo] = {
         "lookaround.represent.raw:RawCartesian",
         "raw",
         needs_range_resolution=True,
-    ),  # fmt: skip
+    ),
     "vanilla": RepresentationInfo(
         "vanilla", "lookaround.represent.models:build_vanilla", "network"
     ),
