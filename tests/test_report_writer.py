@@ -93,3 +93,11 @@ def test_report_shows_tables_figures_and_verdicts(tmp_path):
     assert "kRadar LAY vs kRadar SeqSLAM, R@P=80%: 0.360 vs 0.370 (not won)" in text
     for name in ("table1.csv", "table1.tex", "table2.csv", "table2.md", "table2.tex"):
         assert (tmp_path / name).is_file()
+
+
+def test_notes_are_the_final_section_of_a_report_written_once(tmp_path):
+    plain = write_report(tmp_path / "plain", PAPER).read_text()
+    notes = ["## This run", "", "- Map: traversal 0."]
+    path = write_report(tmp_path / "noted", PAPER, notes=notes)
+    assert path.read_text() == plain + "\n" + "\n".join(notes) + "\n"
+    assert sorted(p.name for p in path.parent.iterdir() if p.name.startswith(".")) == []

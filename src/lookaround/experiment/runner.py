@@ -390,12 +390,17 @@ def run_experiment(
         "config": out / "config.json",
         "pairs": _write_pairs(out / "pairs.csv", finals),
         "grid": _write_pairs(out / "grid.csv", grid),
-        "report": write_report(out, rows, choices or None, figures=figures),
+        "report": write_report(
+            out,
+            rows,
+            choices or None,
+            figures=figures,
+            notes=_notes(config, traversals, map_index, tuning, final),
+        ),
         "table2": out / "table2.md",
     }
     if choices:
         files["table1"] = out / "table1.md"
-    _append_notes(files["report"], config, traversals, map_index, tuning, final)
     return Results(
         rows=rows,
         choices=choices,
@@ -518,15 +523,14 @@ def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
     return path
 
 
-def _append_notes(
-    report: Path,
+def _notes(
     config: ExperimentConfig,
     traversals: dict[int, _Traversal],
     map_index: int,
     tuning: Sequence[int],
     final: Sequence[int],
-) -> None:
-    """Add the run's protocol and the representations' provenance to ``report.md``."""
+) -> list[str]:
+    """The report's last section: the run's protocol and the representations' provenance."""
     lines = [
         "## This run",
         "",
@@ -548,8 +552,7 @@ def _append_notes(
                 else f"UNTRAINED network, weights initialised with seed {spec.seed}"
             )
             lines.append(f"- {spec.name}: {origin}.")
-    with atomic_path(report) as tmp:
-        tmp.write_text(report.read_text() + "\n" + "\n".join(lines) + "\n")
+    return lines
 
 
 def _portion_text(split: Split) -> str:

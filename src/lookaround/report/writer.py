@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from lookaround.evaluate.grid import GridChoice
@@ -24,13 +24,17 @@ def write_report(
     choices: Mapping[tuple[str, str], GridChoice] | None = None,
     figures: Mapping[str, str | os.PathLike] | None = None,
     title: str = "Look Around You: results",
+    notes: Sequence[str] = (),
 ) -> Path:
-    """Write ``report.md`` and the tables (``table1.*``, ``table2.*``) into ``out_dir``.
+    """Write ``report.md`` (once, atomically) and the tables (``table1.*``, ``table2.*``)
+    into ``out_dir``.
 
     Args:
         rows: Table II, ``{(representation, search): mean summary over pairs}``.
         choices: Table I, the chosen R and W per (representation, sequence search).
         figures: ``{caption: image path}``; linked relative to ``out_dir`` when inside it.
+        notes: Markdown lines of a final section, its heading included (e.g. the run's
+            protocol); none by default.
     Returns the path of ``report.md``.
     """
     out = Path(out_dir)
@@ -85,6 +89,8 @@ def write_report(
             f"{c.candidate_value:.3f} vs {c.baseline_value:.3f} ({'won' if c.won else 'not won'})"
             for c in observation.comparisons
         ]
+    if notes:
+        lines += ["", *notes]
     path = out / "report.md"
     with atomic_path(path) as tmp:
         tmp.write_text("\n".join(lines) + "\n")
