@@ -15,7 +15,7 @@ from lookaround.data import open_sequence, read_kitti_poses
 from lookaround.errors import InputError
 from lookaround.experiment import load_experiment, run_experiment
 from lookaround.experiment.protocol import cut_test_portion
-from lookaround.experiment.runner import traversal_positions
+from lookaround.experiment.traversals import traversal_positions
 from lookaround.geometry import compose, transform_points
 from lookaround.sim import (
     CityConfig,

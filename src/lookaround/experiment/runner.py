@@ -33,8 +33,6 @@ from typing import Any
 import numpy as np
 from distributed import Client, LocalCluster, as_completed
 
-from lookaround.data import DataError, open_sequence
-from lookaround.data.reports import read_aligned_poses
 from lookaround.embed import embed_sequence
 from lookaround.errors import InputError
 from lookaround.evaluate import (
@@ -54,13 +52,17 @@ from lookaround.experiment.figures import write_pair_figures
 from lookaround.experiment.protocol import (
     choose_map,
     choose_tuning_pairs,
-    cut_test_portion,
     final_pairs,
     query_traversals,
-    region_portion,
-    spaced_rows,
 )
-from lookaround.io import atomic_path, load_positions, save_json
+from lookaround.experiment.traversals import (
+    TraversalPortion,
+    open_traversal,
+    open_traversals,
+    runs_to_rows,
+    select_portions,
+)
+from lookaround.io import atomic_path, save_json
 from lookaround.match import difference_matrix, enhance_contrast, sequence_search
 from lookaround.registry import (
     NETWORKS,
@@ -70,7 +72,6 @@ from lookaround.registry import (
     search_direction,
 )
 from lookaround.report import average_summaries, write_report
-from lookaround.sim import simulate
 
 logger = logging.getLogger(__name__)
 
@@ -124,53 +125,11 @@ class Results:
     files: dict[str, Path]
 
 
-@dataclass(frozen=True)
-class _Traversal:
-    name: str
-    runs: tuple[tuple[int, int], ...]  # test rows as [first, last) runs
-    xy: np.ndarray  # (n_test, 2) metres
-
-
-def open_traversals(dataset: SimulatedDataset | RealDataset) -> list[Any]:
-    """The dataset's traversals as lazy sequences (simulated days or opened folders)."""
-    if isinstance(dataset, SimulatedDataset):
-        return simulate(dataset.simulation)
-    return [open_sequence(path) for path in dataset.sequences]
-
-
-def traversal_positions(
-    dataset: SimulatedDataset | RealDataset, index: int, sequence: Any
-) -> np.ndarray:
-    """``(N, 2)`` positions (metres, the dataset's common frame) of every scan of traversal
-    ``index``: from ``dataset.poses``, ``dataset.alignment`` or the sequence; NaN where
-    unknown (e.g. before the common point of an alignment)."""
-    if isinstance(dataset, RealDataset) and dataset.poses is not None:
-        xy = load_positions(dataset.poses[index])
-        if len(xy) != len(sequence):
-            raise InputError(
-                f"dataset.poses[{index}]: {len(xy)} poses for {len(sequence)} scans of "
-                f"{sequence.name}"
-            )
-        return xy
-    if isinstance(dataset, RealDataset) and dataset.alignment is not None:
-        try:
-            poses = read_aligned_poses(dataset.alignment, sequence.name, len(sequence))
-        except DataError as error:
-            raise InputError(
-                f"dataset.alignment, for dataset.sequences[{index}]: {error}"
-            ) from None
-        return poses[:, :2]
-    return np.asarray(sequence.poses, dtype=np.float64)[:, :2]
-
-
 def embed_task(
     dataset: SimulatedDataset | RealDataset, index: int, spec: RepresentationSpec, cache: str
 ) -> str:
     """Embed traversal ``index`` with ``spec`` into the cache; return the ``.npy`` path."""
-    if isinstance(dataset, SimulatedDataset):
-        sequence = simulate(dataset.simulation)[index]
-    else:
-        sequence = open_sequence(dataset.sequences[index])
+    sequence = open_traversal(dataset, index)
     representation = build_representation(spec, range_resolution=sequence.range_resolution)
     return str(embed_sequence(sequence, representation, cache).path)
 
@@ -188,8 +147,8 @@ def evaluate_task(
     map_desc = np.load(task["map_descriptors"], mmap_mode="r", allow_pickle=False)
     query_desc = np.load(task["query_descriptors"], mmap_mode="r", allow_pickle=False)
     D = difference_matrix(
-        np.asarray(map_desc[_rows(task["map_rows"])]),
-        np.asarray(query_desc[_rows(task["query_rows"])]),
+        np.asarray(map_desc[runs_to_rows(task["map_rows"])]),
+        np.asarray(query_desc[runs_to_rows(task["query_rows"])]),
     )
     try:
         if task["search"] == "nn":
@@ -208,16 +167,6 @@ def evaluate_task(
     summary = evaluation.summary.to_dict()
     save_json({"task": task, "summary": summary}, path)
     return summary
-
-
-def _runs(rows: np.ndarray) -> tuple[tuple[int, int], ...]:
-    """Increasing row indices as ``[first, last)`` runs of consecutive rows."""
-    breaks = np.flatnonzero(np.diff(rows) != 1) + 1
-    return tuple((int(r[0]), int(r[-1]) + 1) for r in np.split(rows, breaks) if len(r))
-
-
-def _rows(runs: Sequence[Sequence[int]]) -> np.ndarray:
-    return np.concatenate([np.arange(first, last) for first, last in runs])
 
 
 def _hash(task: dict[str, Any], *arrays: np.ndarray) -> str:
@@ -323,7 +272,7 @@ def run_experiment(
     queries = query_traversals(n, config.training, map_index)
     tuning = choose_tuning_pairs(queries, config.tuning_pairs, config.seed)
     final = final_pairs(queries, tuning)
-    traversals = _test_portions(config, sequences, map_index, queries)
+    traversals = select_portions(config, sequences, map_index, queries)
     save_json(
         {
             "config": config.to_dict(),
@@ -418,8 +367,8 @@ def _figures(out, config, traversals, map_index, query, descriptors, choices) ->
     """Figs. 3-6 of the first final pair (see :mod:`lookaround.experiment.figures`)."""
     map_t, query_t = traversals[map_index], traversals[query]
 
-    def test_rows(path: str, t: _Traversal) -> np.ndarray:
-        return np.asarray(np.load(path, mmap_mode="r", allow_pickle=False)[_rows(t.runs)])
+    def test_rows(path: str, t: TraversalPortion) -> np.ndarray:
+        return np.asarray(np.load(path, mmap_mode="r", allow_pickle=False)[t.rows])
 
     pair = {
         spec.name: (test_rows(descriptors[spec.name, map_index], map_t),
@@ -431,45 +380,6 @@ def _figures(out, config, traversals, map_index, query, descriptors, choices) ->
     return write_pair_figures(out / "figures", f"{map_t.name} vs {query_t.name}", map_t.xy,
                               query_t.xy, pair, choices, config.searches, settings,
                               pdf=config.report.pdf)  # fmt: skip
-
-
-def _test_portions(
-    config: ExperimentConfig, sequences: Sequence[Any], map_index: int, queries: Sequence[int]
-) -> dict[int, _Traversal]:
-    """The test rows and their positions of the map and of every query traversal.
-
-    Scans with unknown positions are left out: the fractions of the split are of the time
-    span of the known ones, and none of them is a test row.
-    """
-    split = config.split
-
-    def known_positions(index: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(N, 2)`` positions and the increasing rows where they are finite."""
-        xy = traversal_positions(config.dataset, index, sequences[index])
-        known = np.flatnonzero(np.isfinite(xy).all(axis=1))
-        if len(known) == 0:
-            raise InputError(f"traversal {index} ({sequences[index].name}) has no known poses")
-        return xy, known
-
-    def by_time(index: int, known: np.ndarray) -> tuple[int, int]:
-        """The test portion ``[first, last)`` as positions in ``known``."""
-        return cut_test_portion(sequences[index].timestamps[known], split.train, split.valid)
-
-    map_xy, map_known = known_positions(map_index)
-    map_test = by_time(map_index, map_known)
-    traversals = {}
-    for index in (map_index, *queries):
-        xy, known = (map_xy, map_known) if index == map_index else known_positions(index)
-        if split.by == "region" and index != map_index:
-            rows = known[region_portion(map_xy[map_known], map_test, xy[known])]
-        else:
-            rows = known[slice(*by_time(index, known))]
-        if split.min_spacing > 0:
-            rows = rows[spaced_rows(xy[rows], split.min_spacing)]
-        if len(rows) == 0:
-            raise InputError(f"traversal {index} ({sequences[index].name}) has no test scans")
-        traversals[index] = _Traversal(sequences[index].name, _runs(rows), xy[rows])
-    return traversals
 
 
 def _choose(grid: Sequence[PairResult]) -> dict[tuple[str, str], GridChoice]:
@@ -525,7 +435,7 @@ def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
 
 def _notes(
     config: ExperimentConfig,
-    traversals: dict[int, _Traversal],
+    traversals: dict[int, TraversalPortion],
     map_index: int,
     tuning: Sequence[int],
     final: Sequence[int],
