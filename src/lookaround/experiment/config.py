@@ -56,6 +56,7 @@ from typing import Any
 
 from lookaround.errors import InputError
 from lookaround.evaluate import DEFAULT_RADIUS
+from lookaround.match import SearchSettings
 from lookaround.registry import NETWORKS, REPRESENTATIONS, SEARCHES, RepresentationSpec
 from lookaround.sim import CityConfig, DriveConfig, RadarConfig, RouteConfig, SimulationConfig
 
@@ -131,6 +132,11 @@ class SearchOptions:
     vmin: float = 0.8
     vmax: float = 1.2
     rwindow: int = 10
+
+    def to_settings(self) -> SearchSettings:
+        """These options as :class:`SearchSettings`; the runner replaces R, W and the
+        direction per task."""
+        return SearchSettings(vmin=self.vmin, vmax=self.vmax, rwindow=self.rwindow)
 
 
 @dataclass(frozen=True)

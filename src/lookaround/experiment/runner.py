@@ -8,46 +8,32 @@ Stages and their caches under ``out_dir``:
   point), named by a hash of everything the result depends on (descriptor files, rows,
   positions, search settings, radius). A rerun loads finished tasks instead of computing.
 
-Tasks run on dask.distributed: a :class:`~distributed.LocalCluster` of two one-thread
-worker processes unless a :class:`~distributed.Client` or a scheduler address is given.
+The traversals and their test portions are :mod:`lookaround.experiment.traversals`; the
+Dask tasks and their cache :mod:`lookaround.experiment.tasks`: the evaluation tasks of one
+(representation, map/query pair) run as one Dask task, which computes the pair's
+difference matrix once and each enhanced matrix once per R. Tasks run on
+dask.distributed: a :class:`~distributed.LocalCluster` of two one-thread worker processes
+unless a :class:`~distributed.Client` or a scheduler address is given.
 
 Outputs: ``config.json`` (resolved config, command line, traversal roles),
 ``pairs.csv`` (final per-pair metrics), ``grid.csv`` (every tuning task), ``table1.*``,
-``table2.*`` and ``report.md``.
+``table2.*``, ``figures/`` and ``report.md``.
 """
 
 from __future__ import annotations
 
-import contextlib
 import csv
-import hashlib
+import functools
 import io
-import json
-import logging
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
 
-import numpy as np
-from distributed import Client, LocalCluster, as_completed
+from distributed import Client
 
-from lookaround.embed import embed_sequence
-from lookaround.errors import InputError
-from lookaround.evaluate import (
-    GridChoice,
-    PRSummary,
-    evaluate_ball_search,
-    evaluate_matches,
-    select_grid_points,
-)
-from lookaround.experiment.config import (
-    ExperimentConfig,
-    RealDataset,
-    SimulatedDataset,
-    Split,
-)
+from lookaround.evaluate import GridChoice, PRSummary, select_grid_points
+from lookaround.experiment.config import ExperimentConfig, Split
 from lookaround.experiment.figures import write_pair_figures
 from lookaround.experiment.protocol import (
     choose_map,
@@ -55,30 +41,27 @@ from lookaround.experiment.protocol import (
     final_pairs,
     query_traversals,
 )
+from lookaround.experiment.tasks import (
+    EvaluationTask,
+    Progress,
+    TaskCache,
+    connect,
+    embed_all,
+)
 from lookaround.experiment.traversals import (
     TraversalPortion,
-    open_traversal,
+    load_rows,
     open_traversals,
-    runs_to_rows,
     select_portions,
 )
 from lookaround.io import atomic_path, save_json
-from lookaround.match import difference_matrix, enhance_contrast, sequence_search
-from lookaround.registry import (
-    NETWORKS,
-    SEQUENCE_SEARCHES,
-    RepresentationSpec,
-    build_representation,
-    search_direction,
-)
+from lookaround.registry import NETWORKS, SEQUENCE_SEARCHES, search_direction
 from lookaround.report import average_summaries, write_report
 
-logger = logging.getLogger(__name__)
-
-TASK_VERSION = 1
-"""Sequence searches and the direction :func:`sequence_search` runs them with."""
-
 _METRICS = tuple(f.name for f in fields(PRSummary))
+
+Key = tuple[str, str, int, int | None, int | None]
+"""An evaluation: (representation, search, query traversal, R, W); R and W None for NN."""
 
 
 @dataclass(frozen=True)
@@ -125,127 +108,6 @@ class Results:
     files: dict[str, Path]
 
 
-def embed_task(
-    dataset: SimulatedDataset | RealDataset, index: int, spec: RepresentationSpec, cache: str
-) -> str:
-    """Embed traversal ``index`` with ``spec`` into the cache; return the ``.npy`` path."""
-    sequence = open_traversal(dataset, index)
-    representation = build_representation(spec, range_resolution=sequence.range_resolution)
-    return str(embed_sequence(sequence, representation, cache).path)
-
-
-def evaluate_task(
-    task: dict[str, Any], map_xy: np.ndarray, query_xy: np.ndarray, path: str
-) -> dict[str, float]:
-    """Evaluate one pair at one grid point, save ``{"task", "summary"}`` to ``path``.
-
-    Args:
-        task: descriptor files and test rows of map and query, search, R, W, radius, ...
-        map_xy, query_xy: ``(n, 2)`` positions (metres) of the test rows.
-    Returns the :class:`PRSummary` as a dict.
-    """
-    map_desc = np.load(task["map_descriptors"], mmap_mode="r", allow_pickle=False)
-    query_desc = np.load(task["query_descriptors"], mmap_mode="r", allow_pickle=False)
-    D = difference_matrix(
-        np.asarray(map_desc[runs_to_rows(task["map_rows"])]),
-        np.asarray(query_desc[runs_to_rows(task["query_rows"])]),
-    )
-    try:
-        if task["search"] == "nn":
-            evaluation = evaluate_ball_search(D, map_xy, query_xy, task["radius"])
-        else:
-            DD = enhance_contrast(D, R=task["R"])
-            matches = sequence_search(
-                DD, W=task["W"], vmin=task["vmin"], vmax=task["vmax"],
-                rwindow=task["rwindow"], direction=search_direction(task["search"]),
-            )  # fmt: skip
-            evaluation = evaluate_matches(matches, map_xy, query_xy, task["radius"])
-    except InputError as error:
-        raise InputError(
-            f"{task['representation']} {task['search']} on query {task['query_name']}: {error}"
-        ) from None
-    summary = evaluation.summary.to_dict()
-    save_json({"task": task, "summary": summary}, path)
-    return summary
-
-
-def _hash(task: dict[str, Any], *arrays: np.ndarray) -> str:
-    digest = hashlib.sha256(json.dumps(task, sort_keys=True).encode())
-    for array in arrays:
-        digest.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
-    return digest.hexdigest()[:20]
-
-
-def _load_cached(path: Path, task: dict[str, Any]) -> dict[str, float] | None:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    if data.get("task") != task or set(data.get("summary", {})) != set(_METRICS):
-        return None
-    return data["summary"]
-
-
-@contextlib.contextmanager
-def _connect(client: Client | str | None, n_workers: int) -> Iterator[Client]:
-    if isinstance(client, Client):
-        yield client
-    elif isinstance(client, str):
-        with Client(client) as connected:
-            yield connected
-    else:
-        with (
-            LocalCluster(
-                n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0"
-            ) as cluster,
-            Client(cluster) as local,
-        ):
-            yield local
-
-
-class _Tasks:
-    """Evaluation tasks with their on-disk cache; counts what was reused."""
-
-    def __init__(self, client: Client, folder: Path, progress: Progress | None = None) -> None:
-        self.client, self.folder, self.progress = client, folder, progress
-        self.n_tasks = self.n_cached = 0
-
-    def run(
-        self, jobs: Sequence[tuple[dict[str, Any], np.ndarray, np.ndarray]], stage: str
-    ) -> list[dict]:
-        results: list[dict | None] = []
-        pending = {}
-        for i, (task, map_xy, query_xy) in enumerate(jobs):
-            path = self.folder / f"{_hash(task, map_xy, query_xy)}.json"
-            cached = _load_cached(path, task)
-            results.append(cached)
-            if cached is None:
-                pending[i] = self.client.submit(
-                    evaluate_task, task, map_xy, query_xy, str(path), pure=False
-                )
-        self.n_tasks += len(jobs)
-        self.n_cached += len(jobs) - len(pending)
-        logger.info("%d tasks: %d cached, %d to run", len(jobs), len(jobs) - len(pending),
-                    len(pending))  # fmt: skip
-        futures = list(pending.values())
-        _wait(futures, stage, self.progress)
-        for i, summary in zip(pending, self.client.gather(futures), strict=True):
-            results[i] = summary
-        return results  # type: ignore[return-value]
-
-
-Progress = Callable[[str, int, int], None]  # (stage, done, total)
-
-
-def _wait(futures: list, stage: str, progress: Progress | None) -> None:
-    """Report ``progress(stage, done, total)`` as the futures finish."""
-    if progress is None or not futures:
-        return
-    progress(stage, 0, len(futures))
-    for done, _ in enumerate(as_completed(futures), 1):
-        progress(stage, done, len(futures))
-
-
 def run_experiment(
     config: ExperimentConfig,
     out_dir: str | os.PathLike,
@@ -284,52 +146,15 @@ def run_experiment(
         },
         out / "config.json",
     )
-    with _connect(client, n_workers) as dask:
-        descriptors = _embed_all(dask, config, list(traversals), out / "embeddings", progress)
-        tasks = _Tasks(dask, out / "tasks", progress)
-        base = {"version": TASK_VERSION, "radius": config.radius, "vmin": config.search.vmin,
-                "vmax": config.search.vmax, "rwindow": config.search.rwindow}  # fmt: skip
-
-        def evaluate(role: str, keys: list[tuple]) -> list[PairResult]:
-            """Run ``(representation, search, query, R, W)`` tasks as ``role`` pairs."""
-            jobs = []
-            for rep, search, q, R, W in keys:
-                task = {
-                    **base, "representation": rep, "search": search, "R": R, "W": W,
-                    "map_descriptors": descriptors[rep, map_index],
-                    "map_rows": [list(r) for r in traversals[map_index].runs],
-                    "query_descriptors": descriptors[rep, q],
-                    "query_rows": [list(r) for r in traversals[q].runs],
-                    "query_name": traversals[q].name,
-                }  # fmt: skip
-                jobs.append((task, traversals[map_index].xy, traversals[q].xy))
-            return [
-                PairResult(rep, search, q, traversals[q].name, role, R, W, PRSummary(**summary))
-                for (rep, search, q, R, W), summary in zip(
-                    keys, tasks.run(jobs, role), strict=True
-                )
-            ]
-
-        sequence_searches = [s for s in config.searches if s in SEQUENCE_SEARCHES]
-        grid = evaluate(
-            "tuning",
-            [
-                (spec.name, search, q, R, W)
-                for spec in config.representations
-                for search in sequence_searches
-                for q in tuning
-                for R in config.grid.R
-                for W in config.grid.W
-            ],
-        )
+    with connect(client, n_workers) as dask:
+        descriptors = embed_all(dask, config.dataset, config.representations, list(traversals),
+                                out / "embeddings", progress)  # fmt: skip
+        cache = TaskCache(dask, out / "tasks", progress)
+        evaluate = functools.partial(_evaluate, cache, config=config, traversals=traversals,
+                                     map_index=map_index, descriptors=descriptors)  # fmt: skip
+        grid = evaluate("tuning", _grid_keys(config, tuning))
         choices = _choose(grid)
-        final_keys = []
-        for spec in config.representations:
-            for search in config.searches:
-                choice = choices.get((spec.name, search))
-                R, W = (choice.R, choice.W) if choice else (None, None)
-                final_keys += [(spec.name, search, q, R, W) for q in final]
-        finals = evaluate("final", final_keys)
+        finals = evaluate("final", _final_keys(config, final, choices))
     per_row: dict[tuple[str, str], list[PRSummary]] = {}
     for pair in finals:
         per_row.setdefault((pair.representation, pair.search), []).append(pair.summary)
@@ -357,22 +182,86 @@ def run_experiment(
         map_index=map_index,
         tuning=tuple(tuning),
         final=tuple(final),
-        n_tasks=tasks.n_tasks,
-        n_cached=tasks.n_cached,
+        n_tasks=cache.n_tasks,
+        n_cached=cache.n_cached,
         files=files,
     )
+
+
+def _grid_keys(config: ExperimentConfig, tuning: Sequence[int]) -> list[Key]:
+    """The grid search: every sequence search of every representation at every grid point
+    of every tuning pair."""
+    return [
+        (spec.name, search, q, R, W)
+        for spec in config.representations
+        for search in config.searches
+        if search in SEQUENCE_SEARCHES
+        for q in tuning
+        for R in config.grid.R
+        for W in config.grid.W
+    ]
+
+
+def _final_keys(
+    config: ExperimentConfig, final: Sequence[int], choices: dict[tuple[str, str], GridChoice]
+) -> list[Key]:
+    """Every search of every representation on every final pair, at the chosen point."""
+    keys: list[Key] = []
+    for spec in config.representations:
+        for search in config.searches:
+            choice = choices.get((spec.name, search))
+            R, W = (choice.R, choice.W) if choice else (None, None)
+            keys += [(spec.name, search, q, R, W) for q in final]
+    return keys
+
+
+def _evaluate(
+    cache: TaskCache,
+    role: str,
+    keys: Sequence[Key],
+    *,
+    config: ExperimentConfig,
+    traversals: dict[int, TraversalPortion],
+    map_index: int,
+    descriptors: dict[tuple[str, int], str],
+) -> list[PairResult]:
+    """Evaluate ``keys`` as ``role`` pairs, the tasks of each (representation, query) as one
+    Dask task (:func:`lookaround.experiment.tasks.evaluate_pair`), cached."""
+    base = config.search.to_settings()
+    map_t = traversals[map_index]
+
+    def task(rep: str, search: str, q: int, R: int | None, W: int | None) -> EvaluationTask:
+        settings = (
+            base.replace(R=R, W=W, direction=search_direction(search))
+            if search in SEQUENCE_SEARCHES
+            else None
+        )
+        return EvaluationTask(rep, search, traversals[q].name, descriptors[rep, map_index],
+                              map_t.runs, descriptors[rep, q], traversals[q].runs,
+                              config.radius, settings)  # fmt: skip
+
+    by_pair: dict[tuple[str, int], list[int]] = {}
+    for i, (rep, _, q, _, _) in enumerate(keys):
+        by_pair.setdefault((rep, q), []).append(i)
+    pairs = [([task(*keys[i]) for i in members], map_t.xy, traversals[q].xy)
+             for (_, q), members in by_pair.items()]  # fmt: skip
+    summaries: list[dict[str, float]] = [{} for _ in keys]
+    for members, results in zip(by_pair.values(), cache.run(pairs, role), strict=True):
+        for i, summary in zip(members, results, strict=True):
+            summaries[i] = summary
+    return [
+        PairResult(rep, search, q, traversals[q].name, role, R, W, PRSummary(**summary))
+        for (rep, search, q, R, W), summary in zip(keys, summaries, strict=True)
+    ]
 
 
 def _figures(out, config, traversals, map_index, query, descriptors, choices) -> dict:
     """Figs. 3-6 of the first final pair (see :mod:`lookaround.experiment.figures`)."""
     map_t, query_t = traversals[map_index], traversals[query]
 
-    def test_rows(path: str, t: TraversalPortion) -> np.ndarray:
-        return np.asarray(np.load(path, mmap_mode="r", allow_pickle=False)[t.rows])
-
     pair = {
-        spec.name: (test_rows(descriptors[spec.name, map_index], map_t),
-                    test_rows(descriptors[spec.name, query], query_t))
+        spec.name: (load_rows(descriptors[spec.name, map_index], map_t.runs),
+                    load_rows(descriptors[spec.name, query], query_t.runs))
         for spec in config.representations
     }  # fmt: skip
     settings = {"radius": config.radius, "vmin": config.search.vmin,
@@ -397,24 +286,6 @@ def _choose(grid: Sequence[PairResult]) -> dict[tuple[str, str], GridChoice]:
             for name, points in per_point.items()
         }
     )
-
-
-def _embed_all(
-    client: Client,
-    config: ExperimentConfig,
-    indices: Sequence[int],
-    cache: Path,
-    progress: Progress | None = None,
-) -> dict[tuple[str, int], str]:
-    """``{(representation, traversal): descriptor file}``, embedded on the workers."""
-    keys = [(spec, i) for spec in config.representations for i in indices]
-    futures = [
-        client.submit(embed_task, config.dataset, i, spec, str(cache), pure=False)
-        for spec, i in keys
-    ]
-    _wait(futures, "embedding", progress)
-    paths = client.gather(futures)
-    return {(spec.name, i): path for (spec, i), path in zip(keys, paths, strict=True)}
 
 
 def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:

@@ -6,6 +6,7 @@ Test rows are stored as ``[first, last)`` runs of consecutive scan indices
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -135,3 +136,8 @@ def rows_to_runs(rows: np.ndarray) -> Runs:
 def runs_to_rows(runs: Sequence[Sequence[int]]) -> np.ndarray:
     """The int64 rows of ``[first, last)`` runs (the inverse of :func:`rows_to_runs`)."""
     return np.concatenate([np.arange(first, last, dtype=np.int64) for first, last in runs])
+
+
+def load_rows(path: str | os.PathLike, runs: Runs) -> np.ndarray:
+    """``(n_rows, d)`` rows ``runs`` of a ``(N, d)`` descriptor file (``.npy``), read alone."""
+    return np.asarray(np.load(path, mmap_mode="r", allow_pickle=False)[runs_to_rows(runs)])

@@ -1,0 +1,286 @@
+"""The experiment's Dask tasks and the on-disk cache of their results.
+
+- :func:`embed_task`: one traversal under one representation, into the descriptor cache
+  (:func:`lookaround.embed.embed_sequence`); :func:`embed_all` runs them on the cluster.
+- :func:`evaluate_pair`: the evaluation tasks of one map/query pair, as one Dask task: the
+  pair's difference matrix once, its enhanced matrix once per R, every search and W on
+  them; each task's result saved to its own JSON file as soon as it is known.
+- :class:`TaskCache`: loads the tasks whose file already holds their result and runs the
+  others, one :func:`evaluate_pair` per pair, so a rerun computes nothing twice and an
+  interrupted run resumes from the last finished task.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import logging
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from distributed import Client, LocalCluster, as_completed
+
+from lookaround.embed import embed_sequence
+from lookaround.errors import InputError
+from lookaround.evaluate import PRSummary, evaluate_ball_search, evaluate_matches
+from lookaround.experiment.config import RealDataset, SimulatedDataset
+from lookaround.experiment.traversals import Runs, load_rows, open_traversal
+from lookaround.io import save_json
+from lookaround.match import SearchSettings, difference_matrix, enhance_contrast, sequence_search
+from lookaround.registry import (
+    SEQUENCE_SEARCHES,
+    RepresentationSpec,
+    build_representation,
+    check_search,
+    search_direction,
+)
+
+logger = logging.getLogger(__name__)
+
+TASK_VERSION = 2
+"""Version of an evaluation task's record (:meth:`EvaluationTask.to_dict`) and of what it
+computes. Part of every cache key and stored in every task file: a task cached by another
+version is recomputed, never read as current. 2: the search as ``SearchSettings``."""
+
+_METRICS = tuple(f.name for f in fields(PRSummary))
+
+Progress = Callable[[str, int, int], None]
+"""``progress(stage, done, total)``: units finished of a stage (traversals embedded, tasks
+evaluated)."""
+
+
+@dataclass(frozen=True)
+class EvaluationTask:
+    """One evaluation: a search over one representation's descriptors of a map/query pair.
+
+    Attributes:
+        representation, search: registry names (:mod:`lookaround.registry`).
+        query_name: the query traversal's name, for messages.
+        map_descriptors, query_descriptors: descriptor files, ``(N, d)`` ``.npy``.
+        map_rows, query_rows: their test rows, ``[first, last)`` runs.
+        radius: ground-truth radius, metres.
+        settings: the sequence search (R, W, direction, velocities, rwindow); None for NN,
+            the ball search over the raw difference matrix.
+    """
+
+    representation: str
+    search: str
+    query_name: str
+    map_descriptors: str
+    map_rows: Runs
+    query_descriptors: str
+    query_rows: Runs
+    radius: float
+    settings: SearchSettings | None = None
+
+    def __post_init__(self) -> None:
+        sequence = check_search(self.search) in SEQUENCE_SEARCHES
+        if not sequence and self.settings is not None:
+            raise InputError(f"search {self.search!r} takes no search settings")
+        if sequence and (
+            self.settings is None or self.settings.direction.value != search_direction(self.search)
+        ):
+            raise InputError(
+                f"search {self.search!r} needs search settings with direction "
+                f"{search_direction(self.search)!r}"
+            )
+
+    @property
+    def pair(self) -> tuple[str, Runs, str, Runs]:
+        """What the difference matrix depends on; tasks with the same pair share it."""
+        return self.map_descriptors, self.map_rows, self.query_descriptors, self.query_rows
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields with :data:`TASK_VERSION`: the cache key and the task's record."""
+        return {
+            "version": TASK_VERSION,
+            "representation": self.representation,
+            "search": self.search,
+            "query_name": self.query_name,
+            "map_descriptors": self.map_descriptors,
+            "map_rows": [list(run) for run in self.map_rows],
+            "query_descriptors": self.query_descriptors,
+            "query_rows": [list(run) for run in self.query_rows],
+            "radius": self.radius,
+            "settings": None if self.settings is None else self.settings.to_dict(),
+        }
+
+
+def embed_task(
+    dataset: SimulatedDataset | RealDataset, index: int, spec: RepresentationSpec, cache: str
+) -> str:
+    """Embed traversal ``index`` with ``spec`` into the cache; return the ``.npy`` path."""
+    sequence = open_traversal(dataset, index)
+    representation = build_representation(spec, range_resolution=sequence.range_resolution)
+    return str(embed_sequence(sequence, representation, cache).path)
+
+
+def embed_all(
+    client: Client,
+    dataset: SimulatedDataset | RealDataset,
+    specs: Sequence[RepresentationSpec],
+    indices: Sequence[int],
+    cache: Path,
+    progress: Progress | None = None,
+) -> dict[tuple[str, int], str]:
+    """``{(representation, traversal): descriptor file}``, one :func:`embed_task` each."""
+    keys = [(spec, i) for spec in specs for i in indices]
+    futures = [
+        client.submit(embed_task, dataset, i, spec, str(cache), pure=False) for spec, i in keys
+    ]
+    if progress is not None and futures:
+        progress("embedding", 0, len(futures))
+        for done, _ in enumerate(as_completed(futures), 1):
+            progress("embedding", done, len(futures))
+    paths = client.gather(futures)
+    return {(spec.name, i): path for (spec, i), path in zip(keys, paths, strict=True)}
+
+
+def evaluate_pair(
+    tasks: Sequence[EvaluationTask],
+    map_xy: np.ndarray,
+    query_xy: np.ndarray,
+    paths: Sequence[str],
+) -> list[dict[str, float]]:
+    """Evaluate the tasks of one map/query pair; save ``{"task", "summary"}`` of each to its
+    path as soon as it is known.
+
+    The difference matrix is computed once and each enhanced matrix once per R (the tasks
+    run in order of R, NN first); each summary is the one the task alone gives
+    (:func:`lookaround.match.search_difference` on the pair's difference matrix).
+
+    Args:
+        tasks: tasks of one pair (the same :attr:`EvaluationTask.pair`).
+        map_xy, query_xy: ``(n, 2)`` positions (metres) of the map and query test rows.
+        paths: one JSON file per task.
+    Returns the :class:`PRSummary` of each task as a dict, in the order of ``tasks``.
+    """
+    if len(paths) != len(tasks):
+        raise InputError(f"evaluate_pair: {len(tasks)} tasks but {len(paths)} paths")
+    if len({task.pair for task in tasks}) > 1:
+        raise InputError(
+            "evaluate_pair: the tasks are of different map/query pairs (descriptor files or "
+            "test rows differ)"
+        )
+    if not tasks:
+        return []
+    first = tasks[0]
+    D = difference_matrix(
+        load_rows(first.map_descriptors, first.map_rows),
+        load_rows(first.query_descriptors, first.query_rows),
+    )
+    summaries: list[dict[str, float]] = [{} for _ in tasks]
+    DD, R = None, None
+    for i in sorted(range(len(tasks)), key=lambda i: _enhancement(tasks[i])):
+        task = tasks[i]
+        try:
+            if task.settings is None:
+                evaluation = evaluate_ball_search(D, map_xy, query_xy, task.radius)
+            else:
+                if task.settings.R != R:
+                    DD, R = enhance_contrast(D, R=task.settings.R), task.settings.R
+                matches = sequence_search(DD, task.settings)
+                evaluation = evaluate_matches(matches, map_xy, query_xy, task.radius)
+        except InputError as error:
+            raise InputError(
+                f"{task.representation} {task.search} on query {task.query_name}: {error}"
+            ) from None
+        summaries[i] = evaluation.summary.to_dict()
+        save_json({"task": task.to_dict(), "summary": summaries[i]}, paths[i])
+    return summaries
+
+
+def _enhancement(task: EvaluationTask) -> int:
+    """The task's contrast-enhancement window R; 0 for NN, which uses the raw matrix."""
+    return 0 if task.settings is None else task.settings.R
+
+
+PairTasks = tuple[Sequence[EvaluationTask], np.ndarray, np.ndarray]
+"""The tasks of one map/query pair, with the ``(n, 2)`` map and query test positions."""
+
+
+class TaskCache:
+    """Evaluation tasks with their on-disk cache: ``folder/<hash>.json`` per task, the hash
+    covering the task's record and the positions. Counts what was reused."""
+
+    def __init__(self, client: Client, folder: Path, progress: Progress | None = None) -> None:
+        self.client, self.folder, self.progress = client, folder, progress
+        self.n_tasks = self.n_cached = 0
+
+    def run(self, pairs: Sequence[PairTasks], stage: str) -> list[list[dict[str, float]]]:
+        """Summaries (as dicts) of every task of every pair, in order: loaded from the cache,
+        or computed by one :func:`evaluate_pair` per pair with missing tasks.
+
+        ``progress(stage, done, total)`` counts the tasks computed, as each pair finishes.
+        """
+        results: list[list[dict[str, float] | None]] = []
+        pending = {}  # future key -> (pair, indices of its missing tasks, future)
+        for p, (tasks, map_xy, query_xy) in enumerate(pairs):
+            paths = [self.folder / f"{_hash(t.to_dict(), map_xy, query_xy)}.json" for t in tasks]
+            cached = [_load_cached(path, t) for path, t in zip(paths, tasks, strict=True)]
+            results.append(cached)
+            missing = [i for i, summary in enumerate(cached) if summary is None]
+            self.n_tasks += len(tasks)
+            self.n_cached += len(tasks) - len(missing)
+            if missing:
+                future = self.client.submit(
+                    evaluate_pair, [tasks[i] for i in missing], map_xy, query_xy,
+                    [str(paths[i]) for i in missing], pure=False,
+                )  # fmt: skip
+                pending[future.key] = (p, missing, future)
+        total = sum(len(missing) for _, missing, _ in pending.values())
+        n_tasks = sum(len(tasks) for tasks, _, _ in pairs)
+        logger.info("%s: %d tasks of %d pairs, %d cached, %d to run in %d Dask tasks", stage,
+                    n_tasks, len(pairs), n_tasks - total, total, len(pending))  # fmt: skip
+        if self.progress is not None and pending:
+            self.progress(stage, 0, total)
+        done = 0
+        for future in as_completed([future for _, _, future in pending.values()]):
+            p, missing, _ = pending[future.key]
+            for i, summary in zip(missing, future.result(), strict=True):
+                results[p][i] = summary
+            done += len(missing)
+            if self.progress is not None:
+                self.progress(stage, done, total)
+        return results  # type: ignore[return-value]
+
+
+def _hash(task: dict[str, Any], *arrays: np.ndarray) -> str:
+    digest = hashlib.sha256(json.dumps(task, sort_keys=True).encode())
+    for array in arrays:
+        digest.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
+    return digest.hexdigest()[:20]
+
+
+def _load_cached(path: Path, task: EvaluationTask) -> dict[str, float] | None:
+    """The summary saved in ``path`` for ``task``, or None if absent, stale or broken."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if data.get("task") != task.to_dict() or set(data.get("summary", {})) != set(_METRICS):
+        return None
+    return data["summary"]
+
+
+@contextlib.contextmanager
+def connect(client: Client | str | None, n_workers: int) -> Iterator[Client]:
+    """``client`` itself, a Client of the scheduler at address ``client``, or (None) a
+    LocalCluster of ``n_workers`` one-thread worker processes, closed on exit."""
+    if isinstance(client, Client):
+        yield client
+    elif isinstance(client, str):
+        with Client(client) as connected:
+            yield connected
+    else:
+        with (
+            LocalCluster(
+                n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+            ) as cluster,
+            Client(cluster) as local,
+        ):
+            yield local

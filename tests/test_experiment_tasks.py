@@ -1,0 +1,155 @@
+"""Evaluation tasks: one pair's tasks run together give each task's own result, are saved
+one by one, and are cached by their record."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from distributed import Client, LocalCluster
+
+from lookaround.errors import InputError
+from lookaround.evaluate import evaluate_ball_search, evaluate_matches
+from lookaround.experiment.tasks import TASK_VERSION, EvaluationTask, TaskCache, evaluate_pair
+from lookaround.match import SearchSettings, difference_matrix, match_descriptors
+from lookaround.registry import search_direction
+from lookaround.synthetic import synthetic_pair
+
+RADIUS = 15.0
+MAP_ROWS = ((0, 120), (130, 260))
+QUERY_ROWS = ((10, 250),)
+
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory):
+    """A synthetic pair saved as descriptor files, and its test rows' positions."""
+    folder = tmp_path_factory.mktemp("descriptors")
+    p = synthetic_pair(260, seed=3)
+    np.save(folder / "map.npy", p.map_desc)
+    np.save(folder / "query.npy", p.query_desc[:250])
+    map_rows = np.r_[0:120, 130:260]
+    return {
+        "map": str(folder / "map.npy"),
+        "query": str(folder / "query.npy"),
+        "map_desc": p.map_desc[map_rows],
+        "query_desc": p.query_desc[10:250],
+        "map_xy": p.map_xy[map_rows],
+        "query_xy": p.query_xy[10:250],
+    }
+
+
+def task(pair, search, R=None, W=None, radius=RADIUS):
+    settings = None
+    if search != "nn":
+        direction = search_direction(search)
+        settings = SearchSettings(R=R, W=W, direction=direction, vmin=0.7, rwindow=8)
+    return EvaluationTask("raw-polar", search, "day2", pair["map"], MAP_ROWS, pair["query"],
+                          QUERY_ROWS, radius, settings)  # fmt: skip
+
+
+def grid(pair):
+    """NN and a 3 x 3 grid of both sequence searches, not in order of R."""
+    return [task(pair, "nn")] + [
+        task(pair, search, R, W)
+        for search in ("seqslam", "lay")
+        for W in (6, 10, 14)
+        for R in (8, 4, 12)
+    ]
+
+
+def alone(pair, t):
+    """The task evaluated by itself: the pipeline from the descriptors."""
+    if t.settings is None:
+        D = difference_matrix(pair["map_desc"], pair["query_desc"])
+        evaluation = evaluate_ball_search(D, pair["map_xy"], pair["query_xy"], t.radius)
+    else:
+        matches = match_descriptors(pair["map_desc"], pair["query_desc"], t.settings)
+        evaluation = evaluate_matches(matches, pair["map_xy"], pair["query_xy"], t.radius)
+    return evaluation.summary.to_dict()
+
+
+def test_a_pair_evaluated_at_once_gives_each_task_its_own_result(pair, tmp_path):
+    tasks = grid(pair)
+    paths = [str(tmp_path / f"{i}.json") for i in range(len(tasks))]
+    summaries = evaluate_pair(tasks, pair["map_xy"], pair["query_xy"], paths)
+    assert summaries == [alone(pair, t) for t in tasks]  # bit-identical
+    one_by_one = [
+        evaluate_pair([t], pair["map_xy"], pair["query_xy"], [str(tmp_path / "one.json")])[0]
+        for t in tasks
+    ]
+    assert summaries == one_by_one
+    assert len({json.dumps(s) for s in summaries}) > len(tasks) // 2  # the points differ
+    for t, path, summary in zip(tasks, paths, summaries, strict=True):
+        saved = json.loads(open(path).read())
+        assert saved == {"task": t.to_dict(), "summary": summary}
+        assert saved["task"]["version"] == TASK_VERSION
+
+
+def test_tasks_are_saved_as_they_finish_and_a_failure_names_the_task(pair, tmp_path):
+    tasks = [task(pair, "lay", 4, 6), task(pair, "seqslam", 4, 10),
+             task(pair, "lay", 8, 6, radius=1e-9)]  # fmt: skip
+    paths = [str(tmp_path / f"{i}.json") for i in range(3)]
+    with pytest.raises(InputError, match="raw-polar lay on query day2: no query position"):
+        evaluate_pair(tasks, pair["map_xy"], pair["query_xy"], paths)
+    assert [(tmp_path / f"{i}.json").is_file() for i in range(3)] == [True, True, False]
+
+
+def test_tasks_of_different_pairs_are_refused(pair, tmp_path):
+    other = EvaluationTask("raw-polar", "nn", "day2", pair["map"], ((0, 100),), pair["query"],
+                           QUERY_ROWS, RADIUS)  # fmt: skip
+    with pytest.raises(InputError, match="different map/query pairs"):
+        evaluate_pair([task(pair, "nn"), other], pair["map_xy"], pair["query_xy"], ["a", "b"])
+    with pytest.raises(InputError, match="2 tasks but 1 paths"):
+        evaluate_pair([task(pair, "nn")] * 2, pair["map_xy"], pair["query_xy"], ["a"])
+
+
+def test_a_task_has_settings_exactly_when_its_search_is_a_sequence_search(pair):
+    base = dict(representation="raw-polar", query_name="day2", map_descriptors=pair["map"],
+                map_rows=MAP_ROWS, query_descriptors=pair["query"], query_rows=QUERY_ROWS,
+                radius=RADIUS)  # fmt: skip
+    with pytest.raises(InputError, match="search 'nn' takes no search settings"):
+        EvaluationTask(search="nn", settings=SearchSettings(), **base)
+    with pytest.raises(InputError, match="search 'lay' needs search settings with direction"):
+        EvaluationTask(search="lay", **base)
+    with pytest.raises(InputError, match="'seqslam' needs search settings with direction 'fo"):
+        EvaluationTask(search="seqslam", settings=SearchSettings(direction="both"), **base)
+    with pytest.raises(InputError, match="unknown search 'sad'"):
+        EvaluationTask(search="sad", **base)
+
+
+@pytest.fixture(scope="module")
+def client():
+    with (
+        LocalCluster(n_workers=1, threads_per_worker=1, processes=False) as cluster,
+        Client(cluster) as connected,
+    ):
+        yield connected
+
+
+def test_the_cache_runs_only_missing_tasks_and_counts_them_in_progress(pair, tmp_path, client):
+    calls = []
+    cache = TaskCache(client, tmp_path, progress=lambda *call: calls.append(call))
+    tasks = grid(pair)
+    jobs = [(tasks[:7], pair["map_xy"], pair["query_xy"]), (tasks[7:], pair["map_xy"],
+            pair["query_xy"])]  # fmt: skip
+    first = cache.run(jobs, "tuning")
+    assert [s for group in first for s in group] == [alone(pair, t) for t in tasks]
+    assert (cache.n_tasks, cache.n_cached) == (19, 0)
+    assert calls[0] == ("tuning", 0, 19) and calls[-1] == ("tuning", 19, 19) and len(calls) == 3
+    files = sorted(tmp_path.glob("*.json"))
+    assert len(files) == 19
+    # an interrupted run: two results lost, one written by another version of the task
+    files[0].unlink()
+    files[1].unlink()
+    stale = json.loads(files[2].read_text())
+    stale["task"]["version"] = TASK_VERSION - 1
+    files[2].write_text(json.dumps(stale))
+    calls.clear()
+    again = cache.run(jobs, "tuning")
+    assert again == first
+    assert (cache.n_tasks, cache.n_cached) == (38, 16)
+    assert calls[0] == ("tuning", 0, 3) and calls[-1] == ("tuning", 3, 3)
+    assert json.loads(files[2].read_text())["task"]["version"] == TASK_VERSION
+    calls.clear()
+    assert cache.run(jobs, "tuning") == first and calls == []  # all cached: nothing to report
