@@ -34,7 +34,7 @@ from distributed import Client
 
 from lookaround.evaluate import GridChoice, PRSummary, select_grid_points
 from lookaround.experiment.config import ExperimentConfig, Split
-from lookaround.experiment.figures import write_pair_figures
+from lookaround.experiment.pair_figures import write_pair_figures
 from lookaround.experiment.protocol import (
     choose_map,
     choose_tuning_pairs,
@@ -255,19 +255,25 @@ def _evaluate(
     ]
 
 
-def _figures(out, config, traversals, map_index, query, descriptors, choices) -> dict:
-    """Figs. 3-6 of the first final pair (see :mod:`lookaround.experiment.figures`)."""
+def _figures(
+    out: Path,
+    config: ExperimentConfig,
+    traversals: dict[int, TraversalPortion],
+    map_index: int,
+    query: int,
+    descriptors: dict[tuple[str, int], str],
+    choices: dict[tuple[str, str], GridChoice],
+) -> dict[str, Path]:
+    """Figs. 3-6 of the map and ``query`` (:mod:`lookaround.experiment.pair_figures`)."""
     map_t, query_t = traversals[map_index], traversals[query]
-
     pair = {
         spec.name: (load_rows(descriptors[spec.name, map_index], map_t.runs),
                     load_rows(descriptors[spec.name, query], query_t.runs))
         for spec in config.representations
     }  # fmt: skip
-    settings = {"radius": config.radius, "vmin": config.search.vmin,
-                "vmax": config.search.vmax, "rwindow": config.search.rwindow}  # fmt: skip
     return write_pair_figures(out / "figures", f"{map_t.name} vs {query_t.name}", map_t.xy,
-                              query_t.xy, pair, choices, config.searches, settings,
+                              query_t.xy, pair, choices, config.searches,
+                              config.search.to_settings(), config.radius,
                               pdf=config.report.pdf)  # fmt: skip
 
 

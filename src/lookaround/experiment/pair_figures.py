@@ -18,14 +18,20 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from lookaround.evaluate import evaluate_ball_search, evaluate_matches
 from lookaround.evaluate.grid import GridChoice
 from lookaround.geometry import distance_matrix
-from lookaround.match import difference_matrix, enhance_contrast, sequence_search, trajectory_costs
+from lookaround.match import (
+    Direction,
+    SearchSettings,
+    difference_matrix,
+    enhance_contrast,
+    search_difference,
+    trajectory_costs,
+)
 from lookaround.registry import display_name, search_direction
 from lookaround.report import new_figure, plot_pr_curves
 from lookaround.report.figures import (
@@ -48,7 +54,8 @@ def write_pair_figures(
     descriptors: Mapping[str, tuple[np.ndarray, np.ndarray]],
     choices: Mapping[tuple[str, str], GridChoice],
     searches: Sequence[str],
-    settings: Mapping[str, Any],
+    settings: SearchSettings,
+    radius: float,
     pdf: bool = False,
 ) -> dict[str, Path]:
     """Write ``fig3.png`` ... ``fig6.png`` for one pair; return ``{caption: PNG path}``.
@@ -57,7 +64,9 @@ def write_pair_figures(
         descriptors: ``{representation: (map (n_map, d), query (n_query, d))}`` of the
             pair's test portions.
         choices: the grid search's ``(R, W)`` per (representation, sequence search).
-        settings: ``radius``, ``vmin``, ``vmax``, ``rwindow``.
+        settings: the searches' velocities and ``rwindow``; R, W and the direction are
+            replaced by each search's.
+        radius: ground-truth radius, metres.
         pdf: write each figure as ``figN.pdf`` too.
     """
     out = Path(out_dir)
@@ -77,12 +86,12 @@ def write_pair_figures(
         if choice is None:
             continue
         DD = enhance_contrast(D, R=choice.R)
+        chosen_settings = settings.replace(R=choice.R, W=choice.W)
         costs = {
-            way: np.where(np.isinf(c), np.nan, c)
-            for way in ("forward", "backward", "both")
-            for c in [trajectory_costs(DD, W=choice.W, vmin=settings["vmin"],
-                                       vmax=settings["vmax"], direction=way)]
-        }  # fmt: skip
+            way.value: np.where(np.isinf(c), np.nan, c)
+            for way in Direction
+            for c in [trajectory_costs(DD, chosen_settings.replace(direction=way))]
+        }
         matrices[rep] = (D, DD, costs)
 
     if "vanilla" in matrices and "kradar" in matrices:
@@ -98,14 +107,15 @@ def write_pair_figures(
         fig = new_figure(width=10, height=4)[0]
         fig.clear()
         left, right = fig.subplots(1, 2)
-        for ax, way, pct, name in ((left, "forward", FORWARD_PERCENTILE, "SeqSLAM"),
-                                   (right, "both", MIRRORED_PERCENTILE, "LAY")):  # fmt: skip
-            threshold = float(np.nanpercentile(costs[way], pct))
+        for ax, search, pct in ((left, "seqslam", FORWARD_PERCENTILE),
+                                (right, "lay", MIRRORED_PERCENTILE)):  # fmt: skip
+            scores = costs[search_direction(search)]
+            threshold = float(np.nanpercentile(scores, pct))
             plot_binarised_scores(
                 ax,
-                costs[way],
+                scores,
                 threshold,
-                title=f"{display_name(rep)}, {name}: lowest {pct:g} % of scores",
+                title=f"{display_name(rep)}, {display_name(search)}: lowest {pct:g} % of scores",
             )
         figures["Fig. 5: binarised match scores"] = save_figures(fig, out / "fig5", pdf=pdf)[0]
 
@@ -114,17 +124,16 @@ def write_pair_figures(
         for search in searches:
             label = f"{display_name(rep)} {display_name(search)}"
             if search == "nn":
-                curves[label] = evaluate_ball_search(D, map_xy, query_xy, settings["radius"]).curve
+                curves[label] = evaluate_ball_search(D, map_xy, query_xy, radius).curve
                 continue
             choice = choices.get((rep, search))
             if choice is None:
                 continue
-            matches = sequence_search(
-                enhance_contrast(D, R=choice.R), W=choice.W, vmin=settings["vmin"],
-                vmax=settings["vmax"], rwindow=settings["rwindow"],
-                direction=search_direction(search),
-            )  # fmt: skip
-            curves[label] = evaluate_matches(matches, map_xy, query_xy, settings["radius"]).curve
+            search_settings = settings.replace(
+                R=choice.R, W=choice.W, direction=search_direction(search)
+            )
+            matches = search_difference(D, search_settings)
+            curves[label] = evaluate_matches(matches, map_xy, query_xy, radius).curve
     fig, ax = new_figure(width=6, height=5)
     plot_pr_curves(ax, curves)
     ax.set_title(f"PR curves, {pair_name}")
