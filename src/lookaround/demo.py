@@ -22,12 +22,8 @@ from lookaround.evaluate import (
     evaluate_matches,
 )
 from lookaround.io import atomic_path, save_json, save_matches
-from lookaround.match import (
-    difference_matrix,
-    enhance_contrast,
-    nearest_neighbour,
-    sequence_search,
-)
+from lookaround.match import SearchSettings, difference_matrix, search_difference
+from lookaround.registry import SEQUENCE_SEARCHES, display_name, search_direction
 from lookaround.report import metrics_table, new_figure, plot_pr_curves, save_figure
 from lookaround.synthetic import synthetic_pair
 
@@ -61,21 +57,24 @@ def run_demo(
     out = Path(out_dir)
     step(f"simulating {n_scans} map and {n_scans} query descriptors (seed {seed})")
     pair = synthetic_pair(n_scans, seed=seed)
-    step("difference matrix and contrast enhancement")
+    step("difference matrix")
     D = difference_matrix(pair.map_desc, pair.query_desc)
-    DD = enhance_contrast(D, R=R)
+    settings = SearchSettings(W=W, R=R, rwindow=R)
 
     evaluations: dict[str, Evaluation] = {}
     files: list[Path] = []
     step("nearest-neighbour baselines")
-    evaluations["NN top-1"] = evaluate_matches(
-        nearest_neighbour(D), pair.map_xy, pair.query_xy, radius
+    nn = display_name("nn")
+    evaluations[f"{nn} top-1"] = evaluate_matches(
+        search_difference(D, None), pair.map_xy, pair.query_xy, radius
     )
-    evaluations["NN ball search"] = evaluate_ball_search(D, pair.map_xy, pair.query_xy, radius)
-    for name, direction in (("SeqSLAM", "forward"), ("LAY", "both")):
-        step(f"{name}: sequence search (W={W}, direction={direction})")
-        matches = sequence_search(DD, W=W, rwindow=R, direction=direction)
-        files.append(save_matches(matches, out / f"matches_{name.lower()}.csv"))
+    evaluations[f"{nn} ball search"] = evaluate_ball_search(D, pair.map_xy, pair.query_xy, radius)
+    for search in SEQUENCE_SEARCHES:
+        name, direction = display_name(search), search_direction(search)
+        step(f"{name}: contrast enhancement (R={R}) and sequence search (W={W}, "
+             f"direction={direction})")  # fmt: skip
+        matches = search_difference(D, settings.replace(direction=direction))
+        files.append(save_matches(matches, out / f"matches_{search}.csv"))
         evaluations[name] = evaluate_matches(matches, pair.map_xy, pair.query_xy, radius)
 
     summaries = {name: e.summary for name, e in evaluations.items()}
