@@ -14,6 +14,7 @@ from lookaround.experiment import (
     load_experiment,
     parse_experiment,
 )
+from lookaround.match import SearchSettings
 
 VALID = {
     "seed": 3,
@@ -58,6 +59,13 @@ def test_valid_file_parses(tmp_path):
     assert config.report.pdf is False
     assert config.to_dict()["dataset"]["kind"] == "simulated"
     assert parse_experiment({**VALID, "report": {"pdf": True}}).report.pdf is True
+
+
+def test_search_options_build_the_search_settings():
+    config = parse_experiment({**VALID, "search": {"vmin": 0.7, "rwindow": 6}})
+    assert config.search.to_settings() == SearchSettings(vmin=0.7, vmax=1.2, rwindow=6)
+    assert config.to_dict()["search"] == {"vmin": 0.7, "vmax": 1.2, "rwindow": 6}
+    assert parse_experiment(VALID).search.to_settings() == SearchSettings()
 
 
 def test_file_and_real_dataset_paths_resolve_against_its_folder(tmp_path):

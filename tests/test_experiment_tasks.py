@@ -1,9 +1,11 @@
-"""Evaluation tasks: one pair's tasks run together give each task's own result, are saved
-one by one, and are cached by their record."""
+"""The experiment's tasks: one pair's evaluation tasks run together give each task's own
+result, are saved one by one and cached by their record; an embedding task opens one
+traversal."""
 
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +13,18 @@ from distributed import Client, LocalCluster
 
 from lookaround.errors import InputError
 from lookaround.evaluate import evaluate_ball_search, evaluate_matches
-from lookaround.experiment.tasks import TASK_VERSION, EvaluationTask, TaskCache, evaluate_pair
+from lookaround.experiment.config import SimulatedDataset
+from lookaround.experiment.tasks import (
+    TASK_VERSION,
+    EvaluationTask,
+    TaskCache,
+    embed_task,
+    evaluate_pair,
+)
+from lookaround.experiment.traversals import open_traversal, open_traversals
 from lookaround.match import SearchSettings, difference_matrix, match_descriptors
-from lookaround.registry import search_direction
+from lookaround.registry import RepresentationSpec, search_direction
+from lookaround.sim import CityConfig, RadarConfig, RouteConfig, SimulationConfig
 from lookaround.synthetic import synthetic_pair
 
 RADIUS = 15.0
@@ -153,3 +164,18 @@ def test_the_cache_runs_only_missing_tasks_and_counts_them_in_progress(pair, tmp
     assert json.loads(files[2].read_text())["task"]["version"] == TASK_VERSION
     calls.clear()
     assert cache.run(jobs, "tuning") == first and calls == []  # all cached: nothing to report
+
+
+def test_embed_task_embeds_the_one_traversal_it_names(tmp_path):
+    simulation = SimulationConfig(
+        seed=1, n_days=3, city=CityConfig(blocks_x=2, blocks_y=2),
+        route=RouteConfig(n_edges=2, retrace_edges=1),
+        radar=RadarConfig(n_azimuths=50, n_bins=64, range_resolution=2.0),
+    )  # fmt: skip
+    dataset = SimulatedDataset(simulation)
+    days = open_traversals(dataset)
+    assert open_traversal(dataset, 2).name == days[2].name
+    np.testing.assert_array_equal(open_traversal(dataset, 2).timestamps, days[2].timestamps)
+    path = Path(embed_task(dataset, 2, RepresentationSpec("raw-polar"), str(tmp_path)))
+    assert path.name.startswith(days[2].name + ".")
+    assert np.load(path).shape[0] == len(days[2])
