@@ -8,76 +8,60 @@ Stages and their caches under ``out_dir``:
   point), named by a hash of everything the result depends on (descriptor files, rows,
   positions, search settings, radius). A rerun loads finished tasks instead of computing.
 
-Tasks run on dask.distributed: a :class:`~distributed.LocalCluster` of two one-thread
-worker processes unless a :class:`~distributed.Client` or a scheduler address is given.
+The traversals and their test portions are :mod:`lookaround.experiment.traversals`; the
+Dask tasks and their cache :mod:`lookaround.experiment.tasks`: the evaluation tasks of one
+(representation, map/query pair) run as one Dask task, which computes the pair's
+difference matrix once and each enhanced matrix once per R. Tasks run on
+dask.distributed: a :class:`~distributed.LocalCluster` of two one-thread worker processes
+unless a :class:`~distributed.Client` or a scheduler address is given.
 
 Outputs: ``config.json`` (resolved config, command line, traversal roles),
 ``pairs.csv`` (final per-pair metrics), ``grid.csv`` (every tuning task), ``table1.*``,
-``table2.*`` and ``report.md``.
+``table2.*``, ``figures/`` and ``report.md``.
 """
 
 from __future__ import annotations
 
-import contextlib
 import csv
-import hashlib
+import functools
 import io
-import json
-import logging
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
 
-import numpy as np
-from distributed import Client, LocalCluster, as_completed
+from distributed import Client
 
-from lookaround.data import DataError, open_sequence
-from lookaround.data.align import read_aligned_poses
-from lookaround.embed import embed_sequence
-from lookaround.errors import InputError
-from lookaround.evaluate import (
-    GridChoice,
-    PRSummary,
-    evaluate_ball_search,
-    evaluate_matches,
-    select_grid_points,
-)
-from lookaround.experiment.config import (
-    ExperimentConfig,
-    RealDataset,
-    SimulatedDataset,
-    Split,
-)
-from lookaround.experiment.figures import write_pair_figures
+from lookaround.evaluate import GridChoice, PRSummary, select_grid_points
+from lookaround.experiment.config import ExperimentConfig, Split
+from lookaround.experiment.pair_figures import write_pair_figures
 from lookaround.experiment.protocol import (
     choose_map,
     choose_tuning_pairs,
-    cut_test_portion,
     final_pairs,
     query_traversals,
-    region_portion,
-    spaced_rows,
 )
-from lookaround.io import atomic_path, load_positions, save_json
-from lookaround.match import difference_matrix, enhance_contrast, sequence_search
-from lookaround.registry import (
-    NETWORKS,
-    SEQUENCE_SEARCHES,
-    RepresentationSpec,
-    build_representation,
-    search_direction,
+from lookaround.experiment.tasks import (
+    EvaluationTask,
+    Progress,
+    TaskCache,
+    connect,
+    embed_all,
 )
+from lookaround.experiment.traversals import (
+    TraversalPortion,
+    load_rows,
+    open_traversals,
+    select_portions,
+)
+from lookaround.io import atomic_path, save_json
+from lookaround.registry import NETWORKS, SEQUENCE_SEARCHES, search_direction
 from lookaround.report import average_summaries, write_report
-from lookaround.sim import simulate
-
-logger = logging.getLogger(__name__)
-
-TASK_VERSION = 1
-"""Sequence searches and the direction :func:`sequence_search` runs them with."""
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
+
+Key = tuple[str, str, int, int | None, int | None]
+"""An evaluation: (representation, search, query traversal, R, W); R and W None for NN."""
 
 
 @dataclass(frozen=True)
@@ -124,179 +108,6 @@ class Results:
     files: dict[str, Path]
 
 
-@dataclass(frozen=True)
-class _Traversal:
-    name: str
-    runs: tuple[tuple[int, int], ...]  # test rows as [first, last) runs
-    xy: np.ndarray  # (n_test, 2) metres
-
-
-def open_traversals(dataset: SimulatedDataset | RealDataset) -> list[Any]:
-    """The dataset's traversals as lazy sequences (simulated days or opened folders)."""
-    if isinstance(dataset, SimulatedDataset):
-        return simulate(dataset.simulation)
-    return [open_sequence(path) for path in dataset.sequences]
-
-
-def traversal_positions(
-    dataset: SimulatedDataset | RealDataset, index: int, sequence: Any
-) -> np.ndarray:
-    """``(N, 2)`` positions (metres, the dataset's common frame) of every scan of traversal
-    ``index``: from ``dataset.poses``, ``dataset.alignment`` or the sequence; NaN where
-    unknown (e.g. before the common point of an alignment)."""
-    if isinstance(dataset, RealDataset) and dataset.poses is not None:
-        xy = load_positions(dataset.poses[index])
-        if len(xy) != len(sequence):
-            raise InputError(
-                f"dataset.poses[{index}]: {len(xy)} poses for {len(sequence)} scans of "
-                f"{sequence.name}"
-            )
-        return xy
-    if isinstance(dataset, RealDataset) and dataset.alignment is not None:
-        try:
-            poses = read_aligned_poses(dataset.alignment, sequence.name, len(sequence))
-        except DataError as error:
-            raise InputError(
-                f"dataset.alignment, for dataset.sequences[{index}]: {error}"
-            ) from None
-        return poses[:, :2]
-    return np.asarray(sequence.poses, dtype=np.float64)[:, :2]
-
-
-def embed_task(
-    dataset: SimulatedDataset | RealDataset, index: int, spec: RepresentationSpec, cache: str
-) -> str:
-    """Embed traversal ``index`` with ``spec`` into the cache; return the ``.npy`` path."""
-    if isinstance(dataset, SimulatedDataset):
-        sequence = simulate(dataset.simulation)[index]
-    else:
-        sequence = open_sequence(dataset.sequences[index])
-    representation = build_representation(spec, range_resolution=sequence.range_resolution)
-    return str(embed_sequence(sequence, representation, cache).path)
-
-
-def evaluate_task(
-    task: dict[str, Any], map_xy: np.ndarray, query_xy: np.ndarray, path: str
-) -> dict[str, float]:
-    """Evaluate one pair at one grid point, save ``{"task", "summary"}`` to ``path``.
-
-    Args:
-        task: descriptor files and test rows of map and query, search, R, W, radius, ...
-        map_xy, query_xy: ``(n, 2)`` positions (metres) of the test rows.
-    Returns the :class:`PRSummary` as a dict.
-    """
-    map_desc = np.load(task["map_descriptors"], mmap_mode="r", allow_pickle=False)
-    query_desc = np.load(task["query_descriptors"], mmap_mode="r", allow_pickle=False)
-    D = difference_matrix(
-        np.asarray(map_desc[_rows(task["map_rows"])]),
-        np.asarray(query_desc[_rows(task["query_rows"])]),
-    )
-    try:
-        if task["search"] == "nn":
-            evaluation = evaluate_ball_search(D, map_xy, query_xy, task["radius"])
-        else:
-            DD = enhance_contrast(D, R=task["R"])
-            matches = sequence_search(
-                DD, W=task["W"], vmin=task["vmin"], vmax=task["vmax"],
-                rwindow=task["rwindow"], direction=search_direction(task["search"]),
-            )  # fmt: skip
-            evaluation = evaluate_matches(matches, map_xy, query_xy, task["radius"])
-    except InputError as error:
-        raise InputError(
-            f"{task['representation']} {task['search']} on query {task['query_name']}: {error}"
-        ) from None
-    summary = evaluation.summary.to_dict()
-    save_json({"task": task, "summary": summary}, path)
-    return summary
-
-
-def _runs(rows: np.ndarray) -> tuple[tuple[int, int], ...]:
-    """Increasing row indices as ``[first, last)`` runs of consecutive rows."""
-    breaks = np.flatnonzero(np.diff(rows) != 1) + 1
-    return tuple((int(r[0]), int(r[-1]) + 1) for r in np.split(rows, breaks) if len(r))
-
-
-def _rows(runs: Sequence[Sequence[int]]) -> np.ndarray:
-    return np.concatenate([np.arange(first, last) for first, last in runs])
-
-
-def _hash(task: dict[str, Any], *arrays: np.ndarray) -> str:
-    digest = hashlib.sha256(json.dumps(task, sort_keys=True).encode())
-    for array in arrays:
-        digest.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
-    return digest.hexdigest()[:20]
-
-
-def _load_cached(path: Path, task: dict[str, Any]) -> dict[str, float] | None:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, ValueError):
-        return None
-    if data.get("task") != task or set(data.get("summary", {})) != set(_METRICS):
-        return None
-    return data["summary"]
-
-
-@contextlib.contextmanager
-def _connect(client: Client | str | None, n_workers: int) -> Iterator[Client]:
-    if isinstance(client, Client):
-        yield client
-    elif isinstance(client, str):
-        with Client(client) as connected:
-            yield connected
-    else:
-        with (
-            LocalCluster(
-                n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0"
-            ) as cluster,
-            Client(cluster) as local,
-        ):
-            yield local
-
-
-class _Tasks:
-    """Evaluation tasks with their on-disk cache; counts what was reused."""
-
-    def __init__(self, client: Client, folder: Path, progress: Progress | None = None) -> None:
-        self.client, self.folder, self.progress = client, folder, progress
-        self.n_tasks = self.n_cached = 0
-
-    def run(
-        self, jobs: Sequence[tuple[dict[str, Any], np.ndarray, np.ndarray]], stage: str
-    ) -> list[dict]:
-        results: list[dict | None] = []
-        pending = {}
-        for i, (task, map_xy, query_xy) in enumerate(jobs):
-            path = self.folder / f"{_hash(task, map_xy, query_xy)}.json"
-            cached = _load_cached(path, task)
-            results.append(cached)
-            if cached is None:
-                pending[i] = self.client.submit(
-                    evaluate_task, task, map_xy, query_xy, str(path), pure=False
-                )
-        self.n_tasks += len(jobs)
-        self.n_cached += len(jobs) - len(pending)
-        logger.info("%d tasks: %d cached, %d to run", len(jobs), len(jobs) - len(pending),
-                    len(pending))  # fmt: skip
-        futures = list(pending.values())
-        _wait(futures, stage, self.progress)
-        for i, summary in zip(pending, self.client.gather(futures), strict=True):
-            results[i] = summary
-        return results  # type: ignore[return-value]
-
-
-Progress = Callable[[str, int, int], None]  # (stage, done, total)
-
-
-def _wait(futures: list, stage: str, progress: Progress | None) -> None:
-    """Report ``progress(stage, done, total)`` as the futures finish."""
-    if progress is None or not futures:
-        return
-    progress(stage, 0, len(futures))
-    for done, _ in enumerate(as_completed(futures), 1):
-        progress(stage, done, len(futures))
-
-
 def run_experiment(
     config: ExperimentConfig,
     out_dir: str | os.PathLike,
@@ -323,7 +134,7 @@ def run_experiment(
     queries = query_traversals(n, config.training, map_index)
     tuning = choose_tuning_pairs(queries, config.tuning_pairs, config.seed)
     final = final_pairs(queries, tuning)
-    traversals = _test_portions(config, sequences, map_index, queries)
+    traversals = select_portions(config, sequences, map_index, queries)
     save_json(
         {
             "config": config.to_dict(),
@@ -335,52 +146,15 @@ def run_experiment(
         },
         out / "config.json",
     )
-    with _connect(client, n_workers) as dask:
-        descriptors = _embed_all(dask, config, list(traversals), out / "embeddings", progress)
-        tasks = _Tasks(dask, out / "tasks", progress)
-        base = {"version": TASK_VERSION, "radius": config.radius, "vmin": config.search.vmin,
-                "vmax": config.search.vmax, "rwindow": config.search.rwindow}  # fmt: skip
-
-        def evaluate(role: str, keys: list[tuple]) -> list[PairResult]:
-            """Run ``(representation, search, query, R, W)`` tasks as ``role`` pairs."""
-            jobs = []
-            for rep, search, q, R, W in keys:
-                task = {
-                    **base, "representation": rep, "search": search, "R": R, "W": W,
-                    "map_descriptors": descriptors[rep, map_index],
-                    "map_rows": [list(r) for r in traversals[map_index].runs],
-                    "query_descriptors": descriptors[rep, q],
-                    "query_rows": [list(r) for r in traversals[q].runs],
-                    "query_name": traversals[q].name,
-                }  # fmt: skip
-                jobs.append((task, traversals[map_index].xy, traversals[q].xy))
-            return [
-                PairResult(rep, search, q, traversals[q].name, role, R, W, PRSummary(**summary))
-                for (rep, search, q, R, W), summary in zip(
-                    keys, tasks.run(jobs, role), strict=True
-                )
-            ]
-
-        sequence_searches = [s for s in config.searches if s in SEQUENCE_SEARCHES]
-        grid = evaluate(
-            "tuning",
-            [
-                (spec.name, search, q, R, W)
-                for spec in config.representations
-                for search in sequence_searches
-                for q in tuning
-                for R in config.grid.R
-                for W in config.grid.W
-            ],
-        )
+    with connect(client, n_workers) as dask:
+        descriptors = embed_all(dask, config.dataset, config.representations, list(traversals),
+                                out / "embeddings", progress)  # fmt: skip
+        cache = TaskCache(dask, out / "tasks", progress)
+        evaluate = functools.partial(_evaluate, cache, config=config, traversals=traversals,
+                                     map_index=map_index, descriptors=descriptors)  # fmt: skip
+        grid = evaluate("tuning", _grid_keys(config, tuning))
         choices = _choose(grid)
-        final_keys = []
-        for spec in config.representations:
-            for search in config.searches:
-                choice = choices.get((spec.name, search))
-                R, W = (choice.R, choice.W) if choice else (None, None)
-                final_keys += [(spec.name, search, q, R, W) for q in final]
-        finals = evaluate("final", final_keys)
+        finals = evaluate("final", _final_keys(config, final, choices))
     per_row: dict[tuple[str, str], list[PRSummary]] = {}
     for pair in finals:
         per_row.setdefault((pair.representation, pair.search), []).append(pair.summary)
@@ -390,12 +164,17 @@ def run_experiment(
         "config": out / "config.json",
         "pairs": _write_pairs(out / "pairs.csv", finals),
         "grid": _write_pairs(out / "grid.csv", grid),
-        "report": write_report(out, rows, choices or None, figures=figures),
+        "report": write_report(
+            out,
+            rows,
+            choices or None,
+            figures=figures,
+            notes=_notes(config, traversals, map_index, tuning, final),
+        ),
         "table2": out / "table2.md",
     }
     if choices:
         files["table1"] = out / "table1.md"
-    _append_notes(files["report"], config, traversals, map_index, tuning, final)
     return Results(
         rows=rows,
         choices=choices,
@@ -403,68 +182,99 @@ def run_experiment(
         map_index=map_index,
         tuning=tuple(tuning),
         final=tuple(final),
-        n_tasks=tasks.n_tasks,
-        n_cached=tasks.n_cached,
+        n_tasks=cache.n_tasks,
+        n_cached=cache.n_cached,
         files=files,
     )
 
 
-def _figures(out, config, traversals, map_index, query, descriptors, choices) -> dict:
-    """Figs. 3-6 of the first final pair (see :mod:`lookaround.experiment.figures`)."""
+def _grid_keys(config: ExperimentConfig, tuning: Sequence[int]) -> list[Key]:
+    """The grid search: every sequence search of every representation at every grid point
+    of every tuning pair."""
+    return [
+        (spec.name, search, q, R, W)
+        for spec in config.representations
+        for search in config.searches
+        if search in SEQUENCE_SEARCHES
+        for q in tuning
+        for R in config.grid.R
+        for W in config.grid.W
+    ]
+
+
+def _final_keys(
+    config: ExperimentConfig, final: Sequence[int], choices: dict[tuple[str, str], GridChoice]
+) -> list[Key]:
+    """Every search of every representation on every final pair, at the chosen point."""
+    keys: list[Key] = []
+    for spec in config.representations:
+        for search in config.searches:
+            choice = choices.get((spec.name, search))
+            R, W = (choice.R, choice.W) if choice else (None, None)
+            keys += [(spec.name, search, q, R, W) for q in final]
+    return keys
+
+
+def _evaluate(
+    cache: TaskCache,
+    role: str,
+    keys: Sequence[Key],
+    *,
+    config: ExperimentConfig,
+    traversals: dict[int, TraversalPortion],
+    map_index: int,
+    descriptors: dict[tuple[str, int], str],
+) -> list[PairResult]:
+    """Evaluate ``keys`` as ``role`` pairs, the tasks of each (representation, query) as one
+    Dask task (:func:`lookaround.experiment.tasks.evaluate_pair`), cached."""
+    base = config.search.to_settings()
+    map_t = traversals[map_index]
+
+    def task(rep: str, search: str, q: int, R: int | None, W: int | None) -> EvaluationTask:
+        settings = (
+            base.replace(R=R, W=W, direction=search_direction(search))
+            if search in SEQUENCE_SEARCHES
+            else None
+        )
+        return EvaluationTask(rep, search, traversals[q].name, descriptors[rep, map_index],
+                              map_t.runs, descriptors[rep, q], traversals[q].runs,
+                              config.radius, settings)  # fmt: skip
+
+    by_pair: dict[tuple[str, int], list[int]] = {}
+    for i, (rep, _, q, _, _) in enumerate(keys):
+        by_pair.setdefault((rep, q), []).append(i)
+    pairs = [([task(*keys[i]) for i in members], map_t.xy, traversals[q].xy)
+             for (_, q), members in by_pair.items()]  # fmt: skip
+    summaries: list[dict[str, float]] = [{} for _ in keys]
+    for members, results in zip(by_pair.values(), cache.run(pairs, role), strict=True):
+        for i, summary in zip(members, results, strict=True):
+            summaries[i] = summary
+    return [
+        PairResult(rep, search, q, traversals[q].name, role, R, W, PRSummary(**summary))
+        for (rep, search, q, R, W), summary in zip(keys, summaries, strict=True)
+    ]
+
+
+def _figures(
+    out: Path,
+    config: ExperimentConfig,
+    traversals: dict[int, TraversalPortion],
+    map_index: int,
+    query: int,
+    descriptors: dict[tuple[str, int], str],
+    choices: dict[tuple[str, str], GridChoice],
+) -> dict[str, Path]:
+    """Figs. 3-6 of the map and ``query`` (:mod:`lookaround.experiment.pair_figures`)."""
     map_t, query_t = traversals[map_index], traversals[query]
-
-    def test_rows(path: str, t: _Traversal) -> np.ndarray:
-        return np.asarray(np.load(path, mmap_mode="r", allow_pickle=False)[_rows(t.runs)])
-
     pair = {
-        spec.name: (test_rows(descriptors[spec.name, map_index], map_t),
-                    test_rows(descriptors[spec.name, query], query_t))
+        spec.name: (load_rows(descriptors[spec.name, map_index], map_t.runs),
+                    load_rows(descriptors[spec.name, query], query_t.runs))
         for spec in config.representations
     }  # fmt: skip
-    settings = {"radius": config.radius, "vmin": config.search.vmin,
-                "vmax": config.search.vmax, "rwindow": config.search.rwindow}  # fmt: skip
     return write_pair_figures(out / "figures", f"{map_t.name} vs {query_t.name}", map_t.xy,
-                              query_t.xy, pair, choices, config.searches, settings,
+                              query_t.xy, pair, choices, config.searches,
+                              config.search.to_settings(), config.radius,
                               pdf=config.report.pdf)  # fmt: skip
-
-
-def _test_portions(
-    config: ExperimentConfig, sequences: Sequence[Any], map_index: int, queries: Sequence[int]
-) -> dict[int, _Traversal]:
-    """The test rows and their positions of the map and of every query traversal.
-
-    Scans with unknown positions are left out: the fractions of the split are of the time
-    span of the known ones, and none of them is a test row.
-    """
-    split = config.split
-
-    def known_positions(index: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(N, 2)`` positions and the increasing rows where they are finite."""
-        xy = traversal_positions(config.dataset, index, sequences[index])
-        known = np.flatnonzero(np.isfinite(xy).all(axis=1))
-        if len(known) == 0:
-            raise InputError(f"traversal {index} ({sequences[index].name}) has no known poses")
-        return xy, known
-
-    def by_time(index: int, known: np.ndarray) -> tuple[int, int]:
-        """The test portion ``[first, last)`` as positions in ``known``."""
-        return cut_test_portion(sequences[index].timestamps[known], split.train, split.valid)
-
-    map_xy, map_known = known_positions(map_index)
-    map_test = by_time(map_index, map_known)
-    traversals = {}
-    for index in (map_index, *queries):
-        xy, known = (map_xy, map_known) if index == map_index else known_positions(index)
-        if split.by == "region" and index != map_index:
-            rows = known[region_portion(map_xy[map_known], map_test, xy[known])]
-        else:
-            rows = known[slice(*by_time(index, known))]
-        if split.min_spacing > 0:
-            rows = rows[spaced_rows(xy[rows], split.min_spacing)]
-        if len(rows) == 0:
-            raise InputError(f"traversal {index} ({sequences[index].name}) has no test scans")
-        traversals[index] = _Traversal(sequences[index].name, _runs(rows), xy[rows])
-    return traversals
 
 
 def _choose(grid: Sequence[PairResult]) -> dict[tuple[str, str], GridChoice]:
@@ -484,24 +294,6 @@ def _choose(grid: Sequence[PairResult]) -> dict[tuple[str, str], GridChoice]:
     )
 
 
-def _embed_all(
-    client: Client,
-    config: ExperimentConfig,
-    indices: Sequence[int],
-    cache: Path,
-    progress: Progress | None = None,
-) -> dict[tuple[str, int], str]:
-    """``{(representation, traversal): descriptor file}``, embedded on the workers."""
-    keys = [(spec, i) for spec in config.representations for i in indices]
-    futures = [
-        client.submit(embed_task, config.dataset, i, spec, str(cache), pure=False)
-        for spec, i in keys
-    ]
-    _wait(futures, "embedding", progress)
-    paths = client.gather(futures)
-    return {(spec.name, i): path for (spec, i), path in zip(keys, paths, strict=True)}
-
-
 def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
@@ -518,15 +310,14 @@ def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
     return path
 
 
-def _append_notes(
-    report: Path,
+def _notes(
     config: ExperimentConfig,
-    traversals: dict[int, _Traversal],
+    traversals: dict[int, TraversalPortion],
     map_index: int,
     tuning: Sequence[int],
     final: Sequence[int],
-) -> None:
-    """Add the run's protocol and the representations' provenance to ``report.md``."""
+) -> list[str]:
+    """The report's last section: the run's protocol and the representations' provenance."""
     lines = [
         "## This run",
         "",
@@ -548,8 +339,7 @@ def _append_notes(
                 else f"UNTRAINED network, weights initialised with seed {spec.seed}"
             )
             lines.append(f"- {spec.name}: {origin}.")
-    with atomic_path(report) as tmp:
-        tmp.write_text(report.read_text() + "\n" + "\n".join(lines) + "\n")
+    return lines
 
 
 def _portion_text(split: Split) -> str:

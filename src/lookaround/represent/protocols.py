@@ -54,6 +54,10 @@ class ScanSequence(Protocol):
     def poses(self) -> np.ndarray:
         """``(N, 3)`` float64 x, y (metres), yaw (radians) per scan."""
 
+    @property
+    def range_resolution(self) -> float:
+        """Metres per range bin of the scans."""
+
     def __len__(self) -> int:
         """Number of scans ``N``."""
 
