@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from lookaround.cli import run
-from lookaround.io import load_matches
+from lookaround.match import load_matches
 from lookaround.synthetic import synthetic_pair
 
 

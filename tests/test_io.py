@@ -4,14 +4,8 @@ import numpy as np
 import pytest
 
 from lookaround.errors import InputError
-from lookaround.io import (
-    atomic_path,
-    load_descriptors,
-    load_matches,
-    load_positions,
-    save_matches,
-)
-from lookaround.match import Matches
+from lookaround.io import atomic_path, load_descriptors, load_positions
+from lookaround.match import Matches, load_matches, save_matches
 
 
 def test_matches_round_trip(tmp_path):

@@ -5,8 +5,8 @@ import pytest
 
 from lookaround.cli import run
 from lookaround.errors import InputError
-from lookaround.io import load_matches
 from lookaround.mapfile import load_map, save_map
+from lookaround.match import load_matches
 from lookaround.online import Localiser
 from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
 from lookaround.sim.traversal import write_simulated

@@ -68,8 +68,8 @@ def match(
     causal: Annotated[bool, typer.Option(help="window ends at the query (online)")] = False,
 ) -> None:
     """Match query descriptors against map descriptors and write one match per query."""
-    from lookaround.io import load_descriptors, save_matches
-    from lookaround.match import SearchSettings, match_descriptors
+    from lookaround.io import load_descriptors
+    from lookaround.match import SearchSettings, match_descriptors, save_matches
 
     settings = None
     if search.value != "nn":
@@ -96,7 +96,8 @@ def evaluate(
 ) -> None:
     """Precision-recall of matches against ground-truth positions."""
     from lookaround.evaluate import evaluate_matches
-    from lookaround.io import load_matches, load_positions, save_json
+    from lookaround.io import load_positions, save_json
+    from lookaround.match import load_matches
     from lookaround.report import metrics_table, new_figure, plot_pr_curves, save_figure
 
     matches = load_matches(matches_csv)
@@ -380,9 +381,8 @@ def localise(
     from rich.progress import Progress
 
     from lookaround.data import open_sequence
-    from lookaround.io import save_matches
     from lookaround.mapfile import load_map
-    from lookaround.match import Matches
+    from lookaround.match import Matches, save_matches
     from lookaround.online import Localiser
 
     seq = open_sequence(sequence, max_range=max_range, downsample=downsample)

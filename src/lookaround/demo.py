@@ -21,11 +21,12 @@ from lookaround.evaluate import (
     evaluate_ball_search,
     evaluate_matches,
 )
-from lookaround.io import atomic_path, save_json, save_matches
+from lookaround.io import atomic_path, save_json
 from lookaround.match import (
     difference_matrix,
     enhance_contrast,
     nearest_neighbour,
+    save_matches,
     sequence_search,
 )
 from lookaround.report import metrics_table, new_figure, plot_pr_curves, save_figure

@@ -1,4 +1,5 @@
-"""Files: atomic writes, descriptors, positions and matches on disk.
+"""Files: atomic writes, JSON, descriptors and positions on disk (the matches file is
+:mod:`lookaround.match.matches`).
 
 Every writer goes through :func:`atomic_path`: the file is written under a temporary name
 in the destination folder and renamed into place, so an interrupted job never leaves a
@@ -20,9 +21,6 @@ import numpy as np
 
 from lookaround.checks import finite_matrix
 from lookaround.errors import InputError
-from lookaround.match.search import Matches
-
-MATCHES_HEADER = "query,map_index,score,direction"
 
 
 @contextlib.contextmanager
@@ -54,7 +52,8 @@ def save_json(data: Any, path: str | os.PathLike) -> Path:
     return Path(path)
 
 
-def _require_file(path: str | os.PathLike, what: str) -> Path:
+def require_file(path: str | os.PathLike, what: str) -> Path:
+    """``path`` as a Path if it is a file, else InputError naming ``what`` and the path."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{what} file not found: {path}")
@@ -63,7 +62,7 @@ def _require_file(path: str | os.PathLike, what: str) -> Path:
 
 def load_descriptors(path: str | os.PathLike) -> np.ndarray:
     """Load ``(N, d)`` descriptors from a ``.npy`` file (memory-mapped, never unpickled)."""
-    path = _require_file(path, "descriptor")
+    path = require_file(path, "descriptor")
     try:
         arr = np.load(path, mmap_mode="r", allow_pickle=False)
     except (ValueError, OSError) as error:
@@ -78,7 +77,7 @@ def load_positions(path: str | os.PathLike) -> np.ndarray:
     whitespace or comma separated, ``#`` comments) with 2 or 3 columns, or with 12
     columns as a KITTI 3x4 row-major pose per line (x = column 4, y = column 8).
     """
-    path = _require_file(path, "poses")
+    path = require_file(path, "poses")
     try:
         if path.suffix == ".npy":
             arr = np.load(path, allow_pickle=False)
@@ -100,42 +99,3 @@ def load_positions(path: str | os.PathLike) -> np.ndarray:
     if not np.isfinite(xy).all():
         raise InputError(f"{path} has NaN or inf positions")
     return np.ascontiguousarray(xy, dtype=np.float64)
-
-
-def save_matches(matches: Matches, path: str | os.PathLike) -> Path:
-    """Write matches as CSV ``query,map_index,score,direction`` (score ``nan`` if undefined)."""
-    with atomic_path(path) as tmp, open(tmp, "w") as f:
-        f.write(MATCHES_HEADER + "\n")
-        for q, (i, s, d) in enumerate(
-            zip(matches.index, matches.score, matches.direction, strict=True)
-        ):
-            f.write(f"{q},{int(i)},{float(s)!r},{int(d)}\n")
-    return Path(path)
-
-
-def load_matches(path: str | os.PathLike) -> Matches:
-    """Read a CSV written by :func:`save_matches`."""
-    path = _require_file(path, "matches")
-    with open(path) as f:
-        header = f.readline().strip()
-        if header != MATCHES_HEADER:
-            raise InputError(f"{path}: expected header {MATCHES_HEADER!r}, got {header!r}")
-        try:
-            rows = np.loadtxt(f, delimiter=",", ndmin=2)
-        except ValueError as error:
-            raise InputError(f"{path}: malformed matches row: {error}") from None
-    if rows.size == 0:
-        rows = np.zeros((0, 4))
-    if rows.shape[1] != 4:
-        raise InputError(f"{path}: expected 4 columns, got {rows.shape[1]}")
-    if not np.array_equal(rows[:, 0], np.arange(len(rows))):
-        raise InputError(f"{path}: query column must count 0, 1, 2, ... in order")
-    if (rows[:, 1] < -1).any() or (rows[:, 1] != np.round(rows[:, 1])).any():
-        raise InputError(f"{path}: map_index must be an integer >= -1 (-1 = no match)")
-    if not np.isin(rows[:, 3], (-1, 0, 1)).all():
-        raise InputError(f"{path}: direction must be -1, 0 or 1")
-    return Matches(
-        index=rows[:, 1].astype(np.int64),
-        score=rows[:, 2].astype(np.float64),
-        direction=rows[:, 3].astype(np.int8),
-    )

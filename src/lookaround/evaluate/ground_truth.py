@@ -10,7 +10,7 @@ from lookaround.checks import finite_matrix
 from lookaround.errors import InputError
 from lookaround.evaluate.metrics import PRCurve, PRSummary, pr_curve, summarise
 from lookaround.geometry import check_positions, check_radius, nearest_distance, within_radius
-from lookaround.match.search import Matches
+from lookaround.match.matches import Matches
 
 DEFAULT_RADIUS = 15.0  # metres: the paper's true-positive radius
 

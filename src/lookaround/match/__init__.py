@@ -1,10 +1,14 @@
-"""Matching: difference matrices, contrast enhancement, sequence and nearest-neighbour search."""
+"""Matching: difference matrices, contrast enhancement, sequence and nearest-neighbour search.
+
+The matches and their CSV file are :mod:`lookaround.match.matches`.
+"""
 
 from lookaround.match.contrast import enhance_contrast
 from lookaround.match.difference import Metric, difference_matrix
+from lookaround.match.matches import Matches, load_matches, save_matches
 from lookaround.match.nearest import nearest_neighbour
 from lookaround.match.pipeline import match_descriptors, search_difference
-from lookaround.match.search import Matches, sequence_search, trajectory_costs
+from lookaround.match.search import sequence_search, trajectory_costs
 from lookaround.match.settings import Direction, Method, SearchSettings
 
 __all__ = [
@@ -15,8 +19,10 @@ __all__ = [
     "SearchSettings",
     "difference_matrix",
     "enhance_contrast",
+    "load_matches",
     "match_descriptors",
     "nearest_neighbour",
+    "save_matches",
     "search_difference",
     "sequence_search",
     "trajectory_costs",

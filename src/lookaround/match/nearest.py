@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lookaround.checks import finite_matrix
-from lookaround.match.search import Matches
+from lookaround.match.matches import Matches
 
 
 def nearest_neighbour(D: np.ndarray) -> Matches:

@@ -7,8 +7,9 @@ import numpy as np
 
 from lookaround.match.contrast import enhance_contrast
 from lookaround.match.difference import Metric, difference_matrix
+from lookaround.match.matches import Matches
 from lookaround.match.nearest import nearest_neighbour
-from lookaround.match.search import Matches, sequence_search
+from lookaround.match.search import sequence_search
 from lookaround.match.settings import SearchSettings
 
 

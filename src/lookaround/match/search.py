@@ -24,46 +24,14 @@ Two methods:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numba
 import numpy as np
 
 from lookaround.checks import finite_matrix
-from lookaround.errors import InputError
+from lookaround.match.matches import Matches
 from lookaround.match.settings import Direction, Method, SearchSettings
-
-
-@dataclass(frozen=True)
-class Matches:
-    """One match per query scan.
-
-    Attributes:
-        index: ``(n_query,)`` int64 map row matched to each query, -1 where undefined.
-        score: ``(n_query,)`` float64, lower is better, NaN where undefined.
-        direction: ``(n_query,)`` int8, +1 forward, -1 backward, 0 undefined.
-    """
-
-    index: np.ndarray
-    score: np.ndarray
-    direction: np.ndarray
-
-    def __post_init__(self) -> None:
-        n = len(self.index)
-        if len(self.score) != n or len(self.direction) != n:
-            raise InputError(
-                f"Matches arrays differ in length: index {n}, score {len(self.score)}, "
-                f"direction {len(self.direction)}"
-            )
-
-    def __len__(self) -> int:
-        return len(self.index)
-
-    @property
-    def defined(self) -> np.ndarray:
-        """``(n_query,)`` bool: queries that received a match."""
-        return self.index >= 0
 
 
 def sequence_search(
