@@ -30,7 +30,7 @@ def _offsets(W: int, vmin: float, vmax: float) -> np.ndarray:
     return np.floor(np.arange(W + 1)[None, :] * v[:, None]).astype(int)
 
 
-def _select(profile: np.ndarray, rwindow: int):
+def select_row(profile: np.ndarray, rwindow: int):
     """(best row, score) of one profile, or (None, nan)."""
     best_row = int(np.argmin(profile))
     best = profile[best_row]
@@ -90,7 +90,7 @@ def search_loop(DD, W, vmin, vmax, rwindow, direction="forward", causal=False):
         else:
             profile = np.minimum(fwd, bwd)
             d, shift = np.where(fwd <= bwd, 1, -1), 0
-        row, s = _select(profile, rwindow)
+        row, s = select_row(profile, rwindow)
         if row is not None:
             index[q] = min(max(row + shift, 0), n_map - 1)
             score[q] = s

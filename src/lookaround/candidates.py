@@ -27,8 +27,8 @@ import numba
 import numpy as np
 
 from lookaround.errors import InputError
-from lookaround.match.contrast import standardise, z_score_bound
-from lookaround.match.difference import refine_squared
+from lookaround.match.contrast import z_score_bound
+from lookaround.match.kernels import refine_squared, region_profile, select, standardise
 
 HNSW_M = 32  # graph neighbours per node: build time and memory against recall
 HNSW_EF_CONSTRUCTION = 40  # faiss's default
@@ -162,8 +162,9 @@ class CandidateStage:
         starts = np.concatenate([[0], np.cumsum(hi - lo)])
         profile = np.empty(starts[-1])
         direction = np.zeros(starts[-1], dtype=np.int8)
-        _profile(self._enhanced, slots, offsets, self.signs, lo, hi, starts, profile, direction)
-        return _select_region(profile, direction, lo, hi, starts, n_map, self.rwindow)
+        region_profile(self._enhanced, slots, offsets, self.signs, lo, hi, starts, profile,
+                       direction)  # fmt: skip
+        return select(profile, direction, lo, hi, starts, n_map, self.rwindow)
 
 
 def _region(candidates, offsets, votes, margin, n_map):
@@ -289,76 +290,3 @@ def _enhance(enhanced, distance, runs, slots, half, bound):  # pragma: no cover
         for i in range(runs[j, 1], runs[j, 2]):
             enhanced[slot, i] = standardise(distance[slot], max(0, i - half),
                                             min(n_map - 1, i + half), i) + bound  # fmt: skip
-
-
-@numba.njit(cache=True, parallel=True)
-def _profile(
-    enhanced, slots, offsets, signs, lo, hi, starts, profile, direction
-):  # pragma: no cover
-    """Lowest trajectory cost per anchor row of the region, into ``profile[starts[i]:]``.
-
-    As ``search._search_exact``: costs summed oldest column first, ``+inf`` for a
-    trajectory that leaves the map, ties kept by the first set.
-    """
-    n_sets, n_traj, n_steps = offsets.shape
-    n_map = enhanced.shape[1]
-    for i in numba.prange(lo.shape[0]):
-        a, b = lo[i], hi[i]
-        best = profile[starts[i] : starts[i] + b - a]
-        best_dir = direction[starts[i] : starts[i] + b - a]
-        best[:] = np.inf
-        total = np.empty(b - a)
-        for s in range(n_sets):
-            for v in range(n_traj):
-                va, vb = a, b  # anchors whose trajectory stays inside the map
-                for k in range(n_steps):
-                    va = max(va, -offsets[s, v, k])
-                    vb = min(vb, n_map - offsets[s, v, k])
-                m = vb - va
-                if m <= 0:
-                    continue
-                for k in range(n_steps):
-                    o = offsets[s, v, k]
-                    values = enhanced[slots[k], va + o : vb + o]
-                    if k == 0:
-                        for r in range(m):
-                            total[r] = values[r]
-                    else:
-                        for r in range(m):
-                            total[r] += values[r]
-                row_best = best[va - a : vb - a]
-                row_dir = best_dir[va - a : vb - a]
-                for r in range(m):
-                    if total[r] < row_best[r]:  # strict: ties stay with the first set
-                        row_best[r] = total[r]
-                        row_dir[r] = signs[s]
-
-
-@numba.njit(cache=True)
-def _select_region(profile, direction, lo, hi, starts, n_map, rwindow):  # pragma: no cover
-    """As ``search._select`` over a profile that is ``+inf`` outside the region."""
-    best = np.inf
-    best_row = -1
-    best_at = -1
-    for i in range(lo.shape[0]):
-        for r in range(lo[i], hi[i]):
-            if profile[starts[i] + r - lo[i]] < best:
-                best = profile[starts[i] + r - lo[i]]
-                best_row = r
-                best_at = starts[i] + r - lo[i]
-    if best == np.inf:
-        return -1, np.nan, 0
-    first = max(0, best_row - rwindow // 2)
-    end = min(n_map, best_row + rwindow // 2)
-    second = np.inf
-    for i in range(lo.shape[0]):
-        for r in range(lo[i], hi[i]):
-            if r < first or r >= end:
-                second = min(second, profile[starts[i] + r - lo[i]])
-    if first == 0 and end == n_map:
-        score = np.nan
-    elif second == 0.0:
-        score = 1.0
-    else:
-        score = best / second
-    return best_row, score, int(direction[best_at])

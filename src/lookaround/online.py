@@ -29,9 +29,8 @@ from threadpoolctl import ThreadpoolController
 from lookaround.candidates import CandidateStage, IndexKind, make_index
 from lookaround.checks import finite_matrix, positive_int
 from lookaround.errors import InputError
-from lookaround.match.contrast import enhance_column, z_score_bound
-from lookaround.match.difference import _finish_squared
-from lookaround.match.search import _search_exact, _select
+from lookaround.match import kernels
+from lookaround.match.contrast import z_score_bound
 from lookaround.match.settings import Direction, Method, SearchSettings
 
 
@@ -148,6 +147,11 @@ class Localiser:
         self._slopes = np.unique(
             np.linspace(vmin, vmax, positive_int(n_velocities, "n_velocities"))
         )
+        # the exact search's anchor rows in chunks, searched in parallel
+        bounds = np.unique(
+            np.linspace(0, self.n_map, 4 * numba.get_num_threads() + 1).astype(np.int64)
+        )
+        self._chunks = (bounds[:-1], bounds[1:])
         self._stage = None
         if candidates is not None:
             K = positive_int(candidates, "candidates")
@@ -185,8 +189,8 @@ class Localiser:
         if self._stage is not None:
             self._stage.reset()
             return
-        n_keep = self.W + 2  # W + 1 in the window and the one that just left it
-        self._columns = np.zeros((2 * n_keep, self.n_map))  # each column stored twice
+        # W + 1 columns in the window and the one that just left it
+        self._columns = np.zeros((self.W + 2, self.n_map))
         self._sums = np.zeros((len(self._signs), len(self._slopes), self.n_map))
 
     def update(self, descriptor: np.ndarray) -> Localisation:
@@ -214,24 +218,27 @@ class Localiser:
         """Add the scan's enhanced column over the whole map; search once the window is full."""
         column = self._enhanced_column(desc)
         n_keep = self.W + 2
-        slot = self._t % n_keep
-        self._columns[slot] = column
-        self._columns[slot + n_keep] = column
+        self._columns[self._t % n_keep] = column
         t = self._t
         self._t += 1
         if self.method is Method.LINES:
             old = self._columns[(t - self.W - 1) % n_keep] if t > self.W else column[:0]
             floors = np.floor(np.array([t, max(t - 1, 0), t - self.W - 1, t - self.W])[None, :]
                               * self._slopes[:, None]).astype(np.int64)  # fmt: skip
-            return _lines_update(
+            return kernels.advance_lines(
                 self._sums, column, old, floors, self._signs, t > 0, t >= self.W,
                 self.rwindow,
             )  # fmt: skip
-        if t >= self.W:
-            first = (t - self.W) % n_keep
-            window = self._columns[first : first + self.W + 1]  # oldest -> newest, contiguous
-            return _exact_window(window, self._offsets, self._signs, self.rwindow)
-        return -1, np.nan, 0
+        if t < self.W:
+            return -1, np.nan, 0
+        slots = np.arange(t - self.W, t + 1) % n_keep  # the window, oldest column first
+        lo, hi = self._chunks
+        profile = np.empty(self.n_map)
+        direction = np.empty(self.n_map, dtype=np.int8)
+        kernels.region_profile(self._columns, slots, self._offsets, self._signs, lo, hi, lo,
+                               profile, direction)  # fmt: skip
+        return kernels.select(profile, direction, lo[:1], hi[-1:], lo[:1], self.n_map,
+                              self.rwindow)  # fmt: skip
 
     def _candidate_update(self, desc: np.ndarray) -> tuple[int, float, int]:
         """Add the scan to the candidate stage; search its region once the window is full."""
@@ -258,62 +265,8 @@ class Localiser:
             product = self._map @ b
         sq = product.astype(np.float64, copy=False).reshape(-1, 1)  # C order, unlike [:, None]
         b2 = np.array([float(b.astype(np.float64) @ b.astype(np.float64))])
-        _finish_squared(sq, self._map, b[None, :], self._map_sq, b2)
+        kernels.finish_squared(sq, self._map, b[None, :], self._map_sq, b2)
         out = np.empty(self.n_map)
-        enhance_column(np.sqrt(sq[:, 0]), self.R // 2, out)
+        kernels.enhance_column(np.sqrt(sq[:, 0]), self.R // 2, out)
         out += z_score_bound(self.R)
         return out
-
-
-def _exact_window(window, offsets, signs, rwindow):
-    """Causal exact search of the newest column of a ``(W + 1, n_map)`` window."""
-    W = window.shape[0] - 1
-    index = np.full(W + 1, -1, dtype=np.int64)
-    score = np.full(W + 1, np.nan)
-    dirs = np.zeros(W + 1, dtype=np.int8)
-    _search_exact(window, offsets, signs, -W, W, W + 1, 0, rwindow, index, score, dirs,
-                  np.zeros((1, 1)))  # fmt: skip
-    return index[W], score[W], dirs[W]
-
-
-@numba.njit(cache=True)
-def _lines_update(sums, new, old, floors, signs, has_previous, full, rwindow):  # pragma: no cover
-    """Advance the running window sums along every line by one column; search if ``full``.
-
-    ``sums[s, j, e]`` is the sum over the window of the line (sign ``signs[s]``, slope
-    ``j``) that is at row ``e`` in the newest column. ``floors[j]`` holds
-    ``floor(t v_j)`` at ``t``, ``t - 1``, ``t - W - 1`` and ``t - W``.
-    """
-    n_sets, n_slopes, n_map = sums.shape
-    profile = np.full(n_map, np.inf)
-    direction = np.zeros(n_map, dtype=np.int8)
-    shifted = np.empty(n_map)
-    for s in range(n_sets):
-        sign = signs[s]
-        for j in range(n_slopes):
-            line = sums[s, j]
-            step = sign * (floors[j, 0] - floors[j, 1]) if has_previous else 0
-            # the line now at row e was at row e - step in the previous column
-            for e in range(n_map):
-                p = e - step
-                shifted[e] = line[p] if 0 <= p < n_map else 0.0
-            for e in range(n_map):
-                line[e] = shifted[e] + new[e]
-            if old.shape[0] > 0:  # the column leaving the window
-                back = sign * (floors[j, 0] - floors[j, 2])
-                for e in range(n_map):
-                    p = e - back
-                    if 0 <= p < n_map:
-                        line[e] -= old[p]
-            if full:
-                reach = sign * (floors[j, 0] - floors[j, 3])  # rows covered by the window
-                for e in range(max(0, reach), min(n_map, n_map + reach)):
-                    if line[e] < profile[e]:  # strict: ties stay with the first set
-                        profile[e] = line[e]
-                        direction[e] = sign
-    index = np.full(1, -1, dtype=np.int64)
-    score = np.full(1, np.nan)
-    dirs = np.zeros(1, dtype=np.int8)
-    if full:
-        _select(profile, direction, 0, 0, rwindow, index, score, dirs)
-    return index[0], score[0], dirs[0]

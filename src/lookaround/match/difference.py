@@ -4,18 +4,12 @@ from __future__ import annotations
 
 from enum import Enum
 
-import numba
 import numpy as np
 from scipy.spatial.distance import cdist
 
 from lookaround.checks import finite_matrix
 from lookaround.errors import InputError
-
-# Squared distances below this fraction of |a|^2 + |b|^2 are recomputed from the differences:
-# the expansion |a|^2 + |b|^2 - 2ab has an absolute error of about d * eps * (|a|^2 + |b|^2),
-# so everything kept from it has a relative error below d * eps / 1e-4 (< 5e-9 for d = 4096,
-# typically ~1e-11).
-_CANCELLATION_LIMIT = 1e-4
+from lookaround.match.kernels import finish_squared
 
 
 class Metric(str, Enum):
@@ -75,36 +69,12 @@ def _unit_rows(x: np.ndarray, name: str) -> np.ndarray:
 
 def _squared_euclidean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Squared distances ``(n_a, n_b)``: BLAS expansion, then exact recomputation of the
-    entries where the expansion cancels (see ``_CANCELLATION_LIMIT``)."""
+    entries where the expansion cancels (see ``kernels.CANCELLATION_LIMIT``)."""
     # Distances do not change under translation; centring shrinks the norms and hence the
     # cancellation of the expansion.
     centre = (a.sum(axis=0) + b.sum(axis=0)) / (len(a) + len(b))
     a = np.ascontiguousarray(a - centre)
     b = np.ascontiguousarray(b - centre)
     sq = a @ b.T
-    _finish_squared(sq, a, b, np.einsum("ij,ij->i", a, a), np.einsum("ij,ij->i", b, b))
+    finish_squared(sq, a, b, np.einsum("ij,ij->i", a, a), np.einsum("ij,ij->i", b, b))
     return sq
-
-
-@numba.njit(cache=True, parallel=True)
-def _finish_squared(sq, a, b, a2, b2):  # pragma: no cover - compiled
-    """In place: ``sq`` holds ``a @ b.T`` on entry and squared distances on exit."""
-    n_a, n_b = sq.shape
-    for i in numba.prange(n_a):
-        row = sq[i]
-        for j in range(n_b):
-            row[j] = refine_squared(row[j], a[i], b[j], a2[i], b2[j])
-
-
-@numba.njit(cache=True)
-def refine_squared(product, a, b, a2, b2):  # pragma: no cover - compiled
-    """``|a - b|^2`` from ``product = a @ b`` and the squared norms, recomputed from the
-    differences where the expansion cancels."""
-    scale = a2 + b2
-    value = scale - 2.0 * product
-    if value < _CANCELLATION_LIMIT * scale:
-        value = 0.0
-        for k in range(a.shape[0]):
-            diff = a[k] - b[k]
-            value += diff * diff
-    return max(value, 0.0)

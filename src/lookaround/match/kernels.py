@@ -1,0 +1,487 @@
+"""The compiled search core: every numba kernel of the batch search, the online localiser
+and its candidate stage, written once.
+
+Conventions: a *profile* holds, per anchor row, the lowest cost of a trajectory anchored
+there (lower is better, ``+inf`` where none fits in the map). A profile over part of the
+map is given as sorted, disjoint anchor-row intervals ``[lo[i], hi[i])`` whose values are
+packed at ``profile[starts[i] : starts[i] + hi[i] - lo[i]]``; the whole map is the single
+interval ``[0, n_map)`` at ``starts = [0]``. ``direction`` runs alongside the profile:
++1 where a forward trajectory attains the row's cost, -1 a backward one.
+
+- :func:`select`: the best row of a profile and its score (the selection rule).
+- :func:`interval_profile` (one interval, serial) and :func:`region_profile` (intervals in
+  parallel): the exact-trajectory profile over a window of columns given by slots.
+- :func:`search_exact`: the batch exact search, one profile per query, in parallel.
+- :func:`search_lines` (batch) and :func:`advance_lines` (one column online): running
+  window sums along digital lines.
+- :func:`enhance_rows`, :func:`enhance_column`, :func:`standardise`: contrast enhancement
+  of a matrix, of one column, of one entry.
+- :func:`finish_squared`, :func:`refine_squared`: squared distances from a BLAS product,
+  recomputed where the expansion cancels.
+- :func:`transpose`: a tiled parallel transpose.
+
+Arrays are float64 unless stated; rows and offsets int64; directions int8 in outputs.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+COLUMN_BLOCK = 256
+"""Query columns per block of :func:`enhance_rows`: a window of rows then fits in cache."""
+
+CANCELLATION_LIMIT = 1e-4
+"""Squared distances below this fraction of ``|a|^2 + |b|^2`` are recomputed from the
+differences: the expansion ``|a|^2 + |b|^2 - 2ab`` has an absolute error of about
+``d * eps * (|a|^2 + |b|^2)``, so everything kept from it has a relative error below
+``d * eps / 1e-4`` (< 5e-9 for d = 4096, typically ~1e-11)."""
+
+
+@numba.njit(cache=True)
+def select(profile, direction, lo, hi, starts, n_map, rwindow):  # pragma: no cover - compiled
+    """The best anchor row of a profile and its score.
+
+    Args:
+        profile: ``(sum(hi - lo),)`` costs of the anchors of the intervals, packed at
+            ``starts``; rows outside the intervals count as ``+inf``.
+        direction: int8, same layout: the direction attaining each cost.
+        lo, hi, starts: ``(n_intervals,)`` int64 sorted disjoint ``[lo, hi)`` map rows.
+        n_map: rows of the map.
+        rwindow: rows ``[row - rwindow//2, row + rwindow//2)`` around the best are excluded
+            from the second best.
+
+    Returns:
+        ``(row, score, direction)``: the lowest row of the lowest cost (-1 if every cost is
+        ``+inf``); score = best / second best, 0 when the second best is ``+inf``, 1 when
+        both are 0, NaN when the exclusion window covers the whole map; direction of the
+        row (0 without a match).
+    """
+    best = np.inf
+    best_row = -1
+    best_at = -1
+    for i in range(lo.shape[0]):
+        base = starts[i] - lo[i]
+        for r in range(lo[i], hi[i]):
+            if profile[base + r] < best:  # strict: the lowest row wins a tie
+                best = profile[base + r]
+                best_row = r
+                best_at = base + r
+    if best == np.inf:
+        return -1, np.nan, 0
+    first = max(0, best_row - rwindow // 2)
+    end = min(n_map, best_row + rwindow // 2)
+    second = np.inf
+    for i in range(lo.shape[0]):
+        base = starts[i] - lo[i]
+        for r in range(lo[i], min(hi[i], first)):
+            second = min(second, profile[base + r])
+        for r in range(max(lo[i], end), hi[i]):
+            second = min(second, profile[base + r])
+    if first == 0 and end == n_map:
+        score = np.nan
+    elif second == 0.0:
+        score = 1.0
+    else:
+        score = best / second
+    return best_row, score, int(direction[best_at])
+
+
+@numba.njit(cache=True)
+def interval_profile(
+    columns, slots, offsets, signs, a, b, profile, direction
+):  # pragma: no cover - compiled
+    """Lowest exact-trajectory cost of each anchor row ``a <= r < b``.
+
+    Args:
+        columns: ``(n_columns, n_map)`` column-major values (``DD.T`` or a cache of
+            enhanced columns).
+        slots: ``(W + 1,)`` int64 rows of ``columns`` forming the window, oldest first.
+        offsets: ``(n_sets, n_trajectories, W + 1)`` int64 row of each trajectory at each
+            window column relative to its anchor (``SearchSettings.anchor_offsets``).
+        signs: ``(n_sets,)`` int8 direction of each trajectory set.
+        a, b: the anchors, ``0 <= a <= b <= n_map``.
+        profile: ``(b - a,)`` output: the cost of anchor ``a + i`` at ``i``, summed oldest
+            column first; ``+inf`` where no trajectory stays inside the map.
+        direction: ``(b - a,)`` int8 output: its set's sign (ties keep the first set).
+
+    Loops run over contiguous slices so that LLVM vectorises them.
+    """
+    n_sets, n_traj, n_steps = offsets.shape
+    n_map = columns.shape[1]
+    profile[:] = np.inf
+    direction[:] = 0
+    acc = np.empty((n_traj, b - a))
+    va = np.empty(n_traj, dtype=np.int64)  # anchors whose trajectory stays in the map
+    vb = np.empty(n_traj, dtype=np.int64)
+    for s in range(n_sets):
+        for v in range(n_traj):
+            va[v], vb[v] = a, b
+            for k in range(n_steps):
+                va[v] = max(va[v], -offsets[s, v, k])
+                vb[v] = min(vb[v], n_map - offsets[s, v, k])
+            vb[v] = max(vb[v], va[v])
+        for k in range(n_steps):
+            column = columns[slots[k]]
+            for v in range(n_traj):
+                o = offsets[s, v, k]
+                total = acc[v, va[v] - a : vb[v] - a]
+                values = column[va[v] + o : vb[v] + o]
+                if k == 0:
+                    for r in range(vb[v] - va[v]):
+                        total[r] = values[r]
+                else:
+                    for r in range(vb[v] - va[v]):
+                        total[r] += values[r]
+        sign = signs[s]
+        for v in range(n_traj):
+            total = acc[v, va[v] - a : vb[v] - a]
+            best = profile[va[v] - a : vb[v] - a]
+            best_dir = direction[va[v] - a : vb[v] - a]
+            for r in range(vb[v] - va[v]):
+                if total[r] < best[r]:  # strict: ties stay with the first set
+                    best[r] = total[r]
+                    best_dir[r] = sign
+    return
+
+
+@numba.njit(cache=True, parallel=True)
+def region_profile(
+    columns, slots, offsets, signs, lo, hi, starts, profile, direction
+):  # pragma: no cover - compiled
+    """:func:`interval_profile` of every interval ``[lo[i], hi[i])``, in parallel, into
+    ``profile`` and ``direction`` packed at ``starts`` (see the module docstring)."""
+    for i in numba.prange(lo.shape[0]):
+        n = hi[i] - lo[i]
+        interval_profile(
+            columns, slots, offsets, signs, lo[i], hi[i],
+            profile[starts[i] : starts[i] + n], direction[starts[i] : starts[i] + n],
+        )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _record(q, match, index_shift, n_map, index, score, dirs):  # pragma: no cover
+    """Store the match ``(row, score, direction)`` of query ``q``, its row shifted by
+    ``index_shift`` and clipped to the map; nothing without a match."""
+    row, s, d = match
+    if row < 0:
+        return
+    index[q] = min(max(row + index_shift, 0), n_map - 1)
+    score[q] = s
+    dirs[q] = d
+
+
+@numba.njit(cache=True, parallel=True)
+def search_exact(
+    ddt,
+    offsets,
+    signs,
+    first_column,
+    q_lo,
+    q_hi,
+    index_shift,
+    rwindow,
+    index,
+    score,
+    dirs,
+    profiles,
+):  # pragma: no cover - compiled
+    """The exact search of queries ``q_lo <= q < q_hi``, in parallel over queries.
+
+    Args:
+        ddt: ``(n_query, n_map)`` ``DD.T`` (query-major).
+        offsets, signs: as :func:`interval_profile`.
+        first_column: the window of query ``q`` is columns ``q + first_column ..
+            q + first_column + W``.
+        index_shift: added to the best anchor row to give the reported index (clipped).
+        rwindow: as :func:`select`.
+        index, score, dirs: ``(n_query,)`` outputs (int64, float64, int8), written at the
+            searched queries that have a match.
+        profiles: ``(n_query, n_map)`` output of every profile, or a ``(1, 1)`` placeholder
+            when they are not wanted.
+    """
+    n_map = ddt.shape[1]
+    n_steps = offsets.shape[2]
+    whole = np.zeros(1, dtype=np.int64)
+    end = np.full(1, n_map, dtype=np.int64)
+    for q in numba.prange(q_lo, q_hi):
+        slots = np.arange(q + first_column, q + first_column + n_steps)
+        profile = np.empty(n_map)
+        direction = np.empty(n_map, dtype=np.int8)
+        interval_profile(ddt, slots, offsets, signs, 0, n_map, profile, direction)
+        if profiles.shape[0] > 1:
+            profiles[q] = profile
+        match = select(profile, direction, whole, end, whole, n_map, rwindow)
+        _record(q, match, index_shift, n_map, index, score, dirs)
+
+
+@numba.njit(cache=True, parallel=True)
+def search_lines(
+    ddt,
+    floors,
+    line_sets,
+    signs,
+    W,
+    first_column,
+    q_lo,
+    q_hi,
+    n_chunks,
+    index_shift,
+    rwindow,
+    index,
+    score,
+    dirs,
+    profiles,
+):  # pragma: no cover - compiled
+    """The lines search: window sums along digital lines ``row = b + sign * floors[j, t]``.
+
+    Args:
+        ddt: ``(n_query, n_map)`` ``DD.T``.
+        floors: ``(n_slopes, n_query)`` int64 ``floor(t * v_j)``.
+        line_sets: ``(n_sets, 3)`` int64 ``(sign, d, k_ref)``: the line of anchor ``c``
+            passes row ``c + d`` at step ``k_ref`` of the window.
+        signs: ``(n_sets,)`` int8, the sign of each set.
+        W: the window is ``W + 1`` columns from ``q + first_column``.
+        n_chunks: queries are split into this many chunks that each run their own sums.
+        q_lo, q_hi, index_shift, rwindow, index, score, dirs, profiles: as
+            :func:`search_exact`.
+    """
+    n_query, n_map = ddt.shape
+    n_slopes = floors.shape[0]
+    n_sets = line_sets.shape[0]
+    span = q_hi - q_lo
+    whole = np.zeros(1, dtype=np.int64)
+    end = np.full(1, n_map, dtype=np.int64)
+    for chunk in numba.prange(n_chunks):
+        qa = q_lo + chunk * span // n_chunks
+        qb = q_lo + (chunk + 1) * span // n_chunks
+        t_first = qa + first_column
+        t_last = qb - 1 + first_column + W
+        # per (set, slope): lines b in [b_min, b_min + n_lines)
+        b_min = np.empty((n_sets, n_slopes), dtype=np.int64)
+        n_lines = 0
+        for s in range(n_sets):
+            sign = line_sets[s, 0]
+            for j in range(n_slopes):
+                lo_f = floors[j, t_first]
+                hi_f = floors[j, t_last]
+                b_min[s, j] = -hi_f if sign > 0 else lo_f
+                n_lines = max(n_lines, n_map + hi_f - lo_f)
+        window = np.zeros((n_sets, n_slopes, n_lines))
+        profile = np.empty(n_map)
+        direction = np.zeros(n_map, dtype=np.int8)
+        for t in range(t_first, t_last + 1):
+            t_old = t - W - 1
+            for s in range(n_sets):
+                sign = line_sets[s, 0]
+                for j in range(n_slopes):
+                    win = window[s, j]
+                    base = b_min[s, j]
+                    shift = sign * floors[j, t]  # row = b + shift
+                    column = ddt[t]
+                    for row in range(n_map):
+                        win[row - shift - base] += column[row]
+                    if t_old >= t_first:
+                        shift = sign * floors[j, t_old]
+                        column = ddt[t_old]
+                        for row in range(n_map):
+                            win[row - shift - base] -= column[row]
+            if t - W < t_first:
+                continue
+            q = t - W - first_column
+            t_start = t - W
+            profile[:] = np.inf
+            for s in range(n_sets):
+                sign = line_sets[s, 0]
+                d = line_sets[s, 1]
+                k_ref = line_sets[s, 2]
+                for j in range(n_slopes):
+                    win = window[s, j]
+                    base = b_min[s, j]
+                    # anchor c: b = c + d - sign * floors[t_start + k_ref]
+                    b_of_c = d - sign * floors[j, t_start + k_ref]
+                    start_shift = sign * floors[j, t_start]
+                    end_shift = sign * floors[j, t]
+                    # valid when both ends lie in the map: 0 <= c + b_of_c + shift < n_map
+                    lo = max(0, -(b_of_c + start_shift), -(b_of_c + end_shift))
+                    hi = min(n_map, n_map - (b_of_c + start_shift), n_map - (b_of_c + end_shift))
+                    for c in range(lo, hi):
+                        value = win[c + b_of_c - base]
+                        if value < profile[c]:  # strict: ties stay with the first set
+                            profile[c] = value
+                            direction[c] = signs[s]
+            if profiles.shape[0] > 1:
+                profiles[q] = profile
+            match = select(profile, direction, whole, end, whole, n_map, rwindow)
+            _record(q, match, index_shift, n_map, index, score, dirs)
+
+
+@numba.njit(cache=True)
+def advance_lines(sums, new, old, floors, signs, has_previous, full, rwindow):  # pragma: no cover
+    """Advance the running window sums along every line by one column; match if ``full``.
+
+    Args:
+        sums: ``(n_sets, n_slopes, n_map)`` in place: ``sums[s, j, e]`` is the sum over the
+            window of the line (sign ``signs[s]``, slope ``j``) that is at row ``e`` in the
+            newest column.
+        new: ``(n_map,)`` the newest column; ``old``: ``(n_map,)`` the column leaving the
+            window, or empty while none leaves.
+        floors: ``(n_slopes, 4)`` int64 ``floor(t v_j)`` at ``t``, ``t - 1``, ``t - W - 1``
+            and ``t - W``.
+        signs: ``(n_sets,)`` int8.
+        has_previous: a previous column was added (``t > 0``).
+        full: the window holds ``W + 1`` columns: select the match.
+        rwindow: as :func:`select`.
+
+    Returns:
+        ``(row, score, direction)`` of :func:`select` (row = the line's row at the newest
+        column), or ``(-1, nan, 0)`` while not ``full``.
+    """
+    n_sets, n_slopes, n_map = sums.shape
+    profile = np.full(n_map, np.inf)
+    direction = np.zeros(n_map, dtype=np.int8)
+    shifted = np.empty(n_map)
+    for s in range(n_sets):
+        sign = signs[s]
+        for j in range(n_slopes):
+            line = sums[s, j]
+            step = sign * (floors[j, 0] - floors[j, 1]) if has_previous else 0
+            # the line now at row e was at row e - step in the previous column
+            for e in range(n_map):
+                p = e - step
+                shifted[e] = line[p] if 0 <= p < n_map else 0.0
+            for e in range(n_map):
+                line[e] = shifted[e] + new[e]
+            if old.shape[0] > 0:  # the column leaving the window
+                back = sign * (floors[j, 0] - floors[j, 2])
+                for e in range(n_map):
+                    p = e - back
+                    if 0 <= p < n_map:
+                        line[e] -= old[p]
+            if full:
+                reach = sign * (floors[j, 0] - floors[j, 3])  # rows covered by the window
+                for e in range(max(0, reach), min(n_map, n_map + reach)):
+                    if line[e] < profile[e]:  # strict: ties stay with the first set
+                        profile[e] = line[e]
+                        direction[e] = sign
+    if not full:
+        return -1, np.nan, 0
+    whole = np.zeros(1, dtype=np.int64)
+    return select(profile, direction, whole, np.full(1, n_map, dtype=np.int64), whole, n_map,
+                  rwindow)  # fmt: skip
+
+
+@numba.njit(cache=True, parallel=True)
+def enhance_rows(D, half, out):  # pragma: no cover - compiled
+    """Contrast enhancement of ``(n_map, n_query)`` ``D`` into ``out``, before the shift:
+    each entry standardised over rows ``i - half .. i + half`` (clipped) of its column
+    (``ddof=1``; 0 where the window has no spread). Two-pass window mean and spread, over
+    blocks of :data:`COLUMN_BLOCK` columns so the window stays cached."""
+    n_map, n_query = D.shape
+    n_blocks = (n_query + COLUMN_BLOCK - 1) // COLUMN_BLOCK
+    for block in numba.prange(n_blocks):
+        j0 = block * COLUMN_BLOCK
+        width = min(n_query, j0 + COLUMN_BLOCK) - j0
+        mean = np.empty(width)
+        var = np.empty(width)
+        spread = np.empty(width, dtype=np.bool_)
+        for i in range(n_map):
+            first = max(0, i - half)
+            last = min(n_map - 1, i + half)
+            count = last - first + 1
+            mean[:] = 0.0
+            spread[:] = False
+            top = D[first, j0 : j0 + width]
+            for k in range(first, last + 1):
+                row = D[k, j0 : j0 + width]
+                for j in range(width):
+                    mean[j] += row[j]
+                    spread[j] |= row[j] != top[j]
+            for j in range(width):
+                mean[j] /= count
+            var[:] = 0.0
+            for k in range(first, last + 1):
+                row = D[k, j0 : j0 + width]
+                for j in range(width):
+                    dev = row[j] - mean[j]
+                    var[j] += dev * dev
+            centre = D[i, j0 : j0 + width]
+            target = out[i, j0 : j0 + width]
+            for j in range(width):
+                if not spread[j] or var[j] == 0.0:
+                    target[j] = 0.0
+                else:
+                    target[j] = (centre[j] - mean[j]) / np.sqrt(var[j] / (count - 1))
+
+
+@numba.njit(cache=True, parallel=True)
+def enhance_column(x, half, out):  # pragma: no cover - compiled
+    """One column ``(n_map,)`` of :func:`enhance_rows`, into ``out``, parallel over rows.
+
+    Same arithmetic, in the same order, as the matrix kernel, so the values are identical.
+    """
+    n = x.shape[0]
+    for i in numba.prange(n):
+        out[i] = standardise(x, max(0, i - half), min(n - 1, i + half), i)
+
+
+@numba.njit(cache=True)
+def standardise(x, first, last, i):  # pragma: no cover - compiled
+    """``x[i]`` standardised over ``x[first..last]`` (inclusive), as :func:`enhance_rows`."""
+    count = last - first + 1
+    mean = 0.0
+    spread = False
+    for k in range(first, last + 1):
+        mean += x[k]
+        spread |= x[k] != x[first]
+    mean /= count
+    var = 0.0
+    for k in range(first, last + 1):
+        dev = x[k] - mean
+        var += dev * dev
+    if not spread or var == 0.0:
+        return 0.0
+    return (x[i] - mean) / np.sqrt(var / (count - 1))
+
+
+@numba.njit(cache=True, parallel=True)
+def finish_squared(sq, a, b, a2, b2):  # pragma: no cover - compiled
+    """In place: ``(n_a, n_b)`` ``sq`` holds ``a @ b.T`` on entry and the squared distances
+    on exit; ``a`` ``(n_a, d)``, ``b`` ``(n_b, d)``, ``a2``, ``b2`` their squared norms."""
+    n_a, n_b = sq.shape
+    for i in numba.prange(n_a):
+        row = sq[i]
+        for j in range(n_b):
+            row[j] = refine_squared(row[j], a[i], b[j], a2[i], b2[j])
+
+
+@numba.njit(cache=True)
+def refine_squared(product, a, b, a2, b2):  # pragma: no cover - compiled
+    """``|a - b|^2`` of two ``(d,)`` vectors from ``product = a @ b`` and the squared norms,
+    recomputed from the differences where the expansion cancels (:data:`CANCELLATION_LIMIT`)."""
+    scale = a2 + b2
+    value = scale - 2.0 * product
+    if value < CANCELLATION_LIMIT * scale:
+        value = 0.0
+        for k in range(a.shape[0]):
+            diff = a[k] - b[k]
+            value += diff * diff
+    return max(value, 0.0)
+
+
+@numba.njit(cache=True, parallel=True)
+def transpose(a):  # pragma: no cover - compiled
+    """C-contiguous ``a.T`` of a 2-D float64 array, in cache-sized tiles, in parallel."""
+    n_rows, n_cols = a.shape
+    out = np.empty((n_cols, n_rows))
+    tile = 64
+    n_tiles = (n_cols + tile - 1) // tile
+    for tc in numba.prange(n_tiles):
+        c0 = tc * tile
+        c1 = min(n_cols, c0 + tile)
+        for r0 in range(0, n_rows, tile):
+            r1 = min(n_rows, r0 + tile)
+            for c in range(c0, c1):
+                for r in range(r0, r1):
+                    out[c, r] = a[r, c]
+    return out
