@@ -22,10 +22,9 @@ import time
 import faiss
 import numpy as np
 
-from lookaround.candidates import make_index
 from lookaround.evaluate import evaluate_matches
 from lookaround.match import Matches
-from lookaround.online import Localiser
+from lookaround.online import Localiser, make_index
 from lookaround.synthetic import synthetic_pair
 
 SETTINGS = {"W": 60, "R": 37, "direction": "both", "precision": "float32"}

@@ -19,9 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from lookaround.evaluate import evaluate_matches
-from lookaround.mapfile import load_map, save_map
 from lookaround.match import Matches
-from lookaround.online import Localiser
+from lookaround.online import Localiser, load_map, save_map
 from lookaround.synthetic import synthetic_pair
 
 SENSOR_PERIOD_S = 0.25
@@ -36,7 +35,7 @@ def measure(n_map: int, dim: int, method: str, n_updates: int, precision: str = 
         loc.update(d)
     latency = np.array([loc.update(d).latency_s for d in queries[61:]])
     p50, p99 = np.percentile(latency, [50, 99]) * 1e3
-    state = (loc._map.nbytes + loc._columns.nbytes + loc._sums.nbytes) / 2**20
+    state = loc.memory_bytes / 2**20
     print(
         f"{n_map:>7} scans x {dim:>4}-d, {method:5} {precision}: "
         f"p50 {p50:7.2f} ms, p99 {p99:7.2f} ms "

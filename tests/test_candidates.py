@@ -6,10 +6,9 @@ from hypothesis import strategies as st
 from online_helpers import stream
 
 from lookaround.errors import InputError
-from lookaround.mapfile import load_map, save_map
 from lookaround.match import difference_matrix, enhance_contrast, trajectory_costs
 from lookaround.match.settings import trajectory_offsets
-from lookaround.online import Localiser
+from lookaround.online import Localiser, load_map, save_map
 from lookaround.synthetic import synthetic_pair
 
 W, R = 16, 10
@@ -82,13 +81,13 @@ def test_the_region_is_the_anchors_with_enough_votes_and_holds_the_match(
 ):
     """An anchor row gets a vote from each candidate cell one of its trajectories (any
     velocity) passes; those with ``votes`` in one direction are searched, with
-    ``rwindow // 2 + 1`` rows either side."""
+    ``rwindow // 2 + 1`` rows either side (here ``rwindow = R``)."""
     w, r = 6, 4
     rng = np.random.default_rng(seed)
     map_desc = rng.normal(size=(n_map, 8))
     queries = map_desc[rng.integers(0, n_map, 40)] + rng.normal(scale=0.5, size=(40, 8))
-    loc = Localiser(map_desc, W=w, R=r, method=method, direction=direction, candidates=K,
-                    candidate_votes=votes, candidate_index="flat")  # fmt: skip
+    loc = Localiser(map_desc, W=w, R=r, rwindow=r, method=method, direction=direction,
+                    candidates=K, candidate_votes=votes, candidate_index="flat")  # fmt: skip
     flat = faiss.IndexFlatL2(8)  # the candidates, asked one scan at a time as online
     flat.add(map_desc.astype(np.float32))
     nearest = [flat.search(q[None].astype(np.float32), K)[1][0] for q in queries]

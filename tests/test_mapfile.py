@@ -5,9 +5,8 @@ import pytest
 
 from lookaround.cli import run
 from lookaround.errors import InputError
-from lookaround.mapfile import load_map, save_map
 from lookaround.match import load_matches
-from lookaround.online import Localiser
+from lookaround.online import Localiser, load_map, save_map
 from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
 from lookaround.sim.traversal import write_simulated
 from lookaround.synthetic import synthetic_pair

@@ -16,11 +16,11 @@ import numpy as np
 import typer
 from rich.console import Console
 
-from lookaround.candidates import IndexKind
 from lookaround.errors import LookaroundError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import Direction, Method, Metric
 from lookaround.match.settings import DEFAULT_RWINDOW
+from lookaround.online import LOCALISER_SETTINGS, IndexKind
 from lookaround.registry import SEARCHES, search_direction
 
 app = typer.Typer(
@@ -338,7 +338,7 @@ def map_build(
 ) -> None:
     """Embed a teach run and store descriptors, poses and timestamps as a map."""
     from lookaround.data import open_sequence
-    from lookaround.mapfile import build_map
+    from lookaround.online import build_map
 
     seq = open_sequence(sequence, max_range=max_range, downsample=downsample)
     rep = _representation(representation, model, seq.range_resolution)
@@ -356,11 +356,20 @@ def localise(
     out: Annotated[Path, typer.Option(help="matches CSV to write")],
     representation: Annotated[str, typer.Option(help="as the map was built")] = "kradar",
     model: Annotated[Path | None, typer.Option(help="as the map was built")] = None,
-    sequence_length: Annotated[int, typer.Option("--sequence-length", "-W")] = 60,
-    enhance_window: Annotated[int, typer.Option("--enhance-window", "-R")] = 37,
-    direction: Annotated[Direction, typer.Option(help="trajectories searched")] = Direction.BOTH,
+    sequence_length: Annotated[int, typer.Option("--sequence-length", "-W")] = (
+        LOCALISER_SETTINGS.W
+    ),
+    enhance_window: Annotated[int, typer.Option("--enhance-window", "-R")] = (
+        LOCALISER_SETTINGS.R
+    ),
+    rwindow: Annotated[int, typer.Option(help="rows excluded around the best match")] = (
+        DEFAULT_RWINDOW
+    ),
+    direction: Annotated[Direction, typer.Option(help="trajectories searched")] = (
+        LOCALISER_SETTINGS.direction
+    ),
     method: Annotated[Method, typer.Option(help="lines (W-independent) or exact")] = (
-        Method.LINES
+        LOCALISER_SETTINGS.method
     ),
     downsample: Annotated[int, typer.Option(help="as the map was built")] = 1,
     max_range: Annotated[float | None, typer.Option(help="as the map was built")] = None,
@@ -381,34 +390,29 @@ def localise(
     from rich.progress import Progress
 
     from lookaround.data import open_sequence
-    from lookaround.mapfile import load_map
-    from lookaround.match import Matches, save_matches
-    from lookaround.online import Localiser
+    from lookaround.match import SearchSettings, save_matches
+    from lookaround.online import load_map, localise_sequence
 
+    settings = SearchSettings.build(
+        LOCALISER_SETTINGS, W=sequence_length, R=enhance_window, rwindow=rwindow,
+        direction=direction, method=method,
+    )  # fmt: skip
     seq = open_sequence(sequence, max_range=max_range, downsample=downsample)
     rep = _representation(representation, model, seq.range_resolution)
-    stored = load_map(map_path, expect_key=rep.key)
-    loc = Localiser.from_map(
-        stored, W=sequence_length, R=enhance_window, direction=direction, method=method,
-        candidates=candidates, candidate_votes=candidate_votes,
-        candidate_index=candidate_index, precision=precision,
-    )  # fmt: skip
-    results = []
+    stored = load_map(map_path)
     with Progress(console=console) as bar:
         task = bar.add_task(f"localising {seq.name}", total=len(seq))
-        for scan in seq.iter_scans(workers=1):
-            results.append(loc.update(rep.embed(scan[None])[0]))
-            bar.advance(task)
-    matches = Matches(
-        index=np.array([r.index for r in results], dtype=np.int64),
-        score=np.array([r.score for r in results]),
-        direction=np.array([r.direction for r in results], dtype=np.int8),
-    )
+        matches, latency = localise_sequence(
+            seq, rep, stored, settings, candidates=candidates, candidate_votes=candidate_votes,
+            candidate_index=candidate_index, precision=precision,
+            progress=lambda done, total: bar.update(task, completed=done),
+        )  # fmt: skip
     save_matches(matches, out)
-    latency = np.array([r.latency_s for r in results]) * 1e3
+    latency_ms = latency * 1e3
     console.print(
         f"{int(matches.defined.sum())} of {len(matches)} scans matched -> {out}; search "
-        f"latency p50 {np.percentile(latency, 50):.2f} ms, p99 {np.percentile(latency, 99):.2f} ms"
+        f"latency p50 {np.percentile(latency_ms, 50):.2f} ms, "
+        f"p99 {np.percentile(latency_ms, 99):.2f} ms"
     )
 
 

@@ -3,17 +3,19 @@
 Each update takes the live scan's descriptor, computes its distances to every map
 descriptor, contrast-enhances that one column (``enhance_contrast(..., shift="bound")``,
 which needs no other column) and runs the causal sequence search over the last ``W + 1``
-columns (see :func:`lookaround.match.sequence_search` with ``causal=True``). The result
-equals the batch causal search over the same columns.
+columns (see :func:`lookaround.match.sequence_search` with ``causal=True``), with the
+kernels of :mod:`lookaround.match.kernels`. The result equals the batch causal search
+over the same columns.
 
-Memory is ``O(n_map x W)``: the last ``W + 2`` enhanced columns, plus, for the ``"lines"``
-method, one running window sum per slope and direction (``O(n_map)``), updated in
-``O(n_map)`` per scan whatever ``W`` is.
+Memory is ``O(n_map x W)``: the last ``W + 2`` enhanced columns (the window and the
+column that just left it), plus, for the ``"lines"`` method, one running window sum per
+slope and direction (``O(n_map)`` each), updated in ``O(n_map)`` per scan whatever ``W``
+is.
 
 With ``candidates=K`` (large maps) a faiss index proposes the ``K`` nearest map rows of
 each scan, and the search runs only over the anchor rows whose trajectories pass at least
-``candidate_votes`` of those of the window's scans (:mod:`lookaround.candidates`): the
-same trajectories and costs, with distances computed only where they are needed.
+``candidate_votes`` of those of the window's scans (:mod:`lookaround.online.candidates`):
+the same trajectories and costs, with distances computed only where they are needed.
 """
 
 from __future__ import annotations
@@ -26,12 +28,13 @@ import numba
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from lookaround.candidates import CandidateStage, IndexKind, make_index
 from lookaround.checks import finite_matrix, positive_int
 from lookaround.errors import InputError
 from lookaround.match import kernels
 from lookaround.match.contrast import z_score_bound
 from lookaround.match.settings import Direction, Method, SearchSettings
+from lookaround.online.candidates import CandidateStage, IndexKind, make_index
+from lookaround.online.mapfile import StoredMap
 
 
 @dataclass(frozen=True)
@@ -57,14 +60,22 @@ class Localisation:
         return self.index >= 0
 
 
+LOCALISER_SETTINGS = SearchSettings(
+    W=60, R=37, direction=Direction.BOTH, method=Method.LINES, causal=True
+)
+"""The localiser's default search: W=60, R=37, both directions, the lines method, causal
+(``rwindow`` and the velocities are the :class:`SearchSettings` defaults)."""
+
+
 class Localiser:
     """Streaming LAY (or SeqSLAM) localiser over a map of descriptors.
 
     Args:
         map_descriptors: ``(n_map, d)`` descriptors of the teach run, in driving order.
-        W, R, vmin, vmax, rwindow, direction, method, n_velocities: as in
-            :func:`lookaround.match.sequence_search` / ``enhance_contrast``; ``rwindow``
-            defaults to ``R``.
+        settings: the search (:class:`~lookaround.match.SearchSettings`), by default
+            :data:`LOCALISER_SETTINGS`; always run causal (its ``causal`` is set).
+        W, R, vmin, vmax, rwindow, direction, method, n_velocities: fields that replace
+            those of ``settings`` when given (see :class:`~lookaround.match.SearchSettings`).
         map_poses: optional ``(n_map, 3)`` poses reported with each match.
         projection: optional ``(mean (D,), components (d, D))`` applied to each live
             descriptor first (a map stored PCA-reduced).
@@ -80,21 +91,23 @@ class Localiser:
         candidate_index: the faiss index that proposes the candidates: ``"ivf"``
             (approximate, ``O(sqrt(n_map))`` per scan, seconds to build), ``"hnsw"``
             (approximate, sub-linear, minutes to build), ``"flat"`` (exact, ``O(n_map)``),
-            or an index of your own over ``map_descriptors`` (e.g. built once and saved);
-            see :mod:`lookaround.candidates`.
+            or an index of your own over ``map_descriptors`` (e.g. one stored with the
+            map); see :mod:`lookaround.online.candidates`.
     """
 
     def __init__(
         self,
         map_descriptors: np.ndarray,
-        W: int = 60,
-        R: int = 37,
-        vmin: float = 0.8,
-        vmax: float = 1.2,
+        settings: SearchSettings | None = None,
+        *,
+        W: int | None = None,
+        R: int | None = None,
+        vmin: float | None = None,
+        vmax: float | None = None,
         rwindow: int | None = None,
-        direction: Direction | str = Direction.BOTH,
-        method: Method | str = Method.LINES,
-        n_velocities: int = 5,
+        direction: Direction | str | None = None,
+        method: Method | str | None = None,
+        n_velocities: int | None = None,
         map_poses: np.ndarray | None = None,
         projection: tuple[np.ndarray, np.ndarray] | None = None,
         precision: str = "float64",
@@ -103,13 +116,16 @@ class Localiser:
         candidate_index: IndexKind | str | Any = IndexKind.IVF,
     ) -> None:
         desc = finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
-        self.W = positive_int(W, "W") + W % 2
-        self.R = positive_int(R, "R", minimum=2)
-        self.rwindow = positive_int(R if rwindow is None else rwindow, "rwindow", minimum=0)
-        self.direction = Direction(direction)
-        self.method = Method(method)
-        if not (np.isfinite(vmin) and np.isfinite(vmax) and 0 <= vmin <= vmax):
-            raise InputError(f"need finite 0 <= vmin <= vmax, got vmin={vmin}, vmax={vmax}")
+        given = {
+            "W": W, "R": R, "vmin": vmin, "vmax": vmax, "rwindow": rwindow,
+            "direction": direction, "method": method, "n_velocities": n_velocities,
+        }  # fmt: skip
+        self.settings = SearchSettings.build(
+            LOCALISER_SETTINGS if settings is None else settings,
+            **{name: value for name, value in given.items() if value is not None},
+            causal=True,
+        )
+        s = self.settings
         if map_poses is not None:
             map_poses = np.asarray(map_poses, dtype=np.float64)
             if map_poses.shape != (len(desc), 3):
@@ -135,18 +151,8 @@ class Localiser:
         centred = desc - self._centre
         self._map_sq = np.einsum("ij,ij->i", centred, centred)
         self._map = np.ascontiguousarray(centred, dtype=precision)
-        wanted = (
-            [Direction.FORWARD, Direction.BACKWARD]
-            if self.direction is Direction.BOTH
-            else [self.direction]
-        )
-        self._signs = np.array([1 if d is Direction.FORWARD else -1 for d in wanted], np.int8)
-        self._offsets = SearchSettings(
-            W=self.W, vmin=vmin, vmax=vmax, direction=self.direction, causal=True
-        ).anchor_offsets()
-        self._slopes = np.unique(
-            np.linspace(vmin, vmax, positive_int(n_velocities, "n_velocities"))
-        )
+        self._offsets = s.anchor_offsets()
+        self._slopes = s.slopes()
         # the exact search's anchor rows in chunks, searched in parallel
         bounds = np.unique(
             np.linspace(0, self.n_map, 4 * numba.get_num_threads() + 1).astype(np.int64)
@@ -156,26 +162,39 @@ class Localiser:
         if candidates is not None:
             K = positive_int(candidates, "candidates")
             votes = positive_int(candidate_votes, "candidate_votes")
-            if votes > self.W + 1:
+            if votes > s.W + 1:
                 raise InputError(
-                    f"candidate_votes must be <= W + 1 = {self.W + 1} (the scans in the "
+                    f"candidate_votes must be <= W + 1 = {s.W + 1} (the scans in the "
                     f"window), got {votes}"
                 )
             self._stage = CandidateStage(
-                self._map, self._map_sq, make_index(desc, candidate_index), K, votes, self.W,
-                self.R, self.rwindow, self._signs,
-            )  # fmt: skip
+                self._map, self._map_sq, make_index(desc, candidate_index), K, votes, s
+            )
         self.reset()
 
     @classmethod
-    def from_map(cls, stored_map: Any, **settings: Any) -> Localiser:
-        """A localiser over a :class:`lookaround.mapfile.StoredMap` (its poses reported,
-        its PCA applied to the live descriptors)."""
+    def from_map(
+        cls, stored_map: StoredMap, settings: SearchSettings | None = None, **options: Any
+    ) -> Localiser:
+        """A localiser over a :class:`~lookaround.online.mapfile.StoredMap`: its poses
+        reported, its PCA applied to the live descriptors; ``options`` as the constructor's."""
         projection = None
         if stored_map.pca_components is not None:
             projection = (stored_map.pca_mean, stored_map.pca_components)
-        return cls(stored_map.descriptors, map_poses=stored_map.poses, projection=projection,
-                   **settings)  # fmt: skip
+        return cls(stored_map.descriptors, settings, map_poses=stored_map.poses,
+                   projection=projection, **options)  # fmt: skip
+
+    @property
+    def memory_bytes(self) -> int:
+        """Bytes of the arrays the localiser holds: its copy of the map and the search
+        state (enhanced columns and line sums, or the candidate stage's caches); a
+        candidate index is not counted."""
+        held = [self._map, self._map_sq]
+        if self._stage is None:
+            held += [self._columns, self._sums]
+        else:
+            held += self._stage.arrays()
+        return sum(a.nbytes for a in held)
 
     @property
     def searched_rows(self) -> np.ndarray | None:
@@ -190,8 +209,8 @@ class Localiser:
             self._stage.reset()
             return
         # W + 1 columns in the window and the one that just left it
-        self._columns = np.zeros((self.W + 2, self.n_map))
-        self._sums = np.zeros((len(self._signs), len(self._slopes), self.n_map))
+        self._columns = np.zeros((self.settings.W + 2, self.n_map))
+        self._sums = np.zeros((len(self.settings.signs), len(self._slopes), self.n_map))
 
     def update(self, descriptor: np.ndarray) -> Localisation:
         """Add the live scan's ``(d,)`` descriptor; return the match for it.
@@ -216,44 +235,45 @@ class Localiser:
 
     def _full_update(self, desc: np.ndarray) -> tuple[int, float, int]:
         """Add the scan's enhanced column over the whole map; search once the window is full."""
+        s = self.settings
         column = self._enhanced_column(desc)
-        n_keep = self.W + 2
+        n_keep = s.W + 2
         self._columns[self._t % n_keep] = column
         t = self._t
         self._t += 1
-        if self.method is Method.LINES:
-            old = self._columns[(t - self.W - 1) % n_keep] if t > self.W else column[:0]
-            floors = np.floor(np.array([t, max(t - 1, 0), t - self.W - 1, t - self.W])[None, :]
+        if s.method is Method.LINES:
+            old = self._columns[(t - s.W - 1) % n_keep] if t > s.W else column[:0]
+            floors = np.floor(np.array([t, max(t - 1, 0), t - s.W - 1, t - s.W])[None, :]
                               * self._slopes[:, None]).astype(np.int64)  # fmt: skip
             return kernels.advance_lines(
-                self._sums, column, old, floors, self._signs, t > 0, t >= self.W,
-                self.rwindow,
-            )  # fmt: skip
-        if t < self.W:
+                self._sums, column, old, floors, s.signs, t > 0, t >= s.W, s.rwindow
+            )
+        if t < s.W:
             return -1, np.nan, 0
-        slots = np.arange(t - self.W, t + 1) % n_keep  # the window, oldest column first
+        slots = np.arange(t - s.W, t + 1) % n_keep  # the window, oldest column first
         lo, hi = self._chunks
         profile = np.empty(self.n_map)
         direction = np.empty(self.n_map, dtype=np.int8)
-        kernels.region_profile(self._columns, slots, self._offsets, self._signs, lo, hi, lo,
+        kernels.region_profile(self._columns, slots, self._offsets, s.signs, lo, hi, lo,
                                profile, direction)  # fmt: skip
         return kernels.select(profile, direction, lo[:1], hi[-1:], lo[:1], self.n_map,
-                              self.rwindow)  # fmt: skip
+                              s.rwindow)  # fmt: skip
 
     def _candidate_update(self, desc: np.ndarray) -> tuple[int, float, int]:
         """Add the scan to the candidate stage; search its region once the window is full."""
+        s = self.settings
         t = self._t
         self._t += 1
         b = (desc - self._centre).astype(self._map.dtype)
         self._stage.add(t, desc, b, float(b.astype(np.float64) @ b.astype(np.float64)))
-        if t < self.W:
+        if t < s.W:
             return -1, np.nan, 0
-        if self.method is Method.EXACT:
+        if s.method is Method.EXACT:
             offsets = self._offsets
         else:  # the digital lines through the newest column, relative to it
-            floors = np.floor(np.arange(t - self.W, t + 1)[None, :] * self._slopes[:, None])
+            floors = np.floor(np.arange(t - s.W, t + 1)[None, :] * self._slopes[:, None])
             rows = floors.astype(np.int64) - floors[:, -1:].astype(np.int64)
-            offsets = np.ascontiguousarray(self._signs[:, None, None] * rows[None])
+            offsets = np.ascontiguousarray(s.signs[:, None, None] * rows[None])
         return self._stage.search(t, offsets)
 
     def _enhanced_column(self, desc: np.ndarray) -> np.ndarray:
@@ -267,6 +287,6 @@ class Localiser:
         b2 = np.array([float(b.astype(np.float64) @ b.astype(np.float64))])
         kernels.finish_squared(sq, self._map, b[None, :], self._map_sq, b2)
         out = np.empty(self.n_map)
-        kernels.enhance_column(np.sqrt(sq[:, 0]), self.R // 2, out)
-        out += z_score_bound(self.R)
+        kernels.enhance_column(np.sqrt(sq[:, 0]), self.settings.R // 2, out)
+        out += z_score_bound(self.settings.R)
         return out

@@ -1,4 +1,4 @@
-"""Candidate stage of the online localiser, for large maps (issue 7).
+"""Candidate stage of the online localiser, for large maps.
 
 A faiss index over the map gives the ``K`` map rows nearest to each live descriptor: the
 *candidate cells* (window column, row) of the last ``W + 1`` scans. A causal trajectory
@@ -11,7 +11,7 @@ One vote searches near every candidate; two already leave out most of the false 
 which rarely line up (docs/online.md has the measurements). Distances and enhanced values
 are computed only at the rows the region's trajectories visit and their contrast
 windows, and kept per window column until the column leaves the window: memory is
-``18 (W + 1) n_map`` bytes at most, like the exhaustive search's columns.
+``18 (W + 1) n_map`` bytes at most (the exhaustive search keeps ``8 (W + 2) n_map``).
 
 The match equals the exhaustive search's whenever the region holds the exhaustive best
 anchor row and the row of its second best (up to rounding: the distances are dot products
@@ -29,6 +29,7 @@ import numpy as np
 from lookaround.errors import InputError
 from lookaround.match.contrast import z_score_bound
 from lookaround.match.kernels import refine_squared, region_profile, select, standardise
+from lookaround.match.settings import SearchSettings
 
 HNSW_M = 32  # graph neighbours per node: build time and memory against recall
 HNSW_EF_CONSTRUCTION = 40  # faiss's default
@@ -92,12 +93,18 @@ class CandidateStage:
         index: faiss index over the (uncentred) map descriptors, see :func:`make_index`.
         K: candidates per scan (at most ``n_map``).
         votes: candidate cells an anchor needs to be searched.
-        W, R, rwindow: the localiser's settings (``W`` even).
-        signs: ``(n_sets,)`` int8 direction of each trajectory set, +1 forward, -1 backward.
+        settings: the localiser's causal search (its W, R, rwindow and directions).
     """
 
-    def __init__(self, map_centred, map_sq, index, K: int, votes: int, W: int, R: int,
-                 rwindow: int, signs: np.ndarray) -> None:  # fmt: skip
+    def __init__(
+        self,
+        map_centred: np.ndarray,
+        map_sq: np.ndarray,
+        index: Any,
+        K: int,
+        votes: int,
+        settings: SearchSettings,
+    ) -> None:
         import faiss
 
         n_map, dim = map_centred.shape
@@ -106,13 +113,14 @@ class CandidateStage:
         self._params = None  # an HNSW search must be at least K wide to find K rows
         if isinstance(index, faiss.IndexHNSW):
             self._params = faiss.SearchParametersHNSW(efSearch=max(index.hnsw.efSearch, self.K))
+        W = settings.W
         self.W = W
-        self.half = R // 2
-        self.bound = z_score_bound(R)
-        self.rwindow = rwindow
+        self.half = settings.R // 2
+        self.bound = z_score_bound(settings.R)
+        self.rwindow = settings.rwindow
         self.votes = votes
-        self.margin = rwindow // 2 + 1
-        self.signs = signs
+        self.margin = settings.rwindow // 2 + 1
+        self.signs = settings.signs
         self._map = map_centred
         self._map_sq = map_sq
         n_keep = W + 1
@@ -125,6 +133,11 @@ class CandidateStage:
         self._desc_sq = np.zeros(n_keep)
         self._candidates = np.full((n_keep, self.K), -1, dtype=np.int64)
         self.region = np.zeros((0, 2), dtype=np.int64)
+
+    def arrays(self) -> list[np.ndarray]:
+        """The per-column caches the stage holds (for memory accounting)."""
+        return [self._distance, self._enhanced, self._has_distance, self._has_enhanced,
+                self._desc, self._desc_sq, self._candidates]  # fmt: skip
 
     def reset(self) -> None:
         """Forget the region (each column's values are dropped when its slot is reused)."""
