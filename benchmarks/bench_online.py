@@ -18,12 +18,16 @@ from pathlib import Path
 
 import numpy as np
 
+from lookaround.data.scan import ScanOptions
 from lookaround.evaluate import evaluate_matches
 from lookaround.match import Matches
-from lookaround.online import Localiser, load_map, save_map
+from lookaround.online import Localiser, ScanRecipe, load_map, save_map
+from lookaround.registry import RepresentationSpec
 from lookaround.synthetic import synthetic_pair
 
 SENSOR_PERIOD_S = 0.25
+SYNTHETIC_SCANS = ScanRecipe(ScanOptions(), range_resolution=0.3024, n_azimuths=400, n_bins=512)
+"""The recipe recorded for maps of synthetic descriptors (no scans were read)."""
 
 
 def measure(n_map: int, dim: int, method: str, n_updates: int, precision: str = "float64") -> None:
@@ -53,8 +57,8 @@ def storage(n_map: int, dim: int, tmp: Path) -> None:
                          ("PCA 128, float32", {"pca_dim": 128}),
                          ("PCA 64, float16", {"pca_dim": 64, "dtype": "float16"})):  # fmt: skip
         path = save_map(tmp / name.replace(" ", "_").replace(",", ""), pair.map_desc, poses, ts,
-                        representation="synthetic", representation_key="s", sequence="teach",
-                        **kwargs)  # fmt: skip
+                        representation=RepresentationSpec("raw-polar"), representation_key="s",
+                        scans=SYNTHETIC_SCANS, sequence="teach", **kwargs)  # fmt: skip
         stored = load_map(path)
         loc = Localiser.from_map(stored, W=60, R=37, direction="both")
         results = [loc.update(d) for d in pair.query_desc]

@@ -3,12 +3,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from online_helpers import stream
+from online_helpers import store_synthetic, stream
 
 from lookaround.errors import InputError
 from lookaround.match import difference_matrix, enhance_contrast, trajectory_costs
 from lookaround.match.settings import trajectory_offsets
-from lookaround.online import Localiser, load_map, save_map
+from lookaround.online import Localiser, load_map
 from lookaround.synthetic import synthetic_pair
 
 W, R = 16, 10
@@ -128,12 +128,9 @@ def test_dropped_scans_restart_the_window_as_without_candidates(pair):
 
 
 def test_stored_pca_float16_map_and_an_own_index(pair, tmp_path):
-    poses = np.column_stack([pair.map_xy, np.zeros(len(pair.map_xy))])
-    stored = load_map(save_map(
-        tmp_path / "map", pair.map_desc, poses, np.arange(len(poses), dtype=np.int64),
-        representation="synthetic", representation_key="s", sequence="teach", pca_dim=16,
-        dtype="float16",
-    ))  # fmt: skip
+    path = store_synthetic(tmp_path / "map", pair.map_desc, pair.map_xy, pca_dim=16,
+                           dtype="float16")  # fmt: skip
+    stored = load_map(path)
     full = stream(Localiser.from_map(stored, W=W, R=R, method="exact"), pair.query_desc)
     flat = Localiser.from_map(stored, W=W, R=R, method="exact", candidates=300,
                               candidate_index="flat")  # fmt: skip

@@ -16,6 +16,7 @@ import numpy as np
 import typer
 from rich.console import Console
 
+from lookaround.data.scan import Pooling
 from lookaround.errors import LookaroundError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import Direction, Method, Metric
@@ -334,17 +335,26 @@ def map_build(
     pca: Annotated[int | None, typer.Option(help="store PCA-reduced to this size")] = None,
     downsample: Annotated[int, typer.Option(help="pool this many range bins into one")] = 1,
     max_range: Annotated[float | None, typer.Option(help="crop scans, metres")] = None,
+    pooling: Annotated[Pooling, typer.Option(help="how --downsample pools")] = Pooling.MEAN,
+    candidate_index: Annotated[
+        list[IndexKind] | None,
+        typer.Option(help="build and store this candidate index with the map (repeatable)"),
+    ] = None,
     workers: Annotated[int, typer.Option(help="processes reading scans")] = 2,
 ) -> None:
-    """Embed a teach run and store descriptors, poses and timestamps as a map."""
+    """Embed a teach run and store its descriptors, poses and timestamps as a map, with the
+    recipe (scan options and shape, representation) that 'lookaround localise' reads."""
     from lookaround.data import open_sequence
     from lookaround.online import build_map
+    from lookaround.registry import RepresentationSpec
 
-    seq = open_sequence(sequence, max_range=max_range, downsample=downsample)
-    rep = _representation(representation, model, seq.range_resolution)
+    seq = open_sequence(sequence, max_range=max_range, downsample=downsample, pooling=pooling)
+    spec = RepresentationSpec(representation, None if model is None else str(model))
     with console.status(f"embedding {len(seq)} scans of {seq.name}"):
-        path = build_map(seq, rep, out, dtype=dtype, pca_dim=pca, workers=workers)
-    console.print(f"map of {len(seq)} scans ({rep.key}) -> {path}")
+        stored = build_map(seq, spec, out, dtype=dtype, pca_dim=pca,
+                           candidate_indices=candidate_index or (), workers=workers)  # fmt: skip
+    indices = "".join(f", {k} index" for k in stored.metadata["candidate_indices"])
+    console.print(f"map of {len(seq)} scans ({stored.representation_key}{indices}) -> {out}")
 
 
 @app.command()
@@ -354,8 +364,10 @@ def localise(
         Path, typer.Option("--map", help="map folder from 'lookaround map build'")
     ],
     out: Annotated[Path, typer.Option(help="matches CSV to write")],
-    representation: Annotated[str, typer.Option(help="as the map was built")] = "kradar",
-    model: Annotated[Path | None, typer.Option(help="as the map was built")] = None,
+    model: Annotated[
+        Path | None,
+        typer.Option(help="the map's checkpoint, if it moved (must hash to the map's key)"),
+    ] = None,
     sequence_length: Annotated[int, typer.Option("--sequence-length", "-W")] = (
         LOCALISER_SETTINGS.W
     ),
@@ -371,8 +383,6 @@ def localise(
     method: Annotated[Method, typer.Option(help="lines (W-independent) or exact")] = (
         LOCALISER_SETTINGS.method
     ),
-    downsample: Annotated[int, typer.Option(help="as the map was built")] = 1,
-    max_range: Annotated[float | None, typer.Option(help="as the map was built")] = None,
     candidates: Annotated[
         int | None, typer.Option(help="search only near the K nearest map rows of each scan")
     ] = None,
@@ -380,26 +390,29 @@ def localise(
         int, typer.Option(help="candidates a searched trajectory must pass (1: all near)")
     ] = 2,
     candidate_index: Annotated[
-        IndexKind, typer.Option(help="faiss index proposing them (hnsw: minutes to build)")
+        IndexKind,
+        typer.Option(help="faiss index proposing them: the map's, else built (hnsw: minutes)"),
     ] = IndexKind.IVF,
     precision: Annotated[
         str, typer.Option(help="float64 (equals the batch search) or float32 (faster)")
     ] = "float64",
 ) -> None:
-    """Stream a sequence scan by scan through the online localiser; write its matches."""
+    """Stream a sequence scan by scan through the online localiser; write its matches.
+
+    The scans are read, and embedded, as the map records it was built.
+    """
     from rich.progress import Progress
 
-    from lookaround.data import open_sequence
     from lookaround.match import SearchSettings, save_matches
-    from lookaround.online import load_map, localise_sequence
+    from lookaround.online import load_map, localise_sequence, map_representation, open_live
 
     settings = SearchSettings.build(
         LOCALISER_SETTINGS, W=sequence_length, R=enhance_window, rwindow=rwindow,
         direction=direction, method=method,
     )  # fmt: skip
-    seq = open_sequence(sequence, max_range=max_range, downsample=downsample)
-    rep = _representation(representation, model, seq.range_resolution)
     stored = load_map(map_path)
+    seq = open_live(sequence, stored)
+    rep = map_representation(stored, model)
     with Progress(console=console) as bar:
         task = bar.add_task(f"localising {seq.name}", total=len(seq))
         matches, latency = localise_sequence(

@@ -8,10 +8,15 @@
 The search kernels are those of the batch search, :mod:`lookaround.match.kernels`.
 """
 
-from lookaround.online.candidates import CandidateStage, IndexKind, make_index
+from lookaround.online.candidates import CandidateStage, IndexKind, index_parameters, make_index
 from lookaround.online.localiser import LOCALISER_SETTINGS, Localisation, Localiser
-from lookaround.online.mapfile import StoredMap, build_map, load_map, save_map
-from lookaround.online.stream import localise_sequence
+from lookaround.online.mapfile import ScanRecipe, StoredMap, build_map, load_map, save_map
+from lookaround.online.stream import (
+    check_representation,
+    localise_sequence,
+    map_representation,
+    open_live,
+)
 
 __all__ = [
     "LOCALISER_SETTINGS",
@@ -19,10 +24,15 @@ __all__ = [
     "IndexKind",
     "Localisation",
     "Localiser",
+    "ScanRecipe",
     "StoredMap",
     "build_map",
+    "check_representation",
+    "index_parameters",
     "load_map",
     "localise_sequence",
     "make_index",
+    "map_representation",
+    "open_live",
     "save_map",
 ]

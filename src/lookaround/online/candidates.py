@@ -46,10 +46,38 @@ class IndexKind(str, Enum):
     FLAT = "flat"  # exact, O(n_map) per query: IndexFlatL2
 
 
+def index_kind(value: IndexKind | str) -> IndexKind:
+    """``value`` as an :class:`IndexKind`, or InputError naming the choices."""
+    try:
+        return IndexKind(value)
+    except ValueError:
+        raise InputError(
+            f"candidate_index must be 'hnsw', 'ivf', 'flat' or a faiss index, got {value!r}"
+        ) from None
+
+
+def index_parameters(kind: IndexKind | str, n_map: int) -> dict[str, Any]:
+    """The build parameters of a ``kind`` index over ``n_map`` descriptors: what a stored
+    index is keyed by (one stored with other parameters is rebuilt)."""
+    kind = index_kind(kind)
+    if kind is IndexKind.HNSW:
+        return {"M": HNSW_M, "ef_construction": HNSW_EF_CONSTRUCTION, "ef_search": HNSW_EF_SEARCH}
+    if kind is IndexKind.IVF:
+        n_lists = max(1, min(int(np.sqrt(n_map)), n_map // IVF_TRAIN_PER_LIST))
+        return {
+            "n_lists": n_lists,
+            "train_points": IVF_TRAIN_PER_LIST * n_lists,
+            "train_seed": 0,
+            "nprobe": min(IVF_NPROBE, n_lists),
+        }
+    return {}
+
+
 def make_index(map_descriptors: np.ndarray, index: IndexKind | str | Any) -> Any:
     """The faiss index that proposes the candidates: built over the ``(n_map, d)`` map
-    descriptors for ``"hnsw"``, ``"ivf"`` or ``"flat"`` (with all of faiss's threads), or
-    a given faiss index over them (checked for its size)."""
+    descriptors for ``"hnsw"``, ``"ivf"`` or ``"flat"`` (with all of faiss's threads, the
+    parameters of :func:`index_parameters`), or a given faiss index over them (checked
+    for its size)."""
     n_map, dim = map_descriptors.shape
     if not isinstance(index, str):
         if getattr(index, "ntotal", None) != n_map or getattr(index, "d", None) != dim:
@@ -58,25 +86,20 @@ def make_index(map_descriptors: np.ndarray, index: IndexKind | str | Any) -> Any
                 f"map descriptors of size {dim}, got {index!r}"
             )
         return index
-    try:
-        kind = IndexKind(index)
-    except ValueError:
-        raise InputError(
-            f"candidate_index must be 'hnsw', 'ivf', 'flat' or a faiss index, got {index!r}"
-        ) from None
+    kind = index_kind(index)
+    params = index_parameters(kind, n_map)
     import faiss
 
     x = np.ascontiguousarray(map_descriptors, dtype=np.float32)
     if kind is IndexKind.HNSW:
-        built = faiss.IndexHNSWFlat(dim, HNSW_M)
-        built.hnsw.efConstruction = HNSW_EF_CONSTRUCTION
-        built.hnsw.efSearch = HNSW_EF_SEARCH
+        built = faiss.IndexHNSWFlat(dim, params["M"])
+        built.hnsw.efConstruction = params["ef_construction"]
+        built.hnsw.efSearch = params["ef_search"]
     elif kind is IndexKind.IVF:
-        n_lists = max(1, min(int(np.sqrt(n_map)), n_map // IVF_TRAIN_PER_LIST))
-        built = faiss.IndexIVFFlat(faiss.IndexFlatL2(dim), dim, n_lists)
-        sample = np.random.default_rng(0).permutation(n_map)[: IVF_TRAIN_PER_LIST * n_lists]
-        built.train(x[np.sort(sample)])
-        built.nprobe = min(IVF_NPROBE, n_lists)
+        built = faiss.IndexIVFFlat(faiss.IndexFlatL2(dim), dim, params["n_lists"])
+        order = np.random.default_rng(params["train_seed"]).permutation(n_map)
+        built.train(x[np.sort(order[: params["train_points"]])])
+        built.nprobe = params["nprobe"]
     else:
         built = faiss.IndexFlatL2(dim)
     built.add(x)

@@ -20,6 +20,7 @@ the same trajectories and costs, with distances computed only where they are nee
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -33,8 +34,10 @@ from lookaround.errors import InputError
 from lookaround.match import kernels
 from lookaround.match.contrast import z_score_bound
 from lookaround.match.settings import Direction, Method, SearchSettings
-from lookaround.online.candidates import CandidateStage, IndexKind, make_index
+from lookaround.online.candidates import CandidateStage, IndexKind, index_kind, make_index
 from lookaround.online.mapfile import StoredMap
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -177,10 +180,26 @@ class Localiser:
         cls, stored_map: StoredMap, settings: SearchSettings | None = None, **options: Any
     ) -> Localiser:
         """A localiser over a :class:`~lookaround.online.mapfile.StoredMap`: its poses
-        reported, its PCA applied to the live descriptors; ``options`` as the constructor's."""
+        reported, its PCA applied to the live descriptors; ``options`` as the constructor's.
+
+        With ``candidates``, a ``candidate_index`` kind (default ``"ivf"``) is read from the
+        map when it stores one built with the same parameters, else built in memory (and
+        logged: ``lookaround map build --candidate-index`` stores it).
+        """
         projection = None
         if stored_map.pca_components is not None:
             projection = (stored_map.pca_mean, stored_map.pca_components)
+        kind = options.get("candidate_index", IndexKind.IVF)
+        if options.get("candidates") is not None and isinstance(kind, str):
+            stored_index = stored_map.candidate_index(kind)
+            if stored_index is None:
+                logger.warning(
+                    "%s stores no %s candidate index with today's parameters: building one "
+                    "in memory (lookaround map build --candidate-index %s stores it)",
+                    stored_map.root, index_kind(kind).value, index_kind(kind).value,
+                )  # fmt: skip
+            else:
+                options = {**options, "candidate_index": stored_index}
         return cls(stored_map.descriptors, settings, map_poses=stored_map.poses,
                    projection=projection, **options)  # fmt: skip
 

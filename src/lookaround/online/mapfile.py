@@ -1,4 +1,4 @@
-"""Stored maps: a teach run's descriptors, poses and timestamps, for online localisation.
+"""Stored maps: a teach run's descriptors, poses and timestamps, and how they were made.
 
 A map is a folder:
 
@@ -6,30 +6,106 @@ A map is a folder:
 - ``poses.npy``: ``(n_map, 3)`` float64 x, y, yaw; ``timestamps.npy``: ``(n_map,)`` int64 us;
 - ``pca.npz`` (optional): ``mean`` ``(D,)`` and ``components`` ``(d, D)`` projecting the
   representation's ``D``-dimensional descriptors to the stored ``d``;
-- ``map.json``: format version, representation name and key (the network's weight hash),
-  descriptor size, dtype, sequence name, and the SHA-256 of every file above.
+- ``candidates.<kind>.faiss`` (optional, any of ``ivf``, ``hnsw``, ``flat``): a candidate
+  index over the stored descriptors (:mod:`lookaround.online.candidates`);
+- ``map.json``: the format version; the recipe: the scan options the teach run was read
+  with (max range, downsample, pooling) and the scans' range resolution and shape
+  (:class:`ScanRecipe`), the representation (:class:`~lookaround.registry.RepresentationSpec`
+  fields) and its key (a network's weight hash); descriptor size, dtype, sequence name;
+  the SHA-256 of every file above; per stored candidate index its file, build parameters
+  and SHA-256.
 
-Loading refuses a map whose files are missing, truncated or altered (checksum), or that
-was built with another representation than the one the caller expects.
+Loading refuses a map of another format version, or whose files are missing, truncated or
+altered (checksum). A candidate index is read, and its checksum verified, only when asked
+for (:meth:`StoredMap.candidate_index`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
-from dataclasses import dataclass
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from lookaround.data.scan import ScanOptions
 from lookaround.errors import InputError
 from lookaround.io import atomic_path, save_json
+from lookaround.online.candidates import IndexKind, index_kind, index_parameters, make_index
+from lookaround.registry import RepresentationSpec
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 DTYPES = ("float32", "float16")
 _FILES = ("descriptors.npy", "poses.npy", "timestamps.npy")
+
+
+@dataclass(frozen=True)
+class ScanRecipe:
+    """How a map's scans were read, and their shape as embedded: live scans must agree.
+
+    Attributes:
+        options: the crop and pooling applied as the scans loaded.
+        range_resolution: metres per range bin of the scans as embedded (after pooling).
+        n_azimuths: azimuths per scan.
+        n_bins: range bins per azimuth as embedded (after crop and pooling).
+    """
+
+    options: ScanOptions
+    range_resolution: float
+    n_azimuths: int
+    n_bins: int
+
+    @classmethod
+    def of(cls, sequence: Any) -> ScanRecipe:
+        """The recipe of a loaded :class:`lookaround.data.Sequence`."""
+        return cls(
+            sequence.options, float(sequence.range_resolution), int(sequence.n_azimuths),
+            int(sequence.n_bins),
+        )  # fmt: skip
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields; :meth:`from_dict` reads them back."""
+        o = self.options
+        return {
+            "max_range": o.max_range, "downsample": o.downsample, "pooling": o.pooling.value,
+            "range_resolution": self.range_resolution, "n_azimuths": self.n_azimuths,
+            "n_bins": self.n_bins,
+        }  # fmt: skip
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ScanRecipe:
+        """The recipe of a :meth:`to_dict` dict."""
+        options = ScanOptions(data["max_range"], data["downsample"], data["pooling"])
+        return cls(
+            options, float(data["range_resolution"]), int(data["n_azimuths"]),
+            int(data["n_bins"]),
+        )  # fmt: skip
+
+    def check(self, sequence: Any, map_name: str) -> None:
+        """InputError naming both values where the scans of ``sequence`` (a loaded
+        :class:`lookaround.data.Sequence`) differ from this recipe of the map ``map_name``."""
+        live = ScanRecipe.of(sequence)
+        differ = [
+            (name, getattr(live.options, name), getattr(self.options, name))
+            for name in ("max_range", "downsample", "pooling")
+            if getattr(live.options, name) != getattr(self.options, name)
+        ]
+        if not math.isclose(live.range_resolution, self.range_resolution, rel_tol=1e-9):
+            differ.append(("range resolution (m)", live.range_resolution, self.range_resolution))
+        for name in ("n_azimuths", "n_bins"):
+            if getattr(live, name) != getattr(self, name):
+                differ.append((name, getattr(live, name), getattr(self, name)))
+        if differ:
+            found = "; ".join(f"{name} {a!r} (the map: {b!r})" for name, a, b in differ)
+            raise InputError(
+                f"the scans of {sequence.name} do not match those the map {map_name} was built "
+                f"from: {found}"
+            )
 
 
 @dataclass(frozen=True)
@@ -41,6 +117,10 @@ class StoredMap:
         poses: ``(n_map, 3)`` float64.
         timestamps: ``(n_map,)`` int64 UNIX microseconds.
         metadata: the contents of ``map.json``.
+        root: the map folder.
+        representation: what the map was embedded with (a checkpoint path is absolute).
+        representation_key: its key (a network's includes its weight hash).
+        scans: how the teach run's scans were read.
         pca_mean, pca_components: ``(D,)`` and ``(d, D)``, or None without PCA.
     """
 
@@ -48,12 +128,12 @@ class StoredMap:
     poses: np.ndarray
     timestamps: np.ndarray
     metadata: dict[str, Any]
+    root: Path
+    representation: RepresentationSpec
+    representation_key: str
+    scans: ScanRecipe
     pca_mean: np.ndarray | None = None
     pca_components: np.ndarray | None = None
-
-    @property
-    def representation_key(self) -> str:
-        return self.metadata["representation_key"]
 
     def project(self, descriptors: np.ndarray) -> np.ndarray:
         """Live ``(N, D)`` (or ``(D,)``) descriptors in the stored space ``(N, d)``."""
@@ -62,6 +142,28 @@ class StoredMap:
             return x
         return (x - self.pca_mean) @ self.pca_components.T
 
+    def candidate_index(self, kind: IndexKind | str) -> Any | None:
+        """The stored faiss index of ``kind`` over :attr:`descriptors`, or None when the map
+        has none built with today's :func:`~lookaround.online.candidates.index_parameters`.
+
+        Raises InputError if its file is missing or fails its checksum.
+        """
+        kind = index_kind(kind)
+        entry = self.metadata["candidate_indices"].get(kind.value)
+        if entry is None or entry["parameters"] != index_parameters(kind, len(self.descriptors)):
+            return None
+        path = self.root / entry["file"]
+        if not path.is_file():
+            raise InputError(f"{path} is missing")
+        if _sha256(path) != entry["sha256"]:
+            raise InputError(
+                f"{path} fails its checksum: the candidate index is corrupt or was altered; "
+                f"rebuild it with lookaround map build --candidate-index {kind.value}"
+            )
+        import faiss
+
+        return faiss.read_index(str(path))
+
 
 def save_map(
     out: str | os.PathLike,
@@ -69,13 +171,27 @@ def save_map(
     poses: np.ndarray,
     timestamps: np.ndarray,
     *,
-    representation: str,
+    representation: RepresentationSpec,
     representation_key: str,
+    scans: ScanRecipe,
     sequence: str,
     dtype: str = "float32",
     pca_dim: int | None = None,
+    candidate_indices: Iterable[IndexKind | str] = (),
 ) -> Path:
-    """Write a map folder (every file atomically, ``map.json`` last)."""
+    """Write a map folder (every file atomically, ``map.json`` last).
+
+    Args:
+        out: the folder.
+        descriptors: ``(n_map, D)`` finite descriptors, in driving order.
+        poses: ``(n_map, 3)`` x, y (metres), yaw (radians); timestamps: ``(n_map,)`` us.
+        representation, representation_key: what embedded the scans, and its key.
+        scans: how the scans were read (:meth:`ScanRecipe.of` the teach sequence).
+        sequence: the teach run's name.
+        dtype: ``"float32"`` or ``"float16"`` storage.
+        pca_dim: store the descriptors PCA-reduced to this size (None: as they are).
+        candidate_indices: the candidate index kinds to build and store with the map.
+    """
     x = np.asarray(descriptors, dtype=np.float64)
     if x.ndim != 2 or len(x) == 0 or not np.isfinite(x).all():
         raise InputError(
@@ -88,12 +204,13 @@ def save_map(
         )
     if dtype not in DTYPES:
         raise InputError(f"dtype must be one of {DTYPES}, got {dtype!r}")
+    kinds = sorted({index_kind(k) for k in candidate_indices}, key=lambda k: k.value)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     meta: dict[str, Any] = {
         "format_version": FORMAT_VERSION,
-        "representation": representation,
-        "representation_key": representation_key,
+        "representation": {**asdict(representation), "key": representation_key},
+        "scans": scans.to_dict(),
         "input_dim": int(x.shape[1]),
         "sequence": sequence,
         "n_map": int(len(x)),
@@ -110,38 +227,54 @@ def save_map(
         _save(out / "pca.npz", lambda f: np.savez(f, mean=mean, components=components))
         files.append("pca.npz")
     meta["dim"] = int(x.shape[1])
-    _save(out / "descriptors.npy", lambda f: np.save(f, x.astype(dtype)))
+    stored = x.astype(dtype)
+    _save(out / "descriptors.npy", lambda f: np.save(f, stored))
     _save(out / "poses.npy", lambda f: np.save(f, np.asarray(poses, dtype=np.float64)))
     _save(out / "timestamps.npy", lambda f: np.save(f, np.asarray(timestamps, dtype=np.int64)))
     meta["sha256"] = {name: _sha256(out / name) for name in files}
+    indices = {}
+    for kind in kinds:
+        import faiss
+
+        name = f"candidates.{kind.value}.faiss"
+        with atomic_path(out / name) as tmp:
+            faiss.write_index(make_index(stored, kind), str(tmp))
+        indices[kind.value] = {
+            "file": name,
+            "parameters": index_parameters(kind, len(stored)),
+            "sha256": _sha256(out / name),
+        }
+    meta["candidate_indices"] = indices
     save_json(meta, out / "map.json")
     return out
 
 
-def load_map(
-    path: str | os.PathLike, expect_key: str | None = None, verify: bool = True
-) -> StoredMap:
-    """Open a map folder; refuse it if ``expect_key`` (a representation key) differs, or
-    if a file is missing, truncated or fails its checksum (``verify``)."""
+def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
+    """Open a map folder; refuse it if it has another format version, or if a file is
+    missing, truncated or fails its checksum (``verify``)."""
     root = Path(path)
     meta_path = root / "map.json"
     if not meta_path.is_file():
         raise InputError(f"{root} is not a map: {meta_path.name} not found")
     try:
         meta = json.loads(meta_path.read_text())
-        checksums = meta["sha256"]
-        if meta["format_version"] != FORMAT_VERSION:
-            raise InputError(
-                f"{meta_path}: format version {meta['format_version']}, this lookaround "
-                f"reads {FORMAT_VERSION}"
-            )
+        version = meta["format_version"]
     except (ValueError, KeyError, TypeError) as error:
         raise InputError(f"{meta_path} is not a valid map description: {error}") from None
-    if expect_key is not None and meta["representation_key"] != expect_key:
+    if version != FORMAT_VERSION:
         raise InputError(
-            f"{root} was built with representation {meta['representation_key']!r}, not "
-            f"{expect_key!r}: rebuild the map with the same model"
+            f"{meta_path}: map format version {version}, this lookaround reads version "
+            f"{FORMAT_VERSION}: rebuild it with lookaround map build"
         )
+    try:
+        checksums = dict(meta["sha256"])
+        n, d = int(meta["n_map"]), int(meta["dim"])
+        r = meta["representation"]
+        spec, key = RepresentationSpec(r["name"], r["checkpoint"], r["seed"]), str(r["key"])
+        scans = ScanRecipe.from_dict(meta["scans"])
+        dict(meta["candidate_indices"])
+    except (ValueError, KeyError, TypeError) as error:
+        raise InputError(f"{meta_path} is not a valid map description: {error}") from None
     for name, digest in checksums.items():
         file = root / name
         if not file.is_file():
@@ -155,14 +288,13 @@ def load_map(
         pca = np.load(root / "pca.npz", allow_pickle=False) if "pca.npz" in checksums else None
     except (ValueError, OSError) as error:
         raise InputError(f"{root}: unreadable map file: {error}") from None
-    n, d = meta["n_map"], meta["dim"]
     if descriptors.shape != (n, d) or poses.shape != (n, 3) or timestamps.shape != (n,):
         raise InputError(
             f"{root}: files disagree with map.json ({n} x {d}): descriptors "
             f"{descriptors.shape}, poses {poses.shape}, timestamps {timestamps.shape}"
         )
     return StoredMap(
-        descriptors, poses, timestamps, meta,
+        descriptors, poses, timestamps, meta, root, spec, key, scans,
         None if pca is None else pca["mean"], None if pca is None else pca["components"],
     )  # fmt: skip
 
@@ -182,25 +314,49 @@ def _sha256(path: Path) -> str:
 
 def build_map(
     sequence: Any,
-    representation: Any,
+    representation: RepresentationSpec,
     out: str | os.PathLike,
     *,
     cache_dir: str | os.PathLike | None = None,
     dtype: str = "float32",
     pca_dim: int | None = None,
+    candidate_indices: Iterable[IndexKind | str] = (),
     workers: int = 1,
-) -> Path:
-    """Embed a teach run (a loaded or simulated sequence) and store it as a map.
+) -> StoredMap:
+    """Embed a teach run and store it as a map, with its recipe.
 
-    The descriptors come from :func:`lookaround.embed.embed_sequence` (cached in
-    ``cache_dir``, by default ``<out>/cache``).
+    Args:
+        sequence: the teach run, a loaded :class:`lookaround.data.Sequence` (its scan
+            options and shape are recorded).
+        representation: what embeds the scans (built with the sequence's range
+            resolution); a checkpoint path is recorded absolute.
+        out: the map folder.
+        cache_dir: where :func:`lookaround.embed.embed_sequence` caches the descriptors
+            (default ``<out>/cache``).
+        dtype, pca_dim, candidate_indices: as :func:`save_map`.
+        workers: processes reading scans.
+
+    Returns:
+        The written map, loaded.
     """
     from lookaround.embed import embed_sequence
+    from lookaround.registry import build_representation
 
+    if representation.checkpoint is not None:
+        checkpoint = Path(representation.checkpoint).resolve()
+        representation = replace(representation, checkpoint=str(checkpoint))
+    built = build_representation(representation, range_resolution=sequence.range_resolution)
+    if built.name != representation.name:
+        raise InputError(
+            f"representation {representation.name!r} asked for, but the checkpoint "
+            f"{representation.checkpoint} is a {built.name!r} network"
+        )
     cache = Path(out) / "cache" if cache_dir is None else Path(cache_dir)
-    embedded = embed_sequence(sequence, representation, cache, workers=workers)
-    return save_map(
+    embedded = embed_sequence(sequence, built, cache, workers=workers)
+    path = save_map(
         out, embedded.descriptors, sequence.poses, sequence.timestamps,
-        representation=representation.name, representation_key=representation.key,
-        sequence=sequence.name, dtype=dtype, pca_dim=pca_dim,
+        representation=representation, representation_key=built.key,
+        scans=ScanRecipe.of(sequence), sequence=sequence.name, dtype=dtype, pca_dim=pca_dim,
+        candidate_indices=candidate_indices,
     )  # fmt: skip
+    return load_map(path, verify=False)

@@ -1,7 +1,10 @@
-"""Localising a whole recorded sequence scan by scan, as the robot would live."""
+"""Localising a recorded sequence scan by scan, as the robot would live, with the recipe
+the map was built with: its scan options, its representation."""
 
 from __future__ import annotations
 
+import dataclasses
+import os
 from collections.abc import Callable
 from typing import Any
 
@@ -12,6 +15,58 @@ from lookaround.match.matches import Matches
 from lookaround.match.settings import SearchSettings
 from lookaround.online.localiser import Localiser
 from lookaround.online.mapfile import StoredMap
+
+
+def open_live(path: str | os.PathLike, stored_map: StoredMap) -> Any:
+    """The sequence at ``path``, its scans read with the map's options (max range,
+    downsample, pooling), checked against the map's scan shape and resolution."""
+    from lookaround.data import open_sequence
+
+    options = stored_map.scans.options
+    sequence = open_sequence(path, max_range=options.max_range, downsample=options.downsample,
+                             pooling=options.pooling)  # fmt: skip
+    stored_map.scans.check(sequence, str(stored_map.root))
+    return sequence
+
+
+def map_representation(stored_map: StoredMap, checkpoint: str | os.PathLike | None = None) -> Any:
+    """The representation the map was built with, built again (torch for networks).
+
+    Args:
+        stored_map: the map.
+        checkpoint: the network's checkpoint file if it moved since the map was built
+            (None: the path the map records).
+
+    Raises InputError if the checkpoint is missing or its key is not the map's.
+    """
+    from lookaround.registry import build_representation
+
+    spec = stored_map.representation
+    if checkpoint is not None:
+        if spec.checkpoint is None:
+            raise InputError(
+                f"the map {stored_map.root} was built with an untrained {spec.name} "
+                f"(seed {spec.seed}), not a checkpoint: no --model to give"
+            )
+        spec = dataclasses.replace(spec, checkpoint=str(checkpoint))
+    if spec.checkpoint is not None and not os.path.isfile(spec.checkpoint):
+        raise InputError(
+            f"checkpoint {spec.checkpoint} of the map {stored_map.root} not found; if it "
+            f"moved, give its new path (lookaround localise --model)"
+        )
+    built = build_representation(spec, range_resolution=stored_map.scans.range_resolution)
+    check_representation(built, stored_map)
+    return built
+
+
+def check_representation(representation: Any, stored_map: StoredMap) -> None:
+    """InputError naming both keys unless ``representation`` is the map's."""
+    if representation.key != stored_map.representation_key:
+        raise InputError(
+            f"the map {stored_map.root} was built with representation key "
+            f"{stored_map.representation_key!r}, the live scans would be embedded with "
+            f"{representation.key!r}: rebuild the map with the same model"
+        )
 
 
 def localise_sequence(
@@ -27,10 +82,11 @@ def localise_sequence(
     ``stored_map``.
 
     Args:
-        sequence: the live run (``len`` and ``iter_scans()`` yielding ``(n_azimuths,
-            n_bins)`` scans), e.g. a :class:`lookaround.data.Sequence`.
+        sequence: the live run, a loaded :class:`lookaround.data.Sequence` read as the map's
+            (see :func:`open_live`); its scan options, shape and resolution must be the
+            map's.
         representation: what embeds each scan (``key``, ``embed(scans) -> (N, D)``); its
-            key must be the map's.
+            key must be the map's (see :func:`map_representation`).
         stored_map: the map (:func:`~lookaround.online.mapfile.load_map`).
         settings: the search, by default the localiser's (``LOCALISER_SETTINGS``).
         progress: called with (scans done, scans in all) after each scan.
@@ -39,14 +95,13 @@ def localise_sequence(
 
     Returns:
         The matches, one per scan, and ``(n_scans,)`` float64 seconds each update took
-        (the search only, descriptor in, match out).
+        (the search only: descriptor in, match out).
+
+    Raises InputError naming both values where the scans or the representation differ
+    from the map's.
     """
-    if representation.key != stored_map.representation_key:
-        raise InputError(
-            f"the map was built with representation {stored_map.representation_key!r}, the "
-            f"live scans are embedded with {representation.key!r}: rebuild the map with the "
-            f"same model"
-        )
+    stored_map.scans.check(sequence, str(stored_map.root))
+    check_representation(representation, stored_map)
     localiser = Localiser.from_map(stored_map, settings, **options)
     results = []
     for scan in sequence.iter_scans(workers=1):
