@@ -1,4 +1,4 @@
-"""Candidate stage (faiss) of the online localiser against the exhaustive search (issue 7).
+"""Candidate stage (faiss) of the online localiser against the exhaustive search.
 
 Synthetic pairs of 100,000 (also with twice the descriptor noise, where HNSW candidates
 cost recall) and 1,000,000 scans x 256-d; W=60, R=37, both directions,
