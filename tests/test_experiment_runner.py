@@ -15,7 +15,7 @@ from distributed import Client, LocalCluster
 from lookaround import cli
 from lookaround.evaluate import PRSummary
 from lookaround.experiment import PairResult, load_experiment, run_experiment
-from lookaround.experiment.runner import _choose
+from lookaround.experiment.runner import choose_grid_points
 from lookaround.report import read_table_csv
 from lookaround.sim import simulate
 
@@ -248,6 +248,6 @@ def test_grid_search_picks_the_best_mean_over_the_tuning_pairs():
         for (R, W), ps in scores.items()
         for q, p in zip((2, 3), ps, strict=True)
     ]
-    choice = _choose(grid)[("kradar", "lay")]
+    choice = choose_grid_points(grid)[("kradar", "lay")]
     assert (choice.R, choice.W) == (4, 10) and math.isclose(choice.precision_at_r80, 0.6)
-    assert _choose([]) == {}
+    assert choose_grid_points([]) == {}

@@ -16,11 +16,12 @@ import numpy as np
 import typer
 from rich.console import Console
 
-from lookaround.candidates import IndexKind
+from lookaround.data.scan import Pooling
 from lookaround.errors import LookaroundError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import Direction, Method, Metric
 from lookaround.match.settings import DEFAULT_RWINDOW
+from lookaround.online import LOCALISER_SETTINGS, IndexKind
 from lookaround.registry import SEARCHES, search_direction
 
 app = typer.Typer(
@@ -68,8 +69,8 @@ def match(
     causal: Annotated[bool, typer.Option(help="window ends at the query (online)")] = False,
 ) -> None:
     """Match query descriptors against map descriptors and write one match per query."""
-    from lookaround.io import load_descriptors, save_matches
-    from lookaround.match import SearchSettings, match_descriptors
+    from lookaround.io import load_descriptors
+    from lookaround.match import SearchSettings, match_descriptors, save_matches
 
     settings = None
     if search.value != "nn":
@@ -96,7 +97,8 @@ def evaluate(
 ) -> None:
     """Precision-recall of matches against ground-truth positions."""
     from lookaround.evaluate import evaluate_matches
-    from lookaround.io import load_matches, load_positions, save_json
+    from lookaround.io import load_positions, save_json
+    from lookaround.match import load_matches
     from lookaround.report import metrics_table, new_figure, plot_pr_curves, save_figure
 
     matches = load_matches(matches_csv)
@@ -333,17 +335,26 @@ def map_build(
     pca: Annotated[int | None, typer.Option(help="store PCA-reduced to this size")] = None,
     downsample: Annotated[int, typer.Option(help="pool this many range bins into one")] = 1,
     max_range: Annotated[float | None, typer.Option(help="crop scans, metres")] = None,
+    pooling: Annotated[Pooling, typer.Option(help="how --downsample pools")] = Pooling.MEAN,
+    candidate_index: Annotated[
+        list[IndexKind] | None,
+        typer.Option(help="build and store this candidate index with the map (repeatable)"),
+    ] = None,
     workers: Annotated[int, typer.Option(help="processes reading scans")] = 2,
 ) -> None:
-    """Embed a teach run and store descriptors, poses and timestamps as a map."""
+    """Embed a teach run and store its descriptors, poses and timestamps as a map, with the
+    recipe (scan options and shape, representation) that 'lookaround localise' reads."""
     from lookaround.data import open_sequence
-    from lookaround.mapfile import build_map
+    from lookaround.online import build_map
+    from lookaround.registry import RepresentationSpec
 
-    seq = open_sequence(sequence, max_range=max_range, downsample=downsample)
-    rep = _representation(representation, model, seq.range_resolution)
+    seq = open_sequence(sequence, max_range=max_range, downsample=downsample, pooling=pooling)
+    spec = RepresentationSpec(representation, None if model is None else str(model))
     with console.status(f"embedding {len(seq)} scans of {seq.name}"):
-        path = build_map(seq, rep, out, dtype=dtype, pca_dim=pca, workers=workers)
-    console.print(f"map of {len(seq)} scans ({rep.key}) -> {path}")
+        stored = build_map(seq, spec, out, dtype=dtype, pca_dim=pca,
+                           candidate_indices=candidate_index or (), workers=workers)  # fmt: skip
+    indices = "".join(f", {k} index" for k in stored.metadata["candidate_indices"])
+    console.print(f"map of {len(seq)} scans ({stored.representation_key}{indices}) -> {out}")
 
 
 @app.command()
@@ -353,16 +364,25 @@ def localise(
         Path, typer.Option("--map", help="map folder from 'lookaround map build'")
     ],
     out: Annotated[Path, typer.Option(help="matches CSV to write")],
-    representation: Annotated[str, typer.Option(help="as the map was built")] = "kradar",
-    model: Annotated[Path | None, typer.Option(help="as the map was built")] = None,
-    sequence_length: Annotated[int, typer.Option("--sequence-length", "-W")] = 60,
-    enhance_window: Annotated[int, typer.Option("--enhance-window", "-R")] = 37,
-    direction: Annotated[Direction, typer.Option(help="trajectories searched")] = Direction.BOTH,
-    method: Annotated[Method, typer.Option(help="lines (W-independent) or exact")] = (
-        Method.LINES
+    model: Annotated[
+        Path | None,
+        typer.Option(help="the map's checkpoint, if it moved (must hash to the map's key)"),
+    ] = None,
+    sequence_length: Annotated[int, typer.Option("--sequence-length", "-W")] = (
+        LOCALISER_SETTINGS.W
     ),
-    downsample: Annotated[int, typer.Option(help="as the map was built")] = 1,
-    max_range: Annotated[float | None, typer.Option(help="as the map was built")] = None,
+    enhance_window: Annotated[int, typer.Option("--enhance-window", "-R")] = (
+        LOCALISER_SETTINGS.R
+    ),
+    rwindow: Annotated[int, typer.Option(help="rows excluded around the best match")] = (
+        DEFAULT_RWINDOW
+    ),
+    direction: Annotated[Direction, typer.Option(help="trajectories searched")] = (
+        LOCALISER_SETTINGS.direction
+    ),
+    method: Annotated[Method, typer.Option(help="lines (W-independent) or exact")] = (
+        LOCALISER_SETTINGS.method
+    ),
     candidates: Annotated[
         int | None, typer.Option(help="search only near the K nearest map rows of each scan")
     ] = None,
@@ -370,45 +390,42 @@ def localise(
         int, typer.Option(help="candidates a searched trajectory must pass (1: all near)")
     ] = 2,
     candidate_index: Annotated[
-        IndexKind, typer.Option(help="faiss index proposing them (hnsw: minutes to build)")
+        IndexKind,
+        typer.Option(help="faiss index proposing them: the map's, else built (hnsw: minutes)"),
     ] = IndexKind.IVF,
     precision: Annotated[
         str, typer.Option(help="float64 (equals the batch search) or float32 (faster)")
     ] = "float64",
 ) -> None:
-    """Stream a sequence scan by scan through the online localiser; write its matches."""
+    """Stream a sequence scan by scan through the online localiser; write its matches.
+
+    The scans are read, and embedded, as the map records it was built.
+    """
     from rich.progress import Progress
 
-    from lookaround.data import open_sequence
-    from lookaround.io import save_matches
-    from lookaround.mapfile import load_map
-    from lookaround.match import Matches
-    from lookaround.online import Localiser
+    from lookaround.match import SearchSettings, save_matches
+    from lookaround.online import load_map, localise_sequence, map_representation, open_live
 
-    seq = open_sequence(sequence, max_range=max_range, downsample=downsample)
-    rep = _representation(representation, model, seq.range_resolution)
-    stored = load_map(map_path, expect_key=rep.key)
-    loc = Localiser.from_map(
-        stored, W=sequence_length, R=enhance_window, direction=direction, method=method,
-        candidates=candidates, candidate_votes=candidate_votes,
-        candidate_index=candidate_index, precision=precision,
+    settings = SearchSettings.build(
+        LOCALISER_SETTINGS, W=sequence_length, R=enhance_window, rwindow=rwindow,
+        direction=direction, method=method,
     )  # fmt: skip
-    results = []
+    stored = load_map(map_path)
+    seq = open_live(sequence, stored)
+    rep = map_representation(stored, model)
     with Progress(console=console) as bar:
         task = bar.add_task(f"localising {seq.name}", total=len(seq))
-        for scan in seq.iter_scans(workers=1):
-            results.append(loc.update(rep.embed(scan[None])[0]))
-            bar.advance(task)
-    matches = Matches(
-        index=np.array([r.index for r in results], dtype=np.int64),
-        score=np.array([r.score for r in results]),
-        direction=np.array([r.direction for r in results], dtype=np.int8),
-    )
+        matches, latency = localise_sequence(
+            seq, rep, stored, settings, candidates=candidates, candidate_votes=candidate_votes,
+            candidate_index=candidate_index, precision=precision,
+            progress=lambda done, total: bar.update(task, completed=done),
+        )  # fmt: skip
     save_matches(matches, out)
-    latency = np.array([r.latency_s for r in results]) * 1e3
+    latency_ms = latency * 1e3
     console.print(
         f"{int(matches.defined.sum())} of {len(matches)} scans matched -> {out}; search "
-        f"latency p50 {np.percentile(latency, 50):.2f} ms, p99 {np.percentile(latency, 99):.2f} ms"
+        f"latency p50 {np.percentile(latency_ms, 50):.2f} ms, "
+        f"p99 {np.percentile(latency_ms, 99):.2f} ms"
     )
 
 

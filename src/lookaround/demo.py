@@ -21,8 +21,8 @@ from lookaround.evaluate import (
     evaluate_ball_search,
     evaluate_matches,
 )
-from lookaround.io import atomic_path, save_json, save_matches
-from lookaround.match import SearchSettings, difference_matrix, search_difference
+from lookaround.io import atomic_path, save_json
+from lookaround.match import SearchSettings, difference_matrix, save_matches, search_difference
 from lookaround.registry import SEQUENCE_SEARCHES, display_name, search_direction
 from lookaround.report import metrics_table, new_figure, plot_pr_curves, save_figure
 from lookaround.synthetic import synthetic_pair

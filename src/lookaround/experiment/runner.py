@@ -153,7 +153,7 @@ def run_experiment(
         evaluate = functools.partial(_evaluate, cache, config=config, traversals=traversals,
                                      map_index=map_index, descriptors=descriptors)  # fmt: skip
         grid = evaluate("tuning", _grid_keys(config, tuning))
-        choices = _choose(grid)
+        choices = choose_grid_points(grid)
         finals = evaluate("final", _final_keys(config, final, choices))
     per_row: dict[tuple[str, str], list[PRSummary]] = {}
     for pair in finals:
@@ -277,7 +277,7 @@ def _figures(
                               pdf=config.report.pdf)  # fmt: skip
 
 
-def _choose(grid: Sequence[PairResult]) -> dict[tuple[str, str], GridChoice]:
+def choose_grid_points(grid: Sequence[PairResult]) -> dict[tuple[str, str], GridChoice]:
     """Table I: per (representation, search), the grid point whose mean summary over the
     tuning pairs has the highest precision at 80 % recall."""
     per_point: dict[tuple[str, str], dict[tuple[int, int], list[PRSummary]]] = {}

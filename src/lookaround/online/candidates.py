@@ -1,4 +1,4 @@
-"""Candidate stage of the online localiser, for large maps (issue 7).
+"""Candidate stage of the online localiser, for large maps.
 
 A faiss index over the map gives the ``K`` map rows nearest to each live descriptor: the
 *candidate cells* (window column, row) of the last ``W + 1`` scans. A causal trajectory
@@ -11,7 +11,7 @@ One vote searches near every candidate; two already leave out most of the false 
 which rarely line up (docs/online.md has the measurements). Distances and enhanced values
 are computed only at the rows the region's trajectories visit and their contrast
 windows, and kept per window column until the column leaves the window: memory is
-``18 (W + 1) n_map`` bytes at most, like the exhaustive search's columns.
+``18 (W + 1) n_map`` bytes at most (the exhaustive search keeps ``8 (W + 2) n_map``).
 
 The match equals the exhaustive search's whenever the region holds the exhaustive best
 anchor row and the row of its second best (up to rounding: the distances are dot products
@@ -27,8 +27,9 @@ import numba
 import numpy as np
 
 from lookaround.errors import InputError
-from lookaround.match.contrast import standardise, z_score_bound
-from lookaround.match.difference import refine_squared
+from lookaround.match.contrast import z_score_bound
+from lookaround.match.kernels import refine_squared, region_profile, select, standardise
+from lookaround.match.settings import SearchSettings
 
 HNSW_M = 32  # graph neighbours per node: build time and memory against recall
 HNSW_EF_CONSTRUCTION = 40  # faiss's default
@@ -45,10 +46,38 @@ class IndexKind(str, Enum):
     FLAT = "flat"  # exact, O(n_map) per query: IndexFlatL2
 
 
+def index_kind(value: IndexKind | str) -> IndexKind:
+    """``value`` as an :class:`IndexKind`, or InputError naming the choices."""
+    try:
+        return IndexKind(value)
+    except ValueError:
+        raise InputError(
+            f"candidate_index must be 'hnsw', 'ivf', 'flat' or a faiss index, got {value!r}"
+        ) from None
+
+
+def index_parameters(kind: IndexKind | str, n_map: int) -> dict[str, Any]:
+    """The build parameters of a ``kind`` index over ``n_map`` descriptors: what a stored
+    index is keyed by (one stored with other parameters is rebuilt)."""
+    kind = index_kind(kind)
+    if kind is IndexKind.HNSW:
+        return {"M": HNSW_M, "ef_construction": HNSW_EF_CONSTRUCTION, "ef_search": HNSW_EF_SEARCH}
+    if kind is IndexKind.IVF:
+        n_lists = max(1, min(int(np.sqrt(n_map)), n_map // IVF_TRAIN_PER_LIST))
+        return {
+            "n_lists": n_lists,
+            "train_points": IVF_TRAIN_PER_LIST * n_lists,
+            "train_seed": 0,
+            "nprobe": min(IVF_NPROBE, n_lists),
+        }
+    return {}
+
+
 def make_index(map_descriptors: np.ndarray, index: IndexKind | str | Any) -> Any:
     """The faiss index that proposes the candidates: built over the ``(n_map, d)`` map
-    descriptors for ``"hnsw"``, ``"ivf"`` or ``"flat"`` (with all of faiss's threads), or
-    a given faiss index over them (checked for its size)."""
+    descriptors for ``"hnsw"``, ``"ivf"`` or ``"flat"`` (with all of faiss's threads, the
+    parameters of :func:`index_parameters`), or a given faiss index over them (checked
+    for its size)."""
     n_map, dim = map_descriptors.shape
     if not isinstance(index, str):
         if getattr(index, "ntotal", None) != n_map or getattr(index, "d", None) != dim:
@@ -57,25 +86,20 @@ def make_index(map_descriptors: np.ndarray, index: IndexKind | str | Any) -> Any
                 f"map descriptors of size {dim}, got {index!r}"
             )
         return index
-    try:
-        kind = IndexKind(index)
-    except ValueError:
-        raise InputError(
-            f"candidate_index must be 'hnsw', 'ivf', 'flat' or a faiss index, got {index!r}"
-        ) from None
+    kind = index_kind(index)
+    params = index_parameters(kind, n_map)
     import faiss
 
     x = np.ascontiguousarray(map_descriptors, dtype=np.float32)
     if kind is IndexKind.HNSW:
-        built = faiss.IndexHNSWFlat(dim, HNSW_M)
-        built.hnsw.efConstruction = HNSW_EF_CONSTRUCTION
-        built.hnsw.efSearch = HNSW_EF_SEARCH
+        built = faiss.IndexHNSWFlat(dim, params["M"])
+        built.hnsw.efConstruction = params["ef_construction"]
+        built.hnsw.efSearch = params["ef_search"]
     elif kind is IndexKind.IVF:
-        n_lists = max(1, min(int(np.sqrt(n_map)), n_map // IVF_TRAIN_PER_LIST))
-        built = faiss.IndexIVFFlat(faiss.IndexFlatL2(dim), dim, n_lists)
-        sample = np.random.default_rng(0).permutation(n_map)[: IVF_TRAIN_PER_LIST * n_lists]
-        built.train(x[np.sort(sample)])
-        built.nprobe = min(IVF_NPROBE, n_lists)
+        built = faiss.IndexIVFFlat(faiss.IndexFlatL2(dim), dim, params["n_lists"])
+        order = np.random.default_rng(params["train_seed"]).permutation(n_map)
+        built.train(x[np.sort(order[: params["train_points"]])])
+        built.nprobe = params["nprobe"]
     else:
         built = faiss.IndexFlatL2(dim)
     built.add(x)
@@ -92,12 +116,18 @@ class CandidateStage:
         index: faiss index over the (uncentred) map descriptors, see :func:`make_index`.
         K: candidates per scan (at most ``n_map``).
         votes: candidate cells an anchor needs to be searched.
-        W, R, rwindow: the localiser's settings (``W`` even).
-        signs: ``(n_sets,)`` int8 direction of each trajectory set, +1 forward, -1 backward.
+        settings: the localiser's causal search (its W, R, rwindow and directions).
     """
 
-    def __init__(self, map_centred, map_sq, index, K: int, votes: int, W: int, R: int,
-                 rwindow: int, signs: np.ndarray) -> None:  # fmt: skip
+    def __init__(
+        self,
+        map_centred: np.ndarray,
+        map_sq: np.ndarray,
+        index: Any,
+        K: int,
+        votes: int,
+        settings: SearchSettings,
+    ) -> None:
         import faiss
 
         n_map, dim = map_centred.shape
@@ -106,13 +136,14 @@ class CandidateStage:
         self._params = None  # an HNSW search must be at least K wide to find K rows
         if isinstance(index, faiss.IndexHNSW):
             self._params = faiss.SearchParametersHNSW(efSearch=max(index.hnsw.efSearch, self.K))
+        W = settings.W
         self.W = W
-        self.half = R // 2
-        self.bound = z_score_bound(R)
-        self.rwindow = rwindow
+        self.half = settings.R // 2
+        self.bound = z_score_bound(settings.R)
+        self.rwindow = settings.rwindow
         self.votes = votes
-        self.margin = rwindow // 2 + 1
-        self.signs = signs
+        self.margin = settings.rwindow // 2 + 1
+        self.signs = settings.signs
         self._map = map_centred
         self._map_sq = map_sq
         n_keep = W + 1
@@ -125,6 +156,11 @@ class CandidateStage:
         self._desc_sq = np.zeros(n_keep)
         self._candidates = np.full((n_keep, self.K), -1, dtype=np.int64)
         self.region = np.zeros((0, 2), dtype=np.int64)
+
+    def arrays(self) -> list[np.ndarray]:
+        """The per-column caches the stage holds (for memory accounting)."""
+        return [self._distance, self._enhanced, self._has_distance, self._has_enhanced,
+                self._desc, self._desc_sq, self._candidates]  # fmt: skip
 
     def reset(self) -> None:
         """Forget the region (each column's values are dropped when its slot is reused)."""
@@ -162,8 +198,9 @@ class CandidateStage:
         starts = np.concatenate([[0], np.cumsum(hi - lo)])
         profile = np.empty(starts[-1])
         direction = np.zeros(starts[-1], dtype=np.int8)
-        _profile(self._enhanced, slots, offsets, self.signs, lo, hi, starts, profile, direction)
-        return _select_region(profile, direction, lo, hi, starts, n_map, self.rwindow)
+        region_profile(self._enhanced, slots, offsets, self.signs, lo, hi, starts, profile,
+                       direction)  # fmt: skip
+        return select(profile, direction, lo, hi, starts, n_map, self.rwindow)
 
 
 def _region(candidates, offsets, votes, margin, n_map):
@@ -289,76 +326,3 @@ def _enhance(enhanced, distance, runs, slots, half, bound):  # pragma: no cover
         for i in range(runs[j, 1], runs[j, 2]):
             enhanced[slot, i] = standardise(distance[slot], max(0, i - half),
                                             min(n_map - 1, i + half), i) + bound  # fmt: skip
-
-
-@numba.njit(cache=True, parallel=True)
-def _profile(
-    enhanced, slots, offsets, signs, lo, hi, starts, profile, direction
-):  # pragma: no cover
-    """Lowest trajectory cost per anchor row of the region, into ``profile[starts[i]:]``.
-
-    As ``search._search_exact``: costs summed oldest column first, ``+inf`` for a
-    trajectory that leaves the map, ties kept by the first set.
-    """
-    n_sets, n_traj, n_steps = offsets.shape
-    n_map = enhanced.shape[1]
-    for i in numba.prange(lo.shape[0]):
-        a, b = lo[i], hi[i]
-        best = profile[starts[i] : starts[i] + b - a]
-        best_dir = direction[starts[i] : starts[i] + b - a]
-        best[:] = np.inf
-        total = np.empty(b - a)
-        for s in range(n_sets):
-            for v in range(n_traj):
-                va, vb = a, b  # anchors whose trajectory stays inside the map
-                for k in range(n_steps):
-                    va = max(va, -offsets[s, v, k])
-                    vb = min(vb, n_map - offsets[s, v, k])
-                m = vb - va
-                if m <= 0:
-                    continue
-                for k in range(n_steps):
-                    o = offsets[s, v, k]
-                    values = enhanced[slots[k], va + o : vb + o]
-                    if k == 0:
-                        for r in range(m):
-                            total[r] = values[r]
-                    else:
-                        for r in range(m):
-                            total[r] += values[r]
-                row_best = best[va - a : vb - a]
-                row_dir = best_dir[va - a : vb - a]
-                for r in range(m):
-                    if total[r] < row_best[r]:  # strict: ties stay with the first set
-                        row_best[r] = total[r]
-                        row_dir[r] = signs[s]
-
-
-@numba.njit(cache=True)
-def _select_region(profile, direction, lo, hi, starts, n_map, rwindow):  # pragma: no cover
-    """As ``search._select`` over a profile that is ``+inf`` outside the region."""
-    best = np.inf
-    best_row = -1
-    best_at = -1
-    for i in range(lo.shape[0]):
-        for r in range(lo[i], hi[i]):
-            if profile[starts[i] + r - lo[i]] < best:
-                best = profile[starts[i] + r - lo[i]]
-                best_row = r
-                best_at = starts[i] + r - lo[i]
-    if best == np.inf:
-        return -1, np.nan, 0
-    first = max(0, best_row - rwindow // 2)
-    end = min(n_map, best_row + rwindow // 2)
-    second = np.inf
-    for i in range(lo.shape[0]):
-        for r in range(lo[i], hi[i]):
-            if r < first or r >= end:
-                second = min(second, profile[starts[i] + r - lo[i]])
-    if first == 0 and end == n_map:
-        score = np.nan
-    elif second == 0.0:
-        score = 1.0
-    else:
-        score = best / second
-    return best_row, score, int(direction[best_at])
