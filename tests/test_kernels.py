@@ -15,6 +15,8 @@ def random_intervals(rng, n_map, n_max=4):
     cuts = np.unique(rng.integers(0, n_map + 1, size=2 * rng.integers(1, n_max + 1)))
     if len(cuts) % 2:
         cuts = cuts[:-1]
+    if len(cuts) == 0:  # one cut only: the whole map
+        cuts = np.array([0, n_map])
     lo, hi = cuts[0::2].astype(np.int64), cuts[1::2].astype(np.int64)
     return lo, hi, np.concatenate([[0], np.cumsum(hi - lo)[:-1]]).astype(np.int64)
 
