@@ -76,10 +76,10 @@ class RawPolar:
     def embed(self, scans: np.ndarray) -> np.ndarray:
         """``(N, n_az, n_bins)`` in [0, 1] -> ``(N, H_t * W_t)`` unit (or zero) rows."""
         x = area_resize(check_scans(scans), self.thumbnail).reshape(len(scans), -1)
-        return _centre_and_normalise(x)
+        return centre_and_normalise(x)
 
 
-def _centre_and_normalise(x: np.ndarray) -> np.ndarray:
+def centre_and_normalise(x: np.ndarray) -> np.ndarray:
     """Rows minus their mean, scaled to unit L2 norm (zero rows stay zero)."""
     x = x - x.mean(axis=1, keepdims=True)
     norm = np.linalg.norm(x, axis=1, keepdims=True)
@@ -118,4 +118,4 @@ class RawCartesian:
              for s in x]
         )  # fmt: skip
         thumbs = area_resize(grids, (self.thumbnail, self.thumbnail)).reshape(len(x), -1)
-        return _centre_and_normalise(thumbs)
+        return centre_and_normalise(thumbs)
