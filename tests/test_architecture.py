@@ -3,9 +3,9 @@
 - no module imports a private name (leading underscore) of another module;
 - the ground floors (``data/``, ``io.py``, ``match/``) import nothing of ``report/``,
   ``online/``, ``experiment/`` or ``represent/``, not even inside a function;
-- ``lookaround.represent.raw`` and ``lookaround.registry`` need no PyTorch: the modules
-  they import when loaded (module level, transitively, package ``__init__`` files
-  included) import no ``torch``;
+- ``lookaround.represent.raw``, ``lookaround.represent.training_free`` and
+  ``lookaround.registry`` need no PyTorch: the modules they import when loaded (module
+  level, transitively, package ``__init__`` files included) import no ``torch``;
 - the search and representation name lists have one home, ``registry.py``.
 """
 
@@ -131,7 +131,10 @@ def loaded_with(module: str) -> set[str]:
     return seen | outside
 
 
-@pytest.mark.parametrize("module", ["lookaround.represent.raw", "lookaround.registry"])
+@pytest.mark.parametrize(
+    "module",
+    ["lookaround.represent.raw", "lookaround.represent.training_free", "lookaround.registry"],
+)
 def test_torch_free_modules_load_no_torch(module):
     assert module in MODULES
     assert "torch" not in loaded_with(module)

@@ -41,7 +41,7 @@ def test_table_two_rows_follow_the_paper_order_and_columns():
     table = table_two(dict(reversed(ALL_ROWS.items())))
     assert table.columns == ("AUC", "max F1", "max F2", "max F0.5", "R@P=60%", "R@P=80%")
     names = [names for names, _ in table.rows]
-    assert names[:4] == [(r, "nn") for r in tables.REPRESENTATIONS]
+    assert names[: len(tables.REPRESENTATIONS)] == [(r, "nn") for r in tables.REPRESENTATIONS]
     assert names[-1] == ("kradar", "lay")
     values = dict(table.rows)[("vanilla", "seqslam")]
     expected = ALL_ROWS[("vanilla", "seqslam")]

@@ -27,7 +27,15 @@ def test_raw_polar_thumbnail_known_answer():
 
 
 def test_registry_names_and_one_interface():
-    assert set(REPRESENTATIONS) == {"raw-polar", "raw-cartesian", "vanilla", "kradar"}
+    assert set(REPRESENTATIONS) == {
+        "raw-polar",
+        "raw-cartesian",
+        "ring-key",
+        "vlad",
+        "fft-vlad",
+        "vanilla",
+        "kradar",
+    }
     scans = random_scans(3, 64, 48, seed=0)
     for name, options in [
         ("raw-polar", {}),

@@ -40,8 +40,9 @@ SEQUENCE_SEARCHES: tuple[str, ...] = tuple(n for n, s in SEARCHES.items() if s.d
 """The searches that have R and W to tune (Table I)."""
 
 
-KINDS = ("raw", "network")
-"""The families of representations that the paper's observations compare."""
+KINDS = ("raw", "network", "training-free")
+"""The families of representations: the paper's observations compare ``"raw"`` and
+``"network"``; ``"training-free"`` descriptors (ring key, VLAD) are neither."""
 
 
 @dataclass(frozen=True)
@@ -51,15 +52,19 @@ class RepresentationInfo:
     Attributes:
         display: the name in tables and figures.
         builder: ``"module:callable"`` that builds it from keyword options.
-        kind: ``"raw"`` (the scan itself, the paper's "radar scans directly") or
-            ``"network"`` (trainable: takes a checkpoint, or an initialisation seed).
+        kind: ``"raw"`` (the scan itself, the paper's "radar scans directly"),
+            ``"network"`` (trainable: takes a checkpoint, or an initialisation seed) or
+            ``"training-free"`` (a hand-made descriptor of the scan).
         needs_range_resolution: takes ``range_resolution`` (metres per bin) as an option.
+        needs_fitting: must be fitted on the map traversal before it embeds
+            (``built.fit(map_scans)`` returns the fitted representation).
     """
 
     display: str
     builder: str
     kind: str
     needs_range_resolution: bool = False
+    needs_fitting: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -78,12 +83,33 @@ REPRESENTATIONS: dict[str, RepresentationInfo] = {
         "raw",
         needs_range_resolution=True,
     ),
+    "ring-key": RepresentationInfo(
+        "ring key",
+        "lookaround.represent.training_free:RingKey",
+        "training-free",
+        needs_range_resolution=True,
+    ),
+    "vlad": RepresentationInfo(
+        "VLAD",
+        "lookaround.represent.training_free:VLAD",
+        "training-free",
+        needs_range_resolution=True,
+        needs_fitting=True,
+    ),
+    "fft-vlad": RepresentationInfo(
+        "FFT-VLAD",
+        "lookaround.represent.training_free:FFTVLAD",
+        "training-free",
+        needs_range_resolution=True,
+        needs_fitting=True,
+    ),
     "vanilla": RepresentationInfo(
         "vanilla", "lookaround.represent.models:build_vanilla", "network"
     ),
     "kradar": RepresentationInfo("kRadar", "lookaround.represent.models:build_kradar", "network"),
 }
-"""Representation names, in table order."""
+"""Representation names, in table order: the raw scans, the training-free descriptors, the
+networks."""
 
 NETWORKS: tuple[str, ...] = tuple(n for n, r in REPRESENTATIONS.items() if r.network)
 """Representations that are networks."""

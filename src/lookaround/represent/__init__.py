@@ -1,11 +1,14 @@
-"""Scan representations: raw thumbnails and the VGG-16/NetVLAD networks (vanilla, kradar).
+"""Scan representations: raw thumbnails, training-free descriptors (ring key, VLAD,
+FFT-VLAD) and the VGG-16/NetVLAD networks (vanilla, kradar).
 
 One interface everywhere (:class:`Representation`): ``embed((N, n_azimuths, n_range_bins)
 float32 in [0, 1]) -> (N, d) float32``; names in :data:`lookaround.registry.REPRESENTATIONS`.
-The raw thumbnails (:mod:`lookaround.represent.raw`) and the protocols
-(:mod:`lookaround.represent.protocols`) need numpy only; the networks, their checkpoints
-and their training (:mod:`lookaround.represent.training`) need the ``net`` extra (PyTorch,
-faiss-cpu, pytorch-metric-learning, safetensors), imported on first use of their names.
+The raw thumbnails (:mod:`lookaround.represent.raw`), the training-free descriptors
+(:mod:`lookaround.represent.training_free`) and the protocols
+(:mod:`lookaround.represent.protocols`) need numpy and scipy only; the networks, their
+checkpoints and their training (:mod:`lookaround.represent.training`) need the ``net``
+extra (PyTorch, faiss-cpu, pytorch-metric-learning, safetensors), imported on first use
+of their names.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 from lookaround.represent.protocols import Representation, ScanSequence
 from lookaround.represent.raw import RawCartesian, RawPolar
+from lookaround.represent.training_free import FFTVLAD, VLAD, RingKey
 
 if TYPE_CHECKING:  # for type checkers; at run time these come from __getattr__
     from lookaround.represent.checkpoint import (
@@ -51,7 +55,9 @@ _TORCH_NAMES = {
 }
 
 __all__ = [
+    "FFTVLAD",
     "TOTAL_STRIDE",
+    "VLAD",
     "Checkpoint",
     "EmbeddingNet",
     "NetConfig",
@@ -59,6 +65,7 @@ __all__ = [
     "RawCartesian",
     "RawPolar",
     "Representation",
+    "RingKey",
     "ScanSequence",
     "Variant",
     "load_model",

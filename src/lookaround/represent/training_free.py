@@ -1,0 +1,322 @@
+"""Training-free place descriptors of polar scans (numpy and scipy only, no PyTorch).
+
+- ``ring-key`` (:class:`RingKey`): the mean power of each range ring.
+- ``vlad`` (:class:`VLAD`): VLAD over the scan's azimuth rows (range-resized power).
+- ``fft-vlad`` (:class:`FFTVLAD`): VLAD over the magnitudes of each row's 1-D FFT along
+  range, after Open-RadVLAD (Gadd and Newman, "Open-RadVLAD: Fast and Robust Radar Place
+  Recognition", IEEE RadarConf 2024; code github.com/mttgdd/open-radvlad).
+
+A rotation of the vehicle circularly shifts the azimuth rows of a polar scan. All three
+descriptors are exactly invariant to any circular shift (indeed any permutation) of the
+rows, by construction: every row is processed on its own, then the rows are put into a
+canonical order (sorted by their bytes; for ring-key each ring's values are sorted)
+before anything sums over them, so a shifted scan gives bit-identical descriptors.
+
+The two VLADs need a vocabulary: :meth:`VLAD.fit` runs k-means on the local rows of the
+MAP traversal only (never the queries) and returns a fitted copy; an unfitted one raises
+:class:`~lookaround.errors.InputError` on ``embed`` and on ``key``. The vocabulary's hash
+is part of ``key``, so the embedding cache never mixes descriptors of two vocabularies.
+
+Near-range suppression is given in metres (``min_range``, default 2.592 m = the 60
+Navtech bins of 4.32 cm that Open-RadVLAD zeroes), so every representation here takes
+``range_resolution`` (metres per bin), like ``raw-cartesian``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from typing import Any
+
+import numpy as np
+from scipy.cluster.vq import kmeans2
+
+from lookaround.errors import InputError
+from lookaround.represent.protocols import ScanSequence
+from lookaround.represent.raw import centre_and_normalise, check_scans
+
+NAVTECH_MIN_RANGE = 60 * 0.0432
+"""Open-RadVLAD's near-range suppression: the first 60 bins of 4.32 cm (metres)."""
+
+
+def suppressed_bins(min_range: float, range_resolution: float) -> int:
+    """How many leading range bins lie within ``min_range`` metres (rounded to a bin)."""
+    return int(round(min_range / range_resolution))
+
+
+def band_means(scans: np.ndarray, n_bands: int, start: int = 0, zero_below: int = 0) -> np.ndarray:
+    """Mean of ``(N, A, B)`` over ``n_bands`` consecutive non-overlapping bands of bins.
+
+    The bands split bins ``[start, B)``: band ``i`` covers
+    ``[start + floor(i n / n_bands), start + floor((i + 1) n / n_bands))`` with
+    ``n = B - start``. Bins below ``zero_below`` count as zero power (they stay in the
+    bands' widths). Each row is reduced on its own (sequential float32 sums), so the
+    result of a row does not depend on where it sits. Returns ``(N, A, n_bands)`` float32.
+    """
+    n = scans.shape[2] - start
+    edges = start + (np.arange(n_bands + 1) * n) // n_bands
+    widths = np.diff(edges).astype(np.float32)
+    live = edges[1:] > zero_below  # bands with at least one unsuppressed bin
+    first = max(start, zero_below)
+    starts = np.maximum(edges[:-1][live], first) - first
+    sums = np.zeros(scans.shape[:2] + (n_bands,), dtype=np.float32)
+    if live.any():
+        sums[:, :, live] = np.add.reduceat(scans[:, :, first:], starts, axis=2)
+    return sums / widths
+
+
+def canonical_rows(rows: np.ndarray) -> np.ndarray:
+    """``(N, A, D)`` rows of each scan sorted by their bytes: the same array for any
+    permutation (circular shift included) of a scan's rows."""
+    rows = np.ascontiguousarray(rows)
+    as_bytes = rows.view(np.dtype((np.void, rows.shape[2] * rows.itemsize)))[..., 0]
+    order = np.argsort(as_bytes, axis=1, kind="stable")
+    return np.take_along_axis(rows, order[:, :, None], axis=1)
+
+
+def _check_settings(range_resolution: float, min_range: float) -> None:
+    if not range_resolution > 0:
+        raise InputError(f"range_resolution must be > 0 metres, got {range_resolution}")
+    if not min_range >= 0:
+        raise InputError(f"min_range must be >= 0 metres, got {min_range}")
+
+
+class RingKey:
+    """Ring key: the mean power of each range ring, as a unit vector.
+
+    Follows the ring key of Scan Context (Kim and Kim, IROS 2018), as Open-RadVLAD
+    evaluates it on polar radar scans: the mean over azimuths of each range bin.
+    Deviations: the bins beyond ``min_range`` are pooled into ``rings`` bands of
+    consecutive bins (Open-RadVLAD resizes the scan to 512 bins and L2-normalises each
+    azimuth row first; here each ring is the mean *power*), and the ring vector has its
+    mean subtracted and is L2-normalised, so that Euclidean distances compare the
+    ring *profiles* (a constant scan gives the zero vector).
+
+    Invariance: each ring's values are sorted over azimuth before they are summed, so
+    any circular shift of the rows gives the identical descriptor.
+    """
+
+    name = "ring-key"
+
+    def __init__(
+        self, range_resolution: float, rings: int = 128, min_range: float = NAVTECH_MIN_RANGE
+    ) -> None:
+        _check_settings(range_resolution, min_range)
+        if rings < 2:
+            raise InputError(f"rings must be >= 2, got {rings}")
+        self.range_resolution = float(range_resolution)
+        self.rings = int(rings)
+        self.min_range = float(min_range)
+        self.dim = self.rings
+        self.key = f"{self.name}-{self.rings}-{self.min_range:g}m-{self.range_resolution:g}m"
+
+    def embed(self, scans: np.ndarray) -> np.ndarray:
+        """``(N, n_az, n_bins)`` power in [0, 1] -> ``(N, rings)`` unit (or zero) rows."""
+        x = check_scans(scans)
+        first = suppressed_bins(self.min_range, self.range_resolution)
+        if x.shape[2] - first < self.rings:
+            raise InputError(
+                f"rings: {self.rings} rings need as many range bins beyond min_range "
+                f"({self.min_range:g} m = {first} bins); the scans have {x.shape[2]} bins"
+            )
+        rings = np.sort(band_means(x, self.rings, start=first), axis=1)
+        profile = rings.sum(axis=1, dtype=np.float64) / x.shape[1]
+        return centre_and_normalise(profile.astype(np.float32))
+
+
+class VLAD:
+    """VLAD of the azimuth rows of a polar scan, over a k-means vocabulary.
+
+    Follows Open-RadVLAD's pipeline with the FFT left out (its "VLAD" baseline, as
+    :class:`FFTVLAD` without the transform): near range (below ``min_range``) set to
+    zero; each azimuth row resized to ``bins`` range bins; each row L2-normalised; each
+    row assigned to its nearest centroid; per cluster the sum of residuals
+    (row - centroid); flattened, signed square root, L2-normalised (no per-cluster
+    intra-normalisation: the published code has none). Deviations: the range resize is
+    an area mean over non-overlapping bands of bins (the code uses PIL's resize); the
+    azimuth rows are kept as they come (the code resizes to 400, a no-op on Navtech); a
+    zero row stays zero (instead of a division by zero); the vocabulary comes from
+    scipy's k-means++ / Lloyd (``kmeans2``, seeded) on at most ``max_rows`` rows drawn
+    from the map (the code: scikit-learn k-means on every row of every 10th map scan).
+
+    Build with a ``vocabulary`` (``(clusters, local_dim)`` float32) or call
+    :meth:`fit` on the map traversal.
+    """
+
+    name = "vlad"
+    fft = False
+
+    def __init__(
+        self,
+        range_resolution: float,
+        clusters: int = 64,
+        bins: int = 512,
+        min_range: float = NAVTECH_MIN_RANGE,
+        vocabulary: np.ndarray | None = None,
+    ) -> None:
+        _check_settings(range_resolution, min_range)
+        if clusters < 1:
+            raise InputError(f"clusters must be >= 1, got {clusters}")
+        if bins < 2:
+            raise InputError(f"bins must be >= 2, got {bins}")
+        self.range_resolution = float(range_resolution)
+        self.clusters = int(clusters)
+        self.bins = int(bins)
+        self.min_range = float(min_range)
+        self.local_dim = self.bins // 2 + 1 if self.fft else self.bins
+        self.dim = self.clusters * self.local_dim
+        self.vocabulary: np.ndarray | None = None
+        if vocabulary is not None:
+            vocab = np.array(vocabulary, dtype=np.float32)
+            if vocab.shape != (self.clusters, self.local_dim):
+                raise InputError(
+                    f"vocabulary must be (clusters, local_dim) = "
+                    f"{(self.clusters, self.local_dim)}, got shape {vocab.shape}"
+                )
+            if not np.isfinite(vocab).all():
+                raise InputError("vocabulary contains NaN or inf")
+            vocab.setflags(write=False)
+            self.vocabulary = vocab
+
+    @property
+    def settings(self) -> str:
+        """The options, as they appear in :attr:`key`."""
+        return (
+            f"{self.name}-{self.clusters}x{self.local_dim}-{self.bins}b-"
+            f"{self.min_range:g}m-{self.range_resolution:g}m"
+        )
+
+    @property
+    def fitted(self) -> bool:
+        """Whether it has a vocabulary."""
+        return self.vocabulary is not None
+
+    @property
+    def key(self) -> str:
+        """The settings and the first 16 hex digits of the vocabulary's SHA-256."""
+        digest = hashlib.sha256(self._vocabulary("key").tobytes()).hexdigest()[:16]
+        return f"{self.settings}-{digest}"
+
+    def local_rows(self, scans: np.ndarray) -> np.ndarray:
+        """``(N, n_az, n_bins)`` power in [0, 1] -> ``(N, n_az, local_dim)`` float32 unit
+        (or zero) rows, each scan's rows in canonical order (:func:`canonical_rows`)."""
+        x = check_scans(scans)
+        zero = suppressed_bins(self.min_range, self.range_resolution)
+        if x.shape[2] < self.bins or zero >= x.shape[2]:
+            raise InputError(
+                f"bins: the scans have {x.shape[2]} range bins, fewer than bins={self.bins}"
+                if x.shape[2] < self.bins
+                else f"min_range: {self.min_range:g} m suppresses all {x.shape[2]} bins"
+            )
+        rows = canonical_rows(band_means(x, self.bins, zero_below=zero))
+        if self.fft:
+            rows = np.abs(np.fft.rfft(rows, axis=2)).astype(np.float32)
+        norm = np.linalg.norm(rows, axis=2, keepdims=True)
+        return np.divide(rows, norm, out=np.zeros_like(rows), where=norm > 0)
+
+    def fit(
+        self,
+        map_scans: np.ndarray | ScanSequence,
+        *,
+        max_rows: int = 50_000,
+        iterations: int = 20,
+        seed: int = 0,
+        batch_size: int = 32,
+    ) -> VLAD:
+        """A copy with a vocabulary fitted on the map traversal's rows.
+
+        Args:
+            map_scans: the map's scans, ``(N, n_az, n_bins)`` power in [0, 1], or a
+                :class:`~lookaround.represent.protocols.ScanSequence` (read lazily: only
+                the evenly spaced scans that ``max_rows`` needs). Never the queries.
+            max_rows: at most this many local rows, drawn without replacement (seeded).
+            iterations: Lloyd iterations after k-means++ initialisation.
+            seed: the seed of the row draw and of k-means++ (same seed, same vocabulary).
+            batch_size: scans turned into rows together.
+
+        Raises:
+            InputError: fewer rows than ``clusters``, or bad scans.
+        """
+        if max_rows < self.clusters:
+            raise InputError(f"max_rows must be >= clusters ({self.clusters}), got {max_rows}")
+        if iterations < 1:
+            raise InputError(f"iterations must be >= 1, got {iterations}")
+        rows = self._map_rows(map_scans, max_rows, batch_size)
+        if len(rows) < self.clusters:
+            raise InputError(
+                f"map_scans: {len(rows)} azimuth rows cannot fit {self.clusters} clusters; "
+                f"give more map scans or fewer clusters"
+            )
+        rng = np.random.default_rng(seed)
+        if len(rows) > max_rows:
+            rows = rows[np.sort(rng.choice(len(rows), max_rows, replace=False))]
+        centroids, _ = kmeans2(
+            rows.astype(np.float64), self.clusters, iter=iterations, minit="++", seed=rng
+        )
+        return type(self)(
+            self.range_resolution,
+            clusters=self.clusters,
+            bins=self.bins,
+            min_range=self.min_range,
+            vocabulary=centroids.astype(np.float32),
+        )
+
+    def _map_rows(self, map_scans: Any, max_rows: int, batch_size: int) -> np.ndarray:
+        """The local rows of the map scans (all of an array; enough of a sequence)."""
+        if isinstance(map_scans, np.ndarray) or not hasattr(map_scans, "iter_scans"):
+            local = self.local_rows(map_scans)
+            return local.reshape(-1, self.local_dim)
+        n = len(map_scans)
+        if n == 0:
+            raise InputError("map_scans: the map sequence has no scans")
+        n_az = map_scans.scan(0).shape[0]
+        wanted = min(n, -(-max_rows // n_az))
+        indices = np.unique(np.linspace(0, n - 1, wanted).round().astype(int)).tolist()
+        parts, batch = [], []
+        for scan in map_scans.iter_scans(indices):
+            batch.append(scan)
+            if len(batch) == batch_size:
+                parts.append(self.local_rows(np.stack(batch)).reshape(-1, self.local_dim))
+                batch = []
+        if batch:
+            parts.append(self.local_rows(np.stack(batch)).reshape(-1, self.local_dim))
+        return np.concatenate(parts)
+
+    def _vocabulary(self, argument: str) -> np.ndarray:
+        if self.vocabulary is None:
+            raise InputError(
+                f"{argument}: {self.name} has no vocabulary: fit it on the map traversal "
+                f"first ({type(self).__name__}(...).fit(map_scans))"
+            )
+        return self.vocabulary
+
+    def embed(self, scans: np.ndarray) -> np.ndarray:
+        """``(N, n_az, n_bins)`` power in [0, 1] -> ``(N, clusters * local_dim)`` unit rows."""
+        vocab = self._vocabulary("embed")
+        rows = self.local_rows(scans)
+        n, n_az, _ = rows.shape
+        flat = rows.reshape(-1, self.local_dim)
+        scores = flat @ vocab.T - 0.5 * np.einsum("kd,kd->k", vocab, vocab)
+        nearest = np.argmax(scores, axis=1).reshape(n, n_az)  # argmin |row - centroid|
+        onehot = np.zeros((n, self.clusters, n_az), dtype=np.float32)
+        np.put_along_axis(onehot, nearest[:, None, :], 1.0, axis=1)
+        residuals = onehot @ rows - onehot.sum(axis=2, keepdims=True) * vocab
+        v = residuals.reshape(n, -1)
+        v = np.sign(v) * np.sqrt(np.abs(v))
+        norm = np.linalg.norm(v, axis=1, keepdims=True)
+        return np.divide(v, norm, out=np.zeros_like(v), where=norm > 0)
+
+
+class FFTVLAD(VLAD):
+    """Open-RadVLAD (Gadd and Newman, RadarConf 2024): VLAD over FFT magnitudes of rows.
+
+    As :class:`VLAD`, with each resized row replaced by the magnitude of its 1-D discrete
+    Fourier transform along range before the row normalisation. A range shift of the
+    returns (a small translation of the vehicle along that azimuth) changes only the
+    phase, so the magnitude is partly translation-invariant. Deviation: the real FFT's
+    ``bins // 2 + 1`` non-redundant magnitudes are kept (the published code keeps all
+    ``bins``, whose second half mirrors the first), halving the local dimension; the
+    other deviations are :class:`VLAD`'s.
+    """
+
+    name = "fft-vlad"
+    fft = True
