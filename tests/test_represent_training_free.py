@@ -34,9 +34,9 @@ def scans_of(seed: int, n: int = 3, n_az: int = 24, n_bins: int = 64) -> np.ndar
         .astype(np.float32)  # fmt: skip
 
 
-def small(name: str, map_scans: np.ndarray):
+def small(name: str, map_scans: np.ndarray, **options):
     """A small ``name`` through the registry (fitted on ``map_scans`` when it needs it)."""
-    options = {"rings": 8} if name == "ring-key" else {"clusters": 4, "bins": 16}
+    options |= {"rings": 8} if name == "ring-key" else {"clusters": 4, "bins": 16}
     rep = build_representation(name, range_resolution=1.0, min_range=2.0, **options)
     return rep.fit(map_scans) if REPRESENTATIONS[name].needs_fitting else rep
 
@@ -268,3 +268,13 @@ def test_unfitted_and_unfittable_vocabularies_raise_input_errors():
         rep.fit(scans_of(0), max_rows=4)
     with pytest.raises(InputError, match="rings: 128 rings need"):
         RingKey(range_resolution=1.0).embed(scans_of(0))
+
+
+@pytest.mark.parametrize("name", TRAINING_FREE)
+def test_threads_do_not_change_the_descriptors(name):
+    scans, map_scans = scans_of(10, n=5), scans_of(11, n=4)
+    one, three = (small(name, map_scans, threads=t) for t in (1, 3))
+    assert one.key == three.key
+    assert np.array_equal(three.embed(scans), one.embed(scans))
+    with pytest.raises(InputError, match="threads must be >= 1"):
+        build_representation(name, range_resolution=1.0, threads=0)

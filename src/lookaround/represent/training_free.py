@@ -25,6 +25,8 @@ Navtech bins of 4.32 cm that Open-RadVLAD zeroes), so every representation here 
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -54,14 +56,13 @@ def band_means(scans: np.ndarray, n_bands: int, start: int = 0, zero_below: int 
     """
     n = scans.shape[2] - start
     edges = start + (np.arange(n_bands + 1) * n) // n_bands
-    widths = np.diff(edges).astype(np.float32)
-    live = edges[1:] > zero_below  # bands with at least one unsuppressed bin
-    first = max(start, zero_below)
-    starts = np.maximum(edges[:-1][live], first) - first
-    sums = np.zeros(scans.shape[:2] + (n_bands,), dtype=np.float32)
-    if live.any():
-        sums[:, :, live] = np.add.reduceat(scans[:, :, first:], starts, axis=2)
-    return sums / widths
+    sums = np.add.reduceat(scans, edges[:-1], axis=2)
+    dead = int(np.searchsorted(edges[1:], zero_below, side="right"))  # bands all below
+    sums[:, :, :dead] = 0.0
+    if dead < n_bands and edges[dead] < zero_below:  # the band that zero_below cuts
+        sums[:, :, dead] = scans[:, :, zero_below : edges[dead + 1]].sum(axis=2)
+    sums /= np.diff(edges).astype(np.float32)
+    return sums
 
 
 def canonical_rows(rows: np.ndarray) -> np.ndarray:
@@ -73,11 +74,24 @@ def canonical_rows(rows: np.ndarray) -> np.ndarray:
     return np.take_along_axis(rows, order[:, :, None], axis=1)
 
 
-def _check_settings(range_resolution: float, min_range: float) -> None:
+def in_threads(fn: Callable[[np.ndarray], np.ndarray], scans: Any, threads: int) -> np.ndarray:
+    """``fn`` of ``(N, ...)`` scans, run on up to ``threads`` chunks of scans at once
+    (numpy's loops release the GIL); the results concatenated along axis 0."""
+    arr = np.asarray(scans)
+    k = min(threads, len(arr)) if arr.ndim == 3 else 1
+    if k <= 1:
+        return fn(arr)
+    with ThreadPoolExecutor(k) as pool:
+        return np.concatenate(list(pool.map(fn, np.array_split(arr, k))))
+
+
+def _check_settings(range_resolution: float, min_range: float, threads: int) -> None:
     if not range_resolution > 0:
         raise InputError(f"range_resolution must be > 0 metres, got {range_resolution}")
     if not min_range >= 0:
         raise InputError(f"min_range must be >= 0 metres, got {min_range}")
+    if threads < 1:
+        raise InputError(f"threads must be >= 1, got {threads}")
 
 
 class RingKey:
@@ -93,24 +107,36 @@ class RingKey:
 
     Invariance: each ring's values are sorted over azimuth before they are summed, so
     any circular shift of the rows gives the identical descriptor.
+
+    ``threads`` chunks of a batch are processed at once; the result does not depend on it.
     """
 
     name = "ring-key"
 
     def __init__(
-        self, range_resolution: float, rings: int = 128, min_range: float = NAVTECH_MIN_RANGE
+        self,
+        range_resolution: float,
+        rings: int = 128,
+        min_range: float = NAVTECH_MIN_RANGE,
+        threads: int = 2,
     ) -> None:
-        _check_settings(range_resolution, min_range)
+        _check_settings(range_resolution, min_range, threads)
         if rings < 2:
             raise InputError(f"rings must be >= 2, got {rings}")
         self.range_resolution = float(range_resolution)
         self.rings = int(rings)
         self.min_range = float(min_range)
+        self.threads = int(threads)
         self.dim = self.rings
         self.key = f"{self.name}-{self.rings}-{self.min_range:g}m-{self.range_resolution:g}m"
 
     def embed(self, scans: np.ndarray) -> np.ndarray:
         """``(N, n_az, n_bins)`` power in [0, 1] -> ``(N, rings)`` unit (or zero) rows."""
+        return centre_and_normalise(in_threads(self.profiles, scans, self.threads))
+
+    def profiles(self, scans: np.ndarray) -> np.ndarray:
+        """``(N, n_az, n_bins)`` power in [0, 1] -> ``(N, rings)`` float32 mean power per
+        ring (before centring and normalisation)."""
         x = check_scans(scans)
         first = suppressed_bins(self.min_range, self.range_resolution)
         if x.shape[2] - first < self.rings:
@@ -119,8 +145,7 @@ class RingKey:
                 f"({self.min_range:g} m = {first} bins); the scans have {x.shape[2]} bins"
             )
         rings = np.sort(band_means(x, self.rings, start=first), axis=1)
-        profile = rings.sum(axis=1, dtype=np.float64) / x.shape[1]
-        return centre_and_normalise(profile.astype(np.float32))
+        return (rings.sum(axis=1, dtype=np.float64) / x.shape[1]).astype(np.float32)
 
 
 class VLAD:
@@ -139,7 +164,8 @@ class VLAD:
     from the map (the code: scikit-learn k-means on every row of every 10th map scan).
 
     Build with a ``vocabulary`` (``(clusters, local_dim)`` float32) or call
-    :meth:`fit` on the map traversal.
+    :meth:`fit` on the map traversal. ``threads`` chunks of a batch are turned into
+    local rows at once; the result does not depend on it.
     """
 
     name = "vlad"
@@ -152,8 +178,9 @@ class VLAD:
         bins: int = 512,
         min_range: float = NAVTECH_MIN_RANGE,
         vocabulary: np.ndarray | None = None,
+        threads: int = 2,
     ) -> None:
-        _check_settings(range_resolution, min_range)
+        _check_settings(range_resolution, min_range, threads)
         if clusters < 1:
             raise InputError(f"clusters must be >= 1, got {clusters}")
         if bins < 2:
@@ -162,6 +189,7 @@ class VLAD:
         self.clusters = int(clusters)
         self.bins = int(bins)
         self.min_range = float(min_range)
+        self.threads = int(threads)
         self.local_dim = self.bins // 2 + 1 if self.fft else self.bins
         self.dim = self.clusters * self.local_dim
         self.vocabulary: np.ndarray | None = None
@@ -258,12 +286,13 @@ class VLAD:
             bins=self.bins,
             min_range=self.min_range,
             vocabulary=centroids.astype(np.float32),
+            threads=self.threads,
         )
 
     def _map_rows(self, map_scans: Any, max_rows: int, batch_size: int) -> np.ndarray:
         """The local rows of the map scans (all of an array; enough of a sequence)."""
         if isinstance(map_scans, np.ndarray) or not hasattr(map_scans, "iter_scans"):
-            local = self.local_rows(map_scans)
+            local = in_threads(self.local_rows, map_scans, self.threads)
             return local.reshape(-1, self.local_dim)
         n = len(map_scans)
         if n == 0:
@@ -275,11 +304,15 @@ class VLAD:
         for scan in map_scans.iter_scans(indices):
             batch.append(scan)
             if len(batch) == batch_size:
-                parts.append(self.local_rows(np.stack(batch)).reshape(-1, self.local_dim))
+                parts.append(self._rows_of(batch))
                 batch = []
         if batch:
-            parts.append(self.local_rows(np.stack(batch)).reshape(-1, self.local_dim))
+            parts.append(self._rows_of(batch))
         return np.concatenate(parts)
+
+    def _rows_of(self, scans: list[np.ndarray]) -> np.ndarray:
+        local = in_threads(self.local_rows, np.stack(scans), self.threads)
+        return local.reshape(-1, self.local_dim)
 
     def _vocabulary(self, argument: str) -> np.ndarray:
         if self.vocabulary is None:
@@ -292,15 +325,16 @@ class VLAD:
     def embed(self, scans: np.ndarray) -> np.ndarray:
         """``(N, n_az, n_bins)`` power in [0, 1] -> ``(N, clusters * local_dim)`` unit rows."""
         vocab = self._vocabulary("embed")
-        rows = self.local_rows(scans)
+        rows = in_threads(self.local_rows, scans, self.threads)
         n, n_az, _ = rows.shape
         flat = rows.reshape(-1, self.local_dim)
         scores = flat @ vocab.T - 0.5 * np.einsum("kd,kd->k", vocab, vocab)
-        nearest = np.argmax(scores, axis=1).reshape(n, n_az)  # argmin |row - centroid|
-        onehot = np.zeros((n, self.clusters, n_az), dtype=np.float32)
-        np.put_along_axis(onehot, nearest[:, None, :], 1.0, axis=1)
-        residuals = onehot @ rows - onehot.sum(axis=2, keepdims=True) * vocab
-        v = residuals.reshape(n, -1)
+        nearest = np.argmax(scores, axis=1)  # argmin |row - centroid|
+        cells = nearest + self.clusters * np.repeat(np.arange(n), n_az)  # (scan, cluster)
+        sums = np.zeros((n * self.clusters, self.local_dim), dtype=np.float32)
+        np.add.at(sums, cells, flat)  # in row order: the canonical order
+        counts = np.bincount(cells, minlength=n * self.clusters).astype(np.float32)
+        v = (sums - counts[:, None] * np.tile(vocab, (n, 1))).reshape(n, -1)
         v = np.sign(v) * np.sqrt(np.abs(v))
         norm = np.linalg.norm(v, axis=1, keepdims=True)
         return np.divide(v, norm, out=np.zeros_like(v), where=norm > 0)
