@@ -21,7 +21,12 @@ from lookaround.registry import (
     build_representation,
 )
 from lookaround.represent import FFTVLAD, VLAD, RingKey
-from lookaround.represent.training_free import band_means, canonical_rows, suppressed_bins
+from lookaround.represent.training_free import (
+    band_means,
+    canonical_rows,
+    kmeans,
+    suppressed_bins,
+)
 
 TRAINING_FREE = ("ring-key", "vlad", "fft-vlad")
 
@@ -278,3 +283,16 @@ def test_threads_do_not_change_the_descriptors(name):
     assert np.array_equal(three.embed(scans), one.embed(scans))
     with pytest.raises(InputError, match="threads must be >= 1"):
         build_representation(name, range_resolution=1.0, threads=0)
+
+
+def test_kmeans_finds_separated_clusters_and_is_seeded():
+    rng = np.random.default_rng(0)
+    means = np.array([[0.0, 0.0], [5.0, 0.0], [0.0, 5.0]])
+    data = np.concatenate([m + 0.1 * rng.standard_normal((40, 2)) for m in means])
+    found = kmeans(data, 3, 20, np.random.default_rng(1))
+    found = found[np.lexsort(np.round(found).T[::-1])]  # (0, 0), (0, 5), (5, 0)
+    expected = np.array([data[i * 40 : (i + 1) * 40].mean(axis=0) for i in (0, 2, 1)])
+    np.testing.assert_allclose(found, expected, atol=1e-6)
+    again = kmeans(data, 3, 20, np.random.default_rng(1))
+    assert np.array_equal(kmeans(data, 3, 20, np.random.default_rng(1)), again)
+    assert np.array_equal(kmeans(np.ones((5, 2)), 2, 5, np.random.default_rng(0)), np.ones((2, 2)))

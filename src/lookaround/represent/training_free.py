@@ -30,7 +30,7 @@ from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
-from scipy.cluster.vq import kmeans2
+import scipy.fft
 
 from lookaround.errors import InputError
 from lookaround.represent.protocols import ScanSequence
@@ -72,6 +72,47 @@ def canonical_rows(rows: np.ndarray) -> np.ndarray:
     as_bytes = rows.view(np.dtype((np.void, rows.shape[2] * rows.itemsize)))[..., 0]
     order = np.argsort(as_bytes, axis=1, kind="stable")
     return np.take_along_axis(rows, order[:, :, None], axis=1)
+
+
+def cell_sums(rows: np.ndarray, cells: np.ndarray, n_cells: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per cell id in ``[0, n_cells)``: the sum of the ``(n, d)`` rows with that id (added
+    in their order) and their count. Returns ``((n_cells, d), (n_cells,) int)``."""
+    order = np.argsort(cells, kind="stable")
+    counts = np.bincount(cells, minlength=n_cells)
+    sums = np.zeros((n_cells, rows.shape[1]), dtype=rows.dtype)
+    filled = counts > 0
+    starts = (np.cumsum(counts) - counts)[filled]
+    sums[filled] = np.add.reduceat(rows[order], starts, axis=0)
+    return sums, counts
+
+
+def kmeans(data: np.ndarray, k: int, iterations: int, rng: np.random.Generator) -> np.ndarray:
+    """``k`` float32 centroids ``(k, d)`` of ``(n, d)`` rows: k-means++ seeding (Arthur and
+    Vassilvitskii, SODA 2007), then at most ``iterations`` Lloyd steps (stopping when the
+    centroids stop moving); an empty cluster keeps its centroid. Distances come from
+    float32 matrix products. The same ``rng`` state gives the same centroids."""
+    data = np.ascontiguousarray(data, dtype=np.float32)
+    norms = np.einsum("nd,nd->n", data, data)
+
+    def distances_to(centre: np.ndarray) -> np.ndarray:
+        return np.maximum(norms - 2 * (data @ centre) + centre @ centre, 0)
+
+    centres = np.empty((k, data.shape[1]), dtype=np.float32)
+    centres[0] = data[rng.integers(len(data))]
+    closest = distances_to(centres[0]).astype(np.float64)
+    for i in range(1, k):
+        total = closest.sum()
+        pick = rng.choice(len(data), p=closest / total) if total > 0 else rng.integers(len(data))
+        centres[i] = data[pick]
+        closest = np.minimum(closest, distances_to(centres[i]))
+    for _ in range(iterations):
+        scores = data @ centres.T - 0.5 * np.einsum("kd,kd->k", centres, centres)
+        sums, counts = cell_sums(data, np.argmax(scores, axis=1), k)  # nearest centroid
+        moved = np.where(counts[:, None] > 0, sums / np.maximum(counts, 1)[:, None], centres)
+        if np.array_equal(moved, centres):
+            break
+        centres = moved.astype(np.float32)
+    return centres
 
 
 def in_threads(fn: Callable[[np.ndarray], np.ndarray], scans: Any, threads: int) -> np.ndarray:
@@ -159,9 +200,9 @@ class VLAD:
     intra-normalisation: the published code has none). Deviations: the range resize is
     an area mean over non-overlapping bands of bins (the code uses PIL's resize); the
     azimuth rows are kept as they come (the code resizes to 400, a no-op on Navtech); a
-    zero row stays zero (instead of a division by zero); the vocabulary comes from
-    scipy's k-means++ / Lloyd (``kmeans2``, seeded) on at most ``max_rows`` rows drawn
-    from the map (the code: scikit-learn k-means on every row of every 10th map scan).
+    zero row stays zero (instead of a division by zero); the vocabulary comes from a
+    seeded k-means++ / Lloyd (:func:`kmeans`) on at most ``max_rows`` rows drawn from
+    the map (the code: scikit-learn's k-means on every row of every 10th map scan).
 
     Build with a ``vocabulary`` (``(clusters, local_dim)`` float32) or call
     :meth:`fit` on the map traversal. ``threads`` chunks of a batch are turned into
@@ -237,7 +278,7 @@ class VLAD:
             )
         rows = canonical_rows(band_means(x, self.bins, zero_below=zero))
         if self.fft:
-            rows = np.abs(np.fft.rfft(rows, axis=2)).astype(np.float32)
+            rows = np.abs(scipy.fft.rfft(rows, axis=2)).astype(np.float32)
         norm = np.linalg.norm(rows, axis=2, keepdims=True)
         return np.divide(rows, norm, out=np.zeros_like(rows), where=norm > 0)
 
@@ -257,7 +298,7 @@ class VLAD:
                 :class:`~lookaround.represent.protocols.ScanSequence` (read lazily: only
                 the evenly spaced scans that ``max_rows`` needs). Never the queries.
             max_rows: at most this many local rows, drawn without replacement (seeded).
-            iterations: Lloyd iterations after k-means++ initialisation.
+            iterations: at most this many Lloyd iterations after k-means++ seeding.
             seed: the seed of the row draw and of k-means++ (same seed, same vocabulary).
             batch_size: scans turned into rows together.
 
@@ -277,9 +318,7 @@ class VLAD:
         rng = np.random.default_rng(seed)
         if len(rows) > max_rows:
             rows = rows[np.sort(rng.choice(len(rows), max_rows, replace=False))]
-        centroids, _ = kmeans2(
-            rows.astype(np.float64), self.clusters, iter=iterations, minit="++", seed=rng
-        )
+        centroids = kmeans(rows, self.clusters, iterations, rng)
         return type(self)(
             self.range_resolution,
             clusters=self.clusters,
@@ -331,10 +370,8 @@ class VLAD:
         scores = flat @ vocab.T - 0.5 * np.einsum("kd,kd->k", vocab, vocab)
         nearest = np.argmax(scores, axis=1)  # argmin |row - centroid|
         cells = nearest + self.clusters * np.repeat(np.arange(n), n_az)  # (scan, cluster)
-        sums = np.zeros((n * self.clusters, self.local_dim), dtype=np.float32)
-        np.add.at(sums, cells, flat)  # in row order: the canonical order
-        counts = np.bincount(cells, minlength=n * self.clusters).astype(np.float32)
-        v = (sums - counts[:, None] * np.tile(vocab, (n, 1))).reshape(n, -1)
+        sums, counts = cell_sums(flat, cells, n * self.clusters)  # in canonical row order
+        v = (sums - counts[:, None].astype(np.float32) * np.tile(vocab, (n, 1))).reshape(n, -1)
         v = np.sign(v) * np.sqrt(np.abs(v))
         norm = np.linalg.norm(v, axis=1, keepdims=True)
         return np.divide(v, norm, out=np.zeros_like(v), where=norm > 0)
