@@ -213,6 +213,7 @@ class ListSequence:
 
     def __init__(self, scans: np.ndarray) -> None:
         self.scans = scans
+        self.timestamps = np.arange(len(scans), dtype=np.int64) * 250_000
         self.read: list[int] = []
 
     def __len__(self) -> int:
@@ -296,3 +297,19 @@ def test_kmeans_finds_separated_clusters_and_is_seeded():
     again = kmeans(data, 3, 20, np.random.default_rng(1))
     assert np.array_equal(kmeans(data, 3, 20, np.random.default_rng(1)), again)
     assert np.array_equal(kmeans(np.ones((5, 2)), 2, 5, np.random.default_rng(0)), np.ones((2, 2)))
+
+
+def test_the_embedding_cache_is_keyed_by_the_vocabulary(tmp_path):
+    from lookaround.embed import embed_sequence
+
+    sequence = ListSequence(scans_of(12, n=6))
+    rep = FFTVLAD(range_resolution=1.0, clusters=4, bins=16, min_range=2.0)
+    with pytest.raises(InputError, match="fit it on the map traversal first"):
+        embed_sequence(sequence, rep, tmp_path)
+    fitted = rep.fit(sequence.scans, seed=0)
+    first = embed_sequence(sequence, fitted, tmp_path, batch_size=4)
+    assert not first.reused and first.descriptors.shape == (6, fitted.dim)
+    np.testing.assert_allclose(first.descriptors, fitted.embed(sequence.scans), atol=1e-6)
+    assert embed_sequence(sequence, rep.fit(sequence.scans, seed=0), tmp_path).reused
+    other = embed_sequence(sequence, rep.fit(sequence.scans, seed=3), tmp_path)
+    assert not other.reused and other.path != first.path
