@@ -318,19 +318,18 @@ class VLAD:
         rng = np.random.default_rng(seed)
         if len(rows) > max_rows:
             rows = rows[np.sort(rng.choice(len(rows), max_rows, replace=False))]
-        centroids = kmeans(rows, self.clusters, iterations, rng)
         return type(self)(
             self.range_resolution,
             clusters=self.clusters,
             bins=self.bins,
             min_range=self.min_range,
-            vocabulary=centroids.astype(np.float32),
+            vocabulary=kmeans(rows, self.clusters, iterations, rng),
             threads=self.threads,
         )
 
     def _map_rows(self, map_scans: Any, max_rows: int, batch_size: int) -> np.ndarray:
         """The local rows of the map scans (all of an array; enough of a sequence)."""
-        if isinstance(map_scans, np.ndarray) or not hasattr(map_scans, "iter_scans"):
+        if not hasattr(map_scans, "iter_scans"):  # an array of scans
             local = in_threads(self.local_rows, map_scans, self.threads)
             return local.reshape(-1, self.local_dim)
         n = len(map_scans)
