@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from represent_helpers import place_dataset
 
 from lookaround.errors import InputError
 from lookaround.registry import (
@@ -313,3 +314,26 @@ def test_the_embedding_cache_is_keyed_by_the_vocabulary(tmp_path):
     assert embed_sequence(sequence, rep.fit(sequence.scans, seed=0), tmp_path).reused
     other = embed_sequence(sequence, rep.fit(sequence.scans, seed=3), tmp_path)
     assert not other.reused and other.path != first.path
+
+
+def test_places_are_recognised_under_random_rotations():
+    """Two traversals of 16 synthetic places, every scan at a random rotation: the
+    rotation-invariant descriptors find each query's place; the raw thumbnail does not."""
+
+    def traversal(scans_seed):
+        scans, _, place = place_dataset(16, 1, 64, 128, 0.1, 50.0, 0, scans_seed)
+        return scans, place
+
+    (map_scans, map_place), (query_scans, query_place) = traversal(1), traversal(2)
+
+    def recall_at_1(rep) -> float:
+        m, q = rep.embed(map_scans), rep.embed(query_scans)
+        nearest = np.linalg.norm(q[:, None] - m[None], axis=2).argmin(axis=1)
+        return float(np.mean(map_place[nearest] == query_place))
+
+    options = {"range_resolution": 1.0, "min_range": 0.0}
+    assert recall_at_1(build_representation("ring-key", rings=32, **options)) == 1.0
+    for name in ("vlad", "fft-vlad"):
+        rep = build_representation(name, clusters=16, bins=32, **options).fit(map_scans)
+        assert recall_at_1(rep) == 1.0
+    assert recall_at_1(build_representation("raw-polar", thumbnail=(16, 16))) <= 0.5
