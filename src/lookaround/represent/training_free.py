@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 import scipy.fft
+import scipy.sparse
 
 from lookaround.errors import InputError
 from lookaround.represent.protocols import ScanSequence
@@ -75,15 +76,13 @@ def canonical_rows(rows: np.ndarray) -> np.ndarray:
 
 
 def cell_sums(rows: np.ndarray, cells: np.ndarray, n_cells: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per cell id in ``[0, n_cells)``: the sum of the ``(n, d)`` rows with that id (added
-    in their order) and their count. Returns ``((n_cells, d), (n_cells,) int)``."""
-    order = np.argsort(cells, kind="stable")
-    counts = np.bincount(cells, minlength=n_cells)
-    sums = np.zeros((n_cells, rows.shape[1]), dtype=rows.dtype)
-    filled = counts > 0
-    starts = (np.cumsum(counts) - counts)[filled]
-    sums[filled] = np.add.reduceat(rows[order], starts, axis=0)
-    return sums, counts
+    """Per cell id in ``[0, n_cells)``: the sum of the ``(n, d)`` rows with that id (one
+    sparse membership-matrix product) and their count. Returns ``((n_cells, d), (n_cells,)
+    int)``."""
+    ones = np.ones(len(cells), dtype=rows.dtype)
+    shape = (n_cells, len(cells))
+    member = scipy.sparse.csr_matrix((ones, (cells, np.arange(len(cells)))), shape=shape)
+    return np.asarray(member @ rows), np.bincount(cells, minlength=n_cells)
 
 
 def kmeans(data: np.ndarray, k: int, iterations: int, rng: np.random.Generator) -> np.ndarray:
@@ -369,7 +368,7 @@ class VLAD:
         scores = flat @ vocab.T - 0.5 * np.einsum("kd,kd->k", vocab, vocab)
         nearest = np.argmax(scores, axis=1)  # argmin |row - centroid|
         cells = nearest + self.clusters * np.repeat(np.arange(n), n_az)  # (scan, cluster)
-        sums, counts = cell_sums(flat, cells, n * self.clusters)  # in canonical row order
+        sums, counts = cell_sums(flat, cells, n * self.clusters)
         v = (sums - counts[:, None].astype(np.float32) * np.tile(vocab, (n, 1))).reshape(n, -1)
         v = np.sign(v) * np.sqrt(np.abs(v))
         norm = np.linalg.norm(v, axis=1, keepdims=True)
