@@ -27,7 +27,7 @@ import numpy as np
 
 from lookaround.experiment.tasks import EvaluationTask, evaluate_pair
 from lookaround.match import SearchSettings, difference_matrix, enhance_contrast, sequence_search
-from lookaround.registry import REPRESENTATIONS, SEQUENCE_SEARCHES, search_direction
+from lookaround.registry import NETWORKS, RAW_SCANS, SEQUENCE_SEARCHES, search_direction
 from lookaround.synthetic import synthetic_pair
 
 RADIUS = 15.0
@@ -60,7 +60,7 @@ def main() -> None:
     else:
         n, dim, n_representations = 2000, 4096, 4
         R, W = (5, 10, 15, 20, 30, 40), (10, 20, 30, 40, 50, 60)
-    representations = list(REPRESENTATIONS)[:n_representations]
+    representations = [*RAW_SCANS, *NETWORKS][:n_representations]  # the paper's four
     rng = np.random.default_rng(0)
     DD = enhance_contrast(rng.random((80, 80)), R=5)  # compile outside the timings
     for search in SEQUENCE_SEARCHES:

@@ -23,7 +23,7 @@ from lookaround.experiment.tasks import (
 )
 from lookaround.experiment.traversals import open_traversal, open_traversals
 from lookaround.match import SearchSettings, difference_matrix, match_descriptors
-from lookaround.registry import RepresentationSpec, search_direction
+from lookaround.registry import RepresentationSpec, build_representation, search_direction
 from lookaround.sim import CityConfig, RadarConfig, RouteConfig, SimulationConfig
 from lookaround.synthetic import synthetic_pair
 
@@ -179,3 +179,23 @@ def test_embed_task_embeds_the_one_traversal_it_names(tmp_path):
     path = Path(embed_task(dataset, 2, RepresentationSpec("raw-polar"), str(tmp_path)))
     assert path.name.startswith(days[2].name + ".")
     assert np.load(path).shape[0] == len(days[2])
+
+
+def test_embed_task_fits_on_the_map_traversal_only(tmp_path):
+    simulation = SimulationConfig(
+        seed=1, n_days=3, city=CityConfig(blocks_x=2, blocks_y=2),
+        route=RouteConfig(n_edges=2, retrace_edges=1),
+        radar=RadarConfig(n_azimuths=40, n_bins=512, range_resolution=0.3),
+    )  # fmt: skip
+    dataset = SimulatedDataset(simulation)
+    days = open_traversals(dataset)
+    spec = RepresentationSpec("vlad")
+    with pytest.raises(InputError, match="vlad must be fitted on the map traversal"):
+        embed_task(dataset, 2, spec, str(tmp_path))
+    query = Path(embed_task(dataset, 2, spec, str(tmp_path), fit_on=0))
+    map_ = Path(embed_task(dataset, 0, spec, str(tmp_path), fit_on=0))
+    other = Path(embed_task(dataset, 2, spec, str(tmp_path), fit_on=1))
+    key = build_representation(spec, range_resolution=0.3).fit(days[0]).key
+    assert key in map_.name and key in query.name  # one vocabulary: the map's
+    assert key not in other.name  # fitted on another traversal: another vocabulary
+    assert np.load(query).shape[0] == len(days[2])

@@ -148,7 +148,7 @@ def run_experiment(
     )
     with connect(client, n_workers) as dask:
         descriptors = embed_all(dask, config.dataset, config.representations, list(traversals),
-                                out / "embeddings", progress)  # fmt: skip
+                                out / "embeddings", progress, map_index=map_index)  # fmt: skip
         cache = TaskCache(dask, out / "tasks", progress)
         evaluate = functools.partial(_evaluate, cache, config=config, traversals=traversals,
                                      map_index=map_index, descriptors=descriptors)  # fmt: skip

@@ -32,6 +32,7 @@ from lookaround.experiment.traversals import Runs, load_rows, open_traversal
 from lookaround.io import save_json
 from lookaround.match import SearchSettings, difference_matrix, enhance_contrast, sequence_search
 from lookaround.registry import (
+    REPRESENTATIONS,
     SEQUENCE_SEARCHES,
     RepresentationSpec,
     build_representation,
@@ -111,11 +112,27 @@ class EvaluationTask:
 
 
 def embed_task(
-    dataset: SimulatedDataset | RealDataset, index: int, spec: RepresentationSpec, cache: str
+    dataset: SimulatedDataset | RealDataset,
+    index: int,
+    spec: RepresentationSpec,
+    cache: str,
+    fit_on: int | None = None,
 ) -> str:
-    """Embed traversal ``index`` with ``spec`` into the cache; return the ``.npy`` path."""
+    """Embed traversal ``index`` with ``spec`` into the cache; return the ``.npy`` path.
+
+    A representation that needs fitting (``vlad``, ``fft-vlad``) is first fitted on
+    traversal ``fit_on``, the map, seeded by ``spec.seed``: the same vocabulary, and so the
+    same representation key, for the map and every query.
+    """
     sequence = open_traversal(dataset, index)
     representation = build_representation(spec, range_resolution=sequence.range_resolution)
+    if REPRESENTATIONS[spec.name].needs_fitting:
+        if fit_on is None:
+            raise InputError(
+                f"{spec.name} must be fitted on the map traversal: embed_task needs fit_on"
+            )
+        fit_sequence = sequence if fit_on == index else open_traversal(dataset, fit_on)
+        representation = representation.fit(fit_sequence, seed=spec.seed)
     return str(embed_sequence(sequence, representation, cache).path)
 
 
@@ -126,11 +143,15 @@ def embed_all(
     indices: Sequence[int],
     cache: Path,
     progress: Progress | None = None,
+    *,
+    map_index: int,
 ) -> dict[tuple[str, int], str]:
-    """``{(representation, traversal): descriptor file}``, one :func:`embed_task` each."""
+    """``{(representation, traversal): descriptor file}``, one :func:`embed_task` each;
+    representations that need fitting are fitted on traversal ``map_index``."""
     keys = [(spec, i) for spec in specs for i in indices]
     futures = [
-        client.submit(embed_task, dataset, i, spec, str(cache), pure=False) for spec, i in keys
+        client.submit(embed_task, dataset, i, spec, str(cache), map_index, pure=False)
+        for spec, i in keys
     ]
     if progress is not None and futures:
         progress("embedding", 0, len(futures))
