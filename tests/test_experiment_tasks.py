@@ -166,13 +166,20 @@ def test_the_cache_runs_only_missing_tasks_and_counts_them_in_progress(pair, tmp
     assert cache.run(jobs, "tuning") == first and calls == []  # all cached: nothing to report
 
 
-def test_embed_task_embeds_the_one_traversal_it_names(tmp_path):
-    simulation = SimulationConfig(
-        seed=1, n_days=3, city=CityConfig(blocks_x=2, blocks_y=2),
-        route=RouteConfig(n_edges=2, retrace_edges=1),
-        radar=RadarConfig(n_azimuths=50, n_bins=64, range_resolution=2.0),
+def small_days(n_azimuths: int, n_bins: int, range_resolution: float) -> SimulatedDataset:
+    """Three simulated days of a two-block route, scans of the given size."""
+    return SimulatedDataset(
+        SimulationConfig(
+            seed=1, n_days=3, city=CityConfig(blocks_x=2, blocks_y=2),
+            route=RouteConfig(n_edges=2, retrace_edges=1),
+            radar=RadarConfig(n_azimuths=n_azimuths, n_bins=n_bins,
+                              range_resolution=range_resolution),
+        )
     )  # fmt: skip
-    dataset = SimulatedDataset(simulation)
+
+
+def test_embed_task_embeds_the_one_traversal_it_names(tmp_path):
+    dataset = small_days(50, 64, 2.0)
     days = open_traversals(dataset)
     assert open_traversal(dataset, 2).name == days[2].name
     np.testing.assert_array_equal(open_traversal(dataset, 2).timestamps, days[2].timestamps)
@@ -182,12 +189,7 @@ def test_embed_task_embeds_the_one_traversal_it_names(tmp_path):
 
 
 def test_embed_task_fits_on_the_map_traversal_only(tmp_path):
-    simulation = SimulationConfig(
-        seed=1, n_days=3, city=CityConfig(blocks_x=2, blocks_y=2),
-        route=RouteConfig(n_edges=2, retrace_edges=1),
-        radar=RadarConfig(n_azimuths=40, n_bins=512, range_resolution=0.3),
-    )  # fmt: skip
-    dataset = SimulatedDataset(simulation)
+    dataset = small_days(40, 512, 0.3)
     days = open_traversals(dataset)
     spec = RepresentationSpec("vlad")
     with pytest.raises(InputError, match="vlad must be fitted on the map traversal"):
