@@ -17,9 +17,11 @@ from lookaround.evaluate.metrics import (
     recall_at_precision,
     summarise,
 )
+from lookaround.evaluate.recall import RECALL_NS, recall_at_1_of_matches, recall_at_n
 
 __all__ = [
     "DEFAULT_RADIUS",
+    "RECALL_NS",
     "Evaluation",
     "GridChoice",
     "PRCurve",
@@ -30,6 +32,8 @@ __all__ = [
     "f_beta",
     "pr_curve",
     "precision_at_recall",
+    "recall_at_1_of_matches",
+    "recall_at_n",
     "recall_at_precision",
     "select_grid_point",
     "select_grid_points",
