@@ -6,6 +6,7 @@ from lookaround.errors import InputError
 from lookaround.evaluate import GridChoice, PRSummary
 from lookaround.report import tables
 from lookaround.report.tables import (
+    average_recalls,
     average_summaries,
     metrics_table,
     read_table_csv,
@@ -29,12 +30,30 @@ ALL_ROWS = {
 }
 
 
+def recall(search: str, base: float) -> dict[int, float]:
+    """Recall@N as a row has it: every N for NN, only N = 1 for a sequence search."""
+    ns = (1, 5, 10, 25) if search == "nn" else (1,)
+    return {n: base + n / 1000 for n in ns}
+
+
+ALL_RECALL = {(r, s): recall(s, 0.1 * i + 0.01 * j)
+              for i, r in enumerate(tables.REPRESENTATIONS)
+              for j, s in enumerate(tables.SEARCHES)}  # fmt: skip
+
+
 def test_average_summaries_is_the_mean_over_pairs():
     per_pair = {("kradar", "lay"): [summary(0.2), summary(0.4), summary(0.9)]}
     mean = average_summaries(per_pair)[("kradar", "lay")]
     assert mean.auc == pytest.approx(0.5)
     assert mean.recall_at_p80 == pytest.approx(0.5 + 5 / 1000)
     assert mean.precision_at_r80 == pytest.approx(0.5 + 6 / 1000)
+
+
+def test_average_recalls_is_the_mean_over_pairs_per_n():
+    mean = average_recalls({("kradar", "nn"): [{1: 0.2, 5: 0.4}, {1: 0.6, 5: 1.0}],
+                            ("kradar", "lay"): [{1: 0.3}, {1: 0.4}]})  # fmt: skip
+    assert mean == {("kradar", "nn"): {1: pytest.approx(0.4), 5: pytest.approx(0.7)},
+                    ("kradar", "lay"): {1: pytest.approx(0.35)}}  # fmt: skip
 
 
 def test_table_two_rows_follow_the_paper_order_and_columns():
@@ -62,6 +81,35 @@ def test_csv_round_trips_the_numbers(tmp_path):
     back = read_table_csv(csv_path)
     assert back.labels == table.labels and back.columns == table.columns
     assert back.rows == table.rows  # exact: full precision on disk
+
+
+def test_recall_columns_follow_the_six_and_are_undefined_where_a_row_has_no_such_n():
+    table = table_two(ALL_ROWS, ALL_RECALL)
+    assert table.columns[6:] == ("R@1", "R@5", "R@10", "R@25")
+    values = dict(table.rows)
+    assert values[("kradar", "nn")][:6] == dict(table_two(ALL_ROWS).rows)[("kradar", "nn")]
+    assert values[("kradar", "nn")][6:] == tuple(ALL_RECALL[("kradar", "nn")].values())
+    lay = values[("kradar", "lay")][6:]
+    assert lay[0] == ALL_RECALL[("kradar", "lay")][1] and all(math.isnan(v) for v in lay[1:])
+    markdown = to_markdown(table).splitlines()
+    assert markdown[0].endswith("| R@P=80% | R@1 | R@5 | R@10 | R@25 |")
+    assert markdown[-1].endswith(f"| {lay[0]:.2f} | – | – | – |")
+    latex = to_latex(table).splitlines()
+    assert latex[0] == r"\begin{tabular}{llrrrrrrrrrr}"
+    assert latex[-3].endswith(f" & {lay[0]:.2f} & -- & -- & -- \\\\")
+
+
+def test_csv_round_trips_undefined_recall_cells_as_nan(tmp_path):
+    table = table_two(ALL_ROWS, ALL_RECALL)
+    (csv_path,) = write_table(table, tmp_path / "table2", formats=("csv",))
+    last = csv_path.read_text().splitlines()[-1]
+    assert last.startswith("kradar,lay,") and last.endswith(",,,")
+    back = read_table_csv(csv_path)
+    assert back.labels == table.labels and back.columns == table.columns
+    assert [names for names, _ in back.rows] == [names for names, _ in table.rows]
+    for (_, got), (_, want) in zip(back.rows, table.rows, strict=True):
+        assert [math.isnan(v) for v in got] == [math.isnan(v) for v in want]
+        assert [v for v in got if not math.isnan(v)] == [v for v in want if not math.isnan(v)]
 
 
 def test_table_one_csv_round_trips_integers(tmp_path):
@@ -142,6 +190,21 @@ def test_metrics_table_still_writes_the_demo_table():
                 {("kradar", "lay"): [summary(0.1), PRSummary(0, 0, 0, 0, 0, math.nan, 0)]}
             ),
             "recall_at_p80 is not finite in pair 1",
+        ),
+        (
+            lambda: average_recalls({("kradar", "nn"): [{1: 0.5}, {1: math.nan}]}),
+            "Recall@1 is not finite in pair 1",
+        ),
+        (lambda: average_recalls({("kradar", "nn"): [{1: 0.5}, {5: 0.5}]}), "differ in their N"),
+        (lambda: average_recalls({}), "per_pair"),
+        (lambda: table_two(ALL_ROWS, {("kradar", "nn"): {1: 0.5}}), "recall: its"),
+        (
+            lambda: table_two({("kradar", "nn"): summary(0.1)}, {("kradar", "nn"): {2: 0.5}}),
+            r"recall\[\('kradar', 'nn'\)\]: Recall@2 is not a column",
+        ),
+        (
+            lambda: table_two({("kradar", "nn"): summary(0.1)}, {("kradar", "nn"): {1: math.nan}}),
+            "Recall@1 is not finite",
         ),
         (lambda: table_one({}), "choices"),
         (

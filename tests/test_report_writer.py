@@ -101,3 +101,19 @@ def test_notes_are_the_final_section_of_a_report_written_once(tmp_path):
     path = write_report(tmp_path / "noted", PAPER, notes=notes)
     assert path.read_text() == plain + "\n" + "\n".join(notes) + "\n"
     assert sorted(p.name for p in path.parent.iterdir() if p.name.startswith(".")) == []
+
+
+def test_recall_columns_appear_in_table_two_and_the_verdicts_ignore_them(tmp_path):
+    plain = write_report(tmp_path / "plain", PAPER).read_text()
+    worse = {key: {1: 0.9} if key[1] != "nn" else {1: 0.1, 5: 0.2, 10: 0.3, 25: 0.4}
+             for key in PAPER}  # fmt: skip
+    text = write_report(tmp_path / "recall", PAPER, recall=worse).read_text()
+    assert "| R@P=80% | R@1 | R@5 | R@10 | R@25 |" in text
+    assert (
+        "| kRadar | NN | 0.37 | 0.50 | 0.50 | 0.50 | 0.50 | 0.06 | 0.10 | 0.20 | 0.30 | 0.40 |"
+        in text
+    )
+    assert "| kRadar | LAY | 0.53 | 0.50 | 0.50 | 0.50 | 0.50 | 0.36 | 0.90 | – | – | – |" in text
+    observations = text[text.index("## The paper's observations") :]
+    assert observations == plain[plain.index("## The paper's observations") :]
+    assert (tmp_path / "recall" / "table2.csv").read_text().splitlines()[-1].endswith(",0.9,,,")

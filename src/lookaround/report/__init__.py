@@ -13,6 +13,7 @@ from lookaround.report.observations import Observation, Verdict, judge_observati
 from lookaround.report.plots import new_figure, plot_pr_curves, save_figure
 from lookaround.report.tables import (
     Table,
+    average_recalls,
     average_summaries,
     metrics_table,
     read_table_csv,
@@ -27,6 +28,7 @@ __all__ = [
     "Observation",
     "Table",
     "Verdict",
+    "average_recalls",
     "average_summaries",
     "figure_four",
     "judge_observations",

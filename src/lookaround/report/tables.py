@@ -2,7 +2,9 @@
 
 A :class:`Table` is written as Markdown, CSV or LaTeX (booktabs). CSV cells hold the
 registry names (``kradar``, ``lay``) and every number at full precision, so a CSV reads
-back to the same numbers; Markdown and LaTeX show the display names, rounded.
+back to the same numbers; Markdown and LaTeX show the display names, rounded. A cell that
+is undefined for its row (a sequence search's Recall@5) is NaN in a :class:`Table`: empty
+in CSV (read back as NaN), an en dash in Markdown and LaTeX.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 from lookaround.errors import InputError
 from lookaround.evaluate.grid import GridChoice
 from lookaround.evaluate.metrics import PRSummary
+from lookaround.evaluate.recall import RECALL_NS
 from lookaround.io import atomic_path
 from lookaround.registry import (
     REPRESENTATIONS,
@@ -38,6 +41,12 @@ COLUMNS = (
 )
 """Table II columns: (title, :class:`PRSummary` field)."""
 
+RECALL_COLUMNS = tuple((f"R@{n}", n) for n in RECALL_NS)
+"""Table II's extra columns: (title, N of Recall@N)."""
+
+Recall = Mapping[int, float]
+"""``{N: Recall@N}`` of one row; a sequence search has only N = 1."""
+
 Row = tuple[tuple[str, ...], tuple[float, ...]]
 
 
@@ -49,7 +58,8 @@ class Table:
         labels: titles of the name columns, e.g. ``("representation", "search")``.
         columns: titles of the number columns.
         rows: ``(names, values)`` per row, ``len(names) == len(labels)`` and
-            ``len(values) == len(columns)``; names are registry names.
+            ``len(values) == len(columns)``; names are registry names; NaN marks a value
+            undefined for its row.
         digits: decimals shown in Markdown and LaTeX.
     """
 
@@ -105,10 +115,54 @@ def average_summaries(
     return means
 
 
-def table_two(rows: Mapping[tuple[str, str], PRSummary]) -> Table:
-    """Table II: one row per (representation, search), the paper's six columns."""
+def average_recalls(
+    per_pair: Mapping[tuple[str, str], Sequence[Recall]],
+) -> dict[tuple[str, str], dict[int, float]]:
+    """Mean Recall@N over trajectory pairs, per (representation, search) and N.
+
+    Args:
+        per_pair: ``{(representation, search): [one {N: Recall@N} per pair]}``; every pair
+            of a row has the same N.
+    """
+    if not per_pair:
+        raise InputError("per_pair is empty: no (representation, search) rows to average")
+    means = {}
+    for key, recalls in per_pair.items():
+        _check_row_name(key, "per_pair")
+        if len(recalls) == 0:
+            raise InputError(f"per_pair[{key!r}] holds no pair recalls")
+        ns = sorted(recalls[0])
+        if any(sorted(r) != ns for r in recalls):
+            raise InputError(f"per_pair[{key!r}]: the pairs differ in their N")
+        mean = {}
+        for n in ns:
+            values = [r[n] for r in recalls]
+            bad = [i for i, v in enumerate(values) if not math.isfinite(v)]
+            if bad:
+                raise InputError(
+                    f"per_pair[{key!r}]: Recall@{n} is not finite in pair {bad[0]} "
+                    "(no query has a map scan within the radius)"
+                )
+            mean[n] = math.fsum(values) / len(values)
+        means[key] = mean
+    return means
+
+
+def table_two(
+    rows: Mapping[tuple[str, str], PRSummary],
+    recall: Mapping[tuple[str, str], Recall] | None = None,
+) -> Table:
+    """Table II: one row per (representation, search), the paper's six columns, and with
+    ``recall`` the extra columns :data:`RECALL_COLUMNS` (NaN where a row has no such N).
+
+    Args:
+        rows: ``{(representation, search): mean summary}``.
+        recall: ``{(representation, search): {N: mean Recall@N}}``, the same keys as rows.
+    """
     if not rows:
         raise InputError("rows is empty: Table II needs at least one row")
+    if recall is not None and set(recall) != set(rows):
+        raise InputError("recall: its (representation, search) rows differ from rows'")
     entries = []
     for key, summary in rows.items():
         _check_row_name(key, "rows")
@@ -116,13 +170,20 @@ def table_two(rows: Mapping[tuple[str, str], PRSummary]) -> Table:
         for (title, _), value in zip(COLUMNS, values, strict=True):
             if not math.isfinite(value):
                 raise InputError(f"rows[{key!r}]: {title} is not finite ({value})")
+        if recall is not None:
+            extra = recall[key]
+            for n, value in extra.items():
+                if n not in RECALL_NS:
+                    raise InputError(f"recall[{key!r}]: Recall@{n} is not a column of Table II")
+                if not math.isfinite(value):
+                    raise InputError(f"recall[{key!r}]: Recall@{n} is not finite ({value})")
+            values += tuple(float(extra.get(n, math.nan)) for _, n in RECALL_COLUMNS)
         entries.append((key, values))
     entries.sort(key=lambda entry: _table_order(entry[0]))
-    return Table(
-        labels=("representation", "search"),
-        columns=tuple(title for title, _ in COLUMNS),
-        rows=tuple(entries),
-    )
+    titles = [title for title, _ in COLUMNS]
+    if recall is not None:
+        titles += [title for title, _ in RECALL_COLUMNS]
+    return Table(labels=("representation", "search"), columns=tuple(titles), rows=tuple(entries))
 
 
 def table_one(choices: Mapping[tuple[str, str], GridChoice]) -> Table:
@@ -143,22 +204,30 @@ def table_one(choices: Mapping[tuple[str, str], GridChoice]) -> Table:
     )
 
 
+def _shown(value: float, digits: int, undefined: str) -> str:
+    return undefined if math.isnan(value) else f"{value:.{digits}f}"
+
+
 def to_markdown(table: Table) -> str:
-    """Markdown (GitHub pipe table) with display names and ``digits`` decimals."""
+    """Markdown (GitHub pipe table) with display names and ``digits`` decimals; an undefined
+    (NaN) value shows as an en dash."""
     header = [*table.labels, *table.columns]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for names, values in table.rows:
-        cells = [display_name(n) for n in names] + [f"{v:.{table.digits}f}" for v in values]
+        cells = [display_name(n) for n in names] + [_shown(v, table.digits, "–") for v in values]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
 def _number(value: float) -> str:
+    if math.isnan(value):
+        return ""
     return str(int(value)) if float(value).is_integer() else repr(float(value))
 
 
 def to_csv(table: Table) -> str:
-    """CSV with a header row, registry names and numbers at full precision."""
+    """CSV with a header row, registry names and numbers at full precision; an undefined
+    (NaN) value is an empty cell."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow([*table.labels, *table.columns])
@@ -175,7 +244,8 @@ def _latex(text: str) -> str:
 
 
 def to_latex(table: Table) -> str:
-    """A booktabs ``tabular`` (``\\toprule``, ``\\midrule``, ``\\bottomrule``), one line a row."""
+    """A booktabs ``tabular`` (``\\toprule``, ``\\midrule``, ``\\bottomrule``), one line a row;
+    an undefined (NaN) value is an en dash (``--``)."""
     spec = "l" * len(table.labels) + "r" * len(table.columns)
     lines = [
         f"\\begin{{tabular}}{{{spec}}}",
@@ -185,7 +255,7 @@ def to_latex(table: Table) -> str:
     ]
     for names, values in table.rows:
         cells = [_latex(display_name(n)) for n in names] + [
-            f"{v:.{table.digits}f}" for v in values
+            _shown(v, table.digits, "--") for v in values
         ]
         lines.append(" & ".join(cells) + " \\\\")
     lines += ["\\bottomrule", "\\end{tabular}"]
@@ -213,7 +283,8 @@ def write_table(
 
 
 def read_table_csv(path: str | os.PathLike, n_labels: int = 2) -> Table:
-    """Read a CSV written by :func:`write_table`; the first ``n_labels`` columns are names."""
+    """Read a CSV written by :func:`write_table`; the first ``n_labels`` columns are names,
+    an empty number cell is NaN (undefined)."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"path: table file not found: {path}")
@@ -229,7 +300,7 @@ def read_table_csv(path: str | os.PathLike, n_labels: int = 2) -> Table:
                 f"path: {path} line {number} has {len(cells)} cells, not {len(header)}"
             )
         try:
-            values = tuple(float(c) for c in cells[n_labels:])
+            values = tuple(float(c) if c else math.nan for c in cells[n_labels:])
         except ValueError as error:
             raise InputError(f"path: {path} line {number}: {error}") from None
         rows.append((tuple(cells[:n_labels]), values))

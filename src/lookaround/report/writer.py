@@ -11,7 +11,14 @@ from lookaround.evaluate.metrics import PRSummary
 from lookaround.io import atomic_path
 from lookaround.report import observations
 from lookaround.report.observations import judge_observations
-from lookaround.report.tables import display_name, table_one, table_two, to_markdown, write_table
+from lookaround.report.tables import (
+    Recall,
+    display_name,
+    table_one,
+    table_two,
+    to_markdown,
+    write_table,
+)
 
 
 def _row(name: tuple[str, str]) -> str:
@@ -25,6 +32,7 @@ def write_report(
     figures: Mapping[str, str | os.PathLike] | None = None,
     title: str = "Look Around You: results",
     notes: Sequence[str] = (),
+    recall: Mapping[tuple[str, str], Recall] | None = None,
 ) -> Path:
     """Write ``report.md`` (once, atomically) and the tables (``table1.*``, ``table2.*``)
     into ``out_dir``.
@@ -35,10 +43,12 @@ def write_report(
         figures: ``{caption: image path}``; linked relative to ``out_dir`` when inside it.
         notes: Markdown lines of a final section, its heading included (e.g. the run's
             protocol); none by default.
+        recall: Table II's extra columns, ``{(representation, search): {N: mean Recall@N}}``
+            (:func:`lookaround.report.tables.table_two`); the observations never read them.
     Returns the path of ``report.md``.
     """
     out = Path(out_dir)
-    second = table_two(rows)
+    second = table_two(rows, recall)
     judged = judge_observations(rows)
     first = table_one(choices) if choices else None
     write_table(second, out / "table2")
