@@ -6,7 +6,8 @@ difference matrix D and its enhanced matrix DD. It now evaluates the tasks of on
 once, DD once per R, every W and both sequence searches on them. Both ways run here
 through ``evaluate_pair`` itself, sequentially in one process (no Dask), so the ratio
 measures the work: the old way as one-task calls, which is what each old task did (read
-the test rows, D, DD, search, evaluate, save its JSON). The summaries must be identical.
+the test rows, D, DD, search, evaluate, save its JSON). The results (PR summaries and
+Recall@N) must be identical.
 
 Setup: a map and a query of 2000 scans, 4 representations' worth of descriptors (synthetic
 pairs, d = 4096, float32 as the embedder stores them), R and W 6 values each, SeqSLAM and
@@ -102,7 +103,7 @@ def main() -> None:
     print(f"task by task (D and DD each)   {t_old:8.2f} s   {t_old / n_tasks:6.3f} s per task")
     print(f"pair at a time (D once, DD/R)  {t_new:8.2f} s   {t_new / n_tasks:6.3f} s per task")
     print(f"ratio                          {t_old / t_new:8.2f}x")
-    print(f"identical summaries: {old == new}")
+    print(f"identical results: {old == new}")
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 
@@ -36,7 +37,8 @@ def test_real_format_experiment_end_to_end(shared_data, tmp_path):
     results = run_experiment(config, tmp_path / "out", n_workers=1)
     assert set(results.rows) == {("raw-polar", s) for s in ("nn", "seqslam", "lay")}
     table = read_table_csv(tmp_path / "out" / "table2.csv")
-    assert all(0.0 <= v <= 1.0 for _, values in table.rows for v in values)
+    # empty (NaN) cells: a sequence search's R@5, R@10, R@25
+    assert all(0.0 <= v <= 1.0 or math.isnan(v) for _, values in table.rows for v in values)
     recorded = json.loads((tmp_path / "out" / "config.json").read_text())
     assert recorded["map"]["name"] == "day0"
     assert {q["name"] for q in recorded["tuning"] + recorded["final"]} == {"day1", "day2"}

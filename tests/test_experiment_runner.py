@@ -13,9 +13,16 @@ import pytest
 from distributed import Client, LocalCluster
 
 from lookaround import cli
-from lookaround.evaluate import PRSummary
+from lookaround.evaluate import PRSummary, recall_at_1_of_matches, recall_at_n
 from lookaround.experiment import PairResult, load_experiment, run_experiment
 from lookaround.experiment.runner import choose_grid_points
+from lookaround.experiment.traversals import (
+    load_rows,
+    open_traversals,
+    runs_to_rows,
+    traversal_positions,
+)
+from lookaround.match import SearchSettings, difference_matrix, match_descriptors
 from lookaround.report import read_table_csv
 from lookaround.sim import simulate
 
@@ -97,7 +104,8 @@ def test_every_output_is_written_and_metrics_are_in_range(run):
         assert choice.R in (4, 8) and choice.W in (6, 10)
     table2 = read_table_csv(out / "table2.csv")
     assert {names for names, _ in table2.rows} == set(results.rows)
-    assert all(0.0 <= v <= 1.0 for _, values in table2.rows for v in values)
+    # empty (NaN) cells: a sequence search's R@5, R@10, R@25
+    assert all(0.0 <= v <= 1.0 or math.isnan(v) for _, values in table2.rows for v in values)
     report = (out / "report.md").read_text()
     assert "This run" in report
     # figures of the first final pair; Fig. 4 needs both networks, absent here
@@ -128,6 +136,61 @@ def test_tuning_pairs_are_excluded_from_the_final_numbers(run):
             assert {(int(r["R"]), int(r["W"])) for r in mine} == {(chosen.R, chosen.W)}
 
 
+RECALL_COLUMNS = ["recall_at_1", "recall_at_5", "recall_at_10", "recall_at_25"]
+
+
+def direct_recall(config, task):
+    """Recall@N of a saved task computed from its descriptors and test rows directly."""
+    sequences = open_traversals(config.dataset)
+    names = [s.name for s in sequences]
+
+    def side(which, name):
+        index = names.index(name)
+        runs = [tuple(r) for r in task[f"{which}_rows"]]
+        xy = traversal_positions(config.dataset, index, sequences[index])[runs_to_rows(runs)]
+        return load_rows(task[f"{which}_descriptors"], runs), xy
+
+    (map_desc, map_xy), (query_desc, query_xy) = (
+        side("map", names[0]),
+        side("query", task["query_name"]),
+    )
+    if task["settings"] is None:
+        D = difference_matrix(map_desc, query_desc)
+        return recall_at_n(D, map_xy, query_xy, task["radius"])
+    matches = match_descriptors(map_desc, query_desc, SearchSettings.from_dict(task["settings"]))
+    return {1: recall_at_1_of_matches(matches, map_xy, query_xy, task["radius"])}
+
+
+def test_recall_at_n_per_pair_and_its_means_in_table_two(run):
+    config, out, results = run
+    assert results.map_index == 0
+    tasks = {}  # (search, query name, R, W) -> the saved task record
+    for path in (out / "tasks").glob("*.json"):
+        task = json.loads(path.read_text())["task"]
+        settings = task["settings"] or {"R": None, "W": None}
+        tasks[task["search"], task["query_name"], settings["R"], settings["W"]] = task
+    for name in ("pairs.csv", "grid.csv"):
+        for row in read_csv(out / name):
+            R, W = (int(row[k]) if row[k] else None for k in ("R", "W"))
+            task = tasks[row["search"], row["query_name"], R, W]
+            expected = direct_recall(config, task)
+            got = {n: float(row[f"recall_at_{n}"]) for n in (1, 5, 10, 25)
+                   if row[f"recall_at_{n}"]}  # fmt: skip
+            assert got == expected  # exact: the same matrix, the same matches
+            assert set(got) == ({1, 5, 10, 25} if row["search"] == "nn" else {1})
+    final = [p for p in results.pairs if p.role == "final"]
+    table2 = {names: values[6:] for names, values in read_table_csv(out / "table2.csv").rows}
+    for key, mean in results.recall.items():
+        mine = [p.recall for p in final if (p.representation, p.search) == key]
+        assert mean == {n: pytest.approx(sum(r[n] for r in mine) / len(mine)) for n in mine[0]}
+        cells = table2[key]
+        assert [math.isnan(c) for c in cells] == [n not in mean for n in (1, 5, 10, 25)]
+        assert [c for c in cells if not math.isnan(c)] == [mean[n] for n in sorted(mean)]
+    report = (out / "report.md").read_text()
+    assert "| R@P=80% | R@1 | R@5 | R@10 | R@25 |" in report
+    assert "| raw polar | LAY |" in report and " – | – | – |" in report
+
+
 def test_a_rerun_recomputes_no_task(run):
     config, out, first = run
     tasks = sorted((out / "tasks").glob("*.json"))
@@ -138,6 +201,7 @@ def test_a_rerun_recomputes_no_task(run):
     assert sorted((out / "tasks").glob("*.json")) == tasks
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
     assert again.rows == first.rows and again.choices == first.choices
+    assert again.recall == first.recall
 
 
 def test_a_run_cut_short_computes_only_the_missing_tasks(run, client):
@@ -244,7 +308,7 @@ def test_grid_search_picks_the_best_mean_over_the_tuning_pairs():
         (8, 10): (0.6, 0.6),  # tied with (4, 10): the smaller R wins
     }
     grid = [
-        PairResult("kradar", "lay", q, f"day{q}", "tuning", R, W, summary(p))
+        PairResult("kradar", "lay", q, f"day{q}", "tuning", R, W, summary(p), {1: 0.5})
         for (R, W), ps in scores.items()
         for q, p in zip((2, 3), ps, strict=True)
     ]

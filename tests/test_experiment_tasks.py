@@ -12,7 +12,12 @@ import pytest
 from distributed import Client, LocalCluster
 
 from lookaround.errors import InputError
-from lookaround.evaluate import evaluate_ball_search, evaluate_matches
+from lookaround.evaluate import (
+    evaluate_ball_search,
+    evaluate_matches,
+    recall_at_1_of_matches,
+    recall_at_n,
+)
 from lookaround.experiment.config import SimulatedDataset
 from lookaround.experiment.tasks import (
     TASK_VERSION,
@@ -71,29 +76,35 @@ def grid(pair):
 
 def alone(pair, t):
     """The task evaluated by itself: the pipeline from the descriptors."""
+    xy = pair["map_xy"], pair["query_xy"]
     if t.settings is None:
         D = difference_matrix(pair["map_desc"], pair["query_desc"])
-        evaluation = evaluate_ball_search(D, pair["map_xy"], pair["query_xy"], t.radius)
+        evaluation = evaluate_ball_search(D, *xy, t.radius)
+        recall = {str(n): r for n, r in recall_at_n(D, *xy, t.radius).items()}
     else:
         matches = match_descriptors(pair["map_desc"], pair["query_desc"], t.settings)
-        evaluation = evaluate_matches(matches, pair["map_xy"], pair["query_xy"], t.radius)
-    return evaluation.summary.to_dict()
+        evaluation = evaluate_matches(matches, *xy, t.radius)
+        recall = {"1": recall_at_1_of_matches(matches, *xy, t.radius)}
+    return {"summary": evaluation.summary.to_dict(), "recall": recall}
 
 
 def test_a_pair_evaluated_at_once_gives_each_task_its_own_result(pair, tmp_path):
     tasks = grid(pair)
     paths = [str(tmp_path / f"{i}.json") for i in range(len(tasks))]
-    summaries = evaluate_pair(tasks, pair["map_xy"], pair["query_xy"], paths)
-    assert summaries == [alone(pair, t) for t in tasks]  # bit-identical
+    results = evaluate_pair(tasks, pair["map_xy"], pair["query_xy"], paths)
+    assert results == [alone(pair, t) for t in tasks]  # bit-identical
     one_by_one = [
         evaluate_pair([t], pair["map_xy"], pair["query_xy"], [str(tmp_path / "one.json")])[0]
         for t in tasks
     ]
-    assert summaries == one_by_one
-    assert len({json.dumps(s) for s in summaries}) > len(tasks) // 2  # the points differ
-    for t, path, summary in zip(tasks, paths, summaries, strict=True):
+    assert results == one_by_one
+    assert len({json.dumps(r["summary"]) for r in results}) > len(tasks) // 2  # points differ
+    # NN: Recall@1, 5, 10, 25 of the raw matrix; a sequence search: Recall@1 of its matches
+    assert [set(r["recall"]) for r in results] == [{"1", "5", "10", "25"}] + [{"1"}] * 18
+    assert 0.0 < results[0]["recall"]["1"] <= results[0]["recall"]["25"] <= 1.0
+    for t, path, result in zip(tasks, paths, results, strict=True):
         saved = json.loads(open(path).read())
-        assert saved == {"task": t.to_dict(), "summary": summary}
+        assert saved == {"task": t.to_dict(), **result}
         assert saved["task"]["version"] == TASK_VERSION
 
 
@@ -164,6 +175,19 @@ def test_the_cache_runs_only_missing_tasks_and_counts_them_in_progress(pair, tmp
     assert json.loads(files[2].read_text())["task"]["version"] == TASK_VERSION
     calls.clear()
     assert cache.run(jobs, "tuning") == first and calls == []  # all cached: nothing to report
+
+
+def test_the_cache_recomputes_a_task_saved_without_its_recall(pair, tmp_path, client):
+    cache = TaskCache(client, tmp_path)
+    jobs = [([task(pair, "nn"), task(pair, "lay", 4, 6)], pair["map_xy"], pair["query_xy"])]
+    first = cache.run(jobs, "final")
+    for path in tmp_path.glob("*.json"):  # as version 2 wrote them: no recall
+        saved = json.loads(path.read_text())
+        del saved["recall"]
+        path.write_text(json.dumps(saved))
+    again = cache.run(jobs, "final")
+    assert again == first and (cache.n_tasks, cache.n_cached) == (4, 0)
+    assert all("recall" in json.loads(p.read_text()) for p in tmp_path.glob("*.json"))
 
 
 def small_days(n_azimuths: int, n_bins: int, range_resolution: float) -> SimulatedDataset:

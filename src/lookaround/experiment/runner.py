@@ -16,8 +16,8 @@ dask.distributed: a :class:`~distributed.LocalCluster` of two one-thread worker 
 unless a :class:`~distributed.Client` or a scheduler address is given.
 
 Outputs: ``config.json`` (resolved config, command line, traversal roles),
-``pairs.csv`` (final per-pair metrics), ``grid.csv`` (every tuning task), ``table1.*``,
-``table2.*``, ``figures/`` and ``report.md``.
+``pairs.csv`` (final per-pair metrics and Recall@N), ``grid.csv`` (every tuning task),
+``table1.*``, ``table2.*`` (with Recall@N columns), ``figures/`` and ``report.md``.
 """
 
 from __future__ import annotations
@@ -26,13 +26,13 @@ import csv
 import functools
 import io
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 from distributed import Client
 
-from lookaround.evaluate import GridChoice, PRSummary, select_grid_points
+from lookaround.evaluate import RECALL_NS, GridChoice, PRSummary, select_grid_points
 from lookaround.experiment.config import ExperimentConfig, Split
 from lookaround.experiment.pair_figures import write_pair_figures
 from lookaround.experiment.protocol import (
@@ -45,6 +45,7 @@ from lookaround.experiment.tasks import (
     EvaluationTask,
     Progress,
     TaskCache,
+    TaskResult,
     connect,
     embed_all,
 )
@@ -56,7 +57,7 @@ from lookaround.experiment.traversals import (
 )
 from lookaround.io import atomic_path, save_json
 from lookaround.registry import NETWORKS, SEQUENCE_SEARCHES, search_direction
-from lookaround.report import average_summaries, write_report
+from lookaround.report import average_recalls, average_summaries, write_report
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
 
@@ -72,6 +73,9 @@ class PairResult:
         query: the query traversal's index; ``query_name`` its name.
         role: ``"tuning"`` (grid search) or ``"final"`` (the reported numbers).
         R, W: the grid point in scans; None for NN.
+        summary: the PR summary.
+        recall: ``{N: Recall@N}``; every N of :data:`~lookaround.evaluate.RECALL_NS` for NN,
+            only N = 1 (of the top match) for a sequence search.
     """
 
     representation: str
@@ -82,6 +86,7 @@ class PairResult:
     R: int | None
     W: int | None
     summary: PRSummary
+    recall: Mapping[int, float]
 
 
 @dataclass(frozen=True)
@@ -90,6 +95,7 @@ class Results:
 
     Attributes:
         rows: Table II, mean final summary per (representation, search).
+        recall: Table II's extra columns, mean final ``{N: Recall@N}`` per row.
         choices: Table I, the chosen (R, W) per (representation, sequence search).
         pairs: every evaluated pair, tuning and final.
         map_index: the map traversal; ``tuning`` and ``final`` the query traversals.
@@ -98,6 +104,7 @@ class Results:
     """
 
     rows: dict[tuple[str, str], PRSummary]
+    recall: dict[tuple[str, str], dict[int, float]]
     choices: dict[tuple[str, str], GridChoice]
     pairs: tuple[PairResult, ...]
     map_index: int
@@ -155,10 +162,11 @@ def run_experiment(
         grid = evaluate("tuning", _grid_keys(config, tuning))
         choices = choose_grid_points(grid)
         finals = evaluate("final", _final_keys(config, final, choices))
-    per_row: dict[tuple[str, str], list[PRSummary]] = {}
+    per_row: dict[tuple[str, str], list[PairResult]] = {}
     for pair in finals:
-        per_row.setdefault((pair.representation, pair.search), []).append(pair.summary)
-    rows = average_summaries(per_row)
+        per_row.setdefault((pair.representation, pair.search), []).append(pair)
+    rows = average_summaries({key: [p.summary for p in ps] for key, ps in per_row.items()})
+    recall = average_recalls({key: [p.recall for p in ps] for key, ps in per_row.items()})
     figures = _figures(out, config, traversals, map_index, final[0], descriptors, choices)
     files = {
         "config": out / "config.json",
@@ -170,6 +178,7 @@ def run_experiment(
             choices or None,
             figures=figures,
             notes=_notes(config, traversals, map_index, tuning, final),
+            recall=recall,
         ),
         "table2": out / "table2.md",
     }
@@ -177,6 +186,7 @@ def run_experiment(
         files["table1"] = out / "table1.md"
     return Results(
         rows=rows,
+        recall=recall,
         choices=choices,
         pairs=(*grid, *finals),
         map_index=map_index,
@@ -245,14 +255,16 @@ def _evaluate(
         by_pair.setdefault((rep, q), []).append(i)
     pairs = [([task(*keys[i]) for i in members], map_t.xy, traversals[q].xy)
              for (_, q), members in by_pair.items()]  # fmt: skip
-    summaries: list[dict[str, float]] = [{} for _ in keys]
-    for members, results in zip(by_pair.values(), cache.run(pairs, role), strict=True):
-        for i, summary in zip(members, results, strict=True):
-            summaries[i] = summary
+    results: list[TaskResult] = [{} for _ in keys]
+    for members, found in zip(by_pair.values(), cache.run(pairs, role), strict=True):
+        for i, result in zip(members, found, strict=True):
+            results[i] = result
     return [
-        PairResult(rep, search, q, traversals[q].name, role, R, W, PRSummary(**summary))
-        for (rep, search, q, R, W), summary in zip(keys, summaries, strict=True)
-    ]
+        PairResult(rep, search, q, traversals[q].name, role, R, W,
+                   PRSummary(**result["summary"]),
+                   {int(n): value for n, value in result["recall"].items()})
+        for (rep, search, q, R, W), result in zip(keys, results, strict=True)
+    ]  # fmt: skip
 
 
 def _figures(
@@ -295,15 +307,18 @@ def choose_grid_points(grid: Sequence[PairResult]) -> dict[tuple[str, str], Grid
 
 
 def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
+    """One CSV row per pair: its names, R, W, summary fields and ``recall_at_N`` (empty
+    where the search has no such N)."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(["representation", "search", "query", "query_name", "role", "R", "W",
-                     *_METRICS])  # fmt: skip
+                     *_METRICS, *(f"recall_at_{n}" for n in RECALL_NS)])  # fmt: skip
     for p in pairs:
         writer.writerow([
             p.representation, p.search, p.query, p.query_name, p.role,
             "" if p.R is None else p.R, "" if p.W is None else p.W,
             *(repr(float(getattr(p.summary, m))) for m in _METRICS),
+            *("" if n not in p.recall else repr(float(p.recall[n])) for n in RECALL_NS),
         ])  # fmt: skip
     with atomic_path(path) as tmp:
         tmp.write_text(buffer.getvalue())

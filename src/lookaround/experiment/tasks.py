@@ -4,7 +4,8 @@
   (:func:`lookaround.embed.embed_sequence`); :func:`embed_all` runs them on the cluster.
 - :func:`evaluate_pair`: the evaluation tasks of one map/query pair, as one Dask task: the
   pair's difference matrix once, its enhanced matrix once per R, every search and W on
-  them; each task's result saved to its own JSON file as soon as it is known.
+  them; each task's result (PR summary and Recall@N) saved to its own JSON file as soon
+  as it is known.
 - :class:`TaskCache`: loads the tasks whose file already holds their result and runs the
   others, one :func:`evaluate_pair` per pair, so a rerun computes nothing twice and an
   interrupted run resumes from the last finished task.
@@ -26,7 +27,14 @@ from distributed import Client, LocalCluster, as_completed
 
 from lookaround.embed import embed_sequence
 from lookaround.errors import InputError
-from lookaround.evaluate import PRSummary, evaluate_ball_search, evaluate_matches
+from lookaround.evaluate import (
+    RECALL_NS,
+    PRSummary,
+    evaluate_ball_search,
+    evaluate_matches,
+    recall_at_1_of_matches,
+    recall_at_n,
+)
 from lookaround.experiment.config import RealDataset, SimulatedDataset
 from lookaround.experiment.traversals import Runs, load_rows, open_traversal
 from lookaround.io import save_json
@@ -42,12 +50,16 @@ from lookaround.registry import (
 
 logger = logging.getLogger(__name__)
 
-TASK_VERSION = 2
+TASK_VERSION = 3
 """Version of an evaluation task's record (:meth:`EvaluationTask.to_dict`) and of what it
 computes. Part of every cache key and stored in every task file: a task cached by another
-version is recomputed, never read as current. 2: the search as ``SearchSettings``."""
+version is recomputed, never read as current. 2: the search as ``SearchSettings``.
+3: the result holds Recall@N beside the PR summary."""
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
+
+TaskResult = dict[str, dict[str, float]]
+"""A task's result as JSON: ``{"summary": PRSummary dict, "recall": {"N": Recall@N}}``."""
 
 Progress = Callable[[str, int, int], None]
 """``progress(stage, done, total)``: units finished of a stage (traversals embedded, tasks
@@ -166,19 +178,22 @@ def evaluate_pair(
     map_xy: np.ndarray,
     query_xy: np.ndarray,
     paths: Sequence[str],
-) -> list[dict[str, float]]:
-    """Evaluate the tasks of one map/query pair; save ``{"task", "summary"}`` of each to its
-    path as soon as it is known.
+) -> list[TaskResult]:
+    """Evaluate the tasks of one map/query pair; save ``{"task", "summary", "recall"}`` of
+    each to its path as soon as it is known.
 
     The difference matrix is computed once and each enhanced matrix once per R (the tasks
     run in order of R, NN first); each summary is the one the task alone gives
-    (:func:`lookaround.match.search_difference` on the pair's difference matrix).
+    (:func:`lookaround.match.search_difference` on the pair's difference matrix). Recall:
+    NN's Recall@N for every N of :data:`~lookaround.evaluate.RECALL_NS`, on the raw
+    difference matrix (:func:`~lookaround.evaluate.recall_at_n`); a sequence search's
+    Recall@1 of its top matches (:func:`~lookaround.evaluate.recall_at_1_of_matches`).
 
     Args:
         tasks: tasks of one pair (the same :attr:`EvaluationTask.pair`).
         map_xy, query_xy: ``(n, 2)`` positions (metres) of the map and query test rows.
         paths: one JSON file per task.
-    Returns the :class:`PRSummary` of each task as a dict, in the order of ``tasks``.
+    Returns each task's :data:`TaskResult`, in the order of ``tasks``.
     """
     if len(paths) != len(tasks):
         raise InputError(f"evaluate_pair: {len(tasks)} tasks but {len(paths)} paths")
@@ -194,25 +209,30 @@ def evaluate_pair(
         load_rows(first.map_descriptors, first.map_rows),
         load_rows(first.query_descriptors, first.query_rows),
     )
-    summaries: list[dict[str, float]] = [{} for _ in tasks]
+    results: list[TaskResult] = [{} for _ in tasks]
     DD, R = None, None
     for i in sorted(range(len(tasks)), key=lambda i: _enhancement(tasks[i])):
         task = tasks[i]
         try:
             if task.settings is None:
                 evaluation = evaluate_ball_search(D, map_xy, query_xy, task.radius)
+                recall = recall_at_n(D, map_xy, query_xy, task.radius)
             else:
                 if task.settings.R != R:
                     DD, R = enhance_contrast(D, R=task.settings.R), task.settings.R
                 matches = sequence_search(DD, task.settings)
                 evaluation = evaluate_matches(matches, map_xy, query_xy, task.radius)
+                recall = {1: recall_at_1_of_matches(matches, map_xy, query_xy, task.radius)}
         except InputError as error:
             raise InputError(
                 f"{task.representation} {task.search} on query {task.query_name}: {error}"
             ) from None
-        summaries[i] = evaluation.summary.to_dict()
-        save_json({"task": task.to_dict(), "summary": summaries[i]}, paths[i])
-    return summaries
+        results[i] = {
+            "summary": evaluation.summary.to_dict(),
+            "recall": {str(n): value for n, value in recall.items()},
+        }
+        save_json({"task": task.to_dict(), **results[i]}, paths[i])
+    return results
 
 
 def _enhancement(task: EvaluationTask) -> int:
@@ -232,19 +252,19 @@ class TaskCache:
         self.client, self.folder, self.progress = client, folder, progress
         self.n_tasks = self.n_cached = 0
 
-    def run(self, pairs: Sequence[PairTasks], stage: str) -> list[list[dict[str, float]]]:
-        """Summaries (as dicts) of every task of every pair, in order: loaded from the cache,
-        or computed by one :func:`evaluate_pair` per pair with missing tasks.
+    def run(self, pairs: Sequence[PairTasks], stage: str) -> list[list[TaskResult]]:
+        """The :data:`TaskResult` of every task of every pair, in order: loaded from the
+        cache, or computed by one :func:`evaluate_pair` per pair with missing tasks.
 
         ``progress(stage, done, total)`` counts the tasks computed, as each pair finishes.
         """
-        results: list[list[dict[str, float] | None]] = []
+        results: list[list[TaskResult | None]] = []
         pending = {}  # future key -> (pair, indices of its missing tasks, future)
         for p, (tasks, map_xy, query_xy) in enumerate(pairs):
             paths = [self.folder / f"{_hash(t.to_dict(), map_xy, query_xy)}.json" for t in tasks]
             cached = [_load_cached(path, t) for path, t in zip(paths, tasks, strict=True)]
             results.append(cached)
-            missing = [i for i, summary in enumerate(cached) if summary is None]
+            missing = [i for i, result in enumerate(cached) if result is None]
             self.n_tasks += len(tasks)
             self.n_cached += len(tasks) - len(missing)
             if missing:
@@ -262,8 +282,8 @@ class TaskCache:
         done = 0
         for future in as_completed([future for _, _, future in pending.values()]):
             p, missing, _ = pending[future.key]
-            for i, summary in zip(missing, future.result(), strict=True):
-                results[p][i] = summary
+            for i, result in zip(missing, future.result(), strict=True):
+                results[p][i] = result
             done += len(missing)
             if self.progress is not None:
                 self.progress(stage, done, total)
@@ -277,15 +297,24 @@ def _hash(task: dict[str, Any], *arrays: np.ndarray) -> str:
     return digest.hexdigest()[:20]
 
 
-def _load_cached(path: Path, task: EvaluationTask) -> dict[str, float] | None:
-    """The summary saved in ``path`` for ``task``, or None if absent, stale or broken."""
+def _recall_keys(task: EvaluationTask) -> set[str]:
+    """The N (as JSON keys) of the task's Recall@N: all for NN, 1 for a sequence search."""
+    return {str(n) for n in RECALL_NS} if task.settings is None else {"1"}
+
+
+def _load_cached(path: Path, task: EvaluationTask) -> TaskResult | None:
+    """The result saved in ``path`` for ``task``, or None if absent, stale or broken."""
     try:
         data = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    if data.get("task") != task.to_dict() or set(data.get("summary", {})) != set(_METRICS):
+    if (
+        data.get("task") != task.to_dict()
+        or set(data.get("summary", {})) != set(_METRICS)
+        or set(data.get("recall", {})) != _recall_keys(task)
+    ):
         return None
-    return data["summary"]
+    return {"summary": data["summary"], "recall": data["recall"]}
 
 
 @contextlib.contextmanager
