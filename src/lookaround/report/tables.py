@@ -14,7 +14,7 @@ import io
 import math
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 
 from lookaround.errors import InputError
@@ -97,22 +97,9 @@ def average_summaries(
     Args:
         per_pair: ``{(representation, search): [one PRSummary per pair]}``.
     """
-    if not per_pair:
-        raise InputError("per_pair is empty: no (representation, search) rows to average")
-    means = {}
-    for key, summaries in per_pair.items():
-        _check_row_name(key, "per_pair")
-        if len(summaries) == 0:
-            raise InputError(f"per_pair[{key!r}] holds no pair summaries")
-        mean = {}
-        for field in fields(PRSummary):
-            values = [getattr(s, field.name) for s in summaries]
-            bad = [i for i, v in enumerate(values) if not math.isfinite(v)]
-            if bad:
-                raise InputError(f"per_pair[{key!r}]: {field.name} is not finite in pair {bad[0]}")
-            mean[field.name] = math.fsum(values) / len(values)
-        means[key] = PRSummary(**mean)
-    return means
+    dicts = {key: [s.to_dict() for s in summaries] for key, summaries in per_pair.items()}
+    means = _pair_means(dicts, "summaries", str)
+    return {key: PRSummary(**mean) for key, mean in means.items()}
 
 
 def average_recalls(
@@ -124,26 +111,42 @@ def average_recalls(
         per_pair: ``{(representation, search): [one {N: Recall@N} per pair]}``; every pair
             of a row has the same N.
     """
+    sorted_n = {
+        key: [dict(sorted(r.items())) for r in recalls] for key, recalls in per_pair.items()
+    }
+    return _pair_means(
+        sorted_n, "recalls", lambda n: f"Recall@{n}",
+        " (no query has a map scan within the radius)",
+    )  # fmt: skip
+
+
+def _pair_means(
+    per_pair: Mapping[tuple[str, str], Sequence[Mapping]],
+    what: str,
+    label: Callable[[object], str],
+    hint: str = "",
+) -> dict[tuple[str, str], dict]:
+    """Per (representation, search), the mean over its pairs of each named value; every
+    pair of a row names the same values, each finite (else an error naming ``label``)."""
     if not per_pair:
         raise InputError("per_pair is empty: no (representation, search) rows to average")
     means = {}
-    for key, recalls in per_pair.items():
+    for key, pairs in per_pair.items():
         _check_row_name(key, "per_pair")
-        if len(recalls) == 0:
-            raise InputError(f"per_pair[{key!r}] holds no pair recalls")
-        ns = sorted(recalls[0])
-        if any(sorted(r) != ns for r in recalls):
+        if len(pairs) == 0:
+            raise InputError(f"per_pair[{key!r}] holds no pair {what}")
+        names = list(pairs[0])
+        if any(list(pair) != names for pair in pairs):
             raise InputError(f"per_pair[{key!r}]: the pairs differ in their N")
         mean = {}
-        for n in ns:
-            values = [r[n] for r in recalls]
+        for name in names:
+            values = [pair[name] for pair in pairs]
             bad = [i for i, v in enumerate(values) if not math.isfinite(v)]
             if bad:
                 raise InputError(
-                    f"per_pair[{key!r}]: Recall@{n} is not finite in pair {bad[0]} "
-                    "(no query has a map scan within the radius)"
+                    f"per_pair[{key!r}]: {label(name)} is not finite in pair {bad[0]}{hint}"
                 )
-            mean[n] = math.fsum(values) / len(values)
+            mean[name] = math.fsum(values) / len(values)
         means[key] = mean
     return means
 
