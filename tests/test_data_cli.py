@@ -45,6 +45,34 @@ def test_show_writes_polar_and_cartesian_pngs(tmp_path):
     assert all((tmp_path / "o" / n).read_bytes()[:4] == b"\x89PNG" for n in written)
 
 
+def test_show_and_embed_refuse_a_scan_with_half_its_rows_unless_told(
+    tmp_path, capsys, monkeypatch
+):
+    from lookaround.cli import console
+    from lookaround.data.oxford import encode_scan
+    from lookaround.data.png import write_gray_png
+
+    monkeypatch.setattr(console, "width", 10_000)  # messages on one line
+    ts = np.array([1_000_000, 1_250_000], dtype=np.int64)
+    write_oxford(tmp_path / "seq", ts, np.full((2, 32, 40), 90, np.uint8))
+    half = encode_scan(np.full((32, 40), 90, np.uint8), int(ts[1]), 250_000)[:16]
+    write_gray_png(half, tmp_path / "seq" / "radar" / f"{ts[1]}.png")
+    show = ["show", str(tmp_path / "seq"), "-i", "1", "--out", str(tmp_path / "o")]
+    embed = ["embed", str(tmp_path / "seq"), "--cache", str(tmp_path / "c"),
+             "--representation", "raw-polar", "--workers", "1"]  # fmt: skip
+    for command in (show, embed):
+        assert run(command) == 1
+        err = capsys.readouterr().err
+        assert f"{ts[1]}.png: only 16 of the 32 azimuths are valid" in err
+        assert "Traceback" not in err
+    assert run([*show, "--min-valid", "0.5"]) == 0
+    assert run([*embed, "--min-valid", "0.5"]) == 0
+    assert run([*show, "--min-valid", "2"]) == 2  # a usage error naming the option
+    assert "--min-valid" in capsys.readouterr().err
+    assert run([*show[:-2], "-i", "99", "--out", str(tmp_path / "o")]) == 1
+    assert "scan index 99 out of range for 2 scans" in capsys.readouterr().err
+
+
 def test_align_writes_poses_residuals_and_a_plot(tmp_path):
     s = np.linspace(0, 2 * np.pi, 600, endpoint=False)
     loop = np.column_stack([200 * np.cos(s), 120 * np.sin(2 * s), s + np.pi / 2])

@@ -191,6 +191,8 @@ def test_frames_are_light_handles(tmp_path):
     np.testing.assert_array_equal(frames[1].load().power, seq.scan(1))
     with pytest.raises(IndexError):
         seq.scan(2)
+    with pytest.raises(DataError, match="scan index -3 out of range for 2 scans"):
+        seq.scan(-3)
 
 
 # --- polar to Cartesian -----------------------------------------------------------------

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from PIL import Image
 
 from lookaround.data import DataError, open_sequence, read_oxford_odometry, write_oxford
@@ -246,3 +248,118 @@ def test_explicit_pose_source_without_its_file(tmp_path):
     make_sequence(root, n=2)
     with pytest.raises(DataError, match=r"pose file not found: .*ins\.csv"):
         open_sequence(root, poses="ins")
+
+
+# --- corrupt scans are refused, not filled in ------------------------------------------
+
+
+def _rewrite(root, ts, i, image):
+    path = root / "radar" / f"{ts[i]}.png"
+    write_gray_png(image, path)
+    return path
+
+
+def test_a_one_row_scan_is_refused_naming_the_file(tmp_path):
+    root = tmp_path / "one"
+    ts, scans, _ = make_sequence(root, n=3, poses=False)
+    image = encode_scan(scans[1], int(ts[1]), 250_000)
+    path = _rewrite(root, ts, 1, image[:1])
+    seq = open_sequence(root)
+    seq.scan(0)
+    with pytest.raises(DataError, match=rf"{path.name}: only 1 of the 40 azimuths are valid"):
+        seq.scan(1)
+
+
+def test_zeroed_row_headers_are_refused(tmp_path):
+    root = tmp_path / "zero"
+    ts, scans, _ = make_sequence(root, n=3, poses=False)
+    image = encode_scan(scans[2], int(ts[2]), 250_000)
+    image[:, :11] = 0
+    path = _rewrite(root, ts, 2, image)
+    with pytest.raises(DataError, match=rf"{path.name}: row headers are not a sweep: all 40 "
+                       "rows have the timestamp 0"):  # fmt: skip
+        open_sequence(root).scan(2)
+    # the first scan's headers give the sequence its shape: refused as it opens
+    _rewrite(root, ts, 0, image)
+    with pytest.raises(DataError, match=rf"{ts[0]}.png: cannot infer the azimuth count"):
+        open_sequence(root)
+
+
+def test_rows_out_of_order_or_past_a_turn_are_refused(tmp_path):
+    root = tmp_path / "order"
+    ts, scans, _ = make_sequence(root, n=2, poses=False)
+    image = encode_scan(scans[1], int(ts[1]), 250_000)
+    swapped = image.copy()
+    swapped[[3, 30], 8:10] = image[[30, 3], 8:10]  # two rows' angles exchanged
+    _rewrite(root, ts, 1, swapped)
+    with pytest.raises(DataError, match="encoder counts go round 2.* turns"):
+        open_sequence(root).scan(1)
+    past = image.copy()
+    past[5, 8:10] = np.array([6000], "<u2").view(np.uint8)
+    _rewrite(root, ts, 1, past)
+    with pytest.raises(DataError, match="row 5 has encoder count 6000, past a full turn"):
+        open_sequence(root).scan(1)
+    late = image.copy()
+    late[7, :8] = np.array([ts[1] + 10**9], "<i8").view(np.uint8)  # row 8 is then "before" 7
+    _rewrite(root, ts, 1, late)
+    with pytest.raises(DataError, match="row 8's timestamp .* is before row 7's"):
+        open_sequence(root).scan(1)
+
+
+def test_every_other_row_missing_is_another_sweep(tmp_path):
+    root = tmp_path / "half"
+    ts, scans, _ = make_sequence(root, n=2, poses=False)
+    image = encode_scan(scans[1], int(ts[1]), 250_000)
+    _rewrite(root, ts, 1, image[::2])
+    with pytest.raises(DataError, match="encoder steps give 20 azimuths per turn, the "
+                       "sequence's first scan 40"):  # fmt: skip
+        open_sequence(root, min_valid=0.0).scan(1)
+
+
+def test_half_the_rows_missing_needs_an_explicit_lower_min_valid(tmp_path):
+    root = tmp_path / "half"
+    ts, scans, _ = make_sequence(root, n=2, poses=False)
+    image = encode_scan(scans[1], int(ts[1]), 250_000)
+    _rewrite(root, ts, 1, image[:20])
+    with pytest.raises(DataError, match=r"only 20 of the 40 azimuths are valid .* min_valid "
+                       r"= 0.9 of them \(36\)"):  # fmt: skip
+        open_sequence(root).scan(1)
+    scan = open_sequence(root, min_valid=0.5).read(1)
+    assert scan.valid.tolist() == [True] * 20 + [False] * 20
+    np.testing.assert_array_equal(np.rint(scan.power[:20] * 255), scans[1][:20])
+    with pytest.raises(DataError, match="min_valid must be a fraction in"):
+        open_sequence(root, min_valid=1.5)
+
+
+def test_rows_flagged_invalid_count_against_min_valid(tmp_path):
+    root = tmp_path / "flag"
+    ts, scans, _ = make_sequence(root, n=2, poses=False)
+    image = encode_scan(scans[1], int(ts[1]), 250_000)
+    image[:5, 10] = 0  # 35 of 40 measured: 87.5 %
+    _rewrite(root, ts, 1, image)
+    with pytest.raises(DataError, match="only 35 of the 40"):
+        open_sequence(root).scan(1)
+    assert open_sequence(root, min_valid=0.85).read(1).valid.sum() == 35
+
+
+@settings(max_examples=40, deadline=None)
+@given(drop=st.sets(st.integers(0, 39), max_size=12))
+def test_a_scan_loads_exactly_when_enough_azimuths_remain(tmp_path_factory, drop):
+    root = tmp_path_factory.mktemp("drop") / "s"
+    ts, scans, _ = make_sequence(root, n=2, poses=False)
+    image = encode_scan(scans[1], int(ts[1]), 250_000)
+    _rewrite(root, ts, 1, np.delete(image, sorted(drop), axis=0))
+    seq = open_sequence(root)
+    if 40 - len(drop) >= 36:
+        scan = seq.read(1)
+        assert sorted(np.flatnonzero(~scan.valid)) == sorted(drop)
+        keep = np.setdiff1d(np.arange(40), sorted(drop))
+        np.testing.assert_array_equal(np.rint(scan.power[keep] * 255), scans[1][keep])
+    else:
+        with pytest.raises(DataError, match=f"only {40 - len(drop)} of the 40"):
+            seq.read(1)
+
+
+def test_real_scans_pass_the_sweep_checks_with_margin(tiny):
+    for i in range(len(tiny)):
+        assert tiny.read(i).valid.sum() == 400

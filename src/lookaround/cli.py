@@ -16,7 +16,7 @@ import numpy as np
 import typer
 from rich.console import Console
 
-from lookaround.data.scan import Pooling
+from lookaround.data.scan import DEFAULT_MIN_VALID, Pooling
 from lookaround.errors import LookaroundError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import Direction, Method, Metric
@@ -32,6 +32,10 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 console = Console(stderr=True)
+MinValid = Annotated[
+    float,
+    typer.Option(min=0.0, max=1.0, help="refuse scans with fewer valid azimuths than this fraction"),
+]
 
 
 Search = Enum("Search", {name: name for name in SEARCHES}, type=str)
@@ -170,12 +174,13 @@ def show(
     path: Annotated[Path, typer.Argument(help="sequence folder")],
     out: Annotated[Path, typer.Option("--out", "-o", help="folder for the PNGs")],
     index: Annotated[int, typer.Option("--index", "-i", help="scan index")] = 0,
+    min_valid: MinValid = DEFAULT_MIN_VALID,
 ) -> None:
     """Write the polar and Cartesian pictures of one scan as PNGs."""
     from lookaround.data import open_sequence
     from lookaround.report.sequences import save_scan_figures
 
-    for written in save_scan_figures(open_sequence(path), index, out):
+    for written in save_scan_figures(open_sequence(path, min_valid=min_valid), index, out):
         console.print(f"wrote {written}")
 
 
@@ -246,6 +251,7 @@ def embed(
     max_range: Annotated[float | None, typer.Option(help="crop scans, metres")] = None,
     workers: Annotated[int, typer.Option(help="processes reading scans")] = 2,
     batch_size: Annotated[int, typer.Option(help="scans embedded together")] = 32,
+    min_valid: MinValid = DEFAULT_MIN_VALID,
 ) -> None:
     """Embed every scan of each sequence; reuse the cache when nothing changed."""
     from rich.progress import Progress
@@ -253,7 +259,10 @@ def embed(
     from lookaround.data import open_sequence
     from lookaround.embed import embed_sequence
 
-    loaded = [open_sequence(p, max_range=max_range, downsample=downsample) for p in sequences]
+    loaded = [
+        open_sequence(p, max_range=max_range, downsample=downsample, min_valid=min_valid)
+        for p in sequences
+    ]
     rep = _representation(representation, model, loaded[0].range_resolution)
     with Progress(console=console) as bar:
         for seq in loaded:

@@ -12,7 +12,7 @@ from lookaround.data.errors import DataError
 from lookaround.data.kitti import load_kitti
 from lookaround.data.mulran import load_mulran
 from lookaround.data.oxford import PoseSource, load_oxford
-from lookaround.data.scan import Pooling
+from lookaround.data.scan import DEFAULT_MIN_VALID, Pooling, check_min_valid
 from lookaround.data.sequence import Sequence
 from lookaround.data.specs import BOREAS, MULRAN, OXFORD, OXFORD_TIMESTAMPS_FILE
 
@@ -66,6 +66,7 @@ def open_sequence(
     max_range: float | None = None,
     downsample: int = 1,
     pooling: Pooling | str = Pooling.MEAN,
+    min_valid: float = DEFAULT_MIN_VALID,
 ) -> Sequence:
     """Open a radar sequence of any supported layout; scans load lazily.
 
@@ -78,7 +79,10 @@ def open_sequence(
         max_range: crop scans to this many metres.
         downsample: pool this many range bins into one.
         pooling: ``"mean"`` or ``"max"``.
+        min_valid: a scan with fewer valid azimuths than this fraction of the sequence's
+            is refused with DataError (formats with row headers: Oxford, Boreas).
     """
+    min_valid = check_min_valid(min_valid)
     fmt = detect_format(path) if format is None else Format(format)
     poses = PoseSource(poses)
     if fmt is not Format.OXFORD and poses not in (PoseSource.AUTO,):
@@ -94,4 +98,6 @@ def open_sequence(
     logger.info("opened %s", seq)
     if seq.has_scans and (max_range is not None or downsample != 1):
         seq = seq.with_options(max_range=max_range, downsample=downsample, pooling=pooling)
+    if seq.has_scans and min_valid != DEFAULT_MIN_VALID:
+        seq = seq.with_min_valid(min_valid)
     return seq

@@ -11,6 +11,13 @@ share one shape. A missing row is filled by linear interpolation between its two
 neighbouring azimuths (circularly), its angle is the expected one, its row timestamp is
 interpolated, and it is flagged ``valid=False``. Duplicate rows (same azimuth twice) keep
 the first.
+
+Corrupt scans are refused, not filled in (:func:`check_sweep`): a scan whose row headers
+are not one sweep (an encoder count past a full turn, rows that go round more than once or
+backwards, row timestamps that go back or never advance, an azimuth step that gives
+another azimuth count than the sequence's first scan), or with fewer valid azimuths
+(measured rows at distinct azimuths) than ``min_valid`` of the sequence's azimuths
+(default :data:`DEFAULT_MIN_VALID`, 90 %), raises DataError naming the file.
 """
 
 from __future__ import annotations
@@ -30,6 +37,16 @@ from lookaround.data.specs import RowHeader
 logger = logging.getLogger(__name__)
 
 _POWER_SCALE = 1.0 / 255.0
+DEFAULT_MIN_VALID = 0.9  # fraction of a sequence's azimuths a scan must have measured
+
+
+def check_min_valid(value: float) -> float:
+    """``value`` as a float fraction in ``[0, 1]``, or raise DataError naming ``min_valid``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+        raise DataError(f"min_valid must be a fraction in [0, 1], got {value!r}")
+    if not 0.0 <= float(value) <= 1.0:
+        raise DataError(f"min_valid must be a fraction in [0, 1], got {value}")
+    return float(value)
 
 
 class Pooling(str, Enum):
@@ -154,6 +171,54 @@ def infer_azimuth_count(counts: np.ndarray, encoder_size: int, where: str) -> in
     return int(round(encoder_size / float(np.median(steps))))
 
 
+def check_sweep(
+    counts: np.ndarray, timestamps: np.ndarray, n_azimuths: int, encoder_size: int, where: str
+) -> None:
+    """Raise DataError naming ``where`` unless one scan's row headers form one sweep.
+
+    Args:
+        counts: ``(rows,)`` encoder counts; each below ``encoder_size``, advancing (modulo a
+            turn) by less than one turn in all, with the median step of ``n_azimuths``
+            azimuths per turn.
+        timestamps: ``(rows,)`` row times, us: never going back, advancing over the scan.
+        n_azimuths: the sequence's azimuths per turn.
+        encoder_size: encoder counts per turn.
+    """
+    bad = np.flatnonzero((counts < 0) | (counts >= encoder_size))
+    if len(bad):
+        k = int(bad[0])
+        raise DataError(
+            f"{where}: row headers are not a sweep: row {k} has encoder count {counts[k]}, "
+            f"past a full turn of {encoder_size}"
+        )
+    if len(counts) < 2:
+        return
+    back = np.flatnonzero(np.diff(timestamps) < 0)
+    if len(back):
+        k = int(back[0]) + 1
+        raise DataError(
+            f"{where}: row headers are not a sweep: row {k}'s timestamp {timestamps[k]} is "
+            f"before row {k - 1}'s {timestamps[k - 1]}"
+        )
+    if timestamps[-1] == timestamps[0]:
+        raise DataError(
+            f"{where}: row headers are not a sweep: all {len(counts)} rows have the timestamp "
+            f"{timestamps[0]}"
+        )
+    steps = np.diff(counts) % encoder_size
+    if steps.sum() > encoder_size:
+        raise DataError(
+            f"{where}: row headers are not a sweep: the encoder counts go round "
+            f"{steps.sum() / encoder_size:.2f} turns (rows out of order or repeated)"
+        )
+    found = infer_azimuth_count(counts, encoder_size, where)
+    if found != n_azimuths:
+        raise DataError(
+            f"{where}: row headers are not a sweep of the sequence: the encoder steps give "
+            f"{found} azimuths per turn, the sequence's first scan {n_azimuths}"
+        )
+
+
 def regrid_azimuths(
     power: np.ndarray,
     counts: np.ndarray,
@@ -167,7 +232,9 @@ def regrid_azimuths(
     Returns ``(power (n_azimuths, bins), azimuths, timestamps, valid)``.
     """
     step = encoder_size / n_azimuths
-    slot = np.rint(((counts - counts[0]) % encoder_size) / step).astype(np.int64) % n_azimuths
+    # slot k sits at encoder count phase + k * step, whichever rows are missing (row 0 too)
+    phase = counts[0] % step
+    slot = np.rint(((counts - phase) % encoder_size) / step).astype(np.int64) % n_azimuths
     to_radians = 2 * np.pi / encoder_size
     if len(slot) == n_azimuths and np.array_equal(slot, np.arange(n_azimuths)):
         return power, (counts % encoder_size) * to_radians, timestamps, valid
@@ -176,7 +243,7 @@ def regrid_azimuths(
     out[slots] = power[first]
     filled = np.zeros(n_azimuths, dtype=bool)
     filled[slots] = True
-    expected = counts[0] + np.arange(n_azimuths) * step
+    expected = phase + np.arange(n_azimuths) * step
     angle_counts = expected.copy()
     angle_counts[slots] = counts[first]
     row_ts = np.zeros(n_azimuths, dtype=np.float64)
@@ -209,6 +276,8 @@ class ScanReader:
         n_bins: raw range bins per row (inferred from the sequence's first scan).
         range_resolution: metres per raw bin.
         options: crop and pooling applied on load.
+        min_valid: the fraction of ``n_azimuths`` a scan must have measured (valid rows at
+            distinct azimuths) not to be refused (header formats).
     """
 
     header: RowHeader | None
@@ -217,6 +286,10 @@ class ScanReader:
     n_bins: int
     range_resolution: float
     options: ScanOptions = field(default_factory=ScanOptions)
+    min_valid: float = DEFAULT_MIN_VALID
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "min_valid", check_min_valid(self.min_valid))
 
     def with_options(self, options: ScanOptions) -> ScanReader:
         return replace(self, options=options)
@@ -244,15 +317,25 @@ class ScanReader:
                 f"({self.header.size} header bytes + {self.n_bins} bins, as the first scan)"
             )
         power, timestamps, counts, valid = decode_header(image, self.header)
+        encoder_size = self.header.encoder_size
+        check_sweep(counts, timestamps, self.n_azimuths, encoder_size, str(path))
         if len(power) != self.n_azimuths or np.any(np.diff(counts) <= 0):
             logger.debug(
                 "%s: %d rows for %d azimuths, regridding", path, len(power), self.n_azimuths
             )
             power, azimuths, timestamps, valid = regrid_azimuths(
-                power, counts, timestamps, valid, self.n_azimuths, self.header.encoder_size
+                power, counts, timestamps, valid, self.n_azimuths, encoder_size
             )
         else:
-            azimuths = (counts % self.header.encoder_size) * (2 * np.pi / self.header.encoder_size)
+            azimuths = (counts % encoder_size) * (2 * np.pi / encoder_size)
+        needed = int(np.ceil(self.min_valid * self.n_azimuths - 1e-9))
+        if valid.sum() < needed:
+            raise DataError(
+                f"{path}: only {int(valid.sum())} of the {self.n_azimuths} azimuths are valid "
+                f"(measured rows at distinct angles), fewer than min_valid = "
+                f"{self.min_valid:g} of them ({needed}): the scan is refused, not filled in; "
+                "a lower min_valid (open_sequence(min_valid=...), --min-valid) accepts it"
+            )
         return power, azimuths, timestamps, valid
 
     def _read_plain(self, image: np.ndarray, path: Path, pooled: bool = True) -> RadarScan:

@@ -12,13 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
-from lookaround.data.errors import DataError
+from lookaround.data.errors import DataError, ScanIndexError
 from lookaround.data.png import read_gray_png
 from lookaround.data.scan import (
     Pooling,
     RadarScan,
     ScanOptions,
     ScanReader,
+    check_min_valid,
+    check_sweep,
     decode_header,
     infer_azimuth_count,
     to_power,
@@ -205,6 +207,13 @@ class Sequence:
         out._reader = self._require_reader().with_options(options)
         return out
 
+    def with_min_valid(self, min_valid: float) -> Sequence:
+        """The same sequence (a shallow copy), refusing only scans with fewer than
+        ``min_valid`` (a fraction in ``[0, 1]``) of its azimuths valid."""
+        out = copy.copy(self)
+        out._reader = replace(self._require_reader(), min_valid=check_min_valid(min_valid))
+        return out
+
     def _require_reader(self) -> ScanReader:
         if self._reader is None or self._paths is None:
             raise DataError(f"{self.root}: this sequence has poses only, no scan files")
@@ -213,7 +222,10 @@ class Sequence:
     def _index(self, i: int) -> int:
         n = len(self)
         if not -n <= i < n:
-            raise IndexError(f"scan index {i} out of range for {n} scans")
+            raise ScanIndexError(
+                f"{self.root}: scan index {i} out of range for {n} scans (0..{n - 1}, or "
+                "negative from the end)"
+            )
         return int(i) % n
 
     def path(self, i: int) -> Path:
@@ -288,7 +300,8 @@ def make_reader(spec: FormatSpec, first_scan: Path, range_resolution: float) -> 
                 f"{first_scan}: wrong width {image.shape[1]} columns: not even the "
                 f"{header.size}-byte row header and one range bin"
             )
-        _, _, counts, _ = decode_header(image, header)
+        _, timestamps, counts, _ = decode_header(image, header)
         n_azimuths = infer_azimuth_count(counts, header.encoder_size, str(first_scan))
+        check_sweep(counts, timestamps, n_azimuths, header.encoder_size, str(first_scan))
         n_bins = image.shape[1] - header.size
     return ScanReader(header, spec.range_major, n_azimuths, n_bins, range_resolution)
