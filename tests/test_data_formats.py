@@ -137,8 +137,23 @@ def test_kitti_round_trip_and_pose_only(tmp_path):
 def test_kitti_bad_file(tmp_path):
     bad = tmp_path / "bad.txt"
     bad.write_text("1 2 3\n")
-    with pytest.raises(DataError, match=r"bad\.txt: expected 12 values per line"):
+    with pytest.raises(DataError, match=r"bad\.txt, line 1: expected 12 values, got 3"):
         open_sequence(bad)
+    identity = "1 0 0 0 0 1 0 0 0 0 1 0\n"
+    bad.write_text(f"# a comment\n{identity}\n{identity.replace(' 0 0 1 0', ' 0 0 1 x')}")
+    with pytest.raises(DataError, match=r"bad\.txt, line 4: not numbers"):
+        open_sequence(bad)
+
+
+@pytest.mark.parametrize("value", ["inf", "nan", "-inf", "1e999"])
+def test_a_non_finite_kitti_pose_names_the_file_and_line(tmp_path, value):
+    path = tmp_path / "poses.txt"
+    rows = ["1 0 0 0 0 1 0 0 0 0 1 0"] * 4
+    rows[2] = f"1 0 0 {value} 0 1 0 0 0 0 1 0"
+    path.write_text("\n".join(rows) + "\n")
+    with pytest.raises(DataError, match=r"poses\.txt, line 3: a value \(column 4\) is "
+                       r"-?(inf|nan): pose and odometry values must be finite"):  # fmt: skip
+        open_sequence(path)
 
 
 def test_detection(tmp_path):
@@ -238,3 +253,14 @@ def test_cartesian_explicit_azimuths_match_uniform():
         polar_to_cartesian(polar, 1.0, None, size=41, metres_per_pixel=1.0),
         atol=1e-5,
     )
+
+
+def test_a_trajectory_refuses_infinite_poses():
+    from lookaround.data import Trajectory
+
+    poses = np.zeros((3, 3))
+    poses[1, 2] = np.nan  # unknown: fine
+    Trajectory("t", np.arange(3), poses)
+    poses[2, 0] = np.inf
+    with pytest.raises(DataError, match=r"t: pose 2 is \[inf, 0\.0, 0\.0\]: infinite"):
+        Trajectory("t", np.arange(3), poses)

@@ -243,6 +243,26 @@ def test_broken_odometry_chain(tmp_path):
         open_sequence(root)
 
 
+@pytest.mark.parametrize("value", ["nan", "inf", "-Infinity"])
+def test_a_non_finite_odometry_value_names_the_file_and_line(tmp_path, value):
+    root = tmp_path / "nf"
+    make_sequence(root, n=5)
+    odometry = root / "gt" / "radar_odometry.csv"
+    lines = odometry.read_text().splitlines()
+    fields = lines[3].split(",")
+    fields[2] = value  # x of the third link, on line 4 of the file
+    lines[3] = ",".join(fields)
+    odometry.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataError, match=r"radar_odometry\.csv, line 4: x is -?(nan|inf): pose "
+                       "and odometry values must be finite"):  # fmt: skip
+        open_sequence(root)
+    fields[2] = "0.5e"
+    lines[3] = ",".join(fields)
+    odometry.write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataError, match=r"line 4: column 'x' has a non-numeric value '0.5e'"):
+        open_sequence(root)
+
+
 def test_explicit_pose_source_without_its_file(tmp_path):
     root = tmp_path / "p"
     make_sequence(root, n=2)

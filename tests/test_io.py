@@ -82,7 +82,8 @@ def test_positions_formats(tmp_path):
     [
         ("", "holds no poses"),
         ("1 2 3 4\n", "expected 2"),
-        ("1 nan\n", "NaN"),
+        ("1 nan\n", r"p\.txt, line 1: position \[1\.0, nan\] is not finite"),
+        ("# x y\n\n1 2\n3 inf\n", r"p\.txt, line 4: position \[3\.0, inf\] is not finite"),
         ("1 x\n", "not a readable pose file"),
     ],
 )
@@ -91,6 +92,12 @@ def test_bad_positions_files(tmp_path, content, message):
     path.write_text(content)
     with pytest.raises(InputError, match=message):
         load_positions(path)
+
+
+def test_a_non_finite_npy_position_names_its_row(tmp_path):
+    np.save(tmp_path / "p.npy", np.array([[0.0, 1.0, 0.0], [2.0, -np.inf, 0.0]]))
+    with pytest.raises(InputError, match=r"p\.npy, row 1: position \[2\.0, -inf\] is not"):
+        load_positions(tmp_path / "p.npy")
 
 
 def test_atomic_outputs_get_ordinary_permissions(tmp_path):

@@ -78,15 +78,18 @@ def load_positions(path: str | os.PathLike) -> np.ndarray:
     columns as a KITTI 3x4 row-major pose per line (x = column 4, y = column 8).
     """
     path = require_file(path, "poses")
+    numbers = None  # the file line of each row (text files)
     try:
         if path.suffix == ".npy":
             arr = np.load(path, allow_pickle=False)
         else:
             opener = gzip.open if path.suffix == ".gz" else open
             with opener(path, "rt") as f:
-                lines = [ln.replace(",", " ") for ln in f if ln.strip() and ln[0] != "#"]
+                rows = [(k, ln) for k, ln in enumerate(f, 1) if ln.strip() and ln[0] != "#"]
+            numbers = [k for k, _ in rows]
+            lines = [ln.replace(",", " ") for _, ln in rows]
             arr = np.loadtxt(lines, ndmin=2) if lines else np.zeros((0, 2))
-    except (ValueError, OSError, EOFError) as error:
+    except (ValueError, OSError, EOFError, UnicodeDecodeError) as error:
         raise InputError(f"{path} is not a readable pose file: {error}") from None
     if arr.ndim != 2 or arr.shape[1] not in (2, 3, 12):
         raise InputError(
@@ -96,6 +99,11 @@ def load_positions(path: str | os.PathLike) -> np.ndarray:
     if len(arr) == 0:
         raise InputError(f"{path} holds no poses")
     xy = arr[:, [3, 7]] if arr.shape[1] == 12 else arr[:, :2]
-    if not np.isfinite(xy).all():
-        raise InputError(f"{path} has NaN or inf positions")
+    if not (np.issubdtype(xy.dtype, np.integer) or np.issubdtype(xy.dtype, np.floating)):
+        raise InputError(f"{path}: positions must be numbers, got dtype {xy.dtype}")
+    bad = np.flatnonzero(~np.isfinite(xy).all(axis=1))
+    if len(bad):
+        k = int(bad[0])
+        where = f"row {k}" if numbers is None else f"line {numbers[k]}"
+        raise InputError(f"{path}, {where}: position {xy[k].tolist()} is not finite")
     return np.ascontiguousarray(xy, dtype=np.float64)

@@ -38,7 +38,11 @@ logger = logging.getLogger(__name__)
 
 
 def read_csv_columns(path: str | os.PathLike, columns: dict[str, type]) -> dict[str, np.ndarray]:
-    """Named columns of a CSV with a header line, as arrays of the given types."""
+    """Named columns of a CSV with a header line, as arrays of the given types.
+
+    Raises DataError naming the file (and the line, where one is to blame) when a column
+    is missing, a value is not a number, or a float value is NaN or infinite.
+    """
     path = Path(path)
     try:
         with open(path, newline="") as f:
@@ -48,11 +52,19 @@ def read_csv_columns(path: str | os.PathLike, columns: dict[str, type]) -> dict[
             if missing:
                 raise DataError(f"{path}: missing column(s) {missing} in header {header}")
             where = [header.index(c) for c in columns]
-            rows = [[row[k] for k in where] for row in reader if row]
+            rows, lines = [], []
+            for row in reader:
+                if row:
+                    rows.append([row[k] for k in where])
+                    lines.append(reader.line_num)
     except FileNotFoundError:
         raise DataError(f"pose file not found: {path}") from None
     except IndexError:
-        raise DataError(f"{path}: a row has fewer fields than the header") from None
+        raise DataError(
+            f"{path}, line {reader.line_num}: fewer fields than the header's {len(header)}"
+        ) from None
+    except (UnicodeDecodeError, csv.Error) as error:
+        raise DataError(f"{path} is not a readable CSV file: {error}") from None
     if not rows:
         raise DataError(f"{path} has a header but no rows")
     table = np.array(rows, dtype=str).T
@@ -60,9 +72,39 @@ def read_csv_columns(path: str | os.PathLike, columns: dict[str, type]) -> dict[
     for (name, kind), values in zip(columns.items(), table, strict=True):
         try:
             out[name] = values.astype(np.float64 if kind is float else np.int64)
-        except ValueError:
-            raise DataError(f"{path}: column {name!r} has a non-numeric value") from None
+        except (ValueError, OverflowError):
+            k = _first_unparsable(values, kind)
+            raise DataError(
+                f"{path}, line {lines[k]}: column {name!r} has a non-numeric value "
+                f"{str(values[k])!r}"
+            ) from None
+        if kind is float:
+            check_finite_rows(out[name][:, None], path, lines, name)
     return out
+
+
+def _first_unparsable(values: np.ndarray, kind: type) -> int:
+    for k, v in enumerate(values.tolist()):
+        try:
+            kind(v)
+        except (ValueError, OverflowError):
+            return k
+    return 0  # pragma: no cover - only called after numpy failed to parse one
+
+
+def check_finite_rows(
+    values: np.ndarray, path: Path, lines: list[int], what: str = "a value"
+) -> None:
+    """DataError naming ``path`` and the line of the first row of ``values`` ``(M, k)``
+    holding NaN or inf (``lines[i]``: the file line of row ``i``)."""
+    bad = ~np.isfinite(values)
+    if bad.any():
+        k, j = np.argwhere(bad)[0]
+        label = what if values.shape[1] == 1 else f"{what} (column {j + 1})"
+        raise DataError(
+            f"{path}, line {lines[k]}: {label} is {values[k, j]}: pose and odometry values "
+            "must be finite"
+        )
 
 
 def read_oxford_odometry(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
@@ -114,18 +156,42 @@ def read_oxford_gps(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     return cols["timestamp"], np.column_stack([cols["easting"], cols["northing"], nan])
 
 
-def _read_matrix_rows(path: Path, n_columns: int, delimiter: str | None) -> np.ndarray:
+def _numbered_lines(path: Path) -> list[tuple[int, str]]:
+    """``(line number, text)`` of a text file's data lines (blank and ``#`` lines skipped)."""
     opener = gzip.open if path.suffix == ".gz" else open
     try:
         with opener(path, "rt") as f:
-            rows = np.loadtxt(f, delimiter=delimiter, ndmin=2)
+            numbered = [(k, ln) for k, ln in enumerate(f, 1) if ln.strip() and ln.lstrip()[0] != "#"]
     except FileNotFoundError:
         raise DataError(f"pose file not found: {path}") from None
-    except (ValueError, OSError, EOFError) as error:
+    except (OSError, EOFError, UnicodeDecodeError) as error:
         raise DataError(f"{path} is not a readable pose file: {error}") from None
-    if rows.shape[1] != n_columns or len(rows) == 0:
-        raise DataError(f"{path}: expected {n_columns} values per line, got {rows.shape}")
-    return rows
+    if not numbered:
+        raise DataError(f"{path} holds no poses")
+    return numbered
+
+
+def _parse_rows(
+    numbered: list[tuple[int, str]], path: Path, n_columns: int, delimiter: str | None
+) -> np.ndarray:
+    """``(M, n_columns)`` finite float64 rows, or DataError naming the line to blame."""
+    try:
+        table = np.loadtxt([ln for _, ln in numbered], delimiter=delimiter, ndmin=2)
+        if table.shape[1] != n_columns:
+            raise ValueError
+    except ValueError:  # find the line: parse one at a time
+        for k, line in numbered:
+            try:
+                row = np.array(line.split(delimiter), dtype=np.float64)
+            except ValueError:
+                raise DataError(f"{path}, line {k}: not numbers: {line.strip()[:80]!r}") from None
+            if len(row) != n_columns:
+                raise DataError(
+                    f"{path}, line {k}: expected {n_columns} values, got {len(row)}"
+                ) from None
+        raise DataError(f"{path} is not a readable pose file") from None
+    check_finite_rows(table, path, [k for k, _ in numbered])
+    return table
 
 
 def se2_from_3x4(rows: np.ndarray) -> np.ndarray:
@@ -135,16 +201,20 @@ def se2_from_3x4(rows: np.ndarray) -> np.ndarray:
 
 def read_kitti_poses(path: str | os.PathLike) -> np.ndarray:
     """``(N, 3)`` poses from a KITTI pose file (``.txt`` or ``.txt.gz``, 12 values a line)."""
-    return se2_from_3x4(_read_matrix_rows(Path(path), 12, None))
+    path = Path(path)
+    return se2_from_3x4(_parse_rows(_numbered_lines(path), path, 12, None))
 
 
 def read_mulran_poses(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     """MulRan ``global_pose.csv``: ``(timestamps (M,) us, poses (M, 3))``."""
     path = Path(path)
-    rows = _read_matrix_rows(path, 13, ",")
+    numbered = _numbered_lines(path)
+    rows = _parse_rows(numbered, path, 13, ",")
     # nanoseconds exceed float64's integer precision: re-read the first column exactly
-    with open(path) as f:
-        ns = np.array([line.split(",", 1)[0] for line in f if line.strip()], dtype=np.int64)
+    try:
+        ns = np.array([line.split(",", 1)[0].strip() for _, line in numbered], dtype=np.int64)
+    except (ValueError, OverflowError):
+        raise DataError(f"{path}: the first column must be integer nanoseconds") from None
     return ns // 1000, se2_from_3x4(rows[:, 1:])
 
 

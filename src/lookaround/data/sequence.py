@@ -69,6 +69,10 @@ class Trajectory:
         poses = check_poses(self.poses, f"{self.name} poses")
         if poses.shape != (len(ts), 3):
             raise DataError(f"{self.name}: {len(ts)} timestamps but poses of shape {poses.shape}")
+        if np.isinf(poses).any():
+            k = int(np.flatnonzero(np.isinf(poses).any(axis=1))[0])
+            raise DataError(f"{self.name}: pose {k} is {poses[k].tolist()}: infinite (NaN marks "
+                            "an unknown pose)")  # fmt: skip
         object.__setattr__(self, "timestamps", ts)
         object.__setattr__(self, "poses", np.ascontiguousarray(poses))
 
