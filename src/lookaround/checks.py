@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from lookaround.errors import InputError
@@ -37,3 +39,32 @@ def positive_int(value: object, name: str, minimum: int = 1) -> int:
     if value < minimum:
         raise InputError(f"{name} must be >= {minimum}, got {value}")
     return int(value)
+
+
+def physical_memory() -> int:
+    """Bytes of physical memory of this machine (0 where the platform does not say)."""
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 0
+
+
+def fits_in_memory(n_bytes: int, what: str) -> None:
+    """InputError naming ``what`` when ``n_bytes`` exceed this machine's physical memory."""
+    total = physical_memory()
+    if total and n_bytes > total:
+        raise InputError(
+            f"{what} would need {n_bytes / 2**30:.1f} GiB, more than this machine's "
+            f"{total / 2**30:.1f} GiB of memory"
+        )
+
+
+MAX_SEED = 2**63 - 1  # numpy and torch take any seed in [0, 2**63)
+
+
+def check_seed(value: object, name: str = "seed") -> int:
+    """Return ``value`` as an int seed in ``[0, 2**63)``, or raise InputError naming ``name``."""
+    seed = positive_int(value, name, minimum=0)
+    if seed > MAX_SEED:
+        raise InputError(f"{name} must be < 2**63, got {seed}")
+    return seed

@@ -103,8 +103,16 @@ def evaluate(
     from lookaround.evaluate import evaluate_matches
     from lookaround.io import load_positions, save_json
     from lookaround.match import load_matches
-    from lookaround.report import metrics_table, new_figure, plot_pr_curves, save_figure
+    from lookaround.report import (
+        check_figure_path,
+        metrics_table,
+        new_figure,
+        plot_pr_curves,
+        save_figure,
+    )
 
+    if plot is not None:
+        check_figure_path(plot)
     matches = load_matches(matches_csv)
     result = evaluate_matches(
         matches, load_positions(map_poses), load_positions(query_poses), radius
@@ -121,7 +129,7 @@ def evaluate(
 @app.command()
 def demo(
     out: Annotated[Path, typer.Option(help="output folder")] = Path("runs/demo"),
-    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="random seed")] = 0,
     quick: Annotated[bool, typer.Option(help="small and fast, for smoke tests")] = False,
     synthetic: Annotated[
         bool, typer.Option(help="only the searches, on synthetic descriptors (seconds)")
@@ -207,7 +215,7 @@ def align(
 def simulate(
     out: Annotated[Path, typer.Argument(help="folder for one Oxford-layout folder per day")],
     days: Annotated[int, typer.Option(help="traversals of the route")] = 8,
-    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="random seed")] = 0,
     blocks: Annotated[int, typer.Option(help="city blocks along each side")] = 8,
     edges: Annotated[int, typer.Option(help="road segments (block sides) the route drives")] = 16,
     workers: Annotated[int, typer.Option(help="processes forming scans")] = 2,
@@ -299,7 +307,7 @@ def train(
     ] = None,
     downsample: Annotated[int, typer.Option(help="pool this many range bins into one")] = 1,
     max_range: Annotated[float | None, typer.Option(help="crop scans, metres")] = None,
-    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="random seed")] = 0,
 ) -> None:
     """Train an embedding network with the triplet loss on ground-truth positions."""
     from lookaround.data import open_sequence

@@ -65,7 +65,7 @@ def load_descriptors(path: str | os.PathLike) -> np.ndarray:
     path = require_file(path, "descriptor")
     try:
         arr = np.load(path, mmap_mode="r", allow_pickle=False)
-    except (ValueError, OSError) as error:
+    except (ValueError, OSError, EOFError) as error:
         raise InputError(f"{path} is not a readable .npy array: {error}") from None
     return finite_matrix(arr, str(path), "(N, d) descriptor")
 

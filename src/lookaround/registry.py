@@ -12,6 +12,7 @@ import importlib
 from dataclasses import dataclass
 from typing import Any
 
+from lookaround.checks import check_seed
 from lookaround.errors import InputError
 
 
@@ -135,6 +136,7 @@ class RepresentationSpec:
 
     def __post_init__(self) -> None:
         check_representation(self.name)
+        check_seed(self.seed)
         if self.checkpoint is not None and not REPRESENTATIONS[self.name].network:
             raise InputError(f"representation {self.name!r} is not a network: no checkpoint")
 

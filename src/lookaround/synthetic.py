@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lookaround.checks import positive_int
+from lookaround.checks import check_seed, positive_int
 from lookaround.errors import InputError
 
 _ALIASED_PLACE_WEIGHT = 0.3  # share of the place signal left on aliased stretches
@@ -61,6 +61,7 @@ def synthetic_pair(
         seed: random seed; the output is deterministic for a seed.
     """
     n_map = positive_int(n_map, "n_map", minimum=10)
+    seed = check_seed(seed)
     dim = positive_int(dim, "dim")
     if not spacing > 0:
         raise InputError(f"spacing must be > 0 metres, got {spacing}")

@@ -239,7 +239,7 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
         report=report,
         radius=top.get_float("radius", default=DEFAULT_RADIUS, minimum=0.0, strict=True),
         tuning_pairs=top.get_int("tuning_pairs", default=2, minimum=1),
-        seed=top.get_int("seed", default=0),
+        seed=top.get_int("seed", default=0, minimum=0),
     )
     top.done()
     return config
@@ -409,7 +409,7 @@ def _dataset(table: _Table, base: Path) -> SimulatedDataset | RealDataset:
     parts = {name: _sim_part(table.table(name, required=False), cls)
              for name, cls in _SIM_PARTS.items()}  # fmt: skip
     simulation = SimulationConfig(
-        seed=table.get_int("seed", default=0),
+        seed=table.get_int("seed", default=0, minimum=0),
         n_days=table.get_int("days", minimum=1),
         rainy_probability=table.get_float("rainy_probability", default=0.3, minimum=0.0),
         motion_distortion=table.get_bool("motion_distortion", default=False),
@@ -446,7 +446,7 @@ def _representations(tables: list[_Table], base: Path) -> tuple[RepresentationSp
         checkpoint = seed = None
         if name in NETWORKS:
             checkpoint = table.get_str("checkpoint", default=None)
-            seed = table.get_int("seed", default=0)
+            seed = table.get_int("seed", default=0, minimum=0)
         table.done()
         specs.append(
             RepresentationSpec(

@@ -32,5 +32,12 @@ def match_descriptors(
     metric: Metric | str = Metric.EUCLIDEAN,
 ) -> Matches:
     """Match ``(n_query, d)`` query descriptors against ``(n_map, d)`` map descriptors:
-    their difference matrix under ``metric``, then :func:`search_difference`."""
-    return search_difference(difference_matrix(map_desc, query_desc, metric), settings)
+    their difference matrix under ``metric``, then :func:`search_difference`.
+
+    Raises InputError naming W or R when the search does not fit the data
+    (:meth:`SearchSettings.check_fits`).
+    """
+    D = difference_matrix(map_desc, query_desc, metric)
+    if settings is not None:
+        settings.check_fits(*D.shape)
+    return search_difference(D, settings)

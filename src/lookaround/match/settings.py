@@ -167,6 +167,25 @@ class SearchSettings:
             sets = {Direction.FORWARD: base, Direction.BACKWARD: -base}
         return np.ascontiguousarray(np.stack([sets[d] for d in self.directions]))
 
+    def check_fits(self, n_map: int, n_query: int | None = None, where: str = "") -> None:
+        """InputError naming W or R unless the search fits the data: ``R <= n_map`` map rows,
+        the slowest trajectory (``floor(W * vmin) + 1`` rows) within the map, and, when
+        ``n_query`` is given, a window's ``W + 1`` scans within the query."""
+        at = f"{where}: " if where else ""
+        if self.R > n_map:
+            raise InputError(f"{at}R = {self.R} exceeds the map's {n_map} rows")
+        span = int(np.floor(self.W * self.vmin)) + 1
+        if span > n_map:
+            raise InputError(
+                f"{at}W = {self.W}: its slowest trajectory (vmin = {self.vmin:g}) spans {span} "
+                f"map rows, more than the map's {n_map}"
+            )
+        if n_query is not None and self.W + 1 > n_query:
+            raise InputError(
+                f"{at}W = {self.W}: a window is W + 1 = {self.W + 1} query scans, more than the "
+                f"query's {n_query}"
+            )
+
     def slopes(self) -> np.ndarray:
         """``(n_slopes,)`` distinct line slopes of the lines method, ``vmin .. vmax``."""
         return np.unique(np.linspace(self.vmin, self.vmax, self.n_velocities))

@@ -29,7 +29,7 @@ import numba
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from lookaround.checks import finite_matrix, positive_int
+from lookaround.checks import finite_matrix, fits_in_memory, positive_int
 from lookaround.errors import InputError
 from lookaround.match import kernels
 from lookaround.match.contrast import z_score_bound
@@ -129,6 +129,10 @@ class Localiser:
             causal=True,
         )
         s = self.settings
+        s.check_fits(len(desc), where="the localiser")
+        if candidates is None:  # the window's columns and line sums (see the module docstring)
+            held = (s.W + 2 + len(s.signs) * s.n_velocities) * len(desc) * 8
+            fits_in_memory(held, f"W = {s.W} over a map of {len(desc)} rows")
         if map_poses is not None:
             map_poses = np.asarray(map_poses, dtype=np.float64)
             if map_poses.shape != (len(desc), 3):

@@ -35,6 +35,7 @@ import numpy as np
 
 from lookaround.data.scan import ScanOptions
 from lookaround.data.sequence import Sequence
+from lookaround.checks import positive_int
 from lookaround.errors import InputError
 from lookaround.io import atomic_path, save_json
 from lookaround.online.candidates import IndexKind, index_kind, index_parameters, make_index
@@ -42,7 +43,8 @@ from lookaround.registry import RepresentationSpec
 
 FORMAT_VERSION = 2
 DTYPES = ("float32", "float16")
-_FILES = ("descriptors.npy", "poses.npy", "timestamps.npy")
+_FILES = ("descriptors.npy", "poses.npy", "timestamps.npy")  # required, each checksummed
+_PCA_FILE = "pca.npz"
 
 
 @dataclass(frozen=True)
@@ -203,8 +205,7 @@ def save_map(
             f"poses must be ({len(x)}, 3) and timestamps ({len(x)},), got "
             f"{np.asarray(poses).shape} and {np.asarray(timestamps).shape}"
         )
-    if dtype not in DTYPES:
-        raise InputError(f"dtype must be one of {DTYPES}, got {dtype!r}")
+    check_storage(dtype, pca_dim, *x.shape)
     kinds = sorted({index_kind(k) for k in candidate_indices}, key=lambda k: k.value)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -219,14 +220,12 @@ def save_map(
     }
     files = list(_FILES)
     if pca_dim is not None:
-        if not 1 <= pca_dim <= min(x.shape):
-            raise InputError(f"pca_dim must be in [1, {min(x.shape)}], got {pca_dim}")
         mean = x.mean(axis=0)
         _, _, vt = np.linalg.svd(x - mean, full_matrices=False)
         components = vt[:pca_dim]
         x = (x - mean) @ components.T
-        _save(out / "pca.npz", lambda f: np.savez(f, mean=mean, components=components))
-        files.append("pca.npz")
+        _save(out / _PCA_FILE, lambda f: np.savez(f, mean=mean, components=components))
+        files.append(_PCA_FILE)
     meta["dim"] = int(x.shape[1])
     stored = x.astype(dtype)
     _save(out / "descriptors.npy", lambda f: np.save(f, stored))
@@ -248,6 +247,20 @@ def save_map(
     meta["candidate_indices"] = indices
     save_json(meta, out / "map.json")
     return out
+
+
+def check_storage(dtype: str, pca_dim: int | None, n_map: int, dim: int) -> None:
+    """InputError naming ``dtype`` or ``pca_dim`` unless a map of ``n_map`` descriptors of
+    size ``dim`` can be stored so (checked before anything is embedded)."""
+    if dtype not in DTYPES:
+        raise InputError(f"dtype must be one of {DTYPES}, got {dtype!r}")
+    if pca_dim is not None:
+        positive_int(pca_dim, "pca_dim")
+        if pca_dim > min(n_map, dim):
+            raise InputError(
+                f"pca_dim must be in [1, {min(n_map, dim)}] (at most the {n_map} scans and "
+                f"the descriptor size {dim}), got {pca_dim}"
+            )
 
 
 def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
@@ -276,6 +289,12 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
         dict(meta["candidate_indices"])
     except (ValueError, KeyError, TypeError) as error:
         raise InputError(f"{meta_path} is not a valid map description: {error}") from None
+    unsummed = [name for name in _FILES if name not in checksums]
+    if unsummed:
+        raise InputError(f"{meta_path}: no checksum for the required file(s) {unsummed}")
+    foreign = sorted(set(checksums) - {*_FILES, _PCA_FILE})
+    if foreign:
+        raise InputError(f"{meta_path}: checksums of files a map does not have: {foreign}")
     for name, digest in checksums.items():
         file = root / name
         if not file.is_file():
@@ -286,9 +305,24 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
         descriptors = np.load(root / "descriptors.npy", mmap_mode="r", allow_pickle=False)
         poses = np.load(root / "poses.npy", allow_pickle=False)
         timestamps = np.load(root / "timestamps.npy", allow_pickle=False)
-        pca = np.load(root / "pca.npz", allow_pickle=False) if "pca.npz" in checksums else None
-    except (ValueError, OSError) as error:
+        mean = components = None
+        if _PCA_FILE in checksums:
+            with np.load(root / _PCA_FILE, allow_pickle=False) as pca:
+                mean, components = pca["mean"], pca["components"]
+    except (ValueError, OSError, EOFError, KeyError) as error:
         raise InputError(f"{root}: unreadable map file: {error}") from None
+    arrays = {"descriptors": descriptors, "poses": poses, "timestamps": timestamps,
+              "pca mean": mean, "pca components": components}  # fmt: skip
+    for name, arr in arrays.items():
+        if arr is not None and not np.issubdtype(arr.dtype, np.number):
+            raise InputError(f"{root}: the {name} are not numbers (dtype {arr.dtype})")
+    if components is not None and (
+        components.ndim != 2 or components.shape[0] != d or mean.shape != components.shape[1:]
+    ):
+        raise InputError(
+            f"{root}: {_PCA_FILE} does not project to the map's {d} dimensions: mean "
+            f"{mean.shape}, components {components.shape}"
+        )
     if descriptors.shape != (n, d) or poses.shape != (n, 3) or timestamps.shape != (n,):
         raise InputError(
             f"{root}: files disagree with map.json ({n} x {d}): descriptors "
@@ -296,7 +330,7 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
         )
     return StoredMap(
         descriptors, poses, timestamps, meta, root, spec, key, scans,
-        None if pca is None else pca["mean"], None if pca is None else pca["components"],
+        mean, components,
     )  # fmt: skip
 
 
@@ -352,6 +386,7 @@ def build_map(
             f"representation {representation.name!r} asked for, but the checkpoint "
             f"{representation.checkpoint} is a {built.name!r} network"
         )
+    check_storage(dtype, pca_dim, len(sequence), built.dim)
     cache = Path(out) / "cache" if cache_dir is None else Path(cache_dir)
     embedded = embed_sequence(sequence, built, cache, workers=workers)
     path = save_map(

@@ -10,7 +10,7 @@ from lookaround.report.figures import (
     save_figures,
 )
 from lookaround.report.observations import Observation, Verdict, judge_observations
-from lookaround.report.plots import new_figure, plot_pr_curves, save_figure
+from lookaround.report.plots import check_figure_path, new_figure, plot_pr_curves, save_figure
 from lookaround.report.tables import (
     Table,
     average_recalls,
@@ -40,6 +40,7 @@ __all__ = [
     "plot_pr_curves",
     "plot_score_matrix",
     "read_table_csv",
+    "check_figure_path",
     "save_figure",
     "save_figures",
     "table_one",

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lookaround.checks import check_seed
 from lookaround.errors import InputError
 from lookaround.geometry import even_path
 from lookaround.io import load_positions, save_json
@@ -43,6 +44,7 @@ class SimulationConfig:
     route_file: str | None = None  # drive this poses file's path (city built around it)
 
     def check(self) -> None:
+        check_seed(self.seed)
         if self.n_days < 1:
             raise InputError(f"n_days must be >= 1, got {self.n_days}")
         if not 0 <= self.rainy_probability <= 1:

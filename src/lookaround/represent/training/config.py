@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from lookaround.checks import positive_int
+from lookaround.checks import check_seed, positive_int
 from lookaround.errors import InputError
 from lookaround.geometry import check_radius
 from lookaround.represent.models import NetConfig
@@ -52,6 +52,7 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         positive_int(self.epochs, "epochs", minimum=0)
+        check_seed(self.seed)
         positive_int(self.places_per_batch, "places_per_batch", minimum=2)
         positive_int(self.scans_per_place, "scans_per_place", minimum=2)
         if self.batches_per_epoch is not None:
