@@ -163,3 +163,38 @@ def test_importing_lookaround_makes_idle_openmp_threads_sleep_unless_told(given,
     code = "import os, lookaround; print(os.environ['OMP_WAIT_POLICY'])"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert out.stdout.strip() == expected
+
+
+@pytest.mark.parametrize(
+    "args, code, message",
+    [
+        (["demo", "--synthetic", "--quick", "--seed", "-1"], 2, "--seed"),
+        (["simulate", "{root}/sim", "--seed", "-1"], 2, "--seed"),
+        (["train", "{root}", "--out", "{root}/t", "--seed", "-2"], 2, "--seed"),
+        (["match", "{root}/empty.npy", "{root}/query.npy", "-o", "{root}/e.csv"], 1,
+         "empty.npy is not a readable .npy array"),
+        (["match", "{root}/map.npy", "{root}/query.npy", "-o", "{root}/e.csv", "-W", "1000"], 1,
+         "W = 1000: its slowest trajectory (vmin = 0.8) spans 801 map rows, more than the map's "
+         "300"),
+        (["match", "{root}/map.npy", "{root}/query.npy", "-o", "{root}/e.csv", "-W", "320",
+          "--vmin", "0"], 1, "W = 320: a window is W + 1 = 321 query scans, more than the "
+         "query's 300"),
+        (["match", "{root}/map.npy", "{root}/query.npy", "-o", "{root}/e.csv", "-R", "301"], 1,
+         "R = 301 exceeds the map's 300 rows"),
+        # the figure's format is checked before the (absent) matches are read
+        (["evaluate", "{root}/absent.csv", "--map-poses", "{root}/map_xy.npy", "--query-poses",
+          "{root}/query_xy.txt", "--plot", "{root}/pr.xyz"], 1,
+         "pr.xyz: unsupported figure format '.xyz'; use one of"),
+    ],
+)  # fmt: skip
+def test_hostile_arguments_are_one_line_errors(pair_files, capsys, monkeypatch, args, code,
+                                               message):  # fmt: skip
+    from lookaround.cli import console
+
+    monkeypatch.setattr(console, "width", 10_000)
+    root, _ = pair_files
+    (root / "empty.npy").write_bytes(b"")
+    assert run([a.format(root=root) for a in args]) == code
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+    assert not (root / "e.csv").exists() and not (root / "sim").exists()

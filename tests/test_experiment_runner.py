@@ -263,6 +263,26 @@ def test_cli_run_names_the_bad_key(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (("W = [6, 10]", "W = [6, 100000000]"), r"grid: W = 100000000: its slowest trajectory "
+         r"\(vmin = 0.8\) spans 80000001 map rows, more than the map's \d+"),
+        (("R = [4, 8]", "R = [4, 100000]"), r"grid: R = 100000 exceeds the map's \d+ rows"),
+        (('name = "raw-polar"', 'name = "kradar"\ncheckpoint = "absent.safetensors"'),
+         r"representations: checkpoint of kradar not found: .*absent\.safetensors"),
+    ],
+)
+def test_grid_points_and_checkpoints_are_checked_before_any_task(tmp_path, change, message):
+    from lookaround.errors import InputError
+
+    (tmp_path / "x.toml").write_text(TINY.replace(*change))
+    config = load_experiment(tmp_path / "x.toml")
+    with pytest.raises(InputError, match=message):
+        run_experiment(config, tmp_path / "out", "tcp://127.0.0.1:9")  # never reached
+    assert not (tmp_path / "out").exists()
+
+
 def test_region_split_cuts_reversed_queries_where_the_map_was_cut(run, client):
     config, out, _ = run
     by_region = dataclasses.replace(config, split=dataclasses.replace(config.split, by="region"))

@@ -76,15 +76,38 @@ def test_refuses_old_versions_corruption_and_truncation(pair, tmp_path):
     with pytest.raises(InputError, match="version 1, this lookaround reads version 2: rebuild it "
                        "with lookaround map build"):  # fmt: skip
         load_map(path)
-    del meta["scans"]
+    for key in ("scans", "n_map"):
+        (path / "map.json").write_text(json.dumps({k: v for k, v in meta.items() if k != key}))
+        with pytest.raises(InputError, match=f"map.json is not a valid map description: '{key}'"):
+            load_map(path)
+    del meta["representation"]["key"]
     (path / "map.json").write_text(json.dumps(meta))
-    with pytest.raises(InputError, match="map.json is not a valid map description: 'scans'"):
+    with pytest.raises(InputError, match="map.json is not a valid map description: 'key'"):
         load_map(path)
     (path / "map.json").write_text("{")
     with pytest.raises(InputError, match="not a valid map description"):
         load_map(path)
     with pytest.raises(InputError, match="not a map"):
         load_map(tmp_path / "nothing")
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda sums: sums.pop("timestamps.npy"),
+         r"no checksum for the required file\(s\) \['timestamps.npy'\]"),
+        (lambda sums: sums.update({"../elsewhere.npy": "0" * 64}),
+         r"checksums of files a map does not have: \['../elsewhere.npy'\]"),
+    ],
+)  # fmt: skip
+def test_checksums_must_cover_the_required_files_and_only_a_map_s(pair, tmp_path, change,
+                                                                    message):  # fmt: skip
+    path = store(pair, tmp_path / "map")
+    meta = json.loads((path / "map.json").read_text())
+    change(meta["sha256"])
+    (path / "map.json").write_text(json.dumps(meta))
+    with pytest.raises(InputError, match=message):
+        load_map(path)
 
 
 def test_a_stored_candidate_index_round_trips_and_is_checksummed(pair, tmp_path, caplog):
@@ -168,6 +191,21 @@ def test_localise_sequence_refuses_other_scans_and_models(runs, tmp_path):
         localise_sequence(live, other, stored)
     with pytest.raises(InputError, match="not a checkpoint: no --model to give"):
         map_representation(stored, tmp_path / "w.safetensors")
+
+
+@pytest.mark.parametrize(
+    "storage, message",
+    [
+        ({"dtype": "float8"}, "dtype must be one of"),
+        ({"pca_dim": 0}, "pca_dim must be >= 1"),
+        ({"pca_dim": 10**6}, r"pca_dim must be in \[1, \d+\]"),
+    ],
+)
+def test_map_build_checks_its_storage_before_embedding(runs, tmp_path, storage, message):
+    seq = open_sequence(runs[0])
+    with pytest.raises(InputError, match=message):
+        build_map(seq, RepresentationSpec("raw-polar"), tmp_path / "map", **storage)
+    assert not (tmp_path / "map").exists()  # nothing embedded, nothing cached
 
 
 def errors(capsys):

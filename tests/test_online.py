@@ -85,11 +85,26 @@ def test_finds_the_reversed_stretch(pair):
         ({"vmin": 2.0}, "vmin <= vmax"),
         ({"direction": "up"}, "up"),
         ({"map_poses": np.zeros((3, 3))}, "map_poses must be"),
+        ({"W": 1_000_000}, r"the localiser: W = 1000000: its slowest trajectory \(vmin = 0.8\) "
+         r"spans 800001 map rows, more than the map's \d+"),
+        ({"R": 100_000}, "R = 100000 exceeds the map's"),
     ],
 )
 def test_bad_settings(pair, kwargs, message):
     with pytest.raises(ValueError, match=message):
         Localiser(pair.map_desc, **kwargs)
+
+
+def test_a_window_larger_than_memory_is_refused_before_it_is_allocated(pair, monkeypatch):
+    import lookaround.checks
+
+    held = Localiser(pair.map_desc, W=40, R=4).memory_bytes
+    monkeypatch.setattr(lookaround.checks, "physical_memory", lambda: held - 1)
+    with pytest.raises(InputError, match=r"W = 40 over a map of \d+ rows would need .* GiB, "
+                       "more than this machine's"):  # fmt: skip
+        Localiser(pair.map_desc, W=40, R=4)
+    monkeypatch.setattr(lookaround.checks, "physical_memory", lambda: 2 * held)
+    Localiser(pair.map_desc, W=40, R=4)
 
 
 def test_bad_descriptor(pair):

@@ -103,3 +103,40 @@ def test_search_takes_settings_with_overrides():
     np.testing.assert_array_equal(a.score, b.score)
     with pytest.raises(InputError, match="settings must be a SearchSettings"):
         sequence_search(DD, {"W": 8})
+
+
+@given(
+    n_map=st.integers(3, 30), n_query=st.integers(2, 30), W=st.integers(1, 40),
+    vmin=st.sampled_from([0.0, 0.5, 0.8, 1.0]), direction=st.sampled_from(list(Direction)),
+    causal=st.booleans(), seed=st.integers(0, 2**16),
+)  # fmt: skip
+def test_a_search_that_fits_the_data_matches_some_query_and_one_that_does_not_none(
+    n_map, n_query, W, vmin, direction, causal, seed
+):
+    s = SearchSettings(W=W, R=2, vmin=vmin, vmax=max(vmin, 1.2), direction=direction,
+                       causal=causal)  # fmt: skip
+    DD = np.random.default_rng(seed).random((n_map, n_query))
+    matches = sequence_search(DD, s)
+    try:
+        s.check_fits(n_map, n_query)
+    except InputError as error:
+        assert "W = " in str(error)
+        # too long for the query: no window; too long for the map: no trajectory
+        assert not matches.defined.any()
+    else:
+        assert matches.defined.any()
+
+
+def test_check_fits_names_the_setting_and_the_data():
+    s = SearchSettings(W=10, R=5, vmin=0.8)
+    s.check_fits(9, 11)  # floor(10 * 0.8) + 1 = 9 map rows, W + 1 = 11 scans: just fits
+    with pytest.raises(InputError, match=r"^map: W = 10: its slowest trajectory \(vmin = 0.8\) "
+                       "spans 9 map rows, more than the map's 8$"):  # fmt: skip
+        s.check_fits(8, 11, where="map")
+    with pytest.raises(InputError, match="W = 10: a window is W [+] 1 = 11 query scans, more "
+                       "than the query's 10"):  # fmt: skip
+        s.check_fits(9, 10)
+    with pytest.raises(InputError, match="R = 5 exceeds the map's 4 rows"):
+        SearchSettings(W=2, R=5).check_fits(4)
+    with pytest.raises(InputError, match="R = 5 exceeds"):
+        match_descriptors(np.eye(4), np.eye(4), SearchSettings(W=2, R=5))

@@ -59,3 +59,20 @@ def test_demo_shows_the_papers_effects(tmp_path):
     # sequences beat single-scan matching at high precision
     assert s["LAY"].recall_at_p80 > s["NN top-1"].recall_at_p80 + 0.1
     assert all(path.exists() for path in result.files)
+
+
+@pytest.mark.parametrize("seed, message", [(-1, "seed must be >= 0"), (2**63, "< 2\\*\\*63"),
+                                           (1.5, "seed must be an integer")])  # fmt: skip
+def test_seeds_are_checked_wherever_they_are_given(seed, message):
+    from lookaround.registry import RepresentationSpec
+    from lookaround.represent.training.config import TrainConfig
+    from lookaround.sim import SimulationConfig, simulate
+
+    for make in (
+        lambda: synthetic_pair(20, seed=seed),
+        lambda: simulate(SimulationConfig(seed=seed, n_days=1)),
+        lambda: TrainConfig(seed=seed),
+        lambda: RepresentationSpec("kradar", seed=seed),
+    ):
+        with pytest.raises(InputError, match=message):
+            make()

@@ -55,6 +55,7 @@ from lookaround.experiment.traversals import (
     open_traversals,
     select_portions,
 )
+from lookaround.errors import InputError
 from lookaround.io import atomic_path, save_json
 from lookaround.registry import NETWORKS, SEQUENCE_SEARCHES, search_direction
 from lookaround.report import average_recalls, average_summaries, write_report
@@ -142,6 +143,7 @@ def run_experiment(
     tuning = choose_tuning_pairs(queries, config.tuning_pairs, config.seed)
     final = final_pairs(queries, tuning)
     traversals = select_portions(config, sequences, map_index, queries)
+    check_inputs(config, traversals, map_index)
     save_json(
         {
             "config": config.to_dict(),
@@ -196,6 +198,26 @@ def run_experiment(
         n_cached=cache.n_cached,
         files=files,
     )
+
+
+def check_inputs(
+    config: ExperimentConfig, traversals: Mapping[int, TraversalPortion], map_index: int
+) -> None:
+    """Before any task runs: InputError naming the key unless every trained checkpoint
+    exists and every grid point (R, W) fits the map's and each query's test rows
+    (:meth:`lookaround.match.SearchSettings.check_fits`)."""
+    for spec in config.representations:
+        if spec.checkpoint is not None and not os.path.isfile(spec.checkpoint):
+            raise InputError(f"representations: checkpoint of {spec.name} not found: "
+                             f"{spec.checkpoint}")  # fmt: skip
+    if not any(search in SEQUENCE_SEARCHES for search in config.searches):
+        return
+    base = config.search.to_settings()
+    n_map = len(traversals[map_index].xy)
+    n_query = min(len(t.xy) for i, t in traversals.items() if i != map_index)
+    for R in config.grid.R:
+        for W in config.grid.W:
+            base.replace(R=R, W=W).check_fits(n_map, n_query, where="grid")
 
 
 def _grid_keys(config: ExperimentConfig, tuning: Sequence[int]) -> list[Key]:

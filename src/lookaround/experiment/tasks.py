@@ -320,7 +320,8 @@ def _load_cached(path: Path, task: EvaluationTask) -> TaskResult | None:
 @contextlib.contextmanager
 def connect(client: Client | str | None, n_workers: int) -> Iterator[Client]:
     """``client`` itself, a Client of the scheduler at address ``client``, or (None) a
-    LocalCluster of ``n_workers`` one-thread worker processes, closed on exit."""
+    LocalCluster of ``n_workers`` one-thread worker processes, closed on exit (its
+    dashboard off: nothing listens on a network port)."""
     if isinstance(client, Client):
         yield client
     elif isinstance(client, str):
@@ -329,7 +330,7 @@ def connect(client: Client | str | None, n_workers: int) -> Iterator[Client]:
     else:
         with (
             LocalCluster(
-                n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+                n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None
             ) as cluster,
             Client(cluster) as local,
         ):

@@ -130,9 +130,9 @@ class Localiser:
         )
         s = self.settings
         s.check_fits(len(desc), where="the localiser")
-        if candidates is None:  # the window's columns and line sums (see the module docstring)
-            held = (s.W + 2 + len(s.signs) * s.n_velocities) * len(desc) * 8
-            fits_in_memory(held, f"W = {s.W} over a map of {len(desc)} rows")
+        if candidates is None:  # the map's copy, the window's columns and line sums
+            rows = desc.shape[1] + 1 + s.W + 2 + len(s.signs) * s.n_velocities
+            fits_in_memory(rows * len(desc) * 8, f"W = {s.W} over a map of {len(desc)} rows")
         if map_poses is not None:
             map_poses = np.asarray(map_poses, dtype=np.float64)
             if map_poses.shape != (len(desc), 3):
