@@ -69,7 +69,7 @@ def test_refuses_old_versions_corruption_and_truncation(pair, tmp_path):
     (path / "descriptors.npy").write_bytes(data[: len(data) // 2])
     with pytest.raises(InputError, match="checksum"):
         load_map(path)
-    with pytest.raises(InputError, match="unreadable map file|disagree"):
+    with pytest.raises(InputError, match="not a readable .npy array|disagree"):
         load_map(path, verify=False)
     meta = json.loads((path / "map.json").read_text())
     (path / "map.json").write_text(json.dumps({**meta, "format_version": 1}))

@@ -15,6 +15,7 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from tokenize import TokenError
 from typing import Any
 
 import numpy as np
@@ -60,14 +61,27 @@ def require_file(path: str | os.PathLike, what: str) -> Path:
     return path
 
 
+# what numpy raises on a corrupt .npy: a bad magic or version, a header that is not a
+# Python literal (the tokenizer's and parser's errors), a bad dtype or shape, short data
+NPY_ERRORS = (ValueError, TypeError, KeyError, OverflowError, SyntaxError, TokenError,
+              RecursionError, MemoryError, OSError, EOFError)  # fmt: skip
+
+
+def load_npy(path: str | os.PathLike, mmap: bool = True) -> np.ndarray:
+    """A ``.npy`` array, memory-mapped unless ``mmap`` is False, never unpickled; a corrupt
+    file is an InputError naming it. (Memory-mapping also refuses a header that claims
+    more data than the file holds before anything is allocated.)"""
+    try:
+        arr = np.load(path, mmap_mode="r", allow_pickle=False)
+        return arr if mmap else np.array(arr)
+    except NPY_ERRORS as error:
+        raise InputError(f"{path} is not a readable .npy array: {error}") from None
+
+
 def load_descriptors(path: str | os.PathLike) -> np.ndarray:
     """Load ``(N, d)`` descriptors from a ``.npy`` file (memory-mapped, never unpickled)."""
     path = require_file(path, "descriptor")
-    try:
-        arr = np.load(path, mmap_mode="r", allow_pickle=False)
-    except (ValueError, OSError, EOFError) as error:
-        raise InputError(f"{path} is not a readable .npy array: {error}") from None
-    return finite_matrix(arr, str(path), "(N, d) descriptor")
+    return finite_matrix(load_npy(path), str(path), "(N, d) descriptor")
 
 
 def load_positions(path: str | os.PathLike) -> np.ndarray:
@@ -79,18 +93,18 @@ def load_positions(path: str | os.PathLike) -> np.ndarray:
     """
     path = require_file(path, "poses")
     numbers = None  # the file line of each row (text files)
-    try:
-        if path.suffix == ".npy":
-            arr = np.load(path, allow_pickle=False)
-        else:
+    if path.suffix == ".npy":
+        arr = load_npy(path, mmap=False)
+    else:
+        try:
             opener = gzip.open if path.suffix == ".gz" else open
             with opener(path, "rt") as f:
                 rows = [(k, ln) for k, ln in enumerate(f, 1) if ln.strip() and ln[0] != "#"]
             numbers = [k for k, _ in rows]
             lines = [ln.replace(",", " ") for _, ln in rows]
             arr = np.loadtxt(lines, ndmin=2) if lines else np.zeros((0, 2))
-    except (ValueError, OSError, EOFError, UnicodeDecodeError) as error:
-        raise InputError(f"{path} is not a readable pose file: {error}") from None
+        except (ValueError, OSError, EOFError, UnicodeDecodeError) as error:
+            raise InputError(f"{path} is not a readable pose file: {error}") from None
     if arr.ndim != 2 or arr.shape[1] not in (2, 3, 12):
         raise InputError(
             f"{path}: expected 2 (x y), 3 (x y yaw) or 12 (KITTI 3x4) columns, got shape "

@@ -62,12 +62,15 @@ def read_radar_timestamps(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarr
     path = Path(path)
     if not path.is_file():
         raise DataError(f"missing timestamps: {path} not found (it lists the scans)")
-    lines = [line for line in path.read_text().splitlines() if line.strip()]
+    try:
+        lines = [line for line in path.read_text().splitlines() if line.strip()]
+    except UnicodeDecodeError as error:
+        raise DataError(f"{path} is not a text file: {error}") from None
     if not lines:
         raise DataError(f"missing timestamps: {path} is empty")
     try:
         table = np.loadtxt(lines, dtype=np.int64, ndmin=2)
-    except ValueError as error:
+    except (ValueError, OverflowError) as error:
         raise DataError(f"{path}: malformed line: {error}") from None
     if table.shape[1] != 2:
         raise DataError(

@@ -12,6 +12,8 @@ from lookaround.data.errors import DataError
 from lookaround.io import atomic_path
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+# what Pillow raises on a corrupt file; a header claiming a huge image is a decompression bomb
+_PIL_ERRORS = (OSError, SyntaxError, UnidentifiedImageError, ValueError, Image.DecompressionBombError)
 
 
 def _check_signature(path: Path) -> None:
@@ -31,7 +33,7 @@ def png_size(path: str | os.PathLike) -> tuple[int, int]:
     try:
         with Image.open(path) as im:
             width, height = im.size
-    except (OSError, SyntaxError, UnidentifiedImageError) as error:
+    except _PIL_ERRORS as error:
         raise DataError(f"{path} is not a readable PNG: {error}") from None
     return height, width
 
@@ -50,7 +52,7 @@ def read_gray_png(path: str | os.PathLike) -> np.ndarray:
                 raise DataError(f"{path}: expected an 8-bit greyscale PNG, got mode {im.mode}")
             im.load()
             return np.asarray(im)
-    except (OSError, SyntaxError, UnidentifiedImageError, ValueError) as error:
+    except _PIL_ERRORS as error:
         if isinstance(error, DataError):
             raise
         raise DataError(f"{path} is truncated or corrupt: {error}") from None

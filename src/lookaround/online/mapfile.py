@@ -26,6 +26,7 @@ import hashlib
 import json
 import math
 import os
+import zipfile
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -37,7 +38,7 @@ from lookaround.data.scan import ScanOptions
 from lookaround.data.sequence import Sequence
 from lookaround.checks import positive_int
 from lookaround.errors import InputError
-from lookaround.io import atomic_path, save_json
+from lookaround.io import NPY_ERRORS, atomic_path, load_npy, save_json
 from lookaround.online.candidates import IndexKind, index_kind, index_parameters, make_index
 from lookaround.registry import RepresentationSpec
 
@@ -273,7 +274,7 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
     try:
         meta = json.loads(meta_path.read_text())
         version = meta["format_version"]
-    except (ValueError, KeyError, TypeError) as error:
+    except (ValueError, KeyError, TypeError, OverflowError) as error:
         raise InputError(f"{meta_path} is not a valid map description: {error}") from None
     if version != FORMAT_VERSION:
         raise InputError(
@@ -282,12 +283,12 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
         )
     try:
         checksums = dict(meta["sha256"])
-        n, d = int(meta["n_map"]), int(meta["dim"])
+        n, d, input_dim = int(meta["n_map"]), int(meta["dim"]), int(meta["input_dim"])
         r = meta["representation"]
         spec, key = RepresentationSpec(r["name"], r["checkpoint"], r["seed"]), str(r["key"])
         scans = ScanRecipe.from_dict(meta["scans"])
         dict(meta["candidate_indices"])
-    except (ValueError, KeyError, TypeError) as error:
+    except (ValueError, KeyError, TypeError, OverflowError) as error:
         raise InputError(f"{meta_path} is not a valid map description: {error}") from None
     unsummed = [name for name in _FILES if name not in checksums]
     if unsummed:
@@ -301,27 +302,29 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
             raise InputError(f"{file} is missing")
         if verify and _sha256(file) != digest:
             raise InputError(f"{file} fails its checksum: the map is corrupt or was altered")
-    try:
-        descriptors = np.load(root / "descriptors.npy", mmap_mode="r", allow_pickle=False)
-        poses = np.load(root / "poses.npy", allow_pickle=False)
-        timestamps = np.load(root / "timestamps.npy", allow_pickle=False)
-        mean = components = None
-        if _PCA_FILE in checksums:
+    descriptors = load_npy(root / "descriptors.npy")
+    poses = load_npy(root / "poses.npy", mmap=False)
+    timestamps = load_npy(root / "timestamps.npy", mmap=False)
+    mean = components = None
+    if _PCA_FILE in checksums:
+        try:
             with np.load(root / _PCA_FILE, allow_pickle=False) as pca:
                 mean, components = pca["mean"], pca["components"]
-    except (ValueError, OSError, EOFError, KeyError) as error:
-        raise InputError(f"{root}: unreadable map file: {error}") from None
+        except (*NPY_ERRORS, zipfile.BadZipFile) as error:
+            raise InputError(f"{root / _PCA_FILE} is not a readable .npz file: {error}") from None
     arrays = {"descriptors": descriptors, "poses": poses, "timestamps": timestamps,
               "pca mean": mean, "pca components": components}  # fmt: skip
     for name, arr in arrays.items():
         if arr is not None and not np.issubdtype(arr.dtype, np.number):
             raise InputError(f"{root}: the {name} are not numbers (dtype {arr.dtype})")
+    if components is None and input_dim != d:
+        raise InputError(f"{meta_path}: input_dim {input_dim} and dim {d} differ, without PCA")
     if components is not None and (
-        components.ndim != 2 or components.shape[0] != d or mean.shape != components.shape[1:]
+        components.shape != (d, input_dim) or mean.shape != (input_dim,)
     ):
         raise InputError(
-            f"{root}: {_PCA_FILE} does not project to the map's {d} dimensions: mean "
-            f"{mean.shape}, components {components.shape}"
+            f"{root}: {_PCA_FILE} does not project {input_dim} to the map's {d} dimensions: "
+            f"mean {mean.shape}, components {components.shape}"
         )
     if descriptors.shape != (n, d) or poses.shape != (n, 3) or timestamps.shape != (n,):
         raise InputError(
