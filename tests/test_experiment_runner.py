@@ -335,3 +335,19 @@ def test_grid_search_picks_the_best_mean_over_the_tuning_pairs():
     choice = choose_grid_points(grid)[("kradar", "lay")]
     assert (choice.R, choice.W) == (4, 10) and math.isclose(choice.precision_at_r80, 0.6)
     assert choose_grid_points([]) == {}
+
+
+def test_the_local_cluster_dashboard_listens_on_localhost_only():
+    from pathlib import Path
+
+    from lookaround.experiment.tasks import connect
+
+    table = Path("/proc/net/tcp")
+    if not table.is_file():
+        pytest.skip("needs Linux's /proc/net/tcp")
+    with connect(None, 1) as local:
+        port = local.scheduler_info()["services"]["dashboard"]
+        listening = [line.split() for line in table.read_text().splitlines()[1:]]
+        hosts = {local_address.split(":")[0] for _, local_address, _, state, *_ in listening
+                 if int(local_address.split(":")[1], 16) == port and state == "0A"}  # fmt: skip
+    assert hosts == {"0100007F"}  # 127.0.0.1, little-endian hex; not 00000000 (any)

@@ -317,11 +317,14 @@ def _load_cached(path: Path, task: EvaluationTask) -> TaskResult | None:
     return {"summary": data["summary"], "recall": data["recall"]}
 
 
+DASHBOARD = "127.0.0.1:0"  # the local cluster's dashboard: this machine only, any free port
+
+
 @contextlib.contextmanager
 def connect(client: Client | str | None, n_workers: int) -> Iterator[Client]:
     """``client`` itself, a Client of the scheduler at address ``client``, or (None) a
     LocalCluster of ``n_workers`` one-thread worker processes, closed on exit (its
-    dashboard off: nothing listens on a network port)."""
+    dashboard on a free port of 127.0.0.1 only, :data:`DASHBOARD`)."""
     if isinstance(client, Client):
         yield client
     elif isinstance(client, str):
@@ -330,7 +333,7 @@ def connect(client: Client | str | None, n_workers: int) -> Iterator[Client]:
     else:
         with (
             LocalCluster(
-                n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None
+                n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=DASHBOARD
             ) as cluster,
             Client(cluster) as local,
         ):
