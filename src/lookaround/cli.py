@@ -218,7 +218,7 @@ def simulate(
     seed: Annotated[int, typer.Option(min=0, help="random seed")] = 0,
     blocks: Annotated[int, typer.Option(help="city blocks along each side")] = 8,
     edges: Annotated[int, typer.Option(help="road segments (block sides) the route drives")] = 16,
-    workers: Annotated[int, typer.Option(help="processes forming scans")] = 2,
+    workers: Annotated[int, typer.Option(min=1, help="processes forming scans")] = 2,
 ) -> None:
     """Simulate a city, a route with reverse revisits and DAYS traversals of it."""
     from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, write_simulation
@@ -257,7 +257,7 @@ def embed(
     ] = None,
     downsample: Annotated[int, typer.Option(help="pool this many range bins into one")] = 1,
     max_range: Annotated[float | None, typer.Option(help="crop scans, metres")] = None,
-    workers: Annotated[int, typer.Option(help="processes reading scans")] = 2,
+    workers: Annotated[int, typer.Option(min=1, help="processes reading scans")] = 2,
     batch_size: Annotated[int, typer.Option(help="scans embedded together")] = 32,
     min_valid: MinValid = DEFAULT_MIN_VALID,
 ) -> None:
@@ -357,7 +357,7 @@ def map_build(
         list[IndexKind] | None,
         typer.Option(help="build and store this candidate index with the map (repeatable)"),
     ] = None,
-    workers: Annotated[int, typer.Option(help="processes reading scans")] = 2,
+    workers: Annotated[int, typer.Option(min=1, help="processes reading scans")] = 2,
 ) -> None:
     """Embed a teach run and store its descriptors, poses and timestamps as a map, with the
     recipe (scan options and shape, representation) that 'lookaround localise' reads."""
