@@ -266,11 +266,16 @@ def test_cli_run_names_the_bad_key(tmp_path, capsys):
 @pytest.mark.parametrize(
     "change, message",
     [
-        (("W = [6, 10]", "W = [6, 100000000]"), r"grid: W = 100000000: its slowest trajectory "
-         r"\(vmin = 0.8\) spans 80000001 map rows, more than the map's \d+"),
+        (
+            ("W = [6, 10]", "W = [6, 100000000]"),
+            r"grid: W = 100000000: its slowest trajectory "
+            r"\(vmin = 0.8\) spans 80000001 map rows, more than the map's \d+",
+        ),
         (("R = [4, 8]", "R = [4, 100000]"), r"grid: R = 100000 exceeds the map's \d+ rows"),
-        (('name = "raw-polar"', 'name = "kradar"\ncheckpoint = "absent.safetensors"'),
-         r"representations: checkpoint of kradar not found: .*absent\.safetensors"),
+        (
+            ('name = "raw-polar"', 'name = "kradar"\ncheckpoint = "absent.safetensors"'),
+            r"representations: checkpoint of kradar not found: .*absent\.safetensors",
+        ),
     ],
 )
 def test_grid_points_and_checkpoints_are_checked_before_any_task(tmp_path, change, message):

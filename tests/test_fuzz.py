@@ -25,7 +25,6 @@ import pytest
 from online_helpers import store_synthetic
 
 from lookaround.data import open_sequence, write_kitti_poses, write_oxford
-from lookaround.data.oxford import encode_scan
 from lookaround.data.png import PNG_SIGNATURE, read_gray_png, write_gray_png
 from lookaround.errors import LookaroundError
 from lookaround.experiment import load_experiment

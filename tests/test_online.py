@@ -85,8 +85,11 @@ def test_finds_the_reversed_stretch(pair):
         ({"vmin": 2.0}, "vmin <= vmax"),
         ({"direction": "up"}, "up"),
         ({"map_poses": np.zeros((3, 3))}, "map_poses must be"),
-        ({"W": 1_000_000}, r"the localiser: W = 1000000: its slowest trajectory \(vmin = 0.8\) "
-         r"spans 800001 map rows, more than the map's \d+"),
+        (
+            {"W": 1_000_000},
+            r"the localiser: W = 1000000: its slowest trajectory \(vmin = 0.8\) "
+            r"spans 800001 map rows, more than the map's \d+",
+        ),
         ({"R": 100_000}, "R = 100000 exceeds the map's"),
     ],
 )

@@ -34,7 +34,9 @@ app = typer.Typer(
 console = Console(stderr=True)
 MinValid = Annotated[
     float,
-    typer.Option(min=0.0, max=1.0, help="refuse scans with fewer valid azimuths than this fraction"),
+    typer.Option(
+        min=0.0, max=1.0, help="refuse scans with fewer valid azimuths than this fraction"
+    ),
 ]
 
 

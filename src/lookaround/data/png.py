@@ -13,7 +13,13 @@ from lookaround.io import atomic_path
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # what Pillow raises on a corrupt file; a header claiming a huge image is a decompression bomb
-_PIL_ERRORS = (OSError, SyntaxError, UnidentifiedImageError, ValueError, Image.DecompressionBombError)
+_PIL_ERRORS = (
+    OSError,
+    SyntaxError,
+    UnidentifiedImageError,
+    ValueError,
+    Image.DecompressionBombError,
+)
 
 
 def _check_signature(path: Path) -> None:

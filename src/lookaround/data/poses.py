@@ -161,7 +161,9 @@ def _numbered_lines(path: Path) -> list[tuple[int, str]]:
     opener = gzip.open if path.suffix == ".gz" else open
     try:
         with opener(path, "rt") as f:
-            numbered = [(k, ln) for k, ln in enumerate(f, 1) if ln.strip() and ln.lstrip()[0] != "#"]
+            numbered = [
+                (k, ln) for k, ln in enumerate(f, 1) if ln.strip() and ln.lstrip()[0] != "#"
+            ]
     except FileNotFoundError:
         raise DataError(f"pose file not found: {path}") from None
     except (OSError, EOFError, UnicodeDecodeError) as error:

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from distributed import Client
 
+from lookaround.errors import InputError
 from lookaround.evaluate import RECALL_NS, GridChoice, PRSummary, select_grid_points
 from lookaround.experiment.config import ExperimentConfig, Split
 from lookaround.experiment.pair_figures import write_pair_figures
@@ -55,7 +56,6 @@ from lookaround.experiment.traversals import (
     open_traversals,
     select_portions,
 )
-from lookaround.errors import InputError
 from lookaround.io import atomic_path, save_json
 from lookaround.registry import NETWORKS, SEQUENCE_SEARCHES, search_direction
 from lookaround.report import average_recalls, average_summaries, write_report

@@ -333,7 +333,10 @@ def connect(client: Client | str | None, n_workers: int) -> Iterator[Client]:
     else:
         with (
             LocalCluster(
-                n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=DASHBOARD
+                n_workers=n_workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=DASHBOARD,
             ) as cluster,
             Client(cluster) as local,
         ):

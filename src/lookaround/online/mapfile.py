@@ -34,9 +34,9 @@ from typing import Any
 
 import numpy as np
 
+from lookaround.checks import positive_int
 from lookaround.data.scan import ScanOptions
 from lookaround.data.sequence import Sequence
-from lookaround.checks import positive_int
 from lookaround.errors import InputError
 from lookaround.io import NPY_ERRORS, atomic_path, load_npy, save_json
 from lookaround.online.candidates import IndexKind, index_kind, index_parameters, make_index
