@@ -193,6 +193,22 @@ def test_localise_sequence_refuses_other_scans_and_models(runs, tmp_path):
         map_representation(stored, tmp_path / "w.safetensors")
 
 
+def test_open_live_refuses_a_corrupt_scan_unless_min_valid_is_lowered(runs, tmp_path):
+    from lookaround.data import DataError
+    from lookaround.data.png import read_gray_png, write_gray_png
+
+    teach, repeat = runs
+    stored = build_map(open_sequence(teach), RepresentationSpec("raw-polar"), tmp_path / "map",
+                       workers=1)  # fmt: skip
+    live = shutil.copytree(repeat, tmp_path / "live")
+    path = open_sequence(live).path(3)
+    image = read_gray_png(path)
+    write_gray_png(image[: len(image) // 2], path)  # half the rows lost
+    with pytest.raises(DataError, match=rf"{path.name}: only \d+ of the \d+ azimuths are valid"):
+        open_live(live, stored).read(3)
+    assert open_live(live, stored, min_valid=0.5).read(3).valid.mean() == 0.5
+
+
 @pytest.mark.parametrize(
     "storage, message",
     [

@@ -360,6 +360,7 @@ def map_build(
         typer.Option(help="build and store this candidate index with the map (repeatable)"),
     ] = None,
     workers: Annotated[int, typer.Option(min=1, help="processes reading scans")] = 2,
+    min_valid: MinValid = DEFAULT_MIN_VALID,
 ) -> None:
     """Embed a teach run and store its descriptors, poses and timestamps as a map, with the
     recipe (scan options and shape, representation) that 'lookaround localise' reads."""
@@ -367,7 +368,8 @@ def map_build(
     from lookaround.online import build_map
     from lookaround.registry import RepresentationSpec
 
-    seq = open_sequence(sequence, max_range=max_range, downsample=downsample, pooling=pooling)
+    seq = open_sequence(sequence, max_range=max_range, downsample=downsample, pooling=pooling,
+                        min_valid=min_valid)  # fmt: skip
     spec = RepresentationSpec(representation, None if model is None else str(model))
     with console.status(f"embedding {len(seq)} scans of {seq.name}"):
         stored = build_map(seq, spec, out, dtype=dtype, pca_dim=pca,
@@ -415,6 +417,7 @@ def localise(
     precision: Annotated[
         str, typer.Option(help="float64 (equals the batch search) or float32 (faster)")
     ] = "float64",
+    min_valid: MinValid = DEFAULT_MIN_VALID,
 ) -> None:
     """Stream a sequence scan by scan through the online localiser; write its matches.
 
@@ -430,7 +433,7 @@ def localise(
         direction=direction, method=method,
     )  # fmt: skip
     stored = load_map(map_path)
-    seq = open_live(sequence, stored)
+    seq = open_live(sequence, stored, min_valid=min_valid)
     rep = map_representation(stored, model)
     with Progress(console=console) as bar:
         task = bar.add_task(f"localising {seq.name}", total=len(seq))

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from lookaround.data.scan import DEFAULT_MIN_VALID
 from lookaround.errors import InputError
 from lookaround.match.matches import Matches
 from lookaround.match.settings import SearchSettings
@@ -21,14 +22,17 @@ if TYPE_CHECKING:
     from lookaround.represent.protocols import Representation
 
 
-def open_live(path: str | os.PathLike, stored_map: StoredMap) -> Sequence:
+def open_live(
+    path: str | os.PathLike, stored_map: StoredMap, min_valid: float = DEFAULT_MIN_VALID
+) -> Sequence:
     """The sequence at ``path``, its scans read with the map's options (max range,
-    downsample, pooling), checked against the map's scan shape and resolution."""
+    downsample, pooling), checked against the map's scan shape and resolution; a scan with
+    fewer valid azimuths than the fraction ``min_valid`` is refused as it is read."""
     from lookaround.data import open_sequence
 
     options = stored_map.scans.options
     sequence = open_sequence(path, max_range=options.max_range, downsample=options.downsample,
-                             pooling=options.pooling)  # fmt: skip
+                             pooling=options.pooling, min_valid=min_valid)  # fmt: skip
     stored_map.scans.check(sequence, str(stored_map.root))
     return sequence
 
