@@ -1,12 +1,26 @@
+import dataclasses
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from lookaround.cli import run
+from lookaround.data import open_sequence
+from lookaround.data.png import read_gray_png
 from lookaround.embed import embed_sequence
 from lookaround.errors import InputError
+from lookaround.io import SAMPLE_BYTES, file_fingerprint
 from lookaround.registry import build_representation
 from lookaround.represent import RawCartesian, RawPolar
-from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
+from lookaround.sim import CityConfig, RadarConfig, RouteConfig, SimulationConfig, simulate
 from lookaround.sim.traversal import write_simulated
 
 
@@ -167,3 +181,98 @@ def test_train_rejects_mismatched_poses(day, folder, tmp_path, capsys):
     )
     assert code == 1
     assert f"{len(day)} scans but 5 positions" in capsys.readouterr().err
+
+
+def _replace_scan(path, image):
+    """Write ``image`` over the PNG at ``path``, keeping its name and mtime."""
+    from lookaround.data.png import write_gray_png
+
+    stat = path.stat()
+    write_gray_png(image, path)
+    os.utime(path, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+
+
+def test_a_replaced_scan_with_the_same_name_and_mtime_is_re_embedded(folder, tmp_path):
+    seq_dir = shutil.copytree(folder, tmp_path / "seq", copy_function=shutil.copy2)
+    cache = tmp_path / "cache"
+    first = embed_sequence(open_sequence(seq_dir), RawPolar((16, 16)), cache)
+    scans = sorted((seq_dir / "radar").glob("*.png"))
+    image = read_gray_png(scans[3]).copy()
+    image[:, 11:] = 255 - image[:, 11:]  # new power, same row headers
+    _replace_scan(scans[3], image)
+    second = embed_sequence(open_sequence(seq_dir), RawPolar((16, 16)), cache)
+    assert not second.reused and second.path != first.path
+    changed = np.flatnonzero(np.any(second.descriptors != first.descriptors, axis=1))
+    assert changed.tolist() == [3]
+    again = embed_sequence(open_sequence(seq_dir), RawPolar((16, 16)), cache)
+    assert again.reused and again.path == second.path
+
+
+def test_a_changed_city_changes_the_simulated_fingerprint(day):
+    config = SimulationConfig(seed=4, n_days=1, city=CityConfig(blocks_x=2, blocks_y=2),
+                              route=RouteConfig(n_edges=2, retrace_edges=0))  # fmt: skip
+    assert simulate(config)[0].fingerprint == day.fingerprint  # deterministic
+    taller = dataclasses.replace(config, city=CityConfig(blocks_x=2, blocks_y=2, block_size=90.0))
+    assert simulate(taller)[0].fingerprint != day.fingerprint
+    other_radar = dataclasses.replace(config, radar=RadarConfig(n_azimuths=200))
+    assert simulate(other_radar)[0].fingerprint != day.fingerprint
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.data())
+def test_the_tail_of_a_png_changes_with_any_pixel(data):
+    """The premise of the sampled fingerprint: a PNG's last bytes (the Adler-32 of its
+    pixels, the CRC of its data chunk) change when any one pixel does."""
+    from lookaround.data.png import write_gray_png
+
+    rng = np.random.default_rng(data.draw(st.integers(0, 2**32 - 1)))
+    image = rng.integers(0, 256, (40, 300), dtype=np.uint8)
+    row, col = data.draw(st.integers(0, 39)), data.draw(st.integers(0, 299))
+    changed = image.copy()
+    changed[row, col] ^= data.draw(st.integers(1, 255))
+    with tempfile.TemporaryDirectory() as tmp:
+        a, b = Path(tmp) / "a.png", Path(tmp) / "b.png"
+        write_gray_png(image, a)
+        write_gray_png(changed, b)
+        assert a.read_bytes()[-20:] != b.read_bytes()[-20:]
+        os.utime(b, ns=(a.stat().st_atime_ns, a.stat().st_mtime_ns))
+        assert file_fingerprint(a) != file_fingerprint(b)
+
+
+def test_file_fingerprint_covers_size_mtime_and_sampled_blocks(tmp_path):
+    path = tmp_path / "f.bin"
+    data = bytearray(np.random.default_rng(0).integers(0, 256, 5 * SAMPLE_BYTES, np.uint8))
+    path.write_bytes(data)
+    stat = path.stat()
+    key = file_fingerprint(path)
+
+    def rewritten(content, mtime_ns=stat.st_mtime_ns):
+        path.write_bytes(content)
+        os.utime(path, ns=(stat.st_atime_ns, mtime_ns))
+        return file_fingerprint(path)
+
+    assert rewritten(bytes(data)) == key  # same bytes and time: same key
+    assert rewritten(bytes(data), stat.st_mtime_ns + 1) != key
+    for offset in (0, len(data) // 2, len(data) - 1):  # first, middle, last block
+        flipped = bytearray(data)
+        flipped[offset] ^= 1
+        assert rewritten(bytes(flipped)) != key
+    assert rewritten(bytes(data) + b"x") != key
+    with pytest.raises(InputError, match="cannot read"):
+        file_fingerprint(tmp_path / "missing.bin")
+
+
+def test_temporaries_of_a_killed_embedding_are_removed_on_rerun(day, tmp_path):
+    rep = Counting()
+    path = embed_sequence(day, rep, tmp_path).path
+    path.unlink()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    host = socket.gethostname()
+    stale = tmp_path / f".{path.name}.{host}-{dead.pid}.k3j2.npy"
+    live = tmp_path / f".{path.name}.{host}-{os.getpid()}.x9q1.npy"  # still writing
+    other_host = tmp_path / f".{path.name}.elsewhere-{dead.pid}.a1b2.npy"
+    for temporary in (stale, live, other_host):
+        temporary.write_bytes(b"partial")
+    assert not embed_sequence(day, rep, tmp_path).reused
+    assert not stale.exists() and live.exists() and other_host.exists()

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from represent_helpers import place_dataset
 
 from lookaround.errors import InputError
+from lookaround.io import array_fingerprint
 from lookaround.registry import (
     KINDS,
     NETWORKS,
@@ -219,6 +220,10 @@ class ListSequence:
 
     def __len__(self) -> int:
         return len(self.scans)
+
+    @property
+    def fingerprint(self) -> str:
+        return array_fingerprint(self.scans)
 
     def scan(self, index: int) -> np.ndarray:
         return self.scans[index]

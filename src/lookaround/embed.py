@@ -1,11 +1,16 @@
 """The embedding stage: one descriptor per scan of a sequence, cached on disk.
 
-A sequence's descriptors are stored as ``<cache>/<sequence name>.<representation key>.npy``
-(``(N, d)`` float32, opened memory-mapped) with a JSON sidecar naming the sequence, the
-representation and its key (which includes the network's weight hash). A later call with
-the same sequence and representation reuses the file; anything else recomputes it. The
-array is written under a temporary name and renamed when complete, so an interrupted run
-never leaves a partial cache that looks finished.
+A sequence's descriptors are stored as
+``<cache>/<sequence name>.<representation key>.<digest>.npy`` (``(N, d)`` float32, opened
+memory-mapped) with a JSON sidecar of what they depend on: the sequence (name, scan count,
+first and last timestamps, scan settings and the content fingerprint of its scans,
+:attr:`~lookaround.represent.protocols.ScanSequence.fingerprint`: for files their names,
+sizes, mtimes and sampled bytes, :func:`lookaround.io.file_fingerprint`), the
+representation and its key (which includes the network's weight hash). ``digest`` hashes
+that record, so a changed scan, setting or representation names another file; a later
+call whose record is equal reuses the file. The array is written under a temporary name
+and renamed when complete, so an interrupted run never leaves a partial cache that looks
+finished; temporaries left by a killed run are removed by the next.
 """
 
 from __future__ import annotations
@@ -22,12 +27,13 @@ from typing import Any
 import numpy as np
 
 from lookaround.errors import InputError
-from lookaround.io import atomic_path, save_json
+from lookaround.io import atomic_path, remove_stale_temporaries, save_json
 from lookaround.represent.protocols import Representation, ScanSequence
 
 logger = logging.getLogger(__name__)
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+"""2: the record holds the content fingerprint of the scans."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +81,7 @@ def embed_sequence(
         "first_timestamp": int(sequence.timestamps[0]),
         "last_timestamp": int(sequence.timestamps[-1]),
         "scans": _scan_settings(sequence),
+        "content": sequence.fingerprint,
         "representation": representation.name,
         "representation_key": representation.key,
         "dim": int(representation.dim),
@@ -88,6 +95,8 @@ def embed_sequence(
             logger.info("reusing %s", path)
             return Embeddings(descriptors, path, reused=True)
     logger.info("embedding %s with %s -> %s", sequence.name, representation.key, path)
+    for stale in remove_stale_temporaries(path):
+        logger.info("removed %s, left by a killed run", stale)
     with atomic_path(path) as tmp:
         out = np.lib.format.open_memmap(
             tmp, mode="w+", dtype=np.float32, shape=(len(sequence), representation.dim)

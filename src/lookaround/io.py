@@ -1,19 +1,28 @@
-"""Files: atomic writes, JSON, descriptors and positions on disk (the matches file is
-:mod:`lookaround.match.matches`).
+"""Files: atomic writes, JSON, content fingerprints, descriptors and positions on disk
+(the matches file is :mod:`lookaround.match.matches`).
 
 Every writer goes through :func:`atomic_path`: the file is written under a temporary name
-in the destination folder and renamed into place, so an interrupted job never leaves a
-half-written output behind.
+in the destination folder (``.<name>.<host>-<pid>.<random><suffix>``) and renamed into
+place, so an interrupted job never leaves a half-written output behind; a temporary whose
+writer died (killed) is removed by :func:`remove_stale_temporaries`.
+
+Caches key on :func:`file_fingerprint`: a file's size, its modification time in
+nanoseconds and a hash of three sampled blocks (its first, middle and last
+:data:`SAMPLE_BYTES`). A PNG ends with the Adler-32 checksum of all its pixels and the
+CRC of its last data chunk, so the sampled tail changes with any pixel even when the size
+and time are kept.
 """
 
 from __future__ import annotations
 
 import contextlib
 import gzip
+import hashlib
 import json
 import os
+import socket
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +37,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it to ``path`` if the block succeeds."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=_temporary_prefix(path) + f"{_WRITER}.",
+                               suffix=path.suffix)  # fmt: skip
     os.close(fd)
     try:
         yield Path(tmp)
@@ -37,6 +47,85 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+_WRITER = f"{socket.gethostname()}-{os.getpid()}"
+
+
+def _temporary_prefix(path: Path) -> str:
+    return f".{path.name}."
+
+
+def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
+    """Remove the temporaries :func:`atomic_path` left beside ``path`` when their writer
+    died: those of this host whose process no longer runs. Returns the removed files."""
+    path = Path(path)
+    prefix, host = _temporary_prefix(path), socket.gethostname()
+    removed = []
+    if not path.parent.is_dir():
+        return removed
+    for candidate in path.parent.glob(f"{prefix}{host}-*"):
+        pid = candidate.name[len(prefix) + len(host) + 1 :].split(".", 1)[0]
+        if pid.isdigit() and not _running(int(pid)):
+            with contextlib.suppress(FileNotFoundError):
+                candidate.unlink()
+                removed.append(candidate)
+    return removed
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+SAMPLE_BYTES = 4096
+"""Bytes of each of the three blocks (start, middle, end) :func:`file_fingerprint` hashes."""
+
+
+def file_fingerprint(path: str | os.PathLike) -> str:
+    """A cheap content key of one file: size, mtime (ns) and a BLAKE2 hash of its first,
+    middle and last :data:`SAMPLE_BYTES` (the whole file when smaller than three blocks).
+
+    Raises InputError naming the file if it cannot be read.
+    """
+    path = Path(path)
+    try:
+        stat = path.stat()
+        digest = hashlib.blake2b(f"{stat.st_size} {stat.st_mtime_ns}".encode(), digest_size=16)
+        with open(path, "rb") as f:
+            if stat.st_size <= 3 * SAMPLE_BYTES:
+                digest.update(f.read())
+            else:
+                for offset in (0, (stat.st_size - SAMPLE_BYTES) // 2, stat.st_size - SAMPLE_BYTES):
+                    f.seek(offset)
+                    digest.update(f.read(SAMPLE_BYTES))
+    except OSError as error:
+        raise InputError(f"cannot read {path}: {error}") from None
+    return digest.hexdigest()
+
+
+def files_fingerprint(paths: Iterable[str | os.PathLike], root: str | os.PathLike) -> str:
+    """One key of many files: their names relative to ``root`` and
+    :func:`file_fingerprint`, in order."""
+    digest = hashlib.blake2b(digest_size=16)
+    for path in paths:
+        digest.update(f"{os.path.relpath(path, root)}\0{file_fingerprint(path)}\n".encode())
+    return digest.hexdigest()
+
+
+def array_fingerprint(*arrays: np.ndarray) -> str:
+    """A BLAKE2 hash of arrays' dtypes, shapes and bytes (for values held in memory)."""
+    digest = hashlib.blake2b(digest_size=16)
+    for array in arrays:
+        array = np.ascontiguousarray(array)
+        digest.update(f"{array.dtype.str}{array.shape}".encode())
+        digest.update(array.tobytes())
+    return digest.hexdigest()
 
 
 def _umask() -> int:

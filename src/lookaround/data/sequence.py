@@ -25,6 +25,7 @@ from lookaround.data.scan import (
 )
 from lookaround.data.specs import FormatSpec
 from lookaround.geometry import check_poses, compose, path_length
+from lookaround.io import files_fingerprint
 
 logger = logging.getLogger(__name__)
 
@@ -191,6 +192,16 @@ class Sequence:
         """Range bins per row of the scans as returned (after crop and pooling)."""
         reader = self._require_reader()
         return reader.options.output_bins(reader.n_bins, reader.range_resolution)
+
+    @property
+    def fingerprint(self) -> str:
+        """A content key of the scan files (:func:`lookaround.io.files_fingerprint`: names,
+        sizes, mtimes and sampled bytes), computed once; caches of what the scans give key
+        on it."""
+        if getattr(self, "_fingerprint", None) is None:
+            self._require_reader()
+            self._fingerprint = files_fingerprint(self._paths, self.root)
+        return self._fingerprint
 
     def with_options(
         self,

@@ -58,6 +58,10 @@ class ScanSequence(Protocol):
     def range_resolution(self) -> float:
         """Metres per range bin of the scans."""
 
+    @property
+    def fingerprint(self) -> str:
+        """A key of the scans' content (files, or what a simulator forms them from)."""
+
     def __len__(self) -> int:
         """Number of scans ``N``."""
 
