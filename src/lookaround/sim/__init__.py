@@ -9,7 +9,10 @@ of traversals with ground truth, deterministic for a seed.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
+import shutil
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -18,7 +21,8 @@ import numpy as np
 
 from lookaround.errors import InputError
 from lookaround.geometry import even_path
-from lookaround.io import load_positions, save_json
+from lookaround.io import file_fingerprint, load_positions, save_json
+from lookaround.outputs import claim_output_folder
 from lookaround.sim.radar import RadarConfig, Weather, form_scan
 from lookaround.sim.route import DriveConfig, RouteConfig, drive, plan_route, route_polyline
 from lookaround.sim.traversal import SimulatedSequence, odometry_of, write_simulated
@@ -58,22 +62,60 @@ def write_simulation(
     out: str | os.PathLike,
     workers: int = 1,
     progress: Callable[[str], None] | None = None,
+    *,
+    force: bool = False,
 ) -> list[Path]:
     """Simulate and write every day in the Oxford layout under ``out``, plus
-    ``simulation.json`` (the configuration). Days already written completely are kept."""
-    out = Path(out)
+    ``simulation.json`` (the configuration).
+
+    ``out`` is claimed as the output folder of ``simulate``
+    (:func:`lookaround.outputs.claim_output_folder`; ``force`` writes into a foreign one).
+    Each day folder records the digest of the configuration that wrote it in
+    :data:`DAY_RECORD`, written last: a day whose record matches is kept; any other day
+    folder of the simulation's naming is rewritten, and days of another configuration
+    that this one does not have are removed, so the folder only ever holds days of the
+    configuration ``simulation.json`` names.
+    """
+    out = claim_output_folder(out, "simulate", [config.route_file], force=force)
     days = simulate(config)
+    record = {"simulation": config_digest(config)}
+    names = {day.name for day in days}
+    for folder in sorted(out.glob("sim-seed*-day*")):
+        if folder.name not in names and _day_record(folder) is not None:
+            shutil.rmtree(folder)  # a day of another configuration, not of this one
     save_json(asdict(config), out / "simulation.json")
     written = []
     for number, day in enumerate(days, 1):
         folder = out / day.name
-        if (folder / "radar.timestamps").is_file():  # written last: the day is complete
+        if (folder / "radar.timestamps").is_file() and _day_record(folder) == record:
             written.append(folder)
             continue
+        if folder.is_dir():
+            shutil.rmtree(folder)  # incomplete, or of another configuration
         if progress is not None:
             progress(f"day {number} of {len(days)}: {len(day)} scans -> {folder}")
         written.append(write_simulated(day, folder, workers=workers))
+        save_json(record, folder / DAY_RECORD)
     return written
+
+
+DAY_RECORD = "simulation-day.json"
+"""The file of a written day naming the configuration that wrote it."""
+
+
+def config_digest(config: SimulationConfig) -> str:
+    """A hash of every field of ``config`` (the content of a route file included)."""
+    digest = hashlib.sha256(json.dumps(asdict(config), sort_keys=True).encode())
+    if config.route_file is not None:
+        digest.update(file_fingerprint(config.route_file).encode())
+    return digest.hexdigest()[:20]
+
+
+def _day_record(folder: Path) -> dict | None:
+    try:
+        return json.loads((folder / DAY_RECORD).read_text())
+    except (OSError, ValueError):
+        return None
 
 
 def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
@@ -118,6 +160,7 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
 
 
 __all__ = [
+    "DAY_RECORD",
     "CityConfig",
     "DriveConfig",
     "RadarConfig",

@@ -1,0 +1,130 @@
+"""Where commands may write: never over their inputs, a stored map or a sequence, and into
+an output folder only when it is theirs.
+
+- :func:`check_output_file`: an output file must not be one of the command's inputs, lie
+  inside an input folder, or lie inside a stored map (a folder with ``map.json``) or a
+  sequence folder (Oxford ``radar.timestamps``, MulRan ``sensor_data/radar/polar``,
+  Boreas ``applanix`` + ``radar``). Always refused; ``--force`` does not lift it.
+- :func:`claim_output_folder`: an output folder carries a marker file, :data:`MARKER`,
+  naming the command that writes it. A missing or empty folder is claimed (marker
+  written); a folder with the same command's marker is reused; a non-empty folder without
+  it, or another command's, is refused unless ``force``, which claims it for this command
+  (files of the names the command writes are then replaced; nothing else is touched).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+from lookaround.data.specs import BOREAS, MULRAN, OXFORD_TIMESTAMPS_FILE
+from lookaround.errors import InputError
+from lookaround.io import save_json
+
+MARKER = ".lookaround"
+"""The marker file of an output folder: JSON ``{"tool": "lookaround", "command": ...}``."""
+
+MAP_FILE = "map.json"
+
+
+def protected_folder(folder: Path) -> str | None:
+    """What ``folder`` is if nothing may be written inside it: ``"stored map"``,
+    ``"sequence"``; None otherwise."""
+    if (folder / MAP_FILE).is_file():
+        return "stored map"
+    if (
+        (folder / OXFORD_TIMESTAMPS_FILE).is_file()
+        or (folder / MULRAN.scan_dir).is_dir()
+        or ((folder / "applanix").is_dir() and (folder / BOREAS.scan_dir).is_dir())
+    ):
+        return "sequence"
+    return None
+
+
+def check_output_file(
+    out: str | os.PathLike, inputs: Iterable[str | os.PathLike | None] = (), what: str = "--out"
+) -> Path:
+    """``out`` as a Path if a command reading ``inputs`` may write it, else InputError.
+
+    Refused: ``out`` is (resolves to, or is a link to) one of ``inputs``, lies inside an
+    input folder, or inside a stored map or a sequence folder (:func:`protected_folder`).
+    """
+    out = Path(out)
+    target = out.resolve()
+    for given in inputs:
+        if given is None:
+            continue
+        source = Path(given).resolve()
+        if target == source or (target.exists() and source.exists() and target.samefile(source)):
+            raise InputError(f"{what} {out} is also an input ({given}); choose another path")
+        if source.is_dir() and source in target.parents:
+            raise InputError(f"{what} {out} lies inside the input folder {given}")
+    _check_not_protected(out, target.parents, what)
+    return out
+
+
+def claim_output_folder(
+    out: str | os.PathLike,
+    command: str,
+    inputs: Iterable[str | os.PathLike | None] = (),
+    *,
+    force: bool = False,
+    what: str = "--out",
+    writes: str | None = None,
+) -> Path:
+    """Make ``out`` the output folder of ``command`` (e.g. ``"run"``), creating it.
+
+    Raises InputError when ``out`` is an input or inside one, is or lies inside a stored
+    map or a sequence (``out`` itself may be what the command writes: ``writes="stored
+    map"`` for ``map build``), or holds files but no :data:`MARKER` of ``command`` (unless
+    ``force``).
+    """
+    out = Path(out)
+    target = out.resolve()
+    for given in inputs:
+        if given is None:
+            continue
+        source = Path(given).resolve()
+        if source == target or source in target.parents:
+            raise InputError(f"{what} {out} is, or lies inside, the input {given}")
+    _check_not_protected(out, target.parents, what)
+    kind = protected_folder(target)
+    if kind is not None and kind != writes:
+        raise InputError(f"{what} {out} is a {kind}; write elsewhere")
+    if out.is_file():
+        raise InputError(f"{what} {out} is a file, not a folder")
+    owner = marker_command(out)
+    if owner != command and out.is_dir() and any(out.iterdir()):
+        if not force:
+            written = (
+                f"was written by 'lookaround {owner}'" if owner else "was not written by lookaround"
+            )
+            raise InputError(
+                f"{what} {out} is not empty and {written}: choose a new folder, or pass "
+                f"--force to write the files of 'lookaround {command}' into it"
+            )
+    if owner != command:
+        save_json({"tool": "lookaround", "command": command}, out / MARKER)
+    return out
+
+
+def marker_command(folder: str | os.PathLike) -> str | None:
+    """The command named by ``folder``'s :data:`MARKER`; None if it has none (or another
+    tool's)."""
+    try:
+        data = json.loads((Path(folder) / MARKER).read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.get("tool") != "lookaround":
+        return None
+    command = data.get("command")
+    return command if isinstance(command, str) else None
+
+
+def _check_not_protected(out: Path, folders: Iterable[Path], what: str) -> None:
+    for folder in folders:
+        kind = protected_folder(folder)
+        if kind is not None:
+            raise InputError(f"{what} {out} lies inside the {kind} {folder}; write elsewhere")

@@ -1,0 +1,155 @@
+"""Outputs never overwrite inputs, maps or sequences; output folders carry their command's
+marker; simulated days are kept only under the configuration that wrote them."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from lookaround.cli import run
+from lookaround.data import open_sequence
+from lookaround.errors import InputError
+from lookaround.outputs import MARKER, check_output_file, claim_output_folder, marker_command
+from lookaround.sim import (
+    DAY_RECORD,
+    CityConfig,
+    RadarConfig,
+    RouteConfig,
+    SimulationConfig,
+    write_simulation,
+)
+
+SMALL = SimulationConfig(
+    seed=1,
+    n_days=2,
+    city=CityConfig(blocks_x=2, blocks_y=2),
+    route=RouteConfig(n_edges=2, retrace_edges=0),
+    radar=RadarConfig(n_azimuths=40, n_bins=64, range_resolution=2.0),
+)
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    root = tmp_path_factory.mktemp("sim")
+    return root, write_simulation(SMALL, root)
+
+
+# --- simulated days follow their configuration --------------------------------------------
+
+
+def _snapshot(folder):
+    return {p.relative_to(folder): p.stat().st_mtime_ns for p in folder.rglob("*") if p.is_file()}
+
+
+def test_an_unchanged_simulation_rerun_keeps_every_day(simulated):
+    root, days = simulated
+    before = {day: _snapshot(day) for day in days}
+    assert write_simulation(SMALL, root) == days
+    assert {day: _snapshot(day) for day in days} == before
+    assert marker_command(root) == "simulate"
+
+
+def test_simulating_another_configuration_into_the_folder_rewrites_its_days(simulated, tmp_path):
+    root, days = simulated
+    other_root = tmp_path / "sim"
+    write_simulation(SMALL, other_root)
+    other = dataclasses.replace(SMALL, n_days=1, city=CityConfig(blocks_x=2, blocks_y=2,
+                                                                 block_size=80.0))  # fmt: skip
+    (written,) = write_simulation(other, other_root)
+    assert sorted(p.name for p in other_root.iterdir()) == sorted(
+        [MARKER, "simulation.json", written.name]
+    )  # day 2 of the old configuration is gone
+    assert json.loads((other_root / "simulation.json").read_text())["city"]["block_size"] == 80.0
+    new, old = open_sequence(written), open_sequence(days[0])
+    assert new.name == old.name
+    assert new.fingerprint != old.fingerprint
+    assert not np.array_equal(new.scan(0), old.scan(0))
+    fresh = open_sequence(write_simulation(other, tmp_path / "fresh")[0])
+    np.testing.assert_array_equal(fresh.scan(0), new.scan(0))  # what a fresh folder holds
+
+
+def test_an_interrupted_day_is_rewritten(simulated, tmp_path):
+    root = tmp_path / "sim"
+    days = write_simulation(SMALL, root)
+    (days[1] / DAY_RECORD).unlink()  # killed after the scans, before the record
+    scans = sorted((days[1] / "radar").glob("*.png"))
+    scans[0].write_bytes(b"truncated")
+    write_simulation(SMALL, root)
+    assert open_sequence(days[1]).scan(0).shape == (40, 64)
+    assert (days[1] / DAY_RECORD).is_file()
+
+
+def test_simulate_refuses_a_foreign_folder_unless_forced(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match="not written by lookaround.*--force"):
+        write_simulation(SMALL, tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+    write_simulation(SMALL, tmp_path, force=True)
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+    assert marker_command(tmp_path) == "simulate"
+
+
+# --- the output rules -----------------------------------------------------------------------
+
+
+def test_an_output_file_may_not_be_an_input_or_inside_a_map_or_sequence(simulated, tmp_path):
+    _, days = simulated
+    a = tmp_path / "a.npy"
+    np.save(a, np.zeros((2, 2)))
+    with pytest.raises(InputError, match="also an input"):
+        check_output_file(a, [a])
+    with pytest.raises(InputError, match="also an input"):
+        check_output_file(tmp_path / "x" / ".." / "a.npy", [a])  # the same file, spelled apart
+    link = tmp_path / "link.npy"
+    link.symlink_to(a)
+    with pytest.raises(InputError, match="also an input"):
+        check_output_file(link, [a])
+    with pytest.raises(InputError, match="inside the sequence"):
+        check_output_file(days[0] / "radar.timestamps")
+    with pytest.raises(InputError, match="inside the sequence"):
+        check_output_file(days[0] / "radar" / "new.csv")
+    (tmp_path / "map").mkdir()
+    (tmp_path / "map" / "map.json").write_text("{}")
+    with pytest.raises(InputError, match="inside the stored map"):
+        check_output_file(tmp_path / "map" / "descriptors.npy")
+    assert check_output_file(tmp_path / "b.csv", [a, None]) == tmp_path / "b.csv"
+
+
+def test_an_output_folder_is_claimed_reused_and_refused(tmp_path):
+    out = tmp_path / "run"
+    claim_output_folder(out, "run")
+    (out / "report.md").write_text("ours")
+    assert claim_output_folder(out, "run") == out  # our own folder: reused
+    with pytest.raises(InputError, match="written by 'lookaround run'"):
+        claim_output_folder(out, "align")
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "config.json").write_text("{}")
+    with pytest.raises(InputError, match="not written by lookaround"):
+        claim_output_folder(mine, "run")
+    assert not (mine / MARKER).exists()
+    claim_output_folder(mine, "run", force=True)
+    assert marker_command(mine) == "run"
+    (tmp_path / "empty").mkdir()
+    claim_output_folder(tmp_path / "empty", "show")
+    with pytest.raises(InputError, match="input"):
+        claim_output_folder(tmp_path / "in" / "out", "show", [tmp_path / "in"])
+    (tmp_path / "file").write_text("")
+    with pytest.raises(InputError, match="is a file"):
+        claim_output_folder(tmp_path / "file", "show", force=True)
+
+
+def test_a_sequence_or_map_folder_is_never_an_output_folder(simulated, tmp_path):
+    _, days = simulated
+    with pytest.raises(InputError, match="is a sequence"):
+        claim_output_folder(days[0], "run", force=True)
+    with pytest.raises(InputError, match="inside the sequence"):
+        claim_output_folder(days[0] / "figures", "show", force=True)
+    (tmp_path / "map.json").write_text("{}")
+    with pytest.raises(InputError, match="is a stored map"):
+        claim_output_folder(tmp_path, "run", force=True)
+    (tmp_path / MARKER).write_text(json.dumps({"tool": "lookaround", "command": "map build"}))
+    assert claim_output_folder(tmp_path, "map build", writes="stored map") == tmp_path
