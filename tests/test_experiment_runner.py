@@ -13,6 +13,7 @@ import pytest
 from distributed import Client, LocalCluster
 
 from lookaround import cli
+from lookaround.errors import InputError
 from lookaround.evaluate import PRSummary, recall_at_1_of_matches, recall_at_n
 from lookaround.experiment import PairResult, load_experiment, run_experiment
 from lookaround.experiment.runner import choose_grid_points
@@ -202,6 +203,45 @@ def test_a_rerun_recomputes_no_task(run):
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
     assert again.rows == first.rows and again.choices == first.choices
     assert again.recall == first.recall
+
+
+def test_a_changed_city_recomputes_the_embeddings_and_tasks(run, client, tmp_path):
+    """[dataset.city] changed, same --out: the same traversal names, scan counts and poses,
+    but other scans, so nothing may come from the cache."""
+    config, out, first = run
+    copy = shutil.copytree(out, tmp_path / "out")
+    simulation = config.dataset.simulation
+    city = dataclasses.replace(simulation.city, parked_car_fraction=0.9)
+    dataset = dataclasses.replace(
+        config.dataset, simulation=dataclasses.replace(simulation, city=city)
+    )
+    changed = dataclasses.replace(config, dataset=dataset)
+    before = set((copy / "embeddings").glob("*.npy"))
+    again = run_experiment(changed, copy, client)
+    assert again.n_cached == 0 and again.n_tasks == first.n_tasks
+    new = set((copy / "embeddings").glob("*.npy")) - before
+    assert len(new) == len(before)  # every traversal embedded again, beside the old files
+    old_days, new_days = open_traversals(config.dataset), open_traversals(dataset)
+    assert [d.name for d in old_days] == [d.name for d in new_days]
+    np.testing.assert_array_equal(old_days[0].poses, new_days[0].poses)
+    for path in new:
+        old = next(p for p in before if p.name.split(".")[0] == path.name.split(".")[0])
+        assert not np.array_equal(np.load(path), np.load(old))
+    assert json.loads((copy / "config.json").read_text())["config"]["dataset"] != json.loads(
+        (out / "config.json").read_text()
+    )["config"]["dataset"]
+
+
+def test_run_refuses_a_folder_of_the_users_own_files(run, tmp_path, capsys):
+    config, _, _ = run
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "config.json").write_text("my notes")
+    (mine / "report.md").write_text("my report")
+    with pytest.raises(InputError, match="not written by lookaround.*--force"):
+        run_experiment(config, mine)
+    assert (mine / "config.json").read_text() == "my notes"
+    assert (mine / "report.md").read_text() == "my report"
 
 
 def test_a_run_cut_short_computes_only_the_missing_tasks(run, client):

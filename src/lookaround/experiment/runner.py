@@ -15,7 +15,8 @@ difference matrix once and each enhanced matrix once per R. Tasks run on
 dask.distributed: a :class:`~distributed.LocalCluster` of two one-thread worker processes
 unless a :class:`~distributed.Client` or a scheduler address is given.
 
-Outputs: ``config.json`` (resolved config, command line, traversal roles),
+``out_dir`` carries the marker of a ``run`` output folder (:mod:`lookaround.outputs`): a
+non-empty folder without it is refused unless ``force``. Outputs: ``config.json`` (resolved config, command line, traversal roles),
 ``pairs.csv`` (final per-pair metrics and Recall@N), ``grid.csv`` (every tuning task),
 ``table1.*``, ``table2.*`` (with Recall@N columns), ``figures/`` and ``report.md``.
 """
@@ -56,6 +57,7 @@ from lookaround.experiment.traversals import (
     select_portions,
 )
 from lookaround.io import atomic_path, save_json
+from lookaround.outputs import claim_output_folder
 from lookaround.registry import NETWORKS, SEQUENCE_SEARCHES, search_direction
 from lookaround.report import average_recalls, average_summaries, write_report
 
@@ -123,6 +125,7 @@ def run_experiment(
     command_line: Sequence[str] | None = None,
     n_workers: int = 2,
     progress: Progress | None = None,
+    force: bool = False,
 ) -> Results:
     """Run the teach-and-repeat experiment and write its outputs into ``out_dir``.
 
@@ -133,8 +136,10 @@ def run_experiment(
             ``n_workers`` one-thread processes.
         command_line: recorded in ``config.json``.
         progress: called as ``progress(stage, done, total)`` while tasks finish.
+        force: write into a non-empty ``out_dir`` that is not a ``run`` output folder
+            (:func:`lookaround.outputs.claim_output_folder`).
     """
-    out = Path(out_dir)
+    out = claim_output_folder(out_dir, "run", force=force)
     sequences = open_traversals(config.dataset)
     n = len(sequences)
     map_index = choose_map(n, config.training, config.map)
