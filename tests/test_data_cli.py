@@ -60,11 +60,53 @@ def test_align_writes_poses_residuals_and_a_plot(tmp_path):
     (query,) = summary["queries"]
     assert query["name"] == "b" and query["residual_p90_m"] < 0.05 and query["common_point"]
     assert {p.name for p in out.iterdir()} == {
+        ".lookaround",
         "a_aligned.txt",
         "b_aligned.txt",
         "alignment.json",
         "alignment.png",
     }
+
+
+def test_traversals_of_one_name_get_their_own_aligned_poses(tmp_path, capsys):
+    """A query folder named like the map's: both aligned files kept, each found by path."""
+    s = np.linspace(0, 2 * np.pi, 600, endpoint=False)
+    loop = np.column_stack([200 * np.cos(s), 120 * np.sin(2 * s), s + np.pi / 2])
+    loop = np.concatenate([np.repeat(loop[:1], 20, axis=0), loop])
+    moved = compose(np.array([5.0, -3.0, 0.1]), loop)
+    paths = [tmp_path / day / "gt.txt" for day in ("mon", "tue", "wed")]
+    for path, poses in zip(paths, (loop, moved, moved), strict=True):
+        write_kitti_poses(path, poses)
+    out = tmp_path / "aligned"
+    assert run(["align", *map(str, paths), "--out", str(out)]) == 0
+    summary = json.loads((out / "alignment.json").read_text())
+    assert [summary["map_poses"], *(q["poses"] for q in summary["queries"])] == [
+        "gt_aligned.txt", "gt-2_aligned.txt", "gt-3_aligned.txt",
+    ]  # fmt: skip
+    map_poses = read_aligned_poses(out / "alignment.json", "gt", len(loop), paths[0])
+    query_poses = read_aligned_poses(out / "alignment.json", "gt", len(loop), paths[1])
+    start = summary["map_start"]
+    np.testing.assert_allclose(map_poses[start:, :2], loop[start:, :2], atol=1e-9)  # its own
+    np.testing.assert_allclose(query_poses[start:, :2], loop[start:, :2], atol=0.05)
+    with pytest.raises(DataError, match="3 of its traversals named 'gt'"):
+        read_aligned_poses(out / "alignment.json", "gt", len(loop))
+    with pytest.raises(DataError, match="none of its traversals named 'gt' match"):
+        read_aligned_poses(out / "alignment.json", "gt", len(loop), tmp_path / "elsewhere")
+
+
+def test_align_refuses_an_output_folder_inside_a_sequence_or_not_its_own(tmp_path, capsys):
+    ts = np.arange(1, 4, dtype=np.int64)
+    write_oxford(tmp_path / "seq", ts, np.zeros((3, 16, 50), np.uint8))
+    write_kitti_poses(tmp_path / "a.txt", np.zeros((3, 3)))
+    assert run(["align", str(tmp_path / "a.txt"), str(tmp_path / "a.txt"), "--out",
+                str(tmp_path / "seq" / "aligned")]) == 1  # fmt: skip
+    assert "lies inside the sequence" in " ".join(capsys.readouterr().err.split())
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "a_aligned.txt").write_text("my own poses")
+    assert run(["align", str(tmp_path / "a.txt"), str(tmp_path / "a.txt"), "--out",
+                str(tmp_path / "mine")]) == 1  # fmt: skip
+    assert "--force" in " ".join(capsys.readouterr().err.split())
+    assert (tmp_path / "mine" / "a_aligned.txt").read_text() == "my own poses"
 
 
 def test_read_aligned_poses_names_a_missing_or_broken_alignment(tmp_path):

@@ -34,6 +34,8 @@ app = typer.Typer(
 console = Console(stderr=True)
 
 
+FORCE_HELP = "write into a non-empty folder that this command did not create"
+
 Search = Enum("Search", {name: name for name in SEARCHES}, type=str)
 """The registered searches (``lookaround.registry.SEARCHES``) as command-line choices."""
 
@@ -184,11 +186,12 @@ def align(
     map_path: Annotated[Path, typer.Argument(help="map traversal (folder or pose file)")],
     queries: Annotated[list[Path], typer.Argument(help="traversals to align to the map")],
     out: Annotated[Path, typer.Option("--out", "-o", help="output folder")],
+    force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """Align traversals to a map traversal; write aligned poses, residuals and a plot."""
     from lookaround.report.sequences import align_sequences
 
-    result = align_sequences(map_path, queries, out)
+    result = align_sequences(map_path, queries, out, force=force)
     for a in result.alignments:
         s = a.summary()
         typer.echo(

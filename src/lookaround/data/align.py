@@ -267,35 +267,76 @@ def _common_point(
     return int(starts[best]), [row[best] for row in paired]
 
 
-def write_alignment(result: AlignmentSet, out_dir: str | os.PathLike) -> Path:
+def write_alignment(
+    result: AlignmentSet,
+    out_dir: str | os.PathLike,
+    sources: SequenceABC[str | os.PathLike] | None = None,
+) -> Path:
     """Write an alignment's outputs into ``out_dir``; return the ``alignment.json`` path.
 
-    ``alignment.json`` holds the offsets, trims and residuals; ``<name>_aligned.txt`` the
-    KITTI poses of each trimmed traversal in the map frame (the map's included).
+    ``alignment.json`` holds the offsets, trims and residuals, and per traversal the file
+    of its poses (``poses``) and, given ``sources`` (the map's then each query's sequence
+    path), its resolved ``path``; ``<name>_aligned.txt`` the KITTI poses of each trimmed
+    traversal in the map frame (the map's included). Traversals that share a name (folders
+    of the same name in different places) get ``<name>-2_aligned.txt``, ``-3``, ... in
+    order, so none overwrites another.
     """
     out_dir = Path(out_dir)
-    write_kitti_poses(aligned_pose_path(out_dir, result.map.name), result.map.poses)
-    for a in result.alignments:
-        write_kitti_poses(aligned_pose_path(out_dir, a.name), a.aligned.poses)
+    names = [result.map.name, *(a.name for a in result.alignments)]
+    if sources is not None and len(sources) != len(names):
+        raise DataError(f"write_alignment: {len(names)} traversals but {len(sources)} sources")
+    files = [aligned_pose_path(out_dir, stem).name for stem in _unique(names)]
+    write_kitti_poses(out_dir / files[0], result.map.poses)
+    for a, file in zip(result.alignments, files[1:], strict=True):
+        write_kitti_poses(out_dir / file, a.aligned.poses)
+    paths = [None] * len(names) if sources is None else [str(Path(s).resolve()) for s in sources]
     return save_json(
         {
             "map": result.map.name,
             "map_start": result.map_start,
-            "queries": [a.summary() for a in result.alignments],
+            "map_poses": files[0],
+            "map_path": paths[0],
+            "queries": [
+                {**a.summary(), "poses": file, "path": path}
+                for a, file, path in zip(result.alignments, files[1:], paths[1:], strict=True)
+            ],
         },
         out_dir / "alignment.json",
     )
 
 
+def _unique(names: SequenceABC[str]) -> list[str]:
+    """``names`` with the second, third, ... of a name suffixed ``-2``, ``-3``, ...; a
+    suffixed name never equals another name."""
+    taken, out = set(names), []
+    seen: dict[str, int] = {}
+    for name in names:
+        seen[name] = seen.get(name, 0) + 1
+        stem, k = name, seen[name]
+        if k > 1:
+            while f"{name}-{k}" in taken:
+                k += 1
+            stem = f"{name}-{k}"
+            taken.add(stem)
+        out.append(stem)
+    return out
+
+
 def aligned_pose_path(out_dir: str | os.PathLike, name: str) -> Path:
-    """Where :func:`write_alignment` writes traversal ``name``'s aligned poses."""
+    """Where :func:`write_alignment` writes the aligned poses of the first traversal named
+    ``name``."""
     return Path(out_dir) / f"{name}_aligned.txt"
 
 
-def read_aligned_poses(alignment: str | os.PathLike, name: str, n_scans: int) -> np.ndarray:
+def read_aligned_poses(
+    alignment: str | os.PathLike,
+    name: str,
+    n_scans: int,
+    source: str | os.PathLike | None = None,
+) -> np.ndarray:
     """One pose per scan of traversal ``name`` in the map frame of an ``alignment.json``.
 
-    Reads the ``<name>_aligned.txt`` beside ``alignment.json`` and puts its rows at the
+    Reads the traversal's aligned poses beside ``alignment.json`` and puts its rows at the
     scans from the traversal's trim start on (``map_start`` for the map, ``query_start``
     for a query); the scans before the common point, which the alignment dropped, get NaN.
 
@@ -303,26 +344,39 @@ def read_aligned_poses(alignment: str | os.PathLike, name: str, n_scans: int) ->
         alignment: the ``alignment.json`` written by ``lookaround align``.
         name: the traversal's name (its sequence folder's name).
         n_scans: scans in the traversal's sequence.
+        source: the traversal's sequence path: picks it among traversals of the same name
+            by the path the alignment recorded.
     Returns ``(n_scans, 3)`` float64 ``(x, y, yaw)``, metres and radians.
     """
     path = Path(alignment)
     try:
         summary = json.loads(path.read_text())
-        starts = {summary["map"]: summary["map_start"]}
-        starts.update({q["name"]: q["query_start"] for q in summary["queries"]})
+        entries = [(summary["map"], summary["map_start"], summary.get("map_poses"),
+                    summary.get("map_path"))]  # fmt: skip
+        entries += [(q["name"], q["query_start"], q.get("poses"), q.get("path"))
+                    for q in summary["queries"]]  # fmt: skip
     except FileNotFoundError:
         raise DataError(f"alignment file not found: {path}") from None
     except (OSError, UnicodeDecodeError, ValueError) as error:
         raise DataError(f"{path} is not readable JSON: {error}") from None
     except (KeyError, TypeError) as error:
         raise DataError(f"{path} is not an alignment.json of lookaround align: {error}") from None
-    if name not in starts:
-        raise DataError(f"{path} has no traversal {name!r}; it aligned {sorted(starts)}")
-    start = starts[name]
-    trimmed = read_kitti_poses(aligned_pose_path(path.parent, name))
+    found = [e for e in entries if e[0] == name]
+    if not found:
+        raise DataError(f"{path} has no traversal {name!r}; it aligned {sorted({e[0] for e in entries})}")
+    if len(found) > 1 and source is not None:
+        found = [e for e in found if e[3] == str(Path(source).resolve())]
+    if len(found) != 1:
+        raise DataError(
+            f"{path}: {len(found) or 'none'} of its traversals named {name!r} "
+            + ("match the sequence path" if source is not None else "(pass the sequence path)")
+        )
+    _, start, file, _ = found[0]
+    poses_file = path.parent / file if isinstance(file, str) else aligned_pose_path(path.parent, name)
+    trimmed = read_kitti_poses(poses_file)
     if not isinstance(start, int) or start < 0 or len(trimmed) != n_scans - start:
         raise DataError(
-            f"{aligned_pose_path(path.parent, name)}: {len(trimmed)} poses, but {name} has "
+            f"{poses_file}: {len(trimmed)} poses, but {name} has "
             f"{n_scans} scans and {path.name} starts it at scan {start!r}: was another "
             "sequence aligned under this name?"
         )

@@ -79,7 +79,8 @@ def traversal_positions(
         return xy
     if isinstance(dataset, RealDataset) and dataset.alignment is not None:
         try:
-            poses = read_aligned_poses(dataset.alignment, sequence.name, len(sequence))
+            poses = read_aligned_poses(dataset.alignment, sequence.name, len(sequence),
+                                       dataset.sequences[index])  # fmt: skip
         except DataError as error:
             raise InputError(
                 f"dataset.alignment, for dataset.sequences[{index}]: {error}"

@@ -14,6 +14,7 @@ from matplotlib.axes import Axes
 
 from lookaround.data import Sequence, open_sequence, polar_to_cartesian
 from lookaround.data.align import AlignmentSet, align_traversals, write_alignment
+from lookaround.outputs import claim_output_folder
 from lookaround.report.plots import new_figure, save_figure
 
 
@@ -101,16 +102,20 @@ def align_sequences(
     map_path: str | os.PathLike,
     query_paths: SequenceABC[str | os.PathLike],
     out_dir: str | os.PathLike,
+    *,
+    force: bool = False,
 ) -> AlignmentSet:
     """Align traversals to a map traversal and write the results to ``out_dir``.
 
     Writes the outputs of :func:`lookaround.data.align.write_alignment` and
-    ``alignment.png`` (:func:`plot_alignment`).
+    ``alignment.png`` (:func:`plot_alignment`) into ``out_dir``, claimed as the output
+    folder of ``align`` (:func:`lookaround.outputs.claim_output_folder`).
     """
-    out_dir = Path(out_dir)
-    seqs = [open_sequence(p) for p in (map_path, *query_paths)]
+    sources = [map_path, *query_paths]
+    out_dir = claim_output_folder(out_dir, "align", sources, force=force)
+    seqs = [open_sequence(p) for p in sources]
     result = align_traversals(seqs[0].trajectory, [s.trajectory for s in seqs[1:]])
-    write_alignment(result, out_dir)
+    write_alignment(result, out_dir, sources)
     fig, ax = new_figure(8.0, 8.0)
     plot_alignment(ax, result)
     save_figure(fig, out_dir / "alignment.png")
