@@ -40,8 +40,9 @@ def test_show_writes_polar_and_cartesian_pngs(tmp_path):
     ts = np.array([7, 8], dtype=np.int64)
     write_oxford(tmp_path / "seq", ts, np.full((2, 32, 40), 90, np.uint8))
     assert run(["show", str(tmp_path / "seq"), "--index", "1", "--out", str(tmp_path / "o")]) == 0
-    written = sorted(p.name for p in (tmp_path / "o").iterdir())
+    written = sorted(p.name for p in (tmp_path / "o").glob("*.png"))
     assert written == ["seq_8_cartesian.png", "seq_8_polar.png"]
+    assert sorted(p.name for p in (tmp_path / "o").iterdir()) == [".lookaround", *written]
     assert all((tmp_path / "o" / n).read_bytes()[:4] == b"\x89PNG" for n in written)
 
 

@@ -227,9 +227,10 @@ def test_a_changed_city_recomputes_the_embeddings_and_tasks(run, client, tmp_pat
     for path in new:
         old = next(p for p in before if p.name.split(".")[0] == path.name.split(".")[0])
         assert not np.array_equal(np.load(path), np.load(old))
-    assert json.loads((copy / "config.json").read_text())["config"]["dataset"] != json.loads(
-        (out / "config.json").read_text()
-    )["config"]["dataset"]
+    assert (
+        json.loads((copy / "config.json").read_text())["config"]["dataset"]
+        != json.loads((out / "config.json").read_text())["config"]["dataset"]
+    )
 
 
 def test_run_refuses_a_folder_of_the_users_own_files(run, tmp_path, capsys):
@@ -238,7 +239,7 @@ def test_run_refuses_a_folder_of_the_users_own_files(run, tmp_path, capsys):
     mine.mkdir()
     (mine / "config.json").write_text("my notes")
     (mine / "report.md").write_text("my report")
-    with pytest.raises(InputError, match="not written by lookaround.*--force"):
+    with pytest.raises(InputError, match="lookaround did not write.*--force"):
         run_experiment(config, mine)
     assert (mine / "config.json").read_text() == "my notes"
     assert (mine / "report.md").read_text() == "my report"

@@ -84,7 +84,7 @@ def test_an_interrupted_day_is_rewritten(simulated, tmp_path):
 
 def test_simulate_refuses_a_foreign_folder_unless_forced(tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
-    with pytest.raises(InputError, match="not written by lookaround.*--force"):
+    with pytest.raises(InputError, match="lookaround did not write.*--force"):
         write_simulation(SMALL, tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
     write_simulation(SMALL, tmp_path, force=True)
@@ -128,7 +128,7 @@ def test_an_output_folder_is_claimed_reused_and_refused(tmp_path):
     mine = tmp_path / "mine"
     mine.mkdir()
     (mine / "config.json").write_text("{}")
-    with pytest.raises(InputError, match="not written by lookaround"):
+    with pytest.raises(InputError, match="lookaround did not write"):
         claim_output_folder(mine, "run")
     assert not (mine / MARKER).exists()
     claim_output_folder(mine, "run", force=True)
@@ -153,3 +153,57 @@ def test_a_sequence_or_map_folder_is_never_an_output_folder(simulated, tmp_path)
         claim_output_folder(tmp_path, "run", force=True)
     (tmp_path / MARKER).write_text(json.dumps({"tool": "lookaround", "command": "map build"}))
     assert claim_output_folder(tmp_path, "map build", writes="stored map") == tmp_path
+
+
+# --- the commands ---------------------------------------------------------------------------
+
+
+def _error(capsys) -> str:
+    return " ".join(capsys.readouterr().err.split())
+
+
+def test_match_and_evaluate_never_write_over_their_inputs(tmp_path, capsys):
+    rng = np.random.default_rng(0)
+    map_npy, query_npy = tmp_path / "map.npy", tmp_path / "query.npy"
+    np.save(map_npy, rng.random((30, 4)))
+    np.save(query_npy, rng.random((20, 4)))
+    before = query_npy.read_bytes()
+    assert run(["match", str(map_npy), str(query_npy), "--out", str(query_npy)]) == 1
+    assert "is also an input" in _error(capsys) and query_npy.read_bytes() == before
+    matches = tmp_path / "matches.csv"
+    assert run(["match", str(map_npy), str(query_npy), "--out", str(matches), "-W", "3",
+                "-R", "2"]) == 0  # fmt: skip
+    capsys.readouterr()
+    poses = tmp_path / "poses.txt"
+    np.savetxt(poses, np.zeros((30, 2)))
+    written = matches.read_bytes()
+    common = ["evaluate", str(matches), "--map-poses", str(poses), "--query-poses", str(poses)]
+    assert run([*common, "--out", str(matches)]) == 1
+    assert "is also an input" in _error(capsys) and matches.read_bytes() == written
+    assert run([*common, "--plot", str(poses)]) == 1
+    assert "--plot" in _error(capsys) and np.loadtxt(poses).shape == (30, 2)
+    assert (
+        run([*common, "--out", str(tmp_path / "m.json"), "--plot", str(tmp_path / "m.json")]) == 1
+    )
+    assert "is also an input" in _error(capsys) and not (tmp_path / "m.json").exists()
+
+
+def test_localise_never_writes_into_its_map_or_sequence(simulated, tmp_path, capsys):
+    _, days = simulated
+    stored = tmp_path / "map"
+    stored.mkdir()
+    (stored / "map.json").write_text("{}")
+    (stored / "descriptors.npy").write_bytes(b"the map")
+    timestamps = (days[0] / "radar.timestamps").read_bytes()
+    for out in (stored / "descriptors.npy", days[0] / "radar.timestamps"):
+        assert run(["localise", str(days[0]), "--map", str(stored), "--out", str(out)]) == 1
+        assert "lies inside the" in _error(capsys)
+    assert (stored / "descriptors.npy").read_bytes() == b"the map"
+    assert (days[0] / "radar.timestamps").read_bytes() == timestamps
+
+
+def test_show_refuses_a_folder_inside_its_sequence(simulated, capsys):
+    _, days = simulated
+    assert run(["show", str(days[0]), "--out", str(days[0] / "pictures")]) == 1
+    assert "lies inside, the input" in _error(capsys)
+    assert not (days[0] / "pictures").exists()

@@ -73,7 +73,9 @@ def match(
     """Match query descriptors against map descriptors and write one match per query."""
     from lookaround.io import load_descriptors
     from lookaround.match import SearchSettings, match_descriptors, save_matches
+    from lookaround.outputs import check_output_file
 
+    check_output_file(out, [map_descriptors, query_descriptors])
     settings = None
     if search.value != "nn":
         settings = SearchSettings(
@@ -101,8 +103,13 @@ def evaluate(
     from lookaround.evaluate import evaluate_matches
     from lookaround.io import load_positions, save_json
     from lookaround.match import load_matches
+    from lookaround.outputs import check_output_file
     from lookaround.report import metrics_table, new_figure, plot_pr_curves, save_figure
 
+    inputs = [matches_csv, map_poses, query_poses]
+    for path, option in ((out, "--out"), (plot, "--plot")):
+        if path is not None:
+            check_output_file(path, [*inputs, plot if path == out else out], option)
     matches = load_matches(matches_csv)
     result = evaluate_matches(
         matches, load_positions(map_poses), load_positions(query_poses), radius
@@ -124,9 +131,13 @@ def demo(
     synthetic: Annotated[
         bool, typer.Option(help="only the searches, on synthetic descriptors (seconds)")
     ] = False,
+    force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """The paper's experiment on simulated radar data: simulate, train, embed, evaluate every
     representation under NN, SeqSLAM and LAY, write the report, print Table II."""
+    from lookaround.outputs import claim_output_folder
+
+    claim_output_folder(out, "demo", force=force)
     if synthetic:
         from lookaround.demo import run_demo
 
@@ -172,11 +183,14 @@ def show(
     path: Annotated[Path, typer.Argument(help="sequence folder")],
     out: Annotated[Path, typer.Option("--out", "-o", help="folder for the PNGs")],
     index: Annotated[int, typer.Option("--index", "-i", help="scan index")] = 0,
+    force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """Write the polar and Cartesian pictures of one scan as PNGs."""
     from lookaround.data import open_sequence
+    from lookaround.outputs import claim_output_folder
     from lookaround.report.sequences import save_scan_figures
 
+    claim_output_folder(out, "show", [path], force=force)
     for written in save_scan_figures(open_sequence(path), index, out):
         console.print(f"wrote {written}")
 
@@ -209,6 +223,7 @@ def simulate(
     blocks: Annotated[int, typer.Option(help="city blocks along each side")] = 8,
     edges: Annotated[int, typer.Option(help="road segments (block sides) the route drives")] = 16,
     workers: Annotated[int, typer.Option(help="processes forming scans")] = 2,
+    force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """Simulate a city, a route with reverse revisits and DAYS traversals of it."""
     from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, write_simulation
@@ -220,7 +235,8 @@ def simulate(
         route=RouteConfig(n_edges=edges, retrace_edges=max(1, edges // 5)),
     )
     with console.status("simulating") as status:
-        written = write_simulation(config, out, workers=workers, progress=status.update)
+        written = write_simulation(config, out, workers=workers, progress=status.update,
+                                   force=force)  # fmt: skip
     for path in written:
         console.print(f"wrote {path}")
 
@@ -294,12 +310,17 @@ def train(
     downsample: Annotated[int, typer.Option(help="pool this many range bins into one")] = 1,
     max_range: Annotated[float | None, typer.Option(help="crop scans, metres")] = None,
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """Train an embedding network with the triplet loss on ground-truth positions."""
     from lookaround.data import open_sequence
     from lookaround.io import load_positions
+    from lookaround.outputs import claim_output_folder
     from lookaround.represent import NetConfig
     from lookaround.represent.training import TrainConfig, train_on_sequences
+
+    claim_output_folder(out, "train", [*sequences, *(poses or ()), *(validate or ())],
+                        force=force)  # fmt: skip
 
     def load(path: Path):
         return open_sequence(path, max_range=max_range, downsample=downsample)
@@ -344,6 +365,7 @@ def map_build(
         typer.Option(help="build and store this candidate index with the map (repeatable)"),
     ] = None,
     workers: Annotated[int, typer.Option(help="processes reading scans")] = 2,
+    force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """Embed a teach run and store its descriptors, poses and timestamps as a map, with the
     recipe (scan options and shape, representation) that 'lookaround localise' reads."""
@@ -355,7 +377,8 @@ def map_build(
     spec = RepresentationSpec(representation, None if model is None else str(model))
     with console.status(f"embedding {len(seq)} scans of {seq.name}"):
         stored = build_map(seq, spec, out, dtype=dtype, pca_dim=pca,
-                           candidate_indices=candidate_index or (), workers=workers)  # fmt: skip
+                           candidate_indices=candidate_index or (), workers=workers,
+                           force=force)  # fmt: skip
     indices = "".join(f", {k} index" for k in stored.metadata["candidate_indices"])
     console.print(f"map of {len(seq)} scans ({stored.representation_key}{indices}) -> {out}")
 
@@ -408,7 +431,9 @@ def localise(
 
     from lookaround.match import SearchSettings, save_matches
     from lookaround.online import load_map, localise_sequence, map_representation, open_live
+    from lookaround.outputs import check_output_file
 
+    check_output_file(out, [sequence, map_path, model])
     settings = SearchSettings.build(
         LOCALISER_SETTINGS, W=sequence_length, R=enhance_window, rwindow=rwindow,
         direction=direction, method=method,
@@ -442,6 +467,7 @@ def run_command(
     pdf: Annotated[
         bool, typer.Option("--pdf", help="write each figure as PDF too (as report.pdf = true)")
     ] = False,
+    force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """Run an experiment file: grid search, final pairs, Tables I-II and the report."""
     from lookaround.experiment import ReportOptions, load_experiment, run_experiment
@@ -456,7 +482,8 @@ def run_command(
     if pdf:
         command_line.append("--pdf")
     with console.status(f"running {experiment} -> {out}"):
-        results = run_experiment(config, out, scheduler, command_line=command_line)
+        results = run_experiment(config, out, scheduler, command_line=command_line,
+                                 force=force)  # fmt: skip
     typer.echo(results.files["table2"].read_text(), nl=False)
     console.print(
         f"{results.n_tasks} tasks ({results.n_cached} from the cache); report: "

@@ -96,15 +96,12 @@ def claim_output_folder(
     if out.is_file():
         raise InputError(f"{what} {out} is a file, not a folder")
     owner = marker_command(out)
-    if owner != command and out.is_dir() and any(out.iterdir()):
-        if not force:
-            written = (
-                f"was written by 'lookaround {owner}'" if owner else "was not written by lookaround"
-            )
-            raise InputError(
-                f"{what} {out} is not empty and {written}: choose a new folder, or pass "
-                f"--force to write the files of 'lookaround {command}' into it"
-            )
+    if owner != command and out.is_dir() and any(out.iterdir()) and not force:
+        origin = f"was written by 'lookaround {owner}'" if owner else "lookaround did not write"
+        raise InputError(
+            f"{what} {out} is not empty and {origin}: choose a new folder, or pass "
+            f"--force to write the files of 'lookaround {command}' into it"
+        )
     if owner != command:
         save_json({"tool": "lookaround", "command": command}, out / MARKER)
     return out

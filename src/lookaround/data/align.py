@@ -363,7 +363,8 @@ def read_aligned_poses(
         raise DataError(f"{path} is not an alignment.json of lookaround align: {error}") from None
     found = [e for e in entries if e[0] == name]
     if not found:
-        raise DataError(f"{path} has no traversal {name!r}; it aligned {sorted({e[0] for e in entries})}")
+        aligned = sorted({e[0] for e in entries})
+        raise DataError(f"{path} has no traversal {name!r}; it aligned {aligned}")
     if len(found) > 1 and source is not None:
         found = [e for e in found if e[3] == str(Path(source).resolve())]
     if len(found) != 1:
@@ -372,7 +373,9 @@ def read_aligned_poses(
             + ("match the sequence path" if source is not None else "(pass the sequence path)")
         )
     _, start, file, _ = found[0]
-    poses_file = path.parent / file if isinstance(file, str) else aligned_pose_path(path.parent, name)
+    poses_file = (
+        path.parent / file if isinstance(file, str) else aligned_pose_path(path.parent, name)
+    )
     trimmed = read_kitti_poses(poses_file)
     if not isinstance(start, int) or start < 0 or len(trimmed) != n_scans - start:
         raise DataError(

@@ -16,7 +16,9 @@ dask.distributed: a :class:`~distributed.LocalCluster` of two one-thread worker 
 unless a :class:`~distributed.Client` or a scheduler address is given.
 
 ``out_dir`` carries the marker of a ``run`` output folder (:mod:`lookaround.outputs`): a
-non-empty folder without it is refused unless ``force``. Outputs: ``config.json`` (resolved config, command line, traversal roles),
+non-empty folder without it is refused unless ``force``.
+
+Outputs: ``config.json`` (resolved config, command line, traversal roles),
 ``pairs.csv`` (final per-pair metrics and Recall@N), ``grid.csv`` (every tuning task),
 ``table1.*``, ``table2.*`` (with Recall@N columns), ``figures/`` and ``report.md``.
 """

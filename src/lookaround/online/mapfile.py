@@ -38,6 +38,7 @@ from lookaround.data.sequence import Sequence
 from lookaround.errors import InputError
 from lookaround.io import atomic_path, save_json
 from lookaround.online.candidates import IndexKind, index_kind, index_parameters, make_index
+from lookaround.outputs import claim_output_folder
 from lookaround.registry import RepresentationSpec
 
 FORMAT_VERSION = 2
@@ -323,6 +324,7 @@ def build_map(
     pca_dim: int | None = None,
     candidate_indices: Iterable[IndexKind | str] = (),
     workers: int = 1,
+    force: bool = False,
 ) -> StoredMap:
     """Embed a teach run and store it as a map, with its recipe.
 
@@ -336,6 +338,8 @@ def build_map(
             (default ``<out>/cache``).
         dtype, pca_dim, candidate_indices: as :func:`save_map`.
         workers: processes reading scans.
+        force: write into a non-empty ``out`` that is not a map folder of ``map build``
+            (:func:`lookaround.outputs.claim_output_folder`); never into the teach run.
 
     Returns:
         The written map, loaded.
@@ -352,6 +356,8 @@ def build_map(
             f"representation {representation.name!r} asked for, but the checkpoint "
             f"{representation.checkpoint} is a {built.name!r} network"
         )
+    claim_output_folder(out, "map build", [sequence.root, representation.checkpoint],
+                        force=force, writes="stored map")  # fmt: skip
     cache = Path(out) / "cache" if cache_dir is None else Path(cache_dir)
     embedded = embed_sequence(sequence, built, cache, workers=workers)
     path = save_map(
