@@ -1,4 +1,6 @@
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -71,6 +73,21 @@ def test_bad_rows_are_refused():
         judge_observations({("lidar", "nn"): row(0.1, 0.1)})
     with pytest.raises(InputError, match="AUC"):
         judge_observations({("kradar", "nn"): row(math.nan, 0.1)})
+
+
+def test_figure_links_are_relative_to_the_report_not_the_working_directory(
+    tmp_path, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    fig, ax = new_figure()
+    plot_distance_matrix(ax, np.ones((3, 3)))
+    (png,) = save_figures(fig, Path("runs") / "x" / "figures" / "fig3")
+    elsewhere = tmp_path / "shared.png"
+    elsewhere.write_bytes(png.read_bytes())
+    path = write_report(Path("runs") / "x", PAPER, figures={"a": png, "b": elsewhere})
+    links = re.findall(r"!\[[ab]\]\(([^)]+)\)", path.read_text())
+    assert links == ["figures/fig3.png", "../../shared.png"]
+    assert all((path.parent / link).is_file() for link in links)
 
 
 def test_report_shows_tables_figures_and_verdicts(tmp_path):

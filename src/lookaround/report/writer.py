@@ -40,7 +40,8 @@ def write_report(
     Args:
         rows: Table II, ``{(representation, search): mean summary over pairs}``.
         choices: Table I, the chosen R and W per (representation, sequence search).
-        figures: ``{caption: image path}``; linked relative to ``out_dir`` when inside it.
+        figures: ``{caption: image path}`` (absolute, or relative to the working
+            directory); linked relative to ``out_dir``, where ``report.md`` is.
         notes: Markdown lines of a final section, its heading included (e.g. the run's
             protocol); none by default.
         recall: Table II's extra columns, ``{(representation, search): {N: mean Recall@N}}``
@@ -75,7 +76,7 @@ def write_report(
         lines += ["## Figures", ""]
         for caption, path in figures.items():
             path = Path(path)
-            link = os.path.relpath(path.resolve(), out.resolve()) if path.is_absolute() else path
+            link = os.path.relpath(path.resolve(), out.resolve())  # relative to report.md
             lines += [f"![{caption}]({Path(link).as_posix()})", "", f"*{caption}*", ""]
     lines += [
         "## The paper's observations",
