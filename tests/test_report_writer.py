@@ -75,9 +75,7 @@ def test_bad_rows_are_refused():
         judge_observations({("kradar", "nn"): row(math.nan, 0.1)})
 
 
-def test_figure_links_are_relative_to_the_report_not_the_working_directory(
-    tmp_path, monkeypatch
-):
+def test_figure_links_are_relative_to_the_report_not_the_working_directory(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     fig, ax = new_figure()
     plot_distance_matrix(ax, np.ones((3, 3)))

@@ -89,6 +89,18 @@ def test_resume_refuses_a_different_config(tiny, tmp_path):
         train(scans, xy, tmp_path, tiny_run(2, lr=1e-3), progress=False)
 
 
+def test_resume_refuses_other_scans_or_positions(tiny, tmp_path):
+    scans, xy = tiny
+    train(scans, xy, tmp_path, tiny_run(1), progress=False)
+    changed = scans.copy()
+    changed[5] = 1.0 - changed[5]
+    with pytest.raises(InputError, match="trained on other scans or positions"):
+        train(changed, xy, tmp_path, tiny_run(2), progress=False)
+    with pytest.raises(InputError, match="trained on other scans or positions"):
+        train(scans, xy + [1.0, 0.0], tmp_path, tiny_run(2), progress=False)
+    assert len(train(scans, xy, tmp_path, tiny_run(2), progress=False).history) == 3
+
+
 def test_batches_agree_with_the_radii():
     rng = np.random.default_rng(0)
     xy = np.column_stack([rng.uniform(0, 500, 400), rng.uniform(0, 20, 400)])

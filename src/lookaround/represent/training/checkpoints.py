@@ -1,8 +1,10 @@
 """A training run's state, its checkpoints and its history.
 
-``out_dir/last.safetensors`` holds the weights, the optimiser and the history (a run
-resumes from it); ``best.safetensors`` the weights at the highest validation recall@1;
-``history.csv`` and ``history.png`` the per-epoch rows. Rank 0 writes, atomically.
+``out_dir/last.safetensors`` holds the weights, the optimiser, the history and the key of
+the training data (:func:`training_data_key`; a run resumes from it only under the same
+config, up to ``epochs``, and the same data); ``best.safetensors`` the weights at the
+highest validation recall@1; ``history.csv`` and ``history.png`` the per-epoch rows. Rank 0
+writes, atomically.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import numpy as np
 import torch
 
 from lookaround.errors import InputError
-from lookaround.io import atomic_path
+from lookaround.io import array_fingerprint, atomic_path
 from lookaround.represent.checkpoint import load_weights, read_checkpoint, save_checkpoint
 from lookaround.represent.models import EmbeddingNet, make_net
 from lookaround.represent.training.config import TrainConfig
@@ -44,6 +46,7 @@ class TrainingRun:
         out_dir: where the checkpoints and the history go.
         process: this process's rank, the world size and its device.
         history: one row per finished epoch (:data:`HISTORY_COLUMNS`), epoch 0 first.
+        data_key: :func:`training_data_key` of the scans and positions (None: unknown).
     """
 
     net: EmbeddingNet
@@ -52,6 +55,7 @@ class TrainingRun:
     out_dir: Path
     process: Process
     history: list[dict[str, float]]
+    data_key: str | None = None
 
     def save(self) -> None:
         """Rank 0 writes ``last`` (and ``best`` at a new best recall), ``history.csv`` and
@@ -61,6 +65,7 @@ class TrainingRun:
                 "config": self.config.to_dict(),
                 "history": self.history,
                 "world_size": self.process.world,
+                "data": self.data_key,
             }
             save_checkpoint(self.out_dir / LAST, self.net, self.optimizer, train=meta)
             recalls = [row["val_recall_at_1"] for row in self.history]
@@ -77,10 +82,12 @@ def start_run(
     out_dir: Path,
     process: Process,
     resume: bool = True,
+    data_key: str | None = None,
 ) -> TrainingRun:
     """The run of ``out_dir/last.safetensors`` when ``resume`` and it exists (trained with
-    ``config`` up to ``epochs``), else a fresh network whose NetVLAD is initialised by
-    k-means on trunk features of ``scans`` (``(N, n_az, n_bins)`` array or indexable)."""
+    ``config`` up to ``epochs`` on data of ``data_key``), else a fresh network whose
+    NetVLAD is initialised by k-means on trunk features of ``scans`` (``(N, n_az,
+    n_bins)`` array or indexable). A checkpoint of another config or data is refused."""
     last = out_dir / LAST
     if resume and last.is_file():
         ckpt = read_checkpoint(last)
@@ -90,6 +97,12 @@ def start_run(
                 f"{last} was trained with another config; pass resume=False or use a new "
                 f"out_dir (stored {stored}, now {config.to_dict()})"
             )
+        stored_data = ckpt.train.get("data")
+        if data_key is not None and stored_data is not None and stored_data != data_key:
+            raise InputError(
+                f"{last} was trained on other scans or positions (data key {stored_data}, "
+                f"now {data_key}); pass resume=False or use a new out_dir"
+            )
         net = EmbeddingNet(ckpt.config)
         load_weights(net, ckpt)
         net.to(process.device)  # before the optimiser state, which follows its parameters
@@ -98,11 +111,27 @@ def start_run(
             optimizer.load_state_dict(ckpt.optimizer_state)
         history = [dict(row) for row in ckpt.train["history"]]
         logger.info("resuming %s after epoch %d", last, history[-1]["epoch"])
-        return TrainingRun(net, optimizer, config, out_dir, process, history)
+        return TrainingRun(net, optimizer, config, out_dir, process, history, data_key)
     net = make_net(config.net, seed=config.seed)
     net.init_netvlad(scans, n_scans=config.kmeans_scans, seed=config.seed)
     net.to(process.device)
-    return TrainingRun(net, _adam(net, config), config, out_dir, process, [])
+    return TrainingRun(net, _adam(net, config), config, out_dir, process, [], data_key)
+
+
+def training_data_key(
+    scans: Sequence[np.ndarray] | np.ndarray, positions: np.ndarray
+) -> str | None:
+    """A key of the training data: the positions' bytes and the scans' content (an array's
+    bytes, or the ``fingerprint`` of a lazy indexable such as
+    :class:`~lookaround.represent.training.sampling.ConcatenatedScans`); None when the
+    scans have neither."""
+    if isinstance(scans, np.ndarray):
+        content = array_fingerprint(scans)
+    else:
+        content = getattr(scans, "fingerprint", None)
+        if content is None:
+            return None
+    return array_fingerprint(np.frombuffer(content.encode(), np.uint8), positions)
 
 
 def _adam(net: EmbeddingNet, config: TrainConfig) -> torch.optim.Optimizer:

@@ -27,6 +27,7 @@ from lookaround.represent.training.checkpoints import (
     LAST,
     TrainingRun,
     start_run,
+    training_data_key,
 )
 from lookaround.represent.training.config import TrainConfig
 from lookaround.represent.training.distributed import mean_over_ranks, process_group
@@ -60,7 +61,9 @@ def train(
     metres).
 
     Resumes from ``out_dir/last.safetensors`` when ``resume`` and the file exists (its
-    config must equal ``config`` up to ``epochs``). Epoch 0 measures the untrained network;
+    config must equal ``config`` up to ``epochs``, its data key that of ``scans`` and
+    ``positions``: :func:`~lookaround.represent.training.checkpoints.training_data_key`).
+    Epoch 0 measures the untrained network;
     every epoch appends a history row and saves. Returns the last checkpoint.
     """
     config = config or TrainConfig()
@@ -70,7 +73,8 @@ def train(
         raise InputError(f"{len(scans)} scans but {len(xy)} positions")
     batches = PlaceBatches(xy, config)
     with process_group(config) as process:
-        run = start_run(scans, config, out_dir, process, resume)
+        run = start_run(scans, config, out_dir, process, resume,
+                        training_data_key(scans, xy))  # fmt: skip
         step = Step.of(run, scans)
         for number in range(len(run.history), config.epochs + 1):
             row = epoch(run, step, batches, number, progress)

@@ -78,6 +78,11 @@ class ConcatenatedScans:
     def __len__(self) -> int:
         return int(self.starts[-1])
 
+    @property
+    def fingerprint(self) -> str:
+        """A key of the scans' content: the sequences' fingerprints, in order."""
+        return "+".join(s.fingerprint for s in self.sequences)
+
     def __getitem__(self, i: int) -> np.ndarray:
         """``(n_az, n_bins)`` float32 scan ``i`` of the concatenation."""
         if not 0 <= i < len(self):
