@@ -207,3 +207,22 @@ def test_show_refuses_a_folder_inside_its_sequence(simulated, capsys):
     assert run(["show", str(days[0]), "--out", str(days[0] / "pictures")]) == 1
     assert "lies inside, the input" in _error(capsys)
     assert not (days[0] / "pictures").exists()
+
+
+def test_map_build_rewrites_its_own_map_and_refuses_other_folders(simulated, tmp_path):
+    from lookaround.online import build_map
+    from lookaround.registry import RepresentationSpec
+
+    _, days = simulated
+    seq = open_sequence(days[0])
+    first = build_map(seq, RepresentationSpec("raw-polar"), tmp_path / "map")
+    again = build_map(seq, RepresentationSpec("raw-polar"), tmp_path / "map")  # its own map
+    np.testing.assert_array_equal(again.descriptors, first.descriptors)
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "descriptors.npy").write_bytes(b"mine")
+    with pytest.raises(InputError, match="lookaround did not write"):
+        build_map(seq, RepresentationSpec("raw-polar"), mine)
+    assert (mine / "descriptors.npy").read_bytes() == b"mine"
+    with pytest.raises(InputError, match="input"):
+        build_map(seq, RepresentationSpec("raw-polar"), days[0] / "map")
