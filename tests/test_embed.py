@@ -1,10 +1,12 @@
 import dataclasses
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -276,3 +278,43 @@ def test_temporaries_of_a_killed_embedding_are_removed_on_rerun(day, tmp_path):
         temporary.write_bytes(b"partial")
     assert not embed_sequence(day, rep, tmp_path).reused
     assert not stale.exists() and live.exists() and other_host.exists()
+
+
+SLOW_EMBEDDING = """
+import sys, time
+import numpy as np
+from lookaround.embed import embed_sequence
+from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
+
+class Slow:
+    name, dim, key = "counting", 3, "counting-v1"
+    def embed(self, scans):
+        time.sleep(0.5)
+        return np.zeros((len(scans), 3), np.float32)
+
+day = simulate(SimulationConfig(seed=4, n_days=1, city=CityConfig(blocks_x=2, blocks_y=2),
+                                route=RouteConfig(n_edges=2, retrace_edges=0)))[0]
+embed_sequence(day, Slow(), sys.argv[1], batch_size=1)
+"""
+
+
+def test_a_sigkilled_embedding_leaves_nothing_after_the_rerun(day, tmp_path):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    child = subprocess.Popen([sys.executable, "-c", SLOW_EMBEDDING, str(tmp_path)], env=env)
+    try:
+        for _ in range(600):  # up to 60 s for the child to start writing
+            if list(tmp_path.glob(".*")) or child.poll() is not None:
+                break
+            time.sleep(0.1)
+        assert child.poll() is None, "the child finished before it could be killed"
+        child.send_signal(signal.SIGKILL)
+    finally:
+        child.kill()
+        child.wait()
+    (left,) = tmp_path.iterdir()  # only the killed run's temporary
+    assert left.name.startswith(".") and left.name.endswith(".npy")
+    result = embed_sequence(day, Counting(), tmp_path)
+    assert not result.reused
+    assert list(tmp_path.glob(".*")) == [] and sorted(tmp_path.iterdir()) == sorted(
+        [result.path, result.path.with_suffix(".json")]
+    )

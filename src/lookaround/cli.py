@@ -481,6 +481,8 @@ def run_command(
         command_line += ["--scheduler", scheduler]
     if pdf:
         command_line.append("--pdf")
+    if force:
+        command_line.append("--force")
     with console.status(f"running {experiment} -> {out}"):
         results = run_experiment(config, out, scheduler, command_line=command_line,
                                  force=force)  # fmt: skip
