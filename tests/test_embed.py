@@ -318,3 +318,16 @@ def test_a_sigkilled_embedding_leaves_nothing_after_the_rerun(day, tmp_path):
     assert list(tmp_path.glob(".*")) == [] and sorted(tmp_path.iterdir()) == sorted(
         [result.path, result.path.with_suffix(".json")]
     )
+
+
+def test_a_sequence_without_a_fingerprint_is_refused(tmp_path):
+    class Anonymous:
+        name, range_resolution = "anonymous", 1.0
+        timestamps = np.arange(3, dtype=np.int64)
+
+        def __len__(self):
+            return 3
+
+    with pytest.raises(InputError, match="anonymous has no content fingerprint"):
+        embed_sequence(Anonymous(), Counting(), tmp_path)
+    assert list(tmp_path.iterdir()) == []

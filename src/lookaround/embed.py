@@ -74,6 +74,12 @@ def embed_sequence(
         raise InputError(f"sequence {sequence.name} has no scans to embed")
     if batch_size < 1:
         raise InputError(f"batch_size must be >= 1, got {batch_size}")
+    content = getattr(sequence, "fingerprint", None)
+    if not isinstance(content, str):
+        raise InputError(
+            f"sequence {sequence.name} has no content fingerprint (ScanSequence.fingerprint): "
+            "its descriptors cannot be cached"
+        )
     meta = {
         "format_version": FORMAT_VERSION,
         "sequence": sequence.name,
@@ -81,7 +87,7 @@ def embed_sequence(
         "first_timestamp": int(sequence.timestamps[0]),
         "last_timestamp": int(sequence.timestamps[-1]),
         "scans": _scan_settings(sequence),
-        "content": sequence.fingerprint,
+        "content": content,
         "representation": representation.name,
         "representation_key": representation.key,
         "dim": int(representation.dim),

@@ -37,8 +37,9 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it to ``path`` if the block succeeds."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=_temporary_prefix(path) + f"{_WRITER}.",
-                               suffix=path.suffix)  # fmt: skip
+    writer = f"{socket.gethostname()}-{os.getpid()}"  # at the call: forked workers differ
+    prefix = f"{_temporary_prefix(path)}{writer}."
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=prefix, suffix=path.suffix)
     os.close(fd)
     try:
         yield Path(tmp)
@@ -47,9 +48,6 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-
-
-_WRITER = f"{socket.gethostname()}-{os.getpid()}"
 
 
 def _temporary_prefix(path: Path) -> str:
