@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -69,6 +70,20 @@ def test_simulating_another_configuration_into_the_folder_rewrites_its_days(simu
     assert not np.array_equal(new.scan(0), old.scan(0))
     fresh = open_sequence(write_simulation(other, tmp_path / "fresh")[0])
     np.testing.assert_array_equal(fresh.scan(0), new.scan(0))  # what a fresh folder holds
+
+
+def test_more_days_add_days_and_fewer_remove_them(simulated, tmp_path):
+    root, days = simulated
+    copy = tmp_path / "sim"
+    shutil.copytree(root, copy, copy_function=shutil.copy2)
+    kept = {day.name: _snapshot(copy / day.name) for day in days}
+    three = write_simulation(dataclasses.replace(SMALL, n_days=3), copy)
+    assert [d.name for d in three[:2]] == [d.name for d in days]
+    assert {d.name: _snapshot(d) for d in three[:2]} == kept  # untouched
+    assert (three[2] / DAY_RECORD).is_file()
+    (one,) = write_simulation(dataclasses.replace(SMALL, n_days=1), copy)
+    assert sorted(p.name for p in copy.iterdir()) == sorted([MARKER, "simulation.json", one.name])
+    assert _snapshot(one) == kept[one.name]
 
 
 def test_an_interrupted_day_is_rewritten(simulated, tmp_path):

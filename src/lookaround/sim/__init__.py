@@ -70,8 +70,9 @@ def write_simulation(
 
     ``out`` is claimed as the output folder of ``simulate``
     (:func:`lookaround.outputs.claim_output_folder`; ``force`` writes into a foreign one).
-    Each day folder records the digest of the configuration that wrote it in
-    :data:`DAY_RECORD`, written last: a day whose record matches is kept; any other day
+    Each day folder records the digest of the configuration that wrote it
+    (:func:`config_digest`) in :data:`DAY_RECORD`, written last: a day whose record
+    matches is kept (more days only add days); any other day
     folder of the simulation's naming is rewritten, and days of another configuration
     that this one does not have are removed, so the folder only ever holds days of the
     configuration ``simulation.json`` names.
@@ -104,8 +105,10 @@ DAY_RECORD = "simulation-day.json"
 
 
 def config_digest(config: SimulationConfig) -> str:
-    """A hash of every field of ``config`` (the content of a route file included)."""
-    digest = hashlib.sha256(json.dumps(asdict(config), sort_keys=True).encode())
+    """A hash of what every day depends on: each field of ``config`` but ``n_days`` (day
+    ``k`` is the same whatever the number of days), with the route file's content."""
+    fields = {k: v for k, v in asdict(config).items() if k != "n_days"}
+    digest = hashlib.sha256(json.dumps(fields, sort_keys=True).encode())
     if config.route_file is not None:
         digest.update(file_fingerprint(config.route_file).encode())
     return digest.hexdigest()[:20]
