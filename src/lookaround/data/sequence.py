@@ -141,6 +141,7 @@ class Sequence:
         self._paths = None if scan_paths is None else tuple(scan_paths)
         self._reader = reader
         self.valid = np.ones(len(trajectory), bool) if valid is None else np.asarray(valid)
+        self._fingerprint: str | None = None
 
     def __repr__(self) -> str:
         return (
@@ -198,7 +199,7 @@ class Sequence:
         """A content key of the scan files (:func:`lookaround.io.files_fingerprint`: names,
         sizes, mtimes and sampled bytes), computed once; caches of what the scans give key
         on it."""
-        if getattr(self, "_fingerprint", None) is None:
+        if self._fingerprint is None:
             self._require_reader()
             self._fingerprint = files_fingerprint(self._paths, self.root)
         return self._fingerprint
