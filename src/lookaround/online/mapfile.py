@@ -40,6 +40,7 @@ from lookaround.data.sequence import Sequence
 from lookaround.errors import InputError
 from lookaround.io import NPY_ERRORS, atomic_path, load_npy, save_json
 from lookaround.online.candidates import IndexKind, index_kind, index_parameters, make_index
+from lookaround.outputs import claim_output_folder
 from lookaround.registry import RepresentationSpec
 
 FORMAT_VERSION = 2
@@ -360,6 +361,7 @@ def build_map(
     pca_dim: int | None = None,
     candidate_indices: Iterable[IndexKind | str] = (),
     workers: int = 1,
+    force: bool = False,
 ) -> StoredMap:
     """Embed a teach run and store it as a map, with its recipe.
 
@@ -373,6 +375,8 @@ def build_map(
             (default ``<out>/cache``).
         dtype, pca_dim, candidate_indices: as :func:`save_map`.
         workers: processes reading scans.
+        force: write into a non-empty ``out`` that is not a map folder of ``map build``
+            (:func:`lookaround.outputs.claim_output_folder`); never into the teach run.
 
     Returns:
         The written map, loaded.
@@ -390,6 +394,8 @@ def build_map(
             f"{representation.checkpoint} is a {built.name!r} network"
         )
     check_storage(dtype, pca_dim, len(sequence), built.dim)
+    claim_output_folder(out, "map build", [sequence.root, representation.checkpoint],
+                        force=force, writes="stored map")  # fmt: skip
     cache = Path(out) / "cache" if cache_dir is None else Path(cache_dir)
     embedded = embed_sequence(sequence, built, cache, workers=workers)
     path = save_map(
