@@ -118,12 +118,12 @@ def evaluate(
         save_figure,
     )
 
-    if plot is not None:
-        check_figure_path(plot)
     inputs = [matches_csv, map_poses, query_poses]
     for path, option in ((out, "--out"), (plot, "--plot")):
         if path is not None:
             check_output_file(path, [*inputs, plot if path == out else out], option)
+    if plot is not None:
+        check_figure_path(plot)
     matches = load_matches(matches_csv)
     result = evaluate_matches(
         matches, load_positions(map_poses), load_positions(query_poses), radius
