@@ -24,6 +24,7 @@ import socket
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
+from tokenize import TokenError
 from typing import Any
 
 import numpy as np
@@ -147,14 +148,27 @@ def require_file(path: str | os.PathLike, what: str) -> Path:
     return path
 
 
+# what numpy raises on a corrupt .npy: a bad magic or version, a header that is not a
+# Python literal (the tokenizer's and parser's errors), a bad dtype or shape, short data
+NPY_ERRORS = (ValueError, TypeError, KeyError, OverflowError, SyntaxError, TokenError,
+              RecursionError, MemoryError, OSError, EOFError)  # fmt: skip
+
+
+def load_npy(path: str | os.PathLike, mmap: bool = True) -> np.ndarray:
+    """A ``.npy`` array, memory-mapped unless ``mmap`` is False, never unpickled; a corrupt
+    file is an InputError naming it. (Memory-mapping also refuses a header that claims
+    more data than the file holds before anything is allocated.)"""
+    try:
+        arr = np.load(path, mmap_mode="r", allow_pickle=False)
+        return arr if mmap else np.array(arr)
+    except NPY_ERRORS as error:
+        raise InputError(f"{path} is not a readable .npy array: {error}") from None
+
+
 def load_descriptors(path: str | os.PathLike) -> np.ndarray:
     """Load ``(N, d)`` descriptors from a ``.npy`` file (memory-mapped, never unpickled)."""
     path = require_file(path, "descriptor")
-    try:
-        arr = np.load(path, mmap_mode="r", allow_pickle=False)
-    except (ValueError, OSError) as error:
-        raise InputError(f"{path} is not a readable .npy array: {error}") from None
-    return finite_matrix(arr, str(path), "(N, d) descriptor")
+    return finite_matrix(load_npy(path), str(path), "(N, d) descriptor")
 
 
 def load_positions(path: str | os.PathLike) -> np.ndarray:
@@ -165,16 +179,19 @@ def load_positions(path: str | os.PathLike) -> np.ndarray:
     columns as a KITTI 3x4 row-major pose per line (x = column 4, y = column 8).
     """
     path = require_file(path, "poses")
-    try:
-        if path.suffix == ".npy":
-            arr = np.load(path, allow_pickle=False)
-        else:
+    numbers = None  # the file line of each row (text files)
+    if path.suffix == ".npy":
+        arr = load_npy(path, mmap=False)
+    else:
+        try:
             opener = gzip.open if path.suffix == ".gz" else open
             with opener(path, "rt") as f:
-                lines = [ln.replace(",", " ") for ln in f if ln.strip() and ln[0] != "#"]
+                rows = [(k, ln) for k, ln in enumerate(f, 1) if ln.strip() and ln[0] != "#"]
+            numbers = [k for k, _ in rows]
+            lines = [ln.replace(",", " ") for _, ln in rows]
             arr = np.loadtxt(lines, ndmin=2) if lines else np.zeros((0, 2))
-    except (ValueError, OSError, EOFError) as error:
-        raise InputError(f"{path} is not a readable pose file: {error}") from None
+        except (ValueError, OSError, EOFError, UnicodeDecodeError) as error:
+            raise InputError(f"{path} is not a readable pose file: {error}") from None
     if arr.ndim != 2 or arr.shape[1] not in (2, 3, 12):
         raise InputError(
             f"{path}: expected 2 (x y), 3 (x y yaw) or 12 (KITTI 3x4) columns, got shape "
@@ -183,6 +200,11 @@ def load_positions(path: str | os.PathLike) -> np.ndarray:
     if len(arr) == 0:
         raise InputError(f"{path} holds no poses")
     xy = arr[:, [3, 7]] if arr.shape[1] == 12 else arr[:, :2]
-    if not np.isfinite(xy).all():
-        raise InputError(f"{path} has NaN or inf positions")
+    if not (np.issubdtype(xy.dtype, np.integer) or np.issubdtype(xy.dtype, np.floating)):
+        raise InputError(f"{path}: positions must be numbers, got dtype {xy.dtype}")
+    bad = np.flatnonzero(~np.isfinite(xy).all(axis=1))
+    if len(bad):
+        k = int(bad[0])
+        where = f"row {k}" if numbers is None else f"line {numbers[k]}"
+        raise InputError(f"{path}, {where}: position {xy[k].tolist()} is not finite")
     return np.ascontiguousarray(xy, dtype=np.float64)
