@@ -1,10 +1,16 @@
-"""Real Oxford scans vs simulated scans at the same resolution: a figure and a table.
+"""Real Oxford scans vs simulated scans at the same resolution: a table, a classifier and a
+figure.
 
-Reads the real scans in ../shared/data/oxford-tiny (mean-pooled by 7 range bins to the
-simulator's default 512 x 0.3024 m), simulates scans along streets of the default city,
-prints the statistics of both and their ratio, and writes docs/sim_realism.png.
+Reads the real scans in ../shared/data/oxford-tiny (11 consecutive scans, mean-pooled by 7
+range bins to the simulator's default 512 x 0.3024 m), simulates runs of 11 consecutive
+scans on moving stretches of a fair day of the default benchmark at each seed, and prints
+for each statistic the real value, the simulated value and their ratio (acceptance: every
+ratio within 0.8-1.25 at every seed). Then a logistic regression on simple features of
+50 x 64 patches, cross-validated with whole scans held out, tries to tell real patches
+from simulated ones (acceptance: AUC <= 0.8). Writes docs/sim_realism.png: a real and a
+simulated scan, polar and Cartesian, and the statistics.
 
-Run: python benchmarks/sim_realism.py [--shared PATH] [--out docs/sim_realism.png]
+Run: python benchmarks/sim_realism.py [--shared PATH] [--seeds 0 1] [--out docs/sim_realism.png]
 """
 
 from __future__ import annotations
@@ -13,86 +19,181 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+from sklearn.linear_model import LogisticRegression
+from sklearn.metrics import roc_auc_score
+from sklearn.model_selection import GroupKFold, cross_val_predict
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
 
 from lookaround.data import open_sequence
+from lookaround.data.cartesian import polar_to_cartesian
 from lookaround.report import new_figure, save_figure
-from lookaround.sim import RadarConfig, SimulationConfig, simulate
+from lookaround.sim import SimulationConfig, simulate
 from lookaround.sim.realism import (
     AUTOCORRELATION_LAGS,
     HISTOGRAM_EDGES,
+    PERCENTILES,
+    TRAVEL_DISTANCES,
+    patch_features,
     ratio_to_reference,
     scan_statistics,
+    travel_correlation,
 )
 
-KEYS = ("mean_power", "noise_floor", "above_floor", "range_profile", "autocorr_azimuth",
-        "autocorr_range", "histogram")  # fmt: skip
+KEYS = ("mean_power", "noise_floor", "above_floor", "percentiles", "bright_regions",
+        "range_profile", "autocorr_azimuth", "autocorr_range", "histogram")  # fmt: skip
+TOLERANCE = (0.8, 1.25)
+RUN = 11  # consecutive scans per simulated run, as many as the real sample has
 
 
-def mean_statistics(scans: list[np.ndarray]) -> dict:
-    stats = [scan_statistics(s) for s in scans]
-    return {k: np.mean([s[k] for s in stats], axis=0).tolist() for k in KEYS}
+def mean_statistics(runs: list[tuple[np.ndarray, np.ndarray]]) -> dict:
+    """Statistics averaged over every scan of every run; travel correlation over the runs'
+    pairs. ``runs``: ``(scans (N, A, B), travelled (N,))`` each."""
+    stats = [scan_statistics(s) for scans, _ in runs for s in scans]
+    out = {k: np.mean([s[k] for s in stats], axis=0).tolist() for k in KEYS}
+    per_run = np.array([travel_correlation(scans, t) for scans, t in runs])
+    out["travel_correlation"] = np.nanmean(per_run, axis=0).tolist()
+    return out
+
+
+def simulated_runs(seed: int, n_runs: int) -> tuple[str, list[tuple[np.ndarray, np.ndarray]]]:
+    """``n_runs`` runs of consecutive scans where the vehicle moves (> 3 m/s), spread over
+    a fair-weather map day of the default benchmark at ``seed``."""
+    day = simulate(SimulationConfig(seed=seed, n_days=1, rainy_probability=0.0))[0]
+    step = np.linalg.norm(np.diff(day.poses[:, :2], axis=0), axis=1)
+    moving = np.convolve(step > 0.75, np.ones(RUN - 1), "valid") == RUN - 1  # 3 m/s at 4 Hz
+    starts = np.flatnonzero(moving)
+    starts = starts[np.linspace(0, len(starts) - 1, n_runs).astype(int)]
+    runs = []
+    for s in starts:
+        scans = np.stack([day.scan(int(i)) for i in range(s, s + RUN)])
+        travelled = np.concatenate([[0.0], np.cumsum(step[s : s + RUN - 1])])
+        runs.append((scans, travelled))
+    return day.name, runs
+
+
+def classifier_auc(real: list[np.ndarray], sim: list[np.ndarray]) -> float:
+    """Cross-validated AUC of a logistic regression telling real patches from simulated
+    ones, whole scans held out together (5 folds)."""
+    features, labels, groups = [], [], []
+    for label, scans in ((1, real), (0, sim)):
+        for scan in scans:
+            f = patch_features(scan)
+            features.append(f)
+            labels.append(np.full(len(f), label))
+            groups.append(np.full(len(f), len(groups)))
+    x, y, g = np.concatenate(features), np.concatenate(labels), np.concatenate(groups)
+    model = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))
+    score = cross_val_predict(model, x, y, groups=g, cv=GroupKFold(5), method="decision_function")
+    return float(roc_auc_score(y, score))
+
+
+def print_table(r: dict, sims: dict[int, dict]) -> float:
+    """Print real, simulated and ratio per statistic and seed; return the worst factor."""
+    seeds = list(sims)
+    head = " | ".join(f"seed {s} | ratio" for s in seeds)
+    print(f"| statistic | real | {head} |")
+    print("|---|---|" + "---|---|" * len(seeds))
+    rows = [(k, k, None) for k in ("mean_power", "noise_floor", "above_floor", "bright_regions")]
+    for key, labels, unit in (("percentiles", PERCENTILES, "th percentile"),
+                              ("autocorr_azimuth", AUTOCORRELATION_LAGS, " lag"),
+                              ("autocorr_range", AUTOCORRELATION_LAGS, " lag"),
+                              ("travel_correlation", TRAVEL_DISTANCES, " m")):  # fmt: skip
+        rows += [(f"{key}_{v:g}", key, i) for i, v in enumerate(labels)]
+    ratios = {s: ratio_to_reference(sims[s], r) for s in seeds}
+    worst = 1.0
+    for name, key, i in rows:
+        real_value = r[key] if i is None else r[key][i]
+        cells = []
+        for s in seeds:
+            value = sims[s][key] if i is None else sims[s][key][i]
+            ratio = ratios[s][name]
+            worst = max(worst, ratio, 1 / ratio)
+            flag = "" if TOLERANCE[0] <= ratio <= TOLERANCE[1] else " (out)"
+            cells.append(f"{value:.4g} | {ratio:.2f}{flag}")
+        print(f"| {name} | {real_value:.4g} | " + " | ".join(cells) + " |")
+    return worst
 
 
 def main() -> None:
     root = Path(__file__).resolve().parents[1]
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--shared", type=Path, default=root.parent / "shared" / "data")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    parser.add_argument("--runs", type=int, default=12, help="simulated runs per seed")
     parser.add_argument("--out", type=Path, default=root / "docs" / "sim_realism.png")
     args = parser.parse_args()
 
     real_seq = open_sequence(args.shared / "oxford-tiny")
-    real = [real_seq.scan(i)[:, : 512 * 7].reshape(400, 512, 7).mean(axis=2)
-            for i in range(len(real_seq))]  # fmt: skip
-    day = simulate(SimulationConfig(seed=0, n_days=1, rainy_probability=0.0))[0]  # fair day
-    picks = np.linspace(0, len(day) - 1, 24).astype(int)
-    sim = [day.scan(int(i)) for i in picks]
-    r, s = mean_statistics(real), mean_statistics(sim)
-
+    real = np.stack([real_seq.scan(i)[:, : 512 * 7].reshape(400, 512, 7).mean(axis=2)
+                     for i in range(len(real_seq))])  # fmt: skip
+    real_step = np.linalg.norm(np.diff(real_seq.trajectory.poses[:, :2], axis=0), axis=1)
+    r = mean_statistics([(real, np.concatenate([[0.0], np.cumsum(real_step)]))])
+    sims, names, first_runs = {}, {}, None
+    for seed in args.seeds:
+        names[seed], runs = simulated_runs(seed, args.runs)
+        sims[seed] = mean_statistics(runs)
+        first_runs = first_runs or runs
     print(
-        f"real: {len(real)} Oxford scans mean-pooled to 400 x 512 x 0.3024 m; "
-        f"simulated: {len(sim)} scans of {day.name}, {RadarConfig().n_bins} bins"
+        f"real: {len(real)} consecutive Oxford scans mean-pooled to 400 x 512 x 0.3024 m "
+        f"({real_step.sum():.1f} m driven); simulated: {args.runs} runs of {RUN} moving "
+        f"scans of {', '.join(names.values())}"
     )
-    print("| statistic | real | simulated | sim / real |")
-    print("|---|---|---|---|")
-    ratios = ratio_to_reference(s, r)
-    for key in ("mean_power", "noise_floor", "above_floor"):
-        print(f"| {key} | {r[key]:.4f} | {s[key]:.4f} | {s[key] / r[key]:.2f} |")
-    for key in ("autocorr_azimuth", "autocorr_range"):
-        for i, lag in enumerate(AUTOCORRELATION_LAGS):
-            ratio = ratios[f"{key}_lag{lag}"]
-            print(f"| {key} lag {lag} | {r[key][i]:.3f} | {s[key][i]:.3f} | {ratio:.2f} |")
-    worst = max(max(v, 1 / v) for v in ratios.values())
-    print(f"largest factor between real and simulated: {worst:.2f}")
+    worst = print_table(r, sims)
+    print(f"largest factor between real and simulated: {worst:.2f} "
+          f"(acceptance: every ratio within {TOLERANCE[0]}-{TOLERANCE[1]})")  # fmt: skip
+    sim_scans = [scans[k % RUN] for k, (scans, _) in enumerate(first_runs)]
+    auc = classifier_auc(list(real), sim_scans)
+    print(f"patch classifier (logistic regression, {len(real)} real vs {len(sim_scans)} "
+          f"simulated scans, whole scans held out): AUC {auc:.3f} (acceptance: <= 0.8)")  # fmt: skip
+    print(f"figure: {save_figure(realism_figure(real[5], sim_scans[5], r, sims), args.out, 80)}")
 
-    fig, axes = new_figure(width=12, height=7)
+
+def realism_figure(real_scan: np.ndarray, sim_scan: np.ndarray, r: dict, sims: dict):
+    """Real and simulated scan, polar and Cartesian, and the statistics side by side."""
+    fig, _ = new_figure(width=16, height=10)
     fig.clear()
-    grid = fig.subplots(2, 3)
-    for ax, scan, title in ((grid[0, 0], real[5], "real Oxford scan (pooled)"),
-                            (grid[0, 1], sim[5], "simulated scan")):  # fmt: skip
+    grid = fig.subplots(2, 4)
+    for col, scan, title in ((0, real_scan, "real Oxford scan (pooled)"),
+                             (1, sim_scan, "simulated scan")):  # fmt: skip
+        ax = grid[0, col]
         ax.imshow(scan, aspect="auto", cmap="magma", vmin=0, vmax=0.4, interpolation="nearest")
-        ax.set_title(title)
+        ax.set_title(f"{title}, polar")
         ax.set_xlabel("range bin")
         ax.set_ylabel("azimuth")
+        cart = polar_to_cartesian(scan, 0.3024, size=400, metres_per_pixel=0.4)
+        ax = grid[1, col]
+        ax.imshow(cart, cmap="magma", vmin=0, vmax=0.4, interpolation="nearest")
+        ax.set_title(f"{title}, Cartesian (80 m around)")
+        ax.set_axis_off()
+    sim = next(iter(sims.values()))
     centres = (HISTOGRAM_EDGES[:-1] + HISTOGRAM_EDGES[1:]) / 2
-    grid[0, 2].semilogy(centres, np.maximum(r["histogram"], 1e-6), label="real")
-    grid[0, 2].semilogy(centres, np.maximum(s["histogram"], 1e-6), label="simulated")
-    grid[0, 2].set_title("power histogram")
-    grid[0, 2].set_xlabel("power")
-    grid[0, 2].legend()
-    grid[1, 0].plot(np.arange(10) / 10 + 0.05, r["range_profile"], "o-", label="real")
-    grid[1, 0].plot(np.arange(10) / 10 + 0.05, s["range_profile"], "o-", label="simulated")
-    grid[1, 0].set_title("mean power along range")
-    grid[1, 0].set_xlabel("fraction of max range")
-    grid[1, 0].legend()
-    for ax, key in ((grid[1, 1], "autocorr_azimuth"), (grid[1, 2], "autocorr_range")):
-        ax.plot(AUTOCORRELATION_LAGS, r[key], "o-", label="real")
-        ax.plot(AUTOCORRELATION_LAGS, s[key], "o-", label="simulated")
-        ax.set_title(key.replace("_", " "))
-        ax.set_xlabel("lag (bins)")
-        ax.set_ylim(0, 1)
+    ax = grid[0, 2]
+    ax.semilogy(centres, np.maximum(r["histogram"], 1e-6), label="real")
+    ax.semilogy(centres, np.maximum(sim["histogram"], 1e-6), label="simulated")
+    ax.set_title("power histogram")
+    ax.set_xlabel("power")
+    ax = grid[0, 3]
+    ax.plot(np.arange(10) / 10 + 0.05, r["range_profile"], "o-", label="real")
+    ax.plot(np.arange(10) / 10 + 0.05, sim["range_profile"], "o-", label="simulated")
+    ax.set_title("mean power along range")
+    ax.set_xlabel("fraction of max range")
+    ax = grid[1, 2]
+    for key, style in (("autocorr_azimuth", "o-"), ("autocorr_range", "s--")):
+        ax.plot(AUTOCORRELATION_LAGS, r[key], style, color="C0", label=f"real, {key[9:]}")
+        ax.plot(AUTOCORRELATION_LAGS, sim[key], style, color="C1", label=f"sim, {key[9:]}")
+    ax.set_title("autocorrelation")
+    ax.set_xlabel("lag (azimuths or bins)")
+    ax.set_ylim(0, 1)
+    ax = grid[1, 3]
+    ax.plot(TRAVEL_DISTANCES, r["travel_correlation"], "o-", label="real")
+    ax.plot(TRAVEL_DISTANCES, sim["travel_correlation"], "o-", label="simulated")
+    ax.set_title("correlation of scans while driving")
+    ax.set_xlabel("metres apart")
+    ax.set_ylim(0, 1)
+    for ax in (grid[0, 2], grid[0, 3], grid[1, 2], grid[1, 3]):
         ax.legend()
-    del axes
-    print(f"figure: {save_figure(fig, args.out, dpi=80)}")
+    return fig
 
 
 if __name__ == "__main__":

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy import ndimage
 
 from lookaround.checks import finite_matrix
+from lookaround.errors import InputError
 
 HISTOGRAM_EDGES = np.linspace(0.0, 1.0, 33)  # power histogram bins, output units
 AUTOCORRELATION_LAGS = (1, 2, 4, 8)
+PERCENTILES = (90.0, 99.0, 99.9)
+TRAVEL_DISTANCES = (2.0, 4.0, 10.0, 20.0)  # metres between the scans of a pair
+PATCH_SHAPE = (50, 64)  # azimuths x range bins of a classifier patch
 
 
 def scan_statistics(scan: np.ndarray) -> dict[str, float | list[float]]:
@@ -17,6 +22,8 @@ def scan_statistics(scan: np.ndarray) -> dict[str, float | list[float]]:
     - ``noise_floor``: the median of the farthest 20 % of range bins;
     - ``above_floor``: fraction of bins above twice the noise floor (or above 2/255 where
       the floor is 0);
+    - ``percentiles``: power at the 90th, 99th and 99.9th percentile;
+    - ``bright_regions``: 4-connected regions of bins above the scan's own 99th percentile;
     - ``range_profile``: mean power of each tenth of the range axis;
     - ``autocorr_azimuth`` / ``autocorr_range``: normalised autocorrelation at lags
       1, 2, 4, 8 (circular along azimuth);
@@ -26,38 +33,126 @@ def scan_statistics(scan: np.ndarray) -> dict[str, float | list[float]]:
     n_bins = scan.shape[1]
     floor = float(np.median(scan[:, int(0.8 * n_bins) :]))
     threshold = 2 * floor if floor > 0 else 2 / 255
-    centred = scan - scan.mean()
-    variance = float(np.mean(centred**2)) or 1.0
-
-    def autocorr(axis: int) -> list[float]:
-        out = []
-        for lag in AUTOCORRELATION_LAGS:
-            if axis == 0:
-                shifted = np.roll(centred, lag, axis=0)
-                out.append(float(np.mean(centred * shifted) / variance))
-            else:
-                out.append(float(np.mean(centred[:, lag:] * centred[:, :-lag]) / variance))
-        return out
-
     tenths = np.array_split(scan, 10, axis=1)
     histogram, _ = np.histogram(scan, bins=HISTOGRAM_EDGES)
+    percentiles = np.percentile(scan, PERCENTILES)
     return {
         "mean_power": float(scan.mean()),
         "noise_floor": floor,
         "above_floor": float(np.mean(scan > threshold)),
+        "percentiles": percentiles.tolist(),
+        "bright_regions": float(ndimage.label(scan > percentiles[1])[1]),
         "range_profile": [float(t.mean()) for t in tenths],
-        "autocorr_azimuth": autocorr(0),
-        "autocorr_range": autocorr(1),
+        "autocorr_azimuth": _autocorrelation(scan, 0, AUTOCORRELATION_LAGS),
+        "autocorr_range": _autocorrelation(scan, 1, AUTOCORRELATION_LAGS),
         "histogram": (histogram / scan.size).tolist(),
     }
 
 
+def _autocorrelation(image: np.ndarray, axis: int, lags) -> list[float]:
+    """Normalised autocorrelation of ``image`` at ``lags`` along ``axis`` (0: circular)."""
+    centred = image - image.mean()
+    variance = float(np.mean(centred**2)) or 1.0
+    out = []
+    for lag in lags:
+        if axis == 0:
+            out.append(float(np.mean(centred * np.roll(centred, lag, axis=0)) / variance))
+        else:
+            out.append(float(np.mean(centred[:, lag:] * centred[:, :-lag]) / variance))
+    return out
+
+
+def travel_correlation(
+    scans: np.ndarray, travelled: np.ndarray, distances=TRAVEL_DISTANCES, tolerance: float = 0.3
+) -> list[float]:
+    """Mean Pearson correlation of scan pairs about ``distances`` metres apart while driving.
+
+    Args:
+        scans: ``(N, n_azimuths, n_bins)`` consecutive scans of one drive.
+        travelled: ``(N,)`` distance driven up to each scan, metres, non-decreasing.
+        distances: the separations to measure.
+        tolerance: a pair counts for distance ``d`` when its separation is within
+            ``tolerance * d`` of it; each scan pairs with the closest such later scan.
+
+    Returns:
+        one mean correlation per distance (nan where no pair qualifies).
+    """
+    scans = np.asarray(scans, dtype=np.float64)
+    travelled = np.asarray(travelled, dtype=np.float64)
+    if scans.ndim != 3 or travelled.shape != (len(scans),):
+        raise InputError(
+            f"scans must be (N, n_azimuths, n_bins) and travelled (N,), got {scans.shape} "
+            f"and {travelled.shape}"
+        )
+    flat = scans.reshape(len(scans), -1)
+    flat = flat - flat.mean(axis=1, keepdims=True)
+    flat /= np.maximum(np.linalg.norm(flat, axis=1, keepdims=True), 1e-12)
+    out = []
+    for d in distances:
+        values = []
+        for k in range(len(scans)):
+            gap = travelled[k + 1 :] - travelled[k]
+            if len(gap) == 0:
+                break
+            j = int(np.argmin(np.abs(gap - d)))
+            if abs(gap[j] - d) <= tolerance * d:
+                values.append(float(flat[k] @ flat[k + 1 + j]))
+        out.append(float(np.mean(values)) if values else float("nan"))
+    return out
+
+
+def patch_features(scan: np.ndarray, shape: tuple[int, int] = PATCH_SHAPE) -> np.ndarray:
+    """Simple features of each patch of a polar scan, for a real-vs-simulated classifier.
+
+    The scan ``(n_azimuths, n_bins)`` is cut into non-overlapping patches of ``shape``
+    (azimuths x bins; the remainder is dropped). Per patch: an 8-bin power histogram,
+    the 10/50/90/99th percentiles, mean and standard deviation, the mean squared
+    gradient along azimuth and range, the autocorrelation at lags 1 and 2 along each
+    axis, and the patch's range band (its first bin / n_bins).
+
+    Returns:
+        ``(n_patches, 23)`` float64.
+    """
+    scan = finite_matrix(scan, "scan", "(n_azimuths, n_bins)")
+    pa, pb = shape
+    rows, cols = scan.shape[0] // pa, scan.shape[1] // pb
+    if rows == 0 or cols == 0:
+        raise InputError(f"scan {scan.shape} is smaller than one patch {shape}")
+    out = []
+    for i in range(rows):
+        for j in range(cols):
+            p = scan[i * pa : (i + 1) * pa, j * pb : (j + 1) * pb]
+            hist = np.histogram(p, bins=8, range=(0.0, 0.5))[0] / p.size
+            grads = [np.mean(np.diff(p, axis=0) ** 2), np.mean(np.diff(p, axis=1) ** 2)]
+            centred = p - p.mean()
+            var = float(np.mean(centred**2)) or 1.0
+            autocorr = [
+                np.mean(centred[lag:] * centred[:-lag]) / var for lag in (1, 2)
+            ] + [np.mean(centred[:, lag:] * centred[:, :-lag]) / var for lag in (1, 2)]
+            out.append(
+                np.concatenate(
+                    [hist, np.percentile(p, [10, 50, 90, 99]), [p.mean(), p.std()], grads,
+                     autocorr, [j * pb / scan.shape[1]]]  # fmt: skip
+                )
+            )
+    return np.asarray(out)
+
+
 def ratio_to_reference(simulated: dict, real: dict) -> dict[str, float]:
-    """Simulated / real for each scalar statistic and each autocorrelation lag."""
+    """Simulated / real for each scalar statistic and each entry of the list statistics
+    (autocorrelation lags, percentiles and, where present, ``travel_correlation``)."""
     out = {}
-    for key in ("mean_power", "above_floor"):
+    for key in ("mean_power", "noise_floor", "above_floor", "bright_regions"):
         out[key] = simulated[key] / real[key] if real[key] else np.inf
-    for key in ("autocorr_azimuth", "autocorr_range"):
-        for lag, s, r in zip(AUTOCORRELATION_LAGS, simulated[key], real[key], strict=True):
-            out[f"{key}_lag{lag}"] = s / r if r else np.inf
+    lists = {
+        "percentiles": PERCENTILES,
+        "autocorr_azimuth": AUTOCORRELATION_LAGS,
+        "autocorr_range": AUTOCORRELATION_LAGS,
+        "travel_correlation": TRAVEL_DISTANCES,
+    }
+    for key, labels in lists.items():
+        if key not in real or key not in simulated:
+            continue
+        for label, s, r in zip(labels, simulated[key], real[key], strict=True):
+            out[f"{key}_{label:g}"] = s / r if r else np.inf
     return out
