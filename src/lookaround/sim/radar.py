@@ -5,56 +5,95 @@ Oxford data, azimuth ``i`` is ``2 pi i / n_azimuths`` clockwise from the vehicle
 (forward), i.e. row ``i`` looks along world heading ``yaw - 2 pi i / n_azimuths``. A
 rotation of the vehicle by one azimuth step counter-clockwise rolls the scan by one row.
 
-Per azimuth the first wall along the beam returns power (stronger at normal incidence,
-smeared in range when the beam grazes it) and shadows what lies behind; point targets in
-front of it (poles, foliage) return too. Powers fall with range and weather attenuation,
-are blurred by the beam along azimuth, get speckle, multipath ghosts and receiver noise,
-and are log-compressed and quantised to 8 bits like the sensor's output, saturating at 1.
+Expected received power, in units of the receiver noise power:
+
+- per azimuth the first wall along the beam returns power (stronger at normal incidence,
+  smeared in range when the beam grazes it) and shadows what lies behind; point targets
+  in front of it return too; a multipath ghost appears at twice the wall's range;
+- powers fall with range (spreading, the day's attenuation) and pass the receiver's
+  high-pass filter, which suppresses the nearest metres;
+- the antenna pattern spreads each return along azimuth: a Gaussian main lobe plus
+  sidelobes; the range FFT's window and phase noise spread strong returns along range;
+- transmitter-to-receiver leakage lights the first bins, ground clutter the near range;
+- the ADC clips when an azimuth's total return is too strong: the clipped chirp's
+  harmonics raise the whole azimuth (a streak across all ranges);
+- other radars' chirps interfere now and then, raising a few azimuths across all ranges.
+
+The output is then drawn, per bin, from the distribution of what the sensor reports for
+that expected power (:func:`pooled_output_table`): fully developed speckle and receiver
+noise, correlated over the range cell, quantised to integer power counts, 0.5 dB steps of
+8 bits, and mean-pooled from the native bins into the output bin, as the benchmark pools
+the real scans.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numba
 import numpy as np
-from scipy.ndimage import convolve1d
-from scipy.special import polygamma
 
 from lookaround.errors import InputError
 from lookaround.sim.world import Scene
 
 _R_REF = 10.0  # metres: range at which a unit-strength target has ``target_gain``
+_TABLE_QUANTILES = 256  # quantiles per expected power in the output table
+_TABLE_STEP = 0.05  # log10 steps of expected power in the output table
 
 
 @dataclass(frozen=True)
 class RadarConfig:
-    """Sensor and scan-formation parameters (defaults tuned against a real Oxford scan)."""
+    """Sensor and scan-formation parameters (defaults tuned against real Oxford scans).
+
+    Powers are linear, in units of the mean receiver noise power of a range cell.
+    """
 
     n_azimuths: int = 400
     n_bins: int = 512
-    range_resolution: float = 0.3024  # metres per bin (7 native CTS350-X bins of 0.0432 m)
+    range_resolution: float = 0.3024  # metres per output bin (7 native bins of 0.0432 m)
+    native_resolution: float = 0.0432  # metres per bin of the sensor itself (CTS350-X)
     rotation_hz: float = 4.0
-    beam_width: float = np.deg2rad(2.5)  # -3 dB, radians (with the sidelobes' spread)
-    target_gain: float = 5.0e3  # linear power of a unit target at 10 m, noise median = 1
+    beam_width: float = np.deg2rad(1.8)  # -3 dB width of the antenna's main lobe, radians
+    azimuth_sidelobe_db: float = -25.0  # antenna sidelobes next to the main lobe
+    azimuth_sidelobe_width: float = np.deg2rad(3.0)  # their decay scale, radians
+    range_lobe: float = 0.3  # metres: standard deviation of the range main lobe (power)
+    range_sidelobe_db: float = -42.0  # range sidelobes (window, phase noise) next to a peak
+    range_sidelobe_width: float = 0.6  # their decay scale, metres
+    target_gain: float = 1.2e5  # power of a unit target at 10 m
     range_exponent: float = 1.5  # power falls as range ** -exponent
-    speckle_looks: float = 6.0  # speckle as strong as averaging this many looks
+    highpass_range: float = 4.0  # metres: corner of the receiver's 2nd-order high-pass
+    wall_glint_sigma: float = 1.4  # log-spread of a wall's return from cell to cell
+    wall_glint_cell: float = 0.4  # metres along a wall over which its return is constant
     ghost_gain: float = 0.03  # multipath ghost power relative to the direct return
-    clutter_gain: float = 6.0  # near-range ground clutter at 0 m, decaying over 20 m
-    noise_spread_db: float = 2.0  # standard deviation of the receiver noise, dB
-    db_per_unit: float = 120.0  # output 1.0 = this many dB above the noise median
-    noise_output: float = 0.015  # output of the noise median
+    clutter_gain: float = 4.0  # near-range ground clutter at 0 m, decaying over 20 m
+    leakage_gain: float = 60.0  # transmitter-to-receiver leakage at 0 m
+    leakage_range: float = 1.0  # metres over which the leakage decays
+    saturation_power: float = 2.0e6  # summed power of an azimuth at which the ADC clips
+    streak_fraction: float = 2.0e-6  # power per bin of the clipping's streak per unit excess
+    interference_rate: float = 1.5  # interfering chirps per scan, on average
+    interference_power: float = 30.0  # median power per bin of an interfering chirp
+    speckle_cell: float = 0.14  # metres: amplitude correlation length along range
+    noise_counts: float = 2.7  # mean noise power in the sensor's integer power counts
+    db_per_unit: float = 129.4  # output 1.0 = this many dB above one power count
 
     def check(self) -> None:
         if self.n_azimuths < 8 or self.n_bins < 8:
             raise InputError(
                 f"need at least 8 azimuths and 8 range bins, got {self.n_azimuths} x {self.n_bins}"
             )
-        positive = ("range_resolution", "rotation_hz", "beam_width", "target_gain",
-                    "speckle_looks", "db_per_unit")  # fmt: skip
+        positive = ("range_resolution", "native_resolution", "rotation_hz", "beam_width",
+                    "azimuth_sidelobe_width", "range_lobe", "range_sidelobe_width", "target_gain",
+                    "highpass_range", "leakage_range", "wall_glint_cell", "saturation_power", "speckle_cell",
+                    "noise_counts", "db_per_unit")  # fmt: skip
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
+        non_negative = ("wall_glint_sigma", "ghost_gain", "clutter_gain", "leakage_gain", "streak_fraction",
+                        "interference_rate", "interference_power")  # fmt: skip
+        for name in non_negative:
+            if not getattr(self, name) >= 0:
+                raise InputError(f"{name} must be >= 0, got {getattr(self, name)}")
 
     @property
     def max_range(self) -> float:
@@ -64,6 +103,11 @@ class RadarConfig:
     def azimuths(self) -> np.ndarray:
         """``(n_azimuths,)`` radians clockwise from the vehicle's heading."""
         return 2 * np.pi * np.arange(self.n_azimuths) / self.n_azimuths
+
+    @property
+    def native_per_bin(self) -> int:
+        """Native sensor bins mean-pooled into one output bin (at least 1)."""
+        return max(1, round(self.range_resolution / self.native_resolution))
 
 
 @dataclass(frozen=True)
@@ -89,13 +133,14 @@ def form_scan(
         pose: ``(3,)`` sensor pose ``(x, y, yaw)`` in metres and radians, or
             ``(n_azimuths, 3)`` one pose per azimuth (motion distortion).
         config: sensor parameters.
-        rng: source of speckle and noise; None gives the noise-free expected power.
+        rng: source of speckle, noise and interference; None gives the median output of
+            the expected power, without interference.
         weather: the day's conditions.
         transient: ``(K, 2, 2)`` extra wall segments of this moment only (moving traffic),
             reflectivity 0.8.
 
     Returns:
-        ``(n_azimuths, n_bins)`` float32 in [0, 1].
+        ``(n_azimuths, n_bins)`` float32 in [0, 1], multiples of 1/255.
     """
     config.check()
     poses = np.asarray(pose, dtype=np.float64)
@@ -105,6 +150,28 @@ def form_scan(
         raise InputError(
             f"pose must be finite (3,) or ({config.n_azimuths}, 3), got shape {poses.shape}"
         )
+    power = expected_power(scene, poses, config, weather, transient)
+    if rng is not None:
+        add_interference(power, config, rng)
+        quantiles = rng.integers(0, _TABLE_QUANTILES, power.shape, dtype=np.uint8)
+    else:
+        quantiles = np.full(power.shape, _TABLE_QUANTILES // 2, dtype=np.uint8)
+    power += np.float32(10 ** (weather.noise_db / 10))  # the receiver noise
+    table = pooled_output_table(config.native_per_bin, config.speckle_cell / config.native_resolution,
+                                config.noise_counts, config.db_per_unit)  # fmt: skip
+    return _draw_output(power, quantiles, table, np.float32(np.log10(1.0)), np.float32(_TABLE_STEP))
+
+
+def expected_power(
+    scene: Scene,
+    poses: np.ndarray,
+    config: RadarConfig,
+    weather: Weather = Weather(),
+    transient: np.ndarray | None = None,
+) -> np.ndarray:
+    """``(n_azimuths, n_bins)`` float32 expected received power without receiver noise, in
+    units of the noise power, for ``(n_azimuths, 3)`` poses: scene returns, antenna and
+    range sidelobes, leakage, clutter and the streaks of a clipping ADC."""
     origins = poses[:, :2]
     angles = poses[:, 2] - config.azimuths
     directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
@@ -115,43 +182,72 @@ def form_scan(
     bins = (np.arange(config.n_bins) + 0.5) * config.range_resolution  # bin centres, metres
     power = np.zeros((config.n_azimuths, config.n_bins), dtype=np.float32)
     segments, reflectivity = scene.segments[seg_ids], scene.reflectivity[seg_ids]
+    keys = seg_ids.astype(np.int64)
     if transient is not None and len(transient):
         segments = np.concatenate([segments, transient])
         reflectivity = np.concatenate([reflectivity, np.full(len(transient), 0.8)])
-    hit_range, hit_strength = _first_hits(origins, directions, segments, reflectivity, config)
+        keys = np.concatenate([keys, -1 - np.arange(len(transient), dtype=np.int64)])
+    hit_range, hit_strength = _first_hits(origins, directions, segments, reflectivity, keys,
+                                          config)  # fmt: skip
     _add_wall_returns(power, hit_range, hit_strength, config.range_resolution, config.ghost_gain)
     _add_points(power, origins, poses[:, 2], scene.points[point_ids],
                 scene.point_rcs[point_ids], hit_range, config)  # fmt: skip
-    power = _beam_blur(power, config)
     power *= _range_gain(bins, config, weather).astype(np.float32)[None, :]
-    power += (config.clutter_gain * np.exp(-bins / 20.0)).astype(np.float32)[None, :]
-    if rng is not None:
-        # speckle: log-normal with the log-variance of a gamma of ``speckle_looks`` looks
-        sigma = np.sqrt(polygamma(1, config.speckle_looks))
-        log_speckle = rng.standard_normal(power.shape, dtype=np.float32)
-        log_speckle *= np.float32(sigma)
-        log_speckle -= np.float32(sigma**2 / 2)
-        power *= np.exp(log_speckle)
-        noise = rng.standard_normal(power.shape, dtype=np.float32)
-        noise *= np.float32(config.noise_spread_db * np.log(10) / 10)
-        noise = np.exp(noise)  # log-normal, median 1
-    else:
-        noise = np.ones(power.shape, dtype=np.float32)  # its median
-    power += noise * np.float32(10 ** (weather.noise_db / 10))
-    return _to_output(power, config)
+    power = _spread(power, *_psf_taps(config))
+    near = config.clutter_gain * np.exp(-bins / 20.0) * _highpass(bins, config)
+    near += config.leakage_gain * np.exp(-bins / config.leakage_range)
+    power += near.astype(np.float32)[None, :]
+    excess = np.maximum(power.sum(axis=1) - config.saturation_power, 0.0)
+    power += (config.streak_fraction * excess).astype(np.float32)[:, None]
+    return power
 
 
-def _first_hits(origins, directions, segments, reflectivity, config):
+def add_interference(power: np.ndarray, config: RadarConfig, rng: np.random.Generator) -> None:
+    """Add, in place, the chirps of other radars: a Poisson number per scan, each raising
+    1-3 neighbouring azimuths across all ranges by a log-normal power (median
+    ``interference_power``), falling slowly with range."""
+    n = rng.poisson(config.interference_rate)
+    if n == 0:
+        return
+    n_az, n_bins = power.shape
+    rows = rng.integers(0, n_az, n)
+    widths = rng.integers(1, 4, n)
+    levels = config.interference_power * np.exp(rng.normal(0.0, 1.0, n))
+    profile = (1.0 / (1.0 + np.arange(n_bins) / n_bins)).astype(np.float32)
+    for row, width, level in zip(rows, widths, levels, strict=True):
+        power[np.arange(row, row + width) % n_az] += np.float32(level) * profile
+
+
+def _first_hits(origins, directions, segments, reflectivity, keys, config):
     """Per azimuth: range of the first wall hit (inf if none), its strength and the range
     extent of the beam's footprint on the wall (metres)."""
     n = len(origins)
     if len(segments) == 0:
         return np.full(n, np.inf), np.zeros((n, 2))
-    return _cast_rays(origins, directions, segments, reflectivity, config.beam_width)
+    return _cast_rays(origins, directions, segments, reflectivity, keys, config.beam_width,
+                      config.wall_glint_cell, config.wall_glint_sigma)  # fmt: skip
 
 
 @numba.njit(cache=True)
-def _cast_rays(origins, directions, segments, reflectivity, beam_width):  # pragma: no cover
+def _glint(key, cell, sigma):  # pragma: no cover
+    """Log-normal factor (mean 1, log-spread ``sigma``) fixed to wall ``key``'s ``cell``:
+    a wall's facade detail is the same whenever it is seen."""
+    z = np.uint64(key) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(cell + 0x632BE59BD9B4E019)
+    normals = np.empty(2)
+    for k in range(2):
+        z = z + np.uint64(0x9E3779B97F4A7C15)
+        x = z
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        x = x ^ (x >> np.uint64(31))
+        normals[k] = (float(x >> np.uint64(11)) + 0.5) / 9007199254740992.0
+    gauss = np.sqrt(-2.0 * np.log(normals[0])) * np.cos(2 * np.pi * normals[1])
+    return np.exp(sigma * gauss - 0.5 * sigma * sigma)
+
+
+@numba.njit(cache=True)
+def _cast_rays(origins, directions, segments, reflectivity, keys, beam_width, glint_cell,
+               glint_sigma):  # pragma: no cover  # fmt: skip
     n = origins.shape[0]
     hit = np.full(n, np.inf)
     out = np.zeros((n, 2))
@@ -160,6 +256,7 @@ def _cast_rays(origins, directions, segments, reflectivity, beam_width):  # prag
         dx, dy = directions[i, 0], directions[i, 1]
         best = np.inf
         best_seg = -1
+        best_u = 0.0
         for s in range(segments.shape[0]):
             ax, ay = segments[s, 0, 0], segments[s, 0, 1]
             ex, ey = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
@@ -172,6 +269,7 @@ def _cast_rays(origins, directions, segments, reflectivity, beam_width):  # prag
             if 0.5 < t < best and 0.0 <= u <= 1.0:
                 best = t
                 best_seg = s
+                best_u = u
         if best_seg < 0:
             continue
         ex = segments[best_seg, 1, 0] - segments[best_seg, 0, 0]
@@ -179,15 +277,17 @@ def _cast_rays(origins, directions, segments, reflectivity, beam_width):  # prag
         length = np.sqrt(ex * ex + ey * ey)
         cos_inc = abs(dx * ey - dy * ex) / length
         hit[i] = best
-        out[i, 0] = reflectivity[best_seg] * (0.15 + 0.85 * cos_inc * cos_inc)
+        glint = _glint(keys[best_seg], int(best_u * length / glint_cell), glint_sigma)
+        out[i, 0] = reflectivity[best_seg] * (0.15 + 0.85 * cos_inc * cos_inc) * glint
         grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
-        out[i, 1] = min(best * beam_width * grazing, 8.0)
+        out[i, 1] = min(best * beam_width * grazing, 4.0)
     return hit, out
 
 
 @numba.njit(cache=True)
 def _add_wall_returns(power, hit_range, hit, resolution, ghost_gain):  # pragma: no cover
-    """Direct returns (smeared over the footprint's range extent) and multipath ghosts,
+    """Direct returns (spread behind the hit over half the footprint's range extent, the
+    same energy however far) and multipath ghosts,
     evaluated only on the bins they reach."""
     n_az, n_bins = power.shape
     sigma = 0.7 * resolution
@@ -196,15 +296,13 @@ def _add_wall_returns(power, hit_range, hit, resolution, ghost_gain):  # pragma:
         if not r < n_bins * resolution:
             continue
         strength = hit[i, 0]
-        smear = max(hit[i, 1], resolution)
+        smear = max(hit[i, 1], sigma)
         first = max(0, int((r - 3 * sigma) / resolution))
-        last = min(n_bins, int((r + 6 * smear) / resolution) + 1)
+        last = min(n_bins, int((r + 3 * smear) / resolution) + 1)
         for b in range(first, last):
             delta = (b + 0.5) * resolution - r
-            if delta < 0:
-                power[i, b] += strength * np.exp(-0.5 * (delta / sigma) ** 2)
-            else:
-                power[i, b] += strength * np.exp(-delta / smear)
+            spread = sigma if delta < 0 else smear
+            power[i, b] += strength * sigma / smear * np.exp(-0.5 * (delta / spread) ** 2)
         g = 2 * r
         first = max(0, int((g - 3 * sigma) / resolution))
         last = min(n_bins, int((g + 3 * sigma) / resolution) + 1)
@@ -229,28 +327,136 @@ def _add_points(power, origins, yaws, points, rcs, hit_range, config):
     np.add.at(power, (idx[keep], b[keep]), rcs[keep])
 
 
-def _beam_blur(power, config):
-    """Circular Gaussian blur along azimuth with the beam's width."""
+def _psf_taps(config):
+    """Azimuth main-lobe taps (Gaussian, summing to 1), azimuth sidelobe taps (0 inside the
+    main lobe), range main-lobe taps (Gaussian, summing to 1), range sidelobe taps (0 at
+    the peak) and the power below which a return's sidelobes are not spread (1 % of the
+    noise)."""
+
+    def lobe(sigma):
+        half = max(1, int(np.ceil(3 * sigma)))
+        taps = np.exp(-0.5 * (np.arange(-half, half + 1) / max(sigma, 1e-3)) ** 2)
+        return taps / taps.sum(), half
+
     step = 2 * np.pi / config.n_azimuths
-    sigma = config.beam_width / 2.355 / step
-    half = max(1, int(np.ceil(3 * sigma)))
-    taps = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma) ** 2)
-    return convolve1d(power, (taps / taps.sum()).astype(power.dtype), axis=0, mode="wrap")
+    main, half = lobe(config.beam_width / 2.355 / step)
+    range_main, _ = lobe(config.range_lobe / config.range_resolution)
+
+    def sidelobes(db, width, spacing, inner, peak):
+        level = 10 ** (db / 10)
+        reach = inner + int(np.ceil(width / spacing * np.log(max(level, 1e-12) / 1e-5))) + 1
+        k = np.arange(-reach, reach + 1)
+        taps = peak * level * np.exp(-(np.abs(k) - inner) * spacing / width)
+        taps[np.abs(k) <= inner] = 0.0
+        return taps if reach > inner else np.zeros(1)
+
+    azimuth = sidelobes(config.azimuth_sidelobe_db, config.azimuth_sidelobe_width, step,
+                        half, main[half])  # fmt: skip
+    range_ = sidelobes(config.range_sidelobe_db, config.range_sidelobe_width,
+                       config.range_resolution, 0, 1.0)  # fmt: skip
+    taps = (main, azimuth, range_main, range_)
+    return (*(t.astype(np.float32) for t in taps), 0.01)
+
+
+@numba.njit(cache=True)
+def _spread(power, az_main, az_side, rg_main, rg_side, threshold):  # pragma: no cover
+    """Spread every return along azimuth by the main lobe (circularly) and then along
+    range by the range main lobe; returns whose sidelobes exceed ``threshold`` also by the
+    azimuth and the range sidelobes."""
+    n_az, n_bins = power.shape
+    h, hs = len(az_main) // 2, len(az_side) // 2
+    side_max = az_side.max()
+    out = np.zeros_like(power)
+    for i in range(n_az):
+        for b in range(n_bins):
+            p = power[i, b]
+            if p <= 0:
+                continue
+            for k in range(-h, h + 1):
+                out[(i + k) % n_az, b] += p * az_main[k + h]
+            if p * side_max > threshold:
+                for k in range(-hs, hs + 1):
+                    out[(i + k) % n_az, b] += p * az_side[k + hs]
+    hm, hr = len(rg_main) // 2, len(rg_side) // 2
+    range_max = rg_side.max()
+    result = np.zeros_like(power)
+    for i in range(n_az):
+        for b in range(n_bins):
+            q = out[i, b]
+            if q <= 0:
+                continue
+            for d in range(max(-hm, -b), min(hm, n_bins - 1 - b) + 1):
+                result[i, b + d] += q * rg_main[d + hm]
+            if q * range_max > threshold:
+                for d in range(max(-hr, -b), min(hr, n_bins - 1 - b) + 1):
+                    result[i, b + d] += q * rg_side[d + hr]
+    return result
+
+
+def _highpass(bins, config):
+    """Power response of the receiver's second-order high-pass in beat frequency (range)."""
+    x = (bins / config.highpass_range) ** 4
+    return x / (1.0 + x)
 
 
 def _range_gain(bins, config, weather):
     r = np.maximum(bins, 1.0)
     spreading = config.target_gain * (_R_REF / r) ** config.range_exponent
     attenuation = 10 ** (-2 * weather.attenuation_db_per_km * r / 1000 / 10)
-    return spreading * attenuation
+    return spreading * attenuation * _highpass(bins, config)
 
 
-def _to_output(power, config):
-    """Log compression to [0, 1] with the noise median at ``noise_output``; 8-bit steps."""
-    out = np.log10(power)
-    out *= np.float32(10 * 255 / config.db_per_unit)
-    out += np.float32(config.noise_output * 255)
-    np.round(out, out=out)
-    np.clip(out, 0, 255, out=out)
-    out /= np.float32(255)
+@lru_cache(maxsize=8)
+def pooled_output_table(
+    n_native: int, cell_bins: float, noise_counts: float, db_per_unit: float
+) -> np.ndarray:
+    """What the sensor reports for an expected power, as quantiles.
+
+    For expected power ``T`` (in noise units; ``T >= 1`` as it includes the noise) each
+    native bin holds ``T * noise_counts * |a|^2`` power counts, ``a`` a unit-power complex
+    Gaussian (fully developed speckle plus receiver noise) correlated along range over
+    ``cell_bins`` native bins (the range impulse response's amplitude spread); the sensor
+    reports ``round(2550 / db_per_unit * log10(count))`` of the integer count (0 below 1
+    count), clipped to 255, and ``n_native`` such bins are mean-pooled.
+
+    Returns:
+        ``(n_levels, 256)`` float32 output in [0, 1]: row ``k`` holds the 256 quantiles
+        (at ``(j + 0.5) / 256``) for ``log10 T = k * 0.05``. Deterministic.
+    """
+    rng = np.random.default_rng(20200531)
+    per_decade = 2550.0 / db_per_unit
+    saturated = db_per_unit / 10 - np.log10(noise_counts) + 1.0
+    log_t = np.arange(0.0, saturated + _TABLE_STEP, _TABLE_STEP)
+    pad = int(np.ceil(4 * cell_bins)) + 1
+    samples = 4096
+    noise = rng.standard_normal((2, samples * n_native + 2 * pad))
+    amplitude = noise[0] + 1j * noise[1]
+    kernel = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(cell_bins, 1e-3)) ** 2)
+    amplitude = np.convolve(amplitude, kernel, mode="valid")[: samples * n_native]
+    unit = np.abs(amplitude) ** 2 / (2 * np.sum(kernel**2))  # mean 1
+    table = np.empty((len(log_t), _TABLE_QUANTILES), dtype=np.float32)
+    picks = ((np.arange(_TABLE_QUANTILES) + 0.5) / _TABLE_QUANTILES * samples).astype(int)
+    for k, lt in enumerate(log_t):
+        counts = np.floor(10**lt * noise_counts * unit)
+        level = np.round(per_decade * np.log10(np.maximum(counts, 1.0)))
+        pooled = np.minimum(level, 255).reshape(samples, n_native).mean(axis=1) / 255
+        table[k] = np.sort(pooled)[picks]
+    return table
+
+
+@numba.njit(cache=True)
+def _draw_output(power, quantiles, table, log_lo, log_step):  # pragma: no cover
+    """Output of each bin: its quantile of the table, interpolated in log expected power,
+    rounded to 8 bits."""
+    n_az, n_bins = power.shape
+    top = table.shape[0] - 1
+    out = np.empty_like(power)
+    for i in range(n_az):
+        for b in range(n_bins):
+            f = (np.log10(max(power[i, b], 1.0)) - log_lo) / log_step
+            k = min(int(f), top - 1)
+            w = min(f - k, 1.0)
+            q = quantiles[i, b]
+            v = table[k, q] * (1 - w) + table[k + 1, q] * w
+            out[i, b] = np.round(v * 255) / 255
     return out

@@ -10,12 +10,14 @@ Positions are metres in the world frame, x east, y north.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from lookaround.errors import InputError
 from lookaround.geometry import even_path
+from lookaround.sim.scatterers import Scatterers, city_scatterers, day_scatterers
 
 _CELL = 40.0  # metres: side of a spatial-index cell
 
@@ -33,6 +35,7 @@ class CityConfig:
     pole_spacing: float = 25.0
     tree_density: float = 0.004  # trees per square metre of park
     parked_car_fraction: float = 0.35  # kerb slots occupied on a given day
+    scatterer_density: float = 1.0  # scale of the dense small scatterers (sim/scatterers.py)
 
     def check(self) -> None:
         if self.blocks_x < 1 or self.blocks_y < 1:
@@ -50,6 +53,8 @@ class CityConfig:
                 raise InputError(f"{name} must be in [0, 1], got {value}")
         if self.pole_spacing <= 0 or self.tree_density < 0:
             raise InputError("pole_spacing must be > 0 and tree_density >= 0")
+        if not self.scatterer_density > 0:
+            raise InputError(f"scatterer_density must be > 0, got {self.scatterer_density}")
 
 
 @dataclass
@@ -162,6 +167,13 @@ class City:
         object.__setattr__(self, "facade_points", points)  # frozen: set once, here
         object.__setattr__(self, "facade_rcs", rcs)
 
+    @cached_property
+    def scatterers(self) -> Scatterers:
+        """The city's dense small scatterers (facade detail, furniture, ground, crowns)."""
+        rng = np.random.default_rng([self.seed, 8])
+        return city_scatterers(self.segments, self.trees, self.roads, self.config.road_width,
+                               self.config.scatterer_density, rng)  # fmt: skip
+
     def day(self, day: int, vegetation_change: float = 0.3) -> Scene:
         """The scene of one day: static walls and poles, that day's parked cars and
         vegetation (a fraction ``vegetation_change`` of the tree returns differ)."""
@@ -173,12 +185,16 @@ class City:
         foliage = (self.trees[:, None, :] + jitter).reshape(-1, 2)
         keep = rng.random(len(foliage)) >= vegetation_change * 0.5
         foliage = foliage[keep]
-        points = np.concatenate([self.poles, self.facade_points, foliage])
+        dense, dense_rcs = day_scatterers(
+            self.scatterers, car_segments, vegetation_change, np.random.default_rng([self.seed, 9, day])
+        )
+        points = np.concatenate([self.poles, self.facade_points, foliage, dense])
         rcs = np.concatenate(
             [
                 np.full(len(self.poles), 0.6),
                 self.facade_rcs,
                 rng.uniform(0.02, 0.12, len(foliage)),
+                dense_rcs,
             ]
         )
         segments = np.concatenate([self.segments, car_segments])

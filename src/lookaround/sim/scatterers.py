@@ -1,0 +1,125 @@
+"""Dense point-like scatterers of the simulated city: what makes a real radar scan grainy.
+
+A real urban scan is dense with small returns at every range: facade detail (windows,
+ledges, drainpipes), street furniture (signs, bins, bollards, railings), the kerbs and
+road surface, tree crowns, parked cars. Each is a point target with a heavy-tailed radar
+cross-section. Most are fixed in the world; foliage moves a little and partly changes
+from day to day, and parked cars are those of the day. Positions are metres in the world
+frame, cross-sections linear, relative to a pole's ~0.6.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Scatterers:
+    """The static scatterer population of a city.
+
+    Attributes:
+        fixed: ``(F, 2)`` positions that never change (facades, furniture, ground).
+        fixed_rcs: ``(F,)`` their cross-sections.
+        foliage: ``(V, 2)`` tree-crown scatterers, which move and change from day to day.
+        foliage_rcs: ``(V,)`` their cross-sections on an average day.
+    """
+
+    fixed: np.ndarray
+    fixed_rcs: np.ndarray
+    foliage: np.ndarray
+    foliage_rcs: np.ndarray
+
+
+def city_scatterers(
+    segments: np.ndarray,
+    trees: np.ndarray,
+    roads: np.ndarray,
+    road_width: float,
+    density: float,
+    rng: np.random.Generator,
+) -> Scatterers:
+    """The static population of a city.
+
+    Args:
+        segments: ``(S, 2, 2)`` walls; facade detail lies on both faces.
+        trees: ``(T, 2)`` tree positions; each gets a crown of scatterers.
+        roads: ``(R, 2, 2)`` road centre-line pieces; furniture and ground detail lie
+            along them, and street trees on some of them.
+        road_width: metres.
+        density: scale of every population's density (1 = the default city).
+        rng: the city's source of randomness.
+    """
+    half = road_width / 2
+    facade, facade_rcs = _along_segments(segments, 1.5 / density, 0.2, 0.2, rng)
+    facade_rcs *= _log_normal(rng, 0.15, 1.6, len(facade_rcs))
+    # street furniture: a few metres either side of the kerb
+    furniture, _ = _along_segments(roads, 3.0 / density, half - 0.5, half + 2.5, rng)
+    furniture_rcs = 10 ** rng.uniform(-2.0, 0.3, len(furniture))
+    # kerbs, road markings, manholes, pavement: weak and dense
+    ground, _ = _along_segments(roads, 0.6 / density, 0.0, half + 5.0, rng)
+    ground_rcs = _log_normal(rng, 0.004, 1.3, len(ground))
+    # street trees on the pavement, one per ~25 m of road on average
+    street_trees, _ = _along_segments(roads, 25.0 / density, half + 1.0, half + 2.5, rng)
+    crowns = np.concatenate([trees, street_trees]) if len(trees) else street_trees
+    per_tree = 18
+    foliage = (crowns[:, None, :] + rng.normal(0.0, 1.3, (len(crowns), per_tree, 2))).reshape(-1, 2)
+    foliage_rcs = _log_normal(rng, 0.015, 1.2, len(foliage))
+    return Scatterers(
+        fixed=np.concatenate([facade, furniture, ground]),
+        fixed_rcs=np.concatenate([facade_rcs, furniture_rcs, ground_rcs]),
+        foliage=foliage,
+        foliage_rcs=foliage_rcs,
+    )
+
+
+def day_scatterers(
+    population: Scatterers,
+    car_boxes: np.ndarray,
+    vegetation_change: float,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(P, 2)`` positions and ``(P,)`` cross-sections of one day's scatterers.
+
+    Foliage: a share ``vegetation_change / 2`` of the crown scatterers is missing, the
+    rest moves by ~0.15 m and its cross-section varies by a factor of ~1.6 (wind, leaf
+    orientation, wetness). Parked cars: strong corners and weaker wheels and mirrors on
+    each of the day's ``car_boxes`` (``(4 K, 2, 2)`` sides, as four consecutive sides per
+    car).
+    """
+    keep = rng.random(len(population.foliage)) >= vegetation_change * 0.5
+    foliage = population.foliage[keep] + rng.normal(0.0, 0.15, (int(keep.sum()), 2))
+    foliage_rcs = population.foliage_rcs[keep] * _log_normal(rng, 1.0, 0.5, int(keep.sum()))
+    corners = car_boxes[:, 0]
+    middles = car_boxes.mean(axis=1)
+    cars = np.concatenate([corners, middles])
+    car_rcs = np.concatenate(
+        [_log_normal(rng, 0.4, 1.0, len(corners)), _log_normal(rng, 0.08, 1.0, len(middles))]
+    )
+    return (
+        np.concatenate([population.fixed, foliage, cars]),
+        np.concatenate([population.fixed_rcs, foliage_rcs, car_rcs]),
+    )
+
+
+def _along_segments(
+    segments: np.ndarray, spacing: float, near: float, far: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """Poisson points along ``(S, 2, 2)`` segments, one per ``spacing`` metres on average,
+    each offset sideways (either side) by a uniform distance in ``[near, far]``; returns
+    positions ``(P, 2)`` and ones ``(P,)``."""
+    if len(segments) == 0:
+        return np.zeros((0, 2)), np.zeros(0)
+    a, b = segments[:, 0], segments[:, 1]
+    length = np.linalg.norm(b - a, axis=1)
+    count = rng.poisson(length / spacing)
+    seg = np.repeat(np.arange(len(segments)), count)
+    u = (b - a)[seg] / np.maximum(length[seg, None], 1e-9)
+    side = rng.choice([-1.0, 1.0], (len(seg), 1)) * rng.uniform(near, far, (len(seg), 1))
+    xy = a[seg] + rng.random((len(seg), 1)) * (b - a)[seg] + np.stack([-u[:, 1], u[:, 0]], 1) * side
+    return xy, np.ones(len(seg))
+
+
+def _log_normal(rng: np.random.Generator, median: float, sigma: float, n: int) -> np.ndarray:
+    return median * np.exp(rng.normal(0.0, sigma, n))
