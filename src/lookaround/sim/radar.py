@@ -8,8 +8,10 @@ rotation of the vehicle by one azimuth step counter-clockwise rolls the scan by 
 Expected received power, in units of the receiver noise power:
 
 - per azimuth the first wall along the beam returns power (stronger at normal incidence,
-  smeared in range when the beam grazes it) and shadows what lies behind; point targets
-  in front of it return too; a multipath ghost appears at twice the wall's range;
+  smeared in range when the beam grazes it, varying along the wall with its facade
+  detail) and shadows what lies behind: walls and point targets behind it return only
+  the share that passes it (over it, through gaps and windows: its ``transmission``); a
+  multipath ghost appears at twice the nearest wall's range;
 - powers fall with range (spreading, the day's attenuation) and pass the receiver's
   high-pass filter, which suppresses the nearest metres;
 - the antenna pattern spreads each return along azimuth: a Gaussian main lobe plus
@@ -37,6 +39,8 @@ import numpy as np
 from lookaround.errors import InputError
 from lookaround.sim.world import Scene
 
+TRAFFIC_TRANSMISSION = 0.3  # two-way power passing over / under a moving car
+_MAX_HITS = 4  # walls along a beam that are seen (each behind the ones in front)
 _R_REF = 10.0  # metres: range at which a unit-strength target has ``target_gain``
 _TABLE_QUANTILES = 256  # quantiles per expected power in the output table
 _TABLE_STEP = 0.05  # log10 steps of expected power in the output table
@@ -63,15 +67,15 @@ class RadarConfig:
     target_gain: float = 1.2e5  # power of a unit target at 10 m
     range_exponent: float = 1.5  # power falls as range ** -exponent
     highpass_range: float = 4.0  # metres: corner of the receiver's 2nd-order high-pass
-    wall_glint_sigma: float = 1.4  # log-spread of a wall's return from cell to cell
-    wall_glint_cell: float = 0.4  # metres along a wall over which its return is constant
+    wall_glint_sigma: float = 0.9  # log-spread of a wall's return from cell to cell
+    wall_glint_cell: float = 0.8  # metres along a wall over which its return is constant
     ghost_gain: float = 0.03  # multipath ghost power relative to the direct return
-    clutter_gain: float = 4.0  # near-range ground clutter at 0 m, decaying over 20 m
+    clutter_gain: float = 1.5  # near-range ground clutter at 0 m, decaying over 20 m
     leakage_gain: float = 60.0  # transmitter-to-receiver leakage at 0 m
     leakage_range: float = 1.0  # metres over which the leakage decays
     saturation_power: float = 2.0e6  # summed power of an azimuth at which the ADC clips
-    streak_fraction: float = 2.0e-6  # power per bin of the clipping's streak per unit excess
-    interference_rate: float = 1.5  # interfering chirps per scan, on average
+    streak_fraction: float = 1.0e-5  # power per bin of the clipping's streak per unit excess
+    interference_rate: float = 3.0  # interfering chirps per scan, on average
     interference_power: float = 30.0  # median power per bin of an interfering chirp
     speckle_cell: float = 0.14  # metres: amplitude correlation length along range
     noise_counts: float = 2.7  # mean noise power in the sensor's integer power counts
@@ -137,7 +141,7 @@ def form_scan(
             the expected power, without interference.
         weather: the day's conditions.
         transient: ``(K, 2, 2)`` extra wall segments of this moment only (moving traffic),
-            reflectivity 0.8.
+            reflectivity 0.8, transmission ``TRAFFIC_TRANSMISSION``.
 
     Returns:
         ``(n_azimuths, n_bins)`` float32 in [0, 1], multiples of 1/255.
@@ -159,7 +163,7 @@ def form_scan(
     power += np.float32(10 ** (weather.noise_db / 10))  # the receiver noise
     table = pooled_output_table(config.native_per_bin, config.speckle_cell / config.native_resolution,
                                 config.noise_counts, config.db_per_unit)  # fmt: skip
-    return _draw_output(power, quantiles, table, np.float32(np.log10(1.0)), np.float32(_TABLE_STEP))
+    return _draw_output(power, quantiles, table, 0.0, _TABLE_STEP)
 
 
 def expected_power(
@@ -182,16 +186,19 @@ def expected_power(
     bins = (np.arange(config.n_bins) + 0.5) * config.range_resolution  # bin centres, metres
     power = np.zeros((config.n_azimuths, config.n_bins), dtype=np.float32)
     segments, reflectivity = scene.segments[seg_ids], scene.reflectivity[seg_ids]
+    transmission = (np.zeros(len(seg_ids)) if scene.transmission is None
+                    else scene.transmission[seg_ids])  # fmt: skip
     keys = seg_ids.astype(np.int64)
     if transient is not None and len(transient):
         segments = np.concatenate([segments, transient])
         reflectivity = np.concatenate([reflectivity, np.full(len(transient), 0.8)])
+        transmission = np.concatenate([transmission, np.full(len(transient), TRAFFIC_TRANSMISSION)])
         keys = np.concatenate([keys, -1 - np.arange(len(transient), dtype=np.int64)])
-    hit_range, hit_strength = _first_hits(origins, directions, segments, reflectivity, keys,
-                                          config)  # fmt: skip
-    _add_wall_returns(power, hit_range, hit_strength, config.range_resolution, config.ghost_gain)
+    ranges, strength, smear, passed = _wall_hits(origins, directions, segments, reflectivity,
+                                                 transmission, keys, config)  # fmt: skip
+    _add_wall_returns(power, ranges, strength, smear, config.range_resolution, config.ghost_gain)
     _add_points(power, origins, poses[:, 2], scene.points[point_ids],
-                scene.point_rcs[point_ids], hit_range, config)  # fmt: skip
+                scene.point_rcs[point_ids], ranges, passed, config)  # fmt: skip
     power *= _range_gain(bins, config, weather).astype(np.float32)[None, :]
     power = _spread(power, *_psf_taps(config))
     near = config.clutter_gain * np.exp(-bins / 20.0) * _highpass(bins, config)
@@ -218,14 +225,22 @@ def add_interference(power: np.ndarray, config: RadarConfig, rng: np.random.Gene
         power[np.arange(row, row + width) % n_az] += np.float32(level) * profile
 
 
-def _first_hits(origins, directions, segments, reflectivity, keys, config):
-    """Per azimuth: range of the first wall hit (inf if none), its strength and the range
-    extent of the beam's footprint on the wall (metres)."""
+def _wall_hits(origins, directions, segments, reflectivity, transmission, keys, config):
+    """Per azimuth the ``_MAX_HITS`` nearest walls along the beam, nearest first.
+
+    Returns:
+        ``ranges`` ``(n, K)`` metres (inf where fewer walls), ``strength`` ``(n, K)`` of
+        each wall's return as seen (after the walls in front of it), ``smear`` ``(n, K)``
+        range extent of the beam's footprint on it (metres), and ``passed`` ``(n, K + 1)``
+        the two-way share of power that gets past the first ``k`` walls.
+    """
     n = len(origins)
     if len(segments) == 0:
-        return np.full(n, np.inf), np.zeros((n, 2))
-    return _cast_rays(origins, directions, segments, reflectivity, keys, config.beam_width,
-                      config.wall_glint_cell, config.wall_glint_sigma)  # fmt: skip
+        return (np.full((n, _MAX_HITS), np.inf), np.zeros((n, _MAX_HITS)),
+                np.zeros((n, _MAX_HITS)), np.ones((n, _MAX_HITS + 1)))  # fmt: skip
+    return _cast_rays(origins, directions, segments, reflectivity, transmission, keys,
+                      config.beam_width, config.wall_glint_cell, config.wall_glint_sigma,
+                      _MAX_HITS)  # fmt: skip
 
 
 @numba.njit(cache=True)
@@ -246,17 +261,19 @@ def _glint(key, cell, sigma):  # pragma: no cover
 
 
 @numba.njit(cache=True)
-def _cast_rays(origins, directions, segments, reflectivity, keys, beam_width, glint_cell,
-               glint_sigma):  # pragma: no cover  # fmt: skip
+def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, beam_width,
+               glint_cell, glint_sigma, max_hits):  # pragma: no cover  # fmt: skip
     n = origins.shape[0]
-    hit = np.full(n, np.inf)
-    out = np.zeros((n, 2))
+    ranges = np.full((n, max_hits), np.inf)
+    strength = np.zeros((n, max_hits))
+    smear = np.zeros((n, max_hits))
+    passed = np.ones((n, max_hits + 1))
+    which = np.zeros(max_hits, dtype=np.int64)
+    where = np.zeros(max_hits)
     for i in range(n):
         ox, oy = origins[i, 0], origins[i, 1]
         dx, dy = directions[i, 0], directions[i, 1]
-        best = np.inf
-        best_seg = -1
-        best_u = 0.0
+        found = 0
         for s in range(segments.shape[0]):
             ax, ay = segments[s, 0, 0], segments[s, 0, 1]
             ex, ey = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
@@ -266,53 +283,71 @@ def _cast_rays(origins, directions, segments, reflectivity, keys, beam_width, gl
             wx, wy = ax - ox, ay - oy
             t = (wx * ey - wy * ex) / denom
             u = (wx * dy - wy * dx) / denom
-            if 0.5 < t < best and 0.0 <= u <= 1.0:
-                best = t
-                best_seg = s
-                best_u = u
-        if best_seg < 0:
-            continue
-        ex = segments[best_seg, 1, 0] - segments[best_seg, 0, 0]
-        ey = segments[best_seg, 1, 1] - segments[best_seg, 0, 1]
-        length = np.sqrt(ex * ex + ey * ey)
-        cos_inc = abs(dx * ey - dy * ex) / length
-        hit[i] = best
-        glint = _glint(keys[best_seg], int(best_u * length / glint_cell), glint_sigma)
-        out[i, 0] = reflectivity[best_seg] * (0.15 + 0.85 * cos_inc * cos_inc) * glint
-        grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
-        out[i, 1] = min(best * beam_width * grazing, 4.0)
-    return hit, out
+            if not (0.5 < t and 0.0 <= u <= 1.0):
+                continue
+            if found == max_hits and t >= ranges[i, max_hits - 1]:
+                continue
+            # insertion into the sorted list of the nearest hits
+            k = min(found, max_hits - 1)
+            while k > 0 and ranges[i, k - 1] > t:
+                ranges[i, k] = ranges[i, k - 1]
+                which[k] = which[k - 1]
+                where[k] = where[k - 1]
+                k -= 1
+            ranges[i, k] = t
+            which[k] = s
+            where[k] = u
+            found = min(found + 1, max_hits)
+        for k in range(found):
+            seg = which[k]
+            ex = segments[seg, 1, 0] - segments[seg, 0, 0]
+            ey = segments[seg, 1, 1] - segments[seg, 0, 1]
+            length = np.sqrt(ex * ex + ey * ey)
+            cos_inc = abs(dx * ey - dy * ex) / length
+            glint = _glint(keys[seg], int(where[k] * length / glint_cell), glint_sigma)
+            incidence = 0.15 + 0.85 * cos_inc * cos_inc
+            strength[i, k] = passed[i, k] * reflectivity[seg] * incidence * glint
+            grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
+            smear[i, k] = min(ranges[i, k] * beam_width * grazing, 4.0)
+            passed[i, k + 1] = passed[i, k] * transmission[seg]
+        for k in range(found, max_hits):
+            passed[i, k + 1] = passed[i, k]
+    return ranges, strength, smear, passed
 
 
 @numba.njit(cache=True)
-def _add_wall_returns(power, hit_range, hit, resolution, ghost_gain):  # pragma: no cover
-    """Direct returns (spread behind the hit over half the footprint's range extent, the
-    same energy however far) and multipath ghosts,
-    evaluated only on the bins they reach."""
+def _add_wall_returns(power, ranges, strength, smear, resolution, ghost_gain):  # pragma: no cover
+    """Wall returns (spread behind the hit over the footprint's range extent, the same
+    energy however far) and the nearest wall's multipath ghost, evaluated only on the bins
+    they reach."""
     n_az, n_bins = power.shape
     sigma = 0.7 * resolution
     for i in range(n_az):
-        r = hit_range[i]
-        if not r < n_bins * resolution:
-            continue
-        strength = hit[i, 0]
-        smear = max(hit[i, 1], sigma)
-        first = max(0, int((r - 3 * sigma) / resolution))
-        last = min(n_bins, int((r + 3 * smear) / resolution) + 1)
-        for b in range(first, last):
-            delta = (b + 0.5) * resolution - r
-            spread = sigma if delta < 0 else smear
-            power[i, b] += strength * sigma / smear * np.exp(-0.5 * (delta / spread) ** 2)
+        for k in range(ranges.shape[1]):
+            r = ranges[i, k]
+            if not r < n_bins * resolution or strength[i, k] <= 0:
+                continue
+            tail = max(smear[i, k], sigma)
+            first = max(0, int((r - 3 * sigma) / resolution))
+            last = min(n_bins, int((r + 3 * tail) / resolution) + 1)
+            for b in range(first, last):
+                delta = (b + 0.5) * resolution - r
+                spread = sigma if delta < 0 else tail
+                power[i, b] += strength[i, k] * sigma / tail * np.exp(-0.5 * (delta / spread) ** 2)
+        r = ranges[i, 0]
         g = 2 * r
+        if not g < n_bins * resolution:
+            continue
         first = max(0, int((g - 3 * sigma) / resolution))
         last = min(n_bins, int((g + 3 * sigma) / resolution) + 1)
         for b in range(first, last):
             delta = (b + 0.5) * resolution - g
-            power[i, b] += ghost_gain * 4 * strength * np.exp(-0.5 * (delta / sigma) ** 2)
+            power[i, b] += ghost_gain * 4 * strength[i, 0] * np.exp(-0.5 * (delta / sigma) ** 2)
 
 
-def _add_points(power, origins, yaws, points, rcs, hit_range, config):
-    """Point targets in front of the first wall of their azimuth."""
+def _add_points(power, origins, yaws, points, rcs, ranges, passed, config):
+    """Point targets, weakened by the walls in front of them: ``ranges`` ``(n_az, K)`` and
+    ``passed`` ``(n_az, K + 1)`` as from :func:`_wall_hits`."""
     if len(points) == 0:
         return
     n_az = config.n_azimuths
@@ -323,8 +358,10 @@ def _add_points(power, origins, yaws, points, rcs, hit_range, config):
     rel = points - origins[idx]  # the pose of the azimuth that sees each point
     r = np.hypot(rel[:, 0], rel[:, 1])
     b = (r / config.range_resolution).astype(int)
-    keep = (r < hit_range[idx]) & (b < config.n_bins) & (r > 0.5)
-    np.add.at(power, (idx[keep], b[keep]), rcs[keep])
+    in_front = (ranges[idx] < r[:, None]).sum(axis=1)
+    seen = rcs * passed[idx, in_front]
+    keep = (b < config.n_bins) & (r > 0.5) & (seen > 0)
+    np.add.at(power, (idx[keep], b[keep]), seen[keep])
 
 
 def _psf_taps(config):
@@ -447,16 +484,22 @@ def pooled_output_table(
 @numba.njit(cache=True)
 def _draw_output(power, quantiles, table, log_lo, log_step):  # pragma: no cover
     """Output of each bin: its quantile of the table, interpolated in log expected power,
-    rounded to 8 bits."""
+    rounded to 8 bits (the first step is interpolated in power: log10 is costly)."""
     n_az, n_bins = power.shape
     top = table.shape[0] - 1
     out = np.empty_like(power)
+    first = 10.0 ** (log_lo + log_step)  # below it (most bins: noise), interpolate in power
     for i in range(n_az):
         for b in range(n_bins):
-            f = (np.log10(max(power[i, b], 1.0)) - log_lo) / log_step
-            k = min(int(f), top - 1)
-            w = min(f - k, 1.0)
+            t = max(power[i, b], 1.0)
+            if t < first:
+                k = 0
+                w = (t - 1.0) / (first - 1.0)
+            else:
+                f = (np.log10(t) - log_lo) / log_step
+                k = min(int(f), top - 1)
+                w = min(f - k, 1.0)
             q = quantiles[i, b]
             v = table[k, q] * (1 - w) + table[k + 1, q] * w
-            out[i, b] = np.round(v * 255) / 255
+            out[i, b] = np.floor(v * 255 + 0.5) / 255
     return out

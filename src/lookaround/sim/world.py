@@ -36,6 +36,8 @@ class CityConfig:
     tree_density: float = 0.004  # trees per square metre of park
     parked_car_fraction: float = 0.35  # kerb slots occupied on a given day
     scatterer_density: float = 1.0  # scale of the dense small scatterers (sim/scatterers.py)
+    wall_transmission: float = 0.004  # two-way power seen past a building wall (over, through)
+    car_transmission: float = 0.3  # two-way power seen past a parked car
 
     def check(self) -> None:
         if self.blocks_x < 1 or self.blocks_y < 1:
@@ -47,7 +49,8 @@ class CityConfig:
             raise InputError(
                 f"need block_size > road_width > 0, got {self.block_size}, {self.road_width}"
             )
-        for name in ("open_fraction", "canyon_fraction", "parked_car_fraction"):
+        for name in ("open_fraction", "canyon_fraction", "parked_car_fraction",
+                     "wall_transmission", "car_transmission"):  # fmt: skip
             value = getattr(self, name)
             if not 0 <= value <= 1:
                 raise InputError(f"{name} must be in [0, 1], got {value}")
@@ -66,12 +69,15 @@ class Scene:
         reflectivity: ``(S,)`` in (0, 1].
         points: ``(P, 2)`` point targets in metres.
         point_rcs: ``(P,)`` relative radar cross-section of each point (linear).
+        transmission: ``(S,)`` two-way share of power that passes each wall to the points
+            behind it (over it, through gaps); None: every wall is opaque.
     """
 
     segments: np.ndarray
     reflectivity: np.ndarray
     points: np.ndarray
     point_rcs: np.ndarray
+    transmission: np.ndarray | None = None
     _index: _GridIndex | None = field(default=None, repr=False)
 
     def near(self, xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -201,7 +207,13 @@ class City:
         reflectivity = np.concatenate(
             [self.reflectivity, rng.uniform(0.5, 0.9, len(car_segments))]
         )
-        return Scene(segments, reflectivity, points, rcs)
+        transmission = np.concatenate(
+            [
+                np.full(len(self.segments), self.config.wall_transmission),
+                np.full(len(car_segments), self.config.car_transmission),
+            ]
+        )
+        return Scene(segments, reflectivity, points, rcs, transmission)
 
 
 def build_city(config: CityConfig | None = None, seed: int = 0) -> City:
