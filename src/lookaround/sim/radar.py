@@ -16,15 +16,17 @@ Expected received power, in units of the receiver noise power:
   high-pass filter, which suppresses the nearest metres;
 - the antenna pattern spreads each return along azimuth: a Gaussian main lobe plus
   sidelobes; the range FFT's window and phase noise spread strong returns along range;
-- transmitter-to-receiver leakage lights the first bins, ground clutter the near range;
+- transmitter-to-receiver leakage lights the first bins, and its phase noise raises the
+  floor out to tens of metres (shaped by the high-pass); ground clutter the near range;
 - the ADC clips when an azimuth's total return is too strong: the clipped chirp's
   harmonics raise the whole azimuth (a streak across all ranges);
 - other radars' chirps interfere now and then, raising a few azimuths across all ranges.
 
 The output is then drawn, per bin, from the distribution of what the sensor reports for
-that expected power (:func:`pooled_output_table`): fully developed speckle and receiver
-noise, correlated over the range cell, quantised to integer power counts, 0.5 dB steps of
-8 bits, and mean-pooled from the native bins into the output bin, as the benchmark pools
+that expected power (:func:`pooled_output_table`): a steady return (walls, point
+targets: Rician) over fully developed speckle of the diffuse power and receiver noise,
+correlated over the range cell, quantised to integer power counts, 0.5 dB steps of 8
+bits, and mean-pooled from the native bins into the output bin, as the benchmark pools
 the real scans.
 """
 
@@ -44,6 +46,7 @@ _MAX_HITS = 4  # walls along a beam that are seen (each behind the ones in front
 _R_REF = 10.0  # metres: range at which a unit-strength target has ``target_gain``
 _TABLE_QUANTILES = 256  # quantiles per expected power in the output table
 _TABLE_STEP = 0.05  # log10 steps of expected power in the output table
+_COHERENT_STEPS = 8  # diffuse shares 1, 1/2, ..., 1/128 in the output table
 
 
 @dataclass(frozen=True)
@@ -59,21 +62,24 @@ class RadarConfig:
     native_resolution: float = 0.0432  # metres per bin of the sensor itself (CTS350-X)
     rotation_hz: float = 4.0
     beam_width: float = np.deg2rad(1.8)  # -3 dB width of the antenna's main lobe, radians
-    azimuth_sidelobe_db: float = -25.0  # antenna sidelobes next to the main lobe
-    azimuth_sidelobe_width: float = np.deg2rad(3.0)  # their decay scale, radians
+    azimuth_sidelobe_db: float = -28.0  # antenna sidelobes next to the main lobe
+    azimuth_sidelobe_width: float = np.deg2rad(2.0)  # their decay scale, radians
     range_lobe: float = 0.3  # metres: standard deviation of the range main lobe (power)
     range_sidelobe_db: float = -42.0  # range sidelobes (window, phase noise) next to a peak
     range_sidelobe_width: float = 0.6  # their decay scale, metres
-    target_gain: float = 1.2e5  # power of a unit target at 10 m
-    range_exponent: float = 1.5  # power falls as range ** -exponent
-    highpass_range: float = 4.0  # metres: corner of the receiver's 2nd-order high-pass
-    wall_glint_sigma: float = 0.9  # log-spread of a wall's return from cell to cell
-    wall_glint_cell: float = 0.8  # metres along a wall over which its return is constant
+    target_gain: float = 0.8e5  # power of a unit target at 10 m
+    range_exponent: float = 1.1  # power falls as range ** -exponent
+    highpass_range: float = 7.0  # metres: corner of the receiver's 2nd-order high-pass
+    wall_glint_sigma: float = 1.3  # log-spread of a wall's return from cell to cell
+    wall_glint_cell: float = 0.4  # metres along a wall over which its return is constant
+    wall_coherence: float = 0.5  # specular (steady) share of a wall's return, the rest speckles
     ghost_gain: float = 0.03  # multipath ghost power relative to the direct return
-    clutter_gain: float = 1.5  # near-range ground clutter at 0 m, decaying over 20 m
-    leakage_gain: float = 60.0  # transmitter-to-receiver leakage at 0 m
-    leakage_range: float = 1.0  # metres over which the leakage decays
-    saturation_power: float = 2.0e6  # summed power of an azimuth at which the ADC clips
+    clutter_gain: float = 1.0  # near-range ground clutter at 0 m, decaying over 20 m
+    leakage_gain: float = 325.0  # transmitter-to-receiver leakage at 0 m
+    leakage_range: float = 0.45  # metres over which the leakage decays
+    phase_noise_gain: float = 0.5  # the leakage's phase-noise skirt, past the high-pass
+    phase_noise_range: float = 40.0  # metres beyond which the skirt falls as range ** -2
+    saturation_power: float = 6.0e5  # summed power of an azimuth at which the ADC clips
     streak_fraction: float = 1.0e-5  # power per bin of the clipping's streak per unit excess
     interference_rate: float = 3.0  # interfering chirps per scan, on average
     interference_power: float = 30.0  # median power per bin of an interfering chirp
@@ -88,16 +94,19 @@ class RadarConfig:
             )
         positive = ("range_resolution", "native_resolution", "rotation_hz", "beam_width",
                     "azimuth_sidelobe_width", "range_lobe", "range_sidelobe_width", "target_gain",
-                    "highpass_range", "leakage_range", "wall_glint_cell", "saturation_power", "speckle_cell",
+                    "highpass_range", "leakage_range", "phase_noise_range", "wall_glint_cell", "saturation_power", "speckle_cell",
                     "noise_counts", "db_per_unit")  # fmt: skip
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
-        non_negative = ("wall_glint_sigma", "ghost_gain", "clutter_gain", "leakage_gain", "streak_fraction",
+        non_negative = ("wall_glint_sigma", "ghost_gain", "clutter_gain", "leakage_gain",
+                        "phase_noise_gain", "streak_fraction",
                         "interference_rate", "interference_power")  # fmt: skip
         for name in non_negative:
             if not getattr(self, name) >= 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not 0 <= self.wall_coherence <= 1:
+            raise InputError(f"wall_coherence must be in [0, 1], got {self.wall_coherence}")
 
     @property
     def max_range(self) -> float:
@@ -154,16 +163,16 @@ def form_scan(
         raise InputError(
             f"pose must be finite (3,) or ({config.n_azimuths}, 3), got shape {poses.shape}"
         )
-    power = expected_power(scene, poses, config, weather, transient)
+    coherent, diffuse = expected_power(scene, poses, config, weather, transient)
     if rng is not None:
-        add_interference(power, config, rng)
-        quantiles = rng.integers(0, _TABLE_QUANTILES, power.shape, dtype=np.uint8)
+        add_interference(diffuse, config, rng)
+        quantiles = rng.integers(0, _TABLE_QUANTILES, diffuse.shape, dtype=np.uint8)
     else:
-        quantiles = np.full(power.shape, _TABLE_QUANTILES // 2, dtype=np.uint8)
-    power += np.float32(10 ** (weather.noise_db / 10))  # the receiver noise
+        quantiles = np.full(diffuse.shape, _TABLE_QUANTILES // 2, dtype=np.uint8)
+    diffuse += np.float32(10 ** (weather.noise_db / 10))  # the receiver noise
     table = pooled_output_table(config.native_per_bin, config.speckle_cell / config.native_resolution,
                                 config.noise_counts, config.db_per_unit)  # fmt: skip
-    return _draw_output(power, quantiles, table, 0.0, _TABLE_STEP)
+    return _draw_output(coherent, diffuse, quantiles, table, _TABLE_STEP)
 
 
 def expected_power(
@@ -172,10 +181,13 @@ def expected_power(
     config: RadarConfig,
     weather: Weather = Weather(),
     transient: np.ndarray | None = None,
-) -> np.ndarray:
-    """``(n_azimuths, n_bins)`` float32 expected received power without receiver noise, in
-    units of the noise power, for ``(n_azimuths, 3)`` poses: scene returns, antenna and
-    range sidelobes, leakage, clutter and the streaks of a clipping ADC."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Expected received power without receiver noise, in units of the noise power, for
+    ``(n_azimuths, 3)`` poses, in two ``(n_azimuths, n_bins)`` float32 parts: coherent
+    (a steady amplitude in each bin: point targets and the specular share
+    ``wall_coherence`` of the walls, with their antenna and range sidelobes, the leakage)
+    and diffuse (a random amplitude: the rest of the walls' return, rough at a few
+    millimetres' wavelength, ground clutter, phase noise, the streaks of a clipping ADC)."""
     origins = poses[:, :2]
     angles = poses[:, 2] - config.azimuths
     directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
@@ -197,16 +209,23 @@ def expected_power(
     ranges, strength, smear, passed = _wall_hits(origins, directions, segments, reflectivity,
                                                  transmission, keys, config)  # fmt: skip
     _add_wall_returns(power, ranges, strength, smear, config.range_resolution, config.ghost_gain)
-    _add_points(power, origins, poses[:, 2], scene.points[point_ids],
+    points = np.zeros_like(power)
+    _add_points(points, origins, poses[:, 2], scene.points[point_ids],
                 scene.point_rcs[point_ids], ranges, passed, config)  # fmt: skip
-    power *= _range_gain(bins, config, weather).astype(np.float32)[None, :]
-    power = _spread(power, *_psf_taps(config))
-    near = config.clutter_gain * np.exp(-bins / 20.0) * _highpass(bins, config)
-    near += config.leakage_gain * np.exp(-bins / config.leakage_range)
-    power += near.astype(np.float32)[None, :]
-    excess = np.maximum(power.sum(axis=1) - config.saturation_power, 0.0)
-    power += (config.streak_fraction * excess).astype(np.float32)[:, None]
-    return power
+    gain = _range_gain(bins, config, weather).astype(np.float32)[None, :]
+    taps = _psf_taps(config)
+    walls = _spread(power * gain, *taps)
+    coherent = _spread(points * gain, *taps)
+    coherent += np.float32(config.wall_coherence) * walls
+    coherent += (config.leakage_gain * np.exp(-bins / config.leakage_range)).astype(np.float32)
+    diffuse = config.clutter_gain * np.exp(-bins / 20.0) * _highpass(bins, config)
+    diffuse += config.phase_noise_gain * _highpass(bins, config) / (
+        1.0 + (bins / config.phase_noise_range) ** 2
+    )
+    excess = np.maximum(coherent.sum(axis=1) - config.saturation_power, 0.0)
+    streak = config.streak_fraction * excess
+    diffuse = diffuse[None, :] + streak[:, None] + (1 - config.wall_coherence) * walls
+    return coherent, diffuse.astype(np.float32)
 
 
 def add_interference(power: np.ndarray, config: RadarConfig, rng: np.random.Generator) -> None:
@@ -305,10 +324,10 @@ def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, 
             length = np.sqrt(ex * ex + ey * ey)
             cos_inc = abs(dx * ey - dy * ex) / length
             glint = _glint(keys[seg], int(where[k] * length / glint_cell), glint_sigma)
-            incidence = 0.15 + 0.85 * cos_inc * cos_inc
+            incidence = 0.3 + 0.7 * cos_inc * cos_inc
             strength[i, k] = passed[i, k] * reflectivity[seg] * incidence * glint
             grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
-            smear[i, k] = min(ranges[i, k] * beam_width * grazing, 4.0)
+            smear[i, k] = min(ranges[i, k] * beam_width * grazing, 10.0)
             passed[i, k + 1] = passed[i, k] * transmission[seg]
         for k in range(found, max_hits):
             passed[i, k + 1] = passed[i, k]
@@ -449,57 +468,68 @@ def pooled_output_table(
 ) -> np.ndarray:
     """What the sensor reports for an expected power, as quantiles.
 
-    For expected power ``T`` (in noise units; ``T >= 1`` as it includes the noise) each
-    native bin holds ``T * noise_counts * |a|^2`` power counts, ``a`` a unit-power complex
-    Gaussian (fully developed speckle plus receiver noise) correlated along range over
-    ``cell_bins`` native bins (the range impulse response's amplitude spread); the sensor
-    reports ``round(2550 / db_per_unit * log10(count))`` of the integer count (0 below 1
-    count), clipped to 255, and ``n_native`` such bins are mean-pooled.
+    A bin of expected power ``T`` (in noise units; ``T >= 1`` as it includes the noise)
+    holds a steady (coherent) share ``f`` and a random (diffuse: speckle of distributed
+    scatterers plus receiver noise) share ``1 - f``: each native bin holds
+    ``T * noise_counts * |sqrt(f) + sqrt(1 - f) a|^2`` power counts, ``a`` a unit-power
+    complex Gaussian correlated along range over ``cell_bins`` native bins (the range
+    impulse response's amplitude spread). The sensor reports
+    ``round(2550 / db_per_unit * log10(count))`` of the integer count (0 below 1 count),
+    clipped to 255, and ``n_native`` such bins are mean-pooled.
 
     Returns:
-        ``(n_levels, 256)`` float32 output in [0, 1]: row ``k`` holds the 256 quantiles
-        (at ``(j + 0.5) / 256``) for ``log10 T = k * 0.05``. Deterministic.
+        ``(8, n_levels, 256)`` float32 output in [0, 1]: ``[j, k]`` holds the 256
+        quantiles (at ``(q + 0.5) / 256``) for a diffuse share ``1 - f = 2 ** -j`` and
+        ``log10 T = k * 0.05``. Deterministic.
     """
     rng = np.random.default_rng(20200531)
     per_decade = 2550.0 / db_per_unit
     saturated = db_per_unit / 10 - np.log10(noise_counts) + 1.0
     log_t = np.arange(0.0, saturated + _TABLE_STEP, _TABLE_STEP)
     pad = int(np.ceil(4 * cell_bins)) + 1
-    samples = 4096
+    samples = 2048
     noise = rng.standard_normal((2, samples * n_native + 2 * pad))
-    amplitude = noise[0] + 1j * noise[1]
     kernel = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(cell_bins, 1e-3)) ** 2)
-    amplitude = np.convolve(amplitude, kernel, mode="valid")[: samples * n_native]
-    unit = np.abs(amplitude) ** 2 / (2 * np.sum(kernel**2))  # mean 1
-    table = np.empty((len(log_t), _TABLE_QUANTILES), dtype=np.float32)
+    diffuse = np.convolve(noise[0] + 1j * noise[1], kernel, mode="valid")[: samples * n_native]
+    diffuse /= np.sqrt(2 * np.sum(kernel**2))  # unit mean power
+    phase = np.repeat(np.exp(2j * np.pi * rng.random(samples)), n_native)  # one per return
     picks = ((np.arange(_TABLE_QUANTILES) + 0.5) / _TABLE_QUANTILES * samples).astype(int)
-    for k, lt in enumerate(log_t):
-        counts = np.floor(10**lt * noise_counts * unit)
-        level = np.round(per_decade * np.log10(np.maximum(counts, 1.0)))
-        pooled = np.minimum(level, 255).reshape(samples, n_native).mean(axis=1) / 255
-        table[k] = np.sort(pooled)[picks]
+    table = np.empty((_COHERENT_STEPS, len(log_t), _TABLE_QUANTILES), dtype=np.float32)
+    for j in range(_COHERENT_STEPS):
+        share = 2.0**-j
+        unit = np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * diffuse) ** 2
+        counts = np.floor(10 ** log_t[:, None] * noise_counts * unit[None, :])
+        level = np.minimum(np.round(per_decade * np.log10(np.maximum(counts, 1.0))), 255)
+        pooled = level.reshape(len(log_t), samples, n_native).mean(axis=2) / 255
+        table[j] = np.sort(pooled, axis=1)[:, picks]
     return table
 
 
 @numba.njit(cache=True)
-def _draw_output(power, quantiles, table, log_lo, log_step):  # pragma: no cover
-    """Output of each bin: its quantile of the table, interpolated in log expected power,
-    rounded to 8 bits (the first step is interpolated in power: log10 is costly)."""
-    n_az, n_bins = power.shape
-    top = table.shape[0] - 1
-    out = np.empty_like(power)
-    first = 10.0 ** (log_lo + log_step)  # below it (most bins: noise), interpolate in power
+def _draw_output(coherent, diffuse, quantiles, table, log_step):  # pragma: no cover
+    """Output of each bin: its quantile of the table at its diffuse share (the nearest
+    power of 1/2) and expected power (interpolated in log power, in power over the first
+    step: log10 is costly), rounded to 8 bits."""
+    n_az, n_bins = coherent.shape
+    top = table.shape[1] - 1
+    steps = table.shape[0] - 1
+    first = 10.0**log_step
+    out = np.empty_like(coherent)
     for i in range(n_az):
         for b in range(n_bins):
-            t = max(power[i, b], 1.0)
+            d = max(diffuse[i, b], 1.0)
+            t = coherent[i, b] + d
+            j = 0
+            if coherent[i, b] > 0.4 * d:  # below, the diffuse share is nearest to 1
+                j = min(int(np.log2(t / d) + 0.5), steps)
             if t < first:
                 k = 0
                 w = (t - 1.0) / (first - 1.0)
             else:
-                f = (np.log10(t) - log_lo) / log_step
+                f = np.log10(t) / log_step
                 k = min(int(f), top - 1)
                 w = min(f - k, 1.0)
             q = quantiles[i, b]
-            v = table[k, q] * (1 - w) + table[k + 1, q] * w
+            v = table[j, k, q] * (1 - w) + table[j, k + 1, q] * w
             out[i, b] = np.floor(v * 255 + 0.5) / 255
     return out

@@ -52,16 +52,16 @@ def city_scatterers(
         rng: the city's source of randomness.
     """
     half = road_width / 2
-    facade, facade_rcs = _along_segments(segments, 1.5 / density, 0.2, 0.2, rng)
+    facade, facade_rcs = _along_segments(segments, 1.0 / density, 0.2, 0.2, rng)
     facade_rcs *= _log_normal(rng, 0.15, 1.6, len(facade_rcs))
     # street furniture: a few metres either side of the kerb
-    furniture, _ = _along_segments(roads, 3.0 / density, half - 0.5, half + 2.5, rng)
+    furniture, _ = _along_segments(roads, 2.0 / density, half - 0.5, half + 2.5, rng)
     furniture_rcs = 10 ** rng.uniform(-2.0, 0.3, len(furniture))
     # kerbs, road markings, manholes, pavement: weak and dense
     ground, _ = _along_segments(roads, 0.6 / density, 0.0, half + 5.0, rng)
     ground_rcs = _log_normal(rng, 0.004, 1.3, len(ground))
-    # street trees on the pavement, one per ~25 m of road on average
-    street_trees, _ = _along_segments(roads, 25.0 / density, half + 1.0, half + 2.5, rng)
+    # street trees on the pavement, one per ~15 m of road on average
+    street_trees, _ = _along_segments(roads, 15.0 / density, half + 1.0, half + 2.5, rng)
     crowns = np.concatenate([trees, street_trees]) if len(trees) else street_trees
     per_tree = 18
     foliage = (crowns[:, None, :] + rng.normal(0.0, 1.3, (len(crowns), per_tree, 2))).reshape(-1, 2)
