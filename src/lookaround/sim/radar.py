@@ -67,8 +67,8 @@ class RadarConfig:
     range_lobe: float = 0.3  # metres: standard deviation of the range main lobe (power)
     range_sidelobe_db: float = -42.0  # range sidelobes (window, phase noise) next to a peak
     range_sidelobe_width: float = 0.6  # their decay scale, metres
-    target_gain: float = 0.8e5  # power of a unit target at 10 m
-    range_exponent: float = 1.1  # power falls as range ** -exponent
+    target_gain: float = 1.2e5  # power of a unit target at 10 m
+    range_exponent: float = 1.3  # power falls as range ** -exponent
     highpass_range: float = 7.0  # metres: corner of the receiver's 2nd-order high-pass
     wall_glint_sigma: float = 1.3  # log-spread of a wall's return from cell to cell
     wall_glint_cell: float = 0.4  # metres along a wall over which its return is constant
@@ -84,7 +84,7 @@ class RadarConfig:
     interference_rate: float = 3.0  # interfering chirps per scan, on average
     interference_power: float = 30.0  # median power per bin of an interfering chirp
     speckle_cell: float = 0.14  # metres: amplitude correlation length along range
-    noise_counts: float = 2.7  # mean noise power in the sensor's integer power counts
+    noise_counts: float = 2.3  # mean noise power in the sensor's integer power counts
     db_per_unit: float = 129.4  # output 1.0 = this many dB above one power count
 
     def check(self) -> None:
