@@ -81,7 +81,7 @@ class RadarConfig:
     phase_noise_range: float = 40.0  # metres beyond which the skirt falls as range ** -2
     saturation_power: float = 6.0e5  # summed power of an azimuth at which the ADC clips
     streak_fraction: float = 1.0e-5  # power per bin of the clipping's streak per unit excess
-    interference_rate: float = 3.0  # interfering chirps per scan, on average
+    interference_rate: float = 1.0  # interfering chirps per scan, on average
     interference_power: float = 30.0  # median power per bin of an interfering chirp
     speckle_cell: float = 0.14  # metres: amplitude correlation length along range
     noise_counts: float = 2.3  # mean noise power in the sensor's integer power counts
