@@ -67,7 +67,7 @@ class RadarConfig:
     range_lobe: float = 0.3  # metres: standard deviation of the range main lobe (power)
     range_sidelobe_db: float = -42.0  # range sidelobes (window, phase noise) next to a peak
     range_sidelobe_width: float = 0.6  # their decay scale, metres
-    target_gain: float = 1.2e5  # power of a unit target at 10 m
+    target_gain: float = 2.1e5  # power of a unit target at 10 m
     range_exponent: float = 1.3  # power falls as range ** -exponent
     highpass_range: float = 7.0  # metres: corner of the receiver's 2nd-order high-pass
     wall_glint_sigma: float = 1.3  # log-spread of a wall's return from cell to cell
