@@ -34,6 +34,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -44,7 +45,7 @@ from lookaround.sim.world import Scene
 TRAFFIC_TRANSMISSION = 0.3  # two-way power passing over / under a moving car
 _MAX_HITS = 4  # walls along a beam that are seen (each behind the ones in front)
 _R_REF = 10.0  # metres: range at which a unit-strength target has ``target_gain``
-_TABLE_QUANTILES = 256  # quantiles per expected power in the output table
+_TABLE_QUANTILES = 64  # quantiles per expected power in the output table
 _TABLE_STEP = 0.05  # log10 steps of expected power in the output table
 _COHERENT_STEPS = 8  # diffuse shares 1, 1/2, ..., 1/128 in the output table
 
@@ -163,16 +164,34 @@ def form_scan(
         raise InputError(
             f"pose must be finite (3,) or ({config.n_azimuths}, 3), got shape {poses.shape}"
         )
-    coherent, diffuse = expected_power(scene, poses, config, weather, transient)
+    parts = power_parts(scene, poses, config, weather, transient)
+    shape = parts.walls.shape
+    row_diffuse = parts.row_diffuse.copy()
     if rng is not None:
-        add_interference(diffuse, config, rng)
-        quantiles = rng.integers(0, _TABLE_QUANTILES, diffuse.shape, dtype=np.uint8)
+        row_diffuse += interference(config, rng)
+        quantiles = rng.integers(0, _TABLE_QUANTILES, shape, dtype=np.uint8)
     else:
-        quantiles = np.full(diffuse.shape, _TABLE_QUANTILES // 2, dtype=np.uint8)
-    diffuse += np.float32(10 ** (weather.noise_db / 10))  # the receiver noise
+        quantiles = np.full(shape, _TABLE_QUANTILES // 2, dtype=np.uint8)
+    bin_diffuse = parts.bin_diffuse + np.float32(10 ** (weather.noise_db / 10))  # + noise
     table = pooled_output_table(config.native_per_bin, config.speckle_cell / config.native_resolution,
                                 config.noise_counts, config.db_per_unit)  # fmt: skip
-    return _draw_output(coherent, diffuse, quantiles, table, _TABLE_STEP)
+    return _draw_output(parts.points, parts.walls, np.float32(config.wall_coherence),
+                        parts.bin_coherent, bin_diffuse, row_diffuse, quantiles, table,
+                        _TABLE_STEP)  # fmt: skip
+
+
+class PowerParts(NamedTuple):
+    """Expected received power of a scan without receiver noise, in noise units, by
+    source: ``points`` and ``walls`` ``(n_azimuths, n_bins)`` (with their sidelobes; a
+    share ``wall_coherence`` of the walls' power is steady, the rest speckles), per-bin
+    ``bin_coherent`` (leakage) and ``bin_diffuse`` (ground clutter, phase noise)
+    ``(n_bins,)``, and per-azimuth ``row_diffuse`` ``(n_azimuths,)`` (clipping streaks)."""
+
+    points: np.ndarray
+    walls: np.ndarray
+    bin_coherent: np.ndarray
+    bin_diffuse: np.ndarray
+    row_diffuse: np.ndarray
 
 
 def expected_power(
@@ -188,6 +207,21 @@ def expected_power(
     ``wall_coherence`` of the walls, with their antenna and range sidelobes, the leakage)
     and diffuse (a random amplitude: the rest of the walls' return, rough at a few
     millimetres' wavelength, ground clutter, phase noise, the streaks of a clipping ADC)."""
+    parts = power_parts(scene, poses, config, weather, transient)
+    share = np.float32(config.wall_coherence)
+    coherent = parts.points + share * parts.walls + parts.bin_coherent[None, :]
+    diffuse = (1 - share) * parts.walls + parts.bin_diffuse[None, :] + parts.row_diffuse[:, None]
+    return coherent, diffuse
+
+
+def power_parts(
+    scene: Scene,
+    poses: np.ndarray,
+    config: RadarConfig,
+    weather: Weather = Weather(),
+    transient: np.ndarray | None = None,
+) -> PowerParts:
+    """The expected power of a scan by source, for ``(n_azimuths, 3)`` poses."""
     origins = poses[:, :2]
     angles = poses[:, 2] - config.azimuths
     directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
@@ -212,36 +246,33 @@ def expected_power(
     points = np.zeros_like(power)
     _add_points(points, origins, poses[:, 2], scene.points[point_ids],
                 scene.point_rcs[point_ids], ranges, passed, config)  # fmt: skip
-    gain = _range_gain(bins, config, weather).astype(np.float32)[None, :]
+    gain = _range_gain(bins, config, weather).astype(np.float32)
     taps = _psf_taps(config)
-    walls = _spread(power * gain, *taps)
-    coherent = _spread(points * gain, *taps)
-    coherent += np.float32(config.wall_coherence) * walls
-    coherent += (config.leakage_gain * np.exp(-bins / config.leakage_range)).astype(np.float32)
+    walls = _spread(power, gain, *taps)
+    points = _spread(points, gain, *taps)
+    leakage = config.leakage_gain * np.exp(-bins / config.leakage_range)
     diffuse = config.clutter_gain * np.exp(-bins / 20.0) * _highpass(bins, config)
     diffuse += config.phase_noise_gain * _highpass(bins, config) / (
         1.0 + (bins / config.phase_noise_range) ** 2
     )
-    excess = np.maximum(coherent.sum(axis=1) - config.saturation_power, 0.0)
-    streak = config.streak_fraction * excess
-    diffuse = diffuse[None, :] + streak[:, None] + (1 - config.wall_coherence) * walls
-    return coherent, diffuse.astype(np.float32)
+    total = points.sum(axis=1) + config.wall_coherence * walls.sum(axis=1) + leakage.sum()
+    streak = config.streak_fraction * np.maximum(total - config.saturation_power, 0.0)
+    f32 = np.float32
+    return PowerParts(points, walls, leakage.astype(f32), diffuse.astype(f32), streak.astype(f32))
 
 
-def add_interference(power: np.ndarray, config: RadarConfig, rng: np.random.Generator) -> None:
-    """Add, in place, the chirps of other radars: a Poisson number per scan, each raising
-    1-3 neighbouring azimuths across all ranges by a log-normal power (median
-    ``interference_power``), falling slowly with range."""
+def interference(config: RadarConfig, rng: np.random.Generator) -> np.ndarray:
+    """``(n_azimuths,)`` float32 diffuse power per bin that other radars' chirps add to
+    each azimuth: a Poisson number (mean ``interference_rate``) per scan, each over 1-3
+    neighbouring azimuths and all ranges, log-normal (median ``interference_power``)."""
+    out = np.zeros(config.n_azimuths, dtype=np.float32)
     n = rng.poisson(config.interference_rate)
-    if n == 0:
-        return
-    n_az, n_bins = power.shape
-    rows = rng.integers(0, n_az, n)
+    rows = rng.integers(0, config.n_azimuths, n)
     widths = rng.integers(1, 4, n)
     levels = config.interference_power * np.exp(rng.normal(0.0, 1.0, n))
-    profile = (1.0 / (1.0 + np.arange(n_bins) / n_bins)).astype(np.float32)
     for row, width, level in zip(rows, widths, levels, strict=True):
-        power[np.arange(row, row + width) % n_az] += np.float32(level) * profile
+        out[np.arange(row, row + width) % config.n_azimuths] += np.float32(level)
+    return out
 
 
 def _wall_hits(origins, directions, segments, reflectivity, transmission, keys, config):
@@ -369,28 +400,41 @@ def _add_points(power, origins, yaws, points, rcs, ranges, passed, config):
     ``passed`` ``(n_az, K + 1)`` as from :func:`_wall_hits`."""
     if len(points) == 0:
         return
-    n_az = config.n_azimuths
-    centre_yaw = yaws[n_az // 2]
-    rel = points - origins[n_az // 2]
-    az = np.mod(centre_yaw - np.arctan2(rel[:, 1], rel[:, 0]), 2 * np.pi)
-    idx = np.round(az / (2 * np.pi) * n_az).astype(int) % n_az
-    rel = points - origins[idx]  # the pose of the azimuth that sees each point
-    r = np.hypot(rel[:, 0], rel[:, 1])
-    b = (r / config.range_resolution).astype(int)
-    in_front = (ranges[idx] < r[:, None]).sum(axis=1)
-    seen = rcs * passed[idx, in_front]
-    keep = (b < config.n_bins) & (r > 0.5) & (seen > 0)
-    np.add.at(power, (idx[keep], b[keep]), seen[keep])
+    mid = config.n_azimuths // 2
+    _splat_points(power, np.ascontiguousarray(origins), float(yaws[mid]), points, rcs,
+                  ranges, passed, config.range_resolution)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _splat_points(power, origins, centre_yaw, points, rcs, ranges, passed, resolution):  # pragma: no cover
+    """Add each point's power to the bin of its range, in the row of its azimuth seen from
+    the middle pose (and its range from that row's pose)."""
+    n_az, n_bins = power.shape
+    cx, cy = origins[n_az // 2, 0], origins[n_az // 2, 1]
+    turn = 2 * np.pi
+    for p in range(points.shape[0]):
+        az = (centre_yaw - np.arctan2(points[p, 1] - cy, points[p, 0] - cx)) % turn
+        i = int(np.floor(az / turn * n_az + 0.5)) % n_az
+        dx, dy = points[p, 0] - origins[i, 0], points[p, 1] - origins[i, 1]
+        r = np.sqrt(dx * dx + dy * dy)
+        b = int(r / resolution)
+        if b >= n_bins or r <= 0.5:
+            continue
+        in_front = 0
+        for k in range(ranges.shape[1]):
+            if ranges[i, k] < r:
+                in_front += 1
+        power[i, b] += rcs[p] * passed[i, in_front]
 
 
 def _psf_taps(config):
     """Azimuth main-lobe taps (Gaussian, summing to 1), azimuth sidelobe taps (0 inside the
     main lobe), range main-lobe taps (Gaussian, summing to 1), range sidelobe taps (0 at
-    the peak) and the power below which a return's sidelobes are not spread (1 % of the
+    the peak) and the power below which a contribution is not spread (3 % of the
     noise)."""
 
-    def lobe(sigma):
-        half = max(1, int(np.ceil(3 * sigma)))
+    def lobe(sigma):  # to 2.5 sigma, beyond which the lobe is below -13 dB of its peak
+        half = max(1, int(np.ceil(2.5 * sigma)))
         taps = np.exp(-0.5 * (np.arange(-half, half + 1) / max(sigma, 1e-3)) ** 2)
         return taps / taps.sum(), half
 
@@ -411,41 +455,49 @@ def _psf_taps(config):
     range_ = sidelobes(config.range_sidelobe_db, config.range_sidelobe_width,
                        config.range_resolution, 0, 1.0)  # fmt: skip
     taps = (main, azimuth, range_main, range_)
-    return (*(t.astype(np.float32) for t in taps), 0.01)
+    return (*(t.astype(np.float32) for t in taps), 0.03)
 
 
 @numba.njit(cache=True)
-def _spread(power, az_main, az_side, rg_main, rg_side, threshold):  # pragma: no cover
-    """Spread every return along azimuth by the main lobe (circularly) and then along
-    range by the range main lobe; returns whose sidelobes exceed ``threshold`` also by the
-    azimuth and the range sidelobes."""
+def _spread(power, gain, az_main, az_side, rg_main, rg_side, threshold):  # pragma: no cover
+    """Apply the range ``gain`` ``(n_bins,)``, then spread every return along azimuth by
+    the main lobe (circularly) and along range by the range main lobe, and by the azimuth
+    and range sidelobes as far as they exceed ``threshold`` (sidelobe taps fall away from
+    the peak). Contributions below ``threshold`` are not spread further along range."""
     n_az, n_bins = power.shape
     h, hs = len(az_main) // 2, len(az_side) // 2
-    side_max = az_side.max()
     out = np.zeros_like(power)
     for i in range(n_az):
         for b in range(n_bins):
-            p = power[i, b]
+            p = power[i, b] * gain[b]
             if p <= 0:
                 continue
             for k in range(-h, h + 1):
                 out[(i + k) % n_az, b] += p * az_main[k + h]
-            if p * side_max > threshold:
-                for k in range(-hs, hs + 1):
-                    out[(i + k) % n_az, b] += p * az_side[k + hs]
+            for k in range(h + 1, hs + 1):
+                v = p * az_side[hs + k]
+                if v <= threshold:
+                    break
+                out[(i + k) % n_az, b] += v
+                out[(i - k) % n_az, b] += v
     hm, hr = len(rg_main) // 2, len(rg_side) // 2
-    range_max = rg_side.max()
     result = np.zeros_like(power)
     for i in range(n_az):
         for b in range(n_bins):
             q = out[i, b]
-            if q <= 0:
+            if q <= threshold:
+                result[i, b] += q
                 continue
             for d in range(max(-hm, -b), min(hm, n_bins - 1 - b) + 1):
                 result[i, b + d] += q * rg_main[d + hm]
-            if q * range_max > threshold:
-                for d in range(max(-hr, -b), min(hr, n_bins - 1 - b) + 1):
-                    result[i, b + d] += q * rg_side[d + hr]
+            for d in range(1, hr + 1):
+                v = q * rg_side[hr + d]
+                if v <= threshold:
+                    break
+                if b + d < n_bins:
+                    result[i, b + d] += v
+                if b - d >= 0:
+                    result[i, b - d] += v
     return result
 
 
@@ -478,8 +530,8 @@ def pooled_output_table(
     clipped to 255, and ``n_native`` such bins are mean-pooled.
 
     Returns:
-        ``(8, n_levels, 256)`` float32 output in [0, 1]: ``[j, k]`` holds the 256
-        quantiles (at ``(q + 0.5) / 256``) for a diffuse share ``1 - f = 2 ** -j`` and
+        ``(8, n_levels, 64)`` float32 output in [0, 1]: ``[j, k]`` holds the 64
+        quantiles (at ``(q + 0.5) / 64``) for a diffuse share ``1 - f = 2 ** -j`` and
         ``log10 T = k * 0.05``. Deterministic.
     """
     rng = np.random.default_rng(20200531)
@@ -505,31 +557,51 @@ def pooled_output_table(
     return table
 
 
-@numba.njit(cache=True)
-def _draw_output(coherent, diffuse, quantiles, table, log_step):  # pragma: no cover
-    """Output of each bin: its quantile of the table at its diffuse share (the nearest
-    power of 1/2) and expected power (interpolated in log power, in power over the first
-    step: log10 is costly), rounded to 8 bits."""
-    n_az, n_bins = coherent.shape
-    top = table.shape[1] - 1
-    steps = table.shape[0] - 1
-    first = 10.0**log_step
-    out = np.empty_like(coherent)
+@numba.njit(cache=True, fastmath=True)
+def _draw_output(points, walls, share, bin_coherent, bin_diffuse, row_diffuse, quantiles, table,
+                 log_step):  # pragma: no cover  # fmt: skip
+    """Output of each bin (its power assembled from :class:`PowerParts`, the receiver noise
+    included in ``bin_diffuse``): its quantile of the table at its diffuse share and
+    expected power, rounded to 8 bits. Bins without scene returns or row terms (most)
+    share their range's table position, found once per range."""
+    n_az, n_bins = walls.shape
+    plain_j = np.empty(n_bins, dtype=np.int64)
+    plain_k = np.empty(n_bins, dtype=np.int64)
+    plain_w = np.empty(n_bins)
+    for b in range(n_bins):
+        plain_j[b], plain_k[b], plain_w[b] = _table_position(
+            bin_coherent[b], max(bin_diffuse[b], 1.0), table.shape[0] - 1, table.shape[1] - 1,
+            log_step,
+        )
+    out = np.empty_like(walls)
     for i in range(n_az):
+        plain_row = row_diffuse[i] == 0
         for b in range(n_bins):
-            d = max(diffuse[i, b], 1.0)
-            t = coherent[i, b] + d
-            j = 0
-            if coherent[i, b] > 0.4 * d:  # below, the diffuse share is nearest to 1
-                j = min(int(np.log2(t / d) + 0.5), steps)
-            if t < first:
-                k = 0
-                w = (t - 1.0) / (first - 1.0)
+            w_ = walls[i, b]
+            if plain_row and w_ == 0 and points[i, b] == 0:
+                j, k, w = plain_j[b], plain_k[b], plain_w[b]
             else:
-                f = np.log10(t) / log_step
-                k = min(int(f), top - 1)
-                w = min(f - k, 1.0)
+                c = points[i, b] + share * w_ + bin_coherent[b]
+                d = max((1 - share) * w_ + bin_diffuse[b] + row_diffuse[i], 1.0)
+                j, k, w = _table_position(c, d, table.shape[0] - 1, table.shape[1] - 1, log_step)
             q = quantiles[i, b]
             v = table[j, k, q] * (1 - w) + table[j, k + 1, q] * w
             out[i, b] = np.floor(v * 255 + 0.5) / 255
     return out
+
+
+@numba.njit(cache=True, fastmath=True)
+def _table_position(coherent, diffuse, steps, top, log_step):  # pragma: no cover
+    """Table indices of a bin with ``coherent`` and ``diffuse`` (>= 1) power: the diffuse
+    share's step (nearest power of 1/2), the power level and the interpolation weight to
+    the next level (in log power; in power over the first step)."""
+    t = coherent + diffuse
+    j = 0
+    if coherent > 0.4 * diffuse:  # below, the diffuse share is nearest to 1
+        j = min(int(np.log2(t / diffuse) + 0.5), steps)
+    first = 10.0**log_step
+    if t < first:
+        return j, 0, (t - 1.0) / (first - 1.0)
+    f = np.log10(t) / log_step
+    k = min(int(f), top - 1)
+    return j, k, min(f - k, 1.0)
