@@ -429,8 +429,8 @@ def _splat_points(power, origins, centre_yaw, points, rcs, ranges, passed, resol
 
 def _psf_taps(config):
     """Azimuth main-lobe taps (Gaussian, summing to 1), azimuth sidelobe taps (0 inside the
-    main lobe), range main-lobe taps (Gaussian, summing to 1), range sidelobe taps (0 at
-    the peak) and the power below which a contribution is not spread (3 % of the
+    main lobe; levels relative to its peak), range main-lobe and sidelobe taps (the same
+    way) and the power below which a contribution is not spread (3 % of the
     noise)."""
 
     def lobe(sigma):  # to 2.5 sigma, beyond which the lobe is below -13 dB of its peak
@@ -440,7 +440,7 @@ def _psf_taps(config):
 
     step = 2 * np.pi / config.n_azimuths
     main, half = lobe(config.beam_width / 2.355 / step)
-    range_main, _ = lobe(config.range_lobe / config.range_resolution)
+    range_main, range_half = lobe(config.range_lobe / config.range_resolution)
 
     def sidelobes(db, width, spacing, inner, peak):
         level = 10 ** (db / 10)
@@ -453,7 +453,7 @@ def _psf_taps(config):
     azimuth = sidelobes(config.azimuth_sidelobe_db, config.azimuth_sidelobe_width, step,
                         half, main[half])  # fmt: skip
     range_ = sidelobes(config.range_sidelobe_db, config.range_sidelobe_width,
-                       config.range_resolution, 0, 1.0)  # fmt: skip
+                       config.range_resolution, range_half, range_main[range_half])  # fmt: skip
     taps = (main, azimuth, range_main, range_)
     return (*(t.astype(np.float32) for t in taps), 0.03)
 
@@ -490,7 +490,7 @@ def _spread(power, gain, az_main, az_side, rg_main, rg_side, threshold):  # prag
                 continue
             for d in range(max(-hm, -b), min(hm, n_bins - 1 - b) + 1):
                 result[i, b + d] += q * rg_main[d + hm]
-            for d in range(1, hr + 1):
+            for d in range(hm + 1, hr + 1):
                 v = q * rg_side[hr + d]
                 if v <= threshold:
                     break

@@ -111,7 +111,7 @@ def patch_features(scan: np.ndarray, shape: tuple[int, int] = PATCH_SHAPE) -> np
     axis, and the patch's range band (its first bin / n_bins).
 
     Returns:
-        ``(n_patches, 23)`` float64.
+        ``(n_patches, 21)`` float64.
     """
     scan = finite_matrix(scan, "scan", "(n_azimuths, n_bins)")
     pa, pb = shape

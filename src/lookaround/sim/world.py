@@ -103,6 +103,8 @@ class _GridIndex:
         return ij[:, 0] * self.shape[1] + ij[:, 1]
 
     def _bucket(self, cells: np.ndarray, ids: np.ndarray) -> dict[int, np.ndarray]:
+        if len(cells) == 0:
+            return {}
         order = np.argsort(cells, kind="stable")
         cells, ids = cells[order], ids[order]
         keys, starts = np.unique(cells, return_index=True)

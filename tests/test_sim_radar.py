@@ -1,0 +1,231 @@
+"""Scan formation effects of the simulator, each against its specified behaviour."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from lookaround.errors import InputError
+from lookaround.sim import RadarConfig, SimulationConfig, Weather, form_scan, simulate
+from lookaround.sim.radar import _glint, interference, pooled_output_table, power_parts
+from lookaround.sim.realism import patch_features, scan_statistics, travel_correlation
+from lookaround.sim.scatterers import city_scatterers, day_scatterers
+from lookaround.sim.world import Scene
+
+QUIET = RadarConfig(leakage_gain=0.0, clutter_gain=0.0, phase_noise_gain=0.0,
+                    interference_rate=0.0)  # fmt: skip
+
+
+def scene(points=(), rcs=(), segments=(), transmission=None):
+    segments = np.array(segments, dtype=float).reshape(-1, 2, 2)
+    return Scene(
+        segments=segments,
+        reflectivity=np.full(len(segments), 1.0),
+        points=np.array(points, dtype=float).reshape(-1, 2),
+        point_rcs=np.array(rcs, dtype=float),
+        transmission=None if transmission is None else np.asarray(transmission, dtype=float),
+    )
+
+
+def parts(s, config=QUIET, pose=(0.0, 0.0, 0.0)):
+    return power_parts(s, np.broadcast_to(np.asarray(pose, float), (config.n_azimuths, 3)), config)
+
+
+def db(x):
+    return 10 * np.log10(x)
+
+
+def test_point_target_main_lobe_and_azimuth_sidelobes():
+    config = QUIET
+    p = parts(scene([[30.0, 0.0]], [1.0]), config).points
+    b = int(30.0 / config.range_resolution)
+    row = p[:, b].astype(float)
+    assert int(np.argmax(row)) == 0
+    step = 2 * np.pi / config.n_azimuths
+    # Gaussian main lobe whose -3 dB width is the beam width
+    sigma = np.sqrt(-0.5 / np.log(row[1] / row[0]))  # azimuth steps
+    assert 2.355 * sigma * step == pytest.approx(config.beam_width, rel=0.02)
+    assert row[2] / row[0] == pytest.approx(np.exp(-2 / sigma**2), rel=0.02)
+    # beyond the main lobe (2.5 sigma), sidelobes at the specified level relative to the
+    # peak, decaying over the specified angle
+    edge = int(np.ceil(2.5 * sigma))
+    for k in (edge + 1, edge + 4):
+        angle = (k - edge) * step
+        expected = config.azimuth_sidelobe_db - db(np.e) * angle / config.azimuth_sidelobe_width
+        assert db(row[k] / row[0]) == pytest.approx(expected, abs=0.5)
+        assert row[k] == pytest.approx(row[-k], rel=1e-5)  # symmetric
+    assert row[config.n_azimuths // 2] == 0  # nothing at the far side
+
+
+def test_point_target_range_lobe_and_sidelobes():
+    config = QUIET
+    p = parts(scene([[30.0, 0.0]], [1.0]), config).points
+    b = int(30.0 / config.range_resolution)
+    col = p[0].astype(float)
+    assert int(np.argmax(col)) == b
+    ratio = config.range_resolution / config.range_lobe
+    assert col[b + 1] / col[b] == pytest.approx(np.exp(-0.5 * ratio**2), rel=0.02)
+    assert col[b + 1] == pytest.approx(col[b - 1], rel=1e-5)
+    # beyond the main lobe (2.5 sigma), sidelobes at the specified level relative to the
+    # peak, falling over the specified distance
+    edge = int(np.ceil(2.5 / ratio))
+    for d in (edge + 1, edge + 3):
+        fall = (d - edge) * config.range_resolution / config.range_sidelobe_width
+        expected = config.range_sidelobe_db - db(np.e) * fall
+        assert db(col[b + d] / col[b]) == pytest.approx(expected, abs=0.5)
+        assert col[b + d] == pytest.approx(col[b - d], rel=1e-5)
+    assert col[b + 40] == 0
+
+
+def test_weak_returns_get_no_sidelobes():
+    p = parts(scene([[30.0, 0.0]], [1e-6])).points
+    b = int(30.0 / QUIET.range_resolution)
+    assert np.count_nonzero(p[:, b]) <= 7 and np.count_nonzero(p[0]) <= 5
+
+
+def test_saturation_streaks_and_clipping():
+    config = QUIET
+    weak = parts(scene([[20.0, 0.0]], [1.0]), config)
+    assert not weak.row_diffuse.any()
+    strong = parts(scene([[20.0, 0.0]], [1e4]), config)
+    total = strong.points.sum(axis=1)
+    excess = np.maximum(total - config.saturation_power, 0)
+    assert (excess > 0).any() and (excess == 0).any()
+    np.testing.assert_allclose(strong.row_diffuse, config.streak_fraction * excess, rtol=1e-4)
+    scan = form_scan(scene([[20.0, 0.0]], [1e4]), np.zeros(3), config)
+    far = slice(300, 500)
+    assert scan[0, far].mean() > scan[200, far].mean() + 0.05  # the streak across all ranges
+    huge = form_scan(scene([[20.0, 0.0]], [1e12]), np.zeros(3), config)
+    assert huge.max() == 1.0  # the 8-bit output clips
+
+
+def test_speckle_of_uniform_diffuse_power_follows_the_exponential_law():
+    # one native bin per output bin: counts are floor(T * noise_counts * E), E ~ Exp(1)
+    config = dataclasses.replace(QUIET, range_resolution=QUIET.native_resolution)
+    t = 100.0
+    scan = form_scan(scene(), np.zeros(3), config, np.random.default_rng(0),
+                     Weather(noise_db=db(t)))  # fmt: skip
+    mean_counts = t * config.noise_counts
+    per_decade = 2550 / config.db_per_unit
+
+    def level(counts):
+        return np.round(per_decade * np.log10(counts)) / 255
+
+    for factor in (0.1, np.log(2), 2.0, 3.0):  # P(E >= f) = exp(-f): a heavy tail in dB
+        measured = np.mean(scan >= level(np.floor(factor * mean_counts)) - 1e-6)
+        assert measured == pytest.approx(np.exp(-factor), abs=0.025)
+
+
+def test_pooling_narrows_the_speckle_and_steady_returns_barely_vary():
+    table = pooled_output_table(7, 0.5, 2.3, 129.4)  # 7 nearly independent looks
+    single = pooled_output_table(1, 0.5, 2.3, 129.4)
+    k = 60  # log10 T = 3
+    spread = lambda row: np.percentile(row, 90) - np.percentile(row, 10)  # noqa: E731
+    assert spread(table[0, k]) < 0.6 * spread(single[0, k])
+    assert spread(table[-1, k]) < 0.3 * spread(table[0, k])  # coherent: Rician, nearly steady
+    assert np.all(np.diff(table[0, :, 32]) >= 0)  # more power, more output
+
+
+def test_wall_transmission_weakens_what_lies_behind():
+    pole = [[33.0, 0.0]]
+    wall = [[[20.0, -5.0], [20.0, 5.0]]]
+    b = int(33.0 / QUIET.range_resolution)
+    alone = parts(scene(pole, [1.0])).points[0, b]
+    for tau in (0.0, 0.1, 0.5):
+        behind = parts(scene(pole, [1.0], wall, transmission=[tau])).points[0, b]
+        assert behind == pytest.approx(tau * alone, rel=1e-5)
+    # a second wall behind a transparent first one is seen, weakened the same way (away
+    # from the first wall's multipath ghost at twice its range; glints off to compare)
+    plain = dataclasses.replace(QUIET, wall_glint_sigma=0.0)
+    second = [[[45.0, -5.0], [45.0, 5.0]]]
+    b2 = int(45.0 / QUIET.range_resolution)
+    one = parts(scene(segments=second, transmission=[0.3]), plain).walls[0, b2]
+    two = parts(scene(segments=wall + second, transmission=[0.3, 0.3]), plain).walls[0, b2]
+    assert two == pytest.approx(0.3 * one, rel=1e-4)
+
+
+def test_leakage_and_high_pass_shape_the_near_range():
+    config = RadarConfig(interference_rate=0.0)
+    p = parts(scene(), config)
+    assert p.bin_coherent[0] > 100 * p.bin_coherent[20] > 0  # leakage decays within metres
+    near = parts(scene([[3.0, 0.0]], [1.0]), QUIET).points[0].max()
+    far = parts(scene([[30.0, 0.0]], [1.0]), QUIET).points[0].max()
+    spreading = (30.0 / 3.0) ** QUIET.range_exponent
+    assert near < 0.1 * spreading * far  # the high-pass suppresses the nearest metres
+
+
+def test_interference_raises_whole_azimuths_at_the_specified_rate():
+    config = RadarConfig(interference_rate=2.0)
+    rows = [interference(config, np.random.default_rng(i)) for i in range(400)]
+    raised = np.mean([np.count_nonzero(r) for r in rows])
+    assert raised == pytest.approx(2.0 * 2.0, rel=0.15)  # 1-3 azimuths each, 2 on average
+    assert not interference(RadarConfig(interference_rate=0.0), np.random.default_rng(0)).any()
+
+
+def test_wall_glints_are_fixed_to_the_wall():
+    values = np.array([_glint(7, cell, 1.0) for cell in range(4000)])
+    assert _glint(7, 12, 1.0) == _glint(7, 12, 1.0)
+    assert values.mean() == pytest.approx(1.0, abs=0.08)
+    assert np.log(values).std() == pytest.approx(1.0, abs=0.05)
+    # the same wall seen from two places keeps its glints; a different wall has others
+    wall = [[[15.0, -30.0], [15.0, 30.0]]]
+    a = parts(scene(segments=wall), QUIET, (0.0, 0.0, 0.0)).walls
+    b = parts(scene(segments=wall), QUIET, (0.0, 0.0, 0.0)).walls
+    np.testing.assert_array_equal(a, b)
+    assert np.std(np.log(a[a.max(axis=1) > 0].max(axis=1))) > 0.3
+
+
+def test_dense_scatterers_fixed_across_days_and_foliage_changes():
+    rng = np.random.default_rng(0)
+    segments = np.array([[[0.0, 20.0], [100.0, 20.0]]])
+    roads = np.array([[[0.0, 0.0], [100.0, 0.0]]])
+    trees = np.array([[50.0, 30.0]])
+    pop = city_scatterers(segments, trees, roads, 14.0, 1.0, rng)
+    dense = city_scatterers(segments, trees, roads, 14.0, 2.0, np.random.default_rng(0))
+    assert 1.6 < len(dense.fixed) / len(pop.fixed) < 2.4
+    cars = np.zeros((0, 2, 2))
+    d1 = day_scatterers(pop, cars, 0.3, np.random.default_rng(1))
+    d2 = day_scatterers(pop, cars, 0.3, np.random.default_rng(2))
+    n = len(pop.fixed)
+    np.testing.assert_array_equal(d1[0][:n], d2[0][:n])
+    assert not np.array_equal(d1[0][n:], d2[0][n:])
+    assert np.all(np.abs(pop.fixed[:, 1]) < 25)
+
+
+def test_simulated_days_differ_by_what_changes():
+    # the same pose on two days: same walls and fixed scatterers, other cars and foliage
+    days = simulate(SimulationConfig(seed=3, n_days=2, rainy_probability=0.0))
+    a, b = days[0].scene, days[1].scene
+    assert len(a.segments) != len(b.segments) or not np.array_equal(a.segments, b.segments)
+    city = days[0].city
+    np.testing.assert_array_equal(a.segments[: len(city.segments)], city.segments)
+
+
+def test_travel_correlation_known_answers():
+    rng = np.random.default_rng(0)
+    scans = np.repeat(rng.random((1, 20, 30)), 6, axis=0)
+    travelled = np.arange(6) * 2.0
+    np.testing.assert_allclose(travel_correlation(scans, travelled, (2.0, 4.0)), 1.0)
+    noise = rng.random((6, 20, 30))
+    assert abs(travel_correlation(noise, travelled, (2.0,))[0]) < 0.1
+    assert np.isnan(travel_correlation(noise, travelled, (50.0,))[0])
+    with pytest.raises(InputError, match="travelled"):
+        travel_correlation(noise, travelled[:3])
+
+
+def test_bright_regions_and_patch_features():
+    scan = np.zeros((100, 100))
+    for r, c in ((10, 10), (50, 50), (80, 20)):
+        scan[r : r + 3, c : c + 3] = 0.5  # 27 of 10,000 bins, under 1 %
+    assert scan_statistics(scan)["bright_regions"] == 3
+    features = patch_features(np.random.default_rng(0).random((400, 512)))
+    assert features.shape == (8 * 8, 21) and np.isfinite(features).all()
+    with pytest.raises(InputError, match="smaller than one patch"):
+        patch_features(np.zeros((10, 10)))
+
+
+def test_bad_radar_parameters():
+    with pytest.raises(InputError, match="wall_coherence"):
+        form_scan(scene(), np.zeros(3), RadarConfig(wall_coherence=1.5))
+    with pytest.raises(InputError, match="interference_rate"):
+        form_scan(scene(), np.zeros(3), RadarConfig(interference_rate=-1.0))
