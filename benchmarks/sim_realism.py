@@ -95,10 +95,10 @@ def print_table(r: dict, sims: dict[int, dict]) -> float:
     print(f"| statistic | real | {head} |")
     print("|---|---|" + "---|---|" * len(seeds))
     rows = [(k, k, None) for k in ("mean_power", "noise_floor", "above_floor", "bright_regions")]
-    for key, labels, unit in (("percentiles", PERCENTILES, "th percentile"),
-                              ("autocorr_azimuth", AUTOCORRELATION_LAGS, " lag"),
-                              ("autocorr_range", AUTOCORRELATION_LAGS, " lag"),
-                              ("travel_correlation", TRAVEL_DISTANCES, " m")):  # fmt: skip
+    for key, labels in (("percentiles", PERCENTILES),
+                        ("autocorr_azimuth", AUTOCORRELATION_LAGS),
+                        ("autocorr_range", AUTOCORRELATION_LAGS),
+                        ("travel_correlation", TRAVEL_DISTANCES)):  # fmt: skip
         rows += [(f"{key}_{v:g}", key, i) for i, v in enumerate(labels)]
     ratios = {s: ratio_to_reference(sims[s], r) for s in seeds}
     worst = 1.0
@@ -144,9 +144,12 @@ def main() -> None:
           f"(acceptance: every ratio within {TOLERANCE[0]}-{TOLERANCE[1]})")  # fmt: skip
     sim_scans = [scans[k % RUN] for k, (scans, _) in enumerate(first_runs)]
     auc = classifier_auc(list(real), sim_scans)
-    print(f"patch classifier (logistic regression, {len(real)} real vs {len(sim_scans)} "
-          f"simulated scans, whole scans held out): AUC {auc:.3f} (acceptance: <= 0.8)")  # fmt: skip
-    print(f"figure: {save_figure(realism_figure(real[5], sim_scans[5], r, sims), args.out, 80)}")
+    print(
+        f"patch classifier (logistic regression, {len(real)} real vs {len(sim_scans)} "
+        f"simulated scans, whole scans held out): AUC {auc:.3f} (acceptance: <= 0.8)"
+    )
+    figure = realism_figure(real[5], sim_scans[5], r, sims)
+    print(f"figure: {save_figure(figure, args.out, dpi=80)}")
 
 
 def realism_figure(real_scan: np.ndarray, sim_scan: np.ndarray, r: dict, sims: dict):

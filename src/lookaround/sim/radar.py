@@ -95,8 +95,8 @@ class RadarConfig:
             )
         positive = ("range_resolution", "native_resolution", "rotation_hz", "beam_width",
                     "azimuth_sidelobe_width", "range_lobe", "range_sidelobe_width", "target_gain",
-                    "highpass_range", "leakage_range", "phase_noise_range", "wall_glint_cell", "saturation_power", "speckle_cell",
-                    "noise_counts", "db_per_unit")  # fmt: skip
+                    "highpass_range", "leakage_range", "phase_noise_range", "wall_glint_cell",
+                    "saturation_power", "speckle_cell", "noise_counts", "db_per_unit")  # fmt: skip
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -173,8 +173,9 @@ def form_scan(
     else:
         quantiles = np.full(shape, _TABLE_QUANTILES // 2, dtype=np.uint8)
     bin_diffuse = parts.bin_diffuse + np.float32(10 ** (weather.noise_db / 10))  # + noise
-    table = pooled_output_table(config.native_per_bin, config.speckle_cell / config.native_resolution,
-                                config.noise_counts, config.db_per_unit)  # fmt: skip
+    cell = config.speckle_cell / config.native_resolution
+    table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
+                                config.db_per_unit)  # fmt: skip
     return _draw_output(parts.points, parts.walls, np.float32(config.wall_coherence),
                         parts.bin_coherent, bin_diffuse, row_diffuse, quantiles, table,
                         _TABLE_STEP)  # fmt: skip
@@ -238,7 +239,9 @@ def power_parts(
     if transient is not None and len(transient):
         segments = np.concatenate([segments, transient])
         reflectivity = np.concatenate([reflectivity, np.full(len(transient), 0.8)])
-        transmission = np.concatenate([transmission, np.full(len(transient), TRAFFIC_TRANSMISSION)])
+        transmission = np.concatenate(
+            [transmission, np.full(len(transient), TRAFFIC_TRANSMISSION)]
+        )
         keys = np.concatenate([keys, -1 - np.arange(len(transient), dtype=np.int64)])
     ranges, strength, smear, passed = _wall_hits(origins, directions, segments, reflectivity,
                                                  transmission, keys, config)  # fmt: skip
@@ -252,8 +255,10 @@ def power_parts(
     points = _spread(points, gain, *taps)
     leakage = config.leakage_gain * np.exp(-bins / config.leakage_range)
     diffuse = config.clutter_gain * np.exp(-bins / 20.0) * _highpass(bins, config)
-    diffuse += config.phase_noise_gain * _highpass(bins, config) / (
-        1.0 + (bins / config.phase_noise_range) ** 2
+    diffuse += (
+        config.phase_noise_gain
+        * _highpass(bins, config)
+        / (1.0 + (bins / config.phase_noise_range) ** 2)
     )
     total = points.sum(axis=1) + config.wall_coherence * walls.sum(axis=1) + leakage.sum()
     streak = config.streak_fraction * np.maximum(total - config.saturation_power, 0.0)
@@ -406,7 +411,9 @@ def _add_points(power, origins, yaws, points, rcs, ranges, passed, config):
 
 
 @numba.njit(cache=True)
-def _splat_points(power, origins, centre_yaw, points, rcs, ranges, passed, resolution):  # pragma: no cover
+def _splat_points(
+    power, origins, centre_yaw, points, rcs, ranges, passed, resolution
+):  # pragma: no cover
     """Add each point's power to the bin of its range, in the row of its azimuth seen from
     the middle pose (and its range from that row's pose)."""
     n_az, n_bins = power.shape
@@ -570,7 +577,10 @@ def _draw_output(points, walls, share, bin_coherent, bin_diffuse, row_diffuse, q
     plain_w = np.empty(n_bins)
     for b in range(n_bins):
         plain_j[b], plain_k[b], plain_w[b] = _table_position(
-            bin_coherent[b], max(bin_diffuse[b], 1.0), table.shape[0] - 1, table.shape[1] - 1,
+            bin_coherent[b],
+            max(bin_diffuse[b], 1.0),
+            table.shape[0] - 1,
+            table.shape[1] - 1,
             log_step,
         )
     out = np.empty_like(walls)

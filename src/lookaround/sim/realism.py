@@ -126,13 +126,19 @@ def patch_features(scan: np.ndarray, shape: tuple[int, int] = PATCH_SHAPE) -> np
             grads = [np.mean(np.diff(p, axis=0) ** 2), np.mean(np.diff(p, axis=1) ** 2)]
             centred = p - p.mean()
             var = float(np.mean(centred**2)) or 1.0
-            autocorr = [
-                np.mean(centred[lag:] * centred[:-lag]) / var for lag in (1, 2)
-            ] + [np.mean(centred[:, lag:] * centred[:, :-lag]) / var for lag in (1, 2)]
+            autocorr = [np.mean(centred[lag:] * centred[:-lag]) / var for lag in (1, 2)] + [
+                np.mean(centred[:, lag:] * centred[:, :-lag]) / var for lag in (1, 2)
+            ]
             out.append(
                 np.concatenate(
-                    [hist, np.percentile(p, [10, 50, 90, 99]), [p.mean(), p.std()], grads,
-                     autocorr, [j * pb / scan.shape[1]]]  # fmt: skip
+                    [
+                        hist,
+                        np.percentile(p, [10, 50, 90, 99]),
+                        [p.mean(), p.std()],
+                        grads,
+                        autocorr,
+                        [j * pb / scan.shape[1]],
+                    ]  # fmt: skip
                 )
             )
     return np.asarray(out)

@@ -64,7 +64,9 @@ def city_scatterers(
     street_trees, _ = _along_segments(roads, 15.0 / density, half + 1.0, half + 2.5, rng)
     crowns = np.concatenate([trees, street_trees]) if len(trees) else street_trees
     per_tree = 18
-    foliage = (crowns[:, None, :] + rng.normal(0.0, 1.3, (len(crowns), per_tree, 2))).reshape(-1, 2)
+    foliage = (crowns[:, None, :] + rng.normal(0.0, 1.3, (len(crowns), per_tree, 2))).reshape(
+        -1, 2
+    )
     foliage_rcs = _log_normal(rng, 0.015, 1.2, len(foliage))
     return Scatterers(
         fixed=np.concatenate([facade, furniture, ground]),
@@ -117,7 +119,9 @@ def _along_segments(
     seg = np.repeat(np.arange(len(segments)), count)
     u = (b - a)[seg] / np.maximum(length[seg, None], 1e-9)
     side = rng.choice([-1.0, 1.0], (len(seg), 1)) * rng.uniform(near, far, (len(seg), 1))
-    xy = a[seg] + rng.random((len(seg), 1)) * (b - a)[seg] + np.stack([-u[:, 1], u[:, 0]], 1) * side
+    xy = (
+        a[seg] + rng.random((len(seg), 1)) * (b - a)[seg] + np.stack([-u[:, 1], u[:, 0]], 1) * side
+    )
     return xy, np.ones(len(seg))
 
 

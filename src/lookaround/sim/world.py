@@ -194,7 +194,10 @@ class City:
         keep = rng.random(len(foliage)) >= vegetation_change * 0.5
         foliage = foliage[keep]
         dense, dense_rcs = day_scatterers(
-            self.scatterers, car_segments, vegetation_change, np.random.default_rng([self.seed, 9, day])
+            self.scatterers,
+            car_segments,
+            vegetation_change,
+            np.random.default_rng([self.seed, 9, day]),
         )
         points = np.concatenate([self.poles, self.facade_points, foliage, dense])
         rcs = np.concatenate(
