@@ -462,7 +462,7 @@ def _psf_taps(config):
     range_ = sidelobes(config.range_sidelobe_db, config.range_sidelobe_width,
                        config.range_resolution, range_half, range_main[range_half])  # fmt: skip
     taps = (main, azimuth, range_main, range_)
-    return (*(t.astype(np.float32) for t in taps), 0.03)
+    return (*(t.astype(np.float32) for t in taps), 0.1)
 
 
 @numba.njit(cache=True)
