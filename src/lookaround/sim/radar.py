@@ -5,56 +5,109 @@ Oxford data, azimuth ``i`` is ``2 pi i / n_azimuths`` clockwise from the vehicle
 (forward), i.e. row ``i`` looks along world heading ``yaw - 2 pi i / n_azimuths``. A
 rotation of the vehicle by one azimuth step counter-clockwise rolls the scan by one row.
 
-Per azimuth the first wall along the beam returns power (stronger at normal incidence,
-smeared in range when the beam grazes it) and shadows what lies behind; point targets in
-front of it (poles, foliage) return too. Powers fall with range and weather attenuation,
-are blurred by the beam along azimuth, get speckle, multipath ghosts and receiver noise,
-and are log-compressed and quantised to 8 bits like the sensor's output, saturating at 1.
+Expected received power, in units of the receiver noise power:
+
+- per azimuth the first wall along the beam returns power (stronger at normal incidence,
+  smeared in range when the beam grazes it, varying along the wall with its facade
+  detail) and shadows what lies behind: walls and point targets behind it return only
+  the share that passes it (over it, through gaps and windows: its ``transmission``); a
+  multipath ghost appears at twice the nearest wall's range;
+- powers fall with range (spreading, the day's attenuation) and pass the receiver's
+  high-pass filter, which suppresses the nearest metres;
+- the antenna pattern spreads each return along azimuth: a Gaussian main lobe plus
+  sidelobes; the range FFT's window and phase noise spread strong returns along range;
+- transmitter-to-receiver leakage lights the first bins, and its phase noise raises the
+  floor out to tens of metres (shaped by the high-pass); ground clutter the near range;
+- the ADC clips when an azimuth's total return is too strong: the clipped chirp's
+  harmonics raise the whole azimuth (a streak across all ranges);
+- other radars' chirps interfere now and then, raising a few azimuths across all ranges.
+
+The output is then drawn, per bin, from the distribution of what the sensor reports for
+that expected power (:func:`pooled_output_table`): a steady return (walls, point
+targets: Rician) over fully developed speckle of the diffuse power and receiver noise,
+correlated over the range cell, quantised to integer power counts, 0.5 dB steps of 8
+bits, and mean-pooled from the native bins into the output bin, as the benchmark pools
+the real scans.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
+from typing import NamedTuple
 
 import numba
 import numpy as np
-from scipy.ndimage import convolve1d
-from scipy.special import polygamma
 
 from lookaround.errors import InputError
 from lookaround.sim.world import Scene
 
+TRAFFIC_TRANSMISSION = 0.3  # two-way power passing over / under a moving car
+_MAX_HITS = 4  # walls along a beam that are seen (each behind the ones in front)
 _R_REF = 10.0  # metres: range at which a unit-strength target has ``target_gain``
+_TABLE_QUANTILES = 64  # quantiles per expected power in the output table
+_TABLE_STEP = 0.05  # log10 steps of expected power in the output table
+_COHERENT_STEPS = 8  # diffuse shares 1, 1/2, ..., 1/128 in the output table
 
 
 @dataclass(frozen=True)
 class RadarConfig:
-    """Sensor and scan-formation parameters (defaults tuned against a real Oxford scan)."""
+    """Sensor and scan-formation parameters (defaults tuned against real Oxford scans).
+
+    Powers are linear, in units of the mean receiver noise power of a range cell.
+    """
 
     n_azimuths: int = 400
     n_bins: int = 512
-    range_resolution: float = 0.3024  # metres per bin (7 native CTS350-X bins of 0.0432 m)
+    range_resolution: float = 0.3024  # metres per output bin (7 native bins of 0.0432 m)
+    native_resolution: float = 0.0432  # metres per bin of the sensor itself (CTS350-X)
     rotation_hz: float = 4.0
-    beam_width: float = np.deg2rad(2.5)  # -3 dB, radians (with the sidelobes' spread)
-    target_gain: float = 5.0e3  # linear power of a unit target at 10 m, noise median = 1
-    range_exponent: float = 1.5  # power falls as range ** -exponent
-    speckle_looks: float = 6.0  # speckle as strong as averaging this many looks
+    beam_width: float = np.deg2rad(1.8)  # -3 dB width of the antenna's main lobe, radians
+    azimuth_sidelobe_db: float = -28.0  # antenna sidelobes next to the main lobe
+    azimuth_sidelobe_width: float = np.deg2rad(2.0)  # their decay scale, radians
+    range_lobe: float = 0.3  # metres: standard deviation of the range main lobe (power)
+    range_sidelobe_db: float = -42.0  # range sidelobes (window, phase noise) next to a peak
+    range_sidelobe_width: float = 0.6  # their decay scale, metres
+    target_gain: float = 2.1e5  # power of a unit target at 10 m
+    range_exponent: float = 1.3  # power falls as range ** -exponent
+    highpass_range: float = 7.0  # metres: corner of the receiver's 2nd-order high-pass
+    wall_glint_sigma: float = 1.3  # log-spread of a wall's return from cell to cell
+    wall_glint_cell: float = 0.4  # metres along a wall over which its return is constant
+    wall_coherence: float = 0.5  # specular (steady) share of a wall's return, the rest speckles
     ghost_gain: float = 0.03  # multipath ghost power relative to the direct return
-    clutter_gain: float = 6.0  # near-range ground clutter at 0 m, decaying over 20 m
-    noise_spread_db: float = 2.0  # standard deviation of the receiver noise, dB
-    db_per_unit: float = 120.0  # output 1.0 = this many dB above the noise median
-    noise_output: float = 0.015  # output of the noise median
+    clutter_gain: float = 1.0  # near-range ground clutter at 0 m, decaying over 20 m
+    leakage_gain: float = 325.0  # transmitter-to-receiver leakage at 0 m
+    leakage_range: float = 0.45  # metres over which the leakage decays
+    phase_noise_gain: float = 0.5  # the leakage's phase-noise skirt, past the high-pass
+    phase_noise_range: float = 40.0  # metres beyond which the skirt falls as range ** -2
+    saturation_power: float = 6.0e5  # summed power of an azimuth at which the ADC clips
+    streak_fraction: float = 1.0e-5  # power per bin of the clipping's streak per unit excess
+    interference_rate: float = 1.0  # interfering chirps per scan, on average
+    interference_power: float = 30.0  # median power per bin of an interfering chirp
+    speckle_cell: float = 0.14  # metres: amplitude correlation length along range
+    noise_counts: float = 2.3  # mean noise power in the sensor's integer power counts
+    db_per_unit: float = 129.4  # output 1.0 = this many dB above one power count
 
     def check(self) -> None:
         if self.n_azimuths < 8 or self.n_bins < 8:
             raise InputError(
                 f"need at least 8 azimuths and 8 range bins, got {self.n_azimuths} x {self.n_bins}"
             )
-        positive = ("range_resolution", "rotation_hz", "beam_width", "target_gain",
-                    "speckle_looks", "db_per_unit")  # fmt: skip
+        positive = ("range_resolution", "native_resolution", "rotation_hz", "beam_width",
+                    "azimuth_sidelobe_width", "range_lobe", "range_sidelobe_width", "target_gain",
+                    "highpass_range", "leakage_range", "phase_noise_range", "wall_glint_cell",
+                    "saturation_power", "speckle_cell", "noise_counts", "db_per_unit")  # fmt: skip
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
+        non_negative = ("wall_glint_sigma", "ghost_gain", "clutter_gain", "leakage_gain",
+                        "phase_noise_gain", "streak_fraction",
+                        "interference_rate", "interference_power")  # fmt: skip
+        for name in non_negative:
+            if not getattr(self, name) >= 0:
+                raise InputError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not 0 <= self.wall_coherence <= 1:
+            raise InputError(f"wall_coherence must be in [0, 1], got {self.wall_coherence}")
 
     @property
     def max_range(self) -> float:
@@ -64,6 +117,11 @@ class RadarConfig:
     def azimuths(self) -> np.ndarray:
         """``(n_azimuths,)`` radians clockwise from the vehicle's heading."""
         return 2 * np.pi * np.arange(self.n_azimuths) / self.n_azimuths
+
+    @property
+    def native_per_bin(self) -> int:
+        """Native sensor bins mean-pooled into one output bin (at least 1)."""
+        return max(1, round(self.range_resolution / self.native_resolution))
 
 
 @dataclass(frozen=True)
@@ -89,13 +147,14 @@ def form_scan(
         pose: ``(3,)`` sensor pose ``(x, y, yaw)`` in metres and radians, or
             ``(n_azimuths, 3)`` one pose per azimuth (motion distortion).
         config: sensor parameters.
-        rng: source of speckle and noise; None gives the noise-free expected power.
+        rng: source of speckle, noise and interference; None gives the median output of
+            the expected power, without interference.
         weather: the day's conditions.
         transient: ``(K, 2, 2)`` extra wall segments of this moment only (moving traffic),
-            reflectivity 0.8.
+            reflectivity 0.8, transmission ``TRAFFIC_TRANSMISSION``.
 
     Returns:
-        ``(n_azimuths, n_bins)`` float32 in [0, 1].
+        ``(n_azimuths, n_bins)`` float32 in [0, 1], multiples of 1/255.
     """
     config.check()
     poses = np.asarray(pose, dtype=np.float64)
@@ -105,6 +164,65 @@ def form_scan(
         raise InputError(
             f"pose must be finite (3,) or ({config.n_azimuths}, 3), got shape {poses.shape}"
         )
+    parts = power_parts(scene, poses, config, weather, transient)
+    shape = parts.walls.shape
+    row_diffuse = parts.row_diffuse.copy()
+    if rng is not None:
+        row_diffuse += interference(config, rng)
+        quantiles = rng.integers(0, _TABLE_QUANTILES, shape, dtype=np.uint8)
+    else:
+        quantiles = np.full(shape, _TABLE_QUANTILES // 2, dtype=np.uint8)
+    bin_diffuse = parts.bin_diffuse + np.float32(10 ** (weather.noise_db / 10))  # + noise
+    cell = config.speckle_cell / config.native_resolution
+    table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
+                                config.db_per_unit)  # fmt: skip
+    return _draw_output(parts.points, parts.walls, np.float32(config.wall_coherence),
+                        parts.bin_coherent, bin_diffuse, row_diffuse, quantiles, table,
+                        _TABLE_STEP)  # fmt: skip
+
+
+class PowerParts(NamedTuple):
+    """Expected received power of a scan without receiver noise, in noise units, by
+    source: ``points`` and ``walls`` ``(n_azimuths, n_bins)`` (with their sidelobes; a
+    share ``wall_coherence`` of the walls' power is steady, the rest speckles), per-bin
+    ``bin_coherent`` (leakage) and ``bin_diffuse`` (ground clutter, phase noise)
+    ``(n_bins,)``, and per-azimuth ``row_diffuse`` ``(n_azimuths,)`` (clipping streaks)."""
+
+    points: np.ndarray
+    walls: np.ndarray
+    bin_coherent: np.ndarray
+    bin_diffuse: np.ndarray
+    row_diffuse: np.ndarray
+
+
+def expected_power(
+    scene: Scene,
+    poses: np.ndarray,
+    config: RadarConfig,
+    weather: Weather = Weather(),
+    transient: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Expected received power without receiver noise, in units of the noise power, for
+    ``(n_azimuths, 3)`` poses, in two ``(n_azimuths, n_bins)`` float32 parts: coherent
+    (a steady amplitude in each bin: point targets and the specular share
+    ``wall_coherence`` of the walls, with their antenna and range sidelobes, the leakage)
+    and diffuse (a random amplitude: the rest of the walls' return, rough at a few
+    millimetres' wavelength, ground clutter, phase noise, the streaks of a clipping ADC)."""
+    parts = power_parts(scene, poses, config, weather, transient)
+    share = np.float32(config.wall_coherence)
+    coherent = parts.points + share * parts.walls + parts.bin_coherent[None, :]
+    diffuse = (1 - share) * parts.walls + parts.bin_diffuse[None, :] + parts.row_diffuse[:, None]
+    return coherent, diffuse
+
+
+def power_parts(
+    scene: Scene,
+    poses: np.ndarray,
+    config: RadarConfig,
+    weather: Weather = Weather(),
+    transient: np.ndarray | None = None,
+) -> PowerParts:
+    """The expected power of a scan by source, for ``(n_azimuths, 3)`` poses."""
     origins = poses[:, :2]
     angles = poses[:, 2] - config.azimuths
     directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
@@ -115,51 +233,102 @@ def form_scan(
     bins = (np.arange(config.n_bins) + 0.5) * config.range_resolution  # bin centres, metres
     power = np.zeros((config.n_azimuths, config.n_bins), dtype=np.float32)
     segments, reflectivity = scene.segments[seg_ids], scene.reflectivity[seg_ids]
+    transmission = (np.zeros(len(seg_ids)) if scene.transmission is None
+                    else scene.transmission[seg_ids])  # fmt: skip
+    keys = seg_ids.astype(np.int64)
     if transient is not None and len(transient):
         segments = np.concatenate([segments, transient])
         reflectivity = np.concatenate([reflectivity, np.full(len(transient), 0.8)])
-    hit_range, hit_strength = _first_hits(origins, directions, segments, reflectivity, config)
-    _add_wall_returns(power, hit_range, hit_strength, config.range_resolution, config.ghost_gain)
-    _add_points(power, origins, poses[:, 2], scene.points[point_ids],
-                scene.point_rcs[point_ids], hit_range, config)  # fmt: skip
-    power = _beam_blur(power, config)
-    power *= _range_gain(bins, config, weather).astype(np.float32)[None, :]
-    power += (config.clutter_gain * np.exp(-bins / 20.0)).astype(np.float32)[None, :]
-    if rng is not None:
-        # speckle: log-normal with the log-variance of a gamma of ``speckle_looks`` looks
-        sigma = np.sqrt(polygamma(1, config.speckle_looks))
-        log_speckle = rng.standard_normal(power.shape, dtype=np.float32)
-        log_speckle *= np.float32(sigma)
-        log_speckle -= np.float32(sigma**2 / 2)
-        power *= np.exp(log_speckle)
-        noise = rng.standard_normal(power.shape, dtype=np.float32)
-        noise *= np.float32(config.noise_spread_db * np.log(10) / 10)
-        noise = np.exp(noise)  # log-normal, median 1
-    else:
-        noise = np.ones(power.shape, dtype=np.float32)  # its median
-    power += noise * np.float32(10 ** (weather.noise_db / 10))
-    return _to_output(power, config)
+        transmission = np.concatenate(
+            [transmission, np.full(len(transient), TRAFFIC_TRANSMISSION)]
+        )
+        keys = np.concatenate([keys, -1 - np.arange(len(transient), dtype=np.int64)])
+    ranges, strength, smear, passed = _wall_hits(origins, directions, segments, reflectivity,
+                                                 transmission, keys, config)  # fmt: skip
+    _add_wall_returns(power, ranges, strength, smear, config.range_resolution, config.ghost_gain)
+    points = np.zeros_like(power)
+    _add_points(points, origins, poses[:, 2], scene.points[point_ids],
+                scene.point_rcs[point_ids], ranges, passed, config)  # fmt: skip
+    gain = _range_gain(bins, config, weather).astype(np.float32)
+    taps = _psf_taps(config)
+    walls = _spread(power, gain, *taps)
+    points = _spread(points, gain, *taps)
+    leakage = config.leakage_gain * np.exp(-bins / config.leakage_range)
+    diffuse = config.clutter_gain * np.exp(-bins / 20.0) * _highpass(bins, config)
+    diffuse += (
+        config.phase_noise_gain
+        * _highpass(bins, config)
+        / (1.0 + (bins / config.phase_noise_range) ** 2)
+    )
+    total = points.sum(axis=1) + config.wall_coherence * walls.sum(axis=1) + leakage.sum()
+    streak = config.streak_fraction * np.maximum(total - config.saturation_power, 0.0)
+    f32 = np.float32
+    return PowerParts(points, walls, leakage.astype(f32), diffuse.astype(f32), streak.astype(f32))
 
 
-def _first_hits(origins, directions, segments, reflectivity, config):
-    """Per azimuth: range of the first wall hit (inf if none), its strength and the range
-    extent of the beam's footprint on the wall (metres)."""
+def interference(config: RadarConfig, rng: np.random.Generator) -> np.ndarray:
+    """``(n_azimuths,)`` float32 diffuse power per bin that other radars' chirps add to
+    each azimuth: a Poisson number (mean ``interference_rate``) per scan, each over 1-3
+    neighbouring azimuths and all ranges, log-normal (median ``interference_power``)."""
+    out = np.zeros(config.n_azimuths, dtype=np.float32)
+    n = rng.poisson(config.interference_rate)
+    rows = rng.integers(0, config.n_azimuths, n)
+    widths = rng.integers(1, 4, n)
+    levels = config.interference_power * np.exp(rng.normal(0.0, 1.0, n))
+    for row, width, level in zip(rows, widths, levels, strict=True):
+        out[np.arange(row, row + width) % config.n_azimuths] += np.float32(level)
+    return out
+
+
+def _wall_hits(origins, directions, segments, reflectivity, transmission, keys, config):
+    """Per azimuth the ``_MAX_HITS`` nearest walls along the beam, nearest first.
+
+    Returns:
+        ``ranges`` ``(n, K)`` metres (inf where fewer walls), ``strength`` ``(n, K)`` of
+        each wall's return as seen (after the walls in front of it), ``smear`` ``(n, K)``
+        range extent of the beam's footprint on it (metres), and ``passed`` ``(n, K + 1)``
+        the two-way share of power that gets past the first ``k`` walls.
+    """
     n = len(origins)
     if len(segments) == 0:
-        return np.full(n, np.inf), np.zeros((n, 2))
-    return _cast_rays(origins, directions, segments, reflectivity, config.beam_width)
+        return (np.full((n, _MAX_HITS), np.inf), np.zeros((n, _MAX_HITS)),
+                np.zeros((n, _MAX_HITS)), np.ones((n, _MAX_HITS + 1)))  # fmt: skip
+    return _cast_rays(origins, directions, segments, reflectivity, transmission, keys,
+                      config.beam_width, config.wall_glint_cell, config.wall_glint_sigma,
+                      _MAX_HITS)  # fmt: skip
 
 
 @numba.njit(cache=True)
-def _cast_rays(origins, directions, segments, reflectivity, beam_width):  # pragma: no cover
+def _glint(key, cell, sigma):  # pragma: no cover
+    """Log-normal factor (mean 1, log-spread ``sigma``) fixed to wall ``key``'s ``cell``:
+    a wall's facade detail is the same whenever it is seen."""
+    z = np.uint64(key) * np.uint64(0x9E3779B97F4A7C15) + np.uint64(cell + 0x632BE59BD9B4E019)
+    normals = np.empty(2)
+    for k in range(2):
+        z = z + np.uint64(0x9E3779B97F4A7C15)
+        x = z
+        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        x = x ^ (x >> np.uint64(31))
+        normals[k] = (float(x >> np.uint64(11)) + 0.5) / 9007199254740992.0
+    gauss = np.sqrt(-2.0 * np.log(normals[0])) * np.cos(2 * np.pi * normals[1])
+    return np.exp(sigma * gauss - 0.5 * sigma * sigma)
+
+
+@numba.njit(cache=True)
+def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, beam_width,
+               glint_cell, glint_sigma, max_hits):  # pragma: no cover  # fmt: skip
     n = origins.shape[0]
-    hit = np.full(n, np.inf)
-    out = np.zeros((n, 2))
+    ranges = np.full((n, max_hits), np.inf)
+    strength = np.zeros((n, max_hits))
+    smear = np.zeros((n, max_hits))
+    passed = np.ones((n, max_hits + 1))
+    which = np.zeros(max_hits, dtype=np.int64)
+    where = np.zeros(max_hits)
     for i in range(n):
         ox, oy = origins[i, 0], origins[i, 1]
         dx, dy = directions[i, 0], directions[i, 1]
-        best = np.inf
-        best_seg = -1
+        found = 0
         for s in range(segments.shape[0]):
             ax, ay = segments[s, 0, 0], segments[s, 0, 1]
             ex, ey = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
@@ -169,88 +338,280 @@ def _cast_rays(origins, directions, segments, reflectivity, beam_width):  # prag
             wx, wy = ax - ox, ay - oy
             t = (wx * ey - wy * ex) / denom
             u = (wx * dy - wy * dx) / denom
-            if 0.5 < t < best and 0.0 <= u <= 1.0:
-                best = t
-                best_seg = s
-        if best_seg < 0:
-            continue
-        ex = segments[best_seg, 1, 0] - segments[best_seg, 0, 0]
-        ey = segments[best_seg, 1, 1] - segments[best_seg, 0, 1]
-        length = np.sqrt(ex * ex + ey * ey)
-        cos_inc = abs(dx * ey - dy * ex) / length
-        hit[i] = best
-        out[i, 0] = reflectivity[best_seg] * (0.15 + 0.85 * cos_inc * cos_inc)
-        grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
-        out[i, 1] = min(best * beam_width * grazing, 8.0)
-    return hit, out
+            if not (0.5 < t and 0.0 <= u <= 1.0):
+                continue
+            if found == max_hits and t >= ranges[i, max_hits - 1]:
+                continue
+            # insertion into the sorted list of the nearest hits
+            k = min(found, max_hits - 1)
+            while k > 0 and ranges[i, k - 1] > t:
+                ranges[i, k] = ranges[i, k - 1]
+                which[k] = which[k - 1]
+                where[k] = where[k - 1]
+                k -= 1
+            ranges[i, k] = t
+            which[k] = s
+            where[k] = u
+            found = min(found + 1, max_hits)
+        for k in range(found):
+            seg = which[k]
+            ex = segments[seg, 1, 0] - segments[seg, 0, 0]
+            ey = segments[seg, 1, 1] - segments[seg, 0, 1]
+            length = np.sqrt(ex * ex + ey * ey)
+            cos_inc = abs(dx * ey - dy * ex) / length
+            glint = _glint(keys[seg], int(where[k] * length / glint_cell), glint_sigma)
+            incidence = 0.3 + 0.7 * cos_inc * cos_inc
+            strength[i, k] = passed[i, k] * reflectivity[seg] * incidence * glint
+            grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
+            smear[i, k] = min(ranges[i, k] * beam_width * grazing, 10.0)
+            passed[i, k + 1] = passed[i, k] * transmission[seg]
+        for k in range(found, max_hits):
+            passed[i, k + 1] = passed[i, k]
+    return ranges, strength, smear, passed
 
 
 @numba.njit(cache=True)
-def _add_wall_returns(power, hit_range, hit, resolution, ghost_gain):  # pragma: no cover
-    """Direct returns (smeared over the footprint's range extent) and multipath ghosts,
-    evaluated only on the bins they reach."""
+def _add_wall_returns(power, ranges, strength, smear, resolution, ghost_gain):  # pragma: no cover
+    """Wall returns (spread behind the hit over the footprint's range extent, the same
+    energy however far) and the nearest wall's multipath ghost, evaluated only on the bins
+    they reach."""
     n_az, n_bins = power.shape
     sigma = 0.7 * resolution
     for i in range(n_az):
-        r = hit_range[i]
-        if not r < n_bins * resolution:
-            continue
-        strength = hit[i, 0]
-        smear = max(hit[i, 1], resolution)
-        first = max(0, int((r - 3 * sigma) / resolution))
-        last = min(n_bins, int((r + 6 * smear) / resolution) + 1)
-        for b in range(first, last):
-            delta = (b + 0.5) * resolution - r
-            if delta < 0:
-                power[i, b] += strength * np.exp(-0.5 * (delta / sigma) ** 2)
-            else:
-                power[i, b] += strength * np.exp(-delta / smear)
+        for k in range(ranges.shape[1]):
+            r = ranges[i, k]
+            if not r < n_bins * resolution or strength[i, k] <= 0:
+                continue
+            tail = max(smear[i, k], sigma)
+            first = max(0, int((r - 3 * sigma) / resolution))
+            last = min(n_bins, int((r + 3 * tail) / resolution) + 1)
+            for b in range(first, last):
+                delta = (b + 0.5) * resolution - r
+                spread = sigma if delta < 0 else tail
+                power[i, b] += strength[i, k] * sigma / tail * np.exp(-0.5 * (delta / spread) ** 2)
+        r = ranges[i, 0]
         g = 2 * r
+        if not g < n_bins * resolution:
+            continue
         first = max(0, int((g - 3 * sigma) / resolution))
         last = min(n_bins, int((g + 3 * sigma) / resolution) + 1)
         for b in range(first, last):
             delta = (b + 0.5) * resolution - g
-            power[i, b] += ghost_gain * 4 * strength * np.exp(-0.5 * (delta / sigma) ** 2)
+            power[i, b] += ghost_gain * 4 * strength[i, 0] * np.exp(-0.5 * (delta / sigma) ** 2)
 
 
-def _add_points(power, origins, yaws, points, rcs, hit_range, config):
-    """Point targets in front of the first wall of their azimuth."""
+def _add_points(power, origins, yaws, points, rcs, ranges, passed, config):
+    """Point targets, weakened by the walls in front of them: ``ranges`` ``(n_az, K)`` and
+    ``passed`` ``(n_az, K + 1)`` as from :func:`_wall_hits`."""
     if len(points) == 0:
         return
-    n_az = config.n_azimuths
-    centre_yaw = yaws[n_az // 2]
-    rel = points - origins[n_az // 2]
-    az = np.mod(centre_yaw - np.arctan2(rel[:, 1], rel[:, 0]), 2 * np.pi)
-    idx = np.round(az / (2 * np.pi) * n_az).astype(int) % n_az
-    rel = points - origins[idx]  # the pose of the azimuth that sees each point
-    r = np.hypot(rel[:, 0], rel[:, 1])
-    b = (r / config.range_resolution).astype(int)
-    keep = (r < hit_range[idx]) & (b < config.n_bins) & (r > 0.5)
-    np.add.at(power, (idx[keep], b[keep]), rcs[keep])
+    mid = config.n_azimuths // 2
+    _splat_points(power, np.ascontiguousarray(origins), float(yaws[mid]), points, rcs,
+                  ranges, passed, config.range_resolution)  # fmt: skip
 
 
-def _beam_blur(power, config):
-    """Circular Gaussian blur along azimuth with the beam's width."""
+@numba.njit(cache=True)
+def _splat_points(
+    power, origins, centre_yaw, points, rcs, ranges, passed, resolution
+):  # pragma: no cover
+    """Add each point's power to the bin of its range, in the row of its azimuth seen from
+    the middle pose (and its range from that row's pose)."""
+    n_az, n_bins = power.shape
+    cx, cy = origins[n_az // 2, 0], origins[n_az // 2, 1]
+    turn = 2 * np.pi
+    for p in range(points.shape[0]):
+        az = (centre_yaw - np.arctan2(points[p, 1] - cy, points[p, 0] - cx)) % turn
+        i = int(np.floor(az / turn * n_az + 0.5)) % n_az
+        dx, dy = points[p, 0] - origins[i, 0], points[p, 1] - origins[i, 1]
+        r = np.sqrt(dx * dx + dy * dy)
+        b = int(r / resolution)
+        if b >= n_bins or r <= 0.5:
+            continue
+        in_front = 0
+        for k in range(ranges.shape[1]):
+            if ranges[i, k] < r:
+                in_front += 1
+        power[i, b] += rcs[p] * passed[i, in_front]
+
+
+def _psf_taps(config):
+    """Azimuth main-lobe taps (Gaussian, summing to 1), azimuth sidelobe taps (0 inside the
+    main lobe; levels relative to its peak), range main-lobe and sidelobe taps (the same
+    way) and the power below which a contribution is not spread (3 % of the
+    noise)."""
+
+    def lobe(sigma):  # to 2.5 sigma, beyond which the lobe is below -13 dB of its peak
+        half = max(1, int(np.ceil(2.5 * sigma)))
+        taps = np.exp(-0.5 * (np.arange(-half, half + 1) / max(sigma, 1e-3)) ** 2)
+        return taps / taps.sum(), half
+
     step = 2 * np.pi / config.n_azimuths
-    sigma = config.beam_width / 2.355 / step
-    half = max(1, int(np.ceil(3 * sigma)))
-    taps = np.exp(-0.5 * (np.arange(-half, half + 1) / sigma) ** 2)
-    return convolve1d(power, (taps / taps.sum()).astype(power.dtype), axis=0, mode="wrap")
+    main, half = lobe(config.beam_width / 2.355 / step)
+    range_main, range_half = lobe(config.range_lobe / config.range_resolution)
+
+    def sidelobes(db, width, spacing, inner, peak):
+        level = 10 ** (db / 10)
+        reach = inner + int(np.ceil(width / spacing * np.log(max(level, 1e-12) / 1e-5))) + 1
+        k = np.arange(-reach, reach + 1)
+        taps = peak * level * np.exp(-(np.abs(k) - inner) * spacing / width)
+        taps[np.abs(k) <= inner] = 0.0
+        return taps if reach > inner else np.zeros(1)
+
+    azimuth = sidelobes(config.azimuth_sidelobe_db, config.azimuth_sidelobe_width, step,
+                        half, main[half])  # fmt: skip
+    range_ = sidelobes(config.range_sidelobe_db, config.range_sidelobe_width,
+                       config.range_resolution, range_half, range_main[range_half])  # fmt: skip
+    taps = (main, azimuth, range_main, range_)
+    return (*(t.astype(np.float32) for t in taps), 0.1)
+
+
+@numba.njit(cache=True)
+def _spread(power, gain, az_main, az_side, rg_main, rg_side, threshold):  # pragma: no cover
+    """Apply the range ``gain`` ``(n_bins,)``, then spread every return along azimuth by
+    the main lobe (circularly) and along range by the range main lobe, and by the azimuth
+    and range sidelobes as far as they exceed ``threshold`` (sidelobe taps fall away from
+    the peak). Contributions below ``threshold`` are not spread further along range."""
+    n_az, n_bins = power.shape
+    h, hs = len(az_main) // 2, len(az_side) // 2
+    out = np.zeros_like(power)
+    for i in range(n_az):
+        for b in range(n_bins):
+            p = power[i, b] * gain[b]
+            if p <= 0:
+                continue
+            for k in range(-h, h + 1):
+                out[(i + k) % n_az, b] += p * az_main[k + h]
+            for k in range(h + 1, hs + 1):
+                v = p * az_side[hs + k]
+                if v <= threshold:
+                    break
+                out[(i + k) % n_az, b] += v
+                out[(i - k) % n_az, b] += v
+    hm, hr = len(rg_main) // 2, len(rg_side) // 2
+    result = np.zeros_like(power)
+    for i in range(n_az):
+        for b in range(n_bins):
+            q = out[i, b]
+            if q <= threshold:
+                result[i, b] += q
+                continue
+            for d in range(max(-hm, -b), min(hm, n_bins - 1 - b) + 1):
+                result[i, b + d] += q * rg_main[d + hm]
+            for d in range(hm + 1, hr + 1):
+                v = q * rg_side[hr + d]
+                if v <= threshold:
+                    break
+                if b + d < n_bins:
+                    result[i, b + d] += v
+                if b - d >= 0:
+                    result[i, b - d] += v
+    return result
+
+
+def _highpass(bins, config):
+    """Power response of the receiver's second-order high-pass in beat frequency (range)."""
+    x = (bins / config.highpass_range) ** 4
+    return x / (1.0 + x)
 
 
 def _range_gain(bins, config, weather):
     r = np.maximum(bins, 1.0)
     spreading = config.target_gain * (_R_REF / r) ** config.range_exponent
     attenuation = 10 ** (-2 * weather.attenuation_db_per_km * r / 1000 / 10)
-    return spreading * attenuation
+    return spreading * attenuation * _highpass(bins, config)
 
 
-def _to_output(power, config):
-    """Log compression to [0, 1] with the noise median at ``noise_output``; 8-bit steps."""
-    out = np.log10(power)
-    out *= np.float32(10 * 255 / config.db_per_unit)
-    out += np.float32(config.noise_output * 255)
-    np.round(out, out=out)
-    np.clip(out, 0, 255, out=out)
-    out /= np.float32(255)
+@lru_cache(maxsize=8)
+def pooled_output_table(
+    n_native: int, cell_bins: float, noise_counts: float, db_per_unit: float
+) -> np.ndarray:
+    """What the sensor reports for an expected power, as quantiles.
+
+    A bin of expected power ``T`` (in noise units; ``T >= 1`` as it includes the noise)
+    holds a steady (coherent) share ``f`` and a random (diffuse: speckle of distributed
+    scatterers plus receiver noise) share ``1 - f``: each native bin holds
+    ``T * noise_counts * |sqrt(f) + sqrt(1 - f) a|^2`` power counts, ``a`` a unit-power
+    complex Gaussian correlated along range over ``cell_bins`` native bins (the range
+    impulse response's amplitude spread). The sensor reports
+    ``round(2550 / db_per_unit * log10(count))`` of the integer count (0 below 1 count),
+    clipped to 255, and ``n_native`` such bins are mean-pooled.
+
+    Returns:
+        ``(8, n_levels, 64)`` float32 output in [0, 1]: ``[j, k]`` holds the 64
+        quantiles (at ``(q + 0.5) / 64``) for a diffuse share ``1 - f = 2 ** -j`` and
+        ``log10 T = k * 0.05``. Deterministic.
+    """
+    rng = np.random.default_rng(20200531)
+    per_decade = 2550.0 / db_per_unit
+    saturated = db_per_unit / 10 - np.log10(noise_counts) + 1.0
+    log_t = np.arange(0.0, saturated + _TABLE_STEP, _TABLE_STEP)
+    pad = int(np.ceil(4 * cell_bins)) + 1
+    samples = 2048
+    noise = rng.standard_normal((2, samples * n_native + 2 * pad))
+    kernel = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(cell_bins, 1e-3)) ** 2)
+    diffuse = np.convolve(noise[0] + 1j * noise[1], kernel, mode="valid")[: samples * n_native]
+    diffuse /= np.sqrt(2 * np.sum(kernel**2))  # unit mean power
+    phase = np.repeat(np.exp(2j * np.pi * rng.random(samples)), n_native)  # one per return
+    picks = ((np.arange(_TABLE_QUANTILES) + 0.5) / _TABLE_QUANTILES * samples).astype(int)
+    table = np.empty((_COHERENT_STEPS, len(log_t), _TABLE_QUANTILES), dtype=np.float32)
+    for j in range(_COHERENT_STEPS):
+        share = 2.0**-j
+        unit = np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * diffuse) ** 2
+        counts = np.floor(10 ** log_t[:, None] * noise_counts * unit[None, :])
+        level = np.minimum(np.round(per_decade * np.log10(np.maximum(counts, 1.0))), 255)
+        pooled = level.reshape(len(log_t), samples, n_native).mean(axis=2) / 255
+        table[j] = np.sort(pooled, axis=1)[:, picks]
+    return table
+
+
+@numba.njit(cache=True, fastmath=True)
+def _draw_output(points, walls, share, bin_coherent, bin_diffuse, row_diffuse, quantiles, table,
+                 log_step):  # pragma: no cover  # fmt: skip
+    """Output of each bin (its power assembled from :class:`PowerParts`, the receiver noise
+    included in ``bin_diffuse``): its quantile of the table at its diffuse share and
+    expected power, rounded to 8 bits. Bins without scene returns or row terms (most)
+    share their range's table position, found once per range."""
+    n_az, n_bins = walls.shape
+    plain_j = np.empty(n_bins, dtype=np.int64)
+    plain_k = np.empty(n_bins, dtype=np.int64)
+    plain_w = np.empty(n_bins)
+    for b in range(n_bins):
+        plain_j[b], plain_k[b], plain_w[b] = _table_position(
+            bin_coherent[b],
+            max(bin_diffuse[b], 1.0),
+            table.shape[0] - 1,
+            table.shape[1] - 1,
+            log_step,
+        )
+    out = np.empty_like(walls)
+    for i in range(n_az):
+        plain_row = row_diffuse[i] == 0
+        for b in range(n_bins):
+            w_ = walls[i, b]
+            if plain_row and w_ == 0 and points[i, b] == 0:
+                j, k, w = plain_j[b], plain_k[b], plain_w[b]
+            else:
+                c = points[i, b] + share * w_ + bin_coherent[b]
+                d = max((1 - share) * w_ + bin_diffuse[b] + row_diffuse[i], 1.0)
+                j, k, w = _table_position(c, d, table.shape[0] - 1, table.shape[1] - 1, log_step)
+            q = quantiles[i, b]
+            v = table[j, k, q] * (1 - w) + table[j, k + 1, q] * w
+            out[i, b] = np.floor(v * 255 + 0.5) / 255
     return out
+
+
+@numba.njit(cache=True, fastmath=True)
+def _table_position(coherent, diffuse, steps, top, log_step):  # pragma: no cover
+    """Table indices of a bin with ``coherent`` and ``diffuse`` (>= 1) power: the diffuse
+    share's step (nearest power of 1/2), the power level and the interpolation weight to
+    the next level (in log power; in power over the first step)."""
+    t = coherent + diffuse
+    j = 0
+    if coherent > 0.4 * diffuse:  # below, the diffuse share is nearest to 1
+        j = min(int(np.log2(t / diffuse) + 0.5), steps)
+    first = 10.0**log_step
+    if t < first:
+        return j, 0, (t - 1.0) / (first - 1.0)
+    f = np.log10(t) / log_step
+    k = min(int(f), top - 1)
+    return j, k, min(f - k, 1.0)

@@ -10,12 +10,14 @@ Positions are metres in the world frame, x east, y north.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from lookaround.errors import InputError
 from lookaround.geometry import even_path
+from lookaround.sim.scatterers import Scatterers, city_scatterers, day_scatterers
 
 _CELL = 40.0  # metres: side of a spatial-index cell
 
@@ -33,6 +35,9 @@ class CityConfig:
     pole_spacing: float = 25.0
     tree_density: float = 0.004  # trees per square metre of park
     parked_car_fraction: float = 0.35  # kerb slots occupied on a given day
+    scatterer_density: float = 1.0  # scale of the dense small scatterers (sim/scatterers.py)
+    wall_transmission: float = 0.002  # two-way power seen past a building wall (over, through)
+    car_transmission: float = 0.3  # two-way power seen past a parked car
 
     def check(self) -> None:
         if self.blocks_x < 1 or self.blocks_y < 1:
@@ -44,12 +49,15 @@ class CityConfig:
             raise InputError(
                 f"need block_size > road_width > 0, got {self.block_size}, {self.road_width}"
             )
-        for name in ("open_fraction", "canyon_fraction", "parked_car_fraction"):
+        for name in ("open_fraction", "canyon_fraction", "parked_car_fraction",
+                     "wall_transmission", "car_transmission"):  # fmt: skip
             value = getattr(self, name)
             if not 0 <= value <= 1:
                 raise InputError(f"{name} must be in [0, 1], got {value}")
         if self.pole_spacing <= 0 or self.tree_density < 0:
             raise InputError("pole_spacing must be > 0 and tree_density >= 0")
+        if not self.scatterer_density > 0:
+            raise InputError(f"scatterer_density must be > 0, got {self.scatterer_density}")
 
 
 @dataclass
@@ -61,12 +69,15 @@ class Scene:
         reflectivity: ``(S,)`` in (0, 1].
         points: ``(P, 2)`` point targets in metres.
         point_rcs: ``(P,)`` relative radar cross-section of each point (linear).
+        transmission: ``(S,)`` two-way share of power that passes each wall to the points
+            behind it (over it, through gaps); None: every wall is opaque.
     """
 
     segments: np.ndarray
     reflectivity: np.ndarray
     points: np.ndarray
     point_rcs: np.ndarray
+    transmission: np.ndarray | None = None
     _index: _GridIndex | None = field(default=None, repr=False)
 
     def near(self, xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -92,6 +103,8 @@ class _GridIndex:
         return ij[:, 0] * self.shape[1] + ij[:, 1]
 
     def _bucket(self, cells: np.ndarray, ids: np.ndarray) -> dict[int, np.ndarray]:
+        if len(cells) == 0:
+            return {}
         order = np.argsort(cells, kind="stable")
         cells, ids = cells[order], ids[order]
         keys, starts = np.unique(cells, return_index=True)
@@ -162,6 +175,13 @@ class City:
         object.__setattr__(self, "facade_points", points)  # frozen: set once, here
         object.__setattr__(self, "facade_rcs", rcs)
 
+    @cached_property
+    def scatterers(self) -> Scatterers:
+        """The city's dense small scatterers (facade detail, furniture, ground, crowns)."""
+        rng = np.random.default_rng([self.seed, 8])
+        return city_scatterers(self.segments, self.trees, self.roads, self.config.road_width,
+                               self.config.scatterer_density, rng)  # fmt: skip
+
     def day(self, day: int, vegetation_change: float = 0.3) -> Scene:
         """The scene of one day: static walls and poles, that day's parked cars and
         vegetation (a fraction ``vegetation_change`` of the tree returns differ)."""
@@ -173,19 +193,32 @@ class City:
         foliage = (self.trees[:, None, :] + jitter).reshape(-1, 2)
         keep = rng.random(len(foliage)) >= vegetation_change * 0.5
         foliage = foliage[keep]
-        points = np.concatenate([self.poles, self.facade_points, foliage])
+        dense, dense_rcs = day_scatterers(
+            self.scatterers,
+            car_segments,
+            vegetation_change,
+            np.random.default_rng([self.seed, 9, day]),
+        )
+        points = np.concatenate([self.poles, self.facade_points, foliage, dense])
         rcs = np.concatenate(
             [
                 np.full(len(self.poles), 0.6),
                 self.facade_rcs,
                 rng.uniform(0.02, 0.12, len(foliage)),
+                dense_rcs,
             ]
         )
         segments = np.concatenate([self.segments, car_segments])
         reflectivity = np.concatenate(
             [self.reflectivity, rng.uniform(0.5, 0.9, len(car_segments))]
         )
-        return Scene(segments, reflectivity, points, rcs)
+        transmission = np.concatenate(
+            [
+                np.full(len(self.segments), self.config.wall_transmission),
+                np.full(len(car_segments), self.config.car_transmission),
+            ]
+        )
+        return Scene(segments, reflectivity, points, rcs, transmission)
 
 
 def build_city(config: CityConfig | None = None, seed: int = 0) -> City:
