@@ -130,9 +130,11 @@ def test_city_around_a_given_path_keeps_the_road_clear(tmp_path):
     gap = np.min(np.linalg.norm(middles[:, None] - loop[None], axis=2), axis=1)
     assert gap.min() > city.config.road_width / 2
     np.savetxt(tmp_path / "route.txt", loop)
-    day = simulate(SimulationConfig(seed=3, n_days=1, route_file=str(tmp_path / "route.txt")))[0]
+    no_lane_change = DriveConfig(lane_changes_per_km=0.0)
+    config = SimulationConfig(seed=3, n_days=1, drive=no_lane_change, route_file=str(tmp_path / "route.txt"))
+    day = simulate(config)[0]
     along = np.min(np.linalg.norm(day.poses[:, None, :2] - loop[None], axis=2), axis=1)
-    assert along.max() < 3.0  # drives the given path
+    assert along.max() < 3.0  # drives the given path, drifting within its lane
     assert day.scan(10).shape == (400, 512)
 
 

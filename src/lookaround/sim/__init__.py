@@ -1,5 +1,6 @@
 """Built-in radar simulator: a procedural city, a route with reverse revisits, and a month
-of traversals with ground truth, deterministic for a seed.
+of traversals with ground truth, deterministic for a seed; or recorded trajectories (e.g.
+the 27 Oxford traversals) driven exactly through one city grown around all of them.
 
 >>> from lookaround.sim import SimulationConfig, simulate
 >>> days = simulate(SimulationConfig(seed=0, n_days=4))
@@ -20,9 +21,17 @@ from lookaround.errors import InputError
 from lookaround.geometry import even_path
 from lookaround.io import load_positions, save_json
 from lookaround.sim.radar import RadarConfig, Weather, form_scan
-from lookaround.sim.route import DriveConfig, RouteConfig, drive, plan_route, route_polyline
+from lookaround.sim.route import (
+    DriveConfig,
+    RouteConfig,
+    align_routes,
+    drive,
+    plan_route,
+    read_route,
+    route_polyline,
+)
 from lookaround.sim.traversal import SimulatedSequence, odometry_of, write_simulated
-from lookaround.sim.world import CityConfig, build_city, build_city_along
+from lookaround.sim.world import CityConfig, build_city, build_city_along, build_city_around
 
 FIRST_DAY_US = 1_546_938_000_000_000  # 2019-01-08 09:00 UTC, the month the paper drove
 DAY_US = 86_400_000_000
@@ -41,10 +50,21 @@ class SimulationConfig:
     rainy_probability: float = 0.3
     motion_distortion: bool = False
     route_file: str | None = None  # drive this poses file's path (city built around it)
+    # recorded traversals, one per day, each driven exactly (poses and timestamps); the
+    # city is grown around all of them; n_days must equal their number
+    routes: tuple[str, ...] = ()
+    align_routes: bool = True  # move routes 1.. into route 0's frame first
 
     def check(self) -> None:
         if self.n_days < 1:
             raise InputError(f"n_days must be >= 1, got {self.n_days}")
+        if self.routes and self.n_days != len(self.routes):
+            raise InputError(
+                f"n_days={self.n_days} but {len(self.routes)} routes are given: one day per "
+                "route, set n_days to the number of routes"
+            )
+        if self.routes and self.route_file is not None:
+            raise InputError("route_file and routes both give the route: keep one")
         if not 0 <= self.rainy_probability <= 1:
             raise InputError(f"rainy_probability must be in [0, 1], got {self.rainy_probability}")
         self.city.check()
@@ -80,7 +100,12 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
     """One traversal per day of the same route; day 0 drives it forwards (the map)."""
     config = config or SimulationConfig()
     config.check()
-    if config.route_file is None:
+    recorded = [read_route(path) for path in config.routes]
+    if config.align_routes:
+        recorded = align_routes(recorded)
+    if recorded:
+        city = build_city_around([r.xy for r in recorded], config.city, seed=config.seed)
+    elif config.route_file is None:
         city = build_city(config.city, seed=config.seed)
         junctions = plan_route(city, config.route, np.random.default_rng([config.seed, 6]))
         polyline = route_polyline(city, junctions, config.route.lane_offset)
@@ -93,7 +118,10 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
         rng = np.random.default_rng([config.seed, 5, day])
         reverse = day > 0 and rng.random() < config.drive.reverse_probability
         start = FIRST_DAY_US + day * DAY_US + int(rng.uniform(0, 8 * 3600)) * 1_000_000
-        timestamps, poses = drive(polyline, config.drive, rng, start, reverse)
+        if recorded:
+            timestamps, poses, reverse = recorded[day].timestamps, recorded[day].poses, False
+        else:
+            timestamps, poses = drive(polyline, config.drive, rng, start, reverse)
         rainy = rng.random() < config.rainy_probability
         weather = Weather(
             noise_db=float(rng.uniform(0.5, 3.0)) if rainy else float(rng.uniform(0.0, 0.5)),
@@ -101,7 +129,8 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
         )
         days.append(
             SimulatedSequence(
-                name=f"sim-seed{config.seed}-day{day:02d}",
+                name=f"sim-seed{config.seed}-day{day:02d}"
+                + (f"-{recorded[day].name}" if recorded else ""),
                 timestamps=timestamps,
                 poses=poses,
                 odometry=odometry_of(poses, config.seed, day),
@@ -127,6 +156,7 @@ __all__ = [
     "Weather",
     "build_city",
     "build_city_along",
+    "build_city_around",
     "form_scan",
     "simulate",
     "write_simulated",

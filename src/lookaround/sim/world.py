@@ -9,6 +9,7 @@ Positions are metres in the world frame, x east, y north.
 
 from __future__ import annotations
 
+from collections.abc import Sequence as SequenceABC
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -252,15 +253,75 @@ def build_city_along(path_xy: np.ndarray, config: CityConfig | None = None, seed
     Args:
         path_xy: ``(N, 2)`` positions along the route in metres (any spacing; >= 2 points).
     """
+    return build_city_around([path_xy], config, seed)
+
+
+def build_city_around(
+    paths_xy: SequenceABC[np.ndarray], config: CityConfig | None = None, seed: int = 0
+) -> City:
+    """Generate one static city around several routes (e.g. every traversal of a month).
+
+    The routes are taken in order; each grows the city (as :func:`build_city_along`) only
+    along its stretches farther than half a road width from every route before it, so a
+    road driven by many traversals gets one set of buildings, which all of them see.
+    Nothing is placed on the road wherever any route passes.
+
+    Args:
+        paths_xy: ``(N_k, 2)`` positions of each route in metres (any spacing).
+    """
     config = config or CityConfig()
     config.check()
-    path = np.asarray(path_xy, dtype=np.float64)
-    if path.ndim != 2 or path.shape[1] < 2 or len(path) < 2:
-        raise InputError(f"path_xy must be (N, 2) positions with N >= 2, got {path.shape}")
-    path = even_path(path[:, :2], 2.0)
-    if len(path) < 3:
-        raise InputError("path_xy must span at least 4 m")
-    rng = np.random.default_rng([seed, 0])
+    if len(paths_xy) == 0:
+        raise InputError("paths_xy must hold at least one route")
+    paths = []
+    for k, xy in enumerate(paths_xy):
+        xy = np.asarray(xy, dtype=np.float64)
+        if xy.ndim != 2 or xy.shape[1] < 2 or len(xy) < 2:
+            raise InputError(f"path_xy {k} must be (N, 2) positions with N >= 2, got {xy.shape}")
+        path = even_path(xy[:, :2], 2.0)
+        if len(path) < 3:
+            raise InputError(f"path_xy {k} must span at least 4 m")
+        paths.append(path)
+    half_road = config.road_width / 2
+    pieces = []  # the stretches new to the city, each grown on its own
+    for k, path in enumerate(paths):
+        if k == 0:
+            new = np.ones(len(path), dtype=bool)
+        else:
+            new = cKDTree(np.concatenate(paths[:k])).query(path)[0] > half_road
+        edges = np.diff(np.concatenate([[0], new.astype(np.int8), [0]]))
+        for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
+            if b - a >= 3:
+                pieces.append(path[a:b])
+    parts = [_grow_along(p, config, np.random.default_rng([seed, 0, k]))
+             for k, p in enumerate(pieces)]  # fmt: skip
+    segments_arr = np.concatenate([p[0] for p in parts])
+    reflectivity_arr = np.concatenate([p[1] for p in parts])
+    tree_arr = np.concatenate([p[2] for p in parts])
+    # clear the road wherever a route passes, also where routes cross
+    road = cKDTree(np.concatenate(paths))
+    clear = half_road + 0.5
+    if len(segments_arr):
+        off_road = road.query(segments_arr.mean(axis=1))[0] > clear
+        segments_arr, reflectivity_arr = segments_arr[off_road], reflectivity_arr[off_road]
+    return City(
+        config=config,
+        nodes=np.zeros((0, 0, 2)),
+        roads=np.concatenate([np.stack([p[:-1], p[1:]], axis=1) for p in pieces]),
+        segments=segments_arr,
+        reflectivity=reflectivity_arr,
+        poles=np.concatenate([p[3] for p in parts]),
+        trees=tree_arr[road.query(tree_arr)[0] > clear] if len(tree_arr) else tree_arr,
+        kerb_slots=np.concatenate([p[4] for p in parts]),
+        seed=seed,
+    )
+
+
+def _grow_along(
+    path: np.ndarray, config: CityConfig, rng: np.random.Generator
+) -> tuple[np.ndarray, ...]:
+    """Walls ``(S, 2, 2)``, their reflectivity ``(S,)``, trees, poles ``(., 2)`` and kerb
+    slots ``(K, 2, 2)`` along both sides of one stretch ``(N, 2)`` (2 m apart) of road."""
     half_road = config.road_width / 2
     tangent = np.gradient(path, axis=0)
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
@@ -289,25 +350,12 @@ def build_city_along(path_xy: np.ndarray, config: CityConfig | None = None, seed
                 reflectivity.append(rng.uniform(0.4, 1.0, len(pieces)))
             poles.append(_along_edge(kerb[idx[0]], kerb[idx[-1]], config.pole_spacing, rng, 3.0))
             slots.append(_slots(kerb[idx[0]], kerb[idx[-1]], rng))
-    segments_arr = np.concatenate(segments) if segments else np.zeros((0, 2, 2))
-    tree_arr = np.concatenate(trees) if trees else np.zeros((0, 2))
-    # clear the road wherever the route passes, also where it crosses itself
-    road = cKDTree(path)
-    clear = half_road + 0.5
-    reflectivity_arr = np.concatenate(reflectivity) if reflectivity else np.zeros(0)
-    if len(segments_arr):
-        off_road = road.query(segments_arr.mean(axis=1))[0] > clear
-        segments_arr, reflectivity_arr = segments_arr[off_road], reflectivity_arr[off_road]
-    return City(
-        config=config,
-        nodes=np.zeros((0, 0, 2)),
-        roads=np.stack([path[:-1], path[1:]], axis=1),
-        segments=segments_arr,
-        reflectivity=reflectivity_arr,
-        poles=np.concatenate(poles),
-        trees=tree_arr[road.query(tree_arr)[0] > clear] if len(tree_arr) else tree_arr,
-        kerb_slots=np.concatenate(slots),
-        seed=seed,
+    return (
+        np.concatenate(segments) if segments else np.zeros((0, 2, 2)),
+        np.concatenate(reflectivity) if reflectivity else np.zeros(0),
+        np.concatenate(trees) if trees else np.zeros((0, 2)),
+        np.concatenate(poles),
+        np.concatenate(slots),
     )
 
 
