@@ -204,18 +204,37 @@ def simulate(
     days: Annotated[int, typer.Option(help="traversals of the route")] = 8,
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
     blocks: Annotated[int, typer.Option(help="city blocks along each side")] = 8,
-    edges: Annotated[int, typer.Option(help="road segments (block sides) the route drives")] = 16,
+    edges: Annotated[int, typer.Option(help="road segments (block sides) the route drives")] = 32,
     workers: Annotated[int, typer.Option(help="processes forming scans")] = 2,
+    routes: Annotated[
+        list[Path] | None,
+        typer.Option(
+            help="recorded trajectory to drive, one day each (repeatable): a KITTI pose "
+            "file, a sequence folder, or a folder of KITTI pose files; replaces --days, "
+            "--blocks and --edges"
+        ),
+    ] = None,
+    align: Annotated[
+        bool, typer.Option(help="align the --routes to the first before driving them")
+    ] = True,
 ) -> None:
-    """Simulate a city, a route with reverse revisits and DAYS traversals of it."""
+    """Simulate a city, a route with reverse revisits and DAYS traversals of it, or drive
+    recorded trajectories (--routes) through one city grown around them."""
     from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, write_simulation
+    from lookaround.sim.route import expand_routes
 
-    config = SimulationConfig(
-        seed=seed,
-        n_days=days,
-        city=CityConfig(blocks_x=blocks, blocks_y=blocks),
-        route=RouteConfig(n_edges=edges, retrace_edges=max(1, edges // 5)),
-    )
+    if routes:
+        files = expand_routes(routes)
+        config = SimulationConfig(
+            seed=seed, n_days=len(files), routes=files, align_routes=align
+        )
+    else:
+        config = SimulationConfig(
+            seed=seed,
+            n_days=days,
+            city=CityConfig(blocks_x=blocks, blocks_y=blocks),
+            route=RouteConfig(n_edges=edges, retrace_edges=max(1, edges // 8)),
+        )
     with console.status("simulating") as status:
         written = write_simulation(config, out, workers=workers, progress=status.update)
     for path in written:

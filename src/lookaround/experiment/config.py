@@ -11,7 +11,10 @@ A minimal simulated experiment::
     kind = "simulated"            # or "real" with sequences = ["folder", ...] and
                                   # optionally alignment = "aligned/alignment.json"
     seed = 0
-    days = 8
+    days = 8                      # or routes = ["poses/"]: recorded trajectories (pose
+                                  # files, sequence folders, folders of KITTI files), one
+                                  # day each, aligned to the first unless
+                                  # align_routes = false (lookaround.sim.SimulationConfig)
     [dataset.city]                # optional, fields of lookaround.sim.CityConfig
     blocks_x = 4
 
@@ -59,6 +62,7 @@ from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import SearchSettings
 from lookaround.registry import NETWORKS, REPRESENTATIONS, SEARCHES, RepresentationSpec
 from lookaround.sim import CityConfig, DriveConfig, RadarConfig, RouteConfig, SimulationConfig
+from lookaround.sim.route import expand_routes
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -408,9 +412,14 @@ def _dataset(table: _Table, base: Path) -> SimulatedDataset | RealDataset:
         )
     parts = {name: _sim_part(table.table(name, required=False), cls)
              for name, cls in _SIM_PARTS.items()}  # fmt: skip
+    routes = ()
+    if table.get("routes", None, False) is not None:
+        routes = expand_routes([base / r for r in table.str_list("routes")])
     simulation = SimulationConfig(
         seed=table.get_int("seed", default=0),
-        n_days=table.get_int("days", minimum=1),
+        n_days=table.get_int("days", minimum=1, default=len(routes) if routes else ...),
+        routes=routes,
+        align_routes=table.get_bool("align_routes", default=True),
         rainy_probability=table.get_float("rainy_probability", default=0.3, minimum=0.0),
         motion_distortion=table.get_bool("motion_distortion", default=False),
         **parts,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence as SequenceABC
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
@@ -344,6 +345,17 @@ def _corners(line: np.ndarray, arc: np.ndarray) -> list[float]:
 
 MIN_ROUTE_SCANS = 8
 MIN_ROUTE_LENGTH = 10.0  # metres
+
+
+def expand_routes(paths: SequenceABC[str | os.PathLike]) -> tuple[str, ...]:
+    """Route files from files and folders: a folder holding KITTI pose files
+    (``*.txt``, ``*.txt.gz``) stands for those files in name order; any other path
+    (a pose file, a sequence folder) for itself."""
+    out = []
+    for path in map(Path, paths):
+        inside = sorted(p for p in path.glob("*.txt*") if p.name.endswith((".txt", ".txt.gz")))
+        out.extend(str(p) for p in (inside if path.is_dir() and inside else [path]))
+    return tuple(out)
 
 
 def read_route(path: str | os.PathLike) -> Trajectory:
