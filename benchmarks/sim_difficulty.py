@@ -1,6 +1,7 @@
 """How hard is the default simulated benchmark? NN, SeqSLAM and LAY on raw polar scans.
 
-Map: day 0; queries: a day driven the same way and a day driven the other way round. The
+Map: day 0; queries: a day driven the same way and a day driven the other way round
+(whole-day reversal, off by default, switched on here with reverse_probability 0.3). The
 descriptor is the paper's "radar scan directly": the polar scan mean-pooled to a 100 x 64
 thumbnail, centred and L2-normalised.
 
@@ -19,7 +20,7 @@ from lookaround.match import (
     sequence_search,
 )
 from lookaround.report import metrics_table
-from lookaround.sim import SimulationConfig, simulate
+from lookaround.sim import DriveConfig, SimulationConfig, simulate
 
 
 def thumbnails(day) -> np.ndarray:
@@ -30,7 +31,7 @@ def thumbnails(day) -> np.ndarray:
 
 
 def main() -> None:
-    days = simulate(SimulationConfig(seed=0, n_days=8))
+    days = simulate(SimulationConfig(seed=0, n_days=8, drive=DriveConfig(reverse_probability=0.3)))
     same = next(d for d in days[1:] if not d.reversed_route)
     other = next(d for d in days[1:] if d.reversed_route)
     map_desc = thumbnails(days[0])

@@ -40,6 +40,8 @@ blocks_y = 2
 [dataset.route]
 n_edges = 3
 retrace_edges = 1
+[dataset.drive]
+reverse_probability = 0.3     # some days driven the other way round (the region split)
 [dataset.radar]
 n_azimuths = 100
 n_bins = 128

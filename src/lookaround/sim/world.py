@@ -144,6 +144,7 @@ class City:
         facade_points: ``(F, 2)`` scatterers on the walls (windows, doors, pipes), 0.3 m in
             front; derived from ``segments`` and ``seed`` when the city is built.
         facade_rcs: ``(F,)`` their relative radar cross-section (linear).
+        road_index: k-d tree of the road pieces' middles (:meth:`roads_near`).
     """
 
     config: CityConfig
@@ -157,11 +158,19 @@ class City:
     seed: int
     facade_points: np.ndarray = field(init=False, repr=False)
     facade_rcs: np.ndarray = field(init=False, repr=False)
+    road_index: cKDTree = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         points, rcs = _facade_scatterers(self.segments, np.random.default_rng([self.seed, 7]))
         object.__setattr__(self, "facade_points", points)  # frozen: set once, here
         object.__setattr__(self, "facade_rcs", rcs)
+        middles = self.roads.mean(axis=1) if len(self.roads) else np.zeros((0, 2))
+        object.__setattr__(self, "road_index", cKDTree(middles))
+
+    def roads_near(self, xy: np.ndarray, radius: float) -> np.ndarray:
+        """Increasing indices of the road pieces whose middles lie within ``radius`` metres
+        of ``xy`` ``(2,)``; a k-d tree, so the cost does not grow with the city."""
+        return np.sort(np.asarray(self.road_index.query_ball_point(xy, radius), dtype=np.int64))
 
     def day(self, day: int, vegetation_change: float = 0.3) -> Scene:
         """The scene of one day: static walls and poles, that day's parked cars and
@@ -342,10 +351,11 @@ def _grow_along(
                 )
                 trees.append(path[idx] + offset)
             else:
-                keep = rng.random(len(idx) - 1) > (
+                corners = np.unique(np.append(idx[::2], idx[-1]))  # walls of ~4 m: fewer to trace
+                keep = rng.random(len(corners) - 1) > (
                     0.05 if kind < config.open_fraction + config.canyon_fraction else 0.3
                 )
-                pieces = np.stack([wall_line[idx[:-1]], wall_line[idx[1:]]], axis=1)[keep]
+                pieces = np.stack([wall_line[corners[:-1]], wall_line[corners[1:]]], 1)[keep]
                 segments.append(pieces)
                 reflectivity.append(rng.uniform(0.4, 1.0, len(pieces)))
             poles.append(_along_edge(kerb[idx[0]], kerb[idx[-1]], config.pole_spacing, rng, 3.0))
@@ -363,8 +373,7 @@ def moving_traffic(city: City, xy: np.ndarray, rng: np.random.Generator, n: int)
     """``(4 n, 2, 2)`` wall segments of ``n`` cars on the roads within 60 m of ``xy``."""
     if n == 0 or len(city.roads) == 0:
         return np.zeros((0, 2, 2))
-    middle = city.roads.mean(axis=1)
-    near = np.flatnonzero(np.linalg.norm(middle - xy, axis=1) < 60.0)
+    near = city.roads_near(xy, 60.0)
     if len(near) == 0:
         return np.zeros((0, 2, 2))
     pick = city.roads[near[rng.integers(len(near), size=n)]]
