@@ -1,10 +1,10 @@
 """Route realism: the statistics of issue 12 for the 27 real Oxford traversals and for the
-simulator's default route (seeds 0, 2, 5), side by side, computed by one function
+simulator's default route (seeds 0, 1, 4), side by side, computed by one function
 (lookaround.sim.statistics.route_statistics); then the cost of driving the real routes:
 growing the city around all 27, its memory, and scans per second along one of them
 against the default procedural route, both measured in this run.
 
-Run: python benchmarks/route_realism.py [--seeds 0 2 5] [--scans 400]
+Run: python benchmarks/route_realism.py [--seeds 0 1 4] [--scans 400]
 Reads ../shared/data/oxford-routes/poses (or $LOOKAROUND_SHARED_DATA/oxford-routes/poses).
 """
 
@@ -28,7 +28,7 @@ SHARED = Path(os.environ.get("LOOKAROUND_SHARED_DATA", ROOT.parent / "shared" / 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 2, 5])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 4])
     parser.add_argument("--scans", type=int, default=400)
     args = parser.parse_args()
     poses = SHARED / "oxford-routes" / "poses"

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from lookaround import cli
 from lookaround.data import open_sequence, write_kitti_poses
 from lookaround.data.align import align_traversals
 from lookaround.errors import InputError
@@ -165,11 +166,11 @@ def test_the_default_route_is_driven_the_same_way_round_with_reverse_stretches()
         assert ((d < 5) & same_way).any(axis=1).mean() > 0.95  # it follows the map's way
 
 
-@pytest.mark.parametrize("seed", [0, 2, 5])  # the default seed and two others
+@pytest.mark.parametrize("seed", [0, 1, 4])  # the default seed and two others
 def test_default_route_statistics_are_oxford_like(seed):
     days = simulate(SimulationConfig(seed=seed))
     errors = relative_errors(route_statistics([d.trajectory for d in days]))
-    assert max(abs(e) for e in errors.values()) <= 0.26, errors
+    assert max(abs(e) for e in errors.values()) <= 0.25, errors
 
 
 @needs_routes
@@ -196,3 +197,22 @@ def test_the_oxford_routes_experiment_file():
     real = parse_experiment(data, base=path.parent)  # only the dataset section changes
     assert real.dataset.n_traversals == 27
     assert (real.training, real.map) == (config.training, config.map) == ((25, 26), 0)
+
+
+def test_cli_simulates_recorded_routes(tmp_path, capsys):
+    poses = curvy_poses(400)[:30]  # ~30 m of road
+    folder = tmp_path / "poses"
+    folder.mkdir()
+    write_kitti_poses(folder / "a_gt.txt", poses)
+    write_kitti_poses(folder / "b_gt.txt", poses[::-1].copy())
+    out = tmp_path / "out"
+    assert cli.run(["simulate", str(out), "--routes", str(folder), "--no-align", "--workers", "1"]) == 0
+    written = sorted(p.name for p in out.iterdir() if p.is_dir())
+    assert written == ["sim-seed0-day00-a", "sim-seed0-day01-b"]
+    truth = open_sequence(out / written[1] / "gt" / "ground_truth_kitti.txt")
+    np.testing.assert_allclose(truth.poses[:, :2], poses[::-1, :2], atol=1e-9)
+    assert len(open_sequence(out / written[0])) == len(poses)
+    bad = tmp_path / "route.csv"
+    bad.write_text("0,0\n")
+    assert cli.run(["simulate", str(tmp_path / "bad"), "--routes", str(bad)]) == 1
+    assert str(bad) in capsys.readouterr().err

@@ -204,7 +204,7 @@ def simulate(
     days: Annotated[int, typer.Option(help="traversals of the route")] = 8,
     seed: Annotated[int, typer.Option(help="random seed")] = 0,
     blocks: Annotated[int, typer.Option(help="city blocks along each side")] = 8,
-    edges: Annotated[int, typer.Option(help="road segments (block sides) the route drives")] = 32,
+    edges: Annotated[int, typer.Option(help="road segments (block sides) the route drives")] = 30,
     workers: Annotated[int, typer.Option(help="processes forming scans")] = 2,
     routes: Annotated[
         list[Path] | None,
@@ -233,7 +233,7 @@ def simulate(
             seed=seed,
             n_days=days,
             city=CityConfig(blocks_x=blocks, blocks_y=blocks),
-            route=RouteConfig(n_edges=edges, retrace_edges=max(1, edges // 8)),
+            route=RouteConfig(n_edges=edges, retrace_edges=max(1, edges // 10)),
         )
     with console.status("simulating") as status:
         written = write_simulation(config, out, workers=workers, progress=status.update)

@@ -23,8 +23,8 @@ SCAN_PERIOD_US = 250_000  # 4 Hz
 class RouteConfig:
     """How the route is laid out through the road grid."""
 
-    n_edges: int = 32  # road segments (block sides) driven
-    retrace_edges: int = 4  # of which a stretch driven back the other way in the same run
+    n_edges: int = 30  # road segments (block sides) driven
+    retrace_edges: int = 3  # of which a stretch driven back the other way in the same run
     lane_offset: float = 1.75  # metres to the right of the road's centre line
 
     def check(self) -> None:
