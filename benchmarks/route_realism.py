@@ -61,8 +61,10 @@ def main() -> None:
     grown = time.perf_counter() - start
     city = days[0].city
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
-    print(f"27 routes read, aligned and the city grown round them in {grown:.1f} s "
-          f"({len(city.segments)} walls, {len(city.roads)} road pieces); peak RSS {rss:.2f} GiB")  # fmt: skip
+    print(
+        f"{len(files)} routes read, aligned and the city grown round them in {grown:.1f} s "
+        f"({len(city.segments)} walls, {len(city.roads)} road pieces); peak RSS {rss:.2f} GiB"
+    )
     procedural = simulate(SimulationConfig(seed=0, n_days=2))[1]  # the baseline, same run
     for day in (procedural, days[1]):
         day.scan(0)  # compile and build the day's scene outside the timing

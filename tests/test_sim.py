@@ -131,7 +131,9 @@ def test_city_around_a_given_path_keeps_the_road_clear(tmp_path):
     assert gap.min() > city.config.road_width / 2
     np.savetxt(tmp_path / "route.txt", loop)
     no_lane_change = DriveConfig(lane_changes_per_km=0.0)
-    config = SimulationConfig(seed=3, n_days=1, drive=no_lane_change, route_file=str(tmp_path / "route.txt"))
+    config = SimulationConfig(
+        seed=3, n_days=1, drive=no_lane_change, route_file=str(tmp_path / "route.txt")
+    )
     day = simulate(config)[0]
     along = np.min(np.linalg.norm(day.poses[:, None, :2] - loop[None], axis=2), axis=1)
     assert along.max() < 4.5  # drives the given path, drifting and swerving within its lane

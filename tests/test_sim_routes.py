@@ -3,11 +3,11 @@ exactly (issue 12)."""
 
 import os
 import shutil
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 
 from lookaround import cli
 from lookaround.data import open_sequence, write_kitti_poses
@@ -45,7 +45,9 @@ def test_a_kitti_route_is_driven_exactly(tmp_path):
     path = write_kitti_poses(tmp_path / "a_gt.txt", poses)
     (day,) = simulate(SimulationConfig(n_days=1, routes=(str(path),)))
     np.testing.assert_allclose(day.poses[:, :2], poses[:, :2], atol=1e-9)
-    np.testing.assert_allclose(np.angle(np.exp(1j * (day.poses[:, 2] - poses[:, 2]))), 0, atol=1e-9)
+    np.testing.assert_allclose(
+        np.angle(np.exp(1j * (day.poses[:, 2] - poses[:, 2]))), 0, atol=1e-9
+    )
     np.testing.assert_array_equal(day.timestamps, np.arange(len(poses)) * 250_000)
     assert not day.reversed_route and day.name.endswith("-a")
 
@@ -206,7 +208,10 @@ def test_cli_simulates_recorded_routes(tmp_path, capsys):
     write_kitti_poses(folder / "a_gt.txt", poses)
     write_kitti_poses(folder / "b_gt.txt", poses[::-1].copy())
     out = tmp_path / "out"
-    assert cli.run(["simulate", str(out), "--routes", str(folder), "--no-align", "--workers", "1"]) == 0
+    assert (
+        cli.run(["simulate", str(out), "--routes", str(folder), "--no-align", "--workers", "1"])
+        == 0
+    )
     written = sorted(p.name for p in out.iterdir() if p.is_dir())
     assert written == ["sim-seed0-day00-a", "sim-seed0-day01-b"]
     truth = open_sequence(out / written[1] / "gt" / "ground_truth_kitti.txt")

@@ -69,15 +69,29 @@ class DriveConfig:
     reverse_probability: float = 0.0  # the whole route driven the other way that day
 
     def check(self) -> None:
-        positive = ("cruise_speed", "lateral_acceleration", "acceleration", "braking",
-                    "stop_median", "speed_correlation", "lane_correlation",
-                    "heading_correlation")  # fmt: skip
+        positive = (
+            "cruise_speed",
+            "lateral_acceleration",
+            "acceleration",
+            "braking",
+            "stop_median",
+            "speed_correlation",
+            "lane_correlation",
+            "heading_correlation",
+        )
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
-        non_negative = ("speed_sd", "traffic_stops_per_km", "lane_sd", "swerves_per_km", "swerve_sd",
-                    "lane_changes_per_km",
-                        "lane_width", "heading_sd")  # fmt: skip
+        non_negative = (
+            "speed_sd",
+            "traffic_stops_per_km",
+            "lane_sd",
+            "swerves_per_km",
+            "swerve_sd",
+            "lane_changes_per_km",
+            "lane_width",
+            "heading_sd",
+        )
         for name in non_negative:
             if not getattr(self, name) >= 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)}")
@@ -109,16 +123,13 @@ def plan_route(city: City, config: RouteConfig, rng: np.random.Generator) -> np.
     n, r = config.n_edges, config.retrace_edges
     loop_edges = 6 if n - 2 * r >= 6 + 2 else 4  # round 2 x 1 blocks, or 1 x 1
 
-    def edge(a: np.ndarray, b: np.ndarray) -> frozenset:
-        return frozenset((tuple(a), tuple(b)))
-
     def step() -> np.ndarray:
         here = path[-1]
         options = [here + m for m in moves]
         options = [p for p in options if 0 <= p[0] < nx and 0 <= p[1] < ny]
         if len(path) > 1 and len(options) > 1:  # no U-turn
             options = [p for p in options if not (p == path[-2]).all()]
-        fresh = [p for p in options if edge(here, p) not in driven]
+        fresh = [p for p in options if _edge(here, p) not in driven]
         onward = [p for p in fresh if _undriven_from(p, here, driven, (nx, ny))]
         choice = onward or fresh or options  # keep out of dead ends of driven roads
         # straight on is twice as likely as a turn: long straight stretches, as in a town
@@ -128,7 +139,7 @@ def plan_route(city: City, config: RouteConfig, rng: np.random.Generator) -> np.
         return choice[rng.choice(len(choice), p=weight / weight.sum())]
 
     def extend(p: np.ndarray) -> None:
-        driven.add(edge(path[-1], p))
+        driven.add(_edge(path[-1], p))
         path.append(p)
 
     first_part = r + max(0, n - 2 * r - loop_edges) // 2
@@ -160,16 +171,27 @@ def _block_loop(
             for w, h in ((long, 1), (1, long)):
                 corners = [here + [sx * w, 0], here + [sx * w, sy * h], here + [0, sy * h]]
                 inside = all(0 <= c[0] < shape[0] and 0 <= c[1] < shape[1] for c in corners)
-                touches = (here + [sx, 0] == came_from).all() or (here + [0, sy] == came_from).all()
+                touches = (here + [sx, 0] == came_from).all() or (
+                    here + [0, sy] == came_from
+                ).all()
                 if inside and not touches:
                     options.append((sx, sy, w, h))
     if not options:
         return None
     walks = [_rectangle(here, *o) for o in options]
-    redriven = np.array([sum(frozenset((tuple(a), tuple(b))) in driven
-                             for a, b in zip([here, *w[:-1]], w, strict=True)) for w in walks])  # fmt: skip
+    redriven = np.array(
+        [
+            sum(_edge(a, b) in driven for a, b in zip([here, *w[:-1]], w, strict=True))
+            for w in walks
+        ]
+    )
     least = np.flatnonzero(redriven == redriven.min())
     return walks[least[rng.integers(len(least))]]
+
+
+def _edge(a: np.ndarray, b: np.ndarray) -> frozenset:
+    """The road between junctions ``a`` and ``b``, either way."""
+    return frozenset((tuple(a), tuple(b)))
 
 
 def _rectangle(here: np.ndarray, sx: int, sy: int, w: int, h: int) -> list[np.ndarray]:
@@ -187,7 +209,7 @@ def _undriven_from(
     for m in ((1, 0), (-1, 0), (0, 1), (0, -1)):
         p = node + m
         inside = 0 <= p[0] < shape[0] and 0 <= p[1] < shape[1]
-        if inside and not (p == came_from).all() and frozenset((tuple(node), tuple(p))) not in driven:
+        if inside and not (p == came_from).all() and _edge(node, p) not in driven:
             return True
     return False
 
@@ -286,7 +308,9 @@ def _speed_profile(
         limit[k] = min(limit[k], np.sqrt(limit[k + 1] ** 2 + 2 * config.braking))
     turns = _corners(lane, grid)
     stops = [c for c in turns if rng.random() < config.turn_stop_probability]
-    stops += list(rng.uniform(20.0, length - 5.0, rng.poisson(config.traffic_stops_per_km * length / 1000)))
+    stops += list(
+        rng.uniform(20.0, length - 5.0, rng.poisson(config.traffic_stops_per_km * length / 1000))
+    )
     stops = np.sort(stops) if stops else np.zeros(0)
     sigma = np.log(config.stop_p90 / config.stop_median) / 1.2816  # the 90th percentile's z
     # the first: standing at the start, as a recorded traversal does
@@ -391,5 +415,7 @@ def align_routes(routes: SequenceABC[Trajectory]) -> list[Trajectory]:
     if len(routes) < 2:
         return list(routes)
     result = align_traversals(routes[0], routes[1:])
-    moved = [r.transformed(a.T_map_query) for r, a in zip(routes[1:], result.alignments, strict=True)]
+    moved = [
+        r.transformed(a.T_map_query) for r, a in zip(routes[1:], result.alignments, strict=True)
+    ]
     return [routes[0], *moved]

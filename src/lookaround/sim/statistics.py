@@ -116,8 +116,8 @@ def route_statistics(traversals: SequenceABC[Trajectory]) -> RouteStatistics:
     stops = np.concatenate([_stop_durations(t, v) for t, v in zip(clean, speeds, strict=True)])
     stops = stops if len(stops) else np.zeros(1)
     moving = np.concatenate([v[v >= STOP_SPEED] for v in speeds])
-    lateral, heading = zip(*(_same_place(clean[0], q, v) for q, v in zip(clean[1:], speeds[1:],
-                                                                          strict=True)))  # fmt: skip
+    pairs = zip(clean[1:], speeds[1:], strict=True)
+    lateral, heading = zip(*(_same_place(clean[0], q, v) for q, v in pairs), strict=True)
     sds = np.array([np.std(x) if len(x) > 1 else np.nan for x in lateral])
     pooled_lateral = np.abs(np.concatenate(lateral))
     pooled_heading = np.rad2deg(np.abs(np.concatenate(heading)))
@@ -194,7 +194,9 @@ def _same_place(
     tangent /= np.maximum(np.hypot(*tangent.T), 1e-9)[:, None]
     # the map's path direction where it moves, its yaw where it stands
     still = np.hypot(*np.gradient(map_t.xy, axis=0).T) < 1e-3
-    tangent[still] = np.column_stack([np.cos(map_t.poses[still, 2]), np.sin(map_t.poses[still, 2])])
+    tangent[still] = np.column_stack(
+        [np.cos(map_t.poses[still, 2]), np.sin(map_t.poses[still, 2])]
+    )
     q = query.subset(np.flatnonzero(speed >= STOP_SPEED))
     k = min(_NEIGHBOURS, len(map_t))
     dist, idx = cKDTree(map_t.xy).query(q.xy, k=k, distance_upper_bound=SAME_PLACE)
