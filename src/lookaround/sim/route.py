@@ -248,7 +248,7 @@ def drive(
     line = polyline[::-1] if reverse else polyline
     lane = even_path(line, 1.0)  # at most a metre apart, no repeated points
     grid = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(lane, axis=0).T))])
-    path = lane + _lateral_offsets(grid, config, rng)[:, None] * _normals(lane)
+    path = lane + _lateral_offsets(grid, config, rng)[:, None] * _left_normals(lane)
     s = _speed_profile(grid, lane, config, rng)
     xy = np.stack([np.interp(s, grid, path[:, k]) for k in range(2)], axis=1)
     ahead = np.stack([np.interp(np.minimum(s + 2, grid[-1]), grid, path[:, k]) for k in (0, 1)], 1)
@@ -353,10 +353,11 @@ def noisy_odometry(
     return np.column_stack([local, dyaw])
 
 
-def _normals(line: np.ndarray) -> np.ndarray:
+def _left_normals(line: np.ndarray) -> np.ndarray:
+    """``(K, 2)`` unit normals of a polyline ``(K, 2)``, pointing to its left."""
     tangent = np.gradient(line, axis=0)
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
-    return np.stack([tangent[:, 1], -tangent[:, 0]], axis=1)
+    return np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
 
 
 def _corners(line: np.ndarray, arc: np.ndarray) -> list[float]:
