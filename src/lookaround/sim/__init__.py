@@ -10,6 +10,7 @@ the 27 Oxford traversals) driven exactly through one city grown around all of th
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -17,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lookaround.data import Trajectory
 from lookaround.errors import InputError
 from lookaround.geometry import even_path
 from lookaround.io import load_positions, save_json
@@ -100,9 +102,7 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
     """One traversal per day of the same route; day 0 drives it forwards (the map)."""
     config = config or SimulationConfig()
     config.check()
-    recorded = [read_route(path) for path in config.routes]
-    if config.align_routes:
-        recorded = align_routes(recorded)
+    recorded = _recorded_routes(config.routes, config.align_routes, _file_stamps(config.routes))
     if recorded:
         city = build_city_around([r.xy for r in recorded], config.city, seed=config.seed)
     elif config.route_file is None:
@@ -144,6 +144,29 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
             )
         )
     return days
+
+
+@functools.lru_cache(maxsize=4)
+def _recorded_routes(
+    routes: tuple[str, ...], align: bool, stamps: tuple[tuple[int, int], ...]
+) -> tuple[Trajectory, ...]:
+    """The routes read (and aligned), kept per process for their files' ``stamps``: an
+    experiment opens its traversals one by one, each through :func:`simulate`."""
+    recorded = [read_route(path) for path in routes]
+    return tuple(align_routes(recorded) if align else recorded)
+
+
+def _file_stamps(paths: tuple[str, ...]) -> tuple[tuple[int, int], ...]:
+    """(modification time in ns, size) of each route path (a folder's own stamp for a
+    sequence folder; (0, 0) for a missing one, which reading then reports)."""
+    stamps = []
+    for path in paths:
+        try:
+            info = os.stat(path)
+            stamps.append((info.st_mtime_ns, info.st_size))
+        except OSError:
+            stamps.append((0, 0))
+    return tuple(stamps)
 
 
 __all__ = [
