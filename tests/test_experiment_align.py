@@ -26,14 +26,14 @@ from lookaround.sim import (
     write_simulation,
 )
 
-# Every day stops at every junction, so most days stop at a common point (seed 2: the map
-# and two queries are trimmed there, one query is kept whole).
+# Every day stops at every turn (and nowhere else), so most days stop at a common point
+# (seed 4: the map and two queries are trimmed there, one query is kept whole).
 SIMULATION = SimulationConfig(
-    seed=2,
+    seed=4,
     n_days=4,
     city=CityConfig(blocks_x=2, blocks_y=2),
     route=RouteConfig(n_edges=3, retrace_edges=1),
-    drive=DriveConfig(stop_probability=1.0),
+    drive=DriveConfig(turn_stop_probability=1.0, traffic_stops_per_km=0.0, stand_at_start=False),
     radar=RadarConfig(n_azimuths=100, n_bins=128, range_resolution=1.2),
 )
 

@@ -66,6 +66,7 @@ class DriveConfig:
     lane_width: float = 2.5  # a lane change moves this far to the left, for a while
     heading_sd: float = np.deg2rad(0.6)
     heading_correlation: float = 6.0
+    stand_at_start: bool = True  # a stop before setting off, as a recording begins
     reverse_probability: float = 0.0  # the whole route driven the other way that day
 
     def check(self) -> None:
@@ -317,7 +318,7 @@ def _speed_profile(
     durations = np.minimum(rng.lognormal(np.log(config.stop_median), sigma, len(stops) + 1),
                            config.max_stop)  # fmt: skip
     dt = SCAN_PERIOD_US / 1e6
-    s, v, held, k = 0.0, 0.0, durations[0], 0
+    s, v, held, k = 0.0, 0.0, durations[0] if config.stand_at_start else 0.0, 0
     out = [0.0]
     while s < length:
         if held > 0:  # standing at a stop
