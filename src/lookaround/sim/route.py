@@ -147,9 +147,8 @@ def plan_route(city: City, config: RouteConfig, rng: np.random.Generator) -> np.
     while len(path) - 1 < first_part:
         extend(step())
     stem = path[-r - 1 : -1][::-1]  # the junctions to drive back through
-    loop = _block_loop(path[-1], path[-2], loop_edges, (nx, ny), driven, rng)
-    if r and loop is not None and len(path) - 1 + loop_edges + r <= n:
-        for p in loop:
+    if r and len(path) - 1 + loop_edges + r <= n:
+        for p in _block_loop(path[-1], path[-2], loop_edges, (nx, ny), driven, rng) or []:
             extend(p)
     for p in stem:  # drive back the same way
         extend(p)
