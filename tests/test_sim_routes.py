@@ -14,7 +14,14 @@ from lookaround.data import open_sequence, write_kitti_poses
 from lookaround.data.align import align_traversals
 from lookaround.errors import InputError
 from lookaround.experiment.config import parse_experiment
-from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, build_city_around, simulate
+from lookaround.sim import (
+    CityConfig,
+    RouteConfig,
+    SimulationConfig,
+    build_city_around,
+    config_digest,
+    simulate,
+)
 from lookaround.sim.route import expand_routes
 from lookaround.sim.statistics import (
     OXFORD_ROUTES,
@@ -221,3 +228,14 @@ def test_cli_simulates_recorded_routes(tmp_path, capsys):
     bad.write_text("0,0\n")
     assert cli.run(["simulate", str(tmp_path / "bad"), "--routes", str(bad)]) == 1
     assert str(bad) in capsys.readouterr().err
+
+
+def test_the_day_record_follows_the_route_files_content(tmp_path):
+    path = write_kitti_poses(tmp_path / "a.txt", curvy_poses())
+    config = SimulationConfig(n_days=1, routes=(str(path),))
+    before = config_digest(config)
+    assert config_digest(config) == before
+    write_kitti_poses(path, curvy_poses(shift=1.0))  # same file name, other poses
+    after = config_digest(config)
+    assert after != before
+    np.testing.assert_allclose(simulate(config)[0].poses, curvy_poses(shift=1.0), atol=1e-9)
