@@ -306,6 +306,32 @@ def test_cli_run_names_the_bad_key(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (
+            ("W = [6, 10]", "W = [6, 100000000]"),
+            r"grid: W = 100000000: its slowest trajectory "
+            r"\(vmin = 0.8\) spans 80000001 map rows, more than the map's \d+",
+        ),
+        (("R = [4, 8]", "R = [4, 100000]"), r"grid: R = 100000 exceeds the map's \d+ rows"),
+        (
+            ('name = "raw-polar"', 'name = "kradar"\ncheckpoint = "absent.safetensors"'),
+            r"representations: checkpoint of kradar not found: .*absent\.safetensors",
+        ),
+    ],
+)
+def test_grid_points_and_checkpoints_are_checked_before_any_task(tmp_path, change, message):
+    from lookaround.errors import InputError
+
+    (tmp_path / "x.toml").write_text(TINY.replace(*change))
+    config = load_experiment(tmp_path / "x.toml")
+    with pytest.raises(InputError, match=message):
+        run_experiment(config, tmp_path / "out", "tcp://127.0.0.1:9")  # never reached
+    written = {p.name for p in (tmp_path / "out").iterdir()}
+    assert not written & {"config.json", "embeddings", "tasks"}  # nothing computed
+
+
 def test_region_split_cuts_reversed_queries_where_the_map_was_cut(run, client):
     config, out, _ = run
     by_region = dataclasses.replace(config, split=dataclasses.replace(config.split, by="region"))
@@ -358,3 +384,19 @@ def test_grid_search_picks_the_best_mean_over_the_tuning_pairs():
     choice = choose_grid_points(grid)[("kradar", "lay")]
     assert (choice.R, choice.W) == (4, 10) and math.isclose(choice.precision_at_r80, 0.6)
     assert choose_grid_points([]) == {}
+
+
+def test_the_local_cluster_dashboard_listens_on_localhost_only():
+    from pathlib import Path
+
+    from lookaround.experiment.tasks import connect
+
+    table = Path("/proc/net/tcp")
+    if not table.is_file():
+        pytest.skip("needs Linux's /proc/net/tcp")
+    with connect(None, 1) as local:
+        port = local.scheduler_info()["services"]["dashboard"]
+        listening = [line.split() for line in table.read_text().splitlines()[1:]]
+        hosts = {local_address.split(":")[0] for _, local_address, _, state, *_ in listening
+                 if int(local_address.split(":")[1], 16) == port and state == "0A"}  # fmt: skip
+    assert hosts == {"0100007F"}  # 127.0.0.1, little-endian hex; not 00000000 (any)

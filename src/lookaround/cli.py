@@ -16,7 +16,7 @@ import numpy as np
 import typer
 from rich.console import Console
 
-from lookaround.data.scan import Pooling
+from lookaround.data.scan import DEFAULT_MIN_VALID, Pooling
 from lookaround.errors import LookaroundError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import Direction, Method, Metric
@@ -32,6 +32,12 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 console = Console(stderr=True)
+MinValid = Annotated[
+    float,
+    typer.Option(
+        min=0.0, max=1.0, help="refuse scans with fewer valid azimuths than this fraction"
+    ),
+]
 
 
 FORCE_HELP = "write into a non-empty folder that this command did not create"
@@ -104,12 +110,20 @@ def evaluate(
     from lookaround.io import load_positions, save_json
     from lookaround.match import load_matches
     from lookaround.outputs import check_output_file
-    from lookaround.report import metrics_table, new_figure, plot_pr_curves, save_figure
+    from lookaround.report import (
+        check_figure_path,
+        metrics_table,
+        new_figure,
+        plot_pr_curves,
+        save_figure,
+    )
 
     inputs = [matches_csv, map_poses, query_poses]
     for path, option in ((out, "--out"), (plot, "--plot")):
         if path is not None:
             check_output_file(path, [*inputs, plot if path == out else out], option)
+    if plot is not None:
+        check_figure_path(plot)
     matches = load_matches(matches_csv)
     result = evaluate_matches(
         matches, load_positions(map_poses), load_positions(query_poses), radius
@@ -126,7 +140,7 @@ def evaluate(
 @app.command()
 def demo(
     out: Annotated[Path, typer.Option(help="output folder")] = Path("runs/demo"),
-    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="random seed")] = 0,
     quick: Annotated[bool, typer.Option(help="small and fast, for smoke tests")] = False,
     synthetic: Annotated[
         bool, typer.Option(help="only the searches, on synthetic descriptors (seconds)")
@@ -183,6 +197,7 @@ def show(
     path: Annotated[Path, typer.Argument(help="sequence folder")],
     out: Annotated[Path, typer.Option("--out", "-o", help="folder for the PNGs")],
     index: Annotated[int, typer.Option("--index", "-i", help="scan index")] = 0,
+    min_valid: MinValid = DEFAULT_MIN_VALID,
     force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """Write the polar and Cartesian pictures of one scan as PNGs."""
@@ -191,7 +206,7 @@ def show(
     from lookaround.report.sequences import save_scan_figures
 
     claim_output_folder(out, "show", [path], force=force)
-    for written in save_scan_figures(open_sequence(path), index, out):
+    for written in save_scan_figures(open_sequence(path, min_valid=min_valid), index, out):
         console.print(f"wrote {written}")
 
 
@@ -219,10 +234,10 @@ def align(
 def simulate(
     out: Annotated[Path, typer.Argument(help="folder for one Oxford-layout folder per day")],
     days: Annotated[int, typer.Option(help="traversals of the route")] = 8,
-    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="random seed")] = 0,
     blocks: Annotated[int, typer.Option(help="city blocks along each side")] = 8,
     edges: Annotated[int, typer.Option(help="road segments (block sides) the route drives")] = 30,
-    workers: Annotated[int, typer.Option(help="processes forming scans")] = 2,
+    workers: Annotated[int, typer.Option(min=1, help="processes forming scans")] = 2,
     routes: Annotated[
         list[Path] | None,
         typer.Option(
@@ -282,8 +297,9 @@ def embed(
     ] = None,
     downsample: Annotated[int, typer.Option(help="pool this many range bins into one")] = 1,
     max_range: Annotated[float | None, typer.Option(help="crop scans, metres")] = None,
-    workers: Annotated[int, typer.Option(help="processes reading scans")] = 2,
+    workers: Annotated[int, typer.Option(min=1, help="processes reading scans")] = 2,
     batch_size: Annotated[int, typer.Option(help="scans embedded together")] = 32,
+    min_valid: MinValid = DEFAULT_MIN_VALID,
 ) -> None:
     """Embed every scan of each sequence; reuse the cache when nothing changed."""
     from rich.progress import Progress
@@ -291,7 +307,10 @@ def embed(
     from lookaround.data import open_sequence
     from lookaround.embed import embed_sequence
 
-    loaded = [open_sequence(p, max_range=max_range, downsample=downsample) for p in sequences]
+    loaded = [
+        open_sequence(p, max_range=max_range, downsample=downsample, min_valid=min_valid)
+        for p in sequences
+    ]
     rep = _representation(representation, model, loaded[0].range_resolution)
     with Progress(console=console) as bar:
         for seq in loaded:
@@ -328,7 +347,7 @@ def train(
     ] = None,
     downsample: Annotated[int, typer.Option(help="pool this many range bins into one")] = 1,
     max_range: Annotated[float | None, typer.Option(help="crop scans, metres")] = None,
-    seed: Annotated[int, typer.Option(help="random seed")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="random seed")] = 0,
     force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """Train an embedding network with the triplet loss on ground-truth positions."""
@@ -383,7 +402,8 @@ def map_build(
         list[IndexKind] | None,
         typer.Option(help="build and store this candidate index with the map (repeatable)"),
     ] = None,
-    workers: Annotated[int, typer.Option(help="processes reading scans")] = 2,
+    workers: Annotated[int, typer.Option(min=1, help="processes reading scans")] = 2,
+    min_valid: MinValid = DEFAULT_MIN_VALID,
     force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """Embed a teach run and store its descriptors, poses and timestamps as a map, with the
@@ -392,7 +412,8 @@ def map_build(
     from lookaround.online import build_map
     from lookaround.registry import RepresentationSpec
 
-    seq = open_sequence(sequence, max_range=max_range, downsample=downsample, pooling=pooling)
+    seq = open_sequence(sequence, max_range=max_range, downsample=downsample, pooling=pooling,
+                        min_valid=min_valid)  # fmt: skip
     spec = RepresentationSpec(representation, None if model is None else str(model))
     with console.status(f"embedding {len(seq)} scans of {seq.name}"):
         stored = build_map(seq, spec, out, dtype=dtype, pca_dim=pca,
@@ -441,6 +462,7 @@ def localise(
     precision: Annotated[
         str, typer.Option(help="float64 (equals the batch search) or float32 (faster)")
     ] = "float64",
+    min_valid: MinValid = DEFAULT_MIN_VALID,
 ) -> None:
     """Stream a sequence scan by scan through the online localiser; write its matches.
 
@@ -458,7 +480,7 @@ def localise(
         direction=direction, method=method,
     )  # fmt: skip
     stored = load_map(map_path)
-    seq = open_live(sequence, stored)
+    seq = open_live(sequence, stored, min_valid=min_valid)
     rep = map_representation(stored, model)
     with Progress(console=console) as bar:
         task = bar.add_task(f"localising {seq.name}", total=len(seq))

@@ -243,7 +243,7 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
         report=report,
         radius=top.get_float("radius", default=DEFAULT_RADIUS, minimum=0.0, strict=True),
         tuning_pairs=top.get_int("tuning_pairs", default=2, minimum=1),
-        seed=top.get_int("seed", default=0),
+        seed=top.get_int("seed", default=0, minimum=0),
     )
     top.done()
     return config
@@ -416,7 +416,7 @@ def _dataset(table: _Table, base: Path) -> SimulatedDataset | RealDataset:
     if table.get("routes", None, False) is not None:
         routes = expand_routes([base / r for r in table.str_list("routes")])
     simulation = SimulationConfig(
-        seed=table.get_int("seed", default=0),
+        seed=table.get_int("seed", default=0, minimum=0),
         n_days=table.get_int("days", minimum=1, default=len(routes) if routes else ...),
         routes=routes,
         align_routes=table.get_bool("align_routes", default=True),
@@ -455,7 +455,7 @@ def _representations(tables: list[_Table], base: Path) -> tuple[RepresentationSp
         checkpoint = seed = None
         if name in NETWORKS:
             checkpoint = table.get_str("checkpoint", default=None)
-            seed = table.get_int("seed", default=0)
+            seed = table.get_int("seed", default=0, minimum=0)
         table.done()
         specs.append(
             RepresentationSpec(

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lookaround.checks import check_seed
 from lookaround.data import Trajectory
 from lookaround.errors import InputError
 from lookaround.geometry import even_path
@@ -62,6 +63,7 @@ class SimulationConfig:
     align_routes: bool = True  # move routes 1.. into route 0's frame first
 
     def check(self) -> None:
+        check_seed(self.seed)
         if self.n_days < 1:
             raise InputError(f"n_days must be >= 1, got {self.n_days}")
         if self.routes and self.n_days != len(self.routes):
