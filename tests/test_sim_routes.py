@@ -148,7 +148,7 @@ def test_bad_route_files_are_named(tmp_path):
     shutil.rmtree(folder / "radar")
     for path, message in [
         (short, "too short"),
-        (with_nan, "NaN"),
+        (with_nan, "NaN|finite"),
         (str(unknown), "KITTI"),
         (str(folder), "increasing"),
     ]:
