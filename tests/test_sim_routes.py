@@ -161,6 +161,7 @@ def test_one_day_per_route(tmp_path):
     a = write_kitti_poses(tmp_path / "a.txt", curvy_poses())
     with pytest.raises(InputError, match="n_days=8 but 1 routes"):
         simulate(SimulationConfig(routes=(str(a),)))
+    assert SimulationConfig(n_days=1, routes=[a]).routes == (str(a),)  # paths, a list
 
 
 def test_the_default_route_is_driven_the_same_way_round_with_reverse_stretches():

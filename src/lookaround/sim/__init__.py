@@ -62,6 +62,10 @@ class SimulationConfig:
     routes: tuple[str, ...] = ()
     align_routes: bool = True  # move routes 1.. into route 0's frame first
 
+    def __post_init__(self) -> None:
+        # a list of paths is fine too: kept as a tuple of strings (hashable, JSON-ready)
+        object.__setattr__(self, "routes", tuple(str(r) for r in self.routes))
+
     def check(self) -> None:
         check_seed(self.seed)
         if self.n_days < 1:
