@@ -1,5 +1,6 @@
 """Built-in radar simulator: a procedural city, a route with reverse revisits, and a month
-of traversals with ground truth, deterministic for a seed.
+of traversals with ground truth, deterministic for a seed; or recorded trajectories (e.g.
+the 27 Oxford traversals) driven exactly through one city grown around all of them.
 
 >>> from lookaround.sim import SimulationConfig, simulate
 >>> days = simulate(SimulationConfig(seed=0, n_days=4))
@@ -9,6 +10,7 @@ of traversals with ground truth, deterministic for a seed.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -20,14 +22,23 @@ from pathlib import Path
 import numpy as np
 
 from lookaround.checks import check_seed
+from lookaround.data import Trajectory
 from lookaround.errors import InputError
 from lookaround.geometry import even_path
-from lookaround.io import file_fingerprint, load_positions, save_json
+from lookaround.io import array_fingerprint, file_fingerprint, load_positions, save_json
 from lookaround.outputs import claim_output_folder
 from lookaround.sim.radar import RadarConfig, Weather, form_scan
-from lookaround.sim.route import DriveConfig, RouteConfig, drive, plan_route, route_polyline
+from lookaround.sim.route import (
+    DriveConfig,
+    RouteConfig,
+    align_routes,
+    drive,
+    plan_route,
+    read_route,
+    route_polyline,
+)
 from lookaround.sim.traversal import SimulatedSequence, odometry_of, write_simulated
-from lookaround.sim.world import CityConfig, build_city, build_city_along
+from lookaround.sim.world import CityConfig, build_city, build_city_along, build_city_around
 
 FIRST_DAY_US = 1_546_938_000_000_000  # 2019-01-08 09:00 UTC, the month the paper drove
 DAY_US = 86_400_000_000
@@ -46,11 +57,26 @@ class SimulationConfig:
     rainy_probability: float = 0.3
     motion_distortion: bool = False
     route_file: str | None = None  # drive this poses file's path (city built around it)
+    # recorded traversals, one per day, each driven exactly (poses and timestamps); the
+    # city is grown around all of them; n_days must equal their number
+    routes: tuple[str, ...] = ()
+    align_routes: bool = True  # move routes 1.. into route 0's frame first
+
+    def __post_init__(self) -> None:
+        # a list of paths is fine too: kept as a tuple of strings (hashable, JSON-ready)
+        object.__setattr__(self, "routes", tuple(str(r) for r in self.routes))
 
     def check(self) -> None:
         check_seed(self.seed)
         if self.n_days < 1:
             raise InputError(f"n_days must be >= 1, got {self.n_days}")
+        if self.routes and self.n_days != len(self.routes):
+            raise InputError(
+                f"n_days={self.n_days} but {len(self.routes)} routes are given: one day per "
+                "route, set n_days to the number of routes"
+            )
+        if self.routes and self.route_file is not None:
+            raise InputError("route_file and routes both give the route: keep one")
         if not 0 <= self.rainy_probability <= 1:
             raise InputError(f"rainy_probability must be in [0, 1], got {self.rainy_probability}")
         self.city.check()
@@ -79,7 +105,7 @@ def write_simulation(
     that this one does not have are removed, so the folder only ever holds days of the
     configuration ``simulation.json`` names.
     """
-    out = claim_output_folder(out, "simulate", [config.route_file], force=force)
+    out = claim_output_folder(out, "simulate", [config.route_file, *config.routes], force=force)
     days = simulate(config)
     record = {"simulation": config_digest(config)}
     names = {day.name for day in days}
@@ -108,11 +134,15 @@ DAY_RECORD = "simulation-day.json"
 
 def config_digest(config: SimulationConfig) -> str:
     """A hash of what every day depends on: each field of ``config`` but ``n_days`` (day
-    ``k`` is the same whatever the number of days), with the route file's content."""
+    ``k`` is the same whatever the number of days), with the route file's content and the
+    recorded routes' timestamps and poses as read."""
     fields = {k: v for k, v in asdict(config).items() if k != "n_days"}
     digest = hashlib.sha256(json.dumps(fields, sort_keys=True).encode())
     if config.route_file is not None:
         digest.update(file_fingerprint(config.route_file).encode())
+    if config.routes:
+        arrays = [a for r in _read_routes(config) for a in (r.timestamps, r.poses)]
+        digest.update(array_fingerprint(*arrays).encode())
     return digest.hexdigest()[:20]
 
 
@@ -127,7 +157,10 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
     """One traversal per day of the same route; day 0 drives it forwards (the map)."""
     config = config or SimulationConfig()
     config.check()
-    if config.route_file is None:
+    recorded = _read_routes(config)
+    if recorded:
+        city = build_city_around([r.xy for r in recorded], config.city, seed=config.seed)
+    elif config.route_file is None:
         city = build_city(config.city, seed=config.seed)
         junctions = plan_route(city, config.route, np.random.default_rng([config.seed, 6]))
         polyline = route_polyline(city, junctions, config.route.lane_offset)
@@ -140,7 +173,10 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
         rng = np.random.default_rng([config.seed, 5, day])
         reverse = day > 0 and rng.random() < config.drive.reverse_probability
         start = FIRST_DAY_US + day * DAY_US + int(rng.uniform(0, 8 * 3600)) * 1_000_000
-        timestamps, poses = drive(polyline, config.drive, rng, start, reverse)
+        if recorded:
+            timestamps, poses, reverse = recorded[day].timestamps, recorded[day].poses, False
+        else:
+            timestamps, poses = drive(polyline, config.drive, rng, start, reverse)
         rainy = rng.random() < config.rainy_probability
         weather = Weather(
             noise_db=float(rng.uniform(0.5, 3.0)) if rainy else float(rng.uniform(0.0, 0.5)),
@@ -148,7 +184,8 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
         )
         days.append(
             SimulatedSequence(
-                name=f"sim-seed{config.seed}-day{day:02d}",
+                name=f"sim-seed{config.seed}-day{day:02d}"
+                + (f"-{recorded[day].name}" if recorded else ""),
                 timestamps=timestamps,
                 poses=poses,
                 odometry=odometry_of(poses, config.seed, day),
@@ -164,6 +201,34 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
     return days
 
 
+def _read_routes(config: SimulationConfig) -> tuple[Trajectory, ...]:
+    """The configuration's recorded routes, read and (if asked) aligned."""
+    return _recorded_routes(config.routes, config.align_routes, _file_stamps(config.routes))
+
+
+@functools.lru_cache(maxsize=4)
+def _recorded_routes(
+    routes: tuple[str, ...], align: bool, stamps: tuple[tuple[int, int], ...]
+) -> tuple[Trajectory, ...]:
+    """The routes read (and aligned), kept per process for their files' ``stamps``: an
+    experiment opens its traversals one by one, each through :func:`simulate`."""
+    recorded = [read_route(path) for path in routes]
+    return tuple(align_routes(recorded) if align else recorded)
+
+
+def _file_stamps(paths: tuple[str, ...]) -> tuple[tuple[int, int], ...]:
+    """(modification time in ns, size) of each route path (a folder's own stamp for a
+    sequence folder; (0, 0) for a missing one, which reading then reports)."""
+    stamps = []
+    for path in paths:
+        try:
+            info = os.stat(path)
+            stamps.append((info.st_mtime_ns, info.st_size))
+        except OSError:
+            stamps.append((0, 0))
+    return tuple(stamps)
+
+
 __all__ = [
     "DAY_RECORD",
     "CityConfig",
@@ -175,6 +240,7 @@ __all__ = [
     "Weather",
     "build_city",
     "build_city_along",
+    "build_city_around",
     "form_scan",
     "simulate",
     "write_simulated",
