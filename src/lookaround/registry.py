@@ -42,7 +42,8 @@ SEQUENCE_SEARCHES: tuple[str, ...] = tuple(n for n, s in SEARCHES.items() if s.d
 
 KINDS = ("raw", "network", "training-free")
 """The families of representations: the paper's observations compare ``"raw"`` and
-``"network"``; ``"training-free"`` descriptors (ring key, VLAD) are neither."""
+``"network"``; ``"training-free"`` descriptors (ring key, VLAD, Scan Context) are
+neither."""
 
 
 @dataclass(frozen=True)
@@ -102,6 +103,12 @@ REPRESENTATIONS: dict[str, RepresentationInfo] = {
         "training-free",
         needs_range_resolution=True,
         needs_fitting=True,
+    ),
+    "scan-context": RepresentationInfo(
+        "Scan Context",
+        "lookaround.represent.training_free:ScanContext",
+        "training-free",
+        needs_range_resolution=True,
     ),
     "vanilla": RepresentationInfo(
         "vanilla", "lookaround.represent.models:build_vanilla", "network"

@@ -4,7 +4,7 @@ The matches and their CSV file are :mod:`lookaround.match.matches`.
 """
 
 from lookaround.match.contrast import enhance_contrast
-from lookaround.match.difference import Metric, difference_matrix
+from lookaround.match.difference import EUCLIDEAN, Distance, Metric, difference_matrix
 from lookaround.match.matches import Matches, load_matches, save_matches
 from lookaround.match.nearest import nearest_neighbour
 from lookaround.match.pipeline import match_descriptors, search_difference
@@ -12,7 +12,9 @@ from lookaround.match.search import sequence_search, trajectory_costs
 from lookaround.match.settings import Direction, Method, SearchSettings
 
 __all__ = [
+    "EUCLIDEAN",
     "Direction",
+    "Distance",
     "Matches",
     "Method",
     "Metric",

@@ -1,10 +1,19 @@
-"""The difference matrix between map and query descriptors."""
+"""The difference matrix between map and query descriptors, under a :class:`Distance`.
+
+Most representations are compared with the Euclidean distance (the paper's choice). A
+representation may declare a distance of its own (its ``distance`` attribute, a name
+:meth:`Distance.parse` reads): Scan Context's ``"shift-cosine:S"`` compares descriptors
+that are ``(rings, S)`` matrices flattened row by row, by the mean column cosine distance
+minimised over the ``S`` circular column shifts (:func:`shift_cosine_matrix`).
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from enum import Enum
 
 import numpy as np
+import scipy.fft
 from scipy.spatial.distance import cdist
 
 from lookaround.checks import finite_matrix
@@ -18,6 +27,72 @@ class Metric(str, Enum):
     EUCLIDEAN = "euclidean"  # the paper's choice
     COSINE = "cosine"  # 1 - cos(a, b), in [0, 2]
     L1 = "l1"  # sum |a - b|
+    SHIFT_COSINE = "shift-cosine"  # Scan Context's; needs the sectors: see Distance
+
+
+@dataclass(frozen=True)
+class Distance:
+    """A distance between descriptors: a :class:`Metric` and, for ``shift-cosine``, the
+    number of columns (sectors) of each ``(rings, sectors)`` descriptor matrix.
+
+    Its name (``str(distance)``) is ``"euclidean"``, ``"cosine"``, ``"l1"`` or
+    ``"shift-cosine:<sectors>"``; :meth:`parse` reads it back.
+    """
+
+    metric: Metric = Metric.EUCLIDEAN
+    sectors: int | None = None
+
+    def __post_init__(self) -> None:
+        metric = Metric(self.metric)
+        object.__setattr__(self, "metric", metric)
+        if metric is Metric.SHIFT_COSINE:
+            if isinstance(self.sectors, bool) or not isinstance(self.sectors, int | np.integer):
+                raise InputError(
+                    f"shift-cosine needs the sectors of its descriptors, e.g. "
+                    f"'shift-cosine:60', got sectors={self.sectors!r}"
+                )
+            if self.sectors < 1:
+                raise InputError(f"shift-cosine sectors must be >= 1, got {self.sectors}")
+            object.__setattr__(self, "sectors", int(self.sectors))
+        elif self.sectors is not None:
+            raise InputError(f"the {metric.value} distance takes no sectors")
+
+    @classmethod
+    def parse(cls, value: Distance | Metric | str) -> Distance:
+        """``value`` as a Distance: a Distance, a Metric, or a name such as
+        ``"euclidean"`` or ``"shift-cosine:60"``; InputError naming the choices otherwise."""
+        if isinstance(value, Distance):
+            return value
+        if isinstance(value, Metric):
+            return cls(value)
+        name, colon, sectors = str(value).partition(":")
+        try:
+            metric = Metric(name)
+        except ValueError:
+            raise InputError(
+                f"unknown distance {value!r}; choose from "
+                f"{[m.value for m in Metric if m is not Metric.SHIFT_COSINE]} or "
+                f"'shift-cosine:<sectors>'"
+            ) from None
+        if not colon:
+            return cls(metric)
+        if not sectors.strip().lstrip("-").isdigit():
+            raise InputError(f"distance {value!r}: sectors must be an integer")
+        return cls(metric, int(sectors))
+
+    def __str__(self) -> str:
+        if self.metric is Metric.SHIFT_COSINE:
+            return f"{self.metric.value}:{self.sectors}"
+        return self.metric.value
+
+    @property
+    def euclidean(self) -> bool:
+        """Whether it is the Euclidean distance (the one faiss indexes and PCA preserve)."""
+        return self.metric is Metric.EUCLIDEAN
+
+
+EUCLIDEAN = Distance()
+"""The default distance: Euclidean."""
 
 
 def check_descriptors(desc: np.ndarray, name: str) -> np.ndarray:
@@ -26,19 +101,25 @@ def check_descriptors(desc: np.ndarray, name: str) -> np.ndarray:
 
 
 def difference_matrix(
-    map_desc: np.ndarray, query_desc: np.ndarray, metric: Metric | str = Metric.EUCLIDEAN
+    map_desc: np.ndarray,
+    query_desc: np.ndarray,
+    metric: Distance | Metric | str = Metric.EUCLIDEAN,
 ) -> np.ndarray:
     """Distances between every map and query descriptor.
 
     Args:
         map_desc: ``(n_map, d)`` map (reference) descriptors.
         query_desc: ``(n_query, d)`` query (live) descriptors.
-        metric: ``"euclidean"`` (the paper), ``"cosine"`` (1 - cosine similarity) or ``"l1"``.
+        metric: the :class:`Distance` or its name: ``"euclidean"`` (the paper),
+            ``"cosine"`` (1 - cosine similarity), ``"l1"``, or ``"shift-cosine:S"``
+            (:func:`shift_cosine_matrix`, in [0, 2]); a representation's own is its
+            ``distance`` (:func:`lookaround.represent.protocols.declared_distance`).
 
     Returns:
         ``D``: ``(n_map, n_query)`` float64, ``D[i, j]`` = distance(map i, query j) >= 0.
     """
-    metric = Metric(metric)
+    distance = Distance.parse(metric)
+    metric = distance.metric
     a = check_descriptors(map_desc, "map_desc")
     b = check_descriptors(query_desc, "query_desc")
     if a.shape[1] != b.shape[1]:
@@ -48,6 +129,8 @@ def difference_matrix(
         )
     if metric is Metric.L1:
         return cdist(a, b, metric="cityblock")
+    if metric is Metric.SHIFT_COSINE:
+        return shift_cosine_matrix(a, b, distance.sectors)
     if metric is Metric.COSINE:
         a = _unit_rows(a, "map_desc")
         b = _unit_rows(b, "query_desc")
@@ -78,3 +161,61 @@ def _squared_euclidean(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     sq = a @ b.T
     finish_squared(sq, a, b, np.einsum("ij,ij->i", a, a), np.einsum("ij,ij->i", b, b))
     return sq
+
+
+SHIFT_BLOCK_VALUES = 1 << 22
+"""Complex values of the cross-spectra that :func:`shift_cosine_matrix` holds at once
+(32 MiB of complex64): how many map rows it takes per block."""
+
+
+def unit_columns(desc: np.ndarray, sectors: int) -> np.ndarray:
+    """``(N, rings * sectors)`` descriptors as ``(N, rings, sectors)`` float64 matrices
+    whose columns are unit vectors (an all-zero column stays zero)."""
+    x = desc.reshape(len(desc), -1, sectors)
+    norm = np.linalg.norm(x, axis=1, keepdims=True)
+    return np.divide(x, norm, out=np.zeros_like(x), where=norm > 0)
+
+
+def shift_cosine_matrix(map_desc: np.ndarray, query_desc: np.ndarray, sectors: int) -> np.ndarray:
+    """Scan Context's distance between every map and query descriptor matrix.
+
+    Each descriptor is a ``(rings, sectors)`` matrix flattened row by row. With
+    ``a_s``, ``b_s`` the unit columns (sector ``s``) of map ``i`` and query ``j`` (an
+    all-zero column counts as cosine 0),
+
+        ``D[i, j] = min over n of  1 - (1/S) sum_s a_s . b_{(s + n) mod S}``,
+
+    the mean column cosine distance under the best circular column shift (Kim and Kim,
+    IROS 2018, eq. 6). For every pair the sums over ``s`` of all ``S`` shifts at once are
+    a circular cross-correlation along the sector axis, summed over rings: by the
+    correlation theorem ``irfft(sum_r conj(rfft(a_r)) * rfft(b_r))``, the sum over rings
+    being one complex matrix product per frequency (map rows x rings x query rows). The
+    spectra are complex64: entries are within about 1e-6 of the literal shift loop.
+
+    Args:
+        map_desc: ``(n_map, rings * sectors)`` descriptors.
+        query_desc: ``(n_query, rings * sectors)`` descriptors.
+        sectors: ``S``, columns per matrix.
+
+    Returns:
+        ``(n_map, n_query)`` float64 in [0, 2]; 0 for a matrix and any column shift of it.
+    """
+    d = map_desc.shape[1]
+    if d % sectors:
+        raise InputError(
+            f"shift-cosine:{sectors}: descriptors of {d} values are not (rings, {sectors}) "
+            f"matrices"
+        )
+    a, b = unit_columns(map_desc, sectors), unit_columns(query_desc, sectors)
+    # (frequency, map, ring) conjugated and (frequency, ring, query) spectra
+    fa = np.conj(scipy.fft.rfft(a, axis=2)).transpose(2, 0, 1).astype(np.complex64)
+    fb = np.ascontiguousarray(scipy.fft.rfft(b, axis=2).transpose(2, 1, 0), np.complex64)
+    n_freq, n_query = fb.shape[0], fb.shape[2]
+    step = max(1, SHIFT_BLOCK_VALUES // (n_freq * n_query))
+    out = np.empty((len(a), n_query))
+    for first in range(0, len(a), step):
+        spectra = np.matmul(np.ascontiguousarray(fa[:, first : first + step]), fb)
+        shifts = scipy.fft.irfft(spectra, n=sectors, axis=0)  # (S, block, n_query)
+        out[first : first + step] = shifts.max(axis=0)
+    np.subtract(1.0, out / sectors, out=out)
+    return np.clip(out, 0.0, 2.0, out=out)

@@ -1,5 +1,5 @@
 """Scan representations: raw thumbnails, training-free descriptors (ring key, VLAD,
-FFT-VLAD) and the VGG-16/NetVLAD networks (vanilla, kradar).
+FFT-VLAD, Scan Context) and the VGG-16/NetVLAD networks (vanilla, kradar).
 
 One interface everywhere (:class:`Representation`): ``embed((N, n_azimuths, n_range_bins)
 float32 in [0, 1]) -> (N, d) float32``; names in :data:`lookaround.registry.REPRESENTATIONS`.
@@ -16,9 +16,9 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from lookaround.represent.protocols import Representation, ScanSequence
+from lookaround.represent.protocols import Representation, ScanSequence, declared_distance
 from lookaround.represent.raw import RawCartesian, RawPolar
-from lookaround.represent.training_free import FFTVLAD, VLAD, RingKey
+from lookaround.represent.training_free import FFTVLAD, VLAD, RingKey, ScanContext
 
 if TYPE_CHECKING:  # for type checkers; at run time these come from __getattr__
     from lookaround.represent.checkpoint import (
@@ -66,12 +66,14 @@ __all__ = [
     "RawPolar",
     "Representation",
     "RingKey",
+    "ScanContext",
     "ScanSequence",
     "Variant",
     "load_model",
     "load_weights",
     "build_kradar",
     "build_vanilla",
+    "declared_distance",
     "make_net",
     "read_checkpoint",
     "save_checkpoint",

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from collections.abc import Sequence as SequenceABC
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -20,7 +20,10 @@ class Representation(Protocol):
     """A scan representation: ``embed((N, n_az, n_bins)) -> (N, dim)`` float32.
 
     ``key`` identifies what it computes (its settings and, for networks, a hash of the
-    weights): cached descriptors are reused only under the same key.
+    weights): cached descriptors are reused only under the same key. A representation may
+    also declare the distance its descriptors are compared with, as a ``distance``
+    attribute naming a :class:`lookaround.match.difference.Distance` (Scan Context's
+    ``"shift-cosine:60"``); without one it is ``"euclidean"`` (:func:`declared_distance`).
     """
 
     @property
@@ -68,3 +71,9 @@ class ScanSequence(Protocol):
         self, indices: SequenceABC[int] | None = None, workers: int = 1
     ) -> Iterator[np.ndarray]:
         """The scans of ``indices`` (all by default) in order, read by ``workers`` processes."""
+
+
+def declared_distance(representation: Any) -> str:
+    """The name of the distance ``representation`` compares its descriptors with: its
+    ``distance`` attribute, or ``"euclidean"`` when it declares none."""
+    return str(getattr(representation, "distance", "euclidean"))

@@ -5,12 +5,19 @@
 - ``fft-vlad`` (:class:`FFTVLAD`): VLAD over the magnitudes of each row's 1-D FFT along
   range, after Open-RadVLAD (Gadd and Newman, "Open-RadVLAD: Fast and Robust Radar Place
   Recognition", IEEE RadarConf 2024; code github.com/mttgdd/open-radvlad).
+- ``scan-context`` (:class:`ScanContext`): the radar Scan Context of MulRan (Kim et al.,
+  ICRA 2020), a ring x sector matrix compared under its own distance, the column-shift
+  minimised cosine distance (``distance = "shift-cosine:<sectors>"``, computed by
+  :func:`lookaround.match.difference.shift_cosine_matrix`).
 
-A rotation of the vehicle circularly shifts the azimuth rows of a polar scan. All three
-descriptors are exactly invariant to any circular shift (indeed any permutation) of the
-rows, by construction: every row is processed on its own, then the rows are put into a
-canonical order (sorted by their bytes; for ring-key each ring's values are sorted)
-before anything sums over them, so a shifted scan gives bit-identical descriptors.
+A rotation of the vehicle circularly shifts the azimuth rows of a polar scan. Every
+descriptor here is exactly invariant to any circular shift of the rows, so a shifted scan
+gives a bit-identical descriptor. The ring key and the VLADs are invariant to any
+permutation of the rows, by construction: every row is processed on its own, then the
+rows are put into a canonical order (sorted by their bytes; for ring-key each ring's
+values are sorted) before anything sums over them. Scan Context keeps the order of the
+rows (its sectors are neighbouring azimuths): it starts them at a canonical row, the start
+of the least circular rotation (:func:`least_rotation`).
 
 The two VLADs need a vocabulary: :meth:`VLAD.fit` runs k-means on the local rows of the
 MAP traversal only (never the queries) and returns a fitted copy; an unfitted one raises
@@ -186,6 +193,119 @@ class RingKey:
             )
         rings = np.sort(band_means(x, self.rings, start=first), axis=1)
         return (rings.sum(axis=1, dtype=np.float64) / x.shape[1]).astype(np.float32)
+
+
+def least_rotation(keys: list[Any]) -> int:
+    """The start ``k`` of the lexicographically least circular rotation
+    ``keys[k:] + keys[:k]`` of a sequence of comparable keys (Booth's algorithm, linear
+    time; the lowest such ``k`` when several rotations are equal). A circular shift of
+    ``keys`` shifts ``k`` alike, so rotating to ``k`` gives the same sequence for all."""
+    doubled = keys + keys
+    failure = [-1] * len(doubled)
+    k = 0
+    for j in range(1, len(doubled)):
+        key, i = doubled[j], failure[j - k - 1]
+        while i != -1 and key != doubled[k + i + 1]:
+            if key < doubled[k + i + 1]:
+                k = j - i - 1
+            i = failure[i]
+        if key != doubled[k + i + 1]:  # here i == -1
+            if key < doubled[k]:
+                k = j
+            failure[j - k] = -1
+        else:
+            failure[j - k] = i + 1
+    return k
+
+
+class ScanContext:
+    """Radar Scan Context: the ring x sector matrix of maxima, rotation-invariant distance.
+
+    Follows the radar Scan Context of MulRan (Kim et al., "MulRan: Multimodal Range
+    Dataset for Urban Place Recognition", ICRA 2020), which applies Scan Context (Kim and
+    Kim, IROS 2018) to the polar radar scan: the range bins beyond ``min_range`` are split
+    into ``rings`` bands of consecutive bins and the azimuths into ``sectors`` bands of
+    consecutive azimuths; each cell holds the maximum power of its bins; two scans are
+    compared by the mean cosine distance of their sector columns, minimised over the
+    circular column shifts (a rotation of the vehicle), see
+    :func:`lookaround.match.difference.shift_cosine_matrix`. The descriptor is the
+    ``(rings, sectors)`` matrix flattened row by row; its :attr:`distance` names that
+    distance for the searches.
+
+    Deviations: the sectors start at a canonical azimuth row (the start of the least
+    rotation of the rows' ring maxima, :func:`least_rotation`), so a scan rotated by any
+    number of azimuths, not only whole sectors, gives the identical matrix; the near range
+    is suppressed as Open-RadVLAD does (``min_range``; Scan Context has none); no ring-key
+    retrieval stage (the whole difference matrix is computed exactly); an all-zero column
+    counts as cosine 0 (the published code leaves empty columns out of the mean).
+    """
+
+    name = "scan-context"
+
+    def __init__(
+        self,
+        range_resolution: float,
+        rings: int = 20,
+        sectors: int = 60,
+        max_range: float | None = None,
+        min_range: float = NAVTECH_MIN_RANGE,
+        threads: int = 2,
+    ) -> None:
+        _check_settings(range_resolution, min_range, threads)
+        if rings < 1 or sectors < 1:
+            raise InputError(f"rings and sectors must be >= 1, got {rings} and {sectors}")
+        if max_range is not None and not max_range > min_range:
+            raise InputError(f"max_range must be > min_range ({min_range:g} m), got {max_range}")
+        self.range_resolution = float(range_resolution)
+        self.rings, self.sectors = int(rings), int(sectors)
+        self.max_range = None if max_range is None else float(max_range)
+        self.min_range = float(min_range)
+        self.threads = int(threads)
+        self.dim = self.rings * self.sectors
+        self.distance = f"shift-cosine:{self.sectors}"
+
+    @property
+    def key(self) -> str:
+        """The settings."""
+        reach = "all" if self.max_range is None else f"{self.max_range:g}m"
+        return (
+            f"{self.name}-{self.rings}x{self.sectors}-{self.min_range:g}-{reach}-"
+            f"{self.range_resolution:g}m"
+        )
+
+    def ring_maxima(self, scans: np.ndarray) -> np.ndarray:
+        """``(N, n_az, n_bins)`` power in [0, 1] -> ``(N, n_az, rings)`` float32: per
+        azimuth row the maximum of each ring's bins, the rows rotated to start at the
+        canonical row of each scan."""
+        x = check_scans(scans)
+        first = suppressed_bins(self.min_range, self.range_resolution)
+        last = x.shape[2]
+        if self.max_range is not None:
+            last = min(last, suppressed_bins(self.max_range, self.range_resolution))
+        if last - first < self.rings or x.shape[1] < self.sectors:
+            raise InputError(
+                f"scan-context: {self.rings} rings x {self.sectors} sectors need as many range "
+                f"bins between min_range and max_range ({last - first} here) and azimuths "
+                f"({x.shape[1]} here)"
+            )
+        edges = first + (np.arange(self.rings) * (last - first)) // self.rings
+        rings = np.maximum.reduceat(x[:, :, :last], edges, axis=2)
+        for scan in rings:
+            as_bytes = np.ascontiguousarray(scan).view(np.dtype((np.void, 4 * self.rings)))
+            scan[:] = np.roll(scan, -least_rotation(as_bytes[:, 0].tolist()), axis=0)
+        return rings
+
+    def matrices(self, scans: np.ndarray) -> np.ndarray:
+        """``(N, n_az, n_bins)`` -> ``(N, rings, sectors)`` float32 Scan Context matrices."""
+        rows = self.ring_maxima(scans)
+        edges = (np.arange(self.sectors) * rows.shape[1]) // self.sectors
+        return np.maximum.reduceat(rows, edges, axis=1).transpose(0, 2, 1)
+
+    def embed(self, scans: np.ndarray) -> np.ndarray:
+        """``(N, n_az, n_bins)`` power in [0, 1] -> ``(N, rings * sectors)`` float32, each
+        a :meth:`matrices` matrix flattened row by row."""
+        matrices = in_threads(self.matrices, scans, self.threads)
+        return np.ascontiguousarray(matrices).reshape(len(matrices), self.dim)
 
 
 class VLAD:
