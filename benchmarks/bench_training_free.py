@@ -6,7 +6,10 @@ which the output says). Each representation embeds them in batches of 32 (as
 ``lookaround.embed.embed_sequence`` does); the rate is scans / the fastest of ``--repeats``
 passes. The VLADs are first fitted on the 11 scans (the fit's time is printed too). The
 default kRadar network (``build_representation("kradar")``, width 0.25, needs PyTorch)
-runs in the same process on only 8 scans, for comparison.
+runs in the same process on only 8 scans, for comparison: each rate is printed against
+it. A representation with a declared distance (Scan Context's ``shift-cosine``) also has
+its ``--matrix`` x ``--matrix`` difference matrix timed, against the time kRadar takes
+to embed as many scans.
 
 Run: python benchmarks/bench_training_free.py [--scans 64] [--repeats 3] [--threads 2]
 """
@@ -53,16 +56,41 @@ def rate(rep, scans: np.ndarray, repeats: int) -> float:
     return len(scans) / best
 
 
+def difference_seconds(rep, scans: np.ndarray, n: int, repeats: int) -> float:
+    """Seconds (fastest of ``repeats``) of the ``n x n`` difference matrix of ``rep``'s
+    declared distance, over ``n`` descriptors: those of ``scans`` with their sector columns
+    rolled by random amounts plus 1 % noise (the FFT's cost does not depend on them)."""
+    from lookaround.match import difference_matrix
+
+    base = rep.embed(scans[:BATCH]).reshape(-1, rep.rings, rep.sectors)
+    rng = np.random.default_rng(0)
+    desc = np.stack([np.roll(base[i % len(base)], rng.integers(rep.sectors), axis=1)
+                     for i in range(n)]).reshape(n, -1)  # fmt: skip
+    desc = desc * (1 + 0.01 * rng.random(desc.shape, dtype=np.float32))
+    best = np.inf
+    for _ in range(repeats):
+        start = time.perf_counter()
+        difference_matrix(desc, desc, rep.distance)
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scans", type=int, default=64, help="scans embedded per pass")
     parser.add_argument("--repeats", type=int, default=3, help="timed passes (best kept)")
     parser.add_argument("--threads", type=int, default=2, help="threads per representation")
+    parser.add_argument("--matrix", type=int, default=2000, help="Scan Context D is N x N")
     parser.add_argument("--no-kradar", action="store_true", help="skip the network")
     args = parser.parse_args()
     scans, what = load_scans(args.scans)
     print(f"input: {what}, {scans.shape[1]} x {scans.shape[2]}; batches of {BATCH}")
-    print(f"{'representation':<16} {'d':>6} {'scans/s':>9}  notes")
+    kradar = None
+    if not args.no_kradar:
+        network = build_representation("kradar")
+        kradar = rate(network, scans[:8], 1)
+        print(f"kradar (untrained, default): {kradar:.1f} scans/s on 8 scans")
+    print(f"{'representation':<16} {'d':>6} {'scans/s':>9} {'x kradar':>9}  notes")
     for name, info in REPRESENTATIONS.items():
         if info.kind != "training-free":
             continue
@@ -75,11 +103,14 @@ def main() -> None:
             seconds = time.perf_counter() - start
             rows = len(fit_on) * scans.shape[1]
             note += f"; fit on {len(fit_on)} scans ({rows} rows) in {seconds:.1f} s"
-        print(f"{name:<16} {rep.dim:>6} {rate(rep, scans, args.repeats):>9.1f}  {note}")
-    if not args.no_kradar:
-        rep = build_representation("kradar")
-        few = scans[:8]
-        print(f"{'kradar':<16} {rep.dim:>6} {rate(rep, few, 1):>9.1f}  8 scans, untrained")
+        scans_per_s = rate(rep, scans, args.repeats)
+        ratio = f"{scans_per_s / kradar:>9.1f}" if kradar else f"{'-':>9}"
+        print(f"{name:<16} {rep.dim:>6} {scans_per_s:>9.1f} {ratio}  {note}")
+        if hasattr(rep, "distance"):
+            n = args.matrix
+            seconds = difference_seconds(rep, scans, n, args.repeats)
+            versus = f"; kRadar embeds {n} scans in {n / kradar:.1f} s" if kradar else ""
+            print(f"  {n} x {n} difference matrix ({rep.distance}): {seconds:.2f} s{versus}")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ from rich.console import Console
 from lookaround.data.scan import Pooling
 from lookaround.errors import LookaroundError
 from lookaround.evaluate import DEFAULT_RADIUS
-from lookaround.match import Direction, Method, Metric
+from lookaround.match import Direction, Method
 from lookaround.match.settings import DEFAULT_RWINDOW
 from lookaround.online import LOCALISER_SETTINGS, IndexKind
 from lookaround.registry import SEARCHES, search_direction
@@ -48,7 +48,13 @@ def match(
     search: Annotated[
         Search, typer.Option(help="nn, seqslam (forward) or lay (both directions)")
     ] = Search["lay"],
-    metric: Annotated[Metric, typer.Option(help="descriptor distance")] = Metric.EUCLIDEAN,
+    metric: Annotated[
+        str | None,
+        typer.Option(
+            help="descriptor distance: euclidean, cosine, l1 or shift-cosine:SECTORS; "
+            "default: the one the map descriptors' embedding recorded, else euclidean"
+        ),
+    ] = None,
     sequence_length: Annotated[
         int, typer.Option("--sequence-length", "-W", help="W, query scans per sequence")
     ] = 10,
@@ -69,8 +75,9 @@ def match(
     causal: Annotated[bool, typer.Option(help="window ends at the query (online)")] = False,
 ) -> None:
     """Match query descriptors against map descriptors and write one match per query."""
+    from lookaround.embed import descriptor_distance
     from lookaround.io import load_descriptors
-    from lookaround.match import SearchSettings, match_descriptors, save_matches
+    from lookaround.match import Distance, SearchSettings, match_descriptors, save_matches
 
     settings = None
     if search.value != "nn":
@@ -79,9 +86,11 @@ def match(
             direction=direction or search_direction(search.value), method=method,
             causal=causal,
         )  # fmt: skip
+    distance = Distance.parse(metric or descriptor_distance(map_descriptors))
     matches = match_descriptors(
-        load_descriptors(map_descriptors), load_descriptors(query_descriptors), settings, metric
-    )
+        load_descriptors(map_descriptors), load_descriptors(query_descriptors), settings,
+        distance,
+    )  # fmt: skip
     save_matches(matches, out)
     console.print(f"{int(matches.defined.sum())} of {len(matches)} queries matched -> {out}")
 
@@ -222,14 +231,20 @@ def simulate(
         console.print(f"wrote {path}")
 
 
-def _representation(name: str, model: Path | None, range_resolution: float):
-    """The representation a command asked for: a trained model, or a registered name."""
-    from lookaround.registry import RepresentationSpec, build_representation
+def _representation(name: str, model: Path | None, map_sequence: Any):
+    """The representation a command asked for: a trained model, or a registered name
+    (fitted on ``map_sequence`` when it needs fitting)."""
+    from lookaround.registry import REPRESENTATIONS, RepresentationSpec, build_representation
     from lookaround.represent import NetworkRepresentation, load_model
 
     if model is not None:
         return NetworkRepresentation(load_model(model))
-    return build_representation(RepresentationSpec(name), range_resolution=range_resolution)
+    spec = RepresentationSpec(name)
+    built = build_representation(spec, range_resolution=map_sequence.range_resolution)
+    if REPRESENTATIONS[name].needs_fitting:
+        console.print(f"fitting {name} on {map_sequence.name}")
+        built = built.fit(map_sequence, seed=spec.seed)
+    return built
 
 
 @app.command()
@@ -237,7 +252,9 @@ def embed(
     sequences: Annotated[list[Path], typer.Argument(help="sequence folders")],
     cache: Annotated[Path, typer.Option(help="folder of cached descriptors")],
     representation: Annotated[
-        str, typer.Option(help="raw-polar, raw-cartesian, vanilla or kradar")
+        str,
+        typer.Option(help="a registered representation; vlad and fft-vlad are fitted on the "
+                     "first sequence (the map)"),
     ] = "kradar",
     model: Annotated[
         Path | None, typer.Option(help="trained network (.safetensors); untrained if absent")
@@ -254,7 +271,7 @@ def embed(
     from lookaround.embed import embed_sequence
 
     loaded = [open_sequence(p, max_range=max_range, downsample=downsample) for p in sequences]
-    rep = _representation(representation, model, loaded[0].range_resolution)
+    rep = _representation(representation, model, loaded[0])
     with Progress(console=console) as bar:
         for seq in loaded:
             task = bar.add_task(seq.name, total=len(seq))

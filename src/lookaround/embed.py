@@ -2,7 +2,9 @@
 
 A sequence's descriptors are stored as ``<cache>/<sequence name>.<representation key>.npy``
 (``(N, d)`` float32, opened memory-mapped) with a JSON sidecar naming the sequence, the
-representation and its key (which includes the network's weight hash). A later call with
+representation and its key (which includes the network's weight hash) and, when the
+representation declares a distance other than the Euclidean one (Scan Context's
+``shift-cosine``), that distance (:func:`descriptor_distance` reads it back). A later call with
 the same sequence and representation reuses the file; anything else recomputes it. The
 array is written under a temporary name and renamed when complete, so an interrupted run
 never leaves a partial cache that looks finished.
@@ -23,7 +25,7 @@ import numpy as np
 
 from lookaround.errors import InputError
 from lookaround.io import atomic_path, save_json
-from lookaround.represent.protocols import Representation, ScanSequence
+from lookaround.represent.protocols import Representation, ScanSequence, declared_distance
 
 logger = logging.getLogger(__name__)
 
@@ -79,6 +81,9 @@ def embed_sequence(
         "representation_key": representation.key,
         "dim": int(representation.dim),
     }
+    distance = declared_distance(representation)
+    if distance != "euclidean":  # Euclidean ones keep the sidecars they always had
+        meta["distance"] = distance
     digest = hashlib.sha256(json.dumps(meta, sort_keys=True).encode()).hexdigest()[:10]
     path = Path(cache_dir) / f"{sequence.name}.{representation.key}.{digest}.npy"
     meta_path = path.with_suffix(".json")
@@ -104,6 +109,14 @@ def embed_sequence(
         del out
     save_json(meta, meta_path)
     return Embeddings(np.load(path, mmap_mode="r", allow_pickle=False), path, reused=False)
+
+
+def descriptor_distance(path: str | os.PathLike) -> str:
+    """The distance the descriptors of ``path`` (a ``.npy`` file) are compared with: the
+    one its :func:`embed_sequence` sidecar records, ``"euclidean"`` when it records none
+    or has no sidecar."""
+    meta = _read_json(Path(path).with_suffix(".json"))
+    return str(meta.get("distance", "euclidean")) if isinstance(meta, dict) else "euclidean"
 
 
 def _flush(

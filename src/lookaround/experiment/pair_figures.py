@@ -57,6 +57,7 @@ def write_pair_figures(
     settings: SearchSettings,
     radius: float,
     pdf: bool = False,
+    distances: Mapping[str, str] | None = None,
 ) -> dict[str, Path]:
     """Write ``fig3.png`` ... ``fig6.png`` for one pair; return ``{caption: PNG path}``.
 
@@ -68,6 +69,8 @@ def write_pair_figures(
             replaced by each search's.
         radius: ground-truth radius, metres.
         pdf: write each figure as ``figN.pdf`` too.
+        distances: ``{representation: distance name}`` where it is not the Euclidean one
+            (:class:`lookaround.match.Distance`).
     """
     out = Path(out_dir)
     figures: dict[str, Path] = {}
@@ -79,7 +82,11 @@ def write_pair_figures(
     def chosen(rep: str) -> GridChoice | None:
         return choices.get((rep, "lay")) or choices.get((rep, "seqslam"))
 
-    differences = {rep: difference_matrix(m, q) for rep, (m, q) in descriptors.items()}
+    distances = distances or {}
+    differences = {
+        rep: difference_matrix(m, q, distances.get(rep, "euclidean"))
+        for rep, (m, q) in descriptors.items()
+    }
     matrices = {}
     for rep, D in differences.items():
         choice = chosen(rep)

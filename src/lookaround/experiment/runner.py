@@ -32,6 +32,7 @@ from pathlib import Path
 
 from distributed import Client
 
+from lookaround.embed import descriptor_distance
 from lookaround.evaluate import RECALL_NS, GridChoice, PRSummary, select_grid_points
 from lookaround.experiment.config import ExperimentConfig, Split
 from lookaround.experiment.pair_figures import write_pair_figures
@@ -248,7 +249,8 @@ def _evaluate(
         )
         return EvaluationTask(rep, search, traversals[q].name, descriptors[rep, map_index],
                               map_t.runs, descriptors[rep, q], traversals[q].runs,
-                              config.radius, settings)  # fmt: skip
+                              config.radius, settings,
+                              descriptor_distance(descriptors[rep, map_index]))  # fmt: skip
 
     by_pair: dict[tuple[str, int], list[int]] = {}
     for i, (rep, _, q, _, _) in enumerate(keys):
@@ -283,10 +285,12 @@ def _figures(
                     load_rows(descriptors[spec.name, query], query_t.runs))
         for spec in config.representations
     }  # fmt: skip
+    distances = {spec.name: descriptor_distance(descriptors[spec.name, map_index])
+                 for spec in config.representations}  # fmt: skip
     return write_pair_figures(out / "figures", f"{map_t.name} vs {query_t.name}", map_t.xy,
                               query_t.xy, pair, choices, config.searches,
                               config.search.to_settings(), config.radius,
-                              pdf=config.report.pdf)  # fmt: skip
+                              pdf=config.report.pdf, distances=distances)  # fmt: skip
 
 
 def choose_grid_points(grid: Sequence[PairResult]) -> dict[tuple[str, str], GridChoice]:

@@ -38,7 +38,13 @@ from lookaround.evaluate import (
 from lookaround.experiment.config import RealDataset, SimulatedDataset
 from lookaround.experiment.traversals import Runs, load_rows, open_traversal
 from lookaround.io import save_json
-from lookaround.match import SearchSettings, difference_matrix, enhance_contrast, sequence_search
+from lookaround.match import (
+    Distance,
+    SearchSettings,
+    difference_matrix,
+    enhance_contrast,
+    sequence_search,
+)
 from lookaround.registry import (
     REPRESENTATIONS,
     SEQUENCE_SEARCHES,
@@ -50,11 +56,11 @@ from lookaround.registry import (
 
 logger = logging.getLogger(__name__)
 
-TASK_VERSION = 3
+TASK_VERSION = 4
 """Version of an evaluation task's record (:meth:`EvaluationTask.to_dict`) and of what it
 computes. Part of every cache key and stored in every task file: a task cached by another
 version is recomputed, never read as current. 2: the search as ``SearchSettings``.
-3: the result holds Recall@N beside the PR summary."""
+3: the result holds Recall@N beside the PR summary. 4: the record names the distance."""
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
 
@@ -78,6 +84,8 @@ class EvaluationTask:
         radius: ground-truth radius, metres.
         settings: the sequence search (R, W, direction, velocities, rwindow); None for NN,
             the ball search over the raw difference matrix.
+        distance: the representation's declared distance
+            (:class:`lookaround.match.Distance` name), the Euclidean one by default.
     """
 
     representation: str
@@ -89,8 +97,10 @@ class EvaluationTask:
     query_rows: Runs
     radius: float
     settings: SearchSettings | None = None
+    distance: str = "euclidean"
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "distance", str(Distance.parse(self.distance)))
         sequence = check_search(self.search) in SEQUENCE_SEARCHES
         if not sequence and self.settings is not None:
             raise InputError(f"search {self.search!r} takes no search settings")
@@ -103,9 +113,10 @@ class EvaluationTask:
             )
 
     @property
-    def pair(self) -> tuple[str, Runs, str, Runs]:
+    def pair(self) -> tuple[str, Runs, str, Runs, str]:
         """What the difference matrix depends on; tasks with the same pair share it."""
-        return self.map_descriptors, self.map_rows, self.query_descriptors, self.query_rows
+        return (self.map_descriptors, self.map_rows, self.query_descriptors, self.query_rows,
+                self.distance)  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields with :data:`TASK_VERSION`: the cache key and the task's record."""
@@ -120,6 +131,7 @@ class EvaluationTask:
             "query_rows": [list(run) for run in self.query_rows],
             "radius": self.radius,
             "settings": None if self.settings is None else self.settings.to_dict(),
+            "distance": self.distance,
         }
 
 
@@ -182,7 +194,8 @@ def evaluate_pair(
     """Evaluate the tasks of one map/query pair; save ``{"task", "summary", "recall"}`` of
     each to its path as soon as it is known.
 
-    The difference matrix is computed once and each enhanced matrix once per R (the tasks
+    The difference matrix (under the tasks' :attr:`EvaluationTask.distance`) is computed
+    once and each enhanced matrix once per R (the tasks
     run in order of R, NN first); each summary is the one the task alone gives
     (:func:`lookaround.match.search_difference` on the pair's difference matrix). Recall:
     NN's Recall@N for every N of :data:`~lookaround.evaluate.RECALL_NS`, on the raw
@@ -199,8 +212,8 @@ def evaluate_pair(
         raise InputError(f"evaluate_pair: {len(tasks)} tasks but {len(paths)} paths")
     if len({task.pair for task in tasks}) > 1:
         raise InputError(
-            "evaluate_pair: the tasks are of different map/query pairs (descriptor files or "
-            "test rows differ)"
+            "evaluate_pair: the tasks are of different map/query pairs (descriptor files, "
+            "test rows or distances differ)"
         )
     if not tasks:
         return []
@@ -208,6 +221,7 @@ def evaluate_pair(
     D = difference_matrix(
         load_rows(first.map_descriptors, first.map_rows),
         load_rows(first.query_descriptors, first.query_rows),
+        first.distance,
     )
     results: list[TaskResult] = [{} for _ in tasks]
     DD, R = None, None

@@ -12,6 +12,11 @@ column that just left it), plus, for the ``"lines"`` method, one running window 
 slope and direction (``O(n_map)`` each), updated in ``O(n_map)`` per scan whatever ``W``
 is.
 
+A map whose representation declares its own distance (Scan Context's ``shift-cosine``)
+is compared with it: each new column of distances is that distance's
+(:func:`lookaround.match.difference_matrix` of the one descriptor). Such a map is searched
+whole: the candidate indexes (faiss) and a stored PCA are Euclidean, so they are refused.
+
 With ``candidates=K`` (large maps) a faiss index proposes the ``K`` nearest map rows of
 each scan, and the search runs only over the anchor rows whose trajectories pass at least
 ``candidate_votes`` of those of the window's scans (:mod:`lookaround.online.candidates`):
@@ -33,6 +38,7 @@ from lookaround.checks import finite_matrix, positive_int
 from lookaround.errors import InputError
 from lookaround.match import kernels
 from lookaround.match.contrast import z_score_bound
+from lookaround.match.difference import Distance, difference_matrix
 from lookaround.match.settings import Direction, Method, SearchSettings
 from lookaround.online.candidates import CandidateStage, IndexKind, index_kind, make_index
 from lookaround.online.mapfile import StoredMap
@@ -96,6 +102,9 @@ class Localiser:
             (approximate, sub-linear, minutes to build), ``"flat"`` (exact, ``O(n_map)``),
             or an index of your own over ``map_descriptors`` (e.g. one stored with the
             map); see :mod:`lookaround.online.candidates`.
+        distance: the distance between descriptors (a :class:`~lookaround.match.Distance`
+            or its name), the map's representation's; other than ``"euclidean"`` it
+            takes neither ``candidates`` nor ``projection``.
     """
 
     def __init__(
@@ -117,8 +126,16 @@ class Localiser:
         candidates: int | None = None,
         candidate_votes: int = 2,
         candidate_index: IndexKind | str | Any = IndexKind.IVF,
+        distance: Distance | str = "euclidean",
     ) -> None:
         desc = finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
+        self.distance = Distance.parse(distance)
+        if not self.distance.euclidean and (candidates is not None or projection is not None):
+            raise InputError(
+                f"the map's distance is {self.distance}: candidate indexes and PCA are "
+                f"Euclidean, so such a map is searched whole (leave out candidates) and "
+                f"stored without PCA"
+            )
         given = {
             "W": W, "R": R, "vmin": vmin, "vmax": vmax, "rwindow": rwindow,
             "direction": direction, "method": method, "n_velocities": n_velocities,
@@ -150,7 +167,7 @@ class Localiser:
         self._blas = ThreadpoolController()
         if precision not in ("float64", "float32"):
             raise InputError(f"precision must be 'float64' or 'float32', got {precision!r}")
-        self._centre = desc.mean(axis=0)
+        self._centre = desc.mean(axis=0) if self.distance.euclidean else np.zeros(desc.shape[1])
         centred = desc - self._centre
         self._map_sq = np.einsum("ij,ij->i", centred, centred)
         self._map = np.ascontiguousarray(centred, dtype=precision)
@@ -201,7 +218,7 @@ class Localiser:
             else:
                 options = {**options, "candidate_index": stored_index}
         return cls(stored_map.descriptors, settings, map_poses=stored_map.poses,
-                   projection=projection, **options)  # fmt: skip
+                   projection=projection, distance=stored_map.distance, **options)  # fmt: skip
 
     @property
     def memory_bytes(self) -> int:
@@ -297,6 +314,11 @@ class Localiser:
 
     def _enhanced_column(self, desc: np.ndarray) -> np.ndarray:
         """``(n_map,)`` distances to the map, standardised over map rows, shifted >= 0."""
+        out = np.empty(self.n_map)
+        if not self.distance.euclidean:
+            column = difference_matrix(self._map, desc[None], self.distance)[:, 0]
+            kernels.enhance_column(column, self.settings.R // 2, out)
+            return out + z_score_bound(self.settings.R)
         b = (desc - self._centre).astype(self._map.dtype)
         # one BLAS thread: spinning BLAS threads would starve the parallel kernels that
         # follow (measured: p99 46 -> 28 ms at 100,000 scans)
@@ -305,7 +327,6 @@ class Localiser:
         sq = product.astype(np.float64, copy=False).reshape(-1, 1)  # C order, unlike [:, None]
         b2 = np.array([float(b.astype(np.float64) @ b.astype(np.float64))])
         kernels.finish_squared(sq, self._map, b[None, :], self._map_sq, b2)
-        out = np.empty(self.n_map)
         kernels.enhance_column(np.sqrt(sq[:, 0]), self.settings.R // 2, out)
         out += z_score_bound(self.settings.R)
         return out

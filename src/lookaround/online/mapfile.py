@@ -6,12 +6,15 @@ A map is a folder:
 - ``poses.npy``: ``(n_map, 3)`` float64 x, y, yaw; ``timestamps.npy``: ``(n_map,)`` int64 us;
 - ``pca.npz`` (optional): ``mean`` ``(D,)`` and ``components`` ``(d, D)`` projecting the
   representation's ``D``-dimensional descriptors to the stored ``d``;
+- ``vocabulary.npy`` (a representation fitted on the teach run, ``vlad`` and
+  ``fft-vlad``): its vocabulary, with which the live scans are embedded;
 - ``candidates.<kind>.faiss`` (optional, any of ``ivf``, ``hnsw``, ``flat``): a candidate
   index over the stored descriptors (:mod:`lookaround.online.candidates`);
 - ``map.json``: the format version; the recipe: the scan options the teach run was read
   with (max range, downsample, pooling) and the scans' range resolution and shape
   (:class:`ScanRecipe`), the representation (:class:`~lookaround.registry.RepresentationSpec`
-  fields) and its key (a network's weight hash); descriptor size, dtype, sequence name;
+  fields) and its key (a network's weight hash, a vocabulary's hash) and the distance its
+  descriptors are compared with; descriptor size, dtype, sequence name;
   the SHA-256 of every file above; per stored candidate index its file, build parameters
   and SHA-256.
 
@@ -37,6 +40,7 @@ from lookaround.data.scan import ScanOptions
 from lookaround.data.sequence import Sequence
 from lookaround.errors import InputError
 from lookaround.io import atomic_path, save_json
+from lookaround.match.difference import Distance
 from lookaround.online.candidates import IndexKind, index_kind, index_parameters, make_index
 from lookaround.registry import RepresentationSpec
 
@@ -123,6 +127,9 @@ class StoredMap:
         representation_key: its key (a network's includes its weight hash).
         scans: how the teach run's scans were read.
         pca_mean, pca_components: ``(D,)`` and ``(d, D)``, or None without PCA.
+        vocabulary: the fitted representation's vocabulary, or None.
+        distance: the representation's declared distance (a
+            :class:`~lookaround.match.Distance` name).
     """
 
     descriptors: np.ndarray
@@ -135,6 +142,8 @@ class StoredMap:
     scans: ScanRecipe
     pca_mean: np.ndarray | None = None
     pca_components: np.ndarray | None = None
+    vocabulary: np.ndarray | None = None
+    distance: str = "euclidean"
 
     def project(self, descriptors: np.ndarray) -> np.ndarray:
         """Live ``(N, D)`` (or ``(D,)``) descriptors in the stored space ``(N, d)``."""
@@ -179,6 +188,8 @@ def save_map(
     dtype: str = "float32",
     pca_dim: int | None = None,
     candidate_indices: Iterable[IndexKind | str] = (),
+    vocabulary: np.ndarray | None = None,
+    distance: str = "euclidean",
 ) -> Path:
     """Write a map folder (every file atomically, ``map.json`` last).
 
@@ -192,6 +203,9 @@ def save_map(
         dtype: ``"float32"`` or ``"float16"`` storage.
         pca_dim: store the descriptors PCA-reduced to this size (None: as they are).
         candidate_indices: the candidate index kinds to build and store with the map.
+        vocabulary: the representation's fitted vocabulary, stored for the live scans.
+        distance: the representation's declared distance; other than ``"euclidean"`` it
+            takes neither ``pca_dim`` nor ``candidate_indices`` (both are Euclidean).
     """
     x = np.asarray(descriptors, dtype=np.float64)
     if x.ndim != 2 or len(x) == 0 or not np.isfinite(x).all():
@@ -206,6 +220,12 @@ def save_map(
     if dtype not in DTYPES:
         raise InputError(f"dtype must be one of {DTYPES}, got {dtype!r}")
     kinds = sorted({index_kind(k) for k in candidate_indices}, key=lambda k: k.value)
+    distance = str(Distance.parse(distance))
+    if distance != "euclidean" and (kinds or pca_dim is not None):
+        raise InputError(
+            f"the representation's distance is {distance}: candidate indexes and PCA are "
+            f"Euclidean; build this map without them"
+        )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     meta: dict[str, Any] = {
@@ -216,8 +236,13 @@ def save_map(
         "sequence": sequence,
         "n_map": int(len(x)),
         "dtype": dtype,
+        "distance": distance,
     }
     files = list(_FILES)
+    if vocabulary is not None:
+        vocab = np.asarray(vocabulary, dtype=np.float32)
+        _save(out / "vocabulary.npy", lambda f: np.save(f, vocab))
+        files.append("vocabulary.npy")
     if pca_dim is not None:
         if not 1 <= pca_dim <= min(x.shape):
             raise InputError(f"pca_dim must be in [1, {min(x.shape)}], got {pca_dim}")
@@ -287,6 +312,9 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
         poses = np.load(root / "poses.npy", allow_pickle=False)
         timestamps = np.load(root / "timestamps.npy", allow_pickle=False)
         pca = np.load(root / "pca.npz", allow_pickle=False) if "pca.npz" in checksums else None
+        vocabulary = None
+        if "vocabulary.npy" in checksums:
+            vocabulary = np.load(root / "vocabulary.npy", allow_pickle=False)
     except (ValueError, OSError) as error:
         raise InputError(f"{root}: unreadable map file: {error}") from None
     if descriptors.shape != (n, d) or poses.shape != (n, 3) or timestamps.shape != (n,):
@@ -297,6 +325,7 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
     return StoredMap(
         descriptors, poses, timestamps, meta, root, spec, key, scans,
         None if pca is None else pca["mean"], None if pca is None else pca["components"],
+        vocabulary, str(meta.get("distance", "euclidean")),
     )  # fmt: skip
 
 
@@ -330,7 +359,8 @@ def build_map(
         sequence: the teach run, a loaded :class:`lookaround.data.Sequence` (its scan
             options and shape are recorded).
         representation: what embeds the scans (built with the sequence's range
-            resolution); a checkpoint path is recorded absolute.
+            resolution; fitted on the sequence itself, seeded by its ``seed``, when it
+            needs fitting); a checkpoint path is recorded absolute.
         out: the map folder.
         cache_dir: where :func:`lookaround.embed.embed_sequence` caches the descriptors
             (default ``<out>/cache``).
@@ -341,7 +371,8 @@ def build_map(
         The written map, loaded.
     """
     from lookaround.embed import embed_sequence
-    from lookaround.registry import build_representation
+    from lookaround.registry import REPRESENTATIONS, build_representation
+    from lookaround.represent.protocols import declared_distance
 
     if representation.checkpoint is not None:
         checkpoint = Path(representation.checkpoint).resolve()
@@ -352,12 +383,15 @@ def build_map(
             f"representation {representation.name!r} asked for, but the checkpoint "
             f"{representation.checkpoint} is a {built.name!r} network"
         )
+    if REPRESENTATIONS[representation.name].needs_fitting:
+        built = built.fit(sequence, seed=representation.seed)
     cache = Path(out) / "cache" if cache_dir is None else Path(cache_dir)
     embedded = embed_sequence(sequence, built, cache, workers=workers)
     path = save_map(
         out, embedded.descriptors, sequence.poses, sequence.timestamps,
         representation=representation, representation_key=built.key,
         scans=ScanRecipe.of(sequence), sequence=sequence.name, dtype=dtype, pca_dim=pca_dim,
-        candidate_indices=candidate_indices,
+        candidate_indices=candidate_indices, vocabulary=getattr(built, "vocabulary", None),
+        distance=declared_distance(built),
     )  # fmt: skip
     return load_map(path, verify=False)

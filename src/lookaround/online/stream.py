@@ -36,7 +36,8 @@ def open_live(path: str | os.PathLike, stored_map: StoredMap) -> Sequence:
 def map_representation(
     stored_map: StoredMap, checkpoint: str | os.PathLike | None = None
 ) -> Representation:
-    """The representation the map was built with, built again (torch for networks).
+    """The representation the map was built with, built again (torch for networks; with
+    the map's vocabulary for one fitted on the teach run).
 
     Args:
         stored_map: the map.
@@ -60,7 +61,10 @@ def map_representation(
             f"checkpoint {spec.checkpoint} of the map {stored_map.root} not found; if it "
             f"moved, give its new path (lookaround localise --model)"
         )
-    built = build_representation(spec, range_resolution=stored_map.scans.range_resolution)
+    options = {} if stored_map.vocabulary is None else {"vocabulary": stored_map.vocabulary}
+    built = build_representation(
+        spec, range_resolution=stored_map.scans.range_resolution, **options
+    )
     check_representation(built, stored_map)
     return built
 
