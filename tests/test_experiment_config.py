@@ -120,6 +120,9 @@ W = [20]
         ("representations[0].name", "sonar", "representations[0].name must be one of"),
         ("representations[0].checkpoint", "x", "representations[0].checkpoint is not a known"),
         ("representations[1].seed", -0.5, "representations[1].seed must be an integer"),
+        ("representations[1].width", 0.5, "representations[1].width is not a known key"),
+        ("stride", 0, "stride must be an integer >= 1"),
+        ("stride", 2.5, "stride must be an integer >= 1"),
         ("searches[1]", "bfs", "searches[1] must be one of"),
         ("search", {"vmin": 2.0, "vmax": 1.0}, "search.vmin = 2.0 exceeds search.vmax"),
         ("report", {"pdf": "yes"}, "report.pdf must be true or false, got 'yes'"),
@@ -167,3 +170,25 @@ def test_bad_alignment_key_is_named(change, message):
     data["dataset"].update(change)
     with pytest.raises(InputError, match=re.escape(message)):
         parse_experiment(data)
+
+
+def test_representation_options_are_checked_against_the_builder():
+    data = copy.deepcopy(VALID)
+    data["representations"] = [{"name": "fft-vlad", "clusters": 32, "seed": 2},
+                               {"name": "scan-context", "sectors": 30}]  # fmt: skip
+    fft, scan = parse_experiment({**data, "stride": 10}).representations
+    assert fft.options == (("clusters", 32),) and fft.seed == 2
+    assert scan.options == (("sectors", 30),)
+    from lookaround.registry import build_representation
+
+    assert build_representation(fft, range_resolution=0.0432).clusters == 32
+    assert build_representation(scan, range_resolution=0.0432).distance == "shift-cosine:30"
+    assert parse_experiment({**data, "stride": 10}).stride == 10
+    bad = [("sectors", 0, "representations[1]: rings and sectors must be >= 1"),
+           ("colour", 1, "representations[1].colour is not a known key; the options of "
+                         "scan-context: ['max_range', 'min_range', 'rings', 'sectors'"),
+           ("range_resolution", 1.0, "representations[1].range_resolution is not a known")]
+    for key, value, message in bad:  # fmt: skip
+        data["representations"][1] = {"name": "scan-context", key: value}
+        with pytest.raises(InputError, match=re.escape(message)):
+            parse_experiment(data)

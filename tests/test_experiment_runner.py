@@ -315,3 +315,52 @@ def test_grid_search_picks_the_best_mean_over_the_tuning_pairs():
     choice = choose_grid_points(grid)[("kradar", "lay")]
     assert (choice.R, choice.W) == (4, 10) and math.isclose(choice.precision_at_r80, 0.6)
     assert choose_grid_points([]) == {}
+
+
+def test_stride_keeps_every_kth_test_row_of_every_traversal(tmp_path):
+    from lookaround.experiment.protocol import choose_map, query_traversals
+    from lookaround.experiment.traversals import select_portions
+
+    (tmp_path / "tiny.toml").write_text(TINY)
+    config = load_experiment(tmp_path / "tiny.toml")
+    sequences = open_traversals(config.dataset)
+    map_index = choose_map(len(sequences), config.training, config.map)
+    queries = query_traversals(len(sequences), config.training, map_index)
+    every = select_portions(config, sequences, map_index, queries)
+    third = select_portions(dataclasses.replace(config, stride=3), sequences, map_index, queries)
+    assert set(third) == set(every)
+    for index, portion in every.items():
+        np.testing.assert_array_equal(third[index].rows, portion.rows[::3])
+        np.testing.assert_array_equal(third[index].xy, portion.xy[::3])
+
+
+def test_training_free_rows_with_options_their_distance_and_a_stride(tmp_path, client):
+    text = "stride = 2\n" + TINY.replace('[[representations]]\nname = "raw-polar"\n', """
+[[representations]]
+name = "scan-context"
+rings = 8
+sectors = 20
+[[representations]]
+name = "fft-vlad"
+clusters = 8
+bins = 64
+seed = 1
+""")
+    (tmp_path / "tf.toml").write_text(text)
+    config = load_experiment(tmp_path / "tf.toml")
+    assert config.stride == 2
+    assert config.representations[1].options == (("bins", 64), ("clusters", 8))
+    results = run_experiment(config, tmp_path / "out", client)
+    assert {rep for rep, _ in results.rows} == {"scan-context", "fft-vlad"}
+    tasks = [json.loads(p.read_text())["task"] for p in (tmp_path / "out" / "tasks").glob("*")]
+    distances = {(t["representation"], t["distance"]) for t in tasks}
+    assert distances == {("scan-context", "shift-cosine:20"), ("fft-vlad", "euclidean")}
+    rows = json.loads((tmp_path / "out" / "config.json").read_text())["test_rows"]
+    assert all(b - a == 1 for runs in rows.values() for a, b in runs)  # every 2nd row
+    embedded = [p.name for p in (tmp_path / "out" / "embeddings").glob("*.npy")]
+    assert any(".fft-vlad-8x33-64b-2.592m-1.2m-" in name for name in embedded)
+    assert any(".scan-context-8x20-2.592-all-1.2m." in name for name in embedded)
+    # a VLAD of more range bins than the scans have is refused, naming the option
+    (tmp_path / "wide.toml").write_text(text.replace("bins = 64", "bins = 512"))
+    with pytest.raises(Exception, match="bins=512"):
+        run_experiment(load_experiment(tmp_path / "wide.toml"), tmp_path / "wide", client)

@@ -9,6 +9,7 @@ PyTorch, is imported only when one is built).
 from __future__ import annotations
 
 import importlib
+import inspect
 from dataclasses import dataclass
 from typing import Any
 
@@ -133,17 +134,25 @@ class RepresentationSpec:
         name: a key of :data:`REPRESENTATIONS`.
         checkpoint: networks only: a trained checkpoint (``.safetensors``); None = an
             untrained network whose weights come from ``seed``.
-        seed: networks only: the initialisation seed when there is no checkpoint.
+        seed: networks: the initialisation seed when there is no checkpoint; a
+            representation that needs fitting: the seed of its fit.
+        options: ``(name, value)`` keyword options of the builder of a representation
+            that is not a network (e.g. ``(("clusters", 32),)`` for ``fft-vlad``), checked
+            by :func:`check_options`; a network's come from its checkpoint.
     """
 
     name: str
     checkpoint: str | None = None
     seed: int = 0
+    options: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         check_representation(self.name)
         if self.checkpoint is not None and not REPRESENTATIONS[self.name].network:
             raise InputError(f"representation {self.name!r} is not a network: no checkpoint")
+        options = tuple((str(k), v) for k, v in self.options)
+        object.__setattr__(self, "options", options)
+        check_options(self.name, dict(options))
 
 
 def check_representation(name: str, argument: str = "representation") -> str:
@@ -153,6 +162,32 @@ def check_representation(name: str, argument: str = "representation") -> str:
             f"{argument}: unknown representation {name!r}; choose from {list(REPRESENTATIONS)}"
         )
     return name
+
+
+NOT_OPTIONS = ("range_resolution", "vocabulary", "seed")
+"""Builder arguments that are not options: set from the scans, the fit, the spec."""
+
+
+def option_names(name: str) -> list[str]:
+    """The keyword options of the builder of representation ``name``, sorted; none for a
+    network (its options come from its checkpoint). Loads no PyTorch."""
+    info = REPRESENTATIONS[check_representation(name)]
+    if info.network:
+        return []
+    module, _, attribute = info.builder.partition(":")
+    parameters = inspect.signature(getattr(importlib.import_module(module), attribute)).parameters
+    return sorted(p for p in parameters if p not in NOT_OPTIONS and p != "self")
+
+
+def check_options(name: str, options: dict[str, Any], argument: str = "options") -> None:
+    """InputError naming ``argument`` unless ``options`` are keyword options of the
+    builder of representation ``name`` (:func:`option_names`)."""
+    known = option_names(name)
+    for key in options:
+        if key not in known:
+            raise InputError(
+                f"{argument}: {key!r} is not an option of {name}; its options: {known}"
+            )
 
 
 def check_search(name: str, argument: str = "search") -> str:
@@ -210,6 +245,7 @@ def build_representation(
         return NetworkRepresentation(load_model(spec.checkpoint))
     if info.network:
         options = {"seed": spec.seed, **options}
+    options = {**dict(spec.options), **options}
     if info.needs_range_resolution and range_resolution is not None:
         options = {"range_resolution": range_resolution, **options}
     module, _, attribute = info.builder.partition(":")

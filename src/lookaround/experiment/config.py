@@ -4,6 +4,7 @@ A minimal simulated experiment::
 
     seed = 0                      # picks the tuning pairs
     radius = 15.0                 # metres, ground-truth radius
+    stride = 1                    # every k-th test scan of map and queries (Open-RadVLAD: 10)
     tuning_pairs = 2
     searches = ["nn", "seqslam", "lay"]
 
@@ -28,6 +29,9 @@ A minimal simulated experiment::
 
     [[representations]]
     name = "raw-polar"
+    [[representations]]
+    name = "fft-vlad"
+    clusters = 32                 # any other key: an option of its builder (not networks)
     [[representations]]
     name = "kradar"
     checkpoint = "weights/kradar.safetensors"   # optional; else untrained with `seed`
@@ -57,7 +61,14 @@ from typing import Any
 from lookaround.errors import InputError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import SearchSettings
-from lookaround.registry import NETWORKS, REPRESENTATIONS, SEARCHES, RepresentationSpec
+from lookaround.registry import (
+    NETWORKS,
+    REPRESENTATIONS,
+    SEARCHES,
+    RepresentationSpec,
+    build_representation,
+    option_names,
+)
 from lookaround.sim import CityConfig, DriveConfig, RadarConfig, RouteConfig, SimulationConfig
 
 if sys.version_info >= (3, 11):
@@ -160,6 +171,7 @@ class ExperimentConfig:
     search: SearchOptions = field(default_factory=SearchOptions)
     report: ReportOptions = field(default_factory=ReportOptions)
     radius: float = DEFAULT_RADIUS
+    stride: int = 1
     tuning_pairs: int = 2
     seed: int = 0
 
@@ -238,6 +250,7 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
         search=options,
         report=report,
         radius=top.get_float("radius", default=DEFAULT_RADIUS, minimum=0.0, strict=True),
+        stride=top.get_int("stride", default=1, minimum=1),
         tuning_pairs=top.get_int("tuning_pairs", default=2, minimum=1),
         seed=top.get_int("seed", default=0),
     )
@@ -446,15 +459,30 @@ def _representations(tables: list[_Table], base: Path) -> tuple[RepresentationSp
         checkpoint = seed = None
         if name in NETWORKS:
             checkpoint = table.get_str("checkpoint", default=None)
+        if name in NETWORKS or REPRESENTATIONS[name].needs_fitting:
             seed = table.get_int("seed", default=0)
+        options = ()
+        if name not in NETWORKS:
+            options = tuple(sorted(table.rest().items()))
+            for key, _ in options:
+                if key not in option_names(name):
+                    raise InputError(
+                        f"{table.key(key)} is not a known key; the options of {name}: "
+                        f"{option_names(name)}"
+                    )
         table.done()
-        specs.append(
-            RepresentationSpec(
+        try:  # a trial build checks the options' values too (no weights, no fit)
+            spec = RepresentationSpec(
                 name=name,
                 checkpoint=None if checkpoint is None else str(base / checkpoint),
                 seed=seed or 0,
+                options=options,
             )
-        )
+            if options:
+                build_representation(spec, range_resolution=1.0)
+        except InputError as error:
+            raise InputError(f"{table.path}: {error}") from None
+        specs.append(spec)
     names = [s.name for s in specs]
     if len(set(names)) != len(names):
         raise InputError("representations lists a representation twice")

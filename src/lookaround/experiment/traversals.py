@@ -97,7 +97,9 @@ def select_portions(
     """The test portions of the map and of every query traversal, by traversal index.
 
     Scans with unknown positions are left out: the fractions of the split are of the time
-    span of the known ones, and none of them is a test row.
+    span of the known ones, and none of them is a test row. The test rows are thinned by
+    ``split.min_spacing`` and then by ``config.stride`` (every k-th one kept, the first
+    included).
     """
     split = config.split
 
@@ -124,6 +126,7 @@ def select_portions(
             rows = known[slice(*by_time(index, known))]
         if split.min_spacing > 0:
             rows = rows[spaced_rows(xy[rows], split.min_spacing)]
+        rows = rows[:: config.stride]
         if len(rows) == 0:
             raise InputError(f"traversal {index} ({sequences[index].name}) has no test scans")
         portions[index] = TraversalPortion(sequences[index].name, rows_to_runs(rows), xy[rows])

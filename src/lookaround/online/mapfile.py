@@ -230,7 +230,10 @@ def save_map(
     out.mkdir(parents=True, exist_ok=True)
     meta: dict[str, Any] = {
         "format_version": FORMAT_VERSION,
-        "representation": {**asdict(representation), "key": representation_key},
+        "representation": {
+            **{k: v for k, v in asdict(representation).items() if k != "options" or v},
+            "key": representation_key,
+        },
         "scans": scans.to_dict(),
         "input_dim": int(x.shape[1]),
         "sequence": sequence,
@@ -296,7 +299,9 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
         checksums = dict(meta["sha256"])
         n, d = int(meta["n_map"]), int(meta["dim"])
         r = meta["representation"]
-        spec, key = RepresentationSpec(r["name"], r["checkpoint"], r["seed"]), str(r["key"])
+        options = tuple((str(k), v) for k, v in r.get("options", ()))
+        spec = RepresentationSpec(r["name"], r["checkpoint"], r["seed"], options)
+        key = str(r["key"])
         scans = ScanRecipe.from_dict(meta["scans"])
         dict(meta["candidate_indices"])
     except (ValueError, KeyError, TypeError) as error:

@@ -391,7 +391,9 @@ class VLAD:
         zero = suppressed_bins(self.min_range, self.range_resolution)
         if x.shape[2] < self.bins or zero >= x.shape[2]:
             raise InputError(
-                f"bins: the scans have {x.shape[2]} range bins, fewer than bins={self.bins}"
+                f"bins: the scans have {x.shape[2]} range bins, fewer than bins={self.bins}; "
+                f"give {self.name} a bins option of at most {x.shape[2]} (an experiment "
+                f"file: bins = {x.shape[2]} in its [[representations]] table)"
                 if x.shape[2] < self.bins
                 else f"min_range: {self.min_range:g} m suppresses all {x.shape[2]} bins"
             )
