@@ -21,6 +21,10 @@ from lookaround.data.cartesian import polar_to_cartesian
 from lookaround.errors import InputError
 
 
+ONE_BITS = np.float32(1.0).view(np.uint32)
+"""The bits of float32 1.0 read as an unsigned integer."""
+
+
 def check_scans(scans: Any, name: str = "scans") -> np.ndarray:
     """Return ``scans`` as a C-contiguous float32 ``(N, n_az, n_bins)`` array in [0, 1]."""
     arr = np.asarray(scans)
@@ -32,7 +36,11 @@ def check_scans(scans: Any, name: str = "scans") -> np.ndarray:
     if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
         raise InputError(f"{name} must hold real numbers, got dtype {arr.dtype}")
     arr = np.ascontiguousarray(arr, dtype=np.float32)
-    lo, hi = float(arr.min()), float(arr.max())
+    # one pass: as unsigned integers, exactly the float32 values in [+0, 1] are <= the bits
+    # of 1.0 (negatives set the sign bit; NaN and inf have all exponent bits set)
+    if arr.view(np.uint32).max() <= ONE_BITS:
+        return arr
+    lo, hi = float(arr.min()), float(arr.max())  # which check fails (or only -0.0 is there)
     if not (np.isfinite(lo) and np.isfinite(hi)):
         raise InputError(f"{name} contains NaN or inf")
     if lo < 0.0 or hi > 1.0:
