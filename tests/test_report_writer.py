@@ -117,3 +117,26 @@ def test_recall_columns_appear_in_table_two_and_the_verdicts_ignore_them(tmp_pat
     observations = text[text.index("## The paper's observations") :]
     assert observations == plain[plain.index("## The paper's observations") :]
     assert (tmp_path / "recall" / "table2.csv").read_text().splitlines()[-1].endswith(",0.9,,,")
+
+
+def test_the_training_free_rows_are_set_against_the_networks_in_numbers(tmp_path):
+    from lookaround.report.observations import training_free_versus_networks
+
+    rows = {
+        **PAPER,
+        ("fft-vlad", "nn"): row(0.40, 0.1),  # beats kRadar's 0.37
+        ("scan-context", "nn"): row(0.30, 0.1),
+        ("fft-vlad", "seqslam"): row(0.50, 0.3),  # below kRadar's 0.52
+        ("raw-polar", "lay"): row(0.9, 0.9),  # raw: neither kind
+    }
+    contests = training_free_versus_networks(rows)
+    assert [(c.search, c.training_free, c.network, c.won) for c in contests] == [
+        ("nn", "fft-vlad", "kradar", True),
+        ("seqslam", "fft-vlad", "kradar", False),
+    ]  # no training-free LAY row: no contest there
+    assert training_free_versus_networks(PAPER) == []
+    text = write_report(tmp_path, rows).read_text()
+    assert "the training-free descriptors win under 1 of 2 searches" in text
+    assert "- NN: FFT-VLAD 0.400 vs kRadar 0.370 (training-free wins, +0.030)" in text
+    assert "- SeqSLAM: FFT-VLAD 0.500 vs kRadar 0.520 (the network wins, -0.020)" in text
+    assert "against the networks" not in write_report(tmp_path / "paper", PAPER).read_text()

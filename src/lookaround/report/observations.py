@@ -13,6 +13,9 @@ The comparisons (r = representation, s = search):
 2. sequence search beats NN: (r, seqslam) and (r, lay) vs (r, nn), for every r;
 3. kRadar beats vanilla: (kradar, s) vs (vanilla, s), for every s;
 4. the mirrored search LAY boosts performance: (r, lay) vs (r, seqslam), for every r.
+
+Beyond the paper (:func:`training_free_versus_networks`): per search, the best
+training-free row against the best network row on AUC.
 """
 
 from __future__ import annotations
@@ -126,3 +129,37 @@ def judge_observations(rows: Mapping[RowName, PRSummary]) -> list[Observation]:
         ]
         judged.append(Observation(number, statement, _verdict(comparisons), tuple(comparisons)))
     return judged
+
+
+@dataclass(frozen=True)
+class KindContest:
+    """Under one search, the best training-free row against the best network row (AUC)."""
+
+    search: str
+    training_free: str
+    network: str
+    training_free_auc: float
+    network_auc: float
+
+    @property
+    def won(self) -> bool:
+        """Whether the training-free row's AUC is strictly greater."""
+        return self.training_free_auc > self.network_auc
+
+
+def training_free_versus_networks(rows: Mapping[RowName, PRSummary]) -> list[KindContest]:
+    """Per search (table order) that has both a training-free and a network row: the
+    highest-AUC row of each kind (:data:`lookaround.registry.KINDS`); none otherwise."""
+    contests = []
+    for search in SEARCHES:
+
+        def best(kind: str) -> str | None:
+            names = [r for r, info in REPRESENTATIONS.items()
+                     if info.kind == kind and (r, search) in rows]  # fmt: skip
+            return max(names, key=lambda r: rows[r, search].auc, default=None)
+
+        free, network = best("training-free"), best("network")
+        if free is not None and network is not None:
+            contests.append(KindContest(search, free, network, rows[free, search].auc,
+                                        rows[network, search].auc))  # fmt: skip
+    return contests

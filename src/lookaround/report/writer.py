@@ -99,6 +99,24 @@ def write_report(
             f"{c.candidate_value:.3f} vs {c.baseline_value:.3f} ({'won' if c.won else 'not won'})"
             for c in observation.comparisons
         ]
+    contests = observations.training_free_versus_networks(rows)
+    if contests:
+        won = sum(c.won for c in contests)
+        lines += [
+            "",
+            "## Training-free descriptors against the networks",
+            "",
+            f"Per search, the best training-free row against the best network row on AUC: "
+            f"the training-free descriptors win under {won} of {len(contests)} searches.",
+            "",
+        ]
+        lines += [
+            f"- {display_name(c.search)}: {display_name(c.training_free)} "
+            f"{c.training_free_auc:.3f} vs {display_name(c.network)} {c.network_auc:.3f} "
+            f"({'training-free wins' if c.won else 'the network wins'}, "
+            f"{c.training_free_auc - c.network_auc:+.3f})"
+            for c in contests
+        ]
     if notes:
         lines += ["", *notes]
     path = out / "report.md"
