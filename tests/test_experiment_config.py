@@ -184,10 +184,16 @@ def test_representation_options_are_checked_against_the_builder():
     assert build_representation(fft, range_resolution=0.0432).clusters == 32
     assert build_representation(scan, range_resolution=0.0432).distance == "shift-cosine:30"
     assert parse_experiment({**data, "stride": 10}).stride == 10
-    bad = [("sectors", 0, "representations[1]: rings and sectors must be >= 1"),
-           ("colour", 1, "representations[1].colour is not a known key; the options of "
-                         "scan-context: ['max_range', 'min_range', 'rings', 'sectors'"),
-           ("range_resolution", 1.0, "representations[1].range_resolution is not a known")]
+    bad = [
+        ("sectors", 0, "representations[1]: rings and sectors must be >= 1"),
+        (
+            "colour",
+            1,
+            "representations[1].colour is not a known key; the options of "
+            "scan-context: ['max_range', 'min_range', 'rings', 'sectors'",
+        ),
+        ("range_resolution", 1.0, "representations[1].range_resolution is not a known"),
+    ]
     for key, value, message in bad:  # fmt: skip
         data["representations"][1] = {"name": "scan-context", key: value}
         with pytest.raises(InputError, match=re.escape(message)):

@@ -335,7 +335,9 @@ def test_stride_keeps_every_kth_test_row_of_every_traversal(tmp_path):
 
 
 def test_training_free_rows_with_options_their_distance_and_a_stride(tmp_path, client):
-    text = "stride = 2\n" + TINY.replace('[[representations]]\nname = "raw-polar"\n', """
+    text = "stride = 2\n" + TINY.replace(
+        '[[representations]]\nname = "raw-polar"\n',
+        """
 [[representations]]
 name = "scan-context"
 rings = 8
@@ -345,7 +347,8 @@ name = "fft-vlad"
 clusters = 8
 bins = 64
 seed = 1
-""")
+""",
+    )
     (tmp_path / "tf.toml").write_text(text)
     config = load_experiment(tmp_path / "tf.toml")
     assert config.stride == 2

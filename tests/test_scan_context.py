@@ -36,7 +36,8 @@ def slow_shift_cosine(a: np.ndarray, b: np.ndarray) -> float:
         for s in range(sectors):
             u, v = a[:, s], b[:, (s + n) % sectors]
             nu, nv = np.sqrt(sum(x * x for x in u)), np.sqrt(sum(x * x for x in v))
-            cosine = 0.0 if nu == 0 or nv == 0 else sum(x * y for x, y in zip(u, v)) / (nu * nv)
+            dot = sum(x * y for x, y in zip(u, v, strict=True))
+            cosine = 0.0 if nu == 0 or nv == 0 else dot / (nu * nv)
             total += 1.0 - cosine
         best = min(best, total / sectors)
     return best
@@ -100,8 +101,9 @@ def test_matrices_known_answer_with_literal_cell_loops():
         for ring in range(4):
             lo, hi = first + (ring * 21) // 4, first + ((ring + 1) * 21) // 4
             for sector in range(3):
-                azimuths = [(start + a) % 10 for a in range((sector * 10) // 3,
-                                                             ((sector + 1) * 10) // 3)]
+                azimuths = [
+                    (start + a) % 10 for a in range((sector * 10) // 3, ((sector + 1) * 10) // 3)
+                ]
                 expected[ring, sector] = max(rows[a][b - first] for a in azimuths
                                              for b in range(lo, hi))  # fmt: skip
         np.testing.assert_array_equal(got[s], expected.astype(np.float32))

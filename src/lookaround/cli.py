@@ -253,8 +253,10 @@ def embed(
     cache: Annotated[Path, typer.Option(help="folder of cached descriptors")],
     representation: Annotated[
         str,
-        typer.Option(help="a registered representation; vlad and fft-vlad are fitted on the "
-                     "first sequence (the map)"),
+        typer.Option(
+            help="a registered representation; vlad and fft-vlad are fitted on the "
+            "first sequence (the map)"
+        ),
     ] = "kradar",
     model: Annotated[
         Path | None, typer.Option(help="trained network (.safetensors); untrained if absent")

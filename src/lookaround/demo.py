@@ -118,7 +118,8 @@ def run_experiment_demo(
     Simulates a small city and seven days of a route with a retraced stretch, trains
     vanilla and kRadar (width 0.125, input 96 x 64, d = 1024) on the two reserved training
     days, then runs the teach-and-repeat experiment
-    (:func:`lookaround.experiment.run_experiment`) with raw polar and Cartesian scans and
+    (:func:`lookaround.experiment.run_experiment`) with raw polar and Cartesian scans, the
+    training-free FFT-VLAD (its vocabulary fitted on the map day) and Scan Context, and
     both networks under NN, SeqSLAM and LAY (test rows 2 m apart, which drops the stops),
     and writes Tables I-II, the figures and the report into ``out_dir``. Everything is cached
     there, so a rerun reuses it. ``progress`` gets a message per stage, ``task_progress``
@@ -169,6 +170,8 @@ def run_experiment_demo(
         representations=(
             RepresentationSpec("raw-polar"),
             RepresentationSpec("raw-cartesian"),
+            RepresentationSpec("fft-vlad"),
+            RepresentationSpec("scan-context"),
             RepresentationSpec("vanilla", checkpoint=str(checkpoints["vanilla"])),
             RepresentationSpec("kradar", checkpoint=str(checkpoints["kradar"])),
         ),

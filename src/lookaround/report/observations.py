@@ -150,15 +150,15 @@ class KindContest:
 def training_free_versus_networks(rows: Mapping[RowName, PRSummary]) -> list[KindContest]:
     """Per search (table order) that has both a training-free and a network row: the
     highest-AUC row of each kind (:data:`lookaround.registry.KINDS`); none otherwise."""
+
+    def best(kind: str, search: str) -> str | None:
+        names = [r for r, info in REPRESENTATIONS.items()
+                 if info.kind == kind and (r, search) in rows]  # fmt: skip
+        return max(names, key=lambda r: rows[r, search].auc, default=None)
+
     contests = []
     for search in SEARCHES:
-
-        def best(kind: str) -> str | None:
-            names = [r for r, info in REPRESENTATIONS.items()
-                     if info.kind == kind and (r, search) in rows]  # fmt: skip
-            return max(names, key=lambda r: rows[r, search].auc, default=None)
-
-        free, network = best("training-free"), best("network")
+        free, network = best("training-free", search), best("network", search)
         if free is not None and network is not None:
             contests.append(KindContest(search, free, network, rows[free, search].auc,
                                         rows[network, search].auc))  # fmt: skip

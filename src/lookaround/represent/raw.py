@@ -20,7 +20,6 @@ import numpy as np
 from lookaround.data.cartesian import polar_to_cartesian
 from lookaround.errors import InputError
 
-
 ONE_BITS = np.float32(1.0).view(np.uint32)
 """The bits of float32 1.0 read as an unsigned integer."""
 
