@@ -210,3 +210,18 @@ def test_evaluate_pair_computes_the_matrix_with_the_tasks_distance(tmp_path):
         evaluate_pair([shifted, plain], xy, xy, ["c.json", "d.json"])
     with pytest.raises(InputError, match="unknown distance"):
         nn("manhattan")
+
+
+def test_lookaround_embed_fits_a_vlad_on_the_first_sequence(runs, tmp_path, capsys):
+    teach, repeat = runs
+    cache = tmp_path / "cache"
+    command = ["embed", str(teach), str(repeat), "--cache", str(cache), "--workers", "1"]
+    assert run([*command, "--representation", "fft-vlad"]) == 0
+    assert f"fitting fft-vlad on {teach.name}" in capsys.readouterr().err
+    files = sorted(cache.glob("*.npy"))
+    keys = {json.loads(f.with_suffix(".json").read_text())["representation_key"] for f in files}
+    assert len(files) == 2 and len(keys) == 1  # the map's vocabulary embeds both
+    from lookaround.registry import build_representation
+
+    rep = build_representation("fft-vlad", range_resolution=0.3024).fit(open_sequence(teach))
+    assert keys == {rep.key}
