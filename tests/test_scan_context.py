@@ -224,3 +224,20 @@ def test_places_are_recognised_under_random_rotations():
     rep = ScanContext(range_resolution=1.0, rings=16, sectors=32, min_range=0.0)
     D = difference_matrix(rep.embed(map_scans), rep.embed(query_scans), rep.distance)
     assert np.mean(map_place[D.argmin(axis=0)] == query_place) == 1.0
+
+
+@pytest.mark.parametrize("metric", ["euclidean", "cosine", "shift-cosine:12"])
+def test_a_prepared_map_gives_the_difference_matrix(metric):
+    from lookaround.match.difference import prepared_difference
+
+    rng = np.random.default_rng(5)
+    map_desc, queries = rng.random((40, 36)), rng.random((7, 36))
+    against = prepared_difference(map_desc, metric)
+    np.testing.assert_allclose(
+        against(queries), difference_matrix(map_desc, queries, metric), atol=1e-6
+    )
+    np.testing.assert_allclose(
+        against(queries[2:3])[:, 0], difference_matrix(map_desc, queries, metric)[:, 2], atol=1e-6
+    )
+    with pytest.raises(InputError, match="different descriptor sizes"):
+        against(np.ones((1, 24)))

@@ -9,6 +9,7 @@ minimised over the ``S`` circular column shifts (:func:`shift_cosine_matrix`).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
@@ -198,24 +199,65 @@ def shift_cosine_matrix(map_desc: np.ndarray, query_desc: np.ndarray, sectors: i
         sectors: ``S``, columns per matrix.
 
     Returns:
-        ``(n_map, n_query)`` float64 in [0, 2]; 0 for a matrix and any column shift of it.
+        ``(n_map, n_query)`` float64 in [0, 2]; about 1e-6 or less for a matrix and any
+        column shift of it.
     """
-    d = map_desc.shape[1]
-    if d % sectors:
+    return shift_cosine_of_spectra(
+        sector_spectra(map_desc, sectors), sector_spectra(query_desc, sectors), sectors
+    )
+
+
+def sector_spectra(desc: np.ndarray, sectors: int) -> np.ndarray:
+    """``(N, rings * sectors)`` descriptors -> ``(sectors // 2 + 1, rings, N)`` complex64:
+    the real FFT along the sectors of each matrix with unit columns."""
+    if desc.shape[1] % sectors:
         raise InputError(
-            f"shift-cosine:{sectors}: descriptors of {d} values are not (rings, {sectors}) "
-            f"matrices"
+            f"shift-cosine:{sectors}: descriptors of {desc.shape[1]} values are not "
+            f"(rings, {sectors}) matrices"
         )
-    a, b = unit_columns(map_desc, sectors), unit_columns(query_desc, sectors)
-    # (frequency, map, ring) conjugated and (frequency, ring, query) spectra
-    fa = np.conj(scipy.fft.rfft(a, axis=2)).transpose(2, 0, 1).astype(np.complex64)
-    fb = np.ascontiguousarray(scipy.fft.rfft(b, axis=2).transpose(2, 1, 0), np.complex64)
-    n_freq, n_query = fb.shape[0], fb.shape[2]
+    spectra = scipy.fft.rfft(unit_columns(desc, sectors), axis=2)  # (N, rings, frequency)
+    return np.ascontiguousarray(spectra.transpose(2, 1, 0), np.complex64)
+
+
+def shift_cosine_of_spectra(
+    map_spectra: np.ndarray, query_spectra: np.ndarray, sectors: int
+) -> np.ndarray:
+    """:func:`shift_cosine_matrix` from the :func:`sector_spectra` of the map
+    ``(F, rings, n_map)`` and of the queries ``(F, rings, n_query)``, blocks of map rows
+    at a time (:data:`SHIFT_BLOCK_VALUES`)."""
+    fa = np.conj(map_spectra).transpose(0, 2, 1)  # (frequency, map, ring)
+    n_freq, _, n_query = query_spectra.shape
+    n_map = fa.shape[1]
     step = max(1, SHIFT_BLOCK_VALUES // (n_freq * n_query))
-    out = np.empty((len(a), n_query))
-    for first in range(0, len(a), step):
-        spectra = np.matmul(np.ascontiguousarray(fa[:, first : first + step]), fb)
+    out = np.empty((n_map, n_query))
+    for first in range(0, n_map, step):
+        spectra = np.matmul(np.ascontiguousarray(fa[:, first : first + step]), query_spectra)
         shifts = scipy.fft.irfft(spectra, n=sectors, axis=0)  # (S, block, n_query)
         out[first : first + step] = shifts.max(axis=0)
     np.subtract(1.0, out / sectors, out=out)
     return np.clip(out, 0.0, 2.0, out=out)
+
+
+def prepared_difference(
+    map_desc: np.ndarray, metric: Distance | Metric | str = Metric.EUCLIDEAN
+) -> Callable[[np.ndarray], np.ndarray]:
+    """``query_desc (n_query, d) -> difference_matrix(map_desc, query_desc, metric)``,
+    with what depends on the map alone computed once (Scan Context's map spectra): for a
+    stream of queries against one map (the online localiser)."""
+    distance = Distance.parse(metric)
+    a = check_descriptors(map_desc, "map_desc")
+    if distance.metric is not Metric.SHIFT_COSINE:
+        return lambda query_desc: difference_matrix(a, query_desc, distance)
+    sectors = distance.sectors
+    spectra = sector_spectra(a, sectors)
+
+    def against(query_desc: np.ndarray) -> np.ndarray:
+        b = check_descriptors(query_desc, "query_desc")
+        if b.shape[1] != a.shape[1]:
+            raise InputError(
+                f"map_desc and query_desc have different descriptor sizes: "
+                f"{a.shape[1]} != {b.shape[1]}"
+            )
+        return shift_cosine_of_spectra(spectra, sector_spectra(b, sectors), sectors)
+
+    return against

@@ -14,8 +14,9 @@ is.
 
 A map whose representation declares its own distance (Scan Context's ``shift-cosine``)
 is compared with it: each new column of distances is that distance's
-(:func:`lookaround.match.difference_matrix` of the one descriptor). Such a map is searched
-whole: the candidate indexes (faiss) and a stored PCA are Euclidean, so they are refused.
+(:func:`lookaround.match.difference.prepared_difference`, the map's side computed once).
+Such a map is searched whole: the candidate indexes (faiss) and a stored PCA are
+Euclidean, so they are refused.
 
 With ``candidates=K`` (large maps) a faiss index proposes the ``K`` nearest map rows of
 each scan, and the search runs only over the anchor rows whose trajectories pass at least
@@ -38,7 +39,7 @@ from lookaround.checks import finite_matrix, positive_int
 from lookaround.errors import InputError
 from lookaround.match import kernels
 from lookaround.match.contrast import z_score_bound
-from lookaround.match.difference import Distance, difference_matrix
+from lookaround.match.difference import Distance, prepared_difference
 from lookaround.match.settings import Direction, Method, SearchSettings
 from lookaround.online.candidates import CandidateStage, IndexKind, index_kind, make_index
 from lookaround.online.mapfile import StoredMap
@@ -171,6 +172,8 @@ class Localiser:
         centred = desc - self._centre
         self._map_sq = np.einsum("ij,ij->i", centred, centred)
         self._map = np.ascontiguousarray(centred, dtype=precision)
+        if not self.distance.euclidean:  # the map's side of the distance, computed once
+            self._difference = prepared_difference(self._map, self.distance)
         self._offsets = s.anchor_offsets()
         self._slopes = s.slopes()
         # the exact search's anchor rows in chunks, searched in parallel
@@ -316,7 +319,7 @@ class Localiser:
         """``(n_map,)`` distances to the map, standardised over map rows, shifted >= 0."""
         out = np.empty(self.n_map)
         if not self.distance.euclidean:
-            column = difference_matrix(self._map, desc[None], self.distance)[:, 0]
+            column = self._difference(desc[None])[:, 0]
             kernels.enhance_column(column, self.settings.R // 2, out)
             return out + z_score_bound(self.settings.R)
         b = (desc - self._centre).astype(self._map.dtype)
