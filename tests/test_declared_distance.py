@@ -15,6 +15,7 @@ from lookaround.data import open_sequence
 from lookaround.embed import descriptor_distance, embed_sequence
 from lookaround.errors import InputError
 from lookaround.experiment.tasks import EvaluationTask, evaluate_pair
+from lookaround.io import array_fingerprint
 from lookaround.match import (
     SearchSettings,
     difference_matrix,
@@ -88,6 +89,10 @@ class Scans:
     def iter_scans(self, indices=None, workers=1):
         for i in range(len(self)) if indices is None else indices:
             yield self.scans[i]
+
+    @property
+    def fingerprint(self) -> str:
+        return array_fingerprint(self.scans)
 
 
 def test_the_sidecar_records_the_distance_and_lookaround_match_uses_it(tmp_path, capsys):

@@ -42,6 +42,7 @@ from lookaround.errors import InputError
 from lookaround.io import atomic_path, save_json
 from lookaround.match.difference import Distance
 from lookaround.online.candidates import IndexKind, index_kind, index_parameters, make_index
+from lookaround.outputs import claim_output_folder
 from lookaround.registry import RepresentationSpec
 
 FORMAT_VERSION = 2
@@ -357,6 +358,7 @@ def build_map(
     pca_dim: int | None = None,
     candidate_indices: Iterable[IndexKind | str] = (),
     workers: int = 1,
+    force: bool = False,
 ) -> StoredMap:
     """Embed a teach run and store it as a map, with its recipe.
 
@@ -371,6 +373,8 @@ def build_map(
             (default ``<out>/cache``).
         dtype, pca_dim, candidate_indices: as :func:`save_map`.
         workers: processes reading scans.
+        force: write into a non-empty ``out`` that is not a map folder of ``map build``
+            (:func:`lookaround.outputs.claim_output_folder`); never into the teach run.
 
     Returns:
         The written map, loaded.
@@ -388,6 +392,8 @@ def build_map(
             f"representation {representation.name!r} asked for, but the checkpoint "
             f"{representation.checkpoint} is a {built.name!r} network"
         )
+    claim_output_folder(out, "map build", [sequence.root, representation.checkpoint],
+                        force=force, writes="stored map")  # fmt: skip
     if REPRESENTATIONS[representation.name].needs_fitting:
         built = built.fit(sequence, seed=representation.seed)
     cache = Path(out) / "cache" if cache_dir is None else Path(cache_dir)
