@@ -13,6 +13,7 @@ import inspect
 from dataclasses import dataclass
 from typing import Any
 
+from lookaround.checks import check_seed
 from lookaround.errors import InputError
 
 
@@ -148,6 +149,7 @@ class RepresentationSpec:
 
     def __post_init__(self) -> None:
         check_representation(self.name)
+        check_seed(self.seed)
         if self.checkpoint is not None and not REPRESENTATIONS[self.name].network:
             raise InputError(f"representation {self.name!r} is not a network: no checkpoint")
         options = tuple((str(k), v) for k, v in self.options)

@@ -252,7 +252,7 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
         radius=top.get_float("radius", default=DEFAULT_RADIUS, minimum=0.0, strict=True),
         stride=top.get_int("stride", default=1, minimum=1),
         tuning_pairs=top.get_int("tuning_pairs", default=2, minimum=1),
-        seed=top.get_int("seed", default=0),
+        seed=top.get_int("seed", default=0, minimum=0),
     )
     top.done()
     return config
@@ -422,7 +422,7 @@ def _dataset(table: _Table, base: Path) -> SimulatedDataset | RealDataset:
     parts = {name: _sim_part(table.table(name, required=False), cls)
              for name, cls in _SIM_PARTS.items()}  # fmt: skip
     simulation = SimulationConfig(
-        seed=table.get_int("seed", default=0),
+        seed=table.get_int("seed", default=0, minimum=0),
         n_days=table.get_int("days", minimum=1),
         rainy_probability=table.get_float("rainy_probability", default=0.3, minimum=0.0),
         motion_distortion=table.get_bool("motion_distortion", default=False),
@@ -460,7 +460,7 @@ def _representations(tables: list[_Table], base: Path) -> tuple[RepresentationSp
         if name in NETWORKS:
             checkpoint = table.get_str("checkpoint", default=None)
         if name in NETWORKS or REPRESENTATIONS[name].needs_fitting:
-            seed = table.get_int("seed", default=0)
+            seed = table.get_int("seed", default=0, minimum=0)
         options = ()
         if name not in NETWORKS:
             options = tuple(sorted(table.rest().items()))

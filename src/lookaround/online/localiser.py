@@ -35,7 +35,7 @@ import numba
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from lookaround.checks import finite_matrix, positive_int
+from lookaround.checks import finite_matrix, fits_in_memory, positive_int
 from lookaround.errors import InputError
 from lookaround.match import kernels
 from lookaround.match.contrast import z_score_bound
@@ -147,6 +147,10 @@ class Localiser:
             causal=True,
         )
         s = self.settings
+        s.check_fits(len(desc), where="the localiser")
+        if candidates is None:  # the map's copy, the window's columns and line sums
+            rows = desc.shape[1] + 1 + s.W + 2 + len(s.signs) * s.n_velocities
+            fits_in_memory(rows * len(desc) * 8, f"W = {s.W} over a map of {len(desc)} rows")
         if map_poses is not None:
             map_poses = np.asarray(map_poses, dtype=np.float64)
             if map_poses.shape != (len(desc), 3):
