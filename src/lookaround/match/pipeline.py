@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from lookaround.match.contrast import enhance_contrast
-from lookaround.match.difference import Metric, difference_matrix
+from lookaround.match.difference import Distance, Metric, difference_matrix
 from lookaround.match.matches import Matches
 from lookaround.match.nearest import nearest_neighbour
 from lookaround.match.search import sequence_search
@@ -29,10 +29,12 @@ def match_descriptors(
     map_desc: np.ndarray,
     query_desc: np.ndarray,
     settings: SearchSettings | None = None,
-    metric: Metric | str = Metric.EUCLIDEAN,
+    metric: Distance | Metric | str = Metric.EUCLIDEAN,
 ) -> Matches:
     """Match ``(n_query, d)`` query descriptors against ``(n_map, d)`` map descriptors:
-    their difference matrix under ``metric``, then :func:`search_difference`.
+    their difference matrix under ``metric`` (a :class:`~lookaround.match.Distance` or its
+    name, e.g. a representation's declared ``"shift-cosine:60"``), then
+    :func:`search_difference`.
 
     Raises InputError naming W or R when the search does not fit the data
     (:meth:`SearchSettings.check_fits`).
