@@ -6,12 +6,15 @@ A map is a folder:
 - ``poses.npy``: ``(n_map, 3)`` float64 x, y, yaw; ``timestamps.npy``: ``(n_map,)`` int64 us;
 - ``pca.npz`` (optional): ``mean`` ``(D,)`` and ``components`` ``(d, D)`` projecting the
   representation's ``D``-dimensional descriptors to the stored ``d``;
+- ``vocabulary.npy`` (a representation fitted on the teach run, ``vlad`` and
+  ``fft-vlad``): its vocabulary, with which the live scans are embedded;
 - ``candidates.<kind>.faiss`` (optional, any of ``ivf``, ``hnsw``, ``flat``): a candidate
   index over the stored descriptors (:mod:`lookaround.online.candidates`);
 - ``map.json``: the format version; the recipe: the scan options the teach run was read
   with (max range, downsample, pooling) and the scans' range resolution and shape
   (:class:`ScanRecipe`), the representation (:class:`~lookaround.registry.RepresentationSpec`
-  fields) and its key (a network's weight hash); descriptor size, dtype, sequence name;
+  fields) and its key (a network's weight hash, a vocabulary's hash) and the distance its
+  descriptors are compared with; descriptor size, dtype, sequence name;
   the SHA-256 of every file above; per stored candidate index its file, build parameters
   and SHA-256.
 
@@ -39,6 +42,7 @@ from lookaround.data.scan import ScanOptions
 from lookaround.data.sequence import Sequence
 from lookaround.errors import InputError
 from lookaround.io import NPY_ERRORS, atomic_path, load_npy, save_json
+from lookaround.match.difference import Distance
 from lookaround.online.candidates import IndexKind, index_kind, index_parameters, make_index
 from lookaround.outputs import claim_output_folder
 from lookaround.registry import RepresentationSpec
@@ -47,6 +51,7 @@ FORMAT_VERSION = 2
 DTYPES = ("float32", "float16")
 _FILES = ("descriptors.npy", "poses.npy", "timestamps.npy")  # required, each checksummed
 _PCA_FILE = "pca.npz"
+_VOCABULARY_FILE = "vocabulary.npy"
 
 
 @dataclass(frozen=True)
@@ -127,6 +132,9 @@ class StoredMap:
         representation_key: its key (a network's includes its weight hash).
         scans: how the teach run's scans were read.
         pca_mean, pca_components: ``(D,)`` and ``(d, D)``, or None without PCA.
+        vocabulary: the fitted representation's vocabulary, or None.
+        distance: the representation's declared distance (a
+            :class:`~lookaround.match.Distance` name).
     """
 
     descriptors: np.ndarray
@@ -139,6 +147,8 @@ class StoredMap:
     scans: ScanRecipe
     pca_mean: np.ndarray | None = None
     pca_components: np.ndarray | None = None
+    vocabulary: np.ndarray | None = None
+    distance: str = "euclidean"
 
     def project(self, descriptors: np.ndarray) -> np.ndarray:
         """Live ``(N, D)`` (or ``(D,)``) descriptors in the stored space ``(N, d)``."""
@@ -183,6 +193,8 @@ def save_map(
     dtype: str = "float32",
     pca_dim: int | None = None,
     candidate_indices: Iterable[IndexKind | str] = (),
+    vocabulary: np.ndarray | None = None,
+    distance: str = "euclidean",
 ) -> Path:
     """Write a map folder (every file atomically, ``map.json`` last).
 
@@ -196,6 +208,9 @@ def save_map(
         dtype: ``"float32"`` or ``"float16"`` storage.
         pca_dim: store the descriptors PCA-reduced to this size (None: as they are).
         candidate_indices: the candidate index kinds to build and store with the map.
+        vocabulary: the representation's fitted vocabulary, stored for the live scans.
+        distance: the representation's declared distance; other than ``"euclidean"`` it
+            takes neither ``pca_dim`` nor ``candidate_indices`` (both are Euclidean).
     """
     x = np.asarray(descriptors, dtype=np.float64)
     if x.ndim != 2 or len(x) == 0 or not np.isfinite(x).all():
@@ -209,18 +224,32 @@ def save_map(
         )
     check_storage(dtype, pca_dim, *x.shape)
     kinds = sorted({index_kind(k) for k in candidate_indices}, key=lambda k: k.value)
+    distance = str(Distance.parse(distance))
+    if distance != "euclidean" and (kinds or pca_dim is not None):
+        raise InputError(
+            f"the representation's distance is {distance}: candidate indexes and PCA are "
+            f"Euclidean; build this map without them"
+        )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     meta: dict[str, Any] = {
         "format_version": FORMAT_VERSION,
-        "representation": {**asdict(representation), "key": representation_key},
+        "representation": {
+            **{k: v for k, v in asdict(representation).items() if k != "options" or v},
+            "key": representation_key,
+        },
         "scans": scans.to_dict(),
         "input_dim": int(x.shape[1]),
         "sequence": sequence,
         "n_map": int(len(x)),
         "dtype": dtype,
+        "distance": distance,
     }
     files = list(_FILES)
+    if vocabulary is not None:
+        vocab = np.asarray(vocabulary, dtype=np.float32)
+        _save(out / _VOCABULARY_FILE, lambda f: np.save(f, vocab))
+        files.append(_VOCABULARY_FILE)
     if pca_dim is not None:
         mean = x.mean(axis=0)
         _, _, vt = np.linalg.svd(x - mean, full_matrices=False)
@@ -286,7 +315,9 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
         checksums = dict(meta["sha256"])
         n, d, input_dim = int(meta["n_map"]), int(meta["dim"]), int(meta["input_dim"])
         r = meta["representation"]
-        spec, key = RepresentationSpec(r["name"], r["checkpoint"], r["seed"]), str(r["key"])
+        options = tuple((str(k), v) for k, v in r.get("options", ()))
+        spec = RepresentationSpec(r["name"], r["checkpoint"], r["seed"], options)
+        key = str(r["key"])
         scans = ScanRecipe.from_dict(meta["scans"])
         dict(meta["candidate_indices"])
     except (ValueError, KeyError, TypeError, OverflowError) as error:
@@ -294,7 +325,7 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
     unsummed = [name for name in _FILES if name not in checksums]
     if unsummed:
         raise InputError(f"{meta_path}: no checksum for the required file(s) {unsummed}")
-    foreign = sorted(set(checksums) - {*_FILES, _PCA_FILE})
+    foreign = sorted(set(checksums) - {*_FILES, _PCA_FILE, _VOCABULARY_FILE})
     if foreign:
         raise InputError(f"{meta_path}: checksums of files a map does not have: {foreign}")
     for name, digest in checksums.items():
@@ -306,7 +337,9 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
     descriptors = load_npy(root / "descriptors.npy")
     poses = load_npy(root / "poses.npy", mmap=False)
     timestamps = load_npy(root / "timestamps.npy", mmap=False)
-    mean = components = None
+    mean = components = vocabulary = None
+    if _VOCABULARY_FILE in checksums:
+        vocabulary = load_npy(root / _VOCABULARY_FILE, mmap=False)
     if _PCA_FILE in checksums:
         try:
             with np.load(root / _PCA_FILE, allow_pickle=False) as pca:
@@ -314,7 +347,8 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
         except (*NPY_ERRORS, zipfile.BadZipFile) as error:
             raise InputError(f"{root / _PCA_FILE} is not a readable .npz file: {error}") from None
     arrays = {"descriptors": descriptors, "poses": poses, "timestamps": timestamps,
-              "pca mean": mean, "pca components": components}  # fmt: skip
+              "pca mean": mean, "pca components": components,
+              "vocabulary": vocabulary}  # fmt: skip
     for name, arr in arrays.items():
         if arr is not None and not np.issubdtype(arr.dtype, np.number):
             raise InputError(f"{root}: the {name} are not numbers (dtype {arr.dtype})")
@@ -334,7 +368,7 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
         )
     return StoredMap(
         descriptors, poses, timestamps, meta, root, spec, key, scans,
-        mean, components,
+        mean, components, vocabulary, str(meta.get("distance", "euclidean")),
     )  # fmt: skip
 
 
@@ -369,7 +403,8 @@ def build_map(
         sequence: the teach run, a loaded :class:`lookaround.data.Sequence` (its scan
             options and shape are recorded).
         representation: what embeds the scans (built with the sequence's range
-            resolution); a checkpoint path is recorded absolute.
+            resolution; fitted on the sequence itself, seeded by its ``seed``, when it
+            needs fitting); a checkpoint path is recorded absolute.
         out: the map folder.
         cache_dir: where :func:`lookaround.embed.embed_sequence` caches the descriptors
             (default ``<out>/cache``).
@@ -382,7 +417,8 @@ def build_map(
         The written map, loaded.
     """
     from lookaround.embed import embed_sequence
-    from lookaround.registry import build_representation
+    from lookaround.registry import REPRESENTATIONS, build_representation
+    from lookaround.represent.protocols import declared_distance
 
     if representation.checkpoint is not None:
         checkpoint = Path(representation.checkpoint).resolve()
@@ -396,12 +432,15 @@ def build_map(
     check_storage(dtype, pca_dim, len(sequence), built.dim)
     claim_output_folder(out, "map build", [sequence.root, representation.checkpoint],
                         force=force, writes="stored map")  # fmt: skip
+    if REPRESENTATIONS[representation.name].needs_fitting:
+        built = built.fit(sequence, seed=representation.seed)
     cache = Path(out) / "cache" if cache_dir is None else Path(cache_dir)
     embedded = embed_sequence(sequence, built, cache, workers=workers)
     path = save_map(
         out, embedded.descriptors, sequence.poses, sequence.timestamps,
         representation=representation, representation_key=built.key,
         scans=ScanRecipe.of(sequence), sequence=sequence.name, dtype=dtype, pca_dim=pca_dim,
-        candidate_indices=candidate_indices,
+        candidate_indices=candidate_indices, vocabulary=getattr(built, "vocabulary", None),
+        distance=declared_distance(built),
     )  # fmt: skip
     return load_map(path, verify=False)

@@ -40,7 +40,8 @@ def open_live(
 def map_representation(
     stored_map: StoredMap, checkpoint: str | os.PathLike | None = None
 ) -> Representation:
-    """The representation the map was built with, built again (torch for networks).
+    """The representation the map was built with, built again (torch for networks; with
+    the map's vocabulary for one fitted on the teach run).
 
     Args:
         stored_map: the map.
@@ -64,7 +65,10 @@ def map_representation(
             f"checkpoint {spec.checkpoint} of the map {stored_map.root} not found; if it "
             f"moved, give its new path (lookaround localise --model)"
         )
-    built = build_representation(spec, range_resolution=stored_map.scans.range_resolution)
+    options = {} if stored_map.vocabulary is None else {"vocabulary": stored_map.vocabulary}
+    built = build_representation(
+        spec, range_resolution=stored_map.scans.range_resolution, **options
+    )
     check_representation(built, stored_map)
     return built
 
