@@ -314,8 +314,8 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
     try:
         checksums = dict(meta["sha256"])
         n, d, input_dim = int(meta["n_map"]), int(meta["dim"]), int(meta["input_dim"])
-        r = meta["representation"]
-        options = tuple((str(k), v) for k, v in r.get("options", ()))
+        r = dict(meta["representation"])
+        options = tuple((str(k), v) for k, v in dict(r.get("options", {})).items())
         spec = RepresentationSpec(r["name"], r["checkpoint"], r["seed"], options)
         key = str(r["key"])
         scans = ScanRecipe.from_dict(meta["scans"])
