@@ -33,6 +33,7 @@ def test_registry_names_and_one_interface():
         "ring-key",
         "vlad",
         "fft-vlad",
+        "scan-context",
         "vanilla",
         "kradar",
     }
