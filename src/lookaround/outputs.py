@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from lookaround.data.specs import BOREAS, MULRAN, OXFORD_TIMESTAMPS_FILE
@@ -53,16 +53,22 @@ def check_output_file(
     """
     out = Path(out)
     target = out.resolve()
-    for given in inputs:
-        if given is None:
-            continue
-        source = Path(given).resolve()
+    for given, source in _resolved(inputs):
         if target == source or (target.exists() and source.exists() and target.samefile(source)):
             raise InputError(f"{what} {out} is also an input ({given}); choose another path")
         if source.is_dir() and source in target.parents:
             raise InputError(f"{what} {out} lies inside the input folder {given}")
     _check_not_protected(out, target.parents, what)
     return out
+
+
+def _resolved(
+    inputs: Iterable[str | os.PathLike | None],
+) -> Iterator[tuple[str | os.PathLike, Path]]:
+    """Each given input (None skipped) with its resolved path."""
+    for given in inputs:
+        if given is not None:
+            yield given, Path(given).resolve()
 
 
 def claim_output_folder(
@@ -83,10 +89,7 @@ def claim_output_folder(
     """
     out = Path(out)
     target = out.resolve()
-    for given in inputs:
-        if given is None:
-            continue
-        source = Path(given).resolve()
+    for given, source in _resolved(inputs):
         if source == target or source in target.parents:
             raise InputError(f"{what} {out} is, or lies inside, the input {given}")
     _check_not_protected(out, target.parents, what)
