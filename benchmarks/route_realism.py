@@ -1,7 +1,8 @@
-"""Route realism: the statistics of issue 12 for the 27 real Oxford traversals and for the
-simulator's default route (seeds 0, 1, 4), side by side, computed by one function
-(lookaround.sim.statistics.route_statistics); then the cost of driving the real routes:
-growing the city around all 27, its memory, and scans per second along one of them
+"""Route realism: how the 27 real Oxford traversals and the simulator's default route
+(seeds 0, 1, 4) drive (revisits, stops, speed, lateral and heading deviation), side by
+side, computed by one function (lookaround.sim.statistics.route_statistics); then the
+cost of driving the real routes: growing the city around all 27, its memory, and scans
+per second along one of them
 against the default procedural route, both measured in this run.
 
 Run: python benchmarks/route_realism.py [--seeds 0 1 4] [--scans 400]

@@ -34,7 +34,8 @@ from lookaround.online import load_map
 SEED = 16
 CASES = 300  # per target in the default run (7 targets)
 
-# values a mutated text field takes: the hostile ones of issue 16 and their kin
+# values a mutated text field takes: empty, huge, negative, non-finite, wrong type,
+# non-UTF-8, and their kin
 SPECIALS = ["nan", "inf", "-inf", "NaN", "1e999", "-1", "0", "-0", "1e-320", "", "x", "0x10",
             "99999999999999999999999", "-9223372036854775809", "1.5", "true", "[]", '"a"',
             "\x00", "é"]  # fmt: skip

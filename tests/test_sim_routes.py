@@ -1,5 +1,5 @@
 """Routes of the simulator: the Oxford-like default route and recorded trajectories driven
-exactly (issue 12)."""
+exactly."""
 
 import os
 import shutil

@@ -1,5 +1,6 @@
 """Statistics of how a set of traversals drives its route, the same for real and simulated
-traversals, so the simulator's default route can be compared with the paper's (issue 12).
+traversals, so the simulator's default route can be compared with the paper's
+Oxford traversals.
 
 The traversals must share one frame (real ones aligned first, e.g. with
 :func:`lookaround.data.align.align_traversals`); the first is the map. Speeds are those of
@@ -31,7 +32,8 @@ _NEIGHBOURS = 16  # map scans looked at per query scan for one driven the same w
 
 @dataclass(frozen=True)
 class RouteStatistics:
-    """The statistics of issue 12's table (medians over traversals unless pooled).
+    """The statistics of driving a route: revisits, stops, speed, lateral and heading
+    deviation from the map (medians over traversals unless pooled).
 
     Attributes:
         length_km: median path length of a traversal; ``length_km_range`` its min, max.
