@@ -452,3 +452,22 @@ def test_the_local_cluster_dashboard_listens_on_localhost_only():
         hosts = {local_address.split(":")[0] for _, local_address, _, state, *_ in listening
                  if int(local_address.split(":")[1], 16) == port and state == "0A"}  # fmt: skip
     assert hosts == {"0100007F"}  # 127.0.0.1, little-endian hex; not 00000000 (any)
+
+
+def test_training_portions_are_the_first_fractions_of_each_training_traversal(tmp_path):
+    from lookaround.experiment.traversals import runs_to_rows, training_portions
+
+    (tmp_path / "tiny.toml").write_text(TINY.replace("train = 0.2", "train = 0.15\nvalid = 0.05"))
+    config = load_experiment(tmp_path / "tiny.toml")
+    sequences = open_traversals(config.dataset)
+    portions = training_portions(config, sequences)
+    assert set(portions) == {1}
+    portion, times = portions[1], sequences[1].timestamps
+    train, valid = runs_to_rows(portion.train), runs_to_rows(portion.valid)
+    fraction = (times - times[0]) / (times[-1] - times[0])
+    assert train[0] == 0 and valid[0] == train[-1] + 1
+    assert fraction[train].max() < 0.15 <= fraction[valid].min()
+    assert fraction[valid].max() < 0.2 <= fraction[valid[-1] + 1]
+    assert portion.xy.shape == (len(sequences[1]), 2)
+    no_valid = dataclasses.replace(config, split=dataclasses.replace(config.split, valid=0.0))
+    assert training_portions(no_valid, sequences)[1].valid == ()

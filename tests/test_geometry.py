@@ -151,3 +151,24 @@ def test_even_path_collapses_stops_and_fills_gaps():
     assert steps.min() > 1.5 and steps.max() <= 2.0 + 1e-12  # the stop leaves no repeats
     np.testing.assert_allclose(even[[0, -1]], [[0.0, 0.0], [50.0, 0.0]])
     assert np.all(even[:, 1] == 0.0)
+
+
+def test_travel_headings_follow_the_path_and_its_stops():
+    from lookaround.geometry import arc_length, travel_headings
+
+    east = np.stack([np.arange(0.0, 20.0, 0.5), np.zeros(40)], axis=1)
+    stop = np.repeat(east[-1:], 10, axis=0)  # standing still at the corner
+    north = east[-1] + np.stack([np.zeros(40), np.arange(0.5, 20.5, 0.5)], axis=1)
+    path = np.concatenate([east, stop, north, [[np.nan, np.nan]]])
+    heading = travel_headings(path, baseline=2.0)
+    np.testing.assert_allclose(heading[:30], 0.0, atol=1e-12)  # > 2 m before the corner
+    np.testing.assert_allclose(heading[56:89], np.pi / 2, atol=1e-12)
+    np.testing.assert_allclose(heading[40:50], np.pi / 4, atol=1e-12)  # the stop: the chord
+    assert np.isnan(heading[-1])
+    backwards = travel_headings(path[-2::-1], baseline=2.0)[::-1]
+    np.testing.assert_allclose(wrap_angle(backwards - heading[:-1] - np.pi), 0, atol=1e-9)
+    along = arc_length(path)
+    assert along[39] == along[49] == 19.5 and np.isnan(along[-1]) and along[-2] == 39.5
+    assert np.isnan(travel_headings(east[:3])).all()  # shorter than the baseline
+    with pytest.raises(InputError, match="baseline"):
+        travel_headings(east, baseline=0.0)

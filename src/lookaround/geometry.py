@@ -10,6 +10,7 @@ SE(2) poses are arrays ``(..., 3)`` of ``(x, y, yaw)``: metres and radians, righ
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,6 +152,46 @@ def path_length(xy: np.ndarray) -> float:
     arr = np.asarray(xy, dtype=np.float64)[:, :2]
     steps = np.hypot(*np.diff(arr, axis=0).T) if len(arr) > 1 else np.zeros(0)
     return float(np.nansum(steps))
+
+
+def arc_length(xy: np.ndarray) -> np.ndarray:
+    """``(N,)`` metres travelled along ``(N, 2|3)`` positions from the first one; a step to
+    or from an unknown (NaN) position counts 0, and unknown rows get NaN."""
+    arr = np.asarray(xy, dtype=np.float64)[:, :2]
+    steps = np.hypot(*np.diff(arr, axis=0).T) if len(arr) > 1 else np.zeros(0)
+    along = np.concatenate([[0.0], np.cumsum(np.nan_to_num(steps))])
+    along[~np.isfinite(arr).all(axis=1)] = np.nan
+    return along
+
+
+def travel_headings(xy: np.ndarray, baseline: float = 2.0) -> np.ndarray:
+    """``(N,)`` direction of travel in radians (``atan2`` of the displacement, the world
+    frame) at each of ``(N, 2|3)`` positions in driving order.
+
+    The direction at arc length ``s`` is that of the chord between the path's points at
+    ``s - baseline`` and ``s + baseline`` metres (clipped to the path's ends), so a
+    stationary row takes the direction of the motion around it and lateral jitter
+    shorter than the baseline is smoothed out. Unknown rows, and every row of a path
+    shorter than ``baseline``, get NaN.
+    """
+    arr = np.asarray(xy, dtype=np.float64)[:, :2]
+    if not (math.isfinite(baseline) and baseline > 0):
+        raise InputError(f"baseline must be a finite number of metres > 0, got {baseline}")
+    out = np.full(len(arr), np.nan)
+    known = np.flatnonzero(np.isfinite(arr).all(axis=1))
+    if len(known) < 2:
+        return out
+    along = arc_length(arr[known])
+    if along[-1] < baseline:
+        return out
+    moving = np.concatenate([[True], np.diff(along) > 0])  # strictly increasing for interp
+    s, path = along[moving], arr[known][moving]
+    lo = np.clip(along - baseline, 0.0, s[-1])
+    hi = np.clip(along + baseline, 0.0, s[-1])
+    dx = np.interp(hi, s, path[:, 0]) - np.interp(lo, s, path[:, 0])
+    dy = np.interp(hi, s, path[:, 1]) - np.interp(lo, s, path[:, 1])
+    out[known] = np.arctan2(dy, dx)
+    return out
 
 
 def resample_path(xy: np.ndarray, spacing: float) -> np.ndarray:

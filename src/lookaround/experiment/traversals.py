@@ -16,7 +16,13 @@ from lookaround.data import DataError, open_sequence
 from lookaround.data.align import read_aligned_poses
 from lookaround.errors import InputError
 from lookaround.experiment.config import ExperimentConfig, RealDataset, SimulatedDataset
-from lookaround.experiment.protocol import cut_test_portion, region_portion, spaced_rows
+from lookaround.experiment.protocol import (
+    cut_test_portion,
+    region_portion,
+    spaced_rows,
+    time_portion,
+)
+from lookaround.geometry import travel_headings
 from lookaround.io import load_positions
 from lookaround.represent.protocols import ScanSequence
 from lookaround.sim import simulate
@@ -33,11 +39,14 @@ class TraversalPortion:
         name: the traversal's (sequence's) name.
         runs: its test rows as ``[first, last)`` runs.
         xy: ``(n_test, 2)`` positions of those rows, metres, the dataset's common frame.
+        heading: ``(n_test,)`` direction of travel at those rows, radians, the same frame
+            (:func:`lookaround.geometry.travel_headings` of the whole traversal).
     """
 
     name: str
     runs: Runs
     xy: np.ndarray
+    heading: np.ndarray
 
     @property
     def rows(self) -> np.ndarray:
@@ -130,7 +139,48 @@ def select_portions(
         rows = rows[:: config.stride]
         if len(rows) == 0:
             raise InputError(f"traversal {index} ({sequences[index].name}) has no test scans")
-        portions[index] = TraversalPortion(sequences[index].name, rows_to_runs(rows), xy[rows])
+        heading = travel_headings(xy)[rows]
+        portions[index] = TraversalPortion(sequences[index].name, rows_to_runs(rows), xy[rows],
+                                           heading)  # fmt: skip
+    return portions
+
+
+@dataclass(frozen=True)
+class TrainingPortion:
+    """What a network may learn from in one training traversal.
+
+    Attributes:
+        name: the traversal's name.
+        train, valid: its training and validation rows as ``[first, last)`` runs; no scan
+            of either lies in the test portion.
+        xy: ``(N, 2)`` positions of every scan of the traversal, metres (NaN unknown).
+    """
+
+    name: str
+    train: Runs
+    valid: Runs
+    xy: np.ndarray
+
+
+def training_portions(
+    config: ExperimentConfig, sequences: Sequence[ScanSequence]
+) -> dict[int, TrainingPortion]:
+    """The train and valid portions of every training traversal (``config.training``), by
+    traversal index: the first ``split.train`` and the next ``split.valid`` of each one's
+    duration (scans with unknown positions left out). Empty runs where a fraction is 0."""
+    split = config.split
+    portions = {}
+    for index in config.training:
+        xy = traversal_positions(config.dataset, index, sequences[index])
+        known = np.flatnonzero(np.isfinite(xy).all(axis=1))
+        if len(known) == 0:
+            raise InputError(f"traversal {index} ({sequences[index].name}) has no known poses")
+        times = sequences[index].timestamps[known]
+        parts = []
+        for start, stop in ((0.0, split.train), (split.train, split.train + split.valid)):
+            rows = known[slice(*time_portion(times, start, stop))] if stop > start else known[:0]
+            parts.append(rows_to_runs(rows) if len(rows) else ())
+        portions[index] = TrainingPortion(sequences[index].name, *parts, xy)
     return portions
 
 
