@@ -267,9 +267,7 @@ def simulate(
 
     if routes:
         files = expand_routes(routes)
-        config = SimulationConfig(
-            seed=seed, n_days=len(files), routes=files, align_routes=align
-        )
+        config = SimulationConfig(seed=seed, n_days=len(files), routes=files, align_routes=align)
     else:
         config = SimulationConfig(
             seed=seed,
