@@ -20,11 +20,19 @@ A minimal simulated experiment::
     blocks_x = 4
 
     [split]                       # fractions of each traversal, in time order
-    by = "time"                   # or "region": the map's portions, by position
+    by = "time"
     train = 0.6
     valid = 0.1
     test = 0.3
     min_spacing = 0.0             # metres; > 0 thins the test rows, dropping stops
+
+    [split]                       # or: regions of the route, by place along the map
+    by = "place"
+    test_length = 2000.0          # metres, the stretch with the most opposite-direction
+                                  # driving; or test_range = [s0, s1] (metres along the
+                                  # map) or test_polygon = [[x, y], ...] (dataset frame)
+    valid_length = 500.0          # metres next to the test region; 0 = none
+    buffer = 15.0                 # metres between regions, >= radius (default radius)
 
     [traversals]
     training = [1, 2]             # indices into the dataset's traversals
@@ -80,9 +88,12 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10
     import tomli as tomllib
 
-SPLITS = ("time", "region")
-"""``time``: each traversal's own fractions of its duration; ``region``: the map's time
-fractions, carried to every other traversal by position (nearest map scan)."""
+SPLITS = ("time", "place")
+"""``time``: each traversal's own fractions of its duration; ``place``: regions of the
+route along the map, carried to every traversal by its scans' nearest map place."""
+
+PLACE_TESTS = ("test_range", "test_polygon", "test_length")
+"""The keys that give the test region of a ``place`` split; exactly one is required."""
 
 
 @dataclass(frozen=True)
@@ -120,16 +131,29 @@ class RealDataset:
 
 @dataclass(frozen=True)
 class Split:
-    """Fractions of the duration, in time order train | valid | test, of each traversal
-    (``by = "time"``) or of the map, carried to the others by position (``"region"``);
-    ``min_spacing`` (metres, 0 = off) keeps only test rows that far apart along the path
-    (:func:`lookaround.experiment.protocol.spaced_rows`)."""
+    """How each traversal is cut into train, valid and test rows.
 
-    train: float
-    valid: float
-    test: float
+    ``by = "time"``: ``train``, ``valid``, ``test`` are fractions of each traversal's
+    duration, in that order. ``by = "place"``: regions of the route along the map
+    (:mod:`lookaround.experiment.protocol`): the test region is ``test_range``
+    (``(s0, s1)`` metres of arc length along the map), ``test_polygon`` (``(x, y)``
+    vertices, metres, the dataset's frame) or, with ``test_length`` metres, the stretch
+    of the map with the most opposite-direction driving; the valid region is
+    ``valid_length`` metres next to it; ``buffer`` metres (None: the experiment's radius)
+    separate the regions. ``min_spacing`` (metres, 0 = off) keeps only test rows that far
+    apart along the path (:func:`lookaround.experiment.protocol.spaced_rows`).
+    """
+
+    train: float = 0.0
+    valid: float = 0.0
+    test: float = 0.0
     by: str = "time"
     min_spacing: float = 0.0
+    test_range: tuple[float, float] | None = None
+    test_polygon: tuple[tuple[float, float], ...] | None = None
+    test_length: float | None = None
+    valid_length: float = 0.0
+    buffer: float | None = None
 
 
 @dataclass(frozen=True)
@@ -210,7 +234,8 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
     base = Path(base)
     top = _Table(data, "")
     dataset = _dataset(top.table("dataset"), base)
-    split = _split(top.table("split"))
+    radius = top.get_float("radius", default=DEFAULT_RADIUS, minimum=0.0, strict=True)
+    split = _split(top.table("split"), radius)
     traversals = top.table("traversals", required=False)
     training = traversals.int_list("training", default=[], minimum=0)
     map_index = traversals.get_int("map", default=None, minimum=0)
@@ -253,7 +278,7 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
         grid=grid,
         search=options,
         report=report,
-        radius=top.get_float("radius", default=DEFAULT_RADIUS, minimum=0.0, strict=True),
+        radius=radius,
         stride=top.get_int("stride", default=1, minimum=1),
         tuning_pairs=top.get_int("tuning_pairs", default=2, minimum=1),
         seed=top.get_int("seed", default=0, minimum=0),
@@ -445,13 +470,20 @@ def _dataset(table: _Table, base: Path) -> SimulatedDataset | RealDataset:
     return SimulatedDataset(simulation)
 
 
-def _split(table: _Table) -> Split:
+def _split(table: _Table, radius: float) -> Split:
     by = table.get_str("by", default="time", choices=SPLITS)
+    min_spacing = table.get_float("min_spacing", default=0.0, minimum=0.0)
+    if by == "place":
+        split = _place_split(table, radius, min_spacing)
+        table.done()
+        return split
+    for name in (*PLACE_TESTS, "valid_length", "buffer"):
+        if name in table.data:
+            raise InputError(f'{table.key(name)} needs by = "place" (this split is by time)')
     fractions = {
         name: table.get_float(name, default=0.0, minimum=0.0)
         for name in ("train", "valid", "test")
     }
-    min_spacing = table.get_float("min_spacing", default=0.0, minimum=0.0)
     table.done()
     if fractions["test"] <= 0:
         raise InputError(f"{table.key('test')} must be > 0: the results use the test portion")
@@ -459,6 +491,66 @@ def _split(table: _Table) -> Split:
     if not math.isclose(total, 1.0, abs_tol=1e-9):
         raise InputError(f"{table.path}: train + valid + test must be 1, got {total:g}")
     return Split(by=by, min_spacing=min_spacing, **fractions)
+
+
+def _place_split(table: _Table, radius: float, min_spacing: float) -> Split:
+    """The keys of ``by = "place"``: one of :data:`PLACE_TESTS`, ``valid_length``, ``buffer``."""
+    for name in ("train", "valid", "test"):
+        if name in table.data:
+            raise InputError(
+                f'{table.key(name)} is a fraction of a time split; by = "place" takes '
+                f"{' or '.join(PLACE_TESTS)}, valid_length and buffer (metres)"
+            )
+    given = [name for name in PLACE_TESTS if name in table.data]
+    if len(given) != 1:
+        raise InputError(
+            f'{table.path}: by = "place" needs exactly one of {list(PLACE_TESTS)}, got '
+            f"{given or 'none'}"
+        )
+    test_range = test_polygon = test_length = None
+    if given[0] == "test_length":
+        test_length = table.get_float("test_length", minimum=0.0, strict=True)
+    elif given[0] == "test_range":
+        test_range = tuple(_numbers(table, "test_range", 2))
+        if not 0 <= test_range[0] < test_range[1]:
+            raise InputError(f"{table.key('test_range')} must be [s0, s1] metres along the map "
+                             f"with 0 <= s0 < s1, got {list(test_range)}")  # fmt: skip
+    else:
+        vertices = table.get("test_polygon", None, True)
+        if not isinstance(vertices, list) or len(vertices) < 3:
+            raise InputError(f"{table.key('test_polygon')} must be an array of at least 3 "
+                             f"[x, y] vertices, got {vertices!r}")  # fmt: skip
+        test_polygon = tuple(
+            tuple(_numbers(table, "test_polygon", 2, vertex, f"[{i}]"))
+            for i, vertex in enumerate(vertices)
+        )
+    buffer = table.get_float("buffer", default=radius, minimum=0.0)
+    if buffer < radius:
+        raise InputError(f"{table.key('buffer')} = {buffer:g} m must be at least the radius "
+                         f"({radius:g} m): no train or valid scan may lie within it of a test "
+                         "place")  # fmt: skip
+    return Split(
+        by="place",
+        min_spacing=min_spacing,
+        test_range=test_range,
+        test_polygon=test_polygon,
+        test_length=test_length,
+        valid_length=table.get_float("valid_length", default=0.0, minimum=0.0),
+        buffer=buffer,
+    )
+
+
+def _numbers(table: _Table, name: str, n: int, value: Any = ..., suffix: str = "") -> list[float]:
+    """``n`` finite numbers: ``value``, or the table's ``name``; errors name the key."""
+    value = table.get(name, None, True) if value is ... else value
+    if (
+        not isinstance(value, list)
+        or len(value) != n
+        or any(isinstance(v, bool) or not isinstance(v, int | float) for v in value)
+        or not all(math.isfinite(v) for v in value)
+    ):
+        raise InputError(f"{table.key(name)}{suffix} must be {n} finite numbers, got {value!r}")
+    return [float(v) for v in value]
 
 
 def _representations(tables: list[_Table], base: Path) -> tuple[RepresentationSpec, ...]:

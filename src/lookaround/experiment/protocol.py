@@ -2,8 +2,12 @@
 
 Traversals are numbered in dataset order. The map is the first traversal not reserved for
 training; every other non-training traversal is a query localised against it on its test
-portion: the last fraction of its duration (``time``), or the scans nearest to the map's
-test portion (``region``, the paper's split of the route, for traversals in any direction).
+portion: the last fraction of its duration (``time``), or the test region of the route
+(``place``, the paper's split): the map is cut by arc length into train, valid and test
+regions separated by buffers (:func:`map_regions`; the test region given, or the stretch
+with the most opposite-direction driving, :func:`densest_stretch` of
+:func:`opposite_driving`), and every scan of every traversal takes the region of its
+nearest map place (:func:`assign_regions`).
 A seeded random choice of queries tunes R and W and is left out of the final numbers.
 Optionally the test rows are thinned to a minimum spacing along the path
 (:func:`spaced_rows`), which drops the scans of stops.
@@ -11,11 +15,13 @@ Optionally the test rows are thinned to a minimum spacing along the path
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Sequence
 
 import numba
 import numpy as np
+from matplotlib.path import Path as PolygonPath
 from scipy.spatial import cKDTree
 
 from lookaround.errors import InputError
@@ -81,22 +87,177 @@ def cut_test_portion(timestamps: np.ndarray, train: float, valid: float) -> tupl
     return time_portion(timestamps, train + valid, 1.0)
 
 
-def region_portion(map_xy: np.ndarray, map_rows: tuple[int, int], xy: np.ndarray) -> np.ndarray:
-    """Rows of a traversal in the region of the map's rows ``[first, last)``: those whose
-    nearest map scan by position lies there, whichever way the traversal drives.
+class Region(enum.IntEnum):
+    """The region of a scan in the place split (stored as int8 labels)."""
+
+    NONE = -1  # a buffer, off the map route, or an unknown position
+    TRAIN = 0
+    VALID = 1
+    TEST = 2
+
+
+def opposite_driving(xy: np.ndarray, heading: np.ndarray, radius: float) -> np.ndarray:
+    """``(N,)`` bool: rows whose place the path also drives the other way, i.e. another row
+    lies within ``radius`` metres and its heading differs by more than 90 degrees.
 
     Args:
-        map_xy: ``(n_map, 2)`` map positions, metres; ``xy``: ``(N, 2)`` in the same frame.
-    Returns increasing ``(n,)`` int64 row indices.
+        xy: ``(N, 2)`` finite positions, metres; ``heading``: ``(N,)`` travel directions,
+            radians (:func:`lookaround.geometry.travel_headings`; NaN never counts).
     """
-    map_xy, xy = np.asarray(map_xy, dtype=np.float64), np.asarray(xy, dtype=np.float64)
-    if map_xy.ndim != 2 or map_xy.shape[1] != 2 or xy.ndim != 2 or xy.shape[1] != 2:
-        raise InputError(f"positions must be (N, 2), got {map_xy.shape} and {xy.shape}")
-    if not (np.isfinite(map_xy).all() and np.isfinite(xy).all()):
-        raise InputError("positions must be finite to assign scans to a region")
-    _, nearest = cKDTree(map_xy).query(xy)
-    first, last = map_rows
-    return np.flatnonzero((nearest >= first) & (nearest < last))
+    xy = _finite_xy(xy, "xy")
+    heading = np.asarray(heading, dtype=np.float64)
+    if heading.shape != (len(xy),):
+        raise InputError(f"heading must be ({len(xy)},), got shape {heading.shape}")
+    pairs = cKDTree(xy).query_pairs(radius, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    against = np.cos(heading[i] - heading[j]) < 0  # NaN compares False
+    out = np.zeros(len(xy), dtype=bool)
+    out[i[against]] = out[j[against]] = True
+    return out
+
+
+def densest_stretch(along: np.ndarray, weight: np.ndarray, length: float) -> tuple[float, float]:
+    """The arc-length window ``[s0, s0 + length]`` of a path holding the most ``weight``
+    rows, the earliest one among ties.
+
+    Args:
+        along: ``(N,)`` non-decreasing finite arc length of the rows, metres.
+        weight: ``(N,)`` bool, the rows to count (e.g. :func:`opposite_driving`).
+        length: metres, ``> 0`` and at most the path's length.
+    Returns ``(s0, s0 + length)`` metres.
+    """
+    along = np.asarray(along, dtype=np.float64)
+    weight = np.asarray(weight, dtype=bool)
+    if along.ndim != 1 or along.shape != weight.shape or len(along) == 0:
+        raise InputError(f"along and weight must be equal (N,) arrays, got {along.shape} and "
+                         f"{weight.shape}")  # fmt: skip
+    total = along[-1] - along[0]
+    if not 0 < length <= total:
+        raise InputError(f"a test stretch of {length:g} m does not fit the map's {total:g} m")
+    # a best window can start at a row, or end at the path's end
+    starts = np.append(along[along + length <= along[-1]], along[-1] - length)
+    counts = np.concatenate([[0], np.cumsum(weight)])
+    inside = (counts[np.searchsorted(along, starts + length, side="right")]
+              - counts[np.searchsorted(along, starts, side="left")])  # fmt: skip
+    s0 = float(starts[inside == inside.max()].min())
+    return s0, s0 + length
+
+
+def in_polygon(xy: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """``(N,)`` bool: positions ``(N, 2)`` inside the polygon ``(M, 2)`` (vertices, metres,
+    the same frame; closed implicitly; NaN positions are outside)."""
+    xy = np.asarray(xy, dtype=np.float64)
+    inside = PolygonPath(np.asarray(polygon, dtype=np.float64)).contains_points(
+        np.nan_to_num(xy, nan=np.inf)
+    )
+    return inside & np.isfinite(xy).all(axis=1)
+
+
+def map_regions(
+    along: np.ndarray, test: np.ndarray, buffer: float, valid_length: float
+) -> np.ndarray:
+    """``(N,)`` int8 :class:`Region` of the map's rows along its route.
+
+    The ``test`` rows are the test region. The valid region is the stretch of
+    ``valid_length`` metres that starts ``buffer`` metres after the last test row (or, where
+    the route ends before it, ends ``buffer`` metres before the first test row); 0 = none.
+    Every other row is train, except those closer than ``buffer`` metres of arc length to a
+    test or valid row (:attr:`Region.NONE`).
+
+    Args:
+        along: ``(N,)`` non-decreasing finite arc length of the map's rows, metres.
+        test: ``(N,)`` bool, the test rows (at least one).
+        buffer, valid_length: metres, ``>= 0``.
+    """
+    along = np.asarray(along, dtype=np.float64)
+    test = np.asarray(test, dtype=bool)
+    if along.shape != test.shape or along.ndim != 1:
+        raise InputError(f"along and test must be equal (N,) arrays, got {along.shape} and "
+                         f"{test.shape}")  # fmt: skip
+    if not test.any():
+        raise InputError("the test region holds no map scan")
+    labels = np.full(len(along), Region.TRAIN, dtype=np.int8)
+    labels[test] = Region.TEST
+    first, last = along[test].min(), along[test].max()
+    reserved = test.copy()
+    if valid_length > 0:
+        if last + buffer + valid_length <= along[-1]:
+            v0 = last + buffer
+        elif first - buffer - valid_length >= along[0]:
+            v0 = first - buffer - valid_length
+        else:
+            raise InputError(
+                f"split.valid_length = {valid_length:g} m does not fit beside the test region "
+                f"({first:g}-{last:g} m of the map's {along[-1]:g} m) and its {buffer:g} m buffer"
+            )
+        valid = (along >= v0) & (along <= v0 + valid_length) & ~test
+        labels[valid] = Region.VALID
+        reserved |= valid
+    near = _arc_distance(along, along[reserved]) < buffer
+    labels[near & (labels == Region.TRAIN)] = Region.NONE
+    near_test = _arc_distance(along, along[test]) < buffer
+    labels[near_test & (labels == Region.VALID)] = Region.NONE
+    return labels
+
+
+def _arc_distance(along: np.ndarray, marks: np.ndarray) -> np.ndarray:
+    """``(N,)`` metres from each of ``along`` to the nearest of the (non-empty) ``marks``."""
+    marks = np.sort(marks)
+    at = np.searchsorted(marks, along)
+    before = marks[np.maximum(at - 1, 0)]
+    after = marks[np.minimum(at, len(marks) - 1)]
+    return np.minimum(np.abs(along - before), np.abs(after - along))
+
+
+def assign_regions(
+    map_xy: np.ndarray,
+    map_labels: np.ndarray,
+    xy: np.ndarray,
+    buffer: float,
+    max_distance: float,
+) -> np.ndarray:
+    """``(N,)`` int8 :class:`Region` of a traversal's scans: that of the nearest map place.
+
+    A scan farther than ``max_distance`` from every map place, or with an unknown (NaN)
+    position, is :attr:`Region.NONE`. The buffers hold by distance, not only by label: a
+    train or valid scan closer than ``buffer`` metres to a test map place, and a train scan
+    closer than ``buffer`` to a valid map place, is :attr:`Region.NONE` (where the route
+    drives a test place again outside the test stretch, e.g. the other way round).
+
+    Args:
+        map_xy: ``(n_map, 2)`` finite map positions, metres; ``map_labels``: their
+            ``(n_map,)`` regions (:func:`map_regions`).
+        xy: ``(N, 2)`` positions in the same frame, NaN where unknown.
+        buffer, max_distance: metres.
+    """
+    map_xy = _finite_xy(map_xy, "map_xy")
+    map_labels = np.asarray(map_labels, dtype=np.int8)
+    xy = np.asarray(xy, dtype=np.float64)
+    if map_labels.shape != (len(map_xy),) or xy.ndim != 2 or xy.shape[1] != 2:
+        raise InputError(f"map_labels must be ({len(map_xy)},) and xy (N, 2), got "
+                         f"{map_labels.shape} and {xy.shape}")  # fmt: skip
+    labels = np.full(len(xy), Region.NONE, dtype=np.int8)
+    known = np.flatnonzero(np.isfinite(xy).all(axis=1))
+    distance, nearest = cKDTree(map_xy).query(xy[known])
+    near = distance <= max_distance
+    labels[known[near]] = map_labels[nearest[near]]
+    for region, closer_than in ((Region.TEST, (Region.TRAIN, Region.VALID)),
+                                (Region.VALID, (Region.TRAIN,))):  # fmt: skip
+        places = map_xy[map_labels == region]
+        candidates = np.flatnonzero(np.isin(labels, closer_than))
+        if len(places) and len(candidates):
+            gap, _ = cKDTree(places).query(xy[candidates])
+            labels[candidates[gap < buffer]] = Region.NONE
+    return labels
+
+
+def _finite_xy(xy: np.ndarray, name: str) -> np.ndarray:
+    xy = np.asarray(xy, dtype=np.float64)
+    if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) == 0:
+        raise InputError(f"{name} must be non-empty (N, 2) positions, got shape {xy.shape}")
+    if not np.isfinite(xy).all():
+        raise InputError(f"{name} must be finite positions")
+    return xy
 
 
 def spaced_rows(xy: np.ndarray, min_spacing: float) -> np.ndarray:

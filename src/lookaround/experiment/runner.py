@@ -33,6 +33,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+import numpy as np
 from distributed import Client
 
 from lookaround.embed import descriptor_distance
@@ -55,8 +56,10 @@ from lookaround.experiment.tasks import (
     embed_all,
 )
 from lookaround.experiment.traversals import (
+    Places,
     TraversalPortion,
     load_rows,
+    map_places,
     open_traversals,
     select_portions,
 )
@@ -150,7 +153,8 @@ def run_experiment(
     queries = query_traversals(n, config.training, map_index)
     tuning = choose_tuning_pairs(queries, config.tuning_pairs, config.seed)
     final = final_pairs(queries, tuning)
-    traversals = select_portions(config, sequences, map_index, queries)
+    places = map_places(config, sequences, map_index) if config.split.by == "place" else None
+    traversals = select_portions(config, sequences, map_index, queries, places)
     check_inputs(config, traversals, map_index)
     save_json(
         {
@@ -160,6 +164,8 @@ def run_experiment(
             "tuning": [{"index": q, "name": traversals[q].name} for q in tuning],
             "final": [{"index": q, "name": traversals[q].name} for q in final],
             "test_rows": {t.name: [list(r) for r in t.runs] for t in traversals.values()},
+            "test_segments": {t.name: list(t.segments) for t in traversals.values()},
+            "places": None if places is None else places.to_dict(),
         },
         out / "config.json",
     )
@@ -187,7 +193,7 @@ def run_experiment(
             rows,
             choices or None,
             figures=figures,
-            notes=_notes(config, traversals, map_index, tuning, final),
+            notes=_notes(config, traversals, map_index, tuning, final, places),
             recall=recall,
         ),
         "table2": out / "table2.md",
@@ -212,8 +218,8 @@ def check_inputs(
     config: ExperimentConfig, traversals: Mapping[int, TraversalPortion], map_index: int
 ) -> None:
     """Before any task runs: InputError naming the key unless every trained checkpoint
-    exists and every grid point (R, W) fits the map's and each query's test rows
-    (:meth:`lookaround.match.SearchSettings.check_fits`)."""
+    exists and every grid point (R, W) fits the map's test rows and the longest segment of
+    each query's (:meth:`lookaround.match.SearchSettings.check_fits`)."""
     for spec in config.representations:
         if spec.checkpoint is not None and not os.path.isfile(spec.checkpoint):
             raise InputError(f"representations: checkpoint of {spec.name} not found: "
@@ -222,7 +228,8 @@ def check_inputs(
         return
     base = config.search.to_settings()
     n_map = len(traversals[map_index].xy)
-    n_query = min(len(t.xy) for i, t in traversals.items() if i != map_index)
+    n_query = min(max(np.diff([*t.segments, len(t.xy)])) for i, t in traversals.items()
+                  if i != map_index)  # fmt: skip
     for R in config.grid.R:
         for W in config.grid.W:
             base.replace(R=R, W=W).check_fits(n_map, n_query, where="grid")
@@ -279,7 +286,8 @@ def _evaluate(
         return EvaluationTask(rep, search, traversals[q].name, descriptors[rep, map_index],
                               map_t.runs, descriptors[rep, q], traversals[q].runs,
                               config.radius, settings,
-                              descriptor_distance(descriptors[rep, map_index]))  # fmt: skip
+                              descriptor_distance(descriptors[rep, map_index]),
+                              traversals[q].segments)  # fmt: skip
 
     by_pair: dict[tuple[str, int], list[int]] = {}
     for i, (rep, _, q, _, _) in enumerate(keys):
@@ -364,6 +372,7 @@ def _notes(
     map_index: int,
     tuning: Sequence[int],
     final: Sequence[int],
+    places: Places | None = None,
 ) -> list[str]:
     """The report's last section: the run's protocol and the representations' provenance."""
     lines = [
@@ -377,7 +386,8 @@ def _notes(
         "- Final pairs (Table II means): "
         + ", ".join(f"{q} ({traversals[q].name})" for q in final)
         + ".",
-        f"- Test portion: {_portion_text(config.split)}; ground-truth radius {config.radius:g} m.",
+        f"- Test portion: {_portion_text(config.split, places)}; ground-truth radius "
+        f"{config.radius:g} m.",
     ]
     for spec in config.representations:
         if spec.name in NETWORKS:
@@ -390,10 +400,16 @@ def _notes(
     return lines
 
 
-def _portion_text(split: Split) -> str:
-    if split.by == "region":
-        return (
-            f"the region of the map's last {split.test:.0%} by time (each scan assigned by "
-            "its nearest map scan)"
-        )
+def _portion_text(split: Split, places: Places | None) -> str:
+    if places is not None:
+        if places.stretch is None:
+            where = "the map's scans inside split.test_polygon"
+        else:
+            how = "given" if split.test_range is not None else "most opposite-direction driving"
+            where = (f"{places.stretch[0]:.0f}-{places.stretch[1]:.0f} m along the map's "
+                     f"{places.along[-1]:.0f} m ({how})")  # fmt: skip
+        valid = f", valid {split.valid_length:g} m beside it" if split.valid_length else ""
+        return (f"the test region by place, {where}{valid}, buffers of {places.buffer:g} m; "
+                "each scan assigned by its nearest map place, each contiguous run of a "
+                "query's test scans searched as its own sequence")  # fmt: skip
     return f"the last {split.test:.0%} of each traversal by time"

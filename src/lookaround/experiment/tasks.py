@@ -40,6 +40,7 @@ from lookaround.experiment.traversals import Runs, load_rows, open_traversal
 from lookaround.io import save_json
 from lookaround.match import (
     Distance,
+    Matches,
     SearchSettings,
     difference_matrix,
     enhance_contrast,
@@ -56,11 +57,12 @@ from lookaround.registry import (
 
 logger = logging.getLogger(__name__)
 
-TASK_VERSION = 4
+TASK_VERSION = 5
 """Version of an evaluation task's record (:meth:`EvaluationTask.to_dict`) and of what it
 computes. Part of every cache key and stored in every task file: a task cached by another
 version is recomputed, never read as current. 2: the search as ``SearchSettings``.
-3: the result holds Recall@N beside the PR summary. 4: the record names the distance."""
+3: the result holds Recall@N beside the PR summary. 4: the record names the distance.
+5: a sequence search runs per query segment (the record holds ``query_segments``)."""
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
 
@@ -86,6 +88,8 @@ class EvaluationTask:
             the ball search over the raw difference matrix.
         distance: the representation's declared distance
             (:class:`lookaround.match.Distance` name), the Euclidean one by default.
+        query_segments: start offsets into the query's test rows of the runs searched as
+            separate sequences (``TraversalPortion.segments``); ``(0,)``: one sequence.
     """
 
     representation: str
@@ -98,9 +102,14 @@ class EvaluationTask:
     radius: float
     settings: SearchSettings | None = None
     distance: str = "euclidean"
+    query_segments: tuple[int, ...] = (0,)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "distance", str(Distance.parse(self.distance)))
+        segments = tuple(int(i) for i in self.query_segments)
+        if not segments or segments[0] != 0 or (np.diff(segments) <= 0).any():
+            raise InputError(f"query_segments must increase from 0, got {list(segments)}")
+        object.__setattr__(self, "query_segments", segments)
         sequence = check_search(self.search) in SEQUENCE_SEARCHES
         if not sequence and self.settings is not None:
             raise InputError(f"search {self.search!r} takes no search settings")
@@ -113,10 +122,11 @@ class EvaluationTask:
             )
 
     @property
-    def pair(self) -> tuple[str, Runs, str, Runs, str]:
-        """What the difference matrix depends on; tasks with the same pair share it."""
+    def pair(self) -> tuple[str, Runs, str, Runs, str, tuple[int, ...]]:
+        """What the difference matrix (and the query's segments) depend on; tasks with the
+        same pair share it."""
         return (self.map_descriptors, self.map_rows, self.query_descriptors, self.query_rows,
-                self.distance)  # fmt: skip
+                self.distance, self.query_segments)  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields with :data:`TASK_VERSION`: the cache key and the task's record."""
@@ -132,6 +142,7 @@ class EvaluationTask:
             "radius": self.radius,
             "settings": None if self.settings is None else self.settings.to_dict(),
             "distance": self.distance,
+            "query_segments": list(self.query_segments),
         }
 
 
@@ -196,8 +207,11 @@ def evaluate_pair(
 
     The difference matrix (under the tasks' :attr:`EvaluationTask.distance`) is computed
     once and each enhanced matrix once per R (the tasks
-    run in order of R, NN first); each summary is the one the task alone gives
-    (:func:`lookaround.match.search_difference` on the pair's difference matrix). Recall:
+    run in order of R, NN first); a sequence search runs on each query segment's columns
+    alone (:func:`search_segments`), NN on the whole matrix, and each summary pools every
+    query column of the pair (one PR sweep over the concatenated matches). With one segment
+    it is the one the task alone gives (:func:`lookaround.match.search_difference` on the
+    pair's difference matrix). Recall:
     NN's Recall@N for every N of :data:`~lookaround.evaluate.RECALL_NS`, on the raw
     difference matrix (:func:`~lookaround.evaluate.recall_at_n`); a sequence search's
     Recall@1 of its top matches (:func:`~lookaround.evaluate.recall_at_1_of_matches`).
@@ -234,7 +248,7 @@ def evaluate_pair(
             else:
                 if task.settings.R != R:
                     DD, R = enhance_contrast(D, R=task.settings.R), task.settings.R
-                matches = sequence_search(DD, task.settings)
+                matches = search_segments(DD, task.settings, task.query_segments)
                 evaluation = evaluate_matches(matches, map_xy, query_xy, task.radius)
                 recall = {1: recall_at_1_of_matches(matches, map_xy, query_xy, task.radius)}
         except InputError as error:
@@ -247,6 +261,31 @@ def evaluate_pair(
         }
         save_json({"task": task.to_dict(), **results[i]}, paths[i])
     return results
+
+
+def search_segments(
+    DD: np.ndarray, settings: SearchSettings, starts: Sequence[int] = (0,)
+) -> Matches:
+    """:func:`lookaround.match.sequence_search` of each run of query columns alone.
+
+    Args:
+        DD: ``(n_map, n_query)`` enhanced difference matrix (enhancement is per query
+            column, so enhancing the whole matrix equals enhancing each run's columns).
+        settings: the sequence search.
+        starts: increasing first columns of the runs, the first 0; each run ends where the
+            next starts. No trajectory spans two runs; a run shorter than the search's
+            window gets no matches (index -1, score NaN), as the columns at a run's ends.
+    Returns ``n_query`` matches, the runs' in column order.
+    """
+    bounds = [*starts, DD.shape[1]]
+    parts = [
+        sequence_search(DD[:, a:b], settings) for a, b in zip(bounds[:-1], bounds[1:], strict=True)
+    ]
+    return Matches(
+        index=np.concatenate([m.index for m in parts]),
+        score=np.concatenate([m.score for m in parts]),
+        direction=np.concatenate([m.direction for m in parts]),
+    )
 
 
 def _enhancement(task: EvaluationTask) -> int:

@@ -2,6 +2,7 @@
 
 Test rows are stored as ``[first, last)`` runs of consecutive scan indices
 (:func:`rows_to_runs`), which is how ``config.json`` and the evaluation tasks record them.
+The place split's regions of the map are :class:`Places` (:func:`map_places`).
 """
 
 from __future__ import annotations
@@ -17,12 +18,18 @@ from lookaround.data.align import read_aligned_poses
 from lookaround.errors import InputError
 from lookaround.experiment.config import ExperimentConfig, RealDataset, SimulatedDataset
 from lookaround.experiment.protocol import (
+    Region,
+    assign_regions,
+    choose_map,
     cut_test_portion,
-    region_portion,
+    densest_stretch,
+    in_polygon,
+    map_regions,
+    opposite_driving,
     spaced_rows,
     time_portion,
 )
-from lookaround.geometry import travel_headings
+from lookaround.geometry import arc_length, travel_headings
 from lookaround.io import load_positions
 from lookaround.represent.protocols import ScanSequence
 from lookaround.sim import simulate
@@ -41,12 +48,17 @@ class TraversalPortion:
         xy: ``(n_test, 2)`` positions of those rows, metres, the dataset's common frame.
         heading: ``(n_test,)`` direction of travel at those rows, radians, the same frame
             (:func:`lookaround.geometry.travel_headings` of the whole traversal).
+        segments: increasing start offsets into the test rows (the first 0) of each
+            contiguous run of scans the test rows were taken from, before ``min_spacing``
+            and ``stride`` thinned them: each is searched as its own sequence
+            (:func:`segment_starts`).
     """
 
     name: str
     runs: Runs
     xy: np.ndarray
     heading: np.ndarray
+    segments: tuple[int, ...] = (0,)
 
     @property
     def rows(self) -> np.ndarray:
@@ -98,42 +110,127 @@ def traversal_positions(
     return np.asarray(sequence.poses, dtype=np.float64)[:, :2]
 
 
+ASSIGN_RADII = 2.0
+"""A scan farther than this many ground-truth radii from every map place is in no region."""
+
+
+@dataclass(frozen=True)
+class Places:
+    """The regions of the place split (``split.by = "place"``) on the map.
+
+    Attributes:
+        xy: ``(n, 2)`` positions of the map's scans with known poses, metres.
+        labels: ``(n,)`` int8 :class:`~lookaround.experiment.protocol.Region` of each, along
+            the map's route (:func:`~lookaround.experiment.protocol.map_regions`).
+        along: ``(n,)`` their arc length along the map, metres.
+        buffer: metres kept between regions; ``max_distance``: metres from the map route
+            beyond which a scan is in no region.
+        stretch: the test region's ``(s0, s1)`` arc length, metres, when it is a stretch
+            (``test_range`` or ``test_length``); None for a polygon.
+    """
+
+    xy: np.ndarray
+    labels: np.ndarray
+    along: np.ndarray
+    buffer: float
+    max_distance: float
+    stretch: tuple[float, float] | None
+
+    def regions(self, xy: np.ndarray) -> np.ndarray:
+        """``(N,)`` int8 region of each of a traversal's ``(N, 2)`` positions (NaN unknown),
+        by its nearest map place, the buffers held by distance
+        (:func:`~lookaround.experiment.protocol.assign_regions`)."""
+        return assign_regions(self.xy, self.labels, xy, self.buffer, self.max_distance)
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready record: the test stretch, the map's length and its scans per region."""
+        counts = {region.name.lower(): int(np.sum(self.labels == region)) for region in Region}
+        return {"test_stretch": None if self.stretch is None else list(self.stretch),
+                "map_length": float(self.along[-1]), "buffer": self.buffer,
+                "map_scans": counts}  # fmt: skip
+
+
+def map_places(
+    config: ExperimentConfig, sequences: Sequence[ScanSequence], map_index: int
+) -> Places:
+    """The place split's regions on the map traversal ``map_index`` (``config.split``)."""
+    split = config.split
+    if split.by != "place":
+        raise InputError(f"map_places needs split.by = 'place', got {split.by!r}")
+    buffer = config.radius if split.buffer is None else split.buffer
+    if buffer < config.radius:
+        raise InputError(f"split.buffer = {buffer:g} m must be at least the radius "
+                         f"({config.radius:g} m)")  # fmt: skip
+    xy, known = known_positions(config, sequences, map_index)
+    xy = xy[known]
+    along = arc_length(xy)
+    stretch = None
+    if split.test_polygon is not None:
+        test = in_polygon(xy, np.asarray(split.test_polygon))
+        if not test.any():
+            raise InputError("split.test_polygon holds no scan of the map traversal "
+                             f"{map_index} ({sequences[map_index].name})")  # fmt: skip
+    else:
+        if split.test_range is not None:
+            stretch = split.test_range
+        elif split.test_length is not None:
+            heading = travel_headings(xy)
+            opposite = opposite_driving(xy, heading, config.radius)
+            try:
+                stretch = densest_stretch(along, opposite, split.test_length)
+            except InputError as error:
+                raise InputError(f"split.test_length: {error}") from None
+        else:
+            raise InputError("split.by = 'place' needs one of test_range, test_polygon, "
+                             "test_length")  # fmt: skip
+        test = (along >= stretch[0]) & (along <= stretch[1])
+        if not test.any():
+            raise InputError(f"split.test_range {list(stretch)} m holds no scan of the map's "
+                             f"{along[-1]:g} m")  # fmt: skip
+    labels = map_regions(along, test, buffer, split.valid_length)
+    return Places(xy, labels, along, buffer, ASSIGN_RADII * config.radius, stretch)
+
+
+def known_positions(
+    config: ExperimentConfig, sequences: Sequence[ScanSequence], index: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(N, 2)`` positions of traversal ``index`` and the increasing rows where they are
+    finite; InputError when none is."""
+    xy = traversal_positions(config.dataset, index, sequences[index])
+    known = np.flatnonzero(np.isfinite(xy).all(axis=1))
+    if len(known) == 0:
+        raise InputError(f"traversal {index} ({sequences[index].name}) has no known poses")
+    return xy, known
+
+
 def select_portions(
     config: ExperimentConfig,
     sequences: Sequence[ScanSequence],
     map_index: int,
     queries: Sequence[int],
+    places: Places | None = None,
 ) -> dict[int, TraversalPortion]:
     """The test portions of the map and of every query traversal, by traversal index.
 
-    Scans with unknown positions are left out: the fractions of the split are of the time
-    span of the known ones, and none of them is a test row. The test rows are thinned by
-    ``split.min_spacing`` and then by ``config.stride`` (every k-th one kept, the first
-    included).
+    ``split.by = "time"``: the last fraction of the time span of each traversal's known
+    poses. ``"place"``: the scans of the test region (``places``, by default
+    :func:`map_places`). Scans with unknown positions are never test rows. The test rows
+    are thinned by ``split.min_spacing`` and then by ``config.stride`` (every k-th one kept,
+    the first included); :attr:`TraversalPortion.segments` records the contiguous runs
+    they came from.
     """
     split = config.split
-
-    def known_positions(index: int) -> tuple[np.ndarray, np.ndarray]:
-        """``(N, 2)`` positions and the increasing rows where they are finite."""
-        xy = traversal_positions(config.dataset, index, sequences[index])
-        known = np.flatnonzero(np.isfinite(xy).all(axis=1))
-        if len(known) == 0:
-            raise InputError(f"traversal {index} ({sequences[index].name}) has no known poses")
-        return xy, known
-
-    def by_time(index: int, known: np.ndarray) -> tuple[int, int]:
-        """The test portion ``[first, last)`` as positions in ``known``."""
-        return cut_test_portion(sequences[index].timestamps[known], split.train, split.valid)
-
-    map_xy, map_known = known_positions(map_index)
-    map_test = by_time(map_index, map_known)
+    if split.by == "place" and places is None:
+        places = map_places(config, sequences, map_index)
     portions = {}
     for index in (map_index, *queries):
-        xy, known = (map_xy, map_known) if index == map_index else known_positions(index)
-        if split.by == "region" and index != map_index:
-            rows = known[region_portion(map_xy[map_known], map_test, xy[known])]
+        xy, known = known_positions(config, sequences, index)
+        if places is not None:
+            rows = np.flatnonzero(places.regions(xy) == Region.TEST)
         else:
-            rows = known[slice(*by_time(index, known))]
+            times = sequences[index].timestamps[known]
+            rows = known[slice(*cut_test_portion(times, split.train, split.valid))]
+        contiguous = rows
         if split.min_spacing > 0:
             rows = rows[spaced_rows(xy[rows], split.min_spacing)]
         rows = rows[:: config.stride]
@@ -141,7 +238,7 @@ def select_portions(
             raise InputError(f"traversal {index} ({sequences[index].name}) has no test scans")
         heading = travel_headings(xy)[rows]
         portions[index] = TraversalPortion(sequences[index].name, rows_to_runs(rows), xy[rows],
-                                           heading)  # fmt: skip
+                                           heading, segment_starts(contiguous, rows))  # fmt: skip
     return portions
 
 
@@ -166,22 +263,42 @@ def training_portions(
     config: ExperimentConfig, sequences: Sequence[ScanSequence]
 ) -> dict[int, TrainingPortion]:
     """The train and valid portions of every training traversal (``config.training``), by
-    traversal index: the first ``split.train`` and the next ``split.valid`` of each one's
-    duration (scans with unknown positions left out). Empty runs where a fraction is 0."""
+    traversal index (scans with unknown positions left out; empty runs where a portion is
+    empty). ``split.by = "time"``: the first ``split.train`` and the next ``split.valid`` of
+    each one's duration. ``"place"``: its scans in the train and valid regions of the map
+    (:func:`map_places`), none within ``split.buffer`` of a test place."""
     split = config.split
+    places = None
+    if split.by == "place":
+        map_index = choose_map(len(sequences), config.training, config.map)
+        places = map_places(config, sequences, map_index)
     portions = {}
     for index in config.training:
-        xy = traversal_positions(config.dataset, index, sequences[index])
-        known = np.flatnonzero(np.isfinite(xy).all(axis=1))
-        if len(known) == 0:
-            raise InputError(f"traversal {index} ({sequences[index].name}) has no known poses")
-        times = sequences[index].timestamps[known]
-        parts = []
-        for start, stop in ((0.0, split.train), (split.train, split.train + split.valid)):
-            rows = known[slice(*time_portion(times, start, stop))] if stop > start else known[:0]
-            parts.append(rows_to_runs(rows) if len(rows) else ())
+        xy, known = known_positions(config, sequences, index)
+        if places is not None:
+            labels = places.regions(xy)
+            parts = [rows_to_runs(np.flatnonzero(labels == region))
+                     for region in (Region.TRAIN, Region.VALID)]  # fmt: skip
+        else:
+            times = sequences[index].timestamps[known]
+            parts = [
+                rows_to_runs(known[slice(*time_portion(times, start, stop))] if stop > start
+                             else known[:0])
+                for start, stop in ((0.0, split.train), (split.train, split.train + split.valid))
+            ]  # fmt: skip
         portions[index] = TrainingPortion(sequences[index].name, *parts, xy)
     return portions
+
+
+def segment_starts(contiguous: np.ndarray, kept: np.ndarray) -> tuple[int, ...]:
+    """Start offsets into ``kept`` of its runs: ``kept`` is a subsequence of the increasing
+    rows ``contiguous``, and a run is the kept rows of one run of consecutive rows there.
+
+    E.g. ``contiguous = [0..9, 20..29]``, ``kept`` every 3rd: ``(0, 4)``.
+    """
+    run = np.cumsum(np.r_[0, np.diff(contiguous) != 1])
+    kept_run = run[np.searchsorted(contiguous, kept)]
+    return tuple(int(i) for i in np.flatnonzero(np.r_[True, np.diff(kept_run) != 0]))
 
 
 def rows_to_runs(rows: np.ndarray) -> Runs:
