@@ -13,7 +13,7 @@ import pytest
 from lookaround import cli
 from lookaround.data import open_sequence, read_kitti_poses
 from lookaround.errors import InputError
-from lookaround.experiment import load_experiment, run_experiment
+from lookaround.experiment import Split, load_experiment, run_experiment
 from lookaround.experiment.protocol import cut_test_portion
 from lookaround.experiment.traversals import traversal_positions
 from lookaround.geometry import compose, transform_points
@@ -129,15 +129,17 @@ def test_the_experiment_evaluates_only_scans_with_known_poses(aligned, run):
     assert (root / "out" / "figures" / "fig6.png").is_file()
 
 
-def test_the_region_split_uses_only_scans_with_known_poses(aligned, run):
+def test_the_place_split_uses_only_scans_with_known_poses(aligned, run):
     root, _, starts = aligned
     config, first = run
-    by_region = dataclasses.replace(config, split=dataclasses.replace(config.split, by="region"))
-    results = run_experiment(by_region, root / "region", n_workers=1)
+    by_place = dataclasses.replace(config, split=Split(by="place", test_length=120.0))
+    results = run_experiment(by_place, root / "place", n_workers=1)
     assert set(results.rows) == set(first.rows)
-    test_rows = json.loads((root / "region" / "config.json").read_text())["test_rows"]
-    for name, runs in test_rows.items():
+    record = json.loads((root / "place" / "config.json").read_text())
+    for name, runs in record["test_rows"].items():
         assert runs and all(starts[name] <= a < b for a, b in runs), name
+        assert record["test_segments"][name][0] == 0
+    assert record["places"]["test_stretch"][1] - record["places"]["test_stretch"][0] == 120.0
 
 
 def edited_alignment(folders, root, tmp_path, edit):

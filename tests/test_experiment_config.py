@@ -111,7 +111,9 @@ W = [20]
         ("dataset.city.blocks_q", 3, "dataset.city.blocks_q is not a known key"),
         ("dataset.city.blocks_x", "two", "dataset.city.blocks_x must be int"),
         ("dataset.city.blocks_x", 0, "dataset: "),
-        ("split.by", "space", "split.by must be one of ['time', 'region']"),
+        ("split.by", "space", "split.by must be one of ['time', 'place']"),
+        ("split.test_length", 500.0, 'split.test_length needs by = "place"'),
+        ("split.buffer", 20.0, 'split.buffer needs by = "place"'),
         ("split.test", 0.0, "split.test must be > 0"),
         ("split.train", 0.9, "split: train + valid + test must be 1"),
         ("split.min_spacing", -2.0, "split.min_spacing must be a number >= 0"),
@@ -136,6 +138,54 @@ W = [20]
 def test_malformed_key_is_named(path, value, message):
     with pytest.raises(InputError, match=re.escape(message)):
         parse_experiment(with_change(path, value))
+
+
+PLACE = {"by": "place", "test_length": 800.0}
+
+
+def test_place_split_parses_with_the_radius_as_default_buffer():
+    split = parse_experiment({**VALID, "radius": 12.0, "split": PLACE}).split
+    assert (split.by, split.test_length, split.buffer, split.valid_length) == (
+        "place", 800.0, 12.0, 0.0,
+    )  # fmt: skip
+    assert split.test_range is None and split.test_polygon is None
+    ranged = {"by": "place", "test_range": [100, 900.5], "valid_length": 300, "buffer": 40}
+    split = parse_experiment({**VALID, "split": ranged}).split
+    assert split.test_range == (100.0, 900.5) and split.valid_length == 300.0
+    assert split.buffer == 40.0
+    polygon = {"by": "place", "test_polygon": [[0, 0], [10, 0], [10, 10.5]]}
+    split = parse_experiment({**VALID, "split": polygon}).split
+    assert split.test_polygon == ((0.0, 0.0), (10.0, 0.0), (10.0, 10.5))
+
+
+@pytest.mark.parametrize(
+    ("split", "message"),
+    [
+        ({"by": "place"}, "split: by = \"place\" needs exactly one of ['test_range', "
+         "'test_polygon', 'test_length'], got none"),
+        ({**PLACE, "test_range": [0, 100]}, "needs exactly one of ['test_range', "
+         "'test_polygon', 'test_length'], got ['test_range', 'test_length']"),
+        ({**PLACE, "test": 0.3}, "split.test is a fraction of a time split"),
+        ({**PLACE, "train": 0.7}, "split.train is a fraction of a time split"),
+        ({**PLACE, "buffer": 14.0}, "split.buffer = 14 m must be at least the radius (15 m)"),
+        ({**PLACE, "valid_length": -1}, "split.valid_length must be a number >= 0"),
+        ({**PLACE, "test_length": 0}, "split.test_length must be a number > 0"),
+        ({**PLACE, "colour": 1}, "split.colour is not a known key"),
+        ({"by": "place", "test_range": [5, 5]}, "split.test_range must be [s0, s1] metres"),
+        ({"by": "place", "test_range": [-1, 5]}, "with 0 <= s0 < s1, got [-1.0, 5.0]"),
+        ({"by": "place", "test_range": [1, 2, 3]}, "split.test_range must be 2 finite numbers"),
+        ({"by": "place", "test_range": [1, "b"]}, "split.test_range must be 2 finite numbers"),
+        ({"by": "place", "test_polygon": [[0, 0], [1, 1]]}, "split.test_polygon must be an "
+         "array of at least 3 [x, y] vertices"),
+        ({"by": "place", "test_polygon": [[0, 0], [1, 1], [2]]}, "split.test_polygon[2] must be "
+         "2 finite numbers, got [2]"),
+        ({"by": "place", "test_polygon": [[0, 0], [1, 1], [2, float("nan")]]},
+         "split.test_polygon[2] must be 2 finite numbers"),
+    ],
+)  # fmt: skip
+def test_bad_place_split_keys_are_named(split, message):
+    with pytest.raises(InputError, match=re.escape(message)):
+        parse_experiment({**VALID, "split": split})
 
 
 def test_bad_toml_and_missing_file(tmp_path):

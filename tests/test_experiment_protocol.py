@@ -1,4 +1,4 @@
-"""The teach-and-repeat protocol: map, queries, tuning pairs, test portions."""
+"""The teach-and-repeat protocol: map, queries, tuning pairs, test portions, the place split."""
 
 from __future__ import annotations
 
@@ -9,15 +9,22 @@ from hypothesis import strategies as st
 
 from lookaround.errors import InputError
 from lookaround.experiment.protocol import (
+    Region,
+    assign_regions,
     choose_map,
     choose_tuning_pairs,
     cut_test_portion,
+    densest_stretch,
     final_pairs,
+    in_polygon,
+    map_regions,
+    opposite_driving,
     query_traversals,
-    region_portion,
     spaced_rows,
     time_portion,
 )
+from lookaround.experiment.traversals import segment_starts
+from lookaround.geometry import arc_length, travel_headings
 
 
 def test_map_is_first_traversal_not_used_for_training():
@@ -58,19 +65,136 @@ def test_time_portions_cut_by_fraction_of_duration():
         time_portion(t, 0.5, 0.5)
 
 
-def test_region_portion_follows_the_map_whichever_way_a_traversal_drives():
-    map_xy = np.column_stack([np.arange(100.0), np.zeros(100)])  # 0 .. 99 m along x
-    map_test = cut_test_portion(np.arange(100), train=0.7, valid=0.0)
-    assert map_test == (70, 100)
-    backwards = map_xy[::-1] + [0.3, 1.0]  # the same road the other way, 1 m to the side
-    rows = region_portion(map_xy, map_test, backwards)
-    np.testing.assert_array_equal(rows, np.arange(0, 30))  # its first 30 scans, not its last
-    forwards_slow = np.column_stack([np.arange(0, 100, 0.5) + 0.1, np.zeros(200)])
-    np.testing.assert_array_equal(
-        region_portion(map_xy, map_test, forwards_slow), np.arange(139, 200)
-    )
-    with pytest.raises(InputError, match="finite"):
-        region_portion(map_xy, map_test, np.full((3, 2), np.nan))
+def polyline(*corners, step=1.0):
+    """``(N, 2)`` points every ``step`` metres along straight legs between the corners."""
+    points = [np.asarray(corners[0], dtype=float)[None]]
+    for a, b in zip(corners[:-1], corners[1:], strict=True):
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        n = round(np.hypot(*(b - a)) / step)
+        points.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+    return np.concatenate(points)
+
+
+# east 1000 m along y = 0, a U-turn 4 m north, west 400 m back along y = 4 (the same road,
+# the other way), then 1000 m north: the east pass from x = 600 - sqrt(15^2 - 4^2) = 585.5
+# on and the whole west pass are driven both ways
+ROUTE = polyline((0, 0), (1000, 0), (1000, 4), (600, 4), (600, 1004))
+
+
+def test_opposite_driving_marks_the_stretch_driven_both_ways():
+    opposite = opposite_driving(ROUTE, travel_headings(ROUTE), 15.0)
+    east, west = ROUTE[:, 1] == 0, (ROUTE[:, 1] == 4) & (ROUTE[:, 0] < 1000)
+    np.testing.assert_array_equal(opposite[east], ROUTE[east, 0] >= 586)
+    assert opposite[west].all()
+    north = ROUTE[:, 1] > 20
+    assert not opposite[north].any()  # a right-angle crossing is not opposite driving
+    straight = polyline((0, 0), (500, 0))
+    assert not opposite_driving(straight, travel_headings(straight), 15.0).any()
+
+
+def test_the_densest_stretch_is_the_one_driven_both_ways():
+    along = arc_length(ROUTE)
+    opposite = opposite_driving(ROUTE, travel_headings(ROUTE), 15.0)
+    # the east pass from x = 586 to the turn (arc 586-1000) and the way back (1004-1404)
+    # hold every opposite row: a window of 800 m fits from arc 586 on, the earliest tie
+    assert densest_stretch(along, opposite, 800.0) == (586.0, 1386.0)
+    s0, s1 = densest_stretch(along, opposite, 300.0)
+    assert 586 <= s0 and s1 <= 1404 and s0 == 586.0  # all-opposite windows tie: earliest
+    assert densest_stretch(along, np.zeros(len(along), bool), 300.0) == (0.0, 300.0)
+    assert densest_stretch(along, along > 2000, 1000.0) == (along[-1] - 1000.0, along[-1])
+    with pytest.raises(InputError, match="does not fit the map's 2404 m"):
+        densest_stretch(along, opposite, 2500.0)
+
+
+def test_map_regions_put_buffers_between_test_valid_and_train():
+    along = np.arange(1000.0)  # one map scan a metre
+    labels = map_regions(along, (along >= 400) & (along < 600), buffer=15.0, valid_length=100)
+    expected = np.full(1000, Region.TRAIN)
+    expected[400:600] = Region.TEST
+    expected[386:400] = expected[600:614] = Region.NONE  # closer than 15 m to a test row
+    expected[614:715] = Region.VALID  # 100 m starting 15 m after the last test row (599)
+    expected[715:729] = Region.NONE
+    np.testing.assert_array_equal(labels, expected)
+    # no room after the test region: the valid stretch ends 15 m before it
+    labels = map_regions(along, along >= 900, buffer=15.0, valid_length=100)
+    np.testing.assert_array_equal(np.flatnonzero(labels == Region.VALID), np.arange(785, 886))
+    assert (labels[886:900] == Region.NONE).all() and (labels[771:785] == Region.NONE).all()
+    assert (labels[:771] == Region.TRAIN).all()
+    no_valid = map_regions(along, along >= 900, buffer=30.0, valid_length=0)
+    assert not (no_valid == Region.VALID).any() and (no_valid[871:900] == Region.NONE).all()
+    with pytest.raises(InputError, match=r"split.valid_length = 600 m does not fit"):
+        map_regions(along, (along >= 400) & (along < 600), buffer=15.0, valid_length=600)
+    with pytest.raises(InputError, match="holds no map scan"):
+        map_regions(along, np.zeros(1000, bool), buffer=15.0, valid_length=0)
+
+
+def test_scans_take_the_region_of_their_nearest_map_place_buffers_held_by_distance():
+    along = arc_length(ROUTE)
+    test = (along >= 300) & (along <= 500)  # a stretch of the east pass
+    labels = map_regions(along, test, 15.0, 0.0)
+    own = assign_regions(ROUTE, labels, ROUTE, 15.0, 30.0)
+    np.testing.assert_array_equal(own[test], Region.TEST)
+    # the map drives the test places again on the way back (x 600-1000 is outside them)
+    # and the east pass near them: no TRAIN scan lies within 15 m of a test place
+    train = ROUTE[own == Region.TRAIN]
+    test_xy = ROUTE[test]
+    gaps = np.hypot(*(train[:, None] - test_xy[None]).transpose(2, 0, 1)).min(axis=1)
+    assert gaps.min() >= 15.0
+    # a query driving west 1 m north of the east pass: the test region at the same places
+    query = polyline((1000, 1), (0, 1))
+    regions = assign_regions(ROUTE, labels, query, 15.0, 30.0)
+    beside = (query[:, 0] >= 300) & (query[:, 0] <= 500)
+    np.testing.assert_array_equal(regions == Region.TEST, beside)
+    # far from the route, or unknown: no region
+    far = assign_regions(ROUTE, labels, np.array([[0, -40.0], [np.nan, 0], [450, -20]]), 15, 30)
+    np.testing.assert_array_equal(far, [Region.NONE, Region.NONE, Region.TEST])
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    test_start=st.floats(0, 0.8),
+    buffer_over=st.floats(0, 20),
+    valid_length=st.floats(0, 100),
+)
+def test_no_train_or_valid_scan_of_any_traversal_lies_within_radius_of_a_test_place(
+    seed, test_start, buffer_over, valid_length
+):
+    rng = np.random.default_rng(seed)
+    # a random walk of 1-2 m steps that turns, crosses and doubles back on itself
+    turns = np.cumsum(rng.normal(0, 0.4, 600))
+    steps = rng.uniform(1, 2, 600)
+    route = np.cumsum(np.column_stack([np.cos(turns), np.sin(turns)]) * steps[:, None], axis=0)
+    along = arc_length(route)
+    radius = 10.0
+    buffer = radius + buffer_over
+    test = (along >= test_start * along[-1]) & (along <= (test_start + 0.15) * along[-1])
+    try:
+        labels = map_regions(along, test, buffer, valid_length)
+    except InputError:
+        return  # the valid stretch fits on neither side
+    others = route + rng.normal(0, 3, route.shape)  # another traversal near the route
+    test_places = route[test]
+    for xy in (route, others, rng.uniform(route.min(0), route.max(0), (300, 2))):
+        regions = assign_regions(route, labels, xy, buffer, 2 * radius)
+        kept = xy[(regions == Region.TRAIN) | (regions == Region.VALID)]
+        if len(kept):
+            gaps = np.hypot(*(kept[:, None] - test_places[None]).transpose(2, 0, 1))
+            assert gaps.min() >= buffer >= radius
+
+
+def test_in_polygon():
+    square = np.array([[0, 0], [10, 0], [10, 10], [0, 10]])
+    xy = np.array([[5, 5], [15, 5], [-1, -1], [np.nan, 5], [9.9, 0.1]])
+    np.testing.assert_array_equal(in_polygon(xy, square), [True, False, False, False, True])
+
+
+def test_segment_starts_follow_the_runs_before_thinning():
+    contiguous = np.r_[0:10, 20:30]
+    assert segment_starts(contiguous, contiguous) == (0, 10)
+    assert segment_starts(contiguous, contiguous[::3]) == (0, 4)  # rows 0 3 6 9 | 22 25 28
+    assert segment_starts(contiguous, np.r_[0:10]) == (0,)  # the second run thinned away
+    assert segment_starts(np.r_[5:15], np.r_[5:15:2]) == (0,)
 
 
 def test_spaced_rows_drops_a_stop_and_keeps_the_driving():

@@ -16,13 +16,18 @@ from lookaround import cli
 from lookaround.errors import InputError
 from lookaround.evaluate import PRSummary, recall_at_1_of_matches, recall_at_n
 from lookaround.experiment import PairResult, load_experiment, run_experiment
+from lookaround.experiment.config import Split
+from lookaround.experiment.protocol import opposite_driving
 from lookaround.experiment.runner import choose_grid_points
 from lookaround.experiment.traversals import (
     load_rows,
     open_traversals,
     runs_to_rows,
+    select_portions,
+    training_portions,
     traversal_positions,
 )
+from lookaround.geometry import arc_length, travel_headings
 from lookaround.match import SearchSettings, difference_matrix, match_descriptors
 from lookaround.report import read_table_csv
 from lookaround.sim import simulate
@@ -42,7 +47,7 @@ blocks_y = 2
 n_edges = 3
 retrace_edges = 1
 [dataset.drive]
-reverse_probability = 0.3     # some days driven the other way round (the region split)
+reverse_probability = 0.3     # some days driven the other way round (the place split)
 [dataset.radar]
 n_azimuths = 100
 n_bins = 128
@@ -332,18 +337,63 @@ def test_grid_points_and_checkpoints_are_checked_before_any_task(tmp_path, chang
     assert not written & {"config.json", "embeddings", "tasks"}  # nothing computed
 
 
-def test_region_split_cuts_reversed_queries_where_the_map_was_cut(run, client):
+def place_split(config, **keys):
+    return dataclasses.replace(config, split=Split(by="place", **keys))
+
+
+def test_place_split_tests_every_traversal_on_the_map_stretch_driven_both_ways(run, client):
     config, out, _ = run
-    by_region = dataclasses.replace(config, split=dataclasses.replace(config.split, by="region"))
+    by_place = place_split(config, test_length=150.0, valid_length=40.0)
     sequences = simulate(config.dataset.simulation)
-    reversed_query = next(q for q in (2, 3) if sequences[q].reversed_route)
-    name = sequences[reversed_query].name
-    by_time = json.loads((out / "config.json").read_text())["test_rows"][name]
-    results = run_experiment(by_region, out / "region", client)
-    rows = json.loads((out / "region" / "config.json").read_text())["test_rows"][name]
-    assert by_time[-1][1] == len(sequences[reversed_query])  # time: its last 80 %
-    assert rows[0][0] == 0  # region: it drives the map's last 80 % first
+    map_xy = sequences[0].poses[:, :2]
+    along = arc_length(map_xy)
+    opposite = opposite_driving(map_xy, travel_headings(map_xy), config.radius)
+    results = run_experiment(by_place, out / "place", client)
+    record = json.loads((out / "place" / "config.json").read_text())
+    s0, s1 = record["places"]["test_stretch"]
+    assert s1 - s0 == 150.0 and record["places"]["buffer"] == config.radius
+    # no other 150 m window of the map holds more of its opposite-direction driving
+    inside = np.sum(opposite & (along >= s0) & (along <= s1))
+    for start in np.arange(0.0, along[-1] - 150.0, 5.0):
+        assert np.sum(opposite & (along >= start) & (along <= start + 150.0)) <= inside
+    map_rows = runs_to_rows(record["test_rows"][sequences[0].name])
+    np.testing.assert_array_equal(map_rows, np.flatnonzero((along >= s0) & (along <= s1)))
+    test_places = map_xy[map_rows]
+    for q in (2, 3):
+        rows = runs_to_rows(record["test_rows"][sequences[q].name])
+        xy = sequences[q].poses[rows, :2]
+        # each test scan's nearest map place is a test place (2 x radius at most away)
+        nearest = np.hypot(*(xy[:, None] - map_xy[None]).transpose(2, 0, 1)).argmin(axis=1)
+        assert set(nearest) <= set(map_rows)
+        assert record["test_segments"][sequences[q].name][0] == 0
+        # a query driven the other way round tests the same places the other way
+        against = np.cos(travel_headings(sequences[q].poses[:, :2])[rows]
+                         - travel_headings(map_xy)[nearest])  # fmt: skip
+        assert np.median(against) < 0 if sequences[q].reversed_route else np.median(against) > 0
+    # no train or valid scan of any traversal within the radius of a test place
+    for index, portion in training_portions(by_place, sequences).items():
+        for runs in (portion.train, portion.valid):
+            if runs:
+                xy = portion.xy[runs_to_rows(runs)]
+                gaps = np.hypot(*(xy[:, None] - test_places[None]).transpose(2, 0, 1))
+                assert gaps.min() >= config.radius, index
+    assert training_portions(by_place, sequences)[1].train
+    assert "the test region by place" in (out / "place" / "report.md").read_text()
     assert results.n_cached == 0 and set(results.rows) == set(run[2].rows)
+
+
+def test_place_split_errors_name_the_key(run):
+    config, _, _ = run
+    sequences = simulate(config.dataset.simulation)
+    cases = [
+        (dict(test_length=5000.0), "split.test_length: a test stretch of 5000 m does not fit"),
+        (dict(test_range=(4000.0, 5000.0)), r"split.test_range \[4000.0, 5000.0\] m holds no"),
+        (dict(test_polygon=((1e5, 0), (1e5, 1), (1e5 + 1, 0))), "split.test_polygon holds no"),
+        (dict(test_length=100.0, valid_length=1e4), "split.valid_length = 10000 m does not fit"),
+    ]
+    for keys, message in cases:
+        with pytest.raises(InputError, match=message):
+            select_portions(place_split(config, **keys), sequences, 0, [2, 3])
 
 
 def test_min_spacing_thins_the_test_rows_of_every_traversal(run, client):
@@ -388,7 +438,6 @@ def test_grid_search_picks_the_best_mean_over_the_tuning_pairs():
 
 def test_stride_keeps_every_kth_test_row_of_every_traversal(tmp_path):
     from lookaround.experiment.protocol import choose_map, query_traversals
-    from lookaround.experiment.traversals import select_portions
 
     (tmp_path / "tiny.toml").write_text(TINY)
     config = load_experiment(tmp_path / "tiny.toml")
@@ -455,7 +504,6 @@ def test_the_local_cluster_dashboard_listens_on_localhost_only():
 
 
 def test_training_portions_are_the_first_fractions_of_each_training_traversal(tmp_path):
-    from lookaround.experiment.traversals import runs_to_rows, training_portions
 
     (tmp_path / "tiny.toml").write_text(TINY.replace("train = 0.2", "train = 0.15\nvalid = 0.05"))
     config = load_experiment(tmp_path / "tiny.toml")

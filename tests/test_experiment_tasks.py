@@ -4,6 +4,7 @@ traversal."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -25,9 +26,16 @@ from lookaround.experiment.tasks import (
     TaskCache,
     embed_task,
     evaluate_pair,
+    search_segments,
 )
 from lookaround.experiment.traversals import open_traversal, open_traversals
-from lookaround.match import SearchSettings, difference_matrix, match_descriptors
+from lookaround.match import (
+    SearchSettings,
+    difference_matrix,
+    enhance_contrast,
+    match_descriptors,
+    sequence_search,
+)
 from lookaround.registry import RepresentationSpec, build_representation, search_direction
 from lookaround.sim import CityConfig, RadarConfig, RouteConfig, SimulationConfig
 from lookaround.synthetic import synthetic_pair
@@ -115,6 +123,48 @@ def test_tasks_are_saved_as_they_finish_and_a_failure_names_the_task(pair, tmp_p
     with pytest.raises(InputError, match="raw-polar lay on query day2: no query position"):
         evaluate_pair(tasks, pair["map_xy"], pair["query_xy"], paths)
     assert [(tmp_path / f"{i}.json").is_file() for i in range(3)] == [True, True, False]
+
+
+@pytest.mark.parametrize("direction", ["forward", "both"])
+def test_no_trajectory_spans_a_gap_between_query_segments(pair, direction):
+    DD = enhance_contrast(difference_matrix(pair["map_desc"], pair["query_desc"]), R=8)
+    settings = SearchSettings(W=10, direction=direction, vmin=0.7, rwindow=8)
+    h, n = settings.half, DD.shape[1]
+    whole = sequence_search(DD, settings)
+    split = search_segments(DD, settings, (0, 100, 103))
+    # each run searched alone, as if the other columns were not there
+    for a, b in ((0, 100), (100, 103), (103, n)):
+        alone_ = sequence_search(DD[:, a:b], settings)
+        np.testing.assert_array_equal(split.index[a:b], alone_.index)
+        np.testing.assert_array_equal(split.score[a:b], alone_.score)
+        np.testing.assert_array_equal(split.direction[a:b], alone_.direction)
+    # matched: the columns whose whole window lies in one run; a 3-column run gets none
+    windowed = np.zeros(n, bool)
+    windowed[h : 100 - h] = windowed[103 + h : n - h] = True
+    np.testing.assert_array_equal(split.defined, windowed)
+    assert whole.defined[100 - h : 103 + h].all()  # the whole search spans the gap there
+    inside = windowed & whole.defined
+    np.testing.assert_array_equal(split.index[inside], whole.index[inside])
+    assert (search_segments(DD, settings).index == whole.index).all()
+
+
+def test_a_task_with_query_segments_pools_their_matches(pair, tmp_path):
+    segments = (0, 100)
+    base = task(pair, "lay", 4, 10)
+    split = dataclasses.replace(base, query_segments=segments)
+    assert split.to_dict()["query_segments"] == [0, 100] and split.pair != base.pair
+    [result] = evaluate_pair([split], pair["map_xy"], pair["query_xy"], [str(tmp_path / "a")])
+    DD = enhance_contrast(difference_matrix(pair["map_desc"], pair["query_desc"]), R=4)
+    matches = search_segments(DD, split.settings, segments)
+    expected = evaluate_matches(matches, pair["map_xy"], pair["query_xy"], RADIUS)
+    assert result["summary"] == expected.summary.to_dict()
+    assert result["recall"]["1"] == recall_at_1_of_matches(
+        matches, pair["map_xy"], pair["query_xy"], RADIUS
+    )
+    assert result != alone(pair, base)  # the columns around the gap lost their matches
+    for bad in ((), (3,), (0, 5, 5)):
+        with pytest.raises(InputError, match="query_segments must increase from 0"):
+            dataclasses.replace(base, query_segments=bad)
 
 
 def test_tasks_of_different_pairs_are_refused(pair, tmp_path):
