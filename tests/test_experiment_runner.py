@@ -358,6 +358,7 @@ def test_place_split_tests_every_traversal_on_the_map_stretch_driven_both_ways(r
         assert np.sum(opposite & (along >= start) & (along <= start + 150.0)) <= inside
     map_rows = runs_to_rows(record["test_rows"][sequences[0].name])
     np.testing.assert_array_equal(map_rows, np.flatnonzero((along >= s0) & (along <= s1)))
+    assert record["places"]["map_scans"]["test"] == len(map_rows)
     test_places = map_xy[map_rows]
     for q in (2, 3):
         rows = runs_to_rows(record["test_rows"][sequences[q].name])

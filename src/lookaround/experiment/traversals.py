@@ -143,8 +143,10 @@ class Places:
         return assign_regions(self.xy, self.labels, xy, self.buffer, self.max_distance)
 
     def to_dict(self) -> dict[str, object]:
-        """JSON-ready record: the test stretch, the map's length and its scans per region."""
-        counts = {region.name.lower(): int(np.sum(self.labels == region)) for region in Region}
+        """JSON-ready record: the test stretch, the map's length and its scans (with known
+        poses) per region, as :meth:`regions` assigns them."""
+        labels = self.regions(self.xy)
+        counts = {region.name.lower(): int(np.sum(labels == region)) for region in Region}
         return {"test_stretch": None if self.stretch is None else list(self.stretch),
                 "map_length": float(self.along[-1]), "buffer": self.buffer,
                 "map_scans": counts}  # fmt: skip
