@@ -43,6 +43,10 @@ A minimal simulated experiment::
     R = [5, 10]
     W = [10, 20]
 
+    [training]                    # optional: train each network without a checkpoint
+    epochs = 10                   # on the train rows of traversals.training
+    width = 0.25                  # (lookaround.experiment.training)
+
     [report]                      # optional
     pdf = true                    # each figure as PDF too (always PNG)
 
@@ -161,6 +165,22 @@ class ReportOptions:
     pdf: bool = False
 
 
+NET_KEYS = ("width", "input_size", "descriptor_size")
+"""The keys of ``[training]`` that set the architecture (NetConfig fields; the variant is
+the network's name)."""
+
+
+@dataclass(frozen=True)
+class TrainingOptions:
+    """The ``[training]`` section: the settings given, as ``(key, value)`` pairs, for the
+    networks the experiment trains. ``net``: :data:`NET_KEYS`; ``train``: the other fields
+    of :class:`lookaround.represent.training.TrainConfig` (defaults for the keys not given;
+    :func:`lookaround.experiment.training.train_config` builds it)."""
+
+    net: tuple[tuple[str, Any], ...] = ()
+    train: tuple[tuple[str, Any], ...] = ()
+
+
 @dataclass(frozen=True)
 class ExperimentConfig:
     """A whole experiment (see the module docstring for the file layout)."""
@@ -174,6 +194,7 @@ class ExperimentConfig:
     searches: tuple[str, ...] = tuple(SEARCHES)
     search: SearchOptions = field(default_factory=SearchOptions)
     report: ReportOptions = field(default_factory=ReportOptions)
+    train: TrainingOptions | None = None
     radius: float = DEFAULT_RADIUS
     stride: int = 1
     tuning_pairs: int = 2
@@ -243,6 +264,11 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
     report_table = top.table("report", required=False)
     report = ReportOptions(pdf=report_table.get_bool("pdf", default=False))
     report_table.done()
+    train = None
+    if "training" in data:
+        if not training:
+            raise InputError("training: needs traversals.training, the traversals it trains on")
+        train = _training(top.table("training"), representations)
     config = ExperimentConfig(
         dataset=dataset,
         split=split,
@@ -253,6 +279,7 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
         grid=grid,
         search=options,
         report=report,
+        train=train,
         radius=top.get_float("radius", default=DEFAULT_RADIUS, minimum=0.0, strict=True),
         stride=top.get_int("stride", default=1, minimum=1),
         tuning_pairs=top.get_int("tuning_pairs", default=2, minimum=1),
@@ -459,6 +486,52 @@ def _split(table: _Table) -> Split:
     if not math.isclose(total, 1.0, abs_tol=1e-9):
         raise InputError(f"{table.path}: train + valid + test must be 1, got {total:g}")
     return Split(by=by, min_spacing=min_spacing, **fractions)
+
+
+def _training(table: _Table, specs: tuple[RepresentationSpec, ...]) -> TrainingOptions:
+    """The ``[training]`` table, every key checked; a trial build of each network's
+    settings checks their combination (e.g. kradar's ``input_size``)."""
+    from lookaround.experiment.training import train_config
+
+    given = {
+        "epochs": table.get_int("epochs", default=None, minimum=1),
+        "batches_per_epoch": table.get_int("batches_per_epoch", default=None, minimum=1),
+        "places_per_batch": table.get_int("places_per_batch", default=None, minimum=2),
+        "scans_per_place": table.get_int("scans_per_place", default=None, minimum=2),
+        "positive_radius": table.get_float("positive_radius", default=None, minimum=0.0,
+                                           strict=True),  # fmt: skip
+        "negative_radius": table.get_float("negative_radius", default=None, minimum=0.0,
+                                           strict=True),  # fmt: skip
+        "margin": table.get_float("margin", default=None, minimum=0.0, strict=True),
+        "triplets": table.get_str("triplets", default=None,
+                                  choices=("all", "hard", "semihard", "easy")),  # fmt: skip
+        "lr": table.get_float("lr", default=None, minimum=0.0, strict=True),
+        "weight_decay": table.get_float("weight_decay", default=None, minimum=0.0),
+        "seed": table.get_int("seed", default=None, minimum=0),
+        "kmeans_scans": table.get_int("kmeans_scans", default=None, minimum=1),
+        "device": table.get_str("device", default=None, choices=("auto", "cpu", "cuda")),
+        "width": table.get_float("width", default=None, minimum=0.0, strict=True),
+        "descriptor_size": table.get_int("descriptor_size", default=None, minimum=1),
+    }
+    input_size = table.get("input_size", None, False)
+    if input_size is not None:
+        given["input_size"] = tuple(table.int_list("input_size"))
+        if len(given["input_size"]) != 2:
+            raise InputError(f"{table.key('input_size')} must be [azimuths, range bins], "
+                             f"got {input_size!r}")  # fmt: skip
+    table.done()
+    given = {k: v for k, v in given.items() if v is not None}
+    options = TrainingOptions(
+        net=tuple((k, v) for k, v in given.items() if k in NET_KEYS),
+        train=tuple((k, v) for k, v in given.items() if k not in NET_KEYS),
+    )
+    for spec in specs:
+        if spec.name in NETWORKS:
+            try:
+                train_config(options, spec.name)
+            except InputError as error:
+                raise InputError(f"training, for {spec.name}: {error}") from None
+    return options
 
 
 def _representations(tables: list[_Table], base: Path) -> tuple[RepresentationSpec, ...]:

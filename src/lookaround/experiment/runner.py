@@ -2,6 +2,9 @@
 
 Stages and their caches under ``out_dir``:
 
+- ``training/``: with a ``[training]`` section, each network without a checkpoint trained
+  on the reserved traversals' train rows, chosen on their valid rows
+  (:mod:`lookaround.experiment.training`), before anything is embedded.
 - ``embeddings/``: descriptors of every map and query traversal per representation
   (:func:`lookaround.embed.embed_sequence`; whole traversals, sliced to the test portion).
 - ``tasks/<hash>.json``: one file per evaluation task (representation, search, pair, grid
@@ -54,6 +57,12 @@ from lookaround.experiment.tasks import (
     connect,
     embed_all,
 )
+from lookaround.experiment.training import (
+    TrainedNetwork,
+    network_notes,
+    train_networks,
+    with_checkpoints,
+)
 from lookaround.experiment.traversals import (
     TraversalPortion,
     load_rows,
@@ -62,7 +71,7 @@ from lookaround.experiment.traversals import (
 )
 from lookaround.io import atomic_path, save_json
 from lookaround.outputs import claim_output_folder
-from lookaround.registry import NETWORKS, SEQUENCE_SEARCHES, search_direction
+from lookaround.registry import SEQUENCE_SEARCHES, search_direction
 from lookaround.report import average_recalls, average_summaries, write_report
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
@@ -152,6 +161,7 @@ def run_experiment(
     final = final_pairs(queries, tuning)
     traversals = select_portions(config, sequences, map_index, queries)
     check_inputs(config, traversals, map_index)
+    trained = train_networks(config, sequences, traversals, out / "training", progress)
     save_json(
         {
             "config": config.to_dict(),
@@ -160,11 +170,13 @@ def run_experiment(
             "tuning": [{"index": q, "name": traversals[q].name} for q in tuning],
             "final": [{"index": q, "name": traversals[q].name} for q in final],
             "test_rows": {t.name: [list(r) for r in t.runs] for t in traversals.values()},
+            "training": {name: t.to_dict() for name, t in trained.items()},
         },
         out / "config.json",
     )
     with connect(client, n_workers) as dask:
-        descriptors = embed_all(dask, config.dataset, config.representations, list(traversals),
+        specs = with_checkpoints(config.representations, trained)
+        descriptors = embed_all(dask, config.dataset, specs, list(traversals),
                                 out / "embeddings", progress, map_index=map_index)  # fmt: skip
         cache = TaskCache(dask, out / "tasks", progress)
         evaluate = functools.partial(_evaluate, cache, config=config, traversals=traversals,
@@ -187,7 +199,7 @@ def run_experiment(
             rows,
             choices or None,
             figures=figures,
-            notes=_notes(config, traversals, map_index, tuning, final),
+            notes=_notes(config, traversals, map_index, tuning, final, trained),
             recall=recall,
         ),
         "table2": out / "table2.md",
@@ -364,6 +376,7 @@ def _notes(
     map_index: int,
     tuning: Sequence[int],
     final: Sequence[int],
+    trained: Mapping[str, TrainedNetwork],
 ) -> list[str]:
     """The report's last section: the run's protocol and the representations' provenance."""
     lines = [
@@ -379,15 +392,7 @@ def _notes(
         + ".",
         f"- Test portion: {_portion_text(config.split)}; ground-truth radius {config.radius:g} m.",
     ]
-    for spec in config.representations:
-        if spec.name in NETWORKS:
-            origin = (
-                f"trained checkpoint {spec.checkpoint}"
-                if spec.checkpoint is not None
-                else f"UNTRAINED network, weights initialised with seed {spec.seed}"
-            )
-            lines.append(f"- {spec.name}: {origin}.")
-    return lines
+    return lines + network_notes(config.representations, trained, config.radius)
 
 
 def _portion_text(split: Split) -> str:

@@ -39,7 +39,12 @@ from lookaround.represent.training.checkpoints import (
 )
 from lookaround.represent.training.config import TRIPLET_TYPES, TrainConfig
 from lookaround.represent.training.distributed import Process
-from lookaround.represent.training.loop import TrainResult, train, train_on_sequences
+from lookaround.represent.training.loop import (
+    TrainResult,
+    known_scans,
+    train,
+    train_on_sequences,
+)
 from lookaround.represent.training.sampling import ConcatenatedScans, PlaceBatches
 from lookaround.represent.training.validation import ValidationSet, recall_at_1
 
@@ -56,6 +61,7 @@ __all__ = [
     "TrainingRun",
     "ValidationSet",
     "plot_history",
+    "known_scans",
     "recall_at_1",
     "start_run",
     "train",

@@ -189,8 +189,12 @@ def train_on_sequences(
     positions: Sequence[np.ndarray] | None = None,
     validation: tuple[ScanSequence, ScanSequence] | None = None,
     progress: bool = True,
+    validation_positions: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> TrainResult:
     """Train on the scans of ``sequences`` (loaded or simulated), read lazily.
+
+    Scans whose position is unknown (a NaN row, e.g. before the common point of
+    ``lookaround align``'s aligned poses) are left out, of training and validation alike.
 
     Args:
         sequences: traversals whose poses share one world frame.
@@ -200,24 +204,39 @@ def train_on_sequences(
             aligned poses written by ``lookaround align``).
         validation: ``(map, query)`` sequences for recall@1 after every epoch.
         progress: show a progress bar.
+        validation_positions: ``(N, 2)`` metres of the validation map and query, replacing
+            their own poses.
     """
     if not sequences:
         raise InputError("train needs at least one sequence")
     if positions is None:
         positions = [s.poses[:, :2] for s in sequences]
-    if len(positions) != len(sequences):
-        raise InputError(f"{len(positions)} position sets for {len(sequences)} sequences")
-    for seq, xy in zip(sequences, positions, strict=True):
-        if len(xy) != len(seq):
-            raise InputError(f"{seq.name}: {len(seq)} scans but {len(xy)} positions")
+    scans, xy = known_scans(sequences, positions)
     val = None
     if validation is not None:
-        map_seq, query_seq = validation
-        val = ValidationSet(
-            map_scans=ConcatenatedScans([map_seq]),
-            map_positions=map_seq.poses[:, :2],
-            query_scans=ConcatenatedScans([query_seq]),
-            query_positions=query_seq.poses[:, :2],
-        )
-    xy = np.concatenate([np.asarray(p, dtype=np.float64)[:, :2] for p in positions])
-    return train(ConcatenatedScans(sequences), xy, out_dir, config, val, progress=progress)
+        if validation_positions is None:
+            validation_positions = (validation[0].poses[:, :2], validation[1].poses[:, :2])
+        map_scans, map_xy = known_scans([validation[0]], [validation_positions[0]])
+        query_scans, query_xy = known_scans([validation[1]], [validation_positions[1]])
+        val = ValidationSet(map_scans, map_xy, query_scans, query_xy)
+    return train(scans, xy, out_dir, config, val, progress=progress)
+
+
+def known_scans(
+    sequences: Sequence[ScanSequence], positions: Sequence[np.ndarray]
+) -> tuple[ConcatenatedScans, np.ndarray]:
+    """The scans of ``sequences`` whose ``(N_k, 2)`` positions (metres) are finite, as one
+    lazy :class:`ConcatenatedScans`, and their ``(n, 2)`` positions."""
+    if len(positions) != len(sequences):
+        raise InputError(f"{len(positions)} position sets for {len(sequences)} sequences")
+    rows, known = [], []
+    for seq, xy in zip(sequences, positions, strict=True):
+        xy = np.asarray(xy, dtype=np.float64)[:, :2]
+        if len(xy) != len(seq):
+            raise InputError(f"{seq.name}: {len(seq)} scans but {len(xy)} positions")
+        rows.append(np.flatnonzero(np.isfinite(xy).all(axis=1)))
+        known.append(xy[rows[-1]])
+        if len(rows[-1]) == 0:
+            raise InputError(f"{seq.name}: no scan has a known position")
+    every = all(len(r) == len(s) for r, s in zip(rows, sequences, strict=True))
+    return ConcatenatedScans(sequences, None if every else rows), np.concatenate(known)

@@ -11,6 +11,7 @@ from scipy.spatial import cKDTree
 
 from lookaround.errors import InputError
 from lookaround.geometry import check_positions
+from lookaround.io import array_fingerprint
 from lookaround.represent.protocols import ScanSequence
 from lookaround.represent.training.config import TrainConfig
 
@@ -69,23 +70,44 @@ class PlaceBatches:
 
 
 class ConcatenatedScans:
-    """The scans of several sequences as one lazy indexable (scan ``i`` loads on demand)."""
+    """The scans of several sequences as one lazy indexable (scan ``i`` loads on demand).
 
-    def __init__(self, sequences: Sequence[ScanSequence]) -> None:
+    With ``rows`` (one increasing int array per sequence), only those scans of each
+    sequence, in order: a view of row subsets that forms or reads no other scan.
+    """
+
+    def __init__(
+        self, sequences: Sequence[ScanSequence], rows: Sequence[np.ndarray] | None = None
+    ) -> None:
         self.sequences = list(sequences)
-        self.starts = np.cumsum([0] + [len(s) for s in self.sequences])
+        if rows is None:
+            self.rows = None
+            lengths = [len(s) for s in self.sequences]
+        else:
+            if len(rows) != len(self.sequences):
+                raise InputError(f"{len(rows)} row sets for {len(self.sequences)} sequences")
+            self.rows = [np.asarray(r, dtype=np.int64) for r in rows]
+            for seq, r in zip(self.sequences, self.rows, strict=True):
+                if r.ndim != 1 or (len(r) and (r.min() < 0 or r.max() >= len(seq))):
+                    raise InputError(f"{seq.name}: rows must be 1-D indices below {len(seq)}")
+            lengths = [len(r) for r in self.rows]
+        self.starts = np.cumsum([0] + lengths)
 
     def __len__(self) -> int:
         return int(self.starts[-1])
 
     @property
     def fingerprint(self) -> str:
-        """A key of the scans' content: the sequences' fingerprints, in order."""
-        return "+".join(s.fingerprint for s in self.sequences)
+        """A key of the scans' content: the sequences' fingerprints (and rows), in order."""
+        if self.rows is None:
+            return "+".join(s.fingerprint for s in self.sequences)
+        return "+".join(f"{s.fingerprint}[{array_fingerprint(r)}]"
+                        for s, r in zip(self.sequences, self.rows, strict=True))  # fmt: skip
 
     def __getitem__(self, i: int) -> np.ndarray:
         """``(n_az, n_bins)`` float32 scan ``i`` of the concatenation."""
         if not 0 <= i < len(self):
             raise IndexError(f"scan {i} out of range for {len(self)} scans")
         k = int(np.searchsorted(self.starts, i, side="right")) - 1
-        return self.sequences[k].scan(int(i - self.starts[k]))
+        j = int(i - self.starts[k])
+        return self.sequences[k].scan(j if self.rows is None else int(self.rows[k][j]))

@@ -1,0 +1,380 @@
+"""The experiment's training stage: each network trained on the reserved traversals' train
+rows, its checkpoint chosen on their valid rows, cached under the run folder.
+
+With a ``[training]`` section, every network of ``representations`` without an explicit
+``checkpoint`` is trained (:func:`lookaround.represent.training.train`) on the train rows
+of the traversals in ``traversals.training``, as
+:func:`lookaround.experiment.traversals.training_portions` gives them, with triplets from
+their ground-truth positions. Only those rows' scans are formed or read
+(:class:`~lookaround.represent.training.ConcatenatedScans` over row subsets). After every
+epoch the network's recall@1 is measured with the valid rows of the first training
+traversal that has some as the map and of the next one as the query; the checkpoint with
+the highest recall (``best.safetensors``) embeds the traversals. Without valid rows in two
+training traversals there is no validation and the last epoch's checkpoint is used (the
+report says so).
+
+Before anything is trained, :func:`check_training_region` refuses a split that lets a
+train or valid scan lie within ``radius`` of a test place of the map or of a query.
+
+Cache: ``<folder>/<representation>-<key>/`` holds the checkpoints, the history and
+``training.json``, the record of what the network saw. The key covers the training
+settings, the traversals' fingerprints, their train and valid rows and those rows'
+positions, so a rerun trains nothing and a change of any of them trains anew (an
+interrupted training resumes from ``last.safetensors``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from lookaround.errors import InputError
+from lookaround.experiment.config import ExperimentConfig, TrainingOptions
+from lookaround.experiment.protocol import choose_map, query_traversals
+from lookaround.experiment.traversals import (
+    TrainingPortion,
+    TraversalPortion,
+    open_traversals,
+    runs_to_rows,
+    select_portions,
+    training_portions,
+)
+from lookaround.io import array_fingerprint, save_json
+from lookaround.registry import NETWORKS, RepresentationSpec
+from lookaround.represent.protocols import ScanSequence
+
+if TYPE_CHECKING:  # torch: imported when a network is trained
+    from lookaround.represent.training import TrainConfig
+
+logger = logging.getLogger(__name__)
+
+TRAINING_VERSION = 1
+"""Version of the training stage's record; part of every training folder's key."""
+
+RECORD = "training.json"
+"""The record of a finished training, in its folder."""
+
+NOT_CONTROLLED = "the experiment did not control what it was trained on"
+
+
+@dataclass(frozen=True)
+class TrainedNetwork:
+    """A network the experiment trained, and what it saw.
+
+    Attributes:
+        name: the representation (network variant).
+        checkpoint: the chosen checkpoint, ``best.safetensors`` or ``last.safetensors``.
+        selected: ``"best"`` (highest validation recall@1) or ``"last"`` (no validation).
+        epoch: the chosen checkpoint's epoch; ``epochs`` the epochs trained.
+        val_recall_at_1: its validation recall@1 (NaN without validation).
+        traversals: per training traversal, ``index``, ``name`` and its ``train`` and
+            ``valid`` rows as ``[first, last)`` runs.
+        validation: ``(map, query)`` traversal indices of the validation, or None.
+        n_train, n_valid: train and valid scans, over all training traversals.
+        min_test_distance: metres from the nearest train or valid scan to the nearest test
+            place (test row of the map or a query).
+        reused: True when loaded from the cache, nothing trained.
+    """
+
+    name: str
+    checkpoint: Path
+    selected: str
+    epoch: int
+    epochs: int
+    val_recall_at_1: float
+    traversals: tuple[dict[str, Any], ...]
+    validation: tuple[int, int] | None
+    n_train: int
+    n_valid: int
+    min_test_distance: float
+    reused: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready fields (``reused`` left out: it is of this run, not of the training)."""
+        out = dataclasses.asdict(self)
+        out["checkpoint"] = str(self.checkpoint)
+        out["val_recall_at_1"] = None if math.isnan(self.val_recall_at_1) else self.val_recall_at_1
+        del out["reused"]
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], reused: bool = True) -> TrainedNetwork:
+        """Inverse of :meth:`to_dict`."""
+        recall = d["val_recall_at_1"]
+        return cls(
+            name=d["name"], checkpoint=Path(d["checkpoint"]), selected=d["selected"],
+            epoch=int(d["epoch"]), epochs=int(d["epochs"]),
+            val_recall_at_1=math.nan if recall is None else float(recall),
+            traversals=tuple(d["traversals"]),
+            validation=None if d["validation"] is None else tuple(d["validation"]),
+            n_train=int(d["n_train"]), n_valid=int(d["n_valid"]),
+            min_test_distance=float(d["min_test_distance"]), reused=reused,
+        )  # fmt: skip
+
+
+def train_config(options: TrainingOptions, variant: str) -> TrainConfig:
+    """The :class:`~lookaround.represent.training.TrainConfig` of network ``variant``
+    under ``options`` (the defaults for every key not given)."""
+    from lookaround.represent import NetConfig
+    from lookaround.represent.training import TrainConfig
+
+    return TrainConfig(net=NetConfig(variant=variant, **dict(options.net)), **dict(options.train))
+
+
+def to_train(config: ExperimentConfig) -> list[RepresentationSpec]:
+    """The networks of ``representations`` the experiment trains: all without an explicit
+    checkpoint when there is a ``[training]`` section, else none."""
+    if config.train is None:
+        return []
+    return [s for s in config.representations if s.name in NETWORKS and s.checkpoint is None]
+
+
+def nearest_test_place(
+    portions: Mapping[int, TrainingPortion], tests: Mapping[int, TraversalPortion]
+) -> tuple[float, int, int, int]:
+    """``(metres, training traversal, its row, test traversal)`` of the train or valid
+    scan nearest to a test place (a test row of any traversal of ``tests``); ``inf`` and
+    -1 when there are no train or valid rows."""
+    best = (math.inf, -1, -1, -1)
+    for t_index, test in tests.items():
+        tree = cKDTree(test.xy)
+        for index, portion in portions.items():
+            rows = _rows(portion.train + portion.valid)
+            if len(rows) == 0:
+                continue
+            distance, _ = tree.query(portion.xy[rows])
+            k = int(np.argmin(distance))
+            if distance[k] < best[0]:
+                best = (float(distance[k]), index, int(rows[k]), t_index)
+    return best
+
+
+def check_training_region(
+    portions: Mapping[int, TrainingPortion],
+    tests: Mapping[int, TraversalPortion],
+    radius: float,
+) -> float:
+    """The metres from the nearest train or valid scan to a test place (of ``tests``);
+    InputError when that is within ``radius``: the network would see a test place."""
+    distance, index, row, t_index = nearest_test_place(portions, tests)
+    if distance <= radius:
+        raise InputError(
+            f"training: scan {row} of training traversal {index} ({portions[index].name}) "
+            f"lies {distance:.1f} m from a test place of traversal {t_index} "
+            f"({tests[t_index].name}), within radius {radius:g} m: the split lets the "
+            "networks see the test places (split by place, or move the split's fractions)"
+        )
+    return distance
+
+
+def train_networks(
+    config: ExperimentConfig,
+    sequences: Sequence[ScanSequence],
+    tests: Mapping[int, TraversalPortion],
+    folder: str | os.PathLike,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> dict[str, TrainedNetwork]:
+    """Train (or load from ``folder``) every network :func:`to_train` names.
+
+    Args:
+        config: the experiment.
+        sequences: every traversal of the dataset, by index.
+        tests: the test portions of the map and the queries
+            (:func:`~lookaround.experiment.traversals.select_portions`).
+        folder: the training cache, ``<run>/training``.
+        progress: called as ``progress("training", done, total)`` per network.
+    Returns ``{representation: TrainedNetwork}``.
+    """
+    specs = to_train(config)
+    if not specs:
+        return {}
+    portions = training_portions(config, sequences)
+    n_train = sum(len(runs_to_rows(p.train)) for p in portions.values() if p.train)
+    if n_train == 0:
+        raise InputError("training: the training traversals have no train rows (split.train)")
+    distance = check_training_region(portions, tests, config.radius)
+    with_valid = [i for i in config.training if portions[i].valid]
+    validation = (with_valid[0], with_valid[1]) if len(with_valid) >= 2 else None
+    trained = {}
+    if progress is not None:
+        progress("training", 0, len(specs))
+    for done, spec in enumerate(specs, 1):
+        trained[spec.name] = _train_one(config, spec.name, sequences, portions, validation,
+                                        distance, Path(folder))  # fmt: skip
+        if progress is not None:
+            progress("training", done, len(specs))
+    return trained
+
+
+def _rows(runs: tuple[tuple[int, int], ...]) -> np.ndarray:
+    return runs_to_rows(runs) if runs else np.zeros(0, dtype=np.int64)
+
+
+def _train_one(
+    config: ExperimentConfig,
+    name: str,
+    sequences: Sequence[ScanSequence],
+    portions: Mapping[int, TrainingPortion],
+    validation: tuple[int, int] | None,
+    distance: float,
+    folder: Path,
+) -> TrainedNetwork:
+    """One network: loaded from its cache folder when its record is there, else trained."""
+    from lookaround.represent.training import (
+        BEST,
+        LAST,
+        ConcatenatedScans,
+        ValidationSet,
+        train,
+    )
+
+    settings = train_config(config.train, name)
+    order = list(config.training)
+    train_rows = {i: _rows(portions[i].train) for i in order}
+    valid_rows = {i: _rows(portions[i].valid) for i in order}
+    record = {
+        "version": TRAINING_VERSION,
+        "config": settings.to_dict(),
+        "traversals": [
+            {"index": i, "name": portions[i].name, "fingerprint": sequences[i].fingerprint,
+             "train": [list(r) for r in portions[i].train],
+             "valid": [list(r) for r in portions[i].valid],
+             "positions": array_fingerprint(portions[i].xy[train_rows[i]],
+                                            portions[i].xy[valid_rows[i]])}
+            for i in order
+        ],
+        "validation": validation,
+    }  # fmt: skip
+    key = hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
+    out = folder / f"{name}-{key}"
+    cached = _load_record(out / RECORD, record)
+    if cached is not None:
+        logger.info("training %s: reusing %s", name, cached.checkpoint)
+        return cached
+    used = [i for i in order if len(train_rows[i])]
+    scans = ConcatenatedScans([sequences[i] for i in used], [train_rows[i] for i in used])
+    xy = np.concatenate([portions[i].xy[train_rows[i]] for i in used])
+    val = None
+    if validation is not None:
+        m, q = validation
+        val = ValidationSet(
+            map_scans=ConcatenatedScans([sequences[m]], [valid_rows[m]]),
+            map_positions=portions[m].xy[valid_rows[m]],
+            query_scans=ConcatenatedScans([sequences[q]], [valid_rows[q]]),
+            query_positions=portions[q].xy[valid_rows[q]],
+        )
+    logger.info("training %s on %d scans of traversals %s into %s", name, len(xy), used, out)
+    try:
+        result = train(scans, xy, out, settings, val, progress=False)
+    except InputError as error:
+        raise InputError(f"training {name}: {error}") from None
+    recalls = [row["val_recall_at_1"] for row in result.history]
+    if val is not None:
+        epoch = max(range(len(recalls)), key=lambda e: (recalls[e], e))  # the last best
+        checkpoint, selected = out / BEST, "best"
+    else:
+        epoch, checkpoint, selected = len(recalls) - 1, out / LAST, "last"
+    trained = TrainedNetwork(
+        name=name, checkpoint=checkpoint, selected=selected,
+        epoch=int(result.history[epoch]["epoch"]), epochs=settings.epochs,
+        val_recall_at_1=float(recalls[epoch]),
+        traversals=tuple({"index": t["index"], "name": t["name"], "train": t["train"],
+                          "valid": t["valid"]} for t in record["traversals"]),
+        validation=validation,
+        n_train=int(sum(len(r) for r in train_rows.values())),
+        n_valid=int(sum(len(r) for r in valid_rows.values())),
+        min_test_distance=distance,
+    )  # fmt: skip
+    save_json({"key": record, "trained": trained.to_dict()}, out / RECORD)
+    return trained
+
+
+def _load_record(path: Path, record: Mapping[str, Any]) -> TrainedNetwork | None:
+    """The finished training recorded in ``path`` for ``record``, or None if absent,
+    stale or broken (its checkpoint missing included)."""
+    try:
+        data = json.loads(path.read_text())
+        if data["key"] != json.loads(json.dumps(record)):
+            return None
+        trained = TrainedNetwork.from_dict(data["trained"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return trained if trained.checkpoint.is_file() else None
+
+
+def with_checkpoints(
+    specs: Sequence[RepresentationSpec], trained: Mapping[str, TrainedNetwork]
+) -> tuple[RepresentationSpec, ...]:
+    """``specs`` with each trained network's chosen checkpoint filled in."""
+    return tuple(
+        dataclasses.replace(s, checkpoint=str(trained[s.name].checkpoint))
+        if s.name in trained else s
+        for s in specs
+    )  # fmt: skip
+
+
+def network_notes(
+    specs: Sequence[RepresentationSpec], trained: Mapping[str, TrainedNetwork], radius: float
+) -> list[str]:
+    """The report's lines on where each network of ``specs`` came from."""
+    lines = []
+    for spec in specs:
+        if spec.name not in NETWORKS:
+            continue
+        if spec.name in trained:
+            t = trained[spec.name]
+            seen = "; ".join(
+                f"traversal {s['index']} ({s['name']}) train rows {_runs_text(s['train'])}, "
+                f"valid rows {_runs_text(s['valid'])}"
+                for s in t.traversals
+            )
+            if t.selected == "best":
+                m, q = t.validation
+                chosen = (f"best.safetensors, epoch {t.epoch} of {t.epochs}, the highest "
+                          f"validation recall@1 ({t.val_recall_at_1:.3f}; valid rows of "
+                          f"traversal {m} as the map, of {q} as the query)")  # fmt: skip
+            else:
+                chosen = (f"last.safetensors, epoch {t.epochs}: NO VALIDATION (fewer than "
+                          "two training traversals have valid rows)")  # fmt: skip
+            origin = (
+                f"trained by this experiment on {t.n_train} train scans ({seen}), "
+                f"validated on {t.n_valid} valid scans; checkpoint {chosen}; the nearest "
+                f"train or valid scan lies {t.min_test_distance:.1f} m from a test place "
+                f"(radius {radius:g} m)"
+            )
+        elif spec.checkpoint is not None:
+            origin = f"trained checkpoint {spec.checkpoint} ({NOT_CONTROLLED})"
+        else:
+            origin = f"UNTRAINED network, weights initialised with seed {spec.seed}"
+        lines.append(f"- {spec.name}: {origin}.")
+    return lines
+
+
+def _runs_text(runs: Sequence[Sequence[int]]) -> str:
+    return ", ".join(f"[{a}, {b})" for a, b in runs) if runs else "none"
+
+
+def train_experiment(
+    config: ExperimentConfig,
+    out_dir: str | os.PathLike,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> dict[str, TrainedNetwork]:
+    """The training stage of the experiment alone (``lookaround train --experiment``):
+    the networks it would train, trained into ``out_dir/training``, where
+    :func:`lookaround.experiment.run_experiment` into ``out_dir`` finds them."""
+    sequences = open_traversals(config.dataset)
+    map_index = choose_map(len(sequences), config.training, config.map)
+    queries = query_traversals(len(sequences), config.training, map_index)
+    tests = select_portions(config, sequences, map_index, queries)
+    return train_networks(config, sequences, tests, Path(out_dir) / "training", progress)
