@@ -343,11 +343,33 @@ def embed(
 
 @app.command()
 def train(
-    sequences: Annotated[list[Path], typer.Argument(help="training sequence folders")],
-    out: Annotated[Path, typer.Option(help="checkpoints and history (resumed if present)")],
+    out: Annotated[
+        Path,
+        typer.Option(
+            help="checkpoints and history (resumed if present); with --experiment, the "
+            "run folder of 'lookaround run' (checkpoints go to OUT/training/)"
+        ),
+    ],
+    sequences: Annotated[
+        list[Path] | None, typer.Argument(help="training sequence folders (not with --experiment)")
+    ] = None,
+    experiment: Annotated[
+        Path | None,
+        typer.Option(
+            help="train the networks of this experiment file as its training stage would: "
+            "the same traversals, train and valid rows and training settings"
+        ),
+    ] = None,
     poses: Annotated[
         list[Path] | None,
         typer.Option(help="per sequence, poses in one shared frame (KITTI/npy/text)"),
+    ] = None,
+    alignment: Annotated[
+        Path | None,
+        typer.Option(
+            help="alignment.json of 'lookaround align': the sequences' aligned poses "
+            "(scans before the common point are left out)"
+        ),
     ] = None,
     validate: Annotated[
         tuple[Path, Path] | None, typer.Option(help="MAP QUERY sequences for recall@1")
@@ -367,18 +389,39 @@ def train(
     seed: Annotated[int, typer.Option(min=0, help="random seed")] = 0,
     force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
-    """Train an embedding network with the triplet loss on ground-truth positions."""
-    from lookaround.data import open_sequence
-    from lookaround.io import load_positions
+    """Train an embedding network with the triplet loss on ground-truth positions, or the
+    networks of an experiment file (--experiment; the options of the network and of the
+    training then come from its training section)."""
+    from lookaround.errors import InputError
     from lookaround.outputs import claim_output_folder
+
+    if experiment is not None:
+        if sequences or poses or alignment or validate:
+            raise InputError("--experiment takes its traversals and poses from the file: "
+                             "give no SEQUENCES, --poses, --alignment or --validate")  # fmt: skip
+        _train_experiment(experiment, out, force)
+        return
+    if not sequences:
+        raise InputError("train needs SEQUENCES or --experiment")
+    if poses and alignment is not None:
+        raise InputError("--poses and --alignment both give the poses: keep one")
+    from lookaround.data import open_sequence
+    from lookaround.data.align import read_aligned_poses
+    from lookaround.io import load_positions
     from lookaround.represent import NetConfig
     from lookaround.represent.training import TrainConfig, train_on_sequences
 
-    claim_output_folder(out, "train", [*sequences, *(poses or ()), *(validate or ())],
+    claim_output_folder(out, "train", [*sequences, *(poses or ()), *(validate or ()), alignment],
                         force=force)  # fmt: skip
 
     def load(path: Path):
         return open_sequence(path, max_range=max_range, downsample=downsample)
+
+    def positions(paths: list[Path], loaded: list[Any]) -> list[np.ndarray] | None:
+        if alignment is not None:
+            return [read_aligned_poses(alignment, seq.name, len(seq), path)[:, :2]
+                    for path, seq in zip(paths, loaded, strict=True)]  # fmt: skip
+        return None
 
     net = NetConfig(
         variant=variant, width=width, input_size=input_size, descriptor_size=descriptor_size
@@ -386,18 +429,37 @@ def train(
     config = TrainConfig(
         net=net, epochs=epochs, batches_per_epoch=batches_per_epoch, seed=seed, kmeans_scans=64
     )
+    loaded = [load(p) for p in sequences]
+    validation = None if validate is None else (load(validate[0]), load(validate[1]))
     result = train_on_sequences(
-        [load(p) for p in sequences],
+        loaded,
         out,
         config,
-        positions=None if not poses else [load_positions(p) for p in poses],
-        validation=None if validate is None else (load(validate[0]), load(validate[1])),
-    )
+        positions=[load_positions(p) for p in poses] if poses else positions(sequences, loaded),
+        validation=validation,
+        validation_positions=None if validation is None else positions(list(validate),
+                                                                       list(validation)),
+    )  # fmt: skip
     last = result.history[-1]
     console.print(
         f"epoch {int(last['epoch'])}: loss {last['loss']:.4f}, "
         f"recall@1 {last.get('val_recall_at_1', float('nan')):.3f} -> {result.checkpoint}"
     )
+
+
+def _train_experiment(experiment: Path, out: Path, force: bool) -> None:
+    """``lookaround train --experiment``: the experiment's training stage into ``out``."""
+    from lookaround.experiment import load_experiment
+    from lookaround.experiment.training import train_experiment
+
+    trained = train_experiment(load_experiment(experiment), out, force=force)
+    if not trained:
+        console.print(f"{experiment}: no network to train (a [training] section trains the "
+                      "networks without a checkpoint)", markup=False)  # fmt: skip
+    for name, t in trained.items():
+        state = "reused" if t.reused else "trained"
+        console.print(f"{name}: {state} on {t.n_train} train and {t.n_valid} valid scans, "
+                      f"{t.selected} checkpoint -> {t.checkpoint}")  # fmt: skip
 
 
 map_app = typer.Typer(help="Stored maps for online localisation.", no_args_is_help=True)

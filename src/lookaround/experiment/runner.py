@@ -33,7 +33,7 @@ import functools
 import io
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 from distributed import Client
@@ -116,6 +116,7 @@ class Results:
         map_index: the map traversal; ``tuning`` and ``final`` the query traversals.
         n_tasks: evaluation tasks in the run; ``n_cached`` of them loaded from disk.
         files: output files by name (``"report"``, ``"pairs"``, ...).
+        trained: the networks the experiment trained (or reused from its training cache).
     """
 
     rows: dict[tuple[str, str], PRSummary]
@@ -128,6 +129,7 @@ class Results:
     n_tasks: int
     n_cached: int
     files: dict[str, Path]
+    trained: Mapping[str, TrainedNetwork] = field(default_factory=dict)
 
 
 def run_experiment(
@@ -217,6 +219,7 @@ def run_experiment(
         n_tasks=cache.n_tasks,
         n_cached=cache.n_cached,
         files=files,
+        trained=trained,
     )
 
 

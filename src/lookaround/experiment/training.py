@@ -51,6 +51,7 @@ from lookaround.experiment.traversals import (
     training_portions,
 )
 from lookaround.io import array_fingerprint, save_json
+from lookaround.outputs import claim_output_folder
 from lookaround.registry import NETWORKS, RepresentationSpec
 from lookaround.represent.protocols import ScanSequence
 
@@ -369,12 +370,15 @@ def train_experiment(
     config: ExperimentConfig,
     out_dir: str | os.PathLike,
     progress: Callable[[str, int, int], None] | None = None,
+    force: bool = False,
 ) -> dict[str, TrainedNetwork]:
     """The training stage of the experiment alone (``lookaround train --experiment``):
     the networks it would train, trained into ``out_dir/training``, where
-    :func:`lookaround.experiment.run_experiment` into ``out_dir`` finds them."""
+    :func:`lookaround.experiment.run_experiment` into ``out_dir`` finds them (``out_dir``
+    is claimed as a ``run`` output folder, :func:`lookaround.outputs.claim_output_folder`)."""
+    out = claim_output_folder(out_dir, "run", force=force)
     sequences = open_traversals(config.dataset)
     map_index = choose_map(len(sequences), config.training, config.map)
     queries = query_traversals(len(sequences), config.training, map_index)
     tests = select_portions(config, sequences, map_index, queries)
-    return train_networks(config, sequences, tests, Path(out_dir) / "training", progress)
+    return train_networks(config, sequences, tests, out / "training", progress)

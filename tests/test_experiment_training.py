@@ -1,0 +1,397 @@
+"""Training inside the experiment: the ``[training]`` section, the guard against test
+places, a tiny simulated experiment that trains once and reuses, ``lookaround train
+--experiment`` and ``--alignment``."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import re
+
+import numpy as np
+import pytest
+import tomllib
+from distributed import Client, LocalCluster
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_experiment_align import SIMULATION as ALIGNED_SIMULATION
+from test_experiment_runner import TINY
+
+from lookaround import cli
+from lookaround.data import open_sequence
+from lookaround.data.align import read_aligned_poses
+from lookaround.errors import InputError
+from lookaround.experiment import load_experiment, parse_experiment, run_experiment
+from lookaround.experiment.config import TrainingOptions
+from lookaround.experiment.training import (
+    NOT_CONTROLLED,
+    check_training_region,
+    nearest_test_place,
+    network_notes,
+    train_config,
+    train_networks,
+)
+from lookaround.experiment.traversals import (
+    TrainingPortion,
+    TraversalPortion,
+    open_traversals,
+    runs_to_rows,
+    select_portions,
+    training_portions,
+    traversal_positions,
+)
+from lookaround.registry import RepresentationSpec
+from lookaround.represent import read_checkpoint
+from lookaround.represent.training import ConcatenatedScans, known_scans
+from lookaround.represent.training.checkpoints import training_data_key
+from lookaround.sim import write_simulation
+
+TINY_TRAINING = """
+[training]
+epochs = 1
+batches_per_epoch = 2
+width = 0.125
+input_size = [32, 32]
+descriptor_size = 512
+kmeans_scans = 16
+places_per_batch = 4
+scans_per_place = 2
+"""
+
+# A route driven one way round without retracing (seed 2, five edges): under the time
+# split the first half of a day (train | valid) lies more than `radius` from the second
+# half (test) of every other day.
+TRAINED = (
+    """
+seed = 0
+tuning_pairs = 1
+radius = 10.0
+[dataset]
+kind = "simulated"
+seed = 2
+days = 5
+[dataset.city]
+blocks_x = 2
+blocks_y = 2
+[dataset.route]
+n_edges = 5
+retrace_edges = 0
+[dataset.drive]
+reverse_probability = 0.0
+traffic_stops_per_km = 0.0
+turn_stop_probability = 0.0
+[dataset.radar]
+n_azimuths = 64
+n_bins = 128
+range_resolution = 1.2
+[split]
+train = 0.35
+valid = 0.15
+test = 0.5
+[traversals]
+training = [1, 2]
+[[representations]]
+name = "raw-polar"
+[[representations]]
+name = "kradar"
+[grid]
+R = [4]
+W = [6]
+"""
+    + TINY_TRAINING
+)
+
+
+def parsed(text: str):
+    return parse_experiment(tomllib.loads(text))
+
+
+# --- the [training] section -------------------------------------------------------------
+
+
+def test_training_keys_reach_the_network_and_the_training_settings():
+    config = parsed(TRAINED)
+    assert config.train == TrainingOptions(
+        net=(("width", 0.125), ("descriptor_size", 512), ("input_size", (32, 32))),
+        train=(("epochs", 1), ("batches_per_epoch", 2), ("places_per_batch", 4),
+               ("scans_per_place", 2), ("kmeans_scans", 16)),
+    )  # fmt: skip
+    settings = train_config(config.train, "kradar")
+    assert settings.net.variant == "kradar" and settings.net.width == 0.125
+    assert settings.net.input_size == (32, 32) and settings.net.descriptor_size == 512
+    assert (settings.epochs, settings.batches_per_epoch, settings.kmeans_scans) == (1, 2, 16)
+    assert settings.lr == 1e-4 and settings.triplets == "semihard"  # defaults where not given
+    assert parsed(TRAINED.replace(TINY_TRAINING, "")).train is None
+    assert json.dumps(config.to_dict())  # config.json takes it
+
+
+@pytest.mark.parametrize(
+    "line, message",
+    [
+        ("epochs = 0", "training.epochs must be an integer >= 1"),
+        ("lr = -1.0", "training.lr must be a number > 0"),
+        ("triplets = 'most'", "training.triplets must be one of"),
+        ("device = 'tpu'", "training.device must be one of"),
+        ("input_size = [32]", r"training.input_size must be \[azimuths, range bins\]"),
+        ("input_size = [40, 32]", "training, for kradar: kradar input_size azimuths must be"),
+        ("negative_radius = 5.0", "training, for kradar: negative_radius"),
+        ("clusters = 4", "training.clusters is not a known key"),
+    ],
+)
+def test_a_bad_training_key_is_an_error_naming_it(line, message):
+    key = line.split(" = ")[0]
+    given = re.search(rf"^{key} = .*$", TINY_TRAINING, re.MULTILINE)
+    text = TRAINED.replace(given.group(0), line) if given else TRAINED + line + "\n"
+    with pytest.raises(InputError, match=message):
+        parsed(text)
+
+
+def test_training_needs_training_traversals():
+    text = TRAINED.replace("[traversals]\ntraining = [1, 2]\n", "")
+    with pytest.raises(InputError, match="training: needs traversals.training"):
+        parsed(text)
+
+
+# --- lazy row subsets -------------------------------------------------------------------
+
+
+class Counted:
+    """A sequence of ``n`` constant scans that counts which scans were formed."""
+
+    def __init__(self, name: str, n: int) -> None:
+        self.name, self.n, self.formed = name, n, []
+
+    def __len__(self) -> int:
+        return self.n
+
+    @property
+    def fingerprint(self) -> str:
+        return f"counted-{self.name}"
+
+    def scan(self, i: int) -> np.ndarray:
+        self.formed.append(i)
+        return np.full((4, 4), i, dtype=np.float32)
+
+
+def test_concatenated_row_subsets_form_only_their_scans():
+    a, b = Counted("a", 10), Counted("b", 6)
+    scans = ConcatenatedScans([a, b], [np.array([2, 3, 7]), np.array([5])])
+    assert len(scans) == 4
+    assert [float(scans[i][0, 0]) for i in range(4)] == [2, 3, 7, 5]
+    assert a.formed == [2, 3, 7] and b.formed == [5]
+    other = ConcatenatedScans([a, b], [np.array([2, 3, 8]), np.array([5])])
+    assert other.fingerprint != scans.fingerprint != ConcatenatedScans([a, b]).fingerprint
+    with pytest.raises(InputError, match="b: rows must be 1-D indices below 6"):
+        ConcatenatedScans([a, b], [np.array([0]), np.array([6])])
+
+
+def test_known_scans_leave_out_unknown_positions():
+    a = Counted("a", 5)
+    xy = np.arange(10, dtype=float).reshape(5, 2)
+    xy[[0, 1]] = np.nan
+    scans, known = known_scans([a], [xy])
+    assert len(scans) == 3 and np.array_equal(known, xy[2:])
+    assert float(scans[0][0, 0]) == 2
+    whole, _ = known_scans([a], [np.zeros((5, 2))])
+    assert whole.rows is None  # every position known: the plain concatenation
+
+
+# --- the guard --------------------------------------------------------------------------
+
+
+def portion(name, train, valid, xy):
+    return TrainingPortion(name, train, valid, np.asarray(xy, dtype=float))
+
+
+def test_guard_known_answer():
+    tests = {0: TraversalPortion("map", ((0, 2),), np.array([[0.0, 0.0], [100.0, 0.0]]),
+                                 np.zeros(2))}  # fmt: skip
+    xy = [[50.0, 0.0], [50.0, 30.0], [100.0, 12.0], [0.0, 9.0]]
+    training = {3: portion("t", ((0, 2),), ((2, 3),), xy)}  # row 3 is neither: ignored
+    assert nearest_test_place(training, tests) == (12.0, 3, 2, 0)
+    assert check_training_region(training, tests, 11.9) == 12.0
+    with pytest.raises(InputError, match=r"scan 2 of training traversal 3 \(t\) lies 12.0 m"):
+        check_training_region(training, tests, 12.0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 20), st.integers(1, 20))
+def test_nearest_test_place_is_the_brute_force_minimum(seed, n_test, n_train):
+    rng = np.random.default_rng(seed)
+    test_xy = rng.uniform(-50, 50, (n_test, 2))
+    xy = rng.uniform(-50, 50, (n_train + 3, 2))
+    tests = {0: TraversalPortion("m", ((0, n_test),), test_xy, np.zeros(n_test))}
+    training = {1: portion("t", ((0, n_train),), (), xy)}
+    brute = np.hypot(*(xy[:n_train, None] - test_xy[None]).transpose(2, 0, 1)).min()
+    assert nearest_test_place(training, tests)[0] == pytest.approx(brute)
+
+
+def test_time_split_that_lets_training_see_test_places_is_refused(tmp_path):
+    """TINY splits each day by time on a retraced route: day 1's first 20 % passes test
+    places of the map and the queries. Nothing is trained."""
+    text = TINY + '[[representations]]\nname = "kradar"\n' + TINY_TRAINING
+    (tmp_path / "tiny.toml").write_text(text)
+    with pytest.raises(InputError, match="within radius 15 m: the split lets the networks"):
+        run_experiment(load_experiment(tmp_path / "tiny.toml"), tmp_path / "out")
+    assert not (tmp_path / "out" / "training").exists()
+
+
+def test_an_explicit_checkpoint_is_reported_as_not_controlled():
+    specs = (RepresentationSpec("vanilla", checkpoint="w/v.safetensors"),
+             RepresentationSpec("kradar", seed=3), RepresentationSpec("raw-polar"))  # fmt: skip
+    lines = network_notes(specs, {}, 15.0)
+    assert lines == [
+        f"- vanilla: trained checkpoint w/v.safetensors ({NOT_CONTROLLED}).",
+        "- kradar: UNTRAINED network, weights initialised with seed 3.",
+    ]
+
+
+# --- a tiny experiment that trains ------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def client():
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+        ) as cluster,
+        Client(cluster) as connected,
+    ):
+        yield connected
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory, client):
+    folder = tmp_path_factory.mktemp("trained")
+    (folder / "exp.toml").write_text(TRAINED)
+    config = load_experiment(folder / "exp.toml")
+    return folder, config, run_experiment(config, folder / "out", client)
+
+
+def brute_nearest(xy, test_xy):
+    return float(np.hypot(*(xy[:, None] - test_xy[None]).transpose(2, 0, 1)).min())
+
+
+def test_the_network_is_trained_on_train_rows_far_from_every_test_place(trained_run):
+    folder, config, results = trained_run
+    out = folder / "out"
+    recorded = json.loads((out / "config.json").read_text())
+    assert set(recorded["training"]) == {"kradar"} == set(results.trained)
+    t = recorded["training"]["kradar"]
+    sequences = open_traversals(config.dataset)
+    portions = training_portions(config, sequences)
+    assert [s["index"] for s in t["traversals"]] == [1, 2]
+    for seen in t["traversals"]:
+        p = portions[seen["index"]]
+        assert [tuple(r) for r in seen["train"]] == list(p.train)
+        assert [tuple(r) for r in seen["valid"]] == list(p.valid)
+    assert t["n_train"] == sum(len(runs_to_rows(p.train)) for p in portions.values())
+    assert t["n_valid"] == sum(len(runs_to_rows(p.valid)) for p in portions.values())
+    # no training or validation scan lies within radius of any test place
+    test_xy = np.concatenate([
+        traversal_positions(config.dataset, i, sequences[i])[runs_to_rows(recorded["test_rows"][
+            sequences[i].name])]
+        for i in (results.map_index, *results.tuning, *results.final)
+    ])  # fmt: skip
+    seen_xy = np.concatenate([
+        traversal_positions(config.dataset, s["index"], sequences[s["index"]])[
+            runs_to_rows(s["train"] + s["valid"])]
+        for s in t["traversals"]
+    ])  # fmt: skip
+    assert t["min_test_distance"] == pytest.approx(brute_nearest(seen_xy, test_xy))
+    assert t["min_test_distance"] > config.radius
+    report = (out / "report.md").read_text()
+    assert "kradar: trained by this experiment on " in report
+    assert f"{t['min_test_distance']:.1f} m from a test place" in report
+
+
+def test_the_checkpoint_is_chosen_by_validation_recall_and_embeds(trained_run):
+    folder, _, results = trained_run
+    t = results.trained["kradar"]
+    assert t.selected == "best" and t.checkpoint.name == "best.safetensors"
+    assert t.validation == (1, 2)
+    with open(t.checkpoint.parent / "history.csv") as f:
+        history = list(csv.DictReader(f))
+    recalls = [float(row["val_recall_at_1"]) for row in history]
+    assert len(history) == 2 and t.val_recall_at_1 == pytest.approx(max(recalls))
+    best = read_checkpoint(t.checkpoint)
+    assert best.train["history"][-1]["val_recall_at_1"] == pytest.approx(max(recalls))
+    # every traversal was embedded with the chosen weights (their hash names the file)
+    files = list((folder / "out" / "embeddings").glob(f"*.kradar-{best.model_sha256[:16]}.*.npy"))
+    assert len(files) == 1 + len(results.tuning) + len(results.final)
+
+
+def test_a_rerun_trains_nothing(trained_run, client):
+    folder, config, first = trained_run
+    checkpoint = first.trained["kradar"].checkpoint
+    before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in checkpoint.parent.iterdir()}
+    again = run_experiment(config, folder / "out", client)
+    assert again.trained["kradar"].reused and not first.trained["kradar"].reused
+    assert again.trained["kradar"].checkpoint == checkpoint
+    after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in checkpoint.parent.iterdir()}
+    assert after == before
+    assert again.n_cached == again.n_tasks
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda c: dataclasses.replace(c, train=dataclasses.replace(
+            c.train, train=(*c.train.train, ("seed", 1)))),
+        lambda c: dataclasses.replace(c, split=dataclasses.replace(c.split, train=0.3,
+                                                                   valid=0.2)),
+    ],
+    ids=["settings", "rows"],
+)  # fmt: skip
+def test_changed_settings_or_rows_train_anew(trained_run, change):
+    folder, config, first = trained_run
+    changed = change(config)
+    sequences = open_traversals(changed.dataset)
+    tests = select_portions(changed, sequences, first.map_index, [*first.tuning, *first.final])
+    trained = train_networks(changed, sequences, tests, folder / "out" / "training")
+    assert not trained["kradar"].reused
+    assert trained["kradar"].checkpoint.parent != first.trained["kradar"].checkpoint.parent
+    assert trained["kradar"].checkpoint.is_file()
+
+
+def test_train_experiment_finds_the_experiments_checkpoints(trained_run, capsys):
+    """``lookaround train --experiment`` computes the run's training folder: into the run
+    folder it reuses what the run trained."""
+    folder, _, first = trained_run
+    argv = ["train", "--experiment", str(folder / "exp.toml"), "--out", str(folder / "out")]
+    assert cli.run(argv) == 0
+    err = capsys.readouterr().err.replace("\n", "")  # rich wraps long lines
+    assert re.search(r"kradar: reused on \d+ train and \d+ valid scans", err)
+    assert str(first.trained["kradar"].checkpoint) in err
+
+
+def test_train_experiment_refuses_sequences(tmp_path, capsys):
+    (tmp_path / "exp.toml").write_text(TRAINED)
+    argv = ["train", str(tmp_path), "--experiment", str(tmp_path / "exp.toml"),
+            "--out", str(tmp_path / "o")]  # fmt: skip
+    assert cli.run(argv) == 1
+    assert "--experiment takes its traversals" in capsys.readouterr().err
+
+
+# --- lookaround train --alignment -------------------------------------------------------
+
+
+def test_train_reads_aligned_poses_and_leaves_out_scans_before_the_common_point(tmp_path):
+    folders = write_simulation(ALIGNED_SIMULATION, tmp_path / "days")
+    assert cli.run(["align", *(str(f) for f in folders), "--out", str(tmp_path / "al")]) == 0
+    alignment = tmp_path / "al" / "alignment.json"
+    sequences = [open_sequence(f) for f in folders[1:3]]
+    xy = [read_aligned_poses(alignment, s.name, len(s), f)[:, :2]
+          for s, f in zip(sequences, folders[1:3], strict=True)]  # fmt: skip
+    assert any(np.isnan(p).any() for p in xy)  # a traversal trimmed at the common point
+    argv = ["train", str(folders[1]), str(folders[2]), "--alignment", str(alignment),
+            "--out", str(tmp_path / "t"), "--width", "0.125", "--input-size", "32", "32",
+            "--descriptor-size", "512", "--epochs", "1", "--batches-per-epoch", "1"]  # fmt: skip
+    assert cli.run(argv) == 0
+    stored = read_checkpoint(tmp_path / "t" / "last.safetensors").train["data"]
+    scans, known = known_scans(sequences, xy)
+    assert stored == training_data_key(scans, known)
+    assert len(known) == sum(int(np.isfinite(p).all(axis=1).sum()) for p in xy)
+    both = [*argv, "--poses", str(alignment), "--poses", str(alignment)]
+    assert cli.run(both) == 1
