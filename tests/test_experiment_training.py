@@ -366,12 +366,22 @@ def test_train_experiment_finds_the_experiments_checkpoints(trained_run, capsys)
     assert str(first.trained["kradar"].checkpoint) in err
 
 
-def test_train_experiment_refuses_sequences(tmp_path, capsys):
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["{root}"], "--experiment takes its traversals"),
+        (["--alignment", "{root}/a.json"], "--experiment takes its traversals"),
+        (["--epochs", "3"], "--epochs: with --experiment, the experiment file's training"),
+        (["--input-size", "32", "32"], "--input-size: with --experiment"),
+    ],
+)
+def test_train_experiment_refuses_what_the_file_sets(tmp_path, capsys, extra, message):
     (tmp_path / "exp.toml").write_text(TRAINED)
-    argv = ["train", str(tmp_path), "--experiment", str(tmp_path / "exp.toml"),
-            "--out", str(tmp_path / "o")]  # fmt: skip
+    argv = ["train", "--experiment", str(tmp_path / "exp.toml"), "--out", str(tmp_path / "o"),
+            *(e.format(root=tmp_path) for e in extra)]  # fmt: skip
     assert cli.run(argv) == 1
-    assert "--experiment takes its traversals" in capsys.readouterr().err
+    assert message in capsys.readouterr().err.replace("\n", "")
+    assert not (tmp_path / "o").exists()
 
 
 # --- lookaround train --alignment -------------------------------------------------------

@@ -343,6 +343,7 @@ def embed(
 
 @app.command()
 def train(
+    context: typer.Context,
     out: Annotated[
         Path,
         typer.Option(
@@ -399,6 +400,12 @@ def train(
         if sequences or poses or alignment or validate:
             raise InputError("--experiment takes its traversals and poses from the file: "
                              "give no SEQUENCES, --poses, --alignment or --validate")  # fmt: skip
+        for name in ("variant", "width", "input_size", "descriptor_size", "epochs",
+                     "batches_per_epoch", "downsample", "max_range", "seed"):  # fmt: skip
+            if context.get_parameter_source(name).name != "DEFAULT":  # given by the user
+                option = "--" + name.replace("_", "-")
+                raise InputError(f"{option}: with --experiment, the experiment file's "
+                                 "training section sets the network and its training")  # fmt: skip
         _train_experiment(experiment, out, force)
         return
     if not sequences:
