@@ -131,8 +131,9 @@ def test_training_keys_reach_the_network_and_the_training_settings():
     [
         ("epochs = 0", "training.epochs must be an integer >= 1"),
         ("lr = -1.0", "training.lr must be a number > 0"),
-        ("triplets = 'most'", "training.triplets must be one of"),
-        ("device = 'tpu'", "training.device must be one of"),
+        ("triplets = 'most'", "training, for kradar: triplets must be one of"),
+        ("device = 'tpu'", "training, for kradar: device must be auto, cpu or cuda"),
+        ("device = 1", "training.device must be a string"),
         ("input_size = [32]", r"training.input_size must be \[azimuths, range bins\]"),
         ("input_size = [40, 32]", "training, for kradar: kradar input_size azimuths must be"),
         ("negative_radius = 5.0", "training, for kradar: negative_radius"),
@@ -405,3 +406,18 @@ def test_train_reads_aligned_poses_and_leaves_out_scans_before_the_common_point(
     assert len(known) == sum(int(np.isfinite(p).all(axis=1).sum()) for p in xy)
     both = [*argv, "--poses", str(alignment), "--poses", str(alignment)]
     assert cli.run(both) == 1
+
+
+def test_without_valid_rows_the_last_checkpoint_is_used_and_the_report_says_so(trained_run):
+    folder, config, first = trained_run
+    changed = dataclasses.replace(config, split=dataclasses.replace(config.split, train=0.5,
+                                                                    valid=0.0))  # fmt: skip
+    sequences = open_traversals(changed.dataset)
+    tests = select_portions(changed, sequences, first.map_index, [*first.tuning, *first.final])
+    trained = train_networks(changed, sequences, tests, folder / "out" / "training")["kradar"]
+    assert trained.selected == "last" and trained.checkpoint.name == "last.safetensors"
+    assert trained.validation is None and trained.n_valid == 0
+    assert trained.epoch == trained.epochs == 1
+    (line,) = network_notes(changed.representations, {"kradar": trained}, changed.radius)
+    assert "last.safetensors, epoch 1: NO VALIDATION" in line
+    assert "valid rows none" in line

@@ -490,7 +490,8 @@ def _split(table: _Table) -> Split:
 
 def _training(table: _Table, specs: tuple[RepresentationSpec, ...]) -> TrainingOptions:
     """The ``[training]`` table, every key checked; a trial build of each network's
-    settings checks their combination (e.g. kradar's ``input_size``)."""
+    settings (of every network when none is listed) checks the values' choices and
+    combination (e.g. ``triplets``, kradar's ``input_size``)."""
     from lookaround.experiment.training import train_config
 
     given = {
@@ -503,13 +504,12 @@ def _training(table: _Table, specs: tuple[RepresentationSpec, ...]) -> TrainingO
         "negative_radius": table.get_float("negative_radius", default=None, minimum=0.0,
                                            strict=True),  # fmt: skip
         "margin": table.get_float("margin", default=None, minimum=0.0, strict=True),
-        "triplets": table.get_str("triplets", default=None,
-                                  choices=("all", "hard", "semihard", "easy")),  # fmt: skip
+        "triplets": table.get_str("triplets", default=None),
         "lr": table.get_float("lr", default=None, minimum=0.0, strict=True),
         "weight_decay": table.get_float("weight_decay", default=None, minimum=0.0),
         "seed": table.get_int("seed", default=None, minimum=0),
         "kmeans_scans": table.get_int("kmeans_scans", default=None, minimum=1),
-        "device": table.get_str("device", default=None, choices=("auto", "cpu", "cuda")),
+        "device": table.get_str("device", default=None),
         "width": table.get_float("width", default=None, minimum=0.0, strict=True),
         "descriptor_size": table.get_int("descriptor_size", default=None, minimum=1),
     }
@@ -525,12 +525,11 @@ def _training(table: _Table, specs: tuple[RepresentationSpec, ...]) -> TrainingO
         net=tuple((k, v) for k, v in given.items() if k in NET_KEYS),
         train=tuple((k, v) for k, v in given.items() if k not in NET_KEYS),
     )
-    for spec in specs:
-        if spec.name in NETWORKS:
-            try:
-                train_config(options, spec.name)
-            except InputError as error:
-                raise InputError(f"training, for {spec.name}: {error}") from None
+    for name in [s.name for s in specs if s.name in NETWORKS] or list(NETWORKS):
+        try:
+            train_config(options, name)
+        except InputError as error:
+            raise InputError(f"training, for {name}: {error}") from None
     return options
 
 

@@ -201,8 +201,7 @@ def train_networks(
     if not specs:
         return {}
     portions = training_portions(config, sequences)
-    n_train = sum(len(runs_to_rows(p.train)) for p in portions.values() if p.train)
-    if n_train == 0:
+    if not any(p.train for p in portions.values()):
         raise InputError("training: the training traversals have no train rows (split.train)")
     distance = check_training_region(portions, tests, config.radius)
     with_valid = [i for i in config.training if portions[i].valid]
