@@ -499,10 +499,12 @@ def _training(table: _Table, specs: tuple[RepresentationSpec, ...]) -> TrainingO
         "batches_per_epoch": table.get_int("batches_per_epoch", default=None, minimum=1),
         "places_per_batch": table.get_int("places_per_batch", default=None, minimum=2),
         "scans_per_place": table.get_int("scans_per_place", default=None, minimum=2),
-        "positive_radius": table.get_float("positive_radius", default=None, minimum=0.0,
-                                           strict=True),  # fmt: skip
-        "negative_radius": table.get_float("negative_radius", default=None, minimum=0.0,
-                                           strict=True),  # fmt: skip
+        "positive_radius": table.get_float(
+            "positive_radius", default=None, minimum=0.0, strict=True
+        ),  # fmt: skip
+        "negative_radius": table.get_float(
+            "negative_radius", default=None, minimum=0.0, strict=True
+        ),  # fmt: skip
         "margin": table.get_float("margin", default=None, minimum=0.0, strict=True),
         "triplets": table.get_str("triplets", default=None),
         "lr": table.get_float("lr", default=None, minimum=0.0, strict=True),
