@@ -501,10 +501,10 @@ def _training(table: _Table, specs: tuple[RepresentationSpec, ...]) -> TrainingO
         "scans_per_place": table.get_int("scans_per_place", default=None, minimum=2),
         "positive_radius": table.get_float(
             "positive_radius", default=None, minimum=0.0, strict=True
-        ),  # fmt: skip
+        ),
         "negative_radius": table.get_float(
             "negative_radius", default=None, minimum=0.0, strict=True
-        ),  # fmt: skip
+        ),
         "margin": table.get_float("margin", default=None, minimum=0.0, strict=True),
         "triplets": table.get_str("triplets", default=None),
         "lr": table.get_float("lr", default=None, minimum=0.0, strict=True),
