@@ -139,12 +139,18 @@ def test_scans_take_the_region_of_their_nearest_map_place_buffers_held_by_distan
     train = ROUTE[own == Region.TRAIN]
     test_xy = ROUTE[test]
     gaps = np.hypot(*(train[:, None] - test_xy[None]).transpose(2, 0, 1)).min(axis=1)
-    assert gaps.min() >= 15.0
+    assert gaps.min() > 15.0
     # a query driving west 1 m north of the east pass: the test region at the same places
     query = polyline((1000, 1), (0, 1))
     regions = assign_regions(ROUTE, labels, query, 15.0, 30.0)
     beside = (query[:, 0] >= 300) & (query[:, 0] <= 500)
     np.testing.assert_array_equal(regions == Region.TEST, beside)
+    # more test places to keep clear of (another traversal's test scan 14 m south of
+    # x = 700): the train scans within 15 m of it, x = 695..705, are in no region
+    more = np.concatenate([ROUTE[test], [[700.0, -14.0]]])
+    cleared = assign_regions(ROUTE, labels, ROUTE, 15.0, 30.0, test_places=more)
+    np.testing.assert_array_equal(np.flatnonzero(cleared != own), np.arange(695, 706))
+    assert (own[695:706] == Region.TRAIN).all() and (cleared[695:706] == Region.NONE).all()
     # far from the route, or unknown: no region
     far = assign_regions(ROUTE, labels, np.array([[0, -40.0], [np.nan, 0], [450, -20]]), 15, 30)
     np.testing.assert_array_equal(far, [Region.NONE, Region.NONE, Region.TEST])
@@ -180,7 +186,7 @@ def test_no_train_or_valid_scan_of_any_traversal_lies_within_radius_of_a_test_pl
         kept = xy[(regions == Region.TRAIN) | (regions == Region.VALID)]
         if len(kept):
             gaps = np.hypot(*(kept[:, None] - test_places[None]).transpose(2, 0, 1))
-            assert gaps.min() >= buffer >= radius
+            assert gaps.min() > buffer >= radius
 
 
 def test_in_polygon():

@@ -371,13 +371,18 @@ def test_place_split_tests_every_traversal_on_the_map_stretch_driven_both_ways(r
         against = np.cos(travel_headings(sequences[q].poses[:, :2])[rows]
                          - travel_headings(map_xy)[nearest])  # fmt: skip
         assert np.median(against) < 0 if sequences[q].reversed_route else np.median(against) > 0
-    # no train or valid scan of any traversal within the radius of a test place
+    # no train or valid scan of any traversal within the radius of a test place: of the
+    # map's or of any query's test scans
+    test_places = np.concatenate([
+        sequences[i].poses[runs_to_rows(record["test_rows"][sequences[i].name]), :2]
+        for i in (0, 2, 3)
+    ])  # fmt: skip
     for index, portion in training_portions(by_place, sequences).items():
         for runs in (portion.train, portion.valid):
             if runs:
                 xy = portion.xy[runs_to_rows(runs)]
                 gaps = np.hypot(*(xy[:, None] - test_places[None]).transpose(2, 0, 1))
-                assert gaps.min() >= config.radius, index
+                assert gaps.min() > config.radius, index
     assert training_portions(by_place, sequences)[1].train
     assert "the test region by place" in (out / "place" / "report.md").read_text()
     assert results.n_cached == 0 and set(results.rows) == set(run[2].rows)

@@ -215,13 +215,14 @@ def assign_regions(
     xy: np.ndarray,
     buffer: float,
     max_distance: float,
+    test_places: np.ndarray | None = None,
 ) -> np.ndarray:
     """``(N,)`` int8 :class:`Region` of a traversal's scans: that of the nearest map place.
 
     A scan farther than ``max_distance`` from every map place, or with an unknown (NaN)
     position, is :attr:`Region.NONE`. The buffers hold by distance, not only by label: a
-    train or valid scan closer than ``buffer`` metres to a test map place, and a train scan
-    closer than ``buffer`` to a valid map place, is :attr:`Region.NONE` (where the route
+    train or valid scan within ``buffer`` metres of a test map place, and a train scan
+    within ``buffer`` of a valid map place, is :attr:`Region.NONE` (where the route
     drives a test place again outside the test stretch, e.g. the other way round).
 
     Args:
@@ -229,6 +230,9 @@ def assign_regions(
             ``(n_map,)`` regions (:func:`map_regions`).
         xy: ``(N, 2)`` positions in the same frame, NaN where unknown.
         buffer, max_distance: metres.
+        test_places: ``(n, 2)`` positions the train and valid scans keep clear of; by
+            default the test map places (e.g. also every traversal's test scans, which
+            can lie up to ``max_distance`` off the map route).
     """
     map_xy = _finite_xy(map_xy, "map_xy")
     map_labels = np.asarray(map_labels, dtype=np.int8)
@@ -241,13 +245,13 @@ def assign_regions(
     distance, nearest = cKDTree(map_xy).query(xy[known])
     near = distance <= max_distance
     labels[known[near]] = map_labels[nearest[near]]
-    for region, closer_than in ((Region.TEST, (Region.TRAIN, Region.VALID)),
-                                (Region.VALID, (Region.TRAIN,))):  # fmt: skip
-        places = map_xy[map_labels == region]
+    tests = map_xy[map_labels == Region.TEST] if test_places is None else test_places
+    valid = map_xy[map_labels == Region.VALID]
+    for places, closer_than in ((tests, (Region.TRAIN, Region.VALID)), (valid, (Region.TRAIN,))):
         candidates = np.flatnonzero(np.isin(labels, closer_than))
         if len(places) and len(candidates):
             gap, _ = cKDTree(places).query(xy[candidates])
-            labels[candidates[gap < buffer]] = Region.NONE
+            labels[candidates[gap <= buffer]] = Region.NONE
     return labels
 
 

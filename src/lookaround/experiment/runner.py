@@ -2,6 +2,9 @@
 
 Stages and their caches under ``out_dir``:
 
+- ``training/``: with a ``[training]`` section, each network without a checkpoint trained
+  on the reserved traversals' train rows, chosen on their valid rows
+  (:mod:`lookaround.experiment.training`), before anything is embedded.
 - ``embeddings/``: descriptors of every map and query traversal per representation
   (:func:`lookaround.embed.embed_sequence`; whole traversals, sliced to the test portion).
 - ``tasks/<hash>.json``: one file per evaluation task (representation, search, pair, grid
@@ -30,7 +33,7 @@ import functools
 import io
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +58,12 @@ from lookaround.experiment.tasks import (
     connect,
     embed_all,
 )
+from lookaround.experiment.training import (
+    TrainedNetwork,
+    network_notes,
+    train_networks,
+    with_checkpoints,
+)
 from lookaround.experiment.traversals import (
     Places,
     TraversalPortion,
@@ -65,7 +74,7 @@ from lookaround.experiment.traversals import (
 )
 from lookaround.io import atomic_path, save_json
 from lookaround.outputs import claim_output_folder
-from lookaround.registry import NETWORKS, SEQUENCE_SEARCHES, search_direction
+from lookaround.registry import SEQUENCE_SEARCHES, search_direction
 from lookaround.report import average_recalls, average_summaries, write_report
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
@@ -110,6 +119,7 @@ class Results:
         map_index: the map traversal; ``tuning`` and ``final`` the query traversals.
         n_tasks: evaluation tasks in the run; ``n_cached`` of them loaded from disk.
         files: output files by name (``"report"``, ``"pairs"``, ...).
+        trained: the networks the experiment trained (or reused from its training cache).
     """
 
     rows: dict[tuple[str, str], PRSummary]
@@ -122,6 +132,7 @@ class Results:
     n_tasks: int
     n_cached: int
     files: dict[str, Path]
+    trained: Mapping[str, TrainedNetwork] = field(default_factory=dict)
 
 
 def run_experiment(
@@ -156,6 +167,7 @@ def run_experiment(
     places = map_places(config, sequences, map_index) if config.split.by == "place" else None
     traversals = select_portions(config, sequences, map_index, queries, places)
     check_inputs(config, traversals, map_index)
+    trained = train_networks(config, sequences, traversals, out / "training", progress)
     save_json(
         {
             "config": config.to_dict(),
@@ -166,11 +178,13 @@ def run_experiment(
             "test_rows": {t.name: [list(r) for r in t.runs] for t in traversals.values()},
             "test_segments": {t.name: list(t.segments) for t in traversals.values()},
             "places": None if places is None else places.to_dict(),
+            "training": {name: t.to_dict() for name, t in trained.items()},
         },
         out / "config.json",
     )
     with connect(client, n_workers) as dask:
-        descriptors = embed_all(dask, config.dataset, config.representations, list(traversals),
+        specs = with_checkpoints(config.representations, trained)
+        descriptors = embed_all(dask, config.dataset, specs, list(traversals),
                                 out / "embeddings", progress, map_index=map_index)  # fmt: skip
         cache = TaskCache(dask, out / "tasks", progress)
         evaluate = functools.partial(_evaluate, cache, config=config, traversals=traversals,
@@ -193,7 +207,7 @@ def run_experiment(
             rows,
             choices or None,
             figures=figures,
-            notes=_notes(config, traversals, map_index, tuning, final, places),
+            notes=_notes(config, traversals, map_index, tuning, final, trained, places),
             recall=recall,
         ),
         "table2": out / "table2.md",
@@ -211,6 +225,7 @@ def run_experiment(
         n_tasks=cache.n_tasks,
         n_cached=cache.n_cached,
         files=files,
+        trained=trained,
     )
 
 
@@ -372,6 +387,7 @@ def _notes(
     map_index: int,
     tuning: Sequence[int],
     final: Sequence[int],
+    trained: Mapping[str, TrainedNetwork],
     places: Places | None = None,
 ) -> list[str]:
     """The report's last section: the run's protocol and the representations' provenance."""
@@ -389,15 +405,7 @@ def _notes(
         f"- Test portion: {_portion_text(config.split, places)}; ground-truth radius "
         f"{config.radius:g} m.",
     ]
-    for spec in config.representations:
-        if spec.name in NETWORKS:
-            origin = (
-                f"trained checkpoint {spec.checkpoint}"
-                if spec.checkpoint is not None
-                else f"UNTRAINED network, weights initialised with seed {spec.seed}"
-            )
-            lines.append(f"- {spec.name}: {origin}.")
-    return lines
+    return lines + network_notes(config.representations, trained, config.radius)
 
 
 def _portion_text(split: Split, places: Places | None) -> str:

@@ -26,6 +26,7 @@ from lookaround.experiment.protocol import (
     in_polygon,
     map_regions,
     opposite_driving,
+    query_traversals,
     spaced_rows,
     time_portion,
 )
@@ -136,11 +137,12 @@ class Places:
     max_distance: float
     stretch: tuple[float, float] | None
 
-    def regions(self, xy: np.ndarray) -> np.ndarray:
+    def regions(self, xy: np.ndarray, test_places: np.ndarray | None = None) -> np.ndarray:
         """``(N,)`` int8 region of each of a traversal's ``(N, 2)`` positions (NaN unknown),
-        by its nearest map place, the buffers held by distance
-        (:func:`~lookaround.experiment.protocol.assign_regions`)."""
-        return assign_regions(self.xy, self.labels, xy, self.buffer, self.max_distance)
+        by its nearest map place, the buffers held by distance from the test map places or
+        ``test_places`` (:func:`~lookaround.experiment.protocol.assign_regions`)."""
+        return assign_regions(self.xy, self.labels, xy, self.buffer, self.max_distance,
+                              test_places)  # fmt: skip
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready record: the test stretch, the map's length and its scans (with known
@@ -268,17 +270,24 @@ def training_portions(
     traversal index (scans with unknown positions left out; empty runs where a portion is
     empty). ``split.by = "time"``: the first ``split.train`` and the next ``split.valid`` of
     each one's duration. ``"place"``: its scans in the train and valid regions of the map
-    (:func:`map_places`), none within ``split.buffer`` of a test place."""
+    (:func:`map_places`), none within ``split.buffer`` of a test place: of the map's, or of
+    any scan of the map or a query in the test region (before any thinning)."""
     split = config.split
-    places = None
+    places = test_places = None
     if split.by == "place":
         map_index = choose_map(len(sequences), config.training, config.map)
         places = map_places(config, sequences, map_index)
+        evaluated = (map_index, *query_traversals(len(sequences), config.training, map_index))
+        tests = []
+        for index in evaluated:
+            xy = known_positions(config, sequences, index)[0]
+            tests.append(xy[places.regions(xy) == Region.TEST])
+        test_places = np.concatenate(tests)
     portions = {}
     for index in config.training:
         xy, known = known_positions(config, sequences, index)
         if places is not None:
-            labels = places.regions(xy)
+            labels = places.regions(xy, test_places)
             parts = [rows_to_runs(np.flatnonzero(labels == region))
                      for region in (Region.TRAIN, Region.VALID)]  # fmt: skip
         else:
