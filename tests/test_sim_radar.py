@@ -7,7 +7,14 @@ import pytest
 
 from lookaround.errors import InputError
 from lookaround.sim import RadarConfig, SimulationConfig, Weather, form_scan, simulate
-from lookaround.sim.radar import _glint, interference, pooled_output_table, power_parts
+from lookaround.sim.radar import (
+    _candidate_rays,
+    _cast_rays,
+    _glint,
+    interference,
+    pooled_output_table,
+    power_parts,
+)
 from lookaround.sim.realism import patch_features, scan_statistics, travel_correlation
 from lookaround.sim.scatterers import city_scatterers, day_scatterers
 from lookaround.sim.world import Scene
@@ -78,9 +85,35 @@ def test_point_target_range_lobe_and_sidelobes():
 
 
 def test_weak_returns_get_no_sidelobes():
+    # a weak return keeps its main lobes (7 taps along each axis) and nothing beyond
     p = parts(scene([[30.0, 0.0]], [1e-6])).points
     b = int(30.0 / QUIET.range_resolution)
-    assert np.count_nonzero(p[:, b]) <= 7 and np.count_nonzero(p[0]) <= 5
+    assert np.count_nonzero(p[:, b]) == 7 and np.count_nonzero(p[0]) == 7
+    assert np.count_nonzero(p) == 49
+    strong = parts(scene([[30.0, 0.0]], [1.0])).points
+    assert np.count_nonzero(strong) > 49
+
+
+def test_beams_meet_the_walls_a_brute_force_search_finds():
+    # the per-segment run of candidate azimuths loses no hit, also when the poses move
+    # and turn during the sweep (motion distortion) and walls pass close by
+    rng = np.random.default_rng(5)
+    n = QUIET.n_azimuths
+    for trial in range(20):
+        segments = rng.uniform(-60, 60, (40, 2, 2))
+        segments[:5] = rng.uniform(-3, 3, (5, 2, 2))  # some right next to the vehicle
+        sweep = np.linspace(0, 1, n)[:, None]
+        poses = rng.normal(0, 1, 3) + sweep * rng.normal(0, [2.0, 2.0, 0.3], 3) * (trial % 2)
+        angles = poses[:, 2] - QUIET.azimuths
+        directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        ones, keys = np.ones(40), np.arange(40, dtype=np.int64)
+        args = (poses[:, :2], directions, segments, ones, 0.5 * ones, keys)
+        first, count = _candidate_rays(poses[:, :2], directions, segments)
+        assert count.sum() < 0.5 * n * len(segments) or trial % 2  # culling culls
+        culled = _cast_rays(*args, first, count, 0.03, 0.4, 1.0, 4)
+        every = _cast_rays(*args, np.zeros(40, np.int64), np.full(40, n), 0.03, 0.4, 1.0, 4)
+        for a, b in zip(culled, every, strict=True):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_saturation_streaks_and_clipping():

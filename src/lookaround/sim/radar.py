@@ -169,7 +169,8 @@ def form_scan(
     row_diffuse = parts.row_diffuse.copy()
     if rng is not None:
         row_diffuse += interference(config, rng)
-        quantiles = rng.integers(0, _TABLE_QUANTILES, shape, dtype=np.uint8)
+        draws = np.frombuffer(rng.bytes(shape[0] * shape[1]), dtype=np.uint8)
+        quantiles = (draws & (_TABLE_QUANTILES - 1)).reshape(shape)  # uniform in 0..63
     else:
         quantiles = np.full(shape, _TABLE_QUANTILES // 2, dtype=np.uint8)
     bin_diffuse = parts.bin_diffuse + np.float32(10 ** (weather.noise_db / 10))  # + noise
@@ -177,8 +178,7 @@ def form_scan(
     table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
                                 config.db_per_unit)  # fmt: skip
     return _draw_output(parts.points, parts.walls, np.float32(config.wall_coherence),
-                        parts.bin_coherent, bin_diffuse, row_diffuse, quantiles, table,
-                        _TABLE_STEP)  # fmt: skip
+                        parts.bin_coherent, bin_diffuse, row_diffuse, quantiles, table)  # fmt: skip
 
 
 class PowerParts(NamedTuple):
@@ -293,9 +293,43 @@ def _wall_hits(origins, directions, segments, reflectivity, transmission, keys, 
     if len(segments) == 0:
         return (np.full((n, _MAX_HITS), np.inf), np.zeros((n, _MAX_HITS)),
                 np.zeros((n, _MAX_HITS)), np.ones((n, _MAX_HITS + 1)))  # fmt: skip
+    first, count = _candidate_rays(origins, directions, segments)
     return _cast_rays(origins, directions, segments, reflectivity, transmission, keys,
-                      config.beam_width, config.wall_glint_cell, config.wall_glint_sigma,
-                      _MAX_HITS)  # fmt: skip
+                      first, count, config.beam_width, config.wall_glint_cell,
+                      config.wall_glint_sigma, _MAX_HITS)  # fmt: skip
+
+
+def _candidate_rays(origins, directions, segments):
+    """The azimuths whose beam can meet each of the ``(S, 2, 2)`` segments: the
+    ``count`` ``(S,)`` rows from ``first`` ``(S,)`` on (modulo ``n_azimuths``).
+
+    Seen from the poses' centre, a segment at distance ``rho`` spans an arc of directions;
+    a beam from a pose at most ``spread`` from the centre meets it only within
+    ``arcsin(spread / rho)`` of that arc. Beam directions fall by one azimuth step per row
+    (plus the sweep's turn), so the arc maps to a run of rows. Segments within ``spread``
+    (+ 0.5 m) of the centre may be met by any beam."""
+    n = len(origins)
+    step = 2 * np.pi / n
+    centre = origins.mean(axis=0)
+    spread = float(np.linalg.norm(origins - centre, axis=1).max())
+    heading = np.arctan2(directions[:, 1], directions[:, 0])  # beam direction of each row
+    # each row's direction against the ideal sweep heading[0] - i * step (the sweep's turn)
+    drift = np.angle(np.exp(1j * (heading - heading[0] + step * np.arange(n))))
+    a, b = segments[:, 0] - centre, segments[:, 1] - centre
+    theta_a, theta_b = np.arctan2(a[:, 1], a[:, 0]), np.arctan2(b[:, 1], b[:, 0])
+    arc = np.angle(np.exp(1j * (theta_b - theta_a)))  # signed, |arc| < pi
+    low = theta_a + np.minimum(arc, 0.0)
+    e = b - a
+    u = np.clip(-np.sum(a * e, axis=1) / np.maximum(np.sum(e * e, axis=1), 1e-12), 0.0, 1.0)
+    rho = np.linalg.norm(a + u[:, None] * e, axis=1)
+    margin = np.arcsin(np.minimum(spread / np.maximum(rho, 1e-9), 1.0))
+    margin += np.abs(drift).max() + step
+    # rows i with heading[0] - i * step in [low - margin, low + |arc| + margin]
+    start = np.floor((heading[0] - (low + np.abs(arc) + margin)) / step).astype(np.int64)
+    stop = np.ceil((heading[0] - (low - margin)) / step).astype(np.int64)
+    count = np.minimum(stop - start + 1, n)
+    count[rho <= spread + 0.5] = n
+    return np.mod(start, n), count
 
 
 @numba.njit(cache=True)
@@ -316,50 +350,54 @@ def _glint(key, cell, sigma):  # pragma: no cover
 
 
 @numba.njit(cache=True)
-def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, beam_width,
-               glint_cell, glint_sigma, max_hits):  # pragma: no cover  # fmt: skip
+def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, first, count,
+               beam_width, glint_cell, glint_sigma, max_hits):  # pragma: no cover  # fmt: skip
     n = origins.shape[0]
     ranges = np.full((n, max_hits), np.inf)
     strength = np.zeros((n, max_hits))
     smear = np.zeros((n, max_hits))
     passed = np.ones((n, max_hits + 1))
-    which = np.zeros(max_hits, dtype=np.int64)
-    where = np.zeros(max_hits)
-    for i in range(n):
-        ox, oy = origins[i, 0], origins[i, 1]
-        dx, dy = directions[i, 0], directions[i, 1]
-        found = 0
-        for s in range(segments.shape[0]):
-            ax, ay = segments[s, 0, 0], segments[s, 0, 1]
-            ex, ey = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
+    which = np.zeros((n, max_hits), dtype=np.int64)
+    where = np.zeros((n, max_hits))
+    hits = np.zeros(n, dtype=np.int64)
+    for s in range(segments.shape[0]):
+        ax, ay = segments[s, 0, 0], segments[s, 0, 1]
+        ex, ey = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
+        for c in range(count[s]):
+            i = (first[s] + c) % n
+            dx, dy = directions[i, 0], directions[i, 1]
             denom = dx * ey - dy * ex
             if abs(denom) < 1e-12:
                 continue
-            wx, wy = ax - ox, ay - oy
+            wx, wy = ax - origins[i, 0], ay - origins[i, 1]
             t = (wx * ey - wy * ex) / denom
             u = (wx * dy - wy * dx) / denom
             if not (0.5 < t and 0.0 <= u <= 1.0):
                 continue
+            found = hits[i]
             if found == max_hits and t >= ranges[i, max_hits - 1]:
                 continue
             # insertion into the sorted list of the nearest hits
             k = min(found, max_hits - 1)
             while k > 0 and ranges[i, k - 1] > t:
                 ranges[i, k] = ranges[i, k - 1]
-                which[k] = which[k - 1]
-                where[k] = where[k - 1]
+                which[i, k] = which[i, k - 1]
+                where[i, k] = where[i, k - 1]
                 k -= 1
             ranges[i, k] = t
-            which[k] = s
-            where[k] = u
-            found = min(found + 1, max_hits)
+            which[i, k] = s
+            where[i, k] = u
+            hits[i] = min(found + 1, max_hits)
+    for i in range(n):
+        dx, dy = directions[i, 0], directions[i, 1]
+        found = hits[i]
         for k in range(found):
-            seg = which[k]
+            seg = which[i, k]
             ex = segments[seg, 1, 0] - segments[seg, 0, 0]
             ey = segments[seg, 1, 1] - segments[seg, 0, 1]
             length = np.sqrt(ex * ex + ey * ey)
             cos_inc = abs(dx * ey - dy * ex) / length
-            glint = _glint(keys[seg], int(where[k] * length / glint_cell), glint_sigma)
+            glint = _glint(keys[seg], int(where[i, k] * length / glint_cell), glint_sigma)
             incidence = 0.3 + 0.7 * cos_inc * cos_inc
             strength[i, k] = passed[i, k] * reflectivity[seg] * incidence * glint
             grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
@@ -402,26 +440,26 @@ def _add_wall_returns(power, ranges, strength, smear, resolution, ghost_gain):  
 
 def _add_points(power, origins, yaws, points, rcs, ranges, passed, config):
     """Point targets, weakened by the walls in front of them: ``ranges`` ``(n_az, K)`` and
-    ``passed`` ``(n_az, K + 1)`` as from :func:`_wall_hits`."""
+    ``passed`` ``(n_az, K + 1)`` as from :func:`_wall_hits`. Each point's power goes to
+    the bin of its range, in the row of its azimuth seen from the middle pose (and its
+    range from that row's pose)."""
     if len(points) == 0:
         return
-    mid = config.n_azimuths // 2
-    _splat_points(power, np.ascontiguousarray(origins), float(yaws[mid]), points, rcs,
-                  ranges, passed, config.range_resolution)  # fmt: skip
+    n = config.n_azimuths
+    mid = n // 2
+    centre = origins[mid]
+    bearing = np.arctan2(points[:, 1] - centre[1], points[:, 0] - centre[0])
+    azimuth = np.mod(yaws[mid] - bearing, 2 * np.pi)
+    rows = np.floor(azimuth / (2 * np.pi) * n + 0.5).astype(np.int64) % n
+    _splat_points(power, np.ascontiguousarray(origins), rows, points, rcs, ranges, passed,
+                  config.range_resolution)  # fmt: skip
 
 
 @numba.njit(cache=True)
-def _splat_points(
-    power, origins, centre_yaw, points, rcs, ranges, passed, resolution
-):  # pragma: no cover
-    """Add each point's power to the bin of its range, in the row of its azimuth seen from
-    the middle pose (and its range from that row's pose)."""
-    n_az, n_bins = power.shape
-    cx, cy = origins[n_az // 2, 0], origins[n_az // 2, 1]
-    turn = 2 * np.pi
+def _splat_points(power, origins, rows, points, rcs, ranges, passed, resolution):  # pragma: no cover
+    n_bins = power.shape[1]
     for p in range(points.shape[0]):
-        az = (centre_yaw - np.arctan2(points[p, 1] - cy, points[p, 0] - cx)) % turn
-        i = int(np.floor(az / turn * n_az + 0.5)) % n_az
+        i = rows[p]
         dx, dy = points[p, 0] - origins[i, 0], points[p, 1] - origins[i, 1]
         r = np.sqrt(dx * dx + dy * dy)
         b = int(r / resolution)
@@ -465,46 +503,64 @@ def _psf_taps(config):
     return (*(t.astype(np.float32) for t in taps), 0.1)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=True)
 def _spread(power, gain, az_main, az_side, rg_main, rg_side, threshold):  # pragma: no cover
     """Apply the range ``gain`` ``(n_bins,)``, then spread every return along azimuth by
     the main lobe (circularly) and along range by the range main lobe, and by the azimuth
     and range sidelobes as far as they exceed ``threshold`` (sidelobe taps fall away from
-    the peak). Contributions below ``threshold`` are not spread further along range."""
+    the peak). The main lobes are dense separable convolutions; the sidelobes are added
+    only around the few returns strong enough to raise them above ``threshold``."""
     n_az, n_bins = power.shape
     h, hs = len(az_main) // 2, len(az_side) // 2
+    hm, hr = len(rg_main) // 2, len(rg_side) // 2
+    # (the loops run over contiguous row views, which the compiler vectorises)
+    gained = np.empty_like(power)
+    for i in range(n_az):
+        src, dst = power[i], gained[i]
+        for b in range(n_bins):
+            dst[b] = src[b] * gain[b]
     out = np.zeros_like(power)
     for i in range(n_az):
-        for b in range(n_bins):
-            p = power[i, b] * gain[b]
-            if p <= 0:
-                continue
-            for k in range(-h, h + 1):
-                out[(i + k) % n_az, b] += p * az_main[k + h]
-            for k in range(h + 1, hs + 1):
-                v = p * az_side[hs + k]
-                if v <= threshold:
-                    break
-                out[(i + k) % n_az, b] += v
-                out[(i - k) % n_az, b] += v
-    hm, hr = len(rg_main) // 2, len(rg_side) // 2
+        src = gained[i]
+        for k in range(-h, h + 1):
+            dst, tap = out[(i + k) % n_az], az_main[k + h]
+            for b in range(n_bins):
+                dst[b] += src[b] * tap
+    if hs > h:
+        strong = threshold / az_side[hs + h + 1]
+        for i in range(n_az):
+            for b in range(n_bins):
+                p = gained[i, b]
+                if p <= strong:
+                    continue
+                for k in range(h + 1, hs + 1):
+                    v = p * az_side[hs + k]
+                    if v <= threshold:
+                        break
+                    out[(i + k) % n_az, b] += v
+                    out[(i - k) % n_az, b] += v
     result = np.zeros_like(power)
     for i in range(n_az):
-        for b in range(n_bins):
-            q = out[i, b]
-            if q <= threshold:
-                result[i, b] += q
-                continue
-            for d in range(max(-hm, -b), min(hm, n_bins - 1 - b) + 1):
-                result[i, b + d] += q * rg_main[d + hm]
-            for d in range(hm + 1, hr + 1):
-                v = q * rg_side[hr + d]
-                if v <= threshold:
-                    break
-                if b + d < n_bins:
-                    result[i, b + d] += v
-                if b - d >= 0:
-                    result[i, b - d] += v
+        for d in range(-hm, hm + 1):
+            tap, lo, hi = rg_main[d + hm], max(0, -d), min(n_bins, n_bins - d)
+            src, dst = out[i, lo:hi], result[i, lo + d : hi + d]
+            for b in range(hi - lo):
+                dst[b] += src[b] * tap
+    if hr > hm:
+        strong = threshold / rg_side[hr + hm + 1]
+        for i in range(n_az):
+            for b in range(n_bins):
+                q = out[i, b]
+                if q <= strong:
+                    continue
+                for d in range(hm + 1, hr + 1):
+                    v = q * rg_side[hr + d]
+                    if v <= threshold:
+                        break
+                    if b + d < n_bins:
+                        result[i, b + d] += v
+                    if b - d >= 0:
+                        result[i, b - d] += v
     return result
 
 
@@ -564,54 +620,61 @@ def pooled_output_table(
     return table
 
 
-@numba.njit(cache=True, fastmath=True)
-def _draw_output(points, walls, share, bin_coherent, bin_diffuse, row_diffuse, quantiles, table,
-                 log_step):  # pragma: no cover  # fmt: skip
+def _draw_output(points, walls, share, bin_coherent, bin_diffuse, row_diffuse, quantiles,
+                 table):  # fmt: skip
     """Output of each bin (its power assembled from :class:`PowerParts`, the receiver noise
-    included in ``bin_diffuse``): its quantile of the table at its diffuse share and
-    expected power, rounded to 8 bits. Bins without scene returns or row terms (most)
-    share their range's table position, found once per range."""
-    n_az, n_bins = walls.shape
-    plain_j = np.empty(n_bins, dtype=np.int64)
-    plain_k = np.empty(n_bins, dtype=np.int64)
-    plain_w = np.empty(n_bins)
-    for b in range(n_bins):
-        plain_j[b], plain_k[b], plain_w[b] = _table_position(
-            bin_coherent[b],
-            max(bin_diffuse[b], 1.0),
-            table.shape[0] - 1,
-            table.shape[1] - 1,
-            log_step,
-        )
-    out = np.empty_like(walls)
-    for i in range(n_az):
-        plain_row = row_diffuse[i] == 0
-        for b in range(n_bins):
-            w_ = walls[i, b]
-            if plain_row and w_ == 0 and points[i, b] == 0:
-                j, k, w = plain_j[b], plain_k[b], plain_w[b]
-            else:
-                c = points[i, b] + share * w_ + bin_coherent[b]
-                d = max((1 - share) * w_ + bin_diffuse[b] + row_diffuse[i], 1.0)
-                j, k, w = _table_position(c, d, table.shape[0] - 1, table.shape[1] - 1, log_step)
-            q = quantiles[i, b]
-            v = table[j, k, q] * (1 - w) + table[j, k + 1, q] * w
-            out[i, b] = np.floor(v * 255 + 0.5) / 255
-    return out
+    included in ``bin_diffuse``): its quantile ``quantiles`` ``(n_azimuths, n_bins)`` of
+    the table at its diffuse share and expected power, rounded to 8 bits."""
+    coherent, diffuse = _assemble(points, walls, share, bin_coherent, bin_diffuse, row_diffuse)
+    total = coherent + diffuse
+    return _look_up(total, diffuse, np.log10(total), quantiles, table, _TABLE_STEP)
 
 
 @numba.njit(cache=True, fastmath=True)
-def _table_position(coherent, diffuse, steps, top, log_step):  # pragma: no cover
-    """Table indices of a bin with ``coherent`` and ``diffuse`` (>= 1) power: the diffuse
-    share's step (nearest power of 1/2), the power level and the interpolation weight to
-    the next level (in log power; in power over the first step)."""
-    t = coherent + diffuse
-    j = 0
-    if coherent > 0.4 * diffuse:  # below, the diffuse share is nearest to 1
-        j = min(int(np.log2(t / diffuse) + 0.5), steps)
-    first = 10.0**log_step
-    if t < first:
-        return j, 0, (t - 1.0) / (first - 1.0)
-    f = np.log10(t) / log_step
-    k = min(int(f), top - 1)
-    return j, k, min(f - k, 1.0)
+def _assemble(points, walls, share, bin_coherent, bin_diffuse, row_diffuse):  # pragma: no cover
+    """Coherent and diffuse (at least 1: the receiver noise) power of each bin."""
+    n_az, n_bins = walls.shape
+    coherent = np.empty_like(walls)
+    diffuse = np.empty_like(walls)
+    for i in range(n_az):
+        for b in range(n_bins):
+            w = walls[i, b]
+            coherent[i, b] = points[i, b] + share * w + bin_coherent[b]
+            diffuse[i, b] = max((1 - share) * w + bin_diffuse[b] + row_diffuse[i], 1.0)
+    return coherent, diffuse
+
+
+@numba.njit(cache=True, fastmath=True)
+def _look_up(total, diffuse, log_total, quantiles, table, log_step):  # pragma: no cover
+    """Table quantile of each bin of ``total`` power with ``diffuse`` (>= 1) power: at the
+    diffuse share's step (the nearest power of 1/2) and the power level, interpolated to
+    the next level (in log power; in power over the first step). Per row, the table
+    positions first (a loop the compiler vectorises), then the look-ups."""
+    n_az, n_bins = total.shape
+    steps, top, n_q = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
+    flat = table.ravel()
+    first = np.float32(10.0**log_step)
+    step = np.float32(log_step)
+    halves = (2.0 ** (np.arange(1, steps + 1) - 0.5)).astype(np.float32)  # j's boundaries
+    out = np.empty_like(total)
+    index = np.empty(n_bins, dtype=np.int64)
+    weight = np.empty(n_bins, dtype=np.float32)
+    for i in range(n_az):
+        t_row, d_row, log_row, q_row = total[i], diffuse[i], log_total[i], quantiles[i]
+        for b in range(n_bins):
+            ratio = t_row[b] / d_row[b]
+            j = 0
+            for m in range(steps):
+                j += ratio >= halves[m]
+            f = log_row[b] / step
+            k = min(int(f), top - 1)
+            w = min(f - k, np.float32(1.0))
+            if t_row[b] < first:
+                k, w = 0, (t_row[b] - np.float32(1.0)) / (first - np.float32(1.0))
+            index[b] = (j * (top + 1) + k) * n_q + q_row[b]
+            weight[b] = w
+        o = out[i]
+        for b in range(n_bins):
+            v = flat[index[b]] * (1 - weight[b]) + flat[index[b] + n_q] * weight[b]
+            o[b] = np.floor(v * 255 + 0.5) / 255
+    return out
