@@ -72,9 +72,13 @@ def simulated_runs(seed: int, n_runs: int) -> tuple[str, list[tuple[np.ndarray, 
     return day.name, runs
 
 
-def classifier_auc(real: list[np.ndarray], sim: list[np.ndarray]) -> float:
-    """Cross-validated AUC of a logistic regression telling real patches from simulated
-    ones, whole scans held out together (5 folds)."""
+FEATURES = ([f"hist_{k}" for k in range(8)] + ["p10", "p50", "p90", "p99", "mean", "std",
+            "grad_azimuth", "grad_range", "autocorr_azimuth_1", "autocorr_azimuth_2",
+            "autocorr_range_1", "autocorr_range_2", "range_band"])  # fmt: skip
+
+
+def patch_table(real: list[np.ndarray], sim: list[np.ndarray]):
+    """Patch features ``x``, labels ``y`` (1 real) and scan of origin ``g`` of both sets."""
     features, labels, groups = [], [], []
     for label, scans in ((1, real), (0, sim)):
         for scan in scans:
@@ -82,10 +86,32 @@ def classifier_auc(real: list[np.ndarray], sim: list[np.ndarray]) -> float:
             features.append(f)
             labels.append(np.full(len(f), label))
             groups.append(np.full(len(f), len(groups)))
-    x, y, g = np.concatenate(features), np.concatenate(labels), np.concatenate(groups)
+    return np.concatenate(features), np.concatenate(labels), np.concatenate(groups)
+
+
+def classifier_auc(x: np.ndarray, y: np.ndarray, g: np.ndarray) -> float:
+    """Cross-validated AUC of a logistic regression telling real patches from simulated
+    ones, whole scans held out together (5 folds)."""
     model = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))
     score = cross_val_predict(model, x, y, groups=g, cv=GroupKFold(5), method="decision_function")
     return float(roc_auc_score(y, score))
+
+
+def print_features(x: np.ndarray, y: np.ndarray, top: int = 8) -> None:
+    """The features that separate real from simulated patches most: each one's own AUC
+    (0.5 = useless, either way round) and its standardised coefficient in the logistic
+    regression fitted on all patches (positive: more of it reads as real)."""
+    model = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000)).fit(x, y)
+    coef = model[-1].coef_[0]
+    single = np.array([roc_auc_score(y, x[:, k]) for k in range(x.shape[1])])
+    order = np.argsort(-np.abs(single - 0.5))[:top]
+    print("| feature | real mean | simulated mean | own AUC | coefficient |")
+    print("|---|---|---|---|---|")
+    for k in order:
+        print(f"| {FEATURES[k]} | {x[y == 1, k].mean():.4g} | {x[y == 0, k].mean():.4g} | "
+              f"{single[k]:.3f} | {coef[k]:+.2f} |")  # fmt: skip
+    strongest = np.argsort(-np.abs(coef))[:top]
+    print("largest coefficients: " + ", ".join(f"{FEATURES[k]} {coef[k]:+.1f}" for k in strongest))
 
 
 def print_table(r: dict, sims: dict[int, dict]) -> float:
@@ -143,11 +169,13 @@ def main() -> None:
     print(f"largest factor between real and simulated: {worst:.2f} "
           f"(acceptance: every ratio within {TOLERANCE[0]}-{TOLERANCE[1]})")  # fmt: skip
     sim_scans = [scans[k % RUN] for k, (scans, _) in enumerate(first_runs)]
-    auc = classifier_auc(list(real), sim_scans)
+    x, y, g = patch_table(list(real), sim_scans)
+    auc = classifier_auc(x, y, g)
     print(
         f"patch classifier (logistic regression, {len(real)} real vs {len(sim_scans)} "
         f"simulated scans, whole scans held out): AUC {auc:.3f} (acceptance: <= 0.8)"
     )
+    print_features(x, y)
     figure = realism_figure(real[5], sim_scans[5], r, sims)
     print(f"figure: {save_figure(figure, args.out, dpi=80)}")
 

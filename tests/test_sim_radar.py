@@ -4,13 +4,17 @@ import dataclasses
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from lookaround.errors import InputError
 from lookaround.sim import RadarConfig, SimulationConfig, Weather, form_scan, simulate
 from lookaround.sim.radar import (
     _candidate_rays,
     _cast_rays,
+    _correlated_quantiles,
     _glint,
+    adjacent_bin_correlation,
+    copula_mixing,
     interference,
     pooled_output_table,
     power_parts,
@@ -85,13 +89,17 @@ def test_point_target_range_lobe_and_sidelobes():
 
 
 def test_weak_returns_get_no_sidelobes():
-    # a weak return keeps its main lobes (7 taps along each axis) and nothing beyond
+    # a weak return keeps its main lobes (to 2.5 sigma along each axis) and nothing beyond
     p = parts(scene([[30.0, 0.0]], [1e-6])).points
     b = int(30.0 / QUIET.range_resolution)
-    assert np.count_nonzero(p[:, b]) == 7 and np.count_nonzero(p[0]) == 7
-    assert np.count_nonzero(p) == 49
+    step = 2 * np.pi / QUIET.n_azimuths
+    along_azimuth = 2 * int(np.ceil(2.5 * QUIET.beam_width / 2.355 / step)) + 1
+    along_range = 2 * int(np.ceil(2.5 * QUIET.range_lobe / QUIET.range_resolution)) + 1
+    assert np.count_nonzero(p[:, b]) == along_azimuth
+    assert np.count_nonzero(p[0]) == along_range
+    assert np.count_nonzero(p) == along_azimuth * along_range
     strong = parts(scene([[30.0, 0.0]], [1.0])).points
-    assert np.count_nonzero(strong) > 49
+    assert np.count_nonzero(strong) > along_azimuth * along_range
 
 
 def test_beams_meet_the_walls_a_brute_force_search_finds():
@@ -132,21 +140,63 @@ def test_saturation_streaks_and_clipping():
     assert huge.max() == 1.0  # the 8-bit output clips
 
 
-def test_speckle_of_uniform_diffuse_power_follows_the_exponential_law():
-    # one native bin per output bin: counts are floor(T * noise_counts * E), E ~ Exp(1)
-    config = dataclasses.replace(QUIET, range_resolution=QUIET.native_resolution)
+@pytest.mark.parametrize("looks", [1, 2])
+def test_speckle_of_uniform_diffuse_power_follows_the_gamma_law(looks):
+    # one native bin per output bin: counts are floor(T * noise_counts * E), E the mean of
+    # `looks` unit exponentials (looks = 1: the exponential law of fully developed speckle)
+    config = dataclasses.replace(QUIET, range_resolution=QUIET.native_resolution,
+                                 diffuse_looks=looks)  # fmt: skip
     t = 100.0
     scan = form_scan(scene(), np.zeros(3), config, np.random.default_rng(0),
                      Weather(noise_db=db(t)))  # fmt: skip
     mean_counts = t * config.noise_counts
     per_decade = 2550 / config.db_per_unit
+    counts = np.arange(1, 10 * int(mean_counts))
+    levels = np.round(per_decade * np.log10(counts))  # 0.5 dB steps of the integer count
+    for factor in (0.1, np.log(2), 2.0, 3.0):  # a heavy tail in dB
+        level = levels[int(factor * mean_counts) - 1]
+        least = counts[np.argmax(levels >= level)]  # the fewest counts reported as `level`
+        measured = np.mean(scan >= level / 255 - 1e-6)
+        x = looks * least / mean_counts  # P(E >= f) for E ~ Gamma(looks, 1 / looks)
+        expected = np.exp(-x) * (1 + x) if looks == 2 else np.exp(-x)
+        assert measured == pytest.approx(expected, abs=0.02)
 
-    def level(counts):
-        return np.round(per_decade * np.log10(counts)) / 255
 
-    for factor in (0.1, np.log(2), 2.0, 3.0):  # P(E >= f) = exp(-f): a heavy tail in dB
-        measured = np.mean(scan >= level(np.floor(factor * mean_counts)) - 1e-6)
-        assert measured == pytest.approx(np.exp(-factor), abs=0.025)
+def test_neighbouring_bins_share_the_speckle_of_their_range_cell():
+    # uniform clutter 20 dB over the noise: the output of neighbouring bins is rank
+    # correlated as their pooled native fields are; two bins apart and across azimuths
+    # it is independent; the marginal is that of independent draws
+    config = QUIET
+    weather = Weather(noise_db=20.0)
+    scan = form_scan(scene(), np.zeros(3), config, np.random.default_rng(1), weather)
+    cell = config.speckle_cell / config.native_resolution
+    expected = adjacent_bin_correlation(config.native_per_bin, cell)
+    assert 0.2 < expected < 0.6
+    x = scan[:, 20:]
+    lag1 = stats.spearmanr(x[:, :-1].ravel(), x[:, 1:].ravel()).statistic
+    assert lag1 == pytest.approx(expected, abs=0.05)
+    assert abs(stats.spearmanr(x[:, :-2].ravel(), x[:, 2:].ravel()).statistic) < 0.03
+    assert abs(stats.spearmanr(x[:-1].ravel(), x[1:].ravel()).statistic) < 0.03
+    table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
+                                config.db_per_unit, config.diffuse_looks)  # fmt: skip
+    k = int(round(np.log10(100.0) / 0.05))
+    assert np.median(x) == pytest.approx(np.median(np.round(table[0, k] * 255) / 255), abs=2 / 255)
+
+
+def test_correlated_quantiles_are_uniform_and_correlate_with_the_weight():
+    draws = np.random.default_rng(2).integers(0, 65536, (200, 1001), dtype=np.uint16)
+    previous = -1.0
+    for a in (0.0, 0.3, 0.6, 1.0):
+        q = _correlated_quantiles(draws, a, 64)
+        counts = np.bincount(q.ravel(), minlength=64)
+        assert counts.min() > 0.85 * q.size / 64 and counts.max() < 1.15 * q.size / 64
+        lag1 = np.corrcoef(q[:, :-1].ravel(), q[:, 1:].ravel())[0, 1]
+        lag2 = np.corrcoef(q[:, :-2].ravel(), q[:, 2:].ravel())[0, 1]
+        assert lag1 > previous + 0.05 and abs(lag2) < 0.02
+        previous = lag1
+    assert abs(np.corrcoef(q[:, :-1].ravel(), q[:, 1:].ravel())[0, 1] - 0.5) < 0.03
+    assert copula_mixing(7, 1e-3) < 0.05  # no correlation along range: no mixing
+    assert copula_mixing(1, 5.0) == 1.0  # more than a one-bin average can give: capped
 
 
 def test_pooling_narrows_the_speckle_and_steady_returns_barely_vary():
@@ -262,3 +312,5 @@ def test_bad_radar_parameters():
         form_scan(scene(), np.zeros(3), RadarConfig(wall_coherence=1.5))
     with pytest.raises(InputError, match="interference_rate"):
         form_scan(scene(), np.zeros(3), RadarConfig(interference_rate=-1.0))
+    with pytest.raises(InputError, match="diffuse_looks"):
+        form_scan(scene(), np.zeros(3), RadarConfig(diffuse_looks=0))

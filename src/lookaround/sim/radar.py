@@ -38,6 +38,7 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+from scipy import stats
 
 from lookaround.errors import InputError
 from lookaround.sim.world import Scene
@@ -65,7 +66,7 @@ class RadarConfig:
     beam_width: float = np.deg2rad(1.8)  # -3 dB width of the antenna's main lobe, radians
     azimuth_sidelobe_db: float = -28.0  # antenna sidelobes next to the main lobe
     azimuth_sidelobe_width: float = np.deg2rad(2.0)  # their decay scale, radians
-    range_lobe: float = 0.3  # metres: standard deviation of the range main lobe (power)
+    range_lobe: float = 0.14  # metres: sd of the range main lobe (power): speckle_cell / sqrt 2
     range_sidelobe_db: float = -42.0  # range sidelobes (window, phase noise) next to a peak
     range_sidelobe_width: float = 0.6  # their decay scale, metres
     target_gain: float = 2.1e5  # power of a unit target at 10 m
@@ -84,8 +85,9 @@ class RadarConfig:
     streak_fraction: float = 1.0e-5  # power per bin of the clipping's streak per unit excess
     interference_rate: float = 1.0  # interfering chirps per scan, on average
     interference_power: float = 30.0  # median power per bin of an interfering chirp
-    speckle_cell: float = 0.14  # metres: amplitude correlation length along range
+    speckle_cell: float = 0.2  # metres: amplitude correlation length along range
     noise_counts: float = 2.3  # mean noise power in the sensor's integer power counts
+    diffuse_looks: int = 2  # independent looks averaged into a bin's diffuse power
     db_per_unit: float = 129.4  # output 1.0 = this many dB above one power count
 
     def check(self) -> None:
@@ -106,6 +108,8 @@ class RadarConfig:
         for name in non_negative:
             if not getattr(self, name) >= 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not (isinstance(self.diffuse_looks, int) and self.diffuse_looks >= 1):
+            raise InputError(f"diffuse_looks must be an integer >= 1, got {self.diffuse_looks}")
         if not 0 <= self.wall_coherence <= 1:
             raise InputError(f"wall_coherence must be in [0, 1], got {self.wall_coherence}")
 
@@ -167,16 +171,18 @@ def form_scan(
     parts = power_parts(scene, poses, config, weather, transient)
     shape = parts.walls.shape
     row_diffuse = parts.row_diffuse.copy()
+    cell = config.speckle_cell / config.native_resolution
     if rng is not None:
         row_diffuse += interference(config, rng)
-        draws = np.frombuffer(rng.bytes(shape[0] * shape[1]), dtype=np.uint8)
-        quantiles = (draws & (_TABLE_QUANTILES - 1)).reshape(shape)  # uniform in 0..63
+        draws = np.frombuffer(rng.bytes(2 * shape[0] * (shape[1] + 1)), dtype=np.uint16)
+        mixing = copula_mixing(config.native_per_bin, cell)
+        quantiles = _correlated_quantiles(draws.reshape(shape[0], shape[1] + 1), mixing,
+                                          _TABLE_QUANTILES)  # fmt: skip
     else:
         quantiles = np.full(shape, _TABLE_QUANTILES // 2, dtype=np.uint8)
     bin_diffuse = parts.bin_diffuse + np.float32(10 ** (weather.noise_db / 10))  # + noise
-    cell = config.speckle_cell / config.native_resolution
     table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
-                                config.db_per_unit)  # fmt: skip
+                                config.db_per_unit, config.diffuse_looks)  # fmt: skip
     return _draw_output(parts.points, parts.walls, np.float32(config.wall_coherence),
                         parts.bin_coherent, bin_diffuse, row_diffuse, quantiles, table)  # fmt: skip
 
@@ -578,46 +584,111 @@ def _range_gain(bins, config, weather):
 
 
 @lru_cache(maxsize=8)
+def adjacent_bin_correlation(n_native: int, cell_bins: float) -> float:
+    """Rank (Spearman) correlation of the diffuse power of neighbouring output bins: each
+    is the mean of ``n_native`` native bins of one complex Gaussian field correlated over
+    ``cell_bins`` native bins along range (the range impulse response), so the bins share
+    the field across their boundary. Deterministic."""
+    samples = 20000
+    field = _range_field(np.random.default_rng(20200601), samples * n_native, cell_bins)
+    pooled = (np.abs(field) ** 2).reshape(samples, n_native).mean(axis=1)
+    return float(stats.spearmanr(pooled[:-1], pooled[1:]).statistic)
+
+
+@lru_cache(maxsize=8)
+def copula_mixing(n_native: int, cell_bins: float) -> float:
+    """The weight ``a`` in [0, 1] of :func:`_correlated_quantiles` that gives neighbouring
+    bins' quantiles the rank correlation :func:`adjacent_bin_correlation` (at most ~0.5,
+    that of ``a = 1``: a one-bin moving average cannot give more)."""
+    draws = np.random.default_rng(20200602).integers(0, 65536, (50, 1001), dtype=np.uint16)
+    weights = np.linspace(0.0, 1.0, 51)
+    achieved = []
+    for a in weights:
+        q = _correlated_quantiles(draws, a, _TABLE_QUANTILES).astype(float)
+        achieved.append(float(np.corrcoef(q[:, :-1].ravel(), q[:, 1:].ravel())[0, 1]))
+    target = adjacent_bin_correlation(n_native, cell_bins)
+    return float(np.interp(target, np.maximum.accumulate(achieved), weights))
+
+
+@numba.njit(cache=True, fastmath=True)
+def _correlated_quantiles(draws, a, n_q):  # pragma: no cover
+    """``(n_az, n_bins)`` uint8 table quantiles, each uniform on ``0 .. n_q - 1``, that
+    neighbouring bins along range share in part (a Gaussian-free copula): bin ``b`` takes
+    the CDF of ``u[b + 1] + a u[b]``, ``u`` the ``(n_az, n_bins + 1)`` uint16 ``draws``
+    as uniforms; the rank correlation of neighbours grows with ``a``, bins two apart are
+    independent."""
+    n_az, n_bins = draws.shape[0], draws.shape[1] - 1
+    out = np.empty((n_az, n_bins), dtype=np.uint8)
+    scale = 1.0 / 65536.0
+    for i in range(n_az):
+        row, o = draws[i], out[i]
+        for b in range(n_bins):
+            s = (row[b + 1] + 0.5) * scale + a * (row[b] + 0.5) * scale
+            if a == 0:
+                f = s
+            elif s < a:
+                f = s * s / (2 * a)
+            elif s < 1:
+                f = s - a / 2
+            else:
+                f = 1 - (1 + a - s) ** 2 / (2 * a)
+            o[b] = min(int(f * n_q), n_q - 1)
+    return out
+
+
+@lru_cache(maxsize=8)
 def pooled_output_table(
-    n_native: int, cell_bins: float, noise_counts: float, db_per_unit: float
+    n_native: int, cell_bins: float, noise_counts: float, db_per_unit: float, looks: int = 1
 ) -> np.ndarray:
     """What the sensor reports for an expected power, as quantiles.
 
     A bin of expected power ``T`` (in noise units; ``T >= 1`` as it includes the noise)
     holds a steady (coherent) share ``f`` and a random (diffuse: speckle of distributed
     scatterers plus receiver noise) share ``1 - f``: each native bin holds
-    ``T * noise_counts * |sqrt(f) + sqrt(1 - f) a|^2`` power counts, ``a`` a unit-power
-    complex Gaussian correlated along range over ``cell_bins`` native bins (the range
-    impulse response's amplitude spread). The sensor reports
-    ``round(2550 / db_per_unit * log10(count))`` of the integer count (0 below 1 count),
-    clipped to 255, and ``n_native`` such bins are mean-pooled.
+    ``T * noise_counts * mean_l |sqrt(f) + sqrt(1 - f) a_l|^2`` power counts, the mean over
+    ``looks`` independent ``a_l``, each a unit-power complex Gaussian correlated along range
+    over ``cell_bins`` native bins (the range impulse response's amplitude spread). The
+    sensor reports ``round(2550 / db_per_unit * log10(count))`` of the integer count (0
+    below 1 count), clipped to 255, and ``n_native`` such bins are mean-pooled.
 
     Returns:
         ``(8, n_levels, 64)`` float32 output in [0, 1]: ``[j, k]`` holds the 64
         quantiles (at ``(q + 0.5) / 64``) for a diffuse share ``1 - f = 2 ** -j`` and
         ``log10 T = k * 0.05``. Deterministic.
     """
+    if looks < 1:
+        raise InputError(f"looks must be >= 1, got {looks}")
     rng = np.random.default_rng(20200531)
     per_decade = 2550.0 / db_per_unit
     saturated = db_per_unit / 10 - np.log10(noise_counts) + 1.0
     log_t = np.arange(0.0, saturated + _TABLE_STEP, _TABLE_STEP)
-    pad = int(np.ceil(4 * cell_bins)) + 1
     samples = 2048
-    noise = rng.standard_normal((2, samples * n_native + 2 * pad))
-    kernel = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(cell_bins, 1e-3)) ** 2)
-    diffuse = np.convolve(noise[0] + 1j * noise[1], kernel, mode="valid")[: samples * n_native]
-    diffuse /= np.sqrt(2 * np.sum(kernel**2))  # unit mean power
+    # each sample's n_native bins from the field, samples far enough apart to be independent
+    stride = n_native + int(np.ceil(4 * cell_bins))
+    fields = [_range_field(rng, samples * stride, cell_bins).reshape(samples, stride)[:, :n_native]
+              .ravel() for _ in range(looks)]  # fmt: skip
     phase = np.repeat(np.exp(2j * np.pi * rng.random(samples)), n_native)  # one per return
     picks = ((np.arange(_TABLE_QUANTILES) + 0.5) / _TABLE_QUANTILES * samples).astype(int)
     table = np.empty((_COHERENT_STEPS, len(log_t), _TABLE_QUANTILES), dtype=np.float32)
     for j in range(_COHERENT_STEPS):
         share = 2.0**-j
-        unit = np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * diffuse) ** 2
+        unit = np.mean([np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * f) ** 2
+                        for f in fields], axis=0)  # fmt: skip
         counts = np.floor(10 ** log_t[:, None] * noise_counts * unit[None, :])
         level = np.minimum(np.round(per_decade * np.log10(np.maximum(counts, 1.0))), 255)
         pooled = level.reshape(len(log_t), samples, n_native).mean(axis=2) / 255
         table[j] = np.sort(pooled, axis=1)[:, picks]
     return table
+
+
+def _range_field(rng: np.random.Generator, n: int, cell_bins: float) -> np.ndarray:
+    """``(n,)`` unit-power complex Gaussian along range, its amplitude correlated over
+    ``cell_bins`` native bins (white noise through a Gaussian range impulse response)."""
+    pad = int(np.ceil(4 * cell_bins)) + 1
+    noise = rng.standard_normal((2, n + 2 * pad))
+    kernel = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(cell_bins, 1e-3)) ** 2)
+    field = np.convolve(noise[0] + 1j * noise[1], kernel, mode="valid")[:n]
+    return field / np.sqrt(2 * np.sum(kernel**2))
 
 
 def _draw_output(points, walls, share, bin_coherent, bin_diffuse, row_diffuse, quantiles,
