@@ -86,7 +86,7 @@ class RadarConfig:
     interference_rate: float = 1.0  # interfering chirps per scan, on average
     interference_power: float = 30.0  # median power per bin of an interfering chirp
     speckle_cell: float = 0.2  # metres: amplitude correlation length along range
-    noise_counts: float = 2.3  # mean noise power in the sensor's integer power counts
+    noise_counts: float = 2.15  # mean noise power in the sensor's integer power counts
     diffuse_looks: int = 2  # independent looks averaged into a bin's diffuse power
     db_per_unit: float = 129.4  # output 1.0 = this many dB above one power count
 
