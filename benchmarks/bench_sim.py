@@ -52,8 +52,13 @@ def main() -> None:
     for _ in range(args.rounds):
         for name, src in code.items():  # alternate, so that both see the same load
             env = dict(os.environ, PYTHONPATH=os.path.abspath(src))
-            line = subprocess.run([sys.executable, __file__, "--json", "--scans", str(args.scans)],
-                                  env=env, check=True, capture_output=True, text=True).stdout
+            line = subprocess.run(
+                [sys.executable, __file__, "--json", "--scans", str(args.scans)],
+                env=env,
+                check=True,
+                capture_output=True,
+                text=True,
+            ).stdout
             results[name].append(json.loads(line.splitlines()[-1]))
     print(f"load {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; best of {args.rounds} rounds")
     best = {name: {k: max(r[k] for r in runs) if k.startswith("rate") else min(r[k] for r in runs)
@@ -65,11 +70,15 @@ def main() -> None:
     this = best["this"]
     if "baseline" in best:
         base = best["baseline"]
-        print(f"this / baseline: {this['rate_1'] / base['rate_1']:.2f}x in 1 process, "
-              f"{this['rate_2'] / base['rate_2']:.2f}x in 2, "
-              f"{base['cpu_ms'] / this['cpu_ms']:.2f}x less CPU a scan")
+        print(
+            f"this / baseline: {this['rate_1'] / base['rate_1']:.2f}x in 1 process, "
+            f"{this['rate_2'] / base['rate_2']:.2f}x in 2, "
+            f"{base['cpu_ms'] / this['cpu_ms']:.2f}x less CPU a scan"
+        )
     total = this["total_scans"]
-    print(f"the 8-day default benchmark ({total:.0f} scans) forms in ~{total / this['rate_2']:.0f} s")
+    print(
+        f"the 8-day default benchmark ({total:.0f} scans) forms in ~{total / this['rate_2']:.0f} s"
+    )
 
 
 if __name__ == "__main__":

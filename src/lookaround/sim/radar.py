@@ -24,10 +24,12 @@ Expected received power, in units of the receiver noise power:
 
 The output is then drawn, per bin, from the distribution of what the sensor reports for
 that expected power (:func:`pooled_output_table`): a steady return (walls, point
-targets: Rician) over fully developed speckle of the diffuse power and receiver noise,
-correlated over the range cell, quantised to integer power counts, 0.5 dB steps of 8
-bits, and mean-pooled from the native bins into the output bin, as the benchmark pools
-the real scans.
+targets: Rician) over fully developed speckle of the diffuse power and receiver noise
+(the mean of ``diffuse_looks`` looks), correlated over the range cell, quantised to
+integer power counts, 0.5 dB steps of 8 bits, and mean-pooled from the native bins into
+the output bin, as the benchmark pools the real scans. Neighbouring bins along range
+share the range cell across their boundary: their draws are rank correlated as their
+pooled native fields are (:func:`adjacent_bin_correlation`).
 """
 
 from __future__ import annotations
@@ -183,8 +185,9 @@ def form_scan(
     bin_diffuse = parts.bin_diffuse + np.float32(10 ** (weather.noise_db / 10))  # + noise
     table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
                                 config.db_per_unit, config.diffuse_looks)  # fmt: skip
-    return _draw_output(parts.points, parts.walls, np.float32(config.wall_coherence),
-                        parts.bin_coherent, bin_diffuse, row_diffuse, quantiles, table)  # fmt: skip
+    share = np.float32(config.wall_coherence)
+    return _draw_output(parts.points, parts.walls, share, parts.bin_coherent, bin_diffuse,
+                        row_diffuse, quantiles, table)  # fmt: skip
 
 
 class PowerParts(NamedTuple):
@@ -462,7 +465,9 @@ def _add_points(power, origins, yaws, points, rcs, ranges, passed, config):
 
 
 @numba.njit(cache=True)
-def _splat_points(power, origins, rows, points, rcs, ranges, passed, resolution):  # pragma: no cover
+def _splat_points(
+    power, origins, rows, points, rcs, ranges, passed, resolution
+):  # pragma: no cover
     n_bins = power.shape[1]
     for p in range(points.shape[0]):
         i = rows[p]
