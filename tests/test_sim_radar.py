@@ -159,7 +159,8 @@ def test_speckle_of_uniform_diffuse_power_follows_the_gamma_law(looks):
         measured = np.mean(scan >= level / 255 - 1e-6)
         x = looks * least / mean_counts  # P(E >= f) for E ~ Gamma(looks, 1 / looks)
         expected = np.exp(-x) * (1 + x) if looks == 2 else np.exp(-x)
-        assert measured == pytest.approx(expected, abs=0.02)
+        # the table holds 64 quantiles of 2048 draws: 1/64 of steps, ~0.01 of sampling
+        assert measured == pytest.approx(expected, abs=1 / 64 + 0.015)
 
 
 def test_neighbouring_bins_share_the_speckle_of_their_range_cell():
