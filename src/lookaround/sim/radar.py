@@ -24,10 +24,12 @@ Expected received power, in units of the receiver noise power:
 
 The output is then drawn, per bin, from the distribution of what the sensor reports for
 that expected power (:func:`pooled_output_table`): a steady return (walls, point
-targets: Rician) over fully developed speckle of the diffuse power and receiver noise,
-correlated over the range cell, quantised to integer power counts, 0.5 dB steps of 8
-bits, and mean-pooled from the native bins into the output bin, as the benchmark pools
-the real scans.
+targets: Rician) over fully developed speckle of the diffuse power and receiver noise
+(the mean of ``diffuse_looks`` looks), correlated over the range cell, quantised to
+integer power counts, 0.5 dB steps of 8 bits, and mean-pooled from the native bins into
+the output bin, as the benchmark pools the real scans. Neighbouring bins along range
+share the range cell across their boundary: their draws are rank correlated as their
+pooled native fields are (:func:`adjacent_bin_correlation`).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from typing import NamedTuple
 
 import numba
 import numpy as np
+from scipy import stats
 
 from lookaround.errors import InputError
 from lookaround.sim.world import Scene
@@ -65,7 +68,7 @@ class RadarConfig:
     beam_width: float = np.deg2rad(1.8)  # -3 dB width of the antenna's main lobe, radians
     azimuth_sidelobe_db: float = -28.0  # antenna sidelobes next to the main lobe
     azimuth_sidelobe_width: float = np.deg2rad(2.0)  # their decay scale, radians
-    range_lobe: float = 0.3  # metres: standard deviation of the range main lobe (power)
+    range_lobe: float = 0.14  # metres: sd of the range main lobe (power): speckle_cell / sqrt 2
     range_sidelobe_db: float = -42.0  # range sidelobes (window, phase noise) next to a peak
     range_sidelobe_width: float = 0.6  # their decay scale, metres
     target_gain: float = 2.1e5  # power of a unit target at 10 m
@@ -84,8 +87,9 @@ class RadarConfig:
     streak_fraction: float = 1.0e-5  # power per bin of the clipping's streak per unit excess
     interference_rate: float = 1.0  # interfering chirps per scan, on average
     interference_power: float = 30.0  # median power per bin of an interfering chirp
-    speckle_cell: float = 0.14  # metres: amplitude correlation length along range
-    noise_counts: float = 2.3  # mean noise power in the sensor's integer power counts
+    speckle_cell: float = 0.2  # metres: amplitude correlation length along range
+    noise_counts: float = 2.15  # mean noise power in the sensor's integer power counts
+    diffuse_looks: int = 2  # independent looks averaged into a bin's diffuse power
     db_per_unit: float = 129.4  # output 1.0 = this many dB above one power count
 
     def check(self) -> None:
@@ -106,6 +110,8 @@ class RadarConfig:
         for name in non_negative:
             if not getattr(self, name) >= 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not (isinstance(self.diffuse_looks, int) and self.diffuse_looks >= 1):
+            raise InputError(f"diffuse_looks must be an integer >= 1, got {self.diffuse_looks}")
         if not 0 <= self.wall_coherence <= 1:
             raise InputError(f"wall_coherence must be in [0, 1], got {self.wall_coherence}")
 
@@ -167,18 +173,21 @@ def form_scan(
     parts = power_parts(scene, poses, config, weather, transient)
     shape = parts.walls.shape
     row_diffuse = parts.row_diffuse.copy()
+    cell = config.speckle_cell / config.native_resolution
     if rng is not None:
         row_diffuse += interference(config, rng)
-        quantiles = rng.integers(0, _TABLE_QUANTILES, shape, dtype=np.uint8)
+        draws = np.frombuffer(rng.bytes(2 * shape[0] * (shape[1] + 1)), dtype=np.uint16)
+        mixing = copula_mixing(config.native_per_bin, cell)
+        quantiles = _correlated_quantiles(draws.reshape(shape[0], shape[1] + 1), mixing,
+                                          _TABLE_QUANTILES)  # fmt: skip
     else:
         quantiles = np.full(shape, _TABLE_QUANTILES // 2, dtype=np.uint8)
     bin_diffuse = parts.bin_diffuse + np.float32(10 ** (weather.noise_db / 10))  # + noise
-    cell = config.speckle_cell / config.native_resolution
     table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
-                                config.db_per_unit)  # fmt: skip
-    return _draw_output(parts.points, parts.walls, np.float32(config.wall_coherence),
-                        parts.bin_coherent, bin_diffuse, row_diffuse, quantiles, table,
-                        _TABLE_STEP)  # fmt: skip
+                                config.db_per_unit, config.diffuse_looks)  # fmt: skip
+    share = np.float32(config.wall_coherence)
+    return _draw_output(parts.points, parts.walls, share, parts.bin_coherent, bin_diffuse,
+                        row_diffuse, quantiles, table)  # fmt: skip
 
 
 class PowerParts(NamedTuple):
@@ -293,9 +302,43 @@ def _wall_hits(origins, directions, segments, reflectivity, transmission, keys, 
     if len(segments) == 0:
         return (np.full((n, _MAX_HITS), np.inf), np.zeros((n, _MAX_HITS)),
                 np.zeros((n, _MAX_HITS)), np.ones((n, _MAX_HITS + 1)))  # fmt: skip
+    first, count = _candidate_rays(origins, directions, segments)
     return _cast_rays(origins, directions, segments, reflectivity, transmission, keys,
-                      config.beam_width, config.wall_glint_cell, config.wall_glint_sigma,
-                      _MAX_HITS)  # fmt: skip
+                      first, count, config.beam_width, config.wall_glint_cell,
+                      config.wall_glint_sigma, _MAX_HITS)  # fmt: skip
+
+
+def _candidate_rays(origins, directions, segments):
+    """The azimuths whose beam can meet each of the ``(S, 2, 2)`` segments: the
+    ``count`` ``(S,)`` rows from ``first`` ``(S,)`` on (modulo ``n_azimuths``).
+
+    Seen from the poses' centre, a segment at distance ``rho`` spans an arc of directions;
+    a beam from a pose at most ``spread`` from the centre meets it only within
+    ``arcsin(spread / rho)`` of that arc. Beam directions fall by one azimuth step per row
+    (plus the sweep's turn), so the arc maps to a run of rows. Segments within ``spread``
+    (+ 0.5 m) of the centre may be met by any beam."""
+    n = len(origins)
+    step = 2 * np.pi / n
+    centre = origins.mean(axis=0)
+    spread = float(np.linalg.norm(origins - centre, axis=1).max())
+    heading = np.arctan2(directions[:, 1], directions[:, 0])  # beam direction of each row
+    # each row's direction against the ideal sweep heading[0] - i * step (the sweep's turn)
+    drift = np.angle(np.exp(1j * (heading - heading[0] + step * np.arange(n))))
+    a, b = segments[:, 0] - centre, segments[:, 1] - centre
+    theta_a, theta_b = np.arctan2(a[:, 1], a[:, 0]), np.arctan2(b[:, 1], b[:, 0])
+    arc = np.angle(np.exp(1j * (theta_b - theta_a)))  # signed, |arc| < pi
+    low = theta_a + np.minimum(arc, 0.0)
+    e = b - a
+    u = np.clip(-np.sum(a * e, axis=1) / np.maximum(np.sum(e * e, axis=1), 1e-12), 0.0, 1.0)
+    rho = np.linalg.norm(a + u[:, None] * e, axis=1)
+    margin = np.arcsin(np.minimum(spread / np.maximum(rho, 1e-9), 1.0))
+    margin += np.abs(drift).max() + step
+    # rows i with heading[0] - i * step in [low - margin, low + |arc| + margin]
+    start = np.floor((heading[0] - (low + np.abs(arc) + margin)) / step).astype(np.int64)
+    stop = np.ceil((heading[0] - (low - margin)) / step).astype(np.int64)
+    count = np.minimum(stop - start + 1, n)
+    count[rho <= spread + 0.5] = n
+    return np.mod(start, n), count
 
 
 @numba.njit(cache=True)
@@ -316,50 +359,54 @@ def _glint(key, cell, sigma):  # pragma: no cover
 
 
 @numba.njit(cache=True)
-def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, beam_width,
-               glint_cell, glint_sigma, max_hits):  # pragma: no cover  # fmt: skip
+def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, first, count,
+               beam_width, glint_cell, glint_sigma, max_hits):  # pragma: no cover  # fmt: skip
     n = origins.shape[0]
     ranges = np.full((n, max_hits), np.inf)
     strength = np.zeros((n, max_hits))
     smear = np.zeros((n, max_hits))
     passed = np.ones((n, max_hits + 1))
-    which = np.zeros(max_hits, dtype=np.int64)
-    where = np.zeros(max_hits)
-    for i in range(n):
-        ox, oy = origins[i, 0], origins[i, 1]
-        dx, dy = directions[i, 0], directions[i, 1]
-        found = 0
-        for s in range(segments.shape[0]):
-            ax, ay = segments[s, 0, 0], segments[s, 0, 1]
-            ex, ey = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
+    which = np.zeros((n, max_hits), dtype=np.int64)
+    where = np.zeros((n, max_hits))
+    hits = np.zeros(n, dtype=np.int64)
+    for s in range(segments.shape[0]):
+        ax, ay = segments[s, 0, 0], segments[s, 0, 1]
+        ex, ey = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
+        for c in range(count[s]):
+            i = (first[s] + c) % n
+            dx, dy = directions[i, 0], directions[i, 1]
             denom = dx * ey - dy * ex
             if abs(denom) < 1e-12:
                 continue
-            wx, wy = ax - ox, ay - oy
+            wx, wy = ax - origins[i, 0], ay - origins[i, 1]
             t = (wx * ey - wy * ex) / denom
             u = (wx * dy - wy * dx) / denom
             if not (0.5 < t and 0.0 <= u <= 1.0):
                 continue
+            found = hits[i]
             if found == max_hits and t >= ranges[i, max_hits - 1]:
                 continue
             # insertion into the sorted list of the nearest hits
             k = min(found, max_hits - 1)
             while k > 0 and ranges[i, k - 1] > t:
                 ranges[i, k] = ranges[i, k - 1]
-                which[k] = which[k - 1]
-                where[k] = where[k - 1]
+                which[i, k] = which[i, k - 1]
+                where[i, k] = where[i, k - 1]
                 k -= 1
             ranges[i, k] = t
-            which[k] = s
-            where[k] = u
-            found = min(found + 1, max_hits)
+            which[i, k] = s
+            where[i, k] = u
+            hits[i] = min(found + 1, max_hits)
+    for i in range(n):
+        dx, dy = directions[i, 0], directions[i, 1]
+        found = hits[i]
         for k in range(found):
-            seg = which[k]
+            seg = which[i, k]
             ex = segments[seg, 1, 0] - segments[seg, 0, 0]
             ey = segments[seg, 1, 1] - segments[seg, 0, 1]
             length = np.sqrt(ex * ex + ey * ey)
             cos_inc = abs(dx * ey - dy * ex) / length
-            glint = _glint(keys[seg], int(where[k] * length / glint_cell), glint_sigma)
+            glint = _glint(keys[seg], int(where[i, k] * length / glint_cell), glint_sigma)
             incidence = 0.3 + 0.7 * cos_inc * cos_inc
             strength[i, k] = passed[i, k] * reflectivity[seg] * incidence * glint
             grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
@@ -402,26 +449,28 @@ def _add_wall_returns(power, ranges, strength, smear, resolution, ghost_gain):  
 
 def _add_points(power, origins, yaws, points, rcs, ranges, passed, config):
     """Point targets, weakened by the walls in front of them: ``ranges`` ``(n_az, K)`` and
-    ``passed`` ``(n_az, K + 1)`` as from :func:`_wall_hits`."""
+    ``passed`` ``(n_az, K + 1)`` as from :func:`_wall_hits`. Each point's power goes to
+    the bin of its range, in the row of its azimuth seen from the middle pose (and its
+    range from that row's pose)."""
     if len(points) == 0:
         return
-    mid = config.n_azimuths // 2
-    _splat_points(power, np.ascontiguousarray(origins), float(yaws[mid]), points, rcs,
-                  ranges, passed, config.range_resolution)  # fmt: skip
+    n = config.n_azimuths
+    mid = n // 2
+    centre = origins[mid]
+    bearing = np.arctan2(points[:, 1] - centre[1], points[:, 0] - centre[0])
+    azimuth = np.mod(yaws[mid] - bearing, 2 * np.pi)
+    rows = np.floor(azimuth / (2 * np.pi) * n + 0.5).astype(np.int64) % n
+    _splat_points(power, np.ascontiguousarray(origins), rows, points, rcs, ranges, passed,
+                  config.range_resolution)  # fmt: skip
 
 
 @numba.njit(cache=True)
 def _splat_points(
-    power, origins, centre_yaw, points, rcs, ranges, passed, resolution
+    power, origins, rows, points, rcs, ranges, passed, resolution
 ):  # pragma: no cover
-    """Add each point's power to the bin of its range, in the row of its azimuth seen from
-    the middle pose (and its range from that row's pose)."""
-    n_az, n_bins = power.shape
-    cx, cy = origins[n_az // 2, 0], origins[n_az // 2, 1]
-    turn = 2 * np.pi
+    n_bins = power.shape[1]
     for p in range(points.shape[0]):
-        az = (centre_yaw - np.arctan2(points[p, 1] - cy, points[p, 0] - cx)) % turn
-        i = int(np.floor(az / turn * n_az + 0.5)) % n_az
+        i = rows[p]
         dx, dy = points[p, 0] - origins[i, 0], points[p, 1] - origins[i, 1]
         r = np.sqrt(dx * dx + dy * dy)
         b = int(r / resolution)
@@ -465,46 +514,64 @@ def _psf_taps(config):
     return (*(t.astype(np.float32) for t in taps), 0.1)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath=True)
 def _spread(power, gain, az_main, az_side, rg_main, rg_side, threshold):  # pragma: no cover
     """Apply the range ``gain`` ``(n_bins,)``, then spread every return along azimuth by
     the main lobe (circularly) and along range by the range main lobe, and by the azimuth
     and range sidelobes as far as they exceed ``threshold`` (sidelobe taps fall away from
-    the peak). Contributions below ``threshold`` are not spread further along range."""
+    the peak). The main lobes are dense separable convolutions; the sidelobes are added
+    only around the few returns strong enough to raise them above ``threshold``."""
     n_az, n_bins = power.shape
     h, hs = len(az_main) // 2, len(az_side) // 2
+    hm, hr = len(rg_main) // 2, len(rg_side) // 2
+    # (the loops run over contiguous row views, which the compiler vectorises)
+    gained = np.empty_like(power)
+    for i in range(n_az):
+        src, dst = power[i], gained[i]
+        for b in range(n_bins):
+            dst[b] = src[b] * gain[b]
     out = np.zeros_like(power)
     for i in range(n_az):
-        for b in range(n_bins):
-            p = power[i, b] * gain[b]
-            if p <= 0:
-                continue
-            for k in range(-h, h + 1):
-                out[(i + k) % n_az, b] += p * az_main[k + h]
-            for k in range(h + 1, hs + 1):
-                v = p * az_side[hs + k]
-                if v <= threshold:
-                    break
-                out[(i + k) % n_az, b] += v
-                out[(i - k) % n_az, b] += v
-    hm, hr = len(rg_main) // 2, len(rg_side) // 2
+        src = gained[i]
+        for k in range(-h, h + 1):
+            dst, tap = out[(i + k) % n_az], az_main[k + h]
+            for b in range(n_bins):
+                dst[b] += src[b] * tap
+    if hs > h:
+        strong = threshold / az_side[hs + h + 1]
+        for i in range(n_az):
+            for b in range(n_bins):
+                p = gained[i, b]
+                if p <= strong:
+                    continue
+                for k in range(h + 1, hs + 1):
+                    v = p * az_side[hs + k]
+                    if v <= threshold:
+                        break
+                    out[(i + k) % n_az, b] += v
+                    out[(i - k) % n_az, b] += v
     result = np.zeros_like(power)
     for i in range(n_az):
-        for b in range(n_bins):
-            q = out[i, b]
-            if q <= threshold:
-                result[i, b] += q
-                continue
-            for d in range(max(-hm, -b), min(hm, n_bins - 1 - b) + 1):
-                result[i, b + d] += q * rg_main[d + hm]
-            for d in range(hm + 1, hr + 1):
-                v = q * rg_side[hr + d]
-                if v <= threshold:
-                    break
-                if b + d < n_bins:
-                    result[i, b + d] += v
-                if b - d >= 0:
-                    result[i, b - d] += v
+        for d in range(-hm, hm + 1):
+            tap, lo, hi = rg_main[d + hm], max(0, -d), min(n_bins, n_bins - d)
+            src, dst = out[i, lo:hi], result[i, lo + d : hi + d]
+            for b in range(hi - lo):
+                dst[b] += src[b] * tap
+    if hr > hm:
+        strong = threshold / rg_side[hr + hm + 1]
+        for i in range(n_az):
+            for b in range(n_bins):
+                q = out[i, b]
+                if q <= strong:
+                    continue
+                for d in range(hm + 1, hr + 1):
+                    v = q * rg_side[hr + d]
+                    if v <= threshold:
+                        break
+                    if b + d < n_bins:
+                        result[i, b + d] += v
+                    if b - d >= 0:
+                        result[i, b - d] += v
     return result
 
 
@@ -522,41 +589,96 @@ def _range_gain(bins, config, weather):
 
 
 @lru_cache(maxsize=8)
+def adjacent_bin_correlation(n_native: int, cell_bins: float) -> float:
+    """Rank (Spearman) correlation of the diffuse power of neighbouring output bins: each
+    is the mean of ``n_native`` native bins of one complex Gaussian field correlated over
+    ``cell_bins`` native bins along range (the range impulse response), so the bins share
+    the field across their boundary. Deterministic."""
+    samples = 20000
+    field = _range_field(np.random.default_rng(20200601), samples * n_native, cell_bins)
+    pooled = (np.abs(field) ** 2).reshape(samples, n_native).mean(axis=1)
+    return float(stats.spearmanr(pooled[:-1], pooled[1:]).statistic)
+
+
+@lru_cache(maxsize=8)
+def copula_mixing(n_native: int, cell_bins: float) -> float:
+    """The weight ``a`` in [0, 1] of :func:`_correlated_quantiles` that gives neighbouring
+    bins' quantiles the rank correlation :func:`adjacent_bin_correlation` (at most ~0.5,
+    that of ``a = 1``: a one-bin moving average cannot give more)."""
+    draws = np.random.default_rng(20200602).integers(0, 65536, (50, 1001), dtype=np.uint16)
+    weights = np.linspace(0.0, 1.0, 51)
+    achieved = []
+    for a in weights:
+        q = _correlated_quantiles(draws, a, _TABLE_QUANTILES).astype(float)
+        achieved.append(float(np.corrcoef(q[:, :-1].ravel(), q[:, 1:].ravel())[0, 1]))
+    target = adjacent_bin_correlation(n_native, cell_bins)
+    return float(np.interp(target, np.maximum.accumulate(achieved), weights))
+
+
+@numba.njit(cache=True, fastmath=True)
+def _correlated_quantiles(draws, a, n_q):  # pragma: no cover
+    """``(n_az, n_bins)`` uint8 table quantiles, each uniform on ``0 .. n_q - 1``, that
+    neighbouring bins along range share in part (a Gaussian-free copula): bin ``b`` takes
+    the CDF of ``u[b + 1] + a u[b]``, ``u`` the ``(n_az, n_bins + 1)`` uint16 ``draws``
+    as uniforms; the rank correlation of neighbours grows with ``a``, bins two apart are
+    independent."""
+    n_az, n_bins = draws.shape[0], draws.shape[1] - 1
+    out = np.empty((n_az, n_bins), dtype=np.uint8)
+    scale = 1.0 / 65536.0
+    for i in range(n_az):
+        row, o = draws[i], out[i]
+        for b in range(n_bins):
+            s = (row[b + 1] + 0.5) * scale + a * (row[b] + 0.5) * scale
+            if a == 0:
+                f = s
+            elif s < a:
+                f = s * s / (2 * a)
+            elif s < 1:
+                f = s - a / 2
+            else:
+                f = 1 - (1 + a - s) ** 2 / (2 * a)
+            o[b] = min(int(f * n_q), n_q - 1)
+    return out
+
+
+@lru_cache(maxsize=8)
 def pooled_output_table(
-    n_native: int, cell_bins: float, noise_counts: float, db_per_unit: float
+    n_native: int, cell_bins: float, noise_counts: float, db_per_unit: float, looks: int = 1
 ) -> np.ndarray:
     """What the sensor reports for an expected power, as quantiles.
 
     A bin of expected power ``T`` (in noise units; ``T >= 1`` as it includes the noise)
     holds a steady (coherent) share ``f`` and a random (diffuse: speckle of distributed
     scatterers plus receiver noise) share ``1 - f``: each native bin holds
-    ``T * noise_counts * |sqrt(f) + sqrt(1 - f) a|^2`` power counts, ``a`` a unit-power
-    complex Gaussian correlated along range over ``cell_bins`` native bins (the range
-    impulse response's amplitude spread). The sensor reports
-    ``round(2550 / db_per_unit * log10(count))`` of the integer count (0 below 1 count),
-    clipped to 255, and ``n_native`` such bins are mean-pooled.
+    ``T * noise_counts * mean_l |sqrt(f) + sqrt(1 - f) a_l|^2`` power counts, the mean over
+    ``looks`` independent ``a_l``, each a unit-power complex Gaussian correlated along range
+    over ``cell_bins`` native bins (the range impulse response's amplitude spread). The
+    sensor reports ``round(2550 / db_per_unit * log10(count))`` of the integer count (0
+    below 1 count), clipped to 255, and ``n_native`` such bins are mean-pooled.
 
     Returns:
         ``(8, n_levels, 64)`` float32 output in [0, 1]: ``[j, k]`` holds the 64
         quantiles (at ``(q + 0.5) / 64``) for a diffuse share ``1 - f = 2 ** -j`` and
         ``log10 T = k * 0.05``. Deterministic.
     """
+    if looks < 1:
+        raise InputError(f"looks must be >= 1, got {looks}")
     rng = np.random.default_rng(20200531)
     per_decade = 2550.0 / db_per_unit
     saturated = db_per_unit / 10 - np.log10(noise_counts) + 1.0
     log_t = np.arange(0.0, saturated + _TABLE_STEP, _TABLE_STEP)
-    pad = int(np.ceil(4 * cell_bins)) + 1
     samples = 2048
-    noise = rng.standard_normal((2, samples * n_native + 2 * pad))
-    kernel = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(cell_bins, 1e-3)) ** 2)
-    diffuse = np.convolve(noise[0] + 1j * noise[1], kernel, mode="valid")[: samples * n_native]
-    diffuse /= np.sqrt(2 * np.sum(kernel**2))  # unit mean power
+    # each sample's n_native bins from the field, samples far enough apart to be independent
+    stride = n_native + int(np.ceil(4 * cell_bins))
+    fields = [_range_field(rng, samples * stride, cell_bins).reshape(samples, stride)[:, :n_native]
+              .ravel() for _ in range(looks)]  # fmt: skip
     phase = np.repeat(np.exp(2j * np.pi * rng.random(samples)), n_native)  # one per return
     picks = ((np.arange(_TABLE_QUANTILES) + 0.5) / _TABLE_QUANTILES * samples).astype(int)
     table = np.empty((_COHERENT_STEPS, len(log_t), _TABLE_QUANTILES), dtype=np.float32)
     for j in range(_COHERENT_STEPS):
         share = 2.0**-j
-        unit = np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * diffuse) ** 2
+        unit = np.mean([np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * f) ** 2
+                        for f in fields], axis=0)  # fmt: skip
         counts = np.floor(10 ** log_t[:, None] * noise_counts * unit[None, :])
         level = np.minimum(np.round(per_decade * np.log10(np.maximum(counts, 1.0))), 255)
         pooled = level.reshape(len(log_t), samples, n_native).mean(axis=2) / 255
@@ -564,54 +686,71 @@ def pooled_output_table(
     return table
 
 
-@numba.njit(cache=True, fastmath=True)
-def _draw_output(points, walls, share, bin_coherent, bin_diffuse, row_diffuse, quantiles, table,
-                 log_step):  # pragma: no cover  # fmt: skip
+def _range_field(rng: np.random.Generator, n: int, cell_bins: float) -> np.ndarray:
+    """``(n,)`` unit-power complex Gaussian along range, its amplitude correlated over
+    ``cell_bins`` native bins (white noise through a Gaussian range impulse response)."""
+    pad = int(np.ceil(4 * cell_bins)) + 1
+    noise = rng.standard_normal((2, n + 2 * pad))
+    kernel = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(cell_bins, 1e-3)) ** 2)
+    field = np.convolve(noise[0] + 1j * noise[1], kernel, mode="valid")[:n]
+    return field / np.sqrt(2 * np.sum(kernel**2))
+
+
+def _draw_output(points, walls, share, bin_coherent, bin_diffuse, row_diffuse, quantiles,
+                 table):  # fmt: skip
     """Output of each bin (its power assembled from :class:`PowerParts`, the receiver noise
-    included in ``bin_diffuse``): its quantile of the table at its diffuse share and
-    expected power, rounded to 8 bits. Bins without scene returns or row terms (most)
-    share their range's table position, found once per range."""
-    n_az, n_bins = walls.shape
-    plain_j = np.empty(n_bins, dtype=np.int64)
-    plain_k = np.empty(n_bins, dtype=np.int64)
-    plain_w = np.empty(n_bins)
-    for b in range(n_bins):
-        plain_j[b], plain_k[b], plain_w[b] = _table_position(
-            bin_coherent[b],
-            max(bin_diffuse[b], 1.0),
-            table.shape[0] - 1,
-            table.shape[1] - 1,
-            log_step,
-        )
-    out = np.empty_like(walls)
-    for i in range(n_az):
-        plain_row = row_diffuse[i] == 0
-        for b in range(n_bins):
-            w_ = walls[i, b]
-            if plain_row and w_ == 0 and points[i, b] == 0:
-                j, k, w = plain_j[b], plain_k[b], plain_w[b]
-            else:
-                c = points[i, b] + share * w_ + bin_coherent[b]
-                d = max((1 - share) * w_ + bin_diffuse[b] + row_diffuse[i], 1.0)
-                j, k, w = _table_position(c, d, table.shape[0] - 1, table.shape[1] - 1, log_step)
-            q = quantiles[i, b]
-            v = table[j, k, q] * (1 - w) + table[j, k + 1, q] * w
-            out[i, b] = np.floor(v * 255 + 0.5) / 255
-    return out
+    included in ``bin_diffuse``): its quantile ``quantiles`` ``(n_azimuths, n_bins)`` of
+    the table at its diffuse share and expected power, rounded to 8 bits."""
+    coherent, diffuse = _assemble(points, walls, share, bin_coherent, bin_diffuse, row_diffuse)
+    total = coherent + diffuse
+    return _look_up(total, diffuse, np.log10(total), quantiles, table, _TABLE_STEP)
 
 
 @numba.njit(cache=True, fastmath=True)
-def _table_position(coherent, diffuse, steps, top, log_step):  # pragma: no cover
-    """Table indices of a bin with ``coherent`` and ``diffuse`` (>= 1) power: the diffuse
-    share's step (nearest power of 1/2), the power level and the interpolation weight to
-    the next level (in log power; in power over the first step)."""
-    t = coherent + diffuse
-    j = 0
-    if coherent > 0.4 * diffuse:  # below, the diffuse share is nearest to 1
-        j = min(int(np.log2(t / diffuse) + 0.5), steps)
-    first = 10.0**log_step
-    if t < first:
-        return j, 0, (t - 1.0) / (first - 1.0)
-    f = np.log10(t) / log_step
-    k = min(int(f), top - 1)
-    return j, k, min(f - k, 1.0)
+def _assemble(points, walls, share, bin_coherent, bin_diffuse, row_diffuse):  # pragma: no cover
+    """Coherent and diffuse (at least 1: the receiver noise) power of each bin."""
+    n_az, n_bins = walls.shape
+    coherent = np.empty_like(walls)
+    diffuse = np.empty_like(walls)
+    for i in range(n_az):
+        for b in range(n_bins):
+            w = walls[i, b]
+            coherent[i, b] = points[i, b] + share * w + bin_coherent[b]
+            diffuse[i, b] = max((1 - share) * w + bin_diffuse[b] + row_diffuse[i], 1.0)
+    return coherent, diffuse
+
+
+@numba.njit(cache=True, fastmath=True)
+def _look_up(total, diffuse, log_total, quantiles, table, log_step):  # pragma: no cover
+    """Table quantile of each bin of ``total`` power with ``diffuse`` (>= 1) power: at the
+    diffuse share's step (the nearest power of 1/2) and the power level, interpolated to
+    the next level (in log power; in power over the first step). Per row, the table
+    positions first (a loop the compiler vectorises), then the look-ups."""
+    n_az, n_bins = total.shape
+    steps, top, n_q = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
+    flat = table.ravel()
+    first = np.float32(10.0**log_step)
+    step = np.float32(log_step)
+    halves = (2.0 ** (np.arange(1, steps + 1) - 0.5)).astype(np.float32)  # j's boundaries
+    out = np.empty_like(total)
+    index = np.empty(n_bins, dtype=np.int64)
+    weight = np.empty(n_bins, dtype=np.float32)
+    for i in range(n_az):
+        t_row, d_row, log_row, q_row = total[i], diffuse[i], log_total[i], quantiles[i]
+        for b in range(n_bins):
+            ratio = t_row[b] / d_row[b]
+            j = 0
+            for m in range(steps):
+                j += ratio >= halves[m]
+            f = log_row[b] / step
+            k = min(int(f), top - 1)
+            w = min(f - k, np.float32(1.0))
+            if t_row[b] < first:
+                k, w = 0, (t_row[b] - np.float32(1.0)) / (first - np.float32(1.0))
+            index[b] = (j * (top + 1) + k) * n_q + q_row[b]
+            weight[b] = w
+        o = out[i]
+        for b in range(n_bins):
+            v = flat[index[b]] * (1 - weight[b]) + flat[index[b] + n_q] * weight[b]
+            o[b] = np.floor(v * 255 + 0.5) / 255
+    return out
