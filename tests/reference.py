@@ -4,6 +4,8 @@
 time (as pySeqSLAM does); ``search_lines_loop`` does the same for the W-independent "lines"
 method; ``search_shift_add`` is the plain-numpy vectorisation (one shifted full-matrix add
 per trajectory step), which benchmarks/bench_search.py also uses as its baseline.
+``patch_normalise_loop`` normalises one patch of one image at a time, as OpenSeqSLAM's
+``patchNormalize.m`` does (real values, population std, edge remainders as patches).
 """
 
 from __future__ import annotations
@@ -169,3 +171,20 @@ def search_shift_add(DD, W=10, vmin=0.8, vmax=1.2, rwindow=10):
     index[h : h + n_valid] = np.where(ok, np.minimum(best_row + h, n_map - 1), -1)
     score[h : h + n_valid] = np.where(ok, ratio, np.nan)
     return index, score
+
+
+def patch_normalise_loop(images, size, flat_std=1e-6):
+    """Per image, per ``size`` x ``size`` patch (the last ones the remainders): the patch
+    minus its mean over its standard deviation, zero where that is at most ``flat_std``."""
+    images = np.asarray(images, dtype=np.float64)
+    out = np.zeros(images.shape)
+    n, height, width = images.shape
+    for k in range(n):
+        for top in range(0, height, size):
+            for left in range(0, width, size):
+                patch = images[k, top : top + size, left : left + size]
+                mean = sum(float(v) for v in patch.ravel()) / patch.size
+                std = np.sqrt(sum((float(v) - mean) ** 2 for v in patch.ravel()) / patch.size)
+                if std > flat_std:
+                    out[k, top : top + size, left : left + size] = (patch - mean) / std
+    return out.astype(np.float32)

@@ -202,3 +202,22 @@ def test_representation_options_are_checked_against_the_builder():
         data["representations"][1] = {"name": "scan-context", key: value}
         with pytest.raises(InputError, match=re.escape(message)):
             parse_experiment(data)
+
+
+def test_raw_rows_patch_normalise_by_default_and_a_key_turns_it_off():
+    from lookaround.registry import build_representation
+
+    data = copy.deepcopy(VALID)
+    data["representations"] = [{"name": "raw-polar"},
+                               {"name": "raw-cartesian", "patch_normalise": False},
+                               {"name": "kradar"}]  # fmt: skip
+    polar, cartesian, _ = parse_experiment(data).representations
+    assert build_representation(polar).patch_normalise is True
+    assert build_representation(polar).key.endswith("-pn8")
+    built = build_representation(cartesian, range_resolution=0.0432)
+    assert built.patch_normalise is False and "-pn" not in built.key
+    data["representations"][0] = {"name": "raw-polar", "patch_size": 4}
+    assert build_representation(parse_experiment(data).representations[0]).key.endswith("-pn4")
+    data["representations"][0] = {"name": "raw-polar", "patch_size": 0}
+    with pytest.raises(InputError, match=re.escape("representations[0]: patch_size must be >= 1")):
+        parse_experiment(data)
