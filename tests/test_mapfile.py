@@ -186,8 +186,8 @@ def test_localise_sequence_refuses_other_scans_and_models(runs, tmp_path):
                        r"256\)"):  # fmt: skip
         localise_sequence(as_is, rep, stored)
     other = build_representation("raw-cartesian", range_resolution=0.3024)
-    with pytest.raises(InputError, match="representation key 'raw-cartesian-64-0.6048m-None'.*"
-                       "'raw-cartesian-64-0.3024m-None': rebuild the map"):  # fmt: skip
+    with pytest.raises(InputError, match="representation key 'raw-cartesian-64-0.6048m-None-pn8'.*"
+                       "'raw-cartesian-64-0.3024m-None-pn8': rebuild the map"):  # fmt: skip
         localise_sequence(live, other, stored)
     with pytest.raises(InputError, match="not a checkpoint: no --model to give"):
         map_representation(stored, tmp_path / "w.safetensors")
@@ -238,7 +238,7 @@ def test_map_build_and_localise_commands(runs, tmp_path, capsys, caplog, monkeyp
     assert "flat index, ivf index" in errors(capsys)
     meta = json.loads((tmp_path / "map" / "map.json").read_text())
     assert meta["representation"] == {"name": "raw-polar", "checkpoint": None, "seed": 0,
-                                      "key": "raw-polar-64x64"}  # fmt: skip
+                                      "key": "raw-polar-64x64-pn8"}  # fmt: skip
     assert meta["scans"] == {
         "max_range": None, "downsample": 1, "pooling": "mean", "range_resolution": 0.3024,
         "n_azimuths": 400, "n_bins": 512,
@@ -288,7 +288,7 @@ def test_map_build_and_localise_commands(runs, tmp_path, capsys, caplog, monkeyp
     (tmp_path / "map" / "map.json").write_text(json.dumps(meta))
     assert run(localise) == 1
     err = errors(capsys)
-    assert "'raw-polar-32x32', the live scans would be embedded with 'raw-polar-64x64'" in err
+    assert "'raw-polar-32x32', the live scans would be embedded with 'raw-polar-64x64-pn8'" in err
     assert "rebuild the map" in err
     # a map of the previous format
     (tmp_path / "map" / "map.json").write_text(json.dumps({**meta, "format_version": 1}))
