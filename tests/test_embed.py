@@ -1,4 +1,5 @@
 import dataclasses
+import json
 import os
 import shutil
 import signal
@@ -17,7 +18,7 @@ from hypothesis import strategies as st
 from lookaround.cli import run
 from lookaround.data import open_sequence
 from lookaround.data.png import read_gray_png
-from lookaround.embed import embed_sequence
+from lookaround.embed import embed_rows, embed_sequence
 from lookaround.errors import InputError
 from lookaround.io import SAMPLE_BYTES, file_fingerprint
 from lookaround.registry import build_representation
@@ -89,6 +90,89 @@ def test_interrupted_embedding_leaves_no_cache(day, tmp_path):
         embed_sequence(day, Failing(), tmp_path, batch_size=8)
     assert list(tmp_path.iterdir()) == []
     assert not embed_sequence(day, Counting(), tmp_path).reused
+
+
+class Formed:
+    """``sequence`` that counts the scans it forms."""
+
+    def __init__(self, sequence):
+        self.sequence, self.formed = sequence, 0
+
+    def __len__(self):
+        return len(self.sequence)
+
+    def __getattr__(self, name):
+        return getattr(self.sequence, name)
+
+    def iter_scans(self, indices=None, workers=1):
+        for scan in self.sequence.iter_scans(indices, workers):
+            self.formed += 1
+            yield scan
+
+
+def test_rows_of_a_partial_cache_equal_those_of_the_whole_embedding(day, tmp_path):
+    rows = [40, 3, 4, 5, 17, 3, len(day) - 1]  # any order, repeats ignored
+    reps = [RawPolar((8, 8)), Counting()]
+    part = embed_rows(day, reps, tmp_path / "part", rows)
+    for found, whole in zip(part, embed_rows(day, reps, tmp_path / "whole"), strict=True):
+        assert found.path.name == whole.path.name  # the same content key
+        assert found.computed == 6 and not found.reused
+        np.testing.assert_array_equal(found.descriptors[sorted(set(rows))],
+                                      whole.descriptors[sorted(set(rows))])  # fmt: skip
+        others = np.setdiff1d(np.arange(len(day)), rows)
+        assert np.isnan(found.descriptors[others]).all()
+    sidecar = json.loads(part[0].path.with_suffix(".json").read_text())
+    assert sidecar["filled"] == [[3, 6], [17, 18], [40, 41], [len(day) - 1, len(day)]]
+    whole_sidecar = json.loads((tmp_path / "whole" / part[0].path.with_suffix(".json").name)
+                               .read_text())  # fmt: skip
+    assert "filled" not in whole_sidecar  # a complete file's sidecar is as it always was
+    for bad, message in (([len(day)], "scan indices in"), ([-1], "scan indices in"),
+                         ([[1, 2]], "1-D list"), ([1.5], "1-D list")):  # fmt: skip
+        with pytest.raises(InputError, match=message):
+            embed_rows(day, reps, tmp_path, bad)
+
+
+def test_each_scan_is_formed_once_and_only_missing_rows_are_computed(day, tmp_path):
+    sequence, polar, counting = Formed(day), RawPolar((8, 8)), Counting()
+    first = embed_rows(sequence, [polar, counting], tmp_path, range(10, 30))
+    assert sequence.formed == 20 and counting.seen == 20  # once for both representations
+    assert [e.computed for e in first] == [20, 20]
+    again = embed_rows(sequence, [polar, counting], tmp_path, range(10, 30))
+    assert sequence.formed == 20 and counting.seen == 20  # a rerun computes nothing
+    assert all(e.reused and e.computed == 0 for e in again)
+    more = embed_rows(sequence, [polar, counting], tmp_path, range(20, 40))
+    assert sequence.formed == 30 and counting.seen == 30  # only rows 30..39
+    assert [e.path for e in more] == [e.path for e in first]
+    one = embed_rows(sequence, [polar, RawPolar((4, 4))], tmp_path, range(25, 45))
+    assert sequence.formed == 50  # rows 40..44 for both, 25..39 for the new one: 20 scans
+    assert [e.computed for e in one] == [5, 20]
+    whole = embed_sequence(sequence, counting, tmp_path)  # completes the file
+    assert whole.computed == len(day) - 30 and not np.isnan(whole.descriptors).any()
+    assert "filled" not in json.loads(whole.path.with_suffix(".json").read_text())
+    assert embed_sequence(sequence, counting, tmp_path).reused
+    reference = embed_sequence(day, Counting(), tmp_path / "reference").descriptors
+    np.testing.assert_array_equal(whole.descriptors, reference)
+
+
+def test_an_interrupted_partial_embedding_keeps_the_previous_cache(day, tmp_path):
+    class Failing(Counting):
+        def embed(self, scans):
+            if self.seen >= 8:
+                raise RuntimeError("interrupted")
+            return super().embed(scans)
+
+    first = embed_rows(day, [Counting()], tmp_path, range(0, 8))[0]
+    before = np.array(first.descriptors)
+    with pytest.raises(RuntimeError):
+        embed_rows(day, [Counting(), Failing()], tmp_path, range(0, 30), batch_size=8)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [first.path.name, first.path.with_suffix(".json").name]
+    )  # no temporary, no file of the failed representation
+    kept = embed_rows(day, [Counting()], tmp_path, range(0, 8))[0]
+    assert kept.reused
+    np.testing.assert_array_equal(kept.descriptors, before)
+    (tmp_path / first.path.with_suffix(".json").name).write_text("{broken")
+    assert embed_rows(day, [Counting()], tmp_path, range(0, 8))[0].computed == 8
 
 
 def test_raw_cartesian_is_rotation_aware_and_normalised(day):
@@ -283,7 +367,7 @@ def test_temporaries_of_a_killed_embedding_are_removed_on_rerun(day, tmp_path):
 SLOW_EMBEDDING = """
 import sys, time
 import numpy as np
-from lookaround.embed import embed_sequence
+from lookaround.embed import embed_rows, embed_sequence
 from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
 
 class Slow:

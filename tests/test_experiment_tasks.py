@@ -23,10 +23,10 @@ from lookaround.experiment.tasks import (
     TASK_VERSION,
     EvaluationTask,
     TaskCache,
-    embed_task,
+    embed_traversal,
     evaluate_pair,
 )
-from lookaround.experiment.traversals import open_traversal, open_traversals
+from lookaround.experiment.traversals import load_rows, open_traversal, open_traversals
 from lookaround.match import SearchSettings, difference_matrix, match_descriptors
 from lookaround.registry import RepresentationSpec, build_representation, search_direction
 from lookaround.sim import CityConfig, RadarConfig, RouteConfig, SimulationConfig
@@ -202,26 +202,42 @@ def small_days(n_azimuths: int, n_bins: int, range_resolution: float) -> Simulat
     )  # fmt: skip
 
 
-def test_embed_task_embeds_the_one_traversal_it_names(tmp_path):
+def test_embed_traversal_embeds_the_one_traversal_it_names(tmp_path):
     dataset = small_days(50, 64, 2.0)
     days = open_traversals(dataset)
     assert open_traversal(dataset, 2).name == days[2].name
     np.testing.assert_array_equal(open_traversal(dataset, 2).timestamps, days[2].timestamps)
-    path = Path(embed_task(dataset, 2, RepresentationSpec("raw-polar"), str(tmp_path)))
-    assert path.name.startswith(days[2].name + ".")
-    assert np.load(path).shape[0] == len(days[2])
+    specs = [
+        RepresentationSpec("raw-polar"),
+        RepresentationSpec("ring-key", options=(("rings", 16),)),
+    ]
+    polar, ring = map(Path, embed_traversal(dataset, 2, specs, str(tmp_path)))
+    assert polar.name.startswith(days[2].name + ".raw-polar-")
+    assert ring.name.startswith(days[2].name + ".ring-key")
+    assert np.load(polar).shape[0] == np.load(ring).shape[0] == len(days[2])
 
 
-def test_embed_task_fits_on_the_map_traversal_only(tmp_path):
+def test_embed_traversal_fills_only_the_rows_it_is_given(tmp_path):
+    dataset = small_days(50, 64, 2.0)
+    runs = ((3, 9), (20, 24))
+    spec = RepresentationSpec("raw-polar")
+    (part,) = embed_traversal(dataset, 1, [spec], str(tmp_path / "part"), rows=runs)
+    (whole,) = embed_traversal(dataset, 1, [spec], str(tmp_path / "whole"))
+    np.testing.assert_array_equal(load_rows(part, runs), load_rows(whole, runs))
+    with pytest.raises(InputError, match=r"rows \(\(0, 4\),\) were not all embedded"):
+        load_rows(part, ((0, 4),))
+
+
+def test_embed_traversal_fits_on_the_map_traversal_only(tmp_path):
     dataset = small_days(40, 512, 0.3)
     days = open_traversals(dataset)
-    spec = RepresentationSpec("vlad")
+    spec = [RepresentationSpec("vlad")]
     with pytest.raises(InputError, match="vlad must be fitted on the map traversal"):
-        embed_task(dataset, 2, spec, str(tmp_path))
-    query = Path(embed_task(dataset, 2, spec, str(tmp_path), fit_on=0))
-    map_ = Path(embed_task(dataset, 0, spec, str(tmp_path), fit_on=0))
-    other = Path(embed_task(dataset, 2, spec, str(tmp_path), fit_on=1))
-    key = build_representation(spec, range_resolution=0.3).fit(days[0]).key
+        embed_traversal(dataset, 2, spec, str(tmp_path))
+    (query,) = map(Path, embed_traversal(dataset, 2, spec, str(tmp_path), fit_on=0))
+    (map_,) = map(Path, embed_traversal(dataset, 0, spec, str(tmp_path), fit_on=0))
+    (other,) = map(Path, embed_traversal(dataset, 2, spec, str(tmp_path), fit_on=1))
+    key = build_representation(spec[0], range_resolution=0.3).fit(days[0]).key
     assert key in map_.name and key in query.name  # one vocabulary: the map's
     assert key not in other.name  # fitted on another traversal: another vocabulary
     assert np.load(query).shape[0] == len(days[2])

@@ -102,9 +102,7 @@ def test_patch_normalise_known_answer_and_edge_patches():
     scale=arrays(np.float64, (2, 2, 3), elements=st.floats(0.05, 20)),
     offset=arrays(np.float64, (2, 2, 3), elements=st.floats(-5, 5)),
 )
-def test_each_patch_is_invariant_to_an_affine_change_of_its_own_intensities(
-    images, scale, offset
-):
+def test_each_patch_is_invariant_to_an_affine_change_of_its_own_intensities(images, scale, offset):
     """P = 8 on 16 x 24: a 2 x 3 grid of patches; each gets its own a x + b, a > 0."""
 
     def per_patch(values: np.ndarray) -> np.ndarray:

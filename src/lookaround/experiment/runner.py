@@ -2,8 +2,9 @@
 
 Stages and their caches under ``out_dir``:
 
-- ``embeddings/``: descriptors of every map and query traversal per representation
-  (:func:`lookaround.embed.embed_sequence`; whole traversals, sliced to the test portion).
+- ``embeddings/``: descriptors of the map and query traversals per representation, only
+  their test rows filled (:func:`lookaround.embed.embed_rows`: each scan formed once for
+  every representation; a rerun with more rows computes only those).
 - ``tasks/<hash>.json``: one file per evaluation task (representation, search, pair, grid
   point), named by a hash of everything the result depends on (descriptor files, rows,
   positions, search settings, radius). A rerun loads finished tasks instead of computing.
@@ -165,7 +166,8 @@ def run_experiment(
     )
     with connect(client, n_workers) as dask:
         descriptors = embed_all(dask, config.dataset, config.representations, list(traversals),
-                                out / "embeddings", progress, map_index=map_index)  # fmt: skip
+                                out / "embeddings", progress, map_index=map_index,
+                                rows={i: t.runs for i, t in traversals.items()})  # fmt: skip
         cache = TaskCache(dask, out / "tasks", progress)
         evaluate = functools.partial(_evaluate, cache, config=config, traversals=traversals,
                                      map_index=map_index, descriptors=descriptors)  # fmt: skip

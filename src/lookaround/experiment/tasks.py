@@ -1,7 +1,9 @@
 """The experiment's Dask tasks and the on-disk cache of their results.
 
-- :func:`embed_task`: one traversal under one representation, into the descriptor cache
-  (:func:`lookaround.embed.embed_sequence`); :func:`embed_all` runs them on the cluster.
+- :func:`embed_traversal`: the rows the experiment uses of one traversal under every
+  representation, each scan formed once, into the descriptor cache
+  (:func:`lookaround.embed.embed_rows`); :func:`embed_all` runs one per traversal on the
+  cluster.
 - :func:`evaluate_pair`: the evaluation tasks of one map/query pair, as one Dask task: the
   pair's difference matrix once, its enhanced matrix once per R, every search and W on
   them; each task's result (PR summary and Recall@N) saved to its own JSON file as soon
@@ -14,10 +16,11 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import logging
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -25,7 +28,7 @@ from typing import Any
 import numpy as np
 from distributed import Client, LocalCluster, as_completed
 
-from lookaround.embed import embed_sequence
+from lookaround.embed import embed_rows
 from lookaround.errors import InputError
 from lookaround.evaluate import (
     RECALL_NS,
@@ -36,7 +39,7 @@ from lookaround.evaluate import (
     recall_at_n,
 )
 from lookaround.experiment.config import RealDataset, SimulatedDataset
-from lookaround.experiment.traversals import Runs, load_rows, open_traversal
+from lookaround.experiment.traversals import Runs, load_rows, open_traversal, runs_to_rows
 from lookaround.io import save_json
 from lookaround.match import (
     Distance,
@@ -135,29 +138,38 @@ class EvaluationTask:
         }
 
 
-def embed_task(
+def embed_traversal(
     dataset: SimulatedDataset | RealDataset,
     index: int,
-    spec: RepresentationSpec,
+    specs: Sequence[RepresentationSpec],
     cache: str,
     fit_on: int | None = None,
-) -> str:
-    """Embed traversal ``index`` with ``spec`` into the cache; return the ``.npy`` path.
+    rows: Runs | None = None,
+) -> list[str]:
+    """Embed rows ``rows`` (``[first, last)`` runs; None = every scan) of traversal
+    ``index`` with every representation of ``specs``, each scan read or formed once
+    (:func:`lookaround.embed.embed_rows`); return the ``.npy`` paths, in the order of
+    ``specs``.
 
     A representation that needs fitting (``vlad``, ``fft-vlad``) is first fitted on
-    traversal ``fit_on``, the map, seeded by ``spec.seed``: the same vocabulary, and so the
+    traversal ``fit_on``, the map, seeded by its ``seed``: the same vocabulary, and so the
     same representation key, for the map and every query.
     """
     sequence = open_traversal(dataset, index)
-    representation = build_representation(spec, range_resolution=sequence.range_resolution)
-    if REPRESENTATIONS[spec.name].needs_fitting:
-        if fit_on is None:
-            raise InputError(
-                f"{spec.name} must be fitted on the map traversal: embed_task needs fit_on"
-            )
-        fit_sequence = sequence if fit_on == index else open_traversal(dataset, fit_on)
-        representation = representation.fit(fit_sequence, seed=spec.seed)
-    return str(embed_sequence(sequence, representation, cache).path)
+    representations = []
+    for spec in specs:
+        representation = build_representation(spec, range_resolution=sequence.range_resolution)
+        if REPRESENTATIONS[spec.name].needs_fitting:
+            if fit_on is None:
+                raise InputError(
+                    f"{spec.name} must be fitted on the map traversal: embed_traversal needs "
+                    "fit_on"
+                )
+            fit_sequence = sequence if fit_on == index else open_traversal(dataset, fit_on)
+            representation = representation.fit(fit_sequence, seed=spec.seed)
+        representations.append(representation)
+    wanted = None if rows is None else runs_to_rows(rows)
+    return [str(e.path) for e in embed_rows(sequence, representations, cache, wanted)]
 
 
 def embed_all(
@@ -169,20 +181,23 @@ def embed_all(
     progress: Progress | None = None,
     *,
     map_index: int,
+    rows: Mapping[int, Runs] | None = None,
 ) -> dict[tuple[str, int], str]:
-    """``{(representation, traversal): descriptor file}``, one :func:`embed_task` each;
-    representations that need fitting are fitted on traversal ``map_index``."""
-    keys = [(spec, i) for spec in specs for i in indices]
-    futures = [
-        client.submit(embed_task, dataset, i, spec, str(cache), map_index, pure=False)
-        for spec, i in keys
-    ]
+    """``{(representation, traversal): descriptor file}``, one :func:`embed_traversal` per
+    traversal of ``indices`` with every representation; ``rows[index]`` the rows of it to
+    embed (every row of a traversal it does not name). Representations that need fitting
+    are fitted on traversal ``map_index``."""
+    rows = rows or {}
+    submit = functools.partial(client.submit, embed_traversal, pure=False)
+    futures = [submit(dataset, i, list(specs), str(cache), map_index, rows.get(i))
+               for i in indices]  # fmt: skip
     if progress is not None and futures:
         progress("embedding", 0, len(futures))
         for done, _ in enumerate(as_completed(futures), 1):
             progress("embedding", done, len(futures))
     paths = client.gather(futures)
-    return {(spec.name, i): path for (spec, i), path in zip(keys, paths, strict=True)}
+    return {(spec.name, i): path for i, found in zip(indices, paths, strict=True)
+            for spec, path in zip(specs, found, strict=True)}  # fmt: skip
 
 
 def evaluate_pair(

@@ -196,5 +196,9 @@ def runs_to_rows(runs: Sequence[Sequence[int]]) -> np.ndarray:
 
 
 def load_rows(path: str | os.PathLike, runs: Runs) -> np.ndarray:
-    """``(n_rows, d)`` rows ``runs`` of a ``(N, d)`` descriptor file (``.npy``), read alone."""
-    return np.asarray(np.load(path, mmap_mode="r", allow_pickle=False)[runs_to_rows(runs)])
+    """``(n_rows, d)`` rows ``runs`` of a ``(N, d)`` descriptor file (``.npy``), read alone;
+    InputError if one of them was never embedded (NaN, :func:`lookaround.embed.embed_rows`)."""
+    rows = np.asarray(np.load(path, mmap_mode="r", allow_pickle=False)[runs_to_rows(runs)])
+    if np.isnan(rows).any():
+        raise InputError(f"{path}: rows {runs} were not all embedded")
+    return rows
