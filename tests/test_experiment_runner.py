@@ -207,6 +207,21 @@ def test_a_rerun_recomputes_no_task(run):
     assert again.recall == first.recall
 
 
+def test_only_the_test_rows_of_each_traversal_are_embedded(run):
+    _, out, _ = run
+    test_rows = json.loads((out / "config.json").read_text())["test_rows"]
+    files = sorted((out / "embeddings").glob("*.npy"))
+    assert len(files) == len(test_rows)  # one representation
+    for path in files:
+        rows = test_rows[path.name.split(".")[0]]
+        assert json.loads(path.with_suffix(".json").read_text())["filled"] == rows
+        descriptors = np.load(path)
+        filled = np.zeros(len(descriptors), bool)
+        filled[runs_to_rows(rows)] = True
+        assert not filled.all() and np.isnan(descriptors[~filled]).all()
+        assert np.isfinite(descriptors[filled]).all()
+
+
 def test_a_changed_city_recomputes_the_embeddings_and_tasks(run, client, tmp_path):
     """[dataset.city] changed, same --out: the same traversal names, scan counts and poses,
     but other scans, so nothing may come from the cache."""
@@ -228,7 +243,7 @@ def test_a_changed_city_recomputes_the_embeddings_and_tasks(run, client, tmp_pat
     np.testing.assert_array_equal(old_days[0].poses, new_days[0].poses)
     for path in new:
         old = next(p for p in before if p.name.split(".")[0] == path.name.split(".")[0])
-        assert not np.array_equal(np.load(path), np.load(old))
+        assert not np.array_equal(np.load(path), np.load(old), equal_nan=True)
     assert (
         json.loads((copy / "config.json").read_text())["config"]["dataset"]
         != json.loads((out / "config.json").read_text())["config"]["dataset"]
