@@ -18,6 +18,12 @@ from lookaround.evaluate.metrics import (
     summarise,
 )
 from lookaround.evaluate.recall import RECALL_NS, recall_at_1_of_matches, recall_at_n
+from lookaround.evaluate.reverse import (
+    ReverseRevisits,
+    opposite_matches,
+    reverse_revisits_of_ball_search,
+    reverse_revisits_of_matches,
+)
 
 __all__ = [
     "DEFAULT_RADIUS",
@@ -26,15 +32,19 @@ __all__ = [
     "GridChoice",
     "PRCurve",
     "PRSummary",
+    "ReverseRevisits",
     "auc",
     "evaluate_ball_search",
     "evaluate_matches",
     "f_beta",
+    "opposite_matches",
     "pr_curve",
     "precision_at_recall",
     "recall_at_1_of_matches",
     "recall_at_n",
     "recall_at_precision",
+    "reverse_revisits_of_ball_search",
+    "reverse_revisits_of_matches",
     "select_grid_point",
     "select_grid_points",
     "summarise",
