@@ -9,12 +9,22 @@ from lookaround.report.figures import (
     plot_score_matrix,
     save_figures,
 )
-from lookaround.report.observations import Observation, Verdict, judge_observations
+from lookaround.report.observations import (
+    Headline,
+    Observation,
+    PairMetrics,
+    Verdict,
+    headline,
+    judge_observations,
+)
+from lookaround.report.paired import PairedComparison, bootstrap_interval, compare_pairs
 from lookaround.report.plots import check_figure_path, new_figure, plot_pr_curves, save_figure
 from lookaround.report.tables import (
     Table,
     average_recalls,
+    average_reverse,
     average_summaries,
+    beside,
     metrics_table,
     read_table_csv,
     table_one,
@@ -25,12 +35,20 @@ from lookaround.report.writer import write_report
 
 __all__ = [
     "FigureFourPanels",
+    "Headline",
     "Observation",
+    "PairMetrics",
+    "PairedComparison",
     "Table",
     "Verdict",
     "average_recalls",
+    "average_reverse",
     "average_summaries",
+    "beside",
+    "bootstrap_interval",
+    "compare_pairs",
     "figure_four",
+    "headline",
     "judge_observations",
     "metrics_table",
     "new_figure",

@@ -1,43 +1,81 @@
-"""Whether the paper's four observations (section V) hold in a Table II.
+"""Whether the paper's observations (section V) and its headline hold, pair by pair.
 
-Rule: an observation is a set of comparisons, each a candidate row against a baseline
-row of Table II (the means over pairs), on two metrics, AUC and R@P=80 %. A comparison
-is won when the candidate's value is strictly greater. Over all comparisons and both
-metrics: every one won -> ``held``; none won -> ``not held``; some -> ``mixed``; no
-comparison possible (a row is missing) -> ``untested``. Only rows present are compared.
+Each observation is a set of :class:`~lookaround.report.paired.PairedComparison`: a
+candidate row against a baseline row of Table II over the final pairs both have, per
+pair the difference of one metric, judged by its bootstrap 95 % interval (held only when
+the interval lies above zero, :mod:`lookaround.report.paired`). Only rows present are
+compared. The comparisons (r = representation, s = search), each on AUC and R@P=80 %:
 
-The comparisons (r = representation, s = search):
+1. learned embeddings beat raw scans: (each network, s) vs (each raw scan, s), every s;
+2. sequence search beats NN: (r, seqslam) and (r, lay) vs (r, nn), every r;
+3. kRadar beats vanilla: (kradar, s) vs (vanilla, s), every s;
+4a. LAY boosts kRadar over SeqSLAM on all test queries: (kradar, lay) vs (kradar, seqslam);
+4b. the same on reverse revisits (:mod:`lookaround.evaluate.reverse`), on the
+    reverse-revisit AUC and recall, over the pairs that have reverse-revisit queries.
 
-1. learned embeddings beat raw scans: (vanilla or kradar, s) vs (raw-polar or
-   raw-cartesian, s), for every s;
-2. sequence search beats NN: (r, seqslam) and (r, lay) vs (r, nn), for every r;
-3. kRadar beats vanilla: (kradar, s) vs (vanilla, s), for every s;
-4. the mirrored search LAY boosts performance: (r, lay) vs (r, seqslam), for every r.
+The observation's verdict (:func:`verdict`): *held* when every comparison is held;
+*mixed* when some are and some are not; *not held* when none is and at least one has an
+interval; *undetermined* when no comparison has an interval (one final pair);
+*untested* when there is no comparison (a row is missing).
+
+The headline (:func:`headline`): R@P=80 % of kRadar with its best sequence search (the
+higher mean) against kRadar NN, beside the paper's 0.37 vs 0.06.
 
 Beyond the paper (:func:`training_free_versus_networks`): per search, the best
-training-free row against the best network row on AUC.
+training-free row against the best network row on mean AUC.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import Enum
+from typing import Protocol
 
+from lookaround.errors import InputError
 from lookaround.evaluate.metrics import PRSummary
+from lookaround.evaluate.reverse import ReverseRevisits
 from lookaround.registry import (
     NETWORKS,
     RAW_SCANS,
     REPRESENTATIONS,
     SEARCHES,
     SEQUENCE_SEARCHES,
+    check_representation,
+    check_search,
 )
-from lookaround.report.tables import table_two
-
-METRICS = (("AUC", "auc"), ("R@P=80%", "recall_at_p80"))
-"""The metrics compared: (title, :class:`PRSummary` field)."""
+from lookaround.report import paper
+from lookaround.report.paired import RESAMPLES, Outcome, PairedComparison, compare_pairs
 
 RowName = tuple[str, str]
+
+
+class PairMetrics(Protocol):
+    """One row's final numbers on one map/query pair
+    (:class:`lookaround.experiment.PairResult` is one)."""
+
+    representation: str
+    search: str
+    query_name: str
+    summary: PRSummary
+    reverse: ReverseRevisits
+
+
+Metric = tuple[str, Callable[[PairMetrics], float | None]]
+"""(title, the value of a pair, None where it has none)."""
+
+ALL_QUERIES: tuple[Metric, ...] = (
+    ("AUC", lambda p: p.summary.auc),
+    ("R@P=80%", lambda p: p.summary.recall_at_p80),
+)
+"""The metrics of observations 1-4a: over every test query of a pair."""
+
+REVERSE: tuple[Metric, ...] = (
+    ("reverse AUC", lambda p: p.reverse.auc if p.reverse.defined else None),
+    ("reverse R@1", lambda p: p.reverse.recall if p.reverse.defined else None),
+)
+"""The metrics of observation 4b: over a pair's reverse-revisit queries (pairs without
+any are left out)."""
 
 
 class Verdict(str, Enum):
@@ -46,38 +84,22 @@ class Verdict(str, Enum):
     HELD = "held"
     MIXED = "mixed"
     NOT_HELD = "not held"
+    UNDETERMINED = "undetermined"
     UNTESTED = "untested"
 
 
 @dataclass(frozen=True)
-class Comparison:
-    """One candidate row against one baseline row on one metric."""
-
-    candidate: RowName
-    baseline: RowName
-    metric: str
-    candidate_value: float
-    baseline_value: float
-
-    @property
-    def won(self) -> bool:
-        return self.candidate_value > self.baseline_value
-
-
-@dataclass(frozen=True)
 class Observation:
-    """One of the paper's observations, judged on a Table II."""
+    """One of the paper's observations, judged on the final pairs."""
 
-    number: int
+    number: str
     statement: str
     verdict: Verdict
-    comparisons: tuple[Comparison, ...]
+    comparisons: tuple[PairedComparison, ...]
 
 
 def _pairs_one() -> list[tuple[RowName, RowName]]:
-    return [
-        ((learned, s), (raw, s)) for s in SEARCHES for learned in NETWORKS for raw in RAW_SCANS
-    ]
+    return [((n, s), (raw, s)) for s in SEARCHES for n in NETWORKS for raw in RAW_SCANS]
 
 
 def _pairs_two() -> list[tuple[RowName, RowName]]:
@@ -89,46 +111,118 @@ def _pairs_three() -> list[tuple[RowName, RowName]]:
 
 
 def _pairs_four() -> list[tuple[RowName, RowName]]:
-    return [((r, "lay"), (r, "seqslam")) for r in REPRESENTATIONS]
+    return [(("kradar", "lay"), ("kradar", "seqslam"))]
 
 
 OBSERVATIONS = (
-    (1, "Learned embeddings beat raw polar and Cartesian scans.", _pairs_one),
-    (2, "Sequence search (SeqSLAM, LAY) beats nearest-neighbour search.", _pairs_two),
-    (3, "kRadar (rotation-invariant) beats the vanilla network.", _pairs_three),
-    (4, "The mirrored search LAY boosts performance over SeqSLAM.", _pairs_four),
-)
-"""The paper's observations: (number, statement, the row pairs compared)."""
+    ("1", "Learned embeddings beat raw polar and Cartesian scans.", _pairs_one, ALL_QUERIES),
+    ("2", "Sequence search (SeqSLAM, LAY) beats nearest-neighbour search.", _pairs_two,
+     ALL_QUERIES),
+    ("3", "kRadar (rotation-invariant) beats the vanilla network.", _pairs_three, ALL_QUERIES),
+    ("4a", "The mirrored search LAY boosts kRadar over SeqSLAM, on all test queries.",
+     _pairs_four, ALL_QUERIES),
+    ("4b", "The mirrored search LAY boosts kRadar over SeqSLAM, on reverse revisits.",
+     _pairs_four, REVERSE),
+)  # fmt: skip
+"""The observations: (number, statement, the row pairs compared, the metrics)."""
 
 
-def _verdict(comparisons: list[Comparison]) -> Verdict:
+def verdict(comparisons: Sequence[PairedComparison]) -> Verdict:
+    """The observation's verdict from its comparisons (the module's rule)."""
     if not comparisons:
         return Verdict.UNTESTED
-    wins = sum(c.won for c in comparisons)
-    if wins == len(comparisons):
+    held = sum(c.held for c in comparisons)
+    if held == len(comparisons):
         return Verdict.HELD
-    return Verdict.NOT_HELD if wins == 0 else Verdict.MIXED
+    if held:
+        return Verdict.MIXED
+    if all(c.outcome is Outcome.UNDEFINED for c in comparisons):
+        return Verdict.UNDETERMINED
+    return Verdict.NOT_HELD
 
 
-def judge_observations(rows: Mapping[RowName, PRSummary]) -> list[Observation]:
-    """Judge the four observations on Table II rows ``{(representation, search): means}``."""
-    table_two(rows)  # validates the names and the compared numbers
+def per_row(pairs: Sequence[PairMetrics]) -> dict[RowName, dict[str, PairMetrics]]:
+    """``{(representation, search): {query name: pair}}``; InputError on an unknown name
+    or a pair given twice."""
+    rows: dict[RowName, dict[str, PairMetrics]] = {}
+    for p in pairs:
+        key = (check_representation(p.representation, "pairs"), check_search(p.search, "pairs"))
+        mine = rows.setdefault(key, {})
+        if p.query_name in mine:
+            raise InputError(f"pairs: {key} on query {p.query_name} is given twice")
+        mine[p.query_name] = p
+    return rows
+
+
+def _compare(
+    rows: Mapping[RowName, Mapping[str, PairMetrics]],
+    candidate: RowName,
+    baseline: RowName,
+    metric: Metric,
+    resamples: int,
+    seed: int,
+) -> PairedComparison | None:
+    title, value = metric
+
+    def values(row: RowName) -> dict[str, float]:
+        found = {q: value(p) for q, p in rows[row].items()}
+        return {q: v for q, v in found.items() if v is not None}
+
+    return compare_pairs(candidate, baseline, title, values(candidate), values(baseline),
+                         resamples, seed)  # fmt: skip
+
+
+def judge_observations(
+    pairs: Sequence[PairMetrics], resamples: int = RESAMPLES, seed: int = 0
+) -> list[Observation]:
+    """Judge the observations on the final pairs (one :class:`PairMetrics` per row and
+    pair); the bootstrap of every comparison uses ``resamples`` and ``seed``."""
+    rows = per_row(pairs)
     judged = []
-    for number, statement, pairs in OBSERVATIONS:
+    for number, statement, row_pairs, metrics in OBSERVATIONS:
         comparisons = [
-            Comparison(
-                candidate,
-                baseline,
-                title,
-                getattr(rows[candidate], attribute),
-                getattr(rows[baseline], attribute),
-            )
-            for candidate, baseline in pairs()
+            found
+            for candidate, baseline in row_pairs()
             if candidate in rows and baseline in rows
-            for title, attribute in METRICS
+            for metric in metrics
+            if (found := _compare(rows, candidate, baseline, metric, resamples, seed))
         ]
-        judged.append(Observation(number, statement, _verdict(comparisons), tuple(comparisons)))
+        judged.append(Observation(number, statement, verdict(comparisons), tuple(comparisons)))
     return judged
+
+
+@dataclass(frozen=True)
+class Headline:
+    """The paper's headline on our pairs: kRadar's best sequence search against kRadar NN
+    on R@P=80 %, and the paper's values of the same rows."""
+
+    comparison: PairedComparison
+    paper_sequence: float
+    paper_nn: float
+
+
+def headline(
+    pairs: Sequence[PairMetrics], resamples: int = RESAMPLES, seed: int = 0
+) -> Headline | None:
+    """kRadar with the sequence search of higher mean R@P=80 % over the final pairs against
+    kRadar NN (None without those rows); the paper's numbers are its best kRadar
+    sequence row (SeqSLAM, 0.37) and kRadar NN (0.06)."""
+    rows = per_row(pairs)
+    searches = [s for s in SEQUENCE_SEARCHES if ("kradar", s) in rows]
+    if ("kradar", "nn") not in rows or not searches:
+        return None
+
+    def mean(key: RowName) -> float:
+        values = [p.summary.recall_at_p80 for p in rows[key].values()]
+        return sum(values) / len(values)
+
+    best = max(searches, key=lambda s: mean(("kradar", s)))
+    found = _compare(rows, ("kradar", best), ("kradar", "nn"), ALL_QUERIES[1], resamples, seed)
+    if found is None:
+        return None
+    column = ALL_QUERIES[1][0]
+    published = max(paper.TABLE_TWO["kradar", s][column] for s in SEQUENCE_SEARCHES)
+    return Headline(found, published, paper.TABLE_TWO["kradar", "nn"][column])
 
 
 @dataclass(frozen=True)

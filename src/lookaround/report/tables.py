@@ -21,6 +21,7 @@ from lookaround.errors import InputError
 from lookaround.evaluate.grid import GridChoice
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.evaluate.recall import RECALL_NS
+from lookaround.evaluate.reverse import ReverseRevisits
 from lookaround.io import atomic_path
 from lookaround.registry import (
     REPRESENTATIONS,
@@ -43,6 +44,9 @@ COLUMNS = (
 
 RECALL_COLUMNS = tuple((f"R@{n}", n) for n in RECALL_NS)
 """Table II's extra columns: (title, N of Recall@N)."""
+
+REVERSE_COLUMNS = (("rev. R@1", "recall"), ("rev. AUC", "auc"))
+"""Table II's reverse-revisit columns: (title, :class:`ReverseRevisits` field)."""
 
 Recall = Mapping[int, float]
 """``{N: Recall@N}`` of one row; a sequence search has only N = 1."""
@@ -120,6 +124,31 @@ def average_recalls(
     )  # fmt: skip
 
 
+def average_reverse(
+    per_pair: Mapping[tuple[str, str], Sequence[ReverseRevisits]],
+) -> dict[tuple[str, str], ReverseRevisits]:
+    """Per (representation, search), the reverse-revisit recall and AUC averaged over the
+    pairs that have reverse-revisit queries (NaN where none has), ``n_queries`` their
+    total.
+
+    Args:
+        per_pair: ``{(representation, search): [one ReverseRevisits per pair]}``.
+    """
+    if not per_pair:
+        raise InputError("per_pair is empty: no (representation, search) rows to average")
+    means = {}
+    for key, pairs in per_pair.items():
+        _check_row_name(key, "per_pair")
+        defined = [p for p in pairs if p.defined]
+        n = sum(p.n_queries for p in defined)
+        if not defined:
+            means[key] = ReverseRevisits(0, math.nan, math.nan)
+            continue
+        means[key] = ReverseRevisits(n, math.fsum(p.recall for p in defined) / len(defined),
+                                     math.fsum(p.auc for p in defined) / len(defined))  # fmt: skip
+    return means
+
+
 def _pair_means(
     per_pair: Mapping[tuple[str, str], Sequence[Mapping]],
     what: str,
@@ -154,18 +183,25 @@ def _pair_means(
 def table_two(
     rows: Mapping[tuple[str, str], PRSummary],
     recall: Mapping[tuple[str, str], Recall] | None = None,
+    reverse: Mapping[tuple[str, str], ReverseRevisits] | None = None,
 ) -> Table:
-    """Table II: one row per (representation, search), the paper's six columns, and with
-    ``recall`` the extra columns :data:`RECALL_COLUMNS` (NaN where a row has no such N).
+    """Table II: one row per (representation, search), the paper's six columns, with
+    ``recall`` the extra columns :data:`RECALL_COLUMNS` (NaN where a row has no such N),
+    and with ``reverse`` the columns :data:`REVERSE_COLUMNS` (NaN where a row has no
+    reverse-revisit query).
 
     Args:
         rows: ``{(representation, search): mean summary}``.
         recall: ``{(representation, search): {N: mean Recall@N}}``, the same keys as rows.
+        reverse: ``{(representation, search): mean ReverseRevisits}``
+            (:func:`average_reverse`), the same keys as rows.
     """
     if not rows:
         raise InputError("rows is empty: Table II needs at least one row")
     if recall is not None and set(recall) != set(rows):
         raise InputError("recall: its (representation, search) rows differ from rows'")
+    if reverse is not None and set(reverse) != set(rows):
+        raise InputError("reverse: its (representation, search) rows differ from rows'")
     entries = []
     for key, summary in rows.items():
         _check_row_name(key, "rows")
@@ -181,11 +217,15 @@ def table_two(
                 if not math.isfinite(value):
                     raise InputError(f"recall[{key!r}]: Recall@{n} is not finite ({value})")
             values += tuple(float(extra.get(n, math.nan)) for _, n in RECALL_COLUMNS)
+        if reverse is not None:
+            values += tuple(float(getattr(reverse[key], field)) for _, field in REVERSE_COLUMNS)
         entries.append((key, values))
     entries.sort(key=lambda entry: _table_order(entry[0]))
     titles = [title for title, _ in COLUMNS]
     if recall is not None:
         titles += [title for title, _ in RECALL_COLUMNS]
+    if reverse is not None:
+        titles += [title for title, _ in REVERSE_COLUMNS]
     return Table(labels=("representation", "search"), columns=tuple(titles), rows=tuple(entries))
 
 
@@ -205,6 +245,35 @@ def table_one(choices: Mapping[tuple[str, str], GridChoice]) -> Table:
     return Table(
         labels=("representation", "search"), columns=("R", "W"), rows=tuple(entries), digits=0
     )
+
+
+def beside(
+    table: Table,
+    reference: Mapping[tuple[str, ...], Mapping[str, float]],
+    label: str = "paper",
+) -> Table:
+    """``table`` with each of its columns that ``reference`` has followed by a column
+    ``"<title> (<label>)"`` of the reference's values, NaN for the rows it lacks; the other
+    columns are left out.
+
+    Args:
+        reference: ``{row names: {column title: value}}``, e.g.
+            :data:`lookaround.report.paper.TABLE_TWO`.
+    """
+    named = {title for values in reference.values() for title in values}
+    keep = [i for i, title in enumerate(table.columns) if title in named]
+    if not keep:
+        raise InputError(f"reference: none of its columns is a column of the table "
+                         f"{list(table.columns)}")  # fmt: skip
+    columns = tuple(t for i in keep for t in (table.columns[i], f"{table.columns[i]} ({label})"))
+    rows = []
+    for names, values in table.rows:
+        theirs = reference.get(names, {})
+        cells: list[float] = []
+        for i in keep:
+            cells += [values[i], float(theirs.get(table.columns[i], math.nan))]
+        rows.append((names, tuple(cells)))
+    return Table(labels=table.labels, columns=columns, rows=tuple(rows), digits=table.digits)
 
 
 def _shown(value: float, digits: int, undefined: str) -> str:

@@ -1,4 +1,5 @@
-"""The Markdown report: Tables I and II, the figures, and the four observations judged."""
+"""The Markdown report: Tables I and II beside the paper's, the headline, the figures, and
+the paper's observations judged pair by pair."""
 
 from __future__ import annotations
 
@@ -9,10 +10,13 @@ from pathlib import Path
 from lookaround.evaluate.grid import GridChoice
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.io import atomic_path
-from lookaround.report import observations
-from lookaround.report.observations import judge_observations
+from lookaround.evaluate.reverse import ReverseRevisits
+from lookaround.report import observations, paper
+from lookaround.report.observations import PairMetrics, headline, judge_observations
+from lookaround.report.paired import LEVEL, RESAMPLES, PairedComparison
 from lookaround.report.tables import (
     Recall,
+    beside,
     display_name,
     table_one,
     table_two,
@@ -25,6 +29,67 @@ def _row(name: tuple[str, str]) -> str:
     return f"{display_name(name[0])} {display_name(name[1])}"
 
 
+def _comparison(c: PairedComparison) -> str:
+    """One comparison as a Markdown list item."""
+    n = len(c.pairs)
+    interval = (
+        f"{LEVEL:.0%} interval [{c.low:+.3f}, {c.high:+.3f}]" if n > 1 else "no interval (one pair)"
+    )
+    return (
+        f"   - {_row(c.candidate)} vs {_row(c.baseline)}, {c.metric}: "
+        f"{sum(c.candidate_values) / n:.3f} vs {sum(c.baseline_values) / n:.3f}, won on "
+        f"{c.wins} of {n} pairs (lost {c.losses}), mean difference {c.mean_difference:+.3f}, "
+        f"{interval}: **{c.outcome.value}**"
+    )
+
+
+def _observation_lines(judged: Sequence[observations.Observation]) -> list[str]:
+    lines = [
+        "## The paper's observations",
+        "",
+        "Rule: each observation is a set of paired comparisons over the final pairs: per "
+        "pair, the candidate row's metric minus the baseline row's; a comparison reports "
+        f"the pairs won and a {LEVEL:.0%} bootstrap interval of the mean difference "
+        f"({RESAMPLES} resamples of the pairs, seeded) and is **held** only when the "
+        "interval lies above zero. An observation is held when every comparison is held, "
+        "mixed when some are, not held when none is, undetermined when no comparison has "
+        "an interval (one final pair), untested when its rows are missing. Observations "
+        "1-4a compare AUC and R@P=80% over all test queries; 4b the reverse-revisit AUC "
+        "and R@1 over the queries with a true map match driven the other way.",
+        "",
+    ]
+    for observation in judged:
+        comparisons = observation.comparisons
+        held = sum(c.held for c in comparisons)
+        count = f" ({held} of {len(comparisons)} comparisons held)" if comparisons else ""
+        lines.append(f"{observation.number}. {observation.statement} "
+                     f"**{observation.verdict.value}**{count}")  # fmt: skip
+        lines += [_comparison(c) for c in comparisons]
+    return lines
+
+
+def _headline_lines(pairs: Sequence[PairMetrics], resamples: int, seed: int) -> list[str]:
+    found = headline(pairs, resamples, seed)
+    if found is None:
+        return []
+    c = found.comparison
+    n = len(c.pairs)
+    return [
+        "## The headline: recall at 80 % precision, sequence search against NN",
+        "",
+        f"The paper: \"{paper.HEADLINE}\" over its nearest-neighbour approach; its Table "
+        f"II has kRadar SeqSLAM {found.paper_sequence:.2f} vs kRadar NN {found.paper_nn:.2f} "
+        f"({found.paper_sequence - found.paper_nn:+.2f}).",
+        "",
+        f"Here: {_row(c.candidate)} (the kRadar sequence search of higher mean) "
+        f"{sum(c.candidate_values) / n:.2f} vs {_row(c.baseline)} "
+        f"{sum(c.baseline_values) / n:.2f} ({c.mean_difference:+.2f}).",
+        "",
+        _comparison(c).strip(),
+        "",
+    ]
+
+
 def write_report(
     out_dir: str | os.PathLike,
     rows: Mapping[tuple[str, str], PRSummary],
@@ -33,34 +98,54 @@ def write_report(
     title: str = "Look Around You: results",
     notes: Sequence[str] = (),
     recall: Mapping[tuple[str, str], Recall] | None = None,
+    *,
+    pairs: Sequence[PairMetrics] = (),
+    reverse: Mapping[tuple[str, str], ReverseRevisits] | None = None,
+    resamples: int = RESAMPLES,
+    seed: int = 0,
 ) -> Path:
-    """Write ``report.md`` (once, atomically) and the tables (``table1.*``, ``table2.*``)
-    into ``out_dir``.
+    """Write ``report.md`` (once, atomically) and the tables (``table1.*``, ``table2.*``,
+    ``table2_paper.*``) into ``out_dir``.
 
     Args:
         rows: Table II, ``{(representation, search): mean summary over pairs}``.
-        choices: Table I, the chosen R and W per (representation, sequence search).
+        choices: Table I, the chosen R and W per (representation, sequence search); shown
+            beside the paper's (:data:`lookaround.report.paper.TABLE_ONE`).
         figures: ``{caption: image path}`` (absolute, or relative to the working
             directory); linked relative to ``out_dir``, where ``report.md`` is.
         notes: Markdown lines of a final section, its heading included (e.g. the run's
             protocol); none by default.
-        recall: Table II's extra columns, ``{(representation, search): {N: mean Recall@N}}``
+        recall: Table II's Recall@N columns, ``{(representation, search): {N: mean}}``
             (:func:`lookaround.report.tables.table_two`); the observations never read them.
+        pairs: the final pairs ``rows`` are the means of, one per row and pair: the
+            observations and the headline are judged on them (untested without).
+        reverse: Table II's reverse-revisit columns, ``{(representation, search): mean}``
+            (:func:`lookaround.report.tables.average_reverse`).
+        resamples, seed: of every comparison's bootstrap.
     Returns the path of ``report.md``.
     """
     out = Path(out_dir)
-    second = table_two(rows, recall)
-    judged = judge_observations(rows)
+    second = table_two(rows, recall, reverse)
+    versus_paper = beside(table_two(rows), paper.TABLE_TWO)
+    judged = judge_observations(pairs, resamples, seed)
     first = table_one(choices) if choices else None
     write_table(second, out / "table2")
+    write_table(versus_paper, out / "table2_paper")
     lines = [f"# {title}", ""]
     if first is not None:
         write_table(first, out / "table1")
-        lines += ["## Table I: chosen R and W (scans)", "", to_markdown(first)]
+        lines += ["## Table I: chosen R and W (scans), beside the paper's", "",
+                  to_markdown(beside(first, paper.TABLE_ONE))]  # fmt: skip
     lines += [
         "## Table II: means over trajectory pairs",
         "",
         to_markdown(second),
+        "## Table II beside the paper's",
+        "",
+        "The paper's values (its Table II, means over 27 pairs of the Oxford Radar RobotCar "
+        "dataset) beside ours, for the rows it has.",
+        "",
+        to_markdown(versus_paper),
         "Tables as CSV and LaTeX: "
         + ", ".join(
             f"[{name}]({name})"
@@ -68,38 +153,20 @@ def write_report(
                 *(("table1.csv", "table1.tex") if first is not None else ()),
                 "table2.csv",
                 "table2.tex",
+                "table2_paper.csv",
+                "table2_paper.tex",
             )
         ),
         "",
     ]
+    lines += _headline_lines(pairs, resamples, seed)
     if figures:
         lines += ["## Figures", ""]
         for caption, path in figures.items():
             path = Path(path)
             link = os.path.relpath(path.resolve(), out.resolve())  # relative to report.md
             lines += [f"![{caption}]({Path(link).as_posix()})", "", f"*{caption}*", ""]
-    lines += [
-        "## The paper's observations",
-        "",
-        "Rule: each observation compares candidate rows of Table II with baseline rows on "
-        + " and ".join(title for title, _ in observations.METRICS)
-        + "; a comparison is won when the candidate is strictly greater. All won: held; "
-        "none won: not held; some won: mixed; no rows to compare: untested.",
-        "",
-    ]
-    for observation in judged:
-        comparisons = observation.comparisons
-        won = sum(c.won for c in comparisons)
-        count = f" ({won} of {len(comparisons)} won)" if comparisons else ""
-        lines.append(
-            f"{observation.number}. {observation.statement} **{observation.verdict.value}**"
-            + count
-        )
-        lines += [
-            f"   - {_row(c.candidate)} vs {_row(c.baseline)}, {c.metric}: "
-            f"{c.candidate_value:.3f} vs {c.baseline_value:.3f} ({'won' if c.won else 'not won'})"
-            for c in observation.comparisons
-        ]
+    lines += _observation_lines(judged)
     contests = observations.training_free_versus_networks(rows)
     if contests:
         won = sum(c.won for c in contests)
