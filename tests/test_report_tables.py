@@ -3,11 +3,13 @@ import math
 import pytest
 
 from lookaround.errors import InputError
-from lookaround.evaluate import GridChoice, PRSummary
+from lookaround.evaluate import GridChoice, PRSummary, ReverseRevisits
 from lookaround.report import tables
 from lookaround.report.tables import (
     average_recalls,
+    average_reverse,
     average_summaries,
+    beside,
     metrics_table,
     read_table_csv,
     table_one,
@@ -112,6 +114,40 @@ def test_csv_round_trips_undefined_recall_cells_as_nan(tmp_path):
         assert [v for v in got if not math.isnan(v)] == [v for v in want if not math.isnan(v)]
 
 
+def test_reverse_columns_are_the_means_over_the_pairs_that_have_reverse_revisits(tmp_path):
+    none = ReverseRevisits(0, math.nan, math.nan)
+    per_pair = {
+        ("kradar", "lay"): [ReverseRevisits(4, 0.5, 0.4), none, ReverseRevisits(6, 0.9, 0.8)],
+        ("kradar", "seqslam"): [none, none, none],
+    }
+    means = average_reverse(per_pair)
+    assert means[("kradar", "lay")] == ReverseRevisits(10, pytest.approx(0.7), pytest.approx(0.6))
+    assert means[("kradar", "seqslam")].n_queries == 0
+    rows = {key: summary(0.1) for key in per_pair}
+    table = table_two(rows, reverse=means)
+    assert table.columns[6:] == ("rev. R@1", "rev. AUC")
+    values = dict(table.rows)
+    assert values[("kradar", "lay")][6:] == pytest.approx((0.7, 0.6))
+    assert all(math.isnan(v) for v in values[("kradar", "seqslam")][6:])
+    assert to_markdown(table).splitlines()[2].endswith("| – | – |")  # SeqSLAM first
+    both = table_two(rows, {key: {1: 0.5} for key in rows}, means)
+    assert both.columns[6:] == ("R@1", "R@5", "R@10", "R@25", "rev. R@1", "rev. AUC")
+
+
+def test_beside_interleaves_the_reference_and_leaves_other_columns_out():
+    table = table_two(ALL_ROWS, ALL_RECALL)
+    reference = {("kradar", "nn"): {"AUC": 0.37, "R@1": 0.5}, ("vanilla", "lay"): {"AUC": 0.46}}
+    got = beside(table, reference)
+    assert got.columns == ("AUC", "AUC (paper)", "R@1", "R@1 (paper)")
+    values = dict(got.rows)
+    assert values[("kradar", "nn")] == (ALL_ROWS["kradar", "nn"].auc, 0.37,
+                                        ALL_RECALL["kradar", "nn"][1], 0.5)  # fmt: skip
+    assert values[("vanilla", "lay")][1] == 0.46 and math.isnan(values[("vanilla", "lay")][3])
+    assert all(math.isnan(v[1]) for n, v in got.rows if n not in reference)
+    with pytest.raises(InputError, match="reference: none of its columns"):
+        beside(table, {("kradar", "nn"): {"F3": 0.1}})
+
+
 def test_table_one_csv_round_trips_integers(tmp_path):
     choices = {
         ("kradar", "lay"): GridChoice(37, 60, 0.5, 0.6),
@@ -206,6 +242,8 @@ def test_metrics_table_still_writes_the_demo_table():
             lambda: table_two({("kradar", "nn"): summary(0.1)}, {("kradar", "nn"): {1: math.nan}}),
             "Recall@1 is not finite",
         ),
+        (lambda: table_two(ALL_ROWS, reverse={}), "reverse: its"),
+        (lambda: average_reverse({}), "per_pair"),
         (lambda: table_one({}), "choices"),
         (
             lambda: table_one({("kradar", "nn"): GridChoice(1, 2, 0.5, 0.5)}),

@@ -95,8 +95,14 @@ def test_one_final_pair_gives_no_interval_and_an_undetermined_verdict():
 
 def test_mixed_when_some_comparisons_hold():
     # kRadar beats vanilla clearly under NN, not at all under LAY
-    pairs = table({("kradar", "nn"): [0.5, 0.6, 0.7], ("vanilla", "nn"): [0.1, 0.2, 0.3],
-                   ("kradar", "lay"): [0.5, 0.6, 0.7], ("vanilla", "lay"): [0.6, 0.7, 0.8]})  # fmt: skip
+    pairs = table(
+        {
+            ("kradar", "nn"): [0.5, 0.6, 0.7],
+            ("vanilla", "nn"): [0.1, 0.2, 0.3],
+            ("kradar", "lay"): [0.5, 0.6, 0.7],
+            ("vanilla", "lay"): [0.6, 0.7, 0.8],
+        }
+    )
     third = observation(pairs, "3")
     assert third.verdict is Verdict.MIXED
     assert [c.held for c in third.comparisons] == [True, True, False, False]
@@ -158,7 +164,7 @@ def test_the_headline_takes_kradars_best_sequence_search_against_nn():
     assert found.comparison.baseline == ("kradar", "nn")
     assert found.comparison.metric == "R@P=80%" and found.comparison.held
     assert found.comparison.mean_difference == pytest.approx(0.8 / 3 + 0.1)
-    assert (found.paper_sequence, found.paper_nn) == (0.37, 0.06)
+    assert (found.paper_search, found.paper_sequence, found.paper_nn) == ("seqslam", 0.37, 0.06)
     assert headline(table({("kradar", "nn"): [0.1]})) is None
 
 

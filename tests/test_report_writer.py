@@ -1,15 +1,15 @@
 import math
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pytest
 
-from lookaround.errors import InputError
-from lookaround.evaluate import GridChoice, PRSummary
+from lookaround.evaluate import GridChoice, PRSummary, ReverseRevisits
 from lookaround.report import new_figure
 from lookaround.report.figures import plot_distance_matrix, save_figures
 from lookaround.report.observations import Verdict, judge_observations
+from lookaround.report.tables import read_table_csv
 from lookaround.report.writer import write_report
 
 
@@ -28,51 +28,37 @@ PAPER = {
 }
 
 
-def verdicts(rows) -> list[Verdict]:
-    return [o.verdict for o in judge_observations(rows)]
+@dataclass(frozen=True)
+class Pair:
+    """A row on one pair, as :class:`lookaround.report.observations.PairMetrics`."""
+
+    representation: str
+    search: str
+    query_name: str
+    summary: PRSummary
+    reverse: ReverseRevisits = ReverseRevisits(0, math.nan, math.nan)
 
 
-def test_the_papers_table_two():
-    # No raw-scan rows: observation 1 cannot be tested; LAY vs SeqSLAM wins 2 of 4.
-    assert verdicts(PAPER) == [Verdict.UNTESTED, Verdict.HELD, Verdict.HELD, Verdict.MIXED]
-    fourth = judge_observations(PAPER)[3]
-    assert [c.won for c in fourth.comparisons] == [False, True, True, False]
+def paper_pairs(spread: float = 0.01) -> list[Pair]:
+    """Three pairs per PAPER row whose means are the row (+-spread on two of them)."""
+    return [
+        Pair(r, s, f"q{i}", row(v.auc + d, v.recall_at_p80 + d))
+        for (r, s), v in PAPER.items()
+        for i, d in enumerate((-spread, 0.0, spread))
+    ]
 
 
-def full_table(scale: dict[str, float], search_bonus: dict[str, float]) -> dict:
-    return {
-        (r, s): row(scale[r] + search_bonus[s], scale[r] + search_bonus[s])
-        for r in scale
-        for s in search_bonus
-    }
+def verdicts(pairs) -> dict[str, Verdict]:
+    return {o.number: o.verdict for o in judge_observations(pairs)}
 
 
-SCALE = {"raw-polar": 0.1, "raw-cartesian": 0.12, "vanilla": 0.3, "kradar": 0.4}
-BONUS = {"nn": 0.0, "seqslam": 0.2, "lay": 0.3}
-
-
-def test_every_observation_holds_on_a_table_built_to_satisfy_them():
-    assert verdicts(full_table(SCALE, BONUS)) == [Verdict.HELD] * 4
-    first = judge_observations(full_table(SCALE, BONUS))[0]
-    assert len(first.comparisons) == 3 * 4 * 2  # searches x (learned, raw) pairs x metrics
-
-
-def test_every_observation_fails_on_the_reversed_table():
-    reversed_scale = {"raw-polar": 0.5, "raw-cartesian": 0.5, "vanilla": 0.3, "kradar": 0.2}
-    reversed_bonus = {"nn": 0.3, "seqslam": 0.2, "lay": 0.1}
-    assert verdicts(full_table(reversed_scale, reversed_bonus)) == [Verdict.NOT_HELD] * 4
-
-
-def test_a_tie_is_not_a_win():
-    rows = {("vanilla", "lay"): row(0.4, 0.3), ("vanilla", "seqslam"): row(0.4, 0.3)}
-    assert verdicts(rows)[3] is Verdict.NOT_HELD
-
-
-def test_bad_rows_are_refused():
-    with pytest.raises(InputError, match="representation 'lidar'"):
-        judge_observations({("lidar", "nn"): row(0.1, 0.1)})
-    with pytest.raises(InputError, match="AUC"):
-        judge_observations({("kradar", "nn"): row(math.nan, 0.1)})
+def test_the_papers_table_two_as_three_identical_spreads_per_row():
+    """Same spread on every row: the differences are constant over pairs, so every
+    interval is the mean difference itself. No raw rows: 1 untested; LAY vs SeqSLAM for
+    kRadar: +0.01 AUC, -0.01 R@P=80%: mixed; no reverse revisits: 4b untested."""
+    got = verdicts(paper_pairs())
+    assert got == {"1": Verdict.UNTESTED, "2": Verdict.HELD, "3": Verdict.HELD,
+                   "4a": Verdict.MIXED, "4b": Verdict.UNTESTED}  # fmt: skip
 
 
 def test_figure_links_are_relative_to_the_report_not_the_working_directory(tmp_path, monkeypatch):
@@ -92,22 +78,59 @@ def test_report_shows_tables_figures_and_verdicts(tmp_path):
     fig, ax = new_figure()
     plot_distance_matrix(ax, np.ones((3, 3)))
     (png,) = save_figures(fig, tmp_path / "figures" / "fig3")
-    choices = {("kradar", "lay"): GridChoice(37, 60, 0.6, 0.7)}
-    path = write_report(tmp_path, PAPER, choices=choices, figures={"Fig. 3: ground truth": png})
+    choices = {("kradar", "lay"): GridChoice(35, 40, 0.6, 0.7)}
+    path = write_report(tmp_path, PAPER, choices=choices, figures={"Fig. 3: ground truth": png},
+                        pairs=paper_pairs())  # fmt: skip
     text = path.read_text()
     assert path == tmp_path / "report.md"
-    assert "| kRadar | LAY | 37 | 60 |" in text
+    assert "| representation | search | R | R (paper) | W | W (paper) |" in text
+    assert "| kRadar | LAY | 35 | 37 | 40 | 60 |" in text
     assert "| kRadar | LAY | 0.53 | 0.50 | 0.50 | 0.50 | 0.50 | 0.36 |" in text
     assert "![Fig. 3: ground truth](figures/fig3.png)" in text
-    assert "4. The mirrored search LAY boosts performance over SeqSLAM. **mixed** (" in text
-    line = next(t for t in text.splitlines() if t.startswith("4. "))
-    block = text.split(line)[1].split("\n\n")[0]
-    n_won, n_all = block.count("(won)"), block.count("(won)") + block.count("(not won)")
-    assert line.endswith(f"**mixed** ({n_won} of {n_all} won)") and 0 < n_won < n_all
+    line = next(t for t in text.splitlines() if t.startswith("4a. "))
+    assert line == ("4a. The mirrored search LAY boosts kRadar over SeqSLAM, on all test "
+                    "queries. **mixed** (1 of 2 comparisons held)")  # fmt: skip
     assert "1. Learned embeddings beat raw polar and Cartesian scans. **untested**\n" in text
-    assert "kRadar LAY vs kRadar SeqSLAM, R@P=80%: 0.360 vs 0.370 (not won)" in text
-    for name in ("table1.csv", "table1.tex", "table2.csv", "table2.md", "table2.tex"):
+    assert ("   - kRadar LAY vs kRadar SeqSLAM, R@P=80%: 0.360 vs 0.370, won on 0 of 3 pairs "
+            "(lost 3), mean difference -0.010, 95% interval [-0.010, -0.010]: **below zero**"
+            ) in text  # fmt: skip
+    for name in ("table1.csv", "table1.tex", "table2.csv", "table2.md", "table2.tex",
+                 "table2_paper.csv", "table2_paper.md", "table2_paper.tex"):  # fmt: skip
         assert (tmp_path / name).is_file()
+
+
+def test_table_two_beside_the_papers_has_its_values_in_adjacent_columns(tmp_path):
+    ours = {**{key: row(0.9, 0.8) for key in PAPER}, ("raw-polar", "nn"): row(0.2, 0.1)}
+    text = write_report(tmp_path, ours).read_text()
+    assert ("| representation | search | AUC | AUC (paper) | max F1 | max F1 (paper) | max F2 "
+            "| max F2 (paper) | max F0.5 | max F0.5 (paper) | R@P=60% | R@P=60% (paper) "
+            "| R@P=80% | R@P=80% (paper) |") in text  # fmt: skip
+    assert ("| kRadar | NN | 0.90 | 0.37 | 0.50 | 0.41 | 0.50 | 0.40 | 0.50 | 0.41 | 0.50 "
+            "| 0.16 | 0.80 | 0.06 |") in text  # fmt: skip
+    assert (
+        "| raw polar | NN | 0.20 | – | 0.50 | – | 0.50 | – | 0.50 | – | 0.50 | – | 0.10 | – |"
+    ) in text  # fmt: skip: the paper has no raw-scan rows
+    back = read_table_csv(tmp_path / "table2_paper.csv")
+    values = dict(back.rows)[("vanilla", "lay")]
+    assert values[1::2] == (0.46, 0.48, 0.36, 0.60, 0.39, 0.32)  # the paper's, verbatim
+    assert values[0::2] == (0.9, 0.5, 0.5, 0.5, 0.5, 0.8)
+
+
+def test_the_headline_is_reported_beside_the_papers(tmp_path):
+    pairs = [Pair("kradar", s, f"q{i}", row(0.5, v))
+             for s, values in (("nn", (0.05, 0.1, 0.0)), ("seqslam", (0.3, 0.4, 0.35)),
+                               ("lay", (0.2, 0.3, 0.25)))
+             for i, v in enumerate(values)]  # fmt: skip
+    rows = {("kradar", s): row(0.5, 0.1) for s in ("nn", "seqslam", "lay")}
+    text = write_report(tmp_path, rows, pairs=pairs).read_text()
+    section = text[text.index("## The headline") :].split("\n## ")[0]
+    assert "kRadar SeqSLAM 0.37 vs kRadar NN 0.06 (+0.31)" in section
+    assert (
+        "Here: kRadar SeqSLAM (the kRadar sequence search of higher mean) 0.35 vs "
+        "kRadar NN 0.05 (+0.30)." in section
+    )
+    assert "won on 3 of 3 pairs (lost 0)" in section and "**held**" in section
+    assert "## The headline" not in write_report(tmp_path / "none", PAPER).read_text()
 
 
 def test_notes_are_the_final_section_of_a_report_written_once(tmp_path):

@@ -53,7 +53,9 @@ def test_the_opposite_matches_are_the_map_scans_driven_the_other_way_within_the_
     opposite = opposite_matches(*out_and_back(), radius=15.0)
     assert opposite.shape == (25, 8)
     for q, x in enumerate(QUERY_X):  # westbound queries: eastbound rows within 15 m
-        assert set(np.flatnonzero(opposite[:, q])) == {k for k in range(10) if abs(10 * k - x) <= 15}
+        assert set(np.flatnonzero(opposite[:, q])) == {
+            k for k in range(10) if abs(10 * k - x) <= 15
+        }
     assert not opposite[:, 5:].any()  # eastbound on an eastbound-only road; far away
 
 
@@ -78,7 +80,16 @@ def test_a_mixed_search_has_the_hand_computed_recall_and_auc():
     query 3 unmatched, query 4 far off (0.4). Sorted: right, wrong, right, wrong; 5
     positives: points (R, P) = (0.2, 1), (0.2, 1/2), (0.4, 2/3), (0.4, 1/2)."""
     opposite = opposite_matches(*out_and_back(), radius=15.0)
-    index = [EAST_ROW[90], EAST_ROW[70], WEST_ROW[50], -1, EAST_ROW[90], 20, 22, -1]  # q4: 80 m off
+    index = [
+        EAST_ROW[90],
+        EAST_ROW[70],
+        WEST_ROW[50],
+        -1,
+        EAST_ROW[90],
+        20,
+        22,
+        -1,
+    ]  # q4: 80 m off
     got = reverse_revisits_of_matches(matches(index, [0.1, 0.3, 0.2, np.nan, 0.4, 0, 0, 0]),
                                       opposite)  # fmt: skip
     expected_auc = 0.2 * 1.0 + 0.2 * (0.5 + 2 / 3) / 2
@@ -125,7 +136,10 @@ def test_the_ball_search_counts_only_opposite_pairs_of_the_reverse_queries():
     "call, argument",
     [
         (lambda m, mh, q, qh: opposite_matches(m, mh[:3], q, qh, 15.0), "map_heading"),
-        (lambda m, mh, q, qh: opposite_matches(m, mh, q, np.full_like(qh, np.inf), 15.0), "query_heading"),
+        (
+            lambda m, mh, q, qh: opposite_matches(m, mh, q, np.full_like(qh, np.inf), 15.0),
+            "query_heading",
+        ),
         (lambda m, mh, q, qh: opposite_matches(m, mh, q, qh, -1.0), "radius"),
         (
             lambda m, mh, q, qh: reverse_revisits_of_matches(

@@ -197,6 +197,7 @@ class Headline:
     on R@P=80 %, and the paper's values of the same rows."""
 
     comparison: PairedComparison
+    paper_search: str
     paper_sequence: float
     paper_nn: float
 
@@ -221,8 +222,9 @@ def headline(
     if found is None:
         return None
     column = ALL_QUERIES[1][0]
-    published = max(paper.TABLE_TWO["kradar", s][column] for s in SEQUENCE_SEARCHES)
-    return Headline(found, published, paper.TABLE_TWO["kradar", "nn"][column])
+    theirs = max(SEQUENCE_SEARCHES, key=lambda s: paper.TABLE_TWO["kradar", s][column])
+    return Headline(found, theirs, paper.TABLE_TWO["kradar", theirs][column],
+                    paper.TABLE_TWO["kradar", "nn"][column])  # fmt: skip
 
 
 @dataclass(frozen=True)

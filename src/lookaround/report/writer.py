@@ -9,8 +9,8 @@ from pathlib import Path
 
 from lookaround.evaluate.grid import GridChoice
 from lookaround.evaluate.metrics import PRSummary
-from lookaround.io import atomic_path
 from lookaround.evaluate.reverse import ReverseRevisits
+from lookaround.io import atomic_path
 from lookaround.report import observations, paper
 from lookaround.report.observations import PairMetrics, headline, judge_observations
 from lookaround.report.paired import LEVEL, RESAMPLES, PairedComparison
@@ -33,7 +33,9 @@ def _comparison(c: PairedComparison) -> str:
     """One comparison as a Markdown list item."""
     n = len(c.pairs)
     interval = (
-        f"{LEVEL:.0%} interval [{c.low:+.3f}, {c.high:+.3f}]" if n > 1 else "no interval (one pair)"
+        f"{LEVEL:.0%} interval [{c.low:+.3f}, {c.high:+.3f}]"
+        if n > 1
+        else "no interval (one pair)"
     )
     return (
         f"   - {_row(c.candidate)} vs {_row(c.baseline)}, {c.metric}: "
@@ -77,8 +79,9 @@ def _headline_lines(pairs: Sequence[PairMetrics], resamples: int, seed: int) -> 
     return [
         "## The headline: recall at 80 % precision, sequence search against NN",
         "",
-        f"The paper: \"{paper.HEADLINE}\" over its nearest-neighbour approach; its Table "
-        f"II has kRadar SeqSLAM {found.paper_sequence:.2f} vs kRadar NN {found.paper_nn:.2f} "
+        f'The paper: "{paper.HEADLINE}" over its nearest-neighbour approach; its Table '
+        f"II has kRadar {display_name(found.paper_search)} {found.paper_sequence:.2f} vs kRadar "
+        f"NN {found.paper_nn:.2f} "
         f"({found.paper_sequence - found.paper_nn:+.2f}).",
         "",
         f"Here: {_row(c.candidate)} (the kRadar sequence search of higher mean) "
