@@ -208,11 +208,12 @@ def test_evaluate_pair_computes_the_matrix_with_the_tasks_distance(tmp_path):
 
     shifted, plain = (nn(d) for d in (DISTANCE, "euclidean"))
     assert shifted.to_dict()["distance"] == DISTANCE and shifted.pair != plain.pair
-    [with_distance] = evaluate_pair([shifted], xy, xy, [str(tmp_path / "a.json")])
-    [without] = evaluate_pair([plain], xy, xy, [str(tmp_path / "b.json")])
+    heading = {"map_heading": np.zeros(100), "query_heading": np.zeros(100)}
+    [with_distance] = evaluate_pair([shifted], xy, xy, [str(tmp_path / "a.json")], **heading)
+    [without] = evaluate_pair([plain], xy, xy, [str(tmp_path / "b.json")], **heading)
     assert with_distance["recall"]["1"] == 1.0 > without["recall"]["1"]
     with pytest.raises(InputError, match="test rows or distances differ"):
-        evaluate_pair([shifted, plain], xy, xy, ["c.json", "d.json"])
+        evaluate_pair([shifted, plain], xy, xy, ["c.json", "d.json"], **heading)
     with pytest.raises(InputError, match="unknown distance"):
         nn("manhattan")
 

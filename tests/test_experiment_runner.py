@@ -14,7 +14,13 @@ from distributed import Client, LocalCluster
 
 from lookaround import cli
 from lookaround.errors import InputError
-from lookaround.evaluate import PRSummary, recall_at_1_of_matches, recall_at_n
+from lookaround.evaluate import (
+    PRSummary,
+    ReverseRevisits,
+    opposite_matches,
+    recall_at_1_of_matches,
+    recall_at_n,
+)
 from lookaround.experiment import PairResult, load_experiment, run_experiment
 from lookaround.experiment.runner import choose_grid_points
 from lookaround.experiment.traversals import (
@@ -23,6 +29,7 @@ from lookaround.experiment.traversals import (
     runs_to_rows,
     traversal_positions,
 )
+from lookaround.geometry import travel_headings
 from lookaround.match import SearchSettings, difference_matrix, match_descriptors
 from lookaround.report import read_table_csv
 from lookaround.sim import simulate
@@ -194,6 +201,43 @@ def test_recall_at_n_per_pair_and_its_means_in_table_two(run):
     assert "| raw polar | LAY |" in report and " – | – | – |" in report
 
 
+def test_reverse_revisit_metrics_per_pair_in_pairs_csv_table_two_and_the_report(run):
+    config, out, results = run
+    sequences = open_traversals(config.dataset)
+    test = json.loads((out / "config.json").read_text())["test_rows"]
+
+    def portion(index):
+        xy = traversal_positions(config.dataset, index, sequences[index])
+        rows = runs_to_rows(test[sequences[index].name])
+        return xy[rows], travel_headings(xy)[rows]
+
+    map_xy, map_heading = portion(results.map_index)
+    rows = read_csv(out / "pairs.csv")
+    for row in rows:
+        query_xy, query_heading = portion(int(row["query"]))
+        opposite = opposite_matches(map_xy, map_heading, query_xy, query_heading, config.radius)
+        assert int(row["reverse_queries"]) == int(opposite.any(axis=0).sum())
+        cells = row["reverse_recall"], row["reverse_auc"]
+        if int(row["reverse_queries"]) == 0:
+            assert cells == ("", "")
+        else:
+            assert all(0.0 <= float(c) <= 1.0 for c in cells)
+    table2 = read_table_csv(out / "table2.csv")
+    assert table2.columns[-2:] == ("rev. R@1", "rev. AUC")
+    for names, values in table2.rows:
+        mine = [p.reverse for p in results.pairs
+                if p.role == "final" and (p.representation, p.search) == names
+                and p.reverse.defined]  # fmt: skip
+        if not mine:
+            assert all(math.isnan(v) for v in values[-2:])
+        else:
+            assert values[-2] == pytest.approx(np.mean([r.recall for r in mine]))
+            assert values[-1] == pytest.approx(np.mean([r.auc for r in mine]))
+    report = (out / "report.md").read_text()
+    assert "4b. The mirrored search LAY boosts kRadar over SeqSLAM, on reverse revisits." in report
+    assert "## Table II beside the paper's" in report
+
+
 def test_a_rerun_recomputes_no_task(run):
     config, out, first = run
     tasks = sorted((out / "tasks").glob("*.json"))
@@ -205,6 +249,7 @@ def test_a_rerun_recomputes_no_task(run):
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
     assert again.rows == first.rows and again.choices == first.choices
     assert again.recall == first.recall
+    assert str(again.reverse) == str(first.reverse)  # NaN where undefined: compare as text
 
 
 def test_a_changed_city_recomputes_the_embeddings_and_tasks(run, client, tmp_path):
@@ -377,7 +422,18 @@ def test_grid_search_picks_the_best_mean_over_the_tuning_pairs():
         (8, 10): (0.6, 0.6),  # tied with (4, 10): the smaller R wins
     }
     grid = [
-        PairResult("kradar", "lay", q, f"day{q}", "tuning", R, W, summary(p), {1: 0.5})
+        PairResult(
+            "kradar",
+            "lay",
+            q,
+            f"day{q}",
+            "tuning",
+            R,
+            W,
+            summary(p),
+            {1: 0.5},
+            ReverseRevisits(0, math.nan, math.nan),
+        )  # fmt: skip
         for (R, W), ps in scores.items()
         for q, p in zip((2, 3), ps, strict=True)
     ]

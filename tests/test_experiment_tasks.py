@@ -15,8 +15,11 @@ from lookaround.errors import InputError
 from lookaround.evaluate import (
     evaluate_ball_search,
     evaluate_matches,
+    opposite_matches,
     recall_at_1_of_matches,
     recall_at_n,
+    reverse_revisits_of_ball_search,
+    reverse_revisits_of_matches,
 )
 from lookaround.experiment.config import SimulatedDataset
 from lookaround.experiment.tasks import (
@@ -27,6 +30,7 @@ from lookaround.experiment.tasks import (
     evaluate_pair,
 )
 from lookaround.experiment.traversals import open_traversal, open_traversals
+from lookaround.geometry import travel_headings
 from lookaround.match import SearchSettings, difference_matrix, match_descriptors
 from lookaround.registry import RepresentationSpec, build_representation, search_direction
 from lookaround.sim import CityConfig, RadarConfig, RouteConfig, SimulationConfig
@@ -52,7 +56,19 @@ def pair(tmp_path_factory):
         "query_desc": p.query_desc[10:250],
         "map_xy": p.map_xy[map_rows],
         "query_xy": p.query_xy[10:250],
+        "map_heading": travel_headings(p.map_xy)[map_rows],
+        "query_heading": travel_headings(p.query_xy)[10:250],
     }
+
+
+def headings(pair):
+    """The pair's headings as :func:`evaluate_pair` takes them."""
+    return {"map_heading": pair["map_heading"], "query_heading": pair["query_heading"]}
+
+
+def job(pair, tasks):
+    """The tasks with the pair's positions and headings, as :class:`TaskCache` runs them."""
+    return (tasks, pair["map_xy"], pair["query_xy"], pair["map_heading"], pair["query_heading"])
 
 
 def task(pair, search, R=None, W=None, radius=RADIUS):
@@ -77,31 +93,48 @@ def grid(pair):
 def alone(pair, t):
     """The task evaluated by itself: the pipeline from the descriptors."""
     xy = pair["map_xy"], pair["query_xy"]
+    opposite = opposite_matches(pair["map_xy"], pair["map_heading"], pair["query_xy"],
+                                pair["query_heading"], t.radius)  # fmt: skip
     if t.settings is None:
         D = difference_matrix(pair["map_desc"], pair["query_desc"])
         evaluation = evaluate_ball_search(D, *xy, t.radius)
         recall = {str(n): r for n, r in recall_at_n(D, *xy, t.radius).items()}
+        reverse = reverse_revisits_of_ball_search(D, opposite)
     else:
         matches = match_descriptors(pair["map_desc"], pair["query_desc"], t.settings)
         evaluation = evaluate_matches(matches, *xy, t.radius)
         recall = {"1": recall_at_1_of_matches(matches, *xy, t.radius)}
-    return {"summary": evaluation.summary.to_dict(), "recall": recall}
+        reverse = reverse_revisits_of_matches(matches, opposite)
+    return {"summary": evaluation.summary.to_dict(), "recall": recall,
+            "reverse": {"n_queries": reverse.n_queries, "recall": reverse.recall,
+                        "auc": reverse.auc}}  # fmt: skip
 
 
 def test_a_pair_evaluated_at_once_gives_each_task_its_own_result(pair, tmp_path):
     tasks = grid(pair)
     paths = [str(tmp_path / f"{i}.json") for i in range(len(tasks))]
-    results = evaluate_pair(tasks, pair["map_xy"], pair["query_xy"], paths)
+    results = evaluate_pair(tasks, pair["map_xy"], pair["query_xy"], paths, **headings(pair))
     assert results == [alone(pair, t) for t in tasks]  # bit-identical
     one_by_one = [
-        evaluate_pair([t], pair["map_xy"], pair["query_xy"], [str(tmp_path / "one.json")])[0]
+        evaluate_pair([t], pair["map_xy"], pair["query_xy"], [str(tmp_path / "one.json")],
+                      **headings(pair))[0]
         for t in tasks
-    ]
+    ]  # fmt: skip
     assert results == one_by_one
     assert len({json.dumps(r["summary"]) for r in results}) > len(tasks) // 2  # points differ
     # NN: Recall@1, 5, 10, 25 of the raw matrix; a sequence search: Recall@1 of its matches
     assert [set(r["recall"]) for r in results] == [{"1", "5", "10", "25"}] + [{"1"}] * 18
     assert 0.0 < results[0]["recall"]["1"] <= results[0]["recall"]["25"] <= 1.0
+    # a third of the query is driven against the map: the mirrored search finds more of it
+    reverse = {t.search: [] for t in tasks}
+    for t, r in zip(tasks, results, strict=True):
+        reverse[t.search].append(r["reverse"])
+    assert reverse["nn"][0]["n_queries"] > 50
+    assert {r["n_queries"] for rs in reverse.values() for r in rs} == {
+        reverse["nn"][0]["n_queries"]
+    }
+    mean_auc = {s: np.mean([r["auc"] for r in rs]) for s, rs in reverse.items()}
+    assert mean_auc["lay"] > 2 * mean_auc["seqslam"]
     for t, path, result in zip(tasks, paths, results, strict=True):
         saved = json.loads(open(path).read())
         assert saved == {"task": t.to_dict(), **result}
@@ -113,7 +146,7 @@ def test_tasks_are_saved_as_they_finish_and_a_failure_names_the_task(pair, tmp_p
              task(pair, "lay", 8, 6, radius=1e-9)]  # fmt: skip
     paths = [str(tmp_path / f"{i}.json") for i in range(3)]
     with pytest.raises(InputError, match="raw-polar lay on query day2: no query position"):
-        evaluate_pair(tasks, pair["map_xy"], pair["query_xy"], paths)
+        evaluate_pair(tasks, pair["map_xy"], pair["query_xy"], paths, **headings(pair))
     assert [(tmp_path / f"{i}.json").is_file() for i in range(3)] == [True, True, False]
 
 
@@ -121,9 +154,11 @@ def test_tasks_of_different_pairs_are_refused(pair, tmp_path):
     other = EvaluationTask("raw-polar", "nn", "day2", pair["map"], ((0, 100),), pair["query"],
                            QUERY_ROWS, RADIUS)  # fmt: skip
     with pytest.raises(InputError, match="different map/query pairs"):
-        evaluate_pair([task(pair, "nn"), other], pair["map_xy"], pair["query_xy"], ["a", "b"])
+        evaluate_pair([task(pair, "nn"), other], pair["map_xy"], pair["query_xy"], ["a", "b"],
+                      **headings(pair))  # fmt: skip
     with pytest.raises(InputError, match="2 tasks but 1 paths"):
-        evaluate_pair([task(pair, "nn")] * 2, pair["map_xy"], pair["query_xy"], ["a"])
+        evaluate_pair([task(pair, "nn")] * 2, pair["map_xy"], pair["query_xy"], ["a"],
+                      **headings(pair))  # fmt: skip
 
 
 def test_a_task_has_settings_exactly_when_its_search_is_a_sequence_search(pair):
@@ -153,8 +188,7 @@ def test_the_cache_runs_only_missing_tasks_and_counts_them_in_progress(pair, tmp
     calls = []
     cache = TaskCache(client, tmp_path, progress=lambda *call: calls.append(call))
     tasks = grid(pair)
-    jobs = [(tasks[:7], pair["map_xy"], pair["query_xy"]), (tasks[7:], pair["map_xy"],
-            pair["query_xy"])]  # fmt: skip
+    jobs = [job(pair, tasks[:7]), job(pair, tasks[7:])]
     first = cache.run(jobs, "tuning")
     assert [s for group in first for s in group] == [alone(pair, t) for t in tasks]
     assert (cache.n_tasks, cache.n_cached) == (19, 0)
@@ -179,15 +213,25 @@ def test_the_cache_runs_only_missing_tasks_and_counts_them_in_progress(pair, tmp
 
 def test_the_cache_recomputes_a_task_saved_without_its_recall(pair, tmp_path, client):
     cache = TaskCache(client, tmp_path)
-    jobs = [([task(pair, "nn"), task(pair, "lay", 4, 6)], pair["map_xy"], pair["query_xy"])]
+    jobs = [job(pair, [task(pair, "nn"), task(pair, "lay", 4, 6)])]
     first = cache.run(jobs, "final")
-    for path in tmp_path.glob("*.json"):  # as version 2 wrote them: no recall
-        saved = json.loads(path.read_text())
-        del saved["recall"]
-        path.write_text(json.dumps(saved))
-    again = cache.run(jobs, "final")
-    assert again == first and (cache.n_tasks, cache.n_cached) == (4, 0)
-    assert all("recall" in json.loads(p.read_text()) for p in tmp_path.glob("*.json"))
+    for key in ("recall", "reverse"):  # as versions 2 and 4 wrote them: without those
+        for path in tmp_path.glob("*.json"):
+            saved = json.loads(path.read_text())
+            del saved[key]
+            path.write_text(json.dumps(saved))
+        again = cache.run(jobs, "final")
+        assert again == first and cache.n_cached == 0
+        assert all(key in json.loads(p.read_text()) for p in tmp_path.glob("*.json"))
+
+
+def test_the_cache_key_covers_the_headings(pair, tmp_path, client):
+    cache = TaskCache(client, tmp_path)
+    jobs = [job(pair, [task(pair, "lay", 4, 6)])]
+    cache.run(jobs, "final")
+    turned = (*jobs[0][:4], pair["query_heading"] + np.pi)  # the query driven the other way
+    cache.run([turned], "final")
+    assert (cache.n_tasks, cache.n_cached) == (2, 0) and len(list(tmp_path.glob("*.json"))) == 2
 
 
 def small_days(n_azimuths: int, n_bins: int, range_resolution: float) -> SimulatedDataset:

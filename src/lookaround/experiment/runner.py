@@ -19,8 +19,9 @@ unless a :class:`~distributed.Client` or a scheduler address is given.
 non-empty folder without it is refused unless ``force``.
 
 Outputs: ``config.json`` (resolved config, command line, traversal roles),
-``pairs.csv`` (final per-pair metrics and Recall@N), ``grid.csv`` (every tuning task),
-``table1.*``, ``table2.*`` (with Recall@N columns), ``figures/`` and ``report.md``.
+``pairs.csv`` (final per-pair metrics, Recall@N and the reverse-revisit metrics),
+``grid.csv`` (every tuning task), ``table1.*``, ``table2.*`` (with Recall@N and
+reverse-revisit columns), ``table2_paper.*``, ``figures/`` and ``report.md``.
 """
 
 from __future__ import annotations
@@ -37,7 +38,13 @@ from distributed import Client
 
 from lookaround.embed import descriptor_distance
 from lookaround.errors import InputError
-from lookaround.evaluate import RECALL_NS, GridChoice, PRSummary, select_grid_points
+from lookaround.evaluate import (
+    RECALL_NS,
+    GridChoice,
+    PRSummary,
+    ReverseRevisits,
+    select_grid_points,
+)
 from lookaround.experiment.config import ExperimentConfig, Split
 from lookaround.experiment.pair_figures import write_pair_figures
 from lookaround.experiment.protocol import (
@@ -53,6 +60,7 @@ from lookaround.experiment.tasks import (
     TaskResult,
     connect,
     embed_all,
+    reverse_from_record,
 )
 from lookaround.experiment.traversals import (
     TraversalPortion,
@@ -63,7 +71,7 @@ from lookaround.experiment.traversals import (
 from lookaround.io import atomic_path, save_json
 from lookaround.outputs import claim_output_folder
 from lookaround.registry import NETWORKS, SEQUENCE_SEARCHES, search_direction
-from lookaround.report import average_recalls, average_summaries, write_report
+from lookaround.report import average_recalls, average_reverse, average_summaries, write_report
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
 
@@ -82,6 +90,7 @@ class PairResult:
         summary: the PR summary.
         recall: ``{N: Recall@N}``; every N of :data:`~lookaround.evaluate.RECALL_NS` for NN,
             only N = 1 (of the top match) for a sequence search.
+        reverse: the reverse-revisit recall and AUC (:mod:`lookaround.evaluate.reverse`).
     """
 
     representation: str
@@ -93,6 +102,7 @@ class PairResult:
     W: int | None
     summary: PRSummary
     recall: Mapping[int, float]
+    reverse: ReverseRevisits
 
 
 @dataclass(frozen=True)
@@ -102,6 +112,8 @@ class Results:
     Attributes:
         rows: Table II, mean final summary per (representation, search).
         recall: Table II's extra columns, mean final ``{N: Recall@N}`` per row.
+        reverse: Table II's reverse-revisit columns, per row the means over the final
+            pairs that have reverse-revisit queries (:func:`lookaround.report.average_reverse`).
         choices: Table I, the chosen (R, W) per (representation, sequence search).
         pairs: every evaluated pair, tuning and final.
         map_index: the map traversal; ``tuning`` and ``final`` the query traversals.
@@ -111,6 +123,7 @@ class Results:
 
     rows: dict[tuple[str, str], PRSummary]
     recall: dict[tuple[str, str], dict[int, float]]
+    reverse: dict[tuple[str, str], ReverseRevisits]
     choices: dict[tuple[str, str], GridChoice]
     pairs: tuple[PairResult, ...]
     map_index: int
@@ -177,6 +190,7 @@ def run_experiment(
         per_row.setdefault((pair.representation, pair.search), []).append(pair)
     rows = average_summaries({key: [p.summary for p in ps] for key, ps in per_row.items()})
     recall = average_recalls({key: [p.recall for p in ps] for key, ps in per_row.items()})
+    reverse = average_reverse({key: [p.reverse for p in ps] for key, ps in per_row.items()})
     figures = _figures(out, config, traversals, map_index, final[0], descriptors, choices)
     files = {
         "config": out / "config.json",
@@ -189,6 +203,8 @@ def run_experiment(
             figures=figures,
             notes=_notes(config, traversals, map_index, tuning, final),
             recall=recall,
+            pairs=finals,
+            reverse=reverse,
         ),
         "table2": out / "table2.md",
     }
@@ -197,6 +213,7 @@ def run_experiment(
     return Results(
         rows=rows,
         recall=recall,
+        reverse=reverse,
         choices=choices,
         pairs=(*grid, *finals),
         map_index=map_index,
@@ -284,8 +301,8 @@ def _evaluate(
     by_pair: dict[tuple[str, int], list[int]] = {}
     for i, (rep, _, q, _, _) in enumerate(keys):
         by_pair.setdefault((rep, q), []).append(i)
-    pairs = [([task(*keys[i]) for i in members], map_t.xy, traversals[q].xy)
-             for (_, q), members in by_pair.items()]  # fmt: skip
+    pairs = [([task(*keys[i]) for i in members], map_t.xy, traversals[q].xy, map_t.heading,
+              traversals[q].heading) for (_, q), members in by_pair.items()]  # fmt: skip
     results: list[TaskResult] = [{} for _ in keys]
     for members, found in zip(by_pair.values(), cache.run(pairs, role), strict=True):
         for i, result in zip(members, found, strict=True):
@@ -293,7 +310,8 @@ def _evaluate(
     return [
         PairResult(rep, search, q, traversals[q].name, role, R, W,
                    PRSummary(**result["summary"]),
-                   {int(n): value for n, value in result["recall"].items()})
+                   {int(n): value for n, value in result["recall"].items()},
+                   reverse_from_record(result["reverse"]))
         for (rep, search, q, R, W), result in zip(keys, results, strict=True)
     ]  # fmt: skip
 
@@ -340,18 +358,22 @@ def choose_grid_points(grid: Sequence[PairResult]) -> dict[tuple[str, str], Grid
 
 
 def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
-    """One CSV row per pair: its names, R, W, summary fields and ``recall_at_N`` (empty
-    where the search has no such N)."""
+    """One CSV row per pair: its names, R, W, summary fields, ``recall_at_N`` (empty
+    where the search has no such N) and ``reverse_queries``, ``reverse_recall``,
+    ``reverse_auc`` (the last two empty where the pair has no reverse-revisit query)."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(["representation", "search", "query", "query_name", "role", "R", "W",
-                     *_METRICS, *(f"recall_at_{n}" for n in RECALL_NS)])  # fmt: skip
+                     *_METRICS, *(f"recall_at_{n}" for n in RECALL_NS), "reverse_queries",
+                     "reverse_recall", "reverse_auc"])  # fmt: skip
     for p in pairs:
         writer.writerow([
             p.representation, p.search, p.query, p.query_name, p.role,
             "" if p.R is None else p.R, "" if p.W is None else p.W,
             *(repr(float(getattr(p.summary, m))) for m in _METRICS),
             *("" if n not in p.recall else repr(float(p.recall[n])) for n in RECALL_NS),
+            p.reverse.n_queries,
+            *(repr(v) if p.reverse.defined else "" for v in (p.reverse.recall, p.reverse.auc)),
         ])  # fmt: skip
     with atomic_path(path) as tmp:
         tmp.write_text(buffer.getvalue())

@@ -4,8 +4,8 @@
   (:func:`lookaround.embed.embed_sequence`); :func:`embed_all` runs them on the cluster.
 - :func:`evaluate_pair`: the evaluation tasks of one map/query pair, as one Dask task: the
   pair's difference matrix once, its enhanced matrix once per R, every search and W on
-  them; each task's result (PR summary and Recall@N) saved to its own JSON file as soon
-  as it is known.
+  them; each task's result (PR summary, Recall@N, reverse-revisit metrics) saved to its
+  own JSON file as soon as it is known.
 - :class:`TaskCache`: loads the tasks whose file already holds their result and runs the
   others, one :func:`evaluate_pair` per pair, so a rerun computes nothing twice and an
   interrupted run resumes from the last finished task.
@@ -35,11 +35,18 @@ from lookaround.evaluate import (
     recall_at_1_of_matches,
     recall_at_n,
 )
+from lookaround.evaluate.reverse import (
+    ReverseRevisits,
+    opposite_matches,
+    reverse_revisits_of_ball_search,
+    reverse_revisits_of_matches,
+)
 from lookaround.experiment.config import RealDataset, SimulatedDataset
 from lookaround.experiment.traversals import Runs, load_rows, open_traversal
 from lookaround.io import save_json
 from lookaround.match import (
     Distance,
+    Matches,
     SearchSettings,
     difference_matrix,
     enhance_contrast,
@@ -56,16 +63,19 @@ from lookaround.registry import (
 
 logger = logging.getLogger(__name__)
 
-TASK_VERSION = 4
+TASK_VERSION = 5
 """Version of an evaluation task's record (:meth:`EvaluationTask.to_dict`) and of what it
 computes. Part of every cache key and stored in every task file: a task cached by another
 version is recomputed, never read as current. 2: the search as ``SearchSettings``.
-3: the result holds Recall@N beside the PR summary. 4: the record names the distance."""
+3: the result holds Recall@N beside the PR summary. 4: the record names the distance.
+5: the result holds the reverse-revisit metrics, and the cache key covers the headings."""
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
 
-TaskResult = dict[str, dict[str, float]]
-"""A task's result as JSON: ``{"summary": PRSummary dict, "recall": {"N": Recall@N}}``."""
+TaskResult = dict[str, dict[str, Any]]
+"""A task's result as JSON: ``{"summary": PRSummary dict, "recall": {"N": Recall@N},
+"reverse": {"n_queries": int, "recall": float, "auc": float}}`` (reverse-revisit recall
+and AUC null when the pair has no reverse-revisit query, :func:`reverse_record`)."""
 
 Progress = Callable[[str, int, int], None]
 """``progress(stage, done, total)``: units finished of a stage (traversals embedded, tasks
@@ -190,9 +200,12 @@ def evaluate_pair(
     map_xy: np.ndarray,
     query_xy: np.ndarray,
     paths: Sequence[str],
+    *,
+    map_heading: np.ndarray,
+    query_heading: np.ndarray,
 ) -> list[TaskResult]:
-    """Evaluate the tasks of one map/query pair; save ``{"task", "summary", "recall"}`` of
-    each to its path as soon as it is known.
+    """Evaluate the tasks of one map/query pair; save ``{"task", "summary", "recall",
+    "reverse"}`` of each to its path as soon as it is known.
 
     The difference matrix (under the tasks' :attr:`EvaluationTask.distance`) is computed
     once and each enhanced matrix once per R (the tasks
@@ -201,10 +214,12 @@ def evaluate_pair(
     NN's Recall@N for every N of :data:`~lookaround.evaluate.RECALL_NS`, on the raw
     difference matrix (:func:`~lookaround.evaluate.recall_at_n`); a sequence search's
     Recall@1 of its top matches (:func:`~lookaround.evaluate.recall_at_1_of_matches`).
+    Reverse revisits: :func:`reverse_record`.
 
     Args:
         tasks: tasks of one pair (the same :attr:`EvaluationTask.pair`).
         map_xy, query_xy: ``(n, 2)`` positions (metres) of the map and query test rows.
+        map_heading, query_heading: ``(n,)`` their directions of travel, radians.
         paths: one JSON file per task.
     Returns each task's :data:`TaskResult`, in the order of ``tasks``.
     """
@@ -223,11 +238,13 @@ def evaluate_pair(
         load_rows(first.query_descriptors, first.query_rows),
         first.distance,
     )
+    opposite = opposite_matches(map_xy, map_heading, query_xy, query_heading, first.radius)
     results: list[TaskResult] = [{} for _ in tasks]
     DD, R = None, None
     for i in sorted(range(len(tasks)), key=lambda i: _enhancement(tasks[i])):
         task = tasks[i]
         try:
+            matches = None
             if task.settings is None:
                 evaluation = evaluate_ball_search(D, map_xy, query_xy, task.radius)
                 recall = recall_at_n(D, map_xy, query_xy, task.radius)
@@ -244,9 +261,33 @@ def evaluate_pair(
         results[i] = {
             "summary": evaluation.summary.to_dict(),
             "recall": {str(n): value for n, value in recall.items()},
+            "reverse": reverse_record(D, matches, opposite),
         }
         save_json({"task": task.to_dict(), **results[i]}, paths[i])
     return results
+
+
+def reverse_record(D: np.ndarray, matches: Matches | None, opposite: np.ndarray) -> dict[str, Any]:
+    """A task's reverse-revisit metrics as JSON (NaN as null): of ``matches`` (a sequence
+    search's, :func:`~lookaround.evaluate.reverse_revisits_of_matches`), or with None of
+    NN's ball search over the raw ``(n_map, n_query)`` difference matrix ``D``
+    (:func:`~lookaround.evaluate.reverse_revisits_of_ball_search`); ``opposite`` is the
+    pair's :func:`~lookaround.evaluate.opposite_matches`."""
+    if matches is None:
+        found = reverse_revisits_of_ball_search(D, opposite)
+    else:
+        found = reverse_revisits_of_matches(matches, opposite)
+    return {"n_queries": found.n_queries,
+            "recall": found.recall if found.defined else None,
+            "auc": found.auc if found.defined else None}  # fmt: skip
+
+
+def reverse_from_record(record: dict[str, Any]) -> ReverseRevisits:
+    """The :class:`~lookaround.evaluate.ReverseRevisits` of a :func:`reverse_record`."""
+    nan = float("nan")
+    return ReverseRevisits(int(record["n_queries"]),
+                           nan if record["recall"] is None else float(record["recall"]),
+                           nan if record["auc"] is None else float(record["auc"]))  # fmt: skip
 
 
 def _enhancement(task: EvaluationTask) -> int:
@@ -254,13 +295,14 @@ def _enhancement(task: EvaluationTask) -> int:
     return 0 if task.settings is None else task.settings.R
 
 
-PairTasks = tuple[Sequence[EvaluationTask], np.ndarray, np.ndarray]
-"""The tasks of one map/query pair, with the ``(n, 2)`` map and query test positions."""
+PairTasks = tuple[Sequence[EvaluationTask], np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""The tasks of one map/query pair, with the ``(n, 2)`` map and query test positions and
+their ``(n,)`` headings (radians)."""
 
 
 class TaskCache:
     """Evaluation tasks with their on-disk cache: ``folder/<hash>.json`` per task, the hash
-    covering the task's record and the positions. Counts what was reused."""
+    covering the task's record, the positions and the headings. Counts what was reused."""
 
     def __init__(self, client: Client, folder: Path, progress: Progress | None = None) -> None:
         self.client, self.folder, self.progress = client, folder, progress
@@ -274,21 +316,23 @@ class TaskCache:
         """
         results: list[list[TaskResult | None]] = []
         pending = {}  # future key -> (pair, indices of its missing tasks, future)
-        for p, (tasks, map_xy, query_xy) in enumerate(pairs):
-            paths = [self.folder / f"{_hash(t.to_dict(), map_xy, query_xy)}.json" for t in tasks]
+        for p, (tasks, *arrays) in enumerate(pairs):
+            paths = [self.folder / f"{_hash(t.to_dict(), *arrays)}.json" for t in tasks]
             cached = [_load_cached(path, t) for path, t in zip(paths, tasks, strict=True)]
             results.append(cached)
             missing = [i for i, result in enumerate(cached) if result is None]
             self.n_tasks += len(tasks)
             self.n_cached += len(tasks) - len(missing)
             if missing:
+                map_xy, query_xy, map_heading, query_heading = arrays
                 future = self.client.submit(
                     evaluate_pair, [tasks[i] for i in missing], map_xy, query_xy,
-                    [str(paths[i]) for i in missing], pure=False,
+                    [str(paths[i]) for i in missing], map_heading=map_heading,
+                    query_heading=query_heading, pure=False,
                 )  # fmt: skip
                 pending[future.key] = (p, missing, future)
         total = sum(len(missing) for _, missing, _ in pending.values())
-        n_tasks = sum(len(tasks) for tasks, _, _ in pairs)
+        n_tasks = sum(len(tasks) for tasks, *_ in pairs)
         logger.info("%s: %d tasks of %d pairs, %d cached, %d to run in %d Dask tasks", stage,
                     n_tasks, len(pairs), n_tasks - total, total, len(pending))  # fmt: skip
         if self.progress is not None and pending:
@@ -326,9 +370,10 @@ def _load_cached(path: Path, task: EvaluationTask) -> TaskResult | None:
         data.get("task") != task.to_dict()
         or set(data.get("summary", {})) != set(_METRICS)
         or set(data.get("recall", {})) != _recall_keys(task)
+        or set(data.get("reverse", {})) != {"n_queries", "recall", "auc"}
     ):
         return None
-    return {"summary": data["summary"], "recall": data["recall"]}
+    return {"summary": data["summary"], "recall": data["recall"], "reverse": data["reverse"]}
 
 
 DASHBOARD = "127.0.0.1:0"  # the local cluster's dashboard: this machine only, any free port
