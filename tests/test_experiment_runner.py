@@ -189,7 +189,7 @@ def test_recall_at_n_per_pair_and_its_means_in_table_two(run):
             assert got == expected  # exact: the same matrix, the same matches
             assert set(got) == ({1, 5, 10, 25} if row["search"] == "nn" else {1})
     final = [p for p in results.pairs if p.role == "final"]
-    table2 = {names: values[6:] for names, values in read_table_csv(out / "table2.csv").rows}
+    table2 = {names: values[6:10] for names, values in read_table_csv(out / "table2.csv").rows}
     for key, mean in results.recall.items():
         mine = [p.recall for p in final if (p.representation, p.search) == key]
         assert mean == {n: pytest.approx(sum(r[n] for r in mine) / len(mine)) for n in mine[0]}

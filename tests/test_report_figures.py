@@ -3,7 +3,8 @@ import pytest
 
 from lookaround.errors import InputError
 from lookaround.evaluate import pr_curve
-from lookaround.report import new_figure, plot_pr_curves
+from lookaround.registry import REPRESENTATIONS, SEARCHES
+from lookaround.report import new_figure, plot_pr_curves, plot_row_pr_curves, row_style
 from lookaround.report.figures import (
     FigureFourPanels,
     figure_four,
@@ -13,6 +14,7 @@ from lookaround.report.figures import (
     plot_score_matrix,
     save_figures,
 )
+from lookaround.report.plots import COLOURS, LINE_STYLES
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 RNG = np.random.default_rng(0)
@@ -100,3 +102,24 @@ def test_figure_four_refuses_mismatched_shapes():
     arrays[6] = matrix(6, 4)
     with pytest.raises(InputError, match="kradar_forward has shape"):
         figure_four(FigureFourPanels(*arrays))
+
+
+def test_fig_six_gives_each_row_its_own_colour_and_line_style():
+    """A dozen curves and more: one colour per representation, one line style per search,
+    no two rows drawn alike."""
+    from matplotlib import colormaps
+
+    assert len(REPRESENTATIONS) <= len(colormaps[COLOURS].colors)  # else colours repeat
+    assert len(SEARCHES) <= len(LINE_STYLES)
+    curve = pr_curve(np.arange(4.0), np.array([True, True, False, True]), n_positives=4)
+    rows = [(r, s) for r in REPRESENTATIONS for s in SEARCHES]
+    assert len(rows) >= 12
+    _, ax = new_figure()
+    plot_row_pr_curves(ax, {row: curve for row in rows})
+    drawn = {line.get_label(): (line.get_color(), line.get_linestyle()) for line in ax.lines}
+    assert len(drawn) == len(rows) and len(set(drawn.values())) == len(rows)
+    assert drawn["kRadar LAY"][0] == drawn["kRadar NN"][0] != drawn["vanilla LAY"][0]
+    assert drawn["kRadar LAY"][1] == drawn["vanilla LAY"][1] != drawn["kRadar SeqSLAM"][1]
+    assert row_style("kradar", "lay") == row_style("kradar", "lay")  # the same in every figure
+    with pytest.raises(InputError, match="search 'bfs'"):
+        row_style("kradar", "bfs")

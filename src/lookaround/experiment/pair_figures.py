@@ -11,7 +11,9 @@ search chose:
   search (LAY), for kRadar or else the last representation. Thresholds: the 5th
   percentile of the forward scores and the 2nd of the mirrored ones, so that, as in the
   paper, the forward search is allowed more matches and still misses reverse revisits;
-- Fig. 6: the PR curves of every (representation, search) row on this pair.
+- Fig. 6: the PR curves of every (representation, search) row on this pair, one colour
+  per representation and one line style per search
+  (:func:`lookaround.report.plots.row_style`).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from lookaround.match import (
     trajectory_costs,
 )
 from lookaround.registry import display_name, search_direction
-from lookaround.report import new_figure, plot_pr_curves
+from lookaround.report import new_figure, plot_row_pr_curves
 from lookaround.report.figures import (
     FigureFourPanels,
     figure_four,
@@ -129,9 +131,8 @@ def write_pair_figures(
     curves = {}
     for rep, D in differences.items():
         for search in searches:
-            label = f"{display_name(rep)} {display_name(search)}"
             if search == "nn":
-                curves[label] = evaluate_ball_search(D, map_xy, query_xy, radius).curve
+                curves[rep, search] = evaluate_ball_search(D, map_xy, query_xy, radius).curve
                 continue
             choice = choices.get((rep, search))
             if choice is None:
@@ -140,9 +141,9 @@ def write_pair_figures(
                 R=choice.R, W=choice.W, direction=search_direction(search)
             )
             matches = search_difference(D, search_settings)
-            curves[label] = evaluate_matches(matches, map_xy, query_xy, radius).curve
+            curves[rep, search] = evaluate_matches(matches, map_xy, query_xy, radius).curve
     fig, ax = new_figure(width=6, height=5)
-    plot_pr_curves(ax, curves)
+    plot_row_pr_curves(ax, curves)
     ax.set_title(f"PR curves, {pair_name}")
     figures["Fig. 6: precision-recall curves"] = save_figures(fig, out / "fig6", pdf=pdf)[0]
     return figures

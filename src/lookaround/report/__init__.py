@@ -18,7 +18,14 @@ from lookaround.report.observations import (
     judge_observations,
 )
 from lookaround.report.paired import PairedComparison, bootstrap_interval, compare_pairs
-from lookaround.report.plots import check_figure_path, new_figure, plot_pr_curves, save_figure
+from lookaround.report.plots import (
+    check_figure_path,
+    new_figure,
+    plot_pr_curves,
+    plot_row_pr_curves,
+    row_style,
+    save_figure,
+)
 from lookaround.report.tables import (
     Table,
     average_recalls,
@@ -56,8 +63,10 @@ __all__ = [
     "plot_difference_matrix",
     "plot_distance_matrix",
     "plot_pr_curves",
+    "plot_row_pr_curves",
     "plot_score_matrix",
     "read_table_csv",
+    "row_style",
     "check_figure_path",
     "save_figure",
     "save_figures",
