@@ -234,7 +234,10 @@ def test_reverse_revisit_metrics_per_pair_in_pairs_csv_table_two_and_the_report(
             assert values[-2] == pytest.approx(np.mean([r.recall for r in mine]))
             assert values[-1] == pytest.approx(np.mean([r.auc for r in mine]))
     report = (out / "report.md").read_text()
-    assert "4b. The mirrored search LAY boosts kRadar over SeqSLAM, on reverse revisits." in report
+    assert (
+        "- **4b.** The mirrored search LAY boosts kRadar over SeqSLAM, on reverse revisits."
+        in report
+    )
     assert "## Table II beside the paper's" in report
 
 

@@ -87,11 +87,11 @@ def test_report_shows_tables_figures_and_verdicts(tmp_path):
     assert "| kRadar | LAY | 35 | 37 | 40 | 60 |" in text
     assert "| kRadar | LAY | 0.53 | 0.50 | 0.50 | 0.50 | 0.50 | 0.36 |" in text
     assert "![Fig. 3: ground truth](figures/fig3.png)" in text
-    line = next(t for t in text.splitlines() if t.startswith("4a. "))
-    assert line == ("4a. The mirrored search LAY boosts kRadar over SeqSLAM, on all test "
+    line = next(t for t in text.splitlines() if t.startswith("- **4a.** "))
+    assert line == ("- **4a.** The mirrored search LAY boosts kRadar over SeqSLAM, on all test "
                     "queries. **mixed** (1 of 2 comparisons held)")  # fmt: skip
-    assert "1. Learned embeddings beat raw polar and Cartesian scans. **untested**\n" in text
-    assert ("   - kRadar LAY vs kRadar SeqSLAM, R@P=80%: 0.360 vs 0.370, won on 0 of 3 pairs "
+    assert "- **1.** Learned embeddings beat raw polar and Cartesian scans. **untested**\n" in text
+    assert ("  - kRadar LAY vs kRadar SeqSLAM, R@P=80%: 0.360 vs 0.370, won on 0 of 3 pairs "
             "(lost 3), mean difference -0.010, 95% interval [-0.010, -0.010]: **below zero**"
             ) in text  # fmt: skip
     for name in ("table1.csv", "table1.tex", "table2.csv", "table2.md", "table2.tex",

@@ -38,7 +38,7 @@ def _comparison(c: PairedComparison) -> str:
         else "no interval (one pair)"
     )
     return (
-        f"   - {_row(c.candidate)} vs {_row(c.baseline)}, {c.metric}: "
+        f"  - {_row(c.candidate)} vs {_row(c.baseline)}, {c.metric}: "
         f"{sum(c.candidate_values) / n:.3f} vs {sum(c.baseline_values) / n:.3f}, won on "
         f"{c.wins} of {n} pairs (lost {c.losses}), mean difference {c.mean_difference:+.3f}, "
         f"{interval}: **{c.outcome.value}**"
@@ -64,7 +64,7 @@ def _observation_lines(judged: Sequence[observations.Observation]) -> list[str]:
         comparisons = observation.comparisons
         held = sum(c.held for c in comparisons)
         count = f" ({held} of {len(comparisons)} comparisons held)" if comparisons else ""
-        lines.append(f"{observation.number}. {observation.statement} "
+        lines.append(f"- **{observation.number}.** {observation.statement} "
                      f"**{observation.verdict.value}**{count}")  # fmt: skip
         lines += [_comparison(c) for c in comparisons]
     return lines
@@ -88,7 +88,7 @@ def _headline_lines(pairs: Sequence[PairMetrics], resamples: int, seed: int) -> 
         f"{sum(c.candidate_values) / n:.2f} vs {_row(c.baseline)} "
         f"{sum(c.baseline_values) / n:.2f} ({c.mean_difference:+.2f}).",
         "",
-        _comparison(c).strip(),
+        _comparison(c).strip().removeprefix("- "),
         "",
     ]
 
