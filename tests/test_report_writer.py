@@ -4,7 +4,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pytest
 
+from lookaround.errors import InputError
 from lookaround.evaluate import GridChoice, PRSummary, ReverseRevisits
 from lookaround.report import new_figure
 from lookaround.report.figures import plot_distance_matrix, save_figures
@@ -178,3 +180,8 @@ def test_the_training_free_rows_are_set_against_the_networks_in_numbers(tmp_path
     assert "- NN: FFT-VLAD 0.400 vs kRadar 0.370 (training-free wins, +0.030)" in text
     assert "- SeqSLAM: FFT-VLAD 0.500 vs kRadar 0.520 (the network wins, -0.020)" in text
     assert "against the networks" not in write_report(tmp_path / "paper", PAPER).read_text()
+
+
+def test_pairs_of_other_rows_than_the_tables_are_refused(tmp_path):
+    with pytest.raises(InputError, match="pairs: their"):
+        write_report(tmp_path, {("kradar", "nn"): row(0.1, 0.1)}, pairs=paper_pairs())

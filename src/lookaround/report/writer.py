@@ -7,6 +7,7 @@ import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from lookaround.errors import InputError
 from lookaround.evaluate.grid import GridChoice
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.evaluate.reverse import ReverseRevisits
@@ -129,6 +130,8 @@ def write_report(
     """
     out = Path(out_dir)
     second = table_two(rows, recall, reverse)
+    if pairs and set(observations.per_row(pairs)) != set(rows):
+        raise InputError("pairs: their (representation, search) rows differ from rows'")
     versus_paper = beside(table_two(rows), paper.TABLE_TWO)
     judged = judge_observations(pairs, resamples, seed)
     first = table_one(choices) if choices else None
