@@ -27,6 +27,7 @@ import numba
 import numpy as np
 
 from lookaround.experiment.tasks import EvaluationTask, evaluate_pair
+from lookaround.geometry import travel_headings
 from lookaround.match import SearchSettings, difference_matrix, enhance_contrast, sequence_search
 from lookaround.registry import NETWORKS, RAW_SCANS, SEQUENCE_SEARCHES, search_direction
 from lookaround.synthetic import synthetic_pair
@@ -48,7 +49,9 @@ def pair_tasks(folder: Path, representation: str, n: int, dim: int, seed: int, R
         for r in R
         for w in W
     ]  # fmt: skip
-    return tasks, pair.map_xy, pair.query_xy
+    headings = {"map_heading": travel_headings(pair.map_xy),
+                "query_heading": travel_headings(pair.query_xy)}  # fmt: skip
+    return tasks, pair.map_xy, pair.query_xy, headings
 
 
 def main() -> None:
@@ -70,14 +73,13 @@ def main() -> None:
         folder = Path(tmp)
         pairs = [pair_tasks(folder, rep, n, dim, seed, R, W)
                  for seed, rep in enumerate(representations)]  # fmt: skip
-        n_tasks = sum(len(tasks) for tasks, _, _ in pairs)
+        n_tasks = sum(len(tasks) for tasks, *_ in pairs)
         print(
             f"## grid search of one tuning pair: {n} x {n} scans, d = {dim}, "
             f"{len(representations)} representations x {len(SEQUENCE_SEARCHES)} searches x "
             f"{len(R)} R x {len(W)} W = {n_tasks} tasks ({numba.get_num_threads()} threads)"
         )
-        tasks, map_xy, query_xy = pairs[0]
-        one = tasks[0]
+        one = pairs[0][0][0]
         start = time.perf_counter()
         D = difference_matrix(np.load(one.map_descriptors), np.load(one.query_descriptors))
         t_difference = time.perf_counter() - start
@@ -89,16 +91,18 @@ def main() -> None:
 
         start = time.perf_counter()
         old = [
-            evaluate_pair([task], map_xy, query_xy, [str(folder / f"old-{p}-{i}.json")])[0]
-            for p, (tasks, map_xy, query_xy) in enumerate(pairs)
+            evaluate_pair(
+                [task], map_xy, query_xy, [str(folder / f"old-{p}-{i}.json")], **headings
+            )[0]
+            for p, (tasks, map_xy, query_xy, headings) in enumerate(pairs)
             for i, task in enumerate(tasks)
         ]
         t_old = time.perf_counter() - start
         start = time.perf_counter()
         new = []
-        for p, (tasks, map_xy, query_xy) in enumerate(pairs):
+        for p, (tasks, map_xy, query_xy, headings) in enumerate(pairs):
             paths = [str(folder / f"new-{p}-{i}.json") for i in range(len(tasks))]
-            new += evaluate_pair(tasks, map_xy, query_xy, paths)
+            new += evaluate_pair(tasks, map_xy, query_xy, paths, **headings)
         t_new = time.perf_counter() - start
     print(f"task by task (D and DD each)   {t_old:8.2f} s   {t_old / n_tasks:6.3f} s per task")
     print(f"pair at a time (D once, DD/R)  {t_new:8.2f} s   {t_new / n_tasks:6.3f} s per task")

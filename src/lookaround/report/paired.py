@@ -95,6 +95,14 @@ class PairedComparison:
         return int((self.differences < 0).sum())
 
     @property
+    def candidate_mean(self) -> float:
+        return float(np.mean(self.candidate_values))
+
+    @property
+    def baseline_mean(self) -> float:
+        return float(np.mean(self.baseline_values))
+
+    @property
     def mean_difference(self) -> float:
         return float(self.differences.mean())
 

@@ -40,20 +40,20 @@ def _comparison(c: PairedComparison) -> str:
     )
     return (
         f"  - {_row(c.candidate)} vs {_row(c.baseline)}, {c.metric}: "
-        f"{sum(c.candidate_values) / n:.3f} vs {sum(c.baseline_values) / n:.3f}, won on "
-        f"{c.wins} of {n} pairs (lost {c.losses}), mean difference {c.mean_difference:+.3f}, "
+        f"{c.candidate_mean:.3f} vs {c.baseline_mean:.3f}, won on {c.wins} of {n} pairs "
+        f"(lost {c.losses}), mean difference {c.mean_difference:+.3f}, "
         f"{interval}: **{c.outcome.value}**"
     )
 
 
-def _observation_lines(judged: Sequence[observations.Observation]) -> list[str]:
+def _observation_lines(judged: Sequence[observations.Observation], resamples: int) -> list[str]:
     lines = [
         "## The paper's observations",
         "",
         "Rule: each observation is a set of paired comparisons over the final pairs: per "
         "pair, the candidate row's metric minus the baseline row's; a comparison reports "
         f"the pairs won and a {LEVEL:.0%} bootstrap interval of the mean difference "
-        f"({RESAMPLES} resamples of the pairs, seeded) and is **held** only when the "
+        f"({resamples} resamples of the pairs, seeded) and is **held** only when the "
         "interval lies above zero. An observation is held when every comparison is held, "
         "mixed when some are, not held when none is, undetermined when no comparison has "
         "an interval (one final pair), untested when its rows are missing. Observations "
@@ -76,7 +76,6 @@ def _headline_lines(pairs: Sequence[PairMetrics], resamples: int, seed: int) -> 
     if found is None:
         return []
     c = found.comparison
-    n = len(c.pairs)
     return [
         "## The headline: recall at 80 % precision, sequence search against NN",
         "",
@@ -86,8 +85,8 @@ def _headline_lines(pairs: Sequence[PairMetrics], resamples: int, seed: int) -> 
         f"({found.paper_sequence - found.paper_nn:+.2f}).",
         "",
         f"Here: {_row(c.candidate)} (the kRadar sequence search of higher mean) "
-        f"{sum(c.candidate_values) / n:.2f} vs {_row(c.baseline)} "
-        f"{sum(c.baseline_values) / n:.2f} ({c.mean_difference:+.2f}).",
+        f"{c.candidate_mean:.2f} vs {_row(c.baseline)} {c.baseline_mean:.2f} "
+        f"({c.mean_difference:+.2f}).",
         "",
         _comparison(c).strip().removeprefix("- "),
         "",
@@ -172,7 +171,7 @@ def write_report(
             path = Path(path)
             link = os.path.relpath(path.resolve(), out.resolve())  # relative to report.md
             lines += [f"![{caption}]({Path(link).as_posix()})", "", f"*{caption}*", ""]
-    lines += _observation_lines(judged)
+    lines += _observation_lines(judged, resamples)
     contests = observations.training_free_versus_networks(rows)
     if contests:
         won = sum(c.won for c in contests)
