@@ -150,6 +150,14 @@ def test_tasks_are_saved_as_they_finish_and_a_failure_names_the_task(pair, tmp_p
     assert [(tmp_path / f"{i}.json").is_file() for i in range(3)] == [True, True, False]
 
 
+def test_each_task_finds_its_reverse_revisits_within_its_own_radius(pair, tmp_path):
+    tasks = [task(pair, "lay", 8, 10, radius=r) for r in (5.0, RADIUS)]
+    paths = [str(tmp_path / f"{i}.json") for i in range(2)]
+    together = evaluate_pair(tasks, pair["map_xy"], pair["query_xy"], paths, **headings(pair))
+    assert together == [alone(pair, t) for t in tasks]
+    assert together[0]["reverse"]["n_queries"] < together[1]["reverse"]["n_queries"]
+
+
 def test_tasks_of_different_pairs_are_refused(pair, tmp_path):
     other = EvaluationTask("raw-polar", "nn", "day2", pair["map"], ((0, 100),), pair["query"],
                            QUERY_ROWS, RADIUS)  # fmt: skip

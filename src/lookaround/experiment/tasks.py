@@ -238,7 +238,7 @@ def evaluate_pair(
         load_rows(first.query_descriptors, first.query_rows),
         first.distance,
     )
-    opposite = opposite_matches(map_xy, map_heading, query_xy, query_heading, first.radius)
+    opposite: dict[float, np.ndarray] = {}  # per radius: the opposite-direction matches
     results: list[TaskResult] = [{} for _ in tasks]
     DD, R = None, None
     for i in sorted(range(len(tasks)), key=lambda i: _enhancement(tasks[i])):
@@ -254,6 +254,10 @@ def evaluate_pair(
                 matches = sequence_search(DD, task.settings)
                 evaluation = evaluate_matches(matches, map_xy, query_xy, task.radius)
                 recall = {1: recall_at_1_of_matches(matches, map_xy, query_xy, task.radius)}
+            if task.radius not in opposite:
+                opposite[task.radius] = opposite_matches(map_xy, map_heading, query_xy,
+                                                         query_heading, task.radius)  # fmt: skip
+            reverse = reverse_record(D, matches, opposite[task.radius])
         except InputError as error:
             raise InputError(
                 f"{task.representation} {task.search} on query {task.query_name}: {error}"
@@ -261,7 +265,7 @@ def evaluate_pair(
         results[i] = {
             "summary": evaluation.summary.to_dict(),
             "recall": {str(n): value for n, value in recall.items()},
-            "reverse": reverse_record(D, matches, opposite),
+            "reverse": reverse,
         }
         save_json({"task": task.to_dict(), **results[i]}, paths[i])
     return results
