@@ -9,12 +9,29 @@ from lookaround.report.figures import (
     plot_score_matrix,
     save_figures,
 )
-from lookaround.report.observations import Observation, Verdict, judge_observations
-from lookaround.report.plots import check_figure_path, new_figure, plot_pr_curves, save_figure
+from lookaround.report.observations import (
+    Headline,
+    Observation,
+    PairMetrics,
+    Verdict,
+    headline,
+    judge_observations,
+)
+from lookaround.report.paired import PairedComparison, bootstrap_interval, compare_pairs
+from lookaround.report.plots import (
+    check_figure_path,
+    new_figure,
+    plot_pr_curves,
+    plot_row_pr_curves,
+    row_style,
+    save_figure,
+)
 from lookaround.report.tables import (
     Table,
     average_recalls,
+    average_reverse,
     average_summaries,
+    beside,
     metrics_table,
     read_table_csv,
     table_one,
@@ -25,12 +42,20 @@ from lookaround.report.writer import write_report
 
 __all__ = [
     "FigureFourPanels",
+    "Headline",
     "Observation",
+    "PairMetrics",
+    "PairedComparison",
     "Table",
     "Verdict",
     "average_recalls",
+    "average_reverse",
     "average_summaries",
+    "beside",
+    "bootstrap_interval",
+    "compare_pairs",
     "figure_four",
+    "headline",
     "judge_observations",
     "metrics_table",
     "new_figure",
@@ -38,8 +63,10 @@ __all__ = [
     "plot_difference_matrix",
     "plot_distance_matrix",
     "plot_pr_curves",
+    "plot_row_pr_curves",
     "plot_score_matrix",
     "read_table_csv",
+    "row_style",
     "check_figure_path",
     "save_figure",
     "save_figures",
