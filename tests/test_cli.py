@@ -2,6 +2,7 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -152,7 +153,13 @@ def test_experiment_demo_quick(tmp_path, capsys):
             assert f"| {rep} | {search} |" in printed
     report = (tmp_path / "experiment" / "report.md").read_text()
     assert "Table I" in report and "figures/fig4.png" in report
-    assert (tmp_path / "training" / "kradar" / "last.safetensors").is_file()
+    assert "UNTRAINED" not in report and "(paper)" in report
+    config = json.loads((tmp_path / "experiment" / "config.json").read_text())
+    assert config["config"]["split"]["by"] == "place"
+    for network in ("vanilla", "kradar"):  # trained inside the experiment, clear of the tests
+        seen = config["training"][network]
+        assert seen["min_test_distance"] > config["config"]["radius"]
+        assert Path(seen["checkpoint"]).is_file()
 
 
 @pytest.mark.parametrize("given, expected", [(None, "PASSIVE"), ("ACTIVE", "ACTIVE")])

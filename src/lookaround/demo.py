@@ -13,6 +13,7 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from lookaround.evaluate import (
     DEFAULT_RADIUS,
@@ -26,6 +27,9 @@ from lookaround.match import SearchSettings, difference_matrix, save_matches, se
 from lookaround.registry import SEQUENCE_SEARCHES, display_name, search_direction
 from lookaround.report import metrics_table, new_figure, plot_pr_curves, save_figure
 from lookaround.synthetic import synthetic_pair
+
+if TYPE_CHECKING:
+    from lookaround.experiment.config import ExperimentConfig
 
 log = logging.getLogger(__name__)
 
@@ -106,6 +110,71 @@ class ExperimentDemoResult:
     checkpoints: dict[str, Path]
 
 
+def demo_experiment(quick: bool = False, seed: int = 0) -> ExperimentConfig:
+    """The experiment :func:`run_experiment_demo` runs: the paper's protocol on the
+    simulator.
+
+    Full: the Oxford-like default route (:class:`lookaround.sim.RouteConfig`, about 3.3 km,
+    every day the same way round with stretches retraced the other way) driven on 9 days;
+    the last two are reserved for training, the first is the map, one query tunes R and W
+    and five are final. The route is split by place: the test region is the 900 m of the
+    map with the most opposite-direction driving, a 300 m valid region lies beyond a
+    15 m buffer, the rest trains. Vanilla and kRadar (width 0.125, input 96 x 64,
+    d = 1024) are trained on the train region of the two reserved days and chosen on
+    the valid region; raw polar and Cartesian scans (patch-normalised), FFT-VLAD and Scan
+    Context are the baselines; NN, SeqSLAM and LAY search test rows 2 m apart (stops
+    dropped). Quick: a 3 x 3-block city, a route of 8 edges, 5 days (1 tuning and 1 final query), a 400 m
+    test region, one epoch.
+    """
+    from lookaround.experiment.config import (
+        ExperimentConfig,
+        Grid,
+        RepresentationSpec,
+        SimulatedDataset,
+        Split,
+        TrainingOptions,
+    )
+    from lookaround.sim import CityConfig, RouteConfig, SimulationConfig
+
+    n_days = 5 if quick else 9
+    simulation = SimulationConfig(
+        seed=seed,
+        n_days=n_days,
+        **(
+            {"city": CityConfig(blocks_x=3, blocks_y=3),
+             "route": RouteConfig(n_edges=8, retrace_edges=2)}
+            if quick else {}
+        ),
+    )  # fmt: skip
+    training = TrainingOptions(
+        net=(("width", 0.125), ("input_size", (96, 64)), ("descriptor_size", 1024)),
+        train=(("epochs", 1 if quick else 6), ("batches_per_epoch", 6 if quick else 20),
+               ("kmeans_scans", 64), ("lr", 3e-4), ("seed", seed)),
+    )  # fmt: skip
+    return ExperimentConfig(
+        dataset=SimulatedDataset(simulation),
+        split=Split(
+            by="place",
+            test_length=400.0 if quick else 900.0,
+            valid_length=100.0 if quick else 300.0,
+            min_spacing=2.0,
+        ),  # fmt: skip
+        training=(n_days - 2, n_days - 1),
+        representations=(
+            RepresentationSpec("raw-polar"),
+            RepresentationSpec("raw-cartesian"),
+            RepresentationSpec("fft-vlad"),
+            RepresentationSpec("scan-context"),
+            RepresentationSpec("vanilla"),
+            RepresentationSpec("kradar"),
+        ),
+        grid=Grid(R=(10, 20) if quick else (10, 20, 40), W=(20,) if quick else (20, 40, 60)),
+        train=training,
+        tuning_pairs=1,
+        seed=seed,
+    )
+
+
 def run_experiment_demo(
     out_dir: str | os.PathLike,
     quick: bool = False,
@@ -113,74 +182,21 @@ def run_experiment_demo(
     progress: Callable[[str], None] | None = None,
     task_progress: Callable[[str, int, int], None] | None = None,
 ) -> ExperimentDemoResult:
-    """The paper's experiment on the built-in simulator, end to end.
-
-    Simulates a small city and seven days of a route with a retraced stretch, trains
-    vanilla and kRadar (width 0.125, input 96 x 64, d = 1024) on the two reserved training
-    days, then runs the teach-and-repeat experiment
-    (:func:`lookaround.experiment.run_experiment`) with raw polar and Cartesian scans, the
-    training-free FFT-VLAD (its vocabulary fitted on the map day) and Scan Context, and
-    both networks under NN, SeqSLAM and LAY (test rows 2 m apart, which drops the stops),
-    and writes Tables I-II, the figures and the report into ``out_dir``. Everything is cached
-    there, so a rerun reuses it. ``progress`` gets a message per stage, ``task_progress``
+    """The paper's experiment on the built-in simulator, end to end
+    (:func:`demo_experiment`): simulation, training on the train region of the reserved
+    days, the teach-and-repeat evaluation on the test region, Tables I-II, the figures and
+    the report with the verdicts, all in ``out_dir/experiment`` and cached there, so a
+    rerun reuses it. ``progress`` gets a message per stage, ``task_progress``
     ``(stage, done, total)`` while the experiment's tasks finish.
     """
     from lookaround.experiment import run_experiment
-    from lookaround.experiment.config import (
-        ExperimentConfig,
-        Grid,
-        RepresentationSpec,
-        SimulatedDataset,
-        Split,
-    )
-    from lookaround.registry import NETWORKS
-    from lookaround.represent import NetConfig
-    from lookaround.represent.training import LAST, TrainConfig, train_on_sequences
-    from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
 
     step = progress or (lambda message: log.info(message))
-    out = Path(out_dir)
-    n_days = 4 if quick else 7
-    simulation = SimulationConfig(
-        seed=seed,
-        n_days=n_days,
-        city=CityConfig(blocks_x=2 if quick else 3, blocks_y=2 if quick else 3),
-        route=RouteConfig(n_edges=4 if quick else 8, retrace_edges=1 if quick else 2),
-    )
-    days = simulate(simulation)
-    training = (n_days - 1,) if quick else (n_days - 2, n_days - 1)  # the last days
-    train_days = [days[i] for i in training]
-    checkpoints = {}
-    for variant in NETWORKS:  # vanilla and kRadar
-        step(f"training {variant} on {', '.join(d.name for d in train_days)} "
-             f"({sum(len(d) for d in train_days)} scans)")  # fmt: skip
-        config = TrainConfig(
-            net=NetConfig(variant=variant, width=0.125, input_size=(96, 64),
-                          descriptor_size=1024),
-            epochs=1 if quick else 6, batches_per_epoch=6 if quick else 20, kmeans_scans=64,
-            lr=3e-4, seed=seed,
-        )  # fmt: skip
-        folder = out / "training" / variant  # resumed (or skipped) when already there
-        train_on_sequences(train_days, folder, config, progress=False)
-        checkpoints[variant] = folder / LAST
-    experiment = ExperimentConfig(
-        dataset=SimulatedDataset(simulation),
-        split=Split(train=0.0, valid=0.0, test=1.0, min_spacing=2.0),
-        training=training,
-        representations=(
-            RepresentationSpec("raw-polar"),
-            RepresentationSpec("raw-cartesian"),
-            RepresentationSpec("fft-vlad"),
-            RepresentationSpec("scan-context"),
-            RepresentationSpec("vanilla", checkpoint=str(checkpoints["vanilla"])),
-            RepresentationSpec("kradar", checkpoint=str(checkpoints["kradar"])),
-        ),
-        grid=Grid(R=(10, 20) if quick else (10, 20, 40), W=(20,) if quick else (20, 40, 60)),
-        tuning_pairs=1,
-        seed=seed,
-    )
-    step(f"running the experiment ({n_days} days) on a local Dask cluster")
-    results = run_experiment(experiment, out / "experiment", progress=task_progress)
+    experiment = demo_experiment(quick, seed)
+    step(f"running the experiment ({experiment.dataset.n_traversals} simulated days, "
+         "training included) on a local Dask cluster")  # fmt: skip
+    results = run_experiment(experiment, Path(out_dir) / "experiment", progress=task_progress)
     return ExperimentDemoResult(
-        results.files["table2"].read_text(), results.files["report"], checkpoints
-    )
+        results.files["table2"].read_text(), results.files["report"],
+        {name: Path(trained.checkpoint) for name, trained in results.trained.items()},
+    )  # fmt: skip
