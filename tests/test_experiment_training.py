@@ -421,3 +421,13 @@ def test_without_valid_rows_the_last_checkpoint_is_used_and_the_report_says_so(t
     (line,) = network_notes(changed.representations, {"kradar": trained}, changed.radius)
     assert "last.safetensors, epoch 1: NO VALIDATION" in line
     assert "valid rows none" in line
+
+
+def test_the_report_says_when_the_chosen_checkpoint_is_the_untrained_epoch(trained_run):
+    _, config, first = trained_run
+    trained = first.trained["kradar"]
+    for epoch, said in ((0, True), (1, False)):
+        chosen = dataclasses.replace(trained, selected="best", epoch=epoch, validation=(1, 2))
+        (line,) = network_notes(config.representations, {"kradar": chosen}, config.radius)
+        assert f"epoch {epoch} of" in line
+        assert ("before any training step" in line) is said

@@ -344,6 +344,10 @@ def network_notes(
                 chosen = (f"best.safetensors, epoch {t.epoch} of {t.epochs}, the highest "
                           f"validation recall@1 ({t.val_recall_at_1:.3f}; valid rows of "
                           f"traversal {m} as the map, of {q} as the query)")  # fmt: skip
+                if t.epoch == 0:
+                    chosen += (": the network before any training step (NetVLAD "
+                               "initialised by k-means); no trained epoch beat it on the "
+                               "valid rows")  # fmt: skip
             else:
                 chosen = (f"last.safetensors, epoch {t.epochs}: NO VALIDATION (fewer than "
                           "two training traversals have valid rows)")  # fmt: skip
