@@ -1,4 +1,5 @@
-"""Locating the real data samples in ``shared/data`` (tests that need them skip without)."""
+"""Locating the real data samples in ``shared/data`` (tests that need them skip without), and
+a Dask cluster of two worker processes for the experiment tests."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import os
 from pathlib import Path
 
 import pytest
+from distributed import Client, LocalCluster
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
 
@@ -29,3 +31,15 @@ def shared_data() -> Path:
     if found is None:
         pytest.skip("real data samples (../shared/data) are not available")
     return found
+
+
+@pytest.fixture(scope="module")
+def client():
+    """A Client of a local cluster of two one-thread worker processes, per test module."""
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+        ) as cluster,
+        Client(cluster) as connected,
+    ):
+        yield connected

@@ -10,7 +10,6 @@ import shutil
 
 import numpy as np
 import pytest
-from distributed import Client, LocalCluster
 
 from lookaround import cli
 from lookaround.errors import InputError
@@ -78,17 +77,6 @@ OUTPUTS = [
     "config.json", "pairs.csv", "grid.csv", "report.md",
     *(f"table{n}.{suffix}" for n in (1, 2) for suffix in ("md", "csv", "tex")),
 ]  # fmt: skip
-
-
-@pytest.fixture(scope="module")
-def client():
-    with (
-        LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
-        ) as cluster,
-        Client(cluster) as connected,
-    ):
-        yield connected
 
 
 @pytest.fixture(scope="module")

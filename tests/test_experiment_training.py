@@ -12,7 +12,6 @@ import re
 import numpy as np
 import pytest
 import tomllib
-from distributed import Client, LocalCluster
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_experiment_align import SIMULATION as ALIGNED_SIMULATION
@@ -249,17 +248,6 @@ def test_an_explicit_checkpoint_is_reported_as_not_controlled():
 
 
 # --- a tiny experiment that trains ------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def client():
-    with (
-        LocalCluster(
-            n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
-        ) as cluster,
-        Client(cluster) as connected,
-    ):
-        yield connected
 
 
 @pytest.fixture(scope="module")

@@ -3,28 +3,17 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from report_helpers import Pair
 
 from lookaround.errors import InputError
 from lookaround.evaluate import PRSummary, ReverseRevisits
 from lookaround.report.observations import Verdict, headline, judge_observations, verdict
 from lookaround.report.paired import Outcome, bootstrap_interval, compare_pairs
-
-
-@dataclass(frozen=True)
-class Pair:
-    """A row on one pair, as :class:`lookaround.report.observations.PairMetrics`."""
-
-    representation: str
-    search: str
-    query_name: str
-    summary: PRSummary
-    reverse: ReverseRevisits = ReverseRevisits(0, math.nan, math.nan)
 
 
 def summary(auc: float, r80: float) -> PRSummary:

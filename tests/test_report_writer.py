@@ -1,13 +1,12 @@
-import math
 import re
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
+from report_helpers import Pair
 
 from lookaround.errors import InputError
-from lookaround.evaluate import GridChoice, PRSummary, ReverseRevisits
+from lookaround.evaluate import GridChoice, PRSummary
 from lookaround.report import new_figure
 from lookaround.report.figures import plot_distance_matrix, save_figures
 from lookaround.report.observations import Verdict, judge_observations
@@ -28,17 +27,6 @@ PAPER = {
     ("vanilla", "lay"): row(0.46, 0.32),
     ("kradar", "lay"): row(0.53, 0.36),
 }
-
-
-@dataclass(frozen=True)
-class Pair:
-    """A row on one pair, as :class:`lookaround.report.observations.PairMetrics`."""
-
-    representation: str
-    search: str
-    query_name: str
-    summary: PRSummary
-    reverse: ReverseRevisits = ReverseRevisits(0, math.nan, math.nan)
 
 
 def paper_pairs(spread: float = 0.01) -> list[Pair]:
