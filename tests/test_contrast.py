@@ -1,6 +1,6 @@
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from reference import enhance_contrast_loop
@@ -18,6 +18,7 @@ from lookaround.match import enhance_contrast
     ),
     R=st.integers(2, 15),
 )
+@example(D=np.array([[0.0], [2.67549676e-162], [2.67549676e-162]]), R=2)  # spread underflows
 def test_equals_the_per_row_loop(D, R):
     np.testing.assert_allclose(
         enhance_contrast(D, R), enhance_contrast_loop(D, R), rtol=1e-9, atol=1e-9

@@ -408,10 +408,11 @@ def enhance_rows(D, half, out):  # pragma: no cover - compiled
             centre = D[i, j0 : j0 + width]
             target = out[i, j0 : j0 + width]
             for j in range(width):
-                if not spread[j] or var[j] == 0.0:
+                scale = np.sqrt(var[j] / (count - 1))
+                if not spread[j] or scale == 0.0:  # no spread, or it underflows to 0
                     target[j] = 0.0
                 else:
-                    target[j] = (centre[j] - mean[j]) / np.sqrt(var[j] / (count - 1))
+                    target[j] = (centre[j] - mean[j]) / scale
 
 
 @numba.njit(cache=True, parallel=True)
@@ -439,9 +440,10 @@ def standardise(x, first, last, i):  # pragma: no cover - compiled
     for k in range(first, last + 1):
         dev = x[k] - mean
         var += dev * dev
-    if not spread or var == 0.0:
+    scale = np.sqrt(var / (count - 1))
+    if not spread or scale == 0.0:
         return 0.0
-    return (x[i] - mean) / np.sqrt(var / (count - 1))
+    return (x[i] - mean) / scale
 
 
 @numba.njit(cache=True, parallel=True)
