@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from lookaround.errors import InputError
@@ -110,6 +110,8 @@ def test_search_takes_settings_with_overrides():
     vmin=st.sampled_from([0.0, 0.5, 0.8, 1.0]), direction=st.sampled_from(list(Direction)),
     causal=st.booleans(), seed=st.integers(0, 2**16),
 )  # fmt: skip
+@example(n_map=3, n_query=7, W=5, vmin=0.0, direction=Direction.BOTH, causal=False, seed=0)
+@settings(max_examples=300)
 def test_a_search_that_fits_the_data_matches_some_query_and_one_that_does_not_none(
     n_map, n_query, W, vmin, direction, causal, seed
 ):

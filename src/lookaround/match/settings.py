@@ -169,7 +169,8 @@ class SearchSettings:
 
     def check_fits(self, n_map: int, n_query: int | None = None, where: str = "") -> None:
         """InputError naming W or R unless the search fits the data: ``R <= n_map`` map rows,
-        the slowest trajectory (``floor(W * vmin) + 1`` rows) within the map, and, when
+        the slowest trajectory (``floor(W * vmin) + 1`` rows) within the map, more than
+        ``W/2`` map rows for the centred search in both directions, and, when
         ``n_query`` is given, a window's ``W + 1`` scans within the query."""
         at = f"{where}: " if where else ""
         if self.R > n_map:
@@ -179,6 +180,12 @@ class SearchSettings:
             raise InputError(
                 f"{at}W = {self.W}: its slowest trajectory (vmin = {self.vmin:g}) spans {span} "
                 f"map rows, more than the map's {n_map}"
+            )
+        if self.direction is Direction.BOTH and not self.causal and n_map <= self.half:
+            raise InputError(
+                f"{at}W = {self.W}: the search in both directions matches the row W/2 = "
+                f"{self.half} rows from a trajectory's start, which needs more than "
+                f"{self.half} map rows; the map has {n_map}"
             )
         if n_query is not None and self.W + 1 > n_query:
             raise InputError(
