@@ -123,8 +123,8 @@ def demo_experiment(quick: bool = False, seed: int = 0) -> ExperimentConfig:
     d = 1024) are trained on the train region of the two reserved days and chosen on
     the valid region; raw polar and Cartesian scans (patch-normalised), FFT-VLAD and Scan
     Context are the baselines; NN, SeqSLAM and LAY search test rows 2 m apart (stops
-    dropped). Quick: a 3 x 3-block city, a route of 8 edges, 5 days (1 tuning and 1 final query), a 400 m
-    test region, one epoch.
+    dropped). Quick: a 3 x 3-block city, a route of 8 edges, 5 days (1 tuning and 1 final
+    query), a 400 m test region, one epoch.
     """
     from lookaround.experiment.config import (
         ExperimentConfig,
