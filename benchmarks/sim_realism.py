@@ -146,7 +146,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--shared", type=Path, default=root.parent / "shared" / "data")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
-    parser.add_argument("--runs", type=int, default=12, help="simulated runs per seed")
+    parser.add_argument("--runs", type=int, default=30, help="simulated runs per seed")
     parser.add_argument("--out", type=Path, default=root / "docs" / "sim_realism.png")
     args = parser.parse_args()
 

@@ -14,17 +14,21 @@ from lookaround.sim.radar import (
     _correlated_quantiles,
     _glint,
     adjacent_bin_correlation,
+    azimuth_gain,
+    clipping,
     copula_mixing,
+    expected_power,
     interference,
     pooled_output_table,
     power_parts,
+    table_level,
 )
 from lookaround.sim.realism import patch_features, scan_statistics, travel_correlation
 from lookaround.sim.scatterers import city_scatterers, day_scatterers
 from lookaround.sim.world import Scene
 
 QUIET = RadarConfig(leakage_gain=0.0, clutter_gain=0.0, phase_noise_gain=0.0,
-                    interference_rate=0.0)  # fmt: skip
+                    interference_rate=0.0, gain_jitter_db=0.0, mirror_gain=0.0)  # fmt: skip
 
 
 def scene(points=(), rcs=(), segments=(), transmission=None):
@@ -124,20 +128,92 @@ def test_beams_meet_the_walls_a_brute_force_search_finds():
             np.testing.assert_array_equal(a, b)
 
 
-def test_saturation_streaks_and_clipping():
+def test_clipping_streaks_whole_chirps_with_the_chance_of_their_summed_power():
     config = QUIET
     weak = parts(scene([[20.0, 0.0]], [1.0]), config)
-    assert not weak.row_diffuse.any()
-    strong = parts(scene([[20.0, 0.0]], [1e4]), config)
-    total = strong.points.sum(axis=1)
-    excess = np.maximum(total - config.saturation_power, 0)
-    assert (excess > 0).any() and (excess == 0).any()
-    np.testing.assert_allclose(strong.row_diffuse, config.streak_fraction * excess, rtol=1e-4)
-    scan = form_scan(scene([[20.0, 0.0]], [1e4]), np.zeros(3), config)
+    assert clipping(config, weak.row_total).max() < 1e-3  # negligible next to the noise
+    target = scene([[20.0, 0.0]], [8.0])
+    strong = parts(target, config)
+    total = strong.points.sum(axis=1) + strong.walls.sum(axis=1) + strong.bin_coherent.sum()
+    np.testing.assert_allclose(strong.row_total, total, rtol=1e-5)
+    chance = np.exp(-config.saturation_power / np.maximum(total, 1e-30))
+    assert 0.2 < chance[0] < 0.8 and chance[200] < 1e-6  # the target's azimuth, and opposite
+    expected = clipping(config, strong.row_total)
+    np.testing.assert_allclose(expected, chance * config.streak_fraction * total, rtol=1e-4)
+    # drawn per chirp: clipped with that chance, and then by the whole streak
+    draws = np.stack([clipping(config, strong.row_total, np.random.default_rng(k))
+                      for k in range(2000)])  # fmt: skip
+    hit = draws[:, 0] > 0
+    assert hit.mean() == pytest.approx(chance[0], abs=4 * np.sqrt(chance[0] / 2000))
+    np.testing.assert_allclose(draws[hit, 0], config.streak_fraction * total[0], rtol=1e-5)
+    assert not draws[:, 200].any()
+    # a clipped chirp streaks across all ranges
     far = slice(300, 500)
-    assert scan[0, far].mean() > scan[200, far].mean() + 0.05  # the streak across all ranges
+    lifted = [s[0, far].mean() - s[200, far].mean()
+              for s in (form_scan(target, np.zeros(3), config, np.random.default_rng(k))
+                        for k in range(12))]  # fmt: skip
+    assert min(lifted) < 0.005 < 0.012 < max(lifted)  # some chirps clip, some do not
     huge = form_scan(scene([[20.0, 0.0]], [1e12]), np.zeros(3), config)
     assert huge.max() == 1.0  # the 8-bit output clips
+
+
+def test_azimuth_gain_is_log_normal_correlated_along_azimuth_and_shared_by_all_ranges():
+    config = dataclasses.replace(QUIET, gain_jitter_db=1.0, gain_jitter_azimuths=1.5)
+    gains = np.stack([azimuth_gain(config, np.random.default_rng(k)) for k in range(300)])
+    sigma = np.log(10) / 10  # 1 dB as a natural-log spread of power
+    assert gains.mean() == pytest.approx(1.0, abs=0.005)
+    assert np.log(gains).std() == pytest.approx(sigma, rel=0.03)
+    z = np.log(gains) - np.log(gains).mean()
+    for lag in (1, 2, 4):  # a Gaussian kernel of sd w correlates lag k by exp(-k^2 / 4w^2)
+        measured = np.mean(z * np.roll(z, lag, axis=1)) / np.mean(z * z)
+        assert measured == pytest.approx(np.exp(-(lag**2) / (4 * 1.5**2)), abs=0.03)
+    assert not (azimuth_gain(QUIET, np.random.default_rng(0)) != 1).any()
+    # in a scan: uniform clutter brighter or darker by azimuth, alike at every range
+    clutter = Weather(noise_db=20.0)
+    scan = form_scan(scene(), np.zeros(3), config, np.random.default_rng(1), clutter)
+    near, far = scan[:, 50:250].mean(axis=1), scan[:, 250:450].mean(axis=1)
+    assert np.corrcoef(near, far)[0, 1] > 0.5
+    flat = form_scan(scene(), np.zeros(3), QUIET, np.random.default_rng(1), clutter)
+    near, far = flat[:, 50:250].mean(axis=1), flat[:, 250:450].mean(axis=1)
+    assert abs(np.corrcoef(near, far)[0, 1]) < 0.2
+
+
+def test_a_facade_mirrors_the_walls_across_the_street():
+    # the radar 10 m from a facade (x = 10) and 5 m from the opposite one (x = -5): the beam
+    # reflected by the facade reaches the opposite wall, seen at the range of the whole path
+    walls = [[[10.0, -60.0], [10.0, 60.0]], [[-5.0, -60.0], [-5.0, 60.0]]]
+    plain = dataclasses.replace(QUIET, wall_glint_sigma=0.0, ghost_gain=0.0)
+    mirrored = dataclasses.replace(plain, mirror_gain=0.1)
+    doubled = dataclasses.replace(plain, mirror_gain=0.2)
+    base = parts(scene(segments=walls), plain).walls
+    once = parts(scene(segments=walls), mirrored).walls - base
+    twice = parts(scene(segments=walls), doubled).walls - base
+    step = 2 * np.pi / plain.n_azimuths
+    for row in (0, 25, 40):  # straight at the facade, 22.5 and 36 degrees clockwise of it
+        path = 25.0 / np.cos(row * step)
+        peak = (int(np.argmax(once[row])) + 0.5) * plain.range_resolution
+        assert peak == pytest.approx(path, abs=0.5)
+        assert twice[row].max() == pytest.approx(2 * once[row].max(), rel=1e-3)  # its share
+    assert np.abs(once[100]).max() < 1e-6 * base.max()  # parallel to the walls: no facade
+    near = dataclasses.replace(mirrored, mirror_reach=8.0)  # the facade is out of reach
+    assert np.abs(parts(scene(segments=walls), near).walls - base).max() < 1e-6 * base.max()
+
+
+def test_point_targets_keep_a_steady_share_and_speckle_the_rest():
+    config = dataclasses.replace(QUIET, point_coherence=0.25)
+    s = scene([[30.0, 0.0]], [1.0])
+    p = parts(s, config)
+    coherent, diffuse = expected_power(s, np.zeros((config.n_azimuths, 3)), config)
+    np.testing.assert_allclose(coherent, 0.25 * p.points, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(diffuse, 0.75 * p.points, rtol=1e-5, atol=1e-6)
+    b = int(30.0 / config.range_resolution)
+
+    def spread(coherence):
+        c = dataclasses.replace(QUIET, point_coherence=coherence)
+        peak = [form_scan(s, np.zeros(3), c, np.random.default_rng(k))[0, b] for k in range(200)]
+        return np.std(peak)
+
+    assert spread(0.0) > 3 * spread(1.0)  # speckled vs steady (Rician, nearly constant)
 
 
 @pytest.mark.parametrize("looks", [1, 2])
@@ -180,7 +256,7 @@ def test_neighbouring_bins_share_the_speckle_of_their_range_cell():
     assert abs(stats.spearmanr(x[:-1].ravel(), x[1:].ravel()).statistic) < 0.03
     table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
                                 config.db_per_unit, config.diffuse_looks)  # fmt: skip
-    k = int(round(np.log10(100.0) / 0.05))
+    k = table_level(2.0)  # 100 noise powers
     assert np.median(x) == pytest.approx(np.median(np.round(table[0, k] * 255) / 255), abs=2 / 255)
 
 
@@ -203,7 +279,7 @@ def test_correlated_quantiles_are_uniform_and_correlate_with_the_weight():
 def test_pooling_narrows_the_speckle_and_steady_returns_barely_vary():
     table = pooled_output_table(7, 0.5, 2.3, 129.4)  # 7 nearly independent looks
     single = pooled_output_table(1, 0.5, 2.3, 129.4)
-    k = 60  # log10 T = 3
+    k = table_level(3.0)
     spread = lambda row: np.percentile(row, 90) - np.percentile(row, 10)  # noqa: E731
     assert spread(table[0, k]) < 0.6 * spread(single[0, k])
     assert spread(table[-1, k]) < 0.3 * spread(table[0, k])  # coherent: Rician, nearly steady

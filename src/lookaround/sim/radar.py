@@ -50,6 +50,7 @@ _MAX_HITS = 4  # walls along a beam that are seen (each behind the ones in front
 _R_REF = 10.0  # metres: range at which a unit-strength target has ``target_gain``
 _TABLE_QUANTILES = 64  # quantiles per expected power in the output table
 _TABLE_STEP = 0.05  # log10 steps of expected power in the output table
+_TABLE_FLOOR = -1.0  # log10 of the lowest expected power in the table (gain below 1)
 _COHERENT_STEPS = 8  # diffuse shares 1, 1/2, ..., 1/128 in the output table
 
 
@@ -77,16 +78,21 @@ class RadarConfig:
     wall_glint_sigma: float = 1.3  # log-spread of a wall's return from cell to cell
     wall_glint_cell: float = 0.4  # metres along a wall over which its return is constant
     wall_coherence: float = 0.5  # specular (steady) share of a wall's return, the rest speckles
+    point_coherence: float = 0.5  # steady share of point targets' return, the rest speckles
     ghost_gain: float = 0.03  # multipath ghost power relative to the direct return
+    mirror_gain: float = 0.1  # two-way specular share of a facade: what it shows mirrored
+    mirror_reach: float = 60.0  # metres: farthest facade that mirrors, and reach behind it
     clutter_gain: float = 1.0  # near-range ground clutter at 0 m, decaying over 20 m
     leakage_gain: float = 325.0  # transmitter-to-receiver leakage at 0 m
     leakage_range: float = 0.45  # metres over which the leakage decays
     phase_noise_gain: float = 0.5  # the leakage's phase-noise skirt, past the high-pass
     phase_noise_range: float = 40.0  # metres beyond which the skirt falls as range ** -2
-    saturation_power: float = 6.0e5  # summed power of an azimuth at which the ADC clips
-    streak_fraction: float = 1.0e-5  # power per bin of the clipping's streak per unit excess
+    saturation_power: float = 3.0e5  # summed power of a chirp that clips with probability 1/e
+    streak_fraction: float = 5.0e-6  # power per bin of a clipped chirp's streak per unit power
     interference_rate: float = 1.0  # interfering chirps per scan, on average
     interference_power: float = 30.0  # median power per bin of an interfering chirp
+    gain_jitter_db: float = 0.45  # sd of each azimuth's receiver gain, dB
+    gain_jitter_azimuths: float = 0.7  # correlation length of that gain, azimuths
     speckle_cell: float = 0.2  # metres: amplitude correlation length along range
     noise_counts: float = 2.15  # mean noise power in the sensor's integer power counts
     diffuse_looks: int = 2  # independent looks averaged into a bin's diffuse power
@@ -100,20 +106,25 @@ class RadarConfig:
         positive = ("range_resolution", "native_resolution", "rotation_hz", "beam_width",
                     "azimuth_sidelobe_width", "range_lobe", "range_sidelobe_width", "target_gain",
                     "highpass_range", "leakage_range", "phase_noise_range", "wall_glint_cell",
-                    "saturation_power", "speckle_cell", "noise_counts", "db_per_unit")  # fmt: skip
+                    "saturation_power", "speckle_cell", "noise_counts", "db_per_unit",
+                    "mirror_reach")  # fmt: skip
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
-        non_negative = ("wall_glint_sigma", "ghost_gain", "clutter_gain", "leakage_gain",
-                        "phase_noise_gain", "streak_fraction",
-                        "interference_rate", "interference_power")  # fmt: skip
+        non_negative = ("wall_glint_sigma", "ghost_gain", "mirror_gain", "clutter_gain",
+                        "leakage_gain", "phase_noise_gain", "streak_fraction",
+                        "interference_rate", "interference_power", "gain_jitter_db",
+                        "gain_jitter_azimuths")  # fmt: skip
         for name in non_negative:
             if not getattr(self, name) >= 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not (isinstance(self.diffuse_looks, int) and self.diffuse_looks >= 1):
             raise InputError(f"diffuse_looks must be an integer >= 1, got {self.diffuse_looks}")
-        if not 0 <= self.wall_coherence <= 1:
-            raise InputError(f"wall_coherence must be in [0, 1], got {self.wall_coherence}")
+        if self.gain_jitter_db > 3.0:
+            raise InputError(f"gain_jitter_db must be at most 3 dB, got {self.gain_jitter_db}")
+        for name in ("wall_coherence", "point_coherence"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise InputError(f"{name} must be in [0, 1], got {getattr(self, name)}")
 
     @property
     def max_range(self) -> float:
@@ -172,10 +183,12 @@ def form_scan(
         )
     parts = power_parts(scene, poses, config, weather, transient)
     shape = parts.walls.shape
-    row_diffuse = parts.row_diffuse.copy()
+    row_diffuse = clipping(config, parts.row_total, rng)
     cell = config.speckle_cell / config.native_resolution
+    row_gain = np.ones(shape[0], dtype=np.float32)
     if rng is not None:
         row_diffuse += interference(config, rng)
+        row_gain = azimuth_gain(config, rng)
         draws = np.frombuffer(rng.bytes(2 * shape[0] * (shape[1] + 1)), dtype=np.uint16)
         mixing = copula_mixing(config.native_per_bin, cell)
         quantiles = _correlated_quantiles(draws.reshape(shape[0], shape[1] + 1), mixing,
@@ -185,9 +198,9 @@ def form_scan(
     bin_diffuse = parts.bin_diffuse + np.float32(10 ** (weather.noise_db / 10))  # + noise
     table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
                                 config.db_per_unit, config.diffuse_looks)  # fmt: skip
-    share = np.float32(config.wall_coherence)
-    return _draw_output(parts.points, parts.walls, share, parts.bin_coherent, bin_diffuse,
-                        row_diffuse, quantiles, table)  # fmt: skip
+    shares = np.array([config.point_coherence, config.wall_coherence], dtype=np.float32)
+    return _draw_output(parts.points, parts.walls, shares, parts.bin_coherent, bin_diffuse,
+                        row_diffuse, row_gain, quantiles, table)  # fmt: skip
 
 
 class PowerParts(NamedTuple):
@@ -195,13 +208,14 @@ class PowerParts(NamedTuple):
     source: ``points`` and ``walls`` ``(n_azimuths, n_bins)`` (with their sidelobes; a
     share ``wall_coherence`` of the walls' power is steady, the rest speckles), per-bin
     ``bin_coherent`` (leakage) and ``bin_diffuse`` (ground clutter, phase noise)
-    ``(n_bins,)``, and per-azimuth ``row_diffuse`` ``(n_azimuths,)`` (clipping streaks)."""
+    ``(n_bins,)``, and per-azimuth ``row_total`` ``(n_azimuths,)``: the summed power each
+    azimuth's chirp receives (:func:`clipping`)."""
 
     points: np.ndarray
     walls: np.ndarray
     bin_coherent: np.ndarray
     bin_diffuse: np.ndarray
-    row_diffuse: np.ndarray
+    row_total: np.ndarray
 
 
 def expected_power(
@@ -216,11 +230,13 @@ def expected_power(
     (a steady amplitude in each bin: point targets and the specular share
     ``wall_coherence`` of the walls, with their antenna and range sidelobes, the leakage)
     and diffuse (a random amplitude: the rest of the walls' return, rough at a few
-    millimetres' wavelength, ground clutter, phase noise, the streaks of a clipping ADC)."""
+    millimetres' wavelength, ground clutter, phase noise, the expected streaks of a
+    clipping ADC)."""
     parts = power_parts(scene, poses, config, weather, transient)
-    share = np.float32(config.wall_coherence)
-    coherent = parts.points + share * parts.walls + parts.bin_coherent[None, :]
-    diffuse = (1 - share) * parts.walls + parts.bin_diffuse[None, :] + parts.row_diffuse[:, None]
+    ps, ws = np.float32(config.point_coherence), np.float32(config.wall_coherence)
+    coherent = ps * parts.points + ws * parts.walls + parts.bin_coherent[None, :]
+    diffuse = ((1 - ps) * parts.points + (1 - ws) * parts.walls + parts.bin_diffuse[None, :]
+               + clipping(config, parts.row_total)[:, None])  # fmt: skip
     return coherent, diffuse
 
 
@@ -252,9 +268,14 @@ def power_parts(
             [transmission, np.full(len(transient), TRAFFIC_TRANSMISSION)]
         )
         keys = np.concatenate([keys, -1 - np.arange(len(transient), dtype=np.int64)])
-    ranges, strength, smear, passed = _wall_hits(origins, directions, segments, reflectivity,
-                                                 transmission, keys, config)  # fmt: skip
+    ranges, strength, smear, passed, nearest = _wall_hits(
+        origins, directions, segments, reflectivity, transmission, keys, config
+    )
     _add_wall_returns(power, ranges, strength, smear, config.range_resolution, config.ghost_gain)
+    if config.mirror_gain > 0 and len(segments):
+        mirrored = _mirror_hits(origins, directions, segments, reflectivity, keys, ranges[:, 0],
+                                nearest, config)  # fmt: skip
+        _add_wall_returns(power, *mirrored, config.range_resolution, 0.0)
     points = np.zeros_like(power)
     _add_points(points, origins, poses[:, 2], scene.points[point_ids],
                 scene.point_rcs[point_ids], ranges, passed, config)  # fmt: skip
@@ -269,10 +290,27 @@ def power_parts(
         * _highpass(bins, config)
         / (1.0 + (bins / config.phase_noise_range) ** 2)
     )
-    total = points.sum(axis=1) + config.wall_coherence * walls.sum(axis=1) + leakage.sum()
-    streak = config.streak_fraction * np.maximum(total - config.saturation_power, 0.0)
+    total = points.sum(axis=1) + walls.sum(axis=1) + leakage.sum()
     f32 = np.float32
-    return PowerParts(points, walls, leakage.astype(f32), diffuse.astype(f32), streak.astype(f32))
+    return PowerParts(points, walls, leakage.astype(f32), diffuse.astype(f32), total.astype(f32))
+
+
+def clipping(
+    config: RadarConfig, row_total: np.ndarray, rng: np.random.Generator | None = None
+) -> np.ndarray:
+    """``(n_azimuths,)`` float32 diffuse power per bin that a clipping ADC adds to each
+    azimuth: the clipped chirp's harmonics, a streak across all ranges of
+    ``streak_fraction`` times the chirp's summed power ``row_total``. Whether a chirp clips
+    depends on how its returns add up in phase: its peak amplitude exceeds the ADC's range
+    with probability ``exp(-saturation_power / row_total)`` (a Rayleigh envelope), drawn
+    per chirp, so strong scenes streak now and then, one chirp at a time. Without ``rng``
+    the expected streak."""
+    total = np.maximum(np.asarray(row_total, dtype=np.float64), 1e-30)
+    chance = np.exp(-config.saturation_power / total)
+    level = config.streak_fraction * total
+    if rng is None:
+        return (chance * level).astype(np.float32)
+    return np.where(rng.random(len(total)) < chance, level, 0.0).astype(np.float32)
 
 
 def interference(config: RadarConfig, rng: np.random.Generator) -> np.ndarray:
@@ -289,23 +327,124 @@ def interference(config: RadarConfig, rng: np.random.Generator) -> np.ndarray:
     return out
 
 
+def azimuth_gain(config: RadarConfig, rng: np.random.Generator) -> np.ndarray:
+    """``(n_azimuths,)`` float32 receiver gain of each azimuth's chirp, mean 1: log-normal
+    with sd ``gain_jitter_db`` (dB), correlated over ``gain_jitter_azimuths`` neighbouring
+    azimuths (a Gaussian kernel, circular). It scales everything the azimuth receives,
+    the receiver noise included, so quiet azimuths look brighter or darker across all
+    ranges, as in the real scans' far range."""
+    n = config.n_azimuths
+    white = rng.standard_normal(n)
+    if config.gain_jitter_db == 0:
+        return np.ones(n, dtype=np.float32)
+    width = config.gain_jitter_azimuths
+    half = int(np.ceil(3 * width))
+    kernel = np.exp(-0.5 * (np.arange(-half, half + 1) / width) ** 2)
+    kernel /= np.sqrt(np.sum(kernel**2))  # unit variance after the filter
+    smooth = np.convolve(np.concatenate([white[-half:], white, white[:half]]), kernel, "valid")
+    sigma = config.gain_jitter_db * np.log(10) / 10  # natural-log sd of the power gain
+    return np.exp(sigma * smooth - 0.5 * sigma**2).astype(np.float32)
+
+
 def _wall_hits(origins, directions, segments, reflectivity, transmission, keys, config):
     """Per azimuth the ``_MAX_HITS`` nearest walls along the beam, nearest first.
 
     Returns:
         ``ranges`` ``(n, K)`` metres (inf where fewer walls), ``strength`` ``(n, K)`` of
         each wall's return as seen (after the walls in front of it), ``smear`` ``(n, K)``
-        range extent of the beam's footprint on it (metres), and ``passed`` ``(n, K + 1)``
-        the two-way share of power that gets past the first ``k`` walls.
+        range extent of the beam's footprint on it (metres), ``passed`` ``(n, K + 1)``
+        the two-way share of power that gets past the first ``k`` walls, and ``nearest``
+        ``(n,)`` the index of the nearest wall (-1: none).
     """
     n = len(origins)
     if len(segments) == 0:
         return (np.full((n, _MAX_HITS), np.inf), np.zeros((n, _MAX_HITS)),
-                np.zeros((n, _MAX_HITS)), np.ones((n, _MAX_HITS + 1)))  # fmt: skip
+                np.zeros((n, _MAX_HITS)), np.ones((n, _MAX_HITS + 1)),
+                np.full(n, -1, dtype=np.int64))  # fmt: skip
     first, count = _candidate_rays(origins, directions, segments)
     return _cast_rays(origins, directions, segments, reflectivity, transmission, keys,
                       first, count, config.beam_width, config.wall_glint_cell,
                       config.wall_glint_sigma, _MAX_HITS)  # fmt: skip
+
+
+def _mirror_hits(origins, directions, segments, reflectivity, keys, first_range, nearest, config):
+    """Returns seen in the mirror of each azimuth's nearest wall (facades reflect part of
+    the beam specularly): the reflected beam's first wall within ``mirror_reach``, seen
+    at the range of the whole path (``(n, 1)`` ranges, strengths, smears as
+    :func:`_wall_hits`), ``mirror_gain`` times the mirror's reflectivity weaker than if
+    seen directly. Only walls within ``2 mirror_reach`` of the sweep are searched."""
+    centre = origins.mean(axis=0)
+    reach = config.mirror_reach
+    near = np.linalg.norm(segments.mean(axis=1) - centre, axis=1) < 2 * reach + 10.0
+    subset = np.flatnonzero(near)
+    local = np.full(len(segments), -1, dtype=np.int64)
+    local[subset] = np.arange(len(subset))
+    mirror = np.where(nearest >= 0, local[np.maximum(nearest, 0)], -1)
+    mirror[~(first_range < reach)] = -1
+    return _cast_mirrored(origins, directions, np.ascontiguousarray(segments[subset]),
+                          reflectivity[subset], keys[subset], first_range, mirror,
+                          config.mirror_gain, reach, config.beam_width, config.wall_glint_cell,
+                          config.wall_glint_sigma)  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _cast_mirrored(
+    origins,
+    directions,
+    segments,
+    reflectivity,
+    keys,
+    first_range,
+    mirror,
+    gain,
+    reach,
+    beam_width,
+    glint_cell,
+    glint_sigma,
+):  # pragma: no cover
+    n = origins.shape[0]
+    ranges = np.full((n, 1), np.inf)
+    strength = np.zeros((n, 1))
+    smear = np.zeros((n, 1))
+    for i in range(n):
+        m = mirror[i]
+        if m < 0:
+            continue
+        dx, dy = directions[i, 0], directions[i, 1]
+        px = origins[i, 0] + first_range[i] * dx
+        py = origins[i, 1] + first_range[i] * dy
+        ex, ey = segments[m, 1, 0] - segments[m, 0, 0], segments[m, 1, 1] - segments[m, 0, 1]
+        length = np.sqrt(ex * ex + ey * ey)
+        nx, ny = -ey / length, ex / length
+        dot = dx * nx + dy * ny
+        rx, ry = dx - 2 * dot * nx, dy - 2 * dot * ny  # the reflected beam
+        best, hit, where = reach, -1, 0.0
+        for s in range(segments.shape[0]):
+            if s == m:
+                continue
+            ax, ay = segments[s, 0, 0], segments[s, 0, 1]
+            fx, fy = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
+            denom = rx * fy - ry * fx
+            if abs(denom) < 1e-12:
+                continue
+            wx, wy = ax - px, ay - py
+            t = (wx * fy - wy * fx) / denom
+            u = (wx * ry - wy * rx) / denom
+            if 0.3 < t < best and 0.0 <= u <= 1.0:
+                best, hit, where = t, s, u
+        if hit < 0:
+            continue
+        fx = segments[hit, 1, 0] - segments[hit, 0, 0]
+        fy = segments[hit, 1, 1] - segments[hit, 0, 1]
+        flen = np.sqrt(fx * fx + fy * fy)
+        cos_inc = abs(rx * fy - ry * fx) / flen
+        glint = _glint(keys[hit], int(where * flen / glint_cell), glint_sigma)
+        ranges[i, 0] = first_range[i] + best
+        seen = reflectivity[hit] * (0.3 + 0.7 * cos_inc * cos_inc) * glint
+        strength[i, 0] = gain * reflectivity[m] * seen
+        grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
+        smear[i, 0] = min(ranges[i, 0] * beam_width * grazing, 10.0)
+    return ranges, strength, smear
 
 
 def _candidate_rays(origins, directions, segments):
@@ -414,7 +553,8 @@ def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, 
             passed[i, k + 1] = passed[i, k] * transmission[seg]
         for k in range(found, max_hits):
             passed[i, k + 1] = passed[i, k]
-    return ranges, strength, smear, passed
+    nearest = np.where(hits > 0, which[:, 0], -1)
+    return ranges, strength, smear, passed, nearest
 
 
 @numba.njit(cache=True)
@@ -647,7 +787,8 @@ def pooled_output_table(
 ) -> np.ndarray:
     """What the sensor reports for an expected power, as quantiles.
 
-    A bin of expected power ``T`` (in noise units; ``T >= 1`` as it includes the noise)
+    A bin of expected power ``T`` (in noise units: the receiver noise alone is 1, or its
+    azimuth's gain :func:`azimuth_gain`)
     holds a steady (coherent) share ``f`` and a random (diffuse: speckle of distributed
     scatterers plus receiver noise) share ``1 - f``: each native bin holds
     ``T * noise_counts * mean_l |sqrt(f) + sqrt(1 - f) a_l|^2`` power counts, the mean over
@@ -659,14 +800,14 @@ def pooled_output_table(
     Returns:
         ``(8, n_levels, 64)`` float32 output in [0, 1]: ``[j, k]`` holds the 64
         quantiles (at ``(q + 0.5) / 64``) for a diffuse share ``1 - f = 2 ** -j`` and
-        ``log10 T = k * 0.05``. Deterministic.
+        ``log10 T = -1 + k * 0.05`` (:func:`table_level`). Deterministic.
     """
     if looks < 1:
         raise InputError(f"looks must be >= 1, got {looks}")
     rng = np.random.default_rng(20200531)
     per_decade = 2550.0 / db_per_unit
     saturated = db_per_unit / 10 - np.log10(noise_counts) + 1.0
-    log_t = np.arange(0.0, saturated + _TABLE_STEP, _TABLE_STEP)
+    log_t = np.arange(_TABLE_FLOOR, saturated + _TABLE_STEP / 2, _TABLE_STEP)
     samples = 2048
     # each sample's n_native bins from the field, samples far enough apart to be independent
     stride = n_native + int(np.ceil(4 * cell_bins))
@@ -686,6 +827,12 @@ def pooled_output_table(
     return table
 
 
+def table_level(log10_power: float) -> int:
+    """Index along :func:`pooled_output_table`'s power axis of the level
+    ``10 ** log10_power`` (a multiple of the table's 0.05 step)."""
+    return int(round((log10_power - _TABLE_FLOOR) / _TABLE_STEP))
+
+
 def _range_field(rng: np.random.Generator, n: int, cell_bins: float) -> np.ndarray:
     """``(n,)`` unit-power complex Gaussian along range, its amplitude correlated over
     ``cell_bins`` native bins (white noise through a Gaussian range impulse response)."""
@@ -696,40 +843,48 @@ def _range_field(rng: np.random.Generator, n: int, cell_bins: float) -> np.ndarr
     return field / np.sqrt(2 * np.sum(kernel**2))
 
 
-def _draw_output(points, walls, share, bin_coherent, bin_diffuse, row_diffuse, quantiles,
-                 table):  # fmt: skip
+def _draw_output(points, walls, shares, bin_coherent, bin_diffuse, row_diffuse, row_gain,
+                 quantiles, table):  # fmt: skip
     """Output of each bin (its power assembled from :class:`PowerParts`, the receiver noise
-    included in ``bin_diffuse``): its quantile ``quantiles`` ``(n_azimuths, n_bins)`` of
-    the table at its diffuse share and expected power, rounded to 8 bits."""
-    coherent, diffuse = _assemble(points, walls, share, bin_coherent, bin_diffuse, row_diffuse)
+    included in ``bin_diffuse``, times its azimuth's ``row_gain``): its quantile
+    ``quantiles`` ``(n_azimuths, n_bins)`` of the table at its diffuse share and expected
+    power, rounded to 8 bits."""
+    coherent, diffuse = _assemble(points, walls, shares, bin_coherent, bin_diffuse, row_diffuse,
+                                  row_gain)  # fmt: skip
     total = coherent + diffuse
-    return _look_up(total, diffuse, np.log10(total), quantiles, table, _TABLE_STEP)
+    return _look_up(total, diffuse, np.log10(total), quantiles, table, _TABLE_FLOOR, _TABLE_STEP)
 
 
 @numba.njit(cache=True, fastmath=True)
-def _assemble(points, walls, share, bin_coherent, bin_diffuse, row_diffuse):  # pragma: no cover
-    """Coherent and diffuse (at least 1: the receiver noise) power of each bin."""
+def _assemble(points, walls, shares, bin_coherent, bin_diffuse, row_diffuse,
+              row_gain):  # pragma: no cover  # fmt: skip
+    """Coherent and diffuse (at least the receiver noise, 1) power of each bin, times its
+    azimuth's gain; ``shares``: the steady shares of the points' and the walls' power."""
     n_az, n_bins = walls.shape
     coherent = np.empty_like(walls)
     diffuse = np.empty_like(walls)
+    ps, ws = shares[0], shares[1]
     for i in range(n_az):
+        g = row_gain[i]
         for b in range(n_bins):
-            w = walls[i, b]
-            coherent[i, b] = points[i, b] + share * w + bin_coherent[b]
-            diffuse[i, b] = max((1 - share) * w + bin_diffuse[b] + row_diffuse[i], 1.0)
+            p, w = points[i, b], walls[i, b]
+            coherent[i, b] = g * (ps * p + ws * w + bin_coherent[b])
+            rest = (1 - ps) * p + (1 - ws) * w + bin_diffuse[b] + row_diffuse[i]
+            diffuse[i, b] = g * max(rest, 1.0)
     return coherent, diffuse
 
 
 @numba.njit(cache=True, fastmath=True)
-def _look_up(total, diffuse, log_total, quantiles, table, log_step):  # pragma: no cover
-    """Table quantile of each bin of ``total`` power with ``diffuse`` (>= 1) power: at the
-    diffuse share's step (the nearest power of 1/2) and the power level, interpolated to
-    the next level (in log power; in power over the first step). Per row, the table
-    positions first (a loop the compiler vectorises), then the look-ups."""
+def _look_up(total, diffuse, log_total, quantiles, table, log_floor,
+             log_step):  # pragma: no cover  # fmt: skip
+    """Table quantile of each bin of ``total`` power with ``diffuse`` power: at the
+    diffuse share's step (the nearest power of 1/2) and the power level (the table's first
+    level is ``10 ** log_floor``), interpolated to the next level in log power. Per row,
+    the table positions first (a loop the compiler vectorises), then the look-ups."""
     n_az, n_bins = total.shape
     steps, top, n_q = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
     flat = table.ravel()
-    first = np.float32(10.0**log_step)
+    floor = np.float32(log_floor)
     step = np.float32(log_step)
     halves = (2.0 ** (np.arange(1, steps + 1) - 0.5)).astype(np.float32)  # j's boundaries
     out = np.empty_like(total)
@@ -742,11 +897,9 @@ def _look_up(total, diffuse, log_total, quantiles, table, log_step):  # pragma: 
             j = 0
             for m in range(steps):
                 j += ratio >= halves[m]
-            f = log_row[b] / step
+            f = max((log_row[b] - floor) / step, np.float32(0.0))
             k = min(int(f), top - 1)
             w = min(f - k, np.float32(1.0))
-            if t_row[b] < first:
-                k, w = 0, (t_row[b] - np.float32(1.0)) / (first - np.float32(1.0))
             index[b] = (j * (top + 1) + k) * n_q + q_row[b]
             weight[b] = w
         o = out[i]

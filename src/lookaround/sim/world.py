@@ -31,8 +31,8 @@ class CityConfig:
     blocks_y: int = 8
     block_size: float = 110.0
     road_width: float = 14.0
-    open_fraction: float = 0.25  # blocks that are parks: few walls, trees (aliasing)
-    canyon_fraction: float = 0.3  # blocks with one continuous facade (urban canyons)
+    open_fraction: float = 0.2  # blocks that are parks: few walls, trees (aliasing)
+    canyon_fraction: float = 0.45  # blocks with one continuous facade (urban canyons)
     pole_spacing: float = 25.0
     tree_density: float = 0.004  # trees per square metre of park
     parked_car_fraction: float = 0.35  # kerb slots occupied on a given day
