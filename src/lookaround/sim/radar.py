@@ -87,8 +87,8 @@ class RadarConfig:
     leakage_range: float = 0.45  # metres over which the leakage decays
     phase_noise_gain: float = 0.5  # the leakage's phase-noise skirt, past the high-pass
     phase_noise_range: float = 40.0  # metres beyond which the skirt falls as range ** -2
-    saturation_power: float = 3.0e5  # summed power of a chirp that clips with probability 1/e
-    streak_fraction: float = 5.0e-6  # power per bin of a clipped chirp's streak per unit power
+    saturation_power: float = 3.5e5  # summed power of a chirp that clips with probability 1/e
+    streak_fraction: float = 3.0e-6  # power per bin of a clipped chirp's streak per unit power
     interference_rate: float = 1.0  # interfering chirps per scan, on average
     interference_power: float = 30.0  # median power per bin of an interfering chirp
     gain_jitter_db: float = 0.45  # sd of each azimuth's receiver gain, dB
