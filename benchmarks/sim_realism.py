@@ -35,8 +35,10 @@ from lookaround.sim.realism import (
     PERCENTILES,
     TRAVEL_DISTANCES,
     patch_features,
+    quiet_azimuth_gain,
     ratio_to_reference,
     scan_statistics,
+    streaks,
     travel_correlation,
 )
 
@@ -141,6 +143,25 @@ def print_table(r: dict, sims: dict[int, dict]) -> float:
     return worst
 
 
+def print_artefacts(sets: dict[str, list[np.ndarray]]) -> None:
+    """Per set of scans: azimuth-wide streaks (:func:`streaks`) per scan, the share one
+    azimuth wide, their median and 90th-percentile strength, and the receiver's gain seen
+    on the quiet far range (:func:`quiet_azimuth_gain`)."""
+    print("| scans | streaks a scan | one azimuth wide | strength median / p90 | "
+          "quiet far range: CV of azimuth means | correlation of two far bands |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
+    for name, scans in sets.items():
+        found = [streaks(s) for s in scans]
+        widths = np.array([w for f in found for _, w, _ in f])
+        strength = np.array([x for f in found for _, _, x in f])
+        gain = np.array([quiet_azimuth_gain(s) for s in scans])
+        print(f"| {name} | {np.mean([len(f) for f in found]):.1f} | "
+              f"{np.mean(widths == 1) if len(widths) else float('nan'):.2f} | "
+              f"{np.median(strength) if len(strength) else float('nan'):.2f} / "
+              f"{np.percentile(strength, 90) if len(strength) else float('nan'):.2f} | "
+              f"{gain[:, 0].mean():.3f} | {gain[:, 1].mean():.3f} |")  # fmt: skip
+
+
 def main() -> None:
     root = Path(__file__).resolve().parents[1]
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -155,9 +176,10 @@ def main() -> None:
                      for i in range(len(real_seq))])  # fmt: skip
     real_step = np.linalg.norm(np.diff(real_seq.trajectory.poses[:, :2], axis=0), axis=1)
     r = mean_statistics([(real, np.concatenate([[0.0], np.cumsum(real_step)]))])
-    sims, names, first_runs = {}, {}, None
+    sims, names, first_runs, runs_by_seed = {}, {}, None, {}
     for seed in args.seeds:
         names[seed], runs = simulated_runs(seed, args.runs)
+        runs_by_seed[seed] = runs
         sims[seed] = mean_statistics(runs)
         first_runs = first_runs or runs
     print(
@@ -169,6 +191,8 @@ def main() -> None:
     print(f"largest factor between real and simulated: {worst:.2f} "
           f"(acceptance: every ratio within {TOLERANCE[0]}-{TOLERANCE[1]})")  # fmt: skip
     sim_scans = [scans[k % RUN] for k, (scans, _) in enumerate(first_runs)]
+    print_artefacts({"real": list(real), **{f"seed {s}": [r[0][k % RUN] for k, r in
+                     enumerate(runs_by_seed[s])] for s in args.seeds}})  # fmt: skip
     x, y, g = patch_table(list(real), sim_scans)
     auc = classifier_auc(x, y, g)
     print(

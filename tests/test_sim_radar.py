@@ -23,7 +23,13 @@ from lookaround.sim.radar import (
     power_parts,
     table_level,
 )
-from lookaround.sim.realism import patch_features, scan_statistics, travel_correlation
+from lookaround.sim.realism import (
+    patch_features,
+    quiet_azimuth_gain,
+    scan_statistics,
+    streaks,
+    travel_correlation,
+)
 from lookaround.sim.scatterers import city_scatterers, day_scatterers
 from lookaround.sim.world import Scene
 
@@ -391,3 +397,29 @@ def test_bad_radar_parameters():
         form_scan(scene(), np.zeros(3), RadarConfig(interference_rate=-1.0))
     with pytest.raises(InputError, match="diffuse_looks"):
         form_scan(scene(), np.zeros(3), RadarConfig(diffuse_looks=0))
+
+
+def test_streaks_are_found_with_their_width_and_strength():
+    rng = np.random.default_rng(0)
+    scan = rng.uniform(0.0, 10 / 255, (400, 512)).astype(np.float32)
+    scan[10] *= 3.0  # one azimuth, three times its neighbours
+    scan[100:102] *= 2.5  # two azimuths
+    scan[300, :60] = 1.0  # a strong return near the radar is not a streak
+    found = streaks(scan)
+    assert [(a, w) for a, w, _ in found] == [(10, 1), (100, 2)]
+    assert found[0][2] == pytest.approx(3.0, rel=0.1)
+    assert found[1][2] == pytest.approx(2.5, rel=0.1)
+    with pytest.raises(InputError, match="first_bin"):
+        streaks(scan, first_bin=512)
+
+
+def test_quiet_azimuth_gain_sees_a_gain_shared_by_all_ranges():
+    rng = np.random.default_rng(1)
+    noise = rng.exponential(0.01, (400, 512))
+    gain = np.exp(rng.normal(0.0, 0.3, (400, 1)))
+    cv_flat, corr_flat = quiet_azimuth_gain(noise)
+    cv, corr = quiet_azimuth_gain(noise * gain)
+    assert abs(corr_flat) < 0.15 and corr > 0.7
+    assert cv > 2 * cv_flat
+    with pytest.raises(InputError, match="quiet"):
+        quiet_azimuth_gain(noise + 0.5)

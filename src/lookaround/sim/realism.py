@@ -162,3 +162,45 @@ def ratio_to_reference(simulated: dict, real: dict) -> dict[str, float]:
         for label, s, r in zip(labels, simulated[key], real[key], strict=True):
             out[f"{key}_{label:g}"] = s / r if r else np.inf
     return out
+
+
+def streaks(
+    scan: np.ndarray, ratio: float = 1.8, window: int = 21, first_bin: int = 60
+) -> list[tuple[int, int, float]]:
+    """Azimuth-wide streaks of a polar scan ``(n_azimuths, n_bins)``: runs of azimuths
+    whose median over bins ``first_bin:`` exceeds ``ratio`` times the running median of
+    ``window`` neighbouring azimuths (circular). Returns ``(first azimuth, width in
+    azimuths, peak ratio)`` per run."""
+    scan = finite_matrix(scan, "scan", "(n_azimuths, n_bins)")
+    if not 0 <= first_bin < scan.shape[1]:
+        raise InputError(f"first_bin must be in [0, {scan.shape[1]}), got {first_bin}")
+    median = np.median(scan[:, first_bin:], axis=1)
+    local = ndimage.median_filter(median, size=window, mode="wrap")
+    excess = median / np.maximum(local, 1 / 255)
+    on = excess > ratio
+    edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return [
+        (int(a), int(b - a), float(excess[a:b].max())) for a, b in zip(starts, stops, strict=True)
+    ]
+
+
+def quiet_azimuth_gain(
+    scan: np.ndarray, first_bin: int = 380, level: float = 0.03
+) -> tuple[float, float]:
+    """How the receiver's gain varies from azimuth to azimuth, seen in the far range of a
+    polar scan ``(n_azimuths, n_bins)``: over the azimuths whose two halves of bins
+    ``first_bin:`` both average below ``level`` (no returns there), the coefficient of
+    variation of the first half's per-azimuth mean and the correlation of the two halves'
+    per-azimuth means (0 for noise alone, as the halves share no bins)."""
+    scan = finite_matrix(scan, "scan", "(n_azimuths, n_bins)")
+    far = scan[:, first_bin:]
+    if far.shape[1] < 4:
+        raise InputError(f"need at least 4 bins from first_bin={first_bin}, got {far.shape[1]}")
+    half = far.shape[1] // 2
+    a, b = far[:, :half].mean(axis=1), far[:, half:].mean(axis=1)
+    quiet = (a < level) & (b < level)
+    if quiet.sum() < 10:
+        raise InputError(f"fewer than 10 azimuths are quiet beyond bin {first_bin}")
+    a, b = a[quiet], b[quiet]
+    return float(a.std() / a.mean()), float(np.corrcoef(a, b)[0, 1])
