@@ -176,12 +176,11 @@ def main() -> None:
                      for i in range(len(real_seq))])  # fmt: skip
     real_step = np.linalg.norm(np.diff(real_seq.trajectory.poses[:, :2], axis=0), axis=1)
     r = mean_statistics([(real, np.concatenate([[0.0], np.cumsum(real_step)]))])
-    sims, names, first_runs, runs_by_seed = {}, {}, None, {}
+    sims, names, one_a_run = {}, {}, {}
     for seed in args.seeds:
         names[seed], runs = simulated_runs(seed, args.runs)
-        runs_by_seed[seed] = runs
         sims[seed] = mean_statistics(runs)
-        first_runs = first_runs or runs
+        one_a_run[seed] = [scans[k % RUN] for k, (scans, _) in enumerate(runs)]
     print(
         f"real: {len(real)} consecutive Oxford scans mean-pooled to 400 x 512 x 0.3024 m "
         f"({real_step.sum():.1f} m driven); simulated: {args.runs} runs of {RUN} moving "
@@ -190,9 +189,8 @@ def main() -> None:
     worst = print_table(r, sims)
     print(f"largest factor between real and simulated: {worst:.2f} "
           f"(acceptance: every ratio within {TOLERANCE[0]}-{TOLERANCE[1]})")  # fmt: skip
-    sim_scans = [scans[k % RUN] for k, (scans, _) in enumerate(first_runs)]
-    print_artefacts({"real": list(real), **{f"seed {s}": [r[0][k % RUN] for k, r in
-                     enumerate(runs_by_seed[s])] for s in args.seeds}})  # fmt: skip
+    print_artefacts({"real": list(real), **{f"seed {s}": one_a_run[s] for s in args.seeds}})
+    sim_scans = one_a_run[args.seeds[0]]  # the classifier's: one scan of each run
     x, y, g = patch_table(list(real), sim_scans)
     auc = classifier_auc(x, y, g)
     print(

@@ -334,7 +334,7 @@ def azimuth_gain(config: RadarConfig, rng: np.random.Generator) -> np.ndarray:
     the receiver noise included, so quiet azimuths look brighter or darker across all
     ranges, as in the real scans' far range."""
     n = config.n_azimuths
-    white = rng.standard_normal(n)
+    white = rng.standard_normal(n)  # drawn either way: the scan's later draws stay the same
     if config.gain_jitter_db == 0:
         return np.ones(n, dtype=np.float32)
     width = config.gain_jitter_azimuths
@@ -434,16 +434,21 @@ def _cast_mirrored(
                 best, hit, where = t, s, u
         if hit < 0:
             continue
-        fx = segments[hit, 1, 0] - segments[hit, 0, 0]
-        fy = segments[hit, 1, 1] - segments[hit, 0, 1]
-        flen = np.sqrt(fx * fx + fy * fy)
-        cos_inc = abs(rx * fy - ry * fx) / flen
-        glint = _glint(keys[hit], int(where * flen / glint_cell), glint_sigma)
         ranges[i, 0] = first_range[i] + best
-        seen = reflectivity[hit] * (0.3 + 0.7 * cos_inc * cos_inc) * glint
+        seen, smear[i, 0] = _wall_seen(
+            segments,
+            reflectivity,
+            keys,
+            hit,
+            where,
+            rx,
+            ry,
+            ranges[i, 0],
+            beam_width,
+            glint_cell,
+            glint_sigma,
+        )
         strength[i, 0] = gain * reflectivity[m] * seen
-        grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
-        smear[i, 0] = min(ranges[i, 0] * beam_width * grazing, 10.0)
     return ranges, strength, smear
 
 
@@ -541,20 +546,42 @@ def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, 
         found = hits[i]
         for k in range(found):
             seg = which[i, k]
-            ex = segments[seg, 1, 0] - segments[seg, 0, 0]
-            ey = segments[seg, 1, 1] - segments[seg, 0, 1]
-            length = np.sqrt(ex * ex + ey * ey)
-            cos_inc = abs(dx * ey - dy * ex) / length
-            glint = _glint(keys[seg], int(where[i, k] * length / glint_cell), glint_sigma)
-            incidence = 0.3 + 0.7 * cos_inc * cos_inc
-            strength[i, k] = passed[i, k] * reflectivity[seg] * incidence * glint
-            grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
-            smear[i, k] = min(ranges[i, k] * beam_width * grazing, 10.0)
+            seen, smear[i, k] = _wall_seen(
+                segments,
+                reflectivity,
+                keys,
+                seg,
+                where[i, k],
+                dx,
+                dy,
+                ranges[i, k],
+                beam_width,
+                glint_cell,
+                glint_sigma,
+            )
+            strength[i, k] = passed[i, k] * seen
             passed[i, k + 1] = passed[i, k] * transmission[seg]
         for k in range(found, max_hits):
             passed[i, k + 1] = passed[i, k]
     nearest = np.where(hits > 0, which[:, 0], -1)
     return ranges, strength, smear, passed, nearest
+
+
+@numba.njit(cache=True, inline="always")
+def _wall_seen(segments, reflectivity, keys, seg, where, dx, dy, r, beam_width, glint_cell,
+               glint_sigma):  # pragma: no cover  # fmt: skip
+    """What wall ``seg`` returns to a beam along ``(dx, dy)`` (unit) that meets it at
+    fraction ``where`` of its length, ``r`` metres away: its strength (reflectivity,
+    incidence ``0.3 + 0.7 cos^2`` and the glint of that cell) and the range smear of the
+    beam's footprint on it (metres, at most 10)."""
+    ex = segments[seg, 1, 0] - segments[seg, 0, 0]
+    ey = segments[seg, 1, 1] - segments[seg, 0, 1]
+    length = np.sqrt(ex * ex + ey * ey)
+    cos_inc = abs(dx * ey - dy * ex) / length
+    glint = _glint(keys[seg], int(where * length / glint_cell), glint_sigma)
+    incidence = 0.3 + 0.7 * cos_inc * cos_inc
+    grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
+    return reflectivity[seg] * incidence * glint, min(r * beam_width * grazing, 10.0)
 
 
 @numba.njit(cache=True)
