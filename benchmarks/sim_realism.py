@@ -7,8 +7,10 @@ scans on moving stretches of a fair day of the default benchmark at each seed, a
 for each statistic the real value, the simulated value and their ratio (acceptance: every
 ratio within 0.8-1.25 at every seed). Then a logistic regression on simple features of
 50 x 64 patches, cross-validated with whole scans held out, tries to tell real patches
-from simulated ones (acceptance: AUC <= 0.8). Writes docs/sim_realism.png: a real and a
-simulated scan, polar and Cartesian, and the statistics.
+from simulated ones (acceptance: AUC <= 0.8), and the same test between simulated scans
+only, one stretch against many, as the reference for what sampling a single real street
+finds by itself. Writes docs/sim_realism.png: a real and a simulated scan, polar and
+Cartesian, and the statistics.
 
 Run: python benchmarks/sim_realism.py [--shared PATH] [--seeds 0 1] [--out docs/sim_realism.png]
 """
@@ -99,6 +101,18 @@ def classifier_auc(x: np.ndarray, y: np.ndarray, g: np.ndarray) -> float:
     return float(roc_auc_score(y, score))
 
 
+def one_stretch_auc(runs: list[tuple[np.ndarray, np.ndarray]], stretches: int = 8) -> np.ndarray:
+    """The classifier's AUC between simulated scans only: the ``RUN`` consecutive scans of
+    one stretch against one scan of each other run, for ``stretches`` evenly spaced
+    stretches. The real sample is one street; this is what that alone lets the test find
+    when both sides come from the same simulator."""
+    aucs = []
+    for k in np.linspace(0, len(runs) - 1, stretches).astype(int):
+        others = [scans[j % RUN] for j, (scans, _) in enumerate(runs) if j != k]
+        aucs.append(classifier_auc(*patch_table(list(runs[k][0]), others)))
+    return np.array(aucs)
+
+
 def print_features(x: np.ndarray, y: np.ndarray, top: int = 8) -> None:
     """The features that separate real from simulated patches most: each one's own AUC
     (0.5 = useless, either way round) and its standardised coefficient in the logistic
@@ -176,9 +190,10 @@ def main() -> None:
                      for i in range(len(real_seq))])  # fmt: skip
     real_step = np.linalg.norm(np.diff(real_seq.trajectory.poses[:, :2], axis=0), axis=1)
     r = mean_statistics([(real, np.concatenate([[0.0], np.cumsum(real_step)]))])
-    sims, names, one_a_run = {}, {}, {}
+    sims, names, one_a_run, all_runs = {}, {}, {}, {}
     for seed in args.seeds:
         names[seed], runs = simulated_runs(seed, args.runs)
+        all_runs[seed] = runs
         sims[seed] = mean_statistics(runs)
         one_a_run[seed] = [scans[k % RUN] for k, (scans, _) in enumerate(runs)]
     print(
@@ -198,6 +213,12 @@ def main() -> None:
         f"simulated scans, whole scans held out): AUC {auc:.3f} (acceptance: <= 0.8)"
     )
     print_features(x, y)
+    floor = one_stretch_auc(all_runs[args.seeds[0]])
+    print(
+        f"reference, simulated scans only: {RUN} consecutive scans of one stretch vs one scan "
+        f"of each other run, AUC median {np.median(floor):.3f} ({floor.min():.3f}-"
+        f"{floor.max():.3f} over {len(floor)} stretches): what sampling one street finds alone"
+    )
     figure = realism_figure(real[5], sim_scans[5], r, sims)
     print(f"figure: {save_figure(figure, args.out, dpi=80)}")
 
