@@ -100,6 +100,7 @@ def main() -> None:
     print(f"{len(days)} simulated days {where}, every {args.every}th scan: {total} scans "
           f"in {took:.0f} s")  # fmt: skip
     resolution = days[0].range_resolution
+    dry = [day.weather.attenuation_db_per_km == 0 for day in days]  # rainy days attenuate
     results = {}
     for name in DESCRIPTORS:
         base = build_representation(name, range_resolution=resolution)
@@ -119,19 +120,23 @@ def main() -> None:
                     continue
                 query_desc = rep.embed(unit(query_scans)) if fitting else once[q]
                 D = difference_matrix(map_desc, query_desc, metric)
-                pairs.append(recall_at_1(D, map_xy, query_xy, args.radius))
+                pairs.append((*recall_at_1(D, map_xy, query_xy, args.radius), dry[m] and dry[q]))
         results[name] = np.array(pairs)
         print(f"{name}: {len(pairs)} ordered pairs done ({time.perf_counter() - start:.0f} s)",
               flush=True)  # fmt: skip
     print(f"\nRecall@1 within {args.radius:g} m, nearest neighbour, ordered pairs of days")
+    print(f"{sum(dry)} of the {len(days)} days are dry: the pairs of two dry days are "
+          "also shown alone")  # fmt: skip
     print("| representation | median (all queries) | min - max | median (queries with a "
-          "map scan within the radius) | real, published |")  # fmt: skip
-    print("|---|---|---|---|---|")
+          "map scan within the radius) | median, dry pairs | real, published |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
     for name, pairs in results.items():
         published = f"{PUBLISHED[name]:.3f}" if name in PUBLISHED else "-"
-        everyone, eligible = pairs[:, 0], pairs[:, 1]
+        everyone, eligible, both_dry = pairs[:, 0], pairs[:, 1], pairs[:, 2] == 1
+        dry_median = f"{np.median(everyone[both_dry]):.3f}" if both_dry.any() else "-"
         print(f"| {name} | {np.median(everyone):.3f} | {everyone.min():.3f} - "
-              f"{everyone.max():.3f} | {np.median(eligible):.3f} | {published} |")  # fmt: skip
+              f"{everyone.max():.3f} | {np.median(eligible):.3f} | {dry_median} | "
+              f"{published} |")  # fmt: skip
 
 
 if __name__ == "__main__":
