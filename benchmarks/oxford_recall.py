@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lookaround.evaluate import recall_at_n
 from lookaround.evaluate.ground_truth import nearest_distance
 from lookaround.match import difference_matrix
 from lookaround.registry import REPRESENTATIONS, build_representation
@@ -64,11 +65,11 @@ def unit(scans: np.ndarray) -> np.ndarray:
 
 def recall_at_1(D: np.ndarray, map_xy: np.ndarray, query_xy: np.ndarray, radius: float):
     """Recall@1 over every query (the published protocol) and over the queries that have
-    a map position within ``radius`` metres. ``D``: ``(n_map, n_query)``."""
-    top = np.argmin(D, axis=0)
-    correct = np.linalg.norm(map_xy[top] - query_xy, axis=1) <= radius
-    eligible = nearest_distance(map_xy, query_xy) <= radius
-    return float(correct.mean()), float(correct[eligible].mean())
+    a map position within ``radius`` metres (:func:`lookaround.evaluate.recall_at_n`; the
+    others can only miss). ``D``: ``(n_map, n_query)``."""
+    eligible = recall_at_n(D, map_xy, query_xy, radius, ns=(1,))[1]
+    share = float(np.mean(nearest_distance(map_xy, query_xy) <= radius))
+    return eligible * share, eligible
 
 
 def main() -> None:

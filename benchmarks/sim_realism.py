@@ -101,6 +101,11 @@ def classifier_auc(x: np.ndarray, y: np.ndarray, g: np.ndarray) -> float:
     return float(roc_auc_score(y, score))
 
 
+def one_scan_a_run(runs: list[tuple[np.ndarray, np.ndarray]], skip: int = -1) -> list:
+    """One scan of each run (scan ``k % RUN`` of run ``k``), leaving run ``skip`` out."""
+    return [scans[k % RUN] for k, (scans, _) in enumerate(runs) if k != skip]
+
+
 def one_stretch_auc(runs: list[tuple[np.ndarray, np.ndarray]], stretches: int = 8) -> np.ndarray:
     """The classifier's AUC between simulated scans only: the ``RUN`` consecutive scans of
     one stretch against one scan of each other run, for ``stretches`` evenly spaced
@@ -108,7 +113,7 @@ def one_stretch_auc(runs: list[tuple[np.ndarray, np.ndarray]], stretches: int = 
     when both sides come from the same simulator."""
     aucs = []
     for k in np.linspace(0, len(runs) - 1, stretches).astype(int):
-        others = [scans[j % RUN] for j, (scans, _) in enumerate(runs) if j != k]
+        others = one_scan_a_run(runs, skip=k)
         aucs.append(classifier_auc(*patch_table(list(runs[k][0]), others)))
     return np.array(aucs)
 
@@ -190,12 +195,10 @@ def main() -> None:
                      for i in range(len(real_seq))])  # fmt: skip
     real_step = np.linalg.norm(np.diff(real_seq.trajectory.poses[:, :2], axis=0), axis=1)
     r = mean_statistics([(real, np.concatenate([[0.0], np.cumsum(real_step)]))])
-    sims, names, one_a_run, all_runs = {}, {}, {}, {}
+    sims, names, all_runs = {}, {}, {}
     for seed in args.seeds:
-        names[seed], runs = simulated_runs(seed, args.runs)
-        all_runs[seed] = runs
-        sims[seed] = mean_statistics(runs)
-        one_a_run[seed] = [scans[k % RUN] for k, (scans, _) in enumerate(runs)]
+        names[seed], all_runs[seed] = simulated_runs(seed, args.runs)
+        sims[seed] = mean_statistics(all_runs[seed])
     print(
         f"real: {len(real)} consecutive Oxford scans mean-pooled to 400 x 512 x 0.3024 m "
         f"({real_step.sum():.1f} m driven); simulated: {args.runs} runs of {RUN} moving "
@@ -204,6 +207,7 @@ def main() -> None:
     worst = print_table(r, sims)
     print(f"largest factor between real and simulated: {worst:.2f} "
           f"(acceptance: every ratio within {TOLERANCE[0]}-{TOLERANCE[1]})")  # fmt: skip
+    one_a_run = {s: one_scan_a_run(all_runs[s]) for s in args.seeds}
     print_artefacts({"real": list(real), **{f"seed {s}": one_a_run[s] for s in args.seeds}})
     sim_scans = one_a_run[args.seeds[0]]  # the classifier's: one scan of each run
     x, y, g = patch_table(list(real), sim_scans)
