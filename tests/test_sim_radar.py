@@ -63,9 +63,9 @@ def test_point_target_main_lobe_and_azimuth_sidelobes():
     row = p[:, b].astype(float)
     assert int(np.argmax(row)) == 0
     step = 2 * np.pi / config.n_azimuths
-    # Gaussian main lobe whose -3 dB width is the beam width
+    # Gaussian main lobe whose -3 dB width is that of the two-way pattern
     sigma = np.sqrt(-0.5 / np.log(row[1] / row[0]))  # azimuth steps
-    assert 2.355 * sigma * step == pytest.approx(config.beam_width, rel=0.02)
+    assert 2.355 * sigma * step == pytest.approx(config.beam_width / np.sqrt(2), rel=0.02)
     assert row[2] / row[0] == pytest.approx(np.exp(-2 / sigma**2), rel=0.02)
     # beyond the main lobe (2.5 sigma), sidelobes at the specified level relative to the
     # peak, decaying over the specified angle
@@ -76,6 +76,16 @@ def test_point_target_main_lobe_and_azimuth_sidelobes():
         assert db(row[k] / row[0]) == pytest.approx(expected, abs=0.5)
         assert row[k] == pytest.approx(row[-k], rel=1e-5)  # symmetric
     assert row[config.n_azimuths // 2] == 0  # nothing at the far side
+
+
+def test_point_target_falls_as_the_real_ones_one_azimuth_off_its_peak():
+    # the return passes the antenna twice: a 1.8 degree beam (one way) gives a point
+    # target's azimuth profile a 1.27 degree -3 dB width, 6.0 dB down one azimuth
+    # (0.9 degrees) off the peak (real Oxford point targets: 6.7 dB; the one-way
+    # pattern would give 3.0 dB)
+    row = parts(scene([[30.0, 0.0]], [1.0])).points[:, int(30.0 / QUIET.range_resolution)]
+    assert db(row[0] / row[1]) == pytest.approx(6.0, abs=0.2)
+    assert db(row[0] / row[-1]) == pytest.approx(6.0, abs=0.2)
 
 
 def test_point_target_range_lobe_and_sidelobes():
@@ -103,7 +113,7 @@ def test_weak_returns_get_no_sidelobes():
     p = parts(scene([[30.0, 0.0]], [1e-6])).points
     b = int(30.0 / QUIET.range_resolution)
     step = 2 * np.pi / QUIET.n_azimuths
-    along_azimuth = 2 * int(np.ceil(2.5 * QUIET.beam_width / 2.355 / step)) + 1
+    along_azimuth = 2 * int(np.ceil(2.5 * QUIET.two_way_beam_width / 2.355 / step)) + 1
     along_range = 2 * int(np.ceil(2.5 * QUIET.range_lobe / QUIET.range_resolution)) + 1
     assert np.count_nonzero(p[:, b]) == along_azimuth
     assert np.count_nonzero(p[0]) == along_range
@@ -206,7 +216,7 @@ def test_a_facade_mirrors_the_walls_across_the_street():
 
 
 def test_point_targets_keep_a_steady_share_and_speckle_the_rest():
-    config = dataclasses.replace(QUIET, point_coherence=0.25)
+    config = dataclasses.replace(QUIET, point_coherence=0.25, streak_fraction=0.0)
     s = scene([[30.0, 0.0]], [1.0])
     p = parts(s, config)
     coherent, diffuse = expected_power(s, np.zeros((config.n_azimuths, 3)), config)

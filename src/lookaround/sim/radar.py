@@ -14,8 +14,9 @@ Expected received power, in units of the receiver noise power:
   multipath ghost appears at twice the nearest wall's range;
 - powers fall with range (spreading, the day's attenuation) and pass the receiver's
   high-pass filter, which suppresses the nearest metres;
-- the antenna pattern spreads each return along azimuth: a Gaussian main lobe plus
-  sidelobes; the range FFT's window and phase noise spread strong returns along range;
+- the antenna pattern spreads each return along azimuth: the two-way pattern (the
+  return passes the antenna twice), a Gaussian main lobe ``1 / sqrt 2`` as wide as the
+  one-way beam that lights the walls, plus sidelobes; the range FFT's window and phase noise spread strong returns along range;
 - transmitter-to-receiver leakage lights the first bins, and its phase noise raises the
   floor out to tens of metres (shaped by the high-pass); ground clutter the near range;
 - the ADC clips when an azimuth's total return is too strong: the clipped chirp's
@@ -66,7 +67,7 @@ class RadarConfig:
     range_resolution: float = 0.3024  # metres per output bin (7 native bins of 0.0432 m)
     native_resolution: float = 0.0432  # metres per bin of the sensor itself (CTS350-X)
     rotation_hz: float = 4.0
-    beam_width: float = np.deg2rad(1.8)  # -3 dB width of the antenna's main lobe, radians
+    beam_width: float = np.deg2rad(1.8)  # -3 dB width of the antenna's main lobe (one way), radians
     azimuth_sidelobe_db: float = -28.0  # antenna sidelobes next to the main lobe
     azimuth_sidelobe_width: float = np.deg2rad(2.0)  # their decay scale, radians
     range_lobe: float = 0.14  # metres: sd of the range main lobe (power): speckle_cell / sqrt 2
@@ -76,7 +77,7 @@ class RadarConfig:
     range_exponent: float = 1.3  # power falls as range ** -exponent
     highpass_range: float = 7.0  # metres: corner of the receiver's 2nd-order high-pass
     wall_glint_sigma: float = 1.3  # log-spread of a wall's return from cell to cell
-    wall_glint_cell: float = 0.4  # metres along a wall over which its return is constant
+    wall_glint_cell: float = 0.8  # metres along a wall over which its return is constant
     wall_coherence: float = 0.5  # specular (steady) share of a wall's return, the rest speckles
     point_coherence: float = 0.5  # steady share of point targets' return, the rest speckles
     ghost_gain: float = 0.03  # multipath ghost power relative to the direct return
@@ -125,6 +126,12 @@ class RadarConfig:
         for name in ("wall_coherence", "point_coherence"):
             if not 0 <= getattr(self, name) <= 1:
                 raise InputError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+
+    @property
+    def two_way_beam_width(self) -> float:
+        """-3 dB width (radians) of the two-way pattern, which a return's azimuth profile
+        shows (it passes the antenna twice): ``beam_width / sqrt 2`` for a Gaussian lobe."""
+        return self.beam_width / np.sqrt(2.0)
 
     @property
     def max_range(self) -> float:
@@ -651,7 +658,8 @@ def _splat_points(
 
 
 def _psf_taps(config):
-    """Azimuth main-lobe taps (Gaussian, summing to 1), azimuth sidelobe taps (0 inside the
+    """Azimuth main-lobe taps (Gaussian, the two-way pattern, summing to 1), azimuth
+    sidelobe taps (0 inside the
     main lobe; levels relative to its peak), range main-lobe and sidelobe taps (the same
     way) and the power below which a contribution is not spread (3 % of the
     noise)."""
@@ -662,7 +670,7 @@ def _psf_taps(config):
         return taps / taps.sum(), half
 
     step = 2 * np.pi / config.n_azimuths
-    main, half = lobe(config.beam_width / 2.355 / step)
+    main, half = lobe(config.two_way_beam_width / 2.355 / step)
     range_main, range_half = lobe(config.range_lobe / config.range_resolution)
 
     def sidelobes(db, width, spacing, inner, peak):
