@@ -37,6 +37,7 @@ from lookaround.sim.realism import (
     PERCENTILES,
     TRAVEL_DISTANCES,
     patch_features,
+    point_falloff,
     quiet_azimuth_gain,
     ratio_to_reference,
     scan_statistics,
@@ -164,21 +165,25 @@ def print_table(r: dict, sims: dict[int, dict]) -> float:
 
 def print_artefacts(sets: dict[str, list[np.ndarray]]) -> None:
     """Per set of scans: azimuth-wide streaks (:func:`streaks`) per scan, the share one
-    azimuth wide, their median and 90th-percentile strength, and the receiver's gain seen
-    on the quiet far range (:func:`quiet_azimuth_gain`)."""
+    azimuth wide, their median and 90th-percentile strength, the receiver's gain seen
+    on the quiet far range (:func:`quiet_azimuth_gain`) and how far bright point-like
+    returns fall one azimuth off their peak (:func:`point_falloff`, median)."""
     print("| scans | streaks a scan | one azimuth wide | strength median / p90 | "
-          "quiet far range: CV of azimuth means | correlation of two far bands |")  # fmt: skip
-    print("|---|---|---|---|---|---|")
+          "quiet far range: CV of azimuth means | correlation of two far bands | "
+          "points: dB down one azimuth off the peak |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
     for name, scans in sets.items():
         found = [streaks(s) for s in scans]
         widths = np.array([w for f in found for _, w, _ in f])
         strength = np.array([x for f in found for _, _, x in f])
         gain = np.array([quiet_azimuth_gain(s) for s in scans])
+        falloff = np.concatenate([point_falloff(s) for s in scans])
         print(f"| {name} | {np.mean([len(f) for f in found]):.1f} | "
               f"{np.mean(widths == 1) if len(widths) else float('nan'):.2f} | "
               f"{np.median(strength) if len(strength) else float('nan'):.2f} / "
               f"{np.percentile(strength, 90) if len(strength) else float('nan'):.2f} | "
-              f"{gain[:, 0].mean():.3f} | {gain[:, 1].mean():.3f} |")  # fmt: skip
+              f"{gain[:, 0].mean():.3f} | {gain[:, 1].mean():.3f} | "
+              f"{np.median(falloff):.2f} ({len(falloff)} peaks) |")  # fmt: skip
 
 
 def main() -> None:

@@ -25,6 +25,7 @@ from lookaround.sim.radar import (
 )
 from lookaround.sim.realism import (
     patch_features,
+    point_falloff,
     quiet_azimuth_gain,
     scan_statistics,
     streaks,
@@ -433,3 +434,26 @@ def test_quiet_azimuth_gain_sees_a_gain_shared_by_all_ranges():
     assert cv > 2 * cv_flat
     with pytest.raises(InputError, match="quiet"):
         quiet_azimuth_gain(noise + 0.5)
+
+
+def test_point_falloff_measures_the_drop_one_azimuth_off_bright_peaks():
+    scan = np.full((400, 512), 0.02)
+    scan[100, 200], scan[99, 200], scan[101, 200] = 0.5, 0.45, 0.43  # 0.06 down on average
+    scan[0, 300], scan[399, 300], scan[1, 300] = 0.4, 0.38, 0.38  # across the wrap
+    scan[50, 10] = 0.9  # too near
+    scan[250, 400] = 0.25  # too faint
+    drops = np.sort(point_falloff(scan))
+    np.testing.assert_allclose(drops, [0.02 * 129.4, 0.06 * 129.4], rtol=1e-6)
+    with pytest.raises(InputError, match="first_bin"):
+        point_falloff(scan, first_bin=512)
+
+
+def test_a_simulated_point_target_falls_as_the_two_way_beam_predicts():
+    # through the whole output chain (speckle-free median output, no noise floor in the
+    # way): a strong point's drop one azimuth off its peak, in the sensor's dB output
+    config = dataclasses.replace(QUIET, point_coherence=1.0)
+    scan = form_scan(scene([[40.0, 0.0]], [1.0]), np.zeros(3), config)
+    step = 2 * np.pi / config.n_azimuths
+    expected = 12.04 * (step / config.two_way_beam_width) ** 2
+    (drop,) = point_falloff(scan)
+    assert drop == pytest.approx(expected, abs=0.6)  # 0.5 dB output steps, 7 bins pooled

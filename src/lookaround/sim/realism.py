@@ -204,3 +204,25 @@ def quiet_azimuth_gain(
         raise InputError(f"fewer than 10 azimuths are quiet beyond bin {first_bin}")
     a, b = a[quiet], b[quiet]
     return float(a.std() / a.mean()), float(np.corrcoef(a, b)[0, 1])
+
+
+def point_falloff(
+    scan: np.ndarray, level: float = 0.3, first_bin: int = 20, db_per_unit: float = 129.4
+) -> np.ndarray:
+    """How sharply point-like returns fall along azimuth, from a polar scan
+    ``(n_azimuths, n_bins)`` in [0, 1] (output units, ``db_per_unit`` dB per unit, as the
+    Navtech sensor reports): for each bright peak (above ``level``, beyond ``first_bin``,
+    the largest bin within 3 azimuths and 2 bins), how many dB it stands above the mean of
+    its two neighbours along azimuth (circular). A point target seen through a Gaussian
+    beam of -3 dB width ``w`` is ``12.04 (step / w) ** 2`` dB down one azimuth step off
+    its peak. Returns the ``(n_peaks,)`` drops, dB."""
+    scan = finite_matrix(scan, "scan", "(n_azimuths, n_bins)")
+    if not 0 <= first_bin < scan.shape[1]:
+        raise InputError(f"first_bin must be in [0, {scan.shape[1]}), got {first_bin}")
+    largest = ndimage.maximum_filter(scan, size=(7, 5), mode=("wrap", "nearest"))
+    rows, cols = np.nonzero((scan == largest) & (scan > level))
+    keep = cols >= first_bin
+    rows, cols = rows[keep], cols[keep]
+    n = scan.shape[0]
+    sides = 0.5 * (scan[(rows - 1) % n, cols] + scan[(rows + 1) % n, cols])
+    return (scan[rows, cols] - sides) * db_per_unit
