@@ -214,14 +214,17 @@ def main() -> None:
           f"(acceptance: every ratio within {TOLERANCE[0]}-{TOLERANCE[1]})")  # fmt: skip
     one_a_run = {s: one_scan_a_run(all_runs[s]) for s in args.seeds}
     print_artefacts({"real": list(real), **{f"seed {s}": one_a_run[s] for s in args.seeds}})
-    sim_scans = one_a_run[args.seeds[0]]  # the classifier's: one scan of each run
-    x, y, g = patch_table(list(real), sim_scans)
-    auc = classifier_auc(x, y, g)
+    # the classifier's scans: one scan of each run
+    tables = {s: patch_table(list(real), one_a_run[s]) for s in args.seeds}
+    sim_scans = one_a_run[args.seeds[0]]
     print(
         f"patch classifier (logistic regression, {len(real)} real vs {len(sim_scans)} "
-        f"simulated scans, whole scans held out): AUC {auc:.3f} (acceptance: <= 0.8)"
+        f"simulated scans, whole scans held out): AUC "
+        + ", ".join(f"{classifier_auc(*tables[s]):.3f} at seed {s}" for s in args.seeds)
+        + " (acceptance: <= 0.8)"
     )
-    print_features(x, y)
+    print(f"features at seed {args.seeds[0]}:")
+    print_features(*tables[args.seeds[0]][:2])
     floor = one_stretch_auc(all_runs[args.seeds[0]])
     print(
         f"reference, simulated scans only: {RUN} consecutive scans of one stretch vs one scan "

@@ -16,7 +16,8 @@ Expected received power, in units of the receiver noise power:
   high-pass filter, which suppresses the nearest metres;
 - the antenna pattern spreads each return along azimuth: the two-way pattern (the
   return passes the antenna twice), a Gaussian main lobe ``1 / sqrt 2`` as wide as the
-  one-way beam that lights the walls, plus sidelobes; the range FFT's window and phase noise spread strong returns along range;
+  one-way beam that lights the walls, plus sidelobes; the range FFT's window and phase
+  noise spread strong returns along range;
 - transmitter-to-receiver leakage lights the first bins, and its phase noise raises the
   floor out to tens of metres (shaped by the high-pass); ground clutter the near range;
 - the ADC clips when an azimuth's total return is too strong: the clipped chirp's
@@ -67,7 +68,7 @@ class RadarConfig:
     range_resolution: float = 0.3024  # metres per output bin (7 native bins of 0.0432 m)
     native_resolution: float = 0.0432  # metres per bin of the sensor itself (CTS350-X)
     rotation_hz: float = 4.0
-    beam_width: float = np.deg2rad(1.8)  # -3 dB width of the antenna's main lobe (one way), radians
+    beam_width: float = np.deg2rad(1.8)  # -3 dB width of the one-way main lobe, radians
     azimuth_sidelobe_db: float = -28.0  # antenna sidelobes next to the main lobe
     azimuth_sidelobe_width: float = np.deg2rad(2.0)  # their decay scale, radians
     range_lobe: float = 0.14  # metres: sd of the range main lobe (power): speckle_cell / sqrt 2
