@@ -140,6 +140,25 @@ def test_city_around_a_given_path_keeps_the_road_clear(tmp_path):
     assert day.scan(10).shape == (400, 512)
 
 
+def test_facades_along_a_given_path_run_straight_with_the_street():
+    # a straight street driven with a 0.5 m drift within the lane every 20 m: every wall
+    # runs along the street (not across the drift), 1-4 m behind the kerb, and a side's
+    # setback steps only between ~50 m pieces
+    x = np.arange(0.0, 600.0, 1.0)
+    driven = np.stack([x, 0.5 * np.sin(2 * np.pi * x / 20.0)], axis=1)
+    city = build_city_along(driven, seed=5)
+    ends = city.segments[:, :, 1]
+    inner = (city.segments[:, :, 0].min(axis=1) > 20) & (city.segments[:, :, 0].max(axis=1) < 580)
+    for side in (1.0, -1.0):
+        walls = inner & (np.sign(ends[:, 0]) == side)
+        setback = np.abs(ends[walls]) - city.config.road_width / 2
+        assert setback.min() > 0.8 and setback.max() < 4.2  # (the drift, smoothed: +-0.1 m)
+        assert np.abs(setback[:, 1] - setback[:, 0]).max() < 0.15  # parallel to the street
+        order = np.argsort(city.segments[walls, 0, 0])
+        steps = np.abs(np.diff(setback[order].mean(axis=1))) > 0.3
+        assert 3 <= steps.sum() <= 560 / 45 + 1  # several pieces, each one line
+
+
 def test_city_along_rejects_a_degenerate_path():
     with pytest.raises(InputError, match="path_xy"):
         build_city_along(np.zeros((1, 2)))

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
+from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from lookaround.errors import InputError
@@ -363,8 +364,16 @@ def _grow_along(
     path: np.ndarray, config: CityConfig, rng: np.random.Generator
 ) -> tuple[np.ndarray, ...]:
     """Walls ``(S, 2, 2)``, their reflectivity ``(S,)``, trees, poles ``(., 2)`` and kerb
-    slots ``(K, 2, 2)`` along both sides of one stretch ``(N, 2)`` (2 m apart) of road."""
+    slots ``(K, 2, 2)`` along both sides of one stretch ``(N, 2)`` (2 m apart) of road.
+
+    The street follows the driven path, resampled every 2 m and smoothed over ~6 m (a
+    car's drift within its lane is not the street's); each 50 m piece of each side keeps one setback, so a facade runs
+    straight along the street and steps only between pieces."""
     half_road = config.road_width / 2
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    along = np.arange(0.0, arc[-1] + 1e-9, 2.0)
+    path = np.stack([np.interp(along, arc, path[:, 0]), np.interp(along, arc, path[:, 1])], 1)
+    path = ndimage.gaussian_filter1d(path, 3.0, axis=0, mode="nearest")
     tangent = np.gradient(path, axis=0)
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
     normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
@@ -372,8 +381,7 @@ def _grow_along(
     kinds = rng.random((n_pieces, 2))
     segments, reflectivity, trees, poles, slots = [], [], [], [], []
     for side, sign in enumerate((1.0, -1.0)):
-        setback = half_road + rng.uniform(1.0, 4.0, len(path))
-        wall_line = path + sign * normal * setback[:, None]
+        setbacks = half_road + rng.uniform(1.0, 4.0, n_pieces)
         kerb = path + sign * normal * (half_road - 1.0)
         for k in range(n_pieces):
             idx = np.arange(k * 25, min((k + 1) * 25 + 1, len(path)))
@@ -388,7 +396,8 @@ def _grow_along(
                 keep = rng.random(len(corners) - 1) > (
                     0.05 if kind < config.open_fraction + config.canyon_fraction else 0.3
                 )
-                pieces = np.stack([wall_line[corners[:-1]], wall_line[corners[1:]]], 1)[keep]
+                wall_line = path[corners] + sign * normal[corners] * setbacks[k]
+                pieces = np.stack([wall_line[:-1], wall_line[1:]], 1)[keep]
                 segments.append(pieces)
                 reflectivity.append(rng.uniform(0.4, 1.0, len(pieces)))
             poles.append(_along_edge(kerb[idx[0]], kerb[idx[-1]], config.pole_spacing, rng, 3.0))
