@@ -367,8 +367,9 @@ def _grow_along(
     slots ``(K, 2, 2)`` along both sides of one stretch ``(N, 2)`` (2 m apart) of road.
 
     The street follows the driven path, resampled every 2 m and smoothed over ~6 m (a
-    car's drift within its lane is not the street's); each 50 m piece of each side keeps one setback, so a facade runs
-    straight along the street and steps only between pieces."""
+    car's drift within its lane is not the street's); each 50 m piece of each side keeps
+    one setback, so a facade runs straight along the street and steps only between
+    pieces."""
     half_road = config.road_width / 2
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
     along = np.arange(0.0, arc[-1] + 1e-9, 2.0)
