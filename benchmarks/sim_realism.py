@@ -9,8 +9,9 @@ ratio within 0.8-1.25 at every seed). Then a logistic regression on simple featu
 50 x 64 patches, cross-validated with whole scans held out, tries to tell real patches
 from simulated ones (acceptance: AUC <= 0.8), and the same test between simulated scans
 only, one stretch against many, as the reference for what sampling a single real street
-finds by itself. Writes docs/sim_realism.png: a real and a simulated scan, polar and
-Cartesian, and the statistics.
+finds by itself, and against simulated scans at the real scans' own place along the
+recorded Oxford routes (../shared/data/oxford-routes). Writes docs/sim_realism.png: a real
+and a simulated scan, polar and Cartesian, and the statistics.
 
 Run: python benchmarks/sim_realism.py [--shared PATH] [--seeds 0 1] [--out docs/sim_realism.png]
 """
@@ -28,7 +29,12 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 from lookaround.data import open_sequence
+from lookaround.data.align import align_traversals
 from lookaround.data.cartesian import polar_to_cartesian
+from lookaround.data.kitti import load_kitti
+from lookaround.data.poses import read_oxford_odometry
+from lookaround.data.sequence import Trajectory
+from lookaround.geometry import transform_points
 from lookaround.report import new_figure, save_figure
 from lookaround.sim import SimulationConfig, simulate
 from lookaround.sim.realism import (
@@ -80,6 +86,32 @@ def simulated_runs(seed: int, n_runs: int) -> tuple[str, list[tuple[np.ndarray, 
 FEATURES = ([f"hist_{k}" for k in range(8)] + ["p10", "p50", "p90", "p99", "mean", "std",
             "grad_azimuth", "grad_range", "autocorr_azimuth_1", "autocorr_azimuth_2",
             "autocorr_range_1", "autocorr_range_2", "range_band"])  # fmt: skip
+
+
+def same_place_scans(shared: Path, timestamps: np.ndarray, seed: int) -> tuple[list, float]:
+    """One fair-weather scan of each of the 27 simulated Oxford traversals at the real
+    scans' own place, the same street with simulated buildings: oxford-tiny's odometry
+    (which chains its traversal from the start) aligned to the first route of
+    ``shared/oxford-routes/poses`` (the simulation's frame), and from each simulated
+    traversal the scan nearest the real scan ``k % 11``. Also returns how far along that
+    route the real scans begin, metres."""
+    ts, poses = read_oxford_odometry(shared / "oxford-tiny" / "gt" / "radar_odometry.csv")
+    rows = np.searchsorted(ts, timestamps)
+    routes = sorted((shared / "oxford-routes" / "poses").glob("*_gt.txt.gz"))
+    route = load_kitti(routes[0]).trajectory
+    tiny = Trajectory("oxford-tiny", ts, poses, "odometry")
+    T = align_traversals(route, [tiny]).alignments[0].T_map_query
+    place = transform_points(T, poses[rows, :2])
+    steps = np.linalg.norm(np.diff(route.xy, axis=0), axis=1)
+    nearest = int(np.argmin(np.linalg.norm(route.xy - place[0], axis=1)))
+    start = float(steps[:nearest].sum())
+    config = SimulationConfig(seed=seed, routes=tuple(str(r) for r in routes),
+                              n_days=len(routes), rainy_probability=0.0)  # fmt: skip
+    scans = []
+    for k, day in enumerate(simulate(config)):
+        i = int(np.argmin(np.linalg.norm(day.poses[:, :2] - place[k % len(place)], axis=1)))
+        scans.append(day.scan(i))
+    return scans, start
 
 
 def patch_table(real: list[np.ndarray], sim: list[np.ndarray]):
@@ -231,6 +263,13 @@ def main() -> None:
         f"of each other run, AUC median {np.median(floor):.3f} ({floor.min():.3f}-"
         f"{floor.max():.3f} over {len(floor)} stretches): what sampling one street finds alone"
     )
+    if (args.shared / "oxford-routes" / "poses").is_dir():
+        place, start = same_place_scans(args.shared, real_seq.timestamps, args.seeds[0])
+        print(
+            f"same street: one scan of each of the {len(place)} simulated Oxford traversals at "
+            f"the real scans' place ({start:.0f} m along the first route), AUC "
+            f"{classifier_auc(*patch_table(list(real), place)):.3f}"
+        )
     figure = realism_figure(real[5], sim_scans[5], r, sims)
     print(f"figure: {save_figure(figure, args.out, dpi=80)}")
 
