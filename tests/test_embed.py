@@ -304,6 +304,17 @@ def test_a_changed_city_changes_the_simulated_fingerprint(day):
     assert simulate(other_radar)[0].fingerprint != day.fingerprint
 
 
+def test_a_new_scan_model_changes_the_simulated_fingerprint(monkeypatch):
+    # the same configuration formed by other scan-formation code is another content
+    from lookaround.sim import radar
+
+    config = SimulationConfig(seed=4, n_days=1, city=CityConfig(blocks_x=2, blocks_y=2),
+                              route=RouteConfig(n_edges=2, retrace_edges=0))  # fmt: skip
+    before = simulate(config)[0].fingerprint
+    monkeypatch.setattr(radar, "SCAN_MODEL", radar.SCAN_MODEL + 1)
+    assert simulate(config)[0].fingerprint != before
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.data())
 def test_the_tail_of_a_png_changes_with_any_pixel(data):

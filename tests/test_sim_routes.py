@@ -240,3 +240,12 @@ def test_the_day_record_follows_the_route_files_content(tmp_path):
     after = config_digest(config)
     assert after != before
     np.testing.assert_allclose(simulate(config)[0].poses, curvy_poses(shift=1.0), atol=1e-9)
+
+
+def test_the_day_record_follows_the_simulators_version(monkeypatch):
+    # days written by another version of the simulator are rewritten, not kept
+    from lookaround.sim import radar
+
+    before = config_digest(SimulationConfig(n_days=1))
+    monkeypatch.setattr(radar, "SCAN_MODEL", radar.SCAN_MODEL + 1)
+    assert config_digest(SimulationConfig(n_days=1)) != before

@@ -27,6 +27,7 @@ from lookaround.errors import InputError
 from lookaround.geometry import even_path
 from lookaround.io import array_fingerprint, file_fingerprint, load_positions, save_json
 from lookaround.outputs import claim_output_folder
+from lookaround.sim import radar as scan_formation
 from lookaround.sim.radar import RadarConfig, Weather, form_scan
 from lookaround.sim.route import (
     DriveConfig,
@@ -134,9 +135,11 @@ DAY_RECORD = "simulation-day.json"
 
 def config_digest(config: SimulationConfig) -> str:
     """A hash of what every day depends on: each field of ``config`` but ``n_days`` (day
-    ``k`` is the same whatever the number of days), with the route file's content and the
-    recorded routes' timestamps and poses as read."""
+    ``k`` is the same whatever the number of days), with the route file's content, the
+    recorded routes' timestamps and poses as read, and the simulator's version
+    (:data:`lookaround.sim.radar.SCAN_MODEL`)."""
     fields = {k: v for k, v in asdict(config).items() if k != "n_days"}
+    fields["scan_model"] = scan_formation.SCAN_MODEL
     digest = hashlib.sha256(json.dumps(fields, sort_keys=True).encode())
     if config.route_file is not None:
         digest.update(file_fingerprint(config.route_file).encode())

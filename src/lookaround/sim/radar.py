@@ -47,6 +47,10 @@ from scipy import stats
 from lookaround.errors import InputError
 from lookaround.sim.world import Scene
 
+SCAN_MODEL = 8
+"""Version of the simulator's output: raise it whenever the same configuration gives other
+scans (scan formation, the city, the driving). Written days and cached descriptors of
+simulated scans are keyed by it, with the configuration."""
 TRAFFIC_TRANSMISSION = 0.3  # two-way power passing over / under a moving car
 _MAX_HITS = 4  # walls along a beam that are seen (each behind the ones in front)
 _R_REF = 10.0  # metres: range at which a unit-strength target has ``target_gain``

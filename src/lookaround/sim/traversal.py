@@ -16,6 +16,7 @@ from lookaround.data import Trajectory, write_kitti_poses, write_oxford
 from lookaround.errors import InputError
 from lookaround.geometry import chain_odometry
 from lookaround.io import array_fingerprint
+from lookaround.sim import radar as scan_formation
 from lookaround.sim.radar import RadarConfig, Weather, form_scan
 from lookaround.sim.route import SCAN_PERIOD_US, noisy_odometry
 from lookaround.sim.world import City, Scene, moving_traffic
@@ -93,10 +94,12 @@ class SimulatedSequence:
     @cached_property
     def fingerprint(self) -> str:
         """A key of everything the scans depend on: the city's arrays and configuration,
-        the poses, timestamps, day, seed, radar, weather and traffic."""
+        the poses, timestamps, day, seed, radar, weather and traffic, and the version of
+        the scan formation (:data:`lookaround.sim.radar.SCAN_MODEL`)."""
         city = self.city
         settings = (self.name, self.day, self.seed, self.radar, self.weather, self.traffic_rate,
-                    self.motion_distortion, city.config, city.seed)  # fmt: skip
+                    self.motion_distortion, city.config, city.seed,
+                    scan_formation.SCAN_MODEL)  # fmt: skip
         return array_fingerprint(
             np.frombuffer(repr(settings).encode(), np.uint8), self.timestamps, self.poses,
             city.nodes, city.roads, city.segments, city.reflectivity, city.poles, city.trees,
