@@ -34,7 +34,7 @@ from lookaround.data.cartesian import polar_to_cartesian
 from lookaround.data.kitti import load_kitti
 from lookaround.data.poses import read_oxford_odometry
 from lookaround.data.sequence import Trajectory
-from lookaround.geometry import transform_points
+from lookaround.geometry import arc_length, transform_points
 from lookaround.report import new_figure, save_figure
 from lookaround.sim import SimulationConfig, simulate
 from lookaround.sim.realism import (
@@ -102,9 +102,8 @@ def same_place_scans(shared: Path, timestamps: np.ndarray, seed: int) -> tuple[l
     tiny = Trajectory("oxford-tiny", ts, poses, "odometry")
     T = align_traversals(route, [tiny]).alignments[0].T_map_query
     place = transform_points(T, poses[rows, :2])
-    steps = np.linalg.norm(np.diff(route.xy, axis=0), axis=1)
     nearest = int(np.argmin(np.linalg.norm(route.xy - place[0], axis=1)))
-    start = float(steps[:nearest].sum())
+    start = float(arc_length(route.xy)[nearest])
     config = SimulationConfig(seed=seed, routes=tuple(str(r) for r in routes),
                               n_days=len(routes), rainy_probability=0.0)  # fmt: skip
     scans = []

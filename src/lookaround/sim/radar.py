@@ -664,10 +664,9 @@ def _splat_points(
 
 def _psf_taps(config):
     """Azimuth main-lobe taps (Gaussian, the two-way pattern, summing to 1), azimuth
-    sidelobe taps (0 inside the
-    main lobe; levels relative to its peak), range main-lobe and sidelobe taps (the same
-    way) and the power below which a contribution is not spread (3 % of the
-    noise)."""
+    sidelobe taps (0 inside the main lobe; levels relative to its peak), range main-lobe
+    and sidelobe taps (the same way) and the power below which a contribution is not
+    spread (3 % of the noise)."""
 
     def lobe(sigma):  # to 2.5 sigma, beyond which the lobe is below -13 dB of its peak
         half = max(1, int(np.ceil(2.5 * sigma)))

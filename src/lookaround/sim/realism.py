@@ -7,6 +7,7 @@ from scipy import ndimage
 
 from lookaround.checks import finite_matrix
 from lookaround.errors import InputError
+from lookaround.sim.radar import RadarConfig
 
 HISTOGRAM_EDGES = np.linspace(0.0, 1.0, 33)  # power histogram bins, output units
 AUTOCORRELATION_LAGS = (1, 2, 4, 8)
@@ -207,7 +208,10 @@ def quiet_azimuth_gain(
 
 
 def point_falloff(
-    scan: np.ndarray, level: float = 0.3, first_bin: int = 20, db_per_unit: float = 129.4
+    scan: np.ndarray,
+    level: float = 0.3,
+    first_bin: int = 20,
+    db_per_unit: float = RadarConfig.db_per_unit,
 ) -> np.ndarray:
     """How sharply point-like returns fall along azimuth, from a polar scan
     ``(n_azimuths, n_bins)`` in [0, 1] (output units, ``db_per_unit`` dB per unit, as the

@@ -18,7 +18,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from lookaround.errors import InputError
-from lookaround.geometry import even_path
+from lookaround.geometry import arc_length, even_path
 from lookaround.sim.scatterers import Scatterers, city_scatterers, day_scatterers
 
 _CELL = 40.0  # metres: side of a spatial-index cell
@@ -364,14 +364,14 @@ def _grow_along(
     path: np.ndarray, config: CityConfig, rng: np.random.Generator
 ) -> tuple[np.ndarray, ...]:
     """Walls ``(S, 2, 2)``, their reflectivity ``(S,)``, trees, poles ``(., 2)`` and kerb
-    slots ``(K, 2, 2)`` along both sides of one stretch ``(N, 2)`` (2 m apart) of road.
+    slots ``(K, 2, 2)`` along both sides of one stretch ``(N, 2)`` of road (any spacing).
 
     The street follows the driven path, resampled every 2 m and smoothed over ~6 m (a
     car's drift within its lane is not the street's); each 50 m piece of each side keeps
     one setback, so a facade runs straight along the street and steps only between
     pieces."""
     half_road = config.road_width / 2
-    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    arc = arc_length(path)
     along = np.arange(0.0, arc[-1] + 1e-9, 2.0)
     path = np.stack([np.interp(along, arc, path[:, 0]), np.interp(along, arc, path[:, 1])], 1)
     path = ndimage.gaussian_filter1d(path, 3.0, axis=0, mode="nearest")
