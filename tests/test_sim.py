@@ -48,11 +48,19 @@ def test_rotation_of_the_vehicle_rolls_the_scan():
     config = RadarConfig()
     pose = np.array([*(city.nodes[1, 1] + city.nodes[2, 1]) / 2, 0.3])
     base = form_scan(scene, pose, config)
+    # the world rolls with the vehicle; the sensor's own returns, fixed in its frame and
+    # gone by 3 m, do not
+    own = int(np.ceil(3.0 / config.range_resolution)) + 1
     for k in (1, 37, 200):
         turned = pose + np.array([0, 0, 2 * np.pi * k / config.n_azimuths])
+        scan = form_scan(scene, turned, config)
         np.testing.assert_allclose(
-            form_scan(scene, turned, config), np.roll(base, k, axis=0), atol=1.5 / 255
+            scan[:, own:], np.roll(base, k, axis=0)[:, own:], atol=1.5 / 255
         )
+        # (within the expected clipping streaks, which follow the world's returns)
+        np.testing.assert_allclose(scan[:, :2], base[:, :2], atol=2.5 / 255)
+        if k > 10:  # the pattern is smooth over ~6 azimuths
+            assert np.corrcoef(scan[:, 2], np.roll(base, k, axis=0)[:, 2])[0, 1] < 0.5
 
 
 def test_point_target_appears_at_its_range_and_azimuth():

@@ -21,6 +21,7 @@ from lookaround.sim.radar import (
     interference,
     pooled_output_table,
     power_parts,
+    self_return,
     table_level,
 )
 from lookaround.sim.realism import (
@@ -34,7 +35,7 @@ from lookaround.sim.realism import (
 from lookaround.sim.scatterers import city_scatterers, day_scatterers
 from lookaround.sim.world import Scene
 
-QUIET = RadarConfig(leakage_gain=0.0, clutter_gain=0.0, phase_noise_gain=0.0,
+QUIET = RadarConfig(self_return_profile=(), clutter_gain=0.0, phase_noise_gain=0.0,
                     interference_rate=0.0, gain_jitter_db=0.0, mirror_gain=0.0)  # fmt: skip
 
 
@@ -151,7 +152,7 @@ def test_clipping_streaks_whole_chirps_with_the_chance_of_their_summed_power():
     assert clipping(config, weak.row_total).max() < 1e-3  # negligible next to the noise
     target = scene([[20.0, 0.0]], [8.0])
     strong = parts(target, config)
-    total = strong.points.sum(axis=1) + strong.walls.sum(axis=1) + strong.bin_coherent.sum()
+    total = strong.points.sum(axis=1) + strong.walls.sum(axis=1) + strong.self_coherent.sum(axis=1)
     np.testing.assert_allclose(strong.row_total, total, rtol=1e-5)
     chance = np.exp(-config.saturation_power / np.maximum(total, 1e-30))
     assert 0.2 < chance[0] < 0.8 and chance[200] < 1e-6  # the target's azimuth, and opposite
@@ -321,14 +322,50 @@ def test_wall_transmission_weakens_what_lies_behind():
     assert two == pytest.approx(0.3 * one, rel=1e-4)
 
 
-def test_leakage_and_high_pass_shape_the_near_range():
-    config = RadarConfig(interference_rate=0.0)
-    p = parts(scene(), config)
-    assert p.bin_coherent[0] > 100 * p.bin_coherent[20] > 0  # leakage decays within metres
+def test_high_pass_suppresses_the_nearest_metres():
     near = parts(scene([[3.0, 0.0]], [1.0]), QUIET).points[0].max()
     far = parts(scene([[30.0, 0.0]], [1.0]), QUIET).points[0].max()
     spreading = (30.0 / 3.0) ** QUIET.range_exponent
-    assert near < 0.1 * spreading * far  # the high-pass suppresses the nearest metres
+    assert near < 0.1 * spreading * far
+
+
+def test_self_return_follows_its_profile_and_fixed_azimuth_pattern():
+    config = RadarConfig()
+    own = self_return(config)
+    n_near = int(np.ceil(3.0 / config.range_resolution)) + 1  # nothing past the last knot
+    assert own.shape == (config.n_azimuths, n_near) and not own.flags.writeable
+    step = config.range_resolution
+    mean_db = db(own).mean(axis=0)  # the pattern is zero-mean in dB
+    brightest = int(np.argmax(mean_db))
+    assert 0.45 <= (brightest + 0.5) * step <= 1.1  # leakage and radome after the high-pass
+    # the bin holding 0.6-0.9 m: 20 dB at 0.7 m, pooled over native bins from 0.6 to 0.9 m
+    assert mean_db[2] == pytest.approx(19.4, abs=0.6)
+    assert (db(own[:, -1]) < -20).all()  # faded out by the last knot
+    # the azimuth pattern: its sd in dB, and its correlation along azimuth (smooth out to
+    # 1.45 m, nearly independent from one azimuth to the next beyond)
+    inner, outer = db(own[:, 2]), db(own[:, 6])  # 0.6-0.9 m and 1.8-2.1 m
+    assert inner.std() == pytest.approx(3.4, rel=0.2)
+    assert outer.std() == pytest.approx(2.8, rel=0.2)
+
+    def lag_one(x):
+        c = x - x.mean()
+        return np.mean(c * np.roll(c, 1)) / np.mean(c * c)
+
+    assert lag_one(inner) > 0.95 and lag_one(outer) < 0.8
+    # the same pattern in every scan, wherever the vehicle points: it does not rotate
+    empty = scene()
+    a = form_scan(empty, np.zeros(3), config, rng=np.random.default_rng(1))
+    b = form_scan(empty, np.array([5.0, 2.0, 1.0]), config, rng=np.random.default_rng(2))
+    assert np.corrcoef(a[:, 2], b[:, 2])[0, 1] > 0.8
+    assert abs(np.corrcoef(a[:, 2], np.roll(b[:, 2], 100))[0, 1]) < 0.3
+    none = dataclasses.replace(config, self_return_profile=())
+    assert self_return(none).shape == (config.n_azimuths, 0)
+    assert np.array_equal(form_scan(empty, np.zeros(3), none)[:, 20:],
+                          form_scan(empty, np.zeros(3), config)[:, 20:])  # fmt: skip
+    with pytest.raises(InputError, match="self_return_profile"):
+        dataclasses.replace(config, self_return_profile=((1.0, 3.0), (0.5, 2.0))).check()
+    with pytest.raises(InputError, match="self_return_pattern_db"):
+        dataclasses.replace(config, self_return_pattern_db=(1.0,)).check()
 
 
 def test_interference_raises_whole_azimuths_at_the_specified_rate():

@@ -18,8 +18,11 @@ Expected received power, in units of the receiver noise power:
   return passes the antenna twice), a Gaussian main lobe ``1 / sqrt 2`` as wide as the
   one-way beam that lights the walls, plus sidelobes; the range FFT's window and phase
   noise spread strong returns along range;
-- transmitter-to-receiver leakage lights the first bins, and its phase noise raises the
-  floor out to tens of metres (shaped by the high-pass); ground clutter the near range;
+- the sensor's own returns light the first 3 m (transmitter-to-receiver leakage and the
+  radome's reflection as the high-pass leaves them), fixed in the vehicle's frame and
+  varying from azimuth to azimuth as the real sensor's do; the leakage's phase noise
+  raises the floor out to tens of metres (shaped by the high-pass); ground clutter the
+  near range;
 - the ADC clips when an azimuth's total return is too strong: the clipped chirp's
   harmonics raise the whole azimuth (a streak across all ranges);
 - other radars' chirps interfere now and then, raising a few azimuths across all ranges.
@@ -47,7 +50,7 @@ from scipy import stats
 from lookaround.errors import InputError
 from lookaround.sim.world import Scene
 
-SCAN_MODEL = 8
+SCAN_MODEL = 9
 """Version of the simulator's output: raise it whenever the same configuration gives other
 scans (scan formation, the city, the driving). Written days and cached descriptors of
 simulated scans are keyed by it, with the configuration."""
@@ -89,8 +92,15 @@ class RadarConfig:
     mirror_gain: float = 0.1  # two-way specular share of a facade: what it shows mirrored
     mirror_reach: float = 60.0  # metres: farthest facade that mirrors, and reach behind it
     clutter_gain: float = 1.0  # near-range ground clutter at 0 m, decaying over 20 m
-    leakage_gain: float = 325.0  # transmitter-to-receiver leakage at 0 m
-    leakage_range: float = 0.45  # metres over which the leakage decays
+    # the sensor's own returns (leakage, radome) in the vehicle's frame: their mean profile
+    # as (metres, dB above the noise) knots, interpolated in dB, none beyond the last knot
+    # (an empty tuple: none at all), and the sd (dB) and correlation length (azimuths) of
+    # their fixed azimuth pattern out to / beyond SELF_RETURN_SPLIT metres
+    self_return_profile: tuple[tuple[float, float], ...] = (
+        (0.0, 11.5), (0.22, 11.5), (0.45, 16.5), (0.7, 20.0), (1.1, 19.0), (1.3, 16.0),
+        (1.5, 7.5), (1.6, 6.5), (2.1, 7.0), (2.4, 3.5), (2.7, 0.0), (3.0, -6.0))  # fmt: skip
+    self_return_pattern_db: tuple[float, float] = (3.4, 2.8)
+    self_return_pattern_azimuths: tuple[float, float] = (6.0, 1.0)
     phase_noise_gain: float = 0.5  # the leakage's phase-noise skirt, past the high-pass
     phase_noise_range: float = 40.0  # metres beyond which the skirt falls as range ** -2
     saturation_power: float = 3.5e5  # summed power of a chirp that clips with probability 1/e
@@ -111,14 +121,14 @@ class RadarConfig:
             )
         positive = ("range_resolution", "native_resolution", "rotation_hz", "beam_width",
                     "azimuth_sidelobe_width", "range_lobe", "range_sidelobe_width", "target_gain",
-                    "highpass_range", "leakage_range", "phase_noise_range", "wall_glint_cell",
+                    "highpass_range", "phase_noise_range", "wall_glint_cell",
                     "saturation_power", "speckle_cell", "noise_counts", "db_per_unit",
                     "mirror_reach")  # fmt: skip
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
         non_negative = ("wall_glint_sigma", "ghost_gain", "mirror_gain", "clutter_gain",
-                        "leakage_gain", "phase_noise_gain", "streak_fraction",
+                        "phase_noise_gain", "streak_fraction",
                         "interference_rate", "interference_power", "gain_jitter_db",
                         "gain_jitter_azimuths")  # fmt: skip
         for name in non_negative:
@@ -128,6 +138,17 @@ class RadarConfig:
             raise InputError(f"diffuse_looks must be an integer >= 1, got {self.diffuse_looks}")
         if self.gain_jitter_db > 3.0:
             raise InputError(f"gain_jitter_db must be at most 3 dB, got {self.gain_jitter_db}")
+        knots = np.asarray(self.self_return_profile, dtype=float).reshape(-1, 2)
+        if len(knots) and not (np.all(np.isfinite(knots)) and np.all(np.diff(knots[:, 0]) > 0)
+                               and knots[0, 0] >= 0):  # fmt: skip
+            raise InputError(
+                "self_return_profile must be (metres, dB) knots at increasing ranges from "
+                f">= 0 m, got {self.self_return_profile}"
+            )
+        for name in ("self_return_pattern_db", "self_return_pattern_azimuths"):
+            values = getattr(self, name)
+            if len(values) != 2 or not all(v >= 0 for v in values):
+                raise InputError(f"{name} must be two values >= 0, got {values}")
         for name in ("wall_coherence", "point_coherence"):
             if not 0 <= getattr(self, name) <= 1:
                 raise InputError(f"{name} must be in [0, 1], got {getattr(self, name)}")
@@ -211,21 +232,22 @@ def form_scan(
     table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
                                 config.db_per_unit, config.diffuse_looks)  # fmt: skip
     shares = np.array([config.point_coherence, config.wall_coherence], dtype=np.float32)
-    return _draw_output(parts.points, parts.walls, shares, parts.bin_coherent, bin_diffuse,
+    return _draw_output(parts.points, parts.walls, shares, parts.self_coherent, bin_diffuse,
                         row_diffuse, row_gain, quantiles, table)  # fmt: skip
 
 
 class PowerParts(NamedTuple):
     """Expected received power of a scan without receiver noise, in noise units, by
     source: ``points`` and ``walls`` ``(n_azimuths, n_bins)`` (with their sidelobes; a
-    share ``wall_coherence`` of the walls' power is steady, the rest speckles), per-bin
-    ``bin_coherent`` (leakage) and ``bin_diffuse`` (ground clutter, phase noise)
+    share ``wall_coherence`` of the walls' power is steady, the rest speckles), the
+    sensor's own steady returns ``self_coherent`` in the first bins (:func:`self_return`,
+    ``(n_azimuths, n_near)``), per-bin ``bin_diffuse`` (ground clutter, phase noise)
     ``(n_bins,)``, and per-azimuth ``row_total`` ``(n_azimuths,)``: the summed power each
     azimuth's chirp receives (:func:`clipping`)."""
 
     points: np.ndarray
     walls: np.ndarray
-    bin_coherent: np.ndarray
+    self_coherent: np.ndarray
     bin_diffuse: np.ndarray
     row_total: np.ndarray
 
@@ -240,13 +262,13 @@ def expected_power(
     """Expected received power without receiver noise, in units of the noise power, for
     ``(n_azimuths, 3)`` poses, in two ``(n_azimuths, n_bins)`` float32 parts: coherent
     (a steady amplitude in each bin: point targets and the specular share
-    ``wall_coherence`` of the walls, with their antenna and range sidelobes, the leakage)
-    and diffuse (a random amplitude: the rest of the walls' return, rough at a few
+    ``wall_coherence`` of the walls, with their antenna and range sidelobes, the sensor's own
+    returns) and diffuse (a random amplitude: the rest of the walls' return, rough at a few
     millimetres' wavelength, ground clutter, phase noise, the expected streaks of a
     clipping ADC)."""
     parts = power_parts(scene, poses, config, weather, transient)
     ps, ws = np.float32(config.point_coherence), np.float32(config.wall_coherence)
-    coherent = ps * parts.points + ws * parts.walls + parts.bin_coherent[None, :]
+    coherent = ps * parts.points + ws * parts.walls + _padded(parts.self_coherent, config.n_bins)
     diffuse = ((1 - ps) * parts.points + (1 - ws) * parts.walls + parts.bin_diffuse[None, :]
                + clipping(config, parts.row_total)[:, None])  # fmt: skip
     return coherent, diffuse
@@ -295,16 +317,21 @@ def power_parts(
     taps = _psf_taps(config)
     walls = _spread(power, gain, *taps)
     points = _spread(points, gain, *taps)
-    leakage = config.leakage_gain * np.exp(-bins / config.leakage_range)
+    own = self_return(config)
     diffuse = config.clutter_gain * np.exp(-bins / 20.0) * _highpass(bins, config)
     diffuse += (
         config.phase_noise_gain
         * _highpass(bins, config)
         / (1.0 + (bins / config.phase_noise_range) ** 2)
     )
-    total = points.sum(axis=1) + walls.sum(axis=1) + leakage.sum()
+    total = points.sum(axis=1) + walls.sum(axis=1) + own.sum(axis=1)
     f32 = np.float32
-    return PowerParts(points, walls, leakage.astype(f32), diffuse.astype(f32), total.astype(f32))
+    return PowerParts(points, walls, own, diffuse.astype(f32), total.astype(f32))
+
+
+def _padded(near: np.ndarray, n_bins: int) -> np.ndarray:
+    """``(n_azimuths, n_near)`` padded with zeros to ``(n_azimuths, n_bins)``."""
+    return np.pad(near, ((0, 0), (0, n_bins - near.shape[1])))
 
 
 def clipping(
@@ -349,13 +376,57 @@ def azimuth_gain(config: RadarConfig, rng: np.random.Generator) -> np.ndarray:
     white = rng.standard_normal(n)  # drawn either way: the scan's later draws stay the same
     if config.gain_jitter_db == 0:
         return np.ones(n, dtype=np.float32)
-    width = config.gain_jitter_azimuths
-    half = int(np.ceil(3 * width))
-    kernel = np.exp(-0.5 * (np.arange(-half, half + 1) / width) ** 2)
-    kernel /= np.sqrt(np.sum(kernel**2))  # unit variance after the filter
-    smooth = np.convolve(np.concatenate([white[-half:], white, white[:half]]), kernel, "valid")
+    smooth = _circular_smooth(white, config.gain_jitter_azimuths)
     sigma = config.gain_jitter_db * np.log(10) / 10  # natural-log sd of the power gain
     return np.exp(sigma * smooth - 0.5 * sigma**2).astype(np.float32)
+
+
+def _circular_smooth(white: np.ndarray, width: float) -> np.ndarray:
+    """Unit-variance white noise ``(n,)`` under a circular Gaussian kernel of ``width``
+    samples (sd), scaled back to unit variance (``width`` 0: unchanged)."""
+    if width == 0:
+        return white
+    half = int(np.ceil(3 * width))
+    kernel = np.exp(-0.5 * (np.arange(-half, half + 1) / width) ** 2)
+    kernel /= np.sqrt(np.sum(kernel**2))
+    return np.convolve(np.concatenate([white[-half:], white, white[:half]]), kernel, "valid")
+
+
+SELF_RETURN_SPLIT = 1.45
+"""Metres: the sensor's own returns out to here (leakage and radome, at their brightest)
+follow the first azimuth pattern of ``RadarConfig.self_return_pattern_db``, those beyond
+the second; they blend over 0.3 m."""
+
+
+@lru_cache(maxsize=8)
+def self_return(config: RadarConfig) -> np.ndarray:
+    """``(n_azimuths, n_near)`` float32 steady power (noise units) of the sensor's own
+    returns in the first ``n_near`` bins (those out to the profile's last knot; none
+    beyond), the same in every scan: transmitter-to-receiver leakage and the radome's
+    reflection as the receiver's high-pass leaves them, rising to their brightest at
+    0.5-1.1 m and ringing out by 3 m (``self_return_profile``, per native bin). They vary
+    from azimuth to azimuth by a fixed log-normal pattern (the real sensor's vary by
+    3.4 dB, correlated over ~6 azimuths, out to 1.45 m and by 2.8 dB from one azimuth to
+    the next beyond, the same from scan to scan: their per-azimuth means in consecutive
+    Oxford scans correlate at 0.81-0.86). Each output bin takes the power of the mean dB
+    of its native bins, as the benchmark pools the sensor's dB output."""
+    n = config.n_azimuths
+    knots = np.asarray(config.self_return_profile, dtype=float).reshape(-1, 2)
+    if len(knots) == 0:
+        return np.zeros((n, 0), dtype=np.float32)
+    k = config.native_per_bin
+    n_out = min(config.n_bins, int(np.ceil(knots[-1, 0] / config.native_resolution / k)) + 1)
+    r = (np.arange(n_out * k) + 0.5) * config.native_resolution
+    profile = np.interp(r, knots[:, 0], knots[:, 1], right=-np.inf)
+    rng = np.random.default_rng(20200607)  # the sensor's own pattern, one for every scan
+    widths = zip(config.self_return_pattern_db, config.self_return_pattern_azimuths, strict=True)
+    near, far = (sd * _circular_smooth(rng.standard_normal(n), width) for sd, width in widths)
+    blend = np.clip((r - SELF_RETURN_SPLIT + 0.15) / 0.3, 0.0, 1.0)
+    field = profile + (1 - blend) * near[:, None] + blend * far[:, None]  # dB
+    field = np.where(np.isfinite(field), field, -60.0).reshape(n, n_out, k).mean(axis=2)
+    out = (10 ** (field / 10)).astype(np.float32)
+    out.flags.writeable = False  # cached: shared by every scan
+    return out
 
 
 def _wall_hits(origins, directions, segments, reflectivity, transmission, keys, config):
@@ -882,24 +953,25 @@ def _range_field(rng: np.random.Generator, n: int, cell_bins: float) -> np.ndarr
     return field / np.sqrt(2 * np.sum(kernel**2))
 
 
-def _draw_output(points, walls, shares, bin_coherent, bin_diffuse, row_diffuse, row_gain,
+def _draw_output(points, walls, shares, self_coherent, bin_diffuse, row_diffuse, row_gain,
                  quantiles, table):  # fmt: skip
     """Output of each bin (its power assembled from :class:`PowerParts`, the receiver noise
     included in ``bin_diffuse``, times its azimuth's ``row_gain``): its quantile
     ``quantiles`` ``(n_azimuths, n_bins)`` of the table at its diffuse share and expected
     power, rounded to 8 bits."""
-    coherent, diffuse = _assemble(points, walls, shares, bin_coherent, bin_diffuse, row_diffuse,
+    coherent, diffuse = _assemble(points, walls, shares, self_coherent, bin_diffuse, row_diffuse,
                                   row_gain)  # fmt: skip
     total = coherent + diffuse
     return _look_up(total, diffuse, np.log10(total), quantiles, table, _TABLE_FLOOR, _TABLE_STEP)
 
 
 @numba.njit(cache=True, fastmath=True)
-def _assemble(points, walls, shares, bin_coherent, bin_diffuse, row_diffuse,
+def _assemble(points, walls, shares, self_coherent, bin_diffuse, row_diffuse,
               row_gain):  # pragma: no cover  # fmt: skip
     """Coherent and diffuse (at least the receiver noise, 1) power of each bin, times its
     azimuth's gain; ``shares``: the steady shares of the points' and the walls' power."""
     n_az, n_bins = walls.shape
+    n_near = self_coherent.shape[1]
     coherent = np.empty_like(walls)
     diffuse = np.empty_like(walls)
     ps, ws = shares[0], shares[1]
@@ -907,7 +979,8 @@ def _assemble(points, walls, shares, bin_coherent, bin_diffuse, row_diffuse,
         g = row_gain[i]
         for b in range(n_bins):
             p, w = points[i, b], walls[i, b]
-            coherent[i, b] = g * (ps * p + ws * w + bin_coherent[b])
+            own = self_coherent[i, b] if b < n_near else 0.0
+            coherent[i, b] = g * (ps * p + ws * w + own)
             rest = (1 - ps) * p + (1 - ws) * w + bin_diffuse[b] + row_diffuse[i]
             diffuse[i, b] = g * max(rest, 1.0)
     return coherent, diffuse
