@@ -358,6 +358,8 @@ def test_self_return_follows_its_profile_and_fixed_azimuth_pattern():
     b = form_scan(empty, np.array([5.0, 2.0, 1.0]), config, rng=np.random.default_rng(2))
     assert np.corrcoef(a[:, 2], b[:, 2])[0, 1] > 0.8
     assert abs(np.corrcoef(a[:, 2], np.roll(b[:, 2], 100))[0, 1]) < 0.3
+    # fewer azimuths than the pattern's kernel spans: still one value per azimuth
+    assert self_return(dataclasses.replace(config, n_azimuths=8)).shape == (8, n_near)
     none = dataclasses.replace(config, self_return_profile=())
     assert self_return(none).shape == (config.n_azimuths, 0)
     assert np.array_equal(form_scan(empty, np.zeros(3), none)[:, 20:],

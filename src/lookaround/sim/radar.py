@@ -389,7 +389,8 @@ def _circular_smooth(white: np.ndarray, width: float) -> np.ndarray:
     half = int(np.ceil(3 * width))
     kernel = np.exp(-0.5 * (np.arange(-half, half + 1) / width) ** 2)
     kernel /= np.sqrt(np.sum(kernel**2))
-    return np.convolve(np.concatenate([white[-half:], white, white[:half]]), kernel, "valid")
+    wrapped = np.take(white, np.arange(-half, len(white) + half), mode="wrap")
+    return np.convolve(wrapped, kernel, "valid")
 
 
 SELF_RETURN_SPLIT = 1.45
