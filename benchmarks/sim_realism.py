@@ -7,9 +7,9 @@ scans on moving stretches of a fair day of the default benchmark at each seed, a
 for each statistic the real value, the simulated value and their ratio (acceptance: every
 ratio within 0.8-1.25 at every seed). Then a logistic regression on simple features of
 50 x 64 patches, cross-validated with whole scans held out, tries to tell real patches
-from simulated ones (acceptance: AUC <= 0.8), and the same test between simulated scans
-only, one stretch against many, as the reference for what sampling a single real street
-finds by itself, and against simulated scans at the real scans' own place along the
+from simulated ones (acceptance: AUC <= 0.8), also refitted on each range band alone,
+and the same test between simulated scans only, one stretch against many, as the
+reference for what sampling a single real street finds by itself, and against simulated scans at the real scans' own place along the
 recorded Oxford routes (../shared/data/oxford-routes). Writes docs/sim_realism.png: a real
 and a simulated scan, polar and Cartesian, and the statistics.
 
@@ -36,7 +36,7 @@ from lookaround.data.poses import read_oxford_odometry
 from lookaround.data.sequence import Trajectory
 from lookaround.geometry import arc_length, transform_points
 from lookaround.report import new_figure, save_figure
-from lookaround.sim import SimulationConfig, simulate
+from lookaround.sim import RadarConfig, SimulationConfig, simulate
 from lookaround.sim.realism import (
     AUTOCORRELATION_LAGS,
     HISTOGRAM_EDGES,
@@ -131,6 +131,14 @@ def classifier_auc(x: np.ndarray, y: np.ndarray, g: np.ndarray) -> float:
     model = make_pipeline(StandardScaler(), LogisticRegression(max_iter=2000))
     score = cross_val_predict(model, x, y, groups=g, cv=GroupKFold(5), method="decision_function")
     return float(roc_auc_score(y, score))
+
+
+def band_aucs(x: np.ndarray, y: np.ndarray, g: np.ndarray) -> dict[float, float]:
+    """The classifier refitted on the patches of each range band alone (the band's first
+    bin / n_bins, ``range_band``): its cross-validated AUC per band."""
+    band = x[:, FEATURES.index("range_band")]
+    return {float(b): classifier_auc(x[band == b], y[band == b], g[band == b])
+            for b in np.unique(band)}  # fmt: skip
 
 
 def one_scan_a_run(runs: list[tuple[np.ndarray, np.ndarray]], skip: int = -1) -> list:
@@ -253,6 +261,13 @@ def main() -> None:
         f"simulated scans, whole scans held out): AUC "
         + ", ".join(f"{classifier_auc(*tables[s]):.3f} at seed {s}" for s in args.seeds)
         + " (acceptance: <= 0.8)"
+    )
+    bands = band_aucs(*tables[args.seeds[0]])
+    print(
+        f"per range band, the classifier refitted on its patches alone (seed {args.seeds[0]}): "
+        + ", ".join(
+            f"from {b * RadarConfig().max_range:.0f} m {auc:.3f}" for b, auc in bands.items()
+        )
     )
     print(f"features at seed {args.seeds[0]}:")
     print_features(*tables[args.seeds[0]][:2])
