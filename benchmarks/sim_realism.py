@@ -9,9 +9,10 @@ ratio within 0.8-1.25 at every seed). Then a logistic regression on simple featu
 50 x 64 patches, cross-validated with whole scans held out, tries to tell real patches
 from simulated ones (acceptance: AUC <= 0.8), also refitted on each range band alone,
 and the same test between simulated scans only, one stretch against many, as the
-reference for what sampling a single real street finds by itself, and against simulated scans at the real scans' own place along the
-recorded Oxford routes (../shared/data/oxford-routes). Writes docs/sim_realism.png: a real
-and a simulated scan, polar and Cartesian, and the statistics.
+reference for what sampling a single real street finds by itself, and against simulated
+scans at the real scans' own place along the recorded Oxford routes
+(../shared/data/oxford-routes). Writes docs/sim_realism.png: a real and a simulated scan,
+polar and Cartesian, and the statistics.
 
 Run: python benchmarks/sim_realism.py [--shared PATH] [--seeds 0 1] [--out docs/sim_realism.png]
 """
