@@ -364,8 +364,9 @@ def test_self_return_follows_its_profile_and_fixed_azimuth_pattern():
     assert self_return(none).shape == (config.n_azimuths, 0)
     assert np.array_equal(form_scan(empty, np.zeros(3), none)[:, 20:],
                           form_scan(empty, np.zeros(3), config)[:, 20:])  # fmt: skip
-    with pytest.raises(InputError, match="self_return_profile"):
-        dataclasses.replace(config, self_return_profile=((1.0, 3.0), (0.5, 2.0))).check()
+    for bad in (((1.0, 3.0), (0.5, 2.0)), ((1.0,), (2.0,)), ((0.0, float("nan")),)):
+        with pytest.raises(InputError, match="self_return_profile"):
+            dataclasses.replace(config, self_return_profile=bad).check()
     with pytest.raises(InputError, match="self_return_pattern_db"):
         dataclasses.replace(config, self_return_pattern_db=(1.0,)).check()
 

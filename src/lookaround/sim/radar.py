@@ -138,17 +138,18 @@ class RadarConfig:
             raise InputError(f"diffuse_looks must be an integer >= 1, got {self.diffuse_looks}")
         if self.gain_jitter_db > 3.0:
             raise InputError(f"gain_jitter_db must be at most 3 dB, got {self.gain_jitter_db}")
-        knots = np.asarray(self.self_return_profile, dtype=float).reshape(-1, 2)
-        if len(knots) and not (np.all(np.isfinite(knots)) and np.all(np.diff(knots[:, 0]) > 0)
+        knots = np.asarray(self.self_return_profile, dtype=float)
+        if knots.size and not (knots.ndim == 2 and knots.shape[1] == 2
+                               and np.all(np.isfinite(knots)) and np.all(np.diff(knots[:, 0]) > 0)
                                and knots[0, 0] >= 0):  # fmt: skip
             raise InputError(
                 "self_return_profile must be (metres, dB) knots at increasing ranges from "
                 f">= 0 m, got {self.self_return_profile}"
             )
         for name in ("self_return_pattern_db", "self_return_pattern_azimuths"):
-            values = getattr(self, name)
-            if len(values) != 2 or not all(v >= 0 for v in values):
-                raise InputError(f"{name} must be two values >= 0, got {values}")
+            values = np.atleast_1d(np.asarray(getattr(self, name), dtype=float))
+            if values.shape != (2,) or not np.all(values >= 0):
+                raise InputError(f"{name} must be two values >= 0, got {getattr(self, name)}")
         for name in ("wall_coherence", "point_coherence"):
             if not 0 <= getattr(self, name) <= 1:
                 raise InputError(f"{name} must be in [0, 1], got {getattr(self, name)}")
