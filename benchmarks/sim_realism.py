@@ -7,10 +7,11 @@ scans on moving stretches of a fair day of the default benchmark at each seed, a
 for each statistic the real value, the simulated value and their ratio (acceptance: every
 ratio within 0.8-1.25 at every seed). Then a logistic regression on simple features of
 50 x 64 patches, cross-validated with whole scans held out, tries to tell real patches
-from simulated ones (acceptance: AUC <= 0.8), also refitted on each range band alone,
-and the same test between simulated scans only, one stretch against many, as the
-reference for what sampling a single real street finds by itself, and against simulated
-scans at the real scans' own place along the recorded Oxford routes
+from simulated ones (acceptance: AUC <= 0.8), also refitted on each range band alone
+and after each band's power distribution is mapped onto the real one (what is left is the
+arrangement of the returns), and the same test between simulated scans only, one stretch
+against many, as the reference for what sampling a single real street finds by itself,
+and against simulated scans at the real scans' own place along the recorded Oxford routes
 (../shared/data/oxford-routes). Writes docs/sim_realism.png: a real and a simulated scan,
 polar and Cartesian, and the statistics.
 
@@ -41,8 +42,11 @@ from lookaround.sim import RadarConfig, SimulationConfig, simulate
 from lookaround.sim.realism import (
     AUTOCORRELATION_LAGS,
     HISTOGRAM_EDGES,
+    PATCH_SHAPE,
     PERCENTILES,
     TRAVEL_DISTANCES,
+    band_quantiles,
+    match_band_distributions,
     patch_features,
     point_falloff,
     quiet_azimuth_gain,
@@ -56,6 +60,8 @@ KEYS = ("mean_power", "noise_floor", "above_floor", "percentiles", "bright_regio
         "range_profile", "autocorr_azimuth", "autocorr_range", "histogram")  # fmt: skip
 TOLERANCE = (0.8, 1.25)
 RUN = 11  # consecutive scans per simulated run, as many as the real sample has
+BAND_QUANTILES = (0.5, 0.75, 0.9, 0.99, 0.999)
+MATCHED_RANKS = ((0.0, 1.0), (0.5, 0.95), (0.99, 1.0))  # parts of each band's distribution
 
 
 def mean_statistics(runs: list[tuple[np.ndarray, np.ndarray]]) -> dict:
@@ -140,6 +146,28 @@ def band_aucs(x: np.ndarray, y: np.ndarray, g: np.ndarray) -> dict[float, float]
     band = x[:, FEATURES.index("range_band")]
     return {float(b): classifier_auc(x[band == b], y[band == b], g[band == b])
             for b in np.unique(band)}  # fmt: skip
+
+
+def print_band_distributions(real: list[np.ndarray], sim: list[np.ndarray]) -> None:
+    """Each range band's power quantiles, real against simulated, in the sensor's output
+    counts (1/255); then the patch classifier refitted after the simulated scans' power
+    distribution in each band is mapped onto the real one (whole, or only part of it):
+    what it still finds is the arrangement of the returns, not their levels."""
+    counts = {name: band_quantiles(np.stack(s), BAND_QUANTILES) * 255
+              for name, s in (("real", real), ("sim", sim))}  # fmt: skip
+    width = PATCH_SHAPE[1] * RadarConfig().range_resolution
+    print("| band (m) | " + " | ".join(f"q{q:g} real / sim" for q in BAND_QUANTILES) + " |")
+    print("|---|" + "---|" * len(BAND_QUANTILES))
+    for b, (r, s) in enumerate(zip(counts["real"], counts["sim"], strict=True)):
+        cells = " | ".join(f"{x:.1f} / {y:.0f}" for x, y in zip(r, s, strict=True))
+        print(f"| {b * width:.0f}-{(b + 1) * width:.0f} | {cells} |")
+    matched = []
+    for ranks in MATCHED_RANKS:
+        mapped = match_band_distributions(np.stack(sim), np.stack(real), ranks=ranks)
+        auc = classifier_auc(*patch_table(real, list(mapped)))
+        matched.append(f"ranks {ranks[0]:g}-{ranks[1]:g} {auc:.3f}")
+    print("classifier with each band's simulated power distribution mapped onto the real "
+          "one, by rank (a diagnostic): " + ", ".join(matched))  # fmt: skip
 
 
 def one_scan_a_run(runs: list[tuple[np.ndarray, np.ndarray]], skip: int = -1) -> list:
@@ -272,6 +300,8 @@ def main() -> None:
     )
     print(f"features at seed {args.seeds[0]}:")
     print_features(*tables[args.seeds[0]][:2])
+    print(f"power per range band at seed {args.seeds[0]}, output counts:")
+    print_band_distributions(list(real), sim_scans)
     floor = one_stretch_auc(all_runs[args.seeds[0]])
     print(
         f"reference, simulated scans only: {RUN} consecutive scans of one stretch vs one scan "

@@ -145,6 +145,93 @@ def patch_features(scan: np.ndarray, shape: tuple[int, int] = PATCH_SHAPE) -> np
     return np.asarray(out)
 
 
+def band_quantiles(
+    scans: np.ndarray, quantiles: np.ndarray, band_bins: int = PATCH_SHAPE[1]
+) -> np.ndarray:
+    """Power quantiles of each range band of ``band_bins`` bins (the classifier's patch
+    width; the remainder is dropped), pooled over ``scans`` ``(N, n_azimuths, n_bins)``.
+
+    Returns:
+        ``(n_bins // band_bins, len(quantiles))`` float64, output units.
+    """
+    scans = _scan_stack(scans, "scans")
+    n_bands = _band_count(scans.shape[2], band_bins)
+    quantiles = np.asarray(quantiles, dtype=np.float64)
+    if quantiles.ndim != 1 or not np.all((quantiles >= 0) & (quantiles <= 1)):
+        raise InputError(f"quantiles must be a 1-D array in [0, 1], got {quantiles}")
+    return np.stack([
+        np.quantile(scans[:, :, b * band_bins : (b + 1) * band_bins], quantiles)
+        for b in range(n_bands)
+    ])  # fmt: skip
+
+
+def match_band_distributions(
+    scans: np.ndarray,
+    reference: np.ndarray,
+    band_bins: int = PATCH_SHAPE[1],
+    ranks: tuple[float, float] = (0.0, 1.0),
+    seed: int = 0,
+) -> np.ndarray:
+    """``scans`` with the power distribution of each range band mapped onto
+    ``reference``'s, keeping every bin's rank: a diagnostic, not a model.
+
+    Within each band of ``band_bins`` bins, pooled over all scans, a bin of rank ``q``
+    (0 the weakest, 1 the strongest; ties broken at random with ``seed``) takes the
+    reference band's ``q`` quantile when ``ranks[0] <= q <= ranks[1]`` and keeps its own
+    power otherwise. The patch classifier refitted on matched scans says how much of its
+    separation the power distribution of each band (or that part of it) carries; what is
+    left is the arrangement of the returns. Bins past the last whole band are unchanged.
+
+    Args:
+        scans: ``(N, n_azimuths, n_bins)``.
+        reference: ``(M, n_azimuths', n_bins)``, the same number of range bins.
+
+    Returns:
+        ``(N, n_azimuths, n_bins)`` float64.
+    """
+    scans = _scan_stack(scans, "scans")
+    reference = _scan_stack(reference, "reference")
+    if reference.shape[2] != scans.shape[2]:
+        raise InputError(
+            f"scans have {scans.shape[2]} range bins but reference has {reference.shape[2]}"
+        )
+    low, high = ranks
+    if not 0.0 <= low <= high <= 1.0:
+        raise InputError(f"ranks must satisfy 0 <= low <= high <= 1, got {ranks}")
+    rng = np.random.default_rng(seed)
+    out = scans.copy()
+    for b in range(_band_count(scans.shape[2], band_bins)):
+        cut = slice(b * band_bins, (b + 1) * band_bins)
+        values = scans[:, :, cut].ravel()
+        order = np.lexsort((rng.random(values.size), values))
+        rank = np.empty(values.size)
+        rank[order] = np.arange(values.size) / max(values.size - 1, 1)
+        inside = (rank >= low) & (rank <= high)
+        mapped = values.copy()
+        # the reference's quantiles (numpy's linear rule), read off its sorted powers
+        levels = np.sort(reference[:, :, cut], axis=None)
+        mapped[inside] = np.interp(rank[inside] * (levels.size - 1), np.arange(levels.size),
+                                   levels)  # fmt: skip
+        out[:, :, cut] = mapped.reshape(scans[:, :, cut].shape)
+    return out
+
+
+def _scan_stack(scans: np.ndarray, name: str) -> np.ndarray:
+    scans = np.asarray(scans, dtype=np.float64)
+    if scans.ndim != 3 or scans.size == 0:
+        raise InputError(f"{name} must be a non-empty (N, n_azimuths, n_bins) stack, got "
+                         f"shape {scans.shape}")  # fmt: skip
+    if not np.all(np.isfinite(scans)):
+        raise InputError(f"{name} contain NaN or infinite powers")
+    return scans
+
+
+def _band_count(n_bins: int, band_bins: int) -> int:
+    if not 1 <= band_bins <= n_bins:
+        raise InputError(f"band_bins must be in [1, {n_bins}], got {band_bins}")
+    return n_bins // band_bins
+
+
 def ratio_to_reference(simulated: dict, real: dict) -> dict[str, float]:
     """Simulated / real for each scalar statistic and each entry of the list statistics
     (autocorrelation lags, percentiles and, where present, ``travel_correlation``)."""

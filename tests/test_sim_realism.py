@@ -1,0 +1,106 @@
+"""The realism diagnostics that compare power distributions band by band."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lookaround.errors import InputError
+from lookaround.sim.realism import band_quantiles, match_band_distributions
+
+
+def quantised(rng, shape, scale):
+    """Scans whose powers are multiples of 1/255, as the sensor's, with many ties."""
+    return np.minimum(np.round(rng.exponential(scale, shape) * 255), 255) / 255
+
+
+def test_band_quantiles_known_answer():
+    scans = np.zeros((2, 4, 6))
+    scans[:, :, :3] = 0.1
+    scans[:, :, 3:] = np.arange(3) / 10  # 0, 0.1, 0.2 in every row of the second band
+    q = band_quantiles(scans, [0.0, 0.5, 1.0], band_bins=3)
+    np.testing.assert_allclose(q, [[0.1, 0.1, 0.1], [0.0, 0.1, 0.2]])
+    # the remainder past the last whole band is dropped
+    assert band_quantiles(scans, [0.5], band_bins=4).shape == (1, 1)
+
+
+def test_matching_gives_each_band_the_reference_distribution():
+    rng = np.random.default_rng(3)
+    scans = quantised(rng, (5, 40, 128), 0.03)
+    reference = quantised(rng, (3, 40, 128), 0.06)
+    reference[:, :, 64:] *= 0.5  # the second band darker than the first
+    out = match_band_distributions(scans, reference, band_bins=64)
+    qs = np.linspace(0.05, 0.95, 19)
+    np.testing.assert_allclose(
+        band_quantiles(out, qs), band_quantiles(reference, qs), atol=1.5 / 255
+    )
+    # before matching the bands differed from the reference by far more than that
+    assert np.abs(band_quantiles(scans, qs) - band_quantiles(reference, qs)).max() > 10 / 255
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1), st.floats(0.0, 1.0), st.floats(0.0, 1.0))
+def test_matching_maps_the_ranks_inside_and_leaves_the_rest(seed, a, b):
+    low, high = min(a, b), max(a, b)
+    rng = np.random.default_rng(seed)
+    scans = rng.random((2, 8, 20))  # distinct powers: every rank is exact
+    reference = rng.random((3, 5, 20))
+    out = match_band_distributions(scans, reference, band_bins=8, ranks=(low, high))
+    for cut in (slice(0, 8), slice(8, 16)):
+        x, y = scans[:, :, cut].ravel(), out[:, :, cut].ravel()
+        rank = np.argsort(np.argsort(x)) / (x.size - 1)
+        inside = (rank >= low) & (rank <= high)
+        np.testing.assert_array_equal(y[~inside], x[~inside])
+        np.testing.assert_allclose(y[inside], np.quantile(reference[:, :, cut], rank[inside]))
+    # bins 16-19 lie past the last whole band
+    np.testing.assert_array_equal(out[:, :, 16:], scans[:, :, 16:])
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_matching_never_makes_a_stronger_bin_weaker(seed):
+    rng = np.random.default_rng(seed)
+    scans = quantised(rng, (2, 8, 16), 0.05)  # many ties, broken at random
+    out = match_band_distributions(scans, rng.random((3, 5, 16)), band_bins=8)
+    for cut in (slice(0, 8), slice(8, 16)):
+        x, y = scans[:, :, cut].ravel(), out[:, :, cut].ravel()
+        stronger = x[:, None] < x[None, :]
+        assert np.all((y[:, None] <= y[None, :])[stronger])
+
+
+def test_matching_a_set_onto_itself_changes_nothing():
+    scans = quantised(np.random.default_rng(5), (3, 30, 64), 0.04)
+    np.testing.assert_allclose(match_band_distributions(scans, scans, band_bins=32), scans)
+
+
+def test_matching_is_reproducible_with_its_seed():
+    rng = np.random.default_rng(9)
+    scans, reference = quantised(rng, (2, 10, 16), 0.05), rng.random((2, 10, 16))
+    first = match_band_distributions(scans, reference, band_bins=8, seed=4)
+    np.testing.assert_array_equal(
+        first, match_band_distributions(scans, reference, band_bins=8, seed=4)
+    )
+
+
+@pytest.mark.parametrize(
+    "scans, reference, kwargs, message",
+    [
+        (np.zeros((2, 4, 8)), np.zeros((2, 4, 6)), {}, "range bins"),
+        (np.zeros((4, 8)), np.zeros((2, 4, 8)), {}, "scans must be"),
+        (np.zeros((2, 4, 8)), np.full((2, 4, 8), np.nan), {}, "reference contain NaN"),
+        (np.zeros((2, 4, 8)), np.zeros((2, 4, 8)), {"band_bins": 0}, "band_bins"),
+        (np.zeros((2, 4, 8)), np.zeros((2, 4, 8)), {"band_bins": 9}, "band_bins"),
+        (np.zeros((2, 4, 8)), np.zeros((2, 4, 8)), {"ranks": (0.6, 0.4)}, "ranks"),
+        (np.zeros((2, 4, 8)), np.zeros((2, 4, 8)), {"ranks": (-0.1, 1.0)}, "ranks"),
+    ],
+)
+def test_matching_rejects_bad_input(scans, reference, kwargs, message):
+    with pytest.raises(InputError, match=message):
+        match_band_distributions(scans, reference, **{"band_bins": 4, **kwargs})
+
+
+def test_band_quantiles_rejects_bad_quantiles():
+    with pytest.raises(InputError, match="quantiles"):
+        band_quantiles(np.zeros((1, 4, 8)), [0.5, 1.5], band_bins=4)
+    with pytest.raises(InputError, match="scans must be"):
+        band_quantiles(np.zeros((0, 4, 8)), [0.5], band_bins=4)
