@@ -120,6 +120,21 @@ def test_the_city_grows_along_new_roads_only():
         build_city_around([])
 
 
+def test_a_traversal_a_lane_aside_keeps_the_facades_of_its_road():
+    a = np.column_stack([np.linspace(0.0, 300.0, 151), np.zeros(151)])
+    b = a + [0.0, 3.0]  # the same road driven a lane to the left (or a GPS error aside)
+    alone = build_city_around([a], seed=2)
+    both = build_city_around([a, b], seed=2)
+
+    def walls(city):
+        return {tuple(np.round(w.ravel(), 6)) for w in city.segments}
+
+    assert walls(both) == walls(alone)
+    side = both.segments.mean(axis=1)[:, 1]
+    assert (side > 0).sum() > 20 and (side < 0).sum() > 20  # facades on both sides
+    assert np.abs(side).min() > 2.5  # and none in either traversal's way
+
+
 def write_text(path: Path, rows: np.ndarray) -> str:
     np.savetxt(path, rows)
     return str(path)

@@ -50,7 +50,7 @@ from scipy import stats
 from lookaround.errors import InputError
 from lookaround.sim.world import Scene
 
-SCAN_MODEL = 9
+SCAN_MODEL = 10
 """Version of the simulator's output: raise it whenever the same configuration gives other
 scans (scan formation, the city, the driving). Written days and cached descriptors of
 simulated scans are keyed by it, with the configuration."""

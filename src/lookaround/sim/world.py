@@ -22,6 +22,7 @@ from lookaround.geometry import arc_length, even_path
 from lookaround.sim.scatterers import Scatterers, city_scatterers, day_scatterers
 
 _CELL = 40.0  # metres: side of a spatial-index cell
+_CAR_CLEARANCE = 2.5  # metres from a driven path within which no wall stands
 
 
 @dataclass(frozen=True)
@@ -307,7 +308,8 @@ def build_city_around(
     The routes are taken in order; each grows the city (as :func:`build_city_along`) only
     along its stretches farther than half a road width from every route before it, so a
     road driven by many traversals gets one set of buildings, which all of them see.
-    Nothing is placed on the road wherever any route passes.
+    Nothing is placed on the road wherever any route passes, and a road's facades stay
+    where another traversal of it drives a lane or a GPS error to their side.
 
     Args:
         paths_xy: ``(N_k, 2)`` positions of each route in metres (any spacing).
@@ -326,7 +328,7 @@ def build_city_around(
             raise InputError(f"path_xy {k} must span at least 4 m")
         paths.append(path)
     half_road = config.road_width / 2
-    pieces = []  # the stretches new to the city, each grown on its own
+    pieces, owners = [], []  # the stretches new to the city, each grown on its own
     for k, path in enumerate(paths):
         if k == 0:
             new = np.ones(len(path), dtype=bool)
@@ -336,16 +338,18 @@ def build_city_around(
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
             if b - a >= 3:
                 pieces.append(path[a:b])
+                owners.append(k)
     parts = [_grow_along(p, config, np.random.default_rng([seed, 0, k]))
              for k, p in enumerate(pieces)]  # fmt: skip
     segments_arr = np.concatenate([p[0] for p in parts])
+    grown_by = np.concatenate([np.full(len(p[0]), k) for p, k in zip(parts, owners, strict=True)])
     reflectivity_arr = np.concatenate([p[1] for p in parts])
     tree_arr = np.concatenate([p[2] for p in parts])
     # clear the road wherever a route passes, also where routes cross
     road = cKDTree(np.concatenate(paths))
     clear = half_road + 0.5
     if len(segments_arr):
-        off_road = road.query(segments_arr.mean(axis=1))[0] > clear
+        off_road = ~_on_a_road(segments_arr, grown_by, paths, road, clear)
         segments_arr, reflectivity_arr = segments_arr[off_road], reflectivity_arr[off_road]
     return City(
         config=config,
@@ -358,6 +362,37 @@ def build_city_around(
         kerb_slots=np.concatenate([p[4] for p in parts]),
         seed=seed,
     )
+
+
+def _on_a_road(
+    walls: np.ndarray, grown_by: np.ndarray, paths: list, road: cKDTree, clear: float
+) -> np.ndarray:
+    """``(S,)`` whether each wall ``(S, 2, 2)`` stands on a driven road, ``grown_by`` ``(S,)``
+    the route whose stretch placed it and ``road`` the k-d tree of all ``paths``' points, in
+    order. On its own route's road: within ``clear`` of that route's path. On another
+    route's road: within ``_CAR_CLEARANCE`` of its path, or within ``clear`` of it where
+    the wall lies across it (more than 45 degrees to its direction: where roads cross).
+    So a facade along a road stays however many traversals drive that road a lane or a
+    GPS error to its side."""
+    route_of = np.concatenate([np.full(len(p), k) for k, p in enumerate(paths)])
+    tangents = np.concatenate([np.gradient(p, axis=0) for p in paths])
+    tangents /= np.maximum(np.linalg.norm(tangents, axis=1, keepdims=True), 1e-9)
+    direction = walls[:, 1] - walls[:, 0]
+    direction /= np.maximum(np.linalg.norm(direction, axis=1, keepdims=True), 1e-9)
+    middles = walls.mean(axis=1)
+    on = np.zeros(len(walls), dtype=bool)
+    for s, near in enumerate(road.query_ball_point(middles, clear)):
+        if not near:
+            continue
+        near = np.asarray(near)
+        own = route_of[near] == grown_by[s]
+        if own.any():
+            on[s] = True
+            continue
+        gap = np.linalg.norm(road.data[near] - middles[s], axis=1)
+        across = np.abs(tangents[near] @ direction[s]) < np.cos(np.pi / 4)
+        on[s] = bool(np.any(gap < _CAR_CLEARANCE) or np.any(across))
+    return on
 
 
 def _grow_along(
