@@ -153,7 +153,8 @@ def print_band_distributions(real: list[np.ndarray], sim: list[np.ndarray]) -> N
     counts (1/255); then the patch classifier refitted after the simulated scans' power
     distribution in each band is mapped onto the real one (whole, or only part of it):
     what it still finds is the arrangement of the returns, not their levels."""
-    counts = {name: band_quantiles(np.stack(s), BAND_QUANTILES) * 255
+    real, sim = np.stack(real), np.stack(sim)
+    counts = {name: band_quantiles(s, BAND_QUANTILES) * 255
               for name, s in (("real", real), ("sim", sim))}  # fmt: skip
     width = PATCH_SHAPE[1] * RadarConfig().range_resolution
     print("| band (m) | " + " | ".join(f"q{q:g} real / sim" for q in BAND_QUANTILES) + " |")
@@ -163,8 +164,8 @@ def print_band_distributions(real: list[np.ndarray], sim: list[np.ndarray]) -> N
         print(f"| {b * width:.0f}-{(b + 1) * width:.0f} | {cells} |")
     matched = []
     for ranks in MATCHED_RANKS:
-        mapped = match_band_distributions(np.stack(sim), np.stack(real), ranks=ranks)
-        auc = classifier_auc(*patch_table(real, list(mapped)))
+        mapped = match_band_distributions(sim, real, ranks=ranks)
+        auc = classifier_auc(*patch_table(list(real), list(mapped)))
         matched.append(f"ranks {ranks[0]:g}-{ranks[1]:g} {auc:.3f}")
     print("classifier with each band's simulated power distribution mapped onto the real "
           "one, by rank (a diagnostic): " + ", ".join(matched))  # fmt: skip

@@ -87,7 +87,7 @@ def test_matching_is_reproducible_with_its_seed():
     [
         (np.zeros((2, 4, 8)), np.zeros((2, 4, 6)), {}, "range bins"),
         (np.zeros((4, 8)), np.zeros((2, 4, 8)), {}, "scans must be"),
-        (np.zeros((2, 4, 8)), np.full((2, 4, 8), np.nan), {}, "reference contain NaN"),
+        (np.zeros((2, 4, 8)), np.full((2, 4, 8), np.nan), {}, "reference contains NaN"),
         (np.zeros((2, 4, 8)), np.zeros((2, 4, 8)), {"band_bins": 0}, "band_bins"),
         (np.zeros((2, 4, 8)), np.zeros((2, 4, 8)), {"band_bins": 9}, "band_bins"),
         (np.zeros((2, 4, 8)), np.zeros((2, 4, 8)), {"ranks": (0.6, 0.4)}, "ranks"),

@@ -217,13 +217,13 @@ def match_band_distributions(
 
 
 def _scan_stack(scans: np.ndarray, name: str) -> np.ndarray:
-    scans = np.asarray(scans, dtype=np.float64)
+    """``scans`` as a finite float64 ``(N, n_azimuths, n_bins)`` stack, or InputError."""
+    scans = np.asarray(scans)
     if scans.ndim != 3 or scans.size == 0:
         raise InputError(f"{name} must be a non-empty (N, n_azimuths, n_bins) stack, got "
                          f"shape {scans.shape}")  # fmt: skip
-    if not np.all(np.isfinite(scans)):
-        raise InputError(f"{name} contain NaN or infinite powers")
-    return scans
+    rows = finite_matrix(scans.reshape(-1, scans.shape[2]), name, "(N * n_azimuths, n_bins)")
+    return rows.reshape(scans.shape)
 
 
 def _band_count(n_bins: int, band_bins: int) -> int:
