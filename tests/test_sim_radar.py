@@ -322,6 +322,23 @@ def test_wall_transmission_weakens_what_lies_behind():
     assert two == pytest.approx(0.3 * one, rel=1e-4)
 
 
+def test_a_wall_seen_at_grazing_incidence_hides_only_what_lies_behind_it():
+    # a facade 3 m to the side, seen at 2-9 degrees, with a point 0.1 m in front of it
+    # (facade detail, a sign) or 0.1 m behind it: whether the wall is in front is decided
+    # on the line of sight to the point, wherever its bearing falls within its azimuth
+    # row (the row's beam axis meets the wall up to ~6 m nearer or farther here)
+    tau = 0.1
+    wall = [[[10.0, 3.0], [100.0, 3.0]]]
+    rng = np.random.default_rng(3)
+    for x in rng.uniform(20.0, 80.0, 12):
+        for side, expected in ((2.9, 1.0), (3.1, tau)):
+            point = [[x, side]]
+            alone = parts(scene(point, [1.0])).points
+            row, b = np.unravel_index(np.argmax(alone), alone.shape)
+            seen = parts(scene(point, [1.0], wall, transmission=[tau])).points[row, b]
+            assert seen == pytest.approx(expected * alone[row, b], rel=1e-5), (x, side)
+
+
 def test_high_pass_suppresses_the_nearest_metres():
     near = parts(scene([[3.0, 0.0]], [1.0]), QUIET).points[0].max()
     far = parts(scene([[30.0, 0.0]], [1.0]), QUIET).points[0].max()

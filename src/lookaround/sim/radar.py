@@ -50,7 +50,7 @@ from scipy import stats
 from lookaround.errors import InputError
 from lookaround.sim.world import Scene
 
-SCAN_MODEL = 10
+SCAN_MODEL = 11
 """Version of the simulator's output: raise it whenever the same configuration gives other
 scans (scan formation, the city, the driving). Written days and cached descriptors of
 simulated scans are keyed by it, with the configuration."""
@@ -303,9 +303,10 @@ def power_parts(
             [transmission, np.full(len(transient), TRAFFIC_TRANSMISSION)]
         )
         keys = np.concatenate([keys, -1 - np.arange(len(transient), dtype=np.int64)])
-    ranges, strength, smear, passed, nearest = _wall_hits(
+    ranges, strength, smear, which = _wall_hits(
         origins, directions, segments, reflectivity, transmission, keys, config
     )
+    nearest = which[:, 0]
     _add_wall_returns(power, ranges, strength, smear, config.range_resolution, config.ghost_gain)
     if config.mirror_gain > 0 and len(segments):
         mirrored = _mirror_hits(origins, directions, segments, reflectivity, keys, ranges[:, 0],
@@ -313,7 +314,7 @@ def power_parts(
         _add_wall_returns(power, *mirrored, config.range_resolution, 0.0)
     points = np.zeros_like(power)
     _add_points(points, origins, poses[:, 2], scene.points[point_ids],
-                scene.point_rcs[point_ids], ranges, passed, config)  # fmt: skip
+                scene.point_rcs[point_ids], segments, transmission, which, config)  # fmt: skip
     gain = _range_gain(bins, config, weather).astype(np.float32)
     taps = _psf_taps(config)
     walls = _spread(power, gain, *taps)
@@ -437,15 +438,13 @@ def _wall_hits(origins, directions, segments, reflectivity, transmission, keys, 
     Returns:
         ``ranges`` ``(n, K)`` metres (inf where fewer walls), ``strength`` ``(n, K)`` of
         each wall's return as seen (after the walls in front of it), ``smear`` ``(n, K)``
-        range extent of the beam's footprint on it (metres), ``passed`` ``(n, K + 1)``
-        the two-way share of power that gets past the first ``k`` walls, and ``nearest``
-        ``(n,)`` the index of the nearest wall (-1: none).
+        range extent of the beam's footprint on it (metres), and ``which`` ``(n, K)`` the
+        indices of those walls into ``segments`` (-1 where fewer).
     """
     n = len(origins)
     if len(segments) == 0:
         return (np.full((n, _MAX_HITS), np.inf), np.zeros((n, _MAX_HITS)),
-                np.zeros((n, _MAX_HITS)), np.ones((n, _MAX_HITS + 1)),
-                np.full(n, -1, dtype=np.int64))  # fmt: skip
+                np.zeros((n, _MAX_HITS)), np.full((n, _MAX_HITS), -1, dtype=np.int64))  # fmt: skip
     first, count = _candidate_rays(origins, directions, segments)
     return _cast_rays(origins, directions, segments, reflectivity, transmission, keys,
                       first, count, config.beam_width, config.wall_glint_cell,
@@ -594,7 +593,6 @@ def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, 
     ranges = np.full((n, max_hits), np.inf)
     strength = np.zeros((n, max_hits))
     smear = np.zeros((n, max_hits))
-    passed = np.ones((n, max_hits + 1))
     which = np.zeros((n, max_hits), dtype=np.int64)
     where = np.zeros((n, max_hits))
     hits = np.zeros(n, dtype=np.int64)
@@ -629,6 +627,7 @@ def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, 
     for i in range(n):
         dx, dy = directions[i, 0], directions[i, 1]
         found = hits[i]
+        through = 1.0  # two-way share of the power that gets past the walls in front
         for k in range(found):
             seg = which[i, k]
             seen, smear[i, k] = _wall_seen(
@@ -644,12 +643,10 @@ def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, 
                 glint_cell,
                 glint_sigma,
             )
-            strength[i, k] = passed[i, k] * seen
-            passed[i, k + 1] = passed[i, k] * transmission[seg]
-        for k in range(found, max_hits):
-            passed[i, k + 1] = passed[i, k]
-    nearest = np.where(hits > 0, which[:, 0], -1)
-    return ranges, strength, smear, passed, nearest
+            strength[i, k] = through * seen
+            through *= transmission[seg]
+        which[i, found:] = -1
+    return ranges, strength, smear, which
 
 
 @numba.njit(cache=True, inline="always")
@@ -699,11 +696,12 @@ def _add_wall_returns(power, ranges, strength, smear, resolution, ghost_gain):  
             power[i, b] += ghost_gain * 4 * strength[i, 0] * np.exp(-0.5 * (delta / sigma) ** 2)
 
 
-def _add_points(power, origins, yaws, points, rcs, ranges, passed, config):
-    """Point targets, weakened by the walls in front of them: ``ranges`` ``(n_az, K)`` and
-    ``passed`` ``(n_az, K + 1)`` as from :func:`_wall_hits`. Each point's power goes to
+def _add_points(power, origins, yaws, points, rcs, segments, transmission, which, config):
+    """Point targets, weakened by the walls in front of them. Each point's power goes to
     the bin of its range, in the row of its azimuth seen from the middle pose (and its
-    range from that row's pose)."""
+    range from that row's pose); it is weakened by ``transmission`` of each of that row's
+    walls (``which`` ``(n_az, K)`` indices into ``segments``, from :func:`_wall_hits`)
+    that the line of sight to the point itself crosses."""
     if len(points) == 0:
         return
     n = config.n_azimuths
@@ -712,14 +710,19 @@ def _add_points(power, origins, yaws, points, rcs, ranges, passed, config):
     bearing = np.arctan2(points[:, 1] - centre[1], points[:, 0] - centre[0])
     azimuth = np.mod(yaws[mid] - bearing, 2 * np.pi)
     rows = np.floor(azimuth / (2 * np.pi) * n + 0.5).astype(np.int64) % n
-    _splat_points(power, np.ascontiguousarray(origins), rows, points, rcs, ranges, passed,
+    _splat_points(power, np.ascontiguousarray(origins), rows, points, rcs,
+                  np.ascontiguousarray(segments, dtype=np.float64),
+                  np.ascontiguousarray(transmission, dtype=np.float64), which,
                   config.range_resolution)  # fmt: skip
 
 
 @numba.njit(cache=True)
 def _splat_points(
-    power, origins, rows, points, rcs, ranges, passed, resolution
+    power, origins, rows, points, rcs, segments, transmission, which, resolution
 ):  # pragma: no cover
+    """Whether a wall lies in front of a point is decided on the line of sight to the
+    point, not on the row's beam axis: at grazing incidence the axis meets a wall metres
+    nearer or farther than the point's own bearing does, half an azimuth step away."""
     n_bins = power.shape[1]
     for p in range(points.shape[0]):
         i = rows[p]
@@ -728,11 +731,22 @@ def _splat_points(
         b = int(r / resolution)
         if b >= n_bins or r <= 0.5:
             continue
-        in_front = 0
-        for k in range(ranges.shape[1]):
-            if ranges[i, k] < r:
-                in_front += 1
-        power[i, b] += rcs[p] * passed[i, in_front]
+        seen = 1.0
+        for k in range(which.shape[1]):
+            s = which[i, k]
+            if s < 0:
+                break
+            ax, ay = segments[s, 0, 0], segments[s, 0, 1]
+            ex, ey = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
+            denom = dx * ey - dy * ex
+            if abs(denom) < 1e-12:
+                continue
+            wx, wy = ax - origins[i, 0], ay - origins[i, 1]
+            t = (wx * ey - wy * ex) / denom  # along the line of sight, 1 at the point
+            u = (wx * dy - wy * dx) / denom  # along the wall
+            if 0.0 <= u <= 1.0 and 0.0 < t * r < r - 0.02:  # > 2 cm in front of the point
+                seen *= transmission[s]
+        power[i, b] += rcs[p] * seen
 
 
 def _psf_taps(config):
