@@ -14,6 +14,7 @@ from lookaround.sim import (
     form_scan,
     simulate,
 )
+from lookaround.sim.radar import clipping, power_parts
 from lookaround.sim.traversal import write_simulated
 from lookaround.sim.world import Scene
 
@@ -48,6 +49,10 @@ def test_rotation_of_the_vehicle_rolls_the_scan():
     config = RadarConfig()
     pose = np.array([*(city.nodes[1, 1] + city.nodes[2, 1]) / 2, 0.3])
     base = form_scan(scene, pose, config)
+    # the rows whose expected clipping streak (which follows the world's returns) adds
+    # more than a tenth of the noise power
+    poses = np.broadcast_to(pose, (config.n_azimuths, 3))
+    streaked = clipping(config, power_parts(scene, poses, config).row_total) > 0.1
     # the world rolls with the vehicle; the sensor's own returns, fixed in its frame and
     # gone by 3 m, do not
     own = int(np.ceil(3.0 / config.range_resolution)) + 1
@@ -57,8 +62,9 @@ def test_rotation_of_the_vehicle_rolls_the_scan():
         np.testing.assert_allclose(
             scan[:, own:], np.roll(base, k, axis=0)[:, own:], atol=1.5 / 255
         )
-        # (within the expected clipping streaks, which follow the world's returns)
-        np.testing.assert_allclose(scan[:, :2], base[:, :2], atol=2.5 / 255)
+        calm = ~(streaked | np.roll(streaked, k))
+        assert calm.mean() > 0.8
+        np.testing.assert_allclose(scan[calm, :2], base[calm, :2], atol=1.5 / 255)
         if k > 10:  # the pattern is smooth over ~6 azimuths
             assert np.corrcoef(scan[:, 2], np.roll(base, k, axis=0)[:, 2])[0, 1] < 0.5
 

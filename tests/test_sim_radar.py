@@ -150,7 +150,7 @@ def test_clipping_streaks_whole_chirps_with_the_chance_of_their_summed_power():
     config = QUIET
     weak = parts(scene([[20.0, 0.0]], [1.0]), config)
     assert clipping(config, weak.row_total).max() < 1e-3  # negligible next to the noise
-    target = scene([[20.0, 0.0]], [8.0])
+    target = scene([[20.0, 0.0]], [28.0])
     strong = parts(target, config)
     total = strong.points.sum(axis=1) + strong.walls.sum(axis=1) + strong.self_coherent.sum(axis=1)
     np.testing.assert_allclose(strong.row_total, total, rtol=1e-5)

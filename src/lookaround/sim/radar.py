@@ -50,7 +50,7 @@ from scipy import stats
 from lookaround.errors import InputError
 from lookaround.sim.world import Scene
 
-SCAN_MODEL = 11
+SCAN_MODEL = 12
 """Version of the simulator's output: raise it whenever the same configuration gives other
 scans (scan formation, the city, the driving). Written days and cached descriptors of
 simulated scans are keyed by it, with the configuration."""
@@ -103,8 +103,8 @@ class RadarConfig:
     self_return_pattern_azimuths: tuple[float, float] = (6.0, 1.0)
     phase_noise_gain: float = 0.5  # the leakage's phase-noise skirt, past the high-pass
     phase_noise_range: float = 40.0  # metres beyond which the skirt falls as range ** -2
-    saturation_power: float = 3.5e5  # summed power of a chirp that clips with probability 1/e
-    streak_fraction: float = 3.0e-6  # power per bin of a clipped chirp's streak per unit power
+    saturation_power: float = 1.2e6  # summed power of a chirp that clips with probability 1/e
+    streak_fraction: float = 2.0e-6  # power per bin of a clipped chirp's streak per unit power
     interference_rate: float = 1.0  # interfering chirps per scan, on average
     interference_power: float = 30.0  # median power per bin of an interfering chirp
     gain_jitter_db: float = 0.45  # sd of each azimuth's receiver gain, dB

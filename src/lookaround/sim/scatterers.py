@@ -52,8 +52,12 @@ def city_scatterers(
         rng: the city's source of randomness.
     """
     half = road_width / 2
-    facade, facade_rcs = _along_segments(segments, 1.0 / density, 0.2, 0.2, rng)
-    facade_rcs *= _log_normal(rng, 0.15, 1.6, len(facade_rcs))
+    # facade detail: at a 3.9 mm wavelength a brick or stone facade is rough and full of
+    # structure (joints, sills, reveals, pipes), so most of its return is diffuse, from
+    # detail seen at any angle, and it stays bright at grazing incidence where the wall's
+    # specular part fades (the real street corridor); one per 0.5 m of each face
+    facade, facade_rcs = _along_segments(segments, 0.5 / density, 0.2, 0.2, rng)
+    facade_rcs *= _log_normal(rng, 1.5, 1.6, len(facade_rcs))
     # street furniture: a few metres either side of the kerb
     furniture, _ = _along_segments(roads, 2.0 / density, half - 0.5, half + 2.5, rng)
     furniture_rcs = 10 ** rng.uniform(-2.0, 0.3, len(furniture))
