@@ -409,6 +409,33 @@ def test_wall_glints_are_fixed_to_the_wall():
     assert np.std(np.log(a[a.max(axis=1) > 0].max(axis=1))) > 0.3
 
 
+def test_a_facade_seen_along_the_street_returns_more_than_one_met_head_on():
+    # a facade's return is mostly its diffuse detail, so the beam receives more from a
+    # facade it meets obliquely (a longer stretch of it in the beam) than from one it
+    # meets head-on at the same range; a specular wall would return less
+    rng = np.random.default_rng(0)
+    along = np.array([[[-20.0, 7.0], [120.0, 7.0]]])  # 7 m to the left: 37-45 m at 8-10 deg
+    across = np.array([[[41.0, -20.0], [41.0, 20.0]]])  # 41 m ahead, within 10 deg of it
+    cases = (
+        (along, np.arange(388, 391), (35.0, 50.0)),
+        (across, np.arange(-11, 12), (39.5, 43.5)),
+    )
+    ratios, dominance = [], []
+    for _ in range(12):
+        received = []
+        for walls, rows, (near, far) in cases:
+            pop = city_scatterers(walls, np.zeros((0, 2)), np.zeros((0, 2, 2)), 14.0, 1.0, rng)
+            facade = Scene(walls, np.array([0.85]), pop.fixed, pop.fixed_rcs, np.array([0.002]))
+            p = parts(facade)
+            window = slice(int(near / QUIET.range_resolution), int(far / QUIET.range_resolution))
+            walls_in, points_in = p.walls[rows, window].sum(), p.points[rows, window].sum()
+            received.append((walls_in + points_in) / len(rows))
+            dominance.append(points_in / walls_in)
+        ratios.append(received[0] / received[1])
+    assert min(ratios) > 1.0 and np.mean(ratios) > 2.0
+    assert min(dominance[0::2]) > 30  # along the street the detail outshines the wall
+
+
 def test_dense_scatterers_fixed_across_days_and_foliage_changes():
     rng = np.random.default_rng(0)
     segments = np.array([[[0.0, 20.0], [100.0, 20.0]]])
