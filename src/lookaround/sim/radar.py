@@ -508,12 +508,7 @@ def _cast_mirrored(
                 continue
             ax, ay = segments[s, 0, 0], segments[s, 0, 1]
             fx, fy = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
-            denom = rx * fy - ry * fx
-            if abs(denom) < 1e-12:
-                continue
-            wx, wy = ax - px, ay - py
-            t = (wx * fy - wy * fx) / denom
-            u = (wx * ry - wy * rx) / denom
+            t, u = _crossing(px, py, rx, ry, ax, ay, fx, fy)
             if 0.3 < t < best and 0.0 <= u <= 1.0:
                 best, hit, where = t, s, u
         if hit < 0:
@@ -569,6 +564,17 @@ def _candidate_rays(origins, directions, segments):
     return np.mod(start, n), count
 
 
+@numba.njit(cache=True, inline="always")
+def _crossing(ox, oy, dx, dy, ax, ay, ex, ey):  # pragma: no cover
+    """Where the line ``(ox, oy) + t (dx, dy)`` meets the segment ``(ax, ay) + u (ex, ey)``:
+    ``(t, u)``, or ``(inf, -1)`` when they are parallel."""
+    denom = dx * ey - dy * ex
+    if abs(denom) < 1e-12:
+        return np.inf, -1.0
+    wx, wy = ax - ox, ay - oy
+    return (wx * ey - wy * ex) / denom, (wx * dy - wy * dx) / denom
+
+
 @numba.njit(cache=True)
 def _glint(key, cell, sigma):  # pragma: no cover
     """Log-normal factor (mean 1, log-spread ``sigma``) fixed to wall ``key``'s ``cell``:
@@ -602,12 +608,7 @@ def _cast_rays(origins, directions, segments, reflectivity, transmission, keys, 
         for c in range(count[s]):
             i = (first[s] + c) % n
             dx, dy = directions[i, 0], directions[i, 1]
-            denom = dx * ey - dy * ex
-            if abs(denom) < 1e-12:
-                continue
-            wx, wy = ax - origins[i, 0], ay - origins[i, 1]
-            t = (wx * ey - wy * ex) / denom
-            u = (wx * dy - wy * dx) / denom
+            t, u = _crossing(origins[i, 0], origins[i, 1], dx, dy, ax, ay, ex, ey)
             if not (0.5 < t and 0.0 <= u <= 1.0):
                 continue
             found = hits[i]
@@ -738,12 +739,8 @@ def _splat_points(
                 break
             ax, ay = segments[s, 0, 0], segments[s, 0, 1]
             ex, ey = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
-            denom = dx * ey - dy * ex
-            if abs(denom) < 1e-12:
-                continue
-            wx, wy = ax - origins[i, 0], ay - origins[i, 1]
-            t = (wx * ey - wy * ex) / denom  # along the line of sight, 1 at the point
-            u = (wx * dy - wy * dx) / denom  # along the wall
+            # t along the line of sight (1 at the point), u along the wall
+            t, u = _crossing(origins[i, 0], origins[i, 1], dx, dy, ax, ay, ex, ey)
             if 0.0 <= u <= 1.0 and 0.0 < t * r < r - 0.02:  # > 2 cm in front of the point
                 seen *= transmission[s]
         power[i, b] += rcs[p] * seen
