@@ -106,7 +106,8 @@ def test_oxford_layout_round_trip(tmp_path):
     seq = open_sequence(write_simulated(day, tmp_path / day.name))
     assert len(seq) == len(day) and seq.range_resolution == pytest.approx(0.3024)
     np.testing.assert_array_equal(seq.timestamps, day.timestamps)
-    np.testing.assert_allclose(seq.scan(3), day.scan(3), atol=1e-6)
+    # the layout stores 8 bits a bin: the pooled scan rounded to whole counts
+    np.testing.assert_allclose(seq.scan(3), np.rint(day.scan(3) * 255) / 255, atol=1e-6)
     np.testing.assert_allclose(seq.azimuths(3), day.azimuths(3), atol=1e-9)
     truth = open_sequence(tmp_path / day.name / "gt" / "ground_truth_kitti.txt")
     np.testing.assert_allclose(truth.poses[:, :2], day.poses[:, :2], atol=1e-9)

@@ -32,14 +32,14 @@ from lookaround.sim.realism import (
     streaks,
     travel_correlation,
 )
-from lookaround.sim.scatterers import city_scatterers, day_scatterers
+from lookaround.sim.scatterers import city_scatterers, day_scatterers, ground_clutter
 from lookaround.sim.world import Scene
 
 QUIET = RadarConfig(self_return_profile=(), clutter_gain=0.0, phase_noise_gain=0.0,
                     interference_rate=0.0, gain_jitter_db=0.0, mirror_gain=0.0)  # fmt: skip
 
 
-def scene(points=(), rcs=(), segments=(), transmission=None):
+def scene(points=(), rcs=(), segments=(), transmission=None, n_ground=0):
     segments = np.array(segments, dtype=float).reshape(-1, 2, 2)
     return Scene(
         segments=segments,
@@ -47,6 +47,7 @@ def scene(points=(), rcs=(), segments=(), transmission=None):
         points=np.array(points, dtype=float).reshape(-1, 2),
         point_rcs=np.array(rcs, dtype=float),
         transmission=None if transmission is None else np.asarray(transmission, dtype=float),
+        n_ground=n_ground,
     )
 
 
@@ -339,6 +340,63 @@ def test_a_wall_seen_at_grazing_incidence_hides_only_what_lies_behind_it():
             assert seen == pytest.approx(expected * alone[row, b], rel=1e-5), (x, side)
 
 
+def test_ground_returns_fall_with_the_grazing_angle():
+    # a ground scatterer returns its cross-section times sin(grazing) = h / sqrt(h^2 + r^2)
+    # of what the same scatterer standing up returns, at every range
+    h = QUIET.antenna_height
+    for r in (4.0, 15.0, 60.0, 140.0):
+        b = int(r / QUIET.range_resolution)
+        standing = parts(scene([[r, 0.0]], [1.0])).points[0, b]
+        lying = parts(scene([[r, 0.0]], [1.0], n_ground=1)).points[0, b]
+        assert lying == pytest.approx(standing * h / np.hypot(h, r), rel=1e-5)
+    # only the last n_ground points lie on the ground
+    both = parts(scene([[30.0, 0.0], [0.0, -30.0]], [1.0, 1.0], n_ground=1)).points
+    b = int(30.0 / QUIET.range_resolution)
+    assert both[0, b] == pytest.approx(parts(scene([[30.0, 0.0]], [1.0])).points[0, b])
+    assert both[100, b] == pytest.approx(both[0, b] * h / np.hypot(h, 30.0), rel=1e-5)
+
+
+def test_ground_behind_a_wall_is_weakened_by_its_transmission():
+    wall = [[[20.0, -5.0], [20.0, 5.0]]]
+    for r, expected in ((15.0, 1.0), (33.0, 0.1)):
+        b = int(r / QUIET.range_resolution)
+        alone = parts(scene([[r, 0.0]], [1.0], n_ground=1)).points[0, b]
+        behind = parts(scene([[r, 0.0]], [1.0], wall, [0.1], n_ground=1)).points[0, b]
+        assert behind == pytest.approx(expected * alone, rel=1e-5)
+
+
+def test_ground_clutter_covers_the_land_near_the_roads_evenly():
+    rng = np.random.default_rng(4)
+    roads = np.array([[[0.0, 0.0], [10.0, 0.0]], [[10.0, 0.0], [20.0, 0.0]]])
+    ground = ground_clutter(roads, 30.0, 0.5, rng)
+    middles = roads.mean(axis=1)
+    nearest = np.min(np.linalg.norm(ground[:, None] - middles[None], axis=2), axis=1)
+    assert nearest.max() < 30.0 + 20.0 * np.sqrt(0.5) + 1e-9  # squares of 20 m within reach
+    assert nearest.min() < 1.0
+    # Poisson per square: the count is near density x covered area, evenly spread
+    cells = np.unique(np.floor(ground / 20.0), axis=0)
+    expected = 0.5 * 400.0 * len(cells)
+    assert abs(len(ground) - expected) < 4 * np.sqrt(expected)
+    per_cell = np.unique(np.floor(ground / 20.0), axis=0, return_counts=True)[1]
+    assert per_cell.std() < 3 * np.sqrt(0.5 * 400.0)
+    # overlapping roads draw each square once; none without roads or density
+    doubled = ground_clutter(np.concatenate([roads, roads]), 30.0, 0.5, np.random.default_rng(4))
+    assert len(doubled) == pytest.approx(len(ground), rel=0.1)
+    assert ground_clutter(np.zeros((0, 2, 2)), 30.0, 0.5, rng).shape == (0, 2)
+    assert ground_clutter(roads, 30.0, 0.0, rng).shape == (0, 2)
+
+
+def test_scans_are_means_of_eight_bit_native_bins():
+    # the output pools native_per_bin 8-bit bins, as the benchmark pools the real scans:
+    # multiples of 1 / (255 n), not only of 1 / 255
+    config = QUIET
+    rng = np.random.default_rng(0)
+    scan = form_scan(scene(), np.zeros(3), config, rng, Weather(noise_db=10.0))
+    steps = scan.astype(np.float64) * 255 * config.native_per_bin
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-3)
+    assert np.mean(np.abs(scan * 255 - np.round(scan * 255)) > 1e-3) > 0.5
+
+
 def test_high_pass_suppresses_the_nearest_metres():
     near = parts(scene([[3.0, 0.0]], [1.0]), QUIET).points[0].max()
     far = parts(scene([[30.0, 0.0]], [1.0]), QUIET).points[0].max()
@@ -492,6 +550,10 @@ def test_bad_radar_parameters():
         form_scan(scene(), np.zeros(3), RadarConfig(interference_rate=-1.0))
     with pytest.raises(InputError, match="diffuse_looks"):
         form_scan(scene(), np.zeros(3), RadarConfig(diffuse_looks=0))
+    with pytest.raises(InputError, match="antenna_height"):
+        form_scan(scene(), np.zeros(3), RadarConfig(antenna_height=0.0))
+    with pytest.raises(InputError, match="n_ground"):
+        scene([[1.0, 0.0]], [1.0], n_ground=2)
 
 
 def test_streaks_are_found_with_their_width_and_strength():

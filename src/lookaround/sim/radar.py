@@ -10,8 +10,9 @@ Expected received power, in units of the receiver noise power:
 - per azimuth the first wall along the beam returns power (stronger at normal incidence,
   smeared in range when the beam grazes it, varying along the wall with its facade
   detail) and shadows what lies behind: walls and point targets behind it return only
-  the share that passes it (over it, through gaps and windows: its ``transmission``); a
-  multipath ghost appears at twice the nearest wall's range;
+  the share that passes it (over it, through gaps and windows: its ``transmission``); the
+  rough ground's scatterers return the less the lower they are seen (the grazing angle
+  from the antenna's height); a multipath ghost appears at twice the nearest wall's range;
 - powers fall with range (spreading, the day's attenuation) and pass the receiver's
   high-pass filter, which suppresses the nearest metres;
 - the antenna pattern spreads each return along azimuth: the two-way pattern (the
@@ -50,7 +51,7 @@ from scipy import stats
 from lookaround.errors import InputError
 from lookaround.sim.world import Scene
 
-SCAN_MODEL = 12
+SCAN_MODEL = 13
 """Version of the simulator's output: raise it whenever the same configuration gives other
 scans (scan formation, the city, the driving). Written days and cached descriptors of
 simulated scans are keyed by it, with the configuration."""
@@ -91,7 +92,8 @@ class RadarConfig:
     ghost_gain: float = 0.03  # multipath ghost power relative to the direct return
     mirror_gain: float = 0.1  # two-way specular share of a facade: what it shows mirrored
     mirror_reach: float = 60.0  # metres: farthest facade that mirrors, and reach behind it
-    clutter_gain: float = 1.0  # near-range ground clutter at 0 m, decaying over 20 m
+    clutter_gain: float = 0.3  # near-range ground clutter at 0 m, decaying over 20 m
+    antenna_height: float = 2.0  # metres above the ground: the ground's grazing angle
     # the sensor's own returns (leakage, radome) in the vehicle's frame: their mean profile
     # as (metres, dB above the noise) knots, interpolated in dB, none beyond the last knot
     # (an empty tuple: none at all), and the sd (dB) and correlation length (azimuths) of
@@ -110,7 +112,7 @@ class RadarConfig:
     gain_jitter_db: float = 0.45  # sd of each azimuth's receiver gain, dB
     gain_jitter_azimuths: float = 0.7  # correlation length of that gain, azimuths
     speckle_cell: float = 0.2  # metres: amplitude correlation length along range
-    noise_counts: float = 2.15  # mean noise power in the sensor's integer power counts
+    noise_counts: float = 2.05  # mean noise power in the sensor's integer power counts
     diffuse_looks: int = 2  # independent looks averaged into a bin's diffuse power
     db_per_unit: float = 129.4  # output 1.0 = this many dB above one power count
 
@@ -123,7 +125,7 @@ class RadarConfig:
                     "azimuth_sidelobe_width", "range_lobe", "range_sidelobe_width", "target_gain",
                     "highpass_range", "phase_noise_range", "wall_glint_cell",
                     "saturation_power", "speckle_cell", "noise_counts", "db_per_unit",
-                    "mirror_reach")  # fmt: skip
+                    "mirror_reach", "antenna_height")  # fmt: skip
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -205,7 +207,8 @@ def form_scan(
             reflectivity 0.8, transmission ``TRAFFIC_TRANSMISSION``.
 
     Returns:
-        ``(n_azimuths, n_bins)`` float32 in [0, 1], multiples of 1/255.
+        ``(n_azimuths, n_bins)`` float32 in [0, 1], multiples of ``1 / (255 n)``: the
+        mean of the ``n`` (:attr:`RadarConfig.native_per_bin`) 8-bit native bins it pools.
     """
     config.check()
     poses = np.asarray(pose, dtype=np.float64)
@@ -234,7 +237,8 @@ def form_scan(
                                 config.db_per_unit, config.diffuse_looks)  # fmt: skip
     shares = np.array([config.point_coherence, config.wall_coherence], dtype=np.float32)
     return _draw_output(parts.points, parts.walls, shares, parts.self_coherent, bin_diffuse,
-                        row_diffuse, row_gain, quantiles, table)  # fmt: skip
+                        row_diffuse, row_gain, quantiles, table,
+                        255 * config.native_per_bin)  # fmt: skip
 
 
 class PowerParts(NamedTuple):
@@ -313,8 +317,13 @@ def power_parts(
                                 nearest, config)  # fmt: skip
         _add_wall_returns(power, *mirrored, config.range_resolution, 0.0)
     points = np.zeros_like(power)
-    _add_points(points, origins, poses[:, 2], scene.points[point_ids],
-                scene.point_rcs[point_ids], segments, transmission, which, config)  # fmt: skip
+    if len(point_ids):
+        yaw = float(poses[config.n_azimuths // 2, 2])
+        _splat_points(points, np.ascontiguousarray(origins), yaw, point_ids, scene.points,
+                      scene.point_rcs, len(scene.points) - scene.n_ground, ranges, which,
+                      np.ascontiguousarray(segments, dtype=np.float64),
+                      np.ascontiguousarray(transmission, dtype=np.float64),
+                      config.range_resolution, config.antenna_height)  # fmt: skip
     gain = _range_gain(bins, config, weather).astype(np.float32)
     taps = _psf_taps(config)
     walls = _spread(power, gain, *taps)
@@ -697,52 +706,52 @@ def _add_wall_returns(power, ranges, strength, smear, resolution, ghost_gain):  
             power[i, b] += ghost_gain * 4 * strength[i, 0] * np.exp(-0.5 * (delta / sigma) ** 2)
 
 
-def _add_points(power, origins, yaws, points, rcs, segments, transmission, which, config):
-    """Point targets, weakened by the walls in front of them. Each point's power goes to
-    the bin of its range, in the row of its azimuth seen from the middle pose (and its
-    range from that row's pose); it is weakened by ``transmission`` of each of that row's
-    walls (``which`` ``(n_az, K)`` indices into ``segments``, from :func:`_wall_hits`)
-    that the line of sight to the point itself crosses."""
-    if len(points) == 0:
-        return
-    n = config.n_azimuths
-    mid = n // 2
-    centre = origins[mid]
-    bearing = np.arctan2(points[:, 1] - centre[1], points[:, 0] - centre[0])
-    azimuth = np.mod(yaws[mid] - bearing, 2 * np.pi)
-    rows = np.floor(azimuth / (2 * np.pi) * n + 0.5).astype(np.int64) % n
-    _splat_points(power, np.ascontiguousarray(origins), rows, points, rcs,
-                  np.ascontiguousarray(segments, dtype=np.float64),
-                  np.ascontiguousarray(transmission, dtype=np.float64), which,
-                  config.range_resolution)  # fmt: skip
-
-
 @numba.njit(cache=True)
-def _splat_points(
-    power, origins, rows, points, rcs, segments, transmission, which, resolution
-):  # pragma: no cover
-    """Whether a wall lies in front of a point is decided on the line of sight to the
-    point, not on the row's beam axis: at grazing incidence the axis meets a wall metres
-    nearer or farther than the point's own bearing does, half an azimuth step away."""
-    n_bins = power.shape[1]
-    for p in range(points.shape[0]):
-        i = rows[p]
+def _splat_points(power, origins, yaw, ids, points, rcs, first_ground, ranges, which, segments,
+                  transmission, resolution, height):  # pragma: no cover  # fmt: skip
+    """Point targets ``points[ids]``, weakened by the walls in front of them. Each point's
+    power goes to the bin of its range, in the row of its azimuth seen from the middle
+    pose (heading ``yaw``), its range from that row's pose; it is weakened by
+    ``transmission`` of each of that row's walls (``which`` ``(n_az, K)`` indices into
+    ``segments``, at ``ranges``, from :func:`_wall_hits`) in front of it. Whether a wall
+    lies in front of a point is decided on the line of sight to the point, not on the
+    row's beam axis: at grazing incidence the axis meets a wall metres nearer or farther
+    than the point's own bearing does, half an azimuth step away. Points from
+    ``first_ground`` on lie on the ground, spread thin and weak: for them the beam axis
+    decides, and they return ``rcs`` times the sine of their grazing angle,
+    ``height / sqrt(height ** 2 + r ** 2)`` (rough ground: constant gamma)."""
+    n_az, n_bins = power.shape
+    mid = n_az // 2
+    cx, cy = origins[mid, 0], origins[mid, 1]
+    turn = 2 * np.pi
+    for p in ids:
+        azimuth = yaw - np.arctan2(points[p, 1] - cy, points[p, 0] - cx)
+        azimuth -= turn * np.floor(azimuth / turn)
+        i = int(np.floor(azimuth / turn * n_az + 0.5)) % n_az
         dx, dy = points[p, 0] - origins[i, 0], points[p, 1] - origins[i, 1]
         r = np.sqrt(dx * dx + dy * dy)
         b = int(r / resolution)
         if b >= n_bins or r <= 0.5:
             continue
         seen = 1.0
-        for k in range(which.shape[1]):
-            s = which[i, k]
-            if s < 0:
-                break
-            ax, ay = segments[s, 0, 0], segments[s, 0, 1]
-            ex, ey = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
-            # t along the line of sight (1 at the point), u along the wall
-            t, u = _crossing(origins[i, 0], origins[i, 1], dx, dy, ax, ay, ex, ey)
-            if 0.0 <= u <= 1.0 and 0.0 < t * r < r - 0.02:  # > 2 cm in front of the point
+        if p >= first_ground:
+            for k in range(which.shape[1]):
+                s = which[i, k]
+                if s < 0 or ranges[i, k] >= r:
+                    break
                 seen *= transmission[s]
+            seen *= height / np.sqrt(height * height + r * r)
+        else:
+            for k in range(which.shape[1]):
+                s = which[i, k]
+                if s < 0:
+                    break
+                ax, ay = segments[s, 0, 0], segments[s, 0, 1]
+                ex, ey = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
+                # t along the line of sight (1 at the point), u along the wall
+                t, u = _crossing(origins[i, 0], origins[i, 1], dx, dy, ax, ay, ex, ey)
+                if 0.0 <= u <= 1.0 and 0.0 < t * r < r - 0.02:  # > 2 cm in front of it
+                    seen *= transmission[s]
         power[i, b] += rcs[p] * seen
 
 
@@ -967,15 +976,16 @@ def _range_field(rng: np.random.Generator, n: int, cell_bins: float) -> np.ndarr
 
 
 def _draw_output(points, walls, shares, self_coherent, bin_diffuse, row_diffuse, row_gain,
-                 quantiles, table):  # fmt: skip
+                 quantiles, table, steps):  # fmt: skip
     """Output of each bin (its power assembled from :class:`PowerParts`, the receiver noise
     included in ``bin_diffuse``, times its azimuth's ``row_gain``): its quantile
     ``quantiles`` ``(n_azimuths, n_bins)`` of the table at its diffuse share and expected
-    power, rounded to 8 bits."""
+    power, rounded to a multiple of ``1 / steps`` (a mean of 8-bit native bins)."""
     coherent, diffuse = _assemble(points, walls, shares, self_coherent, bin_diffuse, row_diffuse,
                                   row_gain)  # fmt: skip
     total = coherent + diffuse
-    return _look_up(total, diffuse, np.log10(total), quantiles, table, _TABLE_FLOOR, _TABLE_STEP)
+    return _look_up(total, diffuse, np.log10(total), quantiles, table, _TABLE_FLOOR, _TABLE_STEP,
+                    steps)  # fmt: skip
 
 
 @numba.njit(cache=True, fastmath=True)
@@ -1000,12 +1010,13 @@ def _assemble(points, walls, shares, self_coherent, bin_diffuse, row_diffuse,
 
 
 @numba.njit(cache=True, fastmath=True)
-def _look_up(total, diffuse, log_total, quantiles, table, log_floor,
-             log_step):  # pragma: no cover  # fmt: skip
+def _look_up(total, diffuse, log_total, quantiles, table, log_floor, log_step,
+             out_steps):  # pragma: no cover  # fmt: skip
     """Table quantile of each bin of ``total`` power with ``diffuse`` power: at the
     diffuse share's step (the nearest power of 1/2) and the power level (the table's first
-    level is ``10 ** log_floor``), interpolated to the next level in log power. Per row,
-    the table positions first (a loop the compiler vectorises), then the look-ups."""
+    level is ``10 ** log_floor``), interpolated to the next level in log power, rounded to
+    a multiple of ``1 / out_steps``. Per row, the table positions first (a loop the
+    compiler vectorises), then the look-ups."""
     n_az, n_bins = total.shape
     steps, top, n_q = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
     flat = table.ravel()
@@ -1030,5 +1041,5 @@ def _look_up(total, diffuse, log_total, quantiles, table, log_floor,
         o = out[i]
         for b in range(n_bins):
             v = flat[index[b]] * (1 - weight[b]) + flat[index[b] + n_q] * weight[b]
-            o[b] = np.floor(v * 255 + 0.5) / 255
+            o[b] = np.floor(v * out_steps + 0.5) / out_steps
     return out

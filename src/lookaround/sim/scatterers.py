@@ -4,8 +4,10 @@ A real urban scan is dense with small returns at every range: facade detail (win
 ledges, drainpipes), street furniture (signs, bins, bollards, railings), the kerbs and
 road surface, tree crowns, parked cars. Each is a point target with a heavy-tailed radar
 cross-section. Most are fixed in the world; foliage moves a little and partly changes
-from day to day, and parked cars are those of the day. Positions are metres in the world
-frame, cross-sections linear, relative to a pole's ~0.6.
+from day to day, and parked cars are those of the day. Beneath them all lies the rough
+ground itself (tarmac, paving, verges, gravel, yards): a carpet of weak scatterers, about
+one a square metre, whose return falls with the grazing angle (:func:`ground_clutter`).
+Positions are metres in the world frame, cross-sections linear, relative to a pole's ~0.6.
 """
 
 from __future__ import annotations
@@ -13,6 +15,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
+
+GROUND_DENSITY = 1.0  # ground scatterers per square metre (at density 1)
+GROUND_RCS = (0.0045, 0.7)  # their cross-section at normal incidence: median, log-spread
+GROUND_REACH = 80.0  # metres from a road within which the ground is modelled
+_GROUND_CELL = 20.0  # metres: side of the squares the ground is drawn in
 
 
 @dataclass(frozen=True)
@@ -24,12 +32,16 @@ class Scatterers:
         fixed_rcs: ``(F,)`` their cross-sections.
         foliage: ``(V, 2)`` tree-crown scatterers, which move and change from day to day.
         foliage_rcs: ``(V,)`` their cross-sections on an average day.
+        ground: ``(G, 2)`` the rough ground's scatterers, fixed, seen at a grazing angle.
+        ground_rcs: ``(G,)`` their cross-sections at normal incidence.
     """
 
     fixed: np.ndarray
     fixed_rcs: np.ndarray
     foliage: np.ndarray
     foliage_rcs: np.ndarray
+    ground: np.ndarray
+    ground_rcs: np.ndarray
 
 
 def city_scatterers(
@@ -72,12 +84,37 @@ def city_scatterers(
         -1, 2
     )
     foliage_rcs = _log_normal(rng, 0.015, 1.2, len(foliage))
+    rough = ground_clutter(roads, GROUND_REACH, GROUND_DENSITY * density, rng)
     return Scatterers(
         fixed=np.concatenate([facade, furniture, ground]),
         fixed_rcs=np.concatenate([facade_rcs, furniture_rcs, ground_rcs]),
         foliage=foliage,
         foliage_rcs=foliage_rcs,
+        ground=rough,
+        ground_rcs=_log_normal(rng, *GROUND_RCS, len(rough)),
     )
+
+
+def ground_clutter(
+    roads: np.ndarray, reach: float, density: float, rng: np.random.Generator
+) -> np.ndarray:
+    """``(G, 2)`` Poisson points, ``density`` per square metre, uniform over the squares
+    of side 20 m whose centres lie within ``reach`` metres of the middle of a road piece
+    (``roads`` ``(R, 2, 2)``): the ground the routes can see, each square drawn once
+    however many roads pass it."""
+    if len(roads) == 0 or density <= 0:
+        return np.zeros((0, 2))
+    middles = roads.mean(axis=1)
+    k = int(np.ceil(reach / _GROUND_CELL))
+    steps = np.arange(-k, k + 1)
+    offsets = np.stack(np.meshgrid(steps, steps), axis=-1).reshape(-1, 2)
+    home = np.unique(np.floor(middles / _GROUND_CELL).astype(np.int64), axis=0)
+    cells = np.unique((home[:, None, :] + offsets[None]).reshape(-1, 2), axis=0)
+    distance = cKDTree(middles).query((cells + 0.5) * _GROUND_CELL)[0]
+    cells = cells[distance <= reach]
+    count = rng.poisson(density * _GROUND_CELL**2, len(cells))
+    corners = np.repeat(cells * _GROUND_CELL, count, axis=0).astype(float)
+    return corners + rng.random((len(corners), 2)) * _GROUND_CELL
 
 
 def day_scatterers(

@@ -74,6 +74,9 @@ class Scene:
         point_rcs: ``(P,)`` relative radar cross-section of each point (linear).
         transmission: ``(S,)`` two-way share of power that passes each wall to the points
             behind it (over it, through gaps); None: every wall is opaque.
+        n_ground: the last ``n_ground`` points lie on the rough ground: their
+            ``point_rcs`` is that at normal incidence, and their return falls with the
+            grazing angle.
     """
 
     segments: np.ndarray
@@ -81,7 +84,15 @@ class Scene:
     points: np.ndarray
     point_rcs: np.ndarray
     transmission: np.ndarray | None = None
+    n_ground: int = 0
     _index: _GridIndex | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.n_ground <= len(self.points):
+            raise InputError(
+                f"n_ground must be in [0, {len(self.points)}] (the number of points), "
+                f"got {self.n_ground}"
+            )
 
     def near(self, xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
         """Indices of the segments and points that may lie within ``radius`` of ``xy``."""
@@ -211,13 +222,15 @@ class City:
             vegetation_change,
             np.random.default_rng([self.seed, 9, day]),
         )
-        points = np.concatenate([self.poles, self.facade_points, foliage, dense])
+        ground = self.scatterers.ground
+        points = np.concatenate([self.poles, self.facade_points, foliage, dense, ground])
         rcs = np.concatenate(
             [
                 np.full(len(self.poles), 0.6),
                 self.facade_rcs,
                 rng.uniform(0.02, 0.12, len(foliage)),
                 dense_rcs,
+                self.scatterers.ground_rcs,
             ]
         )
         segments = np.concatenate([self.segments, car_segments])
@@ -230,7 +243,7 @@ class City:
                 np.full(len(car_segments), self.config.car_transmission),
             ]
         )
-        return Scene(segments, reflectivity, points, rcs, transmission)
+        return Scene(segments, reflectivity, points, rcs, transmission, len(ground))
 
 
 def build_city(config: CityConfig | None = None, seed: int = 0) -> City:
