@@ -32,7 +32,12 @@ from lookaround.sim.realism import (
     streaks,
     travel_correlation,
 )
-from lookaround.sim.scatterers import city_scatterers, day_scatterers, ground_clutter
+from lookaround.sim.scatterers import (
+    city_scatterers,
+    day_scatterers,
+    ground_clutter,
+    inside_any,
+)
 from lookaround.sim.world import Scene
 
 QUIET = RadarConfig(self_return_profile=(), clutter_gain=0.0, phase_noise_gain=0.0,
@@ -384,6 +389,22 @@ def test_ground_clutter_covers_the_land_near_the_roads_evenly():
     assert len(doubled) == pytest.approx(len(ground), rel=0.1)
     assert ground_clutter(np.zeros((0, 2, 2)), 30.0, 0.5, rng).shape == (0, 2)
     assert ground_clutter(roads, 30.0, 0.0, rng).shape == (0, 2)
+
+
+def test_no_ground_is_drawn_inside_closed_buildings():
+    quads = np.array([[[0, 0], [10, 0], [10, 5], [0, 5]], [[20, 0], [24, 4], [20, 8], [16, 4]]])
+    points = np.array([[5, 2], [11, 2], [-1, 1], [9.9, 4.9], [5, 6], [20, 4], [23.5, 0.5]])
+    expected = [True, False, False, True, False, True, False]
+    np.testing.assert_array_equal(inside_any(points, quads.astype(float)), expected)
+    np.testing.assert_array_equal(inside_any(points, quads[:, ::-1].astype(float)), expected)
+    city = simulate(SimulationConfig(seed=3, n_days=1, rainy_probability=0.0))[0].city
+    assert len(city.footprints) > 0
+    ground = city.scatterers.ground
+    assert len(ground) > 0 and not inside_any(ground, city.footprints).any()
+    # each closed building is the loop of its walls: every footprint corner starts a wall
+    starts = {tuple(np.round(a, 6)) for a in city.segments[:, 0]}
+    corners = {tuple(np.round(c, 6)) for c in city.footprints.reshape(-1, 2)}
+    assert len(corners & starts) >= 0.9 * len(corners)
 
 
 def test_scans_are_means_of_eight_bit_native_bins():

@@ -51,6 +51,7 @@ def city_scatterers(
     road_width: float,
     density: float,
     rng: np.random.Generator,
+    footprints: np.ndarray | None = None,
 ) -> Scatterers:
     """The static population of a city.
 
@@ -62,6 +63,8 @@ def city_scatterers(
         road_width: metres.
         density: scale of every population's density (1 = the default city).
         rng: the city's source of randomness.
+        footprints: ``(F, 4, 2)`` closed buildings (convex quadrilaterals): no ground is
+            drawn inside them, where no one sees it.
     """
     half = road_width / 2
     # facade detail: at a 3.9 mm wavelength a brick or stone facade is rough and full of
@@ -85,6 +88,8 @@ def city_scatterers(
     )
     foliage_rcs = _log_normal(rng, 0.015, 1.2, len(foliage))
     rough = ground_clutter(roads, GROUND_REACH, GROUND_DENSITY * density, rng)
+    if footprints is not None and len(footprints):
+        rough = rough[~inside_any(rough, footprints)]
     return Scatterers(
         fixed=np.concatenate([facade, furniture, ground]),
         fixed_rcs=np.concatenate([facade_rcs, furniture_rcs, ground_rcs]),
@@ -144,6 +149,23 @@ def day_scatterers(
         np.concatenate([population.fixed, foliage, cars]),
         np.concatenate([population.fixed_rcs, foliage_rcs, car_rcs]),
     )
+
+
+def inside_any(xy: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    """``(N,)`` bool: which points ``(N, 2)`` lie inside any of the convex quadrilaterals
+    ``(F, 4, 2)`` (corners in order, either way round)."""
+    inside = np.zeros(len(xy), dtype=bool)
+    order = np.argsort(xy[:, 0])
+    xs = xy[order, 0]
+    for quad in quads:
+        lo, hi = np.searchsorted(xs, [quad[:, 0].min(), quad[:, 0].max()])
+        ids = order[lo:hi]
+        p = xy[ids]
+        edges = np.roll(quad, -1, axis=0) - quad  # (4, 2)
+        rel = p[:, None, :] - quad[None]  # (n, 4, 2)
+        cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
+        inside[ids] |= np.all(cross > 0, axis=1) | np.all(cross < 0, axis=1)
+    return inside
 
 
 def _along_segments(

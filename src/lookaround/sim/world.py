@@ -167,6 +167,9 @@ class City:
         trees: ``(T, 2)`` vegetation in parks and along streets.
         kerb_slots: ``(K, 2, 2)`` parking slots (car rectangles' long axis endpoints).
         seed: the generating seed.
+        footprints: ``(F, 4, 2)`` the closed buildings' footprints (convex quadrilaterals),
+            inside which the rough ground is not drawn; None: not known (a city grown
+            along routes has open facades).
         facade_points: ``(F, 2)`` scatterers on the walls (windows, doors, pipes), 0.3 m in
             front; derived from ``segments`` and ``seed`` when the city is built.
         facade_rcs: ``(F,)`` their relative radar cross-section (linear).
@@ -182,6 +185,7 @@ class City:
     trees: np.ndarray
     kerb_slots: np.ndarray
     seed: int
+    footprints: np.ndarray | None = None
     facade_points: np.ndarray = field(init=False, repr=False)
     facade_rcs: np.ndarray = field(init=False, repr=False)
     road_index: cKDTree = field(init=False, repr=False)
@@ -203,7 +207,7 @@ class City:
         """The city's dense small scatterers (facade detail, furniture, ground, crowns)."""
         rng = np.random.default_rng([self.seed, 8])
         return city_scatterers(self.segments, self.trees, self.roads, self.config.road_width,
-                               self.config.scatterer_density, rng)  # fmt: skip
+                               self.config.scatterer_density, rng, self.footprints)  # fmt: skip
 
     def day(self, day: int, vegetation_change: float = 0.3) -> Scene:
         """The scene of one day: static walls and poles, that day's parked cars and
@@ -257,7 +261,7 @@ def build_city(config: CityConfig | None = None, seed: int = 0) -> City:
     nodes[0, :, 0] = nodes[0, 0, 0]  # keep the outer roads straight
     half_road = config.road_width / 2
 
-    segments, reflectivity, trees, poles, slots = [], [], [], [], []
+    segments, reflectivity, trees, poles, slots, footprints = [], [], [], [], [], []
     for i in range(bx):
         for j in range(by):
             corners = nodes[[i, i + 1, i + 1, i], [j, j, j + 1, j + 1]]
@@ -269,10 +273,12 @@ def build_city(config: CityConfig | None = None, seed: int = 0) -> City:
                 walls = _facade(inner, rng)
                 segments.append(walls)
                 reflectivity.append(rng.uniform(0.7, 1.0, len(walls)))
+                footprints.append(inner[None])
             else:
                 walls = _buildings(inner, rng)
                 segments.append(walls)
                 reflectivity.append(rng.uniform(0.4, 1.0, len(walls)))
+                footprints.append(walls[:, 0].reshape(-1, 4, 2))  # four walls a box
             # street side of the block: poles and parking slots along each edge
             kerb = _shrink(corners, half_road - 1.0)
             for e in range(4):
@@ -297,6 +303,7 @@ def build_city(config: CityConfig | None = None, seed: int = 0) -> City:
         trees=np.concatenate(trees) if trees else np.zeros((0, 2)),
         kerb_slots=np.concatenate(slots),
         seed=seed,
+        footprints=np.concatenate(footprints) if footprints else np.zeros((0, 4, 2)),
     )
 
 
