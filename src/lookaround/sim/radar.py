@@ -976,16 +976,16 @@ def _range_field(rng: np.random.Generator, n: int, cell_bins: float) -> np.ndarr
 
 
 def _draw_output(points, walls, shares, self_coherent, bin_diffuse, row_diffuse, row_gain,
-                 quantiles, table, steps):  # fmt: skip
+                 quantiles, table, out_steps):  # fmt: skip
     """Output of each bin (its power assembled from :class:`PowerParts`, the receiver noise
     included in ``bin_diffuse``, times its azimuth's ``row_gain``): its quantile
     ``quantiles`` ``(n_azimuths, n_bins)`` of the table at its diffuse share and expected
-    power, rounded to a multiple of ``1 / steps`` (a mean of 8-bit native bins)."""
+    power, rounded to a multiple of ``1 / out_steps`` (a mean of 8-bit native bins)."""
     coherent, diffuse = _assemble(points, walls, shares, self_coherent, bin_diffuse, row_diffuse,
                                   row_gain)  # fmt: skip
     total = coherent + diffuse
     return _look_up(total, diffuse, np.log10(total), quantiles, table, _TABLE_FLOOR, _TABLE_STEP,
-                    steps)  # fmt: skip
+                    out_steps)  # fmt: skip
 
 
 @numba.njit(cache=True, fastmath=True)
