@@ -4,11 +4,14 @@ import dataclasses
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from scipy import stats
 
 from lookaround.errors import InputError
 from lookaround.sim import RadarConfig, SimulationConfig, Weather, form_scan, simulate
 from lookaround.sim.radar import (
+    _atan2,
     _candidate_rays,
     _cast_rays,
     _correlated_quantiles,
@@ -368,6 +371,35 @@ def test_ground_behind_a_wall_is_weakened_by_its_transmission():
         alone = parts(scene([[r, 0.0]], [1.0], n_ground=1)).points[0, b]
         behind = parts(scene([[r, 0.0]], [1.0], wall, [0.1], n_ground=1)).points[0, b]
         assert behind == pytest.approx(expected * alone, rel=1e-5)
+
+
+def test_ground_behind_two_walls_is_weakened_by_both():
+    walls = [[[20.0, -5.0], [20.0, 5.0]], [[30.0, -5.0], [30.0, 5.0]]]
+    for r, expected in ((25.0, 0.1), (45.0, 0.05)):
+        b = int(r / QUIET.range_resolution)
+        alone = parts(scene([[r, 0.0]], [1.0], n_ground=1)).points[0, b]
+        behind = parts(scene([[r, 0.0]], [1.0], walls, [0.1, 0.5], n_ground=1)).points[0, b]
+        assert behind == pytest.approx(expected * alone, rel=1e-5)
+
+
+def test_a_point_in_range_of_its_own_row_is_kept_however_far_from_the_middle_pose():
+    # the sweep moves 2 m along x; the point lies beyond the last bin seen from the
+    # middle pose but within it from row 0's pose, which looks at it
+    config = QUIET
+    poses = np.zeros((config.n_azimuths, 3))
+    poses[:, 0] = 1.0 - 2.0 * np.arange(config.n_azimuths) / config.n_azimuths
+    x = config.max_range + 0.5
+    got = power_parts(scene([[x, 0.0]], [1.0]), poses, config).points
+    b = int((x - 1.0) / config.range_resolution)
+    assert got[0, b - 2 : b + 3].sum() > 0.5 * got.sum() > 0
+
+
+@given(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4))
+@settings(max_examples=300, deadline=None)
+def test_fast_atan2_agrees_with_numpy(y, x):
+    assume(x != 0 or y != 0)  # the origin has no direction
+    difference = (_atan2(y, x) - np.arctan2(y, x) + np.pi) % (2 * np.pi) - np.pi
+    assert abs(difference) < 1e-8
 
 
 def test_ground_clutter_covers_the_land_near_the_roads_evenly():

@@ -62,6 +62,8 @@ _TABLE_QUANTILES = 64  # quantiles per expected power in the output table
 _TABLE_STEP = 0.05  # log10 steps of expected power in the output table
 _TABLE_FLOOR = -1.0  # log10 of the lowest expected power in the table (gain below 1)
 _COHERENT_STEPS = 8  # diffuse shares 1, 1/2, ..., 1/128 in the output table
+# the compiler's fast-math licences that keep inf and nan meaning what they mean
+_FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
 
 
 @dataclass(frozen=True)
@@ -706,7 +708,30 @@ def _add_wall_returns(power, ranges, strength, smear, resolution, ghost_gain):  
             power[i, b] += ghost_gain * 4 * strength[i, 0] * np.exp(-0.5 * (delta / sigma) ** 2)
 
 
-@numba.njit(cache=True)
+# atan(z) = z P(z ** 2) on 0 <= z <= 1, least squares at Chebyshev nodes: within 7e-9 rad
+_ATAN_COEFFICIENTS = (0.9999998712, -0.33332524, 0.1998488469, -0.1415480604, 0.104775392,
+                      -0.07194384542, 0.03934541314, -0.01415234803, 0.002398139012)  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
+def _atan2(y, x):  # pragma: no cover
+    """``np.arctan2(y, x)`` within 7e-9 rad (radians, in [-pi, pi]), at a third of its cost:
+    a polynomial on the octant, then the octant's symmetry."""
+    ax, ay = abs(x), abs(y)
+    big, small = max(ax, ay), min(ax, ay)
+    z = small / big if big > 0 else 0.0
+    z2 = z * z
+    c = _ATAN_COEFFICIENTS
+    a = z * (c[0] + z2 * (c[1] + z2 * (c[2] + z2 * (c[3] + z2 * (c[4] + z2 * (c[5] + z2 * (
+        c[6] + z2 * (c[7] + z2 * c[8]))))))))  # fmt: skip
+    if ay > ax:
+        a = np.pi / 2 - a
+    if x < 0:
+        a = np.pi - a
+    return -a if y < 0 else a
+
+
+@numba.njit(cache=True, fastmath=_FAST)
 def _splat_points(power, origins, yaw, ids, points, rcs, first_ground, ranges, which, segments,
                   transmission, resolution, height):  # pragma: no cover  # fmt: skip
     """Point targets ``points[ids]``, weakened by the walls in front of them. Each point's
@@ -723,9 +748,25 @@ def _splat_points(power, origins, yaw, ids, points, rcs, first_ground, ranges, w
     n_az, n_bins = power.shape
     mid = n_az // 2
     cx, cy = origins[mid, 0], origins[mid, 1]
+    # no row's pose lies farther than `moved` from the middle one: points beyond `reach`
+    # of it lie beyond the last bin of every row
+    moved = 0.0
+    for i in range(n_az):
+        moved = max(moved, np.hypot(origins[i, 0] - cx, origins[i, 1] - cy))
+    reach = n_bins * resolution + moved
+    # the share of the power that gets past a row's first k walls, for the ground
+    n_walls = which.shape[1]
+    through = np.ones((n_az, n_walls + 1))
+    for i in range(n_az):
+        for k in range(n_walls):
+            s = which[i, k]
+            through[i, k + 1] = through[i, k] * (transmission[s] if s >= 0 else 1.0)
     turn = 2 * np.pi
     for p in ids:
-        azimuth = yaw - np.arctan2(points[p, 1] - cy, points[p, 0] - cx)
+        ux, uy = points[p, 0] - cx, points[p, 1] - cy
+        if ux * ux + uy * uy > reach * reach:
+            continue
+        azimuth = yaw - _atan2(uy, ux)
         azimuth -= turn * np.floor(azimuth / turn)
         i = int(np.floor(azimuth / turn * n_az + 0.5)) % n_az
         dx, dy = points[p, 0] - origins[i, 0], points[p, 1] - origins[i, 1]
@@ -733,16 +774,14 @@ def _splat_points(power, origins, yaw, ids, points, rcs, first_ground, ranges, w
         b = int(r / resolution)
         if b >= n_bins or r <= 0.5:
             continue
-        seen = 1.0
         if p >= first_ground:
-            for k in range(which.shape[1]):
-                s = which[i, k]
-                if s < 0 or ranges[i, k] >= r:
-                    break
-                seen *= transmission[s]
-            seen *= height / np.sqrt(height * height + r * r)
+            in_front = 0  # the walls nearer than the point along the row (ranges ascend)
+            for k in range(n_walls):
+                in_front += ranges[i, k] < r
+            seen = through[i, in_front] * (height / np.sqrt(height * height + r * r))
         else:
-            for k in range(which.shape[1]):
+            seen = 1.0
+            for k in range(n_walls):
                 s = which[i, k]
                 if s < 0:
                     break
@@ -984,7 +1023,7 @@ def _draw_output(points, walls, shares, self_coherent, bin_diffuse, row_diffuse,
     coherent, diffuse = _assemble(points, walls, shares, self_coherent, bin_diffuse, row_diffuse,
                                   row_gain)  # fmt: skip
     total = coherent + diffuse
-    return _look_up(total, diffuse, np.log10(total), quantiles, table, _TABLE_FLOOR, _TABLE_STEP,
+    return _look_up(total, diffuse, np.log(total), quantiles, table, _TABLE_FLOOR, _TABLE_STEP,
                     out_steps)  # fmt: skip
 
 
@@ -1014,14 +1053,15 @@ def _look_up(total, diffuse, log_total, quantiles, table, log_floor, log_step,
              out_steps):  # pragma: no cover  # fmt: skip
     """Table quantile of each bin of ``total`` power with ``diffuse`` power: at the
     diffuse share's step (the nearest power of 1/2) and the power level (the table's first
-    level is ``10 ** log_floor``), interpolated to the next level in log power, rounded to
-    a multiple of ``1 / out_steps``. Per row, the table positions first (a loop the
+    level is ``10 ** log_floor``; ``log_total`` is the natural log of ``total``),
+    interpolated to the next level in log power, rounded to a multiple of
+    ``1 / out_steps``. Per row, the table positions first (a loop the
     compiler vectorises), then the look-ups."""
     n_az, n_bins = total.shape
     steps, top, n_q = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
     flat = table.ravel()
-    floor = np.float32(log_floor)
-    step = np.float32(log_step)
+    floor = np.float32(log_floor * np.log(10.0))  # natural logs (numpy's log is the faster)
+    step = np.float32(log_step * np.log(10.0))
     halves = (2.0 ** (np.arange(1, steps + 1) - 0.5)).astype(np.float32)  # j's boundaries
     out = np.empty_like(total)
     index = np.empty(n_bins, dtype=np.int64)
