@@ -768,7 +768,9 @@ def _splat_points(power, origins, yaw, ids, points, rcs, first_ground, ranges, w
             continue
         azimuth = yaw - _atan2(uy, ux)
         azimuth -= turn * np.floor(azimuth / turn)
-        i = int(np.floor(azimuth / turn * n_az + 0.5)) % n_az
+        i = int(np.floor(azimuth / turn * n_az + 0.5))
+        if i == n_az:
+            i = 0
         dx, dy = points[p, 0] - origins[i, 0], points[p, 1] - origins[i, 1]
         r = np.sqrt(dx * dx + dy * dy)
         b = int(r / resolution)
