@@ -762,11 +762,19 @@ def _splat_points(power, origins, yaw, ids, points, rcs, first_ground, ranges, w
             s = which[i, k]
             through[i, k + 1] = through[i, k] * (transmission[s] if s >= 0 else 1.0)
     turn = 2 * np.pi
-    for p in ids:
-        ux, uy = points[p, 0] - cx, points[p, 1] - cy
-        if ux * ux + uy * uy > reach * reach:
+    m = len(ids)
+    xs, ys = np.empty(m), np.empty(m)
+    for n in range(m):  # gathered first, so that the bearings' loop vectorises
+        xs[n] = points[ids[n], 0] - cx
+        ys[n] = points[ids[n], 1] - cy
+    bearing = np.empty(m)
+    for n in range(m):
+        bearing[n] = _atan2(ys[n], xs[n])
+    for n in range(m):
+        p = ids[n]
+        if xs[n] * xs[n] + ys[n] * ys[n] > reach * reach:
             continue
-        azimuth = yaw - _atan2(uy, ux)
+        azimuth = yaw - bearing[n]
         azimuth -= turn * np.floor(azimuth / turn)
         i = int(np.floor(azimuth / turn * n_az + 0.5))
         if i == n_az:
