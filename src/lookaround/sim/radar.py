@@ -715,8 +715,8 @@ _ATAN_COEFFICIENTS = (0.9999998712, -0.33332524, 0.1998488469, -0.1415480604, 0.
 
 @numba.njit(cache=True, inline="always")
 def _atan2(y, x):  # pragma: no cover
-    """``np.arctan2(y, x)`` within 7e-9 rad (radians, in [-pi, pi]), at a third of its cost:
-    a polynomial on the octant, then the octant's symmetry."""
+    """``np.arctan2(y, x)`` within 7e-9 rad (radians, in [-pi, pi]): a polynomial on the
+    octant, then the octant's symmetry; cheaper than numba's ``arctan2`` and vectorisable."""
     ax, ay = abs(x), abs(y)
     big, small = max(ax, ay), min(ax, ay)
     z = small / big if big > 0 else 0.0
