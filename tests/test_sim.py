@@ -63,7 +63,7 @@ def test_rotation_of_the_vehicle_rolls_the_scan():
             scan[:, own:], np.roll(base, k, axis=0)[:, own:], atol=1.5 / 255
         )
         calm = ~(streaked | np.roll(streaked, k))
-        assert calm.mean() > 0.8
+        assert calm.mean() > 0.6  # most rows: the comparison below is not vacuous
         np.testing.assert_allclose(scan[calm, :2], base[calm, :2], atol=1.5 / 255)
         if k > 10:  # the pattern is smooth over ~6 azimuths
             assert np.corrcoef(scan[:, 2], np.roll(base, k, axis=0)[:, 2])[0, 1] < 0.5

@@ -348,20 +348,53 @@ def test_a_wall_seen_at_grazing_incidence_hides_only_what_lies_behind_it():
             assert seen == pytest.approx(expected * alone[row, b], rel=1e-5), (x, side)
 
 
+def ground_share(r, config=QUIET):
+    """What a ground scatterer at ``r`` metres returns of what it returns standing up:
+    sin(grazing) = h / sqrt(h^2 + r^2) times the elevation pattern 1 / (1 + (r0 / r)^4),
+    r0 = h / tan(ground_beam_edge)."""
+    h = config.antenna_height
+    r0 = h / np.tan(config.ground_beam_edge)
+    return h / np.hypot(h, r) / (1 + (r0 / r) ** 4)
+
+
 def test_ground_returns_fall_with_the_grazing_angle():
-    # a ground scatterer returns its cross-section times sin(grazing) = h / sqrt(h^2 + r^2)
-    # of what the same scatterer standing up returns, at every range
+    # without the elevation pattern (the beam's lower edge straight down), a ground
+    # scatterer returns its cross-section times sin(grazing) of what it returns standing up
+    flat = dataclasses.replace(QUIET, ground_beam_edge=np.pi / 2)
     h = QUIET.antenna_height
     for r in (4.0, 15.0, 60.0, 140.0):
         b = int(r / QUIET.range_resolution)
-        standing = parts(scene([[r, 0.0]], [1.0])).points[0, b]
-        lying = parts(scene([[r, 0.0]], [1.0], n_ground=1)).points[0, b]
+        standing = parts(scene([[r, 0.0]], [1.0]), flat).points[0, b]
+        lying = parts(scene([[r, 0.0]], [1.0], n_ground=1), flat).points[0, b]
         assert lying == pytest.approx(standing * h / np.hypot(h, r), rel=1e-5)
+        assert parts(scene([[r, 0.0]], [1.0], n_ground=1)).points[0, b] == pytest.approx(
+            standing * ground_share(r), rel=1e-5
+        )
     # only the last n_ground points lie on the ground
     both = parts(scene([[30.0, 0.0], [0.0, -30.0]], [1.0, 1.0], n_ground=1)).points
     b = int(30.0 / QUIET.range_resolution)
     assert both[0, b] == pytest.approx(parts(scene([[30.0, 0.0]], [1.0])).points[0, b])
-    assert both[100, b] == pytest.approx(both[0, b] * h / np.hypot(h, 30.0), rel=1e-5)
+    assert both[100, b] == pytest.approx(both[0, b] * ground_share(30.0), rel=1e-5)
+
+
+def test_the_near_ground_lies_below_the_fan_beam():
+    # the ground at r0 = h / tan(edge) is seen at half the power it would be without the
+    # elevation pattern, and it falls as (r / r0)^4 nearer in; far out it barely matters
+    h, edge = QUIET.antenna_height, QUIET.ground_beam_edge
+    r0 = h / np.tan(edge)
+    flat = dataclasses.replace(QUIET, ground_beam_edge=np.pi / 2)
+    ratio = {}
+    for r in (r0 / 4, r0, 4 * r0):
+        b = int(r / QUIET.range_resolution)
+        ground = scene([[r, 0.0]], [1.0], n_ground=1)
+        ratio[r] = parts(ground).points[0, b] / parts(ground, flat).points[0, b]
+    assert ratio[r0] == pytest.approx(0.5, rel=1e-4)
+    assert ratio[r0 / 4] == pytest.approx(1 / 257, rel=1e-3)
+    assert ratio[4 * r0] == pytest.approx(256 / 257, rel=1e-4)
+    # a standing target at the same place is not affected
+    b = int(r0 / 4 / QUIET.range_resolution)
+    pole = scene([[r0 / 4, 0.0]], [1.0])
+    assert parts(pole).points[0, b] == pytest.approx(parts(pole, flat).points[0, b], rel=1e-6)
 
 
 def test_ground_behind_a_wall_is_weakened_by_its_transmission():
@@ -605,6 +638,9 @@ def test_bad_radar_parameters():
         form_scan(scene(), np.zeros(3), RadarConfig(diffuse_looks=0))
     with pytest.raises(InputError, match="antenna_height"):
         form_scan(scene(), np.zeros(3), RadarConfig(antenna_height=0.0))
+    for edge in (0.0, -0.1, 2.0):
+        with pytest.raises(InputError, match="ground_beam_edge"):
+            form_scan(scene(), np.zeros(3), RadarConfig(ground_beam_edge=edge))
     with pytest.raises(InputError, match="n_ground"):
         scene([[1.0, 0.0]], [1.0], n_ground=2)
 

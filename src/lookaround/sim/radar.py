@@ -12,7 +12,8 @@ Expected received power, in units of the receiver noise power:
   detail) and shadows what lies behind: walls and point targets behind it return only
   the share that passes it (over it, through gaps and windows: its ``transmission``); the
   rough ground's scatterers return the less the lower they are seen (the grazing angle
-  from the antenna's height); a multipath ghost appears at twice the nearest wall's range;
+  from the antenna's height), and the nearest ground lies below the fan beam's main lobe
+  (``ground_beam_edge``); a multipath ghost appears at twice the nearest wall's range;
 - powers fall with range (spreading, the day's attenuation) and pass the receiver's
   high-pass filter, which suppresses the nearest metres;
 - the antenna pattern spreads each return along azimuth: the two-way pattern (the
@@ -51,7 +52,7 @@ from scipy import stats
 from lookaround.errors import InputError
 from lookaround.sim.world import Scene
 
-SCAN_MODEL = 13
+SCAN_MODEL = 14
 """Version of the simulator's output: raise it whenever the same configuration gives other
 scans (scan formation, the city, the driving). Written days and cached descriptors of
 simulated scans are keyed by it, with the configuration."""
@@ -87,7 +88,7 @@ class RadarConfig:
     target_gain: float = 2.1e5  # power of a unit target at 10 m
     range_exponent: float = 1.3  # power falls as range ** -exponent
     highpass_range: float = 7.0  # metres: corner of the receiver's 2nd-order high-pass
-    wall_glint_sigma: float = 1.3  # log-spread of a wall's return from cell to cell
+    wall_glint_sigma: float = 1.8  # log-spread of a wall's return from cell to cell
     wall_glint_cell: float = 0.8  # metres along a wall over which its return is constant
     wall_coherence: float = 0.5  # specular (steady) share of a wall's return, the rest speckles
     point_coherence: float = 0.5  # steady share of point targets' return, the rest speckles
@@ -96,6 +97,9 @@ class RadarConfig:
     mirror_reach: float = 60.0  # metres: farthest facade that mirrors, and reach behind it
     clutter_gain: float = 0.3  # near-range ground clutter at 0 m, decaying over 20 m
     antenna_height: float = 2.0  # metres above the ground: the ground's grazing angle
+    # depression angle of the fan beam's lower half-power edge (two-way): the ground nearer
+    # than antenna_height / tan(this) (25 m) lies below the main lobe (sin^4 roll-off)
+    ground_beam_edge: float = np.deg2rad(4.6)
     # the sensor's own returns (leakage, radome) in the vehicle's frame: their mean profile
     # as (metres, dB above the noise) knots, interpolated in dB, none beyond the last knot
     # (an empty tuple: none at all), and the sd (dB) and correlation length (azimuths) of
@@ -138,6 +142,10 @@ class RadarConfig:
         for name in non_negative:
             if not getattr(self, name) >= 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not 0 < self.ground_beam_edge <= np.pi / 2:
+            raise InputError(
+                f"ground_beam_edge must be in (0, pi/2] radians, got {self.ground_beam_edge}"
+            )
         if not (isinstance(self.diffuse_looks, int) and self.diffuse_looks >= 1):
             raise InputError(f"diffuse_looks must be an integer >= 1, got {self.diffuse_looks}")
         if self.gain_jitter_db > 3.0:
@@ -325,7 +333,8 @@ def power_parts(
                       scene.point_rcs, len(scene.points) - scene.n_ground, ranges, which,
                       np.ascontiguousarray(segments, dtype=np.float64),
                       np.ascontiguousarray(transmission, dtype=np.float64),
-                      config.range_resolution, config.antenna_height)  # fmt: skip
+                      config.range_resolution, config.antenna_height,
+                      config.antenna_height / np.tan(config.ground_beam_edge))  # fmt: skip
     gain = _range_gain(bins, config, weather).astype(np.float32)
     taps = _psf_taps(config)
     walls = _spread(power, gain, *taps)
@@ -733,7 +742,7 @@ def _atan2(y, x):  # pragma: no cover
 
 @numba.njit(cache=True, fastmath=_FAST)
 def _splat_points(power, origins, yaw, ids, points, rcs, first_ground, ranges, which, segments,
-                  transmission, resolution, height):  # pragma: no cover  # fmt: skip
+                  transmission, resolution, height, edge_range):  # pragma: no cover  # fmt: skip
     """Point targets ``points[ids]``, weakened by the walls in front of them. Each point's
     power goes to the bin of its range, in the row of its azimuth seen from the middle
     pose (heading ``yaw``), its range from that row's pose; it is weakened by
@@ -744,7 +753,9 @@ def _splat_points(power, origins, yaw, ids, points, rcs, first_ground, ranges, w
     than the point's own bearing does, half an azimuth step away. Points from
     ``first_ground`` on lie on the ground, spread thin and weak: for them the beam axis
     decides, and they return ``rcs`` times the sine of their grazing angle,
-    ``height / sqrt(height ** 2 + r ** 2)`` (rough ground: constant gamma)."""
+    ``height / sqrt(height ** 2 + r ** 2)`` (rough ground: constant gamma), times the
+    elevation pattern's ``1 / (1 + (edge_range / r) ** 4)``: the ground nearer than
+    ``edge_range`` metres lies below the fan beam's lower half-power edge."""
     n_az, n_bins = power.shape
     mid = n_az // 2
     cx, cy = origins[mid, 0], origins[mid, 1]
@@ -788,7 +799,10 @@ def _splat_points(power, origins, yaw, ids, points, rcs, first_ground, ranges, w
             in_front = 0  # the walls nearer than the point along the row (ranges ascend)
             for k in range(n_walls):
                 in_front += ranges[i, k] < r
-            seen = through[i, in_front] * (height / np.sqrt(height * height + r * r))
+            below = edge_range / r
+            below *= below
+            seen = (through[i, in_front] * (height / np.sqrt(height * height + r * r))
+                    / (1.0 + below * below))  # fmt: skip
         else:
             seen = 1.0
             for k in range(n_walls):

@@ -2,11 +2,12 @@
 
 A real urban scan is dense with small returns at every range: facade detail (windows,
 ledges, drainpipes), street furniture (signs, bins, bollards, railings), the kerbs and
-road surface, tree crowns, parked cars. Each is a point target with a heavy-tailed radar
+road surface, tree crowns, parked cars. Each is a point target with a log-normal radar
 cross-section. Most are fixed in the world; foliage moves a little and partly changes
 from day to day, and parked cars are those of the day. Beneath them all lies the rough
 ground itself (tarmac, paving, verges, gravel, yards): a carpet of weak scatterers, about
-one a square metre, whose return falls with the grazing angle (:func:`ground_clutter`).
+one a square metre, whose return falls with the grazing angle and, near the sensor, the
+antenna's elevation pattern (:func:`ground_clutter`; ``RadarConfig.ground_beam_edge``).
 Positions are metres in the world frame, cross-sections linear, relative to a pole's ~0.6.
 """
 
@@ -18,7 +19,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 GROUND_DENSITY = 1.0  # ground scatterers per square metre (at density 1)
-GROUND_RCS = (0.0045, 0.7)  # their cross-section at normal incidence: median, log-spread
+GROUND_RCS = (0.009, 0.7)  # their cross-section at normal incidence: median, log-spread
 GROUND_REACH = 80.0  # metres from a road within which the ground is modelled
 _GROUND_CELL = 20.0  # metres: side of the squares the ground is drawn in
 
@@ -72,7 +73,7 @@ def city_scatterers(
     # detail seen at any angle, and it stays bright at grazing incidence where the wall's
     # specular part fades (the real street corridor); one per 0.5 m of each face
     facade, facade_rcs = _along_segments(segments, 0.5 / density, 0.2, 0.2, rng)
-    facade_rcs *= _log_normal(rng, 1.5, 1.6, len(facade_rcs))
+    facade_rcs *= _log_normal(rng, 4.5, 0.6, len(facade_rcs))
     # street furniture: a few metres either side of the kerb
     furniture, _ = _along_segments(roads, 2.0 / density, half - 0.5, half + 2.5, rng)
     furniture_rcs = 10 ** rng.uniform(-2.0, 0.3, len(furniture))

@@ -39,7 +39,7 @@ class CityConfig:
     tree_density: float = 0.004  # trees per square metre of park
     parked_car_fraction: float = 0.35  # kerb slots occupied on a given day
     scatterer_density: float = 1.0  # scale of the dense small scatterers (sim/scatterers.py)
-    wall_transmission: float = 0.002  # two-way power seen past a building wall (over, through)
+    wall_transmission: float = 1e-4  # two-way power seen past a building wall (windows, gaps)
     car_transmission: float = 0.3  # two-way power seen past a parked car
 
     def check(self) -> None:
