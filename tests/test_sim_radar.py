@@ -353,8 +353,7 @@ def ground_share(r, config=QUIET):
     sin(grazing) = h / sqrt(h^2 + r^2) times the elevation pattern 1 / (1 + (r0 / r)^4),
     r0 = h / tan(ground_beam_edge)."""
     h = config.antenna_height
-    r0 = h / np.tan(config.ground_beam_edge)
-    return h / np.hypot(h, r) / (1 + (r0 / r) ** 4)
+    return h / np.hypot(h, r) / (1 + (config.ground_edge_range / r) ** 4)
 
 
 def test_ground_returns_fall_with_the_grazing_angle():
@@ -380,8 +379,8 @@ def test_ground_returns_fall_with_the_grazing_angle():
 def test_the_near_ground_lies_below_the_fan_beam():
     # the ground at r0 = h / tan(edge) is seen at half the power it would be without the
     # elevation pattern, and it falls as (r / r0)^4 nearer in; far out it barely matters
-    h, edge = QUIET.antenna_height, QUIET.ground_beam_edge
-    r0 = h / np.tan(edge)
+    r0 = QUIET.antenna_height / np.tan(QUIET.ground_beam_edge)
+    assert QUIET.ground_edge_range == pytest.approx(r0)
     flat = dataclasses.replace(QUIET, ground_beam_edge=np.pi / 2)
     ratio = {}
     for r in (r0 / 4, r0, 4 * r0):

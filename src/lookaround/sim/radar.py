@@ -173,6 +173,12 @@ class RadarConfig:
         return self.beam_width / np.sqrt(2.0)
 
     @property
+    def ground_edge_range(self) -> float:
+        """Metres: the ground nearer than this lies below the fan beam's lower half-power
+        edge, ``antenna_height / tan(ground_beam_edge)``."""
+        return self.antenna_height / np.tan(self.ground_beam_edge)
+
+    @property
     def max_range(self) -> float:
         return self.n_bins * self.range_resolution
 
@@ -334,7 +340,7 @@ def power_parts(
                       np.ascontiguousarray(segments, dtype=np.float64),
                       np.ascontiguousarray(transmission, dtype=np.float64),
                       config.range_resolution, config.antenna_height,
-                      config.antenna_height / np.tan(config.ground_beam_edge))  # fmt: skip
+                      config.ground_edge_range)  # fmt: skip
     gain = _range_gain(bins, config, weather).astype(np.float32)
     taps = _psf_taps(config)
     walls = _spread(power, gain, *taps)
