@@ -156,6 +156,7 @@ def test_experiment_demo_quick(tmp_path, capsys):
     assert "UNTRAINED" not in report and "(paper)" in report
     config = json.loads((tmp_path / "experiment" / "config.json").read_text())
     assert config["config"]["split"]["by"] == "place"
+    assert config["config"]["split"]["min_spacing"] == 0.0  # every test scan, stops included
     for network in ("vanilla", "kradar"):  # trained inside the experiment, clear of the tests
         seen = config["training"][network]
         assert seen["min_test_distance"] > config["config"]["radius"]

@@ -122,8 +122,9 @@ def demo_experiment(quick: bool = False, seed: int = 0) -> ExperimentConfig:
     15 m buffer, the rest trains. Vanilla and kRadar (width 0.125, input 96 x 64,
     d = 1024) are trained on the train region of the two reserved days and chosen on
     the valid region; raw polar and Cartesian scans (patch-normalised), FFT-VLAD and Scan
-    Context are the baselines; NN, SeqSLAM and LAY search test rows 2 m apart (stops
-    dropped). Quick: a 3 x 3-block city, a route of 8 edges, 5 days (1 tuning and 1 final
+    Context are the baselines; NN, SeqSLAM and LAY search every test scan at 4 Hz, stops
+    included, as the paper does (no ``min_spacing``: thinning by ground truth would
+    drop the stops, which SeqSLAM's constant-speed search cannot follow). Quick: a 3 x 3-block city, a route of 8 edges, 5 days (1 tuning and 1 final
     query), a 400 m test region, one epoch.
     """
     from lookaround.experiment.config import (
@@ -157,7 +158,6 @@ def demo_experiment(quick: bool = False, seed: int = 0) -> ExperimentConfig:
             by="place",
             test_length=400.0 if quick else 900.0,
             valid_length=100.0 if quick else 300.0,
-            min_spacing=2.0,
         ),  # fmt: skip
         training=(n_days - 2, n_days - 1),
         representations=(
