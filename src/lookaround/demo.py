@@ -124,8 +124,9 @@ def demo_experiment(quick: bool = False, seed: int = 0) -> ExperimentConfig:
     the valid region; raw polar and Cartesian scans (patch-normalised), FFT-VLAD and Scan
     Context are the baselines; NN, SeqSLAM and LAY search every test scan at 4 Hz, stops
     included, as the paper does (no ``min_spacing``: thinning by ground truth would
-    drop the stops, which SeqSLAM's constant-speed search cannot follow). Quick: a 3 x 3-block city, a route of 8 edges, 5 days (1 tuning and 1 final
-    query), a 400 m test region, one epoch.
+    drop the stops, which SeqSLAM's constant-speed search cannot follow). Quick: a
+    3 x 3-block city, a route of 8 edges, 5 days (1 tuning and 1 final query), a 400 m
+    test region, one epoch.
     """
     from lookaround.experiment.config import (
         ExperimentConfig,
