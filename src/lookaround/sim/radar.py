@@ -97,8 +97,8 @@ class RadarConfig:
     mirror_reach: float = 60.0  # metres: farthest facade that mirrors, and reach behind it
     clutter_gain: float = 0.3  # near-range ground clutter at 0 m, decaying over 20 m
     antenna_height: float = 2.0  # metres above the ground: the ground's grazing angle
-    # depression angle of the fan beam's lower half-power edge (two-way): the ground nearer
-    # than antenna_height / tan(this) (25 m) lies below the main lobe (sin^4 roll-off)
+    # depression angle of the fan beam's lower half-power edge (two-way): the ground at
+    # range r is seen at 1 / (1 + (r0 / r)^4) of its power, r0 = antenna_height / tan(this)
     ground_beam_edge: float = np.deg2rad(4.6)
     # the sensor's own returns (leakage, radome) in the vehicle's frame: their mean profile
     # as (metres, dB above the noise) knots, interpolated in dB, none beyond the last knot
