@@ -10,6 +10,20 @@ import pytest
 from distributed import Client, LocalCluster
 
 PROJECT_ROOT = Path(__file__).resolve().parents[1]
+REPORTED_PACKAGES = ("pytest", "hypothesis", "numpy", "numba", "torch", "dask")
+
+
+def pytest_report_header() -> str:
+    """The versions this environment resolved, so that a CI log shows what a new user gets."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    def installed(name: str) -> str:
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return "not installed"
+
+    return "resolved: " + ", ".join(f"{n} {installed(n)}" for n in REPORTED_PACKAGES)
 
 
 def shared_data_dir() -> Path | None:
