@@ -25,7 +25,7 @@ import numpy as np
 from lookaround.evaluate import evaluate_matches
 from lookaround.match import Matches
 from lookaround.online import Localiser, make_index
-from lookaround.synthetic import synthetic_pair
+from lookaround.sim.synthetic import synthetic_pair
 
 SETTINGS = {"W": 60, "R": 37, "direction": "both", "precision": "float32"}
 

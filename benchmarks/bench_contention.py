@@ -37,8 +37,8 @@ def measure(n_updates: int, threads: int | None) -> dict[str, list[float]]:
     import torch
 
     from lookaround.online import Localiser
-    from lookaround.registry import build_representation
-    from lookaround.synthetic import synthetic_pair
+    from lookaround.represent.registry import build_representation
+    from lookaround.sim.synthetic import synthetic_pair
 
     if threads is not None:
         torch.set_num_threads(threads)

@@ -28,12 +28,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from lookaround.embed import embed_sequence
 from lookaround.experiment.config import parse_experiment
 from lookaround.experiment.protocol import choose_map, query_traversals
 from lookaround.experiment.tasks import embed_traversal
 from lookaround.experiment.traversals import open_traversal, open_traversals, select_portions
-from lookaround.registry import REPRESENTATIONS, build_representation
+from lookaround.represent.embed import embed_sequence
+from lookaround.represent.registry import REPRESENTATIONS, build_representation
 
 REPRESENTATIONS_USED = ["raw-polar", "raw-cartesian", "fft-vlad", "scan-context"]
 

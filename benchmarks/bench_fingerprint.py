@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from lookaround.core.io import files_fingerprint
 from lookaround.data import open_sequence, write_oxford
-from lookaround.io import files_fingerprint
 
 SAMPLE = Path(os.environ.get("LOOKAROUND_SHARED_DATA", "../shared/data")) / "oxford-tiny"
 

@@ -26,11 +26,12 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from lookaround.core.geometry import travel_headings
 from lookaround.experiment.tasks import EvaluationTask, evaluate_pair
-from lookaround.geometry import travel_headings
 from lookaround.match import SearchSettings, difference_matrix, enhance_contrast, sequence_search
-from lookaround.registry import NETWORKS, RAW_SCANS, SEQUENCE_SEARCHES, search_direction
-from lookaround.synthetic import synthetic_pair
+from lookaround.match.registry import SEQUENCE_SEARCHES, search_direction
+from lookaround.represent.registry import NETWORKS, RAW_SCANS
+from lookaround.sim.synthetic import synthetic_pair
 
 RADIUS = 15.0
 

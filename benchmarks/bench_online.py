@@ -22,8 +22,8 @@ from lookaround.data.scan import ScanOptions
 from lookaround.evaluate import evaluate_matches
 from lookaround.match import Matches
 from lookaround.online import Localiser, ScanRecipe, load_map, save_map
-from lookaround.registry import RepresentationSpec
-from lookaround.synthetic import synthetic_pair
+from lookaround.represent.registry import RepresentationSpec
+from lookaround.sim.synthetic import synthetic_pair
 
 SENSOR_PERIOD_S = 0.25
 SYNTHETIC_SCANS = ScanRecipe(ScanOptions(), range_resolution=0.3024, n_azimuths=400, n_bins=512)
@@ -75,7 +75,7 @@ def storage(n_map: int, dim: int, tmp: Path) -> None:
 
 def end_to_end(n_map: int, n_updates: int) -> None:
     """Scan in, match out: the default kRadar embeds each live scan, then the update."""
-    from lookaround.registry import build_representation
+    from lookaround.represent.registry import build_representation
 
     rep = build_representation("kradar")
     rng = np.random.default_rng(0)

@@ -22,7 +22,7 @@ import numpy as np
 
 from lookaround.evaluate import evaluate_matches
 from lookaround.match import difference_matrix, enhance_contrast, sequence_search
-from lookaround.synthetic import synthetic_pair
+from lookaround.sim.synthetic import synthetic_pair
 
 # tests/reference.py, loaded from its file: tests/ is not a package and stays off sys.path
 _REFERENCE = importlib.util.spec_from_file_location(

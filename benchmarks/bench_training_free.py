@@ -3,13 +3,13 @@
 Input: polar scans of 400 azimuths x 3768 range bins, decoded beforehand (the 11 real
 Oxford scans of ../shared/data/oxford-tiny, repeated, when present; random ones otherwise,
 which the output says). Each representation embeds them in batches of 32 (as
-``lookaround.embed.embed_sequence`` does); the rate is scans / the fastest of ``--repeats``
-passes. The VLADs are first fitted on the 11 scans (the fit's time is printed too). The
-default kRadar network (``build_representation("kradar")``, width 0.25, needs PyTorch)
-runs in the same process on only 8 scans, for comparison: each rate is printed against
-it. A representation with a declared distance (Scan Context's ``shift-cosine``) also has
-its ``--matrix`` x ``--matrix`` difference matrix timed, against the time kRadar takes
-to embed as many scans.
+``lookaround.represent.embed.embed_sequence`` does); the rate is scans / the fastest of
+``--repeats`` passes. The VLADs are first fitted on the 11 scans (the fit's time is
+printed too). The default kRadar network (``build_representation("kradar")``, width 0.25,
+needs PyTorch) runs in the same process on only 8 scans, for comparison: each rate is
+printed against it. A representation with a declared distance (Scan Context's
+``shift-cosine``) also has its ``--matrix`` x ``--matrix`` difference matrix timed, against
+the time kRadar takes to embed as many scans.
 
 Run: python benchmarks/bench_training_free.py [--scans 64] [--repeats 3] [--threads 2]
 """
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lookaround.registry import REPRESENTATIONS, build_representation
+from lookaround.represent.registry import REPRESENTATIONS, build_representation
 
 N_AZ, N_BINS, RANGE_RESOLUTION = 400, 3768, 0.0432
 BATCH = 32

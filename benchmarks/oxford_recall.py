@@ -37,8 +37,8 @@ import numpy as np
 from lookaround.evaluate import recall_at_n
 from lookaround.evaluate.ground_truth import nearest_distance
 from lookaround.match import difference_matrix
-from lookaround.registry import REPRESENTATIONS, build_representation
 from lookaround.represent import declared_distance
+from lookaround.represent.registry import REPRESENTATIONS, build_representation
 from lookaround.sim import SimulationConfig, simulate
 from lookaround.sim.route import expand_routes
 

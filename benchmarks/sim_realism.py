@@ -30,13 +30,13 @@ from sklearn.model_selection import GroupKFold, cross_val_predict
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
+from lookaround.core.geometry import arc_length, transform_points
 from lookaround.data import open_sequence
 from lookaround.data.align import align_traversals
 from lookaround.data.cartesian import polar_to_cartesian
 from lookaround.data.kitti import load_kitti
 from lookaround.data.poses import read_oxford_odometry
 from lookaround.data.sequence import Trajectory
-from lookaround.geometry import arc_length, transform_points
 from lookaround.report import new_figure, save_figure
 from lookaround.sim import RadarConfig, SimulationConfig, simulate
 from lookaround.sim.realism import (

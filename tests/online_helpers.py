@@ -6,7 +6,7 @@ import numpy as np
 
 from lookaround.data.scan import ScanOptions
 from lookaround.online import ScanRecipe, save_map
-from lookaround.registry import RepresentationSpec
+from lookaround.represent.registry import RepresentationSpec
 
 
 def stream(localiser, descriptors):

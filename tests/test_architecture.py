@@ -1,12 +1,13 @@
 """The layering, read from the source with ``ast``: what imports what.
 
+- the package root holds no loose modules: every module lives in the folder of its layer;
+- a layer imports only lower layers (:data:`FLOORS`) and itself, function-level imports
+  included, and no two modules import each other, directly or through others;
 - no module imports a private name (leading underscore) of another module;
-- the ground floors (``data/``, ``io.py``, ``match/``) import nothing of ``report/``,
-  ``online/``, ``experiment/`` or ``represent/``, not even inside a function;
-- ``lookaround.represent.raw``, ``lookaround.represent.training_free`` and
-  ``lookaround.registry`` need no PyTorch: the modules they import when loaded (module
-  level, transitively, package ``__init__`` files included) import no ``torch``;
-- the search and representation name lists have one home, ``registry.py``.
+- the configs, the registries and the training-free representations need no PyTorch:
+  the modules they import when loaded (module level, transitively, package ``__init__``
+  files included) import no ``torch``;
+- the search and representation name lists have one home each, their registry.
 """
 
 from __future__ import annotations
@@ -16,17 +17,25 @@ from pathlib import Path
 
 import pytest
 
-from lookaround.registry import REPRESENTATIONS, SEARCHES
+from lookaround.match.registry import SEARCHES
+from lookaround.represent.registry import REPRESENTATIONS
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 PACKAGE = SRC / "lookaround"
-GROUND_FLOORS = ("lookaround.data", "lookaround.io", "lookaround.match")
-UPPER_FLOORS = (
-    "lookaround.report",
-    "lookaround.online",
-    "lookaround.experiment",
-    "lookaround.represent",
-)
+FLOORS = {
+    "core": 0,
+    "data": 1,
+    "match": 1,
+    "evaluate": 2,
+    "represent": 2,
+    "sim": 2,
+    "online": 3,
+    "report": 3,
+    "experiment": 4,
+    "app": 5,
+}
+"""The layers, lowest first: a layer may import the layers of lower floors only."""
+REGISTRIES = ("lookaround.match.registry", "lookaround.represent.registry")
 
 
 def module_name(path: Path) -> str:
@@ -78,7 +87,11 @@ def imports(module: str, top_level_only: bool = False) -> list[tuple[str, str | 
 
 
 def test_the_source_tree_is_found():
-    assert {"lookaround.match.search", "lookaround.registry", "lookaround.cli"} <= set(MODULES)
+    assert {
+        "lookaround.match.search",
+        "lookaround.represent.registry",
+        "lookaround.app.cli",
+    } <= set(MODULES)
 
 
 def test_no_module_imports_a_private_name():
@@ -94,16 +107,70 @@ def test_no_module_imports_a_private_name():
     assert offences == []
 
 
-@pytest.mark.parametrize("floor", GROUND_FLOORS)
-def test_ground_floors_import_no_upper_floor(floor):
+def layer(module: str) -> str:
+    """The layer (the first folder below ``lookaround``) of a module; ``""`` for the root."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def lookaround_imports(module: str) -> set[str]:
+    """The lookaround modules ``module`` imports anywhere (functions included): for
+    ``from package import name`` the submodule ``package.name`` when there is one, else the
+    package; a package that holds ``module`` is never counted (it is loaded already)."""
+    found = set()
+    for target, name, _ in imports(module):
+        full = f"{target}.{name}" if name else target
+        imported = full if full in MODULES else target
+        if imported in MODULES and not (module + ".").startswith(imported + "."):
+            found.add(imported)
+    return found
+
+
+def test_the_package_root_holds_no_loose_modules():
+    loose = {m for m, path in MODULES.items() if m.count(".") == 1 and path.name != "__init__.py"}
+    assert loose == {"lookaround.__main__"}
+    assert {layer(m) for m in MODULES} == set(FLOORS) | {"", "__main__"}
+
+
+@pytest.mark.parametrize("name", sorted(FLOORS, key=FLOORS.get))
+def test_a_layer_imports_only_lower_layers(name):
     offences = []
     for module in MODULES:
-        if within(module, (floor,)):
-            for target, name, line in imports(module):
-                full = f"{target}.{name}" if name else target
-                if within(target, UPPER_FLOORS) or within(full, UPPER_FLOORS):
-                    offences.append(f"{module}:{line} imports {full}")
+        if layer(module) == name:
+            for target in lookaround_imports(module):
+                other = layer(target)
+                if other != name and not (other in FLOORS and FLOORS[other] < FLOORS[name]):
+                    offences.append(f"{module} imports {target}")
     assert offences == []
+
+
+def test_no_import_cycle():
+    graph = {m: lookaround_imports(m) for m in MODULES}
+    cycles = []
+    done: set[str] = set()
+    for start in graph:  # depth-first search from every module; a back edge is a cycle
+        path: list[str] = []
+        on_path: set[str] = set()
+        stack = [(start, iter(sorted(graph[start])))]
+        if start in done:
+            continue
+        path.append(start)
+        on_path.add(start)
+        while stack:
+            node, children = stack[-1]
+            child = next(children, None)
+            if child is None:
+                stack.pop()
+                path.pop()
+                on_path.discard(node)
+                done.add(node)
+            elif child in on_path:
+                cycles.append(" -> ".join(path[path.index(child) :] + [child]))
+            elif child not in done:
+                stack.append((child, iter(sorted(graph[child]))))
+                path.append(child)
+                on_path.add(child)
+    assert cycles == []
 
 
 def loaded_with(module: str) -> set[str]:
@@ -133,7 +200,14 @@ def loaded_with(module: str) -> set[str]:
 
 @pytest.mark.parametrize(
     "module",
-    ["lookaround.represent.raw", "lookaround.represent.training_free", "lookaround.registry"],
+    [
+        "lookaround.represent.raw",
+        "lookaround.represent.training_free",
+        "lookaround.represent.registry",
+        "lookaround.represent.config",
+        "lookaround.match.registry",
+        "lookaround.experiment.config",
+    ],
 )
 def test_torch_free_modules_load_no_torch(module):
     assert module in MODULES
@@ -141,11 +215,11 @@ def test_torch_free_modules_load_no_torch(module):
 
 
 def name_lists(names: set[str]) -> list[str]:
-    """Places outside registry.py whose literal list, tuple, set or dict holds two or more
-    of ``names``."""
+    """Places outside the registries whose literal list, tuple, set or dict holds two or
+    more of ``names``."""
     found = []
     for module, path in MODULES.items():
-        if module == "lookaround.registry":
+        if module in REGISTRIES:
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             elements = []

@@ -5,11 +5,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from online_helpers import store_synthetic, stream
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.match import difference_matrix, enhance_contrast, trajectory_costs
 from lookaround.match.settings import trajectory_offsets
 from lookaround.online import Localiser, load_map
-from lookaround.synthetic import synthetic_pair
+from lookaround.sim.synthetic import synthetic_pair
 
 W, R = 16, 10
 

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lookaround.cli import run
+from lookaround.app.cli import run
 from lookaround.match import load_matches
-from lookaround.synthetic import synthetic_pair
+from lookaround.sim.synthetic import synthetic_pair
 
 
 @pytest.fixture(scope="module")
@@ -198,7 +198,7 @@ def test_importing_lookaround_makes_idle_openmp_threads_sleep_unless_told(given,
 )  # fmt: skip
 def test_hostile_arguments_are_one_line_errors(pair_files, capsys, monkeypatch, args, code,
                                                message):  # fmt: skip
-    from lookaround.cli import console
+    from lookaround.app.cli import console
 
     monkeypatch.setattr(console, "width", 10_000)
     root, _ = pair_files

@@ -5,7 +5,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from reference import enhance_contrast_loop
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.match import enhance_contrast
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lookaround.core.geometry import compose, inverse, wrap_angle
 from lookaround.data import DataError, Trajectory, align_traversals, open_sequence
 from lookaround.data import stationary_segments as stops
-from lookaround.geometry import compose, inverse, wrap_angle
 
 PERIOD = 250_000
 

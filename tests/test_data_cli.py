@@ -7,10 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from lookaround.cli import run
+from lookaround.app.cli import run
+from lookaround.core.geometry import compose
 from lookaround.data import DataError, write_kitti_poses, write_oxford
 from lookaround.data.align import read_aligned_poses
-from lookaround.geometry import compose
 
 
 def test_info_describes_a_sequence(tmp_path, capsys):
@@ -49,7 +49,7 @@ def test_show_writes_polar_and_cartesian_pngs(tmp_path):
 def test_show_and_embed_refuse_a_scan_with_half_its_rows_unless_told(
     tmp_path, capsys, monkeypatch
 ):
-    from lookaround.cli import console
+    from lookaround.app.cli import console
     from lookaround.data.oxford import encode_scan
     from lookaround.data.png import write_gray_png
 

@@ -100,7 +100,7 @@ def test_writer_round_trip(tmp_path):
         np.testing.assert_allclose(scan.azimuths, np.arange(40) * 2 * np.pi / 40, atol=2e-3)
         assert scan.row_timestamps[0] == ts[i] and np.all(np.diff(scan.row_timestamps) > 0)
     # poses come back in the frame of the first scan
-    from lookaround.geometry import compose, inverse
+    from lookaround.core.geometry import compose, inverse
 
     expected = compose(inverse(poses[0]), poses)
     np.testing.assert_allclose(seq.poses, expected, atol=1e-9)

@@ -10,12 +10,11 @@ import numpy as np
 import pytest
 from online_helpers import stream
 
-from lookaround.cli import run
+from lookaround.app.cli import run
+from lookaround.core.errors import InputError
+from lookaround.core.io import array_fingerprint
 from lookaround.data import open_sequence
-from lookaround.embed import descriptor_distance, embed_sequence
-from lookaround.errors import InputError
 from lookaround.experiment.tasks import EvaluationTask, evaluate_pair
-from lookaround.io import array_fingerprint
 from lookaround.match import (
     SearchSettings,
     difference_matrix,
@@ -32,8 +31,9 @@ from lookaround.online import (
     map_representation,
     open_live,
 )
-from lookaround.registry import RepresentationSpec
 from lookaround.represent import RingKey, ScanContext
+from lookaround.represent.embed import descriptor_distance, embed_sequence
+from lookaround.represent.registry import RepresentationSpec
 from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
 from lookaround.sim.traversal import write_simulated
 
@@ -227,7 +227,7 @@ def test_lookaround_embed_fits_a_vlad_on_the_first_sequence(runs, tmp_path, caps
     files = sorted(cache.glob("*.npy"))
     keys = {json.loads(f.with_suffix(".json").read_text())["representation_key"] for f in files}
     assert len(files) == 2 and len(keys) == 1  # the map's vocabulary embeds both
-    from lookaround.registry import build_representation
+    from lookaround.represent.registry import build_representation
 
     rep = build_representation("fft-vlad", range_resolution=0.3024).fit(open_sequence(teach))
     assert keys == {rep.key}

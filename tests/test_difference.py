@@ -5,7 +5,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.distance import cdist
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.match import difference_matrix
 
 descriptors = arrays(

@@ -15,14 +15,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lookaround.cli import run
+from lookaround.app.cli import run
+from lookaround.core.errors import InputError
+from lookaround.core.io import SAMPLE_BYTES, file_fingerprint
 from lookaround.data import open_sequence
 from lookaround.data.png import read_gray_png
-from lookaround.embed import embed_rows, embed_sequence
-from lookaround.errors import InputError
-from lookaround.io import SAMPLE_BYTES, file_fingerprint
-from lookaround.registry import build_representation
 from lookaround.represent import RawCartesian, RawPolar
+from lookaround.represent.embed import embed_rows, embed_sequence
+from lookaround.represent.registry import build_representation
 from lookaround.sim import CityConfig, RadarConfig, RouteConfig, SimulationConfig, simulate
 from lookaround.sim.traversal import write_simulated
 
@@ -378,7 +378,7 @@ def test_temporaries_of_a_killed_embedding_are_removed_on_rerun(day, tmp_path):
 SLOW_EMBEDDING = """
 import sys, time
 import numpy as np
-from lookaround.embed import embed_rows, embed_sequence
+from lookaround.represent.embed import embed_rows, embed_sequence
 from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
 
 class Slow:

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.evaluate import evaluate_ball_search, evaluate_matches
 from lookaround.match import Matches, nearest_neighbour
 

@@ -10,13 +10,13 @@ import shutil
 import numpy as np
 import pytest
 
-from lookaround import cli
+from lookaround.app import cli
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import compose, transform_points
 from lookaround.data import open_sequence, read_kitti_poses
-from lookaround.errors import InputError
 from lookaround.experiment import Split, load_experiment, run_experiment
 from lookaround.experiment.protocol import cut_test_portion
 from lookaround.experiment.traversals import traversal_positions
-from lookaround.geometry import compose, transform_points
 from lookaround.sim import (
     CityConfig,
     DriveConfig,

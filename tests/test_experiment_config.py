@@ -7,7 +7,7 @@ import re
 
 import pytest
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.experiment import (
     RealDataset,
     SimulatedDataset,
@@ -233,7 +233,7 @@ def test_representation_options_are_checked_against_the_builder():
     fft, scan = parse_experiment({**data, "stride": 10}).representations
     assert fft.options == (("clusters", 32),) and fft.seed == 2
     assert scan.options == (("sectors", 30),)
-    from lookaround.registry import build_representation
+    from lookaround.represent.registry import build_representation
 
     assert build_representation(fft, range_resolution=0.0432).clusters == 32
     assert build_representation(scan, range_resolution=0.0432).distance == "shift-cosine:30"
@@ -255,7 +255,7 @@ def test_representation_options_are_checked_against_the_builder():
 
 
 def test_raw_rows_patch_normalise_by_default_and_a_key_turns_it_off():
-    from lookaround.registry import build_representation
+    from lookaround.represent.registry import build_representation
 
     data = copy.deepcopy(VALID)
     data["representations"] = [{"name": "raw-polar"},

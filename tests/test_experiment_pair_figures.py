@@ -3,7 +3,7 @@ import numpy as np
 from lookaround.evaluate.grid import GridChoice
 from lookaround.experiment.pair_figures import write_pair_figures
 from lookaround.match import SearchSettings
-from lookaround.synthetic import synthetic_pair
+from lookaround.sim.synthetic import synthetic_pair
 
 
 def write_figures(out, pdf=False):

@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import arc_length, travel_headings
 from lookaround.experiment.protocol import (
     Region,
     assign_regions,
@@ -24,7 +25,6 @@ from lookaround.experiment.protocol import (
     time_portion,
 )
 from lookaround.experiment.traversals import segment_starts
-from lookaround.geometry import arc_length, travel_headings
 
 
 def test_map_is_first_traversal_not_used_for_training():

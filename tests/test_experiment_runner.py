@@ -11,8 +11,9 @@ import shutil
 import numpy as np
 import pytest
 
-from lookaround import cli
-from lookaround.errors import InputError
+from lookaround.app import cli
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import arc_length, travel_headings
 from lookaround.evaluate import (
     PRSummary,
     ReverseRevisits,
@@ -32,7 +33,6 @@ from lookaround.experiment.traversals import (
     training_portions,
     traversal_positions,
 )
-from lookaround.geometry import arc_length, travel_headings
 from lookaround.match import SearchSettings, difference_matrix, match_descriptors
 from lookaround.report import read_table_csv
 from lookaround.sim import simulate
@@ -377,7 +377,7 @@ def test_cli_run_names_the_bad_key(tmp_path, capsys):
     ],
 )
 def test_grid_points_and_checkpoints_are_checked_before_any_task(tmp_path, change, message):
-    from lookaround.errors import InputError
+    from lookaround.core.errors import InputError
 
     (tmp_path / "x.toml").write_text(TINY.replace(*change))
     config = load_experiment(tmp_path / "x.toml")

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from distributed import Client, LocalCluster
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import travel_headings
 from lookaround.evaluate import (
     evaluate_ball_search,
     evaluate_matches,
@@ -32,7 +33,6 @@ from lookaround.experiment.tasks import (
     search_segments,
 )
 from lookaround.experiment.traversals import load_rows, open_traversal, open_traversals
-from lookaround.geometry import travel_headings
 from lookaround.match import (
     SearchSettings,
     difference_matrix,
@@ -40,9 +40,10 @@ from lookaround.match import (
     match_descriptors,
     sequence_search,
 )
-from lookaround.registry import RepresentationSpec, build_representation, search_direction
+from lookaround.match.registry import search_direction
+from lookaround.represent.registry import RepresentationSpec, build_representation
 from lookaround.sim import CityConfig, RadarConfig, RouteConfig, SimulationConfig
-from lookaround.synthetic import synthetic_pair
+from lookaround.sim.synthetic import synthetic_pair
 
 RADIUS = 15.0
 MAP_ROWS = ((0, 120), (130, 260))

@@ -17,10 +17,10 @@ from hypothesis import strategies as st
 from test_experiment_align import SIMULATION as ALIGNED_SIMULATION
 from test_experiment_runner import TINY
 
-from lookaround import cli
+from lookaround.app import cli
+from lookaround.core.errors import InputError
 from lookaround.data import open_sequence
 from lookaround.data.align import read_aligned_poses
-from lookaround.errors import InputError
 from lookaround.experiment import load_experiment, parse_experiment, run_experiment
 from lookaround.experiment.config import TrainingOptions
 from lookaround.experiment.training import (
@@ -40,8 +40,8 @@ from lookaround.experiment.traversals import (
     training_portions,
     traversal_positions,
 )
-from lookaround.registry import RepresentationSpec
 from lookaround.represent import read_checkpoint
+from lookaround.represent.registry import RepresentationSpec
 from lookaround.represent.training import ConcatenatedScans, known_scans
 from lookaround.represent.training.checkpoints import training_data_key
 from lookaround.sim import write_simulation

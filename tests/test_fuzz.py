@@ -3,7 +3,7 @@
 A seeded mutator derives every case from ``(target, case number)``, so a failure names the
 case that reproduces it. Each mutated input must be read correctly (the result keeps the
 reader's documented invariants) or refused with the project's own error type
-(:class:`lookaround.errors.LookaroundError`); any other exception is a failure. The default
+(:class:`lookaround.core.errors.LookaroundError`); any other exception is a failure. The default
 run tries :data:`CASES` inputs per target (over 1,000 in all); the ``slow`` variant ten
 times as many (``pytest -m slow tests/test_fuzz.py``).
 """
@@ -24,11 +24,11 @@ import numpy as np
 import pytest
 from online_helpers import store_synthetic
 
+from lookaround.core.errors import LookaroundError
+from lookaround.core.io import load_descriptors, load_positions
 from lookaround.data import open_sequence, write_kitti_poses, write_oxford
 from lookaround.data.png import PNG_SIGNATURE, read_gray_png, write_gray_png
-from lookaround.errors import LookaroundError
 from lookaround.experiment import load_experiment
-from lookaround.io import load_descriptors, load_positions
 from lookaround.online import load_map
 
 SEED = 16

@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from lookaround.errors import InputError
-from lookaround.geometry import (
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import (
     chain_odometry,
     compose,
     densify_path,
@@ -154,7 +154,7 @@ def test_even_path_collapses_stops_and_fills_gaps():
 
 
 def test_travel_headings_follow_the_path_and_its_stops():
-    from lookaround.geometry import arc_length, travel_headings
+    from lookaround.core.geometry import arc_length, travel_headings
 
     east = np.stack([np.arange(0.0, 20.0, 0.5), np.zeros(40)], axis=1)
     stop = np.repeat(east[-1:], 10, axis=0)  # standing still at the corner

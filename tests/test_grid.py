@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.evaluate import (
     GridChoice,
     PRSummary,

@@ -3,8 +3,8 @@ import gzip
 import numpy as np
 import pytest
 
-from lookaround.errors import InputError
-from lookaround.io import atomic_path, load_descriptors, load_positions
+from lookaround.core.errors import InputError
+from lookaround.core.io import atomic_path, load_descriptors, load_positions
 from lookaround.match import Matches, load_matches, save_matches
 
 

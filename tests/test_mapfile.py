@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from online_helpers import SYNTHETIC_SCANS, store_synthetic, stream
 
-from lookaround.cli import console, run
+from lookaround.app.cli import console, run
+from lookaround.core.errors import InputError
 from lookaround.data import open_sequence
-from lookaround.errors import InputError
 from lookaround.match import load_matches
 from lookaround.online import (
     Localiser,
@@ -18,10 +18,10 @@ from lookaround.online import (
     map_representation,
     open_live,
 )
-from lookaround.registry import RepresentationSpec, build_representation
+from lookaround.represent.registry import RepresentationSpec, build_representation
 from lookaround.sim import CityConfig, RouteConfig, SimulationConfig, simulate
+from lookaround.sim.synthetic import synthetic_pair
 from lookaround.sim.traversal import write_simulated
-from lookaround.synthetic import synthetic_pair
 
 
 @pytest.fixture(scope="module")

@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.evaluate import (
     auc,
     f_beta,

@@ -2,11 +2,11 @@ import numpy as np
 import pytest
 from online_helpers import stream
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.match import SearchSettings, difference_matrix, enhance_contrast, sequence_search
 from lookaround.match.settings import DEFAULT_RWINDOW
 from lookaround.online import LOCALISER_SETTINGS, Localiser
-from lookaround.synthetic import synthetic_pair
+from lookaround.sim.synthetic import synthetic_pair
 
 
 @pytest.fixture(scope="module")
@@ -99,14 +99,14 @@ def test_bad_settings(pair, kwargs, message):
 
 
 def test_a_window_larger_than_memory_is_refused_before_it_is_allocated(pair, monkeypatch):
-    import lookaround.checks
+    import lookaround.core.checks
 
     held = Localiser(pair.map_desc, W=40, R=4).memory_bytes
-    monkeypatch.setattr(lookaround.checks, "physical_memory", lambda: held - 1)
+    monkeypatch.setattr(lookaround.core.checks, "physical_memory", lambda: held - 1)
     with pytest.raises(InputError, match=r"W = 40 over a map of \d+ rows would need .* GiB, "
                        "more than this machine's"):  # fmt: skip
         Localiser(pair.map_desc, W=40, R=4)
-    monkeypatch.setattr(lookaround.checks, "physical_memory", lambda: 2 * held)
+    monkeypatch.setattr(lookaround.core.checks, "physical_memory", lambda: 2 * held)
     Localiser(pair.map_desc, W=40, R=4)
 
 

@@ -10,10 +10,10 @@ import shutil
 import numpy as np
 import pytest
 
-from lookaround.cli import run
+from lookaround.app.cli import run
+from lookaround.core.errors import InputError
 from lookaround.data import open_sequence
-from lookaround.errors import InputError
-from lookaround.outputs import MARKER, check_output_file, claim_output_folder, marker_command
+from lookaround.data.outputs import MARKER, check_output_file, claim_output_folder, marker_command
 from lookaround.sim import (
     DAY_RECORD,
     CityConfig,
@@ -226,7 +226,7 @@ def test_show_refuses_a_folder_inside_its_sequence(simulated, capsys):
 
 def test_map_build_rewrites_its_own_map_and_refuses_other_folders(simulated, tmp_path):
     from lookaround.online import build_map
-    from lookaround.registry import RepresentationSpec
+    from lookaround.represent.registry import RepresentationSpec
 
     _, days = simulated
     seq = open_sequence(days[0])

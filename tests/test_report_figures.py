@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.evaluate import pr_curve
-from lookaround.registry import REPRESENTATIONS, SEARCHES
+from lookaround.match.registry import SEARCHES
 from lookaround.report import new_figure, plot_pr_curves, plot_row_pr_curves, row_style
 from lookaround.report.figures import (
     FigureFourPanels,
@@ -15,6 +15,7 @@ from lookaround.report.figures import (
     save_figures,
 )
 from lookaround.report.plots import COLOURS, LINE_STYLES
+from lookaround.represent.registry import REPRESENTATIONS
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 RNG = np.random.default_rng(0)

@@ -2,7 +2,7 @@ import math
 
 import pytest
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.evaluate import GridChoice, PRSummary, ReverseRevisits
 from lookaround.report import tables
 from lookaround.report.tables import (

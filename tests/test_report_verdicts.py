@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from report_helpers import Pair
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.evaluate import PRSummary, ReverseRevisits
 from lookaround.report.observations import Verdict, headline, judge_observations, verdict
 from lookaround.report.paired import Outcome, bootstrap_interval, compare_pairs

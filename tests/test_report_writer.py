@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from report_helpers import Pair
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.evaluate import GridChoice, PRSummary
 from lookaround.report import new_figure
 from lookaround.report.figures import plot_distance_matrix, save_figures

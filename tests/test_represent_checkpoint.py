@@ -6,7 +6,7 @@ import torch
 from represent_helpers import random_scans
 from safetensors.torch import save_file
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.represent import (
     NetConfig,
     load_model,

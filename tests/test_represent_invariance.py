@@ -66,7 +66,7 @@ def test_real_oxford_scans_kradar_invariant_vanilla_not():
 
 
 def test_kradar_rejects_azimuths_not_a_multiple_of_the_stride():
-    from lookaround.errors import InputError
+    from lookaround.core.errors import InputError
 
     with pytest.raises(InputError, match="multiple of 16"):
         NetConfig(variant="kradar", input_size=(100, 64))

@@ -4,10 +4,10 @@ import torch
 import torch.nn.functional as F
 from represent_helpers import random_scans
 
-from lookaround.errors import InputError
-from lookaround.registry import REPRESENTATIONS, build_representation
+from lookaround.core.errors import InputError
 from lookaround.represent import NetConfig, NetworkRepresentation, RawPolar, make_net
 from lookaround.represent.raw import area_resize, check_scans
+from lookaround.represent.registry import REPRESENTATIONS, build_representation
 
 
 @pytest.mark.parametrize("size", [(40, 64), (50, 37), (100, 200), (64, 64)])

@@ -3,7 +3,7 @@ import pytest
 import torch
 from represent_helpers import random_scans
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.represent import NetConfig, make_net
 from lookaround.represent.netvlad import NetVLAD
 

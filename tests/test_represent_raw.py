@@ -13,9 +13,9 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from reference import patch_normalise_loop
 
-from lookaround.errors import InputError
-from lookaround.registry import build_representation
+from lookaround.core.errors import InputError
 from lookaround.represent.raw import RawCartesian, RawPolar, area_resize, patch_normalise
+from lookaround.represent.registry import build_representation
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 
@@ -24,7 +24,7 @@ import json, sys
 sys.modules["torch"] = None  # from here on, any import of torch raises ImportError
 import numpy as np
 import lookaround.represent.raw as raw
-from lookaround.registry import build_representation
+from lookaround.represent.registry import build_representation
 from lookaround.represent import Representation, ScanSequence
 
 scans = np.random.default_rng(0).random((3, 40, 48), dtype=np.float32)

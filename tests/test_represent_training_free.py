@@ -13,16 +13,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from represent_helpers import place_dataset
 
-from lookaround.errors import InputError
-from lookaround.io import array_fingerprint
-from lookaround.registry import (
+from lookaround.core.errors import InputError
+from lookaround.core.io import array_fingerprint
+from lookaround.represent import FFTVLAD, VLAD, RingKey
+from lookaround.represent.registry import (
     KINDS,
     NETWORKS,
     RAW_SCANS,
     REPRESENTATIONS,
     build_representation,
 )
-from lookaround.represent import FFTVLAD, VLAD, RingKey
 from lookaround.represent.training_free import (
     band_means,
     canonical_rows,
@@ -306,7 +306,7 @@ def test_kmeans_finds_separated_clusters_and_is_seeded():
 
 
 def test_the_embedding_cache_is_keyed_by_the_vocabulary(tmp_path):
-    from lookaround.embed import embed_sequence
+    from lookaround.represent.embed import embed_sequence
 
     sequence = ListSequence(scans_of(12, n=6))
     rep = FFTVLAD(range_resolution=1.0, clusters=4, bins=16, min_range=2.0)

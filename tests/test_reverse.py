@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.evaluate.reverse import (
     opposite_matches,
     reverse_revisits_of_ball_search,

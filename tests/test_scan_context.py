@@ -12,11 +12,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from represent_helpers import place_dataset
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.match import Distance, Metric, difference_matrix
 from lookaround.match.difference import shift_cosine_matrix
-from lookaround.registry import REPRESENTATIONS, build_representation
 from lookaround.represent import ScanContext, declared_distance
+from lookaround.represent.registry import REPRESENTATIONS, build_representation
 from lookaround.represent.training_free import least_rotation
 
 

@@ -5,7 +5,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from reference import search_lines_loop, search_loop, search_shift_add
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.match import Matches, enhance_contrast, sequence_search, trajectory_costs
 from lookaround.match.settings import trajectory_offsets
 

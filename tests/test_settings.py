@@ -5,7 +5,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.match import (
     Direction,
     SearchSettings,

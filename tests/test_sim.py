@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
+from lookaround.core.errors import InputError
 from lookaround.data import open_sequence
-from lookaround.errors import InputError
 from lookaround.sim import (
     CityConfig,
     DriveConfig,

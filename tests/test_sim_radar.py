@@ -8,7 +8,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.sim import RadarConfig, SimulationConfig, Weather, form_scan, simulate
 from lookaround.sim.radar import (
     _atan2,

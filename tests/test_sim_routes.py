@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import tomllib
 
-from lookaround import cli
+from lookaround.app import cli
+from lookaround.core.errors import InputError
 from lookaround.data import open_sequence, write_kitti_poses
 from lookaround.data.align import align_traversals
-from lookaround.errors import InputError
 from lookaround.experiment.config import parse_experiment
 from lookaround.sim import (
     CityConfig,

@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from lookaround.demo import run_demo
-from lookaround.errors import InputError
-from lookaround.geometry import nearest_distance
-from lookaround.synthetic import synthetic_pair
+from lookaround.app.demo import run_demo
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import nearest_distance
+from lookaround.sim.synthetic import synthetic_pair
 
 
 def test_deterministic_per_seed():
@@ -64,8 +64,8 @@ def test_demo_shows_the_papers_effects(tmp_path):
 @pytest.mark.parametrize("seed, message", [(-1, "seed must be >= 0"), (2**63, "< 2\\*\\*63"),
                                            (1.5, "seed must be an integer")])  # fmt: skip
 def test_seeds_are_checked_wherever_they_are_given(seed, message):
-    from lookaround.registry import RepresentationSpec
-    from lookaround.represent.training.config import TrainConfig
+    from lookaround.represent.config import TrainConfig
+    from lookaround.represent.registry import RepresentationSpec
     from lookaround.sim import SimulationConfig, simulate
 
     for make in (

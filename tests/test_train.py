@@ -11,7 +11,7 @@ import pytest
 import torch
 from represent_helpers import place_dataset
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.represent import NetConfig, read_checkpoint
 from lookaround.represent.training import PlaceBatches, TrainConfig, ValidationSet, train
 

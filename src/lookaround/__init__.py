@@ -21,7 +21,7 @@ import os
 
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
-from lookaround.errors import InputError, LookaroundError
+from lookaround.core.errors import InputError, LookaroundError
 
 __version__ = "0.1.0"
 __all__ = ["InputError", "LookaroundError", "__version__"]

@@ -1,3 +1,3 @@
-from lookaround.cli import main
+from lookaround.app.cli import main
 
 main()

@@ -6,9 +6,9 @@
 ((400, 3768), 0.0432)
 """
 
+from lookaround.core.errors import DataError
 from lookaround.data.align import Alignment, AlignmentSet, align_traversals, stationary_segments
 from lookaround.data.cartesian import polar_to_cartesian
-from lookaround.data.errors import DataError
 from lookaround.data.kitti import load_kitti, write_kitti_poses
 from lookaround.data.open import Format, detect_format, open_sequence
 from lookaround.data.oxford import PoseSource, load_oxford, read_radar_timestamps, write_oxford

@@ -12,7 +12,7 @@ a small rotational offset. Here:
    map path wins.
 3. Fine offset: robust SE(2) ICP (Cauchy kernel, scale ``scale``) of the query path, one
    point per ``spacing`` metres, onto the map polyline densified to 0.5 m
-   (:func:`lookaround.geometry.register_paths`).
+   (:func:`lookaround.core.geometry.register_paths`).
 4. Common point: a map stop where queries also stopped (aligned stop centres within
    ``stop_radius``). Of those, the one that keeps the most scans of the traversals trimmed
    there (the map's and the paired queries' scans from the trim on), the earliest on ties.
@@ -36,11 +36,8 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from lookaround.data.errors import DataError
-from lookaround.data.kitti import write_kitti_poses
-from lookaround.data.poses import read_kitti_poses
-from lookaround.data.sequence import Trajectory
-from lookaround.geometry import (
+from lookaround.core.errors import DataError
+from lookaround.core.geometry import (
     compose,
     densify_path,
     inverse,
@@ -48,7 +45,10 @@ from lookaround.geometry import (
     resample_path,
     transform_points,
 )
-from lookaround.io import save_json
+from lookaround.core.io import save_json
+from lookaround.data.kitti import write_kitti_poses
+from lookaround.data.poses import read_kitti_poses
+from lookaround.data.sequence import Trajectory
 
 logger = logging.getLogger(__name__)
 

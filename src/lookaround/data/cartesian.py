@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import map_coordinates
 
-from lookaround.data.errors import DataError
+from lookaround.core.errors import DataError
 
 
 def polar_to_cartesian(

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from lookaround.core.geometry import check_poses
+from lookaround.core.io import atomic_path
 from lookaround.data.poses import read_kitti_poses
 from lookaround.data.sequence import Sequence, Trajectory
 from lookaround.data.specs import KITTI_PERIOD_US
-from lookaround.geometry import check_poses
-from lookaround.io import atomic_path
 
 
 def kitti_name(path: Path) -> str:

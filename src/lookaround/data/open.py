@@ -7,8 +7,8 @@ import os
 from enum import Enum
 from pathlib import Path
 
+from lookaround.core.errors import DataError
 from lookaround.data.boreas import load_boreas
-from lookaround.data.errors import DataError
 from lookaround.data.kitti import load_kitti
 from lookaround.data.mulran import load_mulran
 from lookaround.data.oxford import PoseSource, load_oxford

@@ -17,7 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lookaround.data.errors import DataError
+from lookaround.core.errors import DataError
+from lookaround.core.geometry import check_poses, relative_motions
+from lookaround.core.io import atomic_path, save_json
 from lookaround.data.png import write_gray_png
 from lookaround.data.poses import (
     attach_poses,
@@ -36,8 +38,6 @@ from lookaround.data.specs import (
     OXFORD_ODOMETRY_HEADER,
     OXFORD_TIMESTAMPS_FILE,
 )
-from lookaround.geometry import check_poses, relative_motions
-from lookaround.io import atomic_path, save_json
 
 
 class PoseSource(str, Enum):

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
-from lookaround.data.errors import DataError
-from lookaround.io import atomic_path
+from lookaround.core.errors import DataError
+from lookaround.core.io import atomic_path
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # what Pillow raises on a corrupt file; a header claiming a huge image is a decompression bomb

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lookaround.data.errors import DataError
+from lookaround.core.errors import DataError
 from lookaround.data.poses import attach_poses
 from lookaround.data.sequence import Sequence, Trajectory, make_reader
 from lookaround.data.specs import FormatSpec

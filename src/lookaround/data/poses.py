@@ -31,8 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lookaround.data.errors import DataError
-from lookaround.geometry import chain_odometry, wrap_angle
+from lookaround.core.errors import DataError
+from lookaround.core.geometry import chain_odometry, wrap_angle
 
 logger = logging.getLogger(__name__)
 

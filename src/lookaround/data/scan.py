@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lookaround.data.errors import DataError
+from lookaround.core.errors import DataError
 from lookaround.data.png import read_gray_png
 from lookaround.data.specs import RowHeader
 

@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lookaround.data.errors import DataError, ScanIndexError
+from lookaround.core.errors import DataError, ScanIndexError
+from lookaround.core.geometry import check_poses, compose, path_length
+from lookaround.core.io import files_fingerprint
 from lookaround.data.png import read_gray_png
 from lookaround.data.scan import (
     Pooling,
@@ -26,8 +28,6 @@ from lookaround.data.scan import (
     to_power,
 )
 from lookaround.data.specs import FormatSpec
-from lookaround.geometry import check_poses, compose, path_length
-from lookaround.io import files_fingerprint
 
 logger = logging.getLogger(__name__)
 
@@ -202,7 +202,7 @@ class Sequence:
 
     @property
     def fingerprint(self) -> str:
-        """A content key of the scan files (:func:`lookaround.io.files_fingerprint`: names,
+        """A content key of the scan files (:func:`lookaround.core.io.files_fingerprint`: names,
         sizes, mtimes and sampled bytes), computed once; caches of what the scans give key
         on it."""
         if self._fingerprint is None:

@@ -16,7 +16,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.evaluate.metrics import PRCurve, PRSummary, summarise
 
 GridResult = PRCurve | PRSummary

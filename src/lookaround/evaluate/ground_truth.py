@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lookaround.checks import finite_matrix
-from lookaround.errors import InputError
+from lookaround.core.checks import finite_matrix
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import check_positions, check_radius, nearest_distance, within_radius
 from lookaround.evaluate.metrics import PRCurve, PRSummary, pr_curve, summarise
-from lookaround.geometry import check_positions, check_radius, nearest_distance, within_radius
 from lookaround.match.matches import Matches
 
 DEFAULT_RADIUS = 15.0  # metres: the paper's true-positive radius

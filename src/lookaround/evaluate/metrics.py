@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 
 
 @dataclass(frozen=True)

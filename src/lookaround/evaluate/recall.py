@@ -13,9 +13,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from lookaround.checks import finite_matrix, positive_int
-from lookaround.errors import InputError
-from lookaround.geometry import check_positions, check_radius, within_radius
+from lookaround.core.checks import finite_matrix, positive_int
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import check_positions, check_radius, within_radius
 from lookaround.match.matches import Matches
 
 RECALL_NS = (1, 5, 10, 25)

@@ -23,10 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lookaround.checks import finite_matrix
-from lookaround.errors import InputError
+from lookaround.core.checks import finite_matrix
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import check_positions, check_radius, within_radius, wrap_angle
 from lookaround.evaluate.metrics import auc, pr_curve
-from lookaround.geometry import check_positions, check_radius, within_radius, wrap_angle
 from lookaround.match.matches import Matches
 from lookaround.match.nearest import nearest_neighbour
 
@@ -76,7 +76,7 @@ def opposite_matches(
     Args:
         map_xy, query_xy: ``(n_map, 2)`` and ``(n_query, 2)`` positions, metres.
         map_heading, query_heading: ``(n_map,)`` and ``(n_query,)`` directions of travel,
-            radians, the same frame (:func:`lookaround.geometry.travel_headings`).
+            radians, the same frame (:func:`lookaround.core.geometry.travel_headings`).
     """
     map_xy = check_positions(map_xy, "map_xy")
     query_xy = check_positions(query_xy, "query_xy")

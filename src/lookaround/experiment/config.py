@@ -73,13 +73,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import SearchSettings
-from lookaround.registry import (
+from lookaround.match.registry import SEARCHES
+from lookaround.represent.config import NetConfig, TrainConfig
+from lookaround.represent.registry import (
     NETWORKS,
     REPRESENTATIONS,
-    SEARCHES,
     RepresentationSpec,
     build_representation,
     option_names,
@@ -199,10 +200,16 @@ class TrainingOptions:
     """The ``[training]`` section: the settings given, as ``(key, value)`` pairs, for the
     networks the experiment trains. ``net``: :data:`NET_KEYS`; ``train``: the other fields
     of :class:`lookaround.represent.training.TrainConfig` (defaults for the keys not given;
-    :func:`lookaround.experiment.training.train_config` builds it)."""
+    :func:`train_config` builds it)."""
 
     net: tuple[tuple[str, Any], ...] = ()
     train: tuple[tuple[str, Any], ...] = ()
+
+
+def train_config(options: TrainingOptions, variant: str) -> TrainConfig:
+    """The :class:`~lookaround.represent.config.TrainConfig` of network ``variant`` under
+    ``options`` (the defaults for every key not given)."""
+    return TrainConfig(net=NetConfig(variant=variant, **dict(options.net)), **dict(options.train))
 
 
 @dataclass(frozen=True)
@@ -584,8 +591,6 @@ def _training(table: _Table, specs: tuple[RepresentationSpec, ...]) -> TrainingO
     """The ``[training]`` table, every key checked; a trial build of each network's
     settings (of every network when none is listed) checks the values' choices and
     combination (e.g. ``triplets``, kradar's ``input_size``)."""
-    from lookaround.experiment.training import train_config
-
     given = {
         "epochs": table.get_int("epochs", default=None, minimum=1),
         "batches_per_epoch": table.get_int("batches_per_epoch", default=None, minimum=1),

@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from lookaround.core.geometry import distance_matrix
 from lookaround.evaluate import evaluate_ball_search, evaluate_matches
 from lookaround.evaluate.grid import GridChoice
-from lookaround.geometry import distance_matrix
 from lookaround.match import (
     Direction,
     SearchSettings,
@@ -34,7 +34,7 @@ from lookaround.match import (
     search_difference,
     trajectory_costs,
 )
-from lookaround.registry import display_name, search_direction
+from lookaround.match.registry import search_direction
 from lookaround.report import new_figure, plot_row_pr_curves
 from lookaround.report.figures import (
     FigureFourPanels,
@@ -43,6 +43,7 @@ from lookaround.report.figures import (
     plot_distance_matrix,
     save_figures,
 )
+from lookaround.report.names import display_name
 
 FORWARD_PERCENTILE = 5.0
 MIRRORED_PERCENTILE = 2.0

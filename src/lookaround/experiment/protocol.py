@@ -24,7 +24,7 @@ import numpy as np
 from matplotlib.path import Path as PolygonPath
 from scipy.spatial import cKDTree
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 
 
 def choose_map(n_traversals: int, training: Sequence[int], map_index: int | None = None) -> int:
@@ -102,7 +102,7 @@ def opposite_driving(xy: np.ndarray, heading: np.ndarray, radius: float) -> np.n
 
     Args:
         xy: ``(N, 2)`` finite positions, metres; ``heading``: ``(N,)`` travel directions,
-            radians (:func:`lookaround.geometry.travel_headings`; NaN never counts).
+            radians (:func:`lookaround.core.geometry.travel_headings`; NaN never counts).
     """
     xy = _finite_xy(xy, "xy")
     heading = np.asarray(heading, dtype=np.float64)

@@ -6,7 +6,7 @@ Stages and their caches under ``out_dir``:
   on the reserved traversals' train rows, chosen on their valid rows
   (:mod:`lookaround.experiment.training`), before anything is embedded.
 - ``embeddings/``: descriptors of the map and query traversals per representation, only
-  their test rows filled (:func:`lookaround.embed.embed_rows`: each scan formed once for
+  their test rows filled (:func:`lookaround.represent.embed.embed_rows`: each scan formed once for
   every representation; a rerun with more rows computes only those).
 - ``tasks/<hash>.json``: one file per evaluation task (representation, search, pair, grid
   point), named by a hash of everything the result depends on (descriptor files, rows,
@@ -19,7 +19,7 @@ difference matrix once and each enhanced matrix once per R. Tasks run on
 dask.distributed: a :class:`~distributed.LocalCluster` of two one-thread worker processes
 unless a :class:`~distributed.Client` or a scheduler address is given.
 
-``out_dir`` carries the marker of a ``run`` output folder (:mod:`lookaround.outputs`): a
+``out_dir`` carries the marker of a ``run`` output folder (:mod:`lookaround.data.outputs`): a
 non-empty folder without it is refused unless ``force``.
 
 Outputs: ``config.json`` (resolved config, command line, traversal roles),
@@ -41,8 +41,9 @@ from pathlib import Path
 import numpy as np
 from distributed import Client
 
-from lookaround.embed import descriptor_distance
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
+from lookaround.core.io import atomic_path, save_json
+from lookaround.data.outputs import claim_output_folder
 from lookaround.evaluate import (
     RECALL_NS,
     GridChoice,
@@ -81,10 +82,9 @@ from lookaround.experiment.traversals import (
     open_traversals,
     select_portions,
 )
-from lookaround.io import atomic_path, save_json
-from lookaround.outputs import claim_output_folder
-from lookaround.registry import SEQUENCE_SEARCHES, search_direction
+from lookaround.match.registry import SEQUENCE_SEARCHES, search_direction
 from lookaround.report import average_recalls, average_reverse, average_summaries, write_report
+from lookaround.represent.embed import descriptor_distance
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
 
@@ -169,7 +169,7 @@ def run_experiment(
         command_line: recorded in ``config.json``.
         progress: called as ``progress(stage, done, total)`` while tasks finish.
         force: write into a non-empty ``out_dir`` that is not a ``run`` output folder
-            (:func:`lookaround.outputs.claim_output_folder`).
+            (:func:`lookaround.data.outputs.claim_output_folder`).
     """
     out = claim_output_folder(out_dir, "run", force=force)
     sequences = open_traversals(config.dataset)

@@ -2,7 +2,7 @@
 
 - :func:`embed_traversal`: the rows the experiment uses of one traversal under every
   representation, each scan formed once, into the descriptor cache
-  (:func:`lookaround.embed.embed_rows`); :func:`embed_all` runs one per traversal on the
+  (:func:`lookaround.represent.embed.embed_rows`); :func:`embed_all` runs one per traversal on the
   cluster.
 - :func:`evaluate_pair`: the evaluation tasks of one map/query pair, as one Dask task: the
   pair's difference matrix once, its enhanced matrix once per R, every search and W on
@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 from distributed import Client, LocalCluster, as_completed
 
-from lookaround.embed import embed_rows
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
+from lookaround.core.io import save_json
 from lookaround.evaluate import (
     RECALL_NS,
     PRSummary,
@@ -46,7 +46,6 @@ from lookaround.evaluate.reverse import (
 )
 from lookaround.experiment.config import RealDataset, SimulatedDataset
 from lookaround.experiment.traversals import Runs, load_rows, open_traversal, runs_to_rows
-from lookaround.io import save_json
 from lookaround.match import (
     Distance,
     Matches,
@@ -55,13 +54,12 @@ from lookaround.match import (
     enhance_contrast,
     sequence_search,
 )
-from lookaround.registry import (
+from lookaround.match.registry import SEQUENCE_SEARCHES, check_search, search_direction
+from lookaround.represent.embed import embed_rows
+from lookaround.represent.registry import (
     REPRESENTATIONS,
-    SEQUENCE_SEARCHES,
     RepresentationSpec,
     build_representation,
-    check_search,
-    search_direction,
 )
 
 logger = logging.getLogger(__name__)
@@ -91,7 +89,7 @@ class EvaluationTask:
     """One evaluation: a search over one representation's descriptors of a map/query pair.
 
     Attributes:
-        representation, search: registry names (:mod:`lookaround.registry`).
+        representation, search: registry names (:mod:`lookaround.represent.registry`).
         query_name: the query traversal's name, for messages.
         map_descriptors, query_descriptors: descriptor files, ``(N, d)`` ``.npy``.
         map_rows, query_rows: their test rows, ``[first, last)`` runs.
@@ -168,7 +166,7 @@ def embed_traversal(
 ) -> list[str]:
     """Embed rows ``rows`` (``[first, last)`` runs; None = every scan) of traversal
     ``index`` with every representation of ``specs``, each scan read or formed once
-    (:func:`lookaround.embed.embed_rows`); return the ``.npy`` paths, in the order of
+    (:func:`lookaround.represent.embed.embed_rows`); return the ``.npy`` paths, in the order of
     ``specs``.
 
     A representation that needs fitting (``vlad``, ``fft-vlad``) is first fitted on

@@ -34,13 +34,15 @@ import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from lookaround.errors import InputError
-from lookaround.experiment.config import ExperimentConfig, TrainingOptions
+from lookaround.core.errors import InputError
+from lookaround.core.io import array_fingerprint, save_json
+from lookaround.data.outputs import claim_output_folder
+from lookaround.experiment.config import ExperimentConfig, train_config
 from lookaround.experiment.protocol import choose_map, query_traversals
 from lookaround.experiment.traversals import (
     TrainingPortion,
@@ -50,13 +52,8 @@ from lookaround.experiment.traversals import (
     select_portions,
     training_portions,
 )
-from lookaround.io import array_fingerprint, save_json
-from lookaround.outputs import claim_output_folder
-from lookaround.registry import NETWORKS, RepresentationSpec
-from lookaround.represent.protocols import ScanSequence
-
-if TYPE_CHECKING:  # torch: imported when a network is trained
-    from lookaround.represent.training import TrainConfig
+from lookaround.represent.interface import ScanSequence
+from lookaround.represent.registry import NETWORKS, RepresentationSpec
 
 logger = logging.getLogger(__name__)
 
@@ -122,15 +119,6 @@ class TrainedNetwork:
             n_train=int(d["n_train"]), n_valid=int(d["n_valid"]),
             min_test_distance=float(d["min_test_distance"]), reused=reused,
         )  # fmt: skip
-
-
-def train_config(options: TrainingOptions, variant: str) -> TrainConfig:
-    """The :class:`~lookaround.represent.training.TrainConfig` of network ``variant``
-    under ``options`` (the defaults for every key not given)."""
-    from lookaround.represent import NetConfig
-    from lookaround.represent.training import TrainConfig
-
-    return TrainConfig(net=NetConfig(variant=variant, **dict(options.net)), **dict(options.train))
 
 
 def to_train(config: ExperimentConfig) -> list[RepresentationSpec]:
@@ -378,7 +366,7 @@ def train_experiment(
     """The training stage of the experiment alone (``lookaround train --experiment``):
     the networks it would train, trained into ``out_dir/training``, where
     :func:`lookaround.experiment.run_experiment` into ``out_dir`` finds them (``out_dir``
-    is claimed as a ``run`` output folder, :func:`lookaround.outputs.claim_output_folder`)."""
+    is claimed as a ``run`` output folder, :func:`lookaround.data.outputs.claim_output_folder`)."""
     out = claim_output_folder(out_dir, "run", force=force)
     sequences = open_traversals(config.dataset)
     map_index = choose_map(len(sequences), config.training, config.map)

@@ -13,9 +13,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import arc_length, travel_headings
+from lookaround.core.io import load_positions
 from lookaround.data import DataError, open_sequence
 from lookaround.data.align import read_aligned_poses
-from lookaround.errors import InputError
 from lookaround.experiment.config import ExperimentConfig, RealDataset, SimulatedDataset
 from lookaround.experiment.protocol import (
     Region,
@@ -30,9 +32,7 @@ from lookaround.experiment.protocol import (
     spaced_rows,
     time_portion,
 )
-from lookaround.geometry import arc_length, travel_headings
-from lookaround.io import load_positions
-from lookaround.represent.protocols import ScanSequence
+from lookaround.represent.interface import ScanSequence
 from lookaround.sim import simulate
 
 Runs = tuple[tuple[int, int], ...]
@@ -48,7 +48,7 @@ class TraversalPortion:
         runs: its test rows as ``[first, last)`` runs.
         xy: ``(n_test, 2)`` positions of those rows, metres, the dataset's common frame.
         heading: ``(n_test,)`` direction of travel at those rows, radians, the same frame
-            (:func:`lookaround.geometry.travel_headings` of the whole traversal).
+            (:func:`lookaround.core.geometry.travel_headings` of the whole traversal).
         segments: increasing start offsets into the test rows (the first 0) of each
             contiguous run of scans the test rows were taken from, before ``min_spacing``
             and ``stride`` thinned them: each is searched as its own sequence
@@ -325,7 +325,8 @@ def runs_to_rows(runs: Sequence[Sequence[int]]) -> np.ndarray:
 
 def load_rows(path: str | os.PathLike, runs: Runs) -> np.ndarray:
     """``(n_rows, d)`` rows ``runs`` of a ``(N, d)`` descriptor file (``.npy``), read alone;
-    InputError if one of them was never embedded (NaN, :func:`lookaround.embed.embed_rows`)."""
+    InputError if one of them was never embedded (NaN,
+    :func:`lookaround.represent.embed.embed_rows`)."""
     rows = np.asarray(np.load(path, mmap_mode="r", allow_pickle=False)[runs_to_rows(runs)])
     if np.isnan(rows).any():
         raise InputError(f"{path}: rows {runs} were not all embedded")

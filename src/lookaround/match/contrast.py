@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from lookaround.checks import finite_matrix, positive_int
-from lookaround.errors import InputError
+from lookaround.core.checks import finite_matrix, positive_int
+from lookaround.core.errors import InputError
 from lookaround.match.kernels import enhance_rows
 
 

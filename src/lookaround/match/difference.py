@@ -17,8 +17,8 @@ import numpy as np
 import scipy.fft
 from scipy.spatial.distance import cdist
 
-from lookaround.checks import finite_matrix
-from lookaround.errors import InputError
+from lookaround.core.checks import finite_matrix
+from lookaround.core.errors import InputError
 from lookaround.match.kernels import finish_squared
 
 
@@ -114,7 +114,7 @@ def difference_matrix(
         metric: the :class:`Distance` or its name: ``"euclidean"`` (the paper),
             ``"cosine"`` (1 - cosine similarity), ``"l1"``, or ``"shift-cosine:S"``
             (:func:`shift_cosine_matrix`, in [0, 2]); a representation's own is its
-            ``distance`` (:func:`lookaround.represent.protocols.declared_distance`).
+            ``distance`` (:func:`lookaround.represent.interface.declared_distance`).
 
     Returns:
         ``D``: ``(n_map, n_query)`` float64, ``D[i, j]`` = distance(map i, query j) >= 0.

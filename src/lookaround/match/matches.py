@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lookaround.errors import InputError
-from lookaround.io import atomic_path, require_file
+from lookaround.core.errors import InputError
+from lookaround.core.io import atomic_path, require_file
 
 MATCHES_HEADER = "query,map_index,score,direction"
 

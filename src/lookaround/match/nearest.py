@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lookaround.checks import finite_matrix
+from lookaround.core.checks import finite_matrix
 from lookaround.match.matches import Matches
 
 

@@ -34,7 +34,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from lookaround.checks import finite_matrix
+from lookaround.core.checks import finite_matrix
 from lookaround.match import kernels
 from lookaround.match.matches import Matches
 from lookaround.match.settings import Direction, Method, SearchSettings

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from lookaround.checks import positive_int
-from lookaround.errors import InputError
+from lookaround.core.checks import positive_int
+from lookaround.core.errors import InputError
 
 
 class Direction(str, Enum):

@@ -26,7 +26,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.match.contrast import z_score_bound
 from lookaround.match.kernels import refine_squared, region_profile, select, standardise
 from lookaround.match.settings import SearchSettings

@@ -35,8 +35,8 @@ import numba
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from lookaround.checks import finite_matrix, fits_in_memory, positive_int
-from lookaround.errors import InputError
+from lookaround.core.checks import finite_matrix, fits_in_memory, positive_int
+from lookaround.core.errors import InputError
 from lookaround.match import kernels
 from lookaround.match.contrast import z_score_bound
 from lookaround.match.difference import Distance, prepared_difference

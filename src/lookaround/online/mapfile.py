@@ -12,9 +12,10 @@ A map is a folder:
   index over the stored descriptors (:mod:`lookaround.online.candidates`);
 - ``map.json``: the format version; the recipe: the scan options the teach run was read
   with (max range, downsample, pooling) and the scans' range resolution and shape
-  (:class:`ScanRecipe`), the representation (:class:`~lookaround.registry.RepresentationSpec`
-  fields) and its key (a network's weight hash, a vocabulary's hash) and the distance its
-  descriptors are compared with; descriptor size, dtype, sequence name;
+  (:class:`ScanRecipe`), the representation
+  (:class:`~lookaround.represent.registry.RepresentationSpec` fields) and its key (a
+  network's weight hash, a vocabulary's hash) and the distance its descriptors are
+  compared with; descriptor size, dtype, sequence name;
   the SHA-256 of every file above; per stored candidate index its file, build parameters
   and SHA-256.
 
@@ -37,15 +38,15 @@ from typing import Any
 
 import numpy as np
 
-from lookaround.checks import positive_int
+from lookaround.core.checks import positive_int
+from lookaround.core.errors import InputError
+from lookaround.core.io import NPY_ERRORS, atomic_path, load_npy, save_json
+from lookaround.data.outputs import claim_output_folder
 from lookaround.data.scan import ScanOptions
 from lookaround.data.sequence import Sequence
-from lookaround.errors import InputError
-from lookaround.io import NPY_ERRORS, atomic_path, load_npy, save_json
 from lookaround.match.difference import Distance
 from lookaround.online.candidates import IndexKind, index_kind, index_parameters, make_index
-from lookaround.outputs import claim_output_folder
-from lookaround.registry import RepresentationSpec
+from lookaround.represent.registry import RepresentationSpec
 
 FORMAT_VERSION = 2
 DTYPES = ("float32", "float16")
@@ -406,19 +407,19 @@ def build_map(
             resolution; fitted on the sequence itself, seeded by its ``seed``, when it
             needs fitting); a checkpoint path is recorded absolute.
         out: the map folder.
-        cache_dir: where :func:`lookaround.embed.embed_sequence` caches the descriptors
+        cache_dir: where :func:`lookaround.represent.embed.embed_sequence` caches the descriptors
             (default ``<out>/cache``).
         dtype, pca_dim, candidate_indices: as :func:`save_map`.
         workers: processes reading scans.
         force: write into a non-empty ``out`` that is not a map folder of ``map build``
-            (:func:`lookaround.outputs.claim_output_folder`); never into the teach run.
+            (:func:`lookaround.data.outputs.claim_output_folder`); never into the teach run.
 
     Returns:
         The written map, loaded.
     """
-    from lookaround.embed import embed_sequence
-    from lookaround.registry import REPRESENTATIONS, build_representation
-    from lookaround.represent.protocols import declared_distance
+    from lookaround.represent.embed import embed_sequence
+    from lookaround.represent.interface import declared_distance
+    from lookaround.represent.registry import REPRESENTATIONS, build_representation
 
     if representation.checkpoint is not None:
         checkpoint = Path(representation.checkpoint).resolve()

@@ -10,8 +10,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from lookaround.core.errors import InputError
 from lookaround.data.scan import DEFAULT_MIN_VALID
-from lookaround.errors import InputError
 from lookaround.match.matches import Matches
 from lookaround.match.settings import SearchSettings
 from lookaround.online.localiser import Localiser
@@ -19,7 +19,7 @@ from lookaround.online.mapfile import StoredMap
 
 if TYPE_CHECKING:
     from lookaround.data import Sequence
-    from lookaround.represent.protocols import Representation
+    from lookaround.represent.interface import Representation
 
 
 def open_live(
@@ -50,7 +50,7 @@ def map_representation(
 
     Raises InputError if the checkpoint is missing or its key is not the map's.
     """
-    from lookaround.registry import build_representation
+    from lookaround.represent.registry import build_representation
 
     spec = stored_map.representation
     if checkpoint is not None:

@@ -1,5 +1,6 @@
 """Reports: tables and figures. Plot functions draw on a given axis and never call show()."""
 
+from lookaround.core.plotting import check_figure_path, new_figure, save_figure
 from lookaround.report.figures import (
     FigureFourPanels,
     figure_four,
@@ -18,14 +19,7 @@ from lookaround.report.observations import (
     judge_observations,
 )
 from lookaround.report.paired import PairedComparison, bootstrap_interval, compare_pairs
-from lookaround.report.plots import (
-    check_figure_path,
-    new_figure,
-    plot_pr_curves,
-    plot_row_pr_curves,
-    row_style,
-    save_figure,
-)
+from lookaround.report.plots import plot_pr_curves, plot_row_pr_curves, row_style
 from lookaround.report.tables import (
     Table,
     average_recalls,

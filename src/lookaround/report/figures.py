@@ -15,9 +15,9 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from lookaround.checks import finite_matrix
-from lookaround.errors import InputError
-from lookaround.report.plots import save_figure
+from lookaround.core.checks import finite_matrix
+from lookaround.core.errors import InputError
+from lookaround.core.plotting import save_figure
 
 
 def _image(ax: Axes, data: np.ndarray, cmap: str, title: str | None, colorbar: bool) -> Axes:

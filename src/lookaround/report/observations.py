@@ -32,20 +32,18 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import Protocol
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.evaluate.reverse import ReverseRevisits
-from lookaround.registry import (
+from lookaround.match.registry import SEARCHES, SEQUENCE_SEARCHES, check_search
+from lookaround.report import paper
+from lookaround.report.paired import RESAMPLES, Outcome, PairedComparison, compare_pairs
+from lookaround.represent.registry import (
     NETWORKS,
     RAW_SCANS,
     REPRESENTATIONS,
-    SEARCHES,
-    SEQUENCE_SEARCHES,
     check_representation,
-    check_search,
 )
-from lookaround.report import paper
-from lookaround.report.paired import RESAMPLES, Outcome, PairedComparison, compare_pairs
 
 RowName = tuple[str, str]
 
@@ -245,7 +243,7 @@ class KindContest:
 
 def training_free_versus_networks(rows: Mapping[RowName, PRSummary]) -> list[KindContest]:
     """Per search (table order) that has both a training-free and a network row: the
-    highest-AUC row of each kind (:data:`lookaround.registry.KINDS`); none otherwise."""
+    highest-AUC row of each kind (:data:`lookaround.represent.registry.KINDS`); none otherwise."""
 
     def best(kind: str, search: str) -> str | None:
         names = [r for r, info in REPRESENTATIONS.items()

@@ -18,7 +18,7 @@ from enum import Enum
 
 import numpy as np
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 
 RESAMPLES = 10_000
 """Bootstrap resamples of the pairs."""

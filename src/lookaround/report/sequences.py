@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.axes import Axes
 
+from lookaround.core.plotting import new_figure, save_figure
 from lookaround.data import Sequence, open_sequence, polar_to_cartesian
 from lookaround.data.align import AlignmentSet, align_traversals, write_alignment
-from lookaround.outputs import claim_output_folder
-from lookaround.report.plots import new_figure, save_figure
+from lookaround.data.outputs import claim_output_folder
 
 
 def describe_sequence(seq: Sequence) -> dict:
@@ -109,7 +109,7 @@ def align_sequences(
 
     Writes the outputs of :func:`lookaround.data.align.write_alignment` and
     ``alignment.png`` (:func:`plot_alignment`) into ``out_dir``, claimed as the output
-    folder of ``align`` (:func:`lookaround.outputs.claim_output_folder`).
+    folder of ``align`` (:func:`lookaround.data.outputs.claim_output_folder`).
     """
     sources = [map_path, *query_paths]
     out_dir = claim_output_folder(out_dir, "align", sources, force=force)

@@ -17,20 +17,15 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
+from lookaround.core.io import atomic_path
 from lookaround.evaluate.grid import GridChoice
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.evaluate.recall import RECALL_NS
 from lookaround.evaluate.reverse import ReverseRevisits
-from lookaround.io import atomic_path
-from lookaround.registry import (
-    REPRESENTATIONS,
-    SEARCHES,
-    SEQUENCE_SEARCHES,
-    check_representation,
-    check_search,
-    display_name,
-)
+from lookaround.match.registry import SEARCHES, SEQUENCE_SEARCHES, check_search
+from lookaround.report.names import display_name
+from lookaround.represent.registry import REPRESENTATIONS, check_representation
 
 COLUMNS = (
     ("AUC", "auc"),

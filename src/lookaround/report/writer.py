@@ -7,11 +7,11 @@ import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
+from lookaround.core.io import atomic_path
 from lookaround.evaluate.grid import GridChoice
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.evaluate.reverse import ReverseRevisits
-from lookaround.io import atomic_path
 from lookaround.report import observations, paper
 from lookaround.report.observations import PairMetrics, headline, judge_observations
 from lookaround.report.paired import LEVEL, RESAMPLES, PairedComparison

@@ -2,10 +2,11 @@
 FFT-VLAD, Scan Context) and the VGG-16/NetVLAD networks (vanilla, kradar).
 
 One interface everywhere (:class:`Representation`): ``embed((N, n_azimuths, n_range_bins)
-float32 in [0, 1]) -> (N, d) float32``; names in :data:`lookaround.registry.REPRESENTATIONS`.
+float32 in [0, 1]) -> (N, d) float32``; names in
+:data:`lookaround.represent.registry.REPRESENTATIONS`.
 The raw thumbnails (:mod:`lookaround.represent.raw`), the training-free descriptors
 (:mod:`lookaround.represent.training_free`) and the protocols
-(:mod:`lookaround.represent.protocols`) need numpy and scipy only; the networks, their
+(:mod:`lookaround.represent.interface`) need numpy and scipy only; the networks, their
 checkpoints and their training (:mod:`lookaround.represent.training`) need the ``net``
 extra (PyTorch, faiss-cpu, pytorch-metric-learning, safetensors), imported on first use
 of their names.
@@ -16,46 +17,51 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-from lookaround.represent.protocols import Representation, ScanSequence, declared_distance
+from lookaround.represent.config import TOTAL_STRIDE, NetConfig, TrainConfig, Variant
+from lookaround.represent.interface import Representation, ScanSequence, declared_distance
 from lookaround.represent.raw import RawCartesian, RawPolar
+from lookaround.represent.registry import (
+    REPRESENTATIONS,
+    RepresentationSpec,
+    build_representation,
+)
 from lookaround.represent.training_free import FFTVLAD, VLAD, RingKey, ScanContext
 
 if TYPE_CHECKING:  # for type checkers; at run time these come from __getattr__
-    from lookaround.represent.checkpoint import (
+    from lookaround.represent.models import (
+        EmbeddingNet,
+        NetworkRepresentation,
+        build_kradar,
+        build_vanilla,
+        make_net,
+    )
+    from lookaround.represent.netfile import (
         Checkpoint,
         load_model,
         load_weights,
         read_checkpoint,
         save_checkpoint,
     )
-    from lookaround.represent.models import (
-        EmbeddingNet,
-        NetConfig,
-        NetworkRepresentation,
-        build_kradar,
-        build_vanilla,
-        make_net,
-    )
-    from lookaround.represent.vgg import TOTAL_STRIDE, Variant
 
 _TORCH_NAMES = {
-    "Checkpoint": "checkpoint",
-    "load_model": "checkpoint",
-    "load_weights": "checkpoint",
-    "read_checkpoint": "checkpoint",
-    "save_checkpoint": "checkpoint",
+    "Checkpoint": "netfile",
+    "load_model": "netfile",
+    "load_weights": "netfile",
+    "read_checkpoint": "netfile",
+    "save_checkpoint": "netfile",
     "EmbeddingNet": "models",
-    "NetConfig": "models",
     "NetworkRepresentation": "models",
     "build_kradar": "models",
     "build_vanilla": "models",
     "make_net": "models",
-    "TOTAL_STRIDE": "vgg",
-    "Variant": "vgg",
 }
 
 __all__ = [
     "FFTVLAD",
+    "REPRESENTATIONS",
+    "RepresentationSpec",
+    "TrainConfig",
+    "build_representation",
     "TOTAL_STRIDE",
     "VLAD",
     "Checkpoint",

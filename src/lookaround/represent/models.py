@@ -1,10 +1,10 @@
 """The VGG-16/NetVLAD embedding networks (``vanilla``, ``kradar``) and their interface.
 
 The names, display names and builders of every representation are in
-:data:`lookaround.registry.REPRESENTATIONS` (build one with
-:func:`lookaround.registry.build_representation`); the training-free thumbnails are in
+:data:`lookaround.represent.registry.REPRESENTATIONS` (build one with
+:func:`lookaround.represent.registry.build_representation`); the training-free thumbnails are in
 :mod:`lookaround.represent.raw`. Every representation follows
-:class:`lookaround.represent.protocols.Representation`: polar scans
+:class:`lookaround.represent.interface.Representation`: polar scans
 ``(N, n_azimuths, n_range_bins)``, float32 power in [0, 1], to ``(N, d)`` float32
 descriptors compared by Euclidean distance (lower = more similar).
 
@@ -17,7 +17,6 @@ descriptors compared by Euclidean distance (lower = more similar).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -25,66 +24,12 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
+from lookaround.represent.config import NetConfig, Variant
 from lookaround.represent.hashing import weights_sha256
 from lookaround.represent.netvlad import NetVLAD
 from lookaround.represent.raw import check_scans
-from lookaround.represent.vgg import DEFAULT_WIDTH, TOTAL_STRIDE, Variant, VGG16Trunk
-
-DEFAULT_INPUT_SIZE = (400, 128)  # azimuths x range bins fed to the trunk
-DEFAULT_DESCRIPTOR_SIZE = 4096  # as in the paper
-
-
-@dataclass(frozen=True)
-class NetConfig:
-    """Architecture of an embedding network; stored in every checkpoint.
-
-    Attributes:
-        variant: ``"kradar"`` (rotation invariant) or ``"vanilla"``.
-        width: channel multiplier of VGG-16 (1.0 = the paper's 64 ... 512 channels).
-        input_size: ``(n_azimuths, n_range_bins)`` the scans are area-resized to before
-            the trunk; for kradar ``n_azimuths`` must be a multiple of 16.
-        descriptor_size: ``K * C`` of NetVLAD; ``C`` is the trunk's last channel count
-            (512 * width), so ``K = descriptor_size / C`` must be a whole number.
-    """
-
-    variant: str = Variant.KRADAR.value
-    width: float = DEFAULT_WIDTH
-    input_size: tuple[int, int] = DEFAULT_INPUT_SIZE
-    descriptor_size: int = DEFAULT_DESCRIPTOR_SIZE
-
-    def __post_init__(self) -> None:
-        try:
-            variant = Variant(self.variant)
-        except ValueError:
-            names = [v.value for v in Variant]
-            raise InputError(f"variant must be one of {names}, got {self.variant!r}") from None
-        object.__setattr__(self, "variant", variant.value)
-        object.__setattr__(self, "input_size", tuple(int(s) for s in self.input_size))
-        n_az, n_bins = self.input_size
-        if variant is Variant.KRADAR and (n_az < TOTAL_STRIDE or n_az % TOTAL_STRIDE):
-            raise InputError(
-                f"kradar input_size azimuths must be a multiple of {TOTAL_STRIDE}, got {n_az}"
-            )
-        if min(self.input_size) < TOTAL_STRIDE:
-            raise InputError(
-                f"input_size must be at least {TOTAL_STRIDE} x {TOTAL_STRIDE}, "
-                f"got {self.input_size}"
-            )
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready dict; :meth:`from_dict` inverts it."""
-        d = asdict(self)
-        d["input_size"] = list(self.input_size)
-        return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> NetConfig:
-        """Build from a dict written by :meth:`to_dict` (unknown keys are an error)."""
-        unknown = set(d) - {f.name for f in fields(cls)}
-        if unknown:
-            raise InputError(f"unknown network config keys: {sorted(unknown)}")
-        return cls(**{k: tuple(v) if k == "input_size" else v for k, v in d.items()})
+from lookaround.represent.vgg import VGG16Trunk
 
 
 class EmbeddingNet(nn.Module):

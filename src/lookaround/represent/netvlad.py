@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 
 ASSIGNMENT_RATIO = 100.0  # initial a_nearest / a_second_nearest, on average over features
 _EPS = 1e-12

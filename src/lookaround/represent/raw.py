@@ -8,8 +8,8 @@
   (x forward up), averaged down to a thumbnail (default 64 x 64), patch-normalised,
   flattened and normalised likewise.
 
-Both follow :class:`lookaround.represent.protocols.Representation`; their names are
-registered in :data:`lookaround.registry.REPRESENTATIONS`.
+Both follow :class:`lookaround.represent.interface.Representation`; their names are
+registered in :data:`lookaround.represent.registry.REPRESENTATIONS`.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from lookaround.core.errors import InputError
 from lookaround.data.cartesian import polar_to_cartesian
-from lookaround.errors import InputError
 
 ONE_BITS = np.float32(1.0).view(np.uint32)
 """The bits of float32 1.0 read as an unsigned integer."""

@@ -21,7 +21,7 @@ of the least circular rotation (:func:`least_rotation`).
 
 The two VLADs need a vocabulary: :meth:`VLAD.fit` runs k-means on the local rows of the
 MAP traversal only (never the queries) and returns a fitted copy; an unfitted one raises
-:class:`~lookaround.errors.InputError` on ``embed`` and on ``key``. The vocabulary's hash
+:class:`~lookaround.core.errors.InputError` on ``embed`` and on ``key``. The vocabulary's hash
 is part of ``key``, so the embedding cache never mixes descriptors of two vocabularies.
 
 Near-range suppression is given in metres (``min_range``, default 2.592 m = the 60
@@ -40,8 +40,8 @@ import numpy as np
 import scipy.fft
 import scipy.sparse
 
-from lookaround.errors import InputError
-from lookaround.represent.protocols import ScanSequence
+from lookaround.core.errors import InputError
+from lookaround.represent.interface import ScanSequence
 from lookaround.represent.raw import centre_and_normalise, check_scans
 
 NAVTECH_MIN_RANGE = 60 * 0.0432
@@ -418,7 +418,7 @@ class VLAD:
 
         Args:
             map_scans: the map's scans, ``(N, n_az, n_bins)`` power in [0, 1], or a
-                :class:`~lookaround.represent.protocols.ScanSequence` (read lazily: only
+                :class:`~lookaround.represent.interface.ScanSequence` (read lazily: only
                 the evenly spaced scans that ``max_rows`` needs). Never the queries.
             max_rows: at most this many local rows, drawn without replacement (seeded).
             iterations: at most this many Lloyd iterations after k-means++ seeding.

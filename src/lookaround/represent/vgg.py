@@ -19,24 +19,14 @@ makes CPU training and inference practical (see ``docs/represent.md``).
 
 from __future__ import annotations
 
-from enum import Enum
-
 import torch
 from torch import nn
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
+from lookaround.represent.config import DEFAULT_WIDTH, TOTAL_STRIDE, Variant
 from lookaround.represent.layers import AzimuthMaxPool, BlurPool2d, PolarConv2d
 
 VGG16_BLOCKS = ((64, 64), (128, 128), (256, 256, 256), (512, 512, 512), (512, 512, 512))
-TOTAL_STRIDE = 16  # four downsampling stages, after blocks 1 to 4
-DEFAULT_WIDTH = 0.25
-
-
-class Variant(str, Enum):
-    """Which trunk: the paper's rotation-invariant one or the plain VGG-16."""
-
-    KRADAR = "kradar"
-    VANILLA = "vanilla"
 
 
 def block_channels(width: float) -> tuple[tuple[int, ...], ...]:

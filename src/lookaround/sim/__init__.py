@@ -21,12 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from lookaround.checks import check_seed
+from lookaround.core.checks import check_seed
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import even_path
+from lookaround.core.io import array_fingerprint, file_fingerprint, load_positions, save_json
 from lookaround.data import Trajectory
-from lookaround.errors import InputError
-from lookaround.geometry import even_path
-from lookaround.io import array_fingerprint, file_fingerprint, load_positions, save_json
-from lookaround.outputs import claim_output_folder
+from lookaround.data.outputs import claim_output_folder
 from lookaround.sim import radar as scan_formation
 from lookaround.sim.radar import RadarConfig, Weather, form_scan
 from lookaround.sim.route import (
@@ -98,7 +98,7 @@ def write_simulation(
     ``simulation.json`` (the configuration).
 
     ``out`` is claimed as the output folder of ``simulate``
-    (:func:`lookaround.outputs.claim_output_folder`; ``force`` writes into a foreign one).
+    (:func:`lookaround.data.outputs.claim_output_folder`; ``force`` writes into a foreign one).
     Each day folder records the digest of the configuration that wrote it
     (:func:`config_digest`) in :data:`DAY_RECORD`, written last: a day whose record
     matches is kept (more days only add days); any other day

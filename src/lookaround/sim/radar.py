@@ -49,7 +49,7 @@ import numba
 import numpy as np
 from scipy import stats
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 from lookaround.sim.world import Scene
 
 SCAN_MODEL = 14

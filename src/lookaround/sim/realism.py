@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-from lookaround.checks import finite_matrix
-from lookaround.errors import InputError
+from lookaround.core.checks import finite_matrix
+from lookaround.core.errors import InputError
 from lookaround.sim.radar import RadarConfig
 
 HISTOGRAM_EDGES = np.linspace(0.0, 1.0, 33)  # power histogram bins, output units

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from lookaround.core.errors import InputError, LookaroundError
+from lookaround.core.geometry import even_path, path_length, wrap_angle
 from lookaround.data import Trajectory, open_sequence
 from lookaround.data.align import align_traversals
-from lookaround.errors import InputError, LookaroundError
-from lookaround.geometry import even_path, path_length, wrap_angle
 from lookaround.sim.world import City
 
 SCAN_PERIOD_US = 250_000  # 4 Hz

@@ -19,9 +19,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import path_length, wrap_angle
 from lookaround.data import Trajectory
-from lookaround.errors import InputError
-from lookaround.geometry import path_length, wrap_angle
 
 STOP_SPEED = 0.5  # m/s: slower is stationary
 REVISIT_GAP = 200  # scans apart, at least, for a revisit within a traversal

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import chain_odometry
+from lookaround.core.io import array_fingerprint
 from lookaround.data import Trajectory, write_kitti_poses, write_oxford
-from lookaround.errors import InputError
-from lookaround.geometry import chain_odometry
-from lookaround.io import array_fingerprint
 from lookaround.sim import radar as scan_formation
 from lookaround.sim.radar import RadarConfig, Weather, form_scan
 from lookaround.sim.route import SCAN_PERIOD_US, noisy_odometry

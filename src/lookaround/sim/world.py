@@ -17,8 +17,8 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from lookaround.errors import InputError
-from lookaround.geometry import arc_length, even_path
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import arc_length, even_path
 from lookaround.sim.scatterers import Scatterers, city_scatterers, day_scatterers
 
 _CELL = 40.0  # metres: side of a spatial-index cell

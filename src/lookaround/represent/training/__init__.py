@@ -21,13 +21,15 @@ Under ``torchrun`` (``WORLD_SIZE`` > 1) the model is wrapped in DistributedDataP
 split between the ranks. ``python -m lookaround.represent.training`` is the entry point
 for torchrun.
 
-Modules: :mod:`~.config` (:class:`TrainConfig`), :mod:`~.sampling` (:class:`PlaceBatches`,
-:class:`ConcatenatedScans`), :mod:`~.loop` (:func:`train`, :func:`train_on_sequences`, the
-epoch and the step), :mod:`~.checkpoints` (:class:`TrainingRun`, resume and save, the
-history files), :mod:`~.validation` (:func:`recall_at_1`), :mod:`~.distributed` (the
-process group) and ``__main__`` (the command line).
+The settings, :class:`TrainConfig`, are in :mod:`lookaround.represent.config` (torch-free).
+Modules: :mod:`~.sampling` (:class:`PlaceBatches`, :class:`ConcatenatedScans`),
+:mod:`~.loop` (:func:`train`, :func:`train_on_sequences`, the epoch and the step),
+:mod:`~.checkpoints` (:class:`TrainingRun`, resume and save, the history files),
+:mod:`~.validation` (:func:`recall_at_1`), :mod:`~.distributed` (the process group) and
+``__main__`` (the command line).
 """
 
+from lookaround.represent.config import TRIPLET_TYPES, TrainConfig
 from lookaround.represent.training.checkpoints import (
     BEST,
     HISTORY_COLUMNS,
@@ -37,7 +39,6 @@ from lookaround.represent.training.checkpoints import (
     start_run,
     write_history,
 )
-from lookaround.represent.training.config import TRIPLET_TYPES, TrainConfig
 from lookaround.represent.training.distributed import Process
 from lookaround.represent.training.loop import (
     TrainResult,

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 import lookaround.represent.training as training
-from lookaround.represent.models import NetConfig
+from lookaround.represent.config import NetConfig
 from lookaround.represent.training import TrainConfig, train
 
 

@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from lookaround.errors import InputError
-from lookaround.io import array_fingerprint, atomic_path
-from lookaround.represent.checkpoint import load_weights, read_checkpoint, save_checkpoint
+from lookaround.core.errors import InputError
+from lookaround.core.io import array_fingerprint, atomic_path
+from lookaround.represent.config import TrainConfig
 from lookaround.represent.models import EmbeddingNet, make_net
-from lookaround.represent.training.config import TrainConfig
+from lookaround.represent.netfile import load_weights, read_checkpoint, save_checkpoint
 from lookaround.represent.training.distributed import Process, barrier
 
 logger = logging.getLogger(__name__)
@@ -149,7 +149,7 @@ def write_history(history: list[dict[str, float]], path: str | os.PathLike) -> P
 
 def plot_history(history: list[dict[str, float]], path: str | os.PathLike) -> Path:
     """Loss and validation recall@1 against epoch, as a PNG (no display needed)."""
-    from lookaround.report.plots import new_figure, save_figure
+    from lookaround.core.plotting import new_figure, save_figure
 
     fig, ax = new_figure(6.0, 3.5)
     epochs = [row["epoch"] for row in history]

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import torch
 import torch.distributed as dist
 
-from lookaround.represent.training.config import TrainConfig
+from lookaround.represent.config import TrainConfig
 
 
 @dataclass(frozen=True)

@@ -17,11 +17,12 @@ from pytorch_metric_learning.reducers import MeanReducer
 from torch.nn.parallel import DistributedDataParallel
 from tqdm.auto import tqdm
 
-from lookaround.errors import InputError
-from lookaround.geometry import check_positions
-from lookaround.represent.checkpoint import read_checkpoint
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import check_positions
+from lookaround.represent.config import TrainConfig
+from lookaround.represent.interface import ScanSequence
 from lookaround.represent.models import stack_scans
-from lookaround.represent.protocols import ScanSequence
+from lookaround.represent.netfile import read_checkpoint
 from lookaround.represent.training.checkpoints import (
     HISTORY_COLUMNS,
     LAST,
@@ -29,7 +30,6 @@ from lookaround.represent.training.checkpoints import (
     start_run,
     training_data_key,
 )
-from lookaround.represent.training.config import TrainConfig
 from lookaround.represent.training.distributed import mean_over_ranks, process_group
 from lookaround.represent.training.sampling import ConcatenatedScans, PlaceBatches
 from lookaround.represent.training.validation import ValidationSet, recall_at_1

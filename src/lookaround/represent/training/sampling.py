@@ -9,11 +9,11 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from lookaround.errors import InputError
-from lookaround.geometry import check_positions
-from lookaround.io import array_fingerprint
-from lookaround.represent.protocols import ScanSequence
-from lookaround.represent.training.config import TrainConfig
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import check_positions
+from lookaround.core.io import array_fingerprint
+from lookaround.represent.config import TrainConfig
+from lookaround.represent.interface import ScanSequence
 
 
 class PlaceBatches:

@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from lookaround.errors import InputError
-from lookaround.geometry import check_positions
+from lookaround.core.errors import InputError
+from lookaround.core.geometry import check_positions
 from lookaround.represent.models import EmbeddingNet
 
 

@@ -16,13 +16,13 @@ import numpy as np
 import typer
 from rich.console import Console
 
+from lookaround.core.errors import LookaroundError
 from lookaround.data.scan import DEFAULT_MIN_VALID, Pooling
-from lookaround.errors import LookaroundError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import Direction, Method
+from lookaround.match.registry import SEARCHES, search_direction
 from lookaround.match.settings import DEFAULT_RWINDOW
 from lookaround.online import LOCALISER_SETTINGS, IndexKind
-from lookaround.registry import SEARCHES, search_direction
 
 app = typer.Typer(
     name="lookaround",
@@ -43,7 +43,7 @@ MinValid = Annotated[
 FORCE_HELP = "write into a non-empty folder that this command did not create"
 
 Search = Enum("Search", {name: name for name in SEARCHES}, type=str)
-"""The registered searches (``lookaround.registry.SEARCHES``) as command-line choices."""
+"""The registered searches (``lookaround.match.registry.SEARCHES``) as command-line choices."""
 
 
 @app.command()
@@ -83,10 +83,10 @@ def match(
     causal: Annotated[bool, typer.Option(help="window ends at the query (online)")] = False,
 ) -> None:
     """Match query descriptors against map descriptors and write one match per query."""
-    from lookaround.embed import descriptor_distance
-    from lookaround.io import load_descriptors
+    from lookaround.core.io import load_descriptors
+    from lookaround.data.outputs import check_output_file
     from lookaround.match import Distance, SearchSettings, match_descriptors, save_matches
-    from lookaround.outputs import check_output_file
+    from lookaround.represent.embed import descriptor_distance
 
     check_output_file(out, [map_descriptors, query_descriptors])
     settings = None
@@ -115,10 +115,10 @@ def evaluate(
     plot: Annotated[Path | None, typer.Option(help="PR curve image to write (.png/.pdf)")] = None,
 ) -> None:
     """Precision-recall of matches against ground-truth positions."""
+    from lookaround.core.io import load_positions, save_json
+    from lookaround.data.outputs import check_output_file
     from lookaround.evaluate import evaluate_matches
-    from lookaround.io import load_positions, save_json
     from lookaround.match import load_matches
-    from lookaround.outputs import check_output_file
     from lookaround.report import (
         check_figure_path,
         metrics_table,
@@ -158,11 +158,11 @@ def demo(
 ) -> None:
     """The paper's experiment on simulated radar data: simulate, train, embed, evaluate every
     representation under NN, SeqSLAM and LAY, write the report, print Table II."""
-    from lookaround.outputs import claim_output_folder
+    from lookaround.data.outputs import claim_output_folder
 
     claim_output_folder(out, "demo", force=force)
     if synthetic:
-        from lookaround.demo import run_demo
+        from lookaround.app.demo import run_demo
 
         with console.status("starting") as status:
             result = run_demo(out, n_scans=400 if quick else 2000, seed=seed,
@@ -172,7 +172,7 @@ def demo(
         return
     from rich.progress import Progress
 
-    from lookaround.demo import run_experiment_demo
+    from lookaround.app.demo import run_experiment_demo
 
     logging.getLogger("distributed").setLevel(logging.WARNING)
     with Progress(console=console) as bar:
@@ -211,7 +211,7 @@ def show(
 ) -> None:
     """Write the polar and Cartesian pictures of one scan as PNGs."""
     from lookaround.data import open_sequence
-    from lookaround.outputs import claim_output_folder
+    from lookaround.data.outputs import claim_output_folder
     from lookaround.report.sequences import save_scan_figures
 
     claim_output_folder(out, "show", [path], force=force)
@@ -285,8 +285,12 @@ def simulate(
 def _representation(name: str, model: Path | None, map_sequence: Any):
     """The representation a command asked for: a trained model, or a registered name
     (fitted on ``map_sequence`` when it needs fitting)."""
-    from lookaround.registry import REPRESENTATIONS, RepresentationSpec, build_representation
     from lookaround.represent import NetworkRepresentation, load_model
+    from lookaround.represent.registry import (
+        REPRESENTATIONS,
+        RepresentationSpec,
+        build_representation,
+    )
 
     if model is not None:
         return NetworkRepresentation(load_model(model))
@@ -322,7 +326,7 @@ def embed(
     from rich.progress import Progress
 
     from lookaround.data import open_sequence
-    from lookaround.embed import embed_sequence
+    from lookaround.represent.embed import embed_sequence
 
     loaded = [
         open_sequence(p, max_range=max_range, downsample=downsample, min_valid=min_valid)
@@ -393,8 +397,8 @@ def train(
     """Train an embedding network with the triplet loss on ground-truth positions, or the
     networks of an experiment file (--experiment; the options of the network and of the
     training then come from its training section)."""
-    from lookaround.errors import InputError
-    from lookaround.outputs import claim_output_folder
+    from lookaround.core.errors import InputError
+    from lookaround.data.outputs import claim_output_folder
 
     if experiment is not None:
         if sequences or poses or alignment or validate:
@@ -412,9 +416,9 @@ def train(
         raise InputError("train needs SEQUENCES or --experiment")
     if poses and alignment is not None:
         raise InputError("--poses and --alignment both give the poses: keep one")
+    from lookaround.core.io import load_positions
     from lookaround.data import open_sequence
     from lookaround.data.align import read_aligned_poses
-    from lookaround.io import load_positions
     from lookaround.represent import NetConfig
     from lookaround.represent.training import TrainConfig, train_on_sequences
 
@@ -496,7 +500,7 @@ def map_build(
     recipe (scan options and shape, representation) that 'lookaround localise' reads."""
     from lookaround.data import open_sequence
     from lookaround.online import build_map
-    from lookaround.registry import RepresentationSpec
+    from lookaround.represent.registry import RepresentationSpec
 
     seq = open_sequence(sequence, max_range=max_range, downsample=downsample, pooling=pooling,
                         min_valid=min_valid)  # fmt: skip
@@ -556,9 +560,9 @@ def localise(
     """
     from rich.progress import Progress
 
+    from lookaround.data.outputs import check_output_file
     from lookaround.match import SearchSettings, save_matches
     from lookaround.online import load_map, localise_sequence, map_representation, open_live
-    from lookaround.outputs import check_output_file
 
     check_output_file(out, [sequence, map_path, model])
     settings = SearchSettings.build(

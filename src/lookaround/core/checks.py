@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 
 
 def finite_matrix(x: np.ndarray, name: str, shape_hint: str = "(rows, columns)") -> np.ndarray:

@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from lookaround.checks import finite_matrix
-from lookaround.errors import InputError
+from lookaround.core.checks import finite_matrix
+from lookaround.core.errors import InputError
 
 
 @contextlib.contextmanager

@@ -28,7 +28,7 @@ class Representation(Protocol):
 
     @property
     def name(self) -> str:
-        """The registered name (:data:`lookaround.registry.REPRESENTATIONS`)."""
+        """The registered name (:data:`lookaround.represent.registry.REPRESENTATIONS`)."""
 
     @property
     def dim(self) -> int:

@@ -19,9 +19,9 @@ import os
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
+from lookaround.core.errors import InputError
+from lookaround.core.io import save_json
 from lookaround.data.specs import BOREAS, MULRAN, OXFORD_TIMESTAMPS_FILE
-from lookaround.errors import InputError
-from lookaround.io import save_json
 
 MARKER = ".lookaround"
 """The marker file of an output folder: JSON ``{"tool": "lookaround", "command": ...}``."""

@@ -24,10 +24,11 @@ import torch
 from safetensors import SafetensorError, safe_open
 from safetensors.torch import save_file
 
-from lookaround.errors import InputError
-from lookaround.io import atomic_path
+from lookaround.core.errors import InputError
+from lookaround.core.io import atomic_path
+from lookaround.represent.config import NetConfig
 from lookaround.represent.hashing import weights_sha256
-from lookaround.represent.models import EmbeddingNet, NetConfig
+from lookaround.represent.models import EmbeddingNet
 
 FORMAT = "lookaround-net/1"
 _MODEL = "model."

@@ -7,3 +7,11 @@ class LookaroundError(Exception):
 
 class InputError(LookaroundError, ValueError):
     """Bad input: wrong shape, NaN, missing or corrupt file. The message names the culprit."""
+
+
+class DataError(InputError):
+    """A dataset file is missing, corrupt or inconsistent; the message names the file."""
+
+
+class ScanIndexError(DataError, IndexError):
+    """A scan index outside a sequence (an IndexError too, as sequence indexing expects)."""

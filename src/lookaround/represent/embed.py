@@ -4,8 +4,8 @@ A sequence's descriptors are stored as
 ``<cache>/<sequence name>.<representation key>.<digest>.npy`` (``(N, d)`` float32, opened
 memory-mapped) with a JSON sidecar of what they depend on: the sequence (name, scan count,
 first and last timestamps, scan settings and the content fingerprint of its scans,
-:attr:`~lookaround.represent.protocols.ScanSequence.fingerprint`: for files their names,
-sizes, mtimes and sampled bytes, :func:`lookaround.io.file_fingerprint`), the
+:attr:`~lookaround.represent.interface.ScanSequence.fingerprint`: for files their names,
+sizes, mtimes and sampled bytes, :func:`lookaround.core.io.file_fingerprint`), the
 representation and its key (which includes the network's weight hash) and, when the
 representation declares a distance other than the Euclidean one (Scan Context's
 ``shift-cosine``), that distance (:func:`descriptor_distance` reads it back). ``digest``
@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from lookaround.errors import InputError
-from lookaround.io import atomic_path, remove_stale_temporaries, save_json
-from lookaround.represent.protocols import Representation, ScanSequence, declared_distance
+from lookaround.core.errors import InputError
+from lookaround.core.io import atomic_path, remove_stale_temporaries, save_json
+from lookaround.represent.interface import Representation, ScanSequence, declared_distance
 
 logger = logging.getLogger(__name__)
 

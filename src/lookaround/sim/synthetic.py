@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lookaround.checks import check_seed, positive_int
-from lookaround.errors import InputError
+from lookaround.core.checks import check_seed, positive_int
+from lookaround.core.errors import InputError
 
 _ALIASED_PLACE_WEIGHT = 0.3  # share of the place signal left on aliased stretches
 _ALIASED_STRETCH = 100.0  # metres: the route is aliased or not in pieces of this length

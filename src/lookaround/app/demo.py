@@ -3,7 +3,7 @@
 - :func:`run_experiment_demo` (``lookaround demo``): the paper's experiment on the radar
   simulator, from simulation and training to Table II and the report.
 - :func:`run_demo` (``lookaround demo --synthetic``): every search on a synthetic map/query
-  pair of descriptors with a reversed stretch (:mod:`lookaround.synthetic`), in seconds.
+  pair of descriptors with a reversed stretch (:mod:`lookaround.sim.synthetic`), in seconds.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from lookaround.core.io import atomic_path, save_json
 from lookaround.evaluate import (
     DEFAULT_RADIUS,
     Evaluation,
@@ -22,11 +23,11 @@ from lookaround.evaluate import (
     evaluate_ball_search,
     evaluate_matches,
 )
-from lookaround.io import atomic_path, save_json
 from lookaround.match import SearchSettings, difference_matrix, save_matches, search_difference
-from lookaround.registry import SEQUENCE_SEARCHES, display_name, search_direction
+from lookaround.match.registry import SEQUENCE_SEARCHES, search_direction
 from lookaround.report import metrics_table, new_figure, plot_pr_curves, save_figure
-from lookaround.synthetic import synthetic_pair
+from lookaround.report.names import display_name
+from lookaround.sim.synthetic import synthetic_pair
 
 if TYPE_CHECKING:
     from lookaround.experiment.config import ExperimentConfig

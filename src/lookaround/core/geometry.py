@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from lookaround.errors import InputError
+from lookaround.core.errors import InputError
 
 _BLOCK_ROWS = 2048  # map rows per block of a distance computation
 

@@ -1,9 +1,9 @@
-"""The project's vocabulary: the searches and representations, and one factory.
+"""The representations' names and one factory, :func:`build_representation`.
 
-Torch-free and small, so that the report, the experiment files, the runner, the CLI and
-the demo all read the same names from here. Adding a representation is one entry in
+Torch-free and small, so that the report, the experiment files, the runner and the CLI all
+read the same names from here. Adding a representation is one entry in
 :data:`REPRESENTATIONS` plus its own module (built lazily: a network's module, and so
-PyTorch, is imported only when one is built).
+PyTorch, is imported only when one is built; docs/extend/representation.md).
 """
 
 from __future__ import annotations
@@ -13,34 +13,8 @@ import inspect
 from dataclasses import dataclass
 from typing import Any
 
-from lookaround.checks import check_seed
-from lookaround.errors import InputError
-
-
-@dataclass(frozen=True)
-class SearchInfo:
-    """A per-query search.
-
-    Attributes:
-        display: the name in tables and figures.
-        direction: the ``sequence_search`` direction (``"forward"``, ``"both"``), or None
-            for a single-scan search (nearest neighbour), which has no R and W to tune.
-    """
-
-    display: str
-    direction: str | None
-
-
-SEARCHES: dict[str, SearchInfo] = {
-    "nn": SearchInfo("NN", None),
-    "seqslam": SearchInfo("SeqSLAM", "forward"),
-    "lay": SearchInfo("LAY", "both"),
-}
-"""Search names, in table order (the paper's: NN, SeqSLAM, LAY)."""
-
-SEQUENCE_SEARCHES: tuple[str, ...] = tuple(n for n, s in SEARCHES.items() if s.direction)
-"""The searches that have R and W to tune (Table I)."""
-
+from lookaround.core.checks import check_seed
+from lookaround.core.errors import InputError
 
 KINDS = ("raw", "network", "training-free")
 """The families of representations: the paper's observations compare ``"raw"`` and
@@ -192,30 +166,6 @@ def check_options(name: str, options: dict[str, Any], argument: str = "options")
             )
 
 
-def check_search(name: str, argument: str = "search") -> str:
-    """``name`` if it is a registered search, else InputError naming ``argument``."""
-    if name not in SEARCHES:
-        raise InputError(f"{argument}: unknown search {name!r}; choose from {list(SEARCHES)}")
-    return name
-
-
-def display_name(name: str) -> str:
-    """The display name of a registered representation or search (others unchanged)."""
-    if name in REPRESENTATIONS:
-        return REPRESENTATIONS[name].display
-    if name in SEARCHES:
-        return SEARCHES[name].display
-    return name
-
-
-def search_direction(name: str) -> str:
-    """The ``sequence_search`` direction of a sequence search (``"seqslam"``, ``"lay"``)."""
-    direction = SEARCHES[check_search(name)].direction
-    if direction is None:
-        raise InputError(f"search {name!r} is not a sequence search; it has no direction")
-    return direction
-
-
 def build_representation(
     spec: RepresentationSpec | str, *, range_resolution: float | None = None, **options: Any
 ) -> Any:
@@ -242,7 +192,8 @@ def build_representation(
                 f"{spec.name}: options {sorted(options)} cannot be set on a trained "
                 f"checkpoint ({spec.checkpoint})"
             )
-        from lookaround.represent import NetworkRepresentation, load_model
+        from lookaround.represent.models import NetworkRepresentation
+        from lookaround.represent.netfile import load_model
 
         return NetworkRepresentation(load_model(spec.checkpoint))
     if info.network:
