@@ -9,18 +9,20 @@
 from lookaround.core.errors import DataError
 from lookaround.data.align import Alignment, AlignmentSet, align_traversals, stationary_segments
 from lookaround.data.cartesian import polar_to_cartesian
+from lookaround.data.formats import FORMATS, detect_format, register_format
 from lookaround.data.kitti import load_kitti, write_kitti_poses
-from lookaround.data.open import Format, detect_format, open_sequence
+from lookaround.data.open import open_sequence
 from lookaround.data.oxford import PoseSource, load_oxford, read_radar_timestamps, write_oxford
 from lookaround.data.poses import read_kitti_poses, read_oxford_odometry
 from lookaround.data.scan import Pooling, RadarScan, ScanOptions
-from lookaround.data.sequence import Frame, Sequence, Trajectory
+from lookaround.data.sequence import DatasetFormat, Frame, Sequence, Trajectory
 
 __all__ = [
     "Alignment",
     "AlignmentSet",
     "DataError",
-    "Format",
+    "FORMATS",
+    "DatasetFormat",
     "Frame",
     "Pooling",
     "PoseSource",
@@ -34,6 +36,7 @@ __all__ = [
     "load_oxford",
     "open_sequence",
     "polar_to_cartesian",
+    "register_format",
     "read_kitti_poses",
     "read_oxford_odometry",
     "read_radar_timestamps",

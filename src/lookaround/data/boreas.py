@@ -7,10 +7,11 @@ Poses are matched to scans by time (interpolated; the file has one pose per scan
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 from lookaround.data.pngfolder import load_png_folder
 from lookaround.data.poses import read_boreas_poses
-from lookaround.data.sequence import Sequence
+from lookaround.data.sequence import DatasetFormat, Sequence
 from lookaround.data.specs import BOREAS, boreas_resolution
 
 
@@ -24,3 +25,18 @@ def load_boreas(root: str | os.PathLike, strict_poses: bool = True) -> Sequence:
         strict_poses=strict_poses,
         range_resolution=boreas_resolution,
     )
+
+
+def is_boreas_folder(path: str | os.PathLike) -> bool:
+    """A folder with ``applanix/`` and ``radar/``."""
+    return (Path(path) / "applanix").is_dir() and (Path(path) / BOREAS.scan_dir).is_dir()
+
+
+FORMAT = DatasetFormat(
+    name=BOREAS.name,
+    display="Boreas",
+    detect=is_boreas_folder,
+    open=load_boreas,
+    hint=f"a folder with applanix/ and {BOREAS.scan_dir}/",
+)
+"""The Boreas format (:mod:`lookaround.data.formats`)."""

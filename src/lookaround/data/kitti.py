@@ -14,7 +14,7 @@ import numpy as np
 from lookaround.core.geometry import check_poses
 from lookaround.core.io import atomic_path
 from lookaround.data.poses import read_kitti_poses
-from lookaround.data.sequence import Sequence, Trajectory
+from lookaround.data.sequence import DatasetFormat, Sequence, Trajectory
 from lookaround.data.specs import KITTI_PERIOD_US
 
 
@@ -52,3 +52,14 @@ def write_kitti_poses(path: str | os.PathLike, poses: np.ndarray) -> Path:
     with atomic_path(path) as tmp:
         np.savetxt(tmp, rows, fmt="%.17g")
     return path
+
+
+FORMAT = DatasetFormat(
+    name="kitti",
+    display="KITTI poses",
+    detect=lambda path: Path(path).name.endswith((".txt", ".txt.gz")),
+    open=lambda path, strict_poses=True: load_kitti(path),
+    folder=False,
+    hint="a .txt or .txt.gz file of 3x4 poses",
+)
+"""KITTI pose files (:mod:`lookaround.data.formats`); ``strict_poses`` does not apply."""

@@ -8,10 +8,11 @@ truncated to microseconds. Poses are interpolated in time from ``global_pose.csv
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 from lookaround.data.pngfolder import load_png_folder
 from lookaround.data.poses import read_mulran_poses
-from lookaround.data.sequence import Sequence
+from lookaround.data.sequence import DatasetFormat, Sequence
 from lookaround.data.specs import MULRAN
 
 
@@ -20,3 +21,13 @@ def load_mulran(root: str | os.PathLike, strict_poses: bool = True) -> Sequence:
     return load_png_folder(
         root, MULRAN, read_mulran_poses, "global_pose", strict_poses=strict_poses
     )
+
+
+FORMAT = DatasetFormat(
+    name=MULRAN.name,
+    display="MulRan",
+    detect=lambda path: (Path(path) / MULRAN.scan_dir).is_dir(),
+    open=load_mulran,
+    hint=f"a folder with {MULRAN.scan_dir}/",
+)
+"""The MulRan format (:mod:`lookaround.data.formats`)."""

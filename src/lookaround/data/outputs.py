@@ -3,8 +3,8 @@ an output folder only when it is theirs.
 
 - :func:`check_output_file`: an output file must not be one of the command's inputs, lie
   inside an input folder, or lie inside a stored map (a folder with ``map.json``) or a
-  sequence folder (Oxford ``radar.timestamps``, MulRan ``sensor_data/radar/polar``,
-  Boreas ``applanix`` + ``radar``). Always refused; ``--force`` does not lift it.
+  sequence folder (one that a registered dataset format recognises,
+  :mod:`lookaround.data.formats`). Always refused; ``--force`` does not lift it.
 - :func:`claim_output_folder`: an output folder carries a marker file, :data:`MARKER`,
   naming the command that writes it. A missing or empty folder is claimed (marker
   written); a folder with the same command's marker is reused; a non-empty folder without
@@ -21,7 +21,7 @@ from pathlib import Path
 
 from lookaround.core.errors import InputError
 from lookaround.core.io import save_json
-from lookaround.data.specs import BOREAS, MULRAN, OXFORD_TIMESTAMPS_FILE
+from lookaround.data.formats import sequence_format
 
 MARKER = ".lookaround"
 """The marker file of an output folder: JSON ``{"tool": "lookaround", "command": ...}``."""
@@ -31,16 +31,12 @@ MAP_FILE = "map.json"
 
 def protected_folder(folder: Path) -> str | None:
     """What ``folder`` is if nothing may be written inside it: ``"stored map"``,
-    ``"sequence"``; None otherwise."""
+    ``"sequence"`` (a folder a registered dataset format opens,
+    :func:`lookaround.data.formats.sequence_format`); None otherwise."""
     if (folder / MAP_FILE).is_file():
         return "stored map"
-    if (
-        (folder / OXFORD_TIMESTAMPS_FILE).is_file()
-        or (folder / MULRAN.scan_dir).is_dir()
-        or ((folder / "applanix").is_dir() and (folder / BOREAS.scan_dir).is_dir())
-    ):
-        return "sequence"
-    return None
+    fmt = sequence_format(folder) if folder.is_dir() else None
+    return "sequence" if fmt is not None else None
 
 
 def check_output_file(

@@ -27,7 +27,13 @@ from lookaround.data.poses import (
     read_oxford_ins,
     read_oxford_odometry,
 )
-from lookaround.data.sequence import Sequence, Trajectory, check_timestamps, make_reader
+from lookaround.data.sequence import (
+    DatasetFormat,
+    Sequence,
+    Trajectory,
+    check_timestamps,
+    make_reader,
+)
 from lookaround.data.specs import (
     KITTI_PERIOD_US,
     NAVTECH_ROW_HEADER,
@@ -249,3 +255,24 @@ def _write_odometry(path: Path, timestamps: np.ndarray, T_prev_next: np.ndarray)
             src, dst = timestamps[k + 1], timestamps[k]
             # lookaround (y left, yaw ccw) -> Oxford (y right, yaw cw); source = later scan
             f.write(f"{src},{dst},{x!r},{-y!r},0.0,0.0,0.0,{-yaw!r},{src},{dst}\n")
+
+
+def is_oxford_folder(path: str | os.PathLike) -> bool:
+    """A folder with ``radar.timestamps``, ``radar/`` or ``gt/radar_odometry.csv`` (a folder
+    missing one of the files a sequence needs still reads as Oxford, so that opening it
+    says which file is missing)."""
+    return any(
+        (Path(path) / p).exists()
+        for p in (OXFORD_TIMESTAMPS_FILE, OXFORD.scan_dir, OXFORD.pose_file)
+    )
+
+
+FORMAT = DatasetFormat(
+    name=OXFORD.name,
+    display="Oxford",
+    detect=is_oxford_folder,
+    open=load_oxford,
+    options=("poses",),
+    hint=f"a folder with {OXFORD_TIMESTAMPS_FILE}, {OXFORD.scan_dir}/ or {OXFORD.pose_file}",
+)
+"""The Oxford Radar RobotCar format (:mod:`lookaround.data.formats`)."""

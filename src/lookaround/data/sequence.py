@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import copy
 import logging
-from collections.abc import Iterator
+import os
+from collections.abc import Callable, Iterator
 from collections.abc import Sequence as SequenceABC
 from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -321,3 +323,36 @@ def make_reader(spec: FormatSpec, first_scan: Path, range_resolution: float) -> 
         check_sweep(counts, timestamps, n_azimuths, header.encoder_size, str(first_scan))
         n_bins = image.shape[1] - header.size
     return ScanReader(header, spec.range_major, n_azimuths, n_bins, range_resolution)
+
+
+@dataclass(frozen=True)
+class DatasetFormat:
+    """A dataset format as :func:`lookaround.data.open_sequence` knows it: how to recognise a
+    sequence of it from the files present, and how to open one. Each format's module
+    declares one (``FORMAT``); :mod:`lookaround.data.formats` lists them.
+
+    Attributes:
+        name: the ``format=`` name (``"oxford"``).
+        display: the name in messages (``"Oxford"``).
+        detect: ``detect(path) -> bool``: is ``path`` a sequence of this format? Decodes no
+            scan; must not raise for a path of another format.
+        open: ``open(path, strict_poses=..., **options) -> Sequence``.
+        folder: sequences are folders (nothing may be written inside one), not files.
+        options: the keyword options of ``open`` besides ``strict_poses`` (Oxford's
+            ``poses``).
+        hint: what a sequence of this format holds, for the error on an unrecognised path.
+    """
+
+    name: str
+    display: str
+    detect: Callable[[Path], bool]
+    open: Callable[..., Sequence]
+    folder: bool = True
+    options: tuple[str, ...] = ()
+    hint: str = ""
+
+    def opens(
+        self, path: str | os.PathLike, strict_poses: bool = True, **options: Any
+    ) -> Sequence:
+        """Open ``path`` as this format (``options``: :attr:`options` only)."""
+        return self.open(Path(path), strict_poses=strict_poses, **options)

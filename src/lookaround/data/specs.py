@@ -120,8 +120,6 @@ BOREAS_RESOLUTION_AFTER_CHANGE = 0.04381
 
 KITTI_PERIOD_US = 250_000  # nominal scan period (4 Hz) for pose files that carry no time
 
-SPECS = {spec.name: spec for spec in (OXFORD, MULRAN, BOREAS)}
-
 
 def boreas_resolution(first_timestamp_us: int) -> float:
     """Metres per bin of a Boreas sequence that starts at ``first_timestamp_us``."""
