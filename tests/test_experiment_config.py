@@ -63,9 +63,9 @@ def test_valid_file_parses(tmp_path):
 
 def test_search_options_build_the_search_settings():
     config = parse_experiment({**VALID, "search": {"vmin": 0.7, "rwindow": 6}})
-    assert config.search.to_settings() == SearchSettings(vmin=0.7, vmax=1.2, rwindow=6)
+    assert config.search == SearchSettings(vmin=0.7, vmax=1.2, rwindow=6)
     assert config.to_dict()["search"] == {"vmin": 0.7, "vmax": 1.2, "rwindow": 6}
-    assert parse_experiment(VALID).search.to_settings() == SearchSettings()
+    assert parse_experiment(VALID).search == SearchSettings()
 
 
 def test_file_and_real_dataset_paths_resolve_against_its_folder(tmp_path):

@@ -19,9 +19,8 @@ from rich.console import Console
 from lookaround.core.errors import LookaroundError
 from lookaround.data.scan import DEFAULT_MIN_VALID, Pooling
 from lookaround.evaluate import DEFAULT_RADIUS
-from lookaround.match import Direction, Method
+from lookaround.match import Direction, Method, SearchSettings
 from lookaround.match.registry import SEARCHES, search_direction
-from lookaround.match.settings import DEFAULT_RWINDOW
 from lookaround.online import LOCALISER_SETTINGS, IndexKind
 
 app = typer.Typer(
@@ -31,6 +30,9 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
+SEARCH_DEFAULTS = SearchSettings()
+"""The defaults of ``match``'s search options: :class:`SearchSettings`'s own."""
+
 console = Console(stderr=True)
 MinValid = Annotated[
     float,
@@ -65,22 +67,28 @@ def match(
     ] = None,
     sequence_length: Annotated[
         int, typer.Option("--sequence-length", "-W", help="W, query scans per sequence")
-    ] = 10,
+    ] = SEARCH_DEFAULTS.W,
     enhance_window: Annotated[
         int, typer.Option("--enhance-window", "-R", help="R, contrast enhancement rows")
-    ] = 10,
-    vmin: Annotated[float, typer.Option(help="slowest map rows per query scan")] = 0.8,
-    vmax: Annotated[float, typer.Option(help="fastest map rows per query scan")] = 1.2,
+    ] = SEARCH_DEFAULTS.R,
+    vmin: Annotated[
+        float, typer.Option(help="slowest map rows per query scan")
+    ] = SEARCH_DEFAULTS.vmin,
+    vmax: Annotated[
+        float, typer.Option(help="fastest map rows per query scan")
+    ] = SEARCH_DEFAULTS.vmax,
     rwindow: Annotated[int, typer.Option(help="rows excluded around the best match")] = (
-        DEFAULT_RWINDOW
+        SEARCH_DEFAULTS.rwindow
     ),
     direction: Annotated[
         Direction | None, typer.Option(help="trajectories searched; default: the search's")
     ] = None,
     method: Annotated[Method, typer.Option(help="exact, or lines (W-independent)")] = (
-        Method.EXACT
+        SEARCH_DEFAULTS.method
     ),
-    causal: Annotated[bool, typer.Option(help="window ends at the query (online)")] = False,
+    causal: Annotated[
+        bool, typer.Option(help="window ends at the query (online)")
+    ] = SEARCH_DEFAULTS.causal,
 ) -> None:
     """Match query descriptors against map descriptors and write one match per query."""
     from lookaround.core.io import load_descriptors
@@ -531,7 +539,7 @@ def localise(
         LOCALISER_SETTINGS.R
     ),
     rwindow: Annotated[int, typer.Option(help="rows excluded around the best match")] = (
-        DEFAULT_RWINDOW
+        LOCALISER_SETTINGS.rwindow
     ),
     direction: Annotated[Direction, typer.Option(help="trajectories searched")] = (
         LOCALISER_SETTINGS.direction

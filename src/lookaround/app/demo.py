@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import importlib.resources
 import logging
 import os
 from collections.abc import Callable
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from lookaround.core.errors import InputError
 from lookaround.core.io import atomic_path, save_json
 from lookaround.evaluate import (
     DEFAULT_RADIUS,
@@ -111,70 +113,27 @@ class ExperimentDemoResult:
     checkpoints: dict[str, Path]
 
 
+PRESETS = {False: "demo.toml", True: "demo-quick.toml"}
+"""The experiment files ``lookaround demo`` runs (``--quick``: True), in ``experiments/``,
+installed as the package ``lookaround.presets``."""
+
+
+def preset_path(name: str) -> Path:
+    """The installed experiment preset ``name`` (``"demo.toml"``); InputError if there is no
+    such preset."""
+    path = Path(str(importlib.resources.files("lookaround.presets") / name))
+    if not path.is_file():
+        raise InputError(f"no experiment preset named {name!r} (looked in {path.parent})")
+    return path
+
+
 def demo_experiment(quick: bool = False, seed: int = 0) -> ExperimentConfig:
-    """The experiment :func:`run_experiment_demo` runs: the paper's protocol on the
-    simulator.
+    """The experiment :func:`run_experiment_demo` runs: ``experiments/demo.toml``
+    (``demo-quick.toml`` if ``quick``) with every seed set to ``seed``
+    (:meth:`~lookaround.experiment.config.ExperimentConfig.with_seed`)."""
+    from lookaround.experiment.config import load_experiment
 
-    Full: the Oxford-like default route (:class:`lookaround.sim.RouteConfig`, about 3.3 km,
-    every day the same way round with stretches retraced the other way) driven on 9 days;
-    the last two are reserved for training, the first is the map, one query tunes R and W
-    and five are final. The route is split by place: the test region is the 900 m of the
-    map with the most opposite-direction driving, a 300 m valid region lies beyond a
-    15 m buffer, the rest trains. Vanilla and kRadar (width 0.125, input 96 x 64,
-    d = 1024) are trained on the train region of the two reserved days and chosen on
-    the valid region; raw polar and Cartesian scans (patch-normalised), FFT-VLAD and Scan
-    Context are the baselines; NN, SeqSLAM and LAY search every test scan at 4 Hz, stops
-    included, as the paper does (no ``min_spacing``: thinning by ground truth would
-    drop the stops, which SeqSLAM's constant-speed search cannot follow). Quick: a
-    3 x 3-block city, a route of 8 edges, 5 days (1 tuning and 1 final query), a 400 m
-    test region, one epoch.
-    """
-    from lookaround.experiment.config import (
-        ExperimentConfig,
-        Grid,
-        RepresentationSpec,
-        SimulatedDataset,
-        Split,
-        TrainingOptions,
-    )
-    from lookaround.sim import CityConfig, RouteConfig, SimulationConfig
-
-    n_days = 5 if quick else 9
-    simulation = SimulationConfig(
-        seed=seed,
-        n_days=n_days,
-        **(
-            {"city": CityConfig(blocks_x=3, blocks_y=3),
-             "route": RouteConfig(n_edges=8, retrace_edges=2)}
-            if quick else {}
-        ),
-    )  # fmt: skip
-    training = TrainingOptions(
-        net=(("width", 0.125), ("input_size", (96, 64)), ("descriptor_size", 1024)),
-        train=(("epochs", 1 if quick else 6), ("batches_per_epoch", 6 if quick else 20),
-               ("kmeans_scans", 64), ("lr", 3e-4), ("seed", seed)),
-    )  # fmt: skip
-    return ExperimentConfig(
-        dataset=SimulatedDataset(simulation),
-        split=Split(
-            by="place",
-            test_length=400.0 if quick else 900.0,
-            valid_length=100.0 if quick else 300.0,
-        ),  # fmt: skip
-        training=(n_days - 2, n_days - 1),
-        representations=(
-            RepresentationSpec("raw-polar"),
-            RepresentationSpec("raw-cartesian"),
-            RepresentationSpec("fft-vlad"),
-            RepresentationSpec("scan-context"),
-            RepresentationSpec("vanilla"),
-            RepresentationSpec("kradar"),
-        ),
-        grid=Grid(R=(10, 20) if quick else (10, 20, 40), W=(20,) if quick else (20, 40, 60)),
-        train=training,
-        tuning_pairs=1,
-        seed=seed,
-    )
+    return load_experiment(preset_path(PRESETS[quick])).with_seed(seed)
 
 
 def run_experiment_demo(

@@ -170,20 +170,6 @@ class Grid:
 
 
 @dataclass(frozen=True)
-class SearchOptions:
-    """Sequence-search settings that are not tuned: velocity range and the score window."""
-
-    vmin: float = 0.8
-    vmax: float = 1.2
-    rwindow: int = 10
-
-    def to_settings(self) -> SearchSettings:
-        """These options as :class:`SearchSettings`; the runner replaces R, W and the
-        direction per task."""
-        return SearchSettings(vmin=self.vmin, vmax=self.vmax, rwindow=self.rwindow)
-
-
-@dataclass(frozen=True)
 class ReportOptions:
     """What the report writes besides the tables: ``pdf``, each figure as PDF too."""
 
@@ -223,13 +209,25 @@ class ExperimentConfig:
     grid: Grid
     map: int | None = None
     searches: tuple[str, ...] = tuple(SEARCHES)
-    search: SearchOptions = field(default_factory=SearchOptions)
+    search: SearchSettings = field(default_factory=SearchSettings)
     report: ReportOptions = field(default_factory=ReportOptions)
     train: TrainingOptions | None = None
     radius: float = DEFAULT_RADIUS
     stride: int = 1
     tuning_pairs: int = 2
     seed: int = 0
+
+    def with_seed(self, seed: int) -> ExperimentConfig:
+        """The same experiment with every seed set to ``seed``: the tuning pairs', a
+        simulated dataset's and the training's."""
+        dataset = self.dataset
+        if isinstance(dataset, SimulatedDataset):
+            dataset = SimulatedDataset(dataclasses.replace(dataset.simulation, seed=seed))
+        train = self.train
+        if train is not None:
+            settings = {**dict(train.train), "seed": seed}
+            train = TrainingOptions(net=train.net, train=tuple(settings.items()))
+        return dataclasses.replace(self, dataset=dataset, train=train, seed=seed)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict of every resolved value (dataset kind included)."""
@@ -285,14 +283,14 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
     grid = Grid(R=tuple(grid_table.int_list("R", minimum=2)), W=tuple(grid_table.int_list("W")))
     grid_table.done()
     search_table = top.table("search", required=False)
-    options = SearchOptions(
-        vmin=search_table.get_float("vmin", default=0.8, minimum=0.0),
-        vmax=search_table.get_float("vmax", default=1.2, minimum=0.0),
-        rwindow=search_table.get_int("rwindow", default=10, minimum=0),
-    )
+    defaults = SearchSettings()
+    vmin = search_table.get_float("vmin", default=defaults.vmin, minimum=0.0)
+    vmax = search_table.get_float("vmax", default=defaults.vmax, minimum=0.0)
+    rwindow = search_table.get_int("rwindow", default=defaults.rwindow, minimum=0)
     search_table.done()
-    if options.vmin > options.vmax:
-        raise InputError(f"search.vmin = {options.vmin} exceeds search.vmax = {options.vmax}")
+    if vmin > vmax:
+        raise InputError(f"search.vmin = {vmin} exceeds search.vmax = {vmax}")
+    options = SearchSettings(vmin=vmin, vmax=vmax, rwindow=rwindow)
     report_table = top.table("report", required=False)
     report = ReportOptions(pdf=report_table.get_bool("pdf", default=False))
     report_table.done()

@@ -260,7 +260,7 @@ def check_inputs(
                              f"{spec.checkpoint}")  # fmt: skip
     if not any(search in SEQUENCE_SEARCHES for search in config.searches):
         return
-    base = config.search.to_settings()
+    base = config.search
     n_map = len(traversals[map_index].xy)
     n_query = min(max(np.diff([*t.segments, len(t.xy)])) for i, t in traversals.items()
                   if i != map_index)  # fmt: skip
@@ -308,7 +308,7 @@ def _evaluate(
 ) -> list[PairResult]:
     """Evaluate ``keys`` as ``role`` pairs, the tasks of each (representation, query) as one
     Dask task (:func:`lookaround.experiment.tasks.evaluate_pair`), cached."""
-    base = config.search.to_settings()
+    base = config.search
     map_t = traversals[map_index]
 
     def task(rep: str, search: str, q: int, R: int | None, W: int | None) -> EvaluationTask:
@@ -361,7 +361,7 @@ def _figures(
                  for spec in config.representations}  # fmt: skip
     return write_pair_figures(out / "figures", f"{map_t.name} vs {query_t.name}", map_t.xy,
                               query_t.xy, pair, choices, config.searches,
-                              config.search.to_settings(), config.radius,
+                              config.search, config.radius,
                               pdf=config.report.pdf, distances=distances)  # fmt: skip
 
 

@@ -1,0 +1,10 @@
+"""The package layout, which pyproject.toml cannot state alone: the packages under src/,
+and experiments/ shipped as ``lookaround.presets`` (``lookaround demo`` runs its demo.toml)."""
+
+from setuptools import find_packages, setup
+
+setup(
+    packages=[*find_packages("src"), "lookaround.presets"],
+    package_dir={"": "src", "lookaround.presets": "experiments"},
+    package_data={"lookaround.presets": ["*.toml"]},
+)
