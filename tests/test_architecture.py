@@ -7,7 +7,8 @@
 - the configs, the registries and the training-free representations need no PyTorch:
   the modules they import when loaded (module level, transitively, package ``__init__``
   files included) import no ``torch``;
-- the search and representation name lists have one home each, their registry.
+- the search and representation name lists have one home each, their registry;
+- the tests mirror the layers: ``tests/<layer>/test_*.py``.
 """
 
 from __future__ import annotations
@@ -242,3 +243,10 @@ def test_name_lists_have_one_home(kind):
 def test_the_import_reading_sees_torch_where_it_is():
     assert "torch" in loaded_with("lookaround.represent.models")
     assert "torch" in loaded_with("lookaround.represent.vgg")
+
+
+def test_the_tests_mirror_the_layers():
+    tests = Path(__file__).resolve().parent
+    folders = {p.name for p in tests.iterdir() if p.is_dir() and not p.name.startswith((".", "_"))}
+    assert folders == set(FLOORS)
+    assert [p.name for p in tests.glob("test_*.py")] == [Path(__file__).name]

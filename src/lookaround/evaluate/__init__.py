@@ -20,6 +20,8 @@ from lookaround.evaluate.metrics import (
 from lookaround.evaluate.recall import RECALL_NS, recall_at_1_of_matches, recall_at_n
 from lookaround.evaluate.reverse import (
     ReverseRevisits,
+    opposed_headings,
+    opposite_direction_recall,
     opposite_matches,
     reverse_revisits_of_ball_search,
     reverse_revisits_of_matches,
@@ -43,6 +45,8 @@ __all__ = [
     "recall_at_1_of_matches",
     "recall_at_n",
     "recall_at_precision",
+    "opposed_headings",
+    "opposite_direction_recall",
     "reverse_revisits_of_ball_search",
     "reverse_revisits_of_matches",
     "select_grid_point",

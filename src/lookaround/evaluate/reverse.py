@@ -13,7 +13,11 @@ baseline) is never opposite.
   (a query without a match is a miss);
 - reverse-revisit AUC: the area under the PR curve over those queries, with the search's
   own scores: per query (its top match) for a sequence search, and for NN the ball search
-  over their columns of the difference matrix, every opposite match a positive.
+  over their columns of the difference matrix, every opposite match a positive;
+- opposite-direction recall (NN only): over the same queries, whether the nearest map
+  scan *among those driven the other way* lies within the radius. The map often passes
+  a reverse-revisit place both ways, and then the plain recall mostly measures whether
+  the same-direction pass wins; this one isolates what rotation invariance buys.
 """
 
 from __future__ import annotations
@@ -42,11 +46,15 @@ class ReverseRevisits:
         n_queries: how many queries have an opposite match (0: the others are NaN).
         recall: Recall@1 of the top matches over those queries, in [0, 1].
         auc: area under their PR curve, in [0, 1].
+        opposite_recall: Recall@1 over those queries of the nearest map scan among the
+            ones driven the other way, in [0, 1]; NaN where not measured (sequence
+            searches).
     """
 
     n_queries: int
     recall: float
     auc: float
+    opposite_recall: float = math.nan
 
     @property
     def defined(self) -> bool:
@@ -63,6 +71,17 @@ def _headings(heading: np.ndarray, n: int, name: str) -> np.ndarray:
     return arr
 
 
+def opposed_headings(map_heading: np.ndarray, query_heading: np.ndarray) -> np.ndarray:
+    """``(n_map, n_query)`` bool: the map scan was driven the other way from the query scan
+    (headings, radians, differing by more than :data:`OPPOSITE`; NaN is never opposite),
+    wherever it lies."""
+    map_heading = _headings(map_heading, np.size(map_heading), "map_heading")
+    query_heading = _headings(query_heading, np.size(query_heading), "query_heading")
+    with np.errstate(invalid="ignore"):
+        turn = np.abs(wrap_angle(map_heading[:, None] - query_heading[None, :]))
+        return turn > OPPOSITE
+
+
 def opposite_matches(
     map_xy: np.ndarray,
     map_heading: np.ndarray,
@@ -71,7 +90,7 @@ def opposite_matches(
     radius: float,
 ) -> np.ndarray:
     """``(n_map, n_query)`` bool: map scan within ``radius`` metres of the query scan and
-    driven the other way (headings, radians, differing by more than :data:`OPPOSITE`).
+    driven the other way (:func:`opposed_headings`).
 
     Args:
         map_xy, query_xy: ``(n_map, 2)`` and ``(n_query, 2)`` positions, metres.
@@ -82,10 +101,35 @@ def opposite_matches(
     query_xy = check_positions(query_xy, "query_xy")
     map_heading = _headings(map_heading, len(map_xy), "map_heading")
     query_heading = _headings(query_heading, len(query_xy), "query_heading")
-    with np.errstate(invalid="ignore"):
-        turn = np.abs(wrap_angle(map_heading[:, None] - query_heading[None, :]))
-        opposite = turn > OPPOSITE
-    return within_radius(map_xy, query_xy, check_radius(radius)) & opposite
+    opposed = opposed_headings(map_heading, query_heading)
+    return within_radius(map_xy, query_xy, check_radius(radius)) & opposed
+
+
+def opposite_direction_recall(D: np.ndarray, opposite: np.ndarray, opposed: np.ndarray) -> float:
+    """Over the reverse-revisit queries (a column of ``opposite`` with a True), the share
+    whose nearest map scan in ``D`` among the rows ``opposed`` to it (driven the other
+    way) is an opposite match, i.e. lies within the radius; NaN without such a query.
+
+    Args:
+        D: ``(n_map, n_query)`` raw difference matrix (lower = more similar).
+        opposite: ``(n_map, n_query)`` from :func:`opposite_matches`.
+        opposed: ``(n_map, n_query)`` from :func:`opposed_headings`.
+    """
+    D = finite_matrix(D, "D", "(n_map, n_query)")
+    opposite = np.asarray(opposite, dtype=bool)
+    opposed = np.asarray(opposed, dtype=bool)
+    if opposite.shape != D.shape or opposed.shape != D.shape:
+        raise InputError(
+            f"D has shape {D.shape} but opposite has {opposite.shape} and opposed {opposed.shape}"
+        )
+    if (opposite & ~opposed).any():
+        raise InputError("opposite marks a map scan that opposed does not: not the same pair")
+    eligible = opposite.any(axis=0)
+    if not eligible.any():
+        return math.nan
+    among = np.where(opposed[:, eligible], D[:, eligible], np.inf)
+    nearest = np.argmin(among, axis=0)
+    return float(opposite[:, eligible][nearest, np.arange(len(nearest))].mean())
 
 
 _NONE = ReverseRevisits(0, math.nan, math.nan)
@@ -118,15 +162,19 @@ def reverse_revisits_of_matches(matches: Matches, opposite: np.ndarray) -> Rever
     return ReverseRevisits(n, float(correct[eligible].mean()), auc(curve))
 
 
-def reverse_revisits_of_ball_search(D: np.ndarray, opposite: np.ndarray) -> ReverseRevisits:
+def reverse_revisits_of_ball_search(
+    D: np.ndarray, opposite: np.ndarray, opposed: np.ndarray | None = None
+) -> ReverseRevisits:
     """Reverse-revisit recall and AUC of the nearest-neighbour search: the recall of its
     top match (:func:`lookaround.match.nearest_neighbour`), the AUC of the ball search
     over the reverse-revisit queries' columns of ``D``, their opposite matches the
-    positives (a same-direction map scan within the radius is a false positive).
+    positives (a same-direction map scan within the radius is a false positive), and with
+    ``opposed`` the opposite-direction recall (:func:`opposite_direction_recall`).
 
     Args:
         D: ``(n_map, n_query)`` raw difference matrix.
         opposite: ``(n_map, n_query)`` from :func:`opposite_matches`.
+        opposed: ``(n_map, n_query)`` from :func:`opposed_headings`, or None.
     """
     D = finite_matrix(D, "D", "(n_map, n_query)")
     opposite = np.asarray(opposite, dtype=bool)
@@ -138,4 +186,5 @@ def reverse_revisits_of_ball_search(D: np.ndarray, opposite: np.ndarray) -> Reve
     eligible = opposite.any(axis=0)
     truth = opposite[:, eligible]
     curve = pr_curve(D[:, eligible].ravel(), truth.ravel(), int(truth.sum()))
-    return ReverseRevisits(top.n_queries, top.recall, auc(curve))
+    invariant = math.nan if opposed is None else opposite_direction_recall(D, opposite, opposed)
+    return ReverseRevisits(top.n_queries, top.recall, auc(curve), invariant)

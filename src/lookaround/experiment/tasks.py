@@ -20,6 +20,7 @@ import functools
 import hashlib
 import json
 import logging
+import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -40,6 +41,7 @@ from lookaround.evaluate import (
 )
 from lookaround.evaluate.reverse import (
     ReverseRevisits,
+    opposed_headings,
     opposite_matches,
     reverse_revisits_of_ball_search,
     reverse_revisits_of_matches,
@@ -64,13 +66,14 @@ from lookaround.represent.registry import (
 
 logger = logging.getLogger(__name__)
 
-TASK_VERSION = 6
+TASK_VERSION = 7
 """Version of an evaluation task's record (:meth:`EvaluationTask.to_dict`) and of what it
 computes. Part of every cache key and stored in every task file: a task cached by another
 version is recomputed, never read as current. 2: the search as ``SearchSettings``.
 3: the result holds Recall@N beside the PR summary. 4: the record names the distance.
 5: a sequence search runs per query segment (the record holds ``query_segments``).
-6: the result holds the reverse-revisit metrics, and the cache key covers the headings."""
+6: the result holds the reverse-revisit metrics, and the cache key covers the headings.
+7: the reverse-revisit metrics hold the opposite-direction recall."""
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
 
@@ -265,6 +268,7 @@ def evaluate_pair(
         first.distance,
     )
     opposite: dict[float, np.ndarray] = {}  # per radius: the opposite-direction matches
+    opposed = opposed_headings(map_heading, query_heading)  # driven the other way, anywhere
     results: list[TaskResult] = [{} for _ in tasks]
     DD, R = None, None
     for i in sorted(range(len(tasks)), key=lambda i: _enhancement(tasks[i])):
@@ -283,7 +287,7 @@ def evaluate_pair(
             if task.radius not in opposite:
                 opposite[task.radius] = opposite_matches(map_xy, map_heading, query_xy,
                                                          query_heading, task.radius)  # fmt: skip
-            reverse = reverse_record(D, matches, opposite[task.radius])
+            reverse = reverse_record(D, matches, opposite[task.radius], opposed)
         except InputError as error:
             raise InputError(
                 f"{task.representation} {task.search} on query {task.query_name}: {error}"
@@ -322,27 +326,42 @@ def search_segments(
     )
 
 
-def reverse_record(D: np.ndarray, matches: Matches | None, opposite: np.ndarray) -> dict[str, Any]:
+def reverse_record(
+    D: np.ndarray, matches: Matches | None, opposite: np.ndarray, opposed: np.ndarray
+) -> dict[str, Any]:
     """A task's reverse-revisit metrics as JSON (NaN as null): of ``matches`` (a sequence
     search's, :func:`~lookaround.evaluate.reverse_revisits_of_matches`), or with None of
     NN's ball search over the raw ``(n_map, n_query)`` difference matrix ``D``
-    (:func:`~lookaround.evaluate.reverse_revisits_of_ball_search`); ``opposite`` is the
-    pair's :func:`~lookaround.evaluate.opposite_matches`."""
+    (:func:`~lookaround.evaluate.reverse_revisits_of_ball_search`, with the
+    opposite-direction recall); ``opposite`` is the pair's
+    :func:`~lookaround.evaluate.opposite_matches`, ``opposed`` its
+    :func:`~lookaround.evaluate.opposed_headings`."""
     if matches is None:
-        found = reverse_revisits_of_ball_search(D, opposite)
+        found = reverse_revisits_of_ball_search(D, opposite, opposed)
     else:
         found = reverse_revisits_of_matches(matches, opposite)
-    return {"n_queries": found.n_queries,
-            "recall": found.recall if found.defined else None,
-            "auc": found.auc if found.defined else None}  # fmt: skip
+
+    def value(x: float) -> float | None:
+        return x if found.defined and math.isfinite(x) else None
+
+    return {
+        "n_queries": found.n_queries,
+        "recall": value(found.recall),
+        "auc": value(found.auc),
+        "opposite_recall": value(found.opposite_recall),
+    }
 
 
 def reverse_from_record(record: dict[str, Any]) -> ReverseRevisits:
     """The :class:`~lookaround.evaluate.ReverseRevisits` of a :func:`reverse_record`."""
-    nan = float("nan")
-    return ReverseRevisits(int(record["n_queries"]),
-                           nan if record["recall"] is None else float(record["recall"]),
-                           nan if record["auc"] is None else float(record["auc"]))  # fmt: skip
+
+    def value(key: str) -> float:
+        found = record[key]
+        return float("nan") if found is None else float(found)
+
+    return ReverseRevisits(
+        int(record["n_queries"]), value("recall"), value("auc"), value("opposite_recall")
+    )
 
 
 def _enhancement(task: EvaluationTask) -> int:
@@ -415,6 +434,10 @@ def _recall_keys(task: EvaluationTask) -> set[str]:
     return {str(n) for n in RECALL_NS} if task.settings is None else {"1"}
 
 
+REVERSE_KEYS = {"n_queries", "recall", "auc", "opposite_recall"}
+"""The keys of a result's ``reverse`` record (:func:`reverse_record`)."""
+
+
 def _load_cached(path: Path, task: EvaluationTask) -> TaskResult | None:
     """The result saved in ``path`` for ``task``, or None if absent, stale or broken."""
     try:
@@ -425,7 +448,7 @@ def _load_cached(path: Path, task: EvaluationTask) -> TaskResult | None:
         data.get("task") != task.to_dict()
         or set(data.get("summary", {})) != set(_METRICS)
         or set(data.get("recall", {})) != _recall_keys(task)
-        or set(data.get("reverse", {})) != {"n_queries", "recall", "auc"}
+        or set(data.get("reverse", {})) != REVERSE_KEYS
     ):
         return None
     return {"summary": data["summary"], "recall": data["recall"], "reverse": data["reverse"]}

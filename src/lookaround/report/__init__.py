@@ -16,6 +16,7 @@ from lookaround.report.observations import (
     PairMetrics,
     Verdict,
     headline,
+    judge_invariance,
     judge_observations,
 )
 from lookaround.report.paired import PairedComparison, bootstrap_interval, compare_pairs
@@ -50,6 +51,7 @@ __all__ = [
     "compare_pairs",
     "figure_four",
     "headline",
+    "judge_invariance",
     "judge_observations",
     "metrics_table",
     "new_figure",

@@ -21,12 +21,18 @@ interval; *undetermined* when no comparison has an interval (one final pair);
 The headline (:func:`headline`): R@P=80 % of kRadar with its best sequence search (the
 higher mean) against kRadar NN, beside the paper's 0.37 vs 0.06.
 
-Beyond the paper (:func:`training_free_versus_networks`): per search, the best
-training-free row against the best network row on mean AUC.
+Beyond the paper: :func:`judge_invariance`, what rotation invariance buys: under NN,
+kRadar's opposite-direction recall (over the queries whose true match was driven the
+other way, the nearest map scan among those driven the other way is within the radius,
+:mod:`lookaround.evaluate.reverse`) against vanilla's and every other representation that
+is not rotation invariant (``RepresentationInfo.rotation_invariant``); and
+:func:`training_free_versus_networks`: per search, the best training-free row against the
+best network row on mean AUC.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import Enum
@@ -74,6 +80,18 @@ REVERSE: tuple[Metric, ...] = (
 )
 """The metrics of observation 4b: over a pair's reverse-revisit queries (pairs without
 any are left out)."""
+
+OPPOSITE_DIRECTION: tuple[Metric, ...] = (
+    (
+        "opposite-direction R@1",
+        lambda p: (
+            p.reverse.opposite_recall
+            if p.reverse.defined and math.isfinite(p.reverse.opposite_recall)
+            else None
+        ),
+    ),
+)
+"""The metric of :func:`judge_invariance` (pairs that did not measure it are left out)."""
 
 
 class Verdict(str, Enum):
@@ -123,6 +141,24 @@ OBSERVATIONS = (
      _pairs_four, REVERSE),
 )  # fmt: skip
 """The observations: (number, statement, the row pairs compared, the metrics)."""
+
+
+def _pairs_invariance() -> list[tuple[RowName, RowName]]:
+    return [
+        (("kradar", "nn"), (r, "nn"))
+        for r, info in REPRESENTATIONS.items()
+        if not info.rotation_invariant
+    ]
+
+
+INVARIANCE = (
+    "I",
+    "kRadar's rotation invariance recognises places driven the other way: under NN its "
+    "opposite-direction recall beats vanilla's and every non-invariant representation's.",
+    _pairs_invariance,
+    OPPOSITE_DIRECTION,
+)
+"""Beyond the paper: what rotation invariance buys (:func:`judge_invariance`)."""
 
 
 def verdict(comparisons: Sequence[PairedComparison]) -> Verdict:
@@ -176,17 +212,33 @@ def judge_observations(
     """Judge the observations on the final pairs (one :class:`PairMetrics` per row and
     pair); the bootstrap of every comparison uses ``resamples`` and ``seed``."""
     rows = per_row(pairs)
-    judged = []
-    for number, statement, row_pairs, metrics in OBSERVATIONS:
-        comparisons = [
-            found
-            for candidate, baseline in row_pairs()
-            if candidate in rows and baseline in rows
-            for metric in metrics
-            if (found := _compare(rows, candidate, baseline, metric, resamples, seed))
-        ]
-        judged.append(Observation(number, statement, verdict(comparisons), tuple(comparisons)))
-    return judged
+    return [_judge(rows, *observation, resamples, seed) for observation in OBSERVATIONS]
+
+
+def judge_invariance(
+    pairs: Sequence[PairMetrics], resamples: int = RESAMPLES, seed: int = 0
+) -> Observation:
+    """Beyond the paper, :data:`INVARIANCE` judged like an observation on the final pairs."""
+    return _judge(per_row(pairs), *INVARIANCE, resamples, seed)
+
+
+def _judge(
+    rows: Mapping[RowName, Mapping[str, PairMetrics]],
+    number: str,
+    statement: str,
+    row_pairs: Callable[[], list[tuple[RowName, RowName]]],
+    metrics: tuple[Metric, ...],
+    resamples: int,
+    seed: int,
+) -> Observation:
+    comparisons = [
+        found
+        for candidate, baseline in row_pairs()
+        if candidate in rows and baseline in rows
+        for metric in metrics
+        if (found := _compare(rows, candidate, baseline, metric, resamples, seed))
+    ]
+    return Observation(number, statement, verdict(comparisons), tuple(comparisons))
 
 
 @dataclass(frozen=True)

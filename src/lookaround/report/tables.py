@@ -40,7 +40,7 @@ COLUMNS = (
 RECALL_COLUMNS = tuple((f"R@{n}", n) for n in RECALL_NS)
 """Table II's extra columns: (title, N of Recall@N)."""
 
-REVERSE_COLUMNS = (("rev. R@1", "recall"), ("rev. AUC", "auc"))
+REVERSE_COLUMNS = (("rev. R@1", "recall"), ("rev. AUC", "auc"), ("opp. R@1", "opposite_recall"))
 """Table II's reverse-revisit columns: (title, :class:`ReverseRevisits` field)."""
 
 Recall = Mapping[int, float]
@@ -122,9 +122,9 @@ def average_recalls(
 def average_reverse(
     per_pair: Mapping[tuple[str, str], Sequence[ReverseRevisits]],
 ) -> dict[tuple[str, str], ReverseRevisits]:
-    """Per (representation, search), the reverse-revisit recall and AUC averaged over the
-    pairs that have reverse-revisit queries (NaN where none has), ``n_queries`` their
-    total.
+    """Per (representation, search), the reverse-revisit recall, AUC and
+    opposite-direction recall averaged over the pairs that have reverse-revisit queries
+    (the last over those that measured it; NaN where none has), ``n_queries`` their total.
 
     Args:
         per_pair: ``{(representation, search): [one ReverseRevisits per pair]}``.
@@ -139,8 +139,13 @@ def average_reverse(
         if not defined:
             means[key] = ReverseRevisits(0, math.nan, math.nan)
             continue
-        means[key] = ReverseRevisits(n, math.fsum(p.recall for p in defined) / len(defined),
-                                     math.fsum(p.auc for p in defined) / len(defined))  # fmt: skip
+        measured = [p.opposite_recall for p in defined if math.isfinite(p.opposite_recall)]
+        means[key] = ReverseRevisits(
+            n,
+            math.fsum(p.recall for p in defined) / len(defined),
+            math.fsum(p.auc for p in defined) / len(defined),
+            math.fsum(measured) / len(measured) if measured else math.nan,
+        )
     return means
 
 

@@ -13,7 +13,12 @@ from lookaround.evaluate.grid import GridChoice
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.evaluate.reverse import ReverseRevisits
 from lookaround.report import observations, paper
-from lookaround.report.observations import PairMetrics, headline, judge_observations
+from lookaround.report.observations import (
+    PairMetrics,
+    headline,
+    judge_invariance,
+    judge_observations,
+)
 from lookaround.report.paired import LEVEL, RESAMPLES, PairedComparison
 from lookaround.report.tables import (
     Recall,
@@ -69,6 +74,24 @@ def _observation_lines(judged: Sequence[observations.Observation], resamples: in
                      f"**{observation.verdict.value}**{count}")  # fmt: skip
         lines += [_comparison(c) for c in comparisons]
     return lines
+
+
+def _invariance_lines(judged: observations.Observation) -> list[str]:
+    comparisons = judged.comparisons
+    held = sum(c.held for c in comparisons)
+    count = f" ({held} of {len(comparisons)} comparisons held)" if comparisons else ""
+    return [
+        "",
+        "## Beyond the paper: what rotation invariance buys",
+        "",
+        "Over the queries whose true map match was driven the other way, the share whose "
+        "nearest map scan among those driven the other way lies within the radius (the "
+        "table's opp. R@1): it leaves out the same-direction pass that the map often has "
+        "at such places too, so it measures recognition across a turn of the vehicle alone.",
+        "",
+        f"- **{judged.number}.** {judged.statement} **{judged.verdict.value}**{count}",
+        *[_comparison(c) for c in comparisons],
+    ]
 
 
 def _headline_lines(pairs: Sequence[PairMetrics], resamples: int, seed: int) -> list[str]:
@@ -172,6 +195,7 @@ def write_report(
             link = os.path.relpath(path.resolve(), out.resolve())  # relative to report.md
             lines += [f"![{caption}]({Path(link).as_posix()})", "", f"*{caption}*", ""]
     lines += _observation_lines(judged, resamples)
+    lines += _invariance_lines(judge_invariance(pairs, resamples, seed))
     contests = observations.training_free_versus_networks(rows)
     if contests:
         won = sum(c.won for c in contests)

@@ -35,6 +35,8 @@ class RepresentationInfo:
         needs_range_resolution: takes ``range_resolution`` (metres per bin) as an option.
         needs_fitting: must be fitted on the map traversal before it embeds
             (``built.fit(map_scans)`` returns the fitted representation).
+        rotation_invariant: its descriptor does not change when the vehicle turns (a
+            circular shift of the scan's azimuth rows), by construction.
     """
 
     display: str
@@ -42,6 +44,7 @@ class RepresentationInfo:
     kind: str
     needs_range_resolution: bool = False
     needs_fitting: bool = False
+    rotation_invariant: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -65,12 +68,14 @@ REPRESENTATIONS: dict[str, RepresentationInfo] = {
         "lookaround.represent.training_free:RingKey",
         "training-free",
         needs_range_resolution=True,
+        rotation_invariant=True,
     ),
     "vlad": RepresentationInfo(
         "VLAD",
         "lookaround.represent.training_free:VLAD",
         "training-free",
         needs_range_resolution=True,
+        rotation_invariant=True,
         needs_fitting=True,
     ),
     "fft-vlad": RepresentationInfo(
@@ -78,6 +83,7 @@ REPRESENTATIONS: dict[str, RepresentationInfo] = {
         "lookaround.represent.training_free:FFTVLAD",
         "training-free",
         needs_range_resolution=True,
+        rotation_invariant=True,
         needs_fitting=True,
     ),
     "scan-context": RepresentationInfo(
@@ -85,11 +91,14 @@ REPRESENTATIONS: dict[str, RepresentationInfo] = {
         "lookaround.represent.training_free:ScanContext",
         "training-free",
         needs_range_resolution=True,
+        rotation_invariant=True,
     ),
     "vanilla": RepresentationInfo(
         "vanilla", "lookaround.represent.models:build_vanilla", "network"
     ),
-    "kradar": RepresentationInfo("kRadar", "lookaround.represent.models:build_kradar", "network"),
+    "kradar": RepresentationInfo(
+        "kRadar", "lookaround.represent.models:build_kradar", "network", rotation_invariant=True
+    ),
 }
 """Representation names, in table order: the raw scans, the training-free descriptors, the
 networks."""

@@ -215,7 +215,7 @@ def test_reverse_revisit_metrics_per_pair_in_pairs_csv_table_two_and_the_report(
         else:
             assert all(0.0 <= float(c) <= 1.0 for c in cells)
     table2 = read_table_csv(out / "table2.csv")
-    assert table2.columns[-2:] == ("rev. R@1", "rev. AUC")
+    assert table2.columns[-3:] == ("rev. R@1", "rev. AUC", "opp. R@1")
     for names, values in table2.rows:
         mine = [p.reverse for p in results.pairs
                 if p.role == "final" and (p.representation, p.search) == names

@@ -17,7 +17,7 @@ from lookaround.core.errors import InputError
 from lookaround.represent.raw import RawCartesian, RawPolar, area_resize, patch_normalise
 from lookaround.represent.registry import build_representation
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = Path(__file__).resolve().parents[2] / "src"
 
 WITHOUT_TORCH = """
 import json, sys

@@ -7,6 +7,8 @@ import pytest
 
 from lookaround.core.errors import InputError
 from lookaround.evaluate.reverse import (
+    opposed_headings,
+    opposite_direction_recall,
     opposite_matches,
     reverse_revisits_of_ball_search,
     reverse_revisits_of_matches,
@@ -130,6 +132,32 @@ def test_the_ball_search_counts_only_opposite_pairs_of_the_reverse_queries():
     D[0, 0] = 0.05  # now the opposite row is nearest: top match right, AUC 1
     got = reverse_revisits_of_ball_search(D, opposite)
     assert (got.recall, got.auc) == (1.0, 1.0)
+
+
+def test_opposite_direction_recall_looks_only_among_the_map_scans_driven_the_other_way():
+    """The westbound queries 0-4 of :func:`out_and_back`: a same-direction map pass (the
+    westbound rows) lies at each place too, and plain NN prefers it; among the eastbound
+    rows, the nearest in descriptors decides."""
+    map_xy, map_heading, query_xy, query_heading = out_and_back()
+    opposite = opposite_matches(map_xy, map_heading, query_xy, query_heading, 15.0)
+    opposed = opposed_headings(map_heading, query_heading)
+    assert opposed.shape == (25, 8) and not (opposite & ~opposed).any()
+    D = np.ones((25, 8))
+    for q, x in enumerate(QUERY_X):
+        D[WEST_ROW[x], q] = 0.1  # the same-direction pass: plain NN's top match
+        D[EAST_ROW[x], q] = 0.2  # the opposite pass at the same place
+    D[EAST_ROW[10], 4] = 0.9  # query 4: an eastbound row far away is nearer than its own
+    D[EAST_ROW[90], 4] = 0.3
+    assert opposite_direction_recall(D, opposite, opposed) == pytest.approx(4 / 5)
+    got = reverse_revisits_of_ball_search(D, opposite, opposed)
+    assert (got.n_queries, got.recall) == (5, 0.0)  # NN always finds the westbound pass
+    assert got.opposite_recall == pytest.approx(4 / 5)
+    assert math.isnan(reverse_revisits_of_ball_search(D, opposite).opposite_recall)
+    assert math.isnan(opposite_direction_recall(D, np.zeros_like(opposite), opposed))
+    with pytest.raises(InputError, match="not the same pair"):
+        opposite_direction_recall(D, opposite, np.zeros_like(opposed))
+    with pytest.raises(InputError, match="opposed"):
+        opposite_direction_recall(D, opposite, opposed[:3])
 
 
 @pytest.mark.parametrize(

@@ -17,6 +17,7 @@ from lookaround.core.geometry import travel_headings
 from lookaround.evaluate import (
     evaluate_ball_search,
     evaluate_matches,
+    opposed_headings,
     opposite_matches,
     recall_at_1_of_matches,
     recall_at_n,
@@ -108,15 +109,17 @@ def alone(pair, t):
         D = difference_matrix(pair["map_desc"], pair["query_desc"])
         evaluation = evaluate_ball_search(D, *xy, t.radius)
         recall = {str(n): r for n, r in recall_at_n(D, *xy, t.radius).items()}
-        reverse = reverse_revisits_of_ball_search(D, opposite)
+        opposed = opposed_headings(pair["map_heading"], pair["query_heading"])
+        reverse = reverse_revisits_of_ball_search(D, opposite, opposed)
     else:
         matches = match_descriptors(pair["map_desc"], pair["query_desc"], t.settings)
         evaluation = evaluate_matches(matches, *xy, t.radius)
         recall = {"1": recall_at_1_of_matches(matches, *xy, t.radius)}
         reverse = reverse_revisits_of_matches(matches, opposite)
+    opposite_recall = reverse.opposite_recall if t.settings is None else None
     return {"summary": evaluation.summary.to_dict(), "recall": recall,
             "reverse": {"n_queries": reverse.n_queries, "recall": reverse.recall,
-                        "auc": reverse.auc}}  # fmt: skip
+                        "auc": reverse.auc, "opposite_recall": opposite_recall}}  # fmt: skip
 
 
 def test_a_pair_evaluated_at_once_gives_each_task_its_own_result(pair, tmp_path):

@@ -5,7 +5,7 @@ case that reproduces it. Each mutated input must be read correctly (the result k
 reader's documented invariants) or refused with the project's own error type
 (:class:`lookaround.core.errors.LookaroundError`); any other exception is a failure. The default
 run tries :data:`CASES` inputs per target (over 1,000 in all); the ``slow`` variant ten
-times as many (``pytest -m slow tests/test_fuzz.py``).
+times as many (``pytest -m slow tests/app/test_fuzz.py``).
 """
 
 from __future__ import annotations

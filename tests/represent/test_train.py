@@ -15,7 +15,7 @@ from lookaround.core.errors import InputError
 from lookaround.represent import NetConfig, read_checkpoint
 from lookaround.represent.training import PlaceBatches, TrainConfig, ValidationSet, train
 
-SRC = Path(__file__).resolve().parents[1] / "src"
+SRC = Path(__file__).resolve().parents[2] / "src"
 TINY_NET = NetConfig(width=0.125, input_size=(32, 32), descriptor_size=1024)
 
 

@@ -12,7 +12,13 @@ from report_helpers import Pair
 
 from lookaround.core.errors import InputError
 from lookaround.evaluate import PRSummary, ReverseRevisits
-from lookaround.report.observations import Verdict, headline, judge_observations, verdict
+from lookaround.report.observations import (
+    Verdict,
+    headline,
+    judge_invariance,
+    judge_observations,
+    verdict,
+)
 from lookaround.report.paired import Outcome, bootstrap_interval, compare_pairs
 
 
@@ -155,6 +161,33 @@ def test_the_headline_takes_kradars_best_sequence_search_against_nn():
     assert found.comparison.mean_difference == pytest.approx(0.8 / 3 + 0.1)
     assert (found.paper_search, found.paper_sequence, found.paper_nn) == ("seqslam", 0.37, 0.06)
     assert headline(table({("kradar", "nn"): [0.1]})) is None
+
+
+def test_invariance_compares_kradar_nn_with_every_non_invariant_nn_row_on_opposite_recall():
+    """kRadar NN finds the opposite pass on every pair, vanilla and raw polar rarely; Scan
+    Context (rotation invariant by construction) is not a baseline; a pair that did not
+    measure it (NaN) is left out."""
+
+    def rows(representation, values):
+        reverse = [ReverseRevisits(10, 0.1, 0.1, v) for v in values]
+        return [Pair(representation, "nn", f"q{i}", summary(0.5, 0.5), r)
+                for i, r in enumerate(reverse)]  # fmt: skip
+
+    pairs = [
+        *rows("kradar", [0.6, 0.7, 0.65, math.nan]),
+        *rows("vanilla", [0.2, 0.1, 0.3, 0.9]),
+        *rows("raw-polar", [0.1, 0.1, 0.2, 0.9]),
+        *rows("scan-context", [0.9] * 4),
+    ]
+    judged = judge_invariance(pairs)
+    assert [c.baseline for c in judged.comparisons] == [("raw-polar", "nn"), ("vanilla", "nn")]
+    assert all(c.pairs == ("q0", "q1", "q2") for c in judged.comparisons)
+    assert judged.verdict is Verdict.HELD
+    flipped = [Pair(p.representation, "nn", p.query_name, p.summary,
+                    ReverseRevisits(10, 0.1, 0.1, 1 - p.reverse.opposite_recall))
+               for p in pairs]  # fmt: skip
+    assert judge_invariance(flipped).verdict is Verdict.NOT_HELD
+    assert judge_invariance(rows("kradar", [0.5, 0.6])).verdict is Verdict.UNTESTED
 
 
 def test_the_bootstrap_is_seeded_and_covers_the_mean():

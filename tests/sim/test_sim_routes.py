@@ -31,7 +31,7 @@ from lookaround.sim.statistics import (
 )
 from lookaround.sim.traversal import write_simulated
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHARED = Path(os.environ.get("LOOKAROUND_SHARED_DATA", ROOT.parent / "shared" / "data"))
 ROUTES = SHARED / "oxford-routes" / "poses"
 needs_routes = pytest.mark.skipif(not ROUTES.is_dir(), reason="no shared Oxford routes")

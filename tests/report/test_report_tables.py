@@ -125,13 +125,29 @@ def test_reverse_columns_are_the_means_over_the_pairs_that_have_reverse_revisits
     assert means[("kradar", "seqslam")].n_queries == 0
     rows = {key: summary(0.1) for key in per_pair}
     table = table_two(rows, reverse=means)
-    assert table.columns[6:] == ("rev. R@1", "rev. AUC")
+    assert table.columns[6:] == ("rev. R@1", "rev. AUC", "opp. R@1")
     values = dict(table.rows)
-    assert values[("kradar", "lay")][6:] == pytest.approx((0.7, 0.6))
+    assert values[("kradar", "lay")][6:8] == pytest.approx((0.7, 0.6))
+    assert math.isnan(values[("kradar", "lay")][8])  # not measured for a sequence search
     assert all(math.isnan(v) for v in values[("kradar", "seqslam")][6:])
     assert to_markdown(table).splitlines()[2].endswith("| – | – |")  # SeqSLAM first
     both = table_two(rows, {key: {1: 0.5} for key in rows}, means)
-    assert both.columns[6:] == ("R@1", "R@5", "R@10", "R@25", "rev. R@1", "rev. AUC")
+    assert both.columns[6:] == ("R@1", "R@5", "R@10", "R@25", "rev. R@1", "rev. AUC", "opp. R@1")
+
+
+def test_the_opposite_direction_recall_is_averaged_over_the_pairs_that_measured_it():
+    per_pair = {
+        ("kradar", "nn"): [
+            ReverseRevisits(4, 0.5, 0.4, 0.25),
+            ReverseRevisits(6, 0.9, 0.8, 0.75),
+            ReverseRevisits(2, 0.5, 0.5),  # not measured: left out of that mean only
+        ],
+    }
+    mean = average_reverse(per_pair)[("kradar", "nn")]
+    assert (mean.n_queries, mean.opposite_recall) == (12, pytest.approx(0.5))
+    assert mean.recall == pytest.approx(1.9 / 3)
+    table = table_two({("kradar", "nn"): summary(0.1)}, reverse={("kradar", "nn"): mean})
+    assert dict(table.rows)[("kradar", "nn")][8] == pytest.approx(0.5)
 
 
 def test_beside_interleaves_the_reference_and_leaves_other_columns_out():
