@@ -29,9 +29,18 @@ import time
 from pathlib import Path
 
 from lookaround.experiment.config import parse_experiment
-from lookaround.experiment.protocol import choose_map, query_traversals
+from lookaround.experiment.protocol import (
+    choose_map,
+    query_traversals,
+)
+from lookaround.experiment.split import (
+    select_portions,
+)
 from lookaround.experiment.tasks import embed_traversal
-from lookaround.experiment.traversals import open_traversal, open_traversals, select_portions
+from lookaround.experiment.traversals import (
+    open_traversal,
+    open_traversals,
+)
 from lookaround.represent.embed import embed_sequence
 from lookaround.represent.registry import REPRESENTATIONS, build_representation
 

@@ -15,8 +15,12 @@ from lookaround.core.errors import InputError
 from lookaround.core.geometry import compose, transform_points
 from lookaround.data import open_sequence, read_kitti_poses
 from lookaround.experiment import Split, load_experiment, run_experiment
-from lookaround.experiment.protocol import cut_test_portion
-from lookaround.experiment.traversals import traversal_positions
+from lookaround.experiment.split import (
+    cut_test_portion,
+)
+from lookaround.experiment.traversals import (
+    traversal_positions,
+)
 from lookaround.sim import (
     CityConfig,
     DriveConfig,

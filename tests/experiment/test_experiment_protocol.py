@@ -10,21 +10,23 @@ from hypothesis import strategies as st
 from lookaround.core.errors import InputError
 from lookaround.core.geometry import arc_length, travel_headings
 from lookaround.experiment.protocol import (
-    Region,
-    assign_regions,
     choose_map,
     choose_tuning_pairs,
+    final_pairs,
+    query_traversals,
+)
+from lookaround.experiment.split import (
+    Region,
+    assign_regions,
     cut_test_portion,
     densest_stretch,
-    final_pairs,
     in_polygon,
     map_regions,
     opposite_driving,
-    query_traversals,
+    segment_starts,
     spaced_rows,
     time_portion,
 )
-from lookaround.experiment.traversals import segment_starts
 
 
 def test_map_is_first_traversal_not_used_for_training():

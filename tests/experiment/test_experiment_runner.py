@@ -23,14 +23,16 @@ from lookaround.evaluate import (
 )
 from lookaround.experiment import PairResult, load_experiment, run_experiment
 from lookaround.experiment.config import Split
-from lookaround.experiment.protocol import opposite_driving
 from lookaround.experiment.runner import choose_grid_points
+from lookaround.experiment.split import (
+    opposite_driving,
+    select_portions,
+    training_portions,
+)
 from lookaround.experiment.traversals import (
     load_rows,
     open_traversals,
     runs_to_rows,
-    select_portions,
-    training_portions,
     traversal_positions,
 )
 from lookaround.match import SearchSettings, difference_matrix, match_descriptors
@@ -504,7 +506,10 @@ def test_grid_search_picks_the_best_mean_over_the_tuning_pairs():
 
 
 def test_stride_keeps_every_kth_test_row_of_every_traversal(tmp_path):
-    from lookaround.experiment.protocol import choose_map, query_traversals
+    from lookaround.experiment.protocol import (
+        choose_map,
+        query_traversals,
+    )
 
     (tmp_path / "tiny.toml").write_text(TINY)
     config = load_experiment(tmp_path / "tiny.toml")

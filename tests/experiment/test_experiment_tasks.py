@@ -33,7 +33,11 @@ from lookaround.experiment.tasks import (
     evaluate_pair,
     search_segments,
 )
-from lookaround.experiment.traversals import load_rows, open_traversal, open_traversals
+from lookaround.experiment.traversals import (
+    load_rows,
+    open_traversal,
+    open_traversals,
+)
 from lookaround.match import (
     SearchSettings,
     difference_matrix,

@@ -23,6 +23,12 @@ from lookaround.data import open_sequence
 from lookaround.data.align import read_aligned_poses
 from lookaround.experiment import load_experiment, parse_experiment, run_experiment
 from lookaround.experiment.config import TrainingOptions
+from lookaround.experiment.split import (
+    TrainingPortion,
+    TraversalPortion,
+    select_portions,
+    training_portions,
+)
 from lookaround.experiment.training import (
     NOT_CONTROLLED,
     check_training_region,
@@ -32,12 +38,8 @@ from lookaround.experiment.training import (
     train_networks,
 )
 from lookaround.experiment.traversals import (
-    TrainingPortion,
-    TraversalPortion,
     open_traversals,
     runs_to_rows,
-    select_portions,
-    training_portions,
     traversal_positions,
 )
 from lookaround.represent import read_checkpoint

@@ -140,13 +140,13 @@ class Split:
 
     ``by = "time"``: ``train``, ``valid``, ``test`` are fractions of each traversal's
     duration, in that order. ``by = "place"``: regions of the route along the map
-    (:mod:`lookaround.experiment.protocol`): the test region is ``test_range``
+    (:mod:`lookaround.experiment.split`): the test region is ``test_range``
     (``(s0, s1)`` metres of arc length along the map), ``test_polygon`` (``(x, y)``
     vertices, metres, the dataset's frame) or, with ``test_length`` metres, the stretch
     of the map with the most opposite-direction driving; the valid region is
     ``valid_length`` metres next to it; ``buffer`` metres (None: the experiment's radius)
     separate the regions. ``min_spacing`` (metres, 0 = off) keeps only test rows that far
-    apart along the path (:func:`lookaround.experiment.protocol.spaced_rows`).
+    apart along the path (:func:`lookaround.experiment.split.spaced_rows`).
     """
 
     train: float = 0.0
@@ -167,6 +167,11 @@ class Grid:
 
     R: tuple[int, ...]
     W: tuple[int, ...]
+
+
+SEARCH_KEYS = ("vmin", "vmax", "rwindow")
+"""The keys of ``[search]``: the :class:`SearchSettings` fields an experiment sets (R and W
+come from ``[grid]``, the direction from each search), their defaults SearchSettings'."""
 
 
 @dataclass(frozen=True)
@@ -232,6 +237,7 @@ class ExperimentConfig:
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict of every resolved value (dataset kind included)."""
         out = dataclasses.asdict(self)
+        out["search"] = {key: getattr(self.search, key) for key in SEARCH_KEYS}
         out["dataset"]["kind"] = (
             "simulated" if isinstance(self.dataset, SimulatedDataset) else "real"
         )

@@ -59,6 +59,12 @@ from lookaround.experiment.protocol import (
     final_pairs,
     query_traversals,
 )
+from lookaround.experiment.split import (
+    Places,
+    TraversalPortion,
+    map_places,
+    select_portions,
+)
 from lookaround.experiment.tasks import (
     EvaluationTask,
     Progress,
@@ -75,12 +81,8 @@ from lookaround.experiment.training import (
     with_checkpoints,
 )
 from lookaround.experiment.traversals import (
-    Places,
-    TraversalPortion,
     load_rows,
-    map_places,
     open_traversals,
-    select_portions,
 )
 from lookaround.match.registry import SEQUENCE_SEARCHES, search_direction
 from lookaround.report import average_recalls, average_reverse, average_summaries, write_report

@@ -47,7 +47,12 @@ from lookaround.evaluate.reverse import (
     reverse_revisits_of_matches,
 )
 from lookaround.experiment.config import RealDataset, SimulatedDataset
-from lookaround.experiment.traversals import Runs, load_rows, open_traversal, runs_to_rows
+from lookaround.experiment.traversals import (
+    Runs,
+    load_rows,
+    open_traversal,
+    runs_to_rows,
+)
 from lookaround.match import (
     Distance,
     Matches,

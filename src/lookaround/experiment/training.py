@@ -4,7 +4,7 @@ rows, its checkpoint chosen on their valid rows, cached under the run folder.
 With a ``[training]`` section, every network of ``representations`` without an explicit
 ``checkpoint`` is trained (:func:`lookaround.represent.training.train`) on the train rows
 of the traversals in ``traversals.training``, as
-:func:`lookaround.experiment.traversals.training_portions` gives them, with triplets from
+:func:`lookaround.experiment.split.training_portions` gives them, with triplets from
 their ground-truth positions. Only those rows' scans are formed or read
 (:class:`~lookaround.represent.training.ConcatenatedScans` over row subsets). After every
 epoch the network's recall@1 is measured with the valid rows of the first training
@@ -43,14 +43,19 @@ from lookaround.core.errors import InputError
 from lookaround.core.io import array_fingerprint, save_json
 from lookaround.data.outputs import claim_output_folder
 from lookaround.experiment.config import ExperimentConfig, train_config
-from lookaround.experiment.protocol import choose_map, query_traversals
-from lookaround.experiment.traversals import (
+from lookaround.experiment.protocol import (
+    choose_map,
+    query_traversals,
+)
+from lookaround.experiment.split import (
     TrainingPortion,
     TraversalPortion,
-    open_traversals,
-    runs_to_rows,
     select_portions,
     training_portions,
+)
+from lookaround.experiment.traversals import (
+    open_traversals,
+    runs_to_rows,
 )
 from lookaround.represent.interface import ScanSequence
 from lookaround.represent.registry import NETWORKS, RepresentationSpec
@@ -180,7 +185,7 @@ def train_networks(
         config: the experiment.
         sequences: every traversal of the dataset, by index.
         tests: the test portions of the map and the queries
-            (:func:`~lookaround.experiment.traversals.select_portions`).
+            (:func:`~lookaround.experiment.split.select_portions`).
         folder: the training cache, ``<run>/training``.
         progress: called as ``progress("training", done, total)`` per network.
     Returns ``{representation: TrainedNetwork}``.
