@@ -1,25 +1,42 @@
 """The matching pipeline, written once: difference matrix -> contrast enhancement ->
-sequence search (or nearest neighbour)."""
+sequence search (or nearest neighbour), or a registered search
+(:mod:`lookaround.match.registry`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from lookaround.core.errors import InputError
 from lookaround.match.contrast import enhance_contrast
 from lookaround.match.difference import Distance, Metric, difference_matrix
 from lookaround.match.matches import Matches
 from lookaround.match.nearest import nearest_neighbour
+from lookaround.match.registry import SEARCHES, check_search
 from lookaround.match.search import sequence_search
 from lookaround.match.settings import SearchSettings
 
 
-def search_difference(D: np.ndarray, settings: SearchSettings | None) -> Matches:
+def search_difference(
+    D: np.ndarray, settings: SearchSettings | None, search: str | None = None
+) -> Matches:
     """Matches of every query column of a ``(n_map, n_query)`` difference matrix.
 
     ``settings`` None: the nearest map row of each query (:func:`nearest_neighbour`).
     Otherwise ``D`` is contrast-enhanced over ``settings.R`` rows and searched with
     ``settings`` (:func:`sequence_search`).
+
+    ``search`` names a registered search (:data:`~lookaround.match.registry.SEARCHES`): a
+    sequence search needs ``settings``, a single-scan one takes none; one with its own
+    ``run`` gets ``D`` and ``settings`` as they are, the built-in ones run the above.
     """
+    if search is not None:
+        info = SEARCHES[check_search(search)]
+        if (info.direction is None) != (settings is None):
+            needs = "takes no settings" if info.direction is None else "needs settings"
+            raise InputError(f"settings: search {search!r} {needs}")
+        run = info.function()
+        if run is not None:
+            return run(D, settings)
     if settings is None:
         return nearest_neighbour(D)
     return sequence_search(enhance_contrast(D, R=settings.R), settings)
@@ -30,11 +47,12 @@ def match_descriptors(
     query_desc: np.ndarray,
     settings: SearchSettings | None = None,
     metric: Distance | Metric | str = Metric.EUCLIDEAN,
+    search: str | None = None,
 ) -> Matches:
     """Match ``(n_query, d)`` query descriptors against ``(n_map, d)`` map descriptors:
     their difference matrix under ``metric`` (a :class:`~lookaround.match.Distance` or its
     name, e.g. a representation's declared ``"shift-cosine:60"``), then
-    :func:`search_difference`.
+    :func:`search_difference` (with ``search``, a registered search's name).
 
     Raises InputError naming W or R when the search does not fit the data
     (:meth:`SearchSettings.check_fits`).
@@ -42,4 +60,4 @@ def match_descriptors(
     D = difference_matrix(map_desc, query_desc, metric)
     if settings is not None:
         settings.check_fits(*D.shape)
-    return search_difference(D, settings)
+    return search_difference(D, settings, search)

@@ -1,14 +1,31 @@
-"""The searches' names: one home for the table order, display names and directions.
+"""The searches' names: one home for the table order, display names, directions and the
+function each runs.
 
 Torch-free and small, so that the report, the experiment files, the runner and the CLI all
-read the same names from here (docs/extend/search.md adds one).
+read the same names from here. A new search is one :func:`register_search` call
+(docs/extend/search.md).
 """
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
 
 from lookaround.core.errors import InputError
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from lookaround.match.matches import Matches
+    from lookaround.match.settings import SearchSettings
+
+SearchRun = Callable[["np.ndarray", "SearchSettings | None"], "Matches"]
+"""A search: ``run(D, settings) -> Matches`` of a raw ``(n_map, n_query)`` difference
+matrix (lower = more similar), one match per query column; ``settings`` is None for a
+single-scan search, else the :class:`~lookaround.match.SearchSettings` to run with (its R,
+W tuned by experiments)."""
 
 
 @dataclass(frozen=True)
@@ -17,12 +34,44 @@ class SearchInfo:
 
     Attributes:
         display: the name in tables and figures.
-        direction: the ``sequence_search`` direction (``"forward"``, ``"both"``), or None
-            for a single-scan search (nearest neighbour), which has no R and W to tune.
+        direction: the ``sequence_search`` direction (``"forward"``, ``"backward"``,
+            ``"both"``) of a sequence search, which takes :class:`SearchSettings` and has R
+            and W to tune; None for a single-scan search (nearest neighbour), which gets no
+            settings.
+        run: what the search runs (:data:`SearchRun`): a callable, or ``"module:callable"``
+            imported when the search first runs (keeps this module light); None: the
+            built-in search of ``direction``, nearest neighbour or the contrast-enhanced
+            ``sequence_search`` (:func:`lookaround.match.search_difference`).
     """
 
     display: str
     direction: str | None
+    run: str | SearchRun | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.display, str) or not self.display:
+            raise InputError(f"display must be a non-empty string, got {self.display!r}")
+        if self.direction not in (None, "forward", "backward", "both"):
+            raise InputError(
+                f"direction must be None, 'forward', 'backward' or 'both', got {self.direction!r}"
+            )
+        if self.run is None:
+            return
+        if isinstance(self.run, str):
+            module, _, attribute = self.run.partition(":")
+            if not module or not attribute:
+                raise InputError(f"run must be 'module:callable', got {self.run!r}")
+        elif not callable(self.run):
+            raise InputError(
+                f"run must be a callable or 'module:callable', got {type(self.run).__name__}"
+            )
+
+    def function(self) -> SearchRun | None:
+        """The callable :attr:`run` names (imported now); None for a built-in search."""
+        if not isinstance(self.run, str):
+            return self.run
+        module, _, attribute = self.run.partition(":")
+        return cast("SearchRun", getattr(importlib.import_module(module), attribute))
 
 
 SEARCHES: dict[str, SearchInfo] = {
@@ -30,10 +79,34 @@ SEARCHES: dict[str, SearchInfo] = {
     "seqslam": SearchInfo("SeqSLAM", "forward"),
     "lay": SearchInfo("LAY", "both"),
 }
-"""Search names, in table order (the paper's: NN, SeqSLAM, LAY)."""
+"""Search names, in table order (the paper's: NN, SeqSLAM, LAY), then registered ones."""
+
+BUILT_IN: tuple[str, ...] = tuple(SEARCHES)
+"""The searches that ship with lookaround (:func:`unregister_search` keeps them)."""
 
 SEQUENCE_SEARCHES: tuple[str, ...] = tuple(n for n, s in SEARCHES.items() if s.direction)
-"""The searches that have R and W to tune (Table I)."""
+"""The built-in searches that have R and W to tune (Table I); :func:`is_sequence_search`
+answers for registered ones too."""
+
+
+def register_search(name: str, info: SearchInfo) -> SearchInfo:
+    """Add search ``name`` (after the built-in ones in table order); InputError if the name
+    is taken or ``info`` is not a :class:`SearchInfo`."""
+    if not isinstance(name, str) or not name or name.startswith("-"):
+        raise InputError(f"name must be a non-empty string not starting with '-', got {name!r}")
+    if not isinstance(info, SearchInfo):
+        raise InputError(f"info must be a SearchInfo, got {type(info).__name__}")
+    if name in SEARCHES:
+        raise InputError(f"name: a search named {name!r} is registered already")
+    SEARCHES[name] = info
+    return info
+
+
+def unregister_search(name: str) -> None:
+    """Remove a search added by :func:`register_search` (the built-in ones stay)."""
+    if name in BUILT_IN:
+        raise InputError(f"name: {name!r} is a built-in search")
+    SEARCHES.pop(check_search(name, "name"))
 
 
 def check_search(name: str, argument: str = "search") -> str:
@@ -41,6 +114,11 @@ def check_search(name: str, argument: str = "search") -> str:
     if name not in SEARCHES:
         raise InputError(f"{argument}: unknown search {name!r}; choose from {list(SEARCHES)}")
     return name
+
+
+def is_sequence_search(name: str) -> bool:
+    """Whether search ``name`` is a sequence search (has a direction, and R and W)."""
+    return SEARCHES[check_search(name)].direction is not None
 
 
 def search_direction(name: str) -> str:

@@ -1,9 +1,10 @@
 """The representations' names and one factory, :func:`build_representation`.
 
 Torch-free and small, so that the report, the experiment files, the runner and the CLI all
-read the same names from here. Adding a representation is one entry in
-:data:`REPRESENTATIONS` plus its own module (built lazily: a network's module, and so
-PyTorch, is imported only when one is built; docs/extend/representation.md).
+read the same names from here. Adding a representation is its own module plus one entry in
+:data:`REPRESENTATIONS`, or one :func:`register_representation` call (built lazily: a
+network's module, and so PyTorch, is imported only when one is built;
+docs/extend/representation.md).
 """
 
 from __future__ import annotations
@@ -99,6 +100,35 @@ NETWORKS: tuple[str, ...] = tuple(n for n, r in REPRESENTATIONS.items() if r.net
 
 RAW_SCANS: tuple[str, ...] = tuple(n for n, r in REPRESENTATIONS.items() if r.kind == "raw")
 """Representations that are the scans themselves."""
+
+BUILT_IN: tuple[str, ...] = tuple(REPRESENTATIONS)
+"""The representations that ship with lookaround (:func:`unregister_representation` keeps
+them)."""
+
+
+def register_representation(name: str, info: RepresentationInfo) -> RepresentationInfo:
+    """Add representation ``name`` (after the built-in ones in table order); InputError if
+    the name is taken, ``info`` is not a :class:`RepresentationInfo` or its builder is not
+    ``"module:callable"``."""
+    if not isinstance(name, str) or not name or name.startswith("-"):
+        raise InputError(f"name must be a non-empty string not starting with '-', got {name!r}")
+    if not isinstance(info, RepresentationInfo):
+        raise InputError(f"info must be a RepresentationInfo, got {type(info).__name__}")
+    module, _, attribute = str(info.builder).partition(":")
+    if not isinstance(info.builder, str) or not module or not attribute:
+        raise InputError(f"info.builder must be 'module:callable', got {info.builder!r}")
+    if name in REPRESENTATIONS:
+        raise InputError(f"name: a representation named {name!r} is registered already")
+    REPRESENTATIONS[name] = info
+    return info
+
+
+def unregister_representation(name: str) -> None:
+    """Remove a representation added by :func:`register_representation` (the built-in ones
+    stay)."""
+    if name in BUILT_IN:
+        raise InputError(f"name: {name!r} is a built-in representation")
+    REPRESENTATIONS.pop(check_representation(name, "name"))
 
 
 @dataclass(frozen=True)
