@@ -8,7 +8,6 @@ from __future__ import annotations
 import dataclasses
 import logging
 import sys
-from enum import Enum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -17,10 +16,11 @@ import typer
 from rich.console import Console
 
 from lookaround.core.errors import LookaroundError
+from lookaround.core.plugins import PLUGINS_VARIABLE, load_plugins
 from lookaround.data.scan import DEFAULT_MIN_VALID, Pooling
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import Direction, Method, SearchSettings
-from lookaround.match.registry import SEARCHES, search_direction
+from lookaround.match.registry import SEARCHES, check_search, search_direction
 from lookaround.online import LOCALISER_SETTINGS, IndexKind
 
 app = typer.Typer(
@@ -44,9 +44,6 @@ MinValid = Annotated[
 
 FORCE_HELP = "write into a non-empty folder that this command did not create"
 
-Search = Enum("Search", {name: name for name in SEARCHES}, type=str)
-"""The registered searches (``lookaround.match.registry.SEARCHES``) as command-line choices."""
-
 
 @app.command()
 def match(
@@ -56,8 +53,12 @@ def match(
     ],
     out: Annotated[Path, typer.Option("--out", "-o", help="matches CSV to write")],
     search: Annotated[
-        Search, typer.Option(help="nn, seqslam (forward) or lay (both directions)")
-    ] = Search["lay"],
+        str,
+        typer.Option(
+            help="a registered search: nn, seqslam (forward), lay (both directions) or one "
+            f"a plugin registers ({PLUGINS_VARIABLE})"
+        ),
+    ] = "lay",
     metric: Annotated[
         str | None,
         typer.Option(
@@ -98,16 +99,16 @@ def match(
 
     check_output_file(out, [map_descriptors, query_descriptors])
     settings = None
-    if search.value != "nn":
+    if SEARCHES[check_search(search, "--search")].direction is not None:
         settings = SearchSettings(
             W=sequence_length, R=enhance_window, vmin=vmin, vmax=vmax, rwindow=rwindow,
-            direction=direction or search_direction(search.value), method=method,
+            direction=direction or search_direction(search), method=method,
             causal=causal,
         )  # fmt: skip
     distance = Distance.parse(metric or descriptor_distance(map_descriptors))
     matches = match_descriptors(
         load_descriptors(map_descriptors), load_descriptors(query_descriptors), settings,
-        distance,
+        distance, search,
     )  # fmt: skip
     save_matches(matches, out)
     console.print(f"{int(matches.defined.sum())} of {len(matches)} queries matched -> {out}")
@@ -633,11 +634,13 @@ def run_command(
 
 
 def run(argv: list[str] | None = None) -> int:
-    """Run the CLI on ``argv``; return the exit code instead of exiting."""
+    """Run the CLI on ``argv``; return the exit code instead of exiting. The plugins of
+    ``LOOKAROUND_PLUGINS`` are imported first (:func:`lookaround.core.plugins.load_plugins`)."""
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     for handler in logging.getLogger().handlers:  # libraries that set their own logger
         handler.setLevel(logging.WARNING)  # levels (dask's INFO) stay quiet too
     try:
+        load_plugins()
         app(args=argv, prog_name="lookaround")  # usage errors: message + SystemExit(2)
     except SystemExit as done:
         return done.code if isinstance(done.code, int) else (0 if done.code is None else 1)

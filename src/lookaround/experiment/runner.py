@@ -82,7 +82,7 @@ from lookaround.experiment.traversals import (
     open_traversals,
     select_portions,
 )
-from lookaround.match.registry import SEQUENCE_SEARCHES, search_direction
+from lookaround.match.registry import is_sequence_search, search_direction
 from lookaround.report import average_recalls, average_reverse, average_summaries, write_report
 from lookaround.represent.embed import descriptor_distance
 
@@ -258,7 +258,7 @@ def check_inputs(
         if spec.checkpoint is not None and not os.path.isfile(spec.checkpoint):
             raise InputError(f"representations: checkpoint of {spec.name} not found: "
                              f"{spec.checkpoint}")  # fmt: skip
-    if not any(search in SEQUENCE_SEARCHES for search in config.searches):
+    if not any(is_sequence_search(search) for search in config.searches):
         return
     base = config.search
     n_map = len(traversals[map_index].xy)
@@ -276,7 +276,7 @@ def _grid_keys(config: ExperimentConfig, tuning: Sequence[int]) -> list[Key]:
         (spec.name, search, q, R, W)
         for spec in config.representations
         for search in config.searches
-        if search in SEQUENCE_SEARCHES
+        if is_sequence_search(search)
         for q in tuning
         for R in config.grid.R
         for W in config.grid.W
@@ -314,7 +314,7 @@ def _evaluate(
     def task(rep: str, search: str, q: int, R: int | None, W: int | None) -> EvaluationTask:
         settings = (
             base.replace(R=R, W=W, direction=search_direction(search))
-            if search in SEQUENCE_SEARCHES
+            if is_sequence_search(search)
             else None
         )
         return EvaluationTask(rep, search, traversals[q].name, descriptors[rep, map_index],

@@ -30,6 +30,7 @@ from distributed import Client, LocalCluster, as_completed
 
 from lookaround.core.errors import InputError
 from lookaround.core.io import save_json
+from lookaround.core.plugins import load_plugins
 from lookaround.evaluate import (
     RECALL_NS,
     PRSummary,
@@ -54,7 +55,12 @@ from lookaround.match import (
     enhance_contrast,
     sequence_search,
 )
-from lookaround.match.registry import SEQUENCE_SEARCHES, check_search, search_direction
+from lookaround.match.registry import (
+    SEARCHES,
+    SearchRun,
+    is_sequence_search,
+    search_direction,
+)
 from lookaround.represent.embed import embed_rows
 from lookaround.represent.registry import (
     REPRESENTATIONS,
@@ -120,7 +126,7 @@ class EvaluationTask:
         if not segments or segments[0] != 0 or (np.diff(segments) <= 0).any():
             raise InputError(f"query_segments must increase from 0, got {list(segments)}")
         object.__setattr__(self, "query_segments", segments)
-        sequence = check_search(self.search) in SEQUENCE_SEARCHES
+        sequence = is_sequence_search(self.search)
         if not sequence and self.settings is not None:
             raise InputError(f"search {self.search!r} takes no search settings")
         if sequence and (
@@ -173,6 +179,7 @@ def embed_traversal(
     traversal ``fit_on``, the map, seeded by its ``seed``: the same vocabulary, and so the
     same representation key, for the map and every query.
     """
+    load_plugins()  # in a worker process: the representations the plugins register
     sequence = open_traversal(dataset, index)
     representations = []
     for spec in specs:
@@ -258,6 +265,7 @@ def evaluate_pair(
         )
     if not tasks:
         return []
+    load_plugins()  # in a worker process: the searches the plugins register
     first = tasks[0]
     D = difference_matrix(
         load_rows(first.map_descriptors, first.map_rows),
@@ -271,7 +279,12 @@ def evaluate_pair(
         task = tasks[i]
         try:
             matches = None
-            if task.settings is None:
+            run = SEARCHES[task.search].function()
+            if run is not None:  # a registered search: on the raw matrix, per segment
+                matches = search_segments(D, task.settings, task.query_segments, run)
+                evaluation = evaluate_matches(matches, map_xy, query_xy, task.radius)
+                recall = {1: recall_at_1_of_matches(matches, map_xy, query_xy, task.radius)}
+            elif task.settings is None:
                 evaluation = evaluate_ball_search(D, map_xy, query_xy, task.radius)
                 recall = recall_at_n(D, map_xy, query_xy, task.radius)
             else:
@@ -298,23 +311,27 @@ def evaluate_pair(
 
 
 def search_segments(
-    DD: np.ndarray, settings: SearchSettings, starts: Sequence[int] = (0,)
+    DD: np.ndarray,
+    settings: SearchSettings | None,
+    starts: Sequence[int] = (0,),
+    run: SearchRun = sequence_search,
 ) -> Matches:
-    """:func:`lookaround.match.sequence_search` of each run of query columns alone.
+    """:func:`lookaround.match.sequence_search` (or another ``run``) of each run of query
+    columns alone.
 
     Args:
         DD: ``(n_map, n_query)`` enhanced difference matrix (enhancement is per query
-            column, so enhancing the whole matrix equals enhancing each run's columns).
-        settings: the sequence search.
+            column, so enhancing the whole matrix equals enhancing each run's columns), or
+            the raw one for a registered search's ``run``.
+        settings: the sequence search (None for a registered single-scan search).
         starts: increasing first columns of the runs, the first 0; each run ends where the
             next starts. No trajectory spans two runs; a run shorter than the search's
             window gets no matches (index -1, score NaN), as the columns at a run's ends.
+        run: the search (:data:`lookaround.match.registry.SearchRun`).
     Returns ``n_query`` matches, the runs' in column order.
     """
     bounds = [*starts, DD.shape[1]]
-    parts = [
-        sequence_search(DD[:, a:b], settings) for a, b in zip(bounds[:-1], bounds[1:], strict=True)
-    ]
+    parts = [run(DD[:, a:b], settings) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
     return Matches(
         index=np.concatenate([m.index for m in parts]),
         score=np.concatenate([m.score for m in parts]),

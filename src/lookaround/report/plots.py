@@ -15,7 +15,7 @@ from lookaround.represent.registry import REPRESENTATIONS, check_representation
 
 LINE_STYLES = (":", "--", "-")
 """One line style per search, in :data:`lookaround.match.registry.SEARCHES` order (NN dotted,
-SeqSLAM dashed, LAY solid)."""
+SeqSLAM dashed, LAY solid; registered searches reuse them in turn)."""
 
 COLOURS = "tab10"
 """The qualitative colour map of the representations, one colour each in
@@ -28,7 +28,9 @@ def row_style(representation: str, search: str) -> dict[str, Any]:
     representation = check_representation(representation, "representation")
     return {
         "color": colormaps[COLOURS].colors[list(REPRESENTATIONS).index(representation)],
-        "linestyle": LINE_STYLES[list(SEARCHES).index(check_search(search, "search"))],
+        "linestyle": LINE_STYLES[
+            list(SEARCHES).index(check_search(search, "search")) % len(LINE_STYLES)
+        ],
     }
 
 

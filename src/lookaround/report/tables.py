@@ -23,7 +23,7 @@ from lookaround.evaluate.grid import GridChoice
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.evaluate.recall import RECALL_NS
 from lookaround.evaluate.reverse import ReverseRevisits
-from lookaround.match.registry import SEARCHES, SEQUENCE_SEARCHES, check_search
+from lookaround.match.registry import SEARCHES, check_search, is_sequence_search
 from lookaround.report.names import display_name
 from lookaround.represent.registry import REPRESENTATIONS, check_representation
 
@@ -231,10 +231,8 @@ def table_one(choices: Mapping[tuple[str, str], GridChoice]) -> Table:
     entries = []
     for key, choice in choices.items():
         representation, search = _check_row_name(key, "choices")
-        if search not in SEQUENCE_SEARCHES:
-            raise InputError(
-                f"choices: search {search!r} has no R or W; use one of {SEQUENCE_SEARCHES}"
-            )
+        if not is_sequence_search(search):
+            raise InputError(f"choices: search {search!r} has no R or W; use a sequence search")
         entries.append((key, (float(choice.R), float(choice.W))))
     entries.sort(key=lambda entry: _table_order(entry[0]))
     return Table(
