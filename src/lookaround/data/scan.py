@@ -294,10 +294,15 @@ class ScanReader:
     def with_options(self, options: ScanOptions) -> ScanReader:
         return replace(self, options=options)
 
+    def load_image(self, path: Path) -> np.ndarray:
+        """The stored uint8 image of one scan file, a grey PNG; a format that stores its
+        scans another way overrides this (docs/extend/dataset-format.md)."""
+        return read_gray_png(path)
+
     def read(self, path: str | os.PathLike) -> RadarScan:
         """Decode one scan file."""
         path = Path(path)
-        image = read_gray_png(path)
+        image = self.load_image(path)
         if self.header is None:
             return self._read_plain(image, path)
         power, azimuths, timestamps, valid = self._decode(image, path)
@@ -355,7 +360,7 @@ class ScanReader:
     def read_compact(self, path: str | os.PathLike) -> tuple[np.ndarray, float]:
         """Only the power of one scan, as :func:`pool_bins` integers and their scale: what
         worker processes send back (a quarter of the float32 bytes when unpooled)."""
-        image = read_gray_png(path)
+        image = self.load_image(Path(path))
         if self.header is None:
             power = self._read_plain(image, Path(path), pooled=False).power
         else:
