@@ -37,6 +37,7 @@ from lookaround.match import (
     search_difference,
 )
 from lookaround.match import registry as searches
+from lookaround.report.plots import row_style
 from lookaround.represent import registry as representations
 from lookaround.sim.synthetic import synthetic_pair
 
@@ -284,6 +285,10 @@ def test_a_registered_search_is_listed_after_the_built_in_ones_and_removed(folde
     assert list(searches.SEARCHES)[-1] == "smallest"
     assert not searches.is_sequence_search("smallest")
     assert info.function() is smallest
+    assert (
+        row_style("raw-polar", "smallest")["linestyle"]
+        == row_style("raw-polar", "nn")["linestyle"]
+    )  # figures reuse the line styles in turn
     pair = synthetic_pair(100, seed=1)
     matches = match_descriptors(pair.map_desc, pair.query_desc, search="smallest")
     np.testing.assert_array_equal(

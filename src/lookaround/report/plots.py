@@ -19,15 +19,17 @@ SeqSLAM dashed, LAY solid; registered searches reuse them in turn)."""
 
 COLOURS = "tab10"
 """The qualitative colour map of the representations, one colour each in
-:data:`lookaround.represent.registry.REPRESENTATIONS` order (ten colours)."""
+:data:`lookaround.represent.registry.REPRESENTATIONS` order (ten colours, reused in turn
+beyond ten)."""
 
 
 def row_style(representation: str, search: str) -> dict[str, Any]:
     """Matplotlib line properties of a (representation, search) row: the colour says the
     representation, the line style the search, the same in every figure."""
     representation = check_representation(representation, "representation")
+    colours = colormaps[COLOURS].colors
     return {
-        "color": colormaps[COLOURS].colors[list(REPRESENTATIONS).index(representation)],
+        "color": colours[list(REPRESENTATIONS).index(representation) % len(colours)],
         "linestyle": LINE_STYLES[
             list(SEARCHES).index(check_search(search, "search")) % len(LINE_STYLES)
         ],
