@@ -41,7 +41,7 @@ from lookaround.report.plots import row_style
 from lookaround.represent import registry as representations
 from lookaround.sim.synthetic import synthetic_pair
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GUIDES = ROOT / "docs" / "extend"
 PRESET = ROOT / "experiments" / "demo-quick.toml"
 BLOCK = re.compile(r"^```(\w+)\n(.*?)^```$", re.DOTALL | re.MULTILINE)
