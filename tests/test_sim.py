@@ -14,7 +14,8 @@ from lookaround.sim import (
     form_scan,
     simulate,
 )
-from lookaround.sim.radar import clipping, power_parts
+from lookaround.sim.radar import power_parts
+from lookaround.sim.receiver import clipping
 from lookaround.sim.traversal import write_simulated
 from lookaround.sim.world import Scene
 

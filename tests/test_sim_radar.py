@@ -10,23 +10,15 @@ from scipy import stats
 
 from lookaround.errors import InputError
 from lookaround.sim import RadarConfig, SimulationConfig, Weather, form_scan, simulate
-from lookaround.sim.radar import (
-    _atan2,
-    _candidate_rays,
-    _cast_rays,
-    _correlated_quantiles,
-    _glint,
+from lookaround.sim.output import (
     adjacent_bin_correlation,
-    azimuth_gain,
-    clipping,
     copula_mixing,
-    expected_power,
-    interference,
+    correlated_quantiles,
     pooled_output_table,
-    power_parts,
-    self_return,
     table_level,
 )
+from lookaround.sim.radar import expected_power, power_parts
+from lookaround.sim.rays import candidate_rays, cast_rays, facade_glint
 from lookaround.sim.realism import (
     patch_features,
     point_falloff,
@@ -35,6 +27,8 @@ from lookaround.sim.realism import (
     streaks,
     travel_correlation,
 )
+from lookaround.sim.receiver import azimuth_gain, clipping, interference, self_return
+from lookaround.sim.returns import atan2
 from lookaround.sim.scatterers import (
     city_scatterers,
     day_scatterers,
@@ -147,10 +141,10 @@ def test_beams_meet_the_walls_a_brute_force_search_finds():
         directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
         ones, keys = np.ones(40), np.arange(40, dtype=np.int64)
         args = (poses[:, :2], directions, segments, ones, 0.5 * ones, keys)
-        first, count = _candidate_rays(poses[:, :2], directions, segments)
+        first, count = candidate_rays(poses[:, :2], directions, segments)
         assert count.sum() < 0.5 * n * len(segments) or trial % 2  # culling culls
-        culled = _cast_rays(*args, first, count, 0.03, 0.4, 1.0, 4)
-        every = _cast_rays(*args, np.zeros(40, np.int64), np.full(40, n), 0.03, 0.4, 1.0, 4)
+        culled = cast_rays(*args, first, count, 0.03, 0.4, 1.0, 4)
+        every = cast_rays(*args, np.zeros(40, np.int64), np.full(40, n), 0.03, 0.4, 1.0, 4)
         for a, b in zip(culled, every, strict=True):
             np.testing.assert_array_equal(a, b)
 
@@ -291,7 +285,7 @@ def test_correlated_quantiles_are_uniform_and_correlate_with_the_weight():
     draws = np.random.default_rng(2).integers(0, 65536, (200, 1001), dtype=np.uint16)
     previous = -1.0
     for a in (0.0, 0.3, 0.6, 1.0):
-        q = _correlated_quantiles(draws, a, 64)
+        q = correlated_quantiles(draws, a, 64)
         counts = np.bincount(q.ravel(), minlength=64)
         assert counts.min() > 0.85 * q.size / 64 and counts.max() < 1.15 * q.size / 64
         lag1 = np.corrcoef(q[:, :-1].ravel(), q[:, 1:].ravel())[0, 1]
@@ -430,7 +424,7 @@ def test_a_point_in_range_of_its_own_row_is_kept_however_far_from_the_middle_pos
 @settings(max_examples=300, deadline=None)
 def test_fast_atan2_agrees_with_numpy(y, x):
     assume(x != 0 or y != 0)  # the origin has no direction
-    difference = (_atan2(y, x) - np.arctan2(y, x) + np.pi) % (2 * np.pi) - np.pi
+    difference = (atan2(y, x) - np.arctan2(y, x) + np.pi) % (2 * np.pi) - np.pi
     assert abs(difference) < 1e-8
 
 
@@ -540,8 +534,8 @@ def test_interference_raises_whole_azimuths_at_the_specified_rate():
 
 
 def test_wall_glints_are_fixed_to_the_wall():
-    values = np.array([_glint(7, cell, 1.0) for cell in range(4000)])
-    assert _glint(7, 12, 1.0) == _glint(7, 12, 1.0)
+    values = np.array([facade_glint(7, cell, 1.0) for cell in range(4000)])
+    assert facade_glint(7, 12, 1.0) == facade_glint(7, 12, 1.0)
     assert values.mean() == pytest.approx(1.0, abs=0.08)
     assert np.log(values).std() == pytest.approx(1.0, abs=0.05)
     # the same wall seen from two places keeps its glints; a different wall has others

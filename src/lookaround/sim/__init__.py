@@ -28,7 +28,8 @@ from lookaround.geometry import even_path
 from lookaround.io import array_fingerprint, file_fingerprint, load_positions, save_json
 from lookaround.outputs import claim_output_folder
 from lookaround.sim import radar as scan_formation
-from lookaround.sim.radar import RadarConfig, Weather, form_scan
+from lookaround.sim.radar import form_scan
+from lookaround.sim.radar_config import RadarConfig, Weather
 from lookaround.sim.route import (
     DriveConfig,
     RouteConfig,

@@ -7,7 +7,7 @@ from scipy import ndimage
 
 from lookaround.checks import finite_matrix
 from lookaround.errors import InputError
-from lookaround.sim.radar import RadarConfig
+from lookaround.sim.radar_config import RadarConfig
 
 HISTOGRAM_EDGES = np.linspace(0.0, 1.0, 33)  # power histogram bins, output units
 AUTOCORRELATION_LAGS = (1, 2, 4, 8)

@@ -17,7 +17,8 @@ from lookaround.errors import InputError
 from lookaround.geometry import chain_odometry
 from lookaround.io import array_fingerprint
 from lookaround.sim import radar as scan_formation
-from lookaround.sim.radar import RadarConfig, Weather, form_scan
+from lookaround.sim.radar import form_scan
+from lookaround.sim.radar_config import RadarConfig, Weather
 from lookaround.sim.route import SCAN_PERIOD_US, noisy_odometry
 from lookaround.sim.world import City, Scene, moving_traffic
 

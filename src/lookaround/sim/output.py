@@ -1,0 +1,215 @@
+"""What the sensor reports for an expected power: the output table (Rician over speckle,
+quantised to 8-bit 0.5 dB steps, mean-pooled into the output bin), the quantiles that
+neighbouring bins share, and the look-up that forms the output scan."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numba
+import numpy as np
+from scipy import stats
+
+from lookaround.errors import InputError
+
+TABLE_QUANTILES = 64  # quantiles per expected power in the output table
+_TABLE_STEP = 0.05  # log10 steps of expected power in the output table
+_TABLE_FLOOR = -1.0  # log10 of the lowest expected power in the table (gain below 1)
+_COHERENT_STEPS = 8  # diffuse shares 1, 1/2, ..., 1/128 in the output table
+
+
+@lru_cache(maxsize=8)
+def adjacent_bin_correlation(n_native: int, cell_bins: float) -> float:
+    """Rank (Spearman) correlation of the diffuse power of neighbouring output bins: each
+    is the mean of ``n_native`` native bins of one complex Gaussian field correlated over
+    ``cell_bins`` native bins along range (the range impulse response), so the bins share
+    the field across their boundary. Deterministic."""
+    samples = 20000
+    field = _range_field(np.random.default_rng(20200601), samples * n_native, cell_bins)
+    pooled = (np.abs(field) ** 2).reshape(samples, n_native).mean(axis=1)
+    return float(stats.spearmanr(pooled[:-1], pooled[1:]).statistic)
+
+
+@lru_cache(maxsize=8)
+def copula_mixing(n_native: int, cell_bins: float) -> float:
+    """The weight ``a`` in [0, 1] of :func:`correlated_quantiles` that gives neighbouring
+    bins' quantiles the rank correlation :func:`adjacent_bin_correlation` (at most ~0.5,
+    that of ``a = 1``: a one-bin moving average cannot give more)."""
+    draws = np.random.default_rng(20200602).integers(0, 65536, (50, 1001), dtype=np.uint16)
+    weights = np.linspace(0.0, 1.0, 51)
+    achieved = []
+    for a in weights:
+        q = correlated_quantiles(draws, a, TABLE_QUANTILES).astype(float)
+        achieved.append(float(np.corrcoef(q[:, :-1].ravel(), q[:, 1:].ravel())[0, 1]))
+    target = adjacent_bin_correlation(n_native, cell_bins)
+    return float(np.interp(target, np.maximum.accumulate(achieved), weights))
+
+
+@numba.njit(cache=True, fastmath=True)
+def correlated_quantiles(draws, a, n_q):  # pragma: no cover
+    """``(n_az, n_bins)`` uint8 table quantiles, each uniform on ``0 .. n_q - 1``, that
+    neighbouring bins along range share in part (a Gaussian-free copula): bin ``b`` takes
+    the CDF of ``u[b + 1] + a u[b]``, ``u`` the ``(n_az, n_bins + 1)`` uint16 ``draws``
+    as uniforms; the rank correlation of neighbours grows with ``a``, bins two apart are
+    independent."""
+    n_az, n_bins = draws.shape[0], draws.shape[1] - 1
+    out = np.empty((n_az, n_bins), dtype=np.uint8)
+    scale = 1.0 / 65536.0
+    for i in range(n_az):
+        row, o = draws[i], out[i]
+        for b in range(n_bins):
+            s = (row[b + 1] + 0.5) * scale + a * (row[b] + 0.5) * scale
+            if a == 0:
+                f = s
+            elif s < a:
+                f = s * s / (2 * a)
+            elif s < 1:
+                f = s - a / 2
+            else:
+                f = 1 - (1 + a - s) ** 2 / (2 * a)
+            o[b] = min(int(f * n_q), n_q - 1)
+    return out
+
+
+@lru_cache(maxsize=8)
+def pooled_output_table(
+    n_native: int, cell_bins: float, noise_counts: float, db_per_unit: float, looks: int = 1
+) -> np.ndarray:
+    """What the sensor reports for an expected power, as quantiles.
+
+    A bin of expected power ``T`` (in noise units: the receiver noise alone is 1, or its
+    azimuth's gain :func:`lookaround.sim.receiver.azimuth_gain`) holds a steady
+    (coherent) share ``f`` and a random (diffuse: speckle of distributed scatterers plus
+    receiver noise) share ``1 - f``: each native bin holds
+    ``T * noise_counts * mean_l |sqrt(f) + sqrt(1 - f) a_l|^2`` power counts, the mean over
+    ``looks`` independent ``a_l``, each a unit-power complex Gaussian correlated along range
+    over ``cell_bins`` native bins (the range impulse response's amplitude spread). The
+    sensor reports ``round(2550 / db_per_unit * log10(count))`` of the integer count (0
+    below 1 count), clipped to 255, and ``n_native`` such bins are mean-pooled.
+
+    Returns:
+        ``(8, n_levels, 64)`` float32 output in [0, 1]: ``[j, k]`` holds the 64
+        quantiles (at ``(q + 0.5) / 64``) for a diffuse share ``1 - f = 2 ** -j`` and
+        ``log10 T = -1 + k * 0.05`` (:func:`table_level`). Deterministic.
+    """
+    if looks < 1:
+        raise InputError(f"looks must be >= 1, got {looks}")
+    rng = np.random.default_rng(20200531)
+    per_decade = 2550.0 / db_per_unit
+    saturated = db_per_unit / 10 - np.log10(noise_counts) + 1.0
+    log_t = np.arange(_TABLE_FLOOR, saturated + _TABLE_STEP / 2, _TABLE_STEP)
+    samples = 2048
+    # each sample's n_native bins from the field, samples far enough apart to be independent
+    stride = n_native + int(np.ceil(4 * cell_bins))
+    fields = [_range_field(rng, samples * stride, cell_bins).reshape(samples, stride)[:, :n_native]
+              .ravel() for _ in range(looks)]  # fmt: skip
+    phase = np.repeat(np.exp(2j * np.pi * rng.random(samples)), n_native)  # one per return
+    picks = ((np.arange(TABLE_QUANTILES) + 0.5) / TABLE_QUANTILES * samples).astype(int)
+    table = np.empty((_COHERENT_STEPS, len(log_t), TABLE_QUANTILES), dtype=np.float32)
+    for j in range(_COHERENT_STEPS):
+        share = 2.0**-j
+        unit = np.mean([np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * f) ** 2
+                        for f in fields], axis=0)  # fmt: skip
+        counts = np.floor(10 ** log_t[:, None] * noise_counts * unit[None, :])
+        level = np.minimum(np.round(per_decade * np.log10(np.maximum(counts, 1.0))), 255)
+        pooled = level.reshape(len(log_t), samples, n_native).mean(axis=2) / 255
+        table[j] = np.sort(pooled, axis=1)[:, picks]
+    return table
+
+
+def table_level(log10_power: float) -> int:
+    """Index along :func:`pooled_output_table`'s power axis of the level
+    ``10 ** log10_power`` (a multiple of the table's 0.05 step)."""
+    return int(round((log10_power - _TABLE_FLOOR) / _TABLE_STEP))
+
+
+def _range_field(rng: np.random.Generator, n: int, cell_bins: float) -> np.ndarray:
+    """``(n,)`` unit-power complex Gaussian along range, its amplitude correlated over
+    ``cell_bins`` native bins (white noise through a Gaussian range impulse response)."""
+    pad = int(np.ceil(4 * cell_bins)) + 1
+    noise = rng.standard_normal((2, n + 2 * pad))
+    kernel = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(cell_bins, 1e-3)) ** 2)
+    field = np.convolve(noise[0] + 1j * noise[1], kernel, mode="valid")[:n]
+    return field / np.sqrt(2 * np.sum(kernel**2))
+
+
+def draw_output(
+    points: np.ndarray,
+    walls: np.ndarray,
+    shares: np.ndarray,
+    self_coherent: np.ndarray,
+    bin_diffuse: np.ndarray,
+    row_diffuse: np.ndarray,
+    row_gain: np.ndarray,
+    quantiles: np.ndarray,
+    table: np.ndarray,
+    out_steps: int,
+) -> np.ndarray:
+    """Output of each bin (its power assembled from
+    :class:`lookaround.sim.radar.PowerParts`, the receiver noise
+    included in ``bin_diffuse``, times its azimuth's ``row_gain``): its quantile
+    ``quantiles`` ``(n_azimuths, n_bins)`` of the table at its diffuse share and expected
+    power, rounded to a multiple of ``1 / out_steps`` (a mean of 8-bit native bins)."""
+    coherent, diffuse = _assemble(points, walls, shares, self_coherent, bin_diffuse, row_diffuse,
+                                  row_gain)  # fmt: skip
+    total = coherent + diffuse
+    return _look_up(total, diffuse, np.log(total), quantiles, table, _TABLE_FLOOR, _TABLE_STEP,
+                    out_steps)  # fmt: skip
+
+
+@numba.njit(cache=True, fastmath=True)
+def _assemble(points, walls, shares, self_coherent, bin_diffuse, row_diffuse,
+              row_gain):  # pragma: no cover  # fmt: skip
+    """Coherent and diffuse (at least the receiver noise, 1) power of each bin, times its
+    azimuth's gain; ``shares``: the steady shares of the points' and the walls' power."""
+    n_az, n_bins = walls.shape
+    n_near = self_coherent.shape[1]
+    coherent = np.empty_like(walls)
+    diffuse = np.empty_like(walls)
+    ps, ws = shares[0], shares[1]
+    for i in range(n_az):
+        g = row_gain[i]
+        for b in range(n_bins):
+            p, w = points[i, b], walls[i, b]
+            own = self_coherent[i, b] if b < n_near else 0.0
+            coherent[i, b] = g * (ps * p + ws * w + own)
+            rest = (1 - ps) * p + (1 - ws) * w + bin_diffuse[b] + row_diffuse[i]
+            diffuse[i, b] = g * max(rest, 1.0)
+    return coherent, diffuse
+
+
+@numba.njit(cache=True, fastmath=True)
+def _look_up(total, diffuse, log_total, quantiles, table, log_floor, log_step,
+             out_steps):  # pragma: no cover  # fmt: skip
+    """Table quantile of each bin of ``total`` power with ``diffuse`` power: at the
+    diffuse share's step (the nearest power of 1/2) and the power level (the table's first
+    level is ``10 ** log_floor``; ``log_total`` is the natural log of ``total``),
+    interpolated to the next level in log power, rounded to a multiple of
+    ``1 / out_steps``. Per row, the table positions first (a loop the
+    compiler vectorises), then the look-ups."""
+    n_az, n_bins = total.shape
+    steps, top, n_q = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
+    flat = table.ravel()
+    floor = np.float32(log_floor * np.log(10.0))  # natural logs (numpy's log is the faster)
+    step = np.float32(log_step * np.log(10.0))
+    halves = (2.0 ** (np.arange(1, steps + 1) - 0.5)).astype(np.float32)  # j's boundaries
+    out = np.empty_like(total)
+    index = np.empty(n_bins, dtype=np.int64)
+    weight = np.empty(n_bins, dtype=np.float32)
+    for i in range(n_az):
+        t_row, d_row, log_row, q_row = total[i], diffuse[i], log_total[i], quantiles[i]
+        for b in range(n_bins):
+            ratio = t_row[b] / d_row[b]
+            j = 0
+            for m in range(steps):
+                j += ratio >= halves[m]
+            f = max((log_row[b] - floor) / step, np.float32(0.0))
+            k = min(int(f), top - 1)
+            w = min(f - k, np.float32(1.0))
+            index[b] = (j * (top + 1) + k) * n_q + q_row[b]
+            weight[b] = w
+        o = out[i]
+        for b in range(n_bins):
+            v = flat[index[b]] * (1 - weight[b]) + flat[index[b] + n_q] * weight[b]
+            o[b] = np.floor(v * out_steps + 0.5) / out_steps
+    return out

@@ -1,0 +1,143 @@
+"""Returns of the scene into range bins: the walls' (with the nearest wall's multipath
+ghost) and the point targets', the ground's among them."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from lookaround.sim.rays import crossing
+
+# the compiler's fast-math licences that keep inf and nan meaning what they mean
+_FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
+
+
+@numba.njit(cache=True)
+def add_wall_returns(power, ranges, strength, smear, resolution, ghost_gain):  # pragma: no cover
+    """Wall returns (spread behind the hit over the footprint's range extent, the same
+    energy however far) and the nearest wall's multipath ghost, evaluated only on the bins
+    they reach."""
+    n_az, n_bins = power.shape
+    sigma = 0.7 * resolution
+    for i in range(n_az):
+        for k in range(ranges.shape[1]):
+            r = ranges[i, k]
+            if not r < n_bins * resolution or strength[i, k] <= 0:
+                continue
+            tail = max(smear[i, k], sigma)
+            first = max(0, int((r - 3 * sigma) / resolution))
+            last = min(n_bins, int((r + 3 * tail) / resolution) + 1)
+            for b in range(first, last):
+                delta = (b + 0.5) * resolution - r
+                spread = sigma if delta < 0 else tail
+                power[i, b] += strength[i, k] * sigma / tail * np.exp(-0.5 * (delta / spread) ** 2)
+        r = ranges[i, 0]
+        g = 2 * r
+        if not g < n_bins * resolution:
+            continue
+        first = max(0, int((g - 3 * sigma) / resolution))
+        last = min(n_bins, int((g + 3 * sigma) / resolution) + 1)
+        for b in range(first, last):
+            delta = (b + 0.5) * resolution - g
+            power[i, b] += ghost_gain * 4 * strength[i, 0] * np.exp(-0.5 * (delta / sigma) ** 2)
+
+
+# atan(z) = z P(z ** 2) on 0 <= z <= 1, least squares at Chebyshev nodes: within 7e-9 rad
+_ATAN_COEFFICIENTS = (0.9999998712, -0.33332524, 0.1998488469, -0.1415480604, 0.104775392,
+                      -0.07194384542, 0.03934541314, -0.01415234803, 0.002398139012)  # fmt: skip
+
+
+@numba.njit(cache=True, inline="always")
+def atan2(y, x):  # pragma: no cover
+    """``np.arctan2(y, x)`` within 7e-9 rad (radians, in [-pi, pi]): a polynomial on the
+    octant, then the octant's symmetry; cheaper than numba's ``arctan2`` and vectorisable."""
+    ax, ay = abs(x), abs(y)
+    big, small = max(ax, ay), min(ax, ay)
+    z = small / big if big > 0 else 0.0
+    z2 = z * z
+    c = _ATAN_COEFFICIENTS
+    a = z * (c[0] + z2 * (c[1] + z2 * (c[2] + z2 * (c[3] + z2 * (c[4] + z2 * (c[5] + z2 * (
+        c[6] + z2 * (c[7] + z2 * c[8]))))))))  # fmt: skip
+    if ay > ax:
+        a = np.pi / 2 - a
+    if x < 0:
+        a = np.pi - a
+    return -a if y < 0 else a
+
+
+@numba.njit(cache=True, fastmath=_FAST)
+def splat_points(power, origins, yaw, ids, points, rcs, first_ground, ranges, which, segments,
+                 transmission, resolution, height, edge_range):  # pragma: no cover  # fmt: skip
+    """Point targets ``points[ids]``, weakened by the walls in front of them. Each point's
+    power goes to the bin of its range, in the row of its azimuth seen from the middle
+    pose (heading ``yaw``), its range from that row's pose; it is weakened by
+    ``transmission`` of each of that row's walls (``which`` ``(n_az, K)`` indices into
+    ``segments``, at ``ranges``, from :func:`lookaround.sim.rays.wall_hits`) in front of
+    it. Whether a wall lies in front of a point is decided on the line of sight to the
+    point, not on the row's beam axis: at grazing incidence the axis meets a wall metres
+    nearer or farther than the point's own bearing does, half an azimuth step away. Points from
+    ``first_ground`` on lie on the ground, spread thin and weak: for them the beam axis
+    decides, and they return ``rcs`` times the sine of their grazing angle,
+    ``height / sqrt(height ** 2 + r ** 2)`` (rough ground: constant gamma), times the
+    elevation pattern's ``1 / (1 + (edge_range / r) ** 4)``: the ground nearer than
+    ``edge_range`` metres lies below the fan beam's lower half-power edge."""
+    n_az, n_bins = power.shape
+    mid = n_az // 2
+    cx, cy = origins[mid, 0], origins[mid, 1]
+    # no row's pose lies farther than `moved` from the middle one: points beyond `reach`
+    # of it lie beyond the last bin of every row
+    moved = 0.0
+    for i in range(n_az):
+        moved = max(moved, np.hypot(origins[i, 0] - cx, origins[i, 1] - cy))
+    reach = n_bins * resolution + moved
+    # the share of the power that gets past a row's first k walls, for the ground
+    n_walls = which.shape[1]
+    through = np.ones((n_az, n_walls + 1))
+    for i in range(n_az):
+        for k in range(n_walls):
+            s = which[i, k]
+            through[i, k + 1] = through[i, k] * (transmission[s] if s >= 0 else 1.0)
+    turn = 2 * np.pi
+    m = len(ids)
+    xs, ys = np.empty(m), np.empty(m)
+    for n in range(m):  # gathered first, so that the bearings' loop vectorises
+        xs[n] = points[ids[n], 0] - cx
+        ys[n] = points[ids[n], 1] - cy
+    bearing = np.empty(m)
+    for n in range(m):
+        bearing[n] = atan2(ys[n], xs[n])
+    for n in range(m):
+        p = ids[n]
+        if xs[n] * xs[n] + ys[n] * ys[n] > reach * reach:
+            continue
+        azimuth = yaw - bearing[n]
+        azimuth -= turn * np.floor(azimuth / turn)
+        i = int(np.floor(azimuth / turn * n_az + 0.5))
+        if i == n_az:
+            i = 0
+        dx, dy = points[p, 0] - origins[i, 0], points[p, 1] - origins[i, 1]
+        r = np.sqrt(dx * dx + dy * dy)
+        b = int(r / resolution)
+        if b >= n_bins or r <= 0.5:
+            continue
+        if p >= first_ground:
+            in_front = 0  # the walls nearer than the point along the row (ranges ascend)
+            for k in range(n_walls):
+                in_front += ranges[i, k] < r
+            below = edge_range / r
+            below *= below
+            seen = (through[i, in_front] * (height / np.sqrt(height * height + r * r))
+                    / (1.0 + below * below))  # fmt: skip
+        else:
+            seen = 1.0
+            for k in range(n_walls):
+                s = which[i, k]
+                if s < 0:
+                    break
+                ax, ay = segments[s, 0, 0], segments[s, 0, 1]
+                ex, ey = segments[s, 1, 0] - ax, segments[s, 1, 1] - ay
+                # t along the line of sight (1 at the point), u along the wall
+                t, u = crossing(origins[i, 0], origins[i, 1], dx, dy, ax, ay, ex, ey)
+                if 0.0 <= u <= 1.0 and 0.0 < t * r < r - 0.02:  # > 2 cm in front of it
+                    seen *= transmission[s]
+        power[i, b] += rcs[p] * seen
