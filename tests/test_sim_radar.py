@@ -165,7 +165,7 @@ def test_clipping_streaks_whole_chirps_with_the_chance_of_their_summed_power():
     draws = np.stack([clipping(config, strong.row_total, np.random.default_rng(k))
                       for k in range(2000)])  # fmt: skip
     hit = draws[:, 0] > 0
-    assert hit.mean() == pytest.approx(chance[0], abs=4 * np.sqrt(chance[0] / 2000))
+    assert hit.mean() == pytest.approx(chance[0], abs=float(4 * np.sqrt(chance[0] / 2000)))
     np.testing.assert_allclose(draws[hit, 0], config.streak_fraction * total[0], rtol=1e-5)
     assert not draws[:, 200].any()
     # a clipped chirp streaks across all ranges
