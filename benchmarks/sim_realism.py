@@ -1,19 +1,21 @@
 """Real Oxford scans vs simulated scans at the same resolution: a table, a classifier and a
 figure.
 
-Reads the real scans in ../shared/data/oxford-tiny (11 consecutive scans, mean-pooled by 7
-range bins to the simulator's default 512 x 0.3024 m), simulates runs of 11 consecutive
+Reads the real scans in ../shared/data/oxford-tiny (11 consecutive scans, mean-pooled by
+7 range bins to the simulator's default 512 x 0.3024 m), simulates runs of 11 consecutive
 scans on moving stretches of a fair day of the default benchmark at each seed, and prints
 for each statistic the real value, the simulated value and their ratio (acceptance: every
-ratio within 0.8-1.25 at every seed). Then a logistic regression on simple features of
-50 x 64 patches, cross-validated with whole scans held out, tries to tell real patches
-from simulated ones (acceptance: AUC <= 0.8), also refitted on each range band alone
-and after each band's power distribution is mapped onto the real one (what is left is the
-arrangement of the returns), and the same test between simulated scans only, one stretch
-against many, as the reference for what sampling a single real street finds by itself,
-and against simulated scans at the real scans' own place along the recorded Oxford routes
-(../shared/data/oxford-routes). Writes docs/sim_realism.png: a real and a simulated scan,
-polar and Cartesian, and the statistics.
+ratio within 0.8-1.25 at every seed), and each range band's weakest returns on a log
+scale (the floor's share, the share just above it, the mean log level of the weak bins;
+acceptance: within the same tolerance). Then a logistic regression on simple features of
+50 x 64 patches (the weak returns among them), cross-validated with whole scans held out,
+tries to tell real patches from simulated ones (acceptance: AUC <= 0.8), also refitted on
+each range band alone and after each band's power distribution is mapped onto the real
+one (what is left is the arrangement of the returns), and the same test between simulated
+scans only, one stretch against many, as the reference for what sampling a single real
+street finds by itself, and against simulated scans at the real scans' own place along
+the recorded Oxford routes (../shared/data/oxford-routes). Writes docs/sim_realism.png: a
+real and a simulated scan, polar and Cartesian, and the statistics.
 
 Run: python benchmarks/sim_realism.py [--shared PATH] [--seeds 0 1] [--out docs/sim_realism.png]
 """
@@ -45,7 +47,9 @@ from lookaround.sim.realism import (
     PATCH_SHAPE,
     PERCENTILES,
     TRAVEL_DISTANCES,
+    WEAK_RETURNS,
     band_quantiles,
+    band_weak_returns,
     match_band_distributions,
     patch_features,
     point_falloff,
@@ -92,7 +96,7 @@ def simulated_runs(seed: int, n_runs: int) -> tuple[str, list[tuple[np.ndarray, 
 
 FEATURES = ([f"hist_{k}" for k in range(8)] + ["p10", "p50", "p90", "p99", "mean", "std",
             "grad_azimuth", "grad_range", "autocorr_azimuth_1", "autocorr_azimuth_2",
-            "autocorr_range_1", "autocorr_range_2", "range_band"])  # fmt: skip
+            "autocorr_range_1", "autocorr_range_2", *WEAK_RETURNS, "range_band"])  # fmt: skip
 
 
 def same_place_scans(shared: Path, timestamps: np.ndarray, seed: int) -> tuple[list, float]:
@@ -169,6 +173,24 @@ def print_band_distributions(real: list[np.ndarray], sim: list[np.ndarray]) -> N
         matched.append(f"ranks {ranks[0]:g}-{ranks[1]:g} {auc:.3f}")
     print("classifier with each band's simulated power distribution mapped onto the real "
           "one, by rank (a diagnostic): " + ", ".join(matched))  # fmt: skip
+
+
+def print_weak_returns(real: np.ndarray, sims: dict[int, np.ndarray]) -> float:
+    """Each range band's weakest returns on a log scale (:func:`band_weak_returns`), real
+    against every scan of the simulated runs at each seed, with their ratios; returns the
+    largest factor between them."""
+    width = PATCH_SHAPE[1] * RadarConfig().range_resolution
+    reference = band_weak_returns(real)
+    ratios = {s: band_weak_returns(scans) / reference for s, scans in sims.items()}
+    print("| band (m) | " + " | ".join(f"{k} real / " + " / ".join(f"seed {s}" for s in sims)
+                                      for k in WEAK_RETURNS) + " |")  # fmt: skip
+    print("|---|" + "---|" * len(WEAK_RETURNS))
+    for b, row in enumerate(reference):
+        cells = [f"{row[k]:.3f} / " + " / ".join(f"{ratios[s][b, k]:.2f}" for s in sims)
+                 for k in range(len(WEAK_RETURNS))]  # fmt: skip
+        print(f"| {b * width:.0f}-{(b + 1) * width:.0f} | " + " | ".join(cells) + " |")
+    every = np.concatenate([r.ravel() for r in ratios.values()])
+    return float(np.max(np.maximum(every, 1 / every)))
 
 
 def one_scan_a_run(runs: list[tuple[np.ndarray, np.ndarray]], skip: int = -1) -> list:
@@ -281,6 +303,12 @@ def main() -> None:
     worst = print_table(r, sims)
     print(f"largest factor between real and simulated: {worst:.2f} "
           f"(acceptance: every ratio within {TOLERANCE[0]}-{TOLERANCE[1]})")  # fmt: skip
+    print("weakest returns per range band, real value / simulated-to-real ratio per seed "
+          "(every scan of the runs):")  # fmt: skip
+    weak = print_weak_returns(real, {s: np.concatenate([scans for scans, _ in all_runs[s]])
+                                     for s in args.seeds})  # fmt: skip
+    print(f"largest factor between real and simulated weak returns: {weak:.2f} "
+          f"(acceptance: within {TOLERANCE[0]}-{TOLERANCE[1]})")  # fmt: skip
     one_a_run = {s: one_scan_a_run(all_runs[s]) for s in args.seeds}
     print_artefacts({"real": list(real), **{f"seed {s}": one_a_run[s] for s in args.seeds}})
     # the classifier's scans: one scan of each run

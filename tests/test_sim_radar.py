@@ -617,7 +617,7 @@ def test_bright_regions_and_patch_features():
         scan[r : r + 3, c : c + 3] = 0.5  # 27 of 10,000 bins, under 1 %
     assert scan_statistics(scan)["bright_regions"] == 3
     features = patch_features(np.random.default_rng(0).random((400, 512)))
-    assert features.shape == (8 * 8, 21) and np.isfinite(features).all()
+    assert features.shape == (8 * 8, 24) and np.isfinite(features).all()
     with pytest.raises(InputError, match="smaller than one patch"):
         patch_features(np.zeros((10, 10)))
 

@@ -6,7 +6,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lookaround.errors import InputError
-from lookaround.sim.realism import band_quantiles, match_band_distributions
+from lookaround.sim.realism import (
+    band_quantiles,
+    band_weak_returns,
+    match_band_distributions,
+    weak_returns,
+)
 
 
 def quantised(rng, shape, scale):
@@ -104,3 +109,25 @@ def test_band_quantiles_rejects_bad_quantiles():
         band_quantiles(np.zeros((1, 4, 8)), [0.5, 1.5], band_bins=4)
     with pytest.raises(InputError, match="scans must be"):
         band_quantiles(np.zeros((0, 4, 8)), [0.5], band_bins=4)
+
+
+def test_weak_returns_known_answer():
+    # output steps of 1/1785 (the mean of seven 8-bit native bins)
+    steps = np.array([0, 0, 0, 6, 18, 19, 84, 85, 300, 0])
+    floor, near, log_mean = weak_returns(steps / 1785)
+    assert floor == pytest.approx(0.4) and near == pytest.approx(0.2)
+    weak = [0, 0, 0, 6, 18, 19, 84, 0]
+    assert log_mean == pytest.approx(np.mean(np.log1p(weak)))
+    # no weak bin at all
+    np.testing.assert_allclose(weak_returns(np.full(5, 0.5)), [0.0, 0.0, 0.0])
+    with pytest.raises(InputError):
+        weak_returns(np.zeros(0))
+
+
+def test_band_weak_returns_per_band():
+    scans = np.zeros((2, 3, 8))
+    scans[:, :, 4:] = 12 / 1785  # the second band just above the floor
+    out = band_weak_returns(scans, band_bins=4)
+    np.testing.assert_allclose(out, [[1.0, 0.0, 0.0], [0.0, 1.0, np.log1p(12)]])
+    with pytest.raises(InputError):
+        band_weak_returns(scans, band_bins=9)

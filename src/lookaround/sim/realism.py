@@ -14,6 +14,10 @@ AUTOCORRELATION_LAGS = (1, 2, 4, 8)
 PERCENTILES = (90.0, 99.0, 99.9)
 TRAVEL_DISTANCES = (2.0, 4.0, 10.0, 20.0)  # metres between the scans of a pair
 PATCH_SHAPE = (50, 64)  # azimuths x range bins of a classifier patch
+OUTPUT_STEPS = 255 * 7  # an output bin is the mean of 7 8-bit native bins: 1 / 1785 steps
+NEAR_FLOOR = 18  # steps: at most three native bins of the seven at the first level above 0
+WEAK = 84  # steps: seven native bins at level 12 (4 power counts, ~3 dB above the noise)
+WEAK_RETURNS = ("at_floor", "near_floor", "weak_log_mean")
 
 
 def scan_statistics(scan: np.ndarray) -> dict[str, float | list[float]]:
@@ -109,10 +113,11 @@ def patch_features(scan: np.ndarray, shape: tuple[int, int] = PATCH_SHAPE) -> np
     (azimuths x bins; the remainder is dropped). Per patch: an 8-bin power histogram,
     the 10/50/90/99th percentiles, mean and standard deviation, the mean squared
     gradient along azimuth and range, the autocorrelation at lags 1 and 2 along each
-    axis, and the patch's range band (its first bin / n_bins).
+    axis, its weakest returns on a log scale (:func:`weak_returns`), and the patch's range
+    band (its first bin / n_bins).
 
     Returns:
-        ``(n_patches, 21)`` float64.
+        ``(n_patches, 24)`` float64.
     """
     scan = finite_matrix(scan, "scan", "(n_azimuths, n_bins)")
     pa, pb = shape
@@ -138,11 +143,44 @@ def patch_features(scan: np.ndarray, shape: tuple[int, int] = PATCH_SHAPE) -> np
                         [p.mean(), p.std()],
                         grads,
                         autocorr,
+                        weak_returns(p),
                         [j * pb / scan.shape[1]],
                     ]  # fmt: skip
                 )
             )
     return np.asarray(out)
+
+
+def weak_returns(powers: np.ndarray) -> np.ndarray:
+    """The weakest returns of ``powers`` (any shape, output units in [0, 1]) seen on a log
+    scale, in the output's steps ``s = 1785 p`` (:data:`OUTPUT_STEPS`): the share of bins
+    at the floor (``s = 0``: all seven native bins below one power count), the share just
+    above it (``0 < s <= 18``, :data:`NEAR_FLOOR`) and the mean of ``ln(1 + s)`` over the
+    weak bins (``s <= 84``, :data:`WEAK`; 0 where there are none): the floor's shape and
+    its quantisation, in the order of :data:`WEAK_RETURNS`.
+
+    Returns:
+        ``(3,)`` float64.
+    """
+    steps = np.rint(np.asarray(powers, dtype=np.float64) * OUTPUT_STEPS).ravel()
+    if steps.size == 0:
+        raise InputError("weak_returns needs at least one bin")
+    weak = steps[steps <= WEAK]
+    return np.array([np.mean(steps == 0), np.mean((steps > 0) & (steps <= NEAR_FLOOR)),
+                     float(np.mean(np.log1p(weak))) if weak.size else 0.0])  # fmt: skip
+
+
+def band_weak_returns(scans: np.ndarray, band_bins: int = PATCH_SHAPE[1]) -> np.ndarray:
+    """:func:`weak_returns` of each range band of ``band_bins`` bins (the remainder is
+    dropped), pooled over ``scans`` ``(N, n_azimuths, n_bins)``.
+
+    Returns:
+        ``(n_bins // band_bins, 3)`` float64.
+    """
+    scans = _scan_stack(scans, "scans")
+    n_bands = _band_count(scans.shape[2], band_bins)
+    return np.stack([weak_returns(scans[:, :, b * band_bins : (b + 1) * band_bins])
+                     for b in range(n_bands)])  # fmt: skip
 
 
 def band_quantiles(
