@@ -125,6 +125,8 @@ def test_oxford_layout_round_trip(tmp_path):
         (SimulationConfig(radar=RadarConfig(n_bins=0)), "at least 8 azimuths and 8 range"),
         (SimulationConfig(n_days=0), "n_days"),
         (SimulationConfig(route=RouteConfig(n_edges=4, retrace_edges=4)), "retrace_edges"),
+        (SimulationConfig(city=CityConfig(resident_presence=0.0)), "resident_presence"),
+        (SimulationConfig(city=CityConfig(resident_share=1.5)), "resident_share"),
     ],
 )
 def test_bad_parameters(config, message):
@@ -178,3 +180,46 @@ def test_facades_along_a_given_path_run_straight_with_the_street():
 def test_city_along_rejects_a_degenerate_path():
     with pytest.raises(InputError, match="path_xy"):
         build_city_along(np.zeros((1, 2)))
+
+
+def car_sides(city, scene):
+    """The day's parked cars' sides, ``(C, 4, 2, 2)``: the scene's walls past the city's."""
+    return scene.segments[len(city.segments) :].reshape(-1, 4, 2, 2)
+
+
+def shared_cars(a, b):
+    """How many of the cars ``a`` ``(C, 4, 2, 2)`` stand exactly as one of ``b``."""
+    keys = {side.tobytes() for side in b}
+    return sum(side.tobytes() in keys for side in a)
+
+
+@pytest.mark.parametrize("fraction", [0.35, 0.9])
+def test_parked_cars_are_mostly_residents_who_stay(fraction):
+    # a slot is taken with chance parked_car_fraction on any day; a resident's car is the
+    # same car in the same place whenever it is there, so two days share a share
+    # resident_share * resident_presence of their cars (0.72 by default); the rest change
+    config = CityConfig(blocks_x=4, blocks_y=4, parked_car_fraction=fraction)
+    city = build_city(config, seed=2)
+    n_slots = len(city.kerb_slots)
+    days = [car_sides(city, city.day(d)) for d in range(12)]
+    occupancy = np.mean([len(cars) for cars in days]) / n_slots
+    assert occupancy == pytest.approx(fraction, abs=0.03)
+    shared = np.mean([shared_cars(days[d], days[d + 1]) / len(days[d]) for d in range(11)])
+    residents = min(1.0, fraction * config.resident_share / config.resident_presence)
+    expected = residents * config.resident_presence**2 / fraction  # both days at home
+    assert shared == pytest.approx(expected, abs=0.04)
+    if fraction == 0.35:
+        assert shared == pytest.approx(0.72, abs=0.04)
+    # every car of a day either is a resident's (as the city has it) or a visitor's
+    home = city.residents.cars.take(city.residents.home).sides
+    assert shared_cars(days[0], home) == pytest.approx(
+        residents * config.resident_presence * n_slots, rel=0.15
+    )
+
+
+def test_parked_cars_all_change_without_residents():
+    config = CityConfig(blocks_x=4, blocks_y=4, resident_share=0.0)
+    city = build_city(config, seed=2)
+    a, b = car_sides(city, city.day(0)), car_sides(city, city.day(1))
+    assert len(a) == pytest.approx(0.35 * len(city.kerb_slots), rel=0.15)
+    assert shared_cars(a, b) == 0

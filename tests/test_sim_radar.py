@@ -581,9 +581,12 @@ def test_dense_scatterers_fixed_across_days_and_foliage_changes():
     pop = city_scatterers(segments, trees, roads, 14.0, 1.0, rng)
     dense = city_scatterers(segments, trees, roads, 14.0, 2.0, np.random.default_rng(0))
     assert 1.6 < len(dense.fixed) / len(pop.fixed) < 2.4
-    cars = np.zeros((0, 2, 2))
-    d1 = day_scatterers(pop, cars, 0.3, np.random.default_rng(1))
-    d2 = day_scatterers(pop, cars, 0.3, np.random.default_rng(2))
+    cars, car_rcs = np.array([[5.0, 1.0], [6.0, 1.0]]), np.array([0.4, 0.1])
+    d1 = day_scatterers(pop, cars, car_rcs, 0.3, np.random.default_rng(1))
+    d2 = day_scatterers(pop, cars, car_rcs, 0.3, np.random.default_rng(2))
+    # the day's cars come last, as given
+    np.testing.assert_array_equal(d1[0][-2:], cars)
+    np.testing.assert_array_equal(d1[1][-2:], car_rcs)
     n = len(pop.fixed)
     np.testing.assert_array_equal(d1[0][:n], d2[0][:n])
     assert not np.array_equal(d1[0][n:], d2[0][n:])

@@ -4,7 +4,8 @@ A real urban scan is dense with small returns at every range: facade detail (win
 ledges, drainpipes), street furniture (signs, bins, bollards, railings), the kerbs and
 road surface, tree crowns, parked cars. Each is a point target with a log-normal radar
 cross-section. Most are fixed in the world; foliage moves a little and partly changes
-from day to day, and parked cars are those of the day. Beneath them all lies the rough
+from day to day, and parked cars are those of the day (each car the same whenever it is
+parked: :func:`car_scatterers`). Beneath them all lies the rough
 ground itself (tarmac, paving, verges, gravel, yards): a carpet of weak scatterers, about
 one a square metre, whose return falls with the grazing angle and, near the sensor, the
 antenna's elevation pattern (:func:`ground_clutter`; ``RadarConfig.ground_beam_edge``).
@@ -123,9 +124,22 @@ def ground_clutter(
     return corners + rng.random((len(corners), 2)) * _GROUND_CELL
 
 
+def car_scatterers(sides: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The point targets of parked cars whose ``(K, 4, 2, 2)`` sides are given: strong
+    corners (the sides' start points) and weaker wheels and mirrors (the sides' middles),
+    ``(K, 8, 2)`` positions in metres and ``(K, 8)`` cross-sections, the same car's
+    always in the same order."""
+    points = np.concatenate([sides[:, :, 0], sides.mean(axis=2)], axis=1)
+    rcs = np.concatenate([_log_normal(rng, 0.4, 1.0, 4 * len(sides)).reshape(-1, 4),
+                          _log_normal(rng, 0.08, 1.0, 4 * len(sides)).reshape(-1, 4)],
+                         axis=1)  # fmt: skip
+    return points, rcs
+
+
 def day_scatterers(
     population: Scatterers,
-    car_boxes: np.ndarray,
+    cars: np.ndarray,
+    car_rcs: np.ndarray,
     vegetation_change: float,
     rng: np.random.Generator,
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -133,19 +147,12 @@ def day_scatterers(
 
     Foliage: a share ``vegetation_change / 2`` of the crown scatterers is missing, the
     rest moves by ~0.15 m and its cross-section varies by a factor of ~1.6 (wind, leaf
-    orientation, wetness). Parked cars: strong corners and weaker wheels and mirrors on
-    each of the day's ``car_boxes`` (``(4 K, 2, 2)`` sides, as four consecutive sides per
-    car).
+    orientation, wetness). Parked cars: the day's cars' point targets ``(C, 2)`` and
+    their cross-sections ``(C,)`` (:func:`car_scatterers`), as given.
     """
     keep = rng.random(len(population.foliage)) >= vegetation_change * 0.5
     foliage = population.foliage[keep] + rng.normal(0.0, 0.15, (int(keep.sum()), 2))
     foliage_rcs = population.foliage_rcs[keep] * _log_normal(rng, 1.0, 0.5, int(keep.sum()))
-    corners = car_boxes[:, 0]
-    middles = car_boxes.mean(axis=1)
-    cars = np.concatenate([corners, middles])
-    car_rcs = np.concatenate(
-        [_log_normal(rng, 0.4, 1.0, len(corners)), _log_normal(rng, 0.08, 1.0, len(middles))]
-    )
     return (
         np.concatenate([population.fixed, foliage, cars]),
         np.concatenate([population.fixed_rcs, foliage_rcs, car_rcs]),

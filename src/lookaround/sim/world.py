@@ -19,7 +19,12 @@ from scipy.spatial import cKDTree
 
 from lookaround.errors import InputError
 from lookaround.geometry import arc_length, even_path
-from lookaround.sim.scatterers import Scatterers, city_scatterers, day_scatterers
+from lookaround.sim.scatterers import (
+    Scatterers,
+    car_scatterers,
+    city_scatterers,
+    day_scatterers,
+)
 
 _CELL = 40.0  # metres: side of a spatial-index cell
 _CAR_CLEARANCE = 2.5  # metres from a driven path within which no wall stands
@@ -37,7 +42,13 @@ class CityConfig:
     canyon_fraction: float = 0.45  # blocks with one continuous facade (urban canyons)
     pole_spacing: float = 25.0
     tree_density: float = 0.004  # trees per square metre of park
-    parked_car_fraction: float = 0.35  # kerb slots occupied on a given day
+    parked_car_fraction: float = 0.35  # kerb slots occupied on a given day, on average
+    # residents' cars (each slot's own car, the same one whenever it is there) among a day's
+    # parked cars, and the chance that a resident's car is at home at a given time (cars
+    # are parked at home ~80 % of the time: RAC Foundation, "Spaced Out", 2012); the rest
+    # are visitors, drawn afresh each day (:attr:`City.residents`)
+    resident_share: float = 0.9
+    resident_presence: float = 0.8
     scatterer_density: float = 1.0  # scale of the dense small scatterers (sim/scatterers.py)
     wall_transmission: float = 1e-4  # two-way power seen past a building wall (windows, gaps)
     car_transmission: float = 0.3  # two-way power seen past a parked car
@@ -53,10 +64,12 @@ class CityConfig:
                 f"need block_size > road_width > 0, got {self.block_size}, {self.road_width}"
             )
         for name in ("open_fraction", "canyon_fraction", "parked_car_fraction",
-                     "wall_transmission", "car_transmission"):  # fmt: skip
+                     "wall_transmission", "car_transmission", "resident_share"):  # fmt: skip
             value = getattr(self, name)
             if not 0 <= value <= 1:
                 raise InputError(f"{name} must be in [0, 1], got {value}")
+        if not 0 < self.resident_presence <= 1:
+            raise InputError(f"resident_presence must be in (0, 1], got {self.resident_presence}")
         if self.pole_spacing <= 0 or self.tree_density < 0:
             raise InputError("pole_spacing must be > 0 and tree_density >= 0")
         if not self.scatterer_density > 0:
@@ -209,12 +222,37 @@ class City:
         return city_scatterers(self.segments, self.trees, self.roads, self.config.road_width,
                                self.config.scatterer_density, rng, self.footprints)  # fmt: skip
 
+    @cached_property
+    def residents(self) -> Residents:
+        """The kerb slots that are residents' and their cars, fixed for the city: a share
+        ``min(1, parked_car_fraction * resident_share / resident_presence)`` of the slots,
+        so that on average the residents' cars present make ``resident_share`` of the
+        parked cars (all of them where the slots run out)."""
+        config = self.config
+        rng = np.random.default_rng([self.seed, 10])
+        homes = min(1.0, config.parked_car_fraction * config.resident_share
+                    / config.resident_presence)  # fmt: skip
+        home = rng.random(len(self.kerb_slots)) < homes
+        return Residents(home, _parked_cars(self.kerb_slots, rng))
+
     def day(self, day: int, vegetation_change: float = 0.3) -> Scene:
         """The scene of one day: static walls and poles, that day's parked cars and
-        vegetation (a fraction ``vegetation_change`` of the tree returns differ)."""
+        vegetation (a fraction ``vegetation_change`` of the tree returns differ).
+
+        Parked cars: each resident's car (:attr:`residents`) is in its slot with chance
+        ``resident_presence``, the same car in the same place every day it is; every other
+        slot holds a visitor's car, drawn for the day, with the chance that makes a slot
+        occupied with chance ``parked_car_fraction`` on average."""
         rng = np.random.default_rng([self.seed, 1, day])
-        occupied = rng.random(len(self.kerb_slots)) < self.config.parked_car_fraction
-        car_segments = _car_boxes(self.kerb_slots[occupied], rng)
+        config, residents = self.config, self.residents
+        n = len(self.kerb_slots)
+        present = residents.home & (rng.random(n) < config.resident_presence)
+        at_home = float(np.mean(residents.home)) * config.resident_presence if n else 0.0
+        visiting = (config.parked_car_fraction - at_home) / (1.0 - at_home) if at_home < 1 else 0.0
+        visitor = ~present & (rng.random(n) < max(visiting, 0.0))
+        visitors = _parked_cars(self.kerb_slots[visitor], rng)
+        cars = _join_cars(residents.cars.take(present), visitors)
+        car_segments = cars.sides.reshape(-1, 2, 2)
         # foliage: each tree is a handful of scatterers that move a little from day to day
         jitter = rng.normal(0.0, 0.6, (len(self.trees), 3, 2))
         foliage = (self.trees[:, None, :] + jitter).reshape(-1, 2)
@@ -222,7 +260,8 @@ class City:
         foliage = foliage[keep]
         dense, dense_rcs = day_scatterers(
             self.scatterers,
-            car_segments,
+            cars.points.reshape(-1, 2),
+            cars.rcs.reshape(-1),
             vegetation_change,
             np.random.default_rng([self.seed, 9, day]),
         )
@@ -238,9 +277,7 @@ class City:
             ]
         )
         segments = np.concatenate([self.segments, car_segments])
-        reflectivity = np.concatenate(
-            [self.reflectivity, rng.uniform(0.5, 0.9, len(car_segments))]
-        )
+        reflectivity = np.concatenate([self.reflectivity, cars.reflectivity.reshape(-1)])
         transmission = np.concatenate(
             [
                 np.full(len(self.segments), self.config.wall_transmission),
@@ -577,12 +614,60 @@ def _slots(a, b, rng) -> np.ndarray:
 
 
 def _car_boxes(slots: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """``(4 K, 2, 2)`` wall segments of 1.8 m wide cars on the given long-axis segments."""
+    """``(4 K, 2, 2)`` wall segments of 1.8 m wide cars on the given long-axis segments,
+    the cars' first sides first."""
+    return _car_sides(slots, rng).transpose(1, 0, 2, 3).reshape(-1, 2, 2)
+
+
+def _car_sides(slots: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """``(K, 4, 2, 2)`` the four sides of a 1.8 m wide car on each of the ``(K, 2, 2)``
+    long-axis segments, moved along it by ~0.2 m (where it was parked)."""
     if len(slots) == 0:
-        return np.zeros((0, 2, 2))
+        return np.zeros((0, 4, 2, 2))
     a, b = slots[:, 0], slots[:, 1]
     u = (b - a) / np.linalg.norm(b - a, axis=1, keepdims=True)
     n = np.stack([-u[:, 1], u[:, 0]], axis=1) * 0.9
     shift = rng.normal(0, 0.2, (len(slots), 1)) * u
     box = np.stack([a - n + shift, b - n + shift, b + n + shift, a + n + shift], axis=1)
-    return np.concatenate([np.stack([box[:, k], box[:, (k + 1) % 4]], axis=1) for k in range(4)])
+    return np.stack([np.stack([box[:, k], box[:, (k + 1) % 4]], axis=1) for k in range(4)], axis=1)
+
+
+@dataclass(frozen=True)
+class ParkedCars:
+    """Parked cars, one row each: ``sides`` ``(K, 4, 2, 2)`` (walls, metres),
+    ``reflectivity`` ``(K, 4)`` of the sides, ``points`` ``(K, 8, 2)`` and ``rcs``
+    ``(K, 8)`` their corners', wheels' and mirrors' point targets."""
+
+    sides: np.ndarray
+    reflectivity: np.ndarray
+    points: np.ndarray
+    rcs: np.ndarray
+
+    def take(self, mask: np.ndarray) -> ParkedCars:
+        """The cars where ``mask`` ``(K,)`` is true."""
+        return ParkedCars(self.sides[mask], self.reflectivity[mask], self.points[mask],
+                          self.rcs[mask])  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Residents:
+    """Which kerb slots are residents' (``home`` ``(K,)`` bool) and the car of every slot
+    (``cars``, used where ``home``)."""
+
+    home: np.ndarray
+    cars: ParkedCars
+
+
+def _parked_cars(slots: np.ndarray, rng: np.random.Generator) -> ParkedCars:
+    """A car in each of the ``(K, 2, 2)`` slots: where it stands, how its sides reflect,
+    its point targets."""
+    sides = _car_sides(slots, rng)
+    reflectivity = rng.uniform(0.5, 0.9, (len(slots), 4))
+    points, rcs = car_scatterers(sides, rng)
+    return ParkedCars(sides, reflectivity, points, rcs)
+
+
+def _join_cars(a: ParkedCars, b: ParkedCars) -> ParkedCars:
+    return ParkedCars(*(np.concatenate([x, y]) for x, y in
+                        zip((a.sides, a.reflectivity, a.points, a.rcs),
+                            (b.sides, b.reflectivity, b.points, b.rcs), strict=True)))  # fmt: skip
