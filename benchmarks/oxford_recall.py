@@ -19,9 +19,11 @@ metres of error can only lower their recall), and the real traversals drive ~23 
 their scans past places they also pass the other way, as the simulated ones do.
 
 `--procedural` runs the same on days of the default procedural benchmark (seed 0) instead,
-the city of `lookaround demo`.
+the city of `lookaround demo`. The table gives the median over all ordered pairs, over
+the pairs of two dry days and over the pairs with a rainy day (Weather.wet).
 
 Run: python benchmarks/oxford_recall.py [--routes 6] [--every 10] [--radius 25] [--procedural]
+     [--descriptors fft-vlad ...]
 Reads ../shared/data/oxford-routes/poses (or $LOOKAROUND_SHARED_DATA/oxford-routes/poses).
 """
 
@@ -78,6 +80,7 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=10, help="keep every n-th scan")
     parser.add_argument("--radius", type=float, default=25.0, help="metres")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--descriptors", nargs="+", choices=DESCRIPTORS, default=DESCRIPTORS)
     parser.add_argument(
         "--procedural", action="store_true", help="days of the default benchmark instead"
     )
@@ -101,9 +104,9 @@ def main() -> None:
     print(f"{len(days)} simulated days {where}, every {args.every}th scan: {total} scans "
           f"in {took:.0f} s")  # fmt: skip
     resolution = days[0].range_resolution
-    dry = [day.weather.attenuation_db_per_km == 0 for day in days]  # rainy days attenuate
+    dry = [not day.weather.wet for day in days]
     results = {}
-    for name in DESCRIPTORS:
+    for name in args.descriptors:
         base = build_representation(name, range_resolution=resolution)
         metric = declared_distance(base)
         fitting = REPRESENTATIONS[name].needs_fitting
@@ -126,18 +129,20 @@ def main() -> None:
         print(f"{name}: {len(pairs)} ordered pairs done ({time.perf_counter() - start:.0f} s)",
               flush=True)  # fmt: skip
     print(f"\nRecall@1 within {args.radius:g} m, nearest neighbour, ordered pairs of days")
-    print(f"{sum(dry)} of the {len(days)} days are dry: the pairs of two dry days are "
-          "also shown alone")  # fmt: skip
+    print(f"{sum(dry)} of the {len(days)} days are dry: the pairs of two dry days and the "
+          "pairs with a rainy day are also shown apart")  # fmt: skip
     print("| representation | median (all queries) | min - max | median (queries with a "
-          "map scan within the radius) | median, dry pairs | real, published |")  # fmt: skip
-    print("|---|---|---|---|---|---|")
+          "map scan within the radius) | median, dry pairs | median, wet pairs | "
+          "real, published |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
     for name, pairs in results.items():
         published = f"{PUBLISHED[name]:.3f}" if name in PUBLISHED else "-"
         everyone, eligible, both_dry = pairs[:, 0], pairs[:, 1], pairs[:, 2] == 1
         dry_median = f"{np.median(everyone[both_dry]):.3f}" if both_dry.any() else "-"
+        wet_median = f"{np.median(everyone[~both_dry]):.3f}" if (~both_dry).any() else "-"
         print(f"| {name} | {np.median(everyone):.3f} | {everyone.min():.3f} - "
               f"{everyone.max():.3f} | {np.median(eligible):.3f} | {dry_median} | "
-              f"{published} |")  # fmt: skip
+              f"{wet_median} | {published} |")  # fmt: skip
 
 
 if __name__ == "__main__":

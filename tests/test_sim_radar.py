@@ -9,7 +9,15 @@ from hypothesis import strategies as st
 from scipy import stats
 
 from lookaround.errors import InputError
-from lookaround.sim import RadarConfig, SimulationConfig, Weather, form_scan, simulate
+from lookaround.sim import (
+    RAIN_RATES,
+    CityConfig,
+    RadarConfig,
+    SimulationConfig,
+    Weather,
+    form_scan,
+    simulate,
+)
 from lookaround.sim.output import (
     adjacent_bin_correlation,
     copula_mixing,
@@ -18,6 +26,7 @@ from lookaround.sim.output import (
     table_level,
 )
 from lookaround.sim.radar import expected_power, power_parts
+from lookaround.sim.radar_config import RAIN_ATTENUATION, WET_RADOME_LOSS
 from lookaround.sim.rays import candidate_rays, cast_rays, facade_glint
 from lookaround.sim.realism import (
     patch_features,
@@ -688,3 +697,67 @@ def test_a_simulated_point_target_falls_as_the_two_way_beam_predicts():
     expected = 12.04 * (step / config.two_way_beam_width) ** 2
     (drop,) = point_falloff(scan)
     assert drop == pytest.approx(expected, abs=0.6)  # 0.5 dB output steps, 7 bins pooled
+
+
+def test_rain_at_77_ghz_attenuates_the_air_and_wets_the_radome():
+    k, alpha = RAIN_ATTENUATION
+    light, heavy = Weather.rain(1.0), Weather.rain(WET_RADOME_LOSS[1], noise_db=0.3)
+    assert light.attenuation_db_per_km == pytest.approx(k) and 0.9 < k < 1.0
+    assert Weather.rain(4.0).attenuation_db_per_km == pytest.approx(k * 4.0**alpha)
+    assert heavy.radome_loss_db == pytest.approx(WET_RADOME_LOSS[0])
+    # a film's loss grows as the cube root of the rain rate
+    assert Weather.rain(15.1 / 8).radome_loss_db == pytest.approx(WET_RADOME_LOSS[0] / 2)
+    # rain adds no receiver noise
+    assert light.noise_db == 0.0 and heavy.noise_db == 0.3
+    assert light.wet and heavy.wet and not Weather(noise_db=0.4).wet
+    for bad in (lambda: Weather.rain(-1.0), lambda: Weather(radome_loss_db=-0.5),
+                lambda: Weather(noise_db=float("nan"))):  # fmt: skip
+        with pytest.raises(InputError):
+            bad()
+
+
+def test_a_wet_radome_weakens_the_scene_not_the_noise():
+    # the scene's returns (points, walls, ground clutter) lose the two-way loss; the
+    # sensor's own returns and the leakage's phase noise arise behind the radome
+    config = RadarConfig()
+    target = scene([[40.0, 0.0]], [5.0], segments=[[[20.0, -30.0], [20.0, -10.0]]])
+    poses = np.zeros((config.n_azimuths, 3))
+    wet = Weather(radome_loss_db=3.0)
+    dry_parts = power_parts(target, poses, config)
+    wet_parts = power_parts(target, poses, config, wet)
+    share = 10**-0.3
+    for name in ("points", "walls"):  # (sidelobes below 3 % of the noise are not spread)
+        dry_power, wet_power = getattr(dry_parts, name), getattr(wet_parts, name)
+        assert wet_power.max() == pytest.approx(dry_power.max() * share, rel=1e-5)
+        assert wet_power.sum() == pytest.approx(dry_power.sum() * share, rel=0.01)
+    np.testing.assert_array_equal(wet_parts.self_coherent, dry_parts.self_coherent)
+    bins = (np.arange(config.n_bins) + 0.5) * config.range_resolution
+    clutter = config.clutter_gain * np.exp(-bins / 20.0) * (1 - share)
+    highpass = (bins / config.highpass_range) ** 4 / (1 + (bins / config.highpass_range) ** 4)
+    np.testing.assert_allclose(dry_parts.bin_diffuse - wet_parts.bin_diffuse,
+                               clutter * highpass, rtol=1e-4, atol=1e-7)  # fmt: skip
+    # in the output: the target's peak falls by ~3 dB (6 of the 0.5 dB steps of the
+    # native bins), the noise far out (no ground clutter there) stays where it was
+    config = dataclasses.replace(config, clutter_gain=0.0)
+    dry_scan = form_scan(target, np.zeros(3), config, None)
+    wet_scan = form_scan(target, np.zeros(3), config, None, wet)
+    b = int(40.0 / config.range_resolution)
+    steps = (dry_scan[0, b] - wet_scan[0, b]) * 255 * config.db_per_unit / 255 / 0.5
+    assert steps == pytest.approx(6.0, abs=1.5)
+    np.testing.assert_array_equal(wet_scan[100:300, 400:], dry_scan[100:300, 400:])
+
+
+def test_rainy_days_draw_a_rain_rate_and_dry_days_only_the_receivers_noise():
+    days = simulate(SimulationConfig(seed=0, n_days=12, rainy_probability=0.5,
+                                     city=CityConfig(blocks_x=2, blocks_y=2)))  # fmt: skip
+    wet = [d.weather for d in days if d.weather.wet]
+    dry = [d.weather for d in days if not d.weather.wet]
+    assert wet and dry
+    for w in wet + dry:
+        assert 0.0 <= w.noise_db <= 0.5
+    k, alpha = RAIN_ATTENUATION
+    for w in wet:
+        rate = (w.attenuation_db_per_km / k) ** (1 / alpha)
+        assert RAIN_RATES[0] <= rate <= RAIN_RATES[1]
+        assert w.radome_loss_db == pytest.approx(Weather.rain(rate).radome_loss_db)
+    assert all(w.attenuation_db_per_km == 0 and w.radome_loss_db == 0 for w in dry)

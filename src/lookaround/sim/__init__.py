@@ -56,7 +56,7 @@ class SimulationConfig:
     route: RouteConfig = field(default_factory=RouteConfig)
     drive: DriveConfig = field(default_factory=DriveConfig)
     radar: RadarConfig = field(default_factory=RadarConfig)
-    rainy_probability: float = 0.3
+    rainy_probability: float = 0.3  # days of rain (Weather.rain at a rain_rate)
     motion_distortion: bool = False
     route_file: str | None = None  # drive this poses file's path (city built around it)
     # recorded traversals, one per day, each driven exactly (poses and timestamps); the
@@ -182,10 +182,8 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
         else:
             timestamps, poses = drive(polyline, config.drive, rng, start, reverse)
         rainy = rng.random() < config.rainy_probability
-        weather = Weather(
-            noise_db=float(rng.uniform(0.5, 3.0)) if rainy else float(rng.uniform(0.0, 0.5)),
-            attenuation_db_per_km=float(rng.uniform(2.0, 8.0)) if rainy else 0.0,
-        )
+        noise_db = float(rng.uniform(0.0, 0.5))  # the receiver's day-to-day temperature
+        weather = Weather.rain(rain_rate(rng), noise_db) if rainy else Weather(noise_db)
         days.append(
             SimulatedSequence(
                 name=f"sim-seed{config.seed}-day{day:02d}"
@@ -203,6 +201,18 @@ def simulate(config: SimulationConfig | None = None) -> list[SimulatedSequence]:
             )
         )
     return days
+
+
+RAIN_RATES = (0.5, 4.0)
+"""mm/h: a rainy day's rain rate is drawn log-uniformly between these: light to moderate
+rain (the Met Office's light rain is below 2 mm/h, moderate 2-10), as winter rain in
+southern England mostly is."""
+
+
+def rain_rate(rng: np.random.Generator) -> float:
+    """A rainy day's rain rate, mm/h, log-uniform over :data:`RAIN_RATES`."""
+    low, high = np.log(RAIN_RATES)
+    return float(np.exp(rng.uniform(low, high)))
 
 
 def _read_routes(config: SimulationConfig) -> tuple[Trajectory, ...]:

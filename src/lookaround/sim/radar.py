@@ -14,8 +14,9 @@ Expected received power, in units of the receiver noise power:
   rough ground's scatterers return the less the lower they are seen (the grazing angle
   from the antenna's height), and the nearest ground lies below the fan beam's main lobe
   (``ground_beam_edge``); a multipath ghost appears at twice the nearest wall's range;
-- powers fall with range (spreading, the day's attenuation) and pass the receiver's
-  high-pass filter, which suppresses the nearest metres;
+- powers fall with range (spreading, the day's attenuation), lose a wet radome's share
+  (:class:`lookaround.sim.radar_config.Weather`), and pass the receiver's high-pass
+  filter, which suppresses the nearest metres;
 - the antenna pattern spreads each return along azimuth: the two-way pattern (the
   return passes the antenna twice), a Gaussian main lobe ``1 / sqrt 2`` as wide as the
   one-way beam that lights the walls, plus sidelobes; the range FFT's window and phase
@@ -62,6 +63,7 @@ from lookaround.sim.receiver import (
     clipping,
     highpass,
     interference,
+    radome_transmission,
     range_gain,
     self_return,
 )
@@ -114,7 +116,8 @@ def form_scan(
     cell = config.speckle_cell / config.native_resolution
     row_gain = np.ones(shape[0], dtype=np.float32)
     if rng is not None:
-        row_diffuse += interference(config, rng)
+        # other radars' chirps come through the radome, as the scene's returns do
+        row_diffuse += interference(config, rng) * np.float32(radome_transmission(weather))
         row_gain = azimuth_gain(config, rng)
         draws = np.frombuffer(rng.bytes(2 * shape[0] * (shape[1] + 1)), dtype=np.uint16)
         mixing = copula_mixing(config.native_per_bin, cell)
@@ -220,7 +223,9 @@ def power_parts(
     walls = spread_returns(power, gain, *taps)
     points = spread_returns(points, gain, *taps)
     own = self_return(config)
-    diffuse = config.clutter_gain * np.exp(-bins / 20.0) * highpass(bins, config)
+    # ground clutter comes through the radome; the leakage's phase noise arises inside it
+    clutter = config.clutter_gain * radome_transmission(weather)
+    diffuse = clutter * np.exp(-bins / 20.0) * highpass(bins, config)
     diffuse += (
         config.phase_noise_gain
         * highpass(bins, config)

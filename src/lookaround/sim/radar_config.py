@@ -136,12 +136,54 @@ class RadarConfig:
         return max(1, round(self.range_resolution / self.native_resolution))
 
 
+RAIN_ATTENUATION = (0.938, 0.776)
+"""``(k, alpha)``: one-way specific attenuation of rain at 77 GHz, ``k R ** alpha`` dB/km
+for a rain rate ``R`` in mm/h (ITU-R P.838's coefficients for horizontal polarisation at
+70 and 80 GHz, interpolated in log frequency: 0.94 dB/km at 1 mm/h, 2.8 at 4 mm/h)."""
+WET_RADOME_LOSS = (3.0, 15.1)
+"""``(dB, mm/h)``: the two-way transmission loss of a radome under a continuous water film
+at a rain rate (measured by Kurri and Huuskonen, J. Atmos. Oceanic Technol. 25, 2008, on
+a weathered radome); the film's thickness, and so the loss in dB, grows as the cube root
+of the rain rate (a film draining under gravity)."""
+
+
 @dataclass(frozen=True)
 class Weather:
-    """Conditions of one day: extra receiver noise and two-way attenuation."""
+    """Conditions of one day.
+
+    Attributes:
+        noise_db: receiver noise above its nominal level (the receiver's temperature), dB.
+        attenuation_db_per_km: one-way attenuation of the air (rain), applied both ways.
+        radome_loss_db: two-way loss of a wet radome: every return from outside the sensor
+            is this much weaker, while the receiver noise, which arises behind the radome,
+            is not (in the sensor's dB output the scene shifts down, the floor stays).
+    """
 
     noise_db: float = 0.0
     attenuation_db_per_km: float = 0.0
+    radome_loss_db: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("noise_db", "attenuation_db_per_km", "radome_loss_db"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= 0):
+                raise InputError(f"Weather.{name} must be finite and >= 0, got {value}")
+
+    @classmethod
+    def rain(cls, rate_mm_h: float, noise_db: float = 0.0) -> Weather:
+        """A day of rain at ``rate_mm_h``: the air's attenuation (:data:`RAIN_ATTENUATION`)
+        and the wet radome's loss (:data:`WET_RADOME_LOSS`); no noise is added (the rain in
+        the beam is as warm as the walls and ground it hides)."""
+        if not (np.isfinite(rate_mm_h) and rate_mm_h >= 0):
+            raise InputError(f"the rain rate must be finite and >= 0 mm/h, got {rate_mm_h}")
+        k, alpha = RAIN_ATTENUATION
+        loss, at = WET_RADOME_LOSS
+        return cls(noise_db, k * rate_mm_h**alpha, loss * (rate_mm_h / at) ** (1 / 3))
+
+    @property
+    def wet(self) -> bool:
+        """Whether it rains (the air attenuates or the radome is wet)."""
+        return self.attenuation_db_per_km > 0 or self.radome_loss_db > 0
 
 
 FAIR_WEATHER = Weather()

@@ -21,11 +21,16 @@ def highpass(bins: np.ndarray, config: RadarConfig) -> np.ndarray:
 
 def range_gain(bins: np.ndarray, config: RadarConfig, weather: Weather) -> np.ndarray:
     """Power gain of a unit target at ``bins`` metres ``(n_bins,)``: spreading, the day's
-    two-way attenuation and the high-pass."""
+    two-way attenuation of the air and of a wet radome, and the high-pass."""
     r = np.maximum(bins, 1.0)
     spreading = config.target_gain * (_R_REF / r) ** config.range_exponent
     attenuation = 10 ** (-2 * weather.attenuation_db_per_km * r / 1000 / 10)
-    return spreading * attenuation * highpass(bins, config)
+    return spreading * attenuation * radome_transmission(weather) * highpass(bins, config)
+
+
+def radome_transmission(weather: Weather) -> float:
+    """Two-way share of the power from outside the sensor that passes its radome."""
+    return 10 ** (-weather.radome_loss_db / 10)
 
 
 def clipping(
