@@ -52,8 +52,8 @@ class RadarConfig:
         (1.5, 7.5), (1.6, 6.5), (2.1, 7.0), (2.4, 3.5), (2.7, 0.0), (3.0, -6.0))  # fmt: skip
     self_return_pattern_db: tuple[float, float] = (3.4, 2.8)
     self_return_pattern_azimuths: tuple[float, float] = (6.0, 1.0)
-    phase_noise_gain: float = 0.5  # the leakage's phase-noise skirt, past the high-pass
-    phase_noise_range: float = 40.0  # metres beyond which the skirt falls as range ** -2
+    phase_noise_gain: float = 0.28  # the leakage's phase-noise skirt, past the high-pass
+    phase_noise_range: float = 70.0  # metres beyond which the skirt falls as range ** -2
     saturation_power: float = 1.2e6  # summed power of a chirp that clips with probability 1/e
     streak_fraction: float = 2.0e-6  # power per bin of a clipped chirp's streak per unit power
     interference_rate: float = 1.0  # interfering chirps per scan, on average
