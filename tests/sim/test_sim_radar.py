@@ -9,24 +9,25 @@ from hypothesis import strategies as st
 from scipy import stats
 
 from lookaround.core.errors import InputError
-from lookaround.sim import RadarConfig, SimulationConfig, Weather, form_scan, simulate
-from lookaround.sim.radar import (
-    _atan2,
-    _candidate_rays,
-    _cast_rays,
-    _correlated_quantiles,
-    _glint,
+from lookaround.sim import (
+    RAIN_RATES,
+    CityConfig,
+    RadarConfig,
+    SimulationConfig,
+    Weather,
+    form_scan,
+    simulate,
+)
+from lookaround.sim.output import (
     adjacent_bin_correlation,
-    azimuth_gain,
-    clipping,
     copula_mixing,
-    expected_power,
-    interference,
+    correlated_quantiles,
     pooled_output_table,
-    power_parts,
-    self_return,
     table_level,
 )
+from lookaround.sim.radar import expected_power, power_parts
+from lookaround.sim.radar_config import RAIN_ATTENUATION, WET_RADOME_LOSS
+from lookaround.sim.rays import candidate_rays, cast_rays, facade_glint
 from lookaround.sim.realism import (
     patch_features,
     point_falloff,
@@ -35,6 +36,8 @@ from lookaround.sim.realism import (
     streaks,
     travel_correlation,
 )
+from lookaround.sim.receiver import azimuth_gain, clipping, interference, self_return
+from lookaround.sim.returns import atan2
 from lookaround.sim.scatterers import (
     city_scatterers,
     day_scatterers,
@@ -147,10 +150,10 @@ def test_beams_meet_the_walls_a_brute_force_search_finds():
         directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
         ones, keys = np.ones(40), np.arange(40, dtype=np.int64)
         args = (poses[:, :2], directions, segments, ones, 0.5 * ones, keys)
-        first, count = _candidate_rays(poses[:, :2], directions, segments)
+        first, count = candidate_rays(poses[:, :2], directions, segments)
         assert count.sum() < 0.5 * n * len(segments) or trial % 2  # culling culls
-        culled = _cast_rays(*args, first, count, 0.03, 0.4, 1.0, 4)
-        every = _cast_rays(*args, np.zeros(40, np.int64), np.full(40, n), 0.03, 0.4, 1.0, 4)
+        culled = cast_rays(*args, first, count, 0.03, 0.4, 1.0, 4)
+        every = cast_rays(*args, np.zeros(40, np.int64), np.full(40, n), 0.03, 0.4, 1.0, 4)
         for a, b in zip(culled, every, strict=True):
             np.testing.assert_array_equal(a, b)
 
@@ -171,8 +174,7 @@ def test_clipping_streaks_whole_chirps_with_the_chance_of_their_summed_power():
     draws = np.stack([clipping(config, strong.row_total, np.random.default_rng(k))
                       for k in range(2000)])  # fmt: skip
     hit = draws[:, 0] > 0
-    p = float(chance[0])  # pytest.approx takes Python numbers, not numpy float32
-    assert hit.mean() == pytest.approx(p, abs=4 * np.sqrt(p / 2000))
+    assert hit.mean() == pytest.approx(chance[0], abs=float(4 * np.sqrt(chance[0] / 2000)))
     np.testing.assert_allclose(draws[hit, 0], config.streak_fraction * total[0], rtol=1e-5)
     assert not draws[:, 200].any()
     # a clipped chirp streaks across all ranges
@@ -292,7 +294,7 @@ def test_correlated_quantiles_are_uniform_and_correlate_with_the_weight():
     draws = np.random.default_rng(2).integers(0, 65536, (200, 1001), dtype=np.uint16)
     previous = -1.0
     for a in (0.0, 0.3, 0.6, 1.0):
-        q = _correlated_quantiles(draws, a, 64)
+        q = correlated_quantiles(draws, a, 64)
         counts = np.bincount(q.ravel(), minlength=64)
         assert counts.min() > 0.85 * q.size / 64 and counts.max() < 1.15 * q.size / 64
         lag1 = np.corrcoef(q[:, :-1].ravel(), q[:, 1:].ravel())[0, 1]
@@ -431,7 +433,7 @@ def test_a_point_in_range_of_its_own_row_is_kept_however_far_from_the_middle_pos
 @settings(max_examples=300, deadline=None)
 def test_fast_atan2_agrees_with_numpy(y, x):
     assume(x != 0 or y != 0)  # the origin has no direction
-    difference = (_atan2(y, x) - np.arctan2(y, x) + np.pi) % (2 * np.pi) - np.pi
+    difference = (atan2(y, x) - np.arctan2(y, x) + np.pi) % (2 * np.pi) - np.pi
     assert abs(difference) < 1e-8
 
 
@@ -541,8 +543,8 @@ def test_interference_raises_whole_azimuths_at_the_specified_rate():
 
 
 def test_wall_glints_are_fixed_to_the_wall():
-    values = np.array([_glint(7, cell, 1.0) for cell in range(4000)])
-    assert _glint(7, 12, 1.0) == _glint(7, 12, 1.0)
+    values = np.array([facade_glint(7, cell, 1.0) for cell in range(4000)])
+    assert facade_glint(7, 12, 1.0) == facade_glint(7, 12, 1.0)
     assert values.mean() == pytest.approx(1.0, abs=0.08)
     assert np.log(values).std() == pytest.approx(1.0, abs=0.05)
     # the same wall seen from two places keeps its glints; a different wall has others
@@ -588,9 +590,12 @@ def test_dense_scatterers_fixed_across_days_and_foliage_changes():
     pop = city_scatterers(segments, trees, roads, 14.0, 1.0, rng)
     dense = city_scatterers(segments, trees, roads, 14.0, 2.0, np.random.default_rng(0))
     assert 1.6 < len(dense.fixed) / len(pop.fixed) < 2.4
-    cars = np.zeros((0, 2, 2))
-    d1 = day_scatterers(pop, cars, 0.3, np.random.default_rng(1))
-    d2 = day_scatterers(pop, cars, 0.3, np.random.default_rng(2))
+    cars, car_rcs = np.array([[5.0, 1.0], [6.0, 1.0]]), np.array([0.4, 0.1])
+    d1 = day_scatterers(pop, cars, car_rcs, 0.3, np.random.default_rng(1))
+    d2 = day_scatterers(pop, cars, car_rcs, 0.3, np.random.default_rng(2))
+    # the day's cars come last, as given
+    np.testing.assert_array_equal(d1[0][-2:], cars)
+    np.testing.assert_array_equal(d1[1][-2:], car_rcs)
     n = len(pop.fixed)
     np.testing.assert_array_equal(d1[0][:n], d2[0][:n])
     assert not np.array_equal(d1[0][n:], d2[0][n:])
@@ -624,7 +629,7 @@ def test_bright_regions_and_patch_features():
         scan[r : r + 3, c : c + 3] = 0.5  # 27 of 10,000 bins, under 1 %
     assert scan_statistics(scan)["bright_regions"] == 3
     features = patch_features(np.random.default_rng(0).random((400, 512)))
-    assert features.shape == (8 * 8, 21) and np.isfinite(features).all()
+    assert features.shape == (8 * 8, 24) and np.isfinite(features).all()
     with pytest.raises(InputError, match="smaller than one patch"):
         patch_features(np.zeros((10, 10)))
 
@@ -692,3 +697,67 @@ def test_a_simulated_point_target_falls_as_the_two_way_beam_predicts():
     expected = 12.04 * (step / config.two_way_beam_width) ** 2
     (drop,) = point_falloff(scan)
     assert drop == pytest.approx(expected, abs=0.6)  # 0.5 dB output steps, 7 bins pooled
+
+
+def test_rain_at_77_ghz_attenuates_the_air_and_wets_the_radome():
+    k, alpha = RAIN_ATTENUATION
+    light, heavy = Weather.rain(1.0), Weather.rain(WET_RADOME_LOSS[1], noise_db=0.3)
+    assert light.attenuation_db_per_km == pytest.approx(k) and 0.9 < k < 1.0
+    assert Weather.rain(4.0).attenuation_db_per_km == pytest.approx(k * 4.0**alpha)
+    assert heavy.radome_loss_db == pytest.approx(WET_RADOME_LOSS[0])
+    # a film's loss grows as the cube root of the rain rate
+    assert Weather.rain(15.1 / 8).radome_loss_db == pytest.approx(WET_RADOME_LOSS[0] / 2)
+    # rain adds no receiver noise
+    assert light.noise_db == 0.0 and heavy.noise_db == 0.3
+    assert light.wet and heavy.wet and not Weather(noise_db=0.4).wet
+    for bad in (lambda: Weather.rain(-1.0), lambda: Weather(radome_loss_db=-0.5),
+                lambda: Weather(noise_db=float("nan"))):  # fmt: skip
+        with pytest.raises(InputError):
+            bad()
+
+
+def test_a_wet_radome_weakens_the_scene_not_the_noise():
+    # the scene's returns (points, walls, ground clutter) lose the two-way loss; the
+    # sensor's own returns and the leakage's phase noise arise behind the radome
+    config = RadarConfig()
+    target = scene([[40.0, 0.0]], [5.0], segments=[[[20.0, -30.0], [20.0, -10.0]]])
+    poses = np.zeros((config.n_azimuths, 3))
+    wet = Weather(radome_loss_db=3.0)
+    dry_parts = power_parts(target, poses, config)
+    wet_parts = power_parts(target, poses, config, wet)
+    share = 10**-0.3
+    for name in ("points", "walls"):  # (sidelobes below 3 % of the noise are not spread)
+        dry_power, wet_power = getattr(dry_parts, name), getattr(wet_parts, name)
+        assert wet_power.max() == pytest.approx(dry_power.max() * share, rel=1e-5)
+        assert wet_power.sum() == pytest.approx(dry_power.sum() * share, rel=0.01)
+    np.testing.assert_array_equal(wet_parts.self_coherent, dry_parts.self_coherent)
+    bins = (np.arange(config.n_bins) + 0.5) * config.range_resolution
+    clutter = config.clutter_gain * np.exp(-bins / 20.0) * (1 - share)
+    highpass = (bins / config.highpass_range) ** 4 / (1 + (bins / config.highpass_range) ** 4)
+    np.testing.assert_allclose(dry_parts.bin_diffuse - wet_parts.bin_diffuse,
+                               clutter * highpass, rtol=1e-4, atol=1e-7)  # fmt: skip
+    # in the output: the target's peak falls by ~3 dB (6 of the 0.5 dB steps of the
+    # native bins), the noise far out (no ground clutter there) stays where it was
+    config = dataclasses.replace(config, clutter_gain=0.0)
+    dry_scan = form_scan(target, np.zeros(3), config, None)
+    wet_scan = form_scan(target, np.zeros(3), config, None, wet)
+    b = int(40.0 / config.range_resolution)
+    steps = (dry_scan[0, b] - wet_scan[0, b]) * 255 * config.db_per_unit / 255 / 0.5
+    assert steps == pytest.approx(6.0, abs=1.5)
+    np.testing.assert_array_equal(wet_scan[100:300, 400:], dry_scan[100:300, 400:])
+
+
+def test_rainy_days_draw_a_rain_rate_and_dry_days_only_the_receivers_noise():
+    days = simulate(SimulationConfig(seed=0, n_days=12, rainy_probability=0.5,
+                                     city=CityConfig(blocks_x=2, blocks_y=2)))  # fmt: skip
+    wet = [d.weather for d in days if d.weather.wet]
+    dry = [d.weather for d in days if not d.weather.wet]
+    assert wet and dry
+    for w in wet + dry:
+        assert 0.0 <= w.noise_db <= 0.5
+    k, alpha = RAIN_ATTENUATION
+    for w in wet:
+        rate = (w.attenuation_db_per_km / k) ** (1 / alpha)
+        assert RAIN_RATES[0] <= rate <= RAIN_RATES[1]
+        assert w.radome_loss_db == pytest.approx(Weather.rain(rate).radome_loss_db)
+    assert all(w.attenuation_db_per_km == 0 and w.radome_loss_db == 0 for w in dry)

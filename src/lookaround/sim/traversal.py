@@ -17,7 +17,8 @@ from lookaround.core.geometry import chain_odometry
 from lookaround.core.io import array_fingerprint
 from lookaround.data import Trajectory, write_kitti_poses, write_oxford
 from lookaround.sim import radar as scan_formation
-from lookaround.sim.radar import RadarConfig, Weather, form_scan
+from lookaround.sim.radar import form_scan
+from lookaround.sim.radar_config import RadarConfig, Weather
 from lookaround.sim.route import SCAN_PERIOD_US, noisy_odometry
 from lookaround.sim.world import City, Scene, moving_traffic
 
