@@ -44,7 +44,8 @@ MinValid = Annotated[
 
 FORCE_HELP = "write into a non-empty folder that this command did not create"
 
-Search = Enum("Search", {name: name for name in SEARCHES}, type=str)
+# mypy reads an Enum's members only from a literal; these come from the search registry
+Search = Enum("Search", {name: name for name in SEARCHES}, type=str)  # type: ignore[misc]
 """The registered searches (``lookaround.match.registry.SEARCHES``) as command-line choices."""
 
 
@@ -101,7 +102,7 @@ def match(
     if search.value != "nn":
         settings = SearchSettings(
             W=sequence_length, R=enhance_window, vmin=vmin, vmax=vmax, rwindow=rwindow,
-            direction=direction or search_direction(search.value), method=method,
+            direction=direction or Direction(search_direction(search.value)), method=method,
             causal=causal,
         )  # fmt: skip
     distance = Distance.parse(metric or descriptor_distance(map_descriptors))
@@ -191,10 +192,11 @@ def demo(
                 stages[stage] = bar.add_task(stage, total=total)
             bar.update(stages[stage], completed=done)
 
-        result = run_experiment_demo(out, quick=quick, seed=seed, progress=bar.console.print,
-                                     task_progress=tasks_done)  # fmt: skip
-    typer.echo(result.table, nl=False)
-    console.print(f"report: {result.report}")
+        experiment_result = run_experiment_demo(out, quick=quick, seed=seed,
+                                                progress=bar.console.print,
+                                                task_progress=tasks_done)  # fmt: skip
+    typer.echo(experiment_result.table, nl=False)
+    console.print(f"report: {experiment_result.report}")
 
 
 @app.command()
@@ -331,7 +333,7 @@ def embed(
     min_valid: MinValid = DEFAULT_MIN_VALID,
 ) -> None:
     """Embed every scan of each sequence; reuse the cache when nothing changed."""
-    from rich.progress import Progress
+    from rich.progress import Progress, TaskID
 
     from lookaround.data import open_sequence
     from lookaround.represent.embed import embed_sequence
@@ -344,10 +346,13 @@ def embed(
     with Progress(console=console) as bar:
         for seq in loaded:
             task = bar.add_task(seq.name, total=len(seq))
+
+            def advance(done: int, total: int, task: TaskID = task) -> None:
+                bar.update(task, completed=done)
+
             result = embed_sequence(
-                seq, rep, cache, batch_size=batch_size, workers=workers,
-                progress=lambda done, total, task=task: bar.update(task, completed=done),
-            )  # fmt: skip
+                seq, rep, cache, batch_size=batch_size, workers=workers, progress=advance
+            )
             bar.update(task, completed=len(seq))
             state = "reused" if result.reused else "wrote"
             console.print(f"{state} {result.path} {result.descriptors.shape}")
@@ -414,7 +419,8 @@ def train(
                              "give no SEQUENCES, --poses, --alignment or --validate")  # fmt: skip
         for name in ("variant", "width", "input_size", "descriptor_size", "epochs",
                      "batches_per_epoch", "downsample", "max_range", "seed"):  # fmt: skip
-            if context.get_parameter_source(name).name != "DEFAULT":  # given by the user
+            source = context.get_parameter_source(name)
+            if source is not None and source.name != "DEFAULT":  # given by the user
                 option = "--" + name.replace("_", "-")
                 raise InputError(f"{option}: with --experiment, the experiment file's "
                                  "training section sets the network and its training")  # fmt: skip
@@ -449,16 +455,20 @@ def train(
         net=net, epochs=epochs, batches_per_epoch=batches_per_epoch, seed=seed, kmeans_scans=64
     )
     loaded = [load(p) for p in sequences]
-    validation = None if validate is None else (load(validate[0]), load(validate[1]))
+    validation: tuple[Any, Any] | None = None
+    validation_positions: tuple[np.ndarray, np.ndarray] | None = None
+    if validate is not None:
+        validation = (load(validate[0]), load(validate[1]))
+        both = positions(list(validate), list(validation))
+        validation_positions = None if both is None else (both[0], both[1])
     result = train_on_sequences(
         loaded,
         out,
         config,
         positions=[load_positions(p) for p in poses] if poses else positions(sequences, loaded),
         validation=validation,
-        validation_positions=None if validation is None else positions(list(validate),
-                                                                       list(validation)),
-    )  # fmt: skip
+        validation_positions=validation_positions,
+    )
     last = result.history[-1]
     console.print(
         f"epoch {int(last['epoch'])}: loss {last['loss']:.4f}, "

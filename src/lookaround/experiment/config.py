@@ -326,7 +326,8 @@ class _Table:
     def __init__(self, data: Any, path: str) -> None:
         if not isinstance(data, Mapping):
             raise InputError(f"{path or 'the experiment'} must be a table")
-        self.data, self.path, self.seen = data, path, set()
+        self.data, self.path = data, path
+        self.seen: set[str] = set()
 
     def key(self, name: str) -> str:
         return f"{self.path}.{name}" if self.path else name
@@ -482,7 +483,7 @@ def _dataset(table: _Table, base: Path) -> SimulatedDataset | RealDataset:
         )
     parts = {name: _sim_part(table.table(name, required=False), cls)
              for name, cls in _SIM_PARTS.items()}  # fmt: skip
-    routes = ()
+    routes: tuple[str, ...] = ()
     if table.get("routes", None, False) is not None:
         routes = expand_routes([base / r for r in table.str_list("routes")])
     simulation = SimulationConfig(
@@ -539,11 +540,14 @@ def _place_split(table: _Table, radius: float, min_spacing: float) -> Split:
             f'{table.path}: by = "place" needs exactly one of {list(PLACE_TESTS)}, got '
             f"{given or 'none'}"
         )
-    test_range = test_polygon = test_length = None
+    test_range: tuple[float, float] | None = None
+    test_polygon: tuple[tuple[float, float], ...] | None = None
+    test_length: float | None = None
     if given[0] == "test_length":
         test_length = table.get_float("test_length", minimum=0.0, strict=True)
     elif given[0] == "test_range":
-        test_range = tuple(_numbers(table, "test_range", 2))
+        s0, s1 = _numbers(table, "test_range", 2)
+        test_range = (s0, s1)
         if not 0 <= test_range[0] < test_range[1]:
             raise InputError(f"{table.key('test_range')} must be [s0, s1] metres along the map "
                              f"with 0 <= s0 < s1, got {list(test_range)}")  # fmt: skip
@@ -552,10 +556,11 @@ def _place_split(table: _Table, radius: float, min_spacing: float) -> Split:
         if not isinstance(vertices, list) or len(vertices) < 3:
             raise InputError(f"{table.key('test_polygon')} must be an array of at least 3 "
                              f"[x, y] vertices, got {vertices!r}")  # fmt: skip
-        test_polygon = tuple(
-            tuple(_numbers(table, "test_polygon", 2, vertex, f"[{i}]"))
+        points = [
+            _numbers(table, "test_polygon", 2, vertex, f"[{i}]")
             for i, vertex in enumerate(vertices)
-        )
+        ]
+        test_polygon = tuple((x, y) for x, y in points)
     buffer = table.get_float("buffer", default=radius, minimum=0.0)
     if buffer < radius:
         raise InputError(f"{table.key('buffer')} = {buffer:g} m must be at least the radius "
@@ -639,7 +644,7 @@ def _representations(tables: list[_Table], base: Path) -> tuple[RepresentationSp
             checkpoint = table.get_str("checkpoint", default=None)
         if name in NETWORKS or REPRESENTATIONS[name].needs_fitting:
             seed = table.get_int("seed", default=0, minimum=0)
-        options = ()
+        options: tuple[tuple[str, Any], ...] = ()
         if name not in NETWORKS:
             options = tuple(sorted(table.rest().items()))
             for key, _ in options:

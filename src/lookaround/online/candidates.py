@@ -91,15 +91,18 @@ def make_index(map_descriptors: np.ndarray, index: IndexKind | str | Any) -> Any
     import faiss
 
     x = np.ascontiguousarray(map_descriptors, dtype=np.float32)
+    built: faiss.Index
     if kind is IndexKind.HNSW:
-        built = faiss.IndexHNSWFlat(dim, params["M"])
-        built.hnsw.efConstruction = params["ef_construction"]
-        built.hnsw.efSearch = params["ef_search"]
+        hnsw = faiss.IndexHNSWFlat(dim, params["M"])
+        hnsw.hnsw.efConstruction = params["ef_construction"]
+        hnsw.hnsw.efSearch = params["ef_search"]
+        built = hnsw
     elif kind is IndexKind.IVF:
-        built = faiss.IndexIVFFlat(faiss.IndexFlatL2(dim), dim, params["n_lists"])
+        ivf = faiss.IndexIVFFlat(faiss.IndexFlatL2(dim), dim, params["n_lists"])
         order = np.random.default_rng(params["train_seed"]).permutation(n_map)
-        built.train(x[np.sort(order[: params["train_points"]])])
-        built.nprobe = params["nprobe"]
+        ivf.train(x[np.sort(order[: params["train_points"]])])
+        ivf.nprobe = params["nprobe"]
+        built = ivf
     else:
         built = faiss.IndexFlatL2(dim)
     built.add(x)
@@ -135,7 +138,8 @@ class CandidateStage:
         self.K = min(K, n_map)
         self._params = None  # an HNSW search must be at least K wide to find K rows
         if isinstance(index, faiss.IndexHNSW):
-            self._params = faiss.SearchParametersHNSW(efSearch=max(index.hnsw.efSearch, self.K))
+            self._params = faiss.SearchParametersHNSW()
+            self._params.efSearch = max(index.hnsw.efSearch, self.K)
         W = settings.W
         self.W = W
         self.half = settings.R // 2

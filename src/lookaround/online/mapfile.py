@@ -156,6 +156,7 @@ class StoredMap:
         x = np.asarray(descriptors, dtype=np.float64)
         if self.pca_components is None:
             return x
+        assert self.pca_mean is not None  # stored together with pca_components
         return (x - self.pca_mean) @ self.pca_components.T
 
     def candidate_index(self, kind: IndexKind | str) -> Any | None:
@@ -356,11 +357,11 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
     if components is None and input_dim != d:
         raise InputError(f"{meta_path}: input_dim {input_dim} and dim {d} differ, without PCA")
     if components is not None and (
-        components.shape != (d, input_dim) or mean.shape != (input_dim,)
+        components.shape != (d, input_dim) or mean is None or mean.shape != (input_dim,)
     ):
         raise InputError(
             f"{root}: {_PCA_FILE} does not project {input_dim} to the map's {d} dimensions: "
-            f"mean {mean.shape}, components {components.shape}"
+            f"mean {getattr(mean, 'shape', None)}, components {components.shape}"
         )
     if descriptors.shape != (n, d) or poses.shape != (n, 3) or timestamps.shape != (n,):
         raise InputError(

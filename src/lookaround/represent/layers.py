@@ -38,10 +38,10 @@ class PolarConv2d(nn.Conv2d):
             raise ValueError(f"kernel_size must be odd, got {kernel_size}")
         half = kernel_size // 2
         super().__init__(in_channels, out_channels, kernel_size, padding=half)
-        self.half = half
+        self.half_kernel = half  # not ``half``: that is nn.Module's float16 cast
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        h, n_az = self.half, x.shape[-2]
+        h, n_az = self.half_kernel, x.shape[-2]
         if not h:
             return super().forward(x)
         if n_az <= 2 * h:  # every row wraps: convolve the circularly padded rows
@@ -58,7 +58,7 @@ class PolarConv2d(nn.Conv2d):
     def _valid_rows(self, x: torch.Tensor, start: int, stop: int) -> torch.Tensor:
         """Convolution without azimuth padding of input rows ``start .. stop - 1`` (mod H)."""
         rows = circular_rows(x, start, stop)
-        return F.conv2d(rows, self.weight, self.bias, padding=(0, self.half))
+        return F.conv2d(rows, self.weight, self.bias, padding=(0, self.half_kernel))
 
 
 def max2x2_stride1(x: torch.Tensor) -> torch.Tensor:
@@ -92,19 +92,21 @@ class BlurPool2d(nn.Module):
     circular shift by ``2 s`` rows in the input shifts the output by exactly ``s`` rows.
     """
 
+    kernel: torch.Tensor  # a buffer (register_buffer)
+
     def __init__(self, channels: int, blur_size: int = 3) -> None:
         super().__init__()
         if blur_size % 2 != 1:
             raise ValueError(f"blur_size must be odd, got {blur_size}")
         self.channels = channels
-        self.half = blur_size // 2
+        self.half_kernel = blur_size // 2  # not ``half``: that is nn.Module's float16 cast
         kernel = binomial_kernel(blur_size)[None, None].repeat(channels, 1, 1, 1)
         self.register_buffer("kernel", kernel, persistent=False)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.shape[-2] % 2:
             raise ValueError(f"BlurPool2d needs an even number of azimuth rows, got {x.shape}")
-        h, c, n_az = self.half, self.channels, x.shape[-2]
+        h, c, n_az = self.half_kernel, self.channels, x.shape[-2]
         x = max2x2_stride1(x)
         # output row j reads input rows 2j - h .. 2j + h: the first and last few wrap around
         n_top = (h + 1) // 2
@@ -120,7 +122,7 @@ class BlurPool2d(nn.Module):
 
     def _rows(self, x: torch.Tensor, lo: int, hi: int) -> torch.Tensor:
         """Output rows ``lo .. hi - 1`` from the (circularly indexed) input rows they read."""
-        h = self.half
+        h = self.half_kernel
         slab = circular_rows(x, 2 * lo - h, 2 * (hi - 1) + h + 1)
         return F.conv2d(slab, self.kernel, stride=2, padding=(0, h), groups=self.channels)
 
