@@ -47,7 +47,7 @@ def distance_matrix(
     """
     a = check_positions(map_xy, "map_xy")
     b = check_positions(query_xy, "query_xy")
-    out = np.empty((len(a), len(b)), dtype=dtype)
+    out: np.ndarray = np.empty((len(a), len(b)), dtype=dtype)
     for top in range(0, len(a), _BLOCK_ROWS):
         block = a[top : top + _BLOCK_ROWS]
         dx = block[:, 0, None] - b[None, :, 0]

@@ -60,7 +60,7 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
     died: those of this host whose process no longer runs. Returns the removed files."""
     path = Path(path)
     prefix, host = _temporary_prefix(path), socket.gethostname()
-    removed = []
+    removed: list[Path] = []
     if not path.parent.is_dir():
         return removed
     for candidate in path.parent.glob(f"{prefix}{host}-*"):

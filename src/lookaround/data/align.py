@@ -259,7 +259,9 @@ def _common_point(
         len(map_traj)
         - starts[m]
         + sum(
-            len(q) - row[m] for q, row in zip(queries, paired, strict=True) if row[m] is not None
+            len(q) - first_row
+            for q, row in zip(queries, paired, strict=True)
+            if (first_row := row[m]) is not None
         )
         for m in range(len(map_stops))
     ]

@@ -300,7 +300,7 @@ class ScanReader:
         image = read_gray_png(path)
         if self.header is None:
             return self._read_plain(image, path)
-        power, azimuths, timestamps, valid = self._decode(image, path)
+        power, azimuths, timestamps, valid = self._decode(image, path, self.header)
         return RadarScan(
             power=reduce_bins(power, self.options, self.range_resolution),
             azimuths=azimuths,
@@ -308,16 +308,17 @@ class ScanReader:
             valid=valid,
         )
 
-    def _decode(self, image: np.ndarray, path: Path) -> tuple[np.ndarray, ...]:
-        """``(power uint8, azimuths, row timestamps, valid)`` of a header format's image."""
-        width = self.header.size + self.n_bins
+    def _decode(self, image: np.ndarray, path: Path, header: RowHeader) -> tuple[np.ndarray, ...]:
+        """``(power uint8, azimuths, row timestamps, valid)`` of a header format's image
+        (``header``: this reader's)."""
+        width = header.size + self.n_bins
         if image.shape[1] != width:
             raise DataError(
                 f"{path}: wrong width {image.shape[1]} columns, expected {width} "
-                f"({self.header.size} header bytes + {self.n_bins} bins, as the first scan)"
+                f"({header.size} header bytes + {self.n_bins} bins, as the first scan)"
             )
-        power, timestamps, counts, valid = decode_header(image, self.header)
-        encoder_size = self.header.encoder_size
+        power, timestamps, counts, valid = decode_header(image, header)
+        encoder_size = header.encoder_size
         check_sweep(counts, timestamps, self.n_azimuths, encoder_size, str(path))
         if len(power) != self.n_azimuths or np.any(np.diff(counts) <= 0):
             logger.debug(
@@ -359,5 +360,5 @@ class ScanReader:
         if self.header is None:
             power = self._read_plain(image, Path(path), pooled=False).power
         else:
-            power = self._decode(image, Path(path))[0]
+            power = self._decode(image, Path(path), self.header)[0]
         return pool_bins(power, self.options, self.range_resolution)

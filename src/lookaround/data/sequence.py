@@ -208,8 +208,8 @@ class Sequence:
         sizes, mtimes and sampled bytes), computed once; caches of what the scans give key
         on it."""
         if self._fingerprint is None:
-            self._require_reader()
-            self._fingerprint = files_fingerprint(self._paths, self.root)
+            _, paths = self._require_files()
+            self._fingerprint = files_fingerprint(paths, self.root)
         return self._fingerprint
 
     def with_options(
@@ -220,7 +220,7 @@ class Sequence:
     ) -> Sequence:
         """The same sequence (a shallow copy: trajectory and files shared), its scans
         cropped to ``max_range`` metres and pooled."""
-        options = ScanOptions(max_range=max_range, downsample=downsample, pooling=pooling)
+        options = ScanOptions(max_range=max_range, downsample=downsample, pooling=Pooling(pooling))
         out = copy.copy(self)
         out._reader = self._require_reader().with_options(options)
         return out
@@ -233,9 +233,13 @@ class Sequence:
         return out
 
     def _require_reader(self) -> ScanReader:
+        return self._require_files()[0]
+
+    def _require_files(self) -> tuple[ScanReader, tuple[Path, ...]]:
+        """The scan reader and the scan files; DataError for a sequence of poses only."""
         if self._reader is None or self._paths is None:
             raise DataError(f"{self.root}: this sequence has poses only, no scan files")
-        return self._reader
+        return self._reader, self._paths
 
     def _index(self, i: int) -> int:
         n = len(self)
@@ -248,13 +252,14 @@ class Sequence:
 
     def path(self, i: int) -> Path:
         """The file of scan ``i``."""
-        self._require_reader()
-        return self._paths[self._index(i)]
+        _, paths = self._require_files()
+        return paths[self._index(i)]
 
     def frame(self, i: int) -> Frame:
         """A light handle on scan ``i``."""
         i = self._index(i)
-        return Frame(i, int(self.timestamps[i]), self.poses[i], self.path(i), self._reader)
+        reader, _ = self._require_files()
+        return Frame(i, int(self.timestamps[i]), self.poses[i], self.path(i), reader)
 
     def __iter__(self) -> Iterator[Frame]:
         return (self.frame(i) for i in range(len(self)))

@@ -371,6 +371,7 @@ def choose_grid_points(grid: Sequence[PairResult]) -> dict[tuple[str, str], Grid
     per_point: dict[tuple[str, str], dict[tuple[int, int], list[PRSummary]]] = {}
     for pair in grid:
         name = (pair.representation, pair.search)
+        assert pair.R is not None and pair.W is not None  # the grid: sequence searches
         per_point.setdefault(name, {}).setdefault((pair.R, pair.W), []).append(pair.summary)
     if not per_point:
         return {}

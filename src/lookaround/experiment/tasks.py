@@ -277,6 +277,7 @@ def evaluate_pair(
             else:
                 if task.settings.R != R:
                     DD, R = enhance_contrast(D, R=task.settings.R), task.settings.R
+                assert DD is not None  # enhanced above for the first sequence search
                 matches = search_segments(DD, task.settings, task.query_segments)
                 evaluation = evaluate_matches(matches, map_xy, query_xy, task.radius)
                 recall = {1: recall_at_1_of_matches(matches, map_xy, query_xy, task.radius)}

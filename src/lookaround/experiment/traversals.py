@@ -81,7 +81,7 @@ def open_traversal(dataset: SimulatedDataset | RealDataset, index: int) -> ScanS
 def open_traversals(dataset: SimulatedDataset | RealDataset) -> list[ScanSequence]:
     """Every traversal of the dataset as a lazy sequence (simulated days or opened folders)."""
     if isinstance(dataset, SimulatedDataset):
-        return simulate(dataset.simulation)
+        return list(simulate(dataset.simulation))
     return [open_traversal(dataset, index) for index in range(dataset.n_traversals)]
 
 
@@ -297,7 +297,8 @@ def training_portions(
                              else known[:0])
                 for start, stop in ((0.0, split.train), (split.train, split.train + split.valid))
             ]  # fmt: skip
-        portions[index] = TrainingPortion(sequences[index].name, *parts, xy)
+        train, valid = parts
+        portions[index] = TrainingPortion(sequences[index].name, train, valid, xy)
     return portions
 
 

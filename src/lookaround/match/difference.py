@@ -131,6 +131,7 @@ def difference_matrix(
     if metric is Metric.L1:
         return cdist(a, b, metric="cityblock")
     if metric is Metric.SHIFT_COSINE:
+        assert distance.sectors is not None  # Distance requires them for shift-cosine
         return shift_cosine_matrix(a, b, distance.sectors)
     if metric is Metric.COSINE:
         a = _unit_rows(a, "map_desc")
@@ -249,6 +250,7 @@ def prepared_difference(
     if distance.metric is not Metric.SHIFT_COSINE:
         return lambda query_desc: difference_matrix(a, query_desc, distance)
     sectors = distance.sectors
+    assert sectors is not None  # Distance requires them for shift-cosine
     spectra = sector_spectra(a, sectors)
 
     def against(query_desc: np.ndarray) -> np.ndarray:

@@ -210,8 +210,9 @@ class Localiser:
         map when it stores one built with the same parameters, else built in memory (and
         logged: ``lookaround map build --candidate-index`` stores it).
         """
-        projection = None
+        projection: tuple[np.ndarray, np.ndarray] | None = None
         if stored_map.pca_components is not None:
+            assert stored_map.pca_mean is not None  # stored together with the components
             projection = (stored_map.pca_mean, stored_map.pca_components)
         kind = options.get("candidate_index", IndexKind.IVF)
         if options.get("candidates") is not None and isinstance(kind, str):
@@ -304,11 +305,12 @@ class Localiser:
 
     def _candidate_update(self, desc: np.ndarray) -> tuple[int, float, int]:
         """Add the scan to the candidate stage; search its region once the window is full."""
-        s = self.settings
+        s, stage = self.settings, self._stage
+        assert stage is not None  # this update runs only with a candidate stage
         t = self._t
         self._t += 1
         b = (desc - self._centre).astype(self._map.dtype)
-        self._stage.add(t, desc, b, float(b.astype(np.float64) @ b.astype(np.float64)))
+        stage.add(t, desc, b, float(b.astype(np.float64) @ b.astype(np.float64)))
         if t < s.W:
             return -1, np.nan, 0
         if s.method is Method.EXACT:
@@ -317,7 +319,7 @@ class Localiser:
             floors = np.floor(np.arange(t - s.W, t + 1)[None, :] * self._slopes[:, None])
             rows = floors.astype(np.int64) - floors[:, -1:].astype(np.int64)
             offsets = np.ascontiguousarray(s.signs[:, None, None] * rows[None])
-        return self._stage.search(t, offsets)
+        return stage.search(t, offsets)
 
     def _enhanced_column(self, desc: np.ndarray) -> np.ndarray:
         """``(n_map,)`` distances to the map, standardised over map rows, shifted >= 0."""

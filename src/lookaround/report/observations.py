@@ -50,13 +50,19 @@ RowName = tuple[str, str]
 
 class PairMetrics(Protocol):
     """One row's final numbers on one map/query pair
-    (:class:`lookaround.experiment.PairResult` is one)."""
+    (:class:`lookaround.experiment.PairResult` is one). Read-only, so that a frozen
+    dataclass matches it."""
 
-    representation: str
-    search: str
-    query_name: str
-    summary: PRSummary
-    reverse: ReverseRevisits
+    @property
+    def representation(self) -> str: ...
+    @property
+    def search(self) -> str: ...
+    @property
+    def query_name(self) -> str: ...
+    @property
+    def summary(self) -> PRSummary: ...
+    @property
+    def reverse(self) -> ReverseRevisits: ...
 
 
 Metric = tuple[str, Callable[[PairMetrics], float | None]]

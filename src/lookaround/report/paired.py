@@ -28,7 +28,10 @@ LEVEL = 0.95
 
 
 def bootstrap_interval(
-    differences: Sequence[float], resamples: int = RESAMPLES, seed: int = 0, level: float = LEVEL
+    differences: Sequence[float] | np.ndarray,
+    resamples: int = RESAMPLES,
+    seed: int = 0,
+    level: float = LEVEL,
 ) -> tuple[float, float]:
     """Percentile bootstrap interval of the mean of ``differences`` (``(n,)``, finite).
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from lookaround.report.tables import COLUMNS
 
-TABLE_ONE: dict[tuple[str, str], dict[str, float]] = {
+TABLE_ONE: dict[tuple[str, ...], dict[str, float]] = {
     ("vanilla", "seqslam"): {"R": 34, "W": 50},
     ("kradar", "seqslam"): {"R": 37, "W": 60},
     ("vanilla", "lay"): {"R": 31, "W": 60},
@@ -21,7 +21,7 @@ TABLE_ONE: dict[tuple[str, str], dict[str, float]] = {
 }
 """Table I: the chosen R and W (scans) per (representation, sequence search)."""
 
-TABLE_TWO: dict[tuple[str, str], dict[str, float]] = {
+TABLE_TWO: dict[tuple[str, ...], dict[str, float]] = {
     key: dict(zip((title for title, _ in COLUMNS), values, strict=True))
     for key, values in {
         ("vanilla", "nn"): (0.26, 0.34, 0.37, 0.29, 0.03, 0.00),

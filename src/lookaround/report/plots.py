@@ -7,6 +7,7 @@ from typing import Any
 
 from matplotlib import colormaps
 from matplotlib.axes import Axes
+from matplotlib.colors import ListedColormap
 
 from lookaround.evaluate.metrics import PRCurve
 from lookaround.match.registry import SEARCHES, check_search
@@ -26,8 +27,11 @@ def row_style(representation: str, search: str) -> dict[str, Any]:
     """Matplotlib line properties of a (representation, search) row: the colour says the
     representation, the line style the search, the same in every figure."""
     representation = check_representation(representation, "representation")
+    colours = colormaps[COLOURS]
+    # a qualitative map: its colours are a tuple of RGB triples
+    assert isinstance(colours, ListedColormap) and isinstance(colours.colors, tuple)
     return {
-        "color": colormaps[COLOURS].colors[list(REPRESENTATIONS).index(representation)],
+        "color": colours.colors[list(REPRESENTATIONS).index(representation)],
         "linestyle": LINE_STYLES[list(SEARCHES).index(check_search(search, "search"))],
     }
 

@@ -79,7 +79,8 @@ class NetConfig:
         unknown = set(d) - {f.name for f in fields(cls)}
         if unknown:
             raise InputError(f"unknown network config keys: {sorted(unknown)}")
-        return cls(**{k: tuple(v) if k == "input_size" else v for k, v in d.items()})
+        kwargs: dict[str, Any] = {k: tuple(v) if k == "input_size" else v for k, v in d.items()}
+        return cls(**kwargs)
 
 
 TRIPLET_TYPES = ("all", "hard", "semihard", "easy")

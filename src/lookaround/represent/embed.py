@@ -209,7 +209,7 @@ def _write(
     """Embed ``missing[i]`` for each plan ``i`` of ``writing`` from one pass over the scans
     ``needed``; each file written whole under a temporary name, then its sidecar."""
     with contextlib.ExitStack() as stack:
-        outs = {}
+        outs: dict[int, np.memmap] = {}
         for i in writing:
             rep, path, _, filled = plans[i]
             for stale in remove_stale_temporaries(path):
@@ -242,7 +242,7 @@ def _write(
         save_json(record, path.with_suffix(".json"))
 
 
-def _copy_filled(tmp: Path, path: Path, filled: np.ndarray, dim: int) -> np.ndarray:
+def _copy_filled(tmp: Path, path: Path, filled: np.ndarray, dim: int) -> np.memmap:
     """A writable ``(N, dim)`` float32 memmap at ``tmp``: the filled rows of ``path``,
     NaN elsewhere."""
     out = np.lib.format.open_memmap(tmp, mode="w+", dtype=np.float32, shape=(len(filled), dim))
