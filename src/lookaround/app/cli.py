@@ -101,15 +101,22 @@ def match(
     settings = None
     if search.value != "nn":
         settings = SearchSettings(
-            W=sequence_length, R=enhance_window, vmin=vmin, vmax=vmax, rwindow=rwindow,
-            direction=direction or Direction(search_direction(search.value)), method=method,
+            W=sequence_length,
+            R=enhance_window,
+            vmin=vmin,
+            vmax=vmax,
+            rwindow=rwindow,
+            direction=direction or Direction(search_direction(search.value)),
+            method=method,
             causal=causal,
-        )  # fmt: skip
+        )
     distance = Distance.parse(metric or descriptor_distance(map_descriptors))
     matches = match_descriptors(
-        load_descriptors(map_descriptors), load_descriptors(query_descriptors), settings,
+        load_descriptors(map_descriptors),
+        load_descriptors(query_descriptors),
+        settings,
         distance,
-    )  # fmt: skip
+    )
     save_matches(matches, out)
     console.print(f"{int(matches.defined.sum())} of {len(matches)} queries matched -> {out}")
 
@@ -174,8 +181,9 @@ def demo(
         from lookaround.app.demo import run_demo
 
         with console.status("starting") as status:
-            result = run_demo(out, n_scans=400 if quick else 2000, seed=seed,
-                              progress=status.update)  # fmt: skip
+            result = run_demo(
+                out, n_scans=400 if quick else 2000, seed=seed, progress=status.update
+            )
         typer.echo(result.table)
         console.print(f"report written to {out}/")
         return
@@ -192,9 +200,9 @@ def demo(
                 stages[stage] = bar.add_task(stage, total=total)
             bar.update(stages[stage], completed=done)
 
-        experiment_result = run_experiment_demo(out, quick=quick, seed=seed,
-                                                progress=bar.console.print,
-                                                task_progress=tasks_done)  # fmt: skip
+        experiment_result = run_experiment_demo(
+            out, quick=quick, seed=seed, progress=bar.console.print, task_progress=tasks_done
+        )
     typer.echo(experiment_result.table, nl=False)
     console.print(f"report: {experiment_result.report}")
 
@@ -286,8 +294,9 @@ def simulate(
             route=RouteConfig(n_edges=edges, retrace_edges=max(1, edges // 10)),
         )
     with console.status("simulating") as status:
-        written = write_simulation(config, out, workers=workers, progress=status.update,
-                                   force=force)  # fmt: skip
+        written = write_simulation(
+            config, out, workers=workers, progress=status.update, force=force
+        )
     for path in written:
         console.print(f"wrote {path}")
 
@@ -415,15 +424,28 @@ def train(
 
     if experiment is not None:
         if sequences or poses or alignment or validate:
-            raise InputError("--experiment takes its traversals and poses from the file: "
-                             "give no SEQUENCES, --poses, --alignment or --validate")  # fmt: skip
-        for name in ("variant", "width", "input_size", "descriptor_size", "epochs",
-                     "batches_per_epoch", "downsample", "max_range", "seed"):  # fmt: skip
+            raise InputError(
+                "--experiment takes its traversals and poses from the file: "
+                "give no SEQUENCES, --poses, --alignment or --validate"
+            )
+        for name in (
+            "variant",
+            "width",
+            "input_size",
+            "descriptor_size",
+            "epochs",
+            "batches_per_epoch",
+            "downsample",
+            "max_range",
+            "seed",
+        ):
             source = context.get_parameter_source(name)
             if source is not None and source.name != "DEFAULT":  # given by the user
                 option = "--" + name.replace("_", "-")
-                raise InputError(f"{option}: with --experiment, the experiment file's "
-                                 "training section sets the network and its training")  # fmt: skip
+                raise InputError(
+                    f"{option}: with --experiment, the experiment file's "
+                    "training section sets the network and its training"
+                )
         _train_experiment(experiment, out, force)
         return
     if not sequences:
@@ -436,16 +458,19 @@ def train(
     from lookaround.represent import NetConfig
     from lookaround.represent.training import TrainConfig, train_on_sequences
 
-    claim_output_folder(out, "train", [*sequences, *(poses or ()), *(validate or ()), alignment],
-                        force=force)  # fmt: skip
+    claim_output_folder(
+        out, "train", [*sequences, *(poses or ()), *(validate or ()), alignment], force=force
+    )
 
     def load(path: Path):
         return open_sequence(path, max_range=max_range, downsample=downsample)
 
     def positions(paths: list[Path], loaded: list[Any]) -> list[np.ndarray] | None:
         if alignment is not None:
-            return [read_aligned_poses(alignment, seq.name, len(seq), path)[:, :2]
-                    for path, seq in zip(paths, loaded, strict=True)]  # fmt: skip
+            return [
+                read_aligned_poses(alignment, seq.name, len(seq), path)[:, :2]
+                for path, seq in zip(paths, loaded, strict=True)
+            ]
         return None
 
     net = NetConfig(
@@ -483,12 +508,17 @@ def _train_experiment(experiment: Path, out: Path, force: bool) -> None:
 
     trained = train_experiment(load_experiment(experiment), out, force=force)
     if not trained:
-        console.print(f"{experiment}: no network to train (a [training] section trains the "
-                      "networks without a checkpoint)", markup=False)  # fmt: skip
+        console.print(
+            f"{experiment}: no network to train (a [training] section trains the "
+            "networks without a checkpoint)",
+            markup=False,
+        )
     for name, t in trained.items():
         state = "reused" if t.reused else "trained"
-        console.print(f"{name}: {state} on {t.n_train} train and {t.n_valid} valid scans, "
-                      f"{t.selected} checkpoint -> {t.checkpoint}")  # fmt: skip
+        console.print(
+            f"{name}: {state} on {t.n_train} train and {t.n_valid} valid scans, "
+            f"{t.selected} checkpoint -> {t.checkpoint}"
+        )
 
 
 map_app = typer.Typer(help="Stored maps for online localisation.", no_args_is_help=True)
@@ -520,13 +550,21 @@ def map_build(
     from lookaround.online import build_map
     from lookaround.represent.registry import RepresentationSpec
 
-    seq = open_sequence(sequence, max_range=max_range, downsample=downsample, pooling=pooling,
-                        min_valid=min_valid)  # fmt: skip
+    seq = open_sequence(
+        sequence, max_range=max_range, downsample=downsample, pooling=pooling, min_valid=min_valid
+    )
     spec = RepresentationSpec(representation, None if model is None else str(model))
     with console.status(f"embedding {len(seq)} scans of {seq.name}"):
-        stored = build_map(seq, spec, out, dtype=dtype, pca_dim=pca,
-                           candidate_indices=candidate_index or (), workers=workers,
-                           force=force)  # fmt: skip
+        stored = build_map(
+            seq,
+            spec,
+            out,
+            dtype=dtype,
+            pca_dim=pca,
+            candidate_indices=candidate_index or (),
+            workers=workers,
+            force=force,
+        )
     indices = "".join(f", {k} index" for k in stored.metadata["candidate_indices"])
     console.print(f"map of {len(seq)} scans ({stored.representation_key}{indices}) -> {out}")
 
@@ -584,19 +622,29 @@ def localise(
 
     check_output_file(out, [sequence, map_path, model])
     settings = SearchSettings.build(
-        LOCALISER_SETTINGS, W=sequence_length, R=enhance_window, rwindow=rwindow,
-        direction=direction, method=method,
-    )  # fmt: skip
+        LOCALISER_SETTINGS,
+        W=sequence_length,
+        R=enhance_window,
+        rwindow=rwindow,
+        direction=direction,
+        method=method,
+    )
     stored = load_map(map_path)
     seq = open_live(sequence, stored, min_valid=min_valid)
     rep = map_representation(stored, model)
     with Progress(console=console) as bar:
         task = bar.add_task(f"localising {seq.name}", total=len(seq))
         matches, latency = localise_sequence(
-            seq, rep, stored, settings, candidates=candidates, candidate_votes=candidate_votes,
-            candidate_index=candidate_index, precision=precision,
+            seq,
+            rep,
+            stored,
+            settings,
+            candidates=candidates,
+            candidate_votes=candidate_votes,
+            candidate_index=candidate_index,
+            precision=precision,
             progress=lambda done, total: bar.update(task, completed=done),
-        )  # fmt: skip
+        )
     save_matches(matches, out)
     latency_ms = latency * 1e3
     console.print(
@@ -633,8 +681,7 @@ def run_command(
     if force:
         command_line.append("--force")
     with console.status(f"running {experiment} -> {out}"):
-        results = run_experiment(config, out, scheduler, command_line=command_line,
-                                 force=force)  # fmt: skip
+        results = run_experiment(config, out, scheduler, command_line=command_line, force=force)
     typer.echo(results.files["table2"].read_text(), nl=False)
     console.print(
         f"{results.n_tasks} tasks ({results.n_cached} from the cache); report: "

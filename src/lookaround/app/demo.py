@@ -78,8 +78,10 @@ def run_demo(
     evaluations[f"{nn} ball search"] = evaluate_ball_search(D, pair.map_xy, pair.query_xy, radius)
     for search in SEQUENCE_SEARCHES:
         name, direction = display_name(search), search_direction(search)
-        step(f"{name}: contrast enhancement (R={R}) and sequence search (W={W}, "
-             f"direction={direction})")  # fmt: skip
+        step(
+            f"{name}: contrast enhancement (R={R}) and sequence search (W={W}, "
+            f"direction={direction})"
+        )
         matches = search_difference(D, settings.replace(direction=direction))
         files.append(save_matches(matches, out / f"matches_{search}.csv"))
         evaluations[name] = evaluate_matches(matches, pair.map_xy, pair.query_xy, radius)
@@ -154,10 +156,13 @@ def run_experiment_demo(
 
     step = progress or (lambda message: log.info(message))
     experiment = demo_experiment(quick, seed)
-    step(f"running the experiment ({experiment.dataset.n_traversals} simulated days, "
-         "training included) on a local Dask cluster")  # fmt: skip
+    step(
+        f"running the experiment ({experiment.dataset.n_traversals} simulated days, "
+        "training included) on a local Dask cluster"
+    )
     results = run_experiment(experiment, Path(out_dir) / "experiment", progress=task_progress)
     return ExperimentDemoResult(
-        results.files["table2"].read_text(), results.files["report"],
+        results.files["table2"].read_text(),
+        results.files["report"],
         {name: Path(trained.checkpoint) for name, trained in results.trained.items()},
-    )  # fmt: skip
+    )

@@ -150,8 +150,18 @@ def require_file(path: str | os.PathLike, what: str) -> Path:
 
 # what numpy raises on a corrupt .npy: a bad magic or version, a header that is not a
 # Python literal (the tokenizer's and parser's errors), a bad dtype or shape, short data
-NPY_ERRORS = (ValueError, TypeError, KeyError, OverflowError, SyntaxError, TokenError,
-              RecursionError, MemoryError, OSError, EOFError)  # fmt: skip
+NPY_ERRORS = (
+    ValueError,
+    TypeError,
+    KeyError,
+    OverflowError,
+    SyntaxError,
+    TokenError,
+    RecursionError,
+    MemoryError,
+    OSError,
+    EOFError,
+)
 
 
 def load_npy(path: str | os.PathLike, mmap: bool = True) -> np.ndarray:

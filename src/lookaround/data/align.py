@@ -353,10 +353,18 @@ def read_aligned_poses(
     path = Path(alignment)
     try:
         summary = json.loads(path.read_text())
-        entries = [(summary["map"], summary["map_start"], summary.get("map_poses"),
-                    summary.get("map_path"))]  # fmt: skip
-        entries += [(q["name"], q["query_start"], q.get("poses"), q.get("path"))
-                    for q in summary["queries"]]  # fmt: skip
+        entries = [
+            (
+                summary["map"],
+                summary["map_start"],
+                summary.get("map_poses"),
+                summary.get("map_path"),
+            )
+        ]
+        entries += [
+            (q["name"], q["query_start"], q.get("poses"), q.get("path"))
+            for q in summary["queries"]
+        ]
     except FileNotFoundError:
         raise DataError(f"alignment file not found: {path}") from None
     except (OSError, UnicodeDecodeError, ValueError) as error:

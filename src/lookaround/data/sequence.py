@@ -74,8 +74,10 @@ class Trajectory:
             raise DataError(f"{self.name}: {len(ts)} timestamps but poses of shape {poses.shape}")
         if np.isinf(poses).any():
             k = int(np.flatnonzero(np.isinf(poses).any(axis=1))[0])
-            raise DataError(f"{self.name}: pose {k} is {poses[k].tolist()}: infinite (NaN marks "
-                            "an unknown pose)")  # fmt: skip
+            raise DataError(
+                f"{self.name}: pose {k} is {poses[k].tolist()}: infinite (NaN marks "
+                "an unknown pose)"
+            )
         object.__setattr__(self, "timestamps", ts)
         object.__setattr__(self, "poses", np.ascontiguousarray(poses))
 

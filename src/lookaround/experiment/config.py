@@ -481,8 +481,9 @@ def _dataset(table: _Table, base: Path) -> SimulatedDataset | RealDataset:
             poses=None if poses is None else tuple(str(base / p) for p in poses),
             alignment=None if alignment is None else str(base / alignment),
         )
-    parts = {name: _sim_part(table.table(name, required=False), cls)
-             for name, cls in _SIM_PARTS.items()}  # fmt: skip
+    parts = {
+        name: _sim_part(table.table(name, required=False), cls) for name, cls in _SIM_PARTS.items()
+    }
     routes: tuple[str, ...] = ()
     if table.get("routes", None, False) is not None:
         routes = expand_routes([base / r for r in table.str_list("routes")])
@@ -549,13 +550,17 @@ def _place_split(table: _Table, radius: float, min_spacing: float) -> Split:
         s0, s1 = _numbers(table, "test_range", 2)
         test_range = (s0, s1)
         if not 0 <= test_range[0] < test_range[1]:
-            raise InputError(f"{table.key('test_range')} must be [s0, s1] metres along the map "
-                             f"with 0 <= s0 < s1, got {list(test_range)}")  # fmt: skip
+            raise InputError(
+                f"{table.key('test_range')} must be [s0, s1] metres along the map "
+                f"with 0 <= s0 < s1, got {list(test_range)}"
+            )
     else:
         vertices = table.get("test_polygon", None, True)
         if not isinstance(vertices, list) or len(vertices) < 3:
-            raise InputError(f"{table.key('test_polygon')} must be an array of at least 3 "
-                             f"[x, y] vertices, got {vertices!r}")  # fmt: skip
+            raise InputError(
+                f"{table.key('test_polygon')} must be an array of at least 3 "
+                f"[x, y] vertices, got {vertices!r}"
+            )
         points = [
             _numbers(table, "test_polygon", 2, vertex, f"[{i}]")
             for i, vertex in enumerate(vertices)
@@ -563,9 +568,11 @@ def _place_split(table: _Table, radius: float, min_spacing: float) -> Split:
         test_polygon = tuple((x, y) for x, y in points)
     buffer = table.get_float("buffer", default=radius, minimum=0.0)
     if buffer < radius:
-        raise InputError(f"{table.key('buffer')} = {buffer:g} m must be at least the radius "
-                         f"({radius:g} m): no train or valid scan may lie within it of a test "
-                         "place")  # fmt: skip
+        raise InputError(
+            f"{table.key('buffer')} = {buffer:g} m must be at least the radius "
+            f"({radius:g} m): no train or valid scan may lie within it of a test "
+            "place"
+        )
     return Split(
         by="place",
         min_spacing=min_spacing,
@@ -619,8 +626,9 @@ def _training(table: _Table, specs: tuple[RepresentationSpec, ...]) -> TrainingO
     if input_size is not None:
         given["input_size"] = tuple(table.int_list("input_size"))
         if len(given["input_size"]) != 2:
-            raise InputError(f"{table.key('input_size')} must be [azimuths, range bins], "
-                             f"got {input_size!r}")  # fmt: skip
+            raise InputError(
+                f"{table.key('input_size')} must be [azimuths, range bins], got {input_size!r}"
+            )
     table.done()
     given = {k: v for k, v in given.items() if v is not None}
     options = TrainingOptions(

@@ -106,8 +106,9 @@ def write_pair_figures(
 
     if "vanilla" in matrices and "kradar" in matrices:
         (vd, vdd, vc), (kd, kdd, kc) = matrices["vanilla"], matrices["kradar"]
-        panels = FigureFourPanels(vd, vdd, kd, kdd, vc["forward"], vc["backward"],
-                                  kc["forward"], kc["backward"])  # fmt: skip
+        panels = FigureFourPanels(
+            vd, vdd, kd, kdd, vc["forward"], vc["backward"], kc["forward"], kc["backward"]
+        )
         caption = "Fig. 4: difference and match-score matrices, vanilla vs kRadar"
         figures[caption] = save_figures(figure_four(panels), out / "fig4", pdf=pdf)[0]
 
@@ -117,8 +118,10 @@ def write_pair_figures(
         fig = new_figure(width=10, height=4)[0]
         fig.clear()
         left, right = fig.subplots(1, 2)
-        for ax, search, pct in ((left, "seqslam", FORWARD_PERCENTILE),
-                                (right, "lay", MIRRORED_PERCENTILE)):  # fmt: skip
+        for ax, search, pct in (
+            (left, "seqslam", FORWARD_PERCENTILE),
+            (right, "lay", MIRRORED_PERCENTILE),
+        ):
             scores = costs[search_direction(search)]
             threshold = float(np.nanpercentile(scores, pct))
             plot_binarised_scores(

@@ -129,16 +129,19 @@ def densest_stretch(along: np.ndarray, weight: np.ndarray, length: float) -> tup
     along = np.asarray(along, dtype=np.float64)
     weight = np.asarray(weight, dtype=bool)
     if along.ndim != 1 or along.shape != weight.shape or len(along) == 0:
-        raise InputError(f"along and weight must be equal (N,) arrays, got {along.shape} and "
-                         f"{weight.shape}")  # fmt: skip
+        raise InputError(
+            f"along and weight must be equal (N,) arrays, got {along.shape} and {weight.shape}"
+        )
     total = along[-1] - along[0]
     if not 0 < length <= total:
         raise InputError(f"a test stretch of {length:g} m does not fit the map's {total:g} m")
     # a best window can start at a row, or end at the path's end
     starts = np.append(along[along + length <= along[-1]], along[-1] - length)
     counts = np.concatenate([[0], np.cumsum(weight)])
-    inside = (counts[np.searchsorted(along, starts + length, side="right")]
-              - counts[np.searchsorted(along, starts, side="left")])  # fmt: skip
+    inside = (
+        counts[np.searchsorted(along, starts + length, side="right")]
+        - counts[np.searchsorted(along, starts, side="left")]
+    )
     s0 = float(starts[inside == inside.max()].min())
     return s0, s0 + length
 
@@ -172,8 +175,9 @@ def map_regions(
     along = np.asarray(along, dtype=np.float64)
     test = np.asarray(test, dtype=bool)
     if along.shape != test.shape or along.ndim != 1:
-        raise InputError(f"along and test must be equal (N,) arrays, got {along.shape} and "
-                         f"{test.shape}")  # fmt: skip
+        raise InputError(
+            f"along and test must be equal (N,) arrays, got {along.shape} and {test.shape}"
+        )
     if not test.any():
         raise InputError("the test region holds no map scan")
     labels = np.full(len(along), Region.TRAIN, dtype=np.int8)
@@ -238,8 +242,10 @@ def assign_regions(
     map_labels = np.asarray(map_labels, dtype=np.int8)
     xy = np.asarray(xy, dtype=np.float64)
     if map_labels.shape != (len(map_xy),) or xy.ndim != 2 or xy.shape[1] != 2:
-        raise InputError(f"map_labels must be ({len(map_xy)},) and xy (N, 2), got "
-                         f"{map_labels.shape} and {xy.shape}")  # fmt: skip
+        raise InputError(
+            f"map_labels must be ({len(map_xy)},) and xy (N, 2), got "
+            f"{map_labels.shape} and {xy.shape}"
+        )
     labels = np.full(len(xy), Region.NONE, dtype=np.int8)
     known = np.flatnonzero(np.isfinite(xy).all(axis=1))
     distance, nearest = cKDTree(map_xy).query(xy[known])

@@ -198,12 +198,25 @@ def run_experiment(
     )
     with connect(client, n_workers) as dask:
         specs = with_checkpoints(config.representations, trained)
-        descriptors = embed_all(dask, config.dataset, specs, list(traversals),
-                                out / "embeddings", progress, map_index=map_index,
-                                rows={i: t.runs for i, t in traversals.items()})  # fmt: skip
+        descriptors = embed_all(
+            dask,
+            config.dataset,
+            specs,
+            list(traversals),
+            out / "embeddings",
+            progress,
+            map_index=map_index,
+            rows={i: t.runs for i, t in traversals.items()},
+        )
         cache = TaskCache(dask, out / "tasks", progress)
-        evaluate = functools.partial(_evaluate, cache, config=config, traversals=traversals,
-                                     map_index=map_index, descriptors=descriptors)  # fmt: skip
+        evaluate = functools.partial(
+            _evaluate,
+            cache,
+            config=config,
+            traversals=traversals,
+            map_index=map_index,
+            descriptors=descriptors,
+        )
         grid = evaluate("tuning", _grid_keys(config, tuning))
         choices = choose_grid_points(grid)
         finals = evaluate("final", _final_keys(config, final, choices))
@@ -256,14 +269,16 @@ def check_inputs(
     each query's (:meth:`lookaround.match.SearchSettings.check_fits`)."""
     for spec in config.representations:
         if spec.checkpoint is not None and not os.path.isfile(spec.checkpoint):
-            raise InputError(f"representations: checkpoint of {spec.name} not found: "
-                             f"{spec.checkpoint}")  # fmt: skip
+            raise InputError(
+                f"representations: checkpoint of {spec.name} not found: {spec.checkpoint}"
+            )
     if not any(search in SEQUENCE_SEARCHES for search in config.searches):
         return
     base = config.search
     n_map = len(traversals[map_index].xy)
-    n_query = min(max(np.diff([*t.segments, len(t.xy)])) for i, t in traversals.items()
-                  if i != map_index)  # fmt: skip
+    n_query = min(
+        max(np.diff([*t.segments, len(t.xy)])) for i, t in traversals.items() if i != map_index
+    )
     for R in config.grid.R:
         for W in config.grid.W:
             base.replace(R=R, W=W).check_fits(n_map, n_query, where="grid")
@@ -317,28 +332,52 @@ def _evaluate(
             if search in SEQUENCE_SEARCHES
             else None
         )
-        return EvaluationTask(rep, search, traversals[q].name, descriptors[rep, map_index],
-                              map_t.runs, descriptors[rep, q], traversals[q].runs,
-                              config.radius, settings,
-                              descriptor_distance(descriptors[rep, map_index]),
-                              traversals[q].segments)  # fmt: skip
+        return EvaluationTask(
+            rep,
+            search,
+            traversals[q].name,
+            descriptors[rep, map_index],
+            map_t.runs,
+            descriptors[rep, q],
+            traversals[q].runs,
+            config.radius,
+            settings,
+            descriptor_distance(descriptors[rep, map_index]),
+            traversals[q].segments,
+        )
 
     by_pair: dict[tuple[str, int], list[int]] = {}
     for i, (rep, _, q, _, _) in enumerate(keys):
         by_pair.setdefault((rep, q), []).append(i)
-    pairs = [([task(*keys[i]) for i in members], map_t.xy, traversals[q].xy, map_t.heading,
-              traversals[q].heading) for (_, q), members in by_pair.items()]  # fmt: skip
+    pairs = [
+        (
+            [task(*keys[i]) for i in members],
+            map_t.xy,
+            traversals[q].xy,
+            map_t.heading,
+            traversals[q].heading,
+        )
+        for (_, q), members in by_pair.items()
+    ]
     results: list[TaskResult] = [{} for _ in keys]
     for members, found in zip(by_pair.values(), cache.run(pairs, role), strict=True):
         for i, result in zip(members, found, strict=True):
             results[i] = result
     return [
-        PairResult(rep, search, q, traversals[q].name, role, R, W,
-                   PRSummary(**result["summary"]),
-                   {int(n): value for n, value in result["recall"].items()},
-                   reverse_from_record(result["reverse"]))
+        PairResult(
+            rep,
+            search,
+            q,
+            traversals[q].name,
+            role,
+            R,
+            W,
+            PRSummary(**result["summary"]),
+            {int(n): value for n, value in result["recall"].items()},
+            reverse_from_record(result["reverse"]),
+        )
         for (rep, search, q, R, W), result in zip(keys, results, strict=True)
-    ]  # fmt: skip
+    ]
 
 
 def _figures(
@@ -353,16 +392,29 @@ def _figures(
     """Figs. 3-6 of the map and ``query`` (:mod:`lookaround.experiment.pair_figures`)."""
     map_t, query_t = traversals[map_index], traversals[query]
     pair = {
-        spec.name: (load_rows(descriptors[spec.name, map_index], map_t.runs),
-                    load_rows(descriptors[spec.name, query], query_t.runs))
+        spec.name: (
+            load_rows(descriptors[spec.name, map_index], map_t.runs),
+            load_rows(descriptors[spec.name, query], query_t.runs),
+        )
         for spec in config.representations
-    }  # fmt: skip
-    distances = {spec.name: descriptor_distance(descriptors[spec.name, map_index])
-                 for spec in config.representations}  # fmt: skip
-    return write_pair_figures(out / "figures", f"{map_t.name} vs {query_t.name}", map_t.xy,
-                              query_t.xy, pair, choices, config.searches,
-                              config.search, config.radius,
-                              pdf=config.report.pdf, distances=distances)  # fmt: skip
+    }
+    distances = {
+        spec.name: descriptor_distance(descriptors[spec.name, map_index])
+        for spec in config.representations
+    }
+    return write_pair_figures(
+        out / "figures",
+        f"{map_t.name} vs {query_t.name}",
+        map_t.xy,
+        query_t.xy,
+        pair,
+        choices,
+        config.searches,
+        config.search,
+        config.radius,
+        pdf=config.report.pdf,
+        distances=distances,
+    )
 
 
 def choose_grid_points(grid: Sequence[PairResult]) -> dict[tuple[str, str], GridChoice]:
@@ -389,18 +441,38 @@ def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
     ``reverse_auc`` (the last two empty where the pair has no reverse-revisit query)."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(["representation", "search", "query", "query_name", "role", "R", "W",
-                     *_METRICS, *(f"recall_at_{n}" for n in RECALL_NS), "reverse_queries",
-                     "reverse_recall", "reverse_auc"])  # fmt: skip
+    writer.writerow(
+        [
+            "representation",
+            "search",
+            "query",
+            "query_name",
+            "role",
+            "R",
+            "W",
+            *_METRICS,
+            *(f"recall_at_{n}" for n in RECALL_NS),
+            "reverse_queries",
+            "reverse_recall",
+            "reverse_auc",
+        ]
+    )
     for p in pairs:
-        writer.writerow([
-            p.representation, p.search, p.query, p.query_name, p.role,
-            "" if p.R is None else p.R, "" if p.W is None else p.W,
-            *(repr(float(getattr(p.summary, m))) for m in _METRICS),
-            *("" if n not in p.recall else repr(float(p.recall[n])) for n in RECALL_NS),
-            p.reverse.n_queries,
-            *(repr(v) if p.reverse.defined else "" for v in (p.reverse.recall, p.reverse.auc)),
-        ])  # fmt: skip
+        writer.writerow(
+            [
+                p.representation,
+                p.search,
+                p.query,
+                p.query_name,
+                p.role,
+                "" if p.R is None else p.R,
+                "" if p.W is None else p.W,
+                *(repr(float(getattr(p.summary, m))) for m in _METRICS),
+                *("" if n not in p.recall else repr(float(p.recall[n])) for n in RECALL_NS),
+                p.reverse.n_queries,
+                *(repr(v) if p.reverse.defined else "" for v in (p.reverse.recall, p.reverse.auc)),
+            ]
+        )
     with atomic_path(path) as tmp:
         tmp.write_text(buffer.getvalue())
     return path
@@ -439,10 +511,14 @@ def _portion_text(split: Split, places: Places | None) -> str:
             where = "the map's scans inside split.test_polygon"
         else:
             how = "given" if split.test_range is not None else "most opposite-direction driving"
-            where = (f"{places.stretch[0]:.0f}-{places.stretch[1]:.0f} m along the map's "
-                     f"{places.along[-1]:.0f} m ({how})")  # fmt: skip
+            where = (
+                f"{places.stretch[0]:.0f}-{places.stretch[1]:.0f} m along the map's "
+                f"{places.along[-1]:.0f} m ({how})"
+            )
         valid = f", valid {split.valid_length:g} m beside it" if split.valid_length else ""
-        return (f"the test region by place, {where}{valid}, buffers of {places.buffer:g} m; "
-                "each scan assigned by its nearest map place, each contiguous run of a "
-                "query's test scans searched as its own sequence")  # fmt: skip
+        return (
+            f"the test region by place, {where}{valid}, buffers of {places.buffer:g} m; "
+            "each scan assigned by its nearest map place, each contiguous run of a "
+            "query's test scans searched as its own sequence"
+        )
     return f"the last {split.test:.0%} of each traversal by time"

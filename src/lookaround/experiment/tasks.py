@@ -135,8 +135,14 @@ class EvaluationTask:
     def pair(self) -> tuple[str, Runs, str, Runs, str, tuple[int, ...]]:
         """What the difference matrix (and the query's segments) depend on; tasks with the
         same pair share it."""
-        return (self.map_descriptors, self.map_rows, self.query_descriptors, self.query_rows,
-                self.distance, self.query_segments)  # fmt: skip
+        return (
+            self.map_descriptors,
+            self.map_rows,
+            self.query_descriptors,
+            self.query_rows,
+            self.distance,
+            self.query_segments,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields with :data:`TASK_VERSION`: the cache key and the task's record."""
@@ -207,15 +213,19 @@ def embed_all(
     are fitted on traversal ``map_index``."""
     rows = rows or {}
     submit = functools.partial(client.submit, embed_traversal, pure=False)
-    futures = [submit(dataset, i, list(specs), str(cache), map_index, rows.get(i))
-               for i in indices]  # fmt: skip
+    futures = [
+        submit(dataset, i, list(specs), str(cache), map_index, rows.get(i)) for i in indices
+    ]
     if progress is not None and futures:
         progress("embedding", 0, len(futures))
         for done, _ in enumerate(as_completed(futures), 1):
             progress("embedding", done, len(futures))
     paths = client.gather(futures)
-    return {(spec.name, i): path for i, found in zip(indices, paths, strict=True)
-            for spec, path in zip(specs, found, strict=True)}  # fmt: skip
+    return {
+        (spec.name, i): path
+        for i, found in zip(indices, paths, strict=True)
+        for spec, path in zip(specs, found, strict=True)
+    }
 
 
 def evaluate_pair(
@@ -282,8 +292,9 @@ def evaluate_pair(
                 evaluation = evaluate_matches(matches, map_xy, query_xy, task.radius)
                 recall = {1: recall_at_1_of_matches(matches, map_xy, query_xy, task.radius)}
             if task.radius not in opposite:
-                opposite[task.radius] = opposite_matches(map_xy, map_heading, query_xy,
-                                                         query_heading, task.radius)  # fmt: skip
+                opposite[task.radius] = opposite_matches(
+                    map_xy, map_heading, query_xy, query_heading, task.radius
+                )
             reverse = reverse_record(D, matches, opposite[task.radius])
         except InputError as error:
             raise InputError(
@@ -333,17 +344,21 @@ def reverse_record(D: np.ndarray, matches: Matches | None, opposite: np.ndarray)
         found = reverse_revisits_of_ball_search(D, opposite)
     else:
         found = reverse_revisits_of_matches(matches, opposite)
-    return {"n_queries": found.n_queries,
-            "recall": found.recall if found.defined else None,
-            "auc": found.auc if found.defined else None}  # fmt: skip
+    return {
+        "n_queries": found.n_queries,
+        "recall": found.recall if found.defined else None,
+        "auc": found.auc if found.defined else None,
+    }
 
 
 def reverse_from_record(record: dict[str, Any]) -> ReverseRevisits:
     """The :class:`~lookaround.evaluate.ReverseRevisits` of a :func:`reverse_record`."""
     nan = float("nan")
-    return ReverseRevisits(int(record["n_queries"]),
-                           nan if record["recall"] is None else float(record["recall"]),
-                           nan if record["auc"] is None else float(record["auc"]))  # fmt: skip
+    return ReverseRevisits(
+        int(record["n_queries"]),
+        nan if record["recall"] is None else float(record["recall"]),
+        nan if record["auc"] is None else float(record["auc"]),
+    )
 
 
 def _enhancement(task: EvaluationTask) -> int:
@@ -382,15 +397,27 @@ class TaskCache:
             if missing:
                 map_xy, query_xy, map_heading, query_heading = arrays
                 future = self.client.submit(
-                    evaluate_pair, [tasks[i] for i in missing], map_xy, query_xy,
-                    [str(paths[i]) for i in missing], map_heading=map_heading,
-                    query_heading=query_heading, pure=False,
-                )  # fmt: skip
+                    evaluate_pair,
+                    [tasks[i] for i in missing],
+                    map_xy,
+                    query_xy,
+                    [str(paths[i]) for i in missing],
+                    map_heading=map_heading,
+                    query_heading=query_heading,
+                    pure=False,
+                )
                 pending[future.key] = (p, missing, future)
         total = sum(len(missing) for _, missing, _ in pending.values())
         n_tasks = sum(len(tasks) for tasks, *_ in pairs)
-        logger.info("%s: %d tasks of %d pairs, %d cached, %d to run in %d Dask tasks", stage,
-                    n_tasks, len(pairs), n_tasks - total, total, len(pending))  # fmt: skip
+        logger.info(
+            "%s: %d tasks of %d pairs, %d cached, %d to run in %d Dask tasks",
+            stage,
+            n_tasks,
+            len(pairs),
+            n_tasks - total,
+            total,
+            len(pending),
+        )
         if self.progress is not None and pending:
             self.progress(stage, 0, total)
         done = 0

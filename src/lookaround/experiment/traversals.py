@@ -101,8 +101,9 @@ def traversal_positions(
         return xy
     if isinstance(dataset, RealDataset) and dataset.alignment is not None:
         try:
-            poses = read_aligned_poses(dataset.alignment, sequence.name, len(sequence),
-                                       dataset.sequences[index])  # fmt: skip
+            poses = read_aligned_poses(
+                dataset.alignment, sequence.name, len(sequence), dataset.sequences[index]
+            )
         except DataError as error:
             raise InputError(
                 f"dataset.alignment, for dataset.sequences[{index}]: {error}"
@@ -141,17 +142,21 @@ class Places:
         """``(N,)`` int8 region of each of a traversal's ``(N, 2)`` positions (NaN unknown),
         by its nearest map place, the buffers held by distance from the test map places or
         ``test_places`` (:func:`~lookaround.experiment.protocol.assign_regions`)."""
-        return assign_regions(self.xy, self.labels, xy, self.buffer, self.max_distance,
-                              test_places)  # fmt: skip
+        return assign_regions(
+            self.xy, self.labels, xy, self.buffer, self.max_distance, test_places
+        )
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready record: the test stretch, the map's length and its scans (with known
         poses) per region, as :meth:`regions` assigns them."""
         labels = self.regions(self.xy)
         counts = {region.name.lower(): int(np.sum(labels == region)) for region in Region}
-        return {"test_stretch": None if self.stretch is None else list(self.stretch),
-                "map_length": float(self.along[-1]), "buffer": self.buffer,
-                "map_scans": counts}  # fmt: skip
+        return {
+            "test_stretch": None if self.stretch is None else list(self.stretch),
+            "map_length": float(self.along[-1]),
+            "buffer": self.buffer,
+            "map_scans": counts,
+        }
 
 
 def map_places(
@@ -163,8 +168,9 @@ def map_places(
         raise InputError(f"map_places needs split.by = 'place', got {split.by!r}")
     buffer = config.radius if split.buffer is None else split.buffer
     if buffer < config.radius:
-        raise InputError(f"split.buffer = {buffer:g} m must be at least the radius "
-                         f"({config.radius:g} m)")  # fmt: skip
+        raise InputError(
+            f"split.buffer = {buffer:g} m must be at least the radius ({config.radius:g} m)"
+        )
     xy, known = known_positions(config, sequences, map_index)
     xy = xy[known]
     along = arc_length(xy)
@@ -172,8 +178,10 @@ def map_places(
     if split.test_polygon is not None:
         test = in_polygon(xy, np.asarray(split.test_polygon))
         if not test.any():
-            raise InputError("split.test_polygon holds no scan of the map traversal "
-                             f"{map_index} ({sequences[map_index].name})")  # fmt: skip
+            raise InputError(
+                "split.test_polygon holds no scan of the map traversal "
+                f"{map_index} ({sequences[map_index].name})"
+            )
     else:
         if split.test_range is not None:
             stretch = split.test_range
@@ -185,12 +193,14 @@ def map_places(
             except InputError as error:
                 raise InputError(f"split.test_length: {error}") from None
         else:
-            raise InputError("split.by = 'place' needs one of test_range, test_polygon, "
-                             "test_length")  # fmt: skip
+            raise InputError(
+                "split.by = 'place' needs one of test_range, test_polygon, test_length"
+            )
         test = (along >= stretch[0]) & (along <= stretch[1])
         if not test.any():
-            raise InputError(f"split.test_range {list(stretch)} m holds no scan of the map's "
-                             f"{along[-1]:g} m")  # fmt: skip
+            raise InputError(
+                f"split.test_range {list(stretch)} m holds no scan of the map's {along[-1]:g} m"
+            )
     labels = map_regions(along, test, buffer, split.valid_length)
     return Places(xy, labels, along, buffer, ASSIGN_RADII * config.radius, stretch)
 
@@ -241,8 +251,13 @@ def select_portions(
         if len(rows) == 0:
             raise InputError(f"traversal {index} ({sequences[index].name}) has no test scans")
         heading = travel_headings(xy)[rows]
-        portions[index] = TraversalPortion(sequences[index].name, rows_to_runs(rows), xy[rows],
-                                           heading, segment_starts(contiguous, rows))  # fmt: skip
+        portions[index] = TraversalPortion(
+            sequences[index].name,
+            rows_to_runs(rows),
+            xy[rows],
+            heading,
+            segment_starts(contiguous, rows),
+        )
     return portions
 
 
@@ -288,15 +303,18 @@ def training_portions(
         xy, known = known_positions(config, sequences, index)
         if places is not None:
             labels = places.regions(xy, test_places)
-            parts = [rows_to_runs(np.flatnonzero(labels == region))
-                     for region in (Region.TRAIN, Region.VALID)]  # fmt: skip
+            parts = [
+                rows_to_runs(np.flatnonzero(labels == region))
+                for region in (Region.TRAIN, Region.VALID)
+            ]
         else:
             times = sequences[index].timestamps[known]
             parts = [
-                rows_to_runs(known[slice(*time_portion(times, start, stop))] if stop > start
-                             else known[:0])
+                rows_to_runs(
+                    known[slice(*time_portion(times, start, stop))] if stop > start else known[:0]
+                )
                 for start, stop in ((0.0, split.train), (split.train, split.train + split.valid))
-            ]  # fmt: skip
+            ]
         train, valid = parts
         portions[index] = TrainingPortion(sequences[index].name, train, valid, xy)
     return portions

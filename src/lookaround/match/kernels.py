@@ -154,9 +154,15 @@ def region_profile(
     for i in numba.prange(lo.shape[0]):
         n = hi[i] - lo[i]
         interval_profile(
-            columns, slots, offsets, signs, lo[i], hi[i],
-            profile[starts[i] : starts[i] + n], direction[starts[i] : starts[i] + n],
-        )  # fmt: skip
+            columns,
+            slots,
+            offsets,
+            signs,
+            lo[i],
+            hi[i],
+            profile[starts[i] : starts[i] + n],
+            direction[starts[i] : starts[i] + n],
+        )
 
 
 @numba.njit(cache=True)
@@ -367,8 +373,9 @@ def advance_lines(sums, new, old, floors, signs, has_previous, full, rwindow):  
     if not full:
         return -1, np.nan, 0
     whole = np.zeros(1, dtype=np.int64)
-    return select(profile, direction, whole, np.full(1, n_map, dtype=np.int64), whole, n_map,
-                  rwindow)  # fmt: skip
+    return select(
+        profile, direction, whole, np.full(1, n_map, dtype=np.int64), whole, n_map, rwindow
+    )
 
 
 @numba.njit(cache=True, parallel=True)

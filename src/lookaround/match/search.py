@@ -110,17 +110,40 @@ def _run(DD: np.ndarray, settings: SearchSettings, keep_costs: bool):
         rwindow = settings.rwindow
         if settings.method is Method.EXACT:
             kernels.search_exact(
-                ddt, settings.anchor_offsets(), signs, first_column, q_lo, q_hi, index_shift,
-                rwindow, index, score, dirs, costs,
-            )  # fmt: skip
+                ddt,
+                settings.anchor_offsets(),
+                signs,
+                first_column,
+                q_lo,
+                q_hi,
+                index_shift,
+                rwindow,
+                index,
+                score,
+                dirs,
+                costs,
+            )
         else:
             slopes = settings.slopes()
             floors = np.floor(np.arange(n_query)[None, :] * slopes[:, None]).astype(np.int64)
             n_chunks = max(1, min(4 * numba.get_num_threads(), (q_hi - q_lo) // (4 * W + 1)))
             kernels.search_lines(
-                ddt, floors, _line_sets(settings), signs, W, first_column, q_lo, q_hi,
-                n_chunks, index_shift, rwindow, index, score, dirs, costs,
-            )  # fmt: skip
+                ddt,
+                floors,
+                _line_sets(settings),
+                signs,
+                W,
+                first_column,
+                q_lo,
+                q_hi,
+                n_chunks,
+                index_shift,
+                rwindow,
+                index,
+                score,
+                dirs,
+                costs,
+            )
     matches = Matches(index=index, score=score, direction=dirs)
     return matches, (np.ascontiguousarray(costs.T) if keep_costs else None)
 

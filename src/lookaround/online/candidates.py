@@ -163,8 +163,15 @@ class CandidateStage:
 
     def arrays(self) -> list[np.ndarray]:
         """The per-column caches the stage holds (for memory accounting)."""
-        return [self._distance, self._enhanced, self._has_distance, self._has_enhanced,
-                self._desc, self._desc_sq, self._candidates]  # fmt: skip
+        return [
+            self._distance,
+            self._enhanced,
+            self._has_distance,
+            self._has_enhanced,
+            self._desc,
+            self._desc_sq,
+            self._candidates,
+        ]
 
     def reset(self) -> None:
         """Forget the region (each column's values are dropped when its slot is reused)."""
@@ -178,8 +185,9 @@ class CandidateStage:
         self._desc_sq[slot] = b2
         self._has_distance[slot] = False
         self._has_enhanced[slot] = False
-        _, labels = self.index.search(desc[None, :].astype(np.float32), self.K,
-                                      params=self._params)  # fmt: skip
+        _, labels = self.index.search(
+            desc[None, :].astype(np.float32), self.K, params=self._params
+        )
         self._candidates[slot] = labels[0]
 
     def search(self, t: int, offsets: np.ndarray) -> tuple[int, float, int]:
@@ -193,17 +201,20 @@ class CandidateStage:
         lo, hi = _region(self._candidates[slots], offsets, self.votes, self.margin, n_map)
         self.region = np.column_stack([lo, hi])
         # the rows the region's trajectories visit, then the rows of their contrast windows
-        visited = _claim_visited(self._has_enhanced, slots, lo, hi, offsets.min(axis=1),
-                                 offsets.max(axis=1), n_map)  # fmt: skip
+        visited = _claim_visited(
+            self._has_enhanced, slots, lo, hi, offsets.min(axis=1), offsets.max(axis=1), n_map
+        )
         windows = _claim_windows(self._has_distance, visited, slots, self.half, n_map)
-        _distances(self._distance, windows, slots, self._desc, self._desc_sq, self._map,
-                   self._map_sq)  # fmt: skip
+        _distances(
+            self._distance, windows, slots, self._desc, self._desc_sq, self._map, self._map_sq
+        )
         _enhance(self._enhanced, self._distance, visited, slots, self.half, self.bound)
         starts = np.concatenate([[0], np.cumsum(hi - lo)])
         profile = np.empty(starts[-1])
         direction = np.zeros(starts[-1], dtype=np.int8)
-        region_profile(self._enhanced, slots, offsets, self.signs, lo, hi, starts, profile,
-                       direction)  # fmt: skip
+        region_profile(
+            self._enhanced, slots, offsets, self.signs, lo, hi, starts, profile, direction
+        )
         return select(profile, direction, lo, hi, starts, n_map, self.rwindow)
 
 
@@ -261,8 +272,14 @@ def _claim_visited(known, slots, lo, hi, off_min, off_max, n_map):  # pragma: no
     for k in range(slots.shape[0]):
         for s in range(off_min.shape[0]):
             for i in range(lo.shape[0]):
-                runs, n = _claim(known[slots[k]], k, max(0, lo[i] + off_min[s, k]),
-                                 min(n_map, hi[i] + off_max[s, k]), runs, n)  # fmt: skip
+                runs, n = _claim(
+                    known[slots[k]],
+                    k,
+                    max(0, lo[i] + off_min[s, k]),
+                    min(n_map, hi[i] + off_max[s, k]),
+                    runs,
+                    n,
+                )
     return runs[:n]
 
 
@@ -274,8 +291,9 @@ def _claim_windows(known, runs, slots, half, n_map):  # pragma: no cover
     n = 0
     for j in range(runs.shape[0]):
         k = runs[j, 0]
-        out, n = _claim(known[slots[k]], k, max(0, runs[j, 1] - half),
-                        min(n_map, runs[j, 2] + half), out, n)  # fmt: skip
+        out, n = _claim(
+            known[slots[k]], k, max(0, runs[j, 1] - half), min(n_map, runs[j, 2] + half), out, n
+        )
     return out[:n]
 
 
@@ -308,8 +326,9 @@ def _distances(distance, runs, slots, desc, desc_sq, map_, map_sq):  # pragma: n
         b = desc[slot]
         for i in range(runs[j, 1], runs[j, 2]):
             product = _dot(map_[i], b)
-            distance[slot, i] = np.sqrt(refine_squared(product, map_[i], b, map_sq[i],
-                                                       desc_sq[slot]))  # fmt: skip
+            distance[slot, i] = np.sqrt(
+                refine_squared(product, map_[i], b, map_sq[i], desc_sq[slot])
+            )
 
 
 @numba.njit(cache=True, fastmath={"reassoc", "contract"})
@@ -328,5 +347,6 @@ def _enhance(enhanced, distance, runs, slots, half, bound):  # pragma: no cover
     for j in numba.prange(runs.shape[0]):
         slot = slots[runs[j, 0]]
         for i in range(runs[j, 1], runs[j, 2]):
-            enhanced[slot, i] = standardise(distance[slot], max(0, i - half),
-                                            min(n_map - 1, i + half), i) + bound  # fmt: skip
+            enhanced[slot, i] = (
+                standardise(distance[slot], max(0, i - half), min(n_map - 1, i + half), i) + bound
+            )

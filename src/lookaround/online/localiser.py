@@ -138,9 +138,15 @@ class Localiser:
                 f"stored without PCA"
             )
         given = {
-            "W": W, "R": R, "vmin": vmin, "vmax": vmax, "rwindow": rwindow,
-            "direction": direction, "method": method, "n_velocities": n_velocities,
-        }  # fmt: skip
+            "W": W,
+            "R": R,
+            "vmin": vmin,
+            "vmax": vmax,
+            "rwindow": rwindow,
+            "direction": direction,
+            "method": method,
+            "n_velocities": n_velocities,
+        }
         self.settings = SearchSettings.build(
             LOCALISER_SETTINGS if settings is None else settings,
             **{name: value for name, value in given.items() if value is not None},
@@ -221,12 +227,20 @@ class Localiser:
                 logger.warning(
                     "%s stores no %s candidate index with today's parameters: building one "
                     "in memory (lookaround map build --candidate-index %s stores it)",
-                    stored_map.root, index_kind(kind).value, index_kind(kind).value,
-                )  # fmt: skip
+                    stored_map.root,
+                    index_kind(kind).value,
+                    index_kind(kind).value,
+                )
             else:
                 options = {**options, "candidate_index": stored_index}
-        return cls(stored_map.descriptors, settings, map_poses=stored_map.poses,
-                   projection=projection, distance=stored_map.distance, **options)  # fmt: skip
+        return cls(
+            stored_map.descriptors,
+            settings,
+            map_poses=stored_map.poses,
+            projection=projection,
+            distance=stored_map.distance,
+            **options,
+        )
 
     @property
     def memory_bytes(self) -> int:
@@ -274,8 +288,9 @@ class Localiser:
         search = self._candidate_update if self._stage is not None else self._full_update
         index, score, direction = search(desc)
         pose = self.map_poses[index] if (index >= 0 and self.map_poses is not None) else None
-        return Localisation(int(index), float(score), int(direction), pose,
-                            time.perf_counter() - start)  # fmt: skip
+        return Localisation(
+            int(index), float(score), int(direction), pose, time.perf_counter() - start
+        )
 
     def _full_update(self, desc: np.ndarray) -> tuple[int, float, int]:
         """Add the scan's enhanced column over the whole map; search once the window is full."""
@@ -287,8 +302,9 @@ class Localiser:
         self._t += 1
         if s.method is Method.LINES:
             old = self._columns[(t - s.W - 1) % n_keep] if t > s.W else column[:0]
-            floors = np.floor(np.array([t, max(t - 1, 0), t - s.W - 1, t - s.W])[None, :]
-                              * self._slopes[:, None]).astype(np.int64)  # fmt: skip
+            floors = np.floor(
+                np.array([t, max(t - 1, 0), t - s.W - 1, t - s.W])[None, :] * self._slopes[:, None]
+            ).astype(np.int64)
             return kernels.advance_lines(
                 self._sums, column, old, floors, s.signs, t > 0, t >= s.W, s.rwindow
             )
@@ -298,10 +314,10 @@ class Localiser:
         lo, hi = self._chunks
         profile = np.empty(self.n_map)
         direction = np.empty(self.n_map, dtype=np.int8)
-        kernels.region_profile(self._columns, slots, self._offsets, s.signs, lo, hi, lo,
-                               profile, direction)  # fmt: skip
-        return kernels.select(profile, direction, lo[:1], hi[-1:], lo[:1], self.n_map,
-                              s.rwindow)  # fmt: skip
+        kernels.region_profile(
+            self._columns, slots, self._offsets, s.signs, lo, hi, lo, profile, direction
+        )
+        return kernels.select(profile, direction, lo[:1], hi[-1:], lo[:1], self.n_map, s.rwindow)
 
     def _candidate_update(self, desc: np.ndarray) -> tuple[int, float, int]:
         """Add the scan to the candidate stage; search its region once the window is full."""

@@ -75,27 +75,34 @@ class ScanRecipe:
     def of(cls, sequence: Sequence) -> ScanRecipe:
         """The recipe of a loaded :class:`lookaround.data.Sequence`."""
         return cls(
-            sequence.options, float(sequence.range_resolution), int(sequence.n_azimuths),
+            sequence.options,
+            float(sequence.range_resolution),
+            int(sequence.n_azimuths),
             int(sequence.n_bins),
-        )  # fmt: skip
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields; :meth:`from_dict` reads them back."""
         o = self.options
         return {
-            "max_range": o.max_range, "downsample": o.downsample, "pooling": o.pooling.value,
-            "range_resolution": self.range_resolution, "n_azimuths": self.n_azimuths,
+            "max_range": o.max_range,
+            "downsample": o.downsample,
+            "pooling": o.pooling.value,
+            "range_resolution": self.range_resolution,
+            "n_azimuths": self.n_azimuths,
             "n_bins": self.n_bins,
-        }  # fmt: skip
+        }
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ScanRecipe:
         """The recipe of a :meth:`to_dict` dict."""
         options = ScanOptions(data["max_range"], data["downsample"], data["pooling"])
         return cls(
-            options, float(data["range_resolution"]), int(data["n_azimuths"]),
+            options,
+            float(data["range_resolution"]),
+            int(data["n_azimuths"]),
             int(data["n_bins"]),
-        )  # fmt: skip
+        )
 
     def check(self, sequence: Sequence, map_name: str) -> None:
         """InputError naming both values where the scans of ``sequence`` (a loaded
@@ -348,9 +355,14 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
                 mean, components = pca["mean"], pca["components"]
         except (*NPY_ERRORS, zipfile.BadZipFile) as error:
             raise InputError(f"{root / _PCA_FILE} is not a readable .npz file: {error}") from None
-    arrays = {"descriptors": descriptors, "poses": poses, "timestamps": timestamps,
-              "pca mean": mean, "pca components": components,
-              "vocabulary": vocabulary}  # fmt: skip
+    arrays = {
+        "descriptors": descriptors,
+        "poses": poses,
+        "timestamps": timestamps,
+        "pca mean": mean,
+        "pca components": components,
+        "vocabulary": vocabulary,
+    }
     for name, arr in arrays.items():
         if arr is not None and not np.issubdtype(arr.dtype, np.number):
             raise InputError(f"{root}: the {name} are not numbers (dtype {arr.dtype})")
@@ -369,9 +381,19 @@ def load_map(path: str | os.PathLike, verify: bool = True) -> StoredMap:
             f"{descriptors.shape}, poses {poses.shape}, timestamps {timestamps.shape}"
         )
     return StoredMap(
-        descriptors, poses, timestamps, meta, root, spec, key, scans,
-        mean, components, vocabulary, str(meta.get("distance", "euclidean")),
-    )  # fmt: skip
+        descriptors,
+        poses,
+        timestamps,
+        meta,
+        root,
+        spec,
+        key,
+        scans,
+        mean,
+        components,
+        vocabulary,
+        str(meta.get("distance", "euclidean")),
+    )
 
 
 def _save(path: Path, write) -> None:
@@ -432,17 +454,30 @@ def build_map(
             f"{representation.checkpoint} is a {built.name!r} network"
         )
     check_storage(dtype, pca_dim, len(sequence), built.dim)
-    claim_output_folder(out, "map build", [sequence.root, representation.checkpoint],
-                        force=force, writes="stored map")  # fmt: skip
+    claim_output_folder(
+        out,
+        "map build",
+        [sequence.root, representation.checkpoint],
+        force=force,
+        writes="stored map",
+    )
     if REPRESENTATIONS[representation.name].needs_fitting:
         built = built.fit(sequence, seed=representation.seed)
     cache = Path(out) / "cache" if cache_dir is None else Path(cache_dir)
     embedded = embed_sequence(sequence, built, cache, workers=workers)
     path = save_map(
-        out, embedded.descriptors, sequence.poses, sequence.timestamps,
-        representation=representation, representation_key=built.key,
-        scans=ScanRecipe.of(sequence), sequence=sequence.name, dtype=dtype, pca_dim=pca_dim,
-        candidate_indices=candidate_indices, vocabulary=getattr(built, "vocabulary", None),
+        out,
+        embedded.descriptors,
+        sequence.poses,
+        sequence.timestamps,
+        representation=representation,
+        representation_key=built.key,
+        scans=ScanRecipe.of(sequence),
+        sequence=sequence.name,
+        dtype=dtype,
+        pca_dim=pca_dim,
+        candidate_indices=candidate_indices,
+        vocabulary=getattr(built, "vocabulary", None),
         distance=declared_distance(built),
-    )  # fmt: skip
+    )
     return load_map(path, verify=False)

@@ -31,8 +31,13 @@ def open_live(
     from lookaround.data import open_sequence
 
     options = stored_map.scans.options
-    sequence = open_sequence(path, max_range=options.max_range, downsample=options.downsample,
-                             pooling=options.pooling, min_valid=min_valid)  # fmt: skip
+    sequence = open_sequence(
+        path,
+        max_range=options.max_range,
+        downsample=options.downsample,
+        pooling=options.pooling,
+        min_valid=min_valid,
+    )
     stored_map.scans.check(sequence, str(stored_map.root))
     return sequence
 

@@ -120,14 +120,26 @@ def _pairs_four() -> list[tuple[RowName, RowName]]:
 
 OBSERVATIONS = (
     ("1", "Learned embeddings beat raw polar and Cartesian scans.", _pairs_one, ALL_QUERIES),
-    ("2", "Sequence search (SeqSLAM, LAY) beats nearest-neighbour search.", _pairs_two,
-     ALL_QUERIES),
+    (
+        "2",
+        "Sequence search (SeqSLAM, LAY) beats nearest-neighbour search.",
+        _pairs_two,
+        ALL_QUERIES,
+    ),
     ("3", "kRadar (rotation-invariant) beats the vanilla network.", _pairs_three, ALL_QUERIES),
-    ("4a", "The mirrored search LAY boosts kRadar over SeqSLAM, on all test queries.",
-     _pairs_four, ALL_QUERIES),
-    ("4b", "The mirrored search LAY boosts kRadar over SeqSLAM, on reverse revisits.",
-     _pairs_four, REVERSE),
-)  # fmt: skip
+    (
+        "4a",
+        "The mirrored search LAY boosts kRadar over SeqSLAM, on all test queries.",
+        _pairs_four,
+        ALL_QUERIES,
+    ),
+    (
+        "4b",
+        "The mirrored search LAY boosts kRadar over SeqSLAM, on reverse revisits.",
+        _pairs_four,
+        REVERSE,
+    ),
+)
 """The observations: (number, statement, the row pairs compared, the metrics)."""
 
 
@@ -172,8 +184,9 @@ def _compare(
         found = {q: value(p) for q, p in rows[row].items()}
         return {q: v for q, v in found.items() if v is not None}
 
-    return compare_pairs(candidate, baseline, title, values(candidate), values(baseline),
-                         resamples, seed)  # fmt: skip
+    return compare_pairs(
+        candidate, baseline, title, values(candidate), values(baseline), resamples, seed
+    )
 
 
 def judge_observations(
@@ -227,8 +240,12 @@ def headline(
         return None
     column = ALL_QUERIES[1][0]
     theirs = max(SEQUENCE_SEARCHES, key=lambda s: paper.TABLE_TWO["kradar", s][column])
-    return Headline(found, theirs, paper.TABLE_TWO["kradar", theirs][column],
-                    paper.TABLE_TWO["kradar", "nn"][column])  # fmt: skip
+    return Headline(
+        found,
+        theirs,
+        paper.TABLE_TWO["kradar", theirs][column],
+        paper.TABLE_TWO["kradar", "nn"][column],
+    )
 
 
 @dataclass(frozen=True)
@@ -252,14 +269,18 @@ def training_free_versus_networks(rows: Mapping[RowName, PRSummary]) -> list[Kin
     highest-AUC row of each kind (:data:`lookaround.represent.registry.KINDS`); none otherwise."""
 
     def best(kind: str, search: str) -> str | None:
-        names = [r for r, info in REPRESENTATIONS.items()
-                 if info.kind == kind and (r, search) in rows]  # fmt: skip
+        names = [
+            r for r, info in REPRESENTATIONS.items() if info.kind == kind and (r, search) in rows
+        ]
         return max(names, key=lambda r: rows[r, search].auc, default=None)
 
     contests = []
     for search in SEARCHES:
         free, network = best("training-free", search), best("network", search)
         if free is not None and network is not None:
-            contests.append(KindContest(search, free, network, rows[free, search].auc,
-                                        rows[network, search].auc))  # fmt: skip
+            contests.append(
+                KindContest(
+                    search, free, network, rows[free, search].auc, rows[network, search].auc
+                )
+            )
     return contests

@@ -45,8 +45,7 @@ def plot_pr_curves(
     its line properties from ``styles`` (matplotlib's defaults where none)."""
     styles = styles or {}
     for name, curve in curves.items():
-        ax.plot(curve.recall, curve.precision, label=name, linewidth=1.5,
-                **styles.get(name, {}))  # fmt: skip
+        ax.plot(curve.recall, curve.precision, label=name, linewidth=1.5, **styles.get(name, {}))
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1.02)
     ax.set_xlabel("recall")
@@ -61,5 +60,8 @@ def plot_row_pr_curves(ax: Axes, curves: Mapping[tuple[str, str], PRCurve]) -> A
     """Fig. 6: one curve per (representation, search) row, labelled with the display
     names and styled by :func:`row_style`."""
     labels = {key: f"{display_name(key[0])} {display_name(key[1])}" for key in curves}
-    return plot_pr_curves(ax, {labels[key]: curve for key, curve in curves.items()},
-                          {labels[key]: row_style(*key) for key in curves})  # fmt: skip
+    return plot_pr_curves(
+        ax,
+        {labels[key]: curve for key, curve in curves.items()},
+        {labels[key]: row_style(*key) for key in curves},
+    )

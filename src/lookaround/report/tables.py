@@ -114,9 +114,11 @@ def average_recalls(
         key: [dict(sorted(r.items())) for r in recalls] for key, recalls in per_pair.items()
     }
     return _pair_means(
-        sorted_n, "recalls", lambda n: f"Recall@{n}",
+        sorted_n,
+        "recalls",
+        lambda n: f"Recall@{n}",
         " (no query has a map scan within the radius)",
-    )  # fmt: skip
+    )
 
 
 def average_reverse(
@@ -139,8 +141,11 @@ def average_reverse(
         if not defined:
             means[key] = ReverseRevisits(0, math.nan, math.nan)
             continue
-        means[key] = ReverseRevisits(n, math.fsum(p.recall for p in defined) / len(defined),
-                                     math.fsum(p.auc for p in defined) / len(defined))  # fmt: skip
+        means[key] = ReverseRevisits(
+            n,
+            math.fsum(p.recall for p in defined) / len(defined),
+            math.fsum(p.auc for p in defined) / len(defined),
+        )
     return means
 
 
@@ -258,8 +263,9 @@ def beside(
     named = {title for values in reference.values() for title in values}
     keep = [i for i, title in enumerate(table.columns) if title in named]
     if not keep:
-        raise InputError(f"reference: none of its columns is a column of the table "
-                         f"{list(table.columns)}")  # fmt: skip
+        raise InputError(
+            f"reference: none of its columns is a column of the table {list(table.columns)}"
+        )
     columns = tuple(t for i in keep for t in (table.columns[i], f"{table.columns[i]} ({label})"))
     rows = []
     for names, values in table.rows:

@@ -65,8 +65,10 @@ def _observation_lines(judged: Sequence[observations.Observation], resamples: in
         comparisons = observation.comparisons
         held = sum(c.held for c in comparisons)
         count = f" ({held} of {len(comparisons)} comparisons held)" if comparisons else ""
-        lines.append(f"- **{observation.number}.** {observation.statement} "
-                     f"**{observation.verdict.value}**{count}")  # fmt: skip
+        lines.append(
+            f"- **{observation.number}.** {observation.statement} "
+            f"**{observation.verdict.value}**{count}"
+        )
         lines += [_comparison(c) for c in comparisons]
     return lines
 
@@ -139,8 +141,11 @@ def write_report(
     lines = [f"# {title}", ""]
     if first is not None:
         write_table(first, out / "table1")
-        lines += ["## Table I: chosen R and W (scans), beside the paper's", "",
-                  to_markdown(beside(first, paper.TABLE_ONE))]  # fmt: skip
+        lines += [
+            "## Table I: chosen R and W (scans), beside the paper's",
+            "",
+            to_markdown(beside(first, paper.TABLE_ONE)),
+        ]
     lines += [
         "## Table II: means over trajectory pairs",
         "",

@@ -79,8 +79,14 @@ def embed_sequence(
         workers: processes reading (or forming) scans.
         progress: called as ``progress(done, total)`` after each batch.
     """
-    return embed_rows(sequence, [representation], cache_dir, batch_size=batch_size,
-                      workers=workers, progress=progress)[0]  # fmt: skip
+    return embed_rows(
+        sequence,
+        [representation],
+        cache_dir,
+        batch_size=batch_size,
+        workers=workers,
+        progress=progress,
+    )[0]
 
 
 def embed_rows(
@@ -123,16 +129,21 @@ def embed_rows(
     needed = np.unique(np.concatenate([np.zeros(0, np.int64), *missing]))
     writing = [i for i, m in enumerate(missing) if len(m)]
     if writing:
-        logger.info("embedding %d scans of %s with %s", len(needed), sequence.name,
-                    ", ".join(plans[i][0].key for i in writing))  # fmt: skip
+        logger.info(
+            "embedding %d scans of %s with %s",
+            len(needed),
+            sequence.name,
+            ", ".join(plans[i][0].key for i in writing),
+        )
         _write(sequence, plans, missing, writing, needed, batch_size, workers, progress)
     out = []
     for i, (_, path, _, _) in enumerate(plans):
         if i not in writing:
             logger.info("reusing %s", path)
         descriptors = np.load(path, mmap_mode="r", allow_pickle=False)
-        out.append(Embeddings(descriptors, path, reused=i not in writing,
-                              computed=len(missing[i])))  # fmt: skip
+        out.append(
+            Embeddings(descriptors, path, reused=i not in writing, computed=len(missing[i]))
+        )
     return out
 
 
@@ -269,8 +280,9 @@ def _check_rows(rows: Sequence[int] | np.ndarray | None, n: int, name: str) -> n
         raise InputError(f"rows of {name} must be a 1-D list of scan indices, got {arr!r}")
     arr = np.unique(arr.astype(np.int64))
     if len(arr) and (arr[0] < 0 or arr[-1] >= n):
-        raise InputError(f"rows of {name} must be scan indices in [0, {n}), got "
-                         f"{arr[0]}..{arr[-1]}")  # fmt: skip
+        raise InputError(
+            f"rows of {name} must be scan indices in [0, {n}), got {arr[0]}..{arr[-1]}"
+        )
     return arr
 
 

@@ -219,8 +219,10 @@ class RawCartesian:
         self.thumbnail = int(thumbnail)
         self.patch_normalise, self.patch_size = check_patches(patch_normalise, patch_size)
         self.dim = self.thumbnail**2
-        self.key = (f"{self.name}-{self.thumbnail}-{self.range_resolution:g}m-{max_range}"
-                    + patch_key(self))  # fmt: skip
+        self.key = (
+            f"{self.name}-{self.thumbnail}-{self.range_resolution:g}m-{max_range}"
+            + patch_key(self)
+        )
 
     def embed(self, scans: np.ndarray) -> np.ndarray:
         """``(N, n_az, n_bins)`` in [0, 1] -> ``(N, thumbnail**2)`` unit (or zero) rows."""
@@ -235,7 +237,9 @@ class RawCartesian:
         size = 4 * self.thumbnail  # resample finely, then average down (anti-aliasing)
         pitch = 2 * reach / size
         grids = np.stack(
-            [polar_to_cartesian(s, self.range_resolution, size=size, metres_per_pixel=pitch)
-             for s in x]
-        )  # fmt: skip
+            [
+                polar_to_cartesian(s, self.range_resolution, size=size, metres_per_pixel=pitch)
+                for s in x
+            ]
+        )
         return area_resize(grids, (self.thumbnail, self.thumbnail))
