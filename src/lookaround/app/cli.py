@@ -101,10 +101,15 @@ def match(
     settings = None
     if SEARCHES[check_search(search, "--search")].direction is not None:
         settings = SearchSettings(
-            W=sequence_length, R=enhance_window, vmin=vmin, vmax=vmax, rwindow=rwindow,
-            direction=direction or search_direction(search), method=method,
+            W=sequence_length,
+            R=enhance_window,
+            vmin=vmin,
+            vmax=vmax,
+            rwindow=rwindow,
+            direction=direction or Direction(search_direction(search)),
+            method=method,
             causal=causal,
-        )  # fmt: skip
+        )
     distance = Distance.parse(metric or descriptor_distance(map_descriptors))
     matches = match_descriptors(
         load_descriptors(map_descriptors), load_descriptors(query_descriptors), settings,
@@ -174,8 +179,9 @@ def demo(
         from lookaround.app.demo import run_demo
 
         with console.status("starting") as status:
-            result = run_demo(out, n_scans=400 if quick else 2000, seed=seed,
-                              progress=status.update)  # fmt: skip
+            result = run_demo(
+                out, n_scans=400 if quick else 2000, seed=seed, progress=status.update
+            )
         typer.echo(result.table)
         console.print(f"report written to {out}/")
         return
@@ -192,10 +198,11 @@ def demo(
                 stages[stage] = bar.add_task(stage, total=total)
             bar.update(stages[stage], completed=done)
 
-        result = run_experiment_demo(out, quick=quick, seed=seed, progress=bar.console.print,
-                                     task_progress=tasks_done)  # fmt: skip
-    typer.echo(result.table, nl=False)
-    console.print(f"report: {result.report}")
+        experiment_result = run_experiment_demo(
+            out, quick=quick, seed=seed, progress=bar.console.print, task_progress=tasks_done
+        )
+    typer.echo(experiment_result.table, nl=False)
+    console.print(f"report: {experiment_result.report}")
 
 
 @app.command()
@@ -285,8 +292,9 @@ def simulate(
             route=RouteConfig(n_edges=edges, retrace_edges=max(1, edges // 10)),
         )
     with console.status("simulating") as status:
-        written = write_simulation(config, out, workers=workers, progress=status.update,
-                                   force=force)  # fmt: skip
+        written = write_simulation(
+            config, out, workers=workers, progress=status.update, force=force
+        )
     for path in written:
         console.print(f"wrote {path}")
 
@@ -332,7 +340,7 @@ def embed(
     min_valid: MinValid = DEFAULT_MIN_VALID,
 ) -> None:
     """Embed every scan of each sequence; reuse the cache when nothing changed."""
-    from rich.progress import Progress
+    from rich.progress import Progress, TaskID
 
     from lookaround.data import open_sequence
     from lookaround.represent.embed import embed_sequence
@@ -345,10 +353,13 @@ def embed(
     with Progress(console=console) as bar:
         for seq in loaded:
             task = bar.add_task(seq.name, total=len(seq))
+
+            def advance(done: int, total: int, task: TaskID = task) -> None:
+                bar.update(task, completed=done)
+
             result = embed_sequence(
-                seq, rep, cache, batch_size=batch_size, workers=workers,
-                progress=lambda done, total, task=task: bar.update(task, completed=done),
-            )  # fmt: skip
+                seq, rep, cache, batch_size=batch_size, workers=workers, progress=advance
+            )
             bar.update(task, completed=len(seq))
             state = "reused" if result.reused else "wrote"
             console.print(f"{state} {result.path} {result.descriptors.shape}")
@@ -411,14 +422,28 @@ def train(
 
     if experiment is not None:
         if sequences or poses or alignment or validate:
-            raise InputError("--experiment takes its traversals and poses from the file: "
-                             "give no SEQUENCES, --poses, --alignment or --validate")  # fmt: skip
-        for name in ("variant", "width", "input_size", "descriptor_size", "epochs",
-                     "batches_per_epoch", "downsample", "max_range", "seed"):  # fmt: skip
-            if context.get_parameter_source(name).name != "DEFAULT":  # given by the user
+            raise InputError(
+                "--experiment takes its traversals and poses from the file: "
+                "give no SEQUENCES, --poses, --alignment or --validate"
+            )
+        for name in (
+            "variant",
+            "width",
+            "input_size",
+            "descriptor_size",
+            "epochs",
+            "batches_per_epoch",
+            "downsample",
+            "max_range",
+            "seed",
+        ):
+            source = context.get_parameter_source(name)
+            if source is not None and source.name != "DEFAULT":  # given by the user
                 option = "--" + name.replace("_", "-")
-                raise InputError(f"{option}: with --experiment, the experiment file's "
-                                 "training section sets the network and its training")  # fmt: skip
+                raise InputError(
+                    f"{option}: with --experiment, the experiment file's "
+                    "training section sets the network and its training"
+                )
         _train_experiment(experiment, out, force)
         return
     if not sequences:
@@ -431,16 +456,19 @@ def train(
     from lookaround.represent import NetConfig
     from lookaround.represent.training import TrainConfig, train_on_sequences
 
-    claim_output_folder(out, "train", [*sequences, *(poses or ()), *(validate or ()), alignment],
-                        force=force)  # fmt: skip
+    claim_output_folder(
+        out, "train", [*sequences, *(poses or ()), *(validate or ()), alignment], force=force
+    )
 
     def load(path: Path):
         return open_sequence(path, max_range=max_range, downsample=downsample)
 
     def positions(paths: list[Path], loaded: list[Any]) -> list[np.ndarray] | None:
         if alignment is not None:
-            return [read_aligned_poses(alignment, seq.name, len(seq), path)[:, :2]
-                    for path, seq in zip(paths, loaded, strict=True)]  # fmt: skip
+            return [
+                read_aligned_poses(alignment, seq.name, len(seq), path)[:, :2]
+                for path, seq in zip(paths, loaded, strict=True)
+            ]
         return None
 
     net = NetConfig(
@@ -450,16 +478,20 @@ def train(
         net=net, epochs=epochs, batches_per_epoch=batches_per_epoch, seed=seed, kmeans_scans=64
     )
     loaded = [load(p) for p in sequences]
-    validation = None if validate is None else (load(validate[0]), load(validate[1]))
+    validation: tuple[Any, Any] | None = None
+    validation_positions: tuple[np.ndarray, np.ndarray] | None = None
+    if validate is not None:
+        validation = (load(validate[0]), load(validate[1]))
+        both = positions(list(validate), list(validation))
+        validation_positions = None if both is None else (both[0], both[1])
     result = train_on_sequences(
         loaded,
         out,
         config,
         positions=[load_positions(p) for p in poses] if poses else positions(sequences, loaded),
         validation=validation,
-        validation_positions=None if validation is None else positions(list(validate),
-                                                                       list(validation)),
-    )  # fmt: skip
+        validation_positions=validation_positions,
+    )
     last = result.history[-1]
     console.print(
         f"epoch {int(last['epoch'])}: loss {last['loss']:.4f}, "
@@ -474,12 +506,17 @@ def _train_experiment(experiment: Path, out: Path, force: bool) -> None:
 
     trained = train_experiment(load_experiment(experiment), out, force=force)
     if not trained:
-        console.print(f"{experiment}: no network to train (a [training] section trains the "
-                      "networks without a checkpoint)", markup=False)  # fmt: skip
+        console.print(
+            f"{experiment}: no network to train (a [training] section trains the "
+            "networks without a checkpoint)",
+            markup=False,
+        )
     for name, t in trained.items():
         state = "reused" if t.reused else "trained"
-        console.print(f"{name}: {state} on {t.n_train} train and {t.n_valid} valid scans, "
-                      f"{t.selected} checkpoint -> {t.checkpoint}")  # fmt: skip
+        console.print(
+            f"{name}: {state} on {t.n_train} train and {t.n_valid} valid scans, "
+            f"{t.selected} checkpoint -> {t.checkpoint}"
+        )
 
 
 map_app = typer.Typer(help="Stored maps for online localisation.", no_args_is_help=True)
@@ -511,13 +548,21 @@ def map_build(
     from lookaround.online import build_map
     from lookaround.represent.registry import RepresentationSpec
 
-    seq = open_sequence(sequence, max_range=max_range, downsample=downsample, pooling=pooling,
-                        min_valid=min_valid)  # fmt: skip
+    seq = open_sequence(
+        sequence, max_range=max_range, downsample=downsample, pooling=pooling, min_valid=min_valid
+    )
     spec = RepresentationSpec(representation, None if model is None else str(model))
     with console.status(f"embedding {len(seq)} scans of {seq.name}"):
-        stored = build_map(seq, spec, out, dtype=dtype, pca_dim=pca,
-                           candidate_indices=candidate_index or (), workers=workers,
-                           force=force)  # fmt: skip
+        stored = build_map(
+            seq,
+            spec,
+            out,
+            dtype=dtype,
+            pca_dim=pca,
+            candidate_indices=candidate_index or (),
+            workers=workers,
+            force=force,
+        )
     indices = "".join(f", {k} index" for k in stored.metadata["candidate_indices"])
     console.print(f"map of {len(seq)} scans ({stored.representation_key}{indices}) -> {out}")
 
@@ -575,19 +620,29 @@ def localise(
 
     check_output_file(out, [sequence, map_path, model])
     settings = SearchSettings.build(
-        LOCALISER_SETTINGS, W=sequence_length, R=enhance_window, rwindow=rwindow,
-        direction=direction, method=method,
-    )  # fmt: skip
+        LOCALISER_SETTINGS,
+        W=sequence_length,
+        R=enhance_window,
+        rwindow=rwindow,
+        direction=direction,
+        method=method,
+    )
     stored = load_map(map_path)
     seq = open_live(sequence, stored, min_valid=min_valid)
     rep = map_representation(stored, model)
     with Progress(console=console) as bar:
         task = bar.add_task(f"localising {seq.name}", total=len(seq))
         matches, latency = localise_sequence(
-            seq, rep, stored, settings, candidates=candidates, candidate_votes=candidate_votes,
-            candidate_index=candidate_index, precision=precision,
+            seq,
+            rep,
+            stored,
+            settings,
+            candidates=candidates,
+            candidate_votes=candidate_votes,
+            candidate_index=candidate_index,
+            precision=precision,
             progress=lambda done, total: bar.update(task, completed=done),
-        )  # fmt: skip
+        )
     save_matches(matches, out)
     latency_ms = latency * 1e3
     console.print(
@@ -624,8 +679,7 @@ def run_command(
     if force:
         command_line.append("--force")
     with console.status(f"running {experiment} -> {out}"):
-        results = run_experiment(config, out, scheduler, command_line=command_line,
-                                 force=force)  # fmt: skip
+        results = run_experiment(config, out, scheduler, command_line=command_line, force=force)
     typer.echo(results.files["table2"].read_text(), nl=False)
     console.print(
         f"{results.n_tasks} tasks ({results.n_cached} from the cache); report: "

@@ -60,7 +60,7 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
     died: those of this host whose process no longer runs. Returns the removed files."""
     path = Path(path)
     prefix, host = _temporary_prefix(path), socket.gethostname()
-    removed = []
+    removed: list[Path] = []
     if not path.parent.is_dir():
         return removed
     for candidate in path.parent.glob(f"{prefix}{host}-*"):
@@ -150,8 +150,18 @@ def require_file(path: str | os.PathLike, what: str) -> Path:
 
 # what numpy raises on a corrupt .npy: a bad magic or version, a header that is not a
 # Python literal (the tokenizer's and parser's errors), a bad dtype or shape, short data
-NPY_ERRORS = (ValueError, TypeError, KeyError, OverflowError, SyntaxError, TokenError,
-              RecursionError, MemoryError, OSError, EOFError)  # fmt: skip
+NPY_ERRORS = (
+    ValueError,
+    TypeError,
+    KeyError,
+    OverflowError,
+    SyntaxError,
+    TokenError,
+    RecursionError,
+    MemoryError,
+    OSError,
+    EOFError,
+)
 
 
 def load_npy(path: str | os.PathLike, mmap: bool = True) -> np.ndarray:

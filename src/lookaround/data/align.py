@@ -259,7 +259,9 @@ def _common_point(
         len(map_traj)
         - starts[m]
         + sum(
-            len(q) - row[m] for q, row in zip(queries, paired, strict=True) if row[m] is not None
+            len(q) - first_row
+            for q, row in zip(queries, paired, strict=True)
+            if (first_row := row[m]) is not None
         )
         for m in range(len(map_stops))
     ]
@@ -351,10 +353,18 @@ def read_aligned_poses(
     path = Path(alignment)
     try:
         summary = json.loads(path.read_text())
-        entries = [(summary["map"], summary["map_start"], summary.get("map_poses"),
-                    summary.get("map_path"))]  # fmt: skip
-        entries += [(q["name"], q["query_start"], q.get("poses"), q.get("path"))
-                    for q in summary["queries"]]  # fmt: skip
+        entries = [
+            (
+                summary["map"],
+                summary["map_start"],
+                summary.get("map_poses"),
+                summary.get("map_path"),
+            )
+        ]
+        entries += [
+            (q["name"], q["query_start"], q.get("poses"), q.get("path"))
+            for q in summary["queries"]
+        ]
     except FileNotFoundError:
         raise DataError(f"alignment file not found: {path}") from None
     except (OSError, UnicodeDecodeError, ValueError) as error:

@@ -38,7 +38,7 @@ def open_traversal(dataset: SimulatedDataset | RealDataset, index: int) -> ScanS
 def open_traversals(dataset: SimulatedDataset | RealDataset) -> list[ScanSequence]:
     """Every traversal of the dataset as a lazy sequence (simulated days or opened folders)."""
     if isinstance(dataset, SimulatedDataset):
-        return simulate(dataset.simulation)
+        return list(simulate(dataset.simulation))
     return [open_traversal(dataset, index) for index in range(dataset.n_traversals)]
 
 
@@ -58,8 +58,9 @@ def traversal_positions(
         return xy
     if isinstance(dataset, RealDataset) and dataset.alignment is not None:
         try:
-            poses = read_aligned_poses(dataset.alignment, sequence.name, len(sequence),
-                                       dataset.sequences[index])  # fmt: skip
+            poses = read_aligned_poses(
+                dataset.alignment, sequence.name, len(sequence), dataset.sequences[index]
+            )
         except DataError as error:
             raise InputError(
                 f"dataset.alignment, for dataset.sequences[{index}]: {error}"

@@ -7,6 +7,7 @@ from typing import Any
 
 from matplotlib import colormaps
 from matplotlib.axes import Axes
+from matplotlib.colors import ListedColormap
 
 from lookaround.evaluate.metrics import PRCurve
 from lookaround.match.registry import SEARCHES, check_search
@@ -27,9 +28,11 @@ def row_style(representation: str, search: str) -> dict[str, Any]:
     """Matplotlib line properties of a (representation, search) row: the colour says the
     representation, the line style the search, the same in every figure."""
     representation = check_representation(representation, "representation")
-    colours = colormaps[COLOURS].colors
+    colours = colormaps[COLOURS]
+    # a qualitative map: its colours are a tuple of RGB triples
+    assert isinstance(colours, ListedColormap) and isinstance(colours.colors, tuple)
     return {
-        "color": colours[list(REPRESENTATIONS).index(representation) % len(colours)],
+        "color": colours.colors[list(REPRESENTATIONS).index(representation) % len(colours.colors)],
         "linestyle": LINE_STYLES[
             list(SEARCHES).index(check_search(search, "search")) % len(LINE_STYLES)
         ],
@@ -45,8 +48,7 @@ def plot_pr_curves(
     its line properties from ``styles`` (matplotlib's defaults where none)."""
     styles = styles or {}
     for name, curve in curves.items():
-        ax.plot(curve.recall, curve.precision, label=name, linewidth=1.5,
-                **styles.get(name, {}))  # fmt: skip
+        ax.plot(curve.recall, curve.precision, label=name, linewidth=1.5, **styles.get(name, {}))
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1.02)
     ax.set_xlabel("recall")
@@ -61,5 +63,8 @@ def plot_row_pr_curves(ax: Axes, curves: Mapping[tuple[str, str], PRCurve]) -> A
     """Fig. 6: one curve per (representation, search) row, labelled with the display
     names and styled by :func:`row_style`."""
     labels = {key: f"{display_name(key[0])} {display_name(key[1])}" for key in curves}
-    return plot_pr_curves(ax, {labels[key]: curve for key, curve in curves.items()},
-                          {labels[key]: row_style(*key) for key in curves})  # fmt: skip
+    return plot_pr_curves(
+        ax,
+        {labels[key]: curve for key, curve in curves.items()},
+        {labels[key]: row_style(*key) for key in curves},
+    )
