@@ -484,7 +484,8 @@ def training_portions(
                              else known[:0])
                 for start, stop in ((0.0, split.train), (split.train, split.train + split.valid))
             ]  # fmt: skip
-        portions[index] = TrainingPortion(sequences[index].name, *parts, xy)
+        train, valid = parts
+        portions[index] = TrainingPortion(sequences[index].name, train, valid, xy)
     return portions
 
 

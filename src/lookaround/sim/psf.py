@@ -38,8 +38,8 @@ def psf_taps(
                         half, main[half])  # fmt: skip
     range_ = sidelobes(config.range_sidelobe_db, config.range_sidelobe_width,
                        config.range_resolution, range_half, range_main[range_half])  # fmt: skip
-    taps = (main, azimuth, range_main, range_)
-    return (*(t.astype(np.float32) for t in taps), 0.1)
+    f32 = np.float32
+    return main.astype(f32), azimuth.astype(f32), range_main.astype(f32), range_.astype(f32), 0.1
 
 
 @numba.njit(cache=True, fastmath=True)

@@ -307,11 +307,11 @@ def _speed_profile(
     for k in range(len(limit) - 2, -1, -1):  # brake in time for the curves ahead
         limit[k] = min(limit[k], np.sqrt(limit[k + 1] ** 2 + 2 * config.braking))
     turns = _corners(lane, grid)
-    stops = [c for c in turns if rng.random() < config.turn_stop_probability]
-    stops += list(
+    chosen = [c for c in turns if rng.random() < config.turn_stop_probability]
+    chosen += list(
         rng.uniform(20.0, length - 5.0, rng.poisson(config.traffic_stops_per_km * length / 1000))
     )
-    stops = np.sort(stops) if stops else np.zeros(0)
+    stops = np.sort(chosen) if chosen else np.zeros(0)
     sigma = np.log(config.stop_p90 / config.stop_median) / 1.2816  # the 90th percentile's z
     # the first: standing at the start, as a recorded traversal does
     durations = np.minimum(rng.lognormal(np.log(config.stop_median), sigma, len(stops) + 1),
@@ -376,7 +376,7 @@ def expand_routes(paths: SequenceABC[str | os.PathLike]) -> tuple[str, ...]:
     """Route files from files and folders: a folder holding KITTI pose files
     (``*.txt``, ``*.txt.gz``) stands for those files in name order; any other path
     (a pose file, a sequence folder) for itself."""
-    out = []
+    out: list[str] = []
     for path in map(Path, paths):
         inside = sorted(p for p in path.glob("*.txt*") if p.name.endswith((".txt", ".txt.gz")))
         out.extend(str(p) for p in (inside if path.is_dir() and inside else [path]))

@@ -147,6 +147,7 @@ def _adopt(sequence: SimulatedSequence) -> None:
 
 
 def _scan_of_adopted(index: int) -> np.ndarray:
+    assert _adopted is not None, "_adopt runs first in every worker"
     return _adopted.scan(index)
 
 
