@@ -37,7 +37,7 @@ out = {
     ).embed(scans).tolist(),
 }
 try:
-    from lookaround.represent import NetConfig
+    from lookaround.represent import EmbeddingNet  # needs PyTorch (NetConfig no longer does)
     out["network"] = "imported"
 except ImportError:
     out["network"] = "ImportError"
