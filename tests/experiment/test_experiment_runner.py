@@ -213,9 +213,10 @@ def test_reverse_revisit_metrics_per_pair_in_pairs_csv_table_two_and_the_report(
         assert int(row["reverse_queries"]) == int(opposite.any(axis=0).sum())
         cells = row["reverse_recall"], row["reverse_auc"]
         if int(row["reverse_queries"]) == 0:
-            assert cells == ("", "")
+            assert cells == ("", "") and row["opposite_recall"] == ""
         else:
             assert all(0.0 <= float(c) <= 1.0 for c in cells)
+            assert (row["opposite_recall"] != "") == (row["search"] == "nn")
     table2 = read_table_csv(out / "table2.csv")
     assert table2.columns[-3:] == ("rev. R@1", "rev. AUC", "opp. R@1")
     for names, values in table2.rows:
@@ -223,10 +224,14 @@ def test_reverse_revisit_metrics_per_pair_in_pairs_csv_table_two_and_the_report(
                 if p.role == "final" and (p.representation, p.search) == names
                 and p.reverse.defined]  # fmt: skip
         if not mine:
-            assert all(math.isnan(v) for v in values[-2:])
+            assert all(math.isnan(v) for v in values[-3:])
         else:
-            assert values[-2] == pytest.approx(np.mean([r.recall for r in mine]))
-            assert values[-1] == pytest.approx(np.mean([r.auc for r in mine]))
+            assert values[-3] == pytest.approx(np.mean([r.recall for r in mine]))
+            assert values[-2] == pytest.approx(np.mean([r.auc for r in mine]))
+            if names[1] == "nn":  # the opposite-direction recall: NN rows only
+                assert values[-1] == pytest.approx(np.mean([r.opposite_recall for r in mine]))
+            else:
+                assert math.isnan(values[-1])
     report = (out / "report.md").read_text()
     assert (
         "- **4b.** The mirrored search LAY boosts kRadar over SeqSLAM, on reverse revisits."

@@ -33,6 +33,7 @@ from __future__ import annotations
 import csv
 import functools
 import io
+import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
@@ -439,7 +440,8 @@ def choose_grid_points(grid: Sequence[PairResult]) -> dict[tuple[str, str], Grid
 def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
     """One CSV row per pair: its names, R, W, summary fields, ``recall_at_N`` (empty
     where the search has no such N) and ``reverse_queries``, ``reverse_recall``,
-    ``reverse_auc`` (the last two empty where the pair has no reverse-revisit query)."""
+    ``reverse_auc``, ``opposite_recall`` (empty where the pair has no reverse-revisit
+    query, and the last for a sequence search)."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(
@@ -456,6 +458,7 @@ def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
             "reverse_queries",
             "reverse_recall",
             "reverse_auc",
+            "opposite_recall",
         ]
     )
     for p in pairs:
@@ -471,7 +474,10 @@ def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
                 *(repr(float(getattr(p.summary, m))) for m in _METRICS),
                 *("" if n not in p.recall else repr(float(p.recall[n])) for n in RECALL_NS),
                 p.reverse.n_queries,
-                *(repr(v) if p.reverse.defined else "" for v in (p.reverse.recall, p.reverse.auc)),
+                *(
+                    repr(v) if p.reverse.defined and math.isfinite(v) else ""
+                    for v in (p.reverse.recall, p.reverse.auc, p.reverse.opposite_recall)
+                ),
             ]
         )
     with atomic_path(path) as tmp:
