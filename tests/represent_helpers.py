@@ -78,3 +78,74 @@ def place_dataset(
             xy.append((p * spacing + rng.uniform(-2, 2), rng.uniform(-2, 2)))
             place.append(p)
     return np.stack(scans).astype(np.float32), np.asarray(xy), np.asarray(place)
+
+
+def blob_field(
+    rng: np.random.Generator,
+    n_az: int,
+    n_bins: int,
+    n_blobs: int,
+    size: tuple[float, float],
+    power: tuple[float, float],
+) -> np.ndarray:
+    """``(n_az, n_bins)`` sum of ``n_blobs`` Gaussian blobs (circular in azimuth) of
+    ``size`` = (azimuth, range) standard deviations in cells and power drawn from ``power``."""
+    az = np.arange(n_az)[:, None]
+    rb = np.arange(n_bins)[None, :]
+    out = np.zeros((n_az, n_bins))
+    for _ in range(n_blobs):
+        a0, r0 = rng.uniform(0, n_az), rng.uniform(0, n_bins)
+        da = (az - a0 + n_az / 2) % n_az - n_az / 2
+        exponent = (da / size[0]) ** 2 + ((rb - r0) / size[1]) ** 2
+        out += rng.uniform(*power) * np.exp(-0.5 * exponent)
+    return out
+
+
+def cluttered_places(
+    n_places: int, per_place: int, n_az: int, n_bins: int, places_seed: int, scans_seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Places that only a trained network tells apart: each place is 10 small sharp
+    targets, and every scan of it adds 4 wide blobs of clutter of its own (power up to the
+    targets'), a random rotation and noise. Untrained features follow the clutter; what
+    training learns (look at the small targets) carries over to places it never saw.
+
+    ``places_seed`` draws the places, ``scans_seed`` the rotations, clutter and positions.
+    Returns ``(scans (N, n_az, n_bins) float32 in [0, 1], positions (N, 2) metres)``;
+    place ``p`` lies at ``x = 50 p`` m, its scans within 2 m of it.
+    """
+    place_rng = np.random.default_rng(places_seed)
+    places = [blob_field(place_rng, n_az, n_bins, 10, (1.5, 1.5), (0.5, 1.0))
+              for _ in range(n_places)]  # fmt: skip
+    rng = np.random.default_rng(scans_seed)
+    scans, xy = [], []
+    for p, place in enumerate(places):
+        for _ in range(per_place):
+            scan = 0.5 * np.roll(place, rng.integers(n_az), axis=0)
+            scan += blob_field(rng, n_az, n_bins, 4, (n_az / 8, n_bins / 6), (0.2, 0.5))
+            scans.append(np.clip(scan + 0.05 * rng.random(scan.shape), 0, 1))
+            xy.append((p * 50.0 + rng.uniform(-2, 2), rng.uniform(-2, 2)))
+    return np.stack(scans).astype(np.float32), np.asarray(xy)
+
+
+def assignment_gradient_share(config) -> float:
+    """``|dL/dw| / |dL/dc|`` of a fresh ``config`` network (a NetConfig) after the k-means
+    init on 16 structured scans (8 places, 2 rotated cluttered scans each) at its input
+    size: the gradient of the triplet loss (every violating triplet) reaching NetVLAD's
+    soft-assignment weights ``w``, relative to the one reaching its centroids ``c``. Near
+    zero (1e-8 or less) when the assignment is frozen; InputError-free configs only."""
+    import torch
+    from pytorch_metric_learning.losses import TripletMarginLoss
+    from pytorch_metric_learning.miners import TripletMarginMiner
+
+    from lookaround.represent import make_net
+
+    n_az, n_bins = config.input_size
+    scans, _, place = place_dataset(8, 2, n_az, n_bins, 0.5, 50.0, places_seed=0, scans_seed=1)
+    net = make_net(config)
+    net.init_netvlad(scans, n_scans=16)
+    emb, labels = net(torch.from_numpy(scans)), torch.from_numpy(place)
+    triplets = TripletMarginMiner(margin=0.1, type_of_triplets="all")(emb, labels)
+    TripletMarginLoss(margin=0.1)(emb, labels, triplets).backward()
+    assign = float(net.netvlad.assign.weight.grad.norm())
+    centroids = float(net.netvlad.centroids.grad.norm())
+    return assign / centroids

@@ -98,8 +98,11 @@ class TrainConfig:
         positive_radius: metres; scans this close are positives (15 m in the paper).
         negative_radius: metres; scans farther apart are negatives (> positive_radius).
         margin: triplet margin on L2 distances of unit descriptors (range 0 to 2).
-        triplets: which triplets the miner keeps: all, hard, semihard or easy (violating
-            the margin; see pytorch-metric-learning's TripletMarginMiner).
+        triplets: which triplets the miner keeps (pytorch-metric-learning's
+            TripletMarginMiner): "all" (the default: every one violating the margin, those
+            whose negative is closer than the positive included), "hard" (only those),
+            "semihard" (only those whose negative is farther than the positive, within the
+            margin: it drops the hardest) or "easy" (only those meeting the margin).
         lr: Adam learning rate.
         weight_decay: Adam weight decay.
         seed: fixes weights, k-means and batches.
@@ -115,7 +118,7 @@ class TrainConfig:
     positive_radius: float = 15.0
     negative_radius: float = 30.0
     margin: float = 0.1
-    triplets: str = "semihard"
+    triplets: str = "all"
     lr: float = 1e-4
     weight_decay: float = 0.0
     seed: int = 0

@@ -11,8 +11,10 @@ and :class:`TripletMarginLoss` (FaceNet) is minimised.
 
 Every epoch (rank 0 under torchrun) writes atomically into ``out_dir``:
 ``last.safetensors`` (weights, optimiser, history; resumed from when present),
-``best.safetensors`` (highest validation recall@1), ``history.csv`` and ``history.png``.
-Row ``epoch 0`` is the network before training (after the k-means NetVLAD init).
+``start.safetensors`` (epoch 0), ``best.safetensors`` (the chosen epoch: the highest
+validation recall@1 among epoch 0 and the epochs that beat it by more than the standard
+error of the gain, :func:`chosen_epoch`), ``history.csv`` and ``history.png``. Row
+``epoch 0`` is the network before training (after the k-means NetVLAD init).
 The randomness of epoch ``e`` on rank ``r`` comes from ``(seed, e, r)`` alone, so a resumed
 run continues exactly as an uninterrupted one would.
 
@@ -22,11 +24,13 @@ split between the ranks. ``python -m lookaround.represent.training`` is the entr
 for torchrun.
 
 The settings, :class:`TrainConfig`, are in :mod:`lookaround.represent.config` (torch-free).
-Modules: :mod:`~.sampling` (:class:`PlaceBatches`, :class:`ConcatenatedScans`),
+Modules: :mod:`~.sampling` (:class:`PlaceBatches`, :class:`ConcatenatedScans`,
+:class:`ResizedScans`),
 :mod:`~.loop` (:func:`train`, :func:`train_on_sequences`, the epoch and the step),
 :mod:`~.checkpoints` (:class:`TrainingRun`, resume and save, the history files),
-:mod:`~.validation` (:func:`recall_at_1`), :mod:`~.distributed` (the process group) and
-``__main__`` (the command line).
+:mod:`~.validation` (:func:`validate`, :func:`recall_at_1`, :func:`gain_standard_error`,
+:func:`chosen_epoch`), :mod:`~.distributed` (the process group) and ``__main__`` (the
+command line).
 """
 
 from lookaround.represent.config import TRIPLET_TYPES, TrainConfig
@@ -34,6 +38,7 @@ from lookaround.represent.training.checkpoints import (
     BEST,
     HISTORY_COLUMNS,
     LAST,
+    START,
     TrainingRun,
     plot_history,
     start_run,
@@ -43,29 +48,48 @@ from lookaround.represent.training.distributed import Process
 from lookaround.represent.training.loop import (
     TrainResult,
     known_scans,
+    make_miner,
     train,
     train_on_sequences,
 )
-from lookaround.represent.training.sampling import ConcatenatedScans, PlaceBatches
-from lookaround.represent.training.validation import ValidationSet, recall_at_1
+from lookaround.represent.training.sampling import (
+    ConcatenatedScans,
+    PlaceBatches,
+    ResizedScans,
+)
+from lookaround.represent.training.validation import (
+    ValidationScore,
+    ValidationSet,
+    chosen_epoch,
+    gain_standard_error,
+    recall_at_1,
+    validate,
+)
 
 __all__ = [
     "BEST",
     "HISTORY_COLUMNS",
     "LAST",
+    "START",
     "TRIPLET_TYPES",
     "ConcatenatedScans",
     "PlaceBatches",
     "Process",
+    "ResizedScans",
     "TrainConfig",
     "TrainResult",
     "TrainingRun",
+    "ValidationScore",
     "ValidationSet",
+    "chosen_epoch",
+    "gain_standard_error",
     "plot_history",
     "known_scans",
+    "make_miner",
     "recall_at_1",
     "start_run",
     "train",
     "train_on_sequences",
+    "validate",
     "write_history",
 ]

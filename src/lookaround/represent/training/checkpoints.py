@@ -1,17 +1,19 @@
 """A training run's state, its checkpoints and its history.
 
-``out_dir/last.safetensors`` holds the weights, the optimiser, the history and the key of
-the training data (:func:`training_data_key`; a run resumes from it only under the same
-config, up to ``epochs``, and the same data); ``best.safetensors`` the weights at the
-highest validation recall@1; ``history.csv`` and ``history.png`` the per-epoch rows. Rank 0
-writes, atomically.
+``out_dir/last.safetensors`` holds the weights, the optimiser, the history, epoch 0's
+per-query validation scores and the key of the training data (:func:`training_data_key`;
+a run resumes from it only under the same config, up to ``epochs``, and the same data);
+``start.safetensors`` the untrained network of epoch 0 (NetVLAD initialised by k-means);
+``best.safetensors`` the chosen epoch's weights
+(:func:`~lookaround.represent.training.validation.chosen_epoch`: the highest validation
+recall@1 among epoch 0 and the epochs that beat it by more than the standard error);
+``history.csv`` and ``history.png`` the per-epoch rows. Rank 0 writes, atomically.
 """
 
 from __future__ import annotations
 
 import csv
 import logging
-import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -26,18 +28,22 @@ from lookaround.represent.config import TrainConfig
 from lookaround.represent.models import EmbeddingNet, make_net
 from lookaround.represent.netfile import load_weights, read_checkpoint, save_checkpoint
 from lookaround.represent.training.distributed import Process, barrier
+from lookaround.represent.training.validation import ValidationScore, chosen_epoch
 
 logger = logging.getLogger(__name__)
 
-HISTORY_COLUMNS = ("epoch", "loss", "val_recall_at_1", "mined_triplets", "seconds")
-LAST, BEST = "last.safetensors", "best.safetensors"
+HISTORY_COLUMNS = (
+    "epoch", "loss", "val_recall_at_1", "val_gain_se", "mined_triplets", "seconds",
+)  # fmt: skip
+LAST, BEST, START = "last.safetensors", "best.safetensors", "start.safetensors"
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(eq=False)
 class TrainingRun:
     """One process's training run: what it trains, how, where it writes, and its rows.
 
-    The fields are fixed for the run; ``history`` grows by one row per epoch.
+    The fields are fixed for the run, but ``history`` grows by one row per epoch and
+    ``validation_start`` is set once, by epoch 0's validation.
 
     Attributes:
         net: the network (not wrapped for DDP), on ``process.device``.
@@ -47,6 +53,8 @@ class TrainingRun:
         process: this process's rank, the world size and its device.
         history: one row per finished epoch (:data:`HISTORY_COLUMNS`), epoch 0 first.
         data_key: :func:`training_data_key` of the scans and positions (None: unknown).
+        validation_start: epoch 0's per-query validation scores (None: no validation),
+            against which every later epoch's gain is measured.
     """
 
     net: EmbeddingNet
@@ -56,10 +64,12 @@ class TrainingRun:
     process: Process
     history: list[dict[str, float]]
     data_key: str | None = None
+    validation_start: ValidationScore | None = None
 
     def save(self) -> None:
-        """Rank 0 writes ``last`` (and ``best`` at a new best recall), ``history.csv`` and
-        ``history.png``; every rank then waits for the others."""
+        """Rank 0 writes ``last`` (``start`` at epoch 0; ``best`` when the epoch just
+        finished is the chosen one), ``history.csv`` and ``history.png``; every rank then
+        waits for the others."""
         if self.process.leads:
             meta = {
                 "config": self.config.to_dict(),
@@ -67,9 +77,15 @@ class TrainingRun:
                 "world_size": self.process.world,
                 "data": self.data_key,
             }
+            if self.validation_start is not None:
+                meta["validation_start"] = {
+                    "hits": self.validation_start.hits.astype(int).tolist(),
+                    "blocks": self.validation_start.blocks.tolist(),
+                }
             save_checkpoint(self.out_dir / LAST, self.net, self.optimizer, train=meta)
-            recalls = [row["val_recall_at_1"] for row in self.history]
-            if not math.isnan(recalls[-1]) and recalls[-1] >= np.nanmax(recalls):
+            if len(self.history) == 1:
+                save_checkpoint(self.out_dir / START, self.net, train=meta)
+            if chosen_epoch(self.history) == len(self.history) - 1:
                 save_checkpoint(self.out_dir / BEST, self.net, train=meta)
             write_history(self.history, self.out_dir / "history.csv")
             plot_history(self.history, self.out_dir / "history.png")
@@ -110,8 +126,12 @@ def start_run(
         if ckpt.optimizer_state is not None:
             optimizer.load_state_dict(ckpt.optimizer_state)
         history = [dict(row) for row in ckpt.train["history"]]
+        start = ckpt.train.get("validation_start")
+        if start is not None:
+            start = ValidationScore(np.asarray(start["hits"], dtype=bool),
+                                    np.asarray(start["blocks"], dtype=np.int64))  # fmt: skip
         logger.info("resuming %s after epoch %d", last, history[-1]["epoch"])
-        return TrainingRun(net, optimizer, config, out_dir, process, history, data_key)
+        return TrainingRun(net, optimizer, config, out_dir, process, history, data_key, start)
     net = make_net(config.net, seed=config.seed)
     net.init_netvlad(scans, n_scans=config.kmeans_scans, seed=config.seed)
     net.to(process.device)

@@ -31,8 +31,14 @@ from lookaround.represent.training.checkpoints import (
     training_data_key,
 )
 from lookaround.represent.training.distributed import mean_over_ranks, process_group
-from lookaround.represent.training.sampling import ConcatenatedScans, PlaceBatches
-from lookaround.represent.training.validation import ValidationSet, recall_at_1
+from lookaround.represent.training.sampling import ConcatenatedScans, PlaceBatches, ResizedScans
+from lookaround.represent.training.validation import (
+    ValidationScore,
+    ValidationSet,
+    as_validation_sets,
+    gain_standard_error,
+    validate,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -52,7 +58,7 @@ def train(
     positions: np.ndarray,
     out_dir: str | os.PathLike,
     config: TrainConfig | None = None,
-    validation: ValidationSet | None = None,
+    validation: ValidationSet | Sequence[ValidationSet] | None = None,
     resume: bool = True,
     progress: bool = True,
 ) -> TrainResult:
@@ -63,8 +69,11 @@ def train(
     Resumes from ``out_dir/last.safetensors`` when ``resume`` and the file exists (its
     config must equal ``config`` up to ``epochs``, its data key that of ``scans`` and
     ``positions``: :func:`~lookaround.represent.training.checkpoints.training_data_key`).
-    Epoch 0 measures the untrained network;
-    every epoch appends a history row and saves. Returns the last checkpoint.
+    Epoch 0 measures the untrained network; every epoch appends a history row and
+    saves. ``validation`` (one map/query pair or several, their queries pooled) scores
+    every epoch's recall@1 and its gain's standard error over epoch 0
+    (:mod:`~lookaround.represent.training.validation`), from which
+    ``best.safetensors`` is chosen (:func:`chosen_epoch`). Returns the last checkpoint.
     """
     config = config or TrainConfig()
     out_dir = Path(out_dir)
@@ -72,9 +81,12 @@ def train(
     if len(xy) != len(scans):
         raise InputError(f"{len(scans)} scans but {len(xy)} positions")
     batches = PlaceBatches(xy, config)
+    key = training_data_key(scans, xy)
+    if not isinstance(scans, np.ndarray):  # lazy: each scan formed or read once, resized
+        scans = ResizedScans(scans, config.net.input_size)
+    validation = kept_at_input_size(as_validation_sets(validation), config.net.input_size)
     with process_group(config) as process:
-        run = start_run(scans, config, out_dir, process, resume,
-                        training_data_key(scans, xy))  # fmt: skip
+        run = start_run(scans, config, out_dir, process, resume, key)
         step = Step.of(run, scans)
         for number in range(len(run.history), config.epochs + 1):
             row = epoch(run, step, batches, number, progress)
@@ -103,7 +115,7 @@ class Step:
         return cls(
             model=run.net if run.process.world == 1 else DistributedDataParallel(run.net),
             optimizer=run.optimizer,
-            miner=TripletMarginMiner(margin=margin, type_of_triplets=run.config.triplets),
+            miner=make_miner(run.config),
             loss_fn=TripletMarginLoss(margin=margin),
             monitor=TripletMarginLoss(margin=margin, reducer=MeanReducer()),
             scans=scans,
@@ -162,21 +174,51 @@ def epoch(
     }
 
 
+def kept_at_input_size(
+    validation: Sequence[ValidationSet], input_size: tuple[int, int]
+) -> list[ValidationSet]:
+    """``validation`` with its lazy scans kept once read (:class:`ResizedScans`); scans
+    shared by several pairs (the same object) stay shared."""
+    kept: dict[int, ResizedScans] = {}
+
+    def keep(scans: Sequence[np.ndarray] | np.ndarray) -> Sequence[np.ndarray] | np.ndarray:
+        if isinstance(scans, np.ndarray):
+            return scans
+        return kept.setdefault(id(scans), ResizedScans(scans, input_size))
+
+    return [ValidationSet(keep(v.map_scans), v.map_positions, keep(v.query_scans),
+                          v.query_positions) for v in validation]  # fmt: skip
+
+
+def make_miner(config: TrainConfig) -> TripletMarginMiner:
+    """The online miner of ``config``: pytorch-metric-learning's triplet margin miner with
+    its ``margin`` and ``triplets`` (``"all"``: every triplet violating the margin, those
+    whose negative is closer than the positive included)."""
+    return TripletMarginMiner(margin=config.margin, type_of_triplets=config.triplets)
+
+
 def finish_epoch(
-    run: TrainingRun, row: dict[str, float], validation: ValidationSet | None
+    run: TrainingRun, row: dict[str, float], validation: Sequence[ValidationSet]
 ) -> None:
-    """Average ``row`` over the ranks, add the validation recall@1 (rank 0; NaN without
-    validation or on the other ranks), log it and append it to ``run.history``."""
+    """Average ``row`` over the ranks, add the validation recall@1 and the standard error
+    of its gain over epoch 0 (rank 0; NaN without validation, at epoch 0 or on the other
+    ranks), log it and append it to ``run.history`` (epoch 0's per-query scores to
+    ``run.validation_start``)."""
     row["loss"], row["mined_triplets"] = mean_over_ranks(
         [row["loss"], row["mined_triplets"]], run.process
     )
-    recall = float("nan")
-    if validation is not None and run.process.leads:
-        recall = recall_at_1(run.net, validation, run.config.positive_radius)
-    row["val_recall_at_1"] = recall
+    recall = gain_se = float("nan")
+    if validation and run.process.leads:
+        score = validate(run.net, validation, run.config.positive_radius)
+        recall = score.recall
+        if row["epoch"] == 0:
+            run.validation_start = score
+        elif isinstance(run.validation_start, ValidationScore):
+            gain_se = gain_standard_error(run.validation_start, score)
+    row["val_recall_at_1"], row["val_gain_se"] = recall, gain_se
     logger.info(
-        "epoch %(epoch)d: loss %(loss).4f, val recall@1 %(val_recall_at_1).3f, "
-        "%(mined_triplets).1f triplets/batch, %(seconds).1f s",
+        "epoch %(epoch)d: loss %(loss).4f, val recall@1 %(val_recall_at_1).3f "
+        "(gain SE %(val_gain_se).3f), %(mined_triplets).1f triplets/batch, %(seconds).1f s",
         row,
     )
     run.history.append({k: row[k] for k in HISTORY_COLUMNS})
@@ -202,7 +244,8 @@ def train_on_sequences(
         config: the settings (default :class:`TrainConfig`).
         positions: ``(N_k, 2)`` metres per sequence, replacing their own poses (e.g. the
             aligned poses written by ``lookaround align``).
-        validation: ``(map, query)`` sequences for recall@1 after every epoch.
+        validation: ``(map, query)`` sequences for recall@1 after every epoch (each is
+            also scored as the other's map: both directions, their queries pooled).
         progress: show a progress bar.
         validation_positions: ``(N, 2)`` metres of the validation map and query, replacing
             their own poses.
@@ -218,7 +261,8 @@ def train_on_sequences(
             validation_positions = (validation[0].poses[:, :2], validation[1].poses[:, :2])
         map_scans, map_xy = known_scans([validation[0]], [validation_positions[0]])
         query_scans, query_xy = known_scans([validation[1]], [validation_positions[1]])
-        val = ValidationSet(map_scans, map_xy, query_scans, query_xy)
+        val = [ValidationSet(map_scans, map_xy, query_scans, query_xy),
+               ValidationSet(query_scans, query_xy, map_scans, map_xy)]  # fmt: skip
     return train(scans, xy, out_dir, config, val, progress=progress)
 
 

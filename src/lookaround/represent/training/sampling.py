@@ -1,5 +1,5 @@
-"""What training draws from: batches of places whose labels mean geometry, and the lazy
-scans of several sequences as one indexable."""
+"""What training draws from: batches of places whose labels mean geometry, the lazy scans
+of several sequences as one indexable, and lazy scans kept once formed."""
 
 from __future__ import annotations
 
@@ -7,6 +7,8 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+import torch
+import torch.nn.functional as F
 from scipy.spatial import cKDTree
 
 from lookaround.core.errors import InputError
@@ -111,3 +113,34 @@ class ConcatenatedScans:
         k = int(np.searchsorted(self.starts, i, side="right")) - 1
         j = int(i - self.starts[k])
         return self.sequences[k].scan(j if self.rows is None else int(self.rows[k][j]))
+
+
+class ResizedScans:
+    """Lazy scans kept in memory at the network's input size once formed or read.
+
+    Training draws each scan many times (every batch, the k-means init, every epoch's
+    validation); a simulated or stored scan costs milliseconds to form or read each time,
+    the network's own area resize (:meth:`~lookaround.represent.EmbeddingNet.local_features`)
+    a little more. Here scan ``i`` is read once, area-resized to ``input_size`` exactly as
+    the network would (``adaptive_avg_pool2d``) and kept, so the network sees the same
+    values. Memory: ``4 * n_az * n_bins`` bytes per distinct scan used (117 MB for the
+    demo's 2374 training scans at 96 x 128).
+    """
+
+    def __init__(self, scans: Sequence[np.ndarray], input_size: tuple[int, int]) -> None:
+        self.scans = scans
+        self.input_size = (int(input_size[0]), int(input_size[1]))
+        self._kept: dict[int, np.ndarray] = {}
+
+    def __len__(self) -> int:
+        return len(self.scans)
+
+    def __getitem__(self, i: int) -> np.ndarray:
+        """``input_size`` float32 scan ``i``."""
+        i = int(i)
+        if i not in self._kept:
+            scan = torch.from_numpy(np.asarray(self.scans[i], dtype=np.float32))
+            if tuple(scan.shape) != self.input_size:
+                scan = F.adaptive_avg_pool2d(scan[None, None], self.input_size)[0, 0]
+            self._kept[i] = scan.numpy()
+        return self._kept[i]
