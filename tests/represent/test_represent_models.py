@@ -47,7 +47,8 @@ def test_registry_names_and_one_interface():
         rep = build_representation(name, **options)
         out = rep.embed(scans)
         assert rep.name == name
-        assert out.shape == (3, rep.dim) == (3, 4096) and out.dtype == np.float32
+        assert out.shape == (3, rep.dim) == (3, 4096 if name.startswith("raw") else 1024)
+        assert out.dtype == np.float32
         np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, rtol=1e-5)
 
 
@@ -62,7 +63,7 @@ def test_network_representation_batches_agree_and_seed_fixes_weights():
 
 def test_network_resizes_any_scan_size_to_its_input():
     rep = build_representation("kradar", input_size=(64, 48), width=0.125)
-    assert rep.embed(random_scans(2, 128, 300, seed=0)).shape == (2, 4096)
+    assert rep.embed(random_scans(2, 128, 300, seed=0)).shape == (2, 1024)
 
 
 def test_bad_inputs_are_named():

@@ -1,7 +1,9 @@
+import math
+
 import numpy as np
 import pytest
 import torch
-from represent_helpers import random_scans
+from represent_helpers import assignment_gradient_share, random_scans
 
 from lookaround.core.errors import InputError
 from lookaround.represent import NetConfig, make_net
@@ -55,7 +57,8 @@ def test_kmeans_needs_enough_features():
 @pytest.mark.parametrize("variant", ["kradar", "vanilla"])
 @pytest.mark.parametrize(("width", "clusters"), [(0.25, 32), (0.125, 64)])
 def test_network_descriptor_is_4096_from_k_times_c(variant, width, clusters):
-    net = make_net(NetConfig(variant=variant, width=width, input_size=(64, 96)))
+    net = make_net(NetConfig(variant=variant, width=width, input_size=(64, 96),
+                             descriptor_size=4096))  # fmt: skip
     assert net.netvlad.n_clusters == clusters
     assert net.dim == 4096 == clusters * net.trunk.out_channels
     scans = random_scans(12, 64, 96, seed=3)
@@ -69,3 +72,12 @@ def test_network_descriptor_is_4096_from_k_times_c(variant, width, clusters):
 def test_descriptor_size_must_be_a_multiple_of_the_channels():
     with pytest.raises(InputError, match="not a multiple of the trunk's 128 channels"):
         make_net(NetConfig(descriptor_size=1000, input_size=(64, 64)))
+
+
+@pytest.mark.parametrize("variant", ["kradar", "vanilla"])
+def test_the_default_networks_assignment_learns_from_the_start(variant):
+    """The k-means start leaves NetVLAD's soft assignment a gradient: at least 1e-3 of the
+    centroids' (a frozen one gets 1e-8 or less: kRadar with fewer range positions after
+    its azimuth max-pool than clusters, e.g. 96 x 64 input and 16 clusters)."""
+    share = assignment_gradient_share(NetConfig(variant=variant))
+    assert math.isfinite(share) and share > 1e-3

@@ -22,6 +22,7 @@ from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import Direction, Method, SearchSettings
 from lookaround.match.registry import SEARCHES, check_search, search_direction
 from lookaround.online import LOCALISER_SETTINGS, IndexKind
+from lookaround.represent.config import DEFAULT_DESCRIPTOR_SIZE, DEFAULT_INPUT_SIZE, DEFAULT_WIDTH
 
 app = typer.Typer(
     name="lookaround",
@@ -389,11 +390,13 @@ def train(
         tuple[Path, Path] | None, typer.Option(help="MAP QUERY sequences for recall@1")
     ] = None,
     variant: Annotated[str, typer.Option(help="kradar or vanilla")] = "kradar",
-    width: Annotated[float, typer.Option(help="VGG-16 channel multiplier")] = 0.25,
+    width: Annotated[float, typer.Option(help="VGG-16 channel multiplier")] = DEFAULT_WIDTH,
     input_size: Annotated[
         tuple[int, int], typer.Option(help="azimuths and range bins fed to the network")
-    ] = (400, 128),
-    descriptor_size: Annotated[int, typer.Option(help="NetVLAD output size")] = 4096,
+    ] = DEFAULT_INPUT_SIZE,
+    descriptor_size: Annotated[
+        int, typer.Option(help="NetVLAD output size")
+    ] = DEFAULT_DESCRIPTOR_SIZE,
     epochs: Annotated[int, typer.Option(help="epochs in total")] = 10,
     batches_per_epoch: Annotated[
         int | None, typer.Option(help="default: scans / batch size")
@@ -460,11 +463,20 @@ def train(
         validation_positions=None if validation is None else positions(list(validate),
                                                                        list(validation)),
     )  # fmt: skip
+    from lookaround.represent.training import BEST, chosen_epoch
+
     last = result.history[-1]
     console.print(
         f"epoch {int(last['epoch'])}: loss {last['loss']:.4f}, "
-        f"recall@1 {last.get('val_recall_at_1', float('nan')):.3f} -> {result.checkpoint}"
+        f"recall@1 {last['val_recall_at_1']:.3f} -> {result.checkpoint}"
     )
+    if validation is not None:
+        chosen = result.history[chosen_epoch(result.history)]
+        console.print(
+            f"chosen: epoch {int(chosen['epoch'])}, recall@1 {chosen['val_recall_at_1']:.3f} "
+            f"(epoch 0: {result.history[0]['val_recall_at_1']:.3f}; a trained epoch must beat "
+            f"it by more than the standard error) -> {result.checkpoint.parent / BEST}"
+        )
 
 
 def _train_experiment(experiment: Path, out: Path, force: bool) -> None:

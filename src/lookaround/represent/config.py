@@ -27,7 +27,12 @@ class Variant(str, Enum):
 
 
 DEFAULT_INPUT_SIZE = (400, 128)  # azimuths x range bins fed to the trunk
-DEFAULT_DESCRIPTOR_SIZE = 4096  # as in the paper
+DEFAULT_DESCRIPTOR_SIZE = 1024
+"""K * C of NetVLAD: K = 8 clusters at the default width (C = 128), the paper's K (its
+4096 = 8 x 512 at width 1). kRadar keeps ``ceil(n_range_bins / 16)`` local features per
+scan after its azimuth max-pool, 8 at the default input: with more clusters than that the
+k-means start freezes the soft assignment (each cluster carried by one feature, its
+gradient 1e-7 of the centroids')."""
 
 
 @dataclass(frozen=True)
