@@ -7,13 +7,16 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 import tomllib
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from represent_helpers import assignment_gradient_share
 from test_experiment_align import SIMULATION as ALIGNED_SIMULATION
 from test_experiment_runner import TINY
 
@@ -44,7 +47,7 @@ from lookaround.experiment.traversals import (
 )
 from lookaround.represent import read_checkpoint
 from lookaround.represent.registry import RepresentationSpec
-from lookaround.represent.training import ConcatenatedScans, known_scans
+from lookaround.represent.training import ConcatenatedScans, chosen_epoch, known_scans
 from lookaround.represent.training.checkpoints import training_data_key
 from lookaround.sim import write_simulation
 
@@ -122,7 +125,7 @@ def test_training_keys_reach_the_network_and_the_training_settings():
     assert settings.net.variant == "kradar" and settings.net.width == 0.125
     assert settings.net.input_size == (32, 32) and settings.net.descriptor_size == 512
     assert (settings.epochs, settings.batches_per_epoch, settings.kmeans_scans) == (1, 2, 16)
-    assert settings.lr == 1e-4 and settings.triplets == "semihard"  # defaults where not given
+    assert settings.lr == 1e-4 and settings.triplets == "all"  # defaults where not given
     assert parsed(TRAINED.replace(TINY_TRAINING, "")).train is None
     assert json.dumps(config.to_dict())  # config.json takes it
 
@@ -249,6 +252,27 @@ def test_an_explicit_checkpoint_is_reported_as_not_controlled():
     ]
 
 
+PRESETS = Path(__file__).resolve().parents[2] / "experiments"
+
+
+FROZEN_KRADAR = pytest.mark.xfail(
+    strict=True,
+    reason="the preset's [training] sets input_size [96, 64] with descriptor_size 1024: "
+    "kRadar keeps 4 range positions for 16 clusters and its assignment is frozen (issue 33; "
+    "the recommended [96, 128] with 512 passes: remove this mark with that change)",
+)
+
+
+@pytest.mark.parametrize("preset", ["demo.toml", "demo-quick.toml", "oxford-routes.toml"])
+@pytest.mark.parametrize("variant", [pytest.param("kradar", marks=FROZEN_KRADAR), "vanilla"])
+def test_the_presets_networks_assignment_learns_from_the_start(preset, variant):
+    """Each shipped experiment's networks: NetVLAD's soft assignment gets a gradient at the
+    k-means start (at least 1e-3 of the centroids'; a frozen one gets 1e-8 or less)."""
+    config = load_experiment(PRESETS / preset)
+    share = assignment_gradient_share(train_config(config.train, variant).net)
+    assert math.isfinite(share) and share > 1e-3
+
+
 # --- a tiny experiment that trains ------------------------------------------------------
 
 
@@ -304,10 +328,12 @@ def test_the_checkpoint_is_chosen_by_validation_recall_and_embeds(trained_run):
     assert t.validation == (1, 2)
     with open(t.checkpoint.parent / "history.csv") as f:
         history = list(csv.DictReader(f))
-    recalls = [float(row["val_recall_at_1"]) for row in history]
-    assert len(history) == 2 and t.val_recall_at_1 == pytest.approx(max(recalls))
+    rows = [{key: float(value) for key, value in row.items()} for row in history]
+    assert len(rows) == 2 and t.epoch == chosen_epoch(rows)
+    assert t.val_recall_at_1 == pytest.approx(rows[t.epoch]["val_recall_at_1"])
+    assert t.start_recall_at_1 == pytest.approx(rows[0]["val_recall_at_1"])
     best = read_checkpoint(t.checkpoint)
-    assert best.train["history"][-1]["val_recall_at_1"] == pytest.approx(max(recalls))
+    assert len(best.train["history"]) == t.epoch + 1
     # every traversal was embedded with the chosen weights (their hash names the file)
     files = list((folder / "out" / "embeddings").glob(f"*.kradar-{best.model_sha256[:16]}.*.npy"))
     assert len(files) == 1 + len(results.tuning) + len(results.final)
@@ -417,7 +443,12 @@ def test_the_report_says_when_the_chosen_checkpoint_is_the_untrained_epoch(train
     _, config, first = trained_run
     trained = first.trained["kradar"]
     for epoch, said in ((0, True), (1, False)):
-        chosen = dataclasses.replace(trained, selected="best", epoch=epoch, validation=(1, 2))
+        chosen = dataclasses.replace(trained, selected="best", epoch=epoch, validation=(1, 2),
+                                     val_recall_at_1=0.9, start_recall_at_1=0.8,
+                                     val_gain_se=0.02)  # fmt: skip
         (line,) = network_notes(config.representations, {"kradar": chosen}, config.radius)
-        assert f"epoch {epoch} of" in line
+        assert f"epoch {epoch} of" in line and "valid rows of traversals 1, 2" in line
         assert ("before any training step" in line) is said
+        assert ("+0.100 over the untrained epoch 0 (0.800; standard error 0.020)" in line) is (
+            not said
+        )

@@ -7,11 +7,14 @@ of the traversals in ``traversals.training``, as
 :func:`lookaround.experiment.split.training_portions` gives them, with triplets from
 their ground-truth positions. Only those rows' scans are formed or read
 (:class:`~lookaround.represent.training.ConcatenatedScans` over row subsets). After every
-epoch the network's recall@1 is measured with the valid rows of the first training
-traversal that has some as the map and of the next one as the query; the checkpoint with
-the highest recall (``best.safetensors``) embeds the traversals. Without valid rows in two
-training traversals there is no validation and the last epoch's checkpoint is used (the
-report says so).
+epoch the network's recall@1 is measured on the valid rows of every training traversal
+that has some, each as the query against every other as the map (all ordered pairs,
+their queries pooled). A trained epoch is chosen only when its recall beats the untrained
+network's (epoch 0, NetVLAD initialised by k-means) by more than the standard error of
+that gain (:func:`lookaround.represent.training.chosen_epoch`); its checkpoint
+(``best.safetensors``) embeds the traversals, and the report says when no trained epoch
+did and epoch 0 was kept. Without valid rows in two training traversals there is no
+validation and the last epoch's checkpoint is used (the report says so).
 
 Before anything is trained, :func:`check_training_region` refuses a split that lets a
 train or valid scan lie within ``radius`` of a test place of the map or of a query.
@@ -62,7 +65,7 @@ from lookaround.represent.registry import NETWORKS, RepresentationSpec
 
 logger = logging.getLogger(__name__)
 
-TRAINING_VERSION = 1
+TRAINING_VERSION = 2
 """Version of the training stage's record; part of every training folder's key."""
 
 RECORD = "training.json"
@@ -78,12 +81,16 @@ class TrainedNetwork:
     Attributes:
         name: the representation (network variant).
         checkpoint: the chosen checkpoint, ``best.safetensors`` or ``last.safetensors``.
-        selected: ``"best"`` (highest validation recall@1) or ``"last"`` (no validation).
+        selected: ``"best"`` (chosen on the validation) or ``"last"`` (no validation).
         epoch: the chosen checkpoint's epoch; ``epochs`` the epochs trained.
         val_recall_at_1: its validation recall@1 (NaN without validation).
+        start_recall_at_1: epoch 0's validation recall@1 (NaN without validation).
+        val_gain_se: the standard error of the chosen epoch's gain over epoch 0 (NaN at
+            epoch 0 or without validation).
         traversals: per training traversal, ``index``, ``name`` and its ``train`` and
             ``valid`` rows as ``[first, last)`` runs.
-        validation: ``(map, query)`` traversal indices of the validation, or None.
+        validation: the training traversals whose valid rows validate (two or more,
+            every ordered pair a map and a query), or None.
         n_train, n_valid: train and valid scans, over all training traversals.
         min_test_distance: metres from the nearest train or valid scan to the nearest test
             place (test row of the map or a query).
@@ -96,8 +103,10 @@ class TrainedNetwork:
     epoch: int
     epochs: int
     val_recall_at_1: float
+    start_recall_at_1: float
+    val_gain_se: float
     traversals: tuple[dict[str, Any], ...]
-    validation: tuple[int, int] | None
+    validation: tuple[int, ...] | None
     n_train: int
     n_valid: int
     min_test_distance: float
@@ -107,18 +116,23 @@ class TrainedNetwork:
         """JSON-ready fields (``reused`` left out: it is of this run, not of the training)."""
         out = dataclasses.asdict(self)
         out["checkpoint"] = str(self.checkpoint)
-        out["val_recall_at_1"] = None if math.isnan(self.val_recall_at_1) else self.val_recall_at_1
+        for key in ("val_recall_at_1", "start_recall_at_1", "val_gain_se"):
+            out[key] = None if math.isnan(out[key]) else out[key]
         del out["reused"]
         return out
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], reused: bool = True) -> TrainedNetwork:
         """Inverse of :meth:`to_dict`."""
-        recall = d["val_recall_at_1"]
+
+        def number(key: str) -> float:
+            return math.nan if d[key] is None else float(d[key])
+
         return cls(
             name=d["name"], checkpoint=Path(d["checkpoint"]), selected=d["selected"],
             epoch=int(d["epoch"]), epochs=int(d["epochs"]),
-            val_recall_at_1=math.nan if recall is None else float(recall),
+            val_recall_at_1=number("val_recall_at_1"),
+            start_recall_at_1=number("start_recall_at_1"), val_gain_se=number("val_gain_se"),
             traversals=tuple(d["traversals"]),
             validation=None if d["validation"] is None else tuple(d["validation"]),
             n_train=int(d["n_train"]), n_valid=int(d["n_valid"]),
@@ -197,8 +211,8 @@ def train_networks(
     if not any(p.train for p in portions.values()):
         raise InputError("training: the training traversals have no train rows (split.train)")
     distance = check_training_region(portions, tests, config.radius)
-    with_valid = [i for i in config.training if portions[i].valid]
-    validation = (with_valid[0], with_valid[1]) if len(with_valid) >= 2 else None
+    with_valid = tuple(i for i in config.training if portions[i].valid)
+    validation = with_valid if len(with_valid) >= 2 else None
     trained = {}
     if progress is not None:
         progress("training", 0, len(specs))
@@ -219,7 +233,7 @@ def _train_one(
     name: str,
     sequences: Sequence[ScanSequence],
     portions: Mapping[int, TrainingPortion],
-    validation: tuple[int, int] | None,
+    validation: tuple[int, ...] | None,
     distance: float,
     folder: Path,
 ) -> TrainedNetwork:
@@ -229,6 +243,7 @@ def _train_one(
         LAST,
         ConcatenatedScans,
         ValidationSet,
+        chosen_epoch,
         train,
     )
 
@@ -247,7 +262,7 @@ def _train_one(
                                             portions[i].xy[valid_rows[i]])}
             for i in order
         ],
-        "validation": validation,
+        "validation": None if validation is None else list(validation),
     }  # fmt: skip
     key = hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
     out = folder / f"{name}-{key}"
@@ -260,28 +275,24 @@ def _train_one(
     xy = np.concatenate([portions[i].xy[train_rows[i]] for i in used])
     val = None
     if validation is not None:
-        m, q = validation
-        val = ValidationSet(
-            map_scans=ConcatenatedScans([sequences[m]], [valid_rows[m]]),
-            map_positions=portions[m].xy[valid_rows[m]],
-            query_scans=ConcatenatedScans([sequences[q]], [valid_rows[q]]),
-            query_positions=portions[q].xy[valid_rows[q]],
-        )
+        valid = {i: (ConcatenatedScans([sequences[i]], [valid_rows[i]]),
+                     portions[i].xy[valid_rows[i]]) for i in validation}  # fmt: skip
+        val = [ValidationSet(*valid[m], *valid[q]) for m in validation for q in validation
+               if m != q]  # fmt: skip
     logger.info("training %s on %d scans of traversals %s into %s", name, len(xy), used, out)
     try:
         result = train(scans, xy, out, settings, val, progress=False)
     except InputError as error:
         raise InputError(f"training {name}: {error}") from None
-    recalls = [row["val_recall_at_1"] for row in result.history]
-    if val is not None:
-        epoch = max(range(len(recalls)), key=lambda e: (recalls[e], e))  # the last best
-        checkpoint, selected = out / BEST, "best"
-    else:
-        epoch, checkpoint, selected = len(recalls) - 1, out / LAST, "last"
+    history = result.history
+    epoch = chosen_epoch(history)
+    checkpoint, selected = (out / BEST, "best") if val is not None else (out / LAST, "last")
     trained = TrainedNetwork(
         name=name, checkpoint=checkpoint, selected=selected,
-        epoch=int(result.history[epoch]["epoch"]), epochs=settings.epochs,
-        val_recall_at_1=float(recalls[epoch]),
+        epoch=int(history[epoch]["epoch"]), epochs=settings.epochs,
+        val_recall_at_1=float(history[epoch]["val_recall_at_1"]),
+        start_recall_at_1=float(history[0]["val_recall_at_1"]),
+        val_gain_se=float(history[epoch]["val_gain_se"]),
         traversals=tuple({"index": t["index"], "name": t["name"], "train": t["train"],
                           "valid": t["valid"]} for t in record["traversals"]),
         validation=validation,
@@ -333,14 +344,18 @@ def network_notes(
                 for s in t.traversals
             )
             if t.selected == "best":
-                m, q = t.validation
-                chosen = (f"best.safetensors, epoch {t.epoch} of {t.epochs}, the highest "
-                          f"validation recall@1 ({t.val_recall_at_1:.3f}; valid rows of "
-                          f"traversal {m} as the map, of {q} as the query)")  # fmt: skip
+                days = ", ".join(str(i) for i in t.validation)
+                chosen = (f"best.safetensors, epoch {t.epoch} of {t.epochs}, validation "
+                          f"recall@1 {t.val_recall_at_1:.3f} (valid rows of traversals "
+                          f"{days}, each the query against every other)")  # fmt: skip
                 if t.epoch == 0:
                     chosen += (": the network before any training step (NetVLAD "
                                "initialised by k-means); no trained epoch beat it on the "
-                               "valid rows")  # fmt: skip
+                               "valid rows by more than the standard error")  # fmt: skip
+                else:
+                    chosen += (f", {t.val_recall_at_1 - t.start_recall_at_1:+.3f} over the "
+                               f"untrained epoch 0 ({t.start_recall_at_1:.3f}; standard error "
+                               f"{t.val_gain_se:.3f})")  # fmt: skip
             else:
                 chosen = (f"last.safetensors, epoch {t.epochs}: NO VALIDATION (fewer than "
                           "two training traversals have valid rows)")  # fmt: skip
