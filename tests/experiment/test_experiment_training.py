@@ -126,6 +126,9 @@ def test_training_keys_reach_the_network_and_the_training_settings():
     assert settings.net.input_size == (32, 32) and settings.net.descriptor_size == 512
     assert (settings.epochs, settings.batches_per_epoch, settings.kmeans_scans) == (1, 2, 16)
     assert settings.lr == 1e-4 and settings.triplets == "all"  # defaults where not given
+    assert settings.validation_radius == 5.0
+    radius = parsed(TRAINED.replace("kmeans_scans = 16", "validation_radius = 3.0"))
+    assert train_config(radius.train, "vanilla").validation_radius == 3.0
     assert parsed(TRAINED.replace(TINY_TRAINING, "")).train is None
     assert json.dumps(config.to_dict())  # config.json takes it
 

@@ -62,7 +62,7 @@ def test_training_raises_recall_on_places_it_never_saw(tmp_path):
     validation = [ValidationSet(a, a_xy, b, b_xy), ValidationSet(b, b_xy, a, a_xy)]
     config = TrainConfig(
         net=NetConfig(width=0.125, input_size=(32, 64), descriptor_size=256),
-        epochs=4, batches_per_epoch=15, lr=3e-4, kmeans_scans=64,
+        epochs=4, batches_per_epoch=15, lr=3e-4, kmeans_scans=64, validation_radius=15.0,
     )  # fmt: skip
     result = train(scans, xy, tmp_path, config, validation, progress=False)
     history = result.history
@@ -245,6 +245,8 @@ def test_bad_training_inputs(tiny):
         TrainConfig(positive_radius=15.0, negative_radius=10.0)
     with pytest.raises(InputError, match="triplets must be one of"):
         TrainConfig(triplets="random")
+    with pytest.raises(InputError, match="radius"):
+        TrainConfig(validation_radius=0.0)
 
 
 def test_distributed_training_under_torchrun_with_two_cpu_processes(tiny, tmp_path):

@@ -606,6 +606,9 @@ def _training(table: _Table, specs: tuple[RepresentationSpec, ...]) -> TrainingO
         "negative_radius": table.get_float(
             "negative_radius", default=None, minimum=0.0, strict=True
         ),
+        "validation_radius": table.get_float(
+            "validation_radius", default=None, minimum=0.0, strict=True
+        ),
         "margin": table.get_float("margin", default=None, minimum=0.0, strict=True),
         "triplets": table.get_str("triplets", default=None),
         "lr": table.get_float("lr", default=None, minimum=0.0, strict=True),

@@ -102,6 +102,9 @@ class TrainConfig:
         batches_per_epoch: default ``max(1, N // (P * M))``, split between ranks.
         positive_radius: metres; scans this close are positives (15 m in the paper).
         negative_radius: metres; scans farther apart are negatives (> positive_radius).
+        validation_radius: metres; a validation query is found when its nearest map
+            descriptor lies this close (recall@1 at 5 m: at the 15 m positive radius the
+            demo's untrained networks already score 0.93-0.96, where no gain can show).
         margin: triplet margin on L2 distances of unit descriptors (range 0 to 2).
         triplets: which triplets the miner keeps (pytorch-metric-learning's
             TripletMarginMiner): "all" (the default: every one violating the margin, those
@@ -122,6 +125,7 @@ class TrainConfig:
     batches_per_epoch: int | None = None
     positive_radius: float = 15.0
     negative_radius: float = 30.0
+    validation_radius: float = 5.0
     margin: float = 0.1
     triplets: str = "all"
     lr: float = 1e-4
@@ -138,6 +142,7 @@ class TrainConfig:
         if self.batches_per_epoch is not None:
             positive_int(self.batches_per_epoch, "batches_per_epoch")
         check_radius(self.positive_radius)
+        check_radius(self.validation_radius)
         if not self.negative_radius > self.positive_radius:
             raise InputError(
                 f"negative_radius ({self.negative_radius} m) must exceed positive_radius "

@@ -200,16 +200,16 @@ def make_miner(config: TrainConfig) -> TripletMarginMiner:
 def finish_epoch(
     run: TrainingRun, row: dict[str, float], validation: Sequence[ValidationSet]
 ) -> None:
-    """Average ``row`` over the ranks, add the validation recall@1 and the standard error
-    of its gain over epoch 0 (rank 0; NaN without validation, at epoch 0 or on the other
-    ranks), log it and append it to ``run.history`` (epoch 0's per-query scores to
-    ``run.validation_start``)."""
+    """Average ``row`` over the ranks, add the validation recall@1 (within
+    ``validation_radius``) and the standard error of its gain over epoch 0 (rank 0; NaN
+    without validation, at epoch 0 or on the other ranks), log it and append it to
+    ``run.history`` (epoch 0's per-query scores to ``run.validation_start``)."""
     row["loss"], row["mined_triplets"] = mean_over_ranks(
         [row["loss"], row["mined_triplets"]], run.process
     )
     recall = gain_se = float("nan")
     if validation and run.process.leads:
-        score = validate(run.net, validation, run.config.positive_radius)
+        score = validate(run.net, validation, run.config.validation_radius)
         recall = score.recall
         if row["epoch"] == 0:
             run.validation_start = score

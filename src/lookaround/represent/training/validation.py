@@ -75,7 +75,7 @@ def as_validation_sets(
 def validate(
     net: EmbeddingNet,
     validation: ValidationSet | Sequence[ValidationSet],
-    positive_radius: float,
+    radius: float,
     batch_size: int = 16,
 ) -> ValidationScore:
     """Per-query recall@1 hits of ``net`` over every pair of ``validation``.
@@ -84,7 +84,7 @@ def validate(
     network's device), ``batch_size`` scans at a time; scans shared by several pairs (the
     same object, e.g. one traversal as the map of one pair and the query of another) are
     embedded once. InputError when no query of any pair has a map scan within
-    ``positive_radius`` metres.
+    ``radius`` metres.
     """
     sets = as_validation_sets(validation)
     if not sets:
@@ -103,30 +103,30 @@ def validate(
         if len(map_xy) != len(v.map_scans) or len(query_xy) != len(v.query_scans):
             raise InputError(f"validation[{k}]: as many positions as scans are needed")
         true = np.hypot(*(query_xy[:, None, :] - map_xy[None, :, :]).transpose(2, 0, 1))
-        scored = (true <= positive_radius).any(axis=1)
+        scored = (true <= radius).any(axis=1)
         if not scored.any():
             continue
         d_map, d_query = embed(v.map_scans), embed(v.query_scans)
         nearest = torch.cdist(torch.from_numpy(d_query), torch.from_numpy(d_map)).argmin(1)
-        hit = true[np.arange(len(query_xy)), nearest.numpy()] <= positive_radius
+        hit = true[np.arange(len(query_xy)), nearest.numpy()] <= radius
         hits.append(hit[scored])
         start = blocks[-1].max() + 1 if blocks else 0
         blocks.append(start + np.flatnonzero(scored) // SE_BLOCK)
     if not hits:
-        raise InputError(f"no validation query has a map scan within {positive_radius} m")
+        raise InputError(f"no validation query has a map scan within {radius} m")
     return ValidationScore(np.concatenate(hits), np.concatenate(blocks))
 
 
 def recall_at_1(
     net: EmbeddingNet,
     validation: ValidationSet | Sequence[ValidationSet],
-    positive_radius: float,
+    radius: float,
     batch_size: int = 16,
 ) -> float:
-    """Share of the validation queries (with a map scan within ``positive_radius``
-    metres) whose nearest map descriptor lies within ``positive_radius`` of the query,
-    over every pair of ``validation`` (:func:`validate`)."""
-    return validate(net, validation, positive_radius, batch_size).recall
+    """Share of the validation queries (with a map scan within ``radius`` metres) whose
+    nearest map descriptor lies within ``radius`` of the query, over every pair of
+    ``validation`` (:func:`validate`)."""
+    return validate(net, validation, radius, batch_size).recall
 
 
 def gain_standard_error(start: ValidationScore, score: ValidationScore) -> float:
