@@ -27,7 +27,12 @@ class Variant(str, Enum):
 
 
 DEFAULT_INPUT_SIZE = (400, 128)  # azimuths x range bins fed to the trunk
-DEFAULT_DESCRIPTOR_SIZE = 4096  # as in the paper
+DEFAULT_DESCRIPTOR_SIZE = 1024
+"""K * C of NetVLAD: K = 8 clusters at the default width (C = 128), the paper's K (its
+4096 = 8 x 512 at width 1). kRadar keeps ``ceil(n_range_bins / 16)`` local features per
+scan after its azimuth max-pool, 8 at the default input: with more clusters than that the
+k-means start freezes the soft assignment (each cluster carried by one feature, its
+gradient 1e-7 of the centroids')."""
 
 
 @dataclass(frozen=True)
@@ -98,9 +103,15 @@ class TrainConfig:
         batches_per_epoch: default ``max(1, N // (P * M))``, split between ranks.
         positive_radius: metres; scans this close are positives (15 m in the paper).
         negative_radius: metres; scans farther apart are negatives (> positive_radius).
+        validation_radius: metres; a validation query is found when its nearest map
+            descriptor lies this close (recall@1 at 5 m: at the 15 m positive radius the
+            demo's untrained networks already score 0.93-0.96, where no gain can show).
         margin: triplet margin on L2 distances of unit descriptors (range 0 to 2).
-        triplets: which triplets the miner keeps: all, hard, semihard or easy (violating
-            the margin; see pytorch-metric-learning's TripletMarginMiner).
+        triplets: which triplets the miner keeps (pytorch-metric-learning's
+            TripletMarginMiner): "all" (the default: every one violating the margin, those
+            whose negative is closer than the positive included), "hard" (only those),
+            "semihard" (only those whose negative is farther than the positive, within the
+            margin: it drops the hardest) or "easy" (only those meeting the margin).
         lr: Adam learning rate.
         weight_decay: Adam weight decay.
         seed: fixes weights, k-means and batches.
@@ -115,8 +126,9 @@ class TrainConfig:
     batches_per_epoch: int | None = None
     positive_radius: float = 15.0
     negative_radius: float = 30.0
+    validation_radius: float = 5.0
     margin: float = 0.1
-    triplets: str = "semihard"
+    triplets: str = "all"
     lr: float = 1e-4
     weight_decay: float = 0.0
     seed: int = 0
@@ -131,6 +143,7 @@ class TrainConfig:
         if self.batches_per_epoch is not None:
             positive_int(self.batches_per_epoch, "batches_per_epoch")
         check_radius(self.positive_radius)
+        check_radius(self.validation_radius)
         if not self.negative_radius > self.positive_radius:
             raise InputError(
                 f"negative_radius ({self.negative_radius} m) must exceed positive_radius "
