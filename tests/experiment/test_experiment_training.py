@@ -258,16 +258,8 @@ def test_an_explicit_checkpoint_is_reported_as_not_controlled():
 PRESETS = Path(__file__).resolve().parents[2] / "experiments"
 
 
-FROZEN_KRADAR = pytest.mark.xfail(
-    strict=True,
-    reason="the preset's [training] sets input_size [96, 64] with descriptor_size 1024: "
-    "kRadar keeps 4 range positions for 16 clusters and its assignment is frozen (issue 33; "
-    "the recommended [96, 128] with 512 passes: remove this mark with that change)",
-)
-
-
 @pytest.mark.parametrize("preset", ["demo.toml", "demo-quick.toml", "oxford-routes.toml"])
-@pytest.mark.parametrize("variant", [pytest.param("kradar", marks=FROZEN_KRADAR), "vanilla"])
+@pytest.mark.parametrize("variant", ["kradar", "vanilla"])
 def test_the_presets_networks_assignment_learns_from_the_start(preset, variant):
     """Each shipped experiment's networks: NetVLAD's soft assignment gets a gradient at the
     k-means start (at least 1e-3 of the centroids'; a frozen one gets 1e-8 or less)."""
