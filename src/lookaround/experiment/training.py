@@ -247,11 +247,13 @@ def _train_one(
         train,
     )
 
+    if config.train is None:
+        raise InputError(f"{name}: the experiment has no [training] section to train it with")
     settings = train_config(config.train, name)
     order = list(config.training)
     train_rows = {i: _rows(portions[i].train) for i in order}
     valid_rows = {i: _rows(portions[i].valid) for i in order}
-    record = {
+    record: dict[str, Any] = {
         "version": TRAINING_VERSION,
         "config": settings.to_dict(),
         "traversals": [
@@ -344,7 +346,7 @@ def network_notes(
                 for s in t.traversals
             )
             if t.selected == "best":
-                days = ", ".join(str(i) for i in t.validation)
+                days = ", ".join(str(i) for i in t.validation or ())
                 chosen = (f"best.safetensors, epoch {t.epoch} of {t.epochs}, validation "
                           f"recall@1 {t.val_recall_at_1:.3f} (valid rows of traversals "
                           f"{days}, each the query against every other)")  # fmt: skip

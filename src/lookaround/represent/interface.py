@@ -81,3 +81,13 @@ def declared_distance(representation: Any) -> str:
     """The name of the distance ``representation`` compares its descriptors with: its
     ``distance`` attribute, or ``"euclidean"`` when it declares none."""
     return str(getattr(representation, "distance", "euclidean"))
+
+
+class IndexedScans(Protocol):
+    """Scans by index, as training and validation read them: a list or array of
+    ``(n_azimuths, n_range_bins)`` float32 scans, or a lazy view that forms or reads scan
+    ``i`` on demand (:class:`lookaround.represent.training.ConcatenatedScans`)."""
+
+    def __len__(self) -> int: ...
+
+    def __getitem__(self, i: int, /) -> np.ndarray: ...

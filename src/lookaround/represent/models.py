@@ -16,7 +16,6 @@ descriptors compared by Euclidean distance (lower = more similar).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -27,6 +26,7 @@ from torch import nn
 from lookaround.core.errors import InputError
 from lookaround.represent.config import NetConfig, Variant
 from lookaround.represent.hashing import weights_sha256
+from lookaround.represent.interface import IndexedScans
 from lookaround.represent.netvlad import NetVLAD
 from lookaround.represent.raw import check_scans
 from lookaround.represent.vgg import VGG16Trunk
@@ -50,7 +50,7 @@ class EmbeddingNet(nn.Module):
             )
         self.netvlad = NetVLAD(channels, self.config.descriptor_size // channels)
         # channels-last convolutions are markedly faster on CPU (oneDNN), same results
-        self.to(memory_format=torch.channels_last)
+        self.to(memory_format=torch.channels_last)  # type: ignore[call-overload]  # torch's stub lacks memory_format
 
     @property
     def dim(self) -> int:
@@ -67,7 +67,7 @@ class EmbeddingNet(nn.Module):
     def forward(self, scans: torch.Tensor) -> torch.Tensor:
         return self.netvlad(self.local_features(scans))
 
-    def embed(self, scans: Sequence[np.ndarray] | np.ndarray, batch_size: int = 16) -> np.ndarray:
+    def embed(self, scans: IndexedScans, batch_size: int = 16) -> np.ndarray:
         """``(N, dim)`` float32 unit rows of ``scans``, computed ``batch_size`` at a time in
         eval mode without gradients on the network's device (its mode is restored).
 
@@ -92,7 +92,7 @@ class EmbeddingNet(nn.Module):
 
     def init_netvlad(
         self,
-        scans: Sequence[np.ndarray] | np.ndarray,
+        scans: IndexedScans,
         n_scans: int = 256,
         max_features: int = 50_000,
         seed: int = 0,
@@ -119,7 +119,7 @@ class EmbeddingNet(nn.Module):
         self.netvlad.init_centroids(x, seed=seed)
 
 
-def stack_scans(scans: Sequence[np.ndarray] | np.ndarray, index: np.ndarray) -> np.ndarray:
+def stack_scans(scans: IndexedScans, index: np.ndarray) -> np.ndarray:
     """``(len(index), n_az, n_bins)`` float32 batch from an array or lazy indexable."""
     if isinstance(scans, np.ndarray):
         return check_scans(scans[np.asarray(index)])

@@ -42,6 +42,7 @@ class NetVLAD(nn.Module):
 
     def _set_assignment(self, centroids: torch.Tensor, alpha: float) -> None:
         # softmax over k of -alpha * |x - c_k|^2 = softmax of 2 alpha c_k.x - alpha |c_k|^2
+        assert self.assign.bias is not None  # a Conv1d built with bias=True
         with torch.no_grad():
             self.assign.weight.copy_(2 * alpha * centroids[:, :, None])
             self.assign.bias.copy_(-alpha * (centroids**2).sum(dim=1))

@@ -15,7 +15,6 @@ from __future__ import annotations
 import csv
 import logging
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,6 +24,7 @@ import torch
 from lookaround.core.errors import InputError
 from lookaround.core.io import array_fingerprint, atomic_path
 from lookaround.represent.config import TrainConfig
+from lookaround.represent.interface import IndexedScans
 from lookaround.represent.models import EmbeddingNet, make_net
 from lookaround.represent.netfile import load_weights, read_checkpoint, save_checkpoint
 from lookaround.represent.training.distributed import Process, barrier
@@ -93,7 +93,7 @@ class TrainingRun:
 
 
 def start_run(
-    scans: Sequence[np.ndarray] | np.ndarray,
+    scans: IndexedScans,
     config: TrainConfig,
     out_dir: Path,
     process: Process,
@@ -138,13 +138,12 @@ def start_run(
     return TrainingRun(net, _adam(net, config), config, out_dir, process, [], data_key)
 
 
-def training_data_key(
-    scans: Sequence[np.ndarray] | np.ndarray, positions: np.ndarray
-) -> str | None:
+def training_data_key(scans: IndexedScans, positions: np.ndarray) -> str | None:
     """A key of the training data: the positions' bytes and the scans' content (an array's
     bytes, or the ``fingerprint`` of a lazy indexable such as
     :class:`~lookaround.represent.training.sampling.ConcatenatedScans`); None when the
     scans have neither."""
+    content: str | None
     if isinstance(scans, np.ndarray):
         content = array_fingerprint(scans)
     else:

@@ -20,7 +20,7 @@ from tqdm.auto import tqdm
 from lookaround.core.errors import InputError
 from lookaround.core.geometry import check_positions
 from lookaround.represent.config import TrainConfig
-from lookaround.represent.interface import ScanSequence
+from lookaround.represent.interface import IndexedScans, ScanSequence
 from lookaround.represent.models import stack_scans
 from lookaround.represent.netfile import read_checkpoint
 from lookaround.represent.training.checkpoints import (
@@ -54,7 +54,7 @@ class TrainResult:
 
 
 def train(
-    scans: Sequence[np.ndarray] | np.ndarray,
+    scans: IndexedScans,
     positions: np.ndarray,
     out_dir: str | os.PathLike,
     config: TrainConfig | None = None,
@@ -105,11 +105,11 @@ class Step:
     miner: TripletMarginMiner
     loss_fn: TripletMarginLoss
     monitor: TripletMarginLoss
-    scans: Sequence[np.ndarray] | np.ndarray
+    scans: IndexedScans
     device: torch.device
 
     @classmethod
-    def of(cls, run: TrainingRun, scans: Sequence[np.ndarray] | np.ndarray) -> Step:
+    def of(cls, run: TrainingRun, scans: IndexedScans) -> Step:
         """The step of ``run`` over ``scans`` (its network wrapped in DDP when distributed)."""
         margin = run.config.margin
         return cls(
@@ -181,7 +181,7 @@ def kept_at_input_size(
     shared by several pairs (the same object) stay shared."""
     kept: dict[int, ResizedScans] = {}
 
-    def keep(scans: Sequence[np.ndarray] | np.ndarray) -> Sequence[np.ndarray] | np.ndarray:
+    def keep(scans: IndexedScans) -> IndexedScans:
         if isinstance(scans, np.ndarray):
             return scans
         return kept.setdefault(id(scans), ResizedScans(scans, input_size))

@@ -15,7 +15,7 @@ from lookaround.core.errors import InputError
 from lookaround.core.geometry import check_positions
 from lookaround.core.io import array_fingerprint
 from lookaround.represent.config import TrainConfig
-from lookaround.represent.interface import ScanSequence
+from lookaround.represent.interface import IndexedScans, ScanSequence
 
 
 class PlaceBatches:
@@ -63,7 +63,8 @@ class PlaceBatches:
 
     def draw(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """``(P' * M,)`` scan indices and their group labels (P' <= P groups)."""
-        index, labels = [], []
+        index: list[int] = []
+        labels: list[int] = []
         for label, c in enumerate(self.pick_centres(rng)):
             near = self.members[c]
             index.extend(rng.choice(near, self.m, replace=len(near) < self.m))
@@ -127,7 +128,7 @@ class ResizedScans:
     demo's 2374 training scans at 96 x 128).
     """
 
-    def __init__(self, scans: Sequence[np.ndarray], input_size: tuple[int, int]) -> None:
+    def __init__(self, scans: IndexedScans, input_size: tuple[int, int]) -> None:
         self.scans = scans
         self.input_size = (int(input_size[0]), int(input_size[1]))
         self._kept: dict[int, np.ndarray] = {}

@@ -21,6 +21,7 @@ import torch
 
 from lookaround.core.errors import InputError
 from lookaround.core.geometry import check_positions
+from lookaround.represent.interface import IndexedScans
 from lookaround.represent.models import EmbeddingNet
 
 SE_BLOCK = 20
@@ -32,9 +33,9 @@ class ValidationSet:
     """A map and a query traversal for recall@1: ``(N, n_az, n_bins)`` scans (arrays or
     lazy indexables), ``(N, 2)`` positions in metres."""
 
-    map_scans: Sequence[np.ndarray] | np.ndarray
+    map_scans: IndexedScans
     map_positions: np.ndarray
-    query_scans: Sequence[np.ndarray] | np.ndarray
+    query_scans: IndexedScans
     query_positions: np.ndarray
 
 
@@ -91,12 +92,13 @@ def validate(
         raise InputError("validation needs at least one map/query pair")
     cache: dict[int, np.ndarray] = {}
 
-    def embed(scans: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
+    def embed(scans: IndexedScans) -> np.ndarray:
         if id(scans) not in cache:
             cache[id(scans)] = net.embed(scans, batch_size)
         return cache[id(scans)]
 
-    hits, blocks = [], []
+    hits: list[np.ndarray] = []
+    blocks: list[np.ndarray] = []
     for k, v in enumerate(sets):
         map_xy = check_positions(v.map_positions, f"validation[{k}] map_positions")
         query_xy = check_positions(v.query_positions, f"validation[{k}] query_positions")
