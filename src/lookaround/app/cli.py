@@ -113,9 +113,12 @@ def match(
         )
     distance = Distance.parse(metric or descriptor_distance(map_descriptors))
     matches = match_descriptors(
-        load_descriptors(map_descriptors), load_descriptors(query_descriptors), settings,
-        distance, search,
-    )  # fmt: skip
+        load_descriptors(map_descriptors),
+        load_descriptors(query_descriptors),
+        settings,
+        distance,
+        search,
+    )
     save_matches(matches, out)
     console.print(f"{int(matches.defined.sum())} of {len(matches)} queries matched -> {out}")
 

@@ -272,8 +272,9 @@ def check_inputs(
     each query's (:meth:`lookaround.match.SearchSettings.check_fits`)."""
     for spec in config.representations:
         if spec.checkpoint is not None and not os.path.isfile(spec.checkpoint):
-            raise InputError(f"representations: checkpoint of {spec.name} not found: "
-                             f"{spec.checkpoint}")  # fmt: skip
+            raise InputError(
+                f"representations: checkpoint of {spec.name} not found: {spec.checkpoint}"
+            )
     if not any(is_sequence_search(search) for search in config.searches):
         return
     base = config.search

@@ -97,16 +97,19 @@ def densest_stretch(along: np.ndarray, weight: np.ndarray, length: float) -> tup
     along = np.asarray(along, dtype=np.float64)
     weight = np.asarray(weight, dtype=bool)
     if along.ndim != 1 or along.shape != weight.shape or len(along) == 0:
-        raise InputError(f"along and weight must be equal (N,) arrays, got {along.shape} and "
-                         f"{weight.shape}")  # fmt: skip
+        raise InputError(
+            f"along and weight must be equal (N,) arrays, got {along.shape} and {weight.shape}"
+        )
     total = along[-1] - along[0]
     if not 0 < length <= total:
         raise InputError(f"a test stretch of {length:g} m does not fit the map's {total:g} m")
     # a best window can start at a row, or end at the path's end
     starts = np.append(along[along + length <= along[-1]], along[-1] - length)
     counts = np.concatenate([[0], np.cumsum(weight)])
-    inside = (counts[np.searchsorted(along, starts + length, side="right")]
-              - counts[np.searchsorted(along, starts, side="left")])  # fmt: skip
+    inside = (
+        counts[np.searchsorted(along, starts + length, side="right")]
+        - counts[np.searchsorted(along, starts, side="left")]
+    )
     s0 = float(starts[inside == inside.max()].min())
     return s0, s0 + length
 
@@ -140,8 +143,9 @@ def map_regions(
     along = np.asarray(along, dtype=np.float64)
     test = np.asarray(test, dtype=bool)
     if along.shape != test.shape or along.ndim != 1:
-        raise InputError(f"along and test must be equal (N,) arrays, got {along.shape} and "
-                         f"{test.shape}")  # fmt: skip
+        raise InputError(
+            f"along and test must be equal (N,) arrays, got {along.shape} and {test.shape}"
+        )
     if not test.any():
         raise InputError("the test region holds no map scan")
     labels = np.full(len(along), Region.TRAIN, dtype=np.int8)
@@ -206,8 +210,10 @@ def assign_regions(
     map_labels = np.asarray(map_labels, dtype=np.int8)
     xy = np.asarray(xy, dtype=np.float64)
     if map_labels.shape != (len(map_xy),) or xy.ndim != 2 or xy.shape[1] != 2:
-        raise InputError(f"map_labels must be ({len(map_xy)},) and xy (N, 2), got "
-                         f"{map_labels.shape} and {xy.shape}")  # fmt: skip
+        raise InputError(
+            f"map_labels must be ({len(map_xy)},) and xy (N, 2), got "
+            f"{map_labels.shape} and {xy.shape}"
+        )
     labels = np.full(len(xy), Region.NONE, dtype=np.int8)
     known = np.flatnonzero(np.isfinite(xy).all(axis=1))
     distance, nearest = cKDTree(map_xy).query(xy[known])
@@ -328,17 +334,21 @@ class Places:
         """``(N,)`` int8 region of each of a traversal's ``(N, 2)`` positions (NaN unknown),
         by its nearest map place, the buffers held by distance from the test map places or
         ``test_places`` (:func:`~lookaround.experiment.split.assign_regions`)."""
-        return assign_regions(self.xy, self.labels, xy, self.buffer, self.max_distance,
-                              test_places)  # fmt: skip
+        return assign_regions(
+            self.xy, self.labels, xy, self.buffer, self.max_distance, test_places
+        )
 
     def to_dict(self) -> dict[str, object]:
         """JSON-ready record: the test stretch, the map's length and its scans (with known
         poses) per region, as :meth:`regions` assigns them."""
         labels = self.regions(self.xy)
         counts = {region.name.lower(): int(np.sum(labels == region)) for region in Region}
-        return {"test_stretch": None if self.stretch is None else list(self.stretch),
-                "map_length": float(self.along[-1]), "buffer": self.buffer,
-                "map_scans": counts}  # fmt: skip
+        return {
+            "test_stretch": None if self.stretch is None else list(self.stretch),
+            "map_length": float(self.along[-1]),
+            "buffer": self.buffer,
+            "map_scans": counts,
+        }
 
 
 def map_places(
@@ -350,8 +360,9 @@ def map_places(
         raise InputError(f"map_places needs split.by = 'place', got {split.by!r}")
     buffer = config.radius if split.buffer is None else split.buffer
     if buffer < config.radius:
-        raise InputError(f"split.buffer = {buffer:g} m must be at least the radius "
-                         f"({config.radius:g} m)")  # fmt: skip
+        raise InputError(
+            f"split.buffer = {buffer:g} m must be at least the radius ({config.radius:g} m)"
+        )
     xy, known = known_positions(config, sequences, map_index)
     xy = xy[known]
     along = arc_length(xy)
@@ -359,8 +370,10 @@ def map_places(
     if split.test_polygon is not None:
         test = in_polygon(xy, np.asarray(split.test_polygon))
         if not test.any():
-            raise InputError("split.test_polygon holds no scan of the map traversal "
-                             f"{map_index} ({sequences[map_index].name})")  # fmt: skip
+            raise InputError(
+                "split.test_polygon holds no scan of the map traversal "
+                f"{map_index} ({sequences[map_index].name})"
+            )
     else:
         if split.test_range is not None:
             stretch = split.test_range
@@ -372,12 +385,14 @@ def map_places(
             except InputError as error:
                 raise InputError(f"split.test_length: {error}") from None
         else:
-            raise InputError("split.by = 'place' needs one of test_range, test_polygon, "
-                             "test_length")  # fmt: skip
+            raise InputError(
+                "split.by = 'place' needs one of test_range, test_polygon, test_length"
+            )
         test = (along >= stretch[0]) & (along <= stretch[1])
         if not test.any():
-            raise InputError(f"split.test_range {list(stretch)} m holds no scan of the map's "
-                             f"{along[-1]:g} m")  # fmt: skip
+            raise InputError(
+                f"split.test_range {list(stretch)} m holds no scan of the map's {along[-1]:g} m"
+            )
     labels = map_regions(along, test, buffer, split.valid_length)
     return Places(xy, labels, along, buffer, ASSIGN_RADII * config.radius, stretch)
 
@@ -428,8 +443,13 @@ def select_portions(
         if len(rows) == 0:
             raise InputError(f"traversal {index} ({sequences[index].name}) has no test scans")
         heading = travel_headings(xy)[rows]
-        portions[index] = TraversalPortion(sequences[index].name, rows_to_runs(rows), xy[rows],
-                                           heading, segment_starts(contiguous, rows))  # fmt: skip
+        portions[index] = TraversalPortion(
+            sequences[index].name,
+            rows_to_runs(rows),
+            xy[rows],
+            heading,
+            segment_starts(contiguous, rows),
+        )
     return portions
 
 
@@ -475,15 +495,18 @@ def training_portions(
         xy, known = known_positions(config, sequences, index)
         if places is not None:
             labels = places.regions(xy, test_places)
-            parts = [rows_to_runs(np.flatnonzero(labels == region))
-                     for region in (Region.TRAIN, Region.VALID)]  # fmt: skip
+            parts = [
+                rows_to_runs(np.flatnonzero(labels == region))
+                for region in (Region.TRAIN, Region.VALID)
+            ]
         else:
             times = sequences[index].timestamps[known]
             parts = [
-                rows_to_runs(known[slice(*time_portion(times, start, stop))] if stop > start
-                             else known[:0])
+                rows_to_runs(
+                    known[slice(*time_portion(times, start, stop))] if stop > start else known[:0]
+                )
                 for start, stop in ((0.0, split.train), (split.train, split.train + split.valid))
-            ]  # fmt: skip
+            ]
         train, valid = parts
         portions[index] = TrainingPortion(sequences[index].name, train, valid, xy)
     return portions

@@ -314,8 +314,9 @@ def evaluate_pair(
                 evaluation = evaluate_matches(matches, map_xy, query_xy, task.radius)
                 recall = {1: recall_at_1_of_matches(matches, map_xy, query_xy, task.radius)}
             if task.radius not in opposite:
-                opposite[task.radius] = opposite_matches(map_xy, map_heading, query_xy,
-                                                         query_heading, task.radius)  # fmt: skip
+                opposite[task.radius] = opposite_matches(
+                    map_xy, map_heading, query_xy, query_heading, task.radius
+                )
             reverse = reverse_record(D, matches, opposite[task.radius], opposed)
         except InputError as error:
             raise InputError(

@@ -129,15 +129,21 @@ class TrainedNetwork:
             return math.nan if d[key] is None else float(d[key])
 
         return cls(
-            name=d["name"], checkpoint=Path(d["checkpoint"]), selected=d["selected"],
-            epoch=int(d["epoch"]), epochs=int(d["epochs"]),
+            name=d["name"],
+            checkpoint=Path(d["checkpoint"]),
+            selected=d["selected"],
+            epoch=int(d["epoch"]),
+            epochs=int(d["epochs"]),
             val_recall_at_1=number("val_recall_at_1"),
-            start_recall_at_1=number("start_recall_at_1"), val_gain_se=number("val_gain_se"),
+            start_recall_at_1=number("start_recall_at_1"),
+            val_gain_se=number("val_gain_se"),
             traversals=tuple(d["traversals"]),
             validation=None if d["validation"] is None else tuple(d["validation"]),
-            n_train=int(d["n_train"]), n_valid=int(d["n_valid"]),
-            min_test_distance=float(d["min_test_distance"]), reused=reused,
-        )  # fmt: skip
+            n_train=int(d["n_train"]),
+            n_valid=int(d["n_valid"]),
+            min_test_distance=float(d["min_test_distance"]),
+            reused=reused,
+        )
 
 
 def to_train(config: ExperimentConfig) -> list[RepresentationSpec]:
@@ -217,8 +223,9 @@ def train_networks(
     if progress is not None:
         progress("training", 0, len(specs))
     for done, spec in enumerate(specs, 1):
-        trained[spec.name] = _train_one(config, spec.name, sequences, portions, validation,
-                                        distance, Path(folder))  # fmt: skip
+        trained[spec.name] = _train_one(
+            config, spec.name, sequences, portions, validation, distance, Path(folder)
+        )
         if progress is not None:
             progress("training", done, len(specs))
     return trained
@@ -257,15 +264,20 @@ def _train_one(
         "version": TRAINING_VERSION,
         "config": settings.to_dict(),
         "traversals": [
-            {"index": i, "name": portions[i].name, "fingerprint": sequences[i].fingerprint,
-             "train": [list(r) for r in portions[i].train],
-             "valid": [list(r) for r in portions[i].valid],
-             "positions": array_fingerprint(portions[i].xy[train_rows[i]],
-                                            portions[i].xy[valid_rows[i]])}
+            {
+                "index": i,
+                "name": portions[i].name,
+                "fingerprint": sequences[i].fingerprint,
+                "train": [list(r) for r in portions[i].train],
+                "valid": [list(r) for r in portions[i].valid],
+                "positions": array_fingerprint(
+                    portions[i].xy[train_rows[i]], portions[i].xy[valid_rows[i]]
+                ),
+            }
             for i in order
         ],
         "validation": None if validation is None else list(validation),
-    }  # fmt: skip
+    }
     key = hashlib.sha256(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
     out = folder / f"{name}-{key}"
     cached = _load_record(out / RECORD, record)
@@ -277,10 +289,13 @@ def _train_one(
     xy = np.concatenate([portions[i].xy[train_rows[i]] for i in used])
     val = None
     if validation is not None:
-        valid = {i: (ConcatenatedScans([sequences[i]], [valid_rows[i]]),
-                     portions[i].xy[valid_rows[i]]) for i in validation}  # fmt: skip
-        val = [ValidationSet(*valid[m], *valid[q]) for m in validation for q in validation
-               if m != q]  # fmt: skip
+        valid = {
+            i: (ConcatenatedScans([sequences[i]], [valid_rows[i]]), portions[i].xy[valid_rows[i]])
+            for i in validation
+        }
+        val = [
+            ValidationSet(*valid[m], *valid[q]) for m in validation for q in validation if m != q
+        ]
     logger.info("training %s on %d scans of traversals %s into %s", name, len(xy), used, out)
     try:
         result = train(scans, xy, out, settings, val, progress=False)
@@ -290,18 +305,23 @@ def _train_one(
     epoch = chosen_epoch(history)
     checkpoint, selected = (out / BEST, "best") if val is not None else (out / LAST, "last")
     trained = TrainedNetwork(
-        name=name, checkpoint=checkpoint, selected=selected,
-        epoch=int(history[epoch]["epoch"]), epochs=settings.epochs,
+        name=name,
+        checkpoint=checkpoint,
+        selected=selected,
+        epoch=int(history[epoch]["epoch"]),
+        epochs=settings.epochs,
         val_recall_at_1=float(history[epoch]["val_recall_at_1"]),
         start_recall_at_1=float(history[0]["val_recall_at_1"]),
         val_gain_se=float(history[epoch]["val_gain_se"]),
-        traversals=tuple({"index": t["index"], "name": t["name"], "train": t["train"],
-                          "valid": t["valid"]} for t in record["traversals"]),
+        traversals=tuple(
+            {"index": t["index"], "name": t["name"], "train": t["train"], "valid": t["valid"]}
+            for t in record["traversals"]
+        ),
         validation=validation,
         n_train=int(sum(len(r) for r in train_rows.values())),
         n_valid=int(sum(len(r) for r in valid_rows.values())),
         min_test_distance=distance,
-    )  # fmt: skip
+    )
     save_json({"key": record, "trained": trained.to_dict()}, out / RECORD)
     return trained
 
@@ -325,9 +345,10 @@ def with_checkpoints(
     """``specs`` with each trained network's chosen checkpoint filled in."""
     return tuple(
         dataclasses.replace(s, checkpoint=str(trained[s.name].checkpoint))
-        if s.name in trained else s
+        if s.name in trained
+        else s
         for s in specs
-    )  # fmt: skip
+    )
 
 
 def network_notes(
@@ -347,20 +368,28 @@ def network_notes(
             )
             if t.selected == "best":
                 days = ", ".join(str(i) for i in t.validation or ())
-                chosen = (f"best.safetensors, epoch {t.epoch} of {t.epochs}, validation "
-                          f"recall@1 {t.val_recall_at_1:.3f} (valid rows of traversals "
-                          f"{days}, each the query against every other)")  # fmt: skip
+                chosen = (
+                    f"best.safetensors, epoch {t.epoch} of {t.epochs}, validation "
+                    f"recall@1 {t.val_recall_at_1:.3f} (valid rows of traversals "
+                    f"{days}, each the query against every other)"
+                )
                 if t.epoch == 0:
-                    chosen += (": the network before any training step (NetVLAD "
-                               "initialised by k-means); no trained epoch beat it on the "
-                               "valid rows by more than the standard error")  # fmt: skip
+                    chosen += (
+                        ": the network before any training step (NetVLAD "
+                        "initialised by k-means); no trained epoch beat it on the "
+                        "valid rows by more than the standard error"
+                    )
                 else:
-                    chosen += (f", {t.val_recall_at_1 - t.start_recall_at_1:+.3f} over the "
-                               f"untrained epoch 0 ({t.start_recall_at_1:.3f}; standard error "
-                               f"{t.val_gain_se:.3f})")  # fmt: skip
+                    chosen += (
+                        f", {t.val_recall_at_1 - t.start_recall_at_1:+.3f} over the "
+                        f"untrained epoch 0 ({t.start_recall_at_1:.3f}; standard error "
+                        f"{t.val_gain_se:.3f})"
+                    )
             else:
-                chosen = (f"last.safetensors, epoch {t.epochs}: NO VALIDATION (fewer than "
-                          "two training traversals have valid rows)")  # fmt: skip
+                chosen = (
+                    f"last.safetensors, epoch {t.epochs}: NO VALIDATION (fewer than "
+                    "two training traversals have valid rows)"
+                )
             origin = (
                 f"trained by this experiment on {t.n_train} train scans ({seen}), "
                 f"validated on {t.n_valid} valid scans; checkpoint {chosen}; the nearest "

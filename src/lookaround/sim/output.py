@@ -101,15 +101,20 @@ def pooled_output_table(
     samples = 2048
     # each sample's n_native bins from the field, samples far enough apart to be independent
     stride = n_native + int(np.ceil(4 * cell_bins))
-    fields = [_range_field(rng, samples * stride, cell_bins).reshape(samples, stride)[:, :n_native]
-              .ravel() for _ in range(looks)]  # fmt: skip
+    fields = [
+        _range_field(rng, samples * stride, cell_bins)
+        .reshape(samples, stride)[:, :n_native]
+        .ravel()
+        for _ in range(looks)
+    ]
     phase = np.repeat(np.exp(2j * np.pi * rng.random(samples)), n_native)  # one per return
     picks = ((np.arange(TABLE_QUANTILES) + 0.5) / TABLE_QUANTILES * samples).astype(int)
     table = np.empty((_COHERENT_STEPS, len(log_t), TABLE_QUANTILES), dtype=np.float32)
     for j in range(_COHERENT_STEPS):
         share = 2.0**-j
-        unit = np.mean([np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * f) ** 2
-                        for f in fields], axis=0)  # fmt: skip
+        unit = np.mean(
+            [np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * f) ** 2 for f in fields], axis=0
+        )
         counts = np.floor(10 ** log_t[:, None] * noise_counts * unit[None, :])
         level = np.minimum(np.round(per_decade * np.log10(np.maximum(counts, 1.0))), 255)
         pooled = level.reshape(len(log_t), samples, n_native).mean(axis=2) / 255
@@ -150,16 +155,19 @@ def draw_output(
     included in ``bin_diffuse``, times its azimuth's ``row_gain``): its quantile
     ``quantiles`` ``(n_azimuths, n_bins)`` of the table at its diffuse share and expected
     power, rounded to a multiple of ``1 / out_steps`` (a mean of 8-bit native bins)."""
-    coherent, diffuse = _assemble(points, walls, shares, self_coherent, bin_diffuse, row_diffuse,
-                                  row_gain)  # fmt: skip
+    coherent, diffuse = _assemble(
+        points, walls, shares, self_coherent, bin_diffuse, row_diffuse, row_gain
+    )
     total = coherent + diffuse
-    return _look_up(total, diffuse, np.log(total), quantiles, table, _TABLE_FLOOR, _TABLE_STEP,
-                    out_steps)  # fmt: skip
+    return _look_up(
+        total, diffuse, np.log(total), quantiles, table, _TABLE_FLOOR, _TABLE_STEP, out_steps
+    )
 
 
 @numba.njit(cache=True, fastmath=True)
-def _assemble(points, walls, shares, self_coherent, bin_diffuse, row_diffuse,
-              row_gain):  # pragma: no cover  # fmt: skip
+def _assemble(
+    points, walls, shares, self_coherent, bin_diffuse, row_diffuse, row_gain
+):  # pragma: no cover
     """Coherent and diffuse (at least the receiver noise, 1) power of each bin, times its
     azimuth's gain; ``shares``: the steady shares of the points' and the walls' power."""
     n_az, n_bins = walls.shape
@@ -179,8 +187,9 @@ def _assemble(points, walls, shares, self_coherent, bin_diffuse, row_diffuse,
 
 
 @numba.njit(cache=True, fastmath=True)
-def _look_up(total, diffuse, log_total, quantiles, table, log_floor, log_step,
-             out_steps):  # pragma: no cover  # fmt: skip
+def _look_up(
+    total, diffuse, log_total, quantiles, table, log_floor, log_step, out_steps
+):  # pragma: no cover
     """Table quantile of each bin of ``total`` power with ``diffuse`` power: at the
     diffuse share's step (the nearest power of 1/2) and the power level (the table's first
     level is ``10 ** log_floor``; ``log_total`` is the natural log of ``total``),

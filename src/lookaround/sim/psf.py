@@ -34,17 +34,22 @@ def psf_taps(
         taps[np.abs(k) <= inner] = 0.0
         return taps if reach > inner else np.zeros(1)
 
-    azimuth = sidelobes(config.azimuth_sidelobe_db, config.azimuth_sidelobe_width, step,
-                        half, main[half])  # fmt: skip
-    range_ = sidelobes(config.range_sidelobe_db, config.range_sidelobe_width,
-                       config.range_resolution, range_half, range_main[range_half])  # fmt: skip
+    azimuth = sidelobes(
+        config.azimuth_sidelobe_db, config.azimuth_sidelobe_width, step, half, main[half]
+    )
+    range_ = sidelobes(
+        config.range_sidelobe_db,
+        config.range_sidelobe_width,
+        config.range_resolution,
+        range_half,
+        range_main[range_half],
+    )
     f32 = np.float32
     return main.astype(f32), azimuth.astype(f32), range_main.astype(f32), range_.astype(f32), 0.1
 
 
 @numba.njit(cache=True, fastmath=True)
-def spread_returns(power, gain, az_main, az_side, rg_main, rg_side,
-                   threshold):  # pragma: no cover  # fmt: skip
+def spread_returns(power, gain, az_main, az_side, rg_main, rg_side, threshold):  # pragma: no cover
     """Apply the range ``gain`` ``(n_bins,)``, then spread every return along azimuth by
     the main lobe (circularly) and along range by the range main lobe, and by the azimuth
     and range sidelobes as far as they exceed ``threshold`` (sidelobe taps fall away from

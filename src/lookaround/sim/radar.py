@@ -121,17 +121,28 @@ def form_scan(
         row_gain = azimuth_gain(config, rng)
         draws = np.frombuffer(rng.bytes(2 * shape[0] * (shape[1] + 1)), dtype=np.uint16)
         mixing = copula_mixing(config.native_per_bin, cell)
-        quantiles = correlated_quantiles(draws.reshape(shape[0], shape[1] + 1), mixing,
-                                         TABLE_QUANTILES)  # fmt: skip
+        quantiles = correlated_quantiles(
+            draws.reshape(shape[0], shape[1] + 1), mixing, TABLE_QUANTILES
+        )
     else:
         quantiles = np.full(shape, TABLE_QUANTILES // 2, dtype=np.uint8)
     bin_diffuse = parts.bin_diffuse + np.float32(10 ** (weather.noise_db / 10))  # + noise
-    table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
-                                config.db_per_unit, config.diffuse_looks)  # fmt: skip
+    table = pooled_output_table(
+        config.native_per_bin, cell, config.noise_counts, config.db_per_unit, config.diffuse_looks
+    )
     shares = np.array([config.point_coherence, config.wall_coherence], dtype=np.float32)
-    return draw_output(parts.points, parts.walls, shares, parts.self_coherent, bin_diffuse,
-                       row_diffuse, row_gain, quantiles, table,
-                       255 * config.native_per_bin)  # fmt: skip
+    return draw_output(
+        parts.points,
+        parts.walls,
+        shares,
+        parts.self_coherent,
+        bin_diffuse,
+        row_diffuse,
+        row_gain,
+        quantiles,
+        table,
+        255 * config.native_per_bin,
+    )
 
 
 class PowerParts(NamedTuple):
@@ -167,8 +178,12 @@ def expected_power(
     parts = power_parts(scene, poses, config, weather, transient)
     ps, ws = np.float32(config.point_coherence), np.float32(config.wall_coherence)
     coherent = ps * parts.points + ws * parts.walls + _padded(parts.self_coherent, config.n_bins)
-    diffuse = ((1 - ps) * parts.points + (1 - ws) * parts.walls + parts.bin_diffuse[None, :]
-               + clipping(config, parts.row_total)[:, None])  # fmt: skip
+    diffuse = (
+        (1 - ps) * parts.points
+        + (1 - ws) * parts.walls
+        + parts.bin_diffuse[None, :]
+        + clipping(config, parts.row_total)[:, None]
+    )
     return coherent, diffuse
 
 
@@ -190,8 +205,9 @@ def power_parts(
     bins = (np.arange(config.n_bins) + 0.5) * config.range_resolution  # bin centres, metres
     power = np.zeros((config.n_azimuths, config.n_bins), dtype=np.float32)
     segments, reflectivity = scene.segments[seg_ids], scene.reflectivity[seg_ids]
-    transmission = (np.zeros(len(seg_ids)) if scene.transmission is None
-                    else scene.transmission[seg_ids])  # fmt: skip
+    transmission = (
+        np.zeros(len(seg_ids)) if scene.transmission is None else scene.transmission[seg_ids]
+    )
     keys = seg_ids.astype(np.int64)
     if transient is not None and len(transient):
         segments = np.concatenate([segments, transient])
@@ -206,18 +222,29 @@ def power_parts(
     nearest = which[:, 0]
     add_wall_returns(power, ranges, strength, smear, config.range_resolution, config.ghost_gain)
     if config.mirror_gain > 0 and len(segments):
-        mirrored = mirror_hits(origins, directions, segments, reflectivity, keys, ranges[:, 0],
-                                nearest, config)  # fmt: skip
+        mirrored = mirror_hits(
+            origins, directions, segments, reflectivity, keys, ranges[:, 0], nearest, config
+        )
         add_wall_returns(power, *mirrored, config.range_resolution, 0.0)
     points = np.zeros_like(power)
     if len(point_ids):
         yaw = float(poses[config.n_azimuths // 2, 2])
-        splat_points(points, np.ascontiguousarray(origins), yaw, point_ids, scene.points,
-                      scene.point_rcs, len(scene.points) - scene.n_ground, ranges, which,
-                      np.ascontiguousarray(segments, dtype=np.float64),
-                      np.ascontiguousarray(transmission, dtype=np.float64),
-                      config.range_resolution, config.antenna_height,
-                      config.ground_edge_range)  # fmt: skip
+        splat_points(
+            points,
+            np.ascontiguousarray(origins),
+            yaw,
+            point_ids,
+            scene.points,
+            scene.point_rcs,
+            len(scene.points) - scene.n_ground,
+            ranges,
+            which,
+            np.ascontiguousarray(segments, dtype=np.float64),
+            np.ascontiguousarray(transmission, dtype=np.float64),
+            config.range_resolution,
+            config.antenna_height,
+            config.ground_edge_range,
+        )
     gain = range_gain(bins, config, weather).astype(np.float32)
     taps = psf_taps(config)
     walls = spread_returns(power, gain, *taps)

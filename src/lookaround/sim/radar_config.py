@@ -48,8 +48,19 @@ class RadarConfig:
     # (an empty tuple: none at all), and the sd (dB) and correlation length (azimuths) of
     # their fixed azimuth pattern out to / beyond SELF_RETURN_SPLIT metres
     self_return_profile: tuple[tuple[float, float], ...] = (
-        (0.0, 11.5), (0.22, 11.5), (0.45, 16.5), (0.7, 20.0), (1.1, 19.0), (1.3, 16.0),
-        (1.5, 7.5), (1.6, 6.5), (2.1, 7.0), (2.4, 3.5), (2.7, 0.0), (3.0, -6.0))  # fmt: skip
+        (0.0, 11.5),
+        (0.22, 11.5),
+        (0.45, 16.5),
+        (0.7, 20.0),
+        (1.1, 19.0),
+        (1.3, 16.0),
+        (1.5, 7.5),
+        (1.6, 6.5),
+        (2.1, 7.0),
+        (2.4, 3.5),
+        (2.7, 0.0),
+        (3.0, -6.0),
+    )
     self_return_pattern_db: tuple[float, float] = (3.4, 2.8)
     self_return_pattern_azimuths: tuple[float, float] = (6.0, 1.0)
     phase_noise_gain: float = 0.28  # the leakage's phase-noise skirt, past the high-pass
@@ -70,18 +81,40 @@ class RadarConfig:
             raise InputError(
                 f"need at least 8 azimuths and 8 range bins, got {self.n_azimuths} x {self.n_bins}"
             )
-        positive = ("range_resolution", "native_resolution", "rotation_hz", "beam_width",
-                    "azimuth_sidelobe_width", "range_lobe", "range_sidelobe_width", "target_gain",
-                    "highpass_range", "phase_noise_range", "wall_glint_cell",
-                    "saturation_power", "speckle_cell", "noise_counts", "db_per_unit",
-                    "mirror_reach", "antenna_height")  # fmt: skip
+        positive = (
+            "range_resolution",
+            "native_resolution",
+            "rotation_hz",
+            "beam_width",
+            "azimuth_sidelobe_width",
+            "range_lobe",
+            "range_sidelobe_width",
+            "target_gain",
+            "highpass_range",
+            "phase_noise_range",
+            "wall_glint_cell",
+            "saturation_power",
+            "speckle_cell",
+            "noise_counts",
+            "db_per_unit",
+            "mirror_reach",
+            "antenna_height",
+        )
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
-        non_negative = ("wall_glint_sigma", "ghost_gain", "mirror_gain", "clutter_gain",
-                        "phase_noise_gain", "streak_fraction",
-                        "interference_rate", "interference_power", "gain_jitter_db",
-                        "gain_jitter_azimuths")  # fmt: skip
+        non_negative = (
+            "wall_glint_sigma",
+            "ghost_gain",
+            "mirror_gain",
+            "clutter_gain",
+            "phase_noise_gain",
+            "streak_fraction",
+            "interference_rate",
+            "interference_power",
+            "gain_jitter_db",
+            "gain_jitter_azimuths",
+        )
         for name in non_negative:
             if not getattr(self, name) >= 0:
                 raise InputError(f"{name} must be >= 0, got {getattr(self, name)}")
@@ -94,9 +127,13 @@ class RadarConfig:
         if self.gain_jitter_db > 3.0:
             raise InputError(f"gain_jitter_db must be at most 3 dB, got {self.gain_jitter_db}")
         knots = np.asarray(self.self_return_profile, dtype=float)
-        if knots.size and not (knots.ndim == 2 and knots.shape[1] == 2
-                               and np.all(np.isfinite(knots)) and np.all(np.diff(knots[:, 0]) > 0)
-                               and knots[0, 0] >= 0):  # fmt: skip
+        if knots.size and not (
+            knots.ndim == 2
+            and knots.shape[1] == 2
+            and np.all(np.isfinite(knots))
+            and np.all(np.diff(knots[:, 0]) > 0)
+            and knots[0, 0] >= 0
+        ):
             raise InputError(
                 "self_return_profile must be (metres, dB) knots at increasing ranges from "
                 f">= 0 m, got {self.self_return_profile}"

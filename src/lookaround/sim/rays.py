@@ -30,12 +30,27 @@ def wall_hits(
     """
     n = len(origins)
     if len(segments) == 0:
-        return (np.full((n, MAX_HITS), np.inf), np.zeros((n, MAX_HITS)),
-                np.zeros((n, MAX_HITS)), np.full((n, MAX_HITS), -1, dtype=np.int64))  # fmt: skip
+        return (
+            np.full((n, MAX_HITS), np.inf),
+            np.zeros((n, MAX_HITS)),
+            np.zeros((n, MAX_HITS)),
+            np.full((n, MAX_HITS), -1, dtype=np.int64),
+        )
     first, count = candidate_rays(origins, directions, segments)
-    return cast_rays(origins, directions, segments, reflectivity, transmission, keys,
-                     first, count, config.beam_width, config.wall_glint_cell,
-                     config.wall_glint_sigma, MAX_HITS)  # fmt: skip
+    return cast_rays(
+        origins,
+        directions,
+        segments,
+        reflectivity,
+        transmission,
+        keys,
+        first,
+        count,
+        config.beam_width,
+        config.wall_glint_cell,
+        config.wall_glint_sigma,
+        MAX_HITS,
+    )
 
 
 def mirror_hits(
@@ -61,10 +76,20 @@ def mirror_hits(
     local[subset] = np.arange(len(subset))
     mirror = np.where(nearest >= 0, local[np.maximum(nearest, 0)], -1)
     mirror[~(first_range < reach)] = -1
-    return _cast_mirrored(origins, directions, np.ascontiguousarray(segments[subset]),
-                          reflectivity[subset], keys[subset], first_range, mirror,
-                          config.mirror_gain, reach, config.beam_width, config.wall_glint_cell,
-                          config.wall_glint_sigma)  # fmt: skip
+    return _cast_mirrored(
+        origins,
+        directions,
+        np.ascontiguousarray(segments[subset]),
+        reflectivity[subset],
+        keys[subset],
+        first_range,
+        mirror,
+        config.mirror_gain,
+        reach,
+        config.beam_width,
+        config.wall_glint_cell,
+        config.wall_glint_sigma,
+    )
 
 
 @numba.njit(cache=True)
@@ -191,8 +216,20 @@ def facade_glint(key, cell, sigma):  # pragma: no cover
 
 
 @numba.njit(cache=True)
-def cast_rays(origins, directions, segments, reflectivity, transmission, keys, first, count,
-              beam_width, glint_cell, glint_sigma, max_hits):  # pragma: no cover  # fmt: skip
+def cast_rays(
+    origins,
+    directions,
+    segments,
+    reflectivity,
+    transmission,
+    keys,
+    first,
+    count,
+    beam_width,
+    glint_cell,
+    glint_sigma,
+    max_hits,
+):  # pragma: no cover
     n = origins.shape[0]
     ranges = np.full((n, max_hits), np.inf)
     strength = np.zeros((n, max_hits))
@@ -249,8 +286,9 @@ def cast_rays(origins, directions, segments, reflectivity, transmission, keys, f
 
 
 @numba.njit(cache=True, inline="always")
-def _wall_seen(segments, reflectivity, keys, seg, where, dx, dy, r, beam_width, glint_cell,
-               glint_sigma):  # pragma: no cover  # fmt: skip
+def _wall_seen(
+    segments, reflectivity, keys, seg, where, dx, dy, r, beam_width, glint_cell, glint_sigma
+):  # pragma: no cover
     """What wall ``seg`` returns to a beam along ``(dx, dy)`` (unit) that meets it at
     fraction ``where`` of its length, ``r`` metres away: its strength (reflectivity,
     incidence ``0.3 + 0.7 cos^2`` and the glint of that cell) and the range smear of the

@@ -145,7 +145,7 @@ def patch_features(scan: np.ndarray, shape: tuple[int, int] = PATCH_SHAPE) -> np
                         autocorr,
                         weak_returns(p),
                         [j * pb / scan.shape[1]],
-                    ]  # fmt: skip
+                    ]
                 )
             )
     return np.asarray(out)
@@ -166,8 +166,13 @@ def weak_returns(powers: np.ndarray) -> np.ndarray:
     if steps.size == 0:
         raise InputError("weak_returns needs at least one bin")
     weak = steps[steps <= WEAK]
-    return np.array([np.mean(steps == 0), np.mean((steps > 0) & (steps <= NEAR_FLOOR)),
-                     float(np.mean(np.log1p(weak))) if weak.size else 0.0])  # fmt: skip
+    return np.array(
+        [
+            np.mean(steps == 0),
+            np.mean((steps > 0) & (steps <= NEAR_FLOOR)),
+            float(np.mean(np.log1p(weak))) if weak.size else 0.0,
+        ]
+    )
 
 
 def band_weak_returns(scans: np.ndarray, band_bins: int = PATCH_SHAPE[1]) -> np.ndarray:
@@ -179,8 +184,9 @@ def band_weak_returns(scans: np.ndarray, band_bins: int = PATCH_SHAPE[1]) -> np.
     """
     scans = _scan_stack(scans, "scans")
     n_bands = _band_count(scans.shape[2], band_bins)
-    return np.stack([weak_returns(scans[:, :, b * band_bins : (b + 1) * band_bins])
-                     for b in range(n_bands)])  # fmt: skip
+    return np.stack(
+        [weak_returns(scans[:, :, b * band_bins : (b + 1) * band_bins]) for b in range(n_bands)]
+    )
 
 
 def band_quantiles(
@@ -197,10 +203,12 @@ def band_quantiles(
     quantiles = np.asarray(quantiles, dtype=np.float64)
     if quantiles.ndim != 1 or not np.all((quantiles >= 0) & (quantiles <= 1)):
         raise InputError(f"quantiles must be a 1-D array in [0, 1], got {quantiles}")
-    return np.stack([
-        np.quantile(scans[:, :, b * band_bins : (b + 1) * band_bins], quantiles)
-        for b in range(n_bands)
-    ])  # fmt: skip
+    return np.stack(
+        [
+            np.quantile(scans[:, :, b * band_bins : (b + 1) * band_bins], quantiles)
+            for b in range(n_bands)
+        ]
+    )
 
 
 def match_band_distributions(
@@ -248,8 +256,9 @@ def match_band_distributions(
         mapped = values.copy()
         # the reference's quantiles (numpy's linear rule), read off its sorted powers
         levels = np.sort(reference[:, :, cut], axis=None)
-        mapped[inside] = np.interp(rank[inside] * (levels.size - 1), np.arange(levels.size),
-                                   levels)  # fmt: skip
+        mapped[inside] = np.interp(
+            rank[inside] * (levels.size - 1), np.arange(levels.size), levels
+        )
         out[:, :, cut] = mapped.reshape(scans[:, :, cut].shape)
     return out
 
@@ -258,8 +267,9 @@ def _scan_stack(scans: np.ndarray, name: str) -> np.ndarray:
     """``scans`` as a finite float64 ``(N, n_azimuths, n_bins)`` stack, or InputError."""
     scans = np.asarray(scans)
     if scans.ndim != 3 or scans.size == 0:
-        raise InputError(f"{name} must be a non-empty (N, n_azimuths, n_bins) stack, got "
-                         f"shape {scans.shape}")  # fmt: skip
+        raise InputError(
+            f"{name} must be a non-empty (N, n_azimuths, n_bins) stack, got shape {scans.shape}"
+        )
     rows = finite_matrix(scans.reshape(-1, scans.shape[2]), name, "(N * n_azimuths, n_bins)")
     return rows.reshape(scans.shape)
 

@@ -43,8 +43,17 @@ def add_wall_returns(power, ranges, strength, smear, resolution, ghost_gain):  #
 
 
 # atan(z) = z P(z ** 2) on 0 <= z <= 1, least squares at Chebyshev nodes: within 7e-9 rad
-_ATAN_COEFFICIENTS = (0.9999998712, -0.33332524, 0.1998488469, -0.1415480604, 0.104775392,
-                      -0.07194384542, 0.03934541314, -0.01415234803, 0.002398139012)  # fmt: skip
+_ATAN_COEFFICIENTS = (
+    0.9999998712,
+    -0.33332524,
+    0.1998488469,
+    -0.1415480604,
+    0.104775392,
+    -0.07194384542,
+    0.03934541314,
+    -0.01415234803,
+    0.002398139012,
+)
 
 
 @numba.njit(cache=True, inline="always")
@@ -56,8 +65,18 @@ def atan2(y, x):  # pragma: no cover
     z = small / big if big > 0 else 0.0
     z2 = z * z
     c = _ATAN_COEFFICIENTS
-    a = z * (c[0] + z2 * (c[1] + z2 * (c[2] + z2 * (c[3] + z2 * (c[4] + z2 * (c[5] + z2 * (
-        c[6] + z2 * (c[7] + z2 * c[8]))))))))  # fmt: skip
+    a = z * (
+        c[0]
+        + z2
+        * (
+            c[1]
+            + z2
+            * (
+                c[2]
+                + z2 * (c[3] + z2 * (c[4] + z2 * (c[5] + z2 * (c[6] + z2 * (c[7] + z2 * c[8])))))
+            )
+        )
+    )
     if ay > ax:
         a = np.pi / 2 - a
     if x < 0:
@@ -66,8 +85,22 @@ def atan2(y, x):  # pragma: no cover
 
 
 @numba.njit(cache=True, fastmath=_FAST)
-def splat_points(power, origins, yaw, ids, points, rcs, first_ground, ranges, which, segments,
-                 transmission, resolution, height, edge_range):  # pragma: no cover  # fmt: skip
+def splat_points(
+    power,
+    origins,
+    yaw,
+    ids,
+    points,
+    rcs,
+    first_ground,
+    ranges,
+    which,
+    segments,
+    transmission,
+    resolution,
+    height,
+    edge_range,
+):  # pragma: no cover
     """Point targets ``points[ids]``, weakened by the walls in front of them. Each point's
     power goes to the bin of its range, in the row of its azimuth seen from the middle
     pose (heading ``yaw``), its range from that row's pose; it is weakened by
@@ -126,8 +159,11 @@ def splat_points(power, origins, yaw, ids, points, rcs, first_ground, ranges, wh
                 in_front += ranges[i, k] < r
             below = edge_range / r
             below *= below
-            seen = (through[i, in_front] * (height / np.sqrt(height * height + r * r))
-                    / (1.0 + below * below))  # fmt: skip
+            seen = (
+                through[i, in_front]
+                * (height / np.sqrt(height * height + r * r))
+                / (1.0 + below * below)
+            )
         else:
             seen = 1.0
             for k in range(n_walls):

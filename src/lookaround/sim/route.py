@@ -135,8 +135,9 @@ def plan_route(city: City, config: RouteConfig, rng: np.random.Generator) -> np.
         choice = onward or fresh or options  # keep out of dead ends of driven roads
         # straight on is twice as likely as a turn: long straight stretches, as in a town
         ahead = here + (here - path[-2]) if len(path) > 1 else None
-        weight = np.array([2.0 if ahead is not None and (p == ahead).all() else 1.0
-                           for p in choice])  # fmt: skip
+        weight = np.array(
+            [2.0 if ahead is not None and (p == ahead).all() else 1.0 for p in choice]
+        )
         return choice[rng.choice(len(choice), p=weight / weight.sum())]
 
     def extend(p: np.ndarray) -> None:
@@ -158,9 +159,13 @@ def plan_route(city: City, config: RouteConfig, rng: np.random.Generator) -> np.
 
 
 def _block_loop(
-    here: np.ndarray, came_from: np.ndarray, n_edges: int, shape: tuple[int, int],
-    driven: set[frozenset], rng: np.random.Generator,
-) -> list[np.ndarray] | None:  # fmt: skip
+    here: np.ndarray,
+    came_from: np.ndarray,
+    n_edges: int,
+    shape: tuple[int, int],
+    driven: set[frozenset],
+    rng: np.random.Generator,
+) -> list[np.ndarray] | None:
     """The junctions after ``here`` of a loop round a rectangle of blocks (4 edges: one
     block; 6: two) that starts and ends at ``here`` and leaves the road arrived by free,
     on the fewest roads ``driven`` already; None if none fits the grid."""
@@ -314,8 +319,9 @@ def _speed_profile(
     stops = np.sort(chosen) if chosen else np.zeros(0)
     sigma = np.log(config.stop_p90 / config.stop_median) / 1.2816  # the 90th percentile's z
     # the first: standing at the start, as a recorded traversal does
-    durations = np.minimum(rng.lognormal(np.log(config.stop_median), sigma, len(stops) + 1),
-                           config.max_stop)  # fmt: skip
+    durations = np.minimum(
+        rng.lognormal(np.log(config.stop_median), sigma, len(stops) + 1), config.max_stop
+    )
     dt = SCAN_PERIOD_US / 1e6
     s, v, held, k = 0.0, 0.0, durations[0] if config.stand_at_start else 0.0, 0
     out = [0.0]
@@ -340,9 +346,11 @@ def _speed_profile(
 
 
 def noisy_odometry(
-    poses: np.ndarray, rng: np.random.Generator, scale_noise: float = 0.01,
+    poses: np.ndarray,
+    rng: np.random.Generator,
+    scale_noise: float = 0.01,
     yaw_noise: float = np.deg2rad(0.1),
-) -> np.ndarray:  # fmt: skip
+) -> np.ndarray:
     """``(N - 1, 3)`` relative motion ``(dx, dy, dyaw)`` of scan k+1 in the frame of scan k,
     with multiplicative translation noise and additive yaw noise."""
     delta = np.diff(poses[:, :2], axis=0)

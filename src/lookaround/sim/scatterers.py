@@ -130,9 +130,13 @@ def car_scatterers(sides: np.ndarray, rng: np.random.Generator) -> tuple[np.ndar
     ``(K, 8, 2)`` positions in metres and ``(K, 8)`` cross-sections, the same car's
     always in the same order."""
     points = np.concatenate([sides[:, :, 0], sides.mean(axis=2)], axis=1)
-    rcs = np.concatenate([_log_normal(rng, 0.4, 1.0, 4 * len(sides)).reshape(-1, 4),
-                          _log_normal(rng, 0.08, 1.0, 4 * len(sides)).reshape(-1, 4)],
-                         axis=1)  # fmt: skip
+    rcs = np.concatenate(
+        [
+            _log_normal(rng, 0.4, 1.0, 4 * len(sides)).reshape(-1, 4),
+            _log_normal(rng, 0.08, 1.0, 4 * len(sides)).reshape(-1, 4),
+        ],
+        axis=1,
+    )
     return points, rcs
 
 

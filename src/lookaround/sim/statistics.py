@@ -76,19 +76,43 @@ class RouteStatistics:
 
 
 COMPARED = (
-    "reverse_revisit", "stationary", "stops_per_km", "stop_s_median", "stop_s_p90",
-    "stop_s_max", "speed_median", "speed_p10", "speed_p90", "lateral_sd", "lateral_abs_p90",
-    "heading_median", "heading_p90", "heading_p99",
-)  # fmt: skip
+    "reverse_revisit",
+    "stationary",
+    "stops_per_km",
+    "stop_s_median",
+    "stop_s_p90",
+    "stop_s_max",
+    "speed_median",
+    "speed_p10",
+    "speed_p90",
+    "lateral_sd",
+    "lateral_abs_p90",
+    "heading_median",
+    "heading_p90",
+    "heading_p99",
+)
 """The statistics a simulated route must match (all but the length)."""
 
 OXFORD_ROUTES = RouteStatistics(
-    length_km=9.04, length_km_range=(8.85, 9.89), reverse_revisit=0.230, stationary=0.210,
-    stationary_range=(0.090, 0.319), stops_per_km=3.24, stop_s_median=4.5, stop_s_p90=44.75,
-    stop_s_max=128.25, speed_median=6.04, speed_p10=2.53, speed_p90=9.00, lateral_sd=0.625,
-    lateral_sd_range=(0.464, 1.070), lateral_abs_p90=1.05, heading_median=0.99,
-    heading_p90=4.57, heading_p99=13.1,
-)  # fmt: skip
+    length_km=9.04,
+    length_km_range=(8.85, 9.89),
+    reverse_revisit=0.230,
+    stationary=0.210,
+    stationary_range=(0.090, 0.319),
+    stops_per_km=3.24,
+    stop_s_median=4.5,
+    stop_s_p90=44.75,
+    stop_s_max=128.25,
+    speed_median=6.04,
+    speed_p10=2.53,
+    speed_p90=9.00,
+    lateral_sd=0.625,
+    lateral_sd_range=(0.464, 1.070),
+    lateral_abs_p90=1.05,
+    heading_median=0.99,
+    heading_p90=4.57,
+    heading_p99=13.1,
+)
 """:func:`route_statistics` of the 27 Oxford Radar RobotCar ground-truth traversals of
 January 2019 (``../shared/data/oxford-routes/poses``), aligned by
 :func:`lookaround.data.align.align_traversals` to 2019-01-10-11-46-21, the map."""

@@ -98,14 +98,30 @@ class SimulatedSequence:
         the poses, timestamps, day, seed, radar, weather and traffic, and the version of
         the scan formation (:data:`lookaround.sim.radar.SCAN_MODEL`)."""
         city = self.city
-        settings = (self.name, self.day, self.seed, self.radar, self.weather, self.traffic_rate,
-                    self.motion_distortion, city.config, city.seed,
-                    scan_formation.SCAN_MODEL)  # fmt: skip
+        settings = (
+            self.name,
+            self.day,
+            self.seed,
+            self.radar,
+            self.weather,
+            self.traffic_rate,
+            self.motion_distortion,
+            city.config,
+            city.seed,
+            scan_formation.SCAN_MODEL,
+        )
         return array_fingerprint(
-            np.frombuffer(repr(settings).encode(), np.uint8), self.timestamps, self.poses,
-            city.nodes, city.roads, city.segments, city.reflectivity, city.poles, city.trees,
+            np.frombuffer(repr(settings).encode(), np.uint8),
+            self.timestamps,
+            self.poses,
+            city.nodes,
+            city.roads,
+            city.segments,
+            city.reflectivity,
+            city.poles,
+            city.trees,
             city.kerb_slots,
-        )  # fmt: skip
+        )
 
     @cached_property
     def scene(self) -> Scene:

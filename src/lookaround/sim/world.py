@@ -63,8 +63,14 @@ class CityConfig:
             raise InputError(
                 f"need block_size > road_width > 0, got {self.block_size}, {self.road_width}"
             )
-        for name in ("open_fraction", "canyon_fraction", "parked_car_fraction",
-                     "wall_transmission", "car_transmission", "resident_share"):  # fmt: skip
+        for name in (
+            "open_fraction",
+            "canyon_fraction",
+            "parked_car_fraction",
+            "wall_transmission",
+            "car_transmission",
+            "resident_share",
+        ):
             value = getattr(self, name)
             if not 0 <= value <= 1:
                 raise InputError(f"{name} must be in [0, 1], got {value}")
@@ -219,8 +225,15 @@ class City:
     def scatterers(self) -> Scatterers:
         """The city's dense small scatterers (facade detail, furniture, ground, crowns)."""
         rng = np.random.default_rng([self.seed, 8])
-        return city_scatterers(self.segments, self.trees, self.roads, self.config.road_width,
-                               self.config.scatterer_density, rng, self.footprints)  # fmt: skip
+        return city_scatterers(
+            self.segments,
+            self.trees,
+            self.roads,
+            self.config.road_width,
+            self.config.scatterer_density,
+            rng,
+            self.footprints,
+        )
 
     @cached_property
     def residents(self) -> Residents:
@@ -230,8 +243,9 @@ class City:
         parked cars (all of them where the slots run out)."""
         config = self.config
         rng = np.random.default_rng([self.seed, 10])
-        homes = min(1.0, config.parked_car_fraction * config.resident_share
-                    / config.resident_presence)  # fmt: skip
+        homes = min(
+            1.0, config.parked_car_fraction * config.resident_share / config.resident_presence
+        )
         home = rng.random(len(self.kerb_slots)) < homes
         return Residents(home, _parked_cars(self.kerb_slots, rng))
 
@@ -396,8 +410,9 @@ def build_city_around(
             if b - a >= 3:
                 pieces.append(path[a:b])
                 owners.append(k)
-    parts = [_grow_along(p, config, np.random.default_rng([seed, 0, k]))
-             for k, p in enumerate(pieces)]  # fmt: skip
+    parts = [
+        _grow_along(p, config, np.random.default_rng([seed, 0, k])) for k, p in enumerate(pieces)
+    ]
     segments_arr = np.concatenate([p[0] for p in parts])
     grown_by = np.concatenate([np.full(len(p[0]), k) for p, k in zip(parts, owners, strict=True)])
     reflectivity_arr = np.concatenate([p[1] for p in parts])
@@ -645,8 +660,9 @@ class ParkedCars:
 
     def take(self, mask: np.ndarray) -> ParkedCars:
         """The cars where ``mask`` ``(K,)`` is true."""
-        return ParkedCars(self.sides[mask], self.reflectivity[mask], self.points[mask],
-                          self.rcs[mask])  # fmt: skip
+        return ParkedCars(
+            self.sides[mask], self.reflectivity[mask], self.points[mask], self.rcs[mask]
+        )
 
 
 @dataclass(frozen=True)
@@ -668,6 +684,13 @@ def _parked_cars(slots: np.ndarray, rng: np.random.Generator) -> ParkedCars:
 
 
 def _join_cars(a: ParkedCars, b: ParkedCars) -> ParkedCars:
-    return ParkedCars(*(np.concatenate([x, y]) for x, y in
-                        zip((a.sides, a.reflectivity, a.points, a.rcs),
-                            (b.sides, b.reflectivity, b.points, b.rcs), strict=True)))  # fmt: skip
+    return ParkedCars(
+        *(
+            np.concatenate([x, y])
+            for x, y in zip(
+                (a.sides, a.reflectivity, a.points, a.rcs),
+                (b.sides, b.reflectivity, b.points, b.rcs),
+                strict=True,
+            )
+        )
+    )

@@ -33,8 +33,13 @@ from lookaround.represent.training.validation import ValidationScore, chosen_epo
 logger = logging.getLogger(__name__)
 
 HISTORY_COLUMNS = (
-    "epoch", "loss", "val_recall_at_1", "val_gain_se", "mined_triplets", "seconds",
-)  # fmt: skip
+    "epoch",
+    "loss",
+    "val_recall_at_1",
+    "val_gain_se",
+    "mined_triplets",
+    "seconds",
+)
 LAST, BEST, START = "last.safetensors", "best.safetensors", "start.safetensors"
 
 
@@ -128,8 +133,9 @@ def start_run(
         history = [dict(row) for row in ckpt.train["history"]]
         start = ckpt.train.get("validation_start")
         if start is not None:
-            start = ValidationScore(np.asarray(start["hits"], dtype=bool),
-                                    np.asarray(start["blocks"], dtype=np.int64))  # fmt: skip
+            start = ValidationScore(
+                np.asarray(start["hits"], dtype=bool), np.asarray(start["blocks"], dtype=np.int64)
+            )
         logger.info("resuming %s after epoch %d", last, history[-1]["epoch"])
         return TrainingRun(net, optimizer, config, out_dir, process, history, data_key, start)
     net = make_net(config.net, seed=config.seed)

@@ -186,8 +186,10 @@ def kept_at_input_size(
             return scans
         return kept.setdefault(id(scans), ResizedScans(scans, input_size))
 
-    return [ValidationSet(keep(v.map_scans), v.map_positions, keep(v.query_scans),
-                          v.query_positions) for v in validation]  # fmt: skip
+    return [
+        ValidationSet(keep(v.map_scans), v.map_positions, keep(v.query_scans), v.query_positions)
+        for v in validation
+    ]
 
 
 def make_miner(config: TrainConfig) -> TripletMarginMiner:
@@ -261,8 +263,10 @@ def train_on_sequences(
             validation_positions = (validation[0].poses[:, :2], validation[1].poses[:, :2])
         map_scans, map_xy = known_scans([validation[0]], [validation_positions[0]])
         query_scans, query_xy = known_scans([validation[1]], [validation_positions[1]])
-        val = [ValidationSet(map_scans, map_xy, query_scans, query_xy),
-               ValidationSet(query_scans, query_xy, map_scans, map_xy)]  # fmt: skip
+        val = [
+            ValidationSet(map_scans, map_xy, query_scans, query_xy),
+            ValidationSet(query_scans, query_xy, map_scans, map_xy),
+        ]
     return train(scans, xy, out_dir, config, val, progress=progress)
 
 

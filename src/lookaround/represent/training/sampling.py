@@ -104,8 +104,10 @@ class ConcatenatedScans:
         """A key of the scans' content: the sequences' fingerprints (and rows), in order."""
         if self.rows is None:
             return "+".join(s.fingerprint for s in self.sequences)
-        return "+".join(f"{s.fingerprint}[{array_fingerprint(r)}]"
-                        for s, r in zip(self.sequences, self.rows, strict=True))  # fmt: skip
+        return "+".join(
+            f"{s.fingerprint}[{array_fingerprint(r)}]"
+            for s, r in zip(self.sequences, self.rows, strict=True)
+        )
 
     def __getitem__(self, i: int) -> np.ndarray:
         """``(n_az, n_bins)`` float32 scan ``i`` of the concatenation."""
