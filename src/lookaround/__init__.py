@@ -14,12 +14,25 @@ barrier, and with any other process on the CPU the spinning pools starve each ot
 online update measured 15-25x slower; see ``benchmarks/bench_contention.py``). OpenMP
 reads the variable when its library loads, so import lookaround before torch, or set it
 in the environment.
+
+It also sets ``NUMBA_CACHE_DIR`` (unless set) to ``$XDG_CACHE_HOME/lookaround/numba``
+(``~/.cache/lookaround/numba``), so that numba's compiled kernels are cached in the user's
+cache rather than beside the installed sources: files left in an installed package's
+folders outlive ``pip uninstall``, and that leftover folder would then shadow a later
+editable install of the same package (``import lookaround.match.matches`` failing).
+Numba reads the variable when it is first imported.
 """
 
 import logging
 import os
 
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+os.environ.setdefault(
+    "NUMBA_CACHE_DIR",
+    os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "lookaround", "numba"
+    ),
+)
 
 from lookaround.core.errors import InputError, LookaroundError
 
