@@ -262,8 +262,11 @@ PRESETS = Path(__file__).resolve().parents[2] / "experiments"
 @pytest.mark.parametrize("variant", ["kradar", "vanilla"])
 def test_the_presets_networks_assignment_learns_from_the_start(preset, variant):
     """Each shipped experiment's networks: NetVLAD's soft assignment gets a gradient at the
-    k-means start (at least 1e-3 of the centroids'; a frozen one gets 1e-8 or less)."""
-    config = load_experiment(PRESETS / preset)
+    k-means start (at least 1e-3 of the centroids'; a frozen one gets 1e-8 or less). The
+    preset's ``[training]`` section is read into a tiny experiment, so that a preset whose
+    dataset lies in ../shared is checked without it."""
+    training = tomllib.loads((PRESETS / preset).read_text())["training"]
+    config = parse_experiment({**tomllib.loads(TINY), "training": training})
     share = assignment_gradient_share(train_config(config.train, variant).net)
     assert math.isfinite(share) and share > 1e-3
 
