@@ -25,9 +25,8 @@ checkpoint minus epoch 0 on the same resamples. Prints the history of each netwo
 Run: python benchmarks/bench_training.py [--experiment experiments/demo.toml]
      [--set training.epochs=8 ...] [--queries 6] [--out DIR]
 
-The demo's recommended settings (issue 33), before the presets carry them:
-     --set training.input_size=[96,128] --set training.descriptor_size=512
-     --set training.lr=1e-4 --set training.epochs=8 --set training.batches_per_epoch=30
+The networks train with the experiment file's ``[training]`` section (the demo's preset by
+default); ``--set`` overrides one key of it.
 """
 
 from __future__ import annotations
