@@ -23,6 +23,9 @@ FORMATS: dict[str, DatasetFormat] = {
 """The formats by name, in detection order: the first whose ``detect`` accepts a path wins
 (Boreas before Oxford: a Boreas folder has ``radar/`` too)."""
 
+BUILT_IN = tuple(FORMATS)
+"""The names of the formats lookaround brings (they cannot be unregistered)."""
+
 
 def register_format(fmt: DatasetFormat) -> DatasetFormat:
     """Add a format; detection tries it before the built-in ones, so a layout more specific
@@ -42,9 +45,6 @@ def unregister_format(name: str) -> None:
     if name in BUILT_IN:
         raise InputError(f"{name!r} is a built-in dataset format")
     FORMATS.pop(check_format(name).name)
-
-
-BUILT_IN = tuple(FORMATS)
 
 
 def check_format(name: str, argument: str = "format") -> DatasetFormat:
