@@ -2,12 +2,15 @@ import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
+from hypothesis import given
+from hypothesis import strategies as st
 
 from lookaround.represent.layers import (
     AzimuthMaxPool,
     BlurPool2d,
     PolarConv2d,
     binomial_kernel,
+    circular_rows,
     max2x2_stride1,
 )
 
@@ -28,6 +31,15 @@ def test_polar_conv_equals_convolution_of_explicitly_padded_input(kernel_size, n
     ref = F.conv2d(polar_padded(x, kernel_size // 2), conv.weight, conv.bias)
     with torch.set_grad_enabled(grad):
         torch.testing.assert_close(conv(x), ref, rtol=1e-5, atol=1e-6)
+
+
+@given(n_rows=st.integers(1, 9), start=st.integers(-20, 20), length=st.integers(1, 30))
+def test_circular_rows_are_the_rows_modulo_the_azimuth_count(n_rows, start, length):
+    x = torch.arange(2 * n_rows * 3, dtype=torch.float32).reshape(1, 2, n_rows, 3)
+    out = circular_rows(x, start, start + length)
+    expected = torch.stack([x[..., i % n_rows, :] for i in range(start, start + length)], -2)
+    assert out.shape == (1, 2, length, 3)
+    torch.testing.assert_close(out, expected.reshape(out.shape), rtol=0, atol=0)
 
 
 @pytest.mark.parametrize("grad", [False, True])

@@ -18,10 +18,18 @@ from torch import nn
 
 def circular_rows(x: torch.Tensor, start: int, stop: int) -> torch.Tensor:
     """Rows ``start .. stop - 1`` of ``(N, C, H, W)``, indices taken modulo ``H``."""
-    if 0 <= start and stop <= x.shape[-2]:
+    n_rows = x.shape[-2]
+    if 0 <= start and stop <= n_rows:
         return x[..., start:stop, :]  # no wrap: a view, no copy
-    rows = torch.arange(start, stop, device=x.device) % x.shape[-2]
-    return x.index_select(-2, rows)
+    if stop - start > n_rows:  # more than one turn: gather each row (rare: tiny inputs)
+        rows = torch.arange(start, stop, device=x.device) % n_rows
+        return x.index_select(-2, rows)
+    # at most one wrap: two slices (far cheaper than a gather on a CPU)
+    first = start % n_rows
+    last = first + (stop - start)
+    if last <= n_rows:
+        return x[..., first:last, :]
+    return torch.cat([x[..., first:, :], x[..., : last - n_rows, :]], dim=-2)
 
 
 class PolarConv2d(nn.Conv2d):
@@ -66,14 +74,18 @@ def max2x2_stride1(x: torch.Tensor) -> torch.Tensor:
 
     The row after the last is the first (circular azimuth); past the last range column
     the window is cut (equal to -inf padding, and to zero padding after a ReLU).
-    Two exact implementations: elementwise maxima (fastest forward, for inference) and
-    ``max_pool2d`` on a padded copy (its backward is far cheaper, for training).
+    Two exact implementations: elementwise maxima written into one output (fastest
+    forward, for inference) and ``max_pool2d`` on a padded copy (its backward is far
+    cheaper, for training).
     """
     if torch.is_grad_enabled() and x.requires_grad:
         padded = F.pad(torch.cat([x, x[..., :1, :]], dim=-2), (0, 1, 0, 0), mode="replicate")
         return F.max_pool2d(padded, kernel_size=2, stride=1)
     rows = torch.maximum(x, circular_rows(x, 1, x.shape[-2] + 1))
-    return torch.maximum(rows, F.pad(rows[..., 1:], (0, 1, 0, 0), mode="replicate"))
+    out = torch.empty_like(rows)
+    torch.maximum(rows[..., :-1], rows[..., 1:], out=out[..., :-1])
+    out[..., -1] = rows[..., -1]
+    return out
 
 
 def binomial_kernel(size: int) -> torch.Tensor:
