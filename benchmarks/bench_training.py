@@ -7,7 +7,8 @@ rows, a trained epoch chosen only when it beats epoch 0 by more than the standar
 that gain), then scores
 nearest-neighbour search on the *test places* (the map's test rows against every query
 day's, places no network saw) for each network's epoch 0 (``start.safetensors``) and its
-chosen checkpoint, beside the experiment's raw and training-free representations:
+chosen checkpoint, beside the experiment's raw and training-free representations and
+the shipped networks (``kradar-pretrained``, ``vanilla-pretrained``) it names:
 
 - R@1: share of queries with a map scan within the radius whose nearest map descriptor
   is within it;
@@ -157,7 +158,7 @@ def main() -> None:
                 )
                 reps[f"{spec.name} epoch {t.epoch} (chosen)"] = NetworkRepresentation(
                     load_model(t.checkpoint))  # fmt: skip
-            elif spec.name not in NETWORKS:
+            elif spec.name not in NETWORKS or REPRESENTATIONS[spec.name].pretrained:
                 rep = build_representation(spec, range_resolution=resolution)
                 if REPRESENTATIONS[spec.name].needs_fitting:
                     rep = rep.fit(sequences[map_index], seed=spec.seed)

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import tomllib
+import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from represent_helpers import assignment_gradient_share
@@ -37,6 +38,7 @@ from lookaround.experiment.training import (
     check_training_region,
     nearest_test_place,
     network_notes,
+    to_train,
     train_config,
     train_networks,
 )
@@ -255,6 +257,24 @@ def test_an_explicit_checkpoint_is_reported_as_not_controlled():
     ]
 
 
+def test_a_shipped_network_is_named_never_trained_and_reported_as_shipped():
+    text = TINY + '[[representations]]\nname = "kradar-pretrained"\n' + TINY_TRAINING
+    config = parsed(text)
+    assert [s.name for s in config.representations] == ["raw-polar", "kradar-pretrained"]
+    assert to_train(config) == []
+    (line,) = network_notes(config.representations, {}, 15.0)
+    assert line.startswith("- kradar-pretrained: shipped trained weights")
+    for key, message in [
+        ('checkpoint = "w.safetensors"', "checkpoint is not a known key"),
+        ("seed = 3", "seed is not a known key"),
+    ]:
+        bad = TINY + f'[[representations]]\nname = "kradar-pretrained"\n{key}\n'
+        with pytest.raises(InputError, match=message):
+            parsed(bad)
+    with pytest.raises(InputError, match="ships trained: it takes no checkpoint"):
+        RepresentationSpec("kradar-pretrained", checkpoint="w.safetensors")
+
+
 PRESETS = Path(__file__).resolve().parents[2] / "experiments"
 
 
@@ -450,3 +470,46 @@ def test_the_report_says_when_the_chosen_checkpoint_is_the_untrained_epoch(train
         assert ("+0.100 over the untrained epoch 0 (0.800; standard error 0.020)" in line) is (
             not said
         )
+
+
+def test_exported_weights_load_by_their_card_and_embed_as_the_trained_network(
+    trained_run, tmp_path, capsys
+):
+    """``lookaround weights export``: the chosen checkpoint in float16 with its card; the
+    loaded network embeds as the trained one does, up to float16 rounding; a changed
+    byte is refused naming the file."""
+    from lookaround.represent.netfile import load_model
+    from lookaround.represent.pretrained import (
+        MODEL_CARD,
+        load_pretrained,
+        model_cards,
+        pretrained_file,
+    )
+
+    folder, _, results = trained_run
+    out = tmp_path / "weights"
+    argv = ["weights", "export", str(folder / "out"), "--experiment", str(folder / "exp.toml")]
+    assert cli.run([*argv, "--out", str(out)]) == 0
+    cards = model_cards(out)
+    assert list(cards) == ["kradar-pretrained"]
+    card = cards["kradar-pretrained"]
+    trained = results.trained["kradar"]
+    assert card.validation["epoch"] == trained.epoch
+    assert card.validation["recall_at_1"] == pytest.approx(trained.val_recall_at_1)
+    assert len(card.validation["history"]) == trained.epochs + 1
+    assert card.data["train_scans"] == trained.n_train
+    assert card.data["dataset"]["simulation"]["seed"] == 2
+    assert "lookaround train --experiment" in card.command
+    assert "kradar-pretrained" in (out / MODEL_CARD).read_text()
+    net = load_pretrained("kradar-pretrained", out)
+    dtypes = {k: v.dtype for k, v in read_checkpoint(out / card.file).model_state.items()}
+    assert {dtypes[k] for k in dtypes if k.startswith("trunk.")} == {torch.float16}
+    assert {dtypes[k] for k in dtypes if k.startswith("netvlad.")} == {torch.float32}
+    scans = np.random.default_rng(0).random((4, 32, 32), dtype=np.float32)
+    reference = load_model(trained.checkpoint).embed(scans)
+    np.testing.assert_allclose(net.embed(scans), reference, atol=1e-2)
+    data = bytearray((out / card.file).read_bytes())
+    data[-1] ^= 1
+    (out / card.file).write_bytes(bytes(data))
+    with pytest.raises(InputError, match=re.escape(str(out / card.file))):
+        pretrained_file("kradar-pretrained", out)

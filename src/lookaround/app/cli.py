@@ -534,6 +534,57 @@ def _train_experiment(experiment: Path, out: Path, force: bool) -> None:
         )
 
 
+weights_app = typer.Typer(
+    help="The networks that ship trained (kradar-pretrained, vanilla-pretrained).",
+    no_args_is_help=True,
+)
+app.add_typer(weights_app, name="weights")
+
+
+@weights_app.command("list")
+def weights_list() -> None:
+    """Print each shipped network's card and check its file against the card's hash."""
+    from lookaround.represent.pretrained import load_pretrained, model_cards, weights_folder
+
+    cards = model_cards()
+    if not cards:
+        console.print(f"no shipped weights in {weights_folder()}", markup=False)
+    for name, card in cards.items():
+        load_pretrained(name)  # checks the file's and the weights' hashes
+        v = card.validation
+        print(
+            f"{name}: {card.config['variant']} width {card.config['width']}, input "
+            f"{card.config['input_size'][0]}x{card.config['input_size'][1]}, "
+            f"{card.config['descriptor_size']}-d; epoch {v['epoch']} of {v['epochs']}, "
+            f"validation recall@1 {v['recall_at_1']:.3f} (epoch 0: "
+            f"{v['start_recall_at_1']:.3f}); sha256 {card.file_sha256[:12]} ok"
+        )
+
+
+@weights_app.command("export")
+def weights_export(
+    run_folder: Annotated[
+        Path,
+        typer.Argument(
+            help="the --out folder of 'lookaround train --experiment' (or one network's "
+            "training folder in it)"
+        ),
+    ],
+    experiment: Annotated[Path, typer.Option(help="the experiment file it was trained by")],
+    out: Annotated[Path, typer.Option(help="weights folder to write (cards of others kept)")],
+) -> None:
+    """Store the networks trained by an experiment as shipped weights: float16
+    checkpoints, cards.json and MODEL_CARD.md."""
+    from lookaround.experiment.export import export_weights
+
+    command = (
+        f"lookaround train --experiment {experiment} --out {run_folder} && "
+        f"lookaround weights export {run_folder} --experiment {experiment} --out {out}"
+    )
+    for name, card in export_weights(run_folder, experiment, out, command).items():
+        console.print(f"{name}: {out / card.file} ({card.file_sha256[:12]})", markup=False)
+
+
 map_app = typer.Typer(help="Stored maps for online localisation.", no_args_is_help=True)
 app.add_typer(map_app, name="map")
 

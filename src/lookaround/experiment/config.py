@@ -81,6 +81,7 @@ from lookaround.represent.config import NetConfig, TrainConfig
 from lookaround.represent.registry import (
     NETWORKS,
     REPRESENTATIONS,
+    TRAINABLE,
     RepresentationSpec,
     build_representation,
     option_names,
@@ -644,7 +645,7 @@ def _training(table: _Table, specs: tuple[RepresentationSpec, ...]) -> TrainingO
         net=tuple((k, v) for k, v in given.items() if k in NET_KEYS),
         train=tuple((k, v) for k, v in given.items() if k not in NET_KEYS),
     )
-    for name in [s.name for s in specs if s.name in NETWORKS] or list(NETWORKS):
+    for name in [s.name for s in specs if s.name in TRAINABLE] or list(TRAINABLE):
         try:
             train_config(options, name)
         except InputError as error:
@@ -657,9 +658,9 @@ def _representations(tables: list[_Table], base: Path) -> tuple[RepresentationSp
     for table in tables:
         name = table.get_str("name", choices=tuple(REPRESENTATIONS))
         checkpoint = seed = None
-        if name in NETWORKS:
+        if name in TRAINABLE:
             checkpoint = table.get_str("checkpoint", default=None)
-        if name in NETWORKS or REPRESENTATIONS[name].needs_fitting:
+        if name in TRAINABLE or REPRESENTATIONS[name].needs_fitting:
             seed = table.get_int("seed", default=0, minimum=0)
         options: tuple[tuple[str, Any], ...] = ()
         if name not in NETWORKS:

@@ -61,7 +61,7 @@ from lookaround.experiment.traversals import (
     runs_to_rows,
 )
 from lookaround.represent.interface import ScanSequence
-from lookaround.represent.registry import NETWORKS, RepresentationSpec
+from lookaround.represent.registry import NETWORKS, REPRESENTATIONS, TRAINABLE, RepresentationSpec
 
 logger = logging.getLogger(__name__)
 
@@ -151,7 +151,7 @@ def to_train(config: ExperimentConfig) -> list[RepresentationSpec]:
     checkpoint when there is a ``[training]`` section, else none."""
     if config.train is None:
         return []
-    return [s for s in config.representations if s.name in NETWORKS and s.checkpoint is None]
+    return [s for s in config.representations if s.name in TRAINABLE and s.checkpoint is None]
 
 
 def nearest_test_place(
@@ -395,6 +395,12 @@ def network_notes(
                 f"validated on {t.n_valid} valid scans; checkpoint {chosen}; the nearest "
                 f"train or valid scan lies {t.min_test_distance:.1f} m from a test place "
                 f"(radius {radius:g} m)"
+            )
+        elif REPRESENTATIONS[spec.name].pretrained:
+            origin = (
+                "shipped trained weights, trained on a simulated city no preset evaluates "
+                "on (lookaround/represent/weights/MODEL_CARD.md); not trained by this "
+                "experiment"
             )
         elif spec.checkpoint is not None:
             origin = f"trained checkpoint {spec.checkpoint} ({NOT_CONTROLLED})"

@@ -70,7 +70,9 @@ def map_representation(
             f"checkpoint {spec.checkpoint} of the map {stored_map.root} not found; if it "
             f"moved, give its new path (lookaround localise --model)"
         )
-    options = {} if stored_map.vocabulary is None else {"vocabulary": stored_map.vocabulary}
+    options: dict[str, Any] = (
+        {} if stored_map.vocabulary is None else {"vocabulary": stored_map.vocabulary}
+    )
     built = build_representation(
         spec, range_resolution=stored_map.scans.range_resolution, **options
     )

@@ -8,7 +8,8 @@ compared. The comparisons (r = representation, s = search), each on AUC and R@P=
 
 1. learned embeddings beat raw scans: (each network, s) vs (each raw scan, s), every s;
 2. sequence search beats NN: (r, seqslam) and (r, lay) vs (r, nn), every r;
-3. kRadar beats vanilla: (kradar, s) vs (vanilla, s), every s;
+3. kRadar beats vanilla: (kradar, s) vs (vanilla, s), every s, and likewise the shipped
+   pair (kradar-pretrained vs vanilla-pretrained);
 4a. LAY boosts kRadar over SeqSLAM on all test queries: (kradar, lay) vs (kradar, seqslam);
 4b. the same on reverse revisits (:mod:`lookaround.evaluate.reverse`), on the
     reverse-revisit AUC and recall, over the pairs that have reverse-revisit queries.
@@ -22,7 +23,8 @@ The headline (:func:`headline`): R@P=80 % of kRadar with its best sequence searc
 higher mean) against kRadar NN, beside the paper's 0.37 vs 0.06.
 
 Beyond the paper: :func:`judge_invariance`, what rotation invariance buys: under NN,
-kRadar's opposite-direction recall (over the queries whose true match was driven the
+kRadar's (and the shipped kRadar's) opposite-direction recall (over the queries whose true
+match was driven the
 other way, the nearest map scan among those driven the other way is within the radius,
 :mod:`lookaround.evaluate.reverse`) against vanilla's and every other representation that
 is not rotation invariant (``RepresentationInfo.rotation_invariant``); and
@@ -128,8 +130,15 @@ def _pairs_two() -> list[tuple[RowName, RowName]]:
     return [((r, s), (r, "nn")) for r in REPRESENTATIONS for s in SEQUENCE_SEARCHES]
 
 
+def _twins() -> list[tuple[str, str]]:
+    """``(rotation-invariant network, its twin without the invariance)``: kRadar and
+    vanilla, as the experiment trains them and as they ship
+    (``RepresentationInfo.twin``)."""
+    return [(n, info.twin) for n, info in REPRESENTATIONS.items() if info.twin is not None]
+
+
 def _pairs_three() -> list[tuple[RowName, RowName]]:
-    return [(("kradar", s), ("vanilla", s)) for s in SEARCHES]
+    return [((k, s), (v, s)) for k, v in _twins() for s in SEARCHES]
 
 
 def _pairs_four() -> list[tuple[RowName, RowName]]:
@@ -163,7 +172,8 @@ OBSERVATIONS = (
 
 def _pairs_invariance() -> list[tuple[RowName, RowName]]:
     return [
-        (("kradar", "nn"), (r, "nn"))
+        ((k, "nn"), (r, "nn"))
+        for k, _ in _twins()
         for r, info in REPRESENTATIONS.items()
         if not info.rotation_invariant
     ]

@@ -38,6 +38,10 @@ class RepresentationInfo:
             (``built.fit(map_scans)`` returns the fitted representation).
         rotation_invariant: its descriptor does not change when the vehicle turns (a
             circular shift of the scan's azimuth rows), by construction.
+        pretrained: a network that ships trained (:mod:`lookaround.represent.pretrained`):
+            it takes no checkpoint or seed and an experiment never trains it.
+        twin: for a rotation-invariant network, the same network without the invariance
+            (vanilla for kRadar): the paper's observation 3 compares the two.
     """
 
     display: str
@@ -46,10 +50,14 @@ class RepresentationInfo:
     needs_range_resolution: bool = False
     needs_fitting: bool = False
     rotation_invariant: bool = False
+    pretrained: bool = False
+    twin: str | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f"kind must be one of {KINDS}, got {self.kind!r}")
+        if self.pretrained and self.kind != "network":
+            raise ValueError("only a network can be pretrained")
 
     @property
     def network(self) -> bool:
@@ -94,18 +102,43 @@ REPRESENTATIONS: dict[str, RepresentationInfo] = {
         needs_range_resolution=True,
         rotation_invariant=True,
     ),
+    "vanilla-pretrained": RepresentationInfo(
+        "vanilla (pretrained)",
+        "lookaround.represent.pretrained:build_vanilla_pretrained",
+        "network",
+        pretrained=True,
+    ),
+    "kradar-pretrained": RepresentationInfo(
+        "kRadar (pretrained)",
+        "lookaround.represent.pretrained:build_kradar_pretrained",
+        "network",
+        rotation_invariant=True,
+        pretrained=True,
+        twin="vanilla-pretrained",
+    ),
     "vanilla": RepresentationInfo(
         "vanilla", "lookaround.represent.models:build_vanilla", "network"
     ),
     "kradar": RepresentationInfo(
-        "kRadar", "lookaround.represent.models:build_kradar", "network", rotation_invariant=True
+        "kRadar",
+        "lookaround.represent.models:build_kradar",
+        "network",
+        rotation_invariant=True,
+        twin="vanilla",
     ),
 }
 """Representation names, in table order: the raw scans, the training-free descriptors, the
-networks."""
+networks (the shipped trained ones, then those the experiment trains, the paper's last)."""
 
 NETWORKS: tuple[str, ...] = tuple(n for n, r in REPRESENTATIONS.items() if r.network)
 """Representations that are networks."""
+
+TRAINABLE: tuple[str, ...] = tuple(n for n in NETWORKS if not REPRESENTATIONS[n].pretrained)
+"""Networks that an experiment trains (or loads from a checkpoint): not the shipped ones."""
+
+WEIGHTS = ("pretrained",)
+"""Names of shipped weights: ``build_representation(name, weights=w)`` is the
+representation ``f"{name}-{w}"``."""
 
 RAW_SCANS: tuple[str, ...] = tuple(n for n, r in REPRESENTATIONS.items() if r.kind == "raw")
 """Representations that are the scans themselves."""
@@ -163,8 +196,14 @@ class RepresentationSpec:
     def __post_init__(self) -> None:
         check_representation(self.name)
         check_seed(self.seed)
-        if self.checkpoint is not None and not REPRESENTATIONS[self.name].network:
+        info = REPRESENTATIONS[self.name]
+        if self.checkpoint is not None and not info.network:
             raise InputError(f"representation {self.name!r} is not a network: no checkpoint")
+        if self.checkpoint is not None and info.pretrained:
+            raise InputError(
+                f"representation {self.name!r} ships trained: it takes no checkpoint (name "
+                f"the untrained architecture, e.g. {self.name.rsplit('-', 1)[0]!r}, instead)"
+            )
         options = tuple((str(k), v) for k, v in self.options)
         object.__setattr__(self, "options", options)
         check_options(self.name, dict(options))
@@ -206,13 +245,20 @@ def check_options(name: str, options: dict[str, Any], argument: str = "options")
 
 
 def build_representation(
-    spec: RepresentationSpec | str, *, range_resolution: float | None = None, **options: Any
+    spec: RepresentationSpec | str,
+    *,
+    range_resolution: float | None = None,
+    weights: str | None = None,
+    **options: Any,
 ) -> Any:
-    """The representation of ``spec`` (or of a bare name): a checkpoint's network, an
-    untrained network seeded by ``spec.seed``, or a training-free one.
+    """The representation of ``spec`` (or of a bare name): a checkpoint's network, a shipped
+    trained network, an untrained network seeded by ``spec.seed``, or a training-free one.
 
     Args:
         spec: what to build; a string is ``RepresentationSpec(name)``.
+        weights: a network's shipped weights (one of :data:`WEIGHTS`):
+            ``build_representation("kradar", weights="pretrained")`` is the representation
+            ``kradar-pretrained``.
         range_resolution: metres per range bin of the scans it will embed; passed to the
             representations that need it (``raw-cartesian``) and ignored by the others.
         options: further keyword options of the representation's builder (e.g. a network's
@@ -222,6 +268,16 @@ def build_representation(
         An object with ``name``, ``key``, ``dim`` and ``embed(scans) -> (N, dim)``
         (:class:`lookaround.represent.Representation`).
     """
+    if weights is not None:
+        name = spec if isinstance(spec, str) else spec.name
+        if weights not in WEIGHTS or f"{name}-{weights}" not in REPRESENTATIONS:
+            shipped = sorted(n for n, r in REPRESENTATIONS.items() if r.pretrained)
+            raise InputError(
+                f"weights: {name!r} has no shipped weights {weights!r}; shipped: {shipped}"
+            )
+        if not isinstance(spec, str) and spec.checkpoint is not None:
+            raise InputError(f"weights: {name!r} is given a checkpoint too: keep one")
+        spec = f"{name}-{weights}"
     if isinstance(spec, str):
         spec = RepresentationSpec(spec)
     info = REPRESENTATIONS[check_representation(spec.name)]
@@ -235,7 +291,7 @@ def build_representation(
         from lookaround.represent.netfile import load_model
 
         return NetworkRepresentation(load_model(spec.checkpoint))
-    if info.network:
+    if info.network and not info.pretrained:
         options = {"seed": spec.seed, **options}
     options = {**dict(spec.options), **options}
     if info.needs_range_resolution and range_resolution is not None:
