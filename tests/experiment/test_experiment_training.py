@@ -487,19 +487,20 @@ def test_exported_weights_load_by_their_card_and_embed_as_the_trained_network(
     )
 
     folder, _, results = trained_run
+    trained = results.trained["kradar"]
     out = tmp_path / "weights"
-    argv = ["weights", "export", str(folder / "out"), "--experiment", str(folder / "exp.toml")]
+    training = str(trained.checkpoint.parent)  # other tests here train in the same run
+    argv = ["weights", "export", training, "--experiment", str(folder / "exp.toml")]
     assert cli.run([*argv, "--out", str(out)]) == 0
     cards = model_cards(out)
     assert list(cards) == ["kradar-pretrained"]
     card = cards["kradar-pretrained"]
-    trained = results.trained["kradar"]
     assert card.validation["epoch"] == trained.epoch
     assert card.validation["recall_at_1"] == pytest.approx(trained.val_recall_at_1)
     assert len(card.validation["history"]) == trained.epochs + 1
     assert card.data["train_scans"] == trained.n_train
     assert card.data["dataset"]["simulation"]["seed"] == 2
-    assert "lookaround train --experiment" in card.command
+    assert f"--out {folder / 'out'} && lookaround weights export" in card.command
     assert "kradar-pretrained" in (out / MODEL_CARD).read_text()
     net = load_pretrained("kradar-pretrained", out)
     dtypes = {k: v.dtype for k, v in read_checkpoint(out / card.file).model_state.items()}

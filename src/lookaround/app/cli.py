@@ -576,10 +576,12 @@ def weights_export(
     """Store the networks trained by an experiment as shipped weights: float16
     checkpoints, cards.json and MODEL_CARD.md."""
     from lookaround.experiment.export import export_weights
+    from lookaround.experiment.training import RECORD
 
+    run = run_folder.parent.parent if (run_folder / RECORD).is_file() else run_folder
     command = (
-        f"lookaround train --experiment {experiment} --out {run_folder} && "
-        f"lookaround weights export {run_folder} --experiment {experiment} --out {out}"
+        f"lookaround train --experiment {experiment} --out {run} && "
+        f"lookaround weights export {run} --experiment {experiment} --out {out}"
     )
     for name, card in export_weights(run_folder, experiment, out, command).items():
         console.print(f"{name}: {out / card.file} ({card.file_sha256[:12]})", markup=False)
