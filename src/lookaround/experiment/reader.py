@@ -99,11 +99,6 @@ def default_of(cls: type, name: str) -> Any:
     return field.default
 
 
-def hint_of(cls: type, name: str) -> Any:
-    """The type hint of field ``name`` of dataclass ``cls``, resolved."""
-    return get_type_hints(cls)[name]
-
-
 class Table:
     """A TOML table and its key path; :meth:`done` rejects keys nobody took."""
 
