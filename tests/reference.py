@@ -4,11 +4,15 @@
 time (as pySeqSLAM does); ``search_lines_loop`` does the same for the W-independent "lines"
 method; ``search_shift_add`` is the plain-numpy vectorisation (one shifted full-matrix add
 per trajectory step), which benchmarks/bench_search.py also uses as its baseline.
+``follow_costs_loop`` enumerates every path of the speed-following search, one move
+sequence at a time.
 ``patch_normalise_loop`` normalises one patch of one image at a time, as OpenSeqSLAM's
 ``patchNormalize.m`` does (real values, population std, edge remainders as patches).
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 
@@ -171,6 +175,33 @@ def search_shift_add(DD, W=10, vmin=0.8, vmax=1.2, rwindow=10):
     index[h : h + n_valid] = np.where(ok, np.minimum(best_row + h, n_map - 1), -1)
     score[h : h + n_valid] = np.where(ok, ratio, np.nan)
     return index, score
+
+
+def follow_costs_loop(DD, W, max_step, penalty, direction="forward", causal=False):
+    """``(n_map, n_query)``: the cheapest speed-following path through each row at each query
+    column, by enumerating every start row and every sequence of ``W`` moves in ``0 ..
+    max_step`` (negated backward), its cost the sum along it plus ``penalty`` per change of
+    move; NaN in the columns without a window, +inf where no path stays in the map."""
+    W = W + W % 2
+    h = W // 2
+    n_map, n_query = DD.shape
+    signs = {"forward": [1], "backward": [-1], "both": [1, -1]}[direction]
+    costs = np.full((n_map, n_query), np.nan)
+    queries = range(W, n_query) if causal else range(h, n_query - h)
+    anchor = W if causal else h
+    for q in queries:
+        first_col = q - anchor
+        costs[:, q] = np.inf
+        for sign in signs:
+            for start in range(n_map):
+                for moves in itertools.product(range(max_step + 1), repeat=W):
+                    rows = start + sign * np.concatenate([[0], np.cumsum(moves)])
+                    if rows.min() < 0 or rows.max() >= n_map:
+                        continue
+                    total = sum(DD[rows[k], first_col + k] for k in range(W + 1))
+                    total += penalty * sum(moves[k] != moves[k - 1] for k in range(1, W))
+                    costs[rows[anchor], q] = min(costs[rows[anchor], q], total)
+    return costs
 
 
 def patch_normalise_loop(images, size, flat_std=1e-6):

@@ -20,7 +20,7 @@ def batch(pair, W, R, direction, method, queries=slice(None)):
     return sequence_search(DD, W=W, rwindow=R, direction=direction, causal=True, method=method)
 
 
-@pytest.mark.parametrize("method", ["exact", "lines"])
+@pytest.mark.parametrize("method", ["exact", "lines", "follow"])
 @pytest.mark.parametrize("direction", ["forward", "backward", "both"])
 def test_streaming_equals_the_batch_causal_search(pair, method, direction):
     loc = Localiser(pair.map_desc, W=16, R=10, direction=direction, method=method)
@@ -91,6 +91,8 @@ def test_finds_the_reversed_stretch(pair):
             r"spans 800001 map rows, more than the map's \d+",
         ),
         ({"R": 100_000}, "R = 100000 exceeds the map's"),
+        ({"method": "follow", "candidates": 5}, "candidates: the follow method searches"),
+        ({"max_step": 0}, "max_step must be >= 1"),
     ],
 )
 def test_bad_settings(pair, kwargs, message):

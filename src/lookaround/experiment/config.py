@@ -76,7 +76,7 @@ from typing import Any
 from lookaround.core.errors import InputError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.match import SearchSettings
-from lookaround.match.registry import SEARCHES
+from lookaround.match.registry import SEARCHES, default_searches
 from lookaround.represent.config import NetConfig, TrainConfig
 from lookaround.represent.registry import (
     NETWORKS,
@@ -213,7 +213,7 @@ class ExperimentConfig:
     representations: tuple[RepresentationSpec, ...]
     grid: Grid
     map: int | None = None
-    searches: tuple[str, ...] = tuple(SEARCHES)
+    searches: tuple[str, ...] = field(default_factory=default_searches)
     search: SearchSettings = field(default_factory=SearchSettings)
     report: ReportOptions = field(default_factory=ReportOptions)
     train: TrainingOptions | None = None
@@ -284,7 +284,7 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
         if map_index in training:
             raise InputError(f"traversals.map = {map_index} is a training traversal")
     representations = _representations(top.array_of_tables("representations"), base)
-    searches = top.str_list("searches", default=list(SEARCHES), choices=tuple(SEARCHES))
+    searches = top.str_list("searches", default=list(default_searches()), choices=tuple(SEARCHES))
     grid_table = top.table("grid")
     grid = Grid(R=tuple(grid_table.int_list("R", minimum=2)), W=tuple(grid_table.int_list("W")))
     grid_table.done()

@@ -14,6 +14,9 @@ interval ``[0, n_map)`` at ``starts = [0]``. ``direction`` runs alongside the pr
 - :func:`search_exact`: the batch exact search, one profile per query, in parallel.
 - :func:`search_lines` (batch) and :func:`advance_lines` (one column online): running
   window sums along digital lines.
+- :func:`follow_profile`, :func:`search_follow` (batch) and :func:`follow_match` (one
+  window online): the speed-following search, cheapest monotone paths by dynamic
+  programming.
 - :func:`enhance_rows`, :func:`enhance_column`, :func:`standardise`: contrast enhancement
   of a matrix, of one column, of one entry.
 - :func:`finish_squared`, :func:`refine_squared`: squared distances from a BLAS product,
@@ -320,6 +323,182 @@ def search_lines(
                 profiles[q] = profile
             match = select(profile, direction, whole, end, whole, n_map, rwindow)
             _record(q, match, index_shift, n_map, index, score, dirs)
+
+
+@numba.njit(cache=True)
+def _follow_step(cur, nxt, low, column, shift, penalty):  # pragma: no cover - compiled
+    """One column of the speed-following programme: ``nxt[s, r]`` = ``column[r]`` + the
+    cheapest way to arrive at row ``r`` by a move of ``s`` rows (``r - shift * s`` before),
+    ``cur[s', p]`` plus ``penalty`` unless ``s' = s``; ``+inf`` where that row is outside
+    the map. ``low`` is scratch (``(n_map,)``); ``column`` empty adds nothing."""
+    n_states, n_map = cur.shape
+    for r in range(n_map):
+        low[r] = cur[0, r]
+    for s in range(1, n_states):
+        row = cur[s]
+        for r in range(n_map):
+            low[r] = min(low[r], row[r])
+    for s in range(n_states):
+        o = shift * s
+        lo = max(0, o)
+        hi = min(n_map, n_map + o)
+        out = nxt[s]
+        for r in range(0, min(lo, n_map)):
+            out[r] = np.inf
+        for r in range(max(hi, 0), n_map):
+            out[r] = np.inf
+        if hi <= lo:
+            continue
+        same = cur[s, lo - o : hi - o]
+        other = low[lo - o : hi - o]
+        target = out[lo:hi]
+        if column.shape[0] == 0:
+            for i in range(hi - lo):
+                target[i] = min(same[i], other[i] + penalty)
+        else:
+            values = column[lo:hi]
+            for i in range(hi - lo):
+                target[i] = values[i] + min(same[i], other[i] + penalty)
+
+
+@numba.njit(cache=True)
+def _follow_sweep(
+    columns, slots, first, last, shift, penalty, cur, nxt, low, add_last
+):  # pragma: no cover - compiled
+    """Cheapest paths over window steps ``first .. last`` (either order), ending at ``last``.
+
+    On return ``cur[s, r]`` (``nxt`` is scratch) is the lowest cost of a path over the
+    columns ``slots[first] .. slots[last]`` that is at row ``r`` at step ``last`` and made
+    its last move, ``s`` rows, there; each move is ``r -> r + shift * s`` per step of
+    ``first -> last``. ``add_last`` False leaves the column of ``last`` out of the cost.
+    Returns the buffer holding the result (``cur`` or ``nxt``).
+    """
+    start = columns[slots[first]]
+    for s in range(cur.shape[0]):
+        cur[s] = start
+    dt = 1 if last >= first else -1
+    empty = start[:0]
+    k = first
+    while k != last:
+        k += dt
+        column = columns[slots[k]] if (add_last or k != last) else empty
+        _follow_step(cur, nxt, low, column, shift, penalty)
+        cur, nxt = nxt, cur
+    return cur
+
+
+@numba.njit(cache=True)
+def follow_profile(
+    columns, slots, anchor, max_step, penalty, signs, profile, direction
+):  # pragma: no cover - compiled
+    """The speed-following profile: per anchor row, the cheapest monotone path through the
+    window, each query step advancing ``0 .. max_step`` map rows.
+
+    Args:
+        columns: ``(n_columns, n_map)`` column-major values (``DD.T`` or a ring of columns).
+        slots: ``(W + 1,)`` int64 rows of ``columns`` forming the window, oldest first.
+        anchor: the window step whose row is the profile row (``W/2`` centred, ``W``
+            causal), ``0 < anchor <= W``.
+        max_step: the largest move per step, in map rows.
+        penalty: added to a path's cost for every change of move between steps.
+        signs: ``(n_sets,)`` int8: +1 rows increase along the window (forward), -1 decrease.
+        profile: ``(n_map,)`` output: the path cost through each row at ``anchor`` (``+inf``
+            where none); direction: ``(n_map,)`` int8 output, the sign that attains it
+            (ties keep the first set).
+    """
+    n_map = columns.shape[1]
+    n_last = slots.shape[0] - 1
+    n_states = max_step + 1
+    buffers = np.empty((4, n_states, n_map))
+    low = np.empty(n_map)
+    profile[:] = np.inf
+    direction[:] = 0
+    for i in range(signs.shape[0]):
+        sign = signs[i]
+        before = _follow_sweep(
+            columns, slots, 0, anchor, sign, penalty, buffers[0], buffers[1], low, True
+        )
+        if anchor == n_last:
+            for s in range(n_states):
+                row = before[s]
+                for r in range(n_map):
+                    if row[r] < profile[r]:  # strict: ties stay with the first set
+                        profile[r] = row[r]
+                        direction[r] = sign
+            continue
+        # after: paths from the newest column back to the anchor, the anchor's column
+        # left out; state s is then the move out of the anchor row
+        after = _follow_sweep(
+            columns, slots, n_last, anchor, -sign, penalty, buffers[2], buffers[3], low, False
+        )
+        for r in range(n_map):
+            low_before = before[0, r]
+            low_after = after[0, r]
+            best = before[0, r] + after[0, r]
+            for s in range(1, n_states):
+                low_before = min(low_before, before[s, r])
+                low_after = min(low_after, after[s, r])
+                best = min(best, before[s, r] + after[s, r])
+            best = min(best, low_before + low_after + penalty)
+            if best < profile[r]:  # strict: ties stay with the first set
+                profile[r] = best
+                direction[r] = sign
+
+
+@numba.njit(cache=True, parallel=True)
+def search_follow(
+    ddt,
+    signs,
+    max_step,
+    penalty,
+    W,
+    anchor,
+    first_column,
+    q_lo,
+    q_hi,
+    rwindow,
+    index,
+    score,
+    dirs,
+    profiles,
+):  # pragma: no cover - compiled
+    """The speed-following search of queries ``q_lo <= q < q_hi``, in parallel over queries.
+
+    Args:
+        ddt: ``(n_query, n_map)`` ``DD.T``.
+        signs, max_step, penalty, anchor: as :func:`follow_profile`.
+        W: the window of query ``q`` is columns ``q + first_column .. q + first_column + W``.
+        q_lo, q_hi, rwindow, index, score, dirs, profiles: as :func:`search_exact`; the
+            reported index is the anchor row.
+    """
+    n_map = ddt.shape[1]
+    whole = np.zeros(1, dtype=np.int64)
+    end = np.full(1, n_map, dtype=np.int64)
+    for q in numba.prange(q_lo, q_hi):
+        slots = np.arange(q + first_column, q + first_column + W + 1)
+        profile = np.empty(n_map)
+        direction = np.empty(n_map, dtype=np.int8)
+        follow_profile(ddt, slots, anchor, max_step, penalty, signs, profile, direction)
+        if profiles.shape[0] > 1:
+            profiles[q] = profile
+        match = select(profile, direction, whole, end, whole, n_map, rwindow)
+        _record(q, match, 0, n_map, index, score, dirs)
+
+
+@numba.njit(cache=True)
+def follow_match(columns, slots, max_step, penalty, signs, rwindow):  # pragma: no cover
+    """The causal speed-following match of one window (the online search): the
+    :func:`follow_profile` anchored at the newest column, then :func:`select` over the
+    whole map; returns ``(row, score, direction)``."""
+    n_map = columns.shape[1]
+    profile = np.empty(n_map)
+    direction = np.empty(n_map, dtype=np.int8)
+    anchor = slots.shape[0] - 1
+    follow_profile(columns, slots, anchor, max_step, penalty, signs, profile, direction)
+    whole = np.zeros(1, dtype=np.int64)
+    return select(
+        profile, direction, whole, np.full(1, n_map, dtype=np.int64), whole, n_map, rwindow
+    )
 
 
 @numba.njit(cache=True)

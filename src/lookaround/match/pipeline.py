@@ -13,7 +13,7 @@ from lookaround.match.matches import Matches
 from lookaround.match.nearest import nearest_neighbour
 from lookaround.match.registry import SEARCHES, check_search
 from lookaround.match.search import sequence_search
-from lookaround.match.settings import SearchSettings
+from lookaround.match.settings import Method, SearchSettings
 
 
 def search_difference(
@@ -61,3 +61,13 @@ def match_descriptors(
     if settings is not None:
         settings.check_fits(*D.shape)
     return search_difference(D, settings, search)
+
+
+def search_follow(D: np.ndarray, settings: SearchSettings | None) -> Matches:
+    """The speed-following search of a raw ``(n_map, n_query)`` difference matrix: ``D``
+    contrast-enhanced over ``settings.R`` rows, then :func:`sequence_search` with
+    ``method="follow"`` and the rest of ``settings`` (the searches ``seqslam-follow`` and
+    ``lay-follow`` of the registry)."""
+    if settings is None:
+        raise InputError("settings: the speed-following search needs settings")
+    return search_difference(D, settings.replace(method=Method.FOLLOW))

@@ -74,19 +74,29 @@ class SearchInfo:
         return cast("SearchRun", getattr(importlib.import_module(module), attribute))
 
 
+_FOLLOW = "lookaround.match.pipeline:search_follow"
+
 SEARCHES: dict[str, SearchInfo] = {
     "nn": SearchInfo("NN", None),
     "seqslam": SearchInfo("SeqSLAM", "forward"),
     "lay": SearchInfo("LAY", "both"),
+    "seqslam-follow": SearchInfo("SeqSLAM-follow", "forward", _FOLLOW),
+    "lay-follow": SearchInfo("LAY-follow", "both", _FOLLOW),
 }
-"""Search names, in table order (the paper's: NN, SeqSLAM, LAY), then registered ones."""
+"""Search names, in table order: the paper's (NN, SeqSLAM, LAY), the speed-following
+SeqSLAM and LAY (``method="follow"``, :func:`lookaround.match.pipeline.search_follow`),
+then registered ones."""
 
 BUILT_IN: tuple[str, ...] = tuple(SEARCHES)
 """The searches that ship with lookaround (:func:`unregister_search` keeps them)."""
 
-SEQUENCE_SEARCHES: tuple[str, ...] = tuple(n for n, s in SEARCHES.items() if s.direction)
-"""The built-in searches that have R and W to tune (Table I); :func:`is_sequence_search`
-answers for registered ones too."""
+BY_NAME_ONLY: tuple[str, ...] = ("seqslam-follow", "lay-follow")
+"""Built-in searches that run only where an experiment lists them (each adds a grid
+search per representation): :func:`default_searches` leaves them out."""
+
+SEQUENCE_SEARCHES: tuple[str, ...] = ("seqslam", "lay")
+"""The paper's sequence searches (its Tables I and II have their numbers);
+:func:`is_sequence_search` answers for every search that has R and W to tune."""
 
 
 def register_search(name: str, info: SearchInfo) -> SearchInfo:
@@ -107,6 +117,12 @@ def unregister_search(name: str) -> None:
     if name in BUILT_IN:
         raise InputError(f"name: {name!r} is a built-in search")
     SEARCHES.pop(check_search(name, "name"))
+
+
+def default_searches() -> tuple[str, ...]:
+    """The searches an experiment runs when it lists none: every registered one in table
+    order but :data:`BY_NAME_ONLY`."""
+    return tuple(name for name in SEARCHES if name not in BY_NAME_ONLY)
 
 
 def check_search(name: str, argument: str = "search") -> str:

@@ -20,6 +20,14 @@ Two methods:
   each line, so the cost does not depend on ``W``. Each line deviates from the exact
   trajectory with the same start by at most one row; the benchmark measures how often the
   matches differ.
+- ``"follow"``: the speed-following search. A path visits one row per window column and
+  each step advances ``0 .. max_step`` map rows (forward; backward it goes down by as
+  many), so a query that stops (a move of 0), slows down or speeds up is followed, and a
+  map that stopped is passed by moves of 2 or more. Its cost is the sum of ``DD`` along it
+  plus ``step_penalty`` per change of move; the profile row is the path's row at the
+  query column (the centre of a centred window, the newest column of a causal one), and
+  the profile is the cheapest path through each row there (a dynamic programme, two
+  sweeps towards the query column). Both directions take the cheaper direction per row.
 
 The compiled kernels (:func:`~lookaround.match.kernels.search_exact`,
 :func:`~lookaround.match.kernels.search_lines`, the selection rule
@@ -55,8 +63,9 @@ def sequence_search(
 
     Returns:
         Matches of length ``n_query``. Centred: defined for ``h <= q < n_query - h``; causal:
-        for ``q >= W``. Forward: ``index = r* + h`` where ``r*`` is the best start row
-        (clipped to the last row, reachable only when ``vmin*W < h``). Backward:
+        for ``q >= W``. Method ``follow``: ``index`` is the best path's row at column ``q``,
+        in every direction. Otherwise, forward: ``index = r* + h`` where ``r*`` is the best
+        start row (clipped to the last row, reachable only when ``vmin*W < h``). Backward:
         ``index = r* - h`` (clipped to 0). Both: the best centre row ``c`` of
         ``min(F[c - h], B[c + h])``; direction +1 where the forward trajectory attains it
         (ties count as forward). Score = best / second best, where the second best is the
@@ -79,8 +88,8 @@ def trajectory_costs(
     Returns:
         ``(n_map, n_query)`` float64: entry ``[r, q]`` is the lowest cost of a trajectory
         whose profile row is ``r`` for query ``q`` (start row for one direction, centre row
-        for both, row at ``q`` when causal; see :func:`sequence_search`); +inf where no
-        trajectory fits in the map, NaN in the columns that have no window.
+        for both, row at ``q`` when causal or ``follow``; see :func:`sequence_search`);
+        +inf where no trajectory fits in the map, NaN in the columns that have no window.
     """
     if settings is None:
         fields.setdefault("direction", Direction.FORWARD)
@@ -108,7 +117,24 @@ def _run(DD: np.ndarray, settings: SearchSettings, keep_costs: bool):
     if q_hi > q_lo:
         ddt = kernels.transpose(DD)
         rwindow = settings.rwindow
-        if settings.method is Method.EXACT:
+        if settings.method is Method.FOLLOW:
+            kernels.search_follow(
+                ddt,
+                signs,
+                settings.max_step,
+                settings.step_penalty,
+                W,
+                W if settings.causal else h,
+                first_column,
+                q_lo,
+                q_hi,
+                rwindow,
+                index,
+                score,
+                dirs,
+                costs,
+            )
+        elif settings.method is Method.EXACT:
             kernels.search_exact(
                 ddt,
                 settings.anchor_offsets(),

@@ -33,6 +33,7 @@ class Method(str, Enum):
 
     EXACT = "exact"
     LINES = "lines"
+    FOLLOW = "follow"  # the cheapest monotone path: the vehicle's speed may change
 
 
 def velocity_moves(W: int, vmin: float, vmax: float) -> np.ndarray:
@@ -65,8 +66,14 @@ class SearchSettings:
         vmin, vmax: map rows travelled per query scan, finite, ``0 <= vmin <= vmax``.
         rwindow: rows around the best match excluded when looking for the second best.
         direction: forward (SeqSLAM), backward, or both (LAY).
-        method: exact trajectories, or digital lines whose cost does not depend on ``W``.
-        n_velocities: slopes of the lines method (ignored by the exact one).
+        method: exact trajectories, digital lines whose cost does not depend on ``W``, or
+            ``follow``: the cheapest path whose every query step advances ``0 ..
+            max_step`` map rows (``vmin``, ``vmax`` unused), so stops and speed changes
+            are followed.
+        n_velocities: slopes of the lines method (ignored by the others).
+        max_step: the follow method's largest move per query scan, in map rows (>= 1).
+        step_penalty: the follow method's cost per change of move between consecutive
+            query scans (>= 0, in the units of the enhanced difference matrix).
         causal: the window is the ``W + 1`` columns ending at the query (online use)
             instead of the centred ``q - W/2 .. q + W/2``.
     """
@@ -80,6 +87,8 @@ class SearchSettings:
     method: Method = Method.EXACT
     n_velocities: int = 5
     causal: bool = False
+    max_step: int = 2
+    step_penalty: float = 0.0
 
     def __post_init__(self) -> None:
         W = positive_int(self.W, "W")
@@ -102,6 +111,11 @@ class SearchSettings:
         set_(self, "vmin", vmin)
         set_(self, "vmax", vmax)
         set_(self, "causal", bool(self.causal))
+        set_(self, "max_step", positive_int(self.max_step, "max_step"))
+        penalty = float(self.step_penalty)
+        if not (np.isfinite(penalty) and penalty >= 0):
+            raise InputError(f"step_penalty must be finite and >= 0, got {self.step_penalty!r}")
+        set_(self, "step_penalty", penalty)
 
     @classmethod
     def build(cls, settings: SearchSettings | None = None, **fields: Any) -> SearchSettings:
@@ -169,19 +183,21 @@ class SearchSettings:
 
     def check_fits(self, n_map: int, n_query: int | None = None, where: str = "") -> None:
         """InputError naming W or R unless the search fits the data: ``R <= n_map`` map rows,
-        the slowest trajectory (``floor(W * vmin) + 1`` rows) within the map, more than
-        ``W/2`` map rows for the centred search in both directions, and, when
-        ``n_query`` is given, a window's ``W + 1`` scans within the query."""
+        the slowest trajectory (``floor(W * vmin) + 1`` rows; one for ``follow``) within the
+        map, more than ``W/2`` map rows for the centred constant-speed search in both
+        directions, and, when ``n_query`` is given, a window's ``W + 1`` scans within the
+        query."""
         at = f"{where}: " if where else ""
         if self.R > n_map:
             raise InputError(f"{at}R = {self.R} exceeds the map's {n_map} rows")
-        span = int(np.floor(self.W * self.vmin)) + 1
+        follow = self.method is Method.FOLLOW  # a path may stay on one row
+        span = 1 if follow else int(np.floor(self.W * self.vmin)) + 1
         if span > n_map:
             raise InputError(
                 f"{at}W = {self.W}: its slowest trajectory (vmin = {self.vmin:g}) spans {span} "
                 f"map rows, more than the map's {n_map}"
             )
-        if self.direction is Direction.BOTH and not self.causal and n_map <= self.half:
+        if self.direction is Direction.BOTH and not (self.causal or follow) and n_map <= self.half:
             raise InputError(
                 f"{at}W = {self.W}: the search in both directions matches the row W/2 = "
                 f"{self.half} rows from a trajectory's start, which needs more than "

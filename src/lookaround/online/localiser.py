@@ -3,7 +3,8 @@
 Each update takes the live scan's descriptor, computes its distances to every map
 descriptor, contrast-enhances that one column (``enhance_contrast(..., shift="bound")``,
 which needs no other column) and runs the causal sequence search over the last ``W + 1``
-columns (see :func:`lookaround.match.sequence_search` with ``causal=True``), with the
+columns (constant-speed trajectories, digital lines, or the speed-following paths of
+``method="follow"``) (see :func:`lookaround.match.sequence_search` with ``causal=True``), with the
 kernels of :mod:`lookaround.match.kernels`. The result equals the batch causal search
 over the same columns.
 
@@ -84,8 +85,10 @@ class Localiser:
         map_descriptors: ``(n_map, d)`` descriptors of the teach run, in driving order.
         settings: the search (:class:`~lookaround.match.SearchSettings`), by default
             :data:`LOCALISER_SETTINGS`; always run causal (its ``causal`` is set).
-        W, R, vmin, vmax, rwindow, direction, method, n_velocities: fields that replace
-            those of ``settings`` when given (see :class:`~lookaround.match.SearchSettings`).
+        W, R, vmin, vmax, rwindow, direction, method, n_velocities, max_step, step_penalty:
+            fields that replace those of ``settings`` when given (see
+            :class:`~lookaround.match.SearchSettings`; ``method="follow"`` searches the
+            whole map, without ``candidates``).
         map_poses: optional ``(n_map, 3)`` poses reported with each match.
         projection: optional ``(mean (D,), components (d, D))`` applied to each live
             descriptor first (a map stored PCA-reduced).
@@ -121,6 +124,8 @@ class Localiser:
         direction: Direction | str | None = None,
         method: Method | str | None = None,
         n_velocities: int | None = None,
+        max_step: int | None = None,
+        step_penalty: float | None = None,
         map_poses: np.ndarray | None = None,
         projection: tuple[np.ndarray, np.ndarray] | None = None,
         precision: str = "float64",
@@ -146,6 +151,8 @@ class Localiser:
             "direction": direction,
             "method": method,
             "n_velocities": n_velocities,
+            "max_step": max_step,
+            "step_penalty": step_penalty,
         }
         self.settings = SearchSettings.build(
             LOCALISER_SETTINGS if settings is None else settings,
@@ -199,6 +206,11 @@ class Localiser:
                 raise InputError(
                     f"candidate_votes must be <= W + 1 = {s.W + 1} (the scans in the "
                     f"window), got {votes}"
+                )
+            if s.method is Method.FOLLOW:
+                raise InputError(
+                    "candidates: the follow method searches the whole map; leave out "
+                    "candidates or use method 'exact' or 'lines'"
                 )
             self._stage = CandidateStage(
                 self._map, self._map_sq, make_index(desc, candidate_index), K, votes, s
@@ -311,6 +323,10 @@ class Localiser:
         if t < s.W:
             return -1, np.nan, 0
         slots = np.arange(t - s.W, t + 1) % n_keep  # the window, oldest column first
+        if s.method is Method.FOLLOW:
+            return kernels.follow_match(
+                self._columns, slots, s.max_step, s.step_penalty, s.signs, s.rwindow
+            )
         lo, hi = self._chunks
         profile = np.empty(self.n_map)
         direction = np.empty(self.n_map, dtype=np.int8)

@@ -1,0 +1,154 @@
+"""The speed-following search (``method="follow"``): its dynamic programme against a
+literal enumeration of every admissible path, its matches under stops and speed changes,
+and its settings."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from reference import follow_costs_loop, select_row
+
+from lookaround.core.errors import InputError
+from lookaround.match import SearchSettings, enhance_contrast, sequence_search, trajectory_costs
+from lookaround.match.pipeline import search_difference
+from lookaround.match.registry import SEARCHES, default_searches, is_sequence_search
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_map=st.integers(1, 8),
+    n_query=st.integers(1, 9),
+    W=st.integers(1, 4),
+    max_step=st.integers(1, 3),
+    penalty=st.sampled_from([0.0, 0.25, 2.0]),
+    direction=st.sampled_from(["forward", "backward", "both"]),
+    causal=st.booleans(),
+    rwindow=st.integers(0, 5),
+)
+def test_programme_equals_enumeration_of_every_path(
+    seed, n_map, n_query, W, max_step, penalty, direction, causal, rwindow
+):
+    """Costs equal the literal minimum over every admissible path; the match is the
+    selection rule over those costs, the reported row the path's row at the query."""
+    DD = np.random.default_rng(seed).random((n_map, n_query))
+    s = SearchSettings(
+        W=W,
+        method="follow",
+        max_step=max_step,
+        step_penalty=penalty,
+        direction=direction,
+        causal=causal,
+        rwindow=rwindow,
+    )
+    ref = follow_costs_loop(DD, W, max_step, penalty, direction, causal)
+    costs = trajectory_costs(DD, s)
+    np.testing.assert_allclose(costs, ref, rtol=1e-12, atol=0, equal_nan=True)
+    m = sequence_search(DD, s)
+    for q in range(n_query):
+        if np.isnan(ref[:, q]).all():
+            assert m.index[q] == -1 and np.isnan(m.score[q]) and m.direction[q] == 0
+            continue
+        row, score = select_row(costs[:, q], s.rwindow)
+        assert m.index[q] == row
+        np.testing.assert_equal(m.score[q], score)
+
+
+def stop_and_go(rng, noise=0.3):
+    """A map driven at one row per scan and a query that stops, crawls and hurries:
+    ``(D, true rows of the query, mask of its columns inside stops)``."""
+    parts = [
+        np.arange(0, 60),  # moving
+        np.full(40, 60),  # a 40-scan stop
+        np.arange(60, 120),
+        np.repeat(np.arange(120, 150), 2),  # half speed: a map row for two scans
+        np.arange(150, 210, 2),  # double speed (the map stopped or crawled)
+        np.full(25, 210),  # a 25-scan stop
+        np.arange(210, 260),
+    ]
+    rows = np.concatenate(parts)
+    stopped = np.zeros(len(rows), dtype=bool)
+    stopped[60:100] = True
+    stopped[60 + 40 + 60 + 60 + 30 : 60 + 40 + 60 + 60 + 30 + 25] = True
+    n_map = 270
+    D = 1.0 + noise * rng.random((n_map, len(rows)))
+    D[rows, np.arange(len(rows))] = noise * rng.random(len(rows))
+    return D, rows, stopped
+
+
+@pytest.mark.parametrize("causal", [False, True])
+@pytest.mark.parametrize("search", ["seqslam", "lay"])
+def test_stops_of_known_length_defeat_constant_speed_and_are_followed(search, causal):
+    D, rows, stopped = stop_and_go(np.random.default_rng(3))
+    s = SearchSettings(W=20, R=10, direction=SEARCHES[search].direction, causal=causal)
+    constant = search_difference(D, s, search)
+    follow = search_difference(D, s, f"{search}-follow")
+    defined = follow.defined
+    assert defined.sum() == len(rows) - (20 if causal else 20)
+    np.testing.assert_array_equal(follow.index[defined], rows[defined])
+    assert (follow.direction[defined] == 1).all()
+    inside = stopped & constant.defined
+    wrong = np.abs(constant.index[inside] - rows[inside]) > 2
+    assert wrong.mean() > 0.3  # the constant-speed search loses the stopped vehicle
+
+
+def test_a_stretch_driven_the_other_way_is_followed_backward():
+    rng = np.random.default_rng(4)
+    rows = np.concatenate([np.arange(0, 80), np.full(30, 80), np.arange(80, 20, -1)])
+    D = 1.0 + 0.3 * rng.random((100, len(rows)))
+    D[rows, np.arange(len(rows))] = 0.3 * rng.random(len(rows))
+    m = search_difference(D, SearchSettings(W=10, R=10), "lay-follow")
+    back = (np.arange(len(rows)) >= 80 + 30 + 5) & m.defined
+    assert (m.direction[back] == -1).all()
+    np.testing.assert_array_equal(m.index[m.defined], rows[m.defined])
+
+
+def test_step_penalty_prefers_steady_paths():
+    """A path that changes its move pays for it: with a penalty larger than any saving the
+    cheapest path is the steady one."""
+    DD = np.ones((6, 5))
+    DD[[0, 1, 2, 3, 4], range(5)] = 0.5  # steady: one row per scan, 2.5
+    DD[2, 1] = 0.1  # rows 0, 2, 2, 3, 4 (moves 2, 0, 1, 1): 2.1 and two changes
+    free = trajectory_costs(DD, W=4, method="follow", direction="forward", causal=True)
+    steep = trajectory_costs(
+        DD, W=4, method="follow", direction="forward", causal=True, step_penalty=10.0
+    )
+    assert free[4, 4] == pytest.approx(2.1)
+    assert steep[4, 4] == pytest.approx(2.5)
+    some = trajectory_costs(
+        DD, W=4, method="follow", direction="forward", causal=True, step_penalty=0.1
+    )
+    assert some[4, 4] == pytest.approx(2.3)
+
+
+def test_follow_searches_are_sequence_searches_run_by_name_only():
+    for name in ("seqslam-follow", "lay-follow"):
+        assert is_sequence_search(name) and name not in default_searches()
+    assert SEARCHES["lay-follow"].direction == "both"
+    with pytest.raises(InputError, match="needs settings"):
+        search_difference(np.ones((5, 5)), None, "lay-follow")
+    D = np.random.default_rng(0).random((40, 30))
+    s = SearchSettings(W=6, R=5, direction="both")
+    got = search_difference(D, s, "lay-follow")
+    want = sequence_search(enhance_contrast(D, R=5), s.replace(method="follow"))
+    np.testing.assert_array_equal(got.index, want.index)
+    np.testing.assert_array_equal(got.score, want.score)
+
+
+@pytest.mark.parametrize(
+    "fields, message",
+    [
+        ({"max_step": 0}, "max_step must be >= 1"),
+        ({"step_penalty": -1.0}, "step_penalty must be finite and >= 0"),
+        ({"step_penalty": np.nan}, "step_penalty must be finite and >= 0"),
+    ],
+)
+def test_bad_follow_settings_are_named(fields, message):
+    with pytest.raises(InputError, match=message):
+        SearchSettings(method="follow", **fields)
+
+
+def test_a_path_may_stay_on_one_row_so_a_tiny_map_fits():
+    SearchSettings(W=20, R=2, method="follow").check_fits(2, 21)
+    with pytest.raises(InputError, match="slowest trajectory"):
+        SearchSettings(W=20, R=2).check_fits(2, 21)
