@@ -2,7 +2,10 @@
 
 1. Exact forward search vs the plain-numpy shift-and-add formulation kept in
    tests/reference.py, on a 2000 x 2000 matrix (W=10, v 0.8-1.2); both directions vs forward.
-2. The W-independent "lines" method on a structured 9000 x 9000 matrix (a synthetic
+2. The speed-following search (``method="follow"``, moves 0..max_step rows per scan) vs
+   the exact constant-speed search, both at W=60 on a 2000 x 2000 matrix, forward and
+   both directions.
+3. The W-independent "lines" method on a structured 9000 x 9000 matrix (a synthetic
    traversal pair, about one Oxford traversal each) at W=60 in both directions, and its
    difference from the exact method on a slice of 600 queries against the full map.
 
@@ -60,6 +63,24 @@ def exact_vs_numpy(n: int, repeats: int) -> None:
     print(f"forward equals baseline: indices {same}, max score difference {err:.1e}\n")
 
 
+def follow_vs_exact(n: int, W: int, repeats: int) -> None:
+    rng = np.random.default_rng(1)
+    DD = enhance_contrast(rng.random((n, n)), R=10)
+    print(f"## speed-following vs exact constant-speed, {n} x {n}, W={W}")
+    for direction in ("forward", "both"):
+        for method in ("exact", "follow"):  # compile outside the timing
+            sequence_search(DD[:100, :100], W=W, direction=direction, method=method)
+        t_exact, _ = best_of(repeats, sequence_search, DD, W=W, direction=direction)
+        t_follow, _ = best_of(
+            repeats, sequence_search, DD, W=W, direction=direction, method="follow"
+        )
+        print(
+            f"{direction:8s} exact {t_exact:7.3f} s, follow (max_step 2) {t_follow:7.3f} s: "
+            f"{t_follow / t_exact:5.2f}x exact"
+        )
+    print()
+
+
 def lines_on_structured(n: int, W: int, R: int, n_compare: int, repeats: int) -> None:
     start = time.perf_counter()
     pair = synthetic_pair(n, seed=0)
@@ -109,9 +130,11 @@ def main() -> None:
     args = parser.parse_args()
     if args.quick:
         exact_vs_numpy(500, repeats=2)
+        follow_vs_exact(500, W=60, repeats=1)
         lines_on_structured(1500, W=60, R=37, n_compare=200, repeats=1)
     else:
         exact_vs_numpy(2000, repeats=3)
+        follow_vs_exact(2000, W=60, repeats=2)
         lines_on_structured(9000, W=60, R=37, n_compare=600, repeats=2)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"\npeak resident memory of this process: {peak:.0f} MiB")

@@ -177,30 +177,34 @@ def search_shift_add(DD, W=10, vmin=0.8, vmax=1.2, rwindow=10):
     return index, score
 
 
-def follow_costs_loop(DD, W, max_step, penalty, direction="forward", causal=False):
+def follow_costs_loop(DD, W, max_step, penalty, direction="forward", causal=False, partial=False):
     """``(n_map, n_query)``: the cheapest speed-following path through each row at each query
-    column, by enumerating every start row and every sequence of ``W`` moves in ``0 ..
-    max_step`` (negated backward), its cost the sum along it plus ``penalty`` per change of
-    move; NaN in the columns without a window, +inf where no path stays in the map."""
+    column, by enumerating every start row and every sequence of moves in ``0 .. max_step``
+    (negated backward) over the window, its cost the sum along it plus ``penalty`` per
+    change of move; NaN in the columns without a window, +inf where no path stays in the
+    map. ``partial``: every column, its window cut to the matrix's columns."""
     W = W + W % 2
     h = W // 2
     n_map, n_query = DD.shape
     signs = {"forward": [1], "backward": [-1], "both": [1, -1]}[direction]
     costs = np.full((n_map, n_query), np.nan)
-    queries = range(W, n_query) if causal else range(h, n_query - h)
-    anchor = W if causal else h
-    for q in queries:
-        first_col = q - anchor
+    before, after = (W, 0) if causal else (h, h)
+    for q in range(n_query):
+        first, last = q - before, q + after
+        if partial:
+            first, last = max(first, 0), min(last, n_query - 1)
+        elif first < 0 or last >= n_query:
+            continue
         costs[:, q] = np.inf
         for sign in signs:
             for start in range(n_map):
-                for moves in itertools.product(range(max_step + 1), repeat=W):
-                    rows = start + sign * np.concatenate([[0], np.cumsum(moves)])
+                for moves in itertools.product(range(max_step + 1), repeat=last - first):
+                    rows = start + sign * np.concatenate([[0], np.cumsum(moves, dtype=int)])
                     if rows.min() < 0 or rows.max() >= n_map:
                         continue
-                    total = sum(DD[rows[k], first_col + k] for k in range(W + 1))
-                    total += penalty * sum(moves[k] != moves[k - 1] for k in range(1, W))
-                    costs[rows[anchor], q] = min(costs[rows[anchor], q], total)
+                    total = sum(DD[rows[k], first + k] for k in range(last - first + 1))
+                    total += penalty * sum(moves[k] != moves[k - 1] for k in range(1, len(moves)))
+                    costs[rows[q - first], q] = min(costs[rows[q - first], q], total)
     return costs
 
 

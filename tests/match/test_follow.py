@@ -25,9 +25,10 @@ from lookaround.match.registry import SEARCHES, default_searches, is_sequence_se
     direction=st.sampled_from(["forward", "backward", "both"]),
     causal=st.booleans(),
     rwindow=st.integers(0, 5),
+    partial=st.booleans(),
 )
 def test_programme_equals_enumeration_of_every_path(
-    seed, n_map, n_query, W, max_step, penalty, direction, causal, rwindow
+    seed, n_map, n_query, W, max_step, penalty, direction, causal, rwindow, partial
 ):
     """Costs equal the literal minimum over every admissible path; the match is the
     selection rule over those costs, the reported row the path's row at the query."""
@@ -40,8 +41,9 @@ def test_programme_equals_enumeration_of_every_path(
         direction=direction,
         causal=causal,
         rwindow=rwindow,
+        partial=partial,
     )
-    ref = follow_costs_loop(DD, W, max_step, penalty, direction, causal)
+    ref = follow_costs_loop(DD, W, max_step, penalty, direction, causal, partial)
     costs = trajectory_costs(DD, s)
     np.testing.assert_allclose(costs, ref, rtol=1e-12, atol=0, equal_nan=True)
     m = sequence_search(DD, s)
@@ -152,3 +154,47 @@ def test_a_path_may_stay_on_one_row_so_a_tiny_map_fits():
     SearchSettings(W=20, R=2, method="follow").check_fits(2, 21)
     with pytest.raises(InputError, match="slowest trajectory"):
         SearchSettings(W=20, R=2).check_fits(2, 21)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    n_map=st.integers(3, 20),
+    n_query=st.integers(1, 20),
+    W=st.integers(1, 8),
+    direction=st.sampled_from(["forward", "backward", "both"]),
+    causal=st.booleans(),
+)
+def test_partial_windows_sum_the_trajectories_over_the_columns_they_have(
+    seed, n_map, n_query, W, direction, causal
+):
+    """The exact search with ``partial``: every column has a profile, the same trajectories
+    summed over the window's columns inside the matrix; full windows are unchanged."""
+    DD = np.random.default_rng(seed).random((n_map, n_query))
+    s = SearchSettings(W=W, vmin=0.5, vmax=1.5, direction=direction, causal=causal)
+    full = trajectory_costs(DD, s)
+    part = trajectory_costs(DD, s.replace(partial=True))
+    assert not np.isnan(part).any()
+    has_full = ~np.isnan(full[0])
+    np.testing.assert_array_equal(part[:, has_full], full[:, has_full])
+    offsets = s.anchor_offsets()
+    first_step = -s.W if causal else -s.half
+    for q in np.flatnonzero(~has_full):
+        columns = q + first_step + np.arange(s.W + 1)
+        used = (columns >= 0) & (columns < n_query)
+        ref = np.full(n_map, np.inf)
+        for r in range(n_map):
+            for rows in r + offsets.reshape(-1, s.W + 1):
+                if rows[used].min() >= 0 and rows[used].max() < n_map:
+                    ref[r] = min(ref[r], DD[rows[used], columns[used]].sum())
+        np.testing.assert_allclose(part[:, q], ref, rtol=1e-12)
+    m = sequence_search(DD, s.replace(partial=True))
+    assert m.defined.all() or n_map <= s.rwindow
+
+
+def test_partial_windows_are_refused_by_the_lines_method_and_loosen_the_fit():
+    with pytest.raises(InputError, match="partial windows need method"):
+        SearchSettings(method="lines", partial=True)
+    SearchSettings(W=20, R=2, partial=True).check_fits(40, 5)
+    with pytest.raises(InputError, match="a window is W \\+ 1"):
+        SearchSettings(W=20, R=2).check_fits(40, 5)

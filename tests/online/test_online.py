@@ -31,6 +31,26 @@ def test_streaming_equals_the_batch_causal_search(pair, method, direction):
     np.testing.assert_allclose(score, ref.score, rtol=1e-9, equal_nan=True)
 
 
+@pytest.mark.parametrize("method", ["exact", "follow"])
+def test_partial_windows_match_from_the_first_scan_as_the_batch_search(pair, method):
+    loc = Localiser(pair.map_desc, W=16, R=10, direction="both", method=method, partial=True)
+    index, score, dirs = stream(loc, pair.query_desc[:60])
+    D = difference_matrix(pair.map_desc, pair.query_desc[:60])
+    ref = sequence_search(
+        enhance_contrast(D, 10, shift="bound"),
+        W=16,
+        rwindow=10,
+        direction="both",
+        causal=True,
+        method=method,
+        partial=True,
+    )
+    assert (index >= 0).all()
+    np.testing.assert_array_equal(index, ref.index)
+    np.testing.assert_array_equal(dirs, ref.direction)
+    np.testing.assert_allclose(score, ref.score, rtol=1e-9, equal_nan=True)
+
+
 def test_window_fills_before_matching_and_poses_are_reported(pair):
     poses = np.column_stack([pair.map_xy, np.zeros(len(pair.map_xy))])
     loc = Localiser(pair.map_desc, W=10, R=10, map_poses=poses)
@@ -93,6 +113,7 @@ def test_finds_the_reversed_stretch(pair):
         ({"R": 100_000}, "R = 100000 exceeds the map's"),
         ({"method": "follow", "candidates": 5}, "candidates: the follow method searches"),
         ({"max_step": 0}, "max_step must be >= 1"),
+        ({"partial": True, "method": "exact", "candidates": 5}, "candidates: partial windows"),
     ],
 )
 def test_bad_settings(pair, kwargs, message):

@@ -169,6 +169,15 @@ def region_profile(
 
 
 @numba.njit(cache=True)
+def _window_steps(first, n_steps, n_columns, partial):  # pragma: no cover - compiled
+    """``(k_lo, k_hi)``: the steps ``k_lo <= k < k_hi`` of a window whose step 0 is column
+    ``first``: all ``n_steps``, or with ``partial`` those on columns ``0 .. n_columns - 1``."""
+    if not partial:
+        return 0, n_steps
+    return max(0, -first), min(n_steps, n_columns - first)
+
+
+@numba.njit(cache=True)
 def _record(q, match, index_shift, n_map, index, score, dirs):  # pragma: no cover
     """Store the match ``(row, score, direction)`` of query ``q``, its row shifted by
     ``index_shift`` and clipped to the map; nothing without a match."""
@@ -190,6 +199,7 @@ def search_exact(
     q_hi,
     index_shift,
     rwindow,
+    partial,
     index,
     score,
     dirs,
@@ -204,21 +214,26 @@ def search_exact(
             q + first_column + W``.
         index_shift: added to the best anchor row to give the reported index (clipped).
         rwindow: as :func:`select`.
+        partial: a window that reaches past the first or last column keeps the steps it
+            has (the trajectories summed over those columns only).
         index, score, dirs: ``(n_query,)`` outputs (int64, float64, int8), written at the
             searched queries that have a match.
-        profiles: ``(n_query, n_map)`` output of every profile, or a ``(1, 1)`` placeholder
+        profiles: ``(n_query, n_map)`` output of every profile, or a ``(0, 1)`` placeholder
             when they are not wanted.
     """
-    n_map = ddt.shape[1]
+    n_query, n_map = ddt.shape
     n_steps = offsets.shape[2]
     whole = np.zeros(1, dtype=np.int64)
     end = np.full(1, n_map, dtype=np.int64)
     for q in numba.prange(q_lo, q_hi):
-        slots = np.arange(q + first_column, q + first_column + n_steps)
+        first = q + first_column
+        k_lo, k_hi = _window_steps(first, n_steps, n_query, partial)
+        slots = np.arange(first + k_lo, first + k_hi)
         profile = np.empty(n_map)
         direction = np.empty(n_map, dtype=np.int8)
-        interval_profile(ddt, slots, offsets, signs, 0, n_map, profile, direction)
-        if profiles.shape[0] > 1:
+        steps = offsets[:, :, k_lo:k_hi]
+        interval_profile(ddt, slots, steps, signs, 0, n_map, profile, direction)
+        if profiles.shape[0] > 0:
             profiles[q] = profile
         match = select(profile, direction, whole, end, whole, n_map, rwindow)
         _record(q, match, index_shift, n_map, index, score, dirs)
@@ -319,7 +334,7 @@ def search_lines(
                         if value < profile[c]:  # strict: ties stay with the first set
                             profile[c] = value
                             direction[c] = signs[s]
-            if profiles.shape[0] > 1:
+            if profiles.shape[0] > 0:
                 profiles[q] = profile
             match = select(profile, direction, whole, end, whole, n_map, rwindow)
             _record(q, match, index_shift, n_map, index, score, dirs)
@@ -398,7 +413,7 @@ def follow_profile(
         columns: ``(n_columns, n_map)`` column-major values (``DD.T`` or a ring of columns).
         slots: ``(W + 1,)`` int64 rows of ``columns`` forming the window, oldest first.
         anchor: the window step whose row is the profile row (``W/2`` centred, ``W``
-            causal), ``0 < anchor <= W``.
+            causal; less in a partial window), ``0 <= anchor < len(slots)``.
         max_step: the largest move per step, in map rows.
         penalty: added to a path's cost for every change of move between steps.
         signs: ``(n_sets,)`` int8: +1 rows increase along the window (forward), -1 decrease.
@@ -457,6 +472,7 @@ def search_follow(
     q_lo,
     q_hi,
     rwindow,
+    partial,
     index,
     score,
     dirs,
@@ -468,18 +484,20 @@ def search_follow(
         ddt: ``(n_query, n_map)`` ``DD.T``.
         signs, max_step, penalty, anchor: as :func:`follow_profile`.
         W: the window of query ``q`` is columns ``q + first_column .. q + first_column + W``.
-        q_lo, q_hi, rwindow, index, score, dirs, profiles: as :func:`search_exact`; the
-            reported index is the anchor row.
+        q_lo, q_hi, rwindow, partial, index, score, dirs, profiles: as
+            :func:`search_exact`; the reported index is the anchor row.
     """
-    n_map = ddt.shape[1]
+    n_query, n_map = ddt.shape
     whole = np.zeros(1, dtype=np.int64)
     end = np.full(1, n_map, dtype=np.int64)
     for q in numba.prange(q_lo, q_hi):
-        slots = np.arange(q + first_column, q + first_column + W + 1)
+        first = q + first_column
+        k_lo, k_hi = _window_steps(first, W + 1, n_query, partial)
+        slots = np.arange(first + k_lo, first + k_hi)
         profile = np.empty(n_map)
         direction = np.empty(n_map, dtype=np.int8)
-        follow_profile(ddt, slots, anchor, max_step, penalty, signs, profile, direction)
-        if profiles.shape[0] > 1:
+        follow_profile(ddt, slots, anchor - k_lo, max_step, penalty, signs, profile, direction)
+        if profiles.shape[0] > 0:
             profiles[q] = profile
         match = select(profile, direction, whole, end, whole, n_map, rwindow)
         _record(q, match, 0, n_map, index, score, dirs)

@@ -63,7 +63,8 @@ def sequence_search(
 
     Returns:
         Matches of length ``n_query``. Centred: defined for ``h <= q < n_query - h``; causal:
-        for ``q >= W``. Method ``follow``: ``index`` is the best path's row at column ``q``,
+        for ``q >= W``; with ``partial`` for every column, a window that reaches past the
+        first or last column summed over the columns it has. Method ``follow``: ``index`` is the best path's row at column ``q``,
         in every direction. Otherwise, forward: ``index = r* + h`` where ``r*`` is the best
         start row (clipped to the last row, reachable only when ``vmin*W < h``). Backward:
         ``index = r* - h`` (clipped to 0). Both: the best centre row ``c`` of
@@ -108,12 +109,14 @@ def _run(DD: np.ndarray, settings: SearchSettings, keep_costs: bool):
         first_column, q_lo, q_hi = -h, h, n_query - h
         one_way = settings.direction is not Direction.BOTH
         index_shift = int(signs[0]) * h if one_way else 0
+    if settings.partial:
+        q_lo, q_hi = 0, n_query
 
     index = np.full(n_query, -1, dtype=np.int64)
     score = np.full(n_query, np.nan)
     dirs = np.zeros(n_query, dtype=np.int8)
-    # query-major costs, or a 1 x 1 placeholder when not kept
-    costs = np.full((n_query, n_map) if keep_costs else (1, 1), np.nan)
+    # query-major costs, or an empty placeholder when not kept
+    costs = np.full((n_query, n_map) if keep_costs else (0, 1), np.nan)
     if q_hi > q_lo:
         ddt = kernels.transpose(DD)
         rwindow = settings.rwindow
@@ -129,6 +132,7 @@ def _run(DD: np.ndarray, settings: SearchSettings, keep_costs: bool):
                 q_lo,
                 q_hi,
                 rwindow,
+                settings.partial,
                 index,
                 score,
                 dirs,
@@ -144,6 +148,7 @@ def _run(DD: np.ndarray, settings: SearchSettings, keep_costs: bool):
                 q_hi,
                 index_shift,
                 rwindow,
+                settings.partial,
                 index,
                 score,
                 dirs,

@@ -74,6 +74,9 @@ class SearchSettings:
         max_step: the follow method's largest move per query scan, in map rows (>= 1).
         step_penalty: the follow method's cost per change of move between consecutive
             query scans (>= 0, in the units of the enhanced difference matrix).
+        partial: match the columns within half a window of the query's ends (causal: the
+            first ``W``) with the part of the window they have, instead of leaving them
+            unmatched (methods ``exact`` and ``follow``).
         causal: the window is the ``W + 1`` columns ending at the query (online use)
             instead of the centred ``q - W/2 .. q + W/2``.
     """
@@ -89,6 +92,7 @@ class SearchSettings:
     causal: bool = False
     max_step: int = 2
     step_penalty: float = 0.0
+    partial: bool = False
 
     def __post_init__(self) -> None:
         W = positive_int(self.W, "W")
@@ -116,6 +120,9 @@ class SearchSettings:
         if not (np.isfinite(penalty) and penalty >= 0):
             raise InputError(f"step_penalty must be finite and >= 0, got {self.step_penalty!r}")
         set_(self, "step_penalty", penalty)
+        set_(self, "partial", bool(self.partial))
+        if self.partial and self.method is Method.LINES:
+            raise InputError("partial: partial windows need method 'exact' or 'follow'")
 
     @classmethod
     def build(cls, settings: SearchSettings | None = None, **fields: Any) -> SearchSettings:
@@ -186,7 +193,7 @@ class SearchSettings:
         the slowest trajectory (``floor(W * vmin) + 1`` rows; one for ``follow``) within the
         map, more than ``W/2`` map rows for the centred constant-speed search in both
         directions, and, when ``n_query`` is given, a window's ``W + 1`` scans within the
-        query."""
+        query (unless ``partial``)."""
         at = f"{where}: " if where else ""
         if self.R > n_map:
             raise InputError(f"{at}R = {self.R} exceeds the map's {n_map} rows")
@@ -203,7 +210,7 @@ class SearchSettings:
                 f"{self.half} rows from a trajectory's start, which needs more than "
                 f"{self.half} map rows; the map has {n_map}"
             )
-        if n_query is not None and self.W + 1 > n_query:
+        if n_query is not None and self.W + 1 > n_query and not self.partial:
             raise InputError(
                 f"{at}W = {self.W}: a window is W + 1 = {self.W + 1} query scans, more than the "
                 f"query's {n_query}"

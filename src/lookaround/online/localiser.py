@@ -85,10 +85,11 @@ class Localiser:
         map_descriptors: ``(n_map, d)`` descriptors of the teach run, in driving order.
         settings: the search (:class:`~lookaround.match.SearchSettings`), by default
             :data:`LOCALISER_SETTINGS`; always run causal (its ``causal`` is set).
-        W, R, vmin, vmax, rwindow, direction, method, n_velocities, max_step, step_penalty:
-            fields that replace those of ``settings`` when given (see
-            :class:`~lookaround.match.SearchSettings`; ``method="follow"`` searches the
-            whole map, without ``candidates``).
+        W, R, vmin, vmax, rwindow, direction, method, n_velocities, max_step, step_penalty,
+            partial: fields that replace those of ``settings`` when given (see
+            :class:`~lookaround.match.SearchSettings`; ``method="follow"`` and
+            ``partial`` search the whole map, without ``candidates``; ``partial`` matches
+            from the first scan, over the window so far).
         map_poses: optional ``(n_map, 3)`` poses reported with each match.
         projection: optional ``(mean (D,), components (d, D))`` applied to each live
             descriptor first (a map stored PCA-reduced).
@@ -126,6 +127,7 @@ class Localiser:
         n_velocities: int | None = None,
         max_step: int | None = None,
         step_penalty: float | None = None,
+        partial: bool | None = None,
         map_poses: np.ndarray | None = None,
         projection: tuple[np.ndarray, np.ndarray] | None = None,
         precision: str = "float64",
@@ -153,6 +155,7 @@ class Localiser:
             "n_velocities": n_velocities,
             "max_step": max_step,
             "step_penalty": step_penalty,
+            "partial": partial,
         }
         self.settings = SearchSettings.build(
             LOCALISER_SETTINGS if settings is None else settings,
@@ -206,6 +209,10 @@ class Localiser:
                 raise InputError(
                     f"candidate_votes must be <= W + 1 = {s.W + 1} (the scans in the "
                     f"window), got {votes}"
+                )
+            if s.partial:
+                raise InputError(
+                    "candidates: partial windows search the whole map; leave out candidates"
                 )
             if s.method is Method.FOLLOW:
                 raise InputError(
@@ -320,9 +327,10 @@ class Localiser:
             return kernels.advance_lines(
                 self._sums, column, old, floors, s.signs, t > 0, t >= s.W, s.rwindow
             )
-        if t < s.W:
+        if t < s.W and not s.partial:
             return -1, np.nan, 0
-        slots = np.arange(t - s.W, t + 1) % n_keep  # the window, oldest column first
+        first = max(t - s.W, 0)  # the window, oldest column first (partial: what there is)
+        slots = np.arange(first, t + 1) % n_keep
         if s.method is Method.FOLLOW:
             return kernels.follow_match(
                 self._columns, slots, s.max_step, s.step_penalty, s.signs, s.rwindow
@@ -330,8 +338,9 @@ class Localiser:
         lo, hi = self._chunks
         profile = np.empty(self.n_map)
         direction = np.empty(self.n_map, dtype=np.int8)
+        offsets = self._offsets[:, :, s.W - (t - first) :]
         kernels.region_profile(
-            self._columns, slots, self._offsets, s.signs, lo, hi, lo, profile, direction
+            self._columns, slots, offsets, s.signs, lo, hi, lo, profile, direction
         )
         return kernels.select(profile, direction, lo[:1], hi[-1:], lo[:1], self.n_map, s.rwindow)
 
