@@ -64,8 +64,8 @@ def sequence_search(
     Returns:
         Matches of length ``n_query``. Centred: defined for ``h <= q < n_query - h``; causal:
         for ``q >= W``; with ``partial`` for every column, a window that reaches past the
-        first or last column summed over the columns it has. Method ``follow``: ``index`` is the best path's row at column ``q``,
-        in every direction. Otherwise, forward: ``index = r* + h`` where ``r*`` is the best
+        first or last column summed over the columns it has. Method ``follow``: ``index``
+        is the best path's row at column ``q``, in every direction. Otherwise, forward: ``index = r* + h`` where ``r*`` is the best
         start row (clipped to the last row, reachable only when ``vmin*W < h``). Backward:
         ``index = r* - h`` (clipped to 0). Both: the best centre row ``c`` of
         ``min(F[c - h], B[c + h])``; direction +1 where the forward trajectory attains it
