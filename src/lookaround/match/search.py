@@ -65,13 +65,14 @@ def sequence_search(
         Matches of length ``n_query``. Centred: defined for ``h <= q < n_query - h``; causal:
         for ``q >= W``; with ``partial`` for every column, a window that reaches past the
         first or last column summed over the columns it has. Method ``follow``: ``index``
-        is the best path's row at column ``q``, in every direction. Otherwise, forward: ``index = r* + h`` where ``r*`` is the best
-        start row (clipped to the last row, reachable only when ``vmin*W < h``). Backward:
-        ``index = r* - h`` (clipped to 0). Both: the best centre row ``c`` of
-        ``min(F[c - h], B[c + h])``; direction +1 where the forward trajectory attains it
-        (ties count as forward). Score = best / second best, where the second best is the
-        minimum outside rows ``[i - rwindow//2, i + rwindow//2)`` of the profile; 0 when the
-        second best is +inf, 1 when both are 0, NaN when no row lies outside the window.
+        is the best path's row at column ``q``, in every direction. Otherwise, forward:
+        ``index = r* + h`` where ``r*`` is the best start row (clipped to the last row,
+        reachable only when ``vmin*W < h``). Backward: ``index = r* - h`` (clipped to 0).
+        Both: the best centre row ``c`` of ``min(F[c - h], B[c + h])``; direction +1 where
+        the forward trajectory attains it (ties count as forward). Score = best / second
+        best, where the second best is the minimum outside rows ``[i - rwindow//2, i +
+        rwindow//2)`` of the profile; 0 when the second best is +inf, 1 when both are 0,
+        NaN when no row lies outside the window.
     """
     matches, _ = _run(DD, SearchSettings.build(settings, **fields), keep_costs=False)
     return matches
