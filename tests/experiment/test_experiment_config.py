@@ -64,8 +64,19 @@ def test_valid_file_parses(tmp_path):
 def test_search_options_build_the_search_settings():
     config = parse_experiment({**VALID, "search": {"vmin": 0.7, "rwindow": 6}})
     assert config.search == SearchSettings(vmin=0.7, vmax=1.2, rwindow=6)
-    assert config.to_dict()["search"] == {"vmin": 0.7, "vmax": 1.2, "rwindow": 6}
+    assert config.to_dict()["search"] == {
+        "vmin": 0.7,
+        "vmax": 1.2,
+        "rwindow": 6,
+        "max_step": 2,
+        "step_penalty": 0.0,
+        "partial": False,
+    }
     assert parse_experiment(VALID).search == SearchSettings()
+    follow = {"max_step": 3, "step_penalty": 0.5, "partial": True}
+    assert parse_experiment({**VALID, "search": follow}).search == SearchSettings(**follow)
+    with pytest.raises(InputError, match="search.partial must be true or false"):
+        parse_experiment({**VALID, "search": {"partial": 1}})
 
 
 def test_file_and_real_dataset_paths_resolve_against_its_folder(tmp_path):

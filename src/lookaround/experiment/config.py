@@ -169,7 +169,7 @@ class Grid:
     W: tuple[int, ...]
 
 
-SEARCH_KEYS = ("vmin", "vmax", "rwindow")
+SEARCH_KEYS = ("vmin", "vmax", "rwindow", "max_step", "step_penalty", "partial")
 """The keys of ``[search]``: the :class:`SearchSettings` fields an experiment sets (R and W
 come from ``[grid]``, the direction from each search), their defaults SearchSettings'."""
 
@@ -293,10 +293,20 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
     vmin = search_table.get_float("vmin", default=defaults.vmin, minimum=0.0)
     vmax = search_table.get_float("vmax", default=defaults.vmax, minimum=0.0)
     rwindow = search_table.get_int("rwindow", default=defaults.rwindow, minimum=0)
+    max_step = search_table.get_int("max_step", default=defaults.max_step, minimum=1)
+    penalty = search_table.get_float("step_penalty", default=defaults.step_penalty, minimum=0.0)
+    partial = search_table.get_bool("partial", default=defaults.partial)
     search_table.done()
     if vmin > vmax:
         raise InputError(f"search.vmin = {vmin} exceeds search.vmax = {vmax}")
-    options = SearchSettings(vmin=vmin, vmax=vmax, rwindow=rwindow)
+    options = SearchSettings(
+        vmin=vmin,
+        vmax=vmax,
+        rwindow=rwindow,
+        max_step=max_step,
+        step_penalty=penalty,
+        partial=partial,
+    )
     report_table = top.table("report", required=False)
     report = ReportOptions(pdf=report_table.get_bool("pdf", default=False))
     report_table.done()
