@@ -403,6 +403,56 @@ def _follow_sweep(
 
 
 @numba.njit(cache=True)
+def _follow_set(columns, slots, anchor, max_step, penalty, sign, out):  # pragma: no cover
+    """One direction's speed-following profile into ``out`` (``(n_map,)``): the cheapest
+    path through each row at window step ``anchor``, moves ``sign * (0 .. max_step)``
+    (arguments as :func:`follow_profile`)."""
+    n_map = columns.shape[1]
+    n_last = slots.shape[0] - 1
+    n_states = max_step + 1
+    buffers = np.empty((4, n_states, n_map))
+    low = np.empty(n_map)
+    before = _follow_sweep(
+        columns, slots, 0, anchor, sign, penalty, buffers[0], buffers[1], low, True
+    )
+    if anchor == n_last:
+        out[:] = before[0]
+        for s in range(1, n_states):
+            row = before[s]
+            for r in range(n_map):
+                out[r] = min(out[r], row[r])
+        return
+    # after: paths from the newest column back to the anchor, the anchor's column left
+    # out; state s is then the move out of the anchor row
+    after = _follow_sweep(
+        columns, slots, n_last, anchor, -sign, penalty, buffers[2], buffers[3], low, False
+    )
+    for r in range(n_map):
+        low_before = before[0, r]
+        low_after = after[0, r]
+        best = before[0, r] + after[0, r]
+        for s in range(1, n_states):
+            low_before = min(low_before, before[s, r])
+            low_after = min(low_after, after[s, r])
+            best = min(best, before[s, r] + after[s, r])
+        out[r] = min(best, low_before + low_after + penalty)
+
+
+@numba.njit(cache=True)
+def _merge_sets(per_set, signs, profile, direction):  # pragma: no cover - compiled
+    """``profile`` = the minimum over ``per_set`` (``(n_sets, n_map)``) rows, ``direction``
+    the sign of the set attaining it (ties keep the first set; 0 where all are ``+inf``)."""
+    profile[:] = np.inf
+    direction[:] = 0
+    for i in range(signs.shape[0]):
+        row = per_set[i]
+        for r in range(profile.shape[0]):
+            if row[r] < profile[r]:  # strict: ties stay with the first set
+                profile[r] = row[r]
+                direction[r] = signs[i]
+
+
+@numba.njit(cache=True)
 def follow_profile(
     columns, slots, anchor, max_step, penalty, signs, profile, direction
 ):  # pragma: no cover - compiled
@@ -421,43 +471,10 @@ def follow_profile(
             where none); direction: ``(n_map,)`` int8 output, the sign that attains it
             (ties keep the first set).
     """
-    n_map = columns.shape[1]
-    n_last = slots.shape[0] - 1
-    n_states = max_step + 1
-    buffers = np.empty((4, n_states, n_map))
-    low = np.empty(n_map)
-    profile[:] = np.inf
-    direction[:] = 0
+    per_set = np.empty((signs.shape[0], columns.shape[1]))
     for i in range(signs.shape[0]):
-        sign = signs[i]
-        before = _follow_sweep(
-            columns, slots, 0, anchor, sign, penalty, buffers[0], buffers[1], low, True
-        )
-        if anchor == n_last:
-            for s in range(n_states):
-                row = before[s]
-                for r in range(n_map):
-                    if row[r] < profile[r]:  # strict: ties stay with the first set
-                        profile[r] = row[r]
-                        direction[r] = sign
-            continue
-        # after: paths from the newest column back to the anchor, the anchor's column
-        # left out; state s is then the move out of the anchor row
-        after = _follow_sweep(
-            columns, slots, n_last, anchor, -sign, penalty, buffers[2], buffers[3], low, False
-        )
-        for r in range(n_map):
-            low_before = before[0, r]
-            low_after = after[0, r]
-            best = before[0, r] + after[0, r]
-            for s in range(1, n_states):
-                low_before = min(low_before, before[s, r])
-                low_after = min(low_after, after[s, r])
-                best = min(best, before[s, r] + after[s, r])
-            best = min(best, low_before + low_after + penalty)
-            if best < profile[r]:  # strict: ties stay with the first set
-                profile[r] = best
-                direction[r] = sign
+        _follow_set(columns, slots, anchor, max_step, penalty, signs[i], per_set[i])
+    _merge_sets(per_set, signs, profile, direction)
 
 
 @numba.njit(cache=True, parallel=True)
@@ -503,16 +520,19 @@ def search_follow(
         _record(q, match, 0, n_map, index, score, dirs)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def follow_match(columns, slots, max_step, penalty, signs, rwindow):  # pragma: no cover
     """The causal speed-following match of one window (the online search): the
-    :func:`follow_profile` anchored at the newest column, then :func:`select` over the
-    whole map; returns ``(row, score, direction)``."""
+    :func:`follow_profile` anchored at the newest column, its directions in parallel, then
+    :func:`select` over the whole map; returns ``(row, score, direction)``."""
     n_map = columns.shape[1]
+    per_set = np.empty((signs.shape[0], n_map))
+    anchor = slots.shape[0] - 1
+    for i in numba.prange(signs.shape[0]):
+        _follow_set(columns, slots, anchor, max_step, penalty, signs[i], per_set[i])
     profile = np.empty(n_map)
     direction = np.empty(n_map, dtype=np.int8)
-    anchor = slots.shape[0] - 1
-    follow_profile(columns, slots, anchor, max_step, penalty, signs, profile, direction)
+    _merge_sets(per_set, signs, profile, direction)
     whole = np.zeros(1, dtype=np.int64)
     return select(
         profile, direction, whole, np.full(1, n_map, dtype=np.int64), whole, n_map, rwindow
