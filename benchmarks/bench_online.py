@@ -1,7 +1,9 @@
 """Online localiser latency: p50 / p99 per update (descriptor in, match out) on 2 cores.
 
 Maps of 10,000 and 100,000 scans (synthetic descriptors along a route), W=60, R=37, both
-directions; the "lines" search (cost independent of W) and, at 10,000, the exact one.
+directions; the "lines" search (cost independent of W), and the exact one and the
+speed-following one (``method="follow"``, moves of 0-2 rows per scan) at 10,000 (follow
+at 100,000 too).
 Each figure is set against the 250 ms a 4 Hz sensor allows, measured in this run.
 
 Then the accuracy and memory of maps stored as float16 or PCA-reduced, against float32.
@@ -41,7 +43,7 @@ def measure(n_map: int, dim: int, method: str, n_updates: int, precision: str = 
     p50, p99 = np.percentile(latency, [50, 99]) * 1e3
     state = loc.memory_bytes / 2**20
     print(
-        f"{n_map:>7} scans x {dim:>4}-d, {method:5} {precision}: "
+        f"{n_map:>7} scans x {dim:>4}-d, {method:6} {precision}: "
         f"p50 {p50:7.2f} ms, p99 {p99:7.2f} ms "
         f"({SENSOR_PERIOD_S * 1e3 / p50:5.1f}x faster than 4 Hz), state {state:7.1f} MiB"
     )
@@ -103,10 +105,12 @@ def main() -> None:
     n = 40 if args.quick else 200
     measure(10_000, 256, "lines", n)
     measure(10_000, 256, "exact", n // 4)
+    measure(10_000, 256, "follow", n // 4)
     measure(10_000, 4096, "lines", n // 2)
     if not args.quick:
         measure(100_000, 256, "lines", n)
         measure(100_000, 256, "lines", n, precision="float32")
+        measure(100_000, 256, "follow", n // 4)
     end_to_end(10_000, 20 if args.quick else 60)
     with tempfile.TemporaryDirectory() as tmp:
         storage(1000 if args.quick else 3000, 512, Path(tmp))
