@@ -106,8 +106,8 @@ def test_figure_four_refuses_mismatched_shapes():
 
 
 def test_fig_six_gives_each_row_its_own_colour_and_line_style():
-    """A dozen curves and more: one colour per representation, one line style per search,
-    no two rows drawn alike."""
+    """A dozen curves and more: one colour per representation, one line style and width per
+    search, no two rows drawn alike."""
     from matplotlib import colormaps
 
     assert len(REPRESENTATIONS) <= len(colormaps[COLOURS].colors)  # else colours repeat
@@ -117,7 +117,10 @@ def test_fig_six_gives_each_row_its_own_colour_and_line_style():
     assert len(rows) >= 12
     _, ax = new_figure()
     plot_row_pr_curves(ax, {row: curve for row in rows})
-    drawn = {line.get_label(): (line.get_color(), line.get_linestyle()) for line in ax.lines}
+    drawn = {
+        line.get_label(): (line.get_color(), line.get_linestyle(), line.get_linewidth())
+        for line in ax.lines
+    }
     assert len(drawn) == len(rows) and len(set(drawn.values())) == len(rows)
     assert drawn["kRadar LAY"][0] == drawn["kRadar NN"][0] != drawn["vanilla LAY"][0]
     assert drawn["kRadar LAY"][1] == drawn["vanilla LAY"][1] != drawn["kRadar SeqSLAM"][1]

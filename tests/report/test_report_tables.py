@@ -25,10 +25,13 @@ def summary(base: float) -> PRSummary:
     return PRSummary(*(base + k / 1000 for k in range(7)))
 
 
+PAPER_SEARCHES = ("nn", "seqslam", "lay")
+"""The rows' searches: the paper's, LAY last."""
+
 ALL_ROWS = {
     (r, s): summary(0.1 * i + 0.01 * j)
     for i, r in enumerate(tables.REPRESENTATIONS)
-    for j, s in enumerate(tables.SEARCHES)
+    for j, s in enumerate(PAPER_SEARCHES)
 }
 
 
@@ -40,7 +43,7 @@ def recall(search: str, base: float) -> dict[int, float]:
 
 ALL_RECALL = {(r, s): recall(s, 0.1 * i + 0.01 * j)
               for i, r in enumerate(tables.REPRESENTATIONS)
-              for j, s in enumerate(tables.SEARCHES)}  # fmt: skip
+              for j, s in enumerate(PAPER_SEARCHES)}  # fmt: skip
 
 
 def test_average_summaries_is_the_mean_over_pairs():

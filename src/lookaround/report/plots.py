@@ -14,9 +14,13 @@ from lookaround.match.registry import SEARCHES, check_search
 from lookaround.report.names import display_name
 from lookaround.represent.registry import REPRESENTATIONS, check_representation
 
-LINE_STYLES = (":", "--", "-")
+LINE_STYLES = (":", "--", "-", "--", "-")
 """One line style per search, in :data:`lookaround.match.registry.SEARCHES` order (NN dotted,
-SeqSLAM dashed, LAY solid; registered searches reuse them in turn)."""
+SeqSLAM dashed, LAY solid, their speed-following versions the same but thick,
+:data:`LINE_WIDTHS`; registered searches reuse them in turn)."""
+
+LINE_WIDTHS = (1.5, 1.5, 1.5, 3.0, 3.0)
+"""The line width of each of :data:`LINE_STYLES`, points."""
 
 COLOURS = "tab10"
 """The qualitative colour map of the representations, one colour each in
@@ -26,16 +30,16 @@ beyond ten)."""
 
 def row_style(representation: str, search: str) -> dict[str, Any]:
     """Matplotlib line properties of a (representation, search) row: the colour says the
-    representation, the line style the search, the same in every figure."""
+    representation, the line style and width the search, the same in every figure."""
     representation = check_representation(representation, "representation")
     colours = colormaps[COLOURS]
     # a qualitative map: its colours are a tuple of RGB triples
     assert isinstance(colours, ListedColormap) and isinstance(colours.colors, tuple)
+    style = list(SEARCHES).index(check_search(search, "search")) % len(LINE_STYLES)
     return {
         "color": colours.colors[list(REPRESENTATIONS).index(representation) % len(colours.colors)],
-        "linestyle": LINE_STYLES[
-            list(SEARCHES).index(check_search(search, "search")) % len(LINE_STYLES)
-        ],
+        "linestyle": LINE_STYLES[style],
+        "linewidth": LINE_WIDTHS[style],
     }
 
 
@@ -48,7 +52,8 @@ def plot_pr_curves(
     its line properties from ``styles`` (matplotlib's defaults where none)."""
     styles = styles or {}
     for name, curve in curves.items():
-        ax.plot(curve.recall, curve.precision, label=name, linewidth=1.5, **styles.get(name, {}))
+        style = {"linewidth": 1.5, **styles.get(name, {})}
+        ax.plot(curve.recall, curve.precision, label=name, **style)
     ax.set_xlim(0, 1)
     ax.set_ylim(0, 1.02)
     ax.set_xlabel("recall")
