@@ -143,6 +143,7 @@ def test_follow_searches_are_sequence_searches_run_by_name_only():
         ({"max_step": 0}, "max_step must be >= 1"),
         ({"step_penalty": -1.0}, "step_penalty must be finite and >= 0"),
         ({"step_penalty": np.nan}, "step_penalty must be finite and >= 0"),
+        ({"step_penalty": "steep"}, "step_penalty must be finite and >= 0, got 'steep'"),
     ],
 )
 def test_bad_follow_settings_are_named(fields, message):

@@ -116,7 +116,10 @@ class SearchSettings:
         set_(self, "vmax", vmax)
         set_(self, "causal", bool(self.causal))
         set_(self, "max_step", positive_int(self.max_step, "max_step"))
-        penalty = float(self.step_penalty)
+        try:
+            penalty = float(self.step_penalty)
+        except (TypeError, ValueError):
+            penalty = np.nan
         if not (np.isfinite(penalty) and penalty >= 0):
             raise InputError(f"step_penalty must be finite and >= 0, got {self.step_penalty!r}")
         set_(self, "step_penalty", penalty)
