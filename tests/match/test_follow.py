@@ -79,14 +79,15 @@ def stop_and_go(rng, noise=0.3):
 
 
 @pytest.mark.parametrize("causal", [False, True])
-@pytest.mark.parametrize("search", ["seqslam", "lay"])
-def test_stops_of_known_length_defeat_constant_speed_and_are_followed(search, causal):
+@pytest.mark.parametrize("direction", ["forward", "both"])
+def test_stops_of_known_length_defeat_constant_speed_and_are_followed(direction, causal):
     D, rows, stopped = stop_and_go(np.random.default_rng(3))
-    s = SearchSettings(W=20, R=10, direction=SEARCHES[search].direction, causal=causal)
-    constant = search_difference(D, s, search)
-    follow = search_difference(D, s, f"{search}-follow")
+    DD = enhance_contrast(D, R=10)
+    s = SearchSettings(W=20, R=10, direction=direction, causal=causal)
+    constant = sequence_search(DD, s)
+    follow = sequence_search(DD, s.replace(method="follow"))
     defined = follow.defined
-    assert defined.sum() == len(rows) - (20 if causal else 20)
+    assert defined.sum() == len(rows) - 20
     np.testing.assert_array_equal(follow.index[defined], rows[defined])
     assert (follow.direction[defined] == 1).all()
     inside = stopped & constant.defined
@@ -94,12 +95,33 @@ def test_stops_of_known_length_defeat_constant_speed_and_are_followed(search, ca
     assert wrong.mean() > 0.3  # the constant-speed search loses the stopped vehicle
 
 
+def test_the_registered_search_enhances_along_the_query_too_so_hub_rows_lose():
+    """A map row low in every column (a "hub") wins every stop-shaped path under the row
+    enhancement alone; the registered search's second enhancement, along the query,
+    removes it."""
+    rng = np.random.default_rng(5)
+    rows = np.arange(20, 120)
+    D = 1.0 + 0.3 * rng.random((150, 100))
+    D[rows, np.arange(100)] = 0.3 * rng.random(100)
+    D[5] = 0.2  # the hub: close to every query scan
+    s = SearchSettings(W=20, R=10, direction="forward")
+    rows_only = sequence_search(enhance_contrast(D, R=10), s.replace(method="follow"))
+    assert (rows_only.index[rows_only.defined] == 5).mean() > 0.2
+    both = search_difference(D, s, "seqslam-follow")
+    assert not (both.index[both.defined] == 5).any()
+
+    def right(m):
+        return np.mean(np.abs(m.index[m.defined] - rows[m.defined]) <= 2)
+
+    assert right(both) > right(rows_only) + 0.2
+
+
 def test_a_stretch_driven_the_other_way_is_followed_backward():
     rng = np.random.default_rng(4)
     rows = np.concatenate([np.arange(0, 80), np.full(30, 80), np.arange(80, 20, -1)])
     D = 1.0 + 0.3 * rng.random((100, len(rows)))
     D[rows, np.arange(len(rows))] = 0.3 * rng.random(len(rows))
-    m = search_difference(D, SearchSettings(W=10, R=10), "lay-follow")
+    m = sequence_search(enhance_contrast(D, R=10), W=10, method="follow", direction="both")
     back = (np.arange(len(rows)) >= 80 + 30 + 5) & m.defined
     assert (m.direction[back] == -1).all()
     np.testing.assert_array_equal(m.index[m.defined], rows[m.defined])
@@ -132,7 +154,9 @@ def test_follow_searches_are_sequence_searches_run_by_name_only():
     D = np.random.default_rng(0).random((40, 30))
     s = SearchSettings(W=6, R=5, direction="both")
     got = search_difference(D, s, "lay-follow")
-    want = sequence_search(enhance_contrast(D, R=5), s.replace(method="follow"))
+    rows = enhance_contrast(D, R=5)
+    both = np.ascontiguousarray(enhance_contrast(np.ascontiguousarray(rows.T), R=5).T)
+    want = sequence_search(both, s.replace(method="follow"))
     np.testing.assert_array_equal(got.index, want.index)
     np.testing.assert_array_equal(got.score, want.score)
 

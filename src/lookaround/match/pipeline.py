@@ -64,10 +64,17 @@ def match_descriptors(
 
 
 def search_follow(D: np.ndarray, settings: SearchSettings | None) -> Matches:
-    """The speed-following search of a raw ``(n_map, n_query)`` difference matrix: ``D``
-    contrast-enhanced over ``settings.R`` rows, then :func:`sequence_search` with
-    ``method="follow"`` and the rest of ``settings`` (the searches ``seqslam-follow`` and
-    ``lay-follow`` of the registry)."""
+    """The speed-following search of a raw ``(n_map, n_query)`` difference matrix (the
+    searches ``seqslam-follow`` and ``lay-follow`` of the registry).
+
+    ``D`` is contrast-enhanced over ``settings.R`` map rows, then the result over
+    ``settings.R`` query columns (each map row standardised along the query), and searched
+    with :func:`sequence_search`, ``method="follow"`` and the rest of ``settings``. The
+    second enhancement removes "hub" map rows, low in every column: a path that stops may
+    stay on one row, and without it the cheapest path sits on such a row for every query.
+    """
     if settings is None:
         raise InputError("settings: the speed-following search needs settings")
-    return search_difference(D, settings.replace(method=Method.FOLLOW))
+    rows = enhance_contrast(D, R=settings.R)
+    both = np.ascontiguousarray(enhance_contrast(np.ascontiguousarray(rows.T), R=settings.R).T)
+    return sequence_search(both, settings.replace(method=Method.FOLLOW))
