@@ -76,7 +76,7 @@ from lookaround.core.errors import InputError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.experiment.reader import Limit, Table, build, default_of, limit
 from lookaround.match import SearchSettings
-from lookaround.match.registry import SEARCHES
+from lookaround.match.registry import SEARCHES, default_searches
 from lookaround.represent.config import NetConfig, TrainConfig
 from lookaround.represent.registry import (
     NETWORKS,
@@ -188,8 +188,9 @@ class Grid:
 
 SEARCH_FIXED = ("W", "R", "direction", "method", "n_velocities", "causal")
 """The :class:`SearchSettings` fields that ``[search]`` does not set: R and W come from
-``[grid]``, the direction from each search; the experiment runs the exact search over
-the centred window, as the paper evaluates it."""
+``[grid]``, the direction and the method from each search; the experiment searches the
+centred window with the exact trajectories' slopes (``n_velocities`` is the lines
+method's, ``causal`` the online localiser's)."""
 
 SEARCH_KEYS = tuple(
     f.name for f in dataclasses.fields(SearchSettings) if f.name not in SEARCH_FIXED
@@ -201,6 +202,8 @@ SEARCH_LIMITS = {
     "vmin": Limit(minimum=0.0),
     "vmax": Limit(minimum=0.0),
     "rwindow": Limit(minimum=0),
+    "max_step": Limit(minimum=1),
+    "step_penalty": Limit(minimum=0.0),
 }
 """Bounds on ``[search]`` keys that name the key (SearchSettings checks the rest)."""
 
@@ -267,7 +270,8 @@ def train_config(options: TrainingOptions, variant: str) -> TrainConfig:
 
 
 def registered_searches() -> tuple[str, ...]:
-    """Every registered search name, in table order (built-in and registered ones)."""
+    """Every registered search name, in table order: what ``searches`` may list (when it
+    lists none, :func:`~lookaround.match.registry.default_searches`)."""
     return tuple(SEARCHES)
 
 
@@ -283,7 +287,7 @@ class ExperimentConfig:
     grid: Grid
     map: int | None = field(default=None, metadata=limit(minimum=0))
     searches: tuple[str, ...] = field(
-        default_factory=registered_searches, metadata=limit(choices=registered_searches)
+        default_factory=default_searches, metadata=limit(choices=registered_searches)
     )
     search: SearchSettings = field(default_factory=SearchSettings)
     report: ReportOptions = field(default_factory=ReportOptions)

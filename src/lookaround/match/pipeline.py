@@ -13,7 +13,7 @@ from lookaround.match.matches import Matches
 from lookaround.match.nearest import nearest_neighbour
 from lookaround.match.registry import SEARCHES, check_search
 from lookaround.match.search import sequence_search
-from lookaround.match.settings import SearchSettings
+from lookaround.match.settings import Method, SearchSettings
 
 
 def search_difference(
@@ -61,3 +61,20 @@ def match_descriptors(
     if settings is not None:
         settings.check_fits(*D.shape)
     return search_difference(D, settings, search)
+
+
+def search_follow(D: np.ndarray, settings: SearchSettings | None) -> Matches:
+    """The speed-following search of a raw ``(n_map, n_query)`` difference matrix (the
+    searches ``seqslam-follow`` and ``lay-follow`` of the registry).
+
+    ``D`` is contrast-enhanced over ``settings.R`` map rows, then the result over
+    ``settings.R`` query columns (each map row standardised along the query), and searched
+    with :func:`sequence_search`, ``method="follow"`` and the rest of ``settings``. The
+    second enhancement removes "hub" map rows, low in every column: a path that stops may
+    stay on one row, and without it the cheapest path sits on such a row for every query.
+    """
+    if settings is None:
+        raise InputError("settings: the speed-following search needs settings")
+    rows = enhance_contrast(D, R=settings.R)
+    both = np.ascontiguousarray(enhance_contrast(np.ascontiguousarray(rows.T), R=settings.R).T)
+    return sequence_search(both, settings.replace(method=Method.FOLLOW))
