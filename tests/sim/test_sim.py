@@ -17,7 +17,7 @@ from lookaround.sim import (
 from lookaround.sim.radar import power_parts
 from lookaround.sim.receiver import clipping
 from lookaround.sim.traversal import write_simulated
-from lookaround.sim.world import Scene
+from lookaround.sim.world import LIMB_SWAY, TRAFFIC_GAP, Scene, moving_traffic
 
 SMALL = SimulationConfig(
     seed=1,
@@ -223,3 +223,40 @@ def test_parked_cars_all_change_without_residents():
     a, b = car_sides(city, city.day(0)), car_sides(city, city.day(1))
     assert len(a) == pytest.approx(0.35 * len(city.kerb_slots), rel=0.15)
     assert shared_cars(a, b) == 0
+
+
+def test_moving_traffic_keeps_clear_of_the_vehicle():
+    # cars drawn where they would stand in the vehicle's way (within TRAFFIC_GAP of its
+    # centre along and across its heading) are left out; the others stay, the oncoming
+    # lane's alongside among them
+    city = build_city(CityConfig(blocks_x=3, blocks_y=3), seed=0)
+    a, b = city.roads[5]
+    heading = np.arctan2(*(b - a)[::-1])
+    right = np.array([np.sin(heading), -np.cos(heading)])
+    pose = np.array([*((a + b) / 2 + 1.75 * right), heading])  # in the right-hand lane
+    sides = moving_traffic(city, pose, np.random.default_rng(0), 2000)
+    centres = sides.reshape(4, -1, 2, 2)[:, :, 0].mean(axis=0)  # the mean of the corners
+    offset = centres - pose[:2]
+    forward = np.array([np.cos(heading), np.sin(heading)])
+    along, across = np.abs(offset @ forward), np.abs(offset @ -right)
+    assert np.all((along >= TRAFFIC_GAP[0]) | (across >= TRAFFIC_GAP[1]))
+    assert 1000 < len(centres) < 2000  # most cars are elsewhere on the roads within 60 m
+    assert np.any((along < TRAFFIC_GAP[0]) & (across > 3.5))  # passing in the other lane
+    assert not len(moving_traffic(city, pose, np.random.default_rng(0), 0))
+
+
+def test_tree_limbs_stay_where_they_grew():
+    # a bare winter tree returns from its trunk and limbs, which keep their place from day
+    # to day and only sway (LIMB_SWAY); their strength varies
+    city = build_city(CityConfig(blocks_x=3, blocks_y=3, open_fraction=0.5), seed=4)
+    limbs, rcs = city.limbs
+    assert len(limbs) == 3 * len(city.trees) > 100
+    first = len(city.poles) + len(city.facade_points)
+    days = [city.day(d) for d in (0, 1)]
+    seen = [day.points[first : first + len(limbs)] for day in days]
+    moved = np.concatenate([s - limbs for s in seen])
+    assert np.std(moved) == pytest.approx(LIMB_SWAY, rel=0.1)
+    assert np.std(seen[0] - seen[1]) == pytest.approx(np.sqrt(2) * LIMB_SWAY, rel=0.1)
+    strength = [day.point_rcs[first : first + len(limbs)] for day in days]
+    assert 0.3 < np.std(np.log(strength[0] / rcs)) < 0.7
+    np.testing.assert_array_equal(city.limbs[0], limbs)  # the city's own, drawn once

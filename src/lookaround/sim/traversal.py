@@ -134,7 +134,7 @@ class SimulatedSequence:
         # traffic: cars that stay for 2 s (8 scans) then are replaced
         traffic_rng = np.random.default_rng([self.seed, 3, self.day, index // 8])
         n_cars = traffic_rng.poisson(self.traffic_rate)
-        cars = moving_traffic(self.city, self.poses[index, :2], traffic_rng, n_cars)
+        cars = moving_traffic(self.city, self.poses[index], traffic_rng, n_cars)
         pose = self._sweep_poses(index) if self.motion_distortion else self.poses[index]
         return form_scan(self.scene, pose, self.radar, rng, self.weather, transient=cars)
 

@@ -28,6 +28,12 @@ from lookaround.sim.scatterers import (
 
 _CELL = 40.0  # metres: side of a spatial-index cell
 _CAR_CLEARANCE = 2.5  # metres from a driven path within which no wall stands
+TRAFFIC_GAP = (7.0, 3.0)
+"""Metres between the centres of the vehicle and of a moving car, along and across the
+vehicle's heading, that other traffic keeps at least one of: a queue packs a lane at
+about 7 m a car (a car's length and the gap left behind it), and the next lane's cars
+pass a lane width, 3.0-3.65 m on UK roads, to the side."""
+LIMB_SWAY = 0.1  # metres: sd of a tree limb's position from day to day (wind)
 
 
 @dataclass(frozen=True)
@@ -249,9 +255,21 @@ class City:
         home = rng.random(len(self.kerb_slots)) < homes
         return Residents(home, _parked_cars(self.kerb_slots, rng))
 
+    @cached_property
+    def limbs(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(3 T, 2)`` positions (metres) and ``(3 T,)`` cross-sections of each tree's three
+        strongest scatterers, its trunk and main limbs, within ~0.6 m of the tree, fixed for
+        the city: in winter a deciduous tree is bare, and what returns is its wood, which
+        stays where it grew (:meth:`day` sways it)."""
+        rng = np.random.default_rng([self.seed, 11])
+        offsets = rng.normal(0.0, 0.6, (len(self.trees), 3, 2))
+        limbs = (self.trees[:, None, :] + offsets).reshape(-1, 2)
+        return limbs, rng.uniform(0.02, 0.12, len(limbs))
+
     def day(self, day: int, vegetation_change: float = 0.3) -> Scene:
         """The scene of one day: static walls and poles, that day's parked cars and
-        vegetation (a fraction ``vegetation_change`` of the tree returns differ).
+        vegetation (the trees' trunks and limbs sway; a fraction ``vegetation_change`` of
+        their crowns' twig returns differ).
 
         Parked cars: each resident's car (:attr:`residents`) is in its slot with chance
         ``resident_presence``, the same car in the same place every day it is; every other
@@ -267,11 +285,11 @@ class City:
         visitors = _parked_cars(self.kerb_slots[visitor], rng)
         cars = _join_cars(residents.cars.take(present), visitors)
         car_segments = cars.sides.reshape(-1, 2, 2)
-        # foliage: each tree is a handful of scatterers that move a little from day to day
-        jitter = rng.normal(0.0, 0.6, (len(self.trees), 3, 2))
-        foliage = (self.trees[:, None, :] + jitter).reshape(-1, 2)
-        keep = rng.random(len(foliage)) >= vegetation_change * 0.5
-        foliage = foliage[keep]
+        # each tree's trunk and main limbs (:attr:`limbs`): where they grow, swaying a
+        # little in the wind, their strength varying with wetness and aspect
+        limbs, limb_rcs = self.limbs
+        limbs = limbs + rng.normal(0.0, LIMB_SWAY, limbs.shape)
+        limb_rcs = limb_rcs * np.exp(rng.normal(0.0, 0.5, len(limb_rcs)))
         dense, dense_rcs = day_scatterers(
             self.scatterers,
             cars.points.reshape(-1, 2),
@@ -280,12 +298,12 @@ class City:
             np.random.default_rng([self.seed, 9, day]),
         )
         ground = self.scatterers.ground
-        points = np.concatenate([self.poles, self.facade_points, foliage, dense, ground])
+        points = np.concatenate([self.poles, self.facade_points, limbs, dense, ground])
         rcs = np.concatenate(
             [
                 np.full(len(self.poles), 0.6),
                 self.facade_rcs,
-                rng.uniform(0.02, 0.12, len(foliage)),
+                limb_rcs,
                 dense_rcs,
                 self.scatterers.ground_rcs,
             ]
@@ -519,11 +537,14 @@ def _grow_along(
     )
 
 
-def moving_traffic(city: City, xy: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
-    """``(4 n, 2, 2)`` wall segments of ``n`` cars on the roads within 60 m of ``xy``."""
+def moving_traffic(city: City, pose: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
+    """``(4 m, 2, 2)`` wall segments of the ``m <= n`` cars, of ``n`` drawn on the roads
+    within 60 m of the vehicle at ``pose`` ``(3,)`` (x, y metres, yaw radians), that keep
+    clear of it: a car whose centre lies within :data:`TRAFFIC_GAP` of the vehicle's,
+    along and across its heading both, would stand in its way and is left out."""
     if n == 0 or len(city.roads) == 0:
         return np.zeros((0, 2, 2))
-    near = city.roads_near(xy, 60.0)
+    near = city.roads_near(pose[:2], 60.0)
     if len(near) == 0:
         return np.zeros((0, 2, 2))
     pick = city.roads[near[rng.integers(len(near), size=n)]]
@@ -531,7 +552,12 @@ def moving_traffic(city: City, xy: np.ndarray, rng: np.random.Generator, n: int)
     axis /= np.maximum(np.linalg.norm(axis, axis=1, keepdims=True), 1e-9)
     lane = np.stack([-axis[:, 1], axis[:, 0]], axis=1) * rng.choice([-2.0, 2.0], (n, 1))
     centres = pick[:, 0] + rng.random((n, 1)) * (pick[:, 1] - pick[:, 0]) + lane
-    return _car_boxes(np.stack([centres - 2.2 * axis, centres + 2.2 * axis], axis=1), rng)
+    sides = _car_sides(np.stack([centres - 2.2 * axis, centres + 2.2 * axis], axis=1), rng)
+    forward = np.array([np.cos(pose[2]), np.sin(pose[2])])
+    offset = sides[:, :, 0].mean(axis=1) - pose[:2]  # from the vehicle to each car's centre
+    along, across = np.abs(offset @ forward), np.abs(offset @ (forward[::-1] * [-1, 1]))
+    clear = (along >= TRAFFIC_GAP[0]) | (across >= TRAFFIC_GAP[1])
+    return sides[clear].transpose(1, 0, 2, 3).reshape(-1, 2, 2)
 
 
 def _pieces(a: np.ndarray, b: np.ndarray, length: float = 10.0) -> np.ndarray:
@@ -626,12 +652,6 @@ def _slots(a, b, rng) -> np.ndarray:
     starts = np.arange(8.0, length - 13.0, 6.0)
     starts = starts[rng.random(len(starts)) < 0.7]
     return np.stack([a + np.outer(starts, u), a + np.outer(starts + 4.5, u)], axis=1)
-
-
-def _car_boxes(slots: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """``(4 K, 2, 2)`` wall segments of 1.8 m wide cars on the given long-axis segments,
-    the cars' first sides first."""
-    return _car_sides(slots, rng).transpose(1, 0, 2, 3).reshape(-1, 2, 2)
 
 
 def _car_sides(slots: np.ndarray, rng: np.random.Generator) -> np.ndarray:
