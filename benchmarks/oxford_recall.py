@@ -22,14 +22,19 @@ their scans past places they also pass the other way, as the simulated ones do.
 the city of `lookaround demo`. The table gives the median over all ordered pairs, over
 the pairs of two dry days and over the pairs with a rainy day (Weather.wet).
 
+`--hold` keeps some of what changes from day to day as it is on the first day, to measure
+what each costs: `scene` (every day sees the first day's parked cars and trees), `traffic`
+(no moving traffic), `weather` (every day dry, at the nominal receiver noise).
+
 Run: python benchmarks/oxford_recall.py [--routes 6] [--every 10] [--radius 25] [--procedural]
-     [--descriptors fft-vlad ...]
+     [--descriptors fft-vlad ...] [--hold scene traffic weather]
 Reads ../shared/data/oxford-routes/poses (or $LOOKAROUND_SHARED_DATA/oxford-routes/poses).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import time
 from pathlib import Path
@@ -41,7 +46,7 @@ from lookaround.evaluate.ground_truth import nearest_distance
 from lookaround.match import difference_matrix
 from lookaround.represent import declared_distance
 from lookaround.represent.registry import REPRESENTATIONS, build_representation
-from lookaround.sim import SimulationConfig, simulate
+from lookaround.sim import SimulationConfig, Weather, simulate
 from lookaround.sim.route import expand_routes
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,6 +70,22 @@ def unit(scans: np.ndarray) -> np.ndarray:
     return scans.astype(np.float32) / 255
 
 
+def held(days: list, hold: list[str]) -> list:
+    """The days with what ``hold`` names kept as on the first day (see the docstring)."""
+    out = []
+    for day in days:
+        changes = {}
+        if "traffic" in hold:
+            changes["traffic_rate"] = 0.0
+        if "weather" in hold:
+            changes["weather"] = Weather()
+        moved = dataclasses.replace(day, **changes)
+        if "scene" in hold:  # the cached scene (a cached_property) is the first day's
+            moved.__dict__["scene"] = days[0].scene
+        out.append(moved)
+    return out
+
+
 def recall_at_1(D: np.ndarray, map_xy: np.ndarray, query_xy: np.ndarray, radius: float):
     """Recall@1 over every query (the published protocol) and over the queries that have
     a map position within ``radius`` metres (:func:`lookaround.evaluate.recall_at_n`; the
@@ -84,6 +105,10 @@ def main() -> None:
     parser.add_argument(
         "--procedural", action="store_true", help="days of the default benchmark instead"
     )
+    parser.add_argument(
+        "--hold", nargs="+", default=[], choices=("scene", "traffic", "weather"),
+        help="keep these as on the first day",
+    )  # fmt: skip
     args = parser.parse_args()
     start = time.perf_counter()
     if args.procedural:
@@ -98,6 +123,9 @@ def main() -> None:
         chosen = [files[i] for i in spread]
         days = simulate(SimulationConfig(seed=0, n_days=len(chosen), routes=tuple(chosen)))
         where = f"along real Oxford traversals ({', '.join(Path(f).name[:19] for f in chosen)})"
+    if args.hold:
+        days = held(days, args.hold)
+        where += f", holding {', '.join(args.hold)} as on the first day"
     data = [day_scans(day, args.every, args.workers) for day in days]
     total = sum(len(s) for s, _ in data)
     took = time.perf_counter() - start
