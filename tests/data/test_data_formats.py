@@ -18,7 +18,7 @@ from lookaround.data import (
     write_oxford,
 )
 from lookaround.data.oxford import encode_scan
-from lookaround.data.png import write_gray_png
+from lookaround.data.png import read_gray_png, write_gray_png
 from lookaround.data.scan import reduce_bins
 from lookaround.data.specs import BOREAS_FIRMWARE_CHANGE_US
 
@@ -119,6 +119,59 @@ def test_boreas_layout_and_resolution_by_date(tmp_path, t0, resolution):
     np.testing.assert_array_equal(seq.timestamps, ts)
     np.testing.assert_array_equal(np.rint(seq.scan(1) * 255), scans[1])
     np.testing.assert_allclose(seq.poses[2], [102, -54, 0.6], atol=1e-12)
+
+
+def doppler_frames(root, t0_us, n=2, drop=()):
+    """A Boreas-RT recording as the Navtech RAS6 writes it in Doppler mode: 400 rows, one
+    encoder sweep in steps of 14 of 5600, byte 10 the chirp type (255 up, 0 down) on
+    alternate rows; rows ``drop`` are lost."""
+    rng = np.random.default_rng(5)
+    ts = t0_us + np.arange(n, dtype=np.int64) * 250_000
+    keep = np.setdiff1d(np.arange(400), drop)
+    for t in ts:
+        image = encode_scan(rng.integers(0, 256, (400, 30), dtype=np.uint8), int(t), 250_000)
+        image[:, 10] = np.where(np.arange(400) % 2 == 0, 255, 0)
+        assert np.array_equal(np.diff(image[:, 8:10].copy().view("<u2")[:, 0]), [14] * 399)
+        write_gray_png(image[keep], root / "radar" / f"{t}.png")
+    (root / "applanix").mkdir(parents=True)
+    return ts
+
+
+def test_a_doppler_mode_boreas_frame_reads_with_its_chirps(tmp_path):
+    doppler_frames(tmp_path / "boreas-rt", BOREAS_FIRMWARE_CHANGE_US)
+    scan = open_sequence(tmp_path / "boreas-rt").read(1)
+    assert scan.valid.all() and scan.power.shape == (400, 30)
+    np.testing.assert_array_equal(scan.chirp, np.arange(400) % 2 == 0)
+
+
+def test_a_doppler_frame_with_lost_rows_keeps_the_alternation(tmp_path):
+    doppler_frames(tmp_path / "boreas-rt", BOREAS_FIRMWARE_CHANGE_US, drop=(7, 8, 200))
+    scan = open_sequence(tmp_path / "boreas-rt").read(0)
+    np.testing.assert_array_equal(np.flatnonzero(~scan.valid), [7, 8, 200])
+    np.testing.assert_array_equal(scan.chirp, np.arange(400) % 2 == 0)
+
+
+def test_byte_10_off_the_alternation_stays_the_valid_flag(tmp_path):
+    root = tmp_path / "boreas"
+    doppler_frames(root, BOREAS_FIRMWARE_CHANGE_US)
+    image = read_gray_png(root / "radar" / f"{BOREAS_FIRMWARE_CHANGE_US}.png").copy()
+    image[:, 10] = np.where(np.arange(400) % 4 < 2, 255, 0)  # pairs: not chirps
+    write_gray_png(image, root / "radar" / f"{BOREAS_FIRMWARE_CHANGE_US}.png")
+    with pytest.raises(DataError, match="only 200 of the 400 azimuths are valid"):
+        open_sequence(root).read(0)
+    assert open_sequence(root).read(1).chirp is not None
+
+
+def test_an_oxford_frame_has_no_chirps_and_its_byte_10_is_the_valid_flag(tmp_path):
+    image = encode_scan(np.zeros((400, 30), np.uint8), 1_000_000, 250_000)
+    assert (
+        open_sequence(write_oxford(tmp_path / "ox", [1_000_000], [image[:, 11:]])).read(0).chirp
+        is None
+    )
+    image[:, 10] = np.where(np.arange(400) % 2 == 0, 255, 0)
+    write_gray_png(image, tmp_path / "ox" / "radar" / "1000000.png")
+    with pytest.raises(DataError, match="only 200 of the 400"):
+        open_sequence(tmp_path / "ox").read(0)
 
 
 def test_kitti_round_trip_and_pose_only(tmp_path):

@@ -12,6 +12,11 @@ neighbouring azimuths (circularly), its angle is the expected one, its row times
 interpolated, and it is flagged ``valid=False``. Duplicate rows (same azimuth twice) keep
 the first.
 
+Doppler-mode frames (Boreas-RT, :attr:`RowHeader.doppler` formats): when byte 10 of the
+row header is 255 and 0 on alternate azimuths (up and down chirps) it is the chirp type,
+kept as :attr:`RadarScan.chirp`, and every row present is valid (measured); the sweep
+check below decides the rest. Any other pattern is read as the valid flag.
+
 Corrupt scans are refused, not filled in (:func:`check_sweep`): a scan whose row headers
 are not one sweep (an encoder count past a full turn, rows that go round more than once or
 backwards, row timestamps that go back or never advance, an azimuth step that gives
@@ -141,12 +146,16 @@ class RadarScan:
             stores none.
         valid: ``(n_azimuths,)`` bool, False for rows the sensor flagged or that were
             missing and filled in.
+        chirp: ``(n_azimuths,)`` bool, True for an up chirp and False for a down chirp,
+            of a Doppler-mode frame (rows filled in get the alternation's chirp); None
+            for other frames.
     """
 
     power: np.ndarray
     azimuths: np.ndarray
     row_timestamps: np.ndarray | None
     valid: np.ndarray
+    chirp: np.ndarray | None = None
 
 
 def decode_header(image: np.ndarray, header: RowHeader) -> tuple[np.ndarray, ...]:
@@ -169,6 +178,22 @@ def infer_azimuth_count(counts: np.ndarray, encoder_size: int, where: str) -> in
     if len(steps) == 0:
         raise DataError(f"{where}: cannot infer the azimuth count: encoder counts do not move")
     return int(round(encoder_size / float(np.median(steps))))
+
+
+def doppler_parity(
+    flags: np.ndarray, counts: np.ndarray, n_azimuths: int, encoder_size: int
+) -> int | None:
+    """The parity of the azimuth slots holding up chirps if ``flags`` (one scan's
+    ``(rows,)`` uint8 header byte 10) are the chirp types of a Doppler-mode frame: every
+    value 255 (up) or 0 (down), both present, alternating with the azimuth (slot ``k`` at
+    encoder count ``counts[0] + k * encoder_size / n_azimuths``, whatever rows are
+    missing). None for any other pattern (then the byte is the valid flag)."""
+    up = flags == 255
+    if not (up.any() and (flags == 0).any()) or not (up | (flags == 0)).all():
+        return None
+    slot = azimuth_slots(counts, n_azimuths, encoder_size)
+    parity = int(slot[up][0] % 2)
+    return parity if np.array_equal(up, slot % 2 == parity) else None
 
 
 def check_sweep(
@@ -219,6 +244,15 @@ def check_sweep(
         )
 
 
+def azimuth_slots(counts: np.ndarray, n_azimuths: int, encoder_size: int) -> np.ndarray:
+    """``(rows,)`` int64 azimuth slot of each row in ``[0, n_azimuths)``: slot ``k`` sits at
+    encoder count ``counts[0] % step + k * step`` (``step = encoder_size / n_azimuths``),
+    whichever rows are missing (row 0 too)."""
+    step = encoder_size / n_azimuths
+    phase = counts[0] % step
+    return np.rint(((counts - phase) % encoder_size) / step).astype(np.int64) % n_azimuths
+
+
 def regrid_azimuths(
     power: np.ndarray,
     counts: np.ndarray,
@@ -232,9 +266,8 @@ def regrid_azimuths(
     Returns ``(power (n_azimuths, bins), azimuths, timestamps, valid)``.
     """
     step = encoder_size / n_azimuths
-    # slot k sits at encoder count phase + k * step, whichever rows are missing (row 0 too)
     phase = counts[0] % step
-    slot = np.rint(((counts - phase) % encoder_size) / step).astype(np.int64) % n_azimuths
+    slot = azimuth_slots(counts, n_azimuths, encoder_size)
     to_radians = 2 * np.pi / encoder_size
     if len(slot) == n_azimuths and np.array_equal(slot, np.arange(n_azimuths)):
         return power, (counts % encoder_size) * to_radians, timestamps, valid
@@ -305,17 +338,20 @@ class ScanReader:
         image = self.load_image(path)
         if self.header is None:
             return self._read_plain(image, path)
-        power, azimuths, timestamps, valid = self._decode(image, path, self.header)
+        power, azimuths, timestamps, valid, chirp = self._decode(image, path, self.header)
         return RadarScan(
             power=reduce_bins(power, self.options, self.range_resolution),
             azimuths=azimuths,
             row_timestamps=timestamps,
             valid=valid,
+            chirp=chirp,
         )
 
-    def _decode(self, image: np.ndarray, path: Path, header: RowHeader) -> tuple[np.ndarray, ...]:
-        """``(power uint8, azimuths, row timestamps, valid)`` of a header format's image
-        (``header``: this reader's)."""
+    def _decode(
+        self, image: np.ndarray, path: Path, header: RowHeader
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """``(power uint8, azimuths, row timestamps, valid, chirp or None)`` of a header
+        format's image (``header``: this reader's)."""
         width = header.size + self.n_bins
         if image.shape[1] != width:
             raise DataError(
@@ -325,6 +361,13 @@ class ScanReader:
         power, timestamps, counts, valid = decode_header(image, header)
         encoder_size = header.encoder_size
         check_sweep(counts, timestamps, self.n_azimuths, encoder_size, str(path))
+        flags = image[:, header.valid]
+        parity = None
+        if header.doppler:
+            parity = doppler_parity(flags, counts, self.n_azimuths, encoder_size)
+        chirp = None
+        if parity is not None:  # byte 10 is the chirp type: every row present was measured
+            chirp, valid = flags == 255, np.ones(len(counts), dtype=bool)
         if len(power) != self.n_azimuths or np.any(np.diff(counts) <= 0):
             logger.debug(
                 "%s: %d rows for %d azimuths, regridding", path, len(power), self.n_azimuths
@@ -332,6 +375,8 @@ class ScanReader:
             power, azimuths, timestamps, valid = regrid_azimuths(
                 power, counts, timestamps, valid, self.n_azimuths, encoder_size
             )
+            if parity is not None:  # each slot's chirp, rows filled in too
+                chirp = np.arange(self.n_azimuths) % 2 == parity
         else:
             azimuths = (counts % encoder_size) * (2 * np.pi / encoder_size)
         needed = int(np.ceil(self.min_valid * self.n_azimuths - 1e-9))
@@ -342,7 +387,7 @@ class ScanReader:
                 f"{self.min_valid:g} of them ({needed}): the scan is refused, not filled in; "
                 "a lower min_valid (open_sequence(min_valid=...), --min-valid) accepts it"
             )
-        return power, azimuths, timestamps, valid
+        return power, azimuths, timestamps, valid, chirp
 
     def _read_plain(self, image: np.ndarray, path: Path, pooled: bool = True) -> RadarScan:
         power = image.T if self.range_major else image

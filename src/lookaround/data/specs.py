@@ -13,6 +13,9 @@ The values come from each dataset's documentation and development kit:
 - Boreas (Navtech CIR304-H): ``radar/<us>.png`` with the Oxford row header; 0.0596 m per
   bin before 2021-09-21 (UNIX time 1632182400 s) and 0.04381 m after, when the sensor's
   firmware changed; ``applanix/radar_poses.csv`` (easting, northing, heading in ENU).
+  Boreas-RT recordings (Navtech RAS6 in Doppler mode) keep the layout but byte 10 of
+  each row is the chirp type, 255 (up) and 0 (down) on alternate azimuths, not a valid
+  flag (the utiasASRL spinning-radar-doppler tools read ``up_chirps = raw[:, 10]``).
 """
 
 from __future__ import annotations
@@ -30,6 +33,9 @@ class RowHeader:
     valid: int = 10  # 255 = measured, anything else = not
     valid_value: int = 255
     encoder_size: int = 5600  # encoder counts per full turn
+    # byte ``valid`` may instead be the chirp type of a Doppler-mode frame: 255 (up) and 0
+    # (down) on alternate azimuths; such a frame's rows are valid by the sweep check alone
+    doppler: bool = False
 
     @property
     def timestamp(self) -> slice:
@@ -41,6 +47,7 @@ class RowHeader:
 
 
 NAVTECH_ROW_HEADER = RowHeader()
+BOREAS_ROW_HEADER = RowHeader(doppler=True)  # the Oxford header; Boreas-RT frames: chirps
 
 
 @dataclass(frozen=True)
@@ -110,7 +117,7 @@ BOREAS = FormatSpec(
     range_resolution=0.0596,
     scan_dir="radar",
     time_divisor=1,
-    header=NAVTECH_ROW_HEADER,
+    header=BOREAS_ROW_HEADER,
     range_major=False,
     pose_file="applanix/radar_poses.csv",
     pose_end_slack=0,
