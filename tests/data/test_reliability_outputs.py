@@ -89,7 +89,9 @@ def test_more_days_add_days_and_fewer_remove_them(simulated, tmp_path):
 def test_an_interrupted_day_is_rewritten(simulated, tmp_path):
     root = tmp_path / "sim"
     days = write_simulation(SMALL, root)
-    (days[1] / DAY_RECORD).unlink()  # killed after the scans, before the record
+    record = json.loads((days[1] / DAY_RECORD).read_text())
+    # killed after the scans, before the record was completed
+    (days[1] / DAY_RECORD).write_text(json.dumps({**record, "complete": False}))
     scans = sorted((days[1] / "radar").glob("*.png"))
     scans[0].write_bytes(b"truncated")
     write_simulation(SMALL, root)
@@ -105,6 +107,18 @@ def test_simulate_refuses_a_foreign_folder_unless_forced(tmp_path):
     write_simulation(SMALL, tmp_path, force=True)
     assert (tmp_path / "notes.txt").read_text() == "mine"
     assert marker_command(tmp_path) == "simulate"
+
+
+def test_a_forced_simulate_keeps_a_users_folder_of_a_days_name(tmp_path):
+    mine = tmp_path / "s" / "sim-seed1-day00"
+    mine.mkdir(parents=True)
+    (mine / "mine.txt").write_text("mine")
+    for force in (True, False):  # forced, then into the folder the first call marked
+        with pytest.raises(InputError, match=rf"sim-seed1-day00 has the name .* no {DAY_RECORD}"):
+            write_simulation(SMALL, tmp_path / "s", force=force)
+    assert sorted(p.name for p in mine.iterdir()) == ["mine.txt"]
+    (mine / "mine.txt").unlink()  # an empty folder of the name is used
+    assert write_simulation(SMALL, tmp_path / "s", force=True)[0] == mine
 
 
 # --- the output rules -----------------------------------------------------------------------

@@ -101,16 +101,24 @@ def write_simulation(
     ``out`` is claimed as the output folder of ``simulate``
     (:func:`lookaround.data.outputs.claim_output_folder`; ``force`` writes into a foreign one).
     Each day folder records the digest of the configuration that wrote it
-    (:func:`config_digest`) in :data:`DAY_RECORD`, written last: a day whose record
-    matches is kept (more days only add days); any other day
-    folder of the simulation's naming is rewritten, and days of another configuration
-    that this one does not have are removed, so the folder only ever holds days of the
-    configuration ``simulation.json`` names.
+    (:func:`config_digest`) in :data:`DAY_RECORD`, written first marked incomplete and
+    rewritten last: a day whose complete record matches is kept (more days only add
+    days); any other day folder carrying a record is rewritten, and days of another
+    configuration that this one does not have are removed, so the folder only ever holds
+    days of the configuration ``simulation.json`` names. A non-empty folder with a day's
+    name but no record is not the simulator's: InputError naming it, ``force`` or not.
     """
     out = claim_output_folder(out, "simulate", [config.route_file, *config.routes], force=force)
     days = simulate(config)
     record = {"simulation": config_digest(config)}
     names = {day.name for day in days}
+    for name in sorted(names):
+        folder = out / name
+        if folder.exists() and _day_record(folder) is None and not _empty_folder(folder):
+            raise InputError(
+                f"{folder} has the name of a simulated day but no {DAY_RECORD}: lookaround "
+                "did not write it, and nothing it did not write is removed; move it away"
+            )
     for folder in sorted(out.glob("sim-seed*-day*")):
         if folder.name not in names and _day_record(folder) is not None:
             shutil.rmtree(folder)  # a day of another configuration, not of this one
@@ -122,12 +130,17 @@ def write_simulation(
             written.append(folder)
             continue
         if folder.is_dir():
-            shutil.rmtree(folder)  # incomplete, or of another configuration
+            shutil.rmtree(folder)  # incomplete, or of another configuration: a day of ours
         if progress is not None:
             progress(f"day {number} of {len(days)}: {len(day)} scans -> {folder}")
+        save_json({**record, "complete": False}, folder / DAY_RECORD)  # marks it ours
         written.append(write_simulated(day, folder, workers=workers))
         save_json(record, folder / DAY_RECORD)
     return written
+
+
+def _empty_folder(path: Path) -> bool:
+    return path.is_dir() and not path.is_symlink() and not any(path.iterdir())
 
 
 DAY_RECORD = "simulation-day.json"
