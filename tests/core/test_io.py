@@ -1,4 +1,8 @@
 import gzip
+import os
+import stat
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -110,3 +114,57 @@ def test_atomic_outputs_get_ordinary_permissions(tmp_path):
     finally:
         os.umask(mask)
     assert (tmp_path / "out.txt").stat().st_mode & 0o777 == 0o644
+
+
+def _special_files(tmp_path):
+    """A folder, a FIFO, a symbolic link to another file, a loop of links and (when this
+    user may make one) a character device, each where an output would go."""
+    (tmp_path / "folder").mkdir()
+    os.mkfifo(tmp_path / "fifo")
+    (tmp_path / "target.txt").write_text("target")
+    (tmp_path / "link").symlink_to(tmp_path / "target.txt")
+    (tmp_path / "loop").symlink_to(tmp_path / "loop")
+    names = {
+        "folder": "a folder",
+        "fifo": "a FIFO",
+        "link": "a symbolic link",
+        "loop": "a symbolic link",
+    }
+    try:
+        os.mknod(tmp_path / "null", stat.S_IFCHR | 0o666, os.makedev(1, 3))
+        names["null"] = "a character device"
+    except PermissionError:
+        pass
+    return names
+
+
+def test_an_output_over_a_special_file_is_refused_naming_it(tmp_path):
+    for name, kind in _special_files(tmp_path).items():
+        before = os.lstat(tmp_path / name)
+        with pytest.raises(InputError, match=rf"{name} exists and is {kind}.*not a regular"):
+            with atomic_path(tmp_path / name) as tmp:
+                tmp.write_text("output")
+        after = os.lstat(tmp_path / name)
+        assert (after.st_ino, after.st_mode) == (before.st_ino, before.st_mode)
+    assert (tmp_path / "target.txt").read_text() == "target"
+    assert not list(tmp_path.glob(".*"))  # no temporary left
+
+
+FULL_DISK = """
+import resource, sys
+from lookaround.core.io import save_json
+resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
+try:
+    save_json(list(range(10000)), sys.argv[1])
+except Exception as error:
+    print(type(error).__name__, error)
+"""
+
+
+def test_a_write_past_a_file_size_limit_names_the_file(tmp_path):
+    out = tmp_path / "big.json"
+    done = subprocess.run(
+        [sys.executable, "-c", FULL_DISK, str(out)], capture_output=True, text=True, check=True
+    )
+    assert done.stdout.startswith(f"WriteError cannot write {out}: File too large")
+    assert list(tmp_path.iterdir()) == []  # neither the file nor its temporary

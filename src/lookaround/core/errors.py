@@ -9,6 +9,11 @@ class InputError(LookaroundError, ValueError):
     """Bad input: wrong shape, NaN, missing or corrupt file. The message names the culprit."""
 
 
+class WriteError(LookaroundError, OSError):
+    """An output cannot be written (no space left, a file-size limit); the message names
+    the file."""
+
+
 class DataError(InputError):
     """A dataset file is missing, corrupt or inconsistent; the message names the file."""
 

@@ -16,11 +16,13 @@ and time are kept.
 from __future__ import annotations
 
 import contextlib
+import errno
 import gzip
 import hashlib
 import json
 import os
 import socket
+import stat
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -30,14 +32,62 @@ from typing import Any
 import numpy as np
 
 from lookaround.core.checks import finite_matrix
-from lookaround.core.errors import InputError
+from lookaround.core.errors import InputError, WriteError
+
+
+NO_SPACE = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
+"""The errors of a write the disk or the process's limits cannot hold (no space left,
+file too large, quota exceeded): :func:`atomic_path` turns them into a WriteError
+naming the file."""
+
+
+def check_regular_output(path: str | os.PathLike, what: str = "output") -> Path:
+    """``path`` as a Path unless something other than a regular file sits there (a folder,
+    a symbolic link, a FIFO, a device, a socket): InputError naming it, since renaming an
+    output over it would replace it (a link's target would never be written)."""
+    path = Path(path)
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return path
+    except OSError as error:
+        raise InputError(f"{what} {path} cannot be examined: {error.strerror}") from None
+    if not stat.S_ISREG(mode):
+        kind = _file_kind(mode)
+        if stat.S_ISLNK(mode):
+            kind += f" to {os.readlink(path)}"
+        raise InputError(
+            f"{what} {path} exists and is {kind}, not a regular file: outputs are written "
+            "only as new or regular files; give another path"
+        )
+    return path
+
+
+def _file_kind(mode: int) -> str:
+    kinds = (
+        (stat.S_ISDIR, "a folder"),
+        (stat.S_ISLNK, "a symbolic link"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    )
+    return next((name for test, name in kinds if test(mode)), "a special file")
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it to ``path`` if the block succeeds."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Yield a temporary path beside ``path``; rename it to ``path`` if the block succeeds.
+
+    Raises InputError, before anything is written, when ``path`` exists and is not a
+    regular file (:func:`check_regular_output`), and WriteError naming ``path`` when the
+    disk or a file-size limit cannot hold it (:data:`NO_SPACE`); the temporary is removed.
+    """
+    path = check_regular_output(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise InputError(f"cannot write {path}: {path.parent} is not a folder") from None
     writer = f"{socket.gethostname()}-{os.getpid()}"  # at the call: forked workers differ
     prefix = f"{_temporary_prefix(path)}{writer}."
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=prefix, suffix=path.suffix)
@@ -46,9 +96,19 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         yield Path(tmp)
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600 files; outputs are ordinary
         os.replace(tmp, path)
+    except OSError as error:
+        if error.errno in NO_SPACE:
+            raise no_space(path, error) from None
+        raise
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def no_space(path: str | os.PathLike, error: OSError) -> WriteError:
+    """The WriteError of a :data:`NO_SPACE` error while writing ``path``."""
+    reason = os.strerror(error.errno) if error.errno else str(error)
+    return WriteError(f"cannot write {path}: {reason} (errno {error.errno})")
 
 
 def _temporary_prefix(path: Path) -> str:

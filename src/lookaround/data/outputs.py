@@ -20,7 +20,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from lookaround.core.errors import InputError
-from lookaround.core.io import save_json
+from lookaround.core.io import check_regular_output, save_json
 from lookaround.data.formats import sequence_format
 
 MARKER = ".lookaround"
@@ -45,7 +45,9 @@ def check_output_file(
     """``out`` as a Path if a command reading ``inputs`` may write it, else InputError.
 
     Refused: ``out`` is (resolves to, or is a link to) one of ``inputs``, lies inside an
-    input folder, or inside a stored map or a sequence folder (:func:`protected_folder`).
+    input folder, or inside a stored map or a sequence folder (:func:`protected_folder`),
+    or exists and is not a regular file (a folder, a link, a FIFO, a device:
+    :func:`lookaround.core.io.check_regular_output`).
     """
     out = Path(out)
     target = out.resolve()
@@ -55,7 +57,7 @@ def check_output_file(
         if source.is_dir() and source in target.parents:
             raise InputError(f"{what} {out} lies inside the input folder {given}")
     _check_not_protected(out, target.parents, what)
-    return out
+    return check_regular_output(out, what)
 
 
 def _resolved(
