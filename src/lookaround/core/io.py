@@ -34,7 +34,6 @@ import numpy as np
 from lookaround.core.checks import finite_matrix
 from lookaround.core.errors import InputError, WriteError
 
-
 NO_SPACE = (errno.ENOSPC, errno.EFBIG, errno.EDQUOT)
 """The errors of a write the disk or the process's limits cannot hold (no space left,
 file too large, quota exceeded): :func:`atomic_path` turns them into a WriteError
