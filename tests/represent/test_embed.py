@@ -426,3 +426,57 @@ def test_a_sequence_without_a_fingerprint_is_refused(tmp_path):
     with pytest.raises(InputError, match="anonymous has no content fingerprint"):
         embed_sequence(Anonymous(), Counting(), tmp_path)
     assert list(tmp_path.iterdir()) == []
+
+
+FULL_DISK_EMBEDDING = """
+import sys
+import numpy as np
+from lookaround.represent.embed import embed_sequence
+
+class Wide:  # 64 scans of 4 KiB descriptors: 1 MiB, more than the disk holds
+    name, dim, key = "wide", 1024, "wide-v1"
+    def embed(self, scans):
+        return np.ones((len(scans), 1024), np.float32)
+
+class Scans:
+    name, range_resolution, fingerprint = "scans", 1.0, "f" * 32
+    timestamps = np.arange(64, dtype=np.int64)
+    poses = np.zeros((64, 3))
+    def __len__(self):
+        return 64
+    def scan(self, i):
+        return np.zeros((4, 4), np.float32)
+    def iter_scans(self, indices=None, workers=1):
+        return (self.scan(i) for i in (range(64) if indices is None else indices))
+
+try:
+    embed_sequence(Scans(), Wide(), sys.argv[1])
+except Exception as error:
+    print(type(error).__name__, error)
+"""
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 256 KiB tmpfs at ``tmp_path / "disk"`` (skips where this user cannot mount one)."""
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    mounted = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(disk)],
+                             capture_output=True, check=False)  # fmt: skip
+    if mounted.returncode != 0:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        yield disk
+    finally:
+        subprocess.run(["umount", str(disk)], check=True)
+
+
+def test_embedding_onto_a_full_disk_is_an_error_naming_the_file(small_disk):
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    for _ in range(2):  # the rerun too
+        done = subprocess.run([sys.executable, "-c", FULL_DISK_EMBEDDING, str(small_disk)],
+                              capture_output=True, text=True, env=env, check=False)  # fmt: skip
+        assert done.returncode == 0, f"exit {done.returncode}: {done.stderr[-500:]}"
+        assert done.stdout.startswith(f"WriteError cannot write {small_disk}/scans.wide-v1.")
+        assert "No space left on device" in done.stdout
+        assert list(small_disk.iterdir()) == []  # no partial file, no temporary

@@ -255,16 +255,20 @@ def _write(
 
 def _copy_filled(tmp: Path, path: Path, filled: np.ndarray, dim: int) -> np.memmap:
     """A writable ``(N, dim)`` float32 memmap at ``tmp``: the filled rows of ``path``,
-    NaN elsewhere."""
-    out = np.lib.format.open_memmap(tmp, mode="w+", dtype=np.float32, shape=(len(filled), dim))
+    NaN elsewhere. Every byte is first written with ordinary writes, so the disk space is
+    held before the map is written through (a full disk is an OSError here, never a
+    SIGBUS on a page of a sparse file)."""
     old = np.load(path, mmap_mode="r", allow_pickle=False) if filled.any() else None
-    for start in range(0, len(filled), COPY_ROWS):
-        block = slice(start, start + COPY_ROWS)
-        if old is None:
-            out[block] = np.nan
-        else:
-            out[block] = np.where(filled[block, None], old[block], np.float32(np.nan))
-    return out
+    header = {"descr": np.lib.format.dtype_to_descr(np.dtype(np.float32)), "fortran_order": False}
+    with open(tmp, "wb") as f:
+        np.lib.format.write_array_header_1_0(f, {**header, "shape": (len(filled), dim)})
+        for start in range(0, len(filled), COPY_ROWS):
+            block = slice(start, start + COPY_ROWS)
+            rows = np.full((len(filled[block]), dim), np.nan, dtype=np.float32)
+            if old is not None:
+                rows[filled[block]] = old[block][filled[block]]
+            f.write(rows.tobytes())
+    return np.load(tmp, mmap_mode="r+", allow_pickle=False)
 
 
 COPY_ROWS = 1024
