@@ -255,3 +255,30 @@ def test_map_build_rewrites_its_own_map_and_refuses_other_folders(simulated, tmp
     assert (mine / "descriptors.npy").read_bytes() == b"mine"
     with pytest.raises(InputError, match="input"):
         build_map(seq, RepresentationSpec("raw-polar"), days[0] / "map")
+
+
+def test_embed_keeps_its_cache_out_of_sequences_and_maps(simulated, tmp_path, capsys):
+    _, days = simulated
+    stored = tmp_path / "map"
+    stored.mkdir()
+    (stored / "map.json").write_text("{}")
+    other = days[1]
+    refusals = {
+        days[0] / "cache": "lies inside, the input",  # inside the sequence embedded
+        other: "is a sequence",
+        other / "cache": "lies inside the sequence",
+        stored: "is a stored map",
+    }
+    before = {day: _snapshot(day) for day in days}
+    for cache, message in refusals.items():
+        embed = ["embed", str(days[0]), "--cache", str(cache), "--representation", "raw-polar"]
+        assert run([*embed, "--force"]) == 1
+        assert message in _error(capsys)
+    assert {day: _snapshot(day) for day in days} == before and list(stored.iterdir()) == [
+        stored / "map.json"
+    ]
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    assert run(["embed", str(days[0]), "--cache", str(mine), "--workers", "1"]) == 1
+    assert "lookaround did not write" in _error(capsys)

@@ -342,13 +342,16 @@ def embed(
     workers: Annotated[int, typer.Option(min=1, help="processes reading scans")] = 2,
     batch_size: Annotated[int, typer.Option(help="scans embedded together")] = 32,
     min_valid: MinValid = DEFAULT_MIN_VALID,
+    force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """Embed every scan of each sequence; reuse the cache when nothing changed."""
     from rich.progress import Progress, TaskID
 
     from lookaround.data import open_sequence
+    from lookaround.data.outputs import claim_output_folder
     from lookaround.represent.embed import embed_sequence
 
+    claim_output_folder(cache, "embed", sequences, force=force, what="--cache")
     loaded = [
         open_sequence(p, max_range=max_range, downsample=downsample, min_valid=min_valid)
         for p in sequences
