@@ -5,13 +5,17 @@ traversal."""
 from __future__ import annotations
 
 import dataclasses
+import http.server
 import json
+import socket
+import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 from distributed import Client, LocalCluster
 
+from lookaround.app import cli
 from lookaround.core.errors import InputError
 from lookaround.core.geometry import travel_headings
 from lookaround.evaluate import (
@@ -24,6 +28,7 @@ from lookaround.evaluate import (
     reverse_revisits_of_ball_search,
     reverse_revisits_of_matches,
 )
+from lookaround.experiment import tasks
 from lookaround.experiment.config import SimulatedDataset
 from lookaround.experiment.tasks import (
     TASK_VERSION,
@@ -353,3 +358,69 @@ def test_embed_traversal_fits_on_the_map_traversal_only(tmp_path):
     assert key in map_.name and key in query.name  # one vocabulary: the map's
     assert key not in other.name  # fitted on another traversal: another vocabulary
     assert np.load(query).shape[0] == len(days[2])
+
+
+@pytest.fixture
+def silent_port():
+    """A listening socket that never answers (nor accepts): its tcp:// address."""
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(4)
+    yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    server.close()
+
+
+@pytest.fixture
+def http_port():
+    """An HTTP server, which waits for a request Dask never sends: its tcp:// address."""
+
+    class Quiet(http.server.BaseHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
+    server.daemon_threads = True  # a handler waits for a request line Dask never sends
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    yield f"tcp://127.0.0.1:{server.server_port}"
+    server.shutdown()
+    server.server_close()
+
+
+def _closed_port() -> str:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return f"tcp://127.0.0.1:{probe.getsockname()[1]}"
+
+
+@pytest.mark.parametrize("where", ["silent", "http", "closed"])
+def test_a_scheduler_address_where_no_scheduler_answers_times_out_naming_it(
+    where, request, monkeypatch
+):
+    address = _closed_port() if where == "closed" else request.getfixturevalue(f"{where}_port")
+    monkeypatch.setattr(tasks, "SCHEDULER_TIMEOUT_S", 1.0)
+    with pytest.raises(InputError, match=f"cannot connect to the Dask scheduler at {address}"):
+        with tasks.connect(address, n_workers=1):
+            pass
+
+
+@pytest.mark.parametrize("address", ["not-an-address", "tcp://127.0.0.1:", "foo://h:1",
+                                     "tcp://h:70000"])  # fmt: skip
+def test_a_scheduler_address_that_is_not_one_is_refused_naming_it(address, tmp_path, capsys):
+    with pytest.raises(InputError, match=f"scheduler address '{address}' is not a Dask"):
+        tasks.check_scheduler_address(address)
+    (tmp_path / "e.toml").write_text('[dataset]\nkind = "simulated"\n')
+    argv = ["run", str(tmp_path / "e.toml"), "--out", str(tmp_path / "out")]
+    assert cli.run([*argv, "--scheduler", address]) == 1
+    assert f"'{address}' is not a Dask scheduler address" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_city_too_large_to_simulate_is_refused_before_any_work(tmp_path, capsys):
+    experiment = tmp_path / "e.toml"
+    experiment.write_text(
+        '[dataset]\nkind = "simulated"\ndays = 3\n[dataset.city]\nblocks_x = 1000000\n'
+        '[[representations]]\nname = "raw-polar"\n'
+    )
+    assert cli.run(["run", str(experiment), "--out", str(tmp_path / "out")]) == 1
+    assert "city blocks_x must be <= 64, got 1000000" in capsys.readouterr().err
+    assert not (tmp_path / "out" / "embeddings").exists()

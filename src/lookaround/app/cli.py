@@ -684,7 +684,10 @@ def run_command(
 ) -> None:
     """Run an experiment file: grid search, final pairs, Tables I-II and the report."""
     from lookaround.experiment import ReportOptions, load_experiment, run_experiment
+    from lookaround.experiment.tasks import check_scheduler_address
 
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     config = load_experiment(experiment)
     if pdf:
         config = dataclasses.replace(config, report=ReportOptions(pdf=True))

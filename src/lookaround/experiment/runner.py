@@ -71,6 +71,7 @@ from lookaround.experiment.tasks import (
     Progress,
     TaskCache,
     TaskResult,
+    check_scheduler_address,
     connect,
     embed_all,
     reverse_from_record,
@@ -174,6 +175,8 @@ def run_experiment(
         force: write into a non-empty ``out_dir`` that is not a ``run`` output folder
             (:func:`lookaround.data.outputs.claim_output_folder`).
     """
+    if isinstance(client, str):
+        check_scheduler_address(client)  # before any work
     out = claim_output_folder(out_dir, "run", force=force)
     sequences = open_traversals(config.dataset)
     n = len(sequences)

@@ -21,6 +21,8 @@ import hashlib
 import json
 import logging
 import math
+import queue
+import threading
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -28,6 +30,8 @@ from typing import Any
 
 import numpy as np
 from distributed import Client, LocalCluster, as_completed
+from distributed.comm.addressing import parse_address, parse_host_port
+from distributed.comm.registry import get_backend
 
 from lookaround.core.errors import InputError
 from lookaround.core.io import save_json
@@ -503,6 +507,56 @@ def _load_cached(path: Path, task: EvaluationTask) -> TaskResult | None:
 DASHBOARD = "127.0.0.1:0"  # the local cluster's dashboard: this machine only, any free port
 
 
+SCHEDULER_TIMEOUT_S = 30.0
+"""Seconds a Dask scheduler is given to answer before :func:`connect_scheduler` gives up."""
+
+
+def check_scheduler_address(address: str) -> str:
+    """``address`` if it is a Dask scheduler address (``tcp://HOST:PORT``, or another
+    scheme distributed knows), else InputError naming it."""
+    try:
+        scheme, location = parse_address(address)
+        get_backend(scheme)
+        if scheme in ("tcp", "tls") and not 0 < int(parse_host_port(location)[1]) < 65536:
+            raise ValueError(f"port {parse_host_port(location)[1]} is not in 1..65535")
+    except (ValueError, TypeError) as error:
+        raise InputError(
+            f"scheduler address {address!r} is not a Dask scheduler address "
+            f"(tcp://HOST:PORT): {error}"
+        ) from None
+    return address
+
+
+def connect_scheduler(address: str, timeout: float | None = None) -> Client:
+    """A Client of the Dask scheduler at ``address``; InputError naming the address when
+    nothing there answers as a scheduler within ``timeout`` seconds
+    (:data:`SCHEDULER_TIMEOUT_S`): a closed port, or a socket that never speaks Dask's
+    handshake (on which distributed itself would wait for ever)."""
+    check_scheduler_address(address)
+    seconds = SCHEDULER_TIMEOUT_S if timeout is None else timeout
+    answer: queue.Queue[Client | BaseException] = queue.Queue()
+
+    def attempt() -> None:
+        try:
+            answer.put(Client(address, timeout=seconds))
+        except BaseException as error:  # handed to the caller
+            answer.put(error)
+
+    threading.Thread(target=attempt, daemon=True).start()  # left behind if it hangs
+    try:
+        result = answer.get(timeout=seconds + 1.0)
+    except queue.Empty:
+        result = TimeoutError(f"no answer to Dask's handshake within {seconds:g} s")
+    if isinstance(result, (OSError, TimeoutError)):
+        raise InputError(
+            f"cannot connect to the Dask scheduler at {address}: {result} (is a scheduler "
+            "running there? 'dask scheduler' starts one)"
+        ) from None
+    if isinstance(result, BaseException):
+        raise result
+    return result
+
+
 @contextlib.contextmanager
 def connect(client: Client | str | None, n_workers: int) -> Iterator[Client]:
     """``client`` itself, a Client of the scheduler at address ``client``, or (None) a
@@ -511,7 +565,7 @@ def connect(client: Client | str | None, n_workers: int) -> Iterator[Client]:
     if isinstance(client, Client):
         yield client
     elif isinstance(client, str):
-        with Client(client) as connected:
+        with connect_scheduler(client) as connected:
             yield connected
     else:
         with (
