@@ -32,12 +32,15 @@ def finite_matrix(x: np.ndarray, name: str, shape_hint: str = "(rows, columns)")
     return arr
 
 
-def positive_int(value: object, name: str, minimum: int = 1) -> int:
-    """Return ``value`` as an int >= minimum, or raise InputError."""
+def positive_int(value: object, name: str, minimum: int = 1, maximum: int | None = None) -> int:
+    """Return ``value`` as an int in ``[minimum, maximum]`` (no upper bound when None), or
+    raise InputError naming ``name``."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise InputError(f"{name} must be an integer, got {value!r}")
     if value < minimum:
         raise InputError(f"{name} must be >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise InputError(f"{name} must be <= {maximum}, got {value}")
     return int(value)
 
 

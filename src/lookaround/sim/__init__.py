@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lookaround.core.checks import check_seed
+from lookaround.core.checks import check_seed, positive_int
 from lookaround.core.errors import InputError
 from lookaround.core.geometry import even_path
 from lookaround.core.io import array_fingerprint, file_fingerprint, load_positions, save_json
@@ -44,6 +44,10 @@ from lookaround.sim.world import CityConfig, build_city, build_city_along, build
 
 FIRST_DAY_US = 1_546_938_000_000_000  # 2019-01-08 09:00 UTC, the month the paper drove
 DAY_US = 86_400_000_000
+
+
+MAX_DAYS = 1000
+"""The most days one simulation may hold."""
 
 
 @dataclass(frozen=True)
@@ -70,8 +74,7 @@ class SimulationConfig:
 
     def check(self) -> None:
         check_seed(self.seed)
-        if self.n_days < 1:
-            raise InputError(f"n_days must be >= 1, got {self.n_days}")
+        positive_int(self.n_days, "n_days", 1, MAX_DAYS)
         if self.routes and self.n_days != len(self.routes):
             raise InputError(
                 f"n_days={self.n_days} but {len(self.routes)} routes are given: one day per "

@@ -7,7 +7,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lookaround.core.checks import positive_int
 from lookaround.core.errors import InputError
+
+MAX_AZIMUTHS = 8192  # azimuths per turn (the Navtech sensors of the datasets: 400)
+MAX_BINS = 16384  # range bins per azimuth (Oxford's CTS350-X: 3768)
 
 
 @dataclass(frozen=True)
@@ -77,10 +81,8 @@ class RadarConfig:
     db_per_unit: float = 129.4  # output 1.0 = this many dB above one power count
 
     def check(self) -> None:
-        if self.n_azimuths < 8 or self.n_bins < 8:
-            raise InputError(
-                f"need at least 8 azimuths and 8 range bins, got {self.n_azimuths} x {self.n_bins}"
-            )
+        positive_int(self.n_azimuths, "radar n_azimuths", 8, MAX_AZIMUTHS)
+        positive_int(self.n_bins, "radar n_bins", 8, MAX_BINS)
         positive = (
             "range_resolution",
             "native_resolution",

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from lookaround.core.checks import positive_int
 from lookaround.core.errors import InputError, LookaroundError
 from lookaround.core.geometry import even_path, path_length, wrap_angle
 from lookaround.data import Trajectory, open_sequence
@@ -17,6 +18,8 @@ from lookaround.data.align import align_traversals
 from lookaround.sim.world import City
 
 SCAN_PERIOD_US = 250_000  # 4 Hz
+MAX_ROUTE_EDGES = 10_000  # the most edges a route may drive (each one block long)
+MIN_CRUISE_SPEED = 0.5  # m/s: slower, a day would hold more than 8 scans a metre
 
 
 @dataclass(frozen=True)
@@ -28,8 +31,7 @@ class RouteConfig:
     lane_offset: float = 1.75  # metres to the right of the road's centre line
 
     def check(self) -> None:
-        if self.n_edges < 2:
-            raise InputError(f"a route needs at least 2 edges, got n_edges={self.n_edges}")
+        positive_int(self.n_edges, "route n_edges", 2, MAX_ROUTE_EDGES)
         if not 0 <= self.retrace_edges < self.n_edges:
             raise InputError(f"retrace_edges must be in [0, n_edges), got {self.retrace_edges}")
 
@@ -83,6 +85,10 @@ class DriveConfig:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.cruise_speed < MIN_CRUISE_SPEED:
+            raise InputError(
+                f"cruise_speed must be >= {MIN_CRUISE_SPEED} m/s, got {self.cruise_speed}"
+            )
         non_negative = (
             "speed_sd",
             "traffic_stops_per_km",

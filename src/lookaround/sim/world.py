@@ -17,6 +17,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
+from lookaround.core.checks import positive_int
 from lookaround.core.errors import InputError
 from lookaround.core.geometry import arc_length, even_path
 from lookaround.sim.scatterers import (
@@ -28,6 +29,16 @@ from lookaround.sim.scatterers import (
 
 _CELL = 40.0  # metres: side of a spatial-index cell
 _CAR_CLEARANCE = 2.5  # metres from a driven path within which no wall stands
+
+
+CITY_LIMITS = {
+    "blocks_x": 64,  # 64 x 64 blocks of the default size: a city about 8 km a side
+    "blocks_y": 64,
+    "block_size": 1000.0,  # metres
+    "scatterer_density": 100.0,  # 100 times the default small scatterers
+    "tree_density": 1.0,  # trees per square metre of park
+}
+"""The largest city :meth:`CityConfig.check` accepts (each field at most this)."""
 
 
 @dataclass(frozen=True)
@@ -54,15 +65,17 @@ class CityConfig:
     car_transmission: float = 0.3  # two-way power seen past a parked car
 
     def check(self) -> None:
-        if self.blocks_x < 1 or self.blocks_y < 1:
-            raise InputError(
-                f"the city needs at least one block, got blocks_x={self.blocks_x}, "
-                f"blocks_y={self.blocks_y}"
-            )
+        """InputError naming the first field out of range, before any work: the sizes
+        within :data:`CITY_LIMITS` (what sets the work of building and sensing a city)."""
+        for name in ("blocks_x", "blocks_y"):
+            positive_int(getattr(self, name), f"city {name}")
         if not (self.block_size > self.road_width > 0):
             raise InputError(
                 f"need block_size > road_width > 0, got {self.block_size}, {self.road_width}"
             )
+        for name, most in CITY_LIMITS.items():
+            if getattr(self, name) > most:
+                raise InputError(f"city {name} must be <= {most}, got {getattr(self, name)}")
         for name in (
             "open_fraction",
             "canyon_fraction",
@@ -76,8 +89,11 @@ class CityConfig:
                 raise InputError(f"{name} must be in [0, 1], got {value}")
         if not 0 < self.resident_presence <= 1:
             raise InputError(f"resident_presence must be in (0, 1], got {self.resident_presence}")
-        if self.pole_spacing <= 0 or self.tree_density < 0:
-            raise InputError("pole_spacing must be > 0 and tree_density >= 0")
+        if self.pole_spacing < 1 or self.tree_density < 0:
+            raise InputError(
+                f"pole_spacing must be >= 1 m and tree_density >= 0, got {self.pole_spacing}, "
+                f"{self.tree_density}"
+            )
         if not self.scatterer_density > 0:
             raise InputError(f"scatterer_density must be > 0, got {self.scatterer_density}")
 
