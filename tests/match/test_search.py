@@ -49,9 +49,12 @@ search_params = st.tuples(
 )
 def test_exact_equals_literal_loop_on_random_matrices(DD, params):
     W, vmin, vmax, rwindow, direction, causal = params
-    m = sequence_search(
-        DD, W=W, vmin=vmin, vmax=vmax, rwindow=rwindow, direction=direction, causal=causal
-    )
+    search = dict(W=W, vmin=vmin, vmax=vmax, rwindow=rwindow, direction=direction, causal=causal)
+    if 2 * (rwindow // 2) >= len(DD):  # the window can cover the map: no score
+        with pytest.raises(InputError, match=f"rwindow = {rwindow}: the rows excluded"):
+            sequence_search(DD, **search)
+        return
+    m = sequence_search(DD, **search)
     index, score, dirs = search_loop(DD, W, vmin, vmax, rwindow, direction, causal)
     assert_same(m, index, score, dirs)
 
@@ -146,15 +149,18 @@ def test_fewer_queries_than_the_window_gives_no_match(causal):
 
 
 def test_map_shorter_than_every_trajectory_gives_no_match():
-    m = sequence_search(np.random.default_rng(0).random((5, 40)), W=10, direction="forward")
+    DD = np.random.default_rng(0).random((5, 40))
+    m = sequence_search(DD, W=10, rwindow=4, direction="forward")
     assert (m.index == -1).all() and np.isnan(m.score).all()
 
 
-def test_tiny_map_inside_the_exclusion_window_has_undefined_score():
+def test_an_exclusion_window_that_can_cover_the_map_is_refused():
     DD = np.random.default_rng(0).random((3, 20))
-    m = sequence_search(DD, W=2, vmin=0.5, vmax=1.0, rwindow=20, direction="both")
-    assert m.defined[1:-1].all()
-    assert np.isnan(m.score[m.defined]).all()
+    for rwindow in (4, 20, 10**6):
+        with pytest.raises(InputError, match=f"rwindow = {rwindow}: .* cover the map's 3 rows"):
+            sequence_search(DD, W=2, vmin=0.5, vmax=1.0, rwindow=rwindow, direction="both")
+    m = sequence_search(DD, W=2, vmin=0.5, vmax=1.0, rwindow=3, direction="both")
+    assert m.defined[1:-1].all() and np.isfinite(m.score[m.defined]).all()
 
 
 def test_constant_matrix_scores_one():

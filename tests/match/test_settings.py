@@ -115,8 +115,8 @@ def test_search_takes_settings_with_overrides():
 def test_a_search_that_fits_the_data_matches_some_query_and_one_that_does_not_none(
     n_map, n_query, W, vmin, direction, causal, seed
 ):
-    s = SearchSettings(W=W, R=2, vmin=vmin, vmax=max(vmin, 1.2), direction=direction,
-                       causal=causal)  # fmt: skip
+    s = SearchSettings(W=W, R=2, vmin=vmin, vmax=max(vmin, 1.2), rwindow=2,
+                       direction=direction, causal=causal)  # fmt: skip
     DD = np.random.default_rng(seed).random((n_map, n_query))
     matches = sequence_search(DD, s)
     try:
@@ -130,7 +130,7 @@ def test_a_search_that_fits_the_data_matches_some_query_and_one_that_does_not_no
 
 
 def test_check_fits_names_the_setting_and_the_data():
-    s = SearchSettings(W=10, R=5, vmin=0.8)
+    s = SearchSettings(W=10, R=5, vmin=0.8, rwindow=8)
     s.check_fits(9, 11)  # floor(10 * 0.8) + 1 = 9 map rows, W + 1 = 11 scans: just fits
     with pytest.raises(InputError, match=r"^map: W = 10: its slowest trajectory \(vmin = 0.8\) "
                        "spans 9 map rows, more than the map's 8$"):  # fmt: skip
@@ -142,3 +142,31 @@ def test_check_fits_names_the_setting_and_the_data():
         SearchSettings(W=2, R=5).check_fits(4)
     with pytest.raises(InputError, match="R = 5 exceeds"):
         match_descriptors(np.eye(4), np.eye(4), SearchSettings(W=2, R=5))
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ({"causal": "no"}, "causal must be True or False, got 'no'"),
+        ({"causal": 1}, "causal must be True or False"),
+        ({"vmin": "a"}, "vmin must be a number, got 'a'"),
+        ({"vmax": None}, "vmax must be a number"),
+        ({"vmin": True}, "vmin must be a number"),
+        ({"colour": "red"}, r"unknown search settings \['colour'\]"),
+    ],
+)
+def test_search_settings_of_the_wrong_type_or_name_are_refused_naming_them(fields, message):
+    with pytest.raises(InputError, match=message):
+        SearchSettings(**fields)
+    with pytest.raises(InputError, match=message):
+        SearchSettings().replace(**fields)
+
+
+def test_an_exclusion_window_covering_the_map_is_refused_before_matching():
+    with pytest.raises(InputError, match=r"rwindow = 100000: .* cover the map's 30 rows"):
+        SearchSettings(rwindow=100000).check_fits(30, 20)
+    SearchSettings(rwindow=29).check_fits(30, 20)  # 2 * 14 rows excluded at most: fits
+    with pytest.raises(InputError, match="rwindow = 30"):
+        SearchSettings(rwindow=30).check_fits(30, 20)
+    with pytest.raises(InputError, match="rwindow = 100000"):
+        match_descriptors(np.eye(30), np.eye(30)[:20], SearchSettings(W=4, rwindow=100000))

@@ -93,6 +93,8 @@ def _run(DD: np.ndarray, settings: SearchSettings, keep_costs: bool):
     DD = finite_matrix(DD, "DD", "(n_map, n_query)")
     W, h, signs = settings.W, settings.half, settings.signs
     n_map, n_query = DD.shape
+    if not keep_costs:  # matches are scored against the best outside the rwindow
+        settings.check_rwindow(n_map)
     if settings.causal:
         first_column, q_lo, q_hi, index_shift = -W, W, n_query, 0
     else:

@@ -51,6 +51,17 @@ def trajectory_offsets(W: int, vmin: float, vmax: float) -> np.ndarray:
     return np.floor(k[None, :] * (moves[:, None].astype(np.float64) / W)).astype(np.int64)
 
 
+def _check_names(fields: dict[str, Any], n_positional: int) -> None:
+    """InputError naming any of ``fields`` that is not a :class:`SearchSettings` field,
+    or positional arguments beyond its fields."""
+    known = [f.name for f in dataclasses.fields(SearchSettings)]
+    unknown = sorted(set(fields) - set(known))
+    if unknown:
+        raise InputError(f"unknown search settings {unknown}; known: {known}")
+    if n_positional > len(known):
+        raise InputError(f"SearchSettings takes at most {len(known)} settings: {known}")
+
+
 DEFAULT_RWINDOW = 10
 """Rows excluded around the best match when the second best is sought (SeqSLAM's 10)."""
 
@@ -81,6 +92,10 @@ class SearchSettings:
     n_velocities: int = 5
     causal: bool = False
 
+    def __new__(cls, *args: Any, **fields: Any) -> SearchSettings:
+        _check_names(fields, len(args))
+        return super().__new__(cls)
+
     def __post_init__(self) -> None:
         W = positive_int(self.W, "W")
         set_ = object.__setattr__  # frozen: normalise the fields once, here
@@ -96,6 +111,12 @@ class SearchSettings:
                 raise InputError(
                     f"{name} must be one of {choices}, got {getattr(self, name)!r}"
                 ) from None
+        for name in ("vmin", "vmax"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.number)):
+                raise InputError(f"{name} must be a number, got {value!r}")
+        if not isinstance(self.causal, (bool, np.bool_)):
+            raise InputError(f"causal must be True or False, got {self.causal!r}")
         vmin, vmax = float(self.vmin), float(self.vmax)
         if not (np.isfinite(vmin) and np.isfinite(vmax) and 0 <= vmin <= vmax):
             raise InputError(f"need finite 0 <= vmin <= vmax, got vmin={vmin}, vmax={vmax}")
@@ -113,13 +134,7 @@ class SearchSettings:
 
     def replace(self, **changes: Any) -> SearchSettings:
         """A copy with ``changes`` applied (and checked); unknown names are an InputError."""
-        unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
-        if unknown:
-            raise InputError(
-                f"unknown search settings {unknown}; known: "
-                f"{[f.name for f in dataclasses.fields(self)]}"
-            )
-        return dataclasses.replace(self, **changes)
+        return dataclasses.replace(self, **changes)  # checked by __new__ and __post_init__
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready fields (enums as their values); :meth:`from_dict` reads it back."""
@@ -170,8 +185,9 @@ class SearchSettings:
     def check_fits(self, n_map: int, n_query: int | None = None, where: str = "") -> None:
         """InputError naming W or R unless the search fits the data: ``R <= n_map`` map rows,
         the slowest trajectory (``floor(W * vmin) + 1`` rows) within the map, more than
-        ``W/2`` map rows for the centred search in both directions, and, when
-        ``n_query`` is given, a window's ``W + 1`` scans within the query."""
+        ``W/2`` map rows for the centred search in both directions, rows outside the
+        ``rwindow`` around any match (:meth:`check_rwindow`), and, when ``n_query`` is
+        given, a window's ``W + 1`` scans within the query."""
         at = f"{where}: " if where else ""
         if self.R > n_map:
             raise InputError(f"{at}R = {self.R} exceeds the map's {n_map} rows")
@@ -187,10 +203,23 @@ class SearchSettings:
                 f"{self.half} rows from a trajectory's start, which needs more than "
                 f"{self.half} map rows; the map has {n_map}"
             )
+        self.check_rwindow(n_map, at)
         if n_query is not None and self.W + 1 > n_query:
             raise InputError(
                 f"{at}W = {self.W}: a window is W + 1 = {self.W + 1} query scans, more than the "
                 f"query's {n_query}"
+            )
+
+    def check_rwindow(self, n_map: int, at: str = "") -> None:
+        """InputError naming rwindow when the rows ``[i - rwindow//2, i + rwindow//2)``
+        excluded around a match ``i`` can cover all ``n_map`` map rows (no second best, so
+        every score would be NaN): needs ``2 * (rwindow // 2) < n_map``."""
+        if 2 * (self.rwindow // 2) >= n_map:
+            raise InputError(
+                f"{at}rwindow = {self.rwindow}: the rows excluded around a match, "
+                f"[i - {self.rwindow // 2}, i + {self.rwindow // 2}), cover the map's {n_map} "
+                f"rows, so no second best is left to score against; rwindow must be below "
+                f"{n_map + n_map % 2}"
             )
 
     def slopes(self) -> np.ndarray:
