@@ -424,3 +424,16 @@ def test_a_city_too_large_to_simulate_is_refused_before_any_work(tmp_path, capsy
     assert cli.run(["run", str(experiment), "--out", str(tmp_path / "out")]) == 1
     assert "city blocks_x must be <= 64, got 1000000" in capsys.readouterr().err
     assert not (tmp_path / "out" / "embeddings").exists()
+
+
+def test_a_stride_that_leaves_too_few_test_rows_is_named(tmp_path, capsys):
+    experiment = tmp_path / "e.toml"
+    experiment.write_text(
+        'stride = 100000\ntuning_pairs = 1\n[dataset]\nkind = "simulated"\ndays = 3\n[dataset.city]\n'
+        "blocks_x = 2\nblocks_y = 2\n[dataset.route]\nn_edges = 3\nretrace_edges = 1\n"
+        "[dataset.radar]\nn_azimuths = 40\nn_bins = 32\n[split]\ntrain = 0.2\ntest = 0.8\n"
+        '[[representations]]\nname = "raw-polar"\n[grid]\nR = [4]\nW = [6]\n'
+    )
+    assert cli.run(["run", str(experiment), "--out", str(tmp_path / "out")]) == 1
+    error = " ".join(capsys.readouterr().err.split())
+    assert "grid, with stride = 100000 keeping 1 test rows of the map: R = " in error

@@ -285,9 +285,12 @@ def check_inputs(
     n_query = min(
         max(np.diff([*t.segments, len(t.xy)])) for i, t in traversals.items() if i != map_index
     )
+    where = "grid"
+    if config.stride > 1:
+        where += f", with stride = {config.stride} keeping {n_map} test rows of the map"
     for R in config.grid.R:
         for W in config.grid.W:
-            base.replace(R=R, W=W).check_fits(n_map, n_query, where="grid")
+            base.replace(R=R, W=W).check_fits(n_map, n_query, where=where)
 
 
 def _grid_keys(config: ExperimentConfig, tuning: Sequence[int]) -> list[Key]:
