@@ -429,8 +429,9 @@ def test_a_city_too_large_to_simulate_is_refused_before_any_work(tmp_path, capsy
 def test_a_stride_that_leaves_too_few_test_rows_is_named(tmp_path, capsys):
     experiment = tmp_path / "e.toml"
     experiment.write_text(
-        'stride = 100000\ntuning_pairs = 1\n[dataset]\nkind = "simulated"\ndays = 3\n[dataset.city]\n'
-        "blocks_x = 2\nblocks_y = 2\n[dataset.route]\nn_edges = 3\nretrace_edges = 1\n"
+        'stride = 100000\ntuning_pairs = 1\n[dataset]\nkind = "simulated"\ndays = 3\n'
+        "[dataset.city]\nblocks_x = 2\nblocks_y = 2\n"
+        "[dataset.route]\nn_edges = 3\nretrace_edges = 1\n"
         "[dataset.radar]\nn_azimuths = 40\nn_bins = 32\n[split]\ntrain = 0.2\ntest = 0.8\n"
         '[[representations]]\nname = "raw-polar"\n[grid]\nR = [4]\nW = [6]\n'
     )
