@@ -168,3 +168,70 @@ def test_a_write_past_a_file_size_limit_names_the_file(tmp_path):
     )
     assert done.stdout.startswith(f"WriteError cannot write {out}: File too large")
     assert list(tmp_path.iterdir()) == []  # neither the file nor its temporary
+
+
+def test_a_matches_file_records_its_maps_size_and_evaluate_checks_it(tmp_path, capsys):
+    from lookaround.app.cli import run
+    from lookaround.evaluate import evaluate_matches
+
+    m = Matches(index=np.array([-1, 3, 0]), score=np.array([np.nan, 0.5, 0.25]),
+                direction=np.array([0, 1, 1], dtype=np.int8))  # fmt: skip
+    path = save_matches(m, tmp_path / "m.csv", n_map=5)
+    assert path.read_text().splitlines()[:2] == ["# n_map = 5", "query,map_index,score,direction"]
+    back = load_matches(path)
+    assert back.n_map == 5 and load_matches(save_matches(back, tmp_path / "again.csv")).n_map == 5
+    xy = np.zeros((3, 2))
+    with pytest.raises(InputError, match="a map of 5 rows but map_xy has 4 positions"):
+        evaluate_matches(back, np.zeros((4, 2)), xy)
+    evaluate_matches(back, np.zeros((5, 2)), xy)
+    np.savetxt(tmp_path / "map.txt", np.zeros((6, 2)))
+    np.savetxt(tmp_path / "query.txt", xy)
+    poses = [
+        "--map-poses",
+        str(tmp_path / "map.txt"),
+        "--query-poses",
+        str(tmp_path / "query.txt"),
+    ]
+    assert run(["evaluate", str(path), *poses]) == 1
+    assert "map of 5 rows but map_xy has 6" in capsys.readouterr().err
+    with pytest.raises(InputError, match="map row 3 of a map of 3 rows"):
+        save_matches(m, tmp_path / "small.csv", n_map=3)
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (b"query,map_index,score,direction\n0,3,nan,1\n", "query 0 is matched to map row 3 with"),
+        (b"query,map_index,score,direction\n0,3,inf,1\n", "a match needs a finite score"),
+        (b"# n_map = 2\nquery,map_index,score,direction\n0,3,0.5,1\n", "records a map of 2"),
+        (b"# n_map = x\nquery,map_index,score,direction\n", "line 1 must be '# n_map = N'"),
+        (b"\x89PNG\r\n\x1a\n\xff\xfe\x00binary", "is not a text matches CSV"),
+    ],
+)
+def test_matches_without_scores_or_of_another_map_or_not_text_are_refused(
+    tmp_path, content, message
+):
+    (tmp_path / "m.csv").write_bytes(content)
+    with pytest.raises(InputError, match=message):
+        load_matches(tmp_path / "m.csv")
+
+
+def test_an_input_that_is_not_a_regular_file_is_named_as_what_it_is(tmp_path):
+    names = _special_files(tmp_path)
+    (tmp_path / "dangling").symlink_to(tmp_path / "nowhere")
+    expected = {**names, "link": None, "loop": "cannot be read: Too many levels of symbolic links",
+                "dangling": "not found"}  # fmt: skip
+    for name, message in expected.items():
+        if message is None:  # a link to a regular file is read through
+            continue
+        for read in (load_descriptors, load_positions, load_matches):
+            with pytest.raises(InputError, match=message):
+                read(tmp_path / name)
+
+
+def test_descriptors_whose_distances_overflow_are_refused_naming_the_file(tmp_path):
+    np.save(tmp_path / "huge.npy", np.full((3, 4), 1e300))
+    with pytest.raises(InputError, match=r"huge.npy: descriptor values up to 1e\+300 are too"):
+        load_descriptors(tmp_path / "huge.npy")
+    np.save(tmp_path / "large.npy", np.full((3, 4), 1e100))
+    assert load_descriptors(tmp_path / "large.npy").shape == (3, 4)

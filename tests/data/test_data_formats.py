@@ -317,3 +317,41 @@ def test_a_trajectory_refuses_infinite_poses():
     poses[2, 0] = np.inf
     with pytest.raises(DataError, match=r"t: pose 2 is \[inf, 0\.0, 0\.0\]: infinite"):
         Trajectory("t", np.arange(3), poses)
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda root: open_sequence(root, format="velodyne"), "unknown dataset format 'velodyne'"),
+        (lambda root: open_sequence(root, poses="lidar"), "poses must be one of .* got 'lidar'"),
+        (lambda root: open_sequence(root, pooling="median"), "pooling must be one of"),
+        (lambda root: open_sequence(3), "path must be a folder or file path, got int 3"),
+        (lambda root: open_sequence(None), "path must be a folder or file path"),
+        (lambda root: open_sequence(root).scan(1.5), "a scan index must be an integer, got 1.5"),
+        (lambda root: open_sequence(root).scan(True), "must be an integer, got True"),
+        (lambda root: open_sequence(root).scan("3"), "must be an integer, got '3'"),
+        (lambda root: open_sequence(root).read(np.float64(0)), "must be an integer"),
+    ],
+)
+def test_api_arguments_of_the_wrong_kind_are_refused_naming_them(tmp_path, call, message):
+    root = tmp_path / "boreas"
+    boreas_sequence(root, BOREAS_FIRMWARE_CHANGE_US)
+    with pytest.raises(DataError, match=message):
+        call(root)
+    assert open_sequence(root).scan(np.int64(1)).shape == (40, 64)
+
+
+def test_a_scan_folder_that_is_a_loop_of_links_is_an_error_not_an_empty_sequence(tmp_path):
+    ox = write_oxford(tmp_path / "ox", [1_000_000, 1_250_000], np.zeros((2, 8, 4), np.uint8))
+    boreas_sequence(tmp_path / "boreas", BOREAS_FIRMWARE_CHANGE_US)
+    for root in (ox, tmp_path / "boreas"):
+        for f in (root / "radar").iterdir():
+            f.unlink()
+        (root / "radar").rmdir()
+        (root / "radar").symlink_to(root / "radar")
+    with pytest.raises(DataError, match="ox/radar is not a readable folder of scans: Too many"):
+        open_sequence(ox)
+    with pytest.raises(DataError, match="cannot read the scan folder .*boreas/radar: Too many"):
+        open_sequence(tmp_path / "boreas", format="boreas")
+    with pytest.raises(DataError, match="boreas: not a recognised sequence"):
+        open_sequence(tmp_path / "boreas")

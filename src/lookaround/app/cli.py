@@ -112,14 +112,11 @@ def match(
             causal=causal,
         )
     distance = Distance.parse(metric or descriptor_distance(map_descriptors))
+    map_desc = load_descriptors(map_descriptors)
     matches = match_descriptors(
-        load_descriptors(map_descriptors),
-        load_descriptors(query_descriptors),
-        settings,
-        distance,
-        search,
+        map_desc, load_descriptors(query_descriptors), settings, distance, search
     )
-    save_matches(matches, out)
+    save_matches(matches, out, n_map=len(map_desc))
     console.print(f"{int(matches.defined.sum())} of {len(matches)} queries matched -> {out}")
 
 
@@ -661,7 +658,7 @@ def localise(
             precision=precision,
             progress=lambda done, total: bar.update(task, completed=done),
         )
-    save_matches(matches, out)
+    save_matches(matches, out, n_map=len(stored.descriptors))
     latency_ms = latency * 1e3
     console.print(
         f"{int(matches.defined.sum())} of {len(matches)} scans matched -> {out}; search "

@@ -83,7 +83,7 @@ def run_demo(
             f"direction={direction})"
         )
         matches = search_difference(D, settings.replace(direction=direction))
-        files.append(save_matches(matches, out / f"matches_{search}.csv"))
+        files.append(save_matches(matches, out / f"matches_{search}.csv", n_map=len(D)))
         evaluations[name] = evaluate_matches(matches, pair.map_xy, pair.query_xy, radius)
 
     summaries = {name: e.summary for name, e in evaluations.items()}

@@ -200,10 +200,19 @@ def save_json(data: Any, path: str | os.PathLike) -> Path:
 
 
 def require_file(path: str | os.PathLike, what: str) -> Path:
-    """``path`` as a Path if it is a file, else InputError naming ``what`` and the path."""
+    """``path`` as a Path if it is a regular file (or a link to one), else InputError
+    naming ``what`` and the path: not found, or what it is instead (a folder, a FIFO, a
+    device: never opened, since reading a FIFO could wait for ever), or why it cannot be
+    examined (a loop of links)."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{what} file not found: {path}")
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise InputError(f"{what} file not found: {path}") from None
+    except OSError as error:
+        raise InputError(f"{what} file {path} cannot be read: {error.strerror}") from None
+    if not stat.S_ISREG(mode):
+        raise InputError(f"{what} file {path} is {_file_kind(mode)}, not a regular file")
     return path
 
 
@@ -237,7 +246,21 @@ def load_npy(path: str | os.PathLike, mmap: bool = True) -> np.ndarray:
 def load_descriptors(path: str | os.PathLike) -> np.ndarray:
     """Load ``(N, d)`` descriptors from a ``.npy`` file (memory-mapped, never unpickled)."""
     path = require_file(path, "descriptor")
-    return finite_matrix(load_npy(path), str(path), "(N, d) descriptor")
+    descriptors = finite_matrix(load_npy(path), str(path), "(N, d) descriptor")
+    # the squared distance of two rows sums d squares of differences up to 2 * largest
+    largest, limit = float(np.abs(descriptors).max()), _largest_value(descriptors.shape[1])
+    if largest > limit:
+        raise InputError(
+            f"{path}: descriptor values up to {largest:.3g} are too large: the distances "
+            f"between them overflow (at most {limit:.3g} for {descriptors.shape[1]} dimensions)"
+        )
+    return descriptors
+
+
+def _largest_value(d: int) -> float:
+    """The largest descriptor magnitude whose squared distances over ``d`` dimensions stay
+    finite in float64 (and their sums over a sequence's window)."""
+    return float(np.sqrt(np.finfo(np.float64).max / (4.0 * d * 1e6)))
 
 
 def load_positions(path: str | os.PathLike) -> np.ndarray:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import logging
 import os
+from enum import Enum
+from typing import TypeVar
 
 from lookaround.core.errors import DataError
 from lookaround.data.formats import FORMATS, check_format, detect_format
@@ -12,6 +14,7 @@ from lookaround.data.scan import DEFAULT_MIN_VALID, Pooling, check_min_valid
 from lookaround.data.sequence import Sequence
 
 logger = logging.getLogger(__name__)
+E = TypeVar("E", bound=Enum)
 
 
 def open_sequence(
@@ -40,9 +43,12 @@ def open_sequence(
         min_valid: a scan with fewer valid azimuths than this fraction of the sequence's
             is refused with DataError (formats with row headers: Oxford, Boreas).
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise DataError(f"path must be a folder or file path, got {type(path).__name__} {path!r}")
     min_valid = check_min_valid(min_valid)
     fmt = check_format(detect_format(path) if format is None else format)
-    poses = PoseSource(poses)
+    poses = _choice(PoseSource, poses, "poses")
+    pooling = _choice(Pooling, pooling, "pooling")  # checked even when nothing is pooled
     options = {"poses": poses} if poses is not PoseSource.AUTO else {}
     if options and "poses" not in fmt.options:
         takes = [f.display for f in FORMATS.values() if "poses" in f.options]
@@ -54,3 +60,12 @@ def open_sequence(
     if seq.has_scans and min_valid != DEFAULT_MIN_VALID:
         seq = seq.with_min_valid(min_valid)
     return seq
+
+
+def _choice(enum: type[E], value: object, name: str) -> E:
+    """``value`` as a member of ``enum``, or DataError naming ``name`` and the choices."""
+    try:
+        return enum(value)
+    except ValueError:
+        choices = [member.value for member in enum]
+        raise DataError(f"{name} must be one of {choices}, got {value!r}") from None

@@ -50,7 +50,7 @@ def check_output_file(
     :func:`lookaround.core.io.check_regular_output`).
     """
     out = Path(out)
-    target = out.resolve()
+    target = resolve(out, what)
     for given, source in _resolved(inputs):
         if target == source or (target.exists() and source.exists() and target.samefile(source)):
             raise InputError(f"{what} {out} is also an input ({given}); choose another path")
@@ -66,7 +66,16 @@ def _resolved(
     """Each given input (None skipped) with its resolved path."""
     for given in inputs:
         if given is not None:
-            yield given, Path(given).resolve()
+            yield given, resolve(given, "input")
+
+
+def resolve(path: str | os.PathLike, what: str) -> Path:
+    """``path`` made absolute with its links followed; InputError naming it (and ``what``
+    it is) when its links form a loop."""
+    try:
+        return Path(path).resolve()
+    except (RuntimeError, OSError) as error:  # a loop: RuntimeError before Python 3.13
+        raise InputError(f"{what} {path} cannot be resolved: {error}") from None
 
 
 def claim_output_folder(
@@ -86,7 +95,7 @@ def claim_output_folder(
     ``force``).
     """
     out = Path(out)
-    target = out.resolve()
+    target = resolve(out, what)
     for given, source in _resolved(inputs):
         if source == target or source in target.parents:
             raise InputError(f"{what} {out} is, or lies inside, the input {given}")

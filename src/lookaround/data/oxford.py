@@ -101,6 +101,8 @@ def load_oxford(
     timestamps, valid = read_radar_timestamps(root / OXFORD_TIMESTAMPS_FILE)
     radar_dir = root / OXFORD.scan_dir
     paths, reader = None, None
+    if os.path.lexists(radar_dir) and not radar_dir.is_dir():  # a file, a link loop
+        raise DataError(f"{radar_dir} is not a readable folder of scans: {_why(radar_dir)}")
     if radar_dir.is_dir():
         paths = [radar_dir / f"{t}.png" for t in timestamps]
         present = set(os.listdir(radar_dir))
@@ -121,6 +123,15 @@ def load_oxford(
         reader=reader,
         valid=valid,
     )
+
+
+def _why(path: Path) -> str:
+    """Why ``path``, which exists, is not a folder."""
+    try:
+        os.stat(path)
+    except OSError as error:
+        return error.strerror or str(error)
+    return "not a folder"
 
 
 def _range_resolution(root: Path) -> float:

@@ -85,6 +85,8 @@ def scan_files(folder: Path, time_divisor: int) -> tuple[list[Path], np.ndarray]
         names = [n for n in os.listdir(folder) if n.endswith(".png")]
     except FileNotFoundError:
         raise DataError(f"scan folder not found: {folder}") from None
+    except OSError as error:  # a file, a link loop, no permission
+        raise DataError(f"cannot read the scan folder {folder}: {error.strerror}") from None
     stamps = []
     for n in names:
         stem = n[: -len(".png")]

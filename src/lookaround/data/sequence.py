@@ -244,6 +244,8 @@ class Sequence:
         return self._reader, self._paths
 
     def _index(self, i: int) -> int:
+        if isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)):
+            raise DataError(f"{self.root}: a scan index must be an integer, got {i!r}")
         n = len(self)
         if not -n <= i < n:
             raise ScanIndexError(

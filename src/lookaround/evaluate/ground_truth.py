@@ -39,7 +39,9 @@ def evaluate_matches(
 
     A match is correct when its map position lies within ``radius`` metres of the query
     position. Recall counts the queries that have at least one map position within the
-    radius; queries without a match (index -1) are never accepted.
+    radius; queries without a match (index -1) are never accepted. Matches that record
+    the size of their map (:attr:`Matches.n_map`) must have one row per position of
+    ``map_xy``.
     """
     radius = check_radius(radius)
     map_xy = check_positions(map_xy, "map_xy")
@@ -47,6 +49,11 @@ def evaluate_matches(
     if len(matches) != len(query_xy):
         raise InputError(
             f"matches has {len(matches)} queries but query_xy has {len(query_xy)} positions"
+        )
+    if matches.n_map is not None and matches.n_map != len(map_xy):
+        raise InputError(
+            f"the matches were made against a map of {matches.n_map} rows but map_xy has "
+            f"{len(map_xy)} positions: the map poses of another map?"
         )
     index = np.asarray(matches.index)
     if index.size and index.max() >= len(map_xy):
