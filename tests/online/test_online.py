@@ -110,6 +110,20 @@ def test_a_window_larger_than_memory_is_refused_before_it_is_allocated(pair, mon
     Localiser(pair.map_desc, W=40, R=4)
 
 
+def test_a_map_too_large_to_copy_is_refused_by_the_memory_check_not_a_memory_error():
+    huge = np.broadcast_to(np.float32(0), (10**7, 10**5))  # 4 TB as float32, held as one value
+    with pytest.raises(InputError, match="over a map of 10000000 rows would need .* more than"):
+        Localiser(huge, W=4, R=4)
+
+
+@pytest.mark.parametrize("dtype", [str, object, bool, complex])
+def test_a_descriptor_that_is_not_real_numbers_is_refused(pair, dtype):
+    loc = Localiser(pair.map_desc, W=4, R=4)
+    with pytest.raises(InputError, match="descriptor must hold real numbers"):
+        loc.update(np.zeros(64).astype(dtype))
+    loc.update(pair.query_desc[0].astype(np.float32))
+
+
 def test_bad_descriptor(pair):
     loc = Localiser(pair.map_desc, W=4, R=4)
     with pytest.raises(InputError, match="descriptor must have 64 values"):

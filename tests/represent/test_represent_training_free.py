@@ -342,3 +342,21 @@ def test_places_are_recognised_under_random_rotations():
         rep = build_representation(name, clusters=16, bins=32, **options).fit(map_scans)
         assert recall_at_1(rep) == 1.0
     assert recall_at_1(build_representation("raw-polar", thumbnail=(16, 16))) <= 0.5
+
+
+@pytest.mark.parametrize(
+    ("name", "options", "message"),
+    [
+        ("ring-key", {}, "ring-key needs range_resolution"),
+        ("scan-context", {}, "scan-context needs range_resolution"),
+        ("raw-polar", {"colour": "red"}, "'colour' is not an option of raw-polar"),
+        ("raw-polar", {"thumbnail": 0}, "raw-polar options"),
+        ("vlad", {"clusters": "a", "range_resolution": 0.5}, "vlad options"),
+        ("kradar", {"colour": "red"}, "kradar options .* 'colour'"),
+    ],
+)
+def test_build_representation_refuses_missing_unknown_or_mistyped_options(name, options, message):
+    from lookaround.represent.registry import build_representation
+
+    with pytest.raises(InputError, match=message):
+        build_representation(name, **options)

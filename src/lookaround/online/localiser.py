@@ -129,7 +129,10 @@ class Localiser:
         candidate_index: IndexKind | str | Any = IndexKind.IVF,
         distance: Distance | str = "euclidean",
     ) -> None:
-        desc = finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
+        shape = np.shape(map_descriptors)  # the memory check comes before any copy
+        if len(shape) != 2:
+            finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
+        n_map, dim = shape
         self.distance = Distance.parse(distance)
         if not self.distance.euclidean and (candidates is not None or projection is not None):
             raise InputError(
@@ -153,10 +156,11 @@ class Localiser:
             causal=True,
         )
         s = self.settings
-        s.check_fits(len(desc), where="the localiser")
+        s.check_fits(n_map, where="the localiser")
         if candidates is None:  # the map's copy, the window's columns and line sums
-            rows = desc.shape[1] + 1 + s.W + 2 + len(s.signs) * s.n_velocities
-            fits_in_memory(rows * len(desc) * 8, f"W = {s.W} over a map of {len(desc)} rows")
+            rows = dim + 1 + s.W + 2 + len(s.signs) * s.n_velocities
+            fits_in_memory(rows * n_map * 8, f"W = {s.W} over a map of {n_map} rows")
+        desc = finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
         if map_poses is not None:
             map_poses = np.asarray(map_poses, dtype=np.float64)
             if map_poses.shape != (len(desc), 3):
@@ -277,7 +281,11 @@ class Localiser:
         model assumes consecutive scans), and matching resumes ``W + 1`` scans later.
         """
         start = time.perf_counter()
-        desc = np.asarray(descriptor, dtype=np.float64).ravel()
+        desc = np.asarray(descriptor)
+        real = np.issubdtype(desc.dtype, np.integer) or np.issubdtype(desc.dtype, np.floating)
+        if desc.dtype == bool or not real:
+            raise InputError(f"descriptor must hold real numbers, got dtype {desc.dtype}")
+        desc = desc.astype(np.float64).ravel()
         if desc.shape != (self.dim,):
             raise InputError(f"descriptor must have {self.dim} values, got shape {desc.shape}")
         if not np.isfinite(desc).all():

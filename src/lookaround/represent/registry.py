@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from lookaround.core.checks import check_seed
-from lookaround.core.errors import InputError
+from lookaround.core.errors import InputError, LookaroundError
 
 KINDS = ("raw", "network", "training-free")
 """The families of representations: the paper's observations compare ``"raw"`` and
@@ -213,14 +213,19 @@ def build_representation(
 
     Args:
         spec: what to build; a string is ``RepresentationSpec(name)``.
-        range_resolution: metres per range bin of the scans it will embed; passed to the
-            representations that need it (``raw-cartesian``) and ignored by the others.
+        range_resolution: metres per range bin of the scans it will embed: required by the
+            representations that need it (:attr:`RepresentationInfo.needs_range_resolution`:
+            ``raw-cartesian``, ``ring-key``, ``vlad``, ``fft-vlad``, ``scan-context``),
+            ignored by the others.
         options: further keyword options of the representation's builder (e.g. a network's
             ``width``, ``input_size``; a thumbnail's ``size``).
 
     Returns:
         An object with ``name``, ``key``, ``dim`` and ``embed(scans) -> (N, dim)``
         (:class:`lookaround.represent.Representation`).
+
+    Raises InputError naming the representation for a missing ``range_resolution``, an
+    unknown option or an option of the wrong type.
     """
     if isinstance(spec, str):
         spec = RepresentationSpec(spec)
@@ -235,10 +240,22 @@ def build_representation(
         from lookaround.represent.netfile import load_model
 
         return NetworkRepresentation(load_model(spec.checkpoint))
+    if not info.network:
+        check_options(spec.name, options, "build_representation")
     if info.network:
         options = {"seed": spec.seed, **options}
     options = {**dict(spec.options), **options}
-    if info.needs_range_resolution and range_resolution is not None:
+    if info.needs_range_resolution:
+        if range_resolution is None:
+            raise InputError(
+                f"build_representation: {spec.name} needs range_resolution (metres per range "
+                "bin of the scans it embeds, e.g. sequence.range_resolution)"
+            )
         options = {"range_resolution": range_resolution, **options}
     module, _, attribute = info.builder.partition(":")
-    return getattr(importlib.import_module(module), attribute)(**options)
+    try:
+        return getattr(importlib.import_module(module), attribute)(**options)
+    except LookaroundError:
+        raise
+    except (TypeError, ValueError) as error:  # an option of the wrong name or type
+        raise InputError(f"build_representation: {spec.name} options {options}: {error}") from None
