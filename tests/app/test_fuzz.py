@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import shutil
 import zlib
@@ -32,7 +33,7 @@ from lookaround.experiment import load_experiment
 from lookaround.online import load_map
 
 SEED = 16
-CASES = 300  # per target in the default run (7 targets)
+CASES = 300  # per target in the default run (9 targets)
 
 # values a mutated text field takes: empty, huge, negative, non-finite, wrong type,
 # non-UTF-8, and their kin
@@ -400,7 +401,112 @@ def toml_files(root: Path, n: int) -> Tally:
     return Tally().run("toml", n, case)
 
 
-TARGETS = [png_bytes, png_rows, oxford_csv, kitti_lines, npy_headers, map_json, toml_files]
+# values of the wrong kind, or at the edges, for the Python API's arguments
+ARGUMENTS: list[Any] = [None, True, False, 0, 1, -1, 3, 1.5, -0.0, float("nan"), float("inf"),
+                        10**6, "", "3", "a", "mean", "max", "forward", "velodyne", b"x", [],
+                        [1, 2], {}, {"a": 1}, (4, 4), np.int64(2), np.float32(0.5),
+                        np.array(["a", "b"]), np.zeros(3), object(), Path("nowhere")]  # fmt: skip
+
+
+def api_arguments(root: Path, n: int) -> Tally:
+    """One argument of a public function set to a value of the wrong kind (or an edge):
+    ``open_sequence``, ``Sequence.scan``, ``SearchSettings``, ``match_descriptors``,
+    ``build_representation``, ``Localiser`` and its ``update``."""
+    from lookaround.match import SearchSettings, match_descriptors
+    from lookaround.online import Localiser
+    from lookaround.represent.registry import build_representation
+
+    folder, _ = _scan_folder(root / "seq")
+    rng = np.random.default_rng(SEED)
+    map_desc, query_desc = rng.random((40, 8)), rng.random((30, 8))
+    open_keys = ["path", "format", "poses", "strict_poses", "max_range", "downsample",
+                 "pooling", "min_valid"]  # fmt: skip
+    search_keys = ["W", "R", "vmin", "vmax", "rwindow", "direction", "method", "n_velocities",
+                   "causal", "colour"]  # fmt: skip
+    options = {"raw-polar": ["thumbnail", "patch_size", "patch_normalise", "colour"],
+               "ring-key": ["rings", "range_resolution"], "vlad": ["clusters"],
+               "kradar": ["width", "input_size", "thumbnail"]}  # fmt: skip
+
+    def call(m: Mutator) -> None:
+        value = m.pick(ARGUMENTS)
+        which = int(m.rng.integers(6))
+        if which == 0:
+            key = m.pick(open_keys)
+            given = {"path": folder, key: value}
+            seq = open_sequence(given.pop("path"), **given)
+            _check_scan(seq)
+        elif which == 1:
+            scan = open_sequence(folder).scan(value)
+            assert scan.shape == (40, 90)
+        elif which == 2:
+            settings = SearchSettings(**{m.pick(search_keys): value})
+            assert settings.W % 2 == 0 and 0 <= settings.vmin <= settings.vmax
+            assert isinstance(settings.causal, bool)
+            matches = match_descriptors(map_desc, query_desc, settings)
+            assert np.isfinite(matches.score[matches.defined]).all()
+        elif which == 3:
+            name = m.pick(list(options))
+            rep = build_representation(name, **{m.pick(options[name]): value})
+            assert rep.dim >= 1
+        elif which == 4:
+            Localiser(value if m.rng.random() < 0.5 else map_desc, W=value)
+        else:
+            result = Localiser(map_desc, W=4, R=4).update(value)
+            assert result.index == -1 or 0 <= result.index < 40
+
+    return Tally().run("api arguments", n, lambda k: call(Mutator(8, k)))
+
+
+def special_files(root: Path, n: int) -> Tally:
+    """Special files where a file is read or written: a FIFO, a character device, a loop
+    of links, a dangling link, a folder, besides a regular file (which every reader
+    reads, so both outcomes are reached)."""
+    from lookaround.core.io import save_json
+    from lookaround.data.outputs import check_output_file
+    from lookaround.match import Matches, load_matches, save_matches
+
+    special = root / "special"
+    special.mkdir()
+    os.mkfifo(special / "fifo")
+    (special / "loop").symlink_to(special / "loop")
+    (special / "dangling").symlink_to(special / "nowhere")
+    (special / "folder").mkdir()
+    paths = [special / name for name in ("fifo", "loop", "dangling", "folder")]
+    paths.append(Path("/dev/null"))
+    matches = Matches(np.array([1, -1]), np.array([0.5, np.nan]), np.zeros(2, np.int8))
+    regular = save_matches(matches, root / "regular.csv", n_map=3)
+    np.save(root / "regular.npy", np.ones((2, 2)))
+    readers: list[Callable[[Path], Any]] = [
+        load_descriptors, load_positions, load_matches, open_sequence, load_map,
+        load_experiment,
+    ]  # fmt: skip
+    writers: list[Callable[[Path], Any]] = [
+        lambda path: save_json({"a": 1}, path),
+        lambda path: save_matches(matches, path),
+        lambda path: np.save(path, np.ones(2)) if check_output_file(path) else None,
+        lambda path: write_gray_png(np.zeros((2, 2), np.uint8), path),
+    ]
+
+    def case(k: int) -> None:
+        m = Mutator(9, k)
+        path = m.pick([*paths, regular, root / "regular.npy"])
+        if m.rng.random() < 0.5:
+            m.pick(readers if path.suffix != ".npy" else readers[:2])(path)
+        elif path in paths:
+            before = os.lstat(path)
+            try:
+                m.pick(writers)(path)
+            finally:
+                after = os.lstat(path)
+                assert (after.st_ino, after.st_mode) == (before.st_ino, before.st_mode)
+        else:
+            load_matches(regular)
+
+    return Tally().run("special files", n, case)
+
+
+TARGETS = [png_bytes, png_rows, oxford_csv, kitti_lines, npy_headers, map_json, toml_files,
+           api_arguments, special_files]  # fmt: skip
 
 
 @pytest.mark.parametrize("target", TARGETS, ids=lambda t: t.__name__)
