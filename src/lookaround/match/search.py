@@ -61,7 +61,8 @@ def sequence_search(
         ``min(F[c - h], B[c + h])``; direction +1 where the forward trajectory attains it
         (ties count as forward). Score = best / second best, where the second best is the
         minimum outside rows ``[i - rwindow//2, i + rwindow//2)`` of the profile; 0 when the
-        second best is +inf, 1 when both are 0, NaN when no row lies outside the window.
+        second best is +inf, 1 when both are 0; an ``rwindow`` that could leave no row
+        outside it is refused (:meth:`SearchSettings.check_rwindow`).
     """
     matches, _ = _run(DD, SearchSettings.build(settings, **fields), keep_costs=False)
     return matches
