@@ -346,9 +346,11 @@ def embed(
 
     from lookaround.data import open_sequence
     from lookaround.data.outputs import claim_output_folder
-    from lookaround.represent.embed import embed_sequence
+    from lookaround.represent.embed import embed_sequence, holds_only_caches
 
-    claim_output_folder(cache, "embed", sequences, force=force, what="--cache")
+    # a folder of caches that embed_sequence wrote is embed's too
+    mine = force or holds_only_caches(cache)
+    claim_output_folder(cache, "embed", sequences, force=mine, what="--cache")
     loaded = [
         open_sequence(p, max_range=max_range, downsample=downsample, min_valid=min_valid)
         for p in sequences

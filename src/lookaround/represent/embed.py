@@ -296,6 +296,26 @@ def _runs(mask: np.ndarray) -> list[list[int]]:
     return [[int(a), int(b)] for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
+def holds_only_caches(folder: str | os.PathLike) -> bool:
+    """True when ``folder`` holds nothing but embedding caches: each entry a ``.npy``
+    file whose ``.json`` sidecar is an :func:`embed_rows` record (or that sidecar, or a
+    temporary of one), as the Python API leaves a cache folder. False for a missing folder."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        return False
+    names = {entry.name for entry in folder.iterdir()}
+    for name in names:
+        if name.startswith("."):  # a temporary of a killed writer
+            continue
+        stem, suffix = os.path.splitext(name)
+        if suffix not in (".npy", ".json") or not (folder / name).is_file():
+            return False
+        record = _read_json(folder / f"{stem}.json")
+        if not isinstance(record, dict) or record.get("format_version") != FORMAT_VERSION:
+            return False
+    return True
+
+
 def descriptor_distance(path: str | os.PathLike) -> str:
     """The distance the descriptors of ``path`` (a ``.npy`` file) are compared with: the
     one its :func:`embed_sequence` sidecar records, ``"euclidean"`` when it records none
