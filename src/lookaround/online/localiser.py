@@ -156,11 +156,11 @@ class Localiser:
             causal=True,
         )
         s = self.settings
-        s.check_fits(n_map, where="the localiser")
         if candidates is None:  # the map's copy, the window's columns and line sums
             rows = dim + 1 + s.W + 2 + len(s.signs) * s.n_velocities
             fits_in_memory(rows * n_map * 8, f"W = {s.W} over a map of {n_map} rows")
         desc = finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
+        s.check_fits(n_map, where="the localiser")
         if map_poses is not None:
             map_poses = np.asarray(map_poses, dtype=np.float64)
             if map_poses.shape != (len(desc), 3):
