@@ -240,8 +240,9 @@ def build_representation(
         from lookaround.represent.netfile import load_model
 
         return NetworkRepresentation(load_model(spec.checkpoint))
-    if not info.network:
-        check_options(spec.name, options, "build_representation")
+    if not info.network:  # a fitted vocabulary or a seed is passed on as it is
+        given = {key: value for key, value in options.items() if key not in NOT_OPTIONS}
+        check_options(spec.name, given, "build_representation")
     if info.network:
         options = {"seed": spec.seed, **options}
     options = {**dict(spec.options), **options}
