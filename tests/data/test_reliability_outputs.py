@@ -89,7 +89,9 @@ def test_more_days_add_days_and_fewer_remove_them(simulated, tmp_path):
 def test_an_interrupted_day_is_rewritten(simulated, tmp_path):
     root = tmp_path / "sim"
     days = write_simulation(SMALL, root)
-    (days[1] / DAY_RECORD).unlink()  # killed after the scans, before the record
+    record = json.loads((days[1] / DAY_RECORD).read_text())
+    # killed after the scans, before the record was completed
+    (days[1] / DAY_RECORD).write_text(json.dumps({**record, "complete": False}))
     scans = sorted((days[1] / "radar").glob("*.png"))
     scans[0].write_bytes(b"truncated")
     write_simulation(SMALL, root)
@@ -105,6 +107,18 @@ def test_simulate_refuses_a_foreign_folder_unless_forced(tmp_path):
     write_simulation(SMALL, tmp_path, force=True)
     assert (tmp_path / "notes.txt").read_text() == "mine"
     assert marker_command(tmp_path) == "simulate"
+
+
+def test_a_forced_simulate_keeps_a_users_folder_of_a_days_name(tmp_path):
+    mine = tmp_path / "s" / "sim-seed1-day00"
+    mine.mkdir(parents=True)
+    (mine / "mine.txt").write_text("mine")
+    for force in (True, False):  # forced, then into the folder the first call marked
+        with pytest.raises(InputError, match=rf"sim-seed1-day00 has the name .* no {DAY_RECORD}"):
+            write_simulation(SMALL, tmp_path / "s", force=force)
+    assert sorted(p.name for p in mine.iterdir()) == ["mine.txt"]
+    (mine / "mine.txt").unlink()  # an empty folder of the name is used
+    assert write_simulation(SMALL, tmp_path / "s", force=True)[0] == mine
 
 
 # --- the output rules -----------------------------------------------------------------------
@@ -241,3 +255,30 @@ def test_map_build_rewrites_its_own_map_and_refuses_other_folders(simulated, tmp
     assert (mine / "descriptors.npy").read_bytes() == b"mine"
     with pytest.raises(InputError, match="input"):
         build_map(seq, RepresentationSpec("raw-polar"), days[0] / "map")
+
+
+def test_embed_keeps_its_cache_out_of_sequences_and_maps(simulated, tmp_path, capsys):
+    _, days = simulated
+    stored = tmp_path / "map"
+    stored.mkdir()
+    (stored / "map.json").write_text("{}")
+    other = days[1]
+    refusals = {
+        days[0] / "cache": "lies inside, the input",  # inside the sequence embedded
+        other: "is a sequence",
+        other / "cache": "lies inside the sequence",
+        stored: "is a stored map",
+    }
+    before = {day: _snapshot(day) for day in days}
+    for cache, message in refusals.items():
+        embed = ["embed", str(days[0]), "--cache", str(cache), "--representation", "raw-polar"]
+        assert run([*embed, "--force"]) == 1
+        assert message in _error(capsys)
+    assert {day: _snapshot(day) for day in days} == before and list(stored.iterdir()) == [
+        stored / "map.json"
+    ]
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    assert run(["embed", str(days[0]), "--cache", str(mine), "--workers", "1"]) == 1
+    assert "lookaround did not write" in _error(capsys)

@@ -112,14 +112,11 @@ def match(
             causal=causal,
         )
     distance = Distance.parse(metric or descriptor_distance(map_descriptors))
+    map_desc = load_descriptors(map_descriptors)
     matches = match_descriptors(
-        load_descriptors(map_descriptors),
-        load_descriptors(query_descriptors),
-        settings,
-        distance,
-        search,
+        map_desc, load_descriptors(query_descriptors), settings, distance, search
     )
-    save_matches(matches, out)
+    save_matches(matches, out, n_map=len(map_desc))
     console.print(f"{int(matches.defined.sum())} of {len(matches)} queries matched -> {out}")
 
 
@@ -342,13 +339,18 @@ def embed(
     workers: Annotated[int, typer.Option(min=1, help="processes reading scans")] = 2,
     batch_size: Annotated[int, typer.Option(help="scans embedded together")] = 32,
     min_valid: MinValid = DEFAULT_MIN_VALID,
+    force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """Embed every scan of each sequence; reuse the cache when nothing changed."""
     from rich.progress import Progress, TaskID
 
     from lookaround.data import open_sequence
-    from lookaround.represent.embed import embed_sequence
+    from lookaround.data.outputs import claim_output_folder
+    from lookaround.represent.embed import embed_sequence, holds_only_caches
 
+    # a folder of caches that embed_sequence wrote is embed's too
+    mine = force or holds_only_caches(cache)
+    claim_output_folder(cache, "embed", sequences, force=mine, what="--cache")
     loaded = [
         open_sequence(p, max_range=max_range, downsample=downsample, min_valid=min_valid)
         for p in sequences
@@ -711,7 +713,7 @@ def localise(
             precision=precision,
             progress=lambda done, total: bar.update(task, completed=done),
         )
-    save_matches(matches, out)
+    save_matches(matches, out, n_map=len(stored.descriptors))
     latency_ms = latency * 1e3
     console.print(
         f"{int(matches.defined.sum())} of {len(matches)} scans matched -> {out}; search "
@@ -734,7 +736,10 @@ def run_command(
 ) -> None:
     """Run an experiment file: grid search, final pairs, Tables I-II and the report."""
     from lookaround.experiment import ReportOptions, load_experiment, run_experiment
+    from lookaround.experiment.tasks import check_scheduler_address
 
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     config = load_experiment(experiment)
     if pdf:
         config = dataclasses.replace(config, report=ReportOptions(pdf=True))

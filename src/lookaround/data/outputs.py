@@ -20,7 +20,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from lookaround.core.errors import InputError
-from lookaround.core.io import save_json
+from lookaround.core.io import check_regular_output, save_json
 from lookaround.data.formats import sequence_format
 
 MARKER = ".lookaround"
@@ -45,17 +45,19 @@ def check_output_file(
     """``out`` as a Path if a command reading ``inputs`` may write it, else InputError.
 
     Refused: ``out`` is (resolves to, or is a link to) one of ``inputs``, lies inside an
-    input folder, or inside a stored map or a sequence folder (:func:`protected_folder`).
+    input folder, or inside a stored map or a sequence folder (:func:`protected_folder`),
+    or exists and is not a regular file (a folder, a link, a FIFO, a device:
+    :func:`lookaround.core.io.check_regular_output`).
     """
     out = Path(out)
-    target = out.resolve()
+    target = resolve(out, what)
     for given, source in _resolved(inputs):
         if target == source or (target.exists() and source.exists() and target.samefile(source)):
             raise InputError(f"{what} {out} is also an input ({given}); choose another path")
         if source.is_dir() and source in target.parents:
             raise InputError(f"{what} {out} lies inside the input folder {given}")
     _check_not_protected(out, target.parents, what)
-    return out
+    return check_regular_output(out, what)
 
 
 def _resolved(
@@ -64,7 +66,16 @@ def _resolved(
     """Each given input (None skipped) with its resolved path."""
     for given in inputs:
         if given is not None:
-            yield given, Path(given).resolve()
+            yield given, resolve(given, "input")
+
+
+def resolve(path: str | os.PathLike, what: str) -> Path:
+    """``path`` made absolute with its links followed; InputError naming it (and ``what``
+    it is) when its links form a loop."""
+    try:
+        return Path(path).resolve()
+    except (RuntimeError, OSError) as error:  # a loop: RuntimeError before Python 3.13
+        raise InputError(f"{what} {path} cannot be resolved: {error}") from None
 
 
 def claim_output_folder(
@@ -84,7 +95,7 @@ def claim_output_folder(
     ``force``).
     """
     out = Path(out)
-    target = out.resolve()
+    target = resolve(out, what)
     for given, source in _resolved(inputs):
         if source == target or source in target.parents:
             raise InputError(f"{what} {out} is, or lies inside, the input {given}")

@@ -71,6 +71,7 @@ from lookaround.experiment.tasks import (
     Progress,
     TaskCache,
     TaskResult,
+    check_scheduler_address,
     connect,
     embed_all,
     reverse_from_record,
@@ -174,6 +175,8 @@ def run_experiment(
         force: write into a non-empty ``out_dir`` that is not a ``run`` output folder
             (:func:`lookaround.data.outputs.claim_output_folder`).
     """
+    if isinstance(client, str):
+        check_scheduler_address(client)  # before any work
     out = claim_output_folder(out_dir, "run", force=force)
     sequences = open_traversals(config.dataset)
     n = len(sequences)
@@ -282,9 +285,12 @@ def check_inputs(
     n_query = min(
         max(np.diff([*t.segments, len(t.xy)])) for i, t in traversals.items() if i != map_index
     )
+    where = "grid"
+    if config.stride > 1:
+        where += f", with stride = {config.stride} keeping {n_map} test rows of the map"
     for R in config.grid.R:
         for W in config.grid.W:
-            base.replace(R=R, W=W).check_fits(n_map, n_query, where="grid")
+            base.replace(R=R, W=W).check_fits(n_map, n_query, where=where)
 
 
 def _grid_keys(config: ExperimentConfig, tuning: Sequence[int]) -> list[Key]:

@@ -71,8 +71,9 @@ def sequence_search(
         Both: the best centre row ``c`` of ``min(F[c - h], B[c + h])``; direction +1 where
         the forward trajectory attains it (ties count as forward). Score = best / second
         best, where the second best is the minimum outside rows ``[i - rwindow//2, i +
-        rwindow//2)`` of the profile; 0 when the second best is +inf, 1 when both are 0,
-        NaN when no row lies outside the window.
+        rwindow//2)`` of the profile; 0 when the second best is +inf, 1 when both are 0;
+        an ``rwindow`` that could leave no row outside it is refused
+        (:meth:`SearchSettings.check_rwindow`).
     """
     matches, _ = _run(DD, SearchSettings.build(settings, **fields), keep_costs=False)
     return matches
@@ -104,6 +105,8 @@ def _run(DD: np.ndarray, settings: SearchSettings, keep_costs: bool):
     DD = finite_matrix(DD, "DD", "(n_map, n_query)")
     W, h, signs = settings.W, settings.half, settings.signs
     n_map, n_query = DD.shape
+    if not keep_costs:  # matches are scored against the best outside the rwindow
+        settings.check_rwindow(n_map)
     if settings.causal:
         first_column, q_lo, q_hi, index_shift = -W, W, n_query, 0
     else:
