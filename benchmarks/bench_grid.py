@@ -28,7 +28,7 @@ import numpy as np
 
 from lookaround.core.geometry import travel_headings
 from lookaround.experiment.tasks import EvaluationTask, evaluate_pair
-from lookaround.match import SearchSettings, difference_matrix, enhance_contrast, sequence_search
+from lookaround.match import SearchConfig, difference_matrix, enhance_contrast, sequence_search
 from lookaround.match.registry import SEQUENCE_SEARCHES, search_direction
 from lookaround.represent.registry import NETWORKS, RAW_SCANS
 from lookaround.sim.synthetic import synthetic_pair
@@ -45,7 +45,7 @@ def pair_tasks(folder: Path, representation: str, n: int, dim: int, seed: int, R
     rows = ((0, n),)
     tasks = [
         EvaluationTask(representation, search, "query", str(map_file), rows, str(query_file),
-                       rows, RADIUS, SearchSettings(R=r, W=w, direction=search_direction(search)))
+                       rows, RADIUS, SearchConfig(R=r, W=w, direction=search_direction(search)))
         for search in SEQUENCE_SEARCHES
         for r in R
         for w in W

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lookaround.data.scan import ScanOptions
+from lookaround.data.scan import ScanConfig
 from lookaround.evaluate import evaluate_matches
 from lookaround.match import Matches
 from lookaround.online import Localiser, ScanRecipe, load_map, save_map
@@ -28,7 +28,7 @@ from lookaround.represent.registry import RepresentationSpec
 from lookaround.sim.synthetic import synthetic_pair
 
 SENSOR_PERIOD_S = 0.25
-SYNTHETIC_SCANS = ScanRecipe(ScanOptions(), range_resolution=0.3024, n_azimuths=400, n_bins=512)
+SYNTHETIC_SCANS = ScanRecipe(ScanConfig(), range_resolution=0.3024, n_azimuths=400, n_bins=512)
 """The recipe recorded for maps of synthetic descriptors (no scans were read)."""
 
 

@@ -17,7 +17,7 @@ from lookaround.experiment import load_experiment
 from lookaround.experiment.split import map_places, select_portions
 from lookaround.experiment.tasks import load_rows, search_segments
 from lookaround.experiment.traversals import open_traversals
-from lookaround.match import SearchSettings, difference_matrix, enhance_contrast
+from lookaround.match import SearchConfig, difference_matrix, enhance_contrast
 from lookaround.match.pipeline import search_follow
 
 
@@ -44,7 +44,7 @@ def main() -> None:
         DD = enhance_contrast(D, R=R)
         line = [f"{representation} day {day} ({D.shape[1]} scans), R={R} W={W}:"]
         for name, direction in (("SeqSLAM", "forward"), ("LAY", "both")):
-            s = SearchSettings(R=R, W=W, direction=direction)
+            s = SearchConfig(R=R, W=W, direction=direction)
             for label, matrix, run_search in (
                 (name, DD, None),
                 (f"{name}-follow", D, search_follow),

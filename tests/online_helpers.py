@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lookaround.data.scan import ScanOptions
+from lookaround.data.scan import ScanConfig
 from lookaround.online import ScanRecipe, save_map
 from lookaround.represent.registry import RepresentationSpec
 
@@ -19,7 +19,7 @@ def stream(localiser, descriptors):
     )
 
 
-SYNTHETIC_SCANS = ScanRecipe(ScanOptions(), range_resolution=0.3024, n_azimuths=400, n_bins=512)
+SYNTHETIC_SCANS = ScanRecipe(ScanConfig(), range_resolution=0.3024, n_azimuths=400, n_bins=512)
 """A scan recipe for maps of synthetic descriptors (no scans were read)."""
 
 

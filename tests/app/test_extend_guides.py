@@ -30,7 +30,7 @@ from lookaround.evaluate import evaluate_matches
 from lookaround.experiment.config import load_experiment
 from lookaround.experiment.tasks import EvaluationTask, evaluate_pair
 from lookaround.match import (
-    SearchSettings,
+    SearchConfig,
     difference_matrix,
     load_matches,
     match_descriptors,
@@ -198,7 +198,7 @@ def test_the_search_guide(folder, monkeypatch, capsys):
     n_map, n_query = len(pair.map_desc), len(pair.query_desc)
     task = EvaluationTask("raw-polar", "smoothed-nn", "query", str(folder / "map.npy"),
                           ((0, n_map),), str(folder / "query.npy"), ((0, n_query),), 10.0,
-                          SearchSettings(W=8, R=10, direction="forward"))  # fmt: skip
+                          SearchConfig(W=8, R=10, direction="forward"))  # fmt: skip
     (result,) = evaluate_pair([task], pair.map_xy, pair.query_xy, [str(folder / "t.json")],
                               map_heading=travel_headings(pair.map_xy),
                               query_heading=travel_headings(pair.query_xy))  # fmt: skip
@@ -220,14 +220,14 @@ def test_a_plugin_that_cannot_be_imported_is_a_one_line_error(folder, monkeypatc
 def test_the_built_in_searches_run_the_same_code_by_name():
     pair = synthetic_pair(200, seed=3)
     D = difference_matrix(pair.map_desc, pair.query_desc)
-    seqslam, lay = SearchSettings(W=8, direction="forward"), SearchSettings(W=8)
+    seqslam, lay = SearchConfig(W=8, direction="forward"), SearchConfig(W=8)
     for name, settings in (("nn", None), ("seqslam", seqslam), ("lay", lay)):
         by_name, unnamed = search_difference(D, settings, name), search_difference(D, settings)
         for field in ("index", "score", "direction"):
             np.testing.assert_array_equal(getattr(by_name, field), getattr(unnamed, field))
 
 
-def smallest(D: np.ndarray, settings: SearchSettings | None) -> Any:
+def smallest(D: np.ndarray, settings: SearchConfig | None) -> Any:
     return search_difference(D, None)
 
 
@@ -250,7 +250,7 @@ def smallest(D: np.ndarray, settings: SearchSettings | None) -> Any:
          "name: unknown search 'absent'"),
         (lambda: match_descriptors(np.ones((20, 4)), np.ones((20, 4)), search="lay"),
          InputError, "settings: search 'lay' needs settings"),
-        (lambda: match_descriptors(np.ones((20, 4)), np.ones((20, 4)), SearchSettings(W=4),
+        (lambda: match_descriptors(np.ones((20, 4)), np.ones((20, 4)), SearchConfig(W=4),
                                    search="nn"), InputError, "search 'nn' takes no settings"),
         (lambda: match_descriptors(np.ones((20, 4)), np.ones((20, 4)), search="absent"),
          InputError, "search: unknown search 'absent'"),

@@ -410,9 +410,9 @@ ARGUMENTS: list[Any] = [None, True, False, 0, 1, -1, 3, 1.5, -0.0, float("nan"),
 
 def api_arguments(root: Path, n: int) -> Tally:
     """One argument of a public function set to a value of the wrong kind (or an edge):
-    ``open_sequence``, ``Sequence.scan``, ``SearchSettings``, ``match_descriptors``,
+    ``open_sequence``, ``Sequence.scan``, ``SearchConfig``, ``match_descriptors``,
     ``build_representation``, ``Localiser`` and its ``update``."""
-    from lookaround.match import SearchSettings, match_descriptors
+    from lookaround.match import SearchConfig, match_descriptors
     from lookaround.online import Localiser
     from lookaround.represent.registry import build_representation
 
@@ -439,7 +439,7 @@ def api_arguments(root: Path, n: int) -> Tally:
             scan = open_sequence(folder).scan(value)
             assert scan.shape == (40, 90)
         elif which == 2:
-            settings = SearchSettings(**{m.pick(search_keys): value})
+            settings = SearchConfig(**{m.pick(search_keys): value})
             assert settings.W % 2 == 0 and 0 <= settings.vmin <= settings.vmax
             assert isinstance(settings.causal, bool)
             matches = match_descriptors(map_desc, query_desc, settings)

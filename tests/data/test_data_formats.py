@@ -9,7 +9,7 @@ import pytest
 
 from lookaround.data import (
     DataError,
-    ScanOptions,
+    ScanConfig,
     detect_format,
     open_sequence,
     polar_to_cartesian,
@@ -226,7 +226,7 @@ def test_pooling_matches_a_plain_loop():
     rng = np.random.default_rng(5)
     power = rng.integers(0, 256, (7, 103), dtype=np.uint8)
     for pooling in ("mean", "max"):
-        got = reduce_bins(power, ScanOptions(max_range=3.0, downsample=4, pooling=pooling), 0.05)
+        got = reduce_bins(power, ScanConfig(max_range=3.0, downsample=4, pooling=pooling), 0.05)
         # 3.0 m / 0.05 m = 60 bins kept, pooled by 4 -> 15
         expected = np.empty((7, 15))
         for r in range(7):

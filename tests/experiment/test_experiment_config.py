@@ -14,7 +14,7 @@ from lookaround.experiment import (
     load_experiment,
     parse_experiment,
 )
-from lookaround.match import SearchSettings
+from lookaround.match import SearchConfig
 
 VALID = {
     "seed": 3,
@@ -63,7 +63,7 @@ def test_valid_file_parses(tmp_path):
 
 def test_search_options_build_the_search_settings():
     config = parse_experiment({**VALID, "search": {"vmin": 0.7, "rwindow": 6}})
-    assert config.search == SearchSettings(vmin=0.7, vmax=1.2, rwindow=6)
+    assert config.search == SearchConfig(vmin=0.7, vmax=1.2, rwindow=6)
     assert config.to_dict()["search"] == {
         "vmin": 0.7,
         "vmax": 1.2,
@@ -72,9 +72,9 @@ def test_search_options_build_the_search_settings():
         "step_penalty": 0.0,
         "partial": False,
     }
-    assert parse_experiment(VALID).search == SearchSettings()
+    assert parse_experiment(VALID).search == SearchConfig()
     follow = {"max_step": 3, "step_penalty": 0.5, "partial": True}
-    assert parse_experiment({**VALID, "search": follow}).search == SearchSettings(**follow)
+    assert parse_experiment({**VALID, "search": follow}).search == SearchConfig(**follow)
     with pytest.raises(InputError, match="search.partial must be true or false"):
         parse_experiment({**VALID, "search": {"partial": 1}})
 

@@ -2,7 +2,7 @@ import numpy as np
 
 from lookaround.evaluate.grid import GridChoice
 from lookaround.experiment.pair_figures import write_pair_figures
-from lookaround.match import SearchSettings
+from lookaround.match import SearchConfig
 from lookaround.sim.synthetic import synthetic_pair
 
 
@@ -13,7 +13,7 @@ def write_figures(out, pdf=False):
     descriptors = {"vanilla": (pair.map_desc, other), "kradar": (pair.map_desc, pair.query_desc)}
     choices = {(rep, s): GridChoice(R=10, W=10, precision_at_r80=0.5, auc=0.5)
                for rep in descriptors for s in ("seqslam", "lay")}  # fmt: skip
-    settings = SearchSettings(vmin=0.8, vmax=1.2, rwindow=10)
+    settings = SearchConfig(vmin=0.8, vmax=1.2, rwindow=10)
     return write_pair_figures(out, "a vs b", pair.map_xy, pair.query_xy, descriptors, choices,
                               ["nn", "seqslam", "lay"], settings, 15.0, pdf=pdf)  # fmt: skip
 

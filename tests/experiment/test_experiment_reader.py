@@ -21,11 +21,11 @@ from lookaround.experiment.config import (
     NET_KEYS,
     SEARCH_KEYS,
     TRAIN_KEYS,
-    TrainingOptions,
+    ExperimentTrainingConfig,
     train_config,
 )
 from lookaround.experiment.reader import Limit, Table, limit
-from lookaround.match import SearchSettings
+from lookaround.match import SearchConfig
 from lookaround.match.registry import SearchInfo, register_search, unregister_search
 from lookaround.represent.config import NetConfig, TrainConfig
 from lookaround.sim import CityConfig, DriveConfig, RadarConfig, RouteConfig
@@ -136,7 +136,7 @@ def test_the_callers_limit_comes_before_the_fields_own_and_choices_are_asked_lat
 
 def test_the_dataclasss_own_check_is_named_by_the_table():
     with pytest.raises(InputError, match=re.escape("search: need finite 0 <= vmin <= vmax")):
-        Table({"vmin": 2.0}, "search").read(SearchSettings, names=["vmin"])
+        Table({"vmin": 2.0}, "search").read(SearchConfig, names=["vmin"])
 
 
 # --- the experiment's settings are the typed configs' ----------------------------------
@@ -176,10 +176,10 @@ def test_every_simulator_setting_is_a_key_and_writing_its_default_changes_nothin
 
 def test_every_search_and_training_setting_is_a_key_with_the_configs_default():
     assert SEARCH_KEYS == ("vmin", "vmax", "rwindow") + tuple(
-        f.name for f in dataclasses.fields(SearchSettings)[9:]
+        f.name for f in dataclasses.fields(SearchConfig)[9:]
     )
-    search = {k: v for k, v in defaults_of(SearchSettings).items() if k in SEARCH_KEYS}
-    assert parsed_with("search", search).search == SearchSettings()
+    search = {k: v for k, v in defaults_of(SearchConfig).items() if k in SEARCH_KEYS}
+    assert parsed_with("search", search).search == SearchConfig()
     assert set(NET_KEYS) == {f.name for f in dataclasses.fields(NetConfig)} - {"variant"}
     assert set(TRAIN_KEYS) == {f.name for f in dataclasses.fields(TrainConfig)} - {"net"}
     training = {k: v for k, v in defaults_of(TrainConfig).items()}
@@ -204,13 +204,13 @@ def test_a_search_registered_later_is_a_choice_and_in_the_default():
 def test_training_options_are_the_same_in_any_order(train_keys, net_keys):
     train = TrainConfig()
     net = NetConfig()
-    options = TrainingOptions(
+    options = ExperimentTrainingConfig(
         net=tuple((k, getattr(net, k)) for k in net_keys),
         train=tuple((k, getattr(train, k)) for k in train_keys),
     )
-    assert options == TrainingOptions(
+    assert options == ExperimentTrainingConfig(
         net=tuple((k, getattr(net, k)) for k in NET_KEYS),
         train=tuple((k, getattr(train, k)) for k in TRAIN_KEYS[:5]),
     )
     with pytest.raises(InputError, match=re.escape("unknown training settings ['colour']")):
-        TrainingOptions(train=(("colour", 1),))
+        ExperimentTrainingConfig(train=(("colour", 1),))

@@ -35,7 +35,7 @@ from lookaround.experiment.traversals import (
     runs_to_rows,
     traversal_positions,
 )
-from lookaround.match import SearchSettings, difference_matrix, match_descriptors
+from lookaround.match import SearchConfig, difference_matrix, match_descriptors
 from lookaround.report import read_table_csv
 from lookaround.sim import simulate
 
@@ -161,7 +161,7 @@ def direct_recall(config, task):
     if task["settings"] is None:
         D = difference_matrix(map_desc, query_desc)
         return recall_at_n(D, map_xy, query_xy, task["radius"])
-    matches = match_descriptors(map_desc, query_desc, SearchSettings.from_dict(task["settings"]))
+    matches = match_descriptors(map_desc, query_desc, SearchConfig.from_dict(task["settings"]))
     return {1: recall_at_1_of_matches(matches, map_xy, query_xy, task["radius"])}
 
 

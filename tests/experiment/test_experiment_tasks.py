@@ -44,7 +44,7 @@ from lookaround.experiment.traversals import (
     open_traversals,
 )
 from lookaround.match import (
-    SearchSettings,
+    SearchConfig,
     difference_matrix,
     enhance_contrast,
     match_descriptors,
@@ -94,7 +94,7 @@ def task(pair, search, R=None, W=None, radius=RADIUS):
     settings = None
     if search != "nn":
         direction = search_direction(search)
-        settings = SearchSettings(R=R, W=W, direction=direction, vmin=0.7, rwindow=8)
+        settings = SearchConfig(R=R, W=W, direction=direction, vmin=0.7, rwindow=8)
     return EvaluationTask("raw-polar", search, "day2", pair["map"], MAP_ROWS, pair["query"],
                           QUERY_ROWS, radius, settings)  # fmt: skip
 
@@ -174,7 +174,7 @@ def test_tasks_are_saved_as_they_finish_and_a_failure_names_the_task(pair, tmp_p
 @pytest.mark.parametrize("direction", ["forward", "both"])
 def test_no_trajectory_spans_a_gap_between_query_segments(pair, direction):
     DD = enhance_contrast(difference_matrix(pair["map_desc"], pair["query_desc"]), R=8)
-    settings = SearchSettings(W=10, direction=direction, vmin=0.7, rwindow=8)
+    settings = SearchConfig(W=10, direction=direction, vmin=0.7, rwindow=8)
     h, n = settings.half, DD.shape[1]
     whole = sequence_search(DD, settings)
     split = search_segments(DD, settings, (0, 100, 103))
@@ -239,11 +239,11 @@ def test_a_task_has_settings_exactly_when_its_search_is_a_sequence_search(pair):
                 map_rows=MAP_ROWS, query_descriptors=pair["query"], query_rows=QUERY_ROWS,
                 radius=RADIUS)  # fmt: skip
     with pytest.raises(InputError, match="search 'nn' takes no search settings"):
-        EvaluationTask(search="nn", settings=SearchSettings(), **base)
+        EvaluationTask(search="nn", settings=SearchConfig(), **base)
     with pytest.raises(InputError, match="search 'lay' needs search settings with direction"):
         EvaluationTask(search="lay", **base)
     with pytest.raises(InputError, match="'seqslam' needs search settings with direction 'fo"):
-        EvaluationTask(search="seqslam", settings=SearchSettings(direction="both"), **base)
+        EvaluationTask(search="seqslam", settings=SearchConfig(direction="both"), **base)
     with pytest.raises(InputError, match="unknown search 'sad'"):
         EvaluationTask(search="sad", **base)
 

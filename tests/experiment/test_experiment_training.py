@@ -26,7 +26,7 @@ from lookaround.core.errors import InputError
 from lookaround.data import open_sequence
 from lookaround.data.align import read_aligned_poses
 from lookaround.experiment import load_experiment, parse_experiment, run_experiment
-from lookaround.experiment.config import TrainingOptions
+from lookaround.experiment.config import ExperimentTrainingConfig
 from lookaround.experiment.split import (
     TrainingPortion,
     TraversalPortion,
@@ -118,7 +118,7 @@ def parsed(text: str):
 
 def test_training_keys_reach_the_network_and_the_training_settings():
     config = parsed(TRAINED)
-    assert config.train == TrainingOptions(
+    assert config.train == ExperimentTrainingConfig(
         net=(("width", 0.125), ("descriptor_size", 512), ("input_size", (32, 32))),
         train=(("epochs", 1), ("batches_per_epoch", 2), ("places_per_batch", 4),
                ("scans_per_place", 2), ("kmeans_scans", 16)),

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from reference import follow_costs_loop, select_row
 
 from lookaround.core.errors import InputError
-from lookaround.match import SearchSettings, enhance_contrast, sequence_search, trajectory_costs
+from lookaround.match import SearchConfig, enhance_contrast, sequence_search, trajectory_costs
 from lookaround.match.pipeline import search_difference
 from lookaround.match.registry import SEARCHES, default_searches, is_sequence_search
 
@@ -33,7 +33,7 @@ def test_programme_equals_enumeration_of_every_path(
     """Costs equal the literal minimum over every admissible path; the match is the
     selection rule over those costs, the reported row the path's row at the query."""
     DD = np.random.default_rng(seed).random((n_map, n_query))
-    s = SearchSettings(
+    s = SearchConfig(
         W=W,
         method="follow",
         max_step=max_step,
@@ -83,7 +83,7 @@ def stop_and_go(rng, noise=0.3):
 def test_stops_of_known_length_defeat_constant_speed_and_are_followed(direction, causal):
     D, rows, stopped = stop_and_go(np.random.default_rng(3))
     DD = enhance_contrast(D, R=10)
-    s = SearchSettings(W=20, R=10, direction=direction, causal=causal)
+    s = SearchConfig(W=20, R=10, direction=direction, causal=causal)
     constant = sequence_search(DD, s)
     follow = sequence_search(DD, s.replace(method="follow"))
     defined = follow.defined
@@ -104,7 +104,7 @@ def test_the_registered_search_enhances_along_the_query_too_so_hub_rows_lose():
     D = 1.0 + 0.3 * rng.random((150, 100))
     D[rows, np.arange(100)] = 0.3 * rng.random(100)
     D[5] = 0.2  # the hub: close to every query scan
-    s = SearchSettings(W=20, R=10, direction="forward")
+    s = SearchConfig(W=20, R=10, direction="forward")
     rows_only = sequence_search(enhance_contrast(D, R=10), s.replace(method="follow"))
     assert (rows_only.index[rows_only.defined] == 5).mean() > 0.2
     both = search_difference(D, s, "seqslam-follow")
@@ -152,7 +152,7 @@ def test_follow_searches_are_sequence_searches_run_by_name_only():
     with pytest.raises(InputError, match="needs settings"):
         search_difference(np.ones((5, 5)), None, "lay-follow")
     D = np.random.default_rng(0).random((40, 30))
-    s = SearchSettings(W=6, R=5, direction="both")
+    s = SearchConfig(W=6, R=5, direction="both")
     got = search_difference(D, s, "lay-follow")
     rows = enhance_contrast(D, R=5)
     both = np.ascontiguousarray(enhance_contrast(np.ascontiguousarray(rows.T), R=5).T)
@@ -172,13 +172,13 @@ def test_follow_searches_are_sequence_searches_run_by_name_only():
 )
 def test_bad_follow_settings_are_named(fields, message):
     with pytest.raises(InputError, match=message):
-        SearchSettings(method="follow", **fields)
+        SearchConfig(method="follow", **fields)
 
 
 def test_a_path_may_stay_on_one_row_so_a_tiny_map_fits():
-    SearchSettings(W=20, R=2, method="follow").check_fits(2, 21)
+    SearchConfig(W=20, R=2, method="follow").check_fits(2, 21)
     with pytest.raises(InputError, match="slowest trajectory"):
-        SearchSettings(W=20, R=2).check_fits(2, 21)
+        SearchConfig(W=20, R=2).check_fits(2, 21)
 
 
 @settings(max_examples=30, deadline=None)
@@ -196,7 +196,7 @@ def test_partial_windows_sum_the_trajectories_over_the_columns_they_have(
     """The exact search with ``partial``: every column has a profile, the same trajectories
     summed over the window's columns inside the matrix; full windows are unchanged."""
     DD = np.random.default_rng(seed).random((n_map, n_query))
-    s = SearchSettings(W=W, vmin=0.5, vmax=1.5, direction=direction, causal=causal)
+    s = SearchConfig(W=W, vmin=0.5, vmax=1.5, direction=direction, causal=causal)
     full = trajectory_costs(DD, s)
     part = trajectory_costs(DD, s.replace(partial=True))
     assert not np.isnan(part).any()
@@ -219,7 +219,7 @@ def test_partial_windows_sum_the_trajectories_over_the_columns_they_have(
 
 def test_partial_windows_are_refused_by_the_lines_method_and_loosen_the_fit():
     with pytest.raises(InputError, match="partial windows need method"):
-        SearchSettings(method="lines", partial=True)
-    SearchSettings(W=20, R=2, partial=True).check_fits(40, 5)
+        SearchConfig(method="lines", partial=True)
+    SearchConfig(W=20, R=2, partial=True).check_fits(40, 5)
     with pytest.raises(InputError, match="a window is W \\+ 1"):
-        SearchSettings(W=20, R=2).check_fits(40, 5)
+        SearchConfig(W=20, R=2).check_fits(40, 5)

@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from reference import select_row
 
-from lookaround.match import SearchSettings, kernels, trajectory_costs
+from lookaround.match import SearchConfig, kernels, trajectory_costs
 
 
 def random_intervals(rng, n_map, n_max=4):
@@ -57,7 +57,7 @@ def test_region_profile_is_the_batch_trajectory_cost(seed, n_map, W, direction, 
     """Over slots into a shuffled store of columns and any intervals: the costs of
     ``trajectory_costs`` bit for bit, and the direction of the set that attains them."""
     rng = np.random.default_rng(seed)
-    s = SearchSettings(W=W, direction=direction, causal=causal)
+    s = SearchConfig(W=W, direction=direction, causal=causal)
     n_query = s.W + 3
     DD = rng.random((n_map, n_query))
     costs = trajectory_costs(DD, s)

@@ -1,4 +1,4 @@
-"""SearchSettings: validation once, even W, derived offsets; the pipeline written once."""
+"""SearchConfig: validation once, even W, derived offsets; the pipeline written once."""
 
 import numpy as np
 import pytest
@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from lookaround.core.errors import InputError
 from lookaround.match import (
     Direction,
-    SearchSettings,
+    SearchConfig,
     difference_matrix,
     enhance_contrast,
     match_descriptors,
@@ -20,12 +20,12 @@ from lookaround.match.settings import trajectory_offsets
 
 
 def test_defaults_and_even_W():
-    s = SearchSettings()
+    s = SearchConfig()
     assert (s.W, s.R, s.vmin, s.vmax, s.rwindow) == (10, 10, 0.8, 1.2, 10)
     assert s.direction is Direction.BOTH and not s.causal
-    assert SearchSettings(W=7).W == 8 and SearchSettings(W=7).half == 4
-    assert SearchSettings(direction="forward").directions == (Direction.FORWARD,)
-    np.testing.assert_array_equal(SearchSettings().signs, [1, -1])
+    assert SearchConfig(W=7).W == 8 and SearchConfig(W=7).half == 4
+    assert SearchConfig(direction="forward").directions == (Direction.FORWARD,)
+    np.testing.assert_array_equal(SearchConfig().signs, [1, -1])
 
 
 @pytest.mark.parametrize(
@@ -44,15 +44,15 @@ def test_defaults_and_even_W():
 )
 def test_bad_settings_are_named(fields, message):
     with pytest.raises(InputError, match=message):
-        SearchSettings(**fields)
+        SearchConfig(**fields)
 
 
 def test_replace_checks_and_names_unknown_fields():
-    s = SearchSettings().replace(W=5, direction="backward")
+    s = SearchConfig().replace(W=5, direction="backward")
     assert s.W == 6 and s.direction is Direction.BACKWARD
     with pytest.raises(InputError, match=r"unknown search settings \['Wd'\]"):
-        SearchSettings().replace(Wd=3)
-    assert SearchSettings.from_dict(s.to_dict()) == s
+        SearchConfig().replace(Wd=3)
+    assert SearchConfig.from_dict(s.to_dict()) == s
 
 
 @given(
@@ -63,7 +63,7 @@ def test_replace_checks_and_names_unknown_fields():
     causal=st.booleans(),
 )
 def test_anchor_offsets_are_trajectories_around_their_anchor(W, vmin, spread, direction, causal):
-    s = SearchSettings(W=W, vmin=vmin, vmax=vmin + spread, direction=direction, causal=causal)
+    s = SearchConfig(W=W, vmin=vmin, vmax=vmin + spread, direction=direction, causal=causal)
     base = trajectory_offsets(s.W, s.vmin, s.vmax)
     offsets = s.anchor_offsets()
     assert offsets.shape == (len(s.directions), *base.shape)
@@ -83,7 +83,7 @@ def test_anchor_offsets_are_trajectories_around_their_anchor(W, vmin, spread, di
 def test_pipeline_equals_its_stages():
     rng = np.random.default_rng(0)
     a, b = rng.normal(size=(60, 8)), rng.normal(size=(40, 8))
-    s = SearchSettings(W=6, R=8, direction="both")
+    s = SearchConfig(W=6, R=8, direction="both")
     D = difference_matrix(a, b)
     expected = sequence_search(enhance_contrast(D, R=8), W=6, direction="both")
     for got in (match_descriptors(a, b, s), search_difference(D, s)):
@@ -96,12 +96,12 @@ def test_pipeline_equals_its_stages():
 
 def test_search_takes_settings_with_overrides():
     DD = np.random.default_rng(1).random((50, 30))
-    s = SearchSettings(W=8, direction="forward")
+    s = SearchConfig(W=8, direction="forward")
     a = sequence_search(DD, s, causal=True)
     b = sequence_search(DD, W=8, direction="forward", causal=True)
     np.testing.assert_array_equal(a.index, b.index)
     np.testing.assert_array_equal(a.score, b.score)
-    with pytest.raises(InputError, match="settings must be a SearchSettings"):
+    with pytest.raises(InputError, match="settings must be a SearchConfig"):
         sequence_search(DD, {"W": 8})
 
 
@@ -115,7 +115,7 @@ def test_search_takes_settings_with_overrides():
 def test_a_search_that_fits_the_data_matches_some_query_and_one_that_does_not_none(
     n_map, n_query, W, vmin, direction, causal, seed
 ):
-    s = SearchSettings(W=W, R=2, vmin=vmin, vmax=max(vmin, 1.2), rwindow=2,
+    s = SearchConfig(W=W, R=2, vmin=vmin, vmax=max(vmin, 1.2), rwindow=2,
                        direction=direction, causal=causal)  # fmt: skip
     DD = np.random.default_rng(seed).random((n_map, n_query))
     matches = sequence_search(DD, s)
@@ -130,7 +130,7 @@ def test_a_search_that_fits_the_data_matches_some_query_and_one_that_does_not_no
 
 
 def test_check_fits_names_the_setting_and_the_data():
-    s = SearchSettings(W=10, R=5, vmin=0.8, rwindow=8)
+    s = SearchConfig(W=10, R=5, vmin=0.8, rwindow=8)
     s.check_fits(9, 11)  # floor(10 * 0.8) + 1 = 9 map rows, W + 1 = 11 scans: just fits
     with pytest.raises(InputError, match=r"^map: W = 10: its slowest trajectory \(vmin = 0.8\) "
                        "spans 9 map rows, more than the map's 8$"):  # fmt: skip
@@ -139,9 +139,9 @@ def test_check_fits_names_the_setting_and_the_data():
                        "than the query's 10"):  # fmt: skip
         s.check_fits(9, 10)
     with pytest.raises(InputError, match="R = 5 exceeds the map's 4 rows"):
-        SearchSettings(W=2, R=5).check_fits(4)
+        SearchConfig(W=2, R=5).check_fits(4)
     with pytest.raises(InputError, match="R = 5 exceeds"):
-        match_descriptors(np.eye(4), np.eye(4), SearchSettings(W=2, R=5))
+        match_descriptors(np.eye(4), np.eye(4), SearchConfig(W=2, R=5))
 
 
 @pytest.mark.parametrize(
@@ -157,16 +157,16 @@ def test_check_fits_names_the_setting_and_the_data():
 )
 def test_search_settings_of_the_wrong_type_or_name_are_refused_naming_them(fields, message):
     with pytest.raises(InputError, match=message):
-        SearchSettings(**fields)
+        SearchConfig(**fields)
     with pytest.raises(InputError, match=message):
-        SearchSettings().replace(**fields)
+        SearchConfig().replace(**fields)
 
 
 def test_an_exclusion_window_covering_the_map_is_refused_before_matching():
     with pytest.raises(InputError, match=r"rwindow = 100000: .* cover the map's 30 rows"):
-        SearchSettings(rwindow=100000).check_fits(30, 20)
-    SearchSettings(rwindow=29).check_fits(30, 20)  # 2 * 14 rows excluded at most: fits
+        SearchConfig(rwindow=100000).check_fits(30, 20)
+    SearchConfig(rwindow=29).check_fits(30, 20)  # 2 * 14 rows excluded at most: fits
     with pytest.raises(InputError, match="rwindow = 30"):
-        SearchSettings(rwindow=30).check_fits(30, 20)
+        SearchConfig(rwindow=30).check_fits(30, 20)
     with pytest.raises(InputError, match="rwindow = 100000"):
-        match_descriptors(np.eye(30), np.eye(30)[:20], SearchSettings(W=4, rwindow=100000))
+        match_descriptors(np.eye(30), np.eye(30)[:20], SearchConfig(W=4, rwindow=100000))

@@ -3,7 +3,7 @@ import pytest
 from online_helpers import stream
 
 from lookaround.core.errors import InputError
-from lookaround.match import SearchSettings, difference_matrix, enhance_contrast, sequence_search
+from lookaround.match import SearchConfig, difference_matrix, enhance_contrast, sequence_search
 from lookaround.match.settings import DEFAULT_RWINDOW
 from lookaround.online import LOCALISER_SETTINGS, Localiser
 from lookaround.sim.synthetic import synthetic_pair
@@ -168,14 +168,14 @@ def test_float32_map_matches_float64_almost_everywhere(pair):
 def test_settings_given_keywords_override_and_the_search_is_always_causal(pair):
     default = Localiser(pair.map_desc).settings
     assert default == LOCALISER_SETTINGS and default.causal
-    assert default == SearchSettings(W=60, R=37, method="lines", direction="both", causal=True)
+    assert default == SearchConfig(W=60, R=37, method="lines", direction="both", causal=True)
     assert default.rwindow == DEFAULT_RWINDOW == 10  # no longer R
-    batch_settings = SearchSettings(W=15, R=10, direction="forward", method="exact")
+    batch_settings = SearchConfig(W=15, R=10, direction="forward", method="exact")
     loc = Localiser(pair.map_desc, batch_settings, direction="backward")
     assert loc.settings == batch_settings.replace(W=16, direction="backward", causal=True)
     by_keywords = Localiser(pair.map_desc, W=16, R=10, direction="backward", method="exact")
     got, ref = stream(loc, pair.query_desc[:60]), stream(by_keywords, pair.query_desc[:60])
     for a, b in zip(got, ref, strict=True):
         np.testing.assert_array_equal(a, b)
-    with pytest.raises(InputError, match="settings must be a SearchSettings, got dict"):
+    with pytest.raises(InputError, match="settings must be a SearchConfig, got dict"):
         Localiser(pair.map_desc, {"W": 10})

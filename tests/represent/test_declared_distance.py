@@ -16,7 +16,7 @@ from lookaround.core.io import array_fingerprint
 from lookaround.data import open_sequence
 from lookaround.experiment.tasks import EvaluationTask, evaluate_pair
 from lookaround.match import (
-    SearchSettings,
+    SearchConfig,
     difference_matrix,
     enhance_contrast,
     load_matches,
@@ -62,7 +62,7 @@ def accuracy(index: np.ndarray, defined: np.ndarray | None = None) -> float:
 
 def test_match_descriptors_with_the_declared_distance_finds_rotated_places():
     map_desc, query_desc = rotated_route()
-    settings = SearchSettings(W=10, R=10, direction="both")
+    settings = SearchConfig(W=10, R=10, direction="both")
     for search in (None, settings, settings.replace(direction="forward")):
         shifted = match_descriptors(map_desc, query_desc, search, DISTANCE)
         plain = match_descriptors(map_desc, query_desc, search)

@@ -19,7 +19,7 @@ from lookaround.core.errors import LookaroundError
 from lookaround.core.plugins import PLUGINS_VARIABLE, load_plugins
 from lookaround.data.scan import DEFAULT_MIN_VALID, Pooling
 from lookaround.evaluate import DEFAULT_RADIUS
-from lookaround.match import Direction, Method, SearchSettings
+from lookaround.match import Direction, Method, SearchConfig
 from lookaround.match.registry import SEARCHES, check_search, search_direction
 from lookaround.online import LOCALISER_SETTINGS, IndexKind
 from lookaround.represent.config import DEFAULT_DESCRIPTOR_SIZE, DEFAULT_INPUT_SIZE, DEFAULT_WIDTH
@@ -31,8 +31,8 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
 )
-SEARCH_DEFAULTS = SearchSettings()
-"""The defaults of ``match``'s search options: :class:`SearchSettings`'s own."""
+SEARCH_DEFAULTS = SearchConfig()
+"""The defaults of ``match``'s search options: :class:`SearchConfig`'s own."""
 
 console = Console(stderr=True)
 MinValid = Annotated[
@@ -95,13 +95,13 @@ def match(
     """Match query descriptors against map descriptors and write one match per query."""
     from lookaround.core.io import load_descriptors
     from lookaround.data.outputs import check_output_file
-    from lookaround.match import Distance, SearchSettings, match_descriptors, save_matches
+    from lookaround.match import Distance, SearchConfig, match_descriptors, save_matches
     from lookaround.represent.embed import descriptor_distance
 
     check_output_file(out, [map_descriptors, query_descriptors])
     settings = None
     if SEARCHES[check_search(search, "--search")].direction is not None:
-        settings = SearchSettings(
+        settings = SearchConfig(
             W=sequence_length,
             R=enhance_window,
             vmin=vmin,
@@ -685,11 +685,11 @@ def localise(
     from rich.progress import Progress
 
     from lookaround.data.outputs import check_output_file
-    from lookaround.match import SearchSettings, save_matches
+    from lookaround.match import SearchConfig, save_matches
     from lookaround.online import load_map, localise_sequence, map_representation, open_live
 
     check_output_file(out, [sequence, map_path, model])
-    settings = SearchSettings.build(
+    settings = SearchConfig.build(
         LOCALISER_SETTINGS,
         W=sequence_length,
         R=enhance_window,
@@ -735,14 +735,14 @@ def run_command(
     force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """Run an experiment file: grid search, final pairs, Tables I-II and the report."""
-    from lookaround.experiment import ReportOptions, load_experiment, run_experiment
+    from lookaround.experiment import ReportConfig, load_experiment, run_experiment
     from lookaround.experiment.tasks import check_scheduler_address
 
     if scheduler is not None:
         check_scheduler_address(scheduler)
     config = load_experiment(experiment)
     if pdf:
-        config = dataclasses.replace(config, report=ReportOptions(pdf=True))
+        config = dataclasses.replace(config, report=ReportConfig(pdf=True))
     logging.getLogger("distributed").setLevel(logging.WARNING)  # no per-worker chatter
     command_line = ["lookaround", "run", str(experiment), "--out", str(out)]
     if scheduler is not None:

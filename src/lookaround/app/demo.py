@@ -25,7 +25,7 @@ from lookaround.evaluate import (
     evaluate_ball_search,
     evaluate_matches,
 )
-from lookaround.match import SearchSettings, difference_matrix, save_matches, search_difference
+from lookaround.match import SearchConfig, difference_matrix, save_matches, search_difference
 from lookaround.match.registry import SEQUENCE_SEARCHES, search_direction
 from lookaround.report import metrics_table, new_figure, plot_pr_curves, save_figure
 from lookaround.report.names import display_name
@@ -66,7 +66,7 @@ def run_demo(
     pair = synthetic_pair(n_scans, seed=seed)
     step("difference matrix")
     D = difference_matrix(pair.map_desc, pair.query_desc)
-    settings = SearchSettings(W=W, R=R, rwindow=R)
+    settings = SearchConfig(W=W, R=R, rwindow=R)
 
     evaluations: dict[str, Evaluation] = {}
     files: list[Path] = []

@@ -14,7 +14,7 @@ from lookaround.data.kitti import load_kitti, write_kitti_poses
 from lookaround.data.open import open_sequence
 from lookaround.data.oxford import PoseSource, load_oxford, read_radar_timestamps, write_oxford
 from lookaround.data.poses import read_kitti_poses, read_oxford_odometry
-from lookaround.data.scan import Pooling, RadarScan, ScanOptions
+from lookaround.data.scan import Pooling, RadarScan, ScanConfig
 from lookaround.data.sequence import DatasetFormat, Frame, Sequence, Trajectory
 
 __all__ = [
@@ -27,7 +27,7 @@ __all__ = [
     "Pooling",
     "PoseSource",
     "RadarScan",
-    "ScanOptions",
+    "ScanConfig",
     "Sequence",
     "Trajectory",
     "align_traversals",

@@ -62,7 +62,7 @@ class Pooling(str, Enum):
 
 
 @dataclass(frozen=True)
-class ScanOptions:
+class ScanConfig:
     """Range crop and downsampling applied to every scan as it loads.
 
     Attributes:
@@ -94,7 +94,7 @@ class ScanOptions:
 
 
 def pool_bins(
-    power: np.ndarray, options: ScanOptions, range_resolution: float
+    power: np.ndarray, options: ScanConfig, range_resolution: float
 ) -> tuple[np.ndarray, float]:
     """Crop and pool ``(n_azimuths, n_bins)`` uint8 power, staying in integers.
 
@@ -130,7 +130,7 @@ def to_power(values: np.ndarray, scale: float) -> np.ndarray:
     return values.astype(np.float32) * np.float32(scale)
 
 
-def reduce_bins(power: np.ndarray, options: ScanOptions, range_resolution: float) -> np.ndarray:
+def reduce_bins(power: np.ndarray, options: ScanConfig, range_resolution: float) -> np.ndarray:
     """Crop and pool ``(n_azimuths, n_bins)`` uint8 power into float32 in ``[0, 1]``."""
     return to_power(*pool_bins(power, options, range_resolution))
 
@@ -318,13 +318,13 @@ class ScanReader:
     n_azimuths: int
     n_bins: int
     range_resolution: float
-    options: ScanOptions = field(default_factory=ScanOptions)
+    options: ScanConfig = field(default_factory=ScanConfig)
     min_valid: float = DEFAULT_MIN_VALID
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "min_valid", check_min_valid(self.min_valid))
 
-    def with_options(self, options: ScanOptions) -> ScanReader:
+    def with_options(self, options: ScanConfig) -> ScanReader:
         return replace(self, options=options)
 
     def load_image(self, path: Path) -> np.ndarray:

@@ -21,7 +21,7 @@ from lookaround.data.png import read_gray_png
 from lookaround.data.scan import (
     Pooling,
     RadarScan,
-    ScanOptions,
+    ScanConfig,
     ScanReader,
     check_min_valid,
     check_sweep,
@@ -185,7 +185,7 @@ class Sequence:
         return self._paths is not None
 
     @property
-    def options(self) -> ScanOptions:
+    def options(self) -> ScanConfig:
         return self._require_reader().options
 
     @property
@@ -222,7 +222,7 @@ class Sequence:
     ) -> Sequence:
         """The same sequence (a shallow copy: trajectory and files shared), its scans
         cropped to ``max_range`` metres and pooled."""
-        options = ScanOptions(max_range=max_range, downsample=downsample, pooling=Pooling(pooling))
+        options = ScanConfig(max_range=max_range, downsample=downsample, pooling=Pooling(pooling))
         out = copy.copy(self)
         out._reader = self._require_reader().with_options(options)
         return out

@@ -75,7 +75,7 @@ from typing import Any, Literal
 from lookaround.core.errors import InputError
 from lookaround.evaluate import DEFAULT_RADIUS
 from lookaround.experiment.reader import Limit, Table, build, default_of, limit
-from lookaround.match import SearchSettings
+from lookaround.match import SearchConfig
 from lookaround.match.registry import SEARCHES, default_searches
 from lookaround.represent.config import NetConfig, TrainConfig
 from lookaround.represent.registry import (
@@ -187,16 +187,14 @@ class Grid:
 
 
 SEARCH_FIXED = ("W", "R", "direction", "method", "n_velocities", "causal")
-"""The :class:`SearchSettings` fields that ``[search]`` does not set: R and W come from
+"""The :class:`SearchConfig` fields that ``[search]`` does not set: R and W come from
 ``[grid]``, the direction and the method from each search; the experiment searches the
 centred window with the exact trajectories' slopes (``n_velocities`` is the lines
 method's, ``causal`` the online localiser's)."""
 
-SEARCH_KEYS = tuple(
-    f.name for f in dataclasses.fields(SearchSettings) if f.name not in SEARCH_FIXED
-)
-"""The keys of ``[search]``: every other :class:`SearchSettings` field, its default
-SearchSettings'."""
+SEARCH_KEYS = tuple(f.name for f in dataclasses.fields(SearchConfig) if f.name not in SEARCH_FIXED)
+"""The keys of ``[search]``: every other :class:`SearchConfig` field, its default
+SearchConfig'."""
 
 SEARCH_LIMITS = {
     "vmin": Limit(minimum=0.0),
@@ -205,11 +203,11 @@ SEARCH_LIMITS = {
     "max_step": Limit(minimum=1),
     "step_penalty": Limit(minimum=0.0),
 }
-"""Bounds on ``[search]`` keys that name the key (SearchSettings checks the rest)."""
+"""Bounds on ``[search]`` keys that name the key (SearchConfig checks the rest)."""
 
 
 @dataclass(frozen=True)
-class ReportOptions:
+class ReportConfig:
     """What the report writes besides the tables: ``pdf``, each figure as PDF too."""
 
     pdf: bool = False
@@ -244,7 +242,7 @@ settings checks the rest (choices, combinations)."""
 
 
 @dataclass(frozen=True)
-class TrainingOptions:
+class ExperimentTrainingConfig:
     """The ``[training]`` section: the settings given, as ``(key, value)`` pairs in the
     order of the fields, for the networks the experiment trains. ``net``:
     :data:`NET_KEYS`; ``train``: :data:`TRAIN_KEYS` (defaults for the keys not given;
@@ -263,7 +261,7 @@ class TrainingOptions:
             object.__setattr__(self, name, ordered)
 
 
-def train_config(options: TrainingOptions, variant: str) -> TrainConfig:
+def train_config(options: ExperimentTrainingConfig, variant: str) -> TrainConfig:
     """The :class:`~lookaround.represent.config.TrainConfig` of network ``variant`` under
     ``options`` (the defaults for every key not given)."""
     return TrainConfig(net=NetConfig(variant=variant, **dict(options.net)), **dict(options.train))
@@ -289,9 +287,9 @@ class ExperimentConfig:
     searches: tuple[str, ...] = field(
         default_factory=default_searches, metadata=limit(choices=registered_searches)
     )
-    search: SearchSettings = field(default_factory=SearchSettings)
-    report: ReportOptions = field(default_factory=ReportOptions)
-    train: TrainingOptions | None = None
+    search: SearchConfig = field(default_factory=SearchConfig)
+    report: ReportConfig = field(default_factory=ReportConfig)
+    train: ExperimentTrainingConfig | None = None
     radius: float = field(default=DEFAULT_RADIUS, metadata=limit(above=0.0))
     stride: int = field(default=1, metadata=limit(minimum=1))
     tuning_pairs: int = field(default=2, metadata=limit(minimum=1))
@@ -306,7 +304,7 @@ class ExperimentConfig:
         train = self.train
         if train is not None:
             settings = {**dict(train.train), "seed": seed}
-            train = TrainingOptions(net=train.net, train=tuple(settings.items()))
+            train = ExperimentTrainingConfig(net=train.net, train=tuple(settings.items()))
         return dataclasses.replace(self, dataset=dataset, train=train, seed=seed)
 
     def to_dict(self) -> dict[str, Any]:
@@ -357,7 +355,7 @@ def parse_experiment(data: Mapping[str, Any], base: str | os.PathLike = ".") -> 
     sections = {
         "grid": top.table("grid").read(Grid),
         "search": _search(top.table("search", required=False)),
-        "report": top.table("report", required=False).read(ReportOptions),
+        "report": top.table("report", required=False).read(ReportConfig),
     }
     top.done()
     config = build(
@@ -486,25 +484,25 @@ def _place_split(table: Table, given: dict[str, Any], radius: float) -> Split:
     return build(Split, given, table.path)
 
 
-def _search(table: Table) -> SearchSettings:
-    """The ``[search]`` table: :data:`SEARCH_KEYS`, checked by SearchSettings."""
-    given = table.fields(SearchSettings, skip=SEARCH_FIXED, limits=SEARCH_LIMITS)
+def _search(table: Table) -> SearchConfig:
+    """The ``[search]`` table: :data:`SEARCH_KEYS`, checked by SearchConfig."""
+    given = table.fields(SearchConfig, skip=SEARCH_FIXED, limits=SEARCH_LIMITS)
     table.done()
-    vmin = given.get("vmin", default_of(SearchSettings, "vmin"))
-    vmax = given.get("vmax", default_of(SearchSettings, "vmax"))
+    vmin = given.get("vmin", default_of(SearchConfig, "vmin"))
+    vmax = given.get("vmax", default_of(SearchConfig, "vmax"))
     if vmin > vmax:
         raise InputError(f"search.vmin = {vmin} exceeds search.vmax = {vmax}")
-    return build(SearchSettings, given, table.path)
+    return build(SearchConfig, given, table.path)
 
 
-def _training(table: Table, specs: tuple[RepresentationSpec, ...]) -> TrainingOptions:
+def _training(table: Table, specs: tuple[RepresentationSpec, ...]) -> ExperimentTrainingConfig:
     """The ``[training]`` table, every key checked; a trial build of each network's
     settings (of every network when none is listed) checks the values' choices and
     combination (e.g. ``triplets``, kradar's ``input_size``)."""
     net = table.fields(NetConfig, skip=("variant",), limits=TRAINING_LIMITS)
     train = table.fields(TrainConfig, skip=("net",), limits=TRAINING_LIMITS)
     table.done()
-    options = TrainingOptions(net=tuple(net.items()), train=tuple(train.items()))
+    options = ExperimentTrainingConfig(net=tuple(net.items()), train=tuple(train.items()))
     for name in [s.name for s in specs if s.name in TRAINABLE] or list(TRAINABLE):
         try:
             train_config(options, name)

@@ -28,7 +28,7 @@ from lookaround.evaluate import evaluate_ball_search, evaluate_matches
 from lookaround.evaluate.grid import GridChoice
 from lookaround.match import (
     Direction,
-    SearchSettings,
+    SearchConfig,
     difference_matrix,
     enhance_contrast,
     search_difference,
@@ -57,7 +57,7 @@ def write_pair_figures(
     descriptors: Mapping[str, tuple[np.ndarray, np.ndarray]],
     choices: Mapping[tuple[str, str], GridChoice],
     searches: Sequence[str],
-    settings: SearchSettings,
+    settings: SearchConfig,
     radius: float,
     pdf: bool = False,
     distances: Mapping[str, str] | None = None,

@@ -272,7 +272,7 @@ def check_inputs(
 ) -> None:
     """Before any task runs: InputError naming the key unless every trained checkpoint
     exists and every grid point (R, W) fits the map's test rows and the longest segment of
-    each query's (:meth:`lookaround.match.SearchSettings.check_fits`)."""
+    each query's (:meth:`lookaround.match.SearchConfig.check_fits`)."""
     for spec in config.representations:
         if spec.checkpoint is not None and not os.path.isfile(spec.checkpoint):
             raise InputError(

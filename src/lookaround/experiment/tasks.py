@@ -61,7 +61,7 @@ from lookaround.experiment.traversals import (
 from lookaround.match import (
     Distance,
     Matches,
-    SearchSettings,
+    SearchConfig,
     difference_matrix,
     enhance_contrast,
     sequence_search,
@@ -84,7 +84,7 @@ logger = logging.getLogger(__name__)
 TASK_VERSION = 7
 """Version of an evaluation task's record (:meth:`EvaluationTask.to_dict`) and of what it
 computes. Part of every cache key and stored in every task file: a task cached by another
-version is recomputed, never read as current. 2: the search as ``SearchSettings``.
+version is recomputed, never read as current. 2: the search as ``SearchConfig``.
 3: the result holds Recall@N beside the PR summary. 4: the record names the distance.
 5: a sequence search runs per query segment (the record holds ``query_segments``).
 6: the result holds the reverse-revisit metrics, and the cache key covers the headings.
@@ -128,7 +128,7 @@ class EvaluationTask:
     query_descriptors: str
     query_rows: Runs
     radius: float
-    settings: SearchSettings | None = None
+    settings: SearchConfig | None = None
     distance: str = "euclidean"
     query_segments: tuple[int, ...] = (0,)
 
@@ -337,7 +337,7 @@ def evaluate_pair(
 
 def search_segments(
     DD: np.ndarray,
-    settings: SearchSettings | None,
+    settings: SearchConfig | None,
     starts: Sequence[int] = (0,),
     run: SearchRun = sequence_search,
 ) -> Matches:

@@ -9,7 +9,7 @@ from lookaround.match.matches import Matches, load_matches, save_matches
 from lookaround.match.nearest import nearest_neighbour
 from lookaround.match.pipeline import match_descriptors, search_difference
 from lookaround.match.search import sequence_search, trajectory_costs
-from lookaround.match.settings import Direction, Method, SearchSettings
+from lookaround.match.settings import Direction, Method, SearchConfig
 
 __all__ = [
     "EUCLIDEAN",
@@ -18,7 +18,7 @@ __all__ = [
     "Matches",
     "Method",
     "Metric",
-    "SearchSettings",
+    "SearchConfig",
     "difference_matrix",
     "enhance_contrast",
     "load_matches",

@@ -101,7 +101,7 @@ def interval_profile(
             enhanced columns).
         slots: ``(W + 1,)`` int64 rows of ``columns`` forming the window, oldest first.
         offsets: ``(n_sets, n_trajectories, W + 1)`` int64 row of each trajectory at each
-            window column relative to its anchor (``SearchSettings.anchor_offsets``).
+            window column relative to its anchor (``SearchConfig.anchor_offsets``).
         signs: ``(n_sets,)`` int8 direction of each trajectory set.
         a, b: the anchors, ``0 <= a <= b <= n_map``.
         profile: ``(b - a,)`` output: the cost of anchor ``a + i`` at ``i``, summed oldest

@@ -13,11 +13,11 @@ from lookaround.match.matches import Matches
 from lookaround.match.nearest import nearest_neighbour
 from lookaround.match.registry import SEARCHES, check_search
 from lookaround.match.search import sequence_search
-from lookaround.match.settings import Method, SearchSettings
+from lookaround.match.settings import Method, SearchConfig
 
 
 def search_difference(
-    D: np.ndarray, settings: SearchSettings | None, search: str | None = None
+    D: np.ndarray, settings: SearchConfig | None, search: str | None = None
 ) -> Matches:
     """Matches of every query column of a ``(n_map, n_query)`` difference matrix.
 
@@ -45,7 +45,7 @@ def search_difference(
 def match_descriptors(
     map_desc: np.ndarray,
     query_desc: np.ndarray,
-    settings: SearchSettings | None = None,
+    settings: SearchConfig | None = None,
     metric: Distance | Metric | str = Metric.EUCLIDEAN,
     search: str | None = None,
 ) -> Matches:
@@ -55,7 +55,7 @@ def match_descriptors(
     :func:`search_difference` (with ``search``, a registered search's name).
 
     Raises InputError naming W or R when the search does not fit the data
-    (:meth:`SearchSettings.check_fits`).
+    (:meth:`SearchConfig.check_fits`).
     """
     D = difference_matrix(map_desc, query_desc, metric)
     if settings is not None:
@@ -63,7 +63,7 @@ def match_descriptors(
     return search_difference(D, settings, search)
 
 
-def search_follow(D: np.ndarray, settings: SearchSettings | None) -> Matches:
+def search_follow(D: np.ndarray, settings: SearchConfig | None) -> Matches:
     """The speed-following search of a raw ``(n_map, n_query)`` difference matrix (the
     searches ``seqslam-follow`` and ``lay-follow`` of the registry).
 

@@ -19,12 +19,12 @@ if TYPE_CHECKING:
     import numpy as np
 
     from lookaround.match.matches import Matches
-    from lookaround.match.settings import SearchSettings
+    from lookaround.match.settings import SearchConfig
 
-SearchRun = Callable[["np.ndarray", "SearchSettings | None"], "Matches"]
+SearchRun = Callable[["np.ndarray", "SearchConfig | None"], "Matches"]
 """A search: ``run(D, settings) -> Matches`` of a raw ``(n_map, n_query)`` difference
 matrix (lower = more similar), one match per query column; ``settings`` is None for a
-single-scan search, else the :class:`~lookaround.match.SearchSettings` to run with (its R,
+single-scan search, else the :class:`~lookaround.match.SearchConfig` to run with (its R,
 W tuned by experiments)."""
 
 
@@ -35,7 +35,7 @@ class SearchInfo:
     Attributes:
         display: the name in tables and figures.
         direction: the ``sequence_search`` direction (``"forward"``, ``"backward"``,
-            ``"both"``) of a sequence search, which takes :class:`SearchSettings` and has R
+            ``"both"``) of a sequence search, which takes :class:`SearchConfig` and has R
             and W to tune; None for a single-scan search (nearest neighbour), which gets no
             settings.
         run: what the search runs (:data:`SearchRun`): a callable, or ``"module:callable"``

@@ -45,20 +45,20 @@ import numpy as np
 from lookaround.core.checks import finite_matrix
 from lookaround.match import kernels
 from lookaround.match.matches import Matches
-from lookaround.match.settings import Direction, Method, SearchSettings
+from lookaround.match.settings import Direction, Method, SearchConfig
 
 
 def sequence_search(
-    DD: np.ndarray, settings: SearchSettings | None = None, **fields: Any
+    DD: np.ndarray, settings: SearchConfig | None = None, **fields: Any
 ) -> Matches:
     """Best trajectory match for every query column of an enhanced difference matrix.
 
     Args:
         DD: ``(n_map, n_query)`` finite (contrast-enhanced) difference matrix.
-        settings: the search (:class:`SearchSettings`; its ``R`` is not used here), by
-            default ``SearchSettings()``: W=10, v 0.8-1.2, rwindow=10, both directions,
+        settings: the search (:class:`SearchConfig`; its ``R`` is not used here), by
+            default ``SearchConfig()``: W=10, v 0.8-1.2, rwindow=10, both directions,
             exact, centred.
-        fields: :class:`SearchSettings` fields that replace those of ``settings``, e.g.
+        fields: :class:`SearchConfig` fields that replace those of ``settings``, e.g.
             ``W=10, direction="forward", causal=True, method="lines"``.
 
     Returns:
@@ -73,14 +73,14 @@ def sequence_search(
         best, where the second best is the minimum outside rows ``[i - rwindow//2, i +
         rwindow//2)`` of the profile; 0 when the second best is +inf, 1 when both are 0;
         an ``rwindow`` that could leave no row outside it is refused
-        (:meth:`SearchSettings.check_rwindow`).
+        (:meth:`SearchConfig.check_rwindow`).
     """
-    matches, _ = _run(DD, SearchSettings.build(settings, **fields), keep_costs=False)
+    matches, _ = _run(DD, SearchConfig.build(settings, **fields), keep_costs=False)
     return matches
 
 
 def trajectory_costs(
-    DD: np.ndarray, settings: SearchSettings | None = None, **fields: Any
+    DD: np.ndarray, settings: SearchConfig | None = None, **fields: Any
 ) -> np.ndarray:
     """The match-score matrix the search minimises (the paper's Fig. 4 e-h).
 
@@ -96,11 +96,11 @@ def trajectory_costs(
     """
     if settings is None:
         fields.setdefault("direction", Direction.FORWARD)
-    _, costs = _run(DD, SearchSettings.build(settings, **fields), keep_costs=True)
+    _, costs = _run(DD, SearchConfig.build(settings, **fields), keep_costs=True)
     return costs
 
 
-def _run(DD: np.ndarray, settings: SearchSettings, keep_costs: bool):
+def _run(DD: np.ndarray, settings: SearchConfig, keep_costs: bool):
     """Validate, run the kernel; return the matches and (if asked) the cost matrix."""
     DD = finite_matrix(DD, "DD", "(n_map, n_query)")
     W, h, signs = settings.W, settings.half, settings.signs
@@ -183,7 +183,7 @@ def _run(DD: np.ndarray, settings: SearchSettings, keep_costs: bool):
     return matches, (np.ascontiguousarray(costs.T) if keep_costs else None)
 
 
-def _line_sets(settings: SearchSettings) -> np.ndarray:
+def _line_sets(settings: SearchConfig) -> np.ndarray:
     """``(n_sets, 3)``: (sign, row offset of the anchor at the reference step, that step)."""
     W, h = settings.W, settings.half
     if settings.causal:

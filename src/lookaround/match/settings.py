@@ -1,6 +1,6 @@
 """The settings of a sequence search, validated once.
 
-:class:`SearchSettings` is what the batch search (:func:`lookaround.match.sequence_search`),
+:class:`SearchConfig` is what the batch search (:func:`lookaround.match.sequence_search`),
 the online localiser, its candidate stage, the experiment runner and the CLI take or
 build: W, R, the velocity range, the score window, the direction, the method and the
 window placement. It makes ``W`` even and derives the trajectories' row offsets, so no
@@ -53,14 +53,14 @@ def trajectory_offsets(W: int, vmin: float, vmax: float) -> np.ndarray:
 
 
 def _check_names(fields: dict[str, Any], n_positional: int) -> None:
-    """InputError naming any of ``fields`` that is not a :class:`SearchSettings` field,
+    """InputError naming any of ``fields`` that is not a :class:`SearchConfig` field,
     or positional arguments beyond its fields."""
-    known = [f.name for f in dataclasses.fields(SearchSettings)]
+    known = [f.name for f in dataclasses.fields(SearchConfig)]
     unknown = sorted(set(fields) - set(known))
     if unknown:
         raise InputError(f"unknown search settings {unknown}; known: {known}")
     if n_positional > len(known):
-        raise InputError(f"SearchSettings takes at most {len(known)} settings: {known}")
+        raise InputError(f"SearchConfig takes at most {len(known)} settings: {known}")
 
 
 DEFAULT_RWINDOW = 10
@@ -68,7 +68,7 @@ DEFAULT_RWINDOW = 10
 
 
 @dataclass(frozen=True)
-class SearchSettings:
+class SearchConfig:
     """A sequence search, checked on construction.
 
     Attributes:
@@ -105,7 +105,7 @@ class SearchSettings:
     step_penalty: float = 0.0
     partial: bool = False
 
-    def __new__(cls, *args: Any, **fields: Any) -> SearchSettings:
+    def __new__(cls, *args: Any, **fields: Any) -> SearchConfig:
         _check_names(fields, len(args))
         return super().__new__(cls)
 
@@ -149,14 +149,14 @@ class SearchSettings:
             raise InputError("partial: partial windows need method 'exact' or 'follow'")
 
     @classmethod
-    def build(cls, settings: SearchSettings | None = None, **fields: Any) -> SearchSettings:
-        """``settings`` (default ``SearchSettings()``) with ``fields`` replaced, checked."""
+    def build(cls, settings: SearchConfig | None = None, **fields: Any) -> SearchConfig:
+        """``settings`` (default ``SearchConfig()``) with ``fields`` replaced, checked."""
         base = cls() if settings is None else settings
-        if not isinstance(base, SearchSettings):
-            raise InputError(f"settings must be a SearchSettings, got {type(base).__name__}")
+        if not isinstance(base, SearchConfig):
+            raise InputError(f"settings must be a SearchConfig, got {type(base).__name__}")
         return base.replace(**fields) if fields else base
 
-    def replace(self, **changes: Any) -> SearchSettings:
+    def replace(self, **changes: Any) -> SearchConfig:
         """A copy with ``changes`` applied (and checked); unknown names are an InputError."""
         return dataclasses.replace(self, **changes)  # checked by __new__ and __post_init__
 
@@ -167,7 +167,7 @@ class SearchSettings:
         return out
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> SearchSettings:
+    def from_dict(cls, data: dict[str, Any]) -> SearchConfig:
         """The settings of a :meth:`to_dict` dict (checked; unknown keys are an InputError)."""
         return cls.build(None, **data)
 

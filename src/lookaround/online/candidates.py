@@ -29,7 +29,7 @@ import numpy as np
 from lookaround.core.errors import InputError
 from lookaround.match.contrast import z_score_bound
 from lookaround.match.kernels import refine_squared, region_profile, select, standardise
-from lookaround.match.settings import SearchSettings
+from lookaround.match.settings import SearchConfig
 
 HNSW_M = 32  # graph neighbours per node: build time and memory against recall
 HNSW_EF_CONSTRUCTION = 40  # faiss's default
@@ -129,7 +129,7 @@ class CandidateStage:
         index: Any,
         K: int,
         votes: int,
-        settings: SearchSettings,
+        settings: SearchConfig,
     ) -> None:
         import faiss
 

@@ -41,7 +41,7 @@ from lookaround.core.errors import InputError
 from lookaround.match import kernels
 from lookaround.match.contrast import z_score_bound
 from lookaround.match.difference import Distance, prepared_difference
-from lookaround.match.settings import Direction, Method, SearchSettings
+from lookaround.match.settings import Direction, Method, SearchConfig
 from lookaround.online.candidates import CandidateStage, IndexKind, index_kind, make_index
 from lookaround.online.mapfile import StoredMap
 
@@ -71,11 +71,11 @@ class Localisation:
         return self.index >= 0
 
 
-LOCALISER_SETTINGS = SearchSettings(
+LOCALISER_SETTINGS = SearchConfig(
     W=60, R=37, direction=Direction.BOTH, method=Method.LINES, causal=True
 )
 """The localiser's default search: W=60, R=37, both directions, the lines method, causal
-(``rwindow`` and the velocities are the :class:`SearchSettings` defaults)."""
+(``rwindow`` and the velocities are the :class:`SearchConfig` defaults)."""
 
 
 class Localiser:
@@ -83,11 +83,11 @@ class Localiser:
 
     Args:
         map_descriptors: ``(n_map, d)`` descriptors of the teach run, in driving order.
-        settings: the search (:class:`~lookaround.match.SearchSettings`), by default
+        settings: the search (:class:`~lookaround.match.SearchConfig`), by default
             :data:`LOCALISER_SETTINGS`; always run causal (its ``causal`` is set).
         W, R, vmin, vmax, rwindow, direction, method, n_velocities, max_step, step_penalty,
             partial: fields that replace those of ``settings`` when given (see
-            :class:`~lookaround.match.SearchSettings`; ``method="follow"`` and
+            :class:`~lookaround.match.SearchConfig`; ``method="follow"`` and
             ``partial`` search the whole map, without ``candidates``; ``partial`` matches
             from the first scan, over the window so far).
         map_poses: optional ``(n_map, 3)`` poses reported with each match.
@@ -115,7 +115,7 @@ class Localiser:
     def __init__(
         self,
         map_descriptors: np.ndarray,
-        settings: SearchSettings | None = None,
+        settings: SearchConfig | None = None,
         *,
         W: int | None = None,
         R: int | None = None,
@@ -160,7 +160,7 @@ class Localiser:
             "step_penalty": step_penalty,
             "partial": partial,
         }
-        self.settings = SearchSettings.build(
+        self.settings = SearchConfig.build(
             LOCALISER_SETTINGS if settings is None else settings,
             **{name: value for name, value in given.items() if value is not None},
             causal=True,
@@ -230,7 +230,7 @@ class Localiser:
 
     @classmethod
     def from_map(
-        cls, stored_map: StoredMap, settings: SearchSettings | None = None, **options: Any
+        cls, stored_map: StoredMap, settings: SearchConfig | None = None, **options: Any
     ) -> Localiser:
         """A localiser over a :class:`~lookaround.online.mapfile.StoredMap`: its poses
         reported, its PCA applied to the live descriptors; ``options`` as the constructor's.

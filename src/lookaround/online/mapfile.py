@@ -42,7 +42,7 @@ from lookaround.core.checks import positive_int
 from lookaround.core.errors import InputError
 from lookaround.core.io import NPY_ERRORS, atomic_path, load_npy, save_json
 from lookaround.data.outputs import claim_output_folder
-from lookaround.data.scan import ScanOptions
+from lookaround.data.scan import ScanConfig
 from lookaround.data.sequence import Sequence
 from lookaround.match.difference import Distance
 from lookaround.online.candidates import IndexKind, index_kind, index_parameters, make_index
@@ -66,7 +66,7 @@ class ScanRecipe:
         n_bins: range bins per azimuth as embedded (after crop and pooling).
     """
 
-    options: ScanOptions
+    options: ScanConfig
     range_resolution: float
     n_azimuths: int
     n_bins: int
@@ -96,7 +96,7 @@ class ScanRecipe:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ScanRecipe:
         """The recipe of a :meth:`to_dict` dict."""
-        options = ScanOptions(data["max_range"], data["downsample"], data["pooling"])
+        options = ScanConfig(data["max_range"], data["downsample"], data["pooling"])
         return cls(
             options,
             float(data["range_resolution"]),

@@ -13,7 +13,7 @@ import numpy as np
 from lookaround.core.errors import InputError
 from lookaround.data.scan import DEFAULT_MIN_VALID
 from lookaround.match.matches import Matches
-from lookaround.match.settings import SearchSettings
+from lookaround.match.settings import SearchConfig
 from lookaround.online.localiser import Localiser
 from lookaround.online.mapfile import StoredMap
 
@@ -94,7 +94,7 @@ def localise_sequence(
     sequence: Sequence,
     representation: Representation,
     stored_map: StoredMap,
-    settings: SearchSettings | None = None,
+    settings: SearchConfig | None = None,
     *,
     progress: Callable[[int, int], None] | None = None,
     **options: Any,
