@@ -172,7 +172,8 @@ def demo(
     force: Annotated[bool, typer.Option(help=FORCE_HELP)] = False,
 ) -> None:
     """The paper's experiment on simulated radar data: simulate, train, embed, evaluate every
-    representation under NN, SeqSLAM and LAY, write the report, print Table II."""
+    representation under every search of experiments/demo.toml, write the report, print
+    Table II."""
     from lookaround.data.outputs import claim_output_folder
 
     claim_output_folder(out, "demo", force=force)

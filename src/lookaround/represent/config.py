@@ -105,7 +105,7 @@ class TrainConfig:
         negative_radius: metres; scans farther apart are negatives (> positive_radius).
         validation_radius: metres; a validation query is found when its nearest map
             descriptor lies this close (recall@1 at 5 m: at the 15 m positive radius the
-            demo's untrained networks already score 0.93-0.96, where no gain can show).
+            untrained networks already find most valid queries, little room for a gain).
         margin: triplet margin on L2 distances of unit descriptors (range 0 to 2).
         triplets: which triplets the miner keeps (pytorch-metric-learning's
             TripletMarginMiner): "all" (the default: every one violating the margin, those
