@@ -4,7 +4,7 @@ and its settings."""
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from reference import follow_costs_loop, select_row
 
@@ -32,6 +32,7 @@ def test_programme_equals_enumeration_of_every_path(
 ):
     """Costs equal the literal minimum over every admissible path; the match is the
     selection rule over those costs, the reported row the path's row at the query."""
+    assume(2 * (rwindow // 2) < n_map)  # a wider rwindow is refused (test_settings.py)
     DD = np.random.default_rng(seed).random((n_map, n_query))
     s = SearchConfig(
         W=W,
@@ -176,9 +177,9 @@ def test_bad_follow_settings_are_named(fields, message):
 
 
 def test_a_path_may_stay_on_one_row_so_a_tiny_map_fits():
-    SearchConfig(W=20, R=2, method="follow").check_fits(2, 21)
+    SearchConfig(W=20, R=2, method="follow", rwindow=1).check_fits(2, 21)
     with pytest.raises(InputError, match="slowest trajectory"):
-        SearchConfig(W=20, R=2).check_fits(2, 21)
+        SearchConfig(W=20, R=2, rwindow=1).check_fits(2, 21)
 
 
 @settings(max_examples=30, deadline=None)
@@ -196,7 +197,9 @@ def test_partial_windows_sum_the_trajectories_over_the_columns_they_have(
     """The exact search with ``partial``: every column has a profile, the same trajectories
     summed over the window's columns inside the matrix; full windows are unchanged."""
     DD = np.random.default_rng(seed).random((n_map, n_query))
-    s = SearchConfig(W=W, vmin=0.5, vmax=1.5, direction=direction, causal=causal)
+    s = SearchConfig(
+        W=W, vmin=0.5, vmax=1.5, direction=direction, causal=causal, rwindow=min(10, n_map - 1)
+    )
     full = trajectory_costs(DD, s)
     part = trajectory_costs(DD, s.replace(partial=True))
     assert not np.isnan(part).any()
@@ -214,7 +217,8 @@ def test_partial_windows_sum_the_trajectories_over_the_columns_they_have(
                     ref[r] = min(ref[r], DD[rows[used], columns[used]].sum())
         np.testing.assert_allclose(part[:, q], ref, rtol=1e-12)
     m = sequence_search(DD, s.replace(partial=True))
-    assert m.defined.all() or n_map <= s.rwindow
+    # every column with an admissible trajectory inside the map is matched
+    np.testing.assert_array_equal(m.defined, np.isfinite(part).any(axis=0))
 
 
 def test_partial_windows_are_refused_by_the_lines_method_and_loosen_the_fit():

@@ -34,6 +34,8 @@ def test_registry_names_and_one_interface():
         "vlad",
         "fft-vlad",
         "scan-context",
+        "vanilla-pretrained",
+        "kradar-pretrained",
         "vanilla",
         "kradar",
     }
