@@ -116,6 +116,11 @@ def file_sha256(path: str | os.PathLike) -> str:
 def pretrained_file(name: str, folder: str | os.PathLike | None = None) -> Path:
     """The checkpoint of shipped model ``name``, checked against its card; InputError
     naming the file when it is missing or its bytes differ from the card's hash."""
+    return _checked(name, folder)[0]
+
+
+def _checked(name: str, folder: str | os.PathLike | None) -> tuple[Path, ModelCard]:
+    """``(checkpoint path, card)`` of shipped model ``name``, the file's bytes checked."""
     cards = model_cards(folder)
     if name not in cards:
         raise InputError(f"no shipped weights named {name!r}; shipped: {sorted(cards) or 'none'}")
@@ -129,13 +134,13 @@ def pretrained_file(name: str, folder: str | os.PathLike | None = None) -> Path:
             f"{path}: its SHA-256 {digest[:12]} differs from its model card's "
             f"{card.file_sha256[:12]} (file corrupt or replaced)"
         )
-    return path
+    return path, card
 
 
 def load_pretrained(name: str, folder: str | os.PathLike | None = None) -> EmbeddingNet:
     """Shipped model ``name`` as an :class:`EmbeddingNet` (float32, eval mode)."""
-    checkpoint = read_checkpoint(pretrained_file(name, folder))
-    card = model_cards(folder)[name]
+    path, card = _checked(name, folder)
+    checkpoint = read_checkpoint(path)
     if checkpoint.model_sha256 != card.model_sha256:
         raise InputError(f"{checkpoint.path}: its model hash differs from its model card's")
     net = EmbeddingNet(checkpoint.config)
