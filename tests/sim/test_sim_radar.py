@@ -27,7 +27,7 @@ from lookaround.sim.output import (
 )
 from lookaround.sim.radar import expected_power, power_parts
 from lookaround.sim.radar_config import RAIN_ATTENUATION, WET_RADOME_LOSS
-from lookaround.sim.rays import candidate_rays, cast_rays, facade_glint
+from lookaround.sim.rays import candidate_rays, cast_rays, facade_glint, passing
 from lookaround.sim.realism import (
     patch_features,
     point_falloff,
@@ -44,13 +44,13 @@ from lookaround.sim.scatterers import (
     ground_clutter,
     inside_any,
 )
-from lookaround.sim.world import Scene
+from lookaround.sim.world import CAR_HEIGHT, Scene
 
 QUIET = RadarConfig(self_return_profile=(), clutter_gain=0.0, phase_noise_gain=0.0,
                     interference_rate=0.0, gain_jitter_db=0.0, mirror_gain=0.0)  # fmt: skip
 
 
-def scene(points=(), rcs=(), segments=(), transmission=None, n_ground=0):
+def scene(points=(), rcs=(), segments=(), transmission=None, n_ground=0, heights=None):
     segments = np.array(segments, dtype=float).reshape(-1, 2, 2)
     return Scene(
         segments=segments,
@@ -59,6 +59,7 @@ def scene(points=(), rcs=(), segments=(), transmission=None, n_ground=0):
         point_rcs=np.array(rcs, dtype=float),
         transmission=None if transmission is None else np.asarray(transmission, dtype=float),
         n_ground=n_ground,
+        heights=None if heights is None else np.asarray(heights, dtype=float),
     )
 
 
@@ -149,11 +150,13 @@ def test_beams_meet_the_walls_a_brute_force_search_finds():
         angles = poses[:, 2] - QUIET.azimuths
         directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
         ones, keys = np.ones(40), np.arange(40, dtype=np.int64)
-        args = (poses[:, :2], directions, segments, ones, 0.5 * ones, keys)
+        # half the walls opaque buildings, half cars (0.5 m below the antenna)
+        clearance = np.where(np.arange(40) % 2, 0.5, -np.inf)
+        args = (poses[:, :2], directions, segments, ones, 0.5 * ones, clearance, keys)
         first, count = candidate_rays(poses[:, :2], directions, segments)
         assert count.sum() < 0.5 * n * len(segments) or trial % 2  # culling culls
-        culled = cast_rays(*args, first, count, 0.03, 0.4, 1.0, 4)
-        every = cast_rays(*args, np.zeros(40, np.int64), np.full(40, n), 0.03, 0.4, 1.0, 4)
+        culled = cast_rays(*args, first, count, 0.08, 0.03, 0.4, 1.0, 4)
+        every = cast_rays(*args, np.zeros(40, np.int64), np.full(40, n), 0.08, 0.03, 0.4, 1.0, 4)
         for a, b in zip(culled, every, strict=True):
             np.testing.assert_array_equal(a, b)
 
@@ -332,6 +335,47 @@ def test_wall_transmission_weakens_what_lies_behind():
     one = parts(scene(segments=second, transmission=[0.3]), plain).walls[0, b2]
     two = parts(scene(segments=wall + second, transmission=[0.3, 0.3]), plain).walls[0, b2]
     assert two == pytest.approx(0.3 * one, rel=1e-4)
+
+
+def test_passing_over_a_car_is_the_beams_share_above_its_roof_line():
+    # the two-way elevation pattern 1 / (1 + (e / e0)^4), symmetric about the horizon:
+    # the share of it above the roof line's depression, by quadrature
+    tan_edge = np.tan(QUIET.ground_beam_edge)
+    x = np.linspace(-400.0, 400.0, 800001)
+    pattern = 1 / (1 + x**4)
+    below = np.concatenate([[0.0], np.cumsum((pattern[1:] + pattern[:-1]) / 2 * np.diff(x))])
+    for clearance, distance in ((0.5, 3.0), (0.5, 10.0), (0.3, 25.0), (1.0, 60.0)):
+        u = clearance / (distance * tan_edge)
+        share = np.interp(u, x, below) / below[-1]
+        assert passing(0.0, clearance, distance, tan_edge) == pytest.approx(share, abs=1e-4)
+    far = [passing(0.0, 0.5, d, tan_edge) for d in (1.0, 5.0, 20.0, 100.0, 1e7)]
+    assert np.all(np.diff(far) < 0) and far[0] > 0.99 and far[-1] == pytest.approx(0.5)
+    assert passing(0.7, 0.5, 1e7, tan_edge) == 0.7  # its own transmission, where more
+    assert passing(1e-4, -np.inf, 5.0, tan_edge) == 1e-4  # a building: nothing passes over
+
+
+def test_a_car_hides_what_stands_behind_it_by_how_far_it_is():
+    clearance = QUIET.antenna_height - CAR_HEIGHT
+    tan_edge = np.tan(QUIET.ground_beam_edge)
+    for d in (4.0, 12.0, 30.0):
+        car = [[[d, -1.0], [d, 1.0]]]
+        pole = [[d + 10.0, 0.0]]
+        b = int((d + 10.0) / QUIET.range_resolution)
+        alone = parts(scene(pole, [1.0])).points[0, b]
+        behind = parts(scene(pole, [1.0], car, [0.0], heights=[CAR_HEIGHT])).points[0, b]
+        assert behind == pytest.approx(passing(0.0, clearance, d, tan_edge) * alone, rel=1e-5)
+        # a building there hides it (its transmission only)
+        wall = parts(scene(pole, [1.0], car, [1e-3])).points[0, b]
+        assert wall == pytest.approx(1e-3 * alone, rel=1e-5)
+    # the ray down to a ground scatterer at 40 m clears a car's roof only nearer than
+    # 40 * clearance / antenna_height = 10 m
+    ground = [[40.0, 0.0]]
+    b = int(40.0 / QUIET.range_resolution)
+    alone = parts(scene(ground, [1.0], n_ground=1)).points[0, b]
+    for d, expected in ((8.0, 1.0), (12.0, 0.0)):
+        car = [[[d, -1.0], [d, 1.0]]]
+        seen = parts(scene(ground, [1.0], car, [0.0], n_ground=1, heights=[CAR_HEIGHT]))
+        assert seen.points[0, b] == pytest.approx(expected * alone, rel=1e-5, abs=1e-12)
 
 
 def test_a_wall_seen_at_grazing_incidence_hides_only_what_lies_behind_it():

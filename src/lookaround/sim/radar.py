@@ -10,7 +10,8 @@ Expected received power, in units of the receiver noise power:
 - per azimuth the first wall along the beam returns power (stronger at normal incidence,
   smeared in range when the beam grazes it, varying along the wall with its facade
   detail) and shadows what lies behind: walls and point targets behind it return only
-  the share that passes it (over it, through gaps and windows: its ``transmission``); the
+  the share that passes it (through gaps and windows: its ``transmission``; over a car's
+  roof, the rays that descend less steeply than its roof line); the
   rough ground's scatterers return the less the lower they are seen (the grazing angle
   from the antenna's height), and the nearest ground lies below the fan beam's main lobe
   (``ground_beam_edge``); a multipath ghost appears at twice the nearest wall's range;
@@ -68,13 +69,12 @@ from lookaround.sim.receiver import (
     self_return,
 )
 from lookaround.sim.returns import add_wall_returns, splat_points
-from lookaround.sim.world import Scene
+from lookaround.sim.world import CAR_HEIGHT, Scene
 
-SCAN_MODEL = 16
+SCAN_MODEL = 17
 """Version of the simulator's output: raise it whenever the same configuration gives other
 scans (scan formation, the city, the driving). Written days and cached descriptors of
 simulated scans are keyed by it, with the configuration."""
-TRAFFIC_TRANSMISSION = 0.3  # two-way power passing over / under a moving car
 
 
 def form_scan(
@@ -96,7 +96,7 @@ def form_scan(
             the expected power, without interference.
         weather: the day's conditions.
         transient: ``(K, 2, 2)`` extra wall segments of this moment only (moving traffic),
-            reflectivity 0.8, transmission ``TRAFFIC_TRANSMISSION``.
+            reflectivity 0.8, :data:`lookaround.sim.world.CAR_HEIGHT` tall.
 
     Returns:
         ``(n_azimuths, n_bins)`` float32 in [0, 1], multiples of ``1 / (255 n)``: the
@@ -208,16 +208,17 @@ def power_parts(
     transmission = (
         np.zeros(len(seg_ids)) if scene.transmission is None else scene.transmission[seg_ids]
     )
+    heights = np.full(len(seg_ids), np.inf) if scene.heights is None else scene.heights[seg_ids]
     keys = seg_ids.astype(np.int64)
     if transient is not None and len(transient):
         segments = np.concatenate([segments, transient])
         reflectivity = np.concatenate([reflectivity, np.full(len(transient), 0.8)])
-        transmission = np.concatenate(
-            [transmission, np.full(len(transient), TRAFFIC_TRANSMISSION)]
-        )
+        transmission = np.concatenate([transmission, np.zeros(len(transient))])
+        heights = np.concatenate([heights, np.full(len(transient), CAR_HEIGHT)])
         keys = np.concatenate([keys, -1 - np.arange(len(transient), dtype=np.int64)])
+    clearance = np.ascontiguousarray(config.antenna_height - heights, dtype=np.float64)
     ranges, strength, smear, which = wall_hits(
-        origins, directions, segments, reflectivity, transmission, keys, config
+        origins, directions, segments, reflectivity, transmission, clearance, keys, config
     )
     nearest = which[:, 0]
     add_wall_returns(power, ranges, strength, smear, config.range_resolution, config.ghost_gain)
@@ -241,6 +242,7 @@ def power_parts(
             which,
             np.ascontiguousarray(segments, dtype=np.float64),
             np.ascontiguousarray(transmission, dtype=np.float64),
+            clearance,
             config.range_resolution,
             config.antenna_height,
             config.ground_edge_range,

@@ -17,10 +17,13 @@ def wall_hits(
     segments: np.ndarray,
     reflectivity: np.ndarray,
     transmission: np.ndarray,
+    clearance: np.ndarray,
     keys: np.ndarray,
     config: RadarConfig,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per azimuth the ``MAX_HITS`` nearest walls along the beam, nearest first.
+    """Per azimuth the ``MAX_HITS`` nearest walls along the beam, nearest first, each seen
+    through those in front of it (:func:`passing`; ``transmission`` and ``clearance``
+    ``(S,)`` per wall).
 
     Returns:
         ``ranges`` ``(n, K)`` metres (inf where fewer walls), ``strength`` ``(n, K)`` of
@@ -43,9 +46,11 @@ def wall_hits(
         segments,
         reflectivity,
         transmission,
+        clearance,
         keys,
         first,
         count,
+        np.tan(config.ground_beam_edge),
         config.beam_width,
         config.wall_glint_cell,
         config.wall_glint_sigma,
@@ -198,6 +203,31 @@ def crossing(ox, oy, dx, dy, ax, ay, ex, ey):  # pragma: no cover
     return (wx * ey - wy * ex) / denom, (wx * dy - wy * dx) / denom
 
 
+@numba.njit(cache=True, inline="always")
+def passing(transmission, clearance, distance, tan_edge):  # pragma: no cover
+    """Two-way share of the beam's power that gets past a wall ``distance`` metres away
+    to what stands behind it: its ``transmission`` (through it, through gaps), or, where
+    its top lies ``clearance`` metres below the antenna (a car's roof; negative or -inf
+    for a building), the share of the fan beam that passes over it, if that is more.
+
+    The fan beam's two-way elevation pattern is taken symmetric about the horizon,
+    ``1 / (1 + (e / e0)^4)`` at a small elevation ``e`` off it (``e0`` its half-power
+    edge, ``tan_edge = tan e0``: the law by which the ground is lit, :func:`splat_points`
+    of :mod:`lookaround.sim.returns`), and a tall target behind the wall sees the rays
+    that descend less steeply than the roof line, ``atan(clearance / distance)``: their
+    share ``G(u) = 1/2 + (sqrt 2 / pi) F(u)``, ``u = clearance / (distance tan_edge)``,
+    ``F(u) = int_0^u dx / (1 + x^4)``. At 4.6 degrees and 0.5 m: 0.93 at 5 m, 0.77 at
+    10 m, 0.64 at 20 m, tending to 1/2 (the rays above the horizon) far away."""
+    if clearance <= 0.0:
+        return transmission
+    u = clearance / (max(distance, 1e-6) * tan_edge)
+    r2 = np.sqrt(2.0)
+    f = np.log((u * u + r2 * u + 1.0) / (u * u - r2 * u + 1.0)) / (4.0 * r2) + (
+        np.arctan(r2 * u + 1.0) + np.arctan(r2 * u - 1.0)
+    ) / (2.0 * r2)
+    return max(transmission, 0.5 + r2 / np.pi * f)
+
+
 @numba.njit(cache=True)
 def facade_glint(key, cell, sigma):  # pragma: no cover
     """Log-normal factor (mean 1, log-spread ``sigma``) fixed to wall ``key``'s ``cell``:
@@ -222,9 +252,11 @@ def cast_rays(
     segments,
     reflectivity,
     transmission,
+    clearance,
     keys,
     first,
     count,
+    tan_edge,
     beam_width,
     glint_cell,
     glint_sigma,
@@ -280,7 +312,7 @@ def cast_rays(
                 glint_sigma,
             )
             strength[i, k] = through * seen
-            through *= transmission[seg]
+            through *= passing(transmission[seg], clearance[seg], ranges[i, k], tan_edge)
         which[i, found:] = -1
     return ranges, strength, smear, which
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from lookaround.sim.rays import crossing
+from lookaround.sim.rays import crossing, passing
 
 # the compiler's fast-math licences that keep inf and nan meaning what they mean
 _FAST = {"nsz", "arcp", "contract", "afn", "reassoc"}
@@ -97,23 +97,28 @@ def splat_points(
     which,
     segments,
     transmission,
+    clearance,
     resolution,
     height,
     edge_range,
 ):  # pragma: no cover
     """Point targets ``points[ids]``, weakened by the walls in front of them. Each point's
     power goes to the bin of its range, in the row of its azimuth seen from the middle
-    pose (heading ``yaw``), its range from that row's pose; it is weakened by
-    ``transmission`` of each of that row's walls (``which`` ``(n_az, K)`` indices into
-    ``segments``, at ``ranges``, from :func:`lookaround.sim.rays.wall_hits`) in front of
-    it. Whether a wall lies in front of a point is decided on the line of sight to the
-    point, not on the row's beam axis: at grazing incidence the axis meets a wall metres
-    nearer or farther than the point's own bearing does, half an azimuth step away. Points from
-    ``first_ground`` on lie on the ground, spread thin and weak: for them the beam axis
-    decides, and they return ``rcs`` times the sine of their grazing angle,
-    ``height / sqrt(height ** 2 + r ** 2)`` (rough ground: constant gamma), times the
-    elevation pattern's ``1 / (1 + (edge_range / r) ** 4)``: the ground nearer than
-    ``edge_range`` metres lies below the fan beam's lower half-power edge."""
+    pose (heading ``yaw``), its range from that row's pose; it is weakened by what passes
+    each of that row's walls in front of it (``which`` ``(n_az, K)`` indices into
+    ``segments``, at ``ranges``, from :func:`lookaround.sim.rays.wall_hits`;
+    :func:`lookaround.sim.rays.passing` of their ``transmission`` and ``clearance``, the
+    metres their top lies below the antenna). Whether a wall lies in front of a point is
+    decided on the line of sight to the point, not on the row's beam axis: at grazing
+    incidence the axis meets a wall metres nearer or farther than the point's own bearing
+    does, half an azimuth step away. Points from ``first_ground`` on lie on the ground,
+    spread thin and weak: for them the beam axis decides, the one ray down to the point
+    passes a wall in full where it clears the wall's top (a car nearer than ``clearance /
+    height`` of the point's range) and its ``transmission`` otherwise, and they return
+    ``rcs`` times the sine of their grazing angle, ``height / sqrt(height ** 2 + r ** 2)``
+    (rough ground: constant gamma), times the elevation pattern's
+    ``1 / (1 + (edge_range / r) ** 4)``: the ground nearer than ``edge_range`` metres lies
+    below the fan beam's lower half-power edge."""
     n_az, n_bins = power.shape
     mid = n_az // 2
     cx, cy = origins[mid, 0], origins[mid, 1]
@@ -123,13 +128,8 @@ def splat_points(
     for i in range(n_az):
         moved = max(moved, np.hypot(origins[i, 0] - cx, origins[i, 1] - cy))
     reach = n_bins * resolution + moved
-    # the share of the power that gets past a row's first k walls, for the ground
     n_walls = which.shape[1]
-    through = np.ones((n_az, n_walls + 1))
-    for i in range(n_az):
-        for k in range(n_walls):
-            s = which[i, k]
-            through[i, k + 1] = through[i, k] * (transmission[s] if s >= 0 else 1.0)
+    tan_edge = height / edge_range
     turn = 2 * np.pi
     m = len(ids)
     xs, ys = np.empty(m), np.empty(m)
@@ -154,16 +154,17 @@ def splat_points(
         if b >= n_bins or r <= 0.5:
             continue
         if p >= first_ground:
-            in_front = 0  # the walls nearer than the point along the row (ranges ascend)
-            for k in range(n_walls):
-                in_front += ranges[i, k] < r
+            through = 1.0  # past the walls nearer than the point along the row
+            for k in range(n_walls):  # ranges ascend
+                s = which[i, k]
+                if s < 0 or ranges[i, k] >= r:
+                    break
+                # the ray down to the point clears a car's roof only when the car is near
+                if ranges[i, k] * height >= r * clearance[s]:
+                    through *= transmission[s]
             below = edge_range / r
             below *= below
-            seen = (
-                through[i, in_front]
-                * (height / np.sqrt(height * height + r * r))
-                / (1.0 + below * below)
-            )
+            seen = through * (height / np.sqrt(height * height + r * r)) / (1.0 + below * below)
         else:
             seen = 1.0
             for k in range(n_walls):
@@ -175,5 +176,5 @@ def splat_points(
                 # t along the line of sight (1 at the point), u along the wall
                 t, u = crossing(origins[i, 0], origins[i, 1], dx, dy, ax, ay, ex, ey)
                 if 0.0 <= u <= 1.0 and 0.0 < t * r < r - 0.02:  # > 2 cm in front of it
-                    seen *= transmission[s]
+                    seen *= passing(transmission[s], clearance[s], t * r, tan_edge)
         power[i, b] += rcs[p] * seen

@@ -34,6 +34,10 @@ TRAFFIC_GAP = (7.0, 3.0)
 vehicle's heading, that other traffic keeps at least one of: a queue packs a lane at
 about 7 m a car (a car's length and the gap left behind it), and the next lane's cars
 pass a lane width, 3.0-3.65 m on UK roads, to the side."""
+CAR_HEIGHT = 1.5
+"""Metres: the roof of a parked or moving car above the road (a family car stands
+1.45-1.5 m tall). It hides from the radar only the rays that descend more steeply than
+its roof line (:func:`lookaround.sim.rays.passing`)."""
 LIMB_SWAY = 0.1  # metres: sd of a tree limb's position from day to day (wind)
 
 
@@ -68,7 +72,6 @@ class CityConfig:
     resident_presence: float = 0.8
     scatterer_density: float = 1.0  # scale of the dense small scatterers (sim/scatterers.py)
     wall_transmission: float = 1e-4  # two-way power seen past a building wall (windows, gaps)
-    car_transmission: float = 0.3  # two-way power seen past a parked car
 
     def check(self) -> None:
         """InputError naming the first field out of range, before any work: the sizes
@@ -87,7 +90,6 @@ class CityConfig:
             "canyon_fraction",
             "parked_car_fraction",
             "wall_transmission",
-            "car_transmission",
             "resident_share",
         ):
             value = getattr(self, name)
@@ -114,7 +116,10 @@ class Scene:
         points: ``(P, 2)`` point targets in metres.
         point_rcs: ``(P,)`` relative radar cross-section of each point (linear).
         transmission: ``(S,)`` two-way share of power that passes each wall to the points
-            behind it (over it, through gaps); None: every wall is opaque.
+            behind it (through it, through gaps); None: every wall is opaque.
+        heights: ``(S,)`` metres of each wall's top above the ground (inf: taller than
+            the radar; a car: :data:`CAR_HEIGHT`): the beam passes over one lower than
+            the antenna in part (:func:`lookaround.sim.rays.passing`); None: all inf.
         n_ground: the last ``n_ground`` points lie on the rough ground: their
             ``point_rcs`` is that at normal incidence, and their return falls with the
             grazing angle.
@@ -126,6 +131,7 @@ class Scene:
     point_rcs: np.ndarray
     transmission: np.ndarray | None = None
     n_ground: int = 0
+    heights: np.ndarray | None = None
     _index: _GridIndex | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -133,6 +139,11 @@ class Scene:
             raise InputError(
                 f"n_ground must be in [0, {len(self.points)}] (the number of points), "
                 f"got {self.n_ground}"
+            )
+        if self.heights is not None and np.shape(self.heights) != (len(self.segments),):
+            raise InputError(
+                f"heights must be ({len(self.segments)},), one per segment, got shape "
+                f"{np.shape(self.heights)}"
             )
 
     def near(self, xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
@@ -326,13 +337,13 @@ class City:
         )
         segments = np.concatenate([self.segments, car_segments])
         reflectivity = np.concatenate([self.reflectivity, cars.reflectivity.reshape(-1)])
-        transmission = np.concatenate(
-            [
-                np.full(len(self.segments), self.config.wall_transmission),
-                np.full(len(car_segments), self.config.car_transmission),
-            ]
+        # a car's metal body passes nothing: what lies behind it sees the rays over its roof
+        walls = np.full(len(self.segments), self.config.wall_transmission)
+        transmission = np.concatenate([walls, np.zeros(len(car_segments))])
+        heights = np.concatenate(
+            [np.full(len(self.segments), np.inf), np.full(len(car_segments), CAR_HEIGHT)]
         )
-        return Scene(segments, reflectivity, points, rcs, transmission, len(ground))
+        return Scene(segments, reflectivity, points, rcs, transmission, len(ground), heights)
 
 
 def build_city(config: CityConfig | None = None, seed: int = 0) -> City:
