@@ -50,7 +50,9 @@ QUIET = RadarConfig(self_return_profile=(), clutter_gain=0.0, phase_noise_gain=0
                     interference_rate=0.0, gain_jitter_db=0.0, mirror_gain=0.0)  # fmt: skip
 
 
-def scene(points=(), rcs=(), segments=(), transmission=None, n_ground=0, heights=None):
+def scene(
+    points=(), rcs=(), segments=(), transmission=None, n_ground=0, heights=None, point_heights=None
+):
     segments = np.array(segments, dtype=float).reshape(-1, 2, 2)
     return Scene(
         segments=segments,
@@ -60,6 +62,7 @@ def scene(points=(), rcs=(), segments=(), transmission=None, n_ground=0, heights
         transmission=None if transmission is None else np.asarray(transmission, dtype=float),
         n_ground=n_ground,
         heights=None if heights is None else np.asarray(heights, dtype=float),
+        point_heights=None if point_heights is None else np.asarray(point_heights, dtype=float),
     )
 
 
@@ -367,6 +370,15 @@ def test_a_car_hides_what_stands_behind_it_by_how_far_it_is():
         # a building there hides it (its transmission only)
         wall = parts(scene(pole, [1.0], car, [1e-3])).points[0, b]
         assert wall == pytest.approx(1e-3 * alone, rel=1e-5)
+    # the one ray to a bollard 1 m tall at 20 m clears a car's roof (0.5 m below the
+    # antenna) only where the car stands nearer than 20 * 0.5 / (2 - 1) = 10 m
+    bollard = [[20.0, 0.0]]
+    b = int(20.0 / QUIET.range_resolution)
+    alone = parts(scene(bollard, [1.0], point_heights=[1.0])).points[0, b]
+    for d, expected in ((8.0, 1.0), (12.0, 0.0)):
+        car = [[[d, -1.0], [d, 1.0]]]
+        seen = parts(scene(bollard, [1.0], car, [0.0], heights=[CAR_HEIGHT], point_heights=[1.0]))
+        assert seen.points[0, b] == pytest.approx(expected * alone, rel=1e-5, abs=1e-12)
     # the ray down to a ground scatterer at 40 m clears a car's roof only nearer than
     # 40 * clearance / antenna_height = 10 m
     ground = [[40.0, 0.0]]

@@ -243,6 +243,9 @@ def power_parts(
             np.ascontiguousarray(segments, dtype=np.float64),
             np.ascontiguousarray(transmission, dtype=np.float64),
             clearance,
+            np.full(len(scene.points), np.inf)
+            if scene.point_heights is None
+            else np.ascontiguousarray(scene.point_heights, dtype=np.float64),
             config.range_resolution,
             config.antenna_height,
             config.ground_edge_range,

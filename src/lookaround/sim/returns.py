@@ -98,6 +98,7 @@ def splat_points(
     segments,
     transmission,
     clearance,
+    point_heights,
     resolution,
     height,
     edge_range,
@@ -108,7 +109,10 @@ def splat_points(
     each of that row's walls in front of it (``which`` ``(n_az, K)`` indices into
     ``segments``, at ``ranges``, from :func:`lookaround.sim.rays.wall_hits`;
     :func:`lookaround.sim.rays.passing` of their ``transmission`` and ``clearance``, the
-    metres their top lies below the antenna). Whether a wall lies in front of a point is
+    metres their top lies below the antenna): a point lower than the antenna
+    (``point_heights``, metres) is seen along its one ray, which passes a wall in full
+    where it clears the wall's top and its ``transmission`` otherwise; a taller one by the
+    fan beam above the wall's top. Whether a wall lies in front of a point is
     decided on the line of sight to the point, not on the row's beam axis: at grazing
     incidence the axis meets a wall metres nearer or farther than the point's own bearing
     does, half an azimuth step away. Points from ``first_ground`` on lie on the ground,
@@ -128,7 +132,19 @@ def splat_points(
     for i in range(n_az):
         moved = max(moved, np.hypot(origins[i, 0] - cx, origins[i, 1] - cy))
     reach = n_bins * resolution + moved
+    # per row and wall, for the ground: its transmission, and where the ray down to a
+    # ground point at r clears its top (``drop >= r * clear`` hides the point)
     n_walls = which.shape[1]
+    passes = np.ones((n_az, n_walls))
+    drop = np.zeros((n_az, n_walls))
+    clear = np.zeros((n_az, n_walls))
+    for i in range(n_az):
+        for k in range(n_walls):
+            s = which[i, k]
+            if s >= 0:
+                passes[i, k] = transmission[s]
+                drop[i, k] = ranges[i, k] * height
+                clear[i, k] = clearance[s]
     tan_edge = height / edge_range
     turn = 2 * np.pi
     m = len(ids)
@@ -155,18 +171,16 @@ def splat_points(
             continue
         if p >= first_ground:
             through = 1.0  # past the walls nearer than the point along the row
-            for k in range(n_walls):  # ranges ascend
-                s = which[i, k]
-                if s < 0 or ranges[i, k] >= r:
-                    break
+            for k in range(n_walls):
                 # the ray down to the point clears a car's roof only when the car is near
-                if ranges[i, k] * height >= r * clearance[s]:
-                    through *= transmission[s]
+                if ranges[i, k] < r and drop[i, k] >= r * clear[i, k]:
+                    through *= passes[i, k]
             below = edge_range / r
             below *= below
             seen = through * (height / np.sqrt(height * height + r * r)) / (1.0 + below * below)
         else:
             seen = 1.0
+            low = height - point_heights[p]  # > 0: the ray to the point descends
             for k in range(n_walls):
                 s = which[i, k]
                 if s < 0:
@@ -176,5 +190,8 @@ def splat_points(
                 # t along the line of sight (1 at the point), u along the wall
                 t, u = crossing(origins[i, 0], origins[i, 1], dx, dy, ax, ay, ex, ey)
                 if 0.0 <= u <= 1.0 and 0.0 < t * r < r - 0.02:  # > 2 cm in front of it
-                    seen *= passing(transmission[s], clearance[s], t * r, tan_edge)
+                    if low <= 0.0:  # a tall target: the beam above the wall's top
+                        seen *= passing(transmission[s], clearance[s], t * r, tan_edge)
+                    elif low * t >= clearance[s]:  # the one ray meets the wall below its top
+                        seen *= transmission[s]
         power[i, b] += rcs[p] * seen

@@ -23,6 +23,8 @@ GROUND_DENSITY = 1.0  # ground scatterers per square metre (at density 1)
 GROUND_RCS = (0.009, 0.7)  # their cross-section at normal incidence: median, log-spread
 GROUND_REACH = 80.0  # metres from a road within which the ground is modelled
 _GROUND_CELL = 20.0  # metres: side of the squares the ground is drawn in
+FURNITURE_HEIGHT = 1.0  # metres: street furniture (bins, bollards, railings, sign posts)
+CAR_POINT_HEIGHT = 0.5  # metres: a parked car's corners, wheels and mirrors
 
 
 @dataclass(frozen=True)
@@ -32,6 +34,8 @@ class Scatterers:
     Attributes:
         fixed: ``(F, 2)`` positions that never change (facades, furniture, ground).
         fixed_rcs: ``(F,)`` their cross-sections.
+        fixed_heights: ``(F,)`` metres above the ground of each (inf: a tall target, the
+            facades' detail; :data:`FURNITURE_HEIGHT`; 0: kerbs and road surface).
         foliage: ``(V, 2)`` tree-crown scatterers, which move and change from day to day.
         foliage_rcs: ``(V,)`` their cross-sections on an average day.
         ground: ``(G, 2)`` the rough ground's scatterers, fixed, seen at a grazing angle.
@@ -40,6 +44,7 @@ class Scatterers:
 
     fixed: np.ndarray
     fixed_rcs: np.ndarray
+    fixed_heights: np.ndarray
     foliage: np.ndarray
     foliage_rcs: np.ndarray
     ground: np.ndarray
@@ -95,6 +100,13 @@ def city_scatterers(
     return Scatterers(
         fixed=np.concatenate([facade, furniture, ground]),
         fixed_rcs=np.concatenate([facade_rcs, furniture_rcs, ground_rcs]),
+        fixed_heights=np.concatenate(
+            [
+                np.full(len(facade), np.inf),
+                np.full(len(furniture), FURNITURE_HEIGHT),
+                np.zeros(len(ground)),
+            ]
+        ),
         foliage=foliage,
         foliage_rcs=foliage_rcs,
         ground=rough,

@@ -21,6 +21,7 @@ from lookaround.core.checks import positive_int
 from lookaround.core.errors import InputError
 from lookaround.core.geometry import arc_length, even_path
 from lookaround.sim.scatterers import (
+    CAR_POINT_HEIGHT,
     Scatterers,
     car_scatterers,
     city_scatterers,
@@ -120,6 +121,10 @@ class Scene:
         heights: ``(S,)`` metres of each wall's top above the ground (inf: taller than
             the radar; a car: :data:`CAR_HEIGHT`): the beam passes over one lower than
             the antenna in part (:func:`lookaround.sim.rays.passing`); None: all inf.
+        point_heights: ``(P,)`` metres of each point target above the ground: one lower
+            than the antenna is seen along its one ray, which clears a car's roof or not;
+            a taller one (inf) by the whole fan beam; None: all tall. The ground's
+            (the last ``n_ground``) lie at 0 whatever this holds.
         n_ground: the last ``n_ground`` points lie on the rough ground: their
             ``point_rcs`` is that at normal incidence, and their return falls with the
             grazing angle.
@@ -132,6 +137,7 @@ class Scene:
     transmission: np.ndarray | None = None
     n_ground: int = 0
     heights: np.ndarray | None = None
+    point_heights: np.ndarray | None = None
     _index: _GridIndex | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -140,11 +146,14 @@ class Scene:
                 f"n_ground must be in [0, {len(self.points)}] (the number of points), "
                 f"got {self.n_ground}"
             )
-        if self.heights is not None and np.shape(self.heights) != (len(self.segments),):
-            raise InputError(
-                f"heights must be ({len(self.segments)},), one per segment, got shape "
-                f"{np.shape(self.heights)}"
-            )
+        for name, value, n, what in (
+            ("heights", self.heights, len(self.segments), "segment"),
+            ("point_heights", self.point_heights, len(self.points), "point"),
+        ):
+            if value is not None and np.shape(value) != (n,):
+                raise InputError(
+                    f"{name} must be ({n},), one per {what}, got shape {np.shape(value)}"
+                )
 
     def near(self, xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
         """Indices of the segments and points that may lie within ``radius`` of ``xy``."""
@@ -326,6 +335,19 @@ class City:
         )
         ground = self.scatterers.ground
         points = np.concatenate([self.poles, self.facade_points, limbs, dense, ground])
+        # poles, facades and trees are tall; the dense scatterers: the fixed ones, foliage
+        # (tree crowns, tall), the cars'
+        n_car_points = cars.points.shape[0] * cars.points.shape[1]
+        n_foliage = len(dense) - len(self.scatterers.fixed) - n_car_points
+        point_heights = np.concatenate(
+            [
+                np.full(len(self.poles) + len(self.facade_points) + len(limbs), np.inf),
+                self.scatterers.fixed_heights,
+                np.full(n_foliage, np.inf),
+                np.full(n_car_points, CAR_POINT_HEIGHT),
+                np.zeros(len(ground)),
+            ]
+        )
         rcs = np.concatenate(
             [
                 np.full(len(self.poles), 0.6),
@@ -343,7 +365,9 @@ class City:
         heights = np.concatenate(
             [np.full(len(self.segments), np.inf), np.full(len(car_segments), CAR_HEIGHT)]
         )
-        return Scene(segments, reflectivity, points, rcs, transmission, len(ground), heights)
+        return Scene(
+            segments, reflectivity, points, rcs, transmission, len(ground), heights, point_heights
+        )
 
 
 def build_city(config: CityConfig | None = None, seed: int = 0) -> City:
