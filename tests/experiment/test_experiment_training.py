@@ -8,7 +8,10 @@ import csv
 import dataclasses
 import json
 import math
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +43,7 @@ from lookaround.experiment.training import (
     network_notes,
     to_train,
     train_config,
+    train_experiment,
     train_networks,
 )
 from lookaround.experiment.traversals import (
@@ -417,6 +421,61 @@ def test_train_experiment_refuses_what_the_file_sets(tmp_path, capsys, extra, me
     assert cli.run(argv) == 1
     assert message in capsys.readouterr().err.replace("\n", "")
     assert not (tmp_path / "o").exists()
+
+
+# --- under torchrun, and the full-size recipe --------------------------------------------
+
+SRC = Path(__file__).resolve().parents[2] / "src"
+
+
+def torchrun_train(experiment: Path, out: Path) -> subprocess.CompletedProcess:
+    """``lookaround train --experiment`` as two CPU ranks of torchrun."""
+    env = {**os.environ, "PYTHONPATH": str(SRC), "OMP_NUM_THREADS": "1"}
+    command = [sys.executable, "-m", "torch.distributed.run", "--standalone",
+               "--nproc_per_node=2", "-m", "lookaround", "train", "--experiment",
+               str(experiment), "--out", str(out)]  # fmt: skip
+    return subprocess.run(command, env=env, capture_output=True, text=True, timeout=300)
+
+
+def test_train_experiment_under_torchrun_trains_every_network_on_both_ranks(tmp_path):
+    """Two networks in one torchrun group (the group is opened once for both), rank 0
+    writes and reports; a folder rank 0 refuses stops every rank with its message."""
+    (tmp_path / "exp.toml").write_text(TRAINED.replace(
+        'name = "kradar"', 'name = "kradar"\n[[representations]]\nname = "vanilla"'))  # fmt: skip
+    taken = tmp_path / "taken"
+    taken.mkdir()
+    (taken / "notes.txt").write_text("not lookaround's")
+    refused = torchrun_train(tmp_path / "exp.toml", taken)
+    assert refused.returncode != 0
+    assert refused.stderr.replace("\n", "").count("is not empty and lookaround did not") == 2, (
+        refused.stderr
+    )
+    done = torchrun_train(tmp_path / "exp.toml", tmp_path / "out")
+    assert done.returncode == 0, done.stderr[-3000:]
+    printed = done.stdout + done.stderr.replace("\n", "")
+    for name in ("kradar", "vanilla"):
+        assert len(re.findall(rf"{name}: trained on \d+ train and \d+ valid scans", printed)) == 1
+        (folder,) = (tmp_path / "out" / "training").glob(f"{name}-*")
+        ckpt = read_checkpoint(folder / "last.safetensors")
+        assert ckpt.train["world_size"] == 2
+        assert [row["epoch"] for row in ckpt.train["history"]] == [0, 1]
+    again = train_experiment(load_experiment(tmp_path / "exp.toml"), tmp_path / "out")
+    assert {name: t.reused for name, t in again.items()} == {"kradar": True, "vanilla": True}
+
+
+def test_the_full_size_recipe_trains_the_papers_networks_on_native_scans():
+    config = load_experiment(PRESETS / "pretrain-full.toml")
+    specs = to_train(config)
+    assert sorted(spec.name for spec in specs) == ["kradar", "vanilla"]
+    for spec in specs:
+        net = train_config(config.train, spec.name).net
+        assert (net.width, net.input_size, net.descriptor_size) == (1.0, (400, 3768), 4096)
+        clusters = net.descriptor_size // 512  # conv5 of VGG-16 at width 1: 512 channels
+        assert math.ceil(net.input_size[1] / 16) >= clusters
+    day = open_traversals(config.dataset)[1]
+    assert day.scan(0).shape == (400, 3768)  # the network sees the scan unresized
+    assert config.dataset.simulation.seed == load_experiment(
+        PRESETS / "pretrain.toml").dataset.simulation.seed  # fmt: skip
 
 
 # --- lookaround train --alignment -------------------------------------------------------

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 import sys
 from pathlib import Path
 from typing import Annotated, Any
@@ -523,6 +524,8 @@ def _train_experiment(experiment: Path, out: Path, force: bool) -> None:
     from lookaround.experiment.training import train_experiment
 
     trained = train_experiment(load_experiment(experiment), out, force=force)
+    if int(os.environ.get("RANK", 0)) != 0:  # under torchrun rank 0 alone reports
+        return
     if not trained:
         console.print(
             f"{experiment}: no network to train (a [training] section trains the "

@@ -60,6 +60,7 @@ from lookaround.experiment.traversals import (
     open_traversals,
     runs_to_rows,
 )
+from lookaround.represent.config import TrainConfig
 from lookaround.represent.interface import ScanSequence
 from lookaround.represent.registry import NETWORKS, REPRESENTATIONS, TRAINABLE, RepresentationSpec
 
@@ -253,6 +254,7 @@ def _train_one(
         chosen_epoch,
         train,
     )
+    from lookaround.represent.training.distributed import is_rank_0
 
     if config.train is None:
         raise InputError(f"{name}: the experiment has no [training] section to train it with")
@@ -322,7 +324,8 @@ def _train_one(
         n_valid=int(sum(len(r) for r in valid_rows.values())),
         min_test_distance=distance,
     )
-    save_json({"key": record, "trained": trained.to_dict()}, out / RECORD)
+    if is_rank_0():
+        save_json({"key": record, "trained": trained.to_dict()}, out / RECORD)
     return trained
 
 
@@ -423,10 +426,22 @@ def train_experiment(
     """The training stage of the experiment alone (``lookaround train --experiment``):
     the networks it would train, trained into ``out_dir/training``, where
     :func:`lookaround.experiment.run_experiment` into ``out_dir`` finds them (``out_dir``
-    is claimed as a ``run`` output folder, :func:`lookaround.data.outputs.claim_output_folder`)."""
-    out = claim_output_folder(out_dir, "run", force=force)
-    sequences = open_traversals(config.dataset)
-    map_index = choose_map(len(sequences), config.training, config.map)
-    queries = query_traversals(len(sequences), config.training, map_index)
-    tests = select_portions(config, sequences, map_index, queries)
-    return train_networks(config, sequences, tests, out / "training", progress)
+    is claimed as a ``run`` output folder, :func:`lookaround.data.outputs.claim_output_folder`).
+
+    Under ``torchrun`` every process runs this; they form one process group for all the
+    networks, rank 0 claims the folder and writes, the ranks share each network's batches
+    (:func:`lookaround.represent.training.train`)."""
+    specs = to_train(config)
+    if not specs:
+        claim_output_folder(out_dir, "run", force=force)
+        return {}
+    from lookaround.represent.training.distributed import first_on_rank_0, process_group
+
+    settings = train_config(config.train, specs[0].name) if config.train else TrainConfig()
+    with process_group(settings) as process:  # once for every network: torchrun's group
+        first_on_rank_0(process, lambda: claim_output_folder(out_dir, "run", force=force))
+        sequences = open_traversals(config.dataset)
+        map_index = choose_map(len(sequences), config.training, config.map)
+        queries = query_traversals(len(sequences), config.training, map_index)
+        tests = select_portions(config, sequences, map_index, queries)
+        return train_networks(config, sequences, tests, Path(out_dir) / "training", progress)

@@ -5,10 +5,8 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 
 import numpy as np
-import torch
 
 import lookaround.represent.training as training
 from lookaround.represent.config import NetConfig
@@ -38,9 +36,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    local_world = int(os.environ.get("LOCAL_WORLD_SIZE", 1))
-    if local_world > 1 and not torch.cuda.is_available():
-        torch.set_num_threads(max(1, (os.cpu_count() or 1) // local_world))
     net = NetConfig(
         variant=args.variant,
         width=args.width,

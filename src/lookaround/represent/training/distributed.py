@@ -1,16 +1,17 @@
 """Distributed set-up: one process, or one rank of a torchrun group (gloo on CPU, nccl on
-GPU), and the two collective operations training needs."""
+GPU), and the collective operations training needs."""
 
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import torch
 import torch.distributed as dist
 
+from lookaround.core.errors import InputError
 from lookaround.represent.config import TrainConfig
 
 
@@ -44,12 +45,17 @@ def device(config: TrainConfig, local_rank: int) -> torch.device:
 @contextmanager
 def process_group(config: TrainConfig) -> Iterator[Process]:
     """This process: a rank of the group already initialised, of torchrun's group
-    (``WORLD_SIZE`` > 1; joined here and destroyed on exit), or the only one."""
+    (``WORLD_SIZE`` > 1; joined here and destroyed on exit, so a caller that trains several
+    networks opens it once around them all), or the only one. Joining torchrun's group on
+    CPU gives each process ``cpu_count / LOCAL_WORLD_SIZE`` threads."""
     local_rank = int(os.environ.get("LOCAL_RANK", 0))
     if dist.is_available() and dist.is_initialized():
         yield Process(dist.get_rank(), dist.get_world_size(), device(config, local_rank))
     elif int(os.environ.get("WORLD_SIZE", 1)) > 1:
         here = device(config, local_rank)
+        if here.type == "cpu":
+            local_world = int(os.environ.get("LOCAL_WORLD_SIZE", 1))
+            torch.set_num_threads(max(1, (os.cpu_count() or 1) // local_world))
         dist.init_process_group("nccl" if here.type == "cuda" else "gloo")
         try:
             yield Process(dist.get_rank(), dist.get_world_size(), here)
@@ -72,3 +78,26 @@ def barrier(process: Process) -> None:
     """Wait for every rank (nothing to wait for alone)."""
     if process.world > 1:
         dist.barrier()
+
+
+def first_on_rank_0(process: Process, action: Callable[[], object]) -> None:
+    """Run ``action`` on rank 0 alone while the other ranks wait for it (e.g. claiming the
+    output folder). An :class:`InputError` it raises is raised on every rank, so that no
+    rank waits for ever on one that stopped."""
+    error = ""
+    if process.leads:
+        try:
+            action()
+        except InputError as problem:
+            error = str(problem)
+    if process.world > 1:
+        message = [error]
+        dist.broadcast_object_list(message, src=0)
+        error = message[0]
+    if error:
+        raise InputError(error)
+
+
+def is_rank_0() -> bool:
+    """Whether this process is rank 0 of the initialised group, or alone."""
+    return not (dist.is_available() and dist.is_initialized()) or dist.get_rank() == 0
