@@ -8,14 +8,20 @@ area-resized inside the network to its input size (default 400 x 128).
    (raw-polar, kradar and vanilla at the default width 0.25 and the paper's full width 1.0).
 2. Training: one Adam step of the triplet loss with online mining (forward, backward,
    update) on a batch of P x M scans, per network; scans per second = batch / step time.
+3. ``--paper-size``: instead, the paper's size (width 1, the whole 400 x 3768 scan as
+   input, d = 4096, ``experiments/pretrain-full.toml``): seconds and memory of one forward
+   and backward pass of one scan per network, the memory a training batch needs per scan
+   (peak resident memory growth on CPU, peak allocation on CUDA).
 
-Run: python benchmarks/bench_represent.py [--quick] [--threads 2] [--device cpu|cuda]
+Run: python benchmarks/bench_represent.py [--quick | --paper-size] [--threads 2]
+     [--device cpu|cuda]
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import sys
 import time
 from pathlib import Path
@@ -82,17 +88,46 @@ def bench_training(net, scans: np.ndarray, places: int, device: str, repeats: in
     return len(scans) / best_of(repeats, step)
 
 
+def bench_paper_size(variant: str, device: str) -> tuple[float, float]:
+    """Seconds and GB of one forward and backward pass of one random 400 x 3768 scan through
+    the paper's network (no warm-up: one pass takes minutes on a CPU)."""
+    net = make_net(
+        NetConfig(variant=variant, width=1.0, input_size=(N_AZ, N_BINS), descriptor_size=4096)
+    ).to(device)
+    x = torch.rand(1, N_AZ, N_BINS, device=device)
+    if device == "cuda":
+        torch.cuda.reset_peak_memory_stats()
+        before = torch.cuda.memory_allocated()
+    else:
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    start = time.perf_counter()
+    net(x).pow(2).sum().backward()
+    if device == "cuda":
+        torch.cuda.synchronize()
+        grown = torch.cuda.max_memory_allocated() - before
+    else:
+        grown = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 - before
+    return time.perf_counter() - start, grown / 1e9
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="default width only, 1 repeat")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--device", default="cpu", choices=["cpu", "cuda"])
+    parser.add_argument("--paper-size", action="store_true", help="width 1 on 400 x 3768 only")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, device {args.device}")
+    if args.paper_size:
+        print("the paper's size: width 1, input 400 x 3768, d = 4096; one scan forward + backward")
+        for variant in ("kradar", "vanilla"):
+            seconds, gigabytes = bench_paper_size(variant, args.device)
+            print(f"  {variant:<8} {seconds:8.1f} s   {gigabytes:6.2f} GB a scan")
+        return 0
     repeats = 1 if args.quick else 3
     widths = (0.25,) if args.quick else (0.25, 1.0)
     scans, source = load_scans(32)
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, device {args.device}")
     print(f"input: {source}, {N_AZ} x {N_BINS} (azimuths x range bins) float32")
 
     print("\ninference (batches of 16, resize included)")
