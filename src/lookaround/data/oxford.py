@@ -176,6 +176,14 @@ def _oxford_poses(
     return xyyaw, source
 
 
+def oxford_odometry(sequence: Sequence) -> np.ndarray:
+    """``(N, 3)`` poses of the sequence's scans chained from its ``gt/radar_odometry.csv``
+    (the vehicle's radar odometry), whatever pose source it was opened with."""
+    if sequence.pose_source == PoseSource.ODOMETRY.value:
+        return sequence.poses
+    return _oxford_poses(sequence.root, sequence.timestamps, PoseSource.ODOMETRY, True)[0]
+
+
 def _to_uint8(scan: np.ndarray, index: int) -> np.ndarray:
     arr = np.asarray(scan)
     if arr.ndim != 2:
@@ -285,5 +293,6 @@ FORMAT = DatasetFormat(
     open=load_oxford,
     options=("poses",),
     hint=f"a folder with {OXFORD_TIMESTAMPS_FILE}, {OXFORD.scan_dir}/ or {OXFORD.pose_file}",
+    odometry=oxford_odometry,
 )
 """The Oxford Radar RobotCar format (:mod:`lookaround.data.formats`)."""

@@ -350,6 +350,9 @@ class DatasetFormat:
         options: the keyword options of ``open`` besides ``strict_poses`` (Oxford's
             ``poses``).
         hint: what a sequence of this format holds, for the error on an unrecognised path.
+        odometry: ``odometry(sequence) -> (N, 3)`` the vehicle's own odometry poses of the
+            scans (metres, radians; NaN where it does not reach), for keyframes spaced by
+            odometry (:mod:`lookaround.data.odometry`); None: the format records none.
     """
 
     name: str
@@ -359,6 +362,7 @@ class DatasetFormat:
     folder: bool = True
     options: tuple[str, ...] = ()
     hint: str = ""
+    odometry: Callable[[Sequence], np.ndarray] | None = None
 
     def opens(
         self, path: str | os.PathLike, strict_poses: bool = True, **options: Any

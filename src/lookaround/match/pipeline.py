@@ -14,10 +14,18 @@ from lookaround.match.nearest import nearest_neighbour
 from lookaround.match.registry import SEARCHES, check_search
 from lookaround.match.search import sequence_search
 from lookaround.match.settings import Method, SearchConfig
+from lookaround.match.spacing import spaced_search
+
+Odometry = tuple[np.ndarray, np.ndarray]
+"""``(map_travelled, query_travelled)``: ``(n_map,)`` and ``(n_query,)`` metres travelled by
+the map's and the query's odometry at each row and column (:mod:`lookaround.match.spacing`)."""
 
 
 def search_difference(
-    D: np.ndarray, settings: SearchConfig | None, search: str | None = None
+    D: np.ndarray,
+    settings: SearchConfig | None,
+    search: str | None = None,
+    odometry: Odometry | None = None,
 ) -> Matches:
     """Matches of every query column of a ``(n_map, n_query)`` difference matrix.
 
@@ -27,7 +35,9 @@ def search_difference(
 
     ``search`` names a registered search (:data:`~lookaround.match.registry.SEARCHES`): a
     sequence search needs ``settings``, a single-scan one takes none; one with its own
-    ``run`` gets ``D`` and ``settings`` as they are, the built-in ones run the above.
+    ``run`` gets ``D`` and ``settings`` as they are, the built-in ones run the above. A
+    spaced search (``seqslam-spaced``, ``lay-spaced``) runs that over the keyframes of map
+    and query (:func:`lookaround.match.spacing.spaced_search`) and needs ``odometry``.
     """
     if search is not None:
         info = SEARCHES[check_search(search)]
@@ -35,6 +45,14 @@ def search_difference(
             needs = "takes no settings" if info.direction is None else "needs settings"
             raise InputError(f"settings: search {search!r} {needs}")
         run = info.function()
+        if info.spaced:
+            assert settings is not None  # a spaced search is a sequence search
+            if odometry is None:
+                raise InputError(
+                    f"odometry: search {search!r} spaces its keyframes by odometry; give the "
+                    "map's and the query's distances travelled"
+                )
+            return spaced_search(D, settings, *odometry, run or search_difference)
         if run is not None:
             return run(D, settings)
     if settings is None:
@@ -48,11 +66,13 @@ def match_descriptors(
     settings: SearchConfig | None = None,
     metric: Distance | Metric | str = Metric.EUCLIDEAN,
     search: str | None = None,
+    odometry: Odometry | None = None,
 ) -> Matches:
     """Match ``(n_query, d)`` query descriptors against ``(n_map, d)`` map descriptors:
     their difference matrix under ``metric`` (a :class:`~lookaround.match.Distance` or its
     name, e.g. a representation's declared ``"shift-cosine:60"``), then
-    :func:`search_difference` (with ``search``, a registered search's name).
+    :func:`search_difference` (with ``search``, a registered search's name, and for a
+    spaced one the ``odometry`` of map and query).
 
     Raises InputError naming W or R when the search does not fit the data
     (:meth:`SearchConfig.check_fits`).
@@ -60,7 +80,7 @@ def match_descriptors(
     D = difference_matrix(map_desc, query_desc, metric)
     if settings is not None:
         settings.check_fits(*D.shape)
-    return search_difference(D, settings, search)
+    return search_difference(D, settings, search, odometry)
 
 
 def search_follow(D: np.ndarray, settings: SearchConfig | None) -> Matches:

@@ -42,11 +42,16 @@ class SearchInfo:
             imported when the search first runs (keeps this module light); None: the
             built-in search of ``direction``, nearest neighbour or the contrast-enhanced
             ``sequence_search`` (:func:`lookaround.match.search_difference`).
+        spaced: the search runs over keyframes of map and query spaced every
+            ``settings.spacing`` metres of their odometry, each scan taking its keyframe's
+            match (:mod:`lookaround.match.spacing`); it needs both odometries. A sequence
+            search only.
     """
 
     display: str
     direction: str | None
     run: str | SearchRun | None = None
+    spaced: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.display, str) or not self.display:
@@ -54,6 +59,11 @@ class SearchInfo:
         if self.direction not in (None, "forward", "backward", "both"):
             raise InputError(
                 f"direction must be None, 'forward', 'backward' or 'both', got {self.direction!r}"
+            )
+        if self.spaced is not False and (self.spaced is not True or self.direction is None):
+            raise InputError(
+                f"spaced must be True or False, and True only for a sequence search, got "
+                f"{self.spaced!r} with direction {self.direction!r}"
             )
         if self.run is None:
             return
@@ -82,17 +92,21 @@ SEARCHES: dict[str, SearchInfo] = {
     "lay": SearchInfo("LAY", "both"),
     "seqslam-follow": SearchInfo("SeqSLAM-follow", "forward", _FOLLOW),
     "lay-follow": SearchInfo("LAY-follow", "both", _FOLLOW),
+    "seqslam-spaced": SearchInfo("SeqSLAM-spaced", "forward", spaced=True),
+    "lay-spaced": SearchInfo("LAY-spaced", "both", spaced=True),
 }
 """Search names, in table order: the paper's (NN, SeqSLAM, LAY), the speed-following
 SeqSLAM and LAY (``method="follow"``, :func:`lookaround.match.pipeline.search_follow`),
-then registered ones."""
+SeqSLAM and LAY over keyframes spaced by odometry (:mod:`lookaround.match.spacing`), then
+registered ones."""
 
 BUILT_IN: tuple[str, ...] = tuple(SEARCHES)
 """The searches that ship with lookaround (:func:`unregister_search` keeps them)."""
 
-BY_NAME_ONLY: tuple[str, ...] = ("seqslam-follow", "lay-follow")
+BY_NAME_ONLY: tuple[str, ...] = ("seqslam-follow", "lay-follow", "seqslam-spaced", "lay-spaced")
 """Built-in searches that run only where an experiment lists them (each adds a grid
-search per representation): :func:`default_searches` leaves them out."""
+search per representation; the spaced ones need odometry): :func:`default_searches` leaves
+them out."""
 
 SEQUENCE_SEARCHES: tuple[str, ...] = ("seqslam", "lay")
 """The paper's sequence searches (its Tables I and II have their numbers);
@@ -135,6 +149,11 @@ def check_search(name: str, argument: str = "search") -> str:
 def is_sequence_search(name: str) -> bool:
     """Whether search ``name`` is a sequence search (has a direction, and R and W)."""
     return SEARCHES[check_search(name)].direction is not None
+
+
+def is_spaced_search(name: str) -> bool:
+    """Whether search ``name`` runs over keyframes spaced by odometry (needs odometry)."""
+    return SEARCHES[check_search(name)].spaced
 
 
 def search_direction(name: str) -> str:

@@ -52,6 +52,16 @@ def trajectory_offsets(W: int, vmin: float, vmax: float) -> np.ndarray:
     return np.floor(k[None, :] * (moves[:, None].astype(np.float64) / W)).astype(np.int64)
 
 
+def check_spacing(value: object, name: str = "spacing") -> float:
+    """``value`` as metres between keyframes (a finite number > 0), else InputError naming
+    ``name``."""
+    number = isinstance(value, (int, float, np.number)) and not isinstance(value, bool)
+    spacing = float(value) if number else np.nan  # type: ignore[arg-type]
+    if not (np.isfinite(spacing) and spacing > 0):
+        raise InputError(f"{name} must be finite and > 0 metres, got {value!r}")
+    return spacing
+
+
 def _check_names(fields: dict[str, Any], n_positional: int) -> None:
     """InputError naming any of ``fields`` that is not a :class:`SearchConfig` field,
     or positional arguments beyond its fields."""
@@ -65,6 +75,11 @@ def _check_names(fields: dict[str, Any], n_positional: int) -> None:
 
 DEFAULT_RWINDOW = 10
 """Rows excluded around the best match when the second best is sought (SeqSLAM's 10)."""
+
+DEFAULT_SPACING = 2.5
+"""Metres of odometry between the spaced searches' keyframes: above the 90th percentile of
+a moving scan's step at 4 Hz (2.0-2.4 m on the 27 real Oxford routes, 1.7-2.3 m on the
+demo's days), so a keyframe falls in nearly every 2.5 m of travel whatever the speed."""
 
 
 @dataclass(frozen=True)
@@ -90,6 +105,9 @@ class SearchConfig:
             unmatched (methods ``exact`` and ``follow``).
         causal: the window is the ``W + 1`` columns ending at the query (online use)
             instead of the centred ``q - W/2 .. q + W/2``.
+        spacing: the spaced searches' keyframe spacing, metres of odometry (finite, > 0;
+            :mod:`lookaround.match.spacing`; the other searches ignore it). Their ``W``,
+            ``R``, ``vmin``, ``vmax`` and ``rwindow`` count keyframes, not scans.
     """
 
     W: int = 10
@@ -104,6 +122,7 @@ class SearchConfig:
     max_step: int = 2
     step_penalty: float = 0.0
     partial: bool = False
+    spacing: float = DEFAULT_SPACING
 
     def __new__(cls, *args: Any, **fields: Any) -> SearchConfig:
         _check_names(fields, len(args))
@@ -145,6 +164,7 @@ class SearchConfig:
             raise InputError(f"step_penalty must be finite and >= 0, got {self.step_penalty!r}")
         set_(self, "step_penalty", penalty)
         set_(self, "partial", bool(self.partial))
+        set_(self, "spacing", check_spacing(self.spacing))
         if self.partial and self.method is Method.LINES:
             raise InputError("partial: partial windows need method 'exact' or 'follow'")
 

@@ -62,6 +62,11 @@ class SimulatedSequence:
         """The ground-truth trajectory."""
         return Trajectory(self.name, self.timestamps, self.poses, self.pose_source)
 
+    def odometry_poses(self) -> np.ndarray:
+        """``(N, 3)`` poses chained from the noisy :attr:`odometry` from the first true pose
+        (what :func:`write_simulated` writes as ``gt/radar_odometry.csv``)."""
+        return chain_odometry(self.odometry, self.poses[0])
+
     @property
     def range_resolution(self) -> float:
         """Metres per range bin."""
@@ -176,7 +181,7 @@ def write_simulated(
     ``gt/ground_truth_kitti.txt`` the true poses as KITTI 3x4 lines.
     """
     root = Path(root)
-    odometry_poses = chain_odometry(sequence.odometry, sequence.poses[0])
+    odometry_poses = sequence.odometry_poses()
     write_kitti_poses(root / "gt" / "ground_truth_kitti.txt", sequence.poses)
     return write_oxford(
         root,
