@@ -17,6 +17,7 @@ from lookaround.core.geometry import arc_length, travel_headings
 from lookaround.evaluate import (
     PRSummary,
     ReverseRevisits,
+    evaluate_matches,
     opposite_matches,
     recall_at_1_of_matches,
     recall_at_n,
@@ -29,13 +30,19 @@ from lookaround.experiment.split import (
     select_portions,
     training_portions,
 )
+from lookaround.experiment.tasks import search_segments
 from lookaround.experiment.traversals import (
     load_rows,
     open_traversals,
     runs_to_rows,
     traversal_positions,
 )
-from lookaround.match import SearchConfig, difference_matrix, match_descriptors
+from lookaround.match import (
+    SearchConfig,
+    difference_matrix,
+    match_descriptors,
+    search_difference,
+)
 from lookaround.report import read_table_csv
 from lookaround.sim import simulate
 
@@ -457,6 +464,56 @@ def test_place_split_errors_name_the_key(run):
     for keys, message in cases:
         with pytest.raises(InputError, match=message):
             select_portions(place_split(config, **keys), sequences, 0, [2, 3])
+
+
+def test_spaced_searches_use_each_days_odometry_and_evaluate_every_scan(run, client):
+    config, out, base = run
+    spaced = dataclasses.replace(
+        config,
+        searches=(*config.searches, "seqslam-spaced", "lay-spaced"),
+        search=config.search.replace(spacing=3.0),
+    )
+    results = run_experiment(spaced, out, client)
+    assert results.n_cached == base.n_tasks  # the other searches' keys are unchanged
+    days = simulate(config.dataset.simulation)
+    test_rows = json.loads((out / "config.json").read_text())["test_rows"]
+    final = [p for p in results.pairs if p.role == "final" and p.search == "lay-spaced"]
+    assert final
+    for pair in final:
+        choice = results.choices["raw-polar", "lay-spaced"]
+        rows = {name: runs_to_rows(runs) for name, runs in test_rows.items()}
+        odometry = {
+            d.name: arc_length(d.odometry_poses())[rows[d.name]] for d in days if d.name in rows
+        }
+        map_day = days[results.map_index]
+        descriptors = {
+            name: load_rows(path, test_rows[name])
+            for name, path in (
+                (d.name, next((out / "embeddings").glob(f"{d.name}.raw-polar*.npy")))
+                for d in (map_day, days[pair.query])
+            )
+        }
+        query = days[pair.query].name
+        s = spaced.search.replace(R=choice.R, W=choice.W, direction="both")
+        segments = json.loads((out / "config.json").read_text())["test_segments"][query]
+        D = difference_matrix(descriptors[map_day.name], descriptors[query])
+        m = search_segments(
+            D, s, segments, search_difference, (odometry[map_day.name], odometry[query])
+        )
+        xy = {
+            name: traversal_positions(config.dataset, i, days[i])[rows[name]]
+            for i, name in ((results.map_index, map_day.name), (pair.query, query))
+        }
+        direct = evaluate_matches(m, xy[map_day.name], xy[query], config.radius)
+        assert pair.summary == direct.summary
+        assert len(m) == len(rows[query])  # every query scan is evaluated
+        assert pair.coverage.coverage == pytest.approx(m.defined.mean())
+    pairs = read_csv(out / "pairs.csv")
+    assert {float(p["coverage"]) for p in pairs if p["search"] == "nn"} == {1.0}
+    table2 = read_table_csv(out / "table2.csv")
+    assert table2.columns[-2:] == ("coverage", "matched prec.")
+    assert {search for (_, search), _ in table2.rows} == set(spaced.searches)
+    run_experiment(config, out, client)  # the module's run's outputs again (all cached)
 
 
 def test_min_spacing_thins_the_test_rows_of_every_traversal(run, client):

@@ -15,7 +15,7 @@ import numpy as np
 import typer
 from rich.console import Console
 
-from lookaround.core.errors import LookaroundError
+from lookaround.core.errors import InputError, LookaroundError
 from lookaround.core.plugins import PLUGINS_VARIABLE, load_plugins
 from lookaround.data.scan import DEFAULT_MIN_VALID, Pooling
 from lookaround.evaluate import DEFAULT_RADIUS
@@ -56,8 +56,9 @@ def match(
     search: Annotated[
         str,
         typer.Option(
-            help="a registered search: nn, seqslam (forward), lay (both directions) or one "
-            f"a plugin registers ({PLUGINS_VARIABLE})"
+            help="a registered search: nn, seqslam (forward), lay (both directions), their "
+            "speed-following (-follow) or odometry-spaced (-spaced) versions, or one a "
+            f"plugin registers ({PLUGINS_VARIABLE})"
         ),
     ] = "lay",
     metric: Annotated[
@@ -91,9 +92,23 @@ def match(
     causal: Annotated[
         bool, typer.Option(help="window ends at the query (online)")
     ] = SEARCH_DEFAULTS.causal,
+    spacing: Annotated[
+        float, typer.Option(help="spaced searches: metres of odometry between keyframes")
+    ] = SEARCH_DEFAULTS.spacing,
+    map_odometry: Annotated[
+        Path | None,
+        typer.Option(
+            help="spaced searches: the map's odometry, a sequence folder (Oxford's "
+            "gt/radar_odometry.csv) or odometry positions (.npy or text x y [yaw]), one per row"
+        ),
+    ] = None,
+    query_odometry: Annotated[
+        Path | None, typer.Option(help="spaced searches: the query's odometry, the same forms")
+    ] = None,
 ) -> None:
     """Match query descriptors against map descriptors and write one match per query."""
     from lookaround.core.io import load_descriptors
+    from lookaround.data.odometry import read_travelled
     from lookaround.data.outputs import check_output_file
     from lookaround.match import Distance, SearchConfig, match_descriptors, save_matches
     from lookaround.represent.embed import descriptor_distance
@@ -110,12 +125,23 @@ def match(
             direction=direction or Direction(search_direction(search)),
             method=method,
             causal=causal,
+            spacing=spacing,
         )
     distance = Distance.parse(metric or descriptor_distance(map_descriptors))
     map_desc = load_descriptors(map_descriptors)
-    matches = match_descriptors(
-        map_desc, load_descriptors(query_descriptors), settings, distance, search
-    )
+    query_desc = load_descriptors(query_descriptors)
+    odometry = None
+    if SEARCHES[search].spaced:
+        if map_odometry is None or query_odometry is None:
+            raise InputError(
+                f"--map-odometry and --query-odometry: search {search!r} spaces its "
+                "keyframes by the map's and the query's odometry; give both"
+            )
+        odometry = (
+            read_travelled(map_odometry, len(map_desc), "--map-odometry"),
+            read_travelled(query_odometry, len(query_desc), "--query-odometry"),
+        )
+    matches = match_descriptors(map_desc, query_desc, settings, distance, search, odometry)
     save_matches(matches, out, n_map=len(map_desc))
     console.print(f"{int(matches.defined.sum())} of {len(matches)} queries matched -> {out}")
 
@@ -426,7 +452,6 @@ def train(
     """Train an embedding network with the triplet loss on ground-truth positions, or the
     networks of an experiment file (--experiment; the options of the network and of the
     training then come from its training section)."""
-    from lookaround.core.errors import InputError
     from lookaround.data.outputs import claim_output_folder
 
     if experiment is not None:

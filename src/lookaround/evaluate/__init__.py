@@ -3,9 +3,11 @@
 from lookaround.evaluate.grid import GridChoice, select_grid_point, select_grid_points
 from lookaround.evaluate.ground_truth import (
     DEFAULT_RADIUS,
+    Coverage,
     Evaluation,
     evaluate_ball_search,
     evaluate_matches,
+    match_coverage,
 )
 from lookaround.evaluate.metrics import (
     PRCurve,
@@ -30,6 +32,7 @@ from lookaround.evaluate.reverse import (
 __all__ = [
     "DEFAULT_RADIUS",
     "RECALL_NS",
+    "Coverage",
     "Evaluation",
     "GridChoice",
     "PRCurve",
@@ -39,6 +42,7 @@ __all__ = [
     "evaluate_ball_search",
     "evaluate_matches",
     "f_beta",
+    "match_coverage",
     "opposite_matches",
     "pr_curve",
     "precision_at_recall",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -30,6 +30,38 @@ class Evaluation:
     summary: PRSummary
     correct: np.ndarray | None
     radius: float
+
+
+@dataclass(frozen=True)
+class Coverage:
+    """How many query scans a search matches, and how many of those it matches right:
+    search quality and coverage apart (their product is the correct share of all scans).
+
+    Attributes:
+        coverage: the share of query scans that got a match (index >= 0).
+        precision: the share of those whose match lies within the radius; NaN when none
+            got one.
+    """
+
+    coverage: float
+    precision: float
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def match_coverage(matches: Matches, correct: np.ndarray) -> Coverage:
+    """The :class:`Coverage` of ``matches`` given ``(n_query,)`` bool ``correct``, whether
+    each query's match is right (:attr:`Evaluation.correct` of :func:`evaluate_matches`)."""
+    defined = np.asarray(matches.defined)
+    correct = np.asarray(correct, dtype=bool)
+    if correct.shape != defined.shape:
+        raise InputError(f"correct has {correct.size} values for {defined.size} matches")
+    if defined.size == 0:
+        raise InputError("matches is empty: coverage is undefined")
+    n = int(defined.sum())
+    precision = float(correct[defined].sum() / n) if n else float("nan")
+    return Coverage(float(n / defined.size), precision)
 
 
 def evaluate_matches(

@@ -34,6 +34,7 @@ from lookaround.match import (
     search_difference,
     trajectory_costs,
 )
+from lookaround.match.pipeline import Odometry
 from lookaround.match.registry import search_direction
 from lookaround.report import new_figure, plot_row_pr_curves
 from lookaround.report.figures import (
@@ -61,6 +62,7 @@ def write_pair_figures(
     radius: float,
     pdf: bool = False,
     distances: Mapping[str, str] | None = None,
+    odometry: Odometry | None = None,
 ) -> dict[str, Path]:
     """Write ``fig3.png`` ... ``fig6.png`` for one pair; return ``{caption: PNG path}``.
 
@@ -74,6 +76,8 @@ def write_pair_figures(
         pdf: write each figure as ``figN.pdf`` too.
         distances: ``{representation: distance name}`` where it is not the Euclidean one
             (:class:`lookaround.match.Distance`).
+        odometry: the map's and the query's odometry distances, metres, for the spaced
+            searches (:data:`lookaround.match.pipeline.Odometry`).
     """
     out = Path(out_dir)
     figures: dict[str, Path] = {}
@@ -144,7 +148,7 @@ def write_pair_figures(
             search_settings = settings.replace(
                 R=choice.R, W=choice.W, direction=search_direction(search)
             )
-            matches = search_difference(D, search_settings)
+            matches = search_difference(D, search_settings, search, odometry)
             curves[rep, search] = evaluate_matches(matches, map_xy, query_xy, radius).curve
     fig, ax = new_figure(width=6, height=5)
     plot_row_pr_curves(ax, curves)

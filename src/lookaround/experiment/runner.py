@@ -47,6 +47,7 @@ from lookaround.core.io import atomic_path, save_json
 from lookaround.data.outputs import claim_output_folder
 from lookaround.evaluate import (
     RECALL_NS,
+    Coverage,
     GridChoice,
     PRSummary,
     ReverseRevisits,
@@ -73,6 +74,7 @@ from lookaround.experiment.tasks import (
     TaskResult,
     check_scheduler_address,
     connect,
+    coverage_from_record,
     embed_all,
     reverse_from_record,
 )
@@ -86,8 +88,15 @@ from lookaround.experiment.traversals import (
     load_rows,
     open_traversals,
 )
-from lookaround.match.registry import is_sequence_search, search_direction
-from lookaround.report import average_recalls, average_reverse, average_summaries, write_report
+from lookaround.match.registry import is_sequence_search, is_spaced_search, search_direction
+from lookaround.match.spacing import keyframes
+from lookaround.report import (
+    average_coverage,
+    average_recalls,
+    average_reverse,
+    average_summaries,
+    write_report,
+)
 from lookaround.represent.embed import descriptor_distance
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
@@ -108,6 +117,8 @@ class PairResult:
         recall: ``{N: Recall@N}``; every N of :data:`~lookaround.evaluate.RECALL_NS` for NN,
             only N = 1 (of the top match) for a sequence search.
         reverse: the reverse-revisit recall and AUC (:mod:`lookaround.evaluate.reverse`).
+        coverage: the share of query scans matched and the precision of those
+            (:class:`~lookaround.evaluate.Coverage`; NN: of its top-1 match).
     """
 
     representation: str
@@ -120,6 +131,7 @@ class PairResult:
     summary: PRSummary
     recall: Mapping[int, float]
     reverse: ReverseRevisits
+    coverage: Coverage
 
 
 @dataclass(frozen=True)
@@ -131,6 +143,8 @@ class Results:
         recall: Table II's extra columns, mean final ``{N: Recall@N}`` per row.
         reverse: Table II's reverse-revisit columns, per row the means over the final
             pairs that have reverse-revisit queries (:func:`lookaround.report.average_reverse`).
+        coverage: Table II's coverage columns, per row the mean coverage and precision of
+            the matched scans (:func:`lookaround.report.average_coverage`).
         choices: Table I, the chosen (R, W) per (representation, sequence search).
         pairs: every evaluated pair, tuning and final.
         map_index: the map traversal; ``tuning`` and ``final`` the query traversals.
@@ -142,6 +156,7 @@ class Results:
     rows: dict[tuple[str, str], PRSummary]
     recall: dict[tuple[str, str], dict[int, float]]
     reverse: dict[tuple[str, str], ReverseRevisits]
+    coverage: dict[tuple[str, str], Coverage]
     choices: dict[tuple[str, str], GridChoice]
     pairs: tuple[PairResult, ...]
     map_index: int
@@ -232,6 +247,7 @@ def run_experiment(
     rows = average_summaries({key: [p.summary for p in ps] for key, ps in per_row.items()})
     recall = average_recalls({key: [p.recall for p in ps] for key, ps in per_row.items()})
     reverse = average_reverse({key: [p.reverse for p in ps] for key, ps in per_row.items()})
+    coverage = average_coverage({key: [p.coverage for p in ps] for key, ps in per_row.items()})
     figures = _figures(out, config, traversals, map_index, final[0], descriptors, choices)
     files = {
         "config": out / "config.json",
@@ -246,6 +262,7 @@ def run_experiment(
             recall=recall,
             pairs=finals,
             reverse=reverse,
+            coverage=coverage,
         ),
         "table2": out / "table2.md",
     }
@@ -255,6 +272,7 @@ def run_experiment(
         rows=rows,
         recall=recall,
         reverse=reverse,
+        coverage=coverage,
         choices=choices,
         pairs=(*grid, *finals),
         map_index=map_index,
@@ -272,7 +290,8 @@ def check_inputs(
 ) -> None:
     """Before any task runs: InputError naming the key unless every trained checkpoint
     exists and every grid point (R, W) fits the map's test rows and the longest segment of
-    each query's (:meth:`lookaround.match.SearchConfig.check_fits`)."""
+    each query's (:meth:`lookaround.match.SearchConfig.check_fits`), and, with a spaced
+    search, the map's keyframes."""
     for spec in config.representations:
         if spec.checkpoint is not None and not os.path.isfile(spec.checkpoint):
             raise InputError(
@@ -291,6 +310,14 @@ def check_inputs(
     for R in config.grid.R:
         for W in config.grid.W:
             base.replace(R=R, W=W).check_fits(n_map, n_query, where=where)
+    travelled = traversals[map_index].travelled
+    if travelled is not None and any(is_spaced_search(s) for s in config.searches):
+        n_keys = len(keyframes(travelled, base.spacing).rows)
+        where = f"grid, for the spaced searches (the map's {n_keys} keyframes every "
+        where += f"{base.spacing:g} m)"
+        for R in config.grid.R:
+            for W in config.grid.W:
+                base.replace(R=R, W=W).check_fits(n_keys, where=where)
 
 
 def _grid_keys(config: ExperimentConfig, tuning: Sequence[int]) -> list[Key]:
@@ -365,6 +392,7 @@ def _evaluate(
             traversals[q].xy,
             map_t.heading,
             traversals[q].heading,
+            _odometry(map_t, traversals[q]),
         )
         for (_, q), members in by_pair.items()
     ]
@@ -384,9 +412,19 @@ def _evaluate(
             PRSummary(**result["summary"]),
             {int(n): value for n, value in result["recall"].items()},
             reverse_from_record(result["reverse"]),
+            coverage_from_record(result["coverage"]),
         )
         for (rep, search, q, R, W), result in zip(keys, results, strict=True)
     ]
+
+
+def _odometry(
+    map_t: TraversalPortion, query_t: TraversalPortion
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The odometry distances of the pair's test rows, when the spaced searches need them."""
+    if map_t.travelled is None or query_t.travelled is None:
+        return None
+    return map_t.travelled, query_t.travelled
 
 
 def _figures(
@@ -423,6 +461,7 @@ def _figures(
         config.radius,
         pdf=config.report.pdf,
         distances=distances,
+        odometry=_odometry(map_t, query_t),
     )
 
 
@@ -448,7 +487,8 @@ def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
     """One CSV row per pair: its names, R, W, summary fields, ``recall_at_N`` (empty
     where the search has no such N) and ``reverse_queries``, ``reverse_recall``,
     ``reverse_auc``, ``opposite_recall`` (empty where the pair has no reverse-revisit
-    query, and the last for a sequence search)."""
+    query, and the last for a sequence search), ``coverage`` and ``matched_precision``
+    (empty where no scan was matched)."""
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
     writer.writerow(
@@ -466,6 +506,8 @@ def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
             "reverse_recall",
             "reverse_auc",
             "opposite_recall",
+            "coverage",
+            "matched_precision",
         ]
     )
     for p in pairs:
@@ -485,6 +527,8 @@ def _write_pairs(path: Path, pairs: Sequence[PairResult]) -> Path:
                     repr(v) if p.reverse.defined and math.isfinite(v) else ""
                     for v in (p.reverse.recall, p.reverse.auc, p.reverse.opposite_recall)
                 ),
+                repr(p.coverage.coverage),
+                repr(p.coverage.precision) if math.isfinite(p.coverage.precision) else "",
             ]
         )
     with atomic_path(path) as tmp:

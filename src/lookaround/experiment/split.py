@@ -27,7 +27,14 @@ from lookaround.core.errors import InputError
 from lookaround.core.geometry import arc_length, travel_headings
 from lookaround.experiment.config import ExperimentConfig
 from lookaround.experiment.protocol import choose_map, query_traversals
-from lookaround.experiment.traversals import Runs, rows_to_runs, runs_to_rows, traversal_positions
+from lookaround.experiment.traversals import (
+    Runs,
+    rows_to_runs,
+    runs_to_rows,
+    traversal_positions,
+    traversal_travelled,
+)
+from lookaround.match.registry import is_spaced_search
 from lookaround.represent.interface import ScanSequence
 
 
@@ -290,6 +297,9 @@ class TraversalPortion:
             contiguous run of scans the test rows were taken from, before ``min_spacing``
             and ``stride`` thinned them: each is searched as its own sequence
             (:func:`segment_starts`).
+        travelled: ``(n_test,)`` metres travelled by the traversal's own odometry at
+            those rows (:func:`~lookaround.experiment.traversals.traversal_travelled`), for
+            the spaced searches; None when the experiment lists none.
     """
 
     name: str
@@ -297,6 +307,7 @@ class TraversalPortion:
     xy: np.ndarray
     heading: np.ndarray
     segments: tuple[int, ...] = (0,)
+    travelled: np.ndarray | None = None
 
     @property
     def rows(self) -> np.ndarray:
@@ -423,9 +434,11 @@ def select_portions(
     :func:`map_places`). Scans with unknown positions are never test rows. The test rows
     are thinned by ``split.min_spacing`` and then by ``config.stride`` (every k-th one kept,
     the first included); :attr:`TraversalPortion.segments` records the contiguous runs
-    they came from.
+    they came from. With a spaced search listed, :attr:`TraversalPortion.travelled` holds
+    each test row's odometry distance (an error for a traversal without odometry).
     """
     split = config.split
+    spaced = [search for search in config.searches if is_spaced_search(search)]
     if split.by == "place" and places is None:
         places = map_places(config, sequences, map_index)
     portions = {}
@@ -443,12 +456,17 @@ def select_portions(
         if len(rows) == 0:
             raise InputError(f"traversal {index} ({sequences[index].name}) has no test scans")
         heading = travel_headings(xy)[rows]
+        odometry = None
+        if spaced:
+            argument = f"searches ({', '.join(spaced)})"
+            odometry = traversal_travelled(index, sequences[index], argument)[rows]
         portions[index] = TraversalPortion(
             sequences[index].name,
             rows_to_runs(rows),
             xy[rows],
             heading,
             segment_starts(contiguous, rows),
+            odometry,
         )
     return portions
 

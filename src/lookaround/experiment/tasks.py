@@ -6,8 +6,8 @@
   cluster.
 - :func:`evaluate_pair`: the evaluation tasks of one map/query pair, as one Dask task: the
   pair's difference matrix once, its enhanced matrix once per R, every search and W on
-  them; each task's result (PR summary, Recall@N, reverse-revisit metrics) saved to its
-  own JSON file as soon as it is known.
+  them; each task's result (PR summary, Recall@N, reverse-revisit metrics, coverage)
+  saved to its own JSON file as soon as it is known.
 - :class:`TaskCache`: loads the tasks whose file already holds their result and runs the
   others, one :func:`evaluate_pair` per pair, so a rerun computes nothing twice and an
   interrupted run resumes from the last finished task.
@@ -38,9 +38,11 @@ from lookaround.core.io import save_json
 from lookaround.core.plugins import load_plugins
 from lookaround.evaluate import (
     RECALL_NS,
+    Coverage,
     PRSummary,
     evaluate_ball_search,
     evaluate_matches,
+    match_coverage,
     recall_at_1_of_matches,
     recall_at_n,
 )
@@ -64,14 +66,18 @@ from lookaround.match import (
     SearchConfig,
     difference_matrix,
     enhance_contrast,
+    nearest_neighbour,
+    search_difference,
     sequence_search,
 )
+from lookaround.match.pipeline import Odometry
 from lookaround.match.registry import (
     SEARCHES,
     SearchRun,
     is_sequence_search,
     search_direction,
 )
+from lookaround.match.spacing import spaced_search
 from lookaround.represent.embed import embed_rows
 from lookaround.represent.registry import (
     REPRESENTATIONS,
@@ -81,21 +87,25 @@ from lookaround.represent.registry import (
 
 logger = logging.getLogger(__name__)
 
-TASK_VERSION = 7
+TASK_VERSION = 8
 """Version of an evaluation task's record (:meth:`EvaluationTask.to_dict`) and of what it
 computes. Part of every cache key and stored in every task file: a task cached by another
 version is recomputed, never read as current. 2: the search as ``SearchConfig``.
 3: the result holds Recall@N beside the PR summary. 4: the record names the distance.
 5: a sequence search runs per query segment (the record holds ``query_segments``).
 6: the result holds the reverse-revisit metrics, and the cache key covers the headings.
-7: the reverse-revisit metrics hold the opposite-direction recall."""
+7: the reverse-revisit metrics hold the opposite-direction recall. 8: the result holds the
+coverage, the settings the keyframe spacing, and a spaced search's key covers the
+odometry."""
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
 
 TaskResult = dict[str, dict[str, Any]]
 """A task's result as JSON: ``{"summary": PRSummary dict, "recall": {"N": Recall@N},
-"reverse": {"n_queries": int, "recall": float, "auc": float}}`` (reverse-revisit recall
-and AUC null when the pair has no reverse-revisit query, :func:`reverse_record`)."""
+"reverse": {"n_queries": int, "recall": float, "auc": float}, "coverage": {"coverage":
+float, "precision": float}}`` (reverse-revisit recall and AUC null when the pair has no
+reverse-revisit query, :func:`reverse_record`; precision null when no scan was matched;
+NN's coverage is that of its top-1 match)."""
 
 Progress = Callable[[str, int, int], None]
 """``progress(stage, done, total)``: units finished of a stage (traversals embedded, tasks
@@ -174,10 +184,21 @@ class EvaluationTask:
             "query_descriptors": self.query_descriptors,
             "query_rows": [list(run) for run in self.query_rows],
             "radius": self.radius,
-            "settings": None if self.settings is None else self.settings.to_dict(),
+            "settings": self._settings_record(),
             "distance": self.distance,
             "query_segments": list(self.query_segments),
         }
+
+
+    def _settings_record(self) -> dict[str, Any] | None:
+        """The settings as the task's record: the keyframe spacing only for a spaced
+        search (the others never read it, so a changed spacing leaves their keys)."""
+        if self.settings is None:
+            return None
+        record = self.settings.to_dict()
+        if not SEARCHES[self.search].spaced:
+            del record["spacing"]
+        return record
 
 
 def embed_traversal(
@@ -255,9 +276,10 @@ def evaluate_pair(
     *,
     map_heading: np.ndarray,
     query_heading: np.ndarray,
+    odometry: Odometry | None = None,
 ) -> list[TaskResult]:
     """Evaluate the tasks of one map/query pair; save ``{"task", "summary", "recall",
-    "reverse"}`` of each to its path as soon as it is known.
+    "reverse", "coverage"}`` of each to its path as soon as it is known.
 
     The difference matrix (under the tasks' :attr:`EvaluationTask.distance`) is computed
     once and each enhanced matrix once per R (the tasks
@@ -269,13 +291,18 @@ def evaluate_pair(
     NN's Recall@N for every N of :data:`~lookaround.evaluate.RECALL_NS`, on the raw
     difference matrix (:func:`~lookaround.evaluate.recall_at_n`); a sequence search's
     Recall@1 of its top matches (:func:`~lookaround.evaluate.recall_at_1_of_matches`).
-    Reverse revisits: :func:`reverse_record`.
+    Reverse revisits: :func:`reverse_record`. Coverage and the precision of the matched
+    scans: :func:`~lookaround.evaluate.match_coverage` (NN: of its top-1 match). A spaced
+    search runs on the raw matrix over each segment's keyframes
+    (:func:`search_segments` with ``odometry``), every scan evaluated.
 
     Args:
         tasks: tasks of one pair (the same :attr:`EvaluationTask.pair`).
         map_xy, query_xy: ``(n, 2)`` positions (metres) of the map and query test rows.
         map_heading, query_heading: ``(n,)`` their directions of travel, radians.
         paths: one JSON file per task.
+        odometry: ``(n,)`` odometry distances (metres) of the map and query test rows;
+            needed by the spaced searches only.
     Returns each task's :data:`TaskResult`, in the order of ``tasks``.
     """
     if len(paths) != len(tasks):
@@ -302,8 +329,17 @@ def evaluate_pair(
         task = tasks[i]
         try:
             matches = None
-            run = SEARCHES[task.search].function()
-            if run is not None:  # a registered search: on the raw matrix, per segment
+            info = SEARCHES[task.search]
+            run = info.function()
+            if info.spaced:  # over each segment's keyframes, on the raw matrix
+                if odometry is None:
+                    raise InputError("a spaced search needs the odometry of map and query")
+                matches = search_segments(
+                    D, task.settings, task.query_segments, run or search_difference, odometry
+                )
+                evaluation = evaluate_matches(matches, map_xy, query_xy, task.radius)
+                recall = {1: recall_at_1_of_matches(matches, map_xy, query_xy, task.radius)}
+            elif run is not None:  # a registered search: on the raw matrix, per segment
                 matches = search_segments(D, task.settings, task.query_segments, run)
                 evaluation = evaluate_matches(matches, map_xy, query_xy, task.radius)
                 recall = {1: recall_at_1_of_matches(matches, map_xy, query_xy, task.radius)}
@@ -322,6 +358,14 @@ def evaluate_pair(
                     map_xy, map_heading, query_xy, query_heading, task.radius
                 )
             reverse = reverse_record(D, matches, opposite[task.radius], opposed)
+            if matches is None:  # NN: the coverage of its top-1 match
+                top = nearest_neighbour(D)
+                correct = evaluate_matches(top, map_xy, query_xy, task.radius).correct
+                assert correct is not None  # per-query evaluations have it
+                found = match_coverage(top, correct)
+            else:
+                assert evaluation.correct is not None  # per-query evaluations have it
+                found = match_coverage(matches, evaluation.correct)
         except InputError as error:
             raise InputError(
                 f"{task.representation} {task.search} on query {task.query_name}: {error}"
@@ -330,6 +374,10 @@ def evaluate_pair(
             "summary": evaluation.summary.to_dict(),
             "recall": {str(n): value for n, value in recall.items()},
             "reverse": reverse,
+            "coverage": {
+                "coverage": found.coverage,
+                "precision": found.precision if math.isfinite(found.precision) else None,
+            },
         }
         save_json({"task": task.to_dict(), **results[i]}, paths[i])
     return results
@@ -340,9 +388,11 @@ def search_segments(
     settings: SearchConfig | None,
     starts: Sequence[int] = (0,),
     run: SearchRun = sequence_search,
+    odometry: Odometry | None = None,
 ) -> Matches:
     """:func:`lookaround.match.sequence_search` (or another ``run``) of each run of query
-    columns alone.
+    columns alone; with ``odometry``, ``run`` over each run's keyframes
+    (:func:`lookaround.match.spacing.spaced_search`, the run's first column a keyframe).
 
     Args:
         DD: ``(n_map, n_query)`` enhanced difference matrix (enhancement is per query
@@ -353,10 +403,18 @@ def search_segments(
             next starts. No trajectory spans two runs; a run shorter than the search's
             window gets no matches (index -1, score NaN), as the columns at a run's ends.
         run: the search (:data:`lookaround.match.registry.SearchRun`).
+        odometry: ``(n_map,)``, ``(n_query,)`` metres travelled at the map rows and query
+            columns, for a spaced search (``settings.spacing``).
     Returns ``n_query`` matches, the runs' in column order.
     """
     bounds = [*starts, DD.shape[1]]
-    parts = [run(DD[:, a:b], settings) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    parts = []
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        if odometry is None:
+            parts.append(run(DD[:, a:b], settings))
+        else:
+            assert settings is not None  # a spaced search is a sequence search
+            parts.append(spaced_search(DD[:, a:b], settings, odometry[0], odometry[1][a:b], run))
     return Matches(
         index=np.concatenate([m.index for m in parts]),
         score=np.concatenate([m.score for m in parts]),
@@ -402,19 +460,31 @@ def reverse_from_record(record: dict[str, Any]) -> ReverseRevisits:
     )
 
 
+def coverage_from_record(record: dict[str, Any]) -> Coverage:
+    """The :class:`~lookaround.evaluate.Coverage` of a result's ``coverage`` record."""
+    precision = record["precision"]
+    return Coverage(
+        float(record["coverage"]), float("nan") if precision is None else float(precision)
+    )
+
+
 def _enhancement(task: EvaluationTask) -> int:
     """The task's contrast-enhancement window R; 0 for NN, which uses the raw matrix."""
     return 0 if task.settings is None else task.settings.R
 
 
-PairTasks = tuple[Sequence[EvaluationTask], np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-"""The tasks of one map/query pair, with the ``(n, 2)`` map and query test positions and
-their ``(n,)`` headings (radians)."""
+PairTasks = tuple[
+    Sequence[EvaluationTask], np.ndarray, np.ndarray, np.ndarray, np.ndarray, Odometry | None
+]
+"""The tasks of one map/query pair, with the ``(n, 2)`` map and query test positions,
+their ``(n,)`` headings (radians) and, for the spaced searches, their ``(n,)`` odometry
+distances (metres; None without a spaced search)."""
 
 
 class TaskCache:
     """Evaluation tasks with their on-disk cache: ``folder/<hash>.json`` per task, the hash
-    covering the task's record, the positions and the headings. Counts what was reused."""
+    covering the task's record, the positions, the headings and, for a spaced search, the
+    odometry distances. Counts what was reused."""
 
     def __init__(self, client: Client, folder: Path, progress: Progress | None = None) -> None:
         self.client, self.folder, self.progress = client, folder, progress
@@ -428,8 +498,11 @@ class TaskCache:
         """
         results: list[list[TaskResult | None]] = []
         pending = {}  # future key -> (pair, indices of its missing tasks, future)
-        for p, (tasks, *arrays) in enumerate(pairs):
-            paths = [self.folder / f"{_hash(t.to_dict(), *arrays)}.json" for t in tasks]
+        for p, (tasks, *arrays, odometry) in enumerate(pairs):
+            paths = [
+                self.folder / f"{_hash(t.to_dict(), *arrays, *_odometry_key(t, odometry))}.json"
+                for t in tasks
+            ]
             cached = [_load_cached(path, t) for path, t in zip(paths, tasks, strict=True)]
             results.append(cached)
             missing = [i for i, result in enumerate(cached) if result is None]
@@ -445,6 +518,7 @@ class TaskCache:
                     [str(paths[i]) for i in missing],
                     map_heading=map_heading,
                     query_heading=query_heading,
+                    odometry=odometry,
                     pure=False,
                 )
                 pending[future.key] = (p, missing, future)
@@ -472,6 +546,13 @@ class TaskCache:
         return results  # type: ignore[return-value]
 
 
+def _odometry_key(task: EvaluationTask, odometry: Odometry | None) -> Odometry | tuple[()]:
+    """The odometry a task's result depends on: a spaced search's, nothing otherwise."""
+    if odometry is None or not SEARCHES[task.search].spaced:
+        return ()
+    return odometry
+
+
 def _hash(task: dict[str, Any], *arrays: np.ndarray) -> str:
     digest = hashlib.sha256(json.dumps(task, sort_keys=True).encode())
     for array in arrays:
@@ -487,6 +568,9 @@ def _recall_keys(task: EvaluationTask) -> set[str]:
 REVERSE_KEYS = {"n_queries", "recall", "auc", "opposite_recall"}
 """The keys of a result's ``reverse`` record (:func:`reverse_record`)."""
 
+COVERAGE_KEYS = {"coverage", "precision"}
+"""The keys of a result's ``coverage`` record."""
+
 
 def _load_cached(path: Path, task: EvaluationTask) -> TaskResult | None:
     """The result saved in ``path`` for ``task``, or None if absent, stale or broken."""
@@ -499,9 +583,10 @@ def _load_cached(path: Path, task: EvaluationTask) -> TaskResult | None:
         or set(data.get("summary", {})) != set(_METRICS)
         or set(data.get("recall", {})) != _recall_keys(task)
         or set(data.get("reverse", {})) != REVERSE_KEYS
+        or set(data.get("coverage", {})) != COVERAGE_KEYS
     ):
         return None
-    return {"summary": data["summary"], "recall": data["recall"], "reverse": data["reverse"]}
+    return {key: data[key] for key in ("summary", "recall", "reverse", "coverage")}
 
 
 DASHBOARD = "127.0.0.1:0"  # the local cluster's dashboard: this machine only, any free port

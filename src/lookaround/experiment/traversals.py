@@ -15,10 +15,12 @@ import numpy as np
 from lookaround.core.errors import InputError
 from lookaround.core.io import load_positions
 from lookaround.data import DataError, open_sequence
+from lookaround.data import Sequence as DataSequence
 from lookaround.data.align import read_aligned_poses
+from lookaround.data.odometry import sequence_travelled, travelled
 from lookaround.experiment.config import RealDataset, SimulatedDataset
 from lookaround.represent.interface import ScanSequence
-from lookaround.sim import simulate
+from lookaround.sim import SimulatedSequence, simulate
 
 Runs = tuple[tuple[int, int], ...]
 """Increasing scan indices as ``[first, last)`` runs of consecutive ones."""
@@ -67,6 +69,21 @@ def traversal_positions(
             ) from None
         return poses[:, :2]
     return np.asarray(sequence.poses, dtype=np.float64)[:, :2]
+
+
+def traversal_travelled(index: int, sequence: ScanSequence, argument: str) -> np.ndarray:
+    """``(N,)`` metres travelled by traversal ``index``'s own odometry from its first scan
+    (a simulated day's noisy odometry, a real sequence's format's, never the ground
+    truth, :mod:`lookaround.data.odometry`); InputError naming ``argument`` and the
+    traversal for a sequence without odometry."""
+    if isinstance(sequence, SimulatedSequence):
+        return travelled(sequence.odometry_poses())
+    if not isinstance(sequence, DataSequence):
+        raise InputError(f"{argument}: traversal {index} ({sequence.name}) has no odometry")
+    try:
+        return sequence_travelled(sequence, argument)
+    except InputError as error:
+        raise InputError(f"traversal {index}: {error}") from None
 
 
 def rows_to_runs(rows: np.ndarray) -> Runs:

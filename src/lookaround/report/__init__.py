@@ -23,6 +23,7 @@ from lookaround.report.paired import PairedComparison, bootstrap_interval, compa
 from lookaround.report.plots import plot_pr_curves, plot_row_pr_curves, row_style
 from lookaround.report.tables import (
     Table,
+    average_coverage,
     average_recalls,
     average_reverse,
     average_summaries,
@@ -45,6 +46,7 @@ __all__ = [
     "Verdict",
     "average_recalls",
     "average_reverse",
+    "average_coverage",
     "average_summaries",
     "beside",
     "bootstrap_interval",

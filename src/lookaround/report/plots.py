@@ -14,12 +14,13 @@ from lookaround.match.registry import SEARCHES, check_search
 from lookaround.report.names import display_name
 from lookaround.represent.registry import REPRESENTATIONS, check_representation
 
-LINE_STYLES = (":", "--", "-", "--", "-")
+LINE_STYLES = (":", "--", "-", "--", "-", "-.", "-.")
 """One line style per search, in :data:`lookaround.match.registry.SEARCHES` order (NN dotted,
-SeqSLAM dashed, LAY solid, their speed-following versions the same but thick,
-:data:`LINE_WIDTHS`; registered searches reuse them in turn)."""
+SeqSLAM dashed, LAY solid, their speed-following versions the same but thick, the spaced
+SeqSLAM and LAY dash-dotted, thin and thick, :data:`LINE_WIDTHS`; registered searches
+reuse them in turn)."""
 
-LINE_WIDTHS = (1.5, 1.5, 1.5, 3.0, 3.0)
+LINE_WIDTHS = (1.5, 1.5, 1.5, 3.0, 3.0, 1.5, 3.0)
 """The line width of each of :data:`LINE_STYLES`, points."""
 
 COLOURS = "tab10"

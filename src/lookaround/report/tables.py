@@ -20,6 +20,7 @@ from pathlib import Path
 from lookaround.core.errors import InputError
 from lookaround.core.io import atomic_path
 from lookaround.evaluate.grid import GridChoice
+from lookaround.evaluate.ground_truth import Coverage
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.evaluate.recall import RECALL_NS
 from lookaround.evaluate.reverse import ReverseRevisits
@@ -42,6 +43,11 @@ RECALL_COLUMNS = tuple((f"R@{n}", n) for n in RECALL_NS)
 
 REVERSE_COLUMNS = (("rev. R@1", "recall"), ("rev. AUC", "auc"), ("opp. R@1", "opposite_recall"))
 """Table II's reverse-revisit columns: (title, :class:`ReverseRevisits` field)."""
+
+COVERAGE_COLUMNS = (("coverage", "coverage"), ("matched prec.", "precision"))
+"""Table II's last columns: (title, :class:`~lookaround.evaluate.Coverage` field): the share
+of query scans a search matches at all, and the share of those it matches within the
+radius (NN: of its top-1 match)."""
 
 Recall = Mapping[int, float]
 """``{N: Recall@N}`` of one row; a sequence search has only N = 1."""
@@ -151,6 +157,30 @@ def average_reverse(
     return means
 
 
+def average_coverage(
+    per_pair: Mapping[tuple[str, str], Sequence[Coverage]],
+) -> dict[tuple[str, str], Coverage]:
+    """Per (representation, search), the mean coverage over its pairs and the mean
+    precision of the matched scans over the pairs that matched any (NaN where none did).
+
+    Args:
+        per_pair: ``{(representation, search): [one Coverage per pair]}``.
+    """
+    if not per_pair:
+        raise InputError("per_pair is empty: no (representation, search) rows to average")
+    means = {}
+    for key, pairs in per_pair.items():
+        _check_row_name(key, "per_pair")
+        if len(pairs) == 0:
+            raise InputError(f"per_pair[{key!r}] holds no pair coverage")
+        matched = [p.precision for p in pairs if math.isfinite(p.precision)]
+        means[key] = Coverage(
+            math.fsum(p.coverage for p in pairs) / len(pairs),
+            math.fsum(matched) / len(matched) if matched else math.nan,
+        )
+    return means
+
+
 def _pair_means(
     per_pair: Mapping[tuple[str, str], Sequence[Mapping]],
     what: str,
@@ -186,17 +216,21 @@ def table_two(
     rows: Mapping[tuple[str, str], PRSummary],
     recall: Mapping[tuple[str, str], Recall] | None = None,
     reverse: Mapping[tuple[str, str], ReverseRevisits] | None = None,
+    coverage: Mapping[tuple[str, str], Coverage] | None = None,
 ) -> Table:
     """Table II: one row per (representation, search), the paper's six columns, with
     ``recall`` the extra columns :data:`RECALL_COLUMNS` (NaN where a row has no such N),
-    and with ``reverse`` the columns :data:`REVERSE_COLUMNS` (NaN where a row has no
-    reverse-revisit query).
+    with ``reverse`` the columns :data:`REVERSE_COLUMNS` (NaN where a row has no
+    reverse-revisit query), and with ``coverage`` the columns :data:`COVERAGE_COLUMNS`
+    (the precision NaN where a row matched no scan).
 
     Args:
         rows: ``{(representation, search): mean summary}``.
         recall: ``{(representation, search): {N: mean Recall@N}}``, the same keys as rows.
         reverse: ``{(representation, search): mean ReverseRevisits}``
             (:func:`average_reverse`), the same keys as rows.
+        coverage: ``{(representation, search): mean Coverage}`` (:func:`average_coverage`),
+            the same keys as rows.
     """
     if not rows:
         raise InputError("rows is empty: Table II needs at least one row")
@@ -204,6 +238,8 @@ def table_two(
         raise InputError("recall: its (representation, search) rows differ from rows'")
     if reverse is not None and set(reverse) != set(rows):
         raise InputError("reverse: its (representation, search) rows differ from rows'")
+    if coverage is not None and set(coverage) != set(rows):
+        raise InputError("coverage: its (representation, search) rows differ from rows'")
     entries = []
     for key, summary in rows.items():
         _check_row_name(key, "rows")
@@ -221,6 +257,8 @@ def table_two(
             values += tuple(float(extra.get(n, math.nan)) for _, n in RECALL_COLUMNS)
         if reverse is not None:
             values += tuple(float(getattr(reverse[key], field)) for _, field in REVERSE_COLUMNS)
+        if coverage is not None:
+            values += tuple(float(getattr(coverage[key], f)) for _, f in COVERAGE_COLUMNS)
         entries.append((key, values))
     entries.sort(key=lambda entry: _table_order(entry[0]))
     titles = [title for title, _ in COLUMNS]
@@ -228,6 +266,8 @@ def table_two(
         titles += [title for title, _ in RECALL_COLUMNS]
     if reverse is not None:
         titles += [title for title, _ in REVERSE_COLUMNS]
+    if coverage is not None:
+        titles += [title for title, _ in COVERAGE_COLUMNS]
     return Table(labels=("representation", "search"), columns=tuple(titles), rows=tuple(entries))
 
 

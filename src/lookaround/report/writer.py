@@ -10,6 +10,7 @@ from pathlib import Path
 from lookaround.core.errors import InputError
 from lookaround.core.io import atomic_path
 from lookaround.evaluate.grid import GridChoice
+from lookaround.evaluate.ground_truth import Coverage
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.evaluate.reverse import ReverseRevisits
 from lookaround.report import observations, paper
@@ -129,6 +130,7 @@ def write_report(
     *,
     pairs: Sequence[PairMetrics] = (),
     reverse: Mapping[tuple[str, str], ReverseRevisits] | None = None,
+    coverage: Mapping[tuple[str, str], Coverage] | None = None,
     resamples: int = RESAMPLES,
     seed: int = 0,
 ) -> Path:
@@ -149,11 +151,13 @@ def write_report(
             observations and the headline are judged on them (untested without).
         reverse: Table II's reverse-revisit columns, ``{(representation, search): mean}``
             (:func:`lookaround.report.tables.average_reverse`).
+        coverage: Table II's coverage columns, ``{(representation, search): mean}``
+            (:func:`lookaround.report.tables.average_coverage`).
         resamples, seed: of every comparison's bootstrap.
     Returns the path of ``report.md``.
     """
     out = Path(out_dir)
-    second = table_two(rows, recall, reverse)
+    second = table_two(rows, recall, reverse, coverage)
     if pairs and set(observations.per_row(pairs)) != set(rows):
         raise InputError("pairs: their (representation, search) rows differ from rows'")
     versus_paper = beside(table_two(rows), paper.TABLE_TWO)
