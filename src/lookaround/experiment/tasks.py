@@ -189,7 +189,6 @@ class EvaluationTask:
             "query_segments": list(self.query_segments),
         }
 
-
     def _settings_record(self) -> dict[str, Any] | None:
         """The settings as the task's record: the keyframe spacing only for a spaced
         search (the others never read it, so a changed spacing leaves their keys)."""
