@@ -71,12 +71,17 @@ def test_search_options_build_the_search_settings():
         "max_step": 2,
         "step_penalty": 0.0,
         "partial": False,
+        "spacing": 2.5,
     }
     assert parse_experiment(VALID).search == SearchConfig()
     follow = {"max_step": 3, "step_penalty": 0.5, "partial": True}
     assert parse_experiment({**VALID, "search": follow}).search == SearchConfig(**follow)
     with pytest.raises(InputError, match="search.partial must be true or false"):
         parse_experiment({**VALID, "search": {"partial": 1}})
+    assert parse_experiment({**VALID, "search": {"spacing": 4}}).search.spacing == 4.0
+    for bad in (0, -1.0, "far"):
+        with pytest.raises(InputError, match="search.spacing must be"):
+            parse_experiment({**VALID, "search": {"spacing": bad}})
 
 
 def test_file_and_real_dataset_paths_resolve_against_its_folder(tmp_path):

@@ -202,6 +202,7 @@ SEARCH_LIMITS = {
     "rwindow": Limit(minimum=0),
     "max_step": Limit(minimum=1),
     "step_penalty": Limit(minimum=0.0),
+    "spacing": Limit(above=0.0),
 }
 """Bounds on ``[search]`` keys that name the key (SearchConfig checks the rest)."""
 
