@@ -78,8 +78,9 @@ DEFAULT_RWINDOW = 10
 
 DEFAULT_SPACING = 2.5
 """Metres of odometry between the spaced searches' keyframes: above the 90th percentile of
-a moving scan's step at 4 Hz (2.0-2.4 m on the 27 real Oxford routes, 1.7-2.3 m on the
-demo's days), so a keyframe falls in nearly every 2.5 m of travel whatever the speed."""
+a moving scan's step at 4 Hz (2.05-2.45 m on the 27 real Oxford routes, 1.74-2.25 m on the
+demo's days; ``benchmarks/odometry_drift.py``), so a keyframe falls in nearly every 2.5 m
+of travel whatever the speed."""
 
 
 @dataclass(frozen=True)
