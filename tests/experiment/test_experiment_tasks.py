@@ -21,6 +21,7 @@ from lookaround.core.geometry import travel_headings
 from lookaround.evaluate import (
     evaluate_ball_search,
     evaluate_matches,
+    match_coverage,
     opposed_headings,
     opposite_matches,
     recall_at_1_of_matches,
@@ -48,6 +49,7 @@ from lookaround.match import (
     difference_matrix,
     enhance_contrast,
     match_descriptors,
+    nearest_neighbour,
     sequence_search,
 )
 from lookaround.match.registry import search_direction
@@ -86,8 +88,16 @@ def headings(pair):
 
 
 def job(pair, tasks):
-    """The tasks with the pair's positions and headings, as :class:`TaskCache` runs them."""
-    return (tasks, pair["map_xy"], pair["query_xy"], pair["map_heading"], pair["query_heading"])
+    """The tasks with the pair's positions and headings (no odometry: no spaced search), as
+    :class:`TaskCache` runs them."""
+    return (
+        tasks,
+        pair["map_xy"],
+        pair["query_xy"],
+        pair["map_heading"],
+        pair["query_heading"],
+        None,
+    )
 
 
 def task(pair, search, R=None, W=None, radius=RADIUS):
@@ -120,15 +130,19 @@ def alone(pair, t):
         recall = {str(n): r for n, r in recall_at_n(D, *xy, t.radius).items()}
         opposed = opposed_headings(pair["map_heading"], pair["query_heading"])
         reverse = reverse_revisits_of_ball_search(D, opposite, opposed)
+        top = nearest_neighbour(D)  # its coverage: of the top-1 match
+        coverage = match_coverage(top, evaluate_matches(top, *xy, t.radius).correct)
     else:
         matches = match_descriptors(pair["map_desc"], pair["query_desc"], t.settings)
         evaluation = evaluate_matches(matches, *xy, t.radius)
         recall = {"1": recall_at_1_of_matches(matches, *xy, t.radius)}
         reverse = reverse_revisits_of_matches(matches, opposite)
+        coverage = match_coverage(matches, evaluation.correct)
     opposite_recall = reverse.opposite_recall if t.settings is None else None
     return {"summary": evaluation.summary.to_dict(), "recall": recall,
             "reverse": {"n_queries": reverse.n_queries, "recall": reverse.recall,
-                        "auc": reverse.auc, "opposite_recall": opposite_recall}}  # fmt: skip
+                        "auc": reverse.auc, "opposite_recall": opposite_recall},
+            "coverage": coverage.to_dict()}  # fmt: skip
 
 
 def test_a_pair_evaluated_at_once_gives_each_task_its_own_result(pair, tmp_path):
@@ -302,7 +316,7 @@ def test_the_cache_key_covers_the_headings(pair, tmp_path, client):
     cache = TaskCache(client, tmp_path)
     jobs = [job(pair, [task(pair, "lay", 4, 6)])]
     cache.run(jobs, "final")
-    turned = (*jobs[0][:4], pair["query_heading"] + np.pi)  # the query driven the other way
+    turned = (*jobs[0][:4], pair["query_heading"] + np.pi, None)  # the query driven back
     cache.run([turned], "final")
     assert (cache.n_tasks, cache.n_cached) == (2, 0) and len(list(tmp_path.glob("*.json"))) == 2
 
