@@ -95,8 +95,7 @@ version is recomputed, never read as current. 2: the search as ``SearchConfig``.
 5: a sequence search runs per query segment (the record holds ``query_segments``).
 6: the result holds the reverse-revisit metrics, and the cache key covers the headings.
 7: the reverse-revisit metrics hold the opposite-direction recall. 8: the result holds the
-coverage, the settings the keyframe spacing, and a spaced search's key covers the
-odometry."""
+coverage; a spaced search's record holds the keyframe spacing, its key the odometry."""
 
 _METRICS = tuple(f.name for f in fields(PRSummary))
 
@@ -330,16 +329,14 @@ def evaluate_pair(
             matches = None
             info = SEARCHES[task.search]
             run = info.function()
-            if info.spaced:  # over each segment's keyframes, on the raw matrix
-                if odometry is None:
-                    raise InputError("a spaced search needs the odometry of map and query")
+            if info.spaced and odometry is None:
+                raise InputError("a spaced search needs the odometry of map and query")
+            if info.spaced or run is not None:  # on the raw matrix, per segment (keyframes)
+                keyframes_by = odometry if info.spaced else None
+                search = run or search_difference
                 matches = search_segments(
-                    D, task.settings, task.query_segments, run or search_difference, odometry
+                    D, task.settings, task.query_segments, search, keyframes_by
                 )
-                evaluation = evaluate_matches(matches, map_xy, query_xy, task.radius)
-                recall = {1: recall_at_1_of_matches(matches, map_xy, query_xy, task.radius)}
-            elif run is not None:  # a registered search: on the raw matrix, per segment
-                matches = search_segments(D, task.settings, task.query_segments, run)
                 evaluation = evaluate_matches(matches, map_xy, query_xy, task.radius)
                 recall = {1: recall_at_1_of_matches(matches, map_xy, query_xy, task.radius)}
             elif task.settings is None:
