@@ -15,6 +15,7 @@ from lookaround.app import cli
 from lookaround.core.errors import InputError
 from lookaround.core.geometry import arc_length, travel_headings
 from lookaround.evaluate import (
+    Coverage,
     PRSummary,
     ReverseRevisits,
     evaluate_matches,
@@ -225,20 +226,21 @@ def test_reverse_revisit_metrics_per_pair_in_pairs_csv_table_two_and_the_report(
             assert all(0.0 <= float(c) <= 1.0 for c in cells)
             assert (row["opposite_recall"] != "") == (row["search"] == "nn")
     table2 = read_table_csv(out / "table2.csv")
-    assert table2.columns[-3:] == ("rev. R@1", "rev. AUC", "opp. R@1")
+    assert table2.columns[-5:-2] == ("rev. R@1", "rev. AUC", "opp. R@1")
     for names, values in table2.rows:
         mine = [p.reverse for p in results.pairs
                 if p.role == "final" and (p.representation, p.search) == names
                 and p.reverse.defined]  # fmt: skip
+        reverse = values[-5:-2]  # then coverage and matched prec.
         if not mine:
-            assert all(math.isnan(v) for v in values[-3:])
+            assert all(math.isnan(v) for v in reverse)
         else:
-            assert values[-3] == pytest.approx(np.mean([r.recall for r in mine]))
-            assert values[-2] == pytest.approx(np.mean([r.auc for r in mine]))
+            assert reverse[0] == pytest.approx(np.mean([r.recall for r in mine]))
+            assert reverse[1] == pytest.approx(np.mean([r.auc for r in mine]))
             if names[1] == "nn":  # the opposite-direction recall: NN rows only
-                assert values[-1] == pytest.approx(np.mean([r.opposite_recall for r in mine]))
+                assert reverse[2] == pytest.approx(np.mean([r.opposite_recall for r in mine]))
             else:
-                assert math.isnan(values[-1])
+                assert math.isnan(reverse[2])
     report = (out / "report.md").read_text()
     assert (
         "- **4b.** The mirrored search LAY boosts kRadar over SeqSLAM, on reverse revisits."
@@ -558,6 +560,7 @@ def test_grid_search_picks_the_best_mean_over_the_tuning_pairs():
             summary(p),
             {1: 0.5},
             ReverseRevisits(0, math.nan, math.nan),
+            Coverage(1.0, 0.5),
         )  # fmt: skip
         for (R, W), ps in scores.items()
         for q, p in zip((2, 3), ps, strict=True)
