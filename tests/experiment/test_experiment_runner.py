@@ -496,7 +496,7 @@ def test_spaced_searches_use_each_days_odometry_and_evaluate_every_scan(run, cli
             )
         }
         query = days[pair.query].name
-        s = spaced.search.replace(R=choice.R, W=choice.W, direction="both")
+        s = spaced.search.replace(R=choice.R, W=choice.W, direction="both", partial=True)
         segments = json.loads((out / "config.json").read_text())["test_segments"][query]
         D = difference_matrix(descriptors[map_day.name], descriptors[query])
         m = search_segments(
@@ -509,7 +509,7 @@ def test_spaced_searches_use_each_days_odometry_and_evaluate_every_scan(run, cli
         direct = evaluate_matches(m, xy[map_day.name], xy[query], config.radius)
         assert pair.summary == direct.summary
         assert len(m) == len(rows[query])  # every query scan is evaluated
-        assert pair.coverage.coverage == pytest.approx(m.defined.mean())
+        assert pair.coverage.coverage == pytest.approx(m.defined.mean()) == 1.0  # partial
     pairs = read_csv(out / "pairs.csv")
     assert {float(p["coverage"]) for p in pairs if p["search"] == "nn"} == {1.0}
     table2 = read_table_csv(out / "table2.csv")

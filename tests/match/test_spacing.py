@@ -11,7 +11,12 @@ from hypothesis import strategies as st
 
 from lookaround.core.errors import InputError
 from lookaround.match import SearchConfig, match_descriptors, search_difference
-from lookaround.match.registry import SEARCHES, default_searches, is_spaced_search
+from lookaround.match.registry import (
+    SEARCHES,
+    SearchInfo,
+    default_searches,
+    is_spaced_search,
+)
 from lookaround.match.spacing import keyframes, spaced_search
 
 
@@ -79,8 +84,9 @@ def test_a_long_stop_the_constant_speed_search_loses_is_recovered_by_spacing(
     error = np.abs(map_s[spaced.index] - query_s)
     assert (np.abs(map_s[plain.index[stop]] - query_s[stop]) <= 15).sum() < 20  # lost
     assert spaced.defined[stop].all() and (error[stop] <= 5).all()  # the true rows
-    assert (error[spaced.defined] <= 5).all()
-    assert spaced.defined.sum() > 0.9 * len(query_s)
+    assert spaced.defined.all()  # the ends too: partial windows
+    assert (error <= 5).mean() > 0.98
+    assert not plain.defined[:5].any() and not plain.defined[-5:].any()
 
 
 def test_every_scan_takes_its_keyframes_match(stop_pair):
@@ -102,9 +108,25 @@ def test_a_spacing_below_every_step_is_the_search_itself(stop_pair):
     query_s = np.arange(len(query_d)) * 1.0  # every scan moves 1 m
     s = SearchConfig(W=20, R=10, spacing=0.5)
     spaced = match_descriptors(map_d, query_d, s, search="lay-spaced", odometry=(map_s, query_s))
-    plain = match_descriptors(map_d, query_d, s, search="lay")
+    plain = match_descriptors(map_d, query_d, s.replace(partial=True), search="lay")
     np.testing.assert_array_equal(spaced.index, plain.index)
     np.testing.assert_array_equal(spaced.score, plain.score)
+
+
+def test_the_spaced_searches_cut_their_windows_at_the_ends_whatever_the_settings_say():
+    """Registered with ``partial``: the settings they run with have partial windows; the
+    paper's searches keep the settings as given."""
+    s = SearchConfig(W=20, R=10)
+    assert not s.partial
+    assert SEARCHES["lay-spaced"].settings(s) == s.replace(partial=True)
+    assert SEARCHES["seqslam-spaced"].settings(s).partial
+    assert SEARCHES["lay"].settings(s) == s and SEARCHES["seqslam"].settings(s) == s
+
+
+@pytest.mark.parametrize(("direction", "partial"), [(None, True), ("both", "yes"), ("forward", 1)])
+def test_partial_is_a_sequence_searchs_bool(direction, partial):
+    with pytest.raises(InputError, match="partial must be True or False"):
+        SearchInfo("X", direction, partial=partial)
 
 
 def test_the_spaced_searches_are_registered_by_name_only():

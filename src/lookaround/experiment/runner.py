@@ -88,7 +88,12 @@ from lookaround.experiment.traversals import (
     load_rows,
     open_traversals,
 )
-from lookaround.match.registry import is_sequence_search, is_spaced_search, search_direction
+from lookaround.match.registry import (
+    SEARCHES,
+    is_sequence_search,
+    is_spaced_search,
+    search_direction,
+)
 from lookaround.match.spacing import keyframes
 from lookaround.report import (
     average_coverage,
@@ -364,7 +369,7 @@ def _evaluate(
 
     def task(rep: str, search: str, q: int, R: int | None, W: int | None) -> EvaluationTask:
         settings = (
-            base.replace(R=R, W=W, direction=search_direction(search))
+            SEARCHES[search].settings(base.replace(R=R, W=W, direction=search_direction(search)))
             if is_sequence_search(search)
             else None
         )

@@ -37,7 +37,8 @@ def search_difference(
     sequence search needs ``settings``, a single-scan one takes none; one with its own
     ``run`` gets ``D`` and ``settings`` as they are, the built-in ones run the above. A
     spaced search (``seqslam-spaced``, ``lay-spaced``) runs that over the keyframes of map
-    and query (:func:`lookaround.match.spacing.spaced_search`) and needs ``odometry``.
+    and query (:func:`lookaround.match.spacing.spaced_search`) and needs ``odometry``; a
+    search registered with ``partial`` cuts its windows at the query's ends.
     """
     if search is not None:
         info = SEARCHES[check_search(search)]
@@ -45,6 +46,8 @@ def search_difference(
             needs = "takes no settings" if info.direction is None else "needs settings"
             raise InputError(f"settings: search {search!r} {needs}")
         run = info.function()
+        if settings is not None:
+            settings = info.settings(settings)
         if info.spaced:
             assert settings is not None  # a spaced search is a sequence search
             if odometry is None:
@@ -79,6 +82,8 @@ def match_descriptors(
     """
     D = difference_matrix(map_desc, query_desc, metric)
     if settings is not None:
+        if search is not None:
+            settings = SEARCHES[check_search(search)].settings(settings)
         settings.check_fits(*D.shape)
     return search_difference(D, settings, search, odometry)
 

@@ -46,12 +46,16 @@ class SearchInfo:
             ``settings.spacing`` metres of their odometry, each scan taking its keyframe's
             match (:mod:`lookaround.match.spacing`); it needs both odometries. A sequence
             search only.
+        partial: the search always matches the columns near a query's ends with the part
+            of the window they have (``SearchConfig.partial``, whatever its settings say);
+            False: as its settings say. A sequence search only.
     """
 
     display: str
     direction: str | None
     run: str | SearchRun | None = None
     spaced: bool = False
+    partial: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.display, str) or not self.display:
@@ -65,6 +69,11 @@ class SearchInfo:
                 f"spaced must be True or False, and True only for a sequence search, got "
                 f"{self.spaced!r} with direction {self.direction!r}"
             )
+        if self.partial is not False and (self.partial is not True or self.direction is None):
+            raise InputError(
+                f"partial must be True or False, and True only for a sequence search, got "
+                f"{self.partial!r} with direction {self.direction!r}"
+            )
         if self.run is None:
             return
         if isinstance(self.run, str):
@@ -75,6 +84,11 @@ class SearchInfo:
             raise InputError(
                 f"run must be a callable or 'module:callable', got {type(self.run).__name__}"
             )
+
+    def settings(self, settings: SearchConfig) -> SearchConfig:
+        """The settings this search runs with: ``settings``, with partial windows when the
+        search always cuts them (:attr:`partial`)."""
+        return settings.replace(partial=True) if self.partial else settings
 
     def function(self) -> SearchRun | None:
         """The callable :attr:`run` names (imported now); None for a built-in search."""
@@ -92,13 +106,13 @@ SEARCHES: dict[str, SearchInfo] = {
     "lay": SearchInfo("LAY", "both"),
     "seqslam-follow": SearchInfo("SeqSLAM-follow", "forward", _FOLLOW),
     "lay-follow": SearchInfo("LAY-follow", "both", _FOLLOW),
-    "seqslam-spaced": SearchInfo("SeqSLAM-spaced", "forward", spaced=True),
-    "lay-spaced": SearchInfo("LAY-spaced", "both", spaced=True),
+    "seqslam-spaced": SearchInfo("SeqSLAM-spaced", "forward", spaced=True, partial=True),
+    "lay-spaced": SearchInfo("LAY-spaced", "both", spaced=True, partial=True),
 }
 """Search names, in table order: the paper's (NN, SeqSLAM, LAY), the speed-following
 SeqSLAM and LAY (``method="follow"``, :func:`lookaround.match.pipeline.search_follow`),
-SeqSLAM and LAY over keyframes spaced by odometry (:mod:`lookaround.match.spacing`), then
-registered ones."""
+SeqSLAM and LAY over keyframes spaced by odometry (:mod:`lookaround.match.spacing`; their
+windows are cut at segment ends, so every keyframe is matched), then registered ones."""
 
 BUILT_IN: tuple[str, ...] = tuple(SEARCHES)
 """The searches that ship with lookaround (:func:`unregister_search` keeps them)."""
