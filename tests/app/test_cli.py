@@ -89,6 +89,28 @@ def test_match_nearest_neighbour(pair_files):
     assert m.defined.all() and (m.direction == 0).all()
 
 
+def test_match_passes_the_speed_following_and_partial_options(pair_files, capsys):
+    """``--max-step``, ``--step-penalty`` and ``--partial`` reach the search: the CSV equals
+    the library's matches under the same settings."""
+    from lookaround.match import SearchConfig, match_descriptors
+
+    root, pair = pair_files
+    out = root / "follow.csv"
+    argv = ["match", str(root / "map.npy"), str(root / "query.npy"), "-o", str(out),
+            "--search", "lay-follow", "-W", "20", "--max-step", "3", "--step-penalty", "0.5",
+            "--partial"]  # fmt: skip
+    assert run(argv) == 0
+    settings = SearchConfig(W=20, direction="both", max_step=3, step_penalty=0.5, partial=True)
+    expected = match_descriptors(pair.map_desc, pair.query_desc, settings, search="lay-follow")
+    got = load_matches(out)
+    assert got.defined.all()  # partial windows: the ends are matched too
+    np.testing.assert_array_equal(got.index, expected.index)
+    np.testing.assert_allclose(got.score, expected.score, rtol=1e-9)
+    capsys.readouterr()
+    assert run([*argv[:-1], "--max-step", "0"]) == 1  # the last value counts: refused
+    assert "max_step" in capsys.readouterr().err
+
+
 def test_missing_file_is_one_line_error(pair_files, capsys):
     root, _ = pair_files
     code = run(

@@ -93,6 +93,15 @@ def match(
     causal: Annotated[
         bool, typer.Option(help="window ends at the query (online)")
     ] = SEARCH_DEFAULTS.causal,
+    max_step: Annotated[
+        int, typer.Option(help="speed-following searches: most map rows per query scan")
+    ] = SEARCH_DEFAULTS.max_step,
+    step_penalty: Annotated[
+        float, typer.Option(help="speed-following searches: cost per change of step")
+    ] = SEARCH_DEFAULTS.step_penalty,
+    partial: Annotated[
+        bool, typer.Option(help="match the scans near the query's ends with part windows")
+    ] = SEARCH_DEFAULTS.partial,
     spacing: Annotated[
         float, typer.Option(help="spaced searches: metres of odometry between keyframes")
     ] = SEARCH_DEFAULTS.spacing,
@@ -126,6 +135,9 @@ def match(
             direction=direction or Direction(search_direction(search)),
             method=method,
             causal=causal,
+            max_step=max_step,
+            step_penalty=step_penalty,
+            partial=partial,
             spacing=spacing,
         )
     distance = Distance.parse(metric or descriptor_distance(map_descriptors))
