@@ -15,6 +15,7 @@ from lookaround.evaluate import PRSummary, ReverseRevisits
 from lookaround.report.observations import (
     Verdict,
     headline,
+    judge_following,
     judge_invariance,
     judge_observations,
     verdict,
@@ -188,6 +189,30 @@ def test_invariance_compares_kradar_nn_with_every_non_invariant_nn_row_on_opposi
                for p in pairs]  # fmt: skip
     assert judge_invariance(flipped).verdict is Verdict.NOT_HELD
     assert judge_invariance(rows("kradar", [0.5, 0.6])).verdict is Verdict.UNTESTED
+
+
+def test_following_compares_each_new_search_with_the_constant_speed_one_of_its_direction():
+    """S1: the spaced searches against SeqSLAM / LAY (forward / both), per representation;
+    S2: the speed-following ones likewise; a row that is absent is not compared."""
+    pairs = table({
+        ("kradar", "seqslam"): [0.6, 0.7, 0.5, 0.6], ("kradar", "lay"): [0.6, 0.7, 0.6, 0.6],
+        ("kradar", "seqslam-spaced"): [0.9, 0.9, 0.8, 0.9],
+        ("kradar", "lay-spaced"): [0.9, 0.95, 0.9, 0.9],
+        ("kradar", "lay-follow"): [0.5, 0.6, 0.5, 0.5],
+        ("raw-polar", "lay"): [0.5] * 4, ("raw-polar", "lay-spaced"): [0.4, 0.6, 0.6, 0.6],
+    })  # fmt: skip
+    spaced, follow = judge_following(pairs)
+    assert (spaced.number, follow.number) == ("S1", "S2")
+    assert {(c.candidate, c.baseline) for c in spaced.comparisons} == {
+        (("kradar", "seqslam-spaced"), ("kradar", "seqslam")),
+        (("kradar", "lay-spaced"), ("kradar", "lay")),
+        (("raw-polar", "lay-spaced"), ("raw-polar", "lay")),
+    }
+    kradar = [c for c in spaced.comparisons if c.candidate[0] == "kradar"]
+    assert all(c.held for c in kradar) and spaced.verdict is Verdict.MIXED  # raw lost a day
+    assert {c.baseline for c in follow.comparisons} == {("kradar", "lay")}
+    assert follow.verdict is Verdict.NOT_HELD
+    assert judge_following(table({LAY: [0.5, 0.6]}))[0].verdict is Verdict.UNTESTED
 
 
 def test_the_bootstrap_is_seeded_and_covers_the_mean():

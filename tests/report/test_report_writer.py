@@ -123,6 +123,20 @@ def test_the_headline_is_reported_beside_the_papers(tmp_path):
     assert "## The headline" not in write_report(tmp_path / "none", PAPER).read_text()
 
 
+def test_the_following_searches_are_judged_when_their_rows_are_there(tmp_path):
+    pairs = [Pair("kradar", s, f"q{i}", row(v, v))
+             for s, values in (("seqslam", (0.5, 0.6, 0.55)), ("seqslam-spaced", (0.8, 0.9, 0.85)))
+             for i, v in enumerate(values)]  # fmt: skip
+    rows = {("kradar", s): row(0.5, 0.1) for s in ("seqslam", "seqslam-spaced")}
+    text = write_report(tmp_path, rows, pairs=pairs).read_text()
+    section = text[text.index("## Beyond the paper: following the vehicle") :].split("\n## ")[0]
+    assert "- **S1.** Keyframes spaced by odometry" in section and "**held**" in section
+    assert "- **S2.** The speed-following searches" in section and "**untested**" in section
+    only = {("kradar", "seqslam"): rows["kradar", "seqslam"]}
+    plain = write_report(tmp_path / "plain", only, pairs=pairs[:3]).read_text()
+    assert "following the vehicle" not in plain  # no new search: no section
+
+
 def test_notes_are_the_final_section_of_a_report_written_once(tmp_path):
     plain = write_report(tmp_path / "plain", PAPER).read_text()
     notes = ["## This run", "", "- Map: traversal 0."]

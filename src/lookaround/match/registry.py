@@ -98,14 +98,15 @@ class SearchInfo:
         return cast("SearchRun", getattr(importlib.import_module(module), attribute))
 
 
-_FOLLOW = "lookaround.match.pipeline:search_follow"
+FOLLOW = "lookaround.match.pipeline:search_follow"
+"""The ``run`` of the speed-following searches."""
 
 SEARCHES: dict[str, SearchInfo] = {
     "nn": SearchInfo("NN", None),
     "seqslam": SearchInfo("SeqSLAM", "forward"),
     "lay": SearchInfo("LAY", "both"),
-    "seqslam-follow": SearchInfo("SeqSLAM-follow", "forward", _FOLLOW),
-    "lay-follow": SearchInfo("LAY-follow", "both", _FOLLOW),
+    "seqslam-follow": SearchInfo("SeqSLAM-follow", "forward", FOLLOW),
+    "lay-follow": SearchInfo("LAY-follow", "both", FOLLOW),
     "seqslam-spaced": SearchInfo("SeqSLAM-spaced", "forward", spaced=True, partial=True),
     "lay-spaced": SearchInfo("LAY-spaced", "both", spaced=True, partial=True),
 }

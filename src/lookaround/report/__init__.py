@@ -16,6 +16,7 @@ from lookaround.report.observations import (
     PairMetrics,
     Verdict,
     headline,
+    judge_following,
     judge_invariance,
     judge_observations,
 )
@@ -53,6 +54,7 @@ __all__ = [
     "compare_pairs",
     "figure_four",
     "headline",
+    "judge_following",
     "judge_invariance",
     "judge_observations",
     "metrics_table",

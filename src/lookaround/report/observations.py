@@ -27,9 +27,11 @@ kRadar's (and the shipped kRadar's) opposite-direction recall (over the queries 
 match was driven the
 other way, the nearest map scan among those driven the other way is within the radius,
 :mod:`lookaround.evaluate.reverse`) against vanilla's and every other representation that
-is not rotation invariant (``RepresentationInfo.rotation_invariant``); and
-:func:`training_free_versus_networks`: per search, the best training-free row against the
-best network row on mean AUC.
+is not rotation invariant (``RepresentationInfo.rotation_invariant``);
+:func:`judge_following`, searches that follow the vehicle through stops (the spaced and
+the speed-following ones) against the constant-speed search of the same direction, per
+representation, on AUC and R@P=80 %; and :func:`training_free_versus_networks`: per
+search, the best training-free row against the best network row on mean AUC.
 """
 
 from __future__ import annotations
@@ -43,7 +45,13 @@ from typing import Protocol
 from lookaround.core.errors import InputError
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.evaluate.reverse import ReverseRevisits
-from lookaround.match.registry import SEARCHES, SEQUENCE_SEARCHES, check_search
+from lookaround.match.registry import (
+    BUILT_IN,
+    FOLLOW,
+    SEARCHES,
+    SEQUENCE_SEARCHES,
+    check_search,
+)
 from lookaround.report import paper
 from lookaround.report.paired import RESAMPLES, Outcome, PairedComparison, compare_pairs
 from lookaround.represent.registry import (
@@ -189,6 +197,50 @@ INVARIANCE = (
 """Beyond the paper: what rotation invariance buys (:func:`judge_invariance`)."""
 
 
+def _constant_speed(search: str) -> str:
+    """The paper's sequence search of the same direction as ``search``."""
+    direction = SEARCHES[search].direction
+    return next(s for s in SEQUENCE_SEARCHES if SEARCHES[s].direction == direction)
+
+
+def _pairs_spaced() -> list[tuple[RowName, RowName]]:
+    return [
+        ((r, s), (r, _constant_speed(s)))
+        for s in BUILT_IN
+        if SEARCHES[s].spaced
+        for r in REPRESENTATIONS
+    ]
+
+
+def _pairs_speed_following() -> list[tuple[RowName, RowName]]:
+    return [
+        ((r, s), (r, _constant_speed(s)))
+        for s in BUILT_IN
+        if SEARCHES[s].run == FOLLOW
+        for r in REPRESENTATIONS
+    ]
+
+
+FOLLOWING = (
+    (
+        "S1",
+        "Keyframes spaced by odometry (SeqSLAM-spaced, LAY-spaced) beat the constant-speed "
+        "search of the same direction.",
+        _pairs_spaced,
+        ALL_QUERIES,
+    ),
+    (
+        "S2",
+        "The speed-following searches (SeqSLAM-follow, LAY-follow) beat the constant-speed "
+        "search of the same direction.",
+        _pairs_speed_following,
+        ALL_QUERIES,
+    ),
+)
+"""Beyond the paper: searches that follow the vehicle through stops and speed changes
+against the paper's constant-speed ones, per representation (:func:`judge_following`)."""
+
+
 def verdict(comparisons: Sequence[PairedComparison]) -> Verdict:
     """The observation's verdict from its comparisons (the module's rule)."""
     if not comparisons:
@@ -249,6 +301,14 @@ def judge_invariance(
 ) -> Observation:
     """Beyond the paper, :data:`INVARIANCE` judged like an observation on the final pairs."""
     return _judge(per_row(pairs), *INVARIANCE, resamples, seed)
+
+
+def judge_following(
+    pairs: Sequence[PairMetrics], resamples: int = RESAMPLES, seed: int = 0
+) -> list[Observation]:
+    """Beyond the paper, :data:`FOLLOWING` judged like the observations on the final pairs."""
+    rows = per_row(pairs)
+    return [_judge(rows, *judged, resamples, seed) for judged in FOLLOWING]
 
 
 def _judge(

@@ -17,6 +17,7 @@ from lookaround.report import observations, paper
 from lookaround.report.observations import (
     PairMetrics,
     headline,
+    judge_following,
     judge_invariance,
     judge_observations,
 )
@@ -95,6 +96,27 @@ def _invariance_lines(judged: observations.Observation) -> list[str]:
         f"- **{judged.number}.** {judged.statement} **{judged.verdict.value}**{count}",
         *[_comparison(c) for c in comparisons],
     ]
+
+
+def _following_lines(judged: Sequence[observations.Observation]) -> list[str]:
+    if not any(o.comparisons for o in judged):
+        return []
+    lines = [
+        "",
+        "## Beyond the paper: following the vehicle through stops",
+        "",
+        "Each search that follows the vehicle's stops and changes of speed against the "
+        "paper's constant-speed search of the same direction, per representation, on AUC "
+        "and R@P=80% over all test queries (Table II's coverage and matched precision tell "
+        "apart what a search matches and how well).",
+        "",
+    ]
+    for o in judged:
+        held = sum(c.held for c in o.comparisons)
+        count = f" ({held} of {len(o.comparisons)} comparisons held)" if o.comparisons else ""
+        lines.append(f"- **{o.number}.** {o.statement} **{o.verdict.value}**{count}")
+        lines += [_comparison(c) for c in o.comparisons]
+    return lines
 
 
 def _headline_lines(pairs: Sequence[PairMetrics], resamples: int, seed: int) -> list[str]:
@@ -205,6 +227,7 @@ def write_report(
             lines += [f"![{caption}]({Path(link).as_posix()})", "", f"*{caption}*", ""]
     lines += _observation_lines(judged, resamples)
     lines += _invariance_lines(judge_invariance(pairs, resamples, seed))
+    lines += _following_lines(judge_following(pairs, resamples, seed))
     contests = observations.training_free_versus_networks(rows)
     if contests:
         won = sum(c.won for c in contests)
