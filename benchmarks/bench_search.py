@@ -5,9 +5,12 @@
 2. The speed-following search (``method="follow"``, moves 0..max_step rows per scan) vs
    the exact constant-speed search, both at W=60 on a 2000 x 2000 matrix, forward and
    both directions.
-3. The W-independent "lines" method on a structured 9000 x 9000 matrix (a synthetic
-   traversal pair, about one Oxford traversal each) at W=60 in both directions, and its
-   difference from the exact method on a slice of 600 queries against the full map.
+3. On a structured 9000 x 9000 matrix (a synthetic traversal pair, about one Oxford
+   traversal each) at W=60: the exact forward search against the straightforward loop
+   below (one query at a time, each trajectory summed over the whole map column by
+   column: the kernel the blocked one replaced), the same matches required; the
+   W-independent "lines" method in both directions, and its difference from the exact
+   method on a slice of 600 queries against the full map.
 
 Run: python benchmarks/bench_search.py [--quick]
 """
@@ -24,7 +27,8 @@ import numba
 import numpy as np
 
 from lookaround.evaluate import evaluate_matches
-from lookaround.match import difference_matrix, enhance_contrast, sequence_search
+from lookaround.match import difference_matrix, enhance_contrast, kernels, sequence_search
+from lookaround.match.settings import trajectory_offsets
 from lookaround.sim.synthetic import synthetic_pair
 
 # tests/reference.py, loaded from its file: tests/ is not a package and stays off sys.path
@@ -43,6 +47,53 @@ def best_of(repeats: int, fn, *args, **kwargs):
         result = fn(*args, **kwargs)
         best = min(best, time.perf_counter() - start)
     return best, result
+
+
+@numba.njit(cache=True, parallel=True)
+def straightforward_forward(ddt, offsets, rwindow):  # pragma: no cover - compiled
+    """The exact centred forward search of ``(n_query, n_map)`` ``ddt`` = ``DD.T`` with
+    ``(n_velocities, W + 1)`` ``offsets``, one query at a time in parallel: each
+    trajectory's sums over the whole map, column by column. Returns (index, score)."""
+    n_query, n_map = ddt.shape
+    W = offsets.shape[1] - 1
+    h = W // 2
+    index = np.full(n_query, -1)
+    score = np.full(n_query, np.nan)
+    whole = np.zeros(1, dtype=np.int64)
+    for q in numba.prange(h, n_query - h):
+        profile = np.full(n_map, np.inf)
+        total = np.empty(n_map)
+        for v in range(offsets.shape[0]):
+            o = offsets[v]
+            n = n_map - o[W]  # the anchors whose trajectory stays in the map
+            total[:n] = ddt[q - h, o[0] : o[0] + n]
+            for k in range(1, W + 1):
+                column = ddt[q - h + k, o[k] : o[k] + n]
+                for r in range(n):
+                    total[r] += column[r]
+            for r in range(n):
+                profile[r] = min(profile[r], total[r])
+        direction = np.ones(n_map, dtype=np.int8)
+        row, s, _ = kernels.select(profile, direction, whole, whole + n_map, whole, n_map, rwindow)
+        if row >= 0:
+            index[q], score[q] = min(row + h, n_map - 1), s
+    return index, score
+
+
+def exact_vs_straightforward(DD: np.ndarray, W: int) -> None:
+    n_map, n_query = DD.shape
+    sequence_search(DD[:300, :300], W=W, direction="forward")  # compile
+    offsets = trajectory_offsets(W, 0.8, 1.2)
+    straightforward_forward(np.ascontiguousarray(DD[:300, :300].T), offsets, 10)
+    t_new, new = best_of(1, sequence_search, DD, W=W, direction="forward")
+    start = time.perf_counter()
+    index, score = straightforward_forward(kernels.transpose(DD), offsets, 10)
+    t_old = time.perf_counter() - start
+    same = np.array_equal(new.index, index) and np.array_equal(new.score, score, equal_nan=True)
+    print(f"## exact forward, structured {n_map} x {n_query}, W={W}, v 0.8-1.2")
+    print(f"straightforward loop (baseline) {t_old:7.2f} s")
+    print(f"exact forward                   {t_new:7.2f} s   {t_old / t_new:6.1f}x faster")
+    print(f"same indices and scores: {same}")
 
 
 def exact_vs_numpy(n: int, repeats: int) -> None:
@@ -87,6 +138,7 @@ def lines_on_structured(n: int, W: int, R: int, n_compare: int, repeats: int) ->
     D = difference_matrix(pair.map_desc, pair.query_desc)
     t_diff = time.perf_counter() - start
     t_enh, DD = best_of(1, enhance_contrast, D, R=R)
+    exact_vs_straightforward(DD, W)
     sequence_search(DD[:300, :300], W=W, direction="both", method="lines")  # compile
     t_lines, lines = best_of(repeats, sequence_search, DD, W=W, direction="both", method="lines")
     print(f"## lines method, structured {n} x {n} (synthetic pair), W={W}, R={R}, both")

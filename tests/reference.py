@@ -3,7 +3,8 @@
 ``search_loop`` follows the written definition literally, one query, row and velocity at a
 time (as pySeqSLAM does); ``search_lines_loop`` does the same for the W-independent "lines"
 method; ``search_shift_add`` is the plain-numpy vectorisation (one shifted full-matrix add
-per trajectory step), which benchmarks/bench_search.py also uses as its baseline.
+per trajectory step), which benchmarks/bench_search.py also uses as its baseline;
+``profile_loop`` is the exact-trajectory profile of one window, one trajectory at a time.
 ``follow_costs_loop`` enumerates every path of the speed-following search, one move
 sequence at a time.
 ``patch_normalise_loop`` normalises one patch of one image at a time, as OpenSeqSLAM's
@@ -103,6 +104,29 @@ def search_loop(DD, W, vmin, vmax, rwindow, direction="forward", causal=False):
             score[q] = s
             dirs[q] = d[row]
     return index, score, dirs
+
+
+def profile_loop(columns, slots, offsets, signs, a, b):
+    """Exact-trajectory profile of anchors ``a .. b - 1`` over the window ``columns[slots]``
+    (``offsets``: ``(n_sets, n_trajectories, len(slots))`` rows relative to the anchor):
+    each trajectory summed oldest column first, in the columns' dtype; returns (profile,
+    direction), ``+inf`` and 0 where no trajectory stays in the map, ties to the first set."""
+    n_map = columns.shape[1]
+    anchors = np.arange(a, b)
+    profile = np.full(b - a, np.inf, dtype=columns.dtype)
+    direction = np.zeros(b - a, dtype=np.int8)
+    for set_offsets, sign in zip(offsets, signs, strict=True):
+        for o in set_offsets:
+            rows = anchors[:, None] + o[None, :]  # (anchors, steps)
+            inside = ((rows >= 0) & (rows < n_map)).all(axis=1)
+            rows = np.clip(rows, 0, n_map - 1)
+            total = columns[slots[0], rows[:, 0]].copy()
+            for k in range(1, len(slots)):
+                total += columns[slots[k], rows[:, k]]
+            total[~inside] = np.inf
+            better = total < profile
+            profile[better], direction[better] = total[better], sign
+    return profile, direction
 
 
 def search_lines_loop(DD, W, slopes, rwindow, direction, causal):

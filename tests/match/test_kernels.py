@@ -1,13 +1,14 @@
 """The shared kernels against their literal definitions: the selection rule over a profile
-given as intervals, the exact-trajectory profile over a window given by slots, the
-transpose."""
+given as intervals, the exact-trajectory profile over a window given by slots (blocked,
+over a tree of shared prefixes: bit for bit the plain sums), the transpose."""
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from reference import select_row
+from reference import profile_loop, select_row
 
 from lookaround.match import SearchConfig, kernels, trajectory_costs
+from lookaround.match.settings import trajectory_offsets
 
 
 def random_intervals(rng, n_map, n_max=4):
@@ -86,6 +87,89 @@ def test_region_profile_is_the_batch_trajectory_cost(seed, n_map, W, direction, 
             ahead[ok] = forward[rows[ok] - shift]
             want = np.where(ahead == profile, 1, -1)
         np.testing.assert_array_equal(dirs, np.where(np.isinf(profile), 0, want))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    n_map=st.integers(1, 3 * kernels.ROW_BLOCK),
+    W=st.integers(1, 3 * kernels.STEP_GROUP),
+    vmin=st.sampled_from([0.0, 0.5, 0.8, 1.0]),
+    spread=st.sampled_from([0.0, 0.4, 1.0]),
+    direction=st.sampled_from(["forward", "backward", "both"]),
+    causal=st.booleans(),
+    dtype=st.sampled_from([np.float64, np.float32]),
+)
+def test_region_profile_is_the_plain_sum_bit_for_bit(
+    seed, n_map, W, vmin, spread, direction, causal, dtype
+):
+    """Anchor blocks, tree levels, partial groups of steps and float32 columns: the costs
+    of summing each trajectory on its own, in the same order, and their direction."""
+    rng = np.random.default_rng(seed)
+    s = SearchConfig(W=W, vmin=vmin, vmax=vmin + spread, direction=direction, causal=causal)
+    store = rng.random((s.W + 4, n_map)).astype(dtype)
+    store[:, rng.random(n_map) < 0.1] = 0.5  # repeated values: ties between trajectories
+    slots = rng.permutation(s.W + 4)[: s.W + 1].astype(np.int64)
+    offsets = s.anchor_offsets()
+    lo, hi, starts = random_intervals(rng, n_map)
+    n = int((hi - lo).sum())
+    profile, dirs = np.empty(n, dtype=dtype), np.empty(n, dtype=np.int8)
+    kernels.region_profile(store, slots, offsets, s.signs, lo, hi, starts, profile, dirs)
+    for a, b, at in zip(lo, hi, starts, strict=True):
+        want, want_dirs = profile_loop(store, slots, offsets, s.signs, a, b)
+        np.testing.assert_array_equal(profile[at : at + b - a], want)
+        np.testing.assert_array_equal(dirs[at : at + b - a], want_dirs)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    n_map=st.integers(30, 2 * kernels.ROW_BLOCK + 40),
+    n_query=st.integers(1, 3 * kernels.QUERY_GROUP + 5),
+    W=st.integers(2, 20),
+    direction=st.sampled_from(["forward", "backward", "both"]),
+    causal=st.booleans(),
+    partial=st.booleans(),
+)
+def test_search_costs_are_the_plain_profiles(seed, n_map, n_query, W, direction, causal, partial):
+    """The batch search's groups of queries and its partial windows: every query's
+    profile is the plain sum over the columns its window has."""
+    rng = np.random.default_rng(seed)
+    s = SearchConfig(W=W, direction=direction, causal=causal, partial=partial)
+    DD = rng.random((n_map, n_query))
+    costs = trajectory_costs(DD, s)
+    offsets, columns = s.anchor_offsets(), np.ascontiguousarray(DD.T)
+    first_column = -s.W if causal else -s.half
+    for q in range(n_query):
+        first = q + first_column
+        k = np.arange(s.W + 1)
+        inside = (first + k >= 0) & (first + k < n_query)
+        if not (partial or inside.all()):
+            assert np.isnan(costs[:, q]).all()
+            continue
+        want, _ = profile_loop(
+            columns, first + k[inside], offsets[:, :, inside], s.signs, 0, n_map
+        )
+        np.testing.assert_array_equal(costs[:, q], want)
+
+
+def test_prefix_tree_holds_every_trajectory_once_and_shares_first_steps():
+    """W = 60, v 0.8-1.2: walking up from each leaf gives back the 25 trajectories, each
+    leaf's lowest and highest offset are its trajectory's, and the first level is shared."""
+    offsets = trajectory_offsets(60, 0.8, 1.2)[None]
+    tree, n_nodes = kernels.prefix_tree(offsets)
+    G, n_levels = kernels.STEP_GROUP, tree.shape[1]
+    widths = [min(G, 61 - g * G) for g in range(n_levels)]
+    paths = []
+    for leaf in range(n_nodes[0, -1]):
+        path, j = [], leaf
+        for g in range(n_levels - 1, -1, -1):
+            path[:0] = tree[0, g, j, 3 : 3 + widths[g]].tolist()
+            j = tree[0, g, j, 0]
+        assert tree[0, -1, leaf, 1] == min(path) and tree[0, -1, leaf, 2] == max(path)
+        paths.append(path)
+    assert sorted(paths) == sorted(offsets[0].tolist())
+    assert n_levels == -(-61 // G) and n_nodes[0, 0] < 25
 
 
 def test_transpose():

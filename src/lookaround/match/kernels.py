@@ -9,8 +9,9 @@ interval ``[0, n_map)`` at ``starts = [0]``. ``direction`` runs alongside the pr
 +1 where a forward trajectory attains the row's cost, -1 a backward one.
 
 - :func:`select`: the best row of a profile and its score (the selection rule).
-- :func:`interval_profile` (one interval, serial) and :func:`region_profile` (intervals in
-  parallel): the exact-trajectory profile over a window of columns given by slots.
+- :func:`prefix_tree`, :func:`interval_profile` (one interval, serial) and
+  :func:`region_profile` (intervals in parallel): the exact-trajectory profile over a
+  window of columns given by slots.
 - :func:`search_exact`: the batch exact search, one profile per query, in parallel.
 - :func:`search_lines` (batch) and :func:`advance_lines` (one column online): running
   window sums along digital lines.
@@ -90,62 +91,209 @@ def select(profile, direction, lo, hi, starts, n_map, rwindow):  # pragma: no co
     return best_row, score, int(direction[best_at])
 
 
+STEP_GROUP = 8
+"""Window steps summed per pass of :func:`interval_profile`: one load and one store of a
+partial sum per ``STEP_GROUP`` additions."""
+
+ROW_BLOCK = 256
+"""Anchor rows per block of :func:`interval_profile`: the block's partial sums and the
+window's rows under it stay in L2 while every trajectory is summed over them."""
+
+QUERY_GROUP = 8
+"""Consecutive queries whose profiles :func:`search_exact` computes block by block
+together: their windows share all but a few columns, read once into cache."""
+
+
+@numba.njit(cache=True)
+def prefix_tree(offsets):  # pragma: no cover - compiled
+    """The trajectories of each set as a tree of shared prefixes, :data:`STEP_GROUP` steps
+    per level: trajectories that visit the same rows over the window's first steps share
+    those steps' partial sums.
+
+    Args:
+        offsets: ``(n_sets, n_trajectories, n_steps)`` int64 row of each trajectory at
+            each window step relative to its anchor (``SearchConfig.anchor_offsets``).
+
+    Returns:
+        ``(tree, n_nodes)``. ``tree``: ``(n_sets, n_levels, n_trajectories, 3 +
+        STEP_GROUP)`` int64, ``n_levels = ceil(n_steps / STEP_GROUP)``; node ``j`` of level
+        ``g`` (``j < n_nodes[s, g]``) covers steps ``g * STEP_GROUP ..`` (at most
+        ``STEP_GROUP``) and holds ``(parent node at level g - 1 (-1 at level 0), lowest and
+        highest offset of its prefix, its steps' offsets)``. The last level's nodes are the
+        distinct trajectories.
+    """
+    G = STEP_GROUP
+    n_sets, n_traj, n_steps = offsets.shape
+    n_levels = (n_steps + G - 1) // G
+    tree = np.zeros((n_sets, n_levels, n_traj, 3 + G), dtype=np.int64)
+    n_nodes = np.zeros((n_sets, n_levels), dtype=np.int64)
+    node_of = np.empty((n_levels, n_traj), dtype=np.int64)  # each trajectory's node
+    first = np.empty(n_traj, dtype=np.int64)  # a trajectory of each node
+    for s in range(n_sets):
+        o = offsets[s]
+        for g in range(n_levels):
+            k0, k1 = g * G, min(n_steps, (g + 1) * G)
+            count = 0
+            for v in range(n_traj):
+                parent = node_of[g - 1, v] if g > 0 else -1
+                found = -1
+                for j in range(count):
+                    u = first[j]
+                    same = g == 0 or node_of[g - 1, u] == parent
+                    for k in range(k0, k1):
+                        same = same and o[u, k] == o[v, k]
+                    if same:
+                        found = j
+                        break
+                if found < 0:
+                    found, count = count, count + 1
+                    first[found] = v
+                    node = tree[s, g, found]
+                    node[0] = parent
+                    node[1] = tree[s, g - 1, parent, 1] if g > 0 else o[v, 0]
+                    node[2] = tree[s, g - 1, parent, 2] if g > 0 else o[v, 0]
+                    for k in range(k0, k1):
+                        node[1] = min(node[1], o[v, k])
+                        node[2] = max(node[2], o[v, k])
+                        node[3 + k - k0] = o[v, k]
+                node_of[g, v] = found
+            n_nodes[s, g] = count
+    return tree, n_nodes
+
+
+@numba.njit(cache=True, inline="always")
+def _step(columns, slots, node, k0, m, lo, hi):  # pragma: no cover - compiled
+    """The values under anchors ``lo .. hi - 1`` at window step ``k0 + m`` of ``node``."""
+    o = node[3 + m]
+    return columns[slots[k0 + m]][lo + o : hi + o]
+
+
 @numba.njit(cache=True)
 def interval_profile(
-    columns, slots, offsets, signs, a, b, profile, direction
+    columns, slots, tree, n_nodes, signs, a, b, profile, direction
 ):  # pragma: no cover - compiled
     """Lowest exact-trajectory cost of each anchor row ``a <= r < b``.
 
     Args:
         columns: ``(n_columns, n_map)`` column-major values (``DD.T`` or a cache of
-            enhanced columns).
+            enhanced columns), float64 or float32 (the sums are then float32).
         slots: ``(W + 1,)`` int64 rows of ``columns`` forming the window, oldest first.
-        offsets: ``(n_sets, n_trajectories, W + 1)`` int64 row of each trajectory at each
-            window column relative to its anchor (``SearchConfig.anchor_offsets``).
+        tree, n_nodes: :func:`prefix_tree` of the ``(n_sets, n_trajectories, W + 1)``
+            offsets: the row of each trajectory at each window column relative to its
+            anchor (``SearchConfig.anchor_offsets``).
         signs: ``(n_sets,)`` int8 direction of each trajectory set.
         a, b: the anchors, ``0 <= a <= b <= n_map``.
-        profile: ``(b - a,)`` output: the cost of anchor ``a + i`` at ``i``, summed oldest
-            column first; ``+inf`` where no trajectory stays inside the map.
+        profile: ``(b - a,)`` output: the cost of anchor ``a + i`` at ``i``; ``+inf`` where
+            no trajectory stays inside the map.
         direction: ``(b - a,)`` int8 output: its set's sign (ties keep the first set).
 
-    Loops run over contiguous slices so that LLVM vectorises them.
+    Every trajectory is summed oldest column first, one addition after another, so the
+    costs are those of the plain loop bit for bit. Anchors go in blocks of
+    :data:`ROW_BLOCK`; per block, each node of the tree adds its :data:`STEP_GROUP` steps to
+    its parent's partial sums in one contiguous loop that LLVM vectorises.
     """
-    n_sets, n_traj, n_steps = offsets.shape
+    sums = np.empty((3, tree.shape[2], ROW_BLOCK), dtype=columns.dtype)
+    for r0 in range(a, b, ROW_BLOCK):
+        r1 = min(b, r0 + ROW_BLOCK)
+        _block_profile(
+            columns,
+            slots,
+            tree,
+            n_nodes,
+            signs,
+            r0,
+            r1,
+            profile[r0 - a : r1 - a],
+            direction[r0 - a : r1 - a],
+            sums,
+        )
+
+
+@numba.njit(cache=True)
+def _block_profile(
+    columns, slots, tree, n_nodes, signs, r0, r1, profile, direction, sums
+):  # pragma: no cover - compiled
+    """:func:`interval_profile` of the anchors ``r0 <= r < r1`` (at most :data:`ROW_BLOCK`)
+    into ``profile`` and ``direction`` (``(r1 - r0,)``); ``sums``: ``(3, n_trajectories,
+    ROW_BLOCK)`` scratch of the columns' dtype: the partial sums of two tree levels, and a
+    second set's lowest costs. Minima and the direction's choice are branch-free loops."""
+    G = STEP_GROUP
+    n_sets, n_levels = tree.shape[0], tree.shape[1]
+    n_steps = slots.shape[0]
     n_map = columns.shape[1]
     profile[:] = np.inf
-    direction[:] = 0
-    acc = np.empty((n_traj, b - a))
-    va = np.empty(n_traj, dtype=np.int64)  # anchors whose trajectory stays in the map
-    vb = np.empty(n_traj, dtype=np.int64)
     for s in range(n_sets):
-        for v in range(n_traj):
-            va[v], vb[v] = a, b
-            for k in range(n_steps):
-                va[v] = max(va[v], -offsets[s, v, k])
-                vb[v] = min(vb[v], n_map - offsets[s, v, k])
-            vb[v] = max(vb[v], va[v])
-        for k in range(n_steps):
-            column = columns[slots[k]]
-            for v in range(n_traj):
-                o = offsets[s, v, k]
-                total = acc[v, va[v] - a : vb[v] - a]
-                values = column[va[v] + o : vb[v] + o]
-                if k == 0:
-                    for r in range(vb[v] - va[v]):
-                        total[r] = values[r]
+        for g in range(n_levels):
+            k0 = g * G
+            width = min(G, n_steps - k0)
+            for j in range(n_nodes[s, g]):
+                node = tree[s, g, j]
+                lo = max(r0, -node[1])  # the anchors whose prefix stays in the map
+                hi = min(r1, n_map - node[2])
+                n = hi - lo
+                if n <= 0:
+                    continue
+                total = sums[g % 2, j, lo - r0 : hi - r0]
+                parent = sums[(g + 1) % 2, max(node[0], 0), lo - r0 : hi - r0]
+                x0 = _step(columns, slots, node, k0, 0, lo, hi)
+                if width == G:  # left to right: the order of the plain loop
+                    x1 = _step(columns, slots, node, k0, 1, lo, hi)
+                    x2 = _step(columns, slots, node, k0, 2, lo, hi)
+                    x3 = _step(columns, slots, node, k0, 3, lo, hi)
+                    x4 = _step(columns, slots, node, k0, 4, lo, hi)
+                    x5 = _step(columns, slots, node, k0, 5, lo, hi)
+                    x6 = _step(columns, slots, node, k0, 6, lo, hi)
+                    x7 = _step(columns, slots, node, k0, 7, lo, hi)
+                    if g == 0:
+                        for i in range(n):
+                            total[i] = (
+                                x0[i] + x1[i] + x2[i] + x3[i] + x4[i] + x5[i] + x6[i] + x7[i]
+                            )
+                    else:
+                        for i in range(n):
+                            total[i] = (
+                                parent[i]
+                                + x0[i]
+                                + x1[i]
+                                + x2[i]
+                                + x3[i]
+                                + x4[i]
+                                + x5[i]
+                                + x6[i]
+                                + x7[i]
+                            )
+                    continue
+                if g == 0:
+                    for i in range(n):
+                        total[i] = x0[i]
                 else:
-                    for r in range(vb[v] - va[v]):
-                        total[r] += values[r]
+                    for i in range(n):
+                        total[i] = parent[i] + x0[i]
+                for m in range(1, width):
+                    x = _step(columns, slots, node, k0, m, lo, hi)
+                    for i in range(n):
+                        total[i] += x[i]
+        # the set's lowest cost per anchor: into the profile (first set) or beside it
+        g = n_levels - 1
+        low = profile if s == 0 else sums[2, 0, : r1 - r0]
+        if s > 0:
+            low[:] = np.inf
+        for j in range(n_nodes[s, g]):  # the trajectories
+            node = tree[s, g, j]
+            lo = max(r0, -node[1])
+            hi = max(min(r1, n_map - node[2]), lo)
+            total = sums[g % 2, j, lo - r0 : hi - r0]
+            best = low[lo - r0 : hi - r0]
+            for i in range(hi - lo):
+                best[i] = min(best[i], total[i])
         sign = signs[s]
-        for v in range(n_traj):
-            total = acc[v, va[v] - a : vb[v] - a]
-            best = profile[va[v] - a : vb[v] - a]
-            best_dir = direction[va[v] - a : vb[v] - a]
-            for r in range(vb[v] - va[v]):
-                if total[r] < best[r]:  # strict: ties stay with the first set
-                    best[r] = total[r]
-                    best_dir[r] = sign
-    return
+        for i in range(r1 - r0):  # strict: ties stay with the first set
+            if s == 0:
+                direction[i] = sign if low[i] < np.inf else 0
+            else:
+                better = low[i] < profile[i]
+                direction[i] = sign if better else direction[i]
+                profile[i] = low[i] if better else profile[i]
 
 
 @numba.njit(cache=True, parallel=True)
@@ -153,13 +301,16 @@ def region_profile(
     columns, slots, offsets, signs, lo, hi, starts, profile, direction
 ):  # pragma: no cover - compiled
     """:func:`interval_profile` of every interval ``[lo[i], hi[i])``, in parallel, into
-    ``profile`` and ``direction`` packed at ``starts`` (see the module docstring)."""
+    ``profile`` and ``direction`` packed at ``starts`` (see the module docstring);
+    ``offsets``: ``(n_sets, n_trajectories, len(slots))`` as ``SearchConfig.anchor_offsets``."""
+    tree, n_nodes = prefix_tree(offsets)
     for i in numba.prange(lo.shape[0]):
         n = hi[i] - lo[i]
         interval_profile(
             columns,
             slots,
-            offsets,
+            tree,
+            n_nodes,
             signs,
             lo[i],
             hi[i],
@@ -205,11 +356,11 @@ def search_exact(
     dirs,
     profiles,
 ):  # pragma: no cover - compiled
-    """The exact search of queries ``q_lo <= q < q_hi``, in parallel over queries.
+    """The exact search of queries ``q_lo <= q < q_hi``, in parallel.
 
     Args:
         ddt: ``(n_query, n_map)`` ``DD.T`` (query-major).
-        offsets, signs: as :func:`interval_profile`.
+        offsets, signs: as :func:`region_profile`.
         first_column: the window of query ``q`` is columns ``q + first_column ..
             q + first_column + W``.
         index_shift: added to the best anchor row to give the reported index (clipped).
@@ -220,23 +371,79 @@ def search_exact(
             searched queries that have a match.
         profiles: ``(n_query, n_map)`` output of every profile, or a ``(0, 1)`` placeholder
             when they are not wanted.
+
+    Full windows go in groups of :data:`QUERY_GROUP` consecutive queries, block by block
+    of anchor rows, so the columns the group shares are read from cache; partial windows
+    (their own trajectory tree) one by one.
     """
     n_query, n_map = ddt.shape
     n_steps = offsets.shape[2]
-    whole = np.zeros(1, dtype=np.int64)
-    end = np.full(1, n_map, dtype=np.int64)
-    for q in numba.prange(q_lo, q_hi):
+    tree, n_nodes = prefix_tree(offsets)
+    # the queries whose window lies inside the columns: [full_lo, full_hi)
+    full_lo = min(max(q_lo, -first_column), q_hi)
+    full_hi = max(min(q_hi, n_query - n_steps + 1 - first_column), full_lo)
+    n_before = full_lo - q_lo
+    for i in numba.prange(n_before + q_hi - full_hi):  # partial windows
+        q = q_lo + i if i < n_before else full_hi + i - n_before
         first = q + first_column
         k_lo, k_hi = _window_steps(first, n_steps, n_query, partial)
-        slots = np.arange(first + k_lo, first + k_hi)
+        part_tree, part_nodes = prefix_tree(np.ascontiguousarray(offsets[:, :, k_lo:k_hi]))
         profile = np.empty(n_map)
         direction = np.empty(n_map, dtype=np.int8)
-        steps = offsets[:, :, k_lo:k_hi]
-        interval_profile(ddt, slots, steps, signs, 0, n_map, profile, direction)
-        if profiles.shape[0] > 0:
-            profiles[q] = profile
-        match = select(profile, direction, whole, end, whole, n_map, rwindow)
-        _record(q, match, index_shift, n_map, index, score, dirs)
+        slots = np.arange(first + k_lo, first + k_hi)
+        interval_profile(ddt, slots, part_tree, part_nodes, signs, 0, n_map, profile, direction)
+        _finish(q, profile, direction, index_shift, rwindow, index, score, dirs, profiles)
+    n_groups = (full_hi - full_lo + QUERY_GROUP - 1) // QUERY_GROUP
+    for g in numba.prange(n_groups):
+        qa = full_lo + g * QUERY_GROUP
+        qb = min(full_hi, qa + QUERY_GROUP)
+        profile = np.empty((qb - qa, n_map))
+        direction = np.empty((qb - qa, n_map), dtype=np.int8)
+        sums = np.empty((3, tree.shape[2], ROW_BLOCK))
+        columns = np.arange(qa + first_column, qb - 1 + first_column + n_steps)
+        for r0 in range(0, n_map, ROW_BLOCK):
+            r1 = min(n_map, r0 + ROW_BLOCK)
+            for q in range(qa, qb):
+                _block_profile(
+                    ddt,
+                    columns[q - qa : q - qa + n_steps],
+                    tree,
+                    n_nodes,
+                    signs,
+                    r0,
+                    r1,
+                    profile[q - qa, r0:r1],
+                    direction[q - qa, r0:r1],
+                    sums,
+                )
+        for q in range(qa, qb):
+            _finish(
+                q,
+                profile[q - qa],
+                direction[q - qa],
+                index_shift,
+                rwindow,
+                index,
+                score,
+                dirs,
+                profiles,
+            )
+
+
+@numba.njit(cache=True)
+def _finish(
+    q, profile, direction, index_shift, rwindow, index, score, dirs, profiles
+):  # pragma: no cover - compiled
+    """Keep query ``q``'s ``(n_map,)`` profile if ``profiles`` is not the placeholder, and
+    record its match (:func:`select` over the whole map, :func:`_record`)."""
+    n_map = profile.shape[0]
+    if profiles.shape[0] > 0:
+        profiles[q] = profile
+    whole = np.zeros(1, dtype=np.int64)
+    match = select(
+        profile, direction, whole, np.full(1, n_map, dtype=np.int64), whole, n_map, rwindow
+    )
+    _record(q, match, index_shift, n_map, index, score, dirs)
 
 
 @numba.njit(cache=True, parallel=True)
