@@ -93,7 +93,7 @@ def exact_vs_straightforward(DD: np.ndarray, W: int) -> None:
     print(f"## exact forward, structured {n_map} x {n_query}, W={W}, v 0.8-1.2")
     print(f"straightforward loop (baseline) {t_old:7.2f} s")
     print(f"exact forward                   {t_new:7.2f} s   {t_old / t_new:6.1f}x faster")
-    print(f"same indices and scores: {same}")
+    print(f"same indices and scores: {same}\n")
 
 
 def exact_vs_numpy(n: int, repeats: int) -> None:

@@ -1,6 +1,7 @@
 """The shared kernels against their literal definitions: the selection rule over a profile
 given as intervals, the exact-trajectory profile over a window given by slots (blocked,
-over a tree of shared prefixes: bit for bit the plain sums), the transpose."""
+over a tree of shared prefixes: bit for bit the plain sums), the enhancement of one
+column, the transpose."""
 
 import numpy as np
 from hypothesis import given, settings
@@ -170,6 +171,26 @@ def test_prefix_tree_holds_every_trajectory_once_and_shares_first_steps():
         paths.append(path)
     assert sorted(paths) == sorted(offsets[0].tolist())
     assert n_levels == -(-61 // G) and n_nodes[0, 0] < 25
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    n=st.integers(2, 2 * kernels.ROW_CHUNK + 50),  # a map has R >= 2 rows
+    half=st.integers(1, 20),
+    runs=st.booleans(),
+)
+def test_enhance_column_is_the_matrix_kernel_bit_for_bit(seed, n, half, runs):
+    """Chunks, the rows near the ends, windows without spread (runs of one value)."""
+    rng = np.random.default_rng(seed)
+    x = rng.random(n)
+    if runs:
+        x = np.repeat(rng.random(n // 30 + 1), 30)[:n]
+    want = np.empty((n, 1))
+    kernels.enhance_rows(np.ascontiguousarray(x[:, None]), half, want)
+    out = np.empty(n)
+    kernels.enhance_column(x, half, out)
+    np.testing.assert_array_equal(out, want[:, 0])
 
 
 def test_transpose():

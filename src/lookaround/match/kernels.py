@@ -35,6 +35,9 @@ import numpy as np
 COLUMN_BLOCK = 256
 """Query columns per block of :func:`enhance_rows`: a window of rows then fits in cache."""
 
+ROW_CHUNK = 4096
+"""Rows per parallel chunk of :func:`enhance_column`."""
+
 CANCELLATION_LIMIT = 1e-4
 """Squared distances below this fraction of ``|a|^2 + |b|^2`` are recomputed from the
 differences: the expansion ``|a|^2 + |b|^2 - 2ab`` has an absolute error of about
@@ -771,35 +774,52 @@ def advance_lines(sums, new, old, floors, signs, has_previous, full, rwindow):  
     profile = np.full(n_map, np.inf)
     direction = np.zeros(n_map, dtype=np.int8)
     shifted = np.empty(n_map)
+    low = np.empty(n_map)  # one set's lowest sums
     for s in range(n_sets):
         sign = signs[s]
+        low[:] = np.inf
         for j in range(n_slopes):
             line = sums[s, j]
             step = sign * (floors[j, 0] - floors[j, 1]) if has_previous else 0
             # the line now at row e was at row e - step in the previous column
-            for e in range(n_map):
-                p = e - step
-                shifted[e] = line[p] if 0 <= p < n_map else 0.0
+            lo, hi = _shifted_rows(step, n_map)
+            shifted[:lo] = 0.0
+            shifted[hi:] = 0.0
+            shifted[lo:hi] = line[lo - step : hi - step]
             for e in range(n_map):
                 line[e] = shifted[e] + new[e]
             if old.shape[0] > 0:  # the column leaving the window
                 back = sign * (floors[j, 0] - floors[j, 2])
-                for e in range(n_map):
-                    p = e - back
-                    if 0 <= p < n_map:
-                        line[e] -= old[p]
+                lo, hi = _shifted_rows(back, n_map)
+                target = line[lo:hi]
+                leaving = old[lo - back : hi - back]
+                for e in range(hi - lo):
+                    target[e] -= leaving[e]
             if full:
                 reach = sign * (floors[j, 0] - floors[j, 3])  # rows covered by the window
-                for e in range(max(0, reach), min(n_map, n_map + reach)):
-                    if line[e] < profile[e]:  # strict: ties stay with the first set
-                        profile[e] = line[e]
-                        direction[e] = sign
+                lo, hi = _shifted_rows(reach, n_map)
+                best = low[lo:hi]
+                sums_in = line[lo:hi]
+                for e in range(hi - lo):
+                    best[e] = min(best[e], sums_in[e])
+        if full:  # branch-free: strict, ties stay with the first set
+            for e in range(n_map):
+                better = low[e] < profile[e]
+                direction[e] = sign if better else direction[e]
+                profile[e] = low[e] if better else profile[e]
     if not full:
         return -1, np.nan, 0
     whole = np.zeros(1, dtype=np.int64)
     return select(
         profile, direction, whole, np.full(1, n_map, dtype=np.int64), whole, n_map, rwindow
     )
+
+
+@numba.njit(cache=True)
+def _shifted_rows(shift, n_map):  # pragma: no cover - compiled
+    """``(lo, hi)``: the rows ``e`` with ``0 <= e - shift < n_map``, ``0 <= lo <= hi <= n_map``."""
+    lo = min(max(0, shift), n_map)
+    return lo, max(min(n_map, n_map + shift), lo)
 
 
 @numba.njit(cache=True, parallel=True)
@@ -848,13 +868,49 @@ def enhance_rows(D, half, out):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, parallel=True)
 def enhance_column(x, half, out):  # pragma: no cover - compiled
-    """One column ``(n_map,)`` of :func:`enhance_rows`, into ``out``, parallel over rows.
+    """One column ``(n_map,)`` of :func:`enhance_rows`, into ``out``, in parallel over
+    chunks of :data:`ROW_CHUNK` rows.
 
-    Same arithmetic, in the same order, as the matrix kernel, so the values are identical.
+    Same arithmetic, in the same order, as the matrix kernel (:func:`standardise` per row),
+    so the values are identical; the rows whose window is whole go in lockstep, which
+    LLVM vectorises.
     """
     n = x.shape[0]
-    for i in numba.prange(n):
-        out[i] = standardise(x, max(0, i - half), min(n - 1, i + half), i)
+    n_chunks = (n + ROW_CHUNK - 1) // ROW_CHUNK
+    for c in numba.prange(n_chunks):
+        a, b = c * ROW_CHUNK, min(n, (c + 1) * ROW_CHUNK)
+        lo = min(max(a, half), b)  # rows lo .. hi - 1 have the whole window
+        hi = max(min(b, n - half), lo)
+        for i in range(a, lo):
+            out[i] = standardise(x, max(0, i - half), min(n - 1, i + half), i)
+        for i in range(hi, b):
+            out[i] = standardise(x, max(0, i - half), min(n - 1, i + half), i)
+        # the others row by row in lockstep: window offset j outer, rows inner
+        m, count = hi - lo, 2 * half + 1
+        mean = np.zeros(m)
+        var = np.zeros(m)
+        spread = np.zeros(m, dtype=np.bool_)
+        top = x[lo - half : hi - half]
+        for j in range(count):
+            row = x[lo - half + j : hi - half + j]
+            for i in range(m):
+                mean[i] += row[i]
+                spread[i] |= row[i] != top[i]
+        for i in range(m):
+            mean[i] /= count
+        for j in range(count):
+            row = x[lo - half + j : hi - half + j]
+            for i in range(m):
+                dev = row[i] - mean[i]
+                var[i] += dev * dev
+        centre = x[lo:hi]
+        target = out[lo:hi]
+        for i in range(m):
+            scale = np.sqrt(var[i] / (count - 1))
+            if not spread[i] or scale == 0.0:  # no spread, or it underflows to 0
+                target[i] = 0.0
+            else:
+                target[i] = (centre[i] - mean[i]) / scale
 
 
 @numba.njit(cache=True)
