@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from reference import profile_loop, select_row
 
 from lookaround.match import SearchConfig, kernels, trajectory_costs
+from lookaround.match.search import _float32_pass
 from lookaround.match.settings import trajectory_offsets
 
 
@@ -93,7 +94,7 @@ def test_region_profile_is_the_batch_trajectory_cost(seed, n_map, W, direction, 
 @settings(max_examples=60, deadline=None)
 @given(
     seed=st.integers(0, 10**6),
-    n_map=st.integers(1, 3 * kernels.ROW_BLOCK),
+    n_map=st.integers(1, 3 * kernels.BLOCK_BYTES // 4),  # float32 blocks too
     W=st.integers(1, 3 * kernels.STEP_GROUP),
     vmin=st.sampled_from([0.0, 0.5, 0.8, 1.0]),
     spread=st.sampled_from([0.0, 0.4, 1.0]),
@@ -125,7 +126,7 @@ def test_region_profile_is_the_plain_sum_bit_for_bit(
 @settings(max_examples=25, deadline=None)
 @given(
     seed=st.integers(0, 10**6),
-    n_map=st.integers(30, 2 * kernels.ROW_BLOCK + 40),
+    n_map=st.integers(30, 2 * kernels.BLOCK_BYTES // 8 + 40),
     n_query=st.integers(1, 3 * kernels.QUERY_GROUP + 5),
     W=st.integers(2, 20),
     direction=st.sampled_from(["forward", "backward", "both"]),
@@ -152,6 +153,56 @@ def test_search_costs_are_the_plain_profiles(seed, n_map, n_query, W, direction,
             columns, first + k[inside], offsets[:, :, inside], s.signs, 0, n_map
         )
         np.testing.assert_array_equal(costs[:, q], want)
+
+
+def _exact_search(DD, s, float32):
+    """``kernels.search_exact`` over ``DD`` with or without the float32 pass."""
+    ddt = kernels.transpose(DD)
+    n_map, n_query = DD.shape
+    rough, error = _float32_pass(ddt, s.W + 1, keep_costs=not float32)
+    assert (rough.shape[0] > 0) == float32
+    out = np.full(n_query, -1), np.full(n_query, np.nan), np.zeros(n_query, dtype=np.int8)
+    first_column, q_lo, q_hi = (
+        (-s.W, s.W, n_query) if s.causal else (-s.half, s.half, n_query - s.half)
+    )
+    if s.partial:
+        q_lo, q_hi = 0, n_query
+    shift = int(s.signs[0]) * s.half if len(s.signs) == 1 and not s.causal else 0
+    kernels.search_exact(ddt, rough, error, s.anchor_offsets(), s.signs, first_column, q_lo,
+                         q_hi, shift, s.rwindow, s.partial, *out, np.empty((0, 1)))  # fmt: skip
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 10**6),
+    n_map=st.integers(12, 700),
+    n_query=st.integers(1, 3 * kernels.QUERY_GROUP + 5),
+    W=st.integers(2, 30),
+    rwindow=st.integers(0, 12),
+    direction=st.sampled_from(["forward", "backward", "both"]),
+    causal=st.booleans(),
+    partial=st.booleans(),
+    values=st.sampled_from(["random", "levels", "near ties", "large", "flat"]),
+)
+def test_float32_pass_gives_the_float64_matches_bit_for_bit(
+    seed, n_map, n_query, W, rwindow, direction, causal, partial, values
+):
+    """Rows, scores and directions, whether the float64 pass refines a few rows, finds
+    ties, or sums the whole profile (costs that float32 cannot tell apart)."""
+    rng = np.random.default_rng(seed)
+    s = SearchConfig(W=W, rwindow=rwindow, direction=direction, causal=causal, partial=partial)
+    DD = {
+        "random": lambda: rng.random((n_map, n_query)),
+        "levels": lambda: rng.integers(0, 3, (n_map, n_query)) * 0.5,  # exact ties
+        "near ties": lambda: (
+            rng.integers(0, 4, (n_map, n_query)) * 0.25 + 1e-9 * rng.random((n_map, n_query))
+        ),
+        "large": lambda: 1e6 * rng.random((n_map, n_query)) + 1e3,
+        "flat": lambda: np.full((n_map, n_query), 0.7),  # every row ties: the whole profile
+    }[values]()
+    for got, want in zip(_exact_search(DD, s, True), _exact_search(DD, s, False), strict=True):
+        np.testing.assert_array_equal(got, want)
 
 
 def test_prefix_tree_holds_every_trajectory_once_and_shares_first_steps():

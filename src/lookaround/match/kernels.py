@@ -85,22 +85,32 @@ def select(profile, direction, lo, hi, starts, n_map, rwindow):  # pragma: no co
             second = min(second, profile[base + r])
         for r in range(max(lo[i], end), hi[i]):
             second = min(second, profile[base + r])
+    return best_row, _score(best, second, first, end, n_map), int(direction[best_at])
+
+
+@numba.njit(cache=True)
+def _score(best, second, first, end, n_map):  # pragma: no cover - compiled
+    """:func:`select`'s score of a best cost whose exclusion window is rows ``[first,
+    end)``, against the second best outside it."""
     if first == 0 and end == n_map:
-        score = np.nan
-    elif second == 0.0:
-        score = 1.0
-    else:
-        score = best / second
-    return best_row, score, int(direction[best_at])
+        return np.nan
+    if second == 0.0:
+        return 1.0
+    return best / second
 
 
 STEP_GROUP = 8
 """Window steps summed per pass of :func:`interval_profile`: one load and one store of a
 partial sum per ``STEP_GROUP`` additions."""
 
-ROW_BLOCK = 256
-"""Anchor rows per block of :func:`interval_profile`: the block's partial sums and the
+BLOCK_BYTES = 2048
+"""Bytes of one trajectory's partial sums per block of anchor rows in
+:func:`interval_profile` (256 float64 rows, 512 float32): the block's sums and the
 window's rows under it stay in L2 while every trajectory is summed over them."""
+
+REFINED_ROWS = 64
+"""Rows :func:`search_exact` sums again in float64 per query and selection step, at most;
+more (a flat profile) and it sums the whole float64 profile."""
 
 QUERY_GROUP = 8
 """Consecutive queries whose profiles :func:`search_exact` computes block by block
@@ -192,12 +202,13 @@ def interval_profile(
 
     Every trajectory is summed oldest column first, one addition after another, so the
     costs are those of the plain loop bit for bit. Anchors go in blocks of
-    :data:`ROW_BLOCK`; per block, each node of the tree adds its :data:`STEP_GROUP` steps to
+    :data:`BLOCK_BYTES`; per block, each node of the tree adds its :data:`STEP_GROUP` steps to
     its parent's partial sums in one contiguous loop that LLVM vectorises.
     """
-    sums = np.empty((3, tree.shape[2], ROW_BLOCK), dtype=columns.dtype)
-    for r0 in range(a, b, ROW_BLOCK):
-        r1 = min(b, r0 + ROW_BLOCK)
+    block = BLOCK_BYTES // columns.itemsize
+    sums = np.empty((3, tree.shape[2], block), dtype=columns.dtype)
+    for r0 in range(a, b, block):
+        r1 = min(b, r0 + block)
         _block_profile(
             columns,
             slots,
@@ -216,9 +227,9 @@ def interval_profile(
 def _block_profile(
     columns, slots, tree, n_nodes, signs, r0, r1, profile, direction, sums
 ):  # pragma: no cover - compiled
-    """:func:`interval_profile` of the anchors ``r0 <= r < r1`` (at most :data:`ROW_BLOCK`)
+    """:func:`interval_profile` of the anchors ``r0 <= r < r1`` (at most ``block``)
     into ``profile`` and ``direction`` (``(r1 - r0,)``); ``sums``: ``(3, n_trajectories,
-    ROW_BLOCK)`` scratch of the columns' dtype: the partial sums of two tree levels, and a
+    block)`` scratch of the columns' dtype: the partial sums of two tree levels, and a
     second set's lowest costs. Minima and the direction's choice are branch-free loops."""
     G = STEP_GROUP
     n_sets, n_levels = tree.shape[0], tree.shape[1]
@@ -346,6 +357,8 @@ def _record(q, match, index_shift, n_map, index, score, dirs):  # pragma: no cov
 @numba.njit(cache=True, parallel=True)
 def search_exact(
     ddt,
+    rough,
+    error,
     offsets,
     signs,
     first_column,
@@ -363,6 +376,12 @@ def search_exact(
 
     Args:
         ddt: ``(n_query, n_map)`` ``DD.T`` (query-major).
+        rough: ``ddt`` as float32, or a ``(0, 1)`` placeholder: then the full windows'
+            profiles are summed in float32 and only the rows that could be the best or the
+            second best are summed again in float64 (:func:`_refined_match`), which gives
+            the float64 matches bit for bit.
+        error: a bound on the difference between any trajectory's float32 and float64
+            sums (``rough`` given).
         offsets, signs: as :func:`region_profile`.
         first_column: the window of query ``q`` is columns ``q + first_column ..
             q + first_column + W``.
@@ -372,12 +391,12 @@ def search_exact(
             has (the trajectories summed over those columns only).
         index, score, dirs: ``(n_query,)`` outputs (int64, float64, int8), written at the
             searched queries that have a match.
-        profiles: ``(n_query, n_map)`` output of every profile, or a ``(0, 1)`` placeholder
-            when they are not wanted.
+        profiles: ``(n_query, n_map)`` output of every float64 profile, or a ``(0, 1)``
+            placeholder when they are not wanted (they are not, with ``rough``).
 
     Full windows go in groups of :data:`QUERY_GROUP` consecutive queries, block by block
     of anchor rows, so the columns the group shares are read from cache; partial windows
-    (their own trajectory tree) one by one.
+    (their own trajectory tree) one by one, in float64.
     """
     n_query, n_map = ddt.shape
     n_steps = offsets.shape[2]
@@ -400,37 +419,136 @@ def search_exact(
     for g in numba.prange(n_groups):
         qa = full_lo + g * QUERY_GROUP
         qb = min(full_hi, qa + QUERY_GROUP)
-        profile = np.empty((qb - qa, n_map))
-        direction = np.empty((qb - qa, n_map), dtype=np.int8)
-        sums = np.empty((3, tree.shape[2], ROW_BLOCK))
         columns = np.arange(qa + first_column, qb - 1 + first_column + n_steps)
-        for r0 in range(0, n_map, ROW_BLOCK):
-            r1 = min(n_map, r0 + ROW_BLOCK)
+        direction = np.empty((qb - qa, n_map), dtype=np.int8)
+        if rough.shape[0] > 0:
+            low = np.empty((qb - qa, n_map), dtype=np.float32)
+            _group_profiles(rough, columns, tree, n_nodes, signs, low, direction)
             for q in range(qa, qb):
-                _block_profile(
-                    ddt,
-                    columns[q - qa : q - qa + n_steps],
-                    tree,
-                    n_nodes,
-                    signs,
-                    r0,
-                    r1,
-                    profile[q - qa, r0:r1],
-                    direction[q - qa, r0:r1],
-                    sums,
+                slots = columns[q - qa : q - qa + n_steps]
+                match = _refined_match(
+                    ddt, slots, tree, n_nodes, signs, low[q - qa], error, rwindow
                 )
-        for q in range(qa, qb):
-            _finish(
-                q,
-                profile[q - qa],
-                direction[q - qa],
-                index_shift,
-                rwindow,
-                index,
-                score,
-                dirs,
-                profiles,
+                _record(q, match, index_shift, n_map, index, score, dirs)
+        else:
+            profile = np.empty((qb - qa, n_map))
+            _group_profiles(ddt, columns, tree, n_nodes, signs, profile, direction)
+            for q in range(qa, qb):
+                _finish(
+                    q,
+                    profile[q - qa],
+                    direction[q - qa],
+                    index_shift,
+                    rwindow,
+                    index,
+                    score,
+                    dirs,
+                    profiles,
+                )
+
+
+@numba.njit(cache=True)
+def _group_profiles(
+    columns, slots, tree, n_nodes, signs, profile, direction
+):  # pragma: no cover - compiled
+    """The profiles of ``n_group`` consecutive windows, ``slots[i : i + n_steps]`` for
+    window ``i``, into ``(n_group, n_map)`` ``profile`` (the columns' dtype) and
+    ``direction``, block by block of anchor rows (:data:`BLOCK_BYTES`), every window per
+    block."""
+    n_group, n_map = profile.shape
+    n_steps = slots.shape[0] - n_group + 1
+    block = BLOCK_BYTES // columns.itemsize
+    sums = np.empty((3, tree.shape[2], block), dtype=columns.dtype)
+    for r0 in range(0, n_map, block):
+        r1 = min(n_map, r0 + block)
+        for i in range(n_group):
+            _block_profile(
+                columns,
+                slots[i : i + n_steps],
+                tree,
+                n_nodes,
+                signs,
+                r0,
+                r1,
+                profile[i, r0:r1],
+                direction[i, r0:r1],
+                sums,
             )
+
+
+@numba.njit(cache=True)
+def _refined_match(
+    ddt, slots, tree, n_nodes, signs, rough, error, rwindow
+):  # pragma: no cover - compiled
+    """:func:`select` over the whole map of the float64 profile of the window ``slots``,
+    from ``rough``, its ``(n_map,)`` float32 profile, within ``error`` of it at every row.
+
+    The best row is among the rows whose rough cost is within ``2 * error`` of the rough
+    minimum, and the second best among those outside its exclusion window within ``2 *
+    error`` of the rough minimum there: only those are summed in float64. Where either
+    holds more than :data:`REFINED_ROWS` rows, the whole float64 profile is computed.
+    Returns ``(row, score, direction)``.
+    """
+    n_map = rough.shape[0]
+    low = np.inf
+    for r in range(n_map):
+        low = min(low, rough[r])
+    if low == np.inf:
+        return -1, np.nan, 0
+    best, row, sign = _lowest_exact(ddt, slots, tree, n_nodes, signs, rough, low + 2 * error, 0, 0)
+    if row < 0:
+        return _whole_match(ddt, slots, tree, n_nodes, signs, rwindow)
+    first = max(0, row - rwindow // 2)
+    end = min(n_map, row + rwindow // 2)
+    low = np.inf
+    for r in range(first):
+        low = min(low, rough[r])
+    for r in range(end, n_map):
+        low = min(low, rough[r])
+    second = np.inf
+    if low < np.inf:
+        second, at, _ = _lowest_exact(
+            ddt, slots, tree, n_nodes, signs, rough, low + 2 * error, first, end
+        )
+        if at < 0:
+            return _whole_match(ddt, slots, tree, n_nodes, signs, rwindow)
+    return row, _score(best, second, first, end, n_map), sign
+
+
+@numba.njit(cache=True)
+def _lowest_exact(
+    ddt, slots, tree, n_nodes, signs, rough, threshold, skip_lo, skip_hi
+):  # pragma: no cover - compiled
+    """``(cost, row, direction)``: the lowest float64 cost (lowest row on a tie) among
+    the rows outside ``[skip_lo, skip_hi)`` whose ``rough`` cost is ``<= threshold``;
+    row -1 when they are more than :data:`REFINED_ROWS`."""
+    n_map = rough.shape[0]
+    count = 0
+    for r in range(n_map):
+        count += (r < skip_lo or r >= skip_hi) and rough[r] <= threshold
+    if count > REFINED_ROWS:
+        return np.inf, -1, 0
+    cost = np.empty(1)
+    sign = np.empty(1, dtype=np.int8)
+    sums = np.empty((3, tree.shape[2], 1))
+    best, best_row, best_sign = np.inf, -1, 0
+    for r in range(n_map):
+        if (r < skip_lo or r >= skip_hi) and rough[r] <= threshold:
+            _block_profile(ddt, slots, tree, n_nodes, signs, r, r + 1, cost, sign, sums)
+            if cost[0] < best:
+                best, best_row, best_sign = cost[0], r, int(sign[0])
+    return best, best_row, best_sign
+
+
+@numba.njit(cache=True)
+def _whole_match(ddt, slots, tree, n_nodes, signs, rwindow):  # pragma: no cover - compiled
+    """:func:`select` over the whole float64 profile of the window ``slots``."""
+    n_map = ddt.shape[1]
+    profile = np.empty(n_map)
+    direction = np.empty(n_map, dtype=np.int8)
+    interval_profile(ddt, slots, tree, n_nodes, signs, 0, n_map, profile, direction)
+    whole = np.zeros(1, dtype=np.int64)
+    return select(profile, direction, whole, whole + n_map, whole, n_map, rwindow)
 
 
 @numba.njit(cache=True)
