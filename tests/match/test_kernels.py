@@ -211,7 +211,7 @@ def test_prefix_tree_holds_every_trajectory_once_and_shares_first_steps():
     offsets = trajectory_offsets(60, 0.8, 1.2)[None]
     tree, n_nodes = kernels.prefix_tree(offsets)
     G, n_levels = kernels.STEP_GROUP, tree.shape[1]
-    widths = [min(G, 61 - g * G) for g in range(n_levels)]
+    widths = [61 - G * (n_levels - 1)] + [G] * (n_levels - 1)  # the first level: the rest
     paths = []
     for leaf in range(n_nodes[0, -1]):
         path, j = [], leaf

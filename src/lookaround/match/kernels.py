@@ -130,22 +130,22 @@ def prefix_tree(offsets):  # pragma: no cover - compiled
     Returns:
         ``(tree, n_nodes)``. ``tree``: ``(n_sets, n_levels, n_trajectories, 3 +
         STEP_GROUP)`` int64, ``n_levels = ceil(n_steps / STEP_GROUP)``; node ``j`` of level
-        ``g`` (``j < n_nodes[s, g]``) covers steps ``g * STEP_GROUP ..`` (at most
-        ``STEP_GROUP``) and holds ``(parent node at level g - 1 (-1 at level 0), lowest and
-        highest offset of its prefix, its steps' offsets)``. The last level's nodes are the
-        distinct trajectories.
+        ``g`` (``j < n_nodes[s, g]``) covers the steps of :func:`_level_steps` and holds
+        ``(parent node at level g - 1 (-1 at level 0), lowest and highest offset of its
+        prefix, its steps' offsets)``. The last level's nodes are the distinct
+        trajectories.
     """
-    G = STEP_GROUP
     n_sets, n_traj, n_steps = offsets.shape
-    n_levels = (n_steps + G - 1) // G
-    tree = np.zeros((n_sets, n_levels, n_traj, 3 + G), dtype=np.int64)
+    n_levels = (n_steps + STEP_GROUP - 1) // STEP_GROUP
+    tree = np.zeros((n_sets, n_levels, n_traj, 3 + STEP_GROUP), dtype=np.int64)
     n_nodes = np.zeros((n_sets, n_levels), dtype=np.int64)
     node_of = np.empty((n_levels, n_traj), dtype=np.int64)  # each trajectory's node
     first = np.empty(n_traj, dtype=np.int64)  # a trajectory of each node
     for s in range(n_sets):
         o = offsets[s]
         for g in range(n_levels):
-            k0, k1 = g * G, min(n_steps, (g + 1) * G)
+            k0, width = _level_steps(g, n_steps)
+            k1 = k0 + width
             count = 0
             for v in range(n_traj):
                 parent = node_of[g - 1, v] if g > 0 else -1
@@ -202,8 +202,9 @@ def interval_profile(
 
     Every trajectory is summed oldest column first, one addition after another, so the
     costs are those of the plain loop bit for bit. Anchors go in blocks of
-    :data:`BLOCK_BYTES`; per block, each node of the tree adds its :data:`STEP_GROUP` steps to
-    its parent's partial sums in one contiguous loop that LLVM vectorises.
+    :data:`BLOCK_BYTES`; per block, each node of the tree adds its steps to its parent's
+    partial sums in one contiguous loop that LLVM vectorises, and each trajectory's sums go
+    into the minimum while they are in L1.
     """
     block = BLOCK_BYTES // columns.itemsize
     sums = np.empty((3, tree.shape[2], block), dtype=columns.dtype)
@@ -231,15 +232,16 @@ def _block_profile(
     into ``profile`` and ``direction`` (``(r1 - r0,)``); ``sums``: ``(3, n_trajectories,
     block)`` scratch of the columns' dtype: the partial sums of two tree levels, and a
     second set's lowest costs. Minima and the direction's choice are branch-free loops."""
-    G = STEP_GROUP
     n_sets, n_levels = tree.shape[0], tree.shape[1]
     n_steps = slots.shape[0]
     n_map = columns.shape[1]
     profile[:] = np.inf
     for s in range(n_sets):
+        # the set's lowest cost per anchor: into the profile (first set) or beside it
+        low = profile if s == 0 else sums[2, 0, : r1 - r0]
+        low[:] = np.inf
         for g in range(n_levels):
-            k0 = g * G
-            width = min(G, n_steps - k0)
+            k0, width = _level_steps(g, n_steps)
             for j in range(n_nodes[s, g]):
                 node = tree[s, g, j]
                 lo = max(r0, -node[1])  # the anchors whose prefix stays in the map
@@ -249,8 +251,8 @@ def _block_profile(
                     continue
                 total = sums[g % 2, j, lo - r0 : hi - r0]
                 parent = sums[(g + 1) % 2, max(node[0], 0), lo - r0 : hi - r0]
-                x0 = _step(columns, slots, node, k0, 0, lo, hi)
-                if width == G:  # left to right: the order of the plain loop
+                if width == STEP_GROUP and g > 0:  # left to right: the plain loop's order
+                    x0 = _step(columns, slots, node, k0, 0, lo, hi)
                     x1 = _step(columns, slots, node, k0, 1, lo, hi)
                     x2 = _step(columns, slots, node, k0, 2, lo, hi)
                     x3 = _step(columns, slots, node, k0, 3, lo, hi)
@@ -258,48 +260,30 @@ def _block_profile(
                     x5 = _step(columns, slots, node, k0, 5, lo, hi)
                     x6 = _step(columns, slots, node, k0, 6, lo, hi)
                     x7 = _step(columns, slots, node, k0, 7, lo, hi)
-                    if g == 0:
+                    for i in range(n):
+                        total[i] = (
+                            parent[i]
+                            + x0[i]
+                            + x1[i]
+                            + x2[i]
+                            + x3[i]
+                            + x4[i]
+                            + x5[i]
+                            + x6[i]
+                            + x7[i]
+                        )
+                else:  # the first level: step by step
+                    x = _step(columns, slots, node, k0, 0, lo, hi)
+                    for i in range(n):
+                        total[i] = x[i] if g == 0 else parent[i] + x[i]
+                    for m in range(1, width):
+                        x = _step(columns, slots, node, k0, m, lo, hi)
                         for i in range(n):
-                            total[i] = (
-                                x0[i] + x1[i] + x2[i] + x3[i] + x4[i] + x5[i] + x6[i] + x7[i]
-                            )
-                    else:
-                        for i in range(n):
-                            total[i] = (
-                                parent[i]
-                                + x0[i]
-                                + x1[i]
-                                + x2[i]
-                                + x3[i]
-                                + x4[i]
-                                + x5[i]
-                                + x6[i]
-                                + x7[i]
-                            )
-                    continue
-                if g == 0:
+                            total[i] += x[i]
+                if g == n_levels - 1:  # a trajectory
+                    best = low[lo - r0 : hi - r0]
                     for i in range(n):
-                        total[i] = x0[i]
-                else:
-                    for i in range(n):
-                        total[i] = parent[i] + x0[i]
-                for m in range(1, width):
-                    x = _step(columns, slots, node, k0, m, lo, hi)
-                    for i in range(n):
-                        total[i] += x[i]
-        # the set's lowest cost per anchor: into the profile (first set) or beside it
-        g = n_levels - 1
-        low = profile if s == 0 else sums[2, 0, : r1 - r0]
-        if s > 0:
-            low[:] = np.inf
-        for j in range(n_nodes[s, g]):  # the trajectories
-            node = tree[s, g, j]
-            lo = max(r0, -node[1])
-            hi = max(min(r1, n_map - node[2]), lo)
-            total = sums[g % 2, j, lo - r0 : hi - r0]
-            best = low[lo - r0 : hi - r0]
-            for i in range(hi - lo):
-                best[i] = min(best[i], total[i])
+                        best[i] = min(best[i], total[i])
         sign = signs[s]
         for i in range(r1 - r0):  # strict: ties stay with the first set
             if s == 0:
@@ -308,6 +292,17 @@ def _block_profile(
                 better = low[i] < profile[i]
                 direction[i] = sign if better else direction[i]
                 profile[i] = low[i] if better else profile[i]
+
+
+@numba.njit(cache=True)
+def _level_steps(g, n_steps):  # pragma: no cover - compiled
+    """``(k0, width)``: level ``g`` of a :func:`prefix_tree` covers window steps ``k0 ..
+    k0 + width - 1``; the first level the remainder (1 .. :data:`STEP_GROUP` steps), the
+    others :data:`STEP_GROUP` each."""
+    first = n_steps - STEP_GROUP * ((n_steps - 1) // STEP_GROUP)
+    if g == 0:
+        return 0, first
+    return first + (g - 1) * STEP_GROUP, STEP_GROUP
 
 
 @numba.njit(cache=True, parallel=True)
