@@ -157,10 +157,10 @@ def test_search_costs_are_the_plain_profiles(seed, n_map, n_query, W, direction,
 
 def _exact_search(DD, s, float32):
     """``kernels.search_exact`` over ``DD`` with or without the float32 pass."""
-    ddt = kernels.transpose(DD)
     n_map, n_query = DD.shape
-    rough, error = _float32_pass(ddt, s.W + 1, keep_costs=not float32)
-    assert (rough.shape[0] > 0) == float32
+    rough, error = _float32_pass(DD, s.W + 1) if float32 else (None, 0.0)
+    ddt = DD.T if float32 else kernels.transpose(DD)  # as sequence_search passes them
+    rough = np.empty((0, 1), dtype=np.float32) if rough is None else rough
     out = np.full(n_query, -1), np.full(n_query, np.nan), np.zeros(n_query, dtype=np.int8)
     first_column, q_lo, q_hi = (
         (-s.W, s.W, n_query) if s.causal else (-s.half, s.half, n_query - s.half)

@@ -370,11 +370,13 @@ def search_exact(
     """The exact search of queries ``q_lo <= q < q_hi``, in parallel.
 
     Args:
-        ddt: ``(n_query, n_map)`` ``DD.T`` (query-major).
-        rough: ``ddt`` as float32, or a ``(0, 1)`` placeholder: then the full windows'
-            profiles are summed in float32 and only the rows that could be the best or the
-            second best are summed again in float64 (:func:`_refined_match`), which gives
-            the float64 matches bit for bit.
+        ddt: ``(n_query, n_map)`` ``DD.T``: C-contiguous, or with ``rough`` any view (only
+            single rows are summed from it then, and the profiles where more than
+            :data:`REFINED_ROWS` rows need them).
+        rough: ``(n_query, n_map)`` C-contiguous float32 ``DD.T``, or a ``(0, 1)``
+            placeholder. Given, the profiles are summed from it and only the rows that
+            could be the best or the second best are summed again from ``ddt``
+            (:func:`_refined_match`), which gives the float64 matches bit for bit.
         error: a bound on the difference between any trajectory's float32 and float64
             sums (``rough`` given).
         offsets, signs: as :func:`region_profile`.
@@ -391,7 +393,7 @@ def search_exact(
 
     Full windows go in groups of :data:`QUERY_GROUP` consecutive queries, block by block
     of anchor rows, so the columns the group shares are read from cache; partial windows
-    (their own trajectory tree) one by one, in float64.
+    (their own trajectory tree) one by one.
     """
     n_query, n_map = ddt.shape
     n_steps = offsets.shape[2]
@@ -405,11 +407,19 @@ def search_exact(
         first = q + first_column
         k_lo, k_hi = _window_steps(first, n_steps, n_query, partial)
         part_tree, part_nodes = prefix_tree(np.ascontiguousarray(offsets[:, :, k_lo:k_hi]))
-        profile = np.empty(n_map)
         direction = np.empty(n_map, dtype=np.int8)
         slots = np.arange(first + k_lo, first + k_hi)
-        interval_profile(ddt, slots, part_tree, part_nodes, signs, 0, n_map, profile, direction)
-        _finish(q, profile, direction, index_shift, rwindow, index, score, dirs, profiles)
+        if rough.shape[0] > 0:
+            low = np.empty(n_map, dtype=np.float32)
+            interval_profile(rough, slots, part_tree, part_nodes, signs, 0, n_map, low, direction)
+            match = _refined_match(ddt, slots, part_tree, part_nodes, signs, low, error, rwindow)
+            _record(q, match, index_shift, n_map, index, score, dirs)
+        else:
+            profile = np.empty(n_map)
+            interval_profile(
+                ddt, slots, part_tree, part_nodes, signs, 0, n_map, profile, direction
+            )
+            _finish(q, profile, direction, index_shift, rwindow, index, score, dirs, profiles)
     n_groups = (full_hi - full_lo + QUERY_GROUP - 1) // QUERY_GROUP
     for g in numba.prange(n_groups):
         qa = full_lo + g * QUERY_GROUP
@@ -1072,10 +1082,10 @@ def refine_squared(product, a, b, a2, b2):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, parallel=True)
-def transpose(a):  # pragma: no cover - compiled
-    """C-contiguous ``a.T`` of a 2-D float64 array, in cache-sized tiles, in parallel."""
+def transpose(a, dtype=np.float64):  # pragma: no cover - compiled
+    """C-contiguous ``a.T`` of a 2-D array as ``dtype``, in cache-sized tiles, in parallel."""
     n_rows, n_cols = a.shape
-    out = np.empty((n_cols, n_rows))
+    out = np.empty((n_cols, n_rows), dtype=dtype)
     tile = 64
     n_tiles = (n_cols + tile - 1) // tile
     for tc in numba.prange(n_tiles):

@@ -122,8 +122,13 @@ def _run(DD: np.ndarray, settings: SearchConfig, keep_costs: bool):
     # query-major costs, or an empty placeholder when not kept
     costs = np.full((n_query, n_map) if keep_costs else (0, 1), np.nan)
     if q_hi > q_lo:
-        ddt = kernels.transpose(DD)
         rwindow = settings.rwindow
+        exact = settings.method is Method.EXACT
+        rough, error = _float32_pass(DD, W + 1) if exact and not keep_costs else (None, 0.0)
+        if rough is None:
+            ddt, rough = kernels.transpose(DD), np.empty((0, 1), dtype=np.float32)
+        else:  # only single rows are summed in float64: DD.T as it lies
+            ddt = DD.T
         if settings.method is Method.FOLLOW:
             kernels.search_follow(
                 ddt,
@@ -143,7 +148,6 @@ def _run(DD: np.ndarray, settings: SearchConfig, keep_costs: bool):
                 costs,
             )
         elif settings.method is Method.EXACT:
-            rough, error = _float32_pass(ddt, W + 1, keep_costs)
             kernels.search_exact(
                 ddt,
                 rough,
@@ -186,20 +190,19 @@ def _run(DD: np.ndarray, settings: SearchConfig, keep_costs: bool):
     return matches, (np.ascontiguousarray(costs.T) if keep_costs else None)
 
 
-def _float32_pass(ddt: np.ndarray, n_steps: int, keep_costs: bool) -> tuple[np.ndarray, float]:
-    """``(rough, error)`` for :func:`kernels.search_exact`: ``ddt`` as float32 and a bound
+def _float32_pass(DD: np.ndarray, n_steps: int) -> tuple[np.ndarray | None, float]:
+    """``(rough, error)`` for :func:`kernels.search_exact`: ``DD.T`` as float32 and a bound
     on the difference between the float32 and float64 sums of ``n_steps`` of its entries;
-    a ``(0, 1)`` placeholder (all in float64) when the costs are kept or the sums could
-    overflow float32.
+    ``(None, 0)`` when the sums could overflow float32.
 
     With ``M`` the largest ``|entry|`` and ``u = 2**-24``, rounding to float32 and the
     float32 sum differ from the exact sum by at most ``n M u (1 + 1.01 (n - 1))``, the
     float64 sum by far less; ``2 n (n M u + 2**-126)`` covers both, and subnormals."""
-    big = float(max(ddt.max(), -ddt.min()))
-    if keep_costs or n_steps * big > 1e37:
-        return np.empty((0, 1), dtype=np.float32), 0.0
+    big = float(max(DD.max(), -DD.min()))
+    if n_steps * big > 1e37:
+        return None, 0.0
     error = 2.0 * n_steps * (n_steps * big * 2.0**-24 + 2.0**-126)
-    return ddt.astype(np.float32), error
+    return kernels.transpose(DD, np.float32), error
 
 
 def _line_sets(settings: SearchConfig) -> np.ndarray:
