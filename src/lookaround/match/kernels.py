@@ -12,7 +12,8 @@ interval ``[0, n_map)`` at ``starts = [0]``. ``direction`` runs alongside the pr
 - :func:`prefix_tree`, :func:`interval_profile` (one interval, serial) and
   :func:`region_profile` (intervals in parallel): the exact-trajectory profile over a
   window of columns given by slots.
-- :func:`search_exact`: the batch exact search, one profile per query, in parallel.
+- :func:`search_exact`: the batch exact search, one profile per query, in parallel: summed
+  in float32, the rows that could be the best or second best again in float64.
 - :func:`search_lines` (batch) and :func:`advance_lines` (one column online): running
   window sums along digital lines.
 - :func:`follow_profile`, :func:`search_follow` (batch) and :func:`follow_match` (one
