@@ -344,8 +344,13 @@ def main() -> None:
             f"the real scans' place ({start:.0f} m along the first route), AUC "
             f"{classifier_auc(*patch_table(list(real), place)):.3f}"
         )
-    figure = realism_figure(real[5], sim_scans[5], r, sims)
+    figure = realism_figure(figure_scan(list(real)), figure_scan(sim_scans), r, sims)
     print(f"figure: {save_figure(figure, args.out, dpi=80)}")
+
+
+def figure_scan(scans: list[np.ndarray]) -> np.ndarray:
+    """The scan of a set that the figure draws: the sixth, or the last of fewer."""
+    return scans[min(5, len(scans) - 1)]
 
 
 def realism_figure(real_scan: np.ndarray, sim_scan: np.ndarray, r: dict, sims: dict):

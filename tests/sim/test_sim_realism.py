@@ -1,5 +1,8 @@
 """The realism diagnostics that compare power distributions band by band."""
 
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -131,3 +134,27 @@ def test_band_weak_returns_per_band():
     np.testing.assert_allclose(out, [[1.0, 0.0, 0.0], [0.0, 1.0, np.log1p(12)]])
     with pytest.raises(InputError):
         band_weak_returns(scans, band_bins=9)
+
+
+def load_benchmark(name: str):
+    """A script of benchmarks/ as a module."""
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"benchmark_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.mark.parametrize("n_runs", [1, 3, 6, 30])
+def test_sim_realism_figure_takes_any_number_of_runs(n_runs):
+    bench = load_benchmark("sim_realism")
+    rng = np.random.default_rng(n_runs)
+    travelled = 2.0 * np.arange(bench.RUN)  # metres
+    runs = [(quantised(rng, (bench.RUN, 40, 64), 0.03), travelled) for _ in range(n_runs)]
+    scans = bench.one_scan_a_run(runs)
+    assert len(scans) == n_runs
+    chosen = bench.figure_scan(scans)
+    assert chosen is scans[min(5, n_runs - 1)]
+    stats = bench.mean_statistics(runs)
+    figure = bench.realism_figure(scans[0], chosen, stats, {0: stats})
+    assert len(figure.axes) == 8
