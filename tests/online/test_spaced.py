@@ -43,6 +43,20 @@ def batch_causal(map_d, query_d, settings, map_s, query_s):
     return spaced_search(D, settings.replace(causal=True), map_s, query_s, run)
 
 
+@pytest.mark.parametrize("method", ["exact", "follow"])
+def test_with_partial_windows_the_spaced_localiser_matches_from_its_first_scan(pair, method):
+    """As the registered spaced searches run (partial windows): equal to the batch causal
+    spaced search, and every scan matched."""
+    map_d, query_d, map_s, steps = pair
+    settings = SearchConfig(W=10, R=8, method=method, spacing=3.0, partial=True)
+    loc = SpacedLocaliser(map_d, map_s, settings)
+    online = [loc.update(d, step) for d, step in zip(query_d, steps, strict=True)]
+    batch = batch_causal(map_d, query_d, settings, map_s, np.cumsum(steps))
+    np.testing.assert_array_equal([r.index for r in online], batch.index)
+    np.testing.assert_allclose([r.score for r in online], batch.score, rtol=0, atol=1e-9)
+    assert batch.defined.all()
+
+
 @pytest.mark.parametrize("direction", ["forward", "backward", "both"])
 @pytest.mark.parametrize("method", ["exact", "lines", "follow"])
 def test_the_spaced_localiser_equals_the_batch_causal_spaced_search(pair, direction, method):
