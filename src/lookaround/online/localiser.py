@@ -78,6 +78,17 @@ LOCALISER_SETTINGS = SearchConfig(
 (``rwindow`` and the velocities are the :class:`SearchConfig` defaults)."""
 
 
+def checked_map_poses(map_poses: np.ndarray | None, n_map: int) -> np.ndarray | None:
+    """``map_poses`` as ``(n_map, 3)`` float64 (x, y, yaw), or None; InputError naming it
+    when its shape is not the map's."""
+    if map_poses is None:
+        return None
+    poses = np.asarray(map_poses, dtype=np.float64)
+    if poses.shape != (n_map, 3):
+        raise InputError(f"map_poses must be ({n_map}, 3) like the map, got {poses.shape}")
+    return poses
+
+
 class Localiser:
     """Streaming LAY (or SeqSLAM) localiser over a map of descriptors.
 
@@ -171,13 +182,7 @@ class Localiser:
             fits_in_memory(rows * n_map * 8, f"W = {s.W} over a map of {n_map} rows")
         desc = finite_matrix(map_descriptors, "map_descriptors", "(n_map, d) descriptor")
         s.check_fits(n_map, where="the localiser")
-        if map_poses is not None:
-            map_poses = np.asarray(map_poses, dtype=np.float64)
-            if map_poses.shape != (len(desc), 3):
-                raise InputError(
-                    f"map_poses must be ({len(desc)}, 3) like the map, got {map_poses.shape}"
-                )
-        self.map_poses = map_poses
+        self.map_poses = checked_map_poses(map_poses, len(desc))
         self.n_map, self.dim = desc.shape
         self._projection = projection
         if projection is not None:

@@ -23,7 +23,12 @@ from lookaround.core.checks import finite_matrix
 from lookaround.core.errors import InputError
 from lookaround.match.settings import SearchConfig
 from lookaround.match.spacing import check_travelled, keyframes
-from lookaround.online.localiser import LOCALISER_SETTINGS, Localisation, Localiser
+from lookaround.online.localiser import (
+    LOCALISER_SETTINGS,
+    Localisation,
+    Localiser,
+    checked_map_poses,
+)
 
 
 class SpacedLocaliser:
@@ -57,13 +62,7 @@ class SpacedLocaliser:
         self.spacing = base.spacing
         self.map_rows = keyframes(travelled, self.spacing, "map_travelled").rows
         """``(n_keys,)`` the map rows of the map's keyframes."""
-        if map_poses is not None:
-            map_poses = np.asarray(map_poses, dtype=np.float64)
-            if map_poses.shape != (len(desc), 3):
-                raise InputError(
-                    f"map_poses must be ({len(desc)}, 3) like the map, got {map_poses.shape}"
-                )
-        self.map_poses = map_poses
+        self.map_poses = checked_map_poses(map_poses, len(desc))
         self.localiser = Localiser(desc[self.map_rows], base, **options)
         """The search over the map's keyframes."""
         self.settings = self.localiser.settings
