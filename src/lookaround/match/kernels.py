@@ -9,9 +9,11 @@ interval ``[0, n_map)`` at ``starts = [0]``. ``direction`` runs alongside the pr
 +1 where a forward trajectory attains the row's cost, -1 a backward one.
 
 - :func:`select`: the best row of a profile and its score (the selection rule).
-- :func:`interval_profile` (one interval, serial) and :func:`region_profile` (intervals in
-  parallel): the exact-trajectory profile over a window of columns given by slots.
-- :func:`search_exact`: the batch exact search, one profile per query, in parallel.
+- :func:`prefix_tree`, :func:`interval_profile` (one interval, serial) and
+  :func:`region_profile` (intervals in parallel): the exact-trajectory profile over a
+  window of columns given by slots.
+- :func:`search_exact`: the batch exact search, one profile per query, in parallel: summed
+  in float32, the rows that could be the best or second best again in float64.
 - :func:`search_lines` (batch) and :func:`advance_lines` (one column online): running
   window sums along digital lines.
 - :func:`follow_profile`, :func:`search_follow` (batch) and :func:`follow_match` (one
@@ -33,6 +35,9 @@ import numpy as np
 
 COLUMN_BLOCK = 256
 """Query columns per block of :func:`enhance_rows`: a window of rows then fits in cache."""
+
+ROW_CHUNK = 4096
+"""Rows per parallel chunk of :func:`enhance_column`."""
 
 CANCELLATION_LIMIT = 1e-4
 """Squared distances below this fraction of ``|a|^2 + |b|^2`` are recomputed from the
@@ -81,71 +86,224 @@ def select(profile, direction, lo, hi, starts, n_map, rwindow):  # pragma: no co
             second = min(second, profile[base + r])
         for r in range(max(lo[i], end), hi[i]):
             second = min(second, profile[base + r])
+    return best_row, _score(best, second, first, end, n_map), int(direction[best_at])
+
+
+@numba.njit(cache=True)
+def _score(best, second, first, end, n_map):  # pragma: no cover - compiled
+    """:func:`select`'s score of a best cost whose exclusion window is rows ``[first,
+    end)``, against the second best outside it."""
     if first == 0 and end == n_map:
-        score = np.nan
-    elif second == 0.0:
-        score = 1.0
-    else:
-        score = best / second
-    return best_row, score, int(direction[best_at])
+        return np.nan
+    if second == 0.0:
+        return 1.0
+    return best / second
+
+
+STEP_GROUP = 8
+"""Window steps summed per pass of :func:`interval_profile`: one load and one store of a
+partial sum per ``STEP_GROUP`` additions."""
+
+BLOCK_BYTES = 2048
+"""Bytes of one trajectory's partial sums per block of anchor rows in
+:func:`interval_profile` (256 float64 rows, 512 float32): the block's sums and the
+window's rows under it stay in L2 while every trajectory is summed over them."""
+
+REFINED_ROWS = 64
+"""Rows :func:`search_exact` sums again in float64 per query and selection step, at most;
+more (a flat profile) and it sums the whole float64 profile."""
+
+QUERY_GROUP = 8
+"""Consecutive queries whose profiles :func:`search_exact` computes block by block
+together: their windows share all but a few columns, read once into cache."""
+
+
+@numba.njit(cache=True)
+def prefix_tree(offsets):  # pragma: no cover - compiled
+    """The trajectories of each set as a tree of shared prefixes, :data:`STEP_GROUP` steps
+    per level: trajectories that visit the same rows over the window's first steps share
+    those steps' partial sums.
+
+    Args:
+        offsets: ``(n_sets, n_trajectories, n_steps)`` int64 row of each trajectory at
+            each window step relative to its anchor (``SearchConfig.anchor_offsets``).
+
+    Returns:
+        ``(tree, n_nodes)``. ``tree``: ``(n_sets, n_levels, n_trajectories, 3 +
+        STEP_GROUP)`` int64, ``n_levels = ceil(n_steps / STEP_GROUP)``; node ``j`` of level
+        ``g`` (``j < n_nodes[s, g]``) covers the steps of :func:`_level_steps` and holds
+        ``(parent node at level g - 1 (-1 at level 0), lowest and highest offset of its
+        prefix, its steps' offsets)``. The last level's nodes are the distinct
+        trajectories.
+    """
+    n_sets, n_traj, n_steps = offsets.shape
+    n_levels = (n_steps + STEP_GROUP - 1) // STEP_GROUP
+    tree = np.zeros((n_sets, n_levels, n_traj, 3 + STEP_GROUP), dtype=np.int64)
+    n_nodes = np.zeros((n_sets, n_levels), dtype=np.int64)
+    node_of = np.empty((n_levels, n_traj), dtype=np.int64)  # each trajectory's node
+    first = np.empty(n_traj, dtype=np.int64)  # a trajectory of each node
+    for s in range(n_sets):
+        o = offsets[s]
+        for g in range(n_levels):
+            k0, width = _level_steps(g, n_steps)
+            k1 = k0 + width
+            count = 0
+            for v in range(n_traj):
+                parent = node_of[g - 1, v] if g > 0 else -1
+                found = -1
+                for j in range(count):
+                    u = first[j]
+                    same = g == 0 or node_of[g - 1, u] == parent
+                    for k in range(k0, k1):
+                        same = same and o[u, k] == o[v, k]
+                    if same:
+                        found = j
+                        break
+                if found < 0:
+                    found, count = count, count + 1
+                    first[found] = v
+                    node = tree[s, g, found]
+                    node[0] = parent
+                    node[1] = tree[s, g - 1, parent, 1] if g > 0 else o[v, 0]
+                    node[2] = tree[s, g - 1, parent, 2] if g > 0 else o[v, 0]
+                    for k in range(k0, k1):
+                        node[1] = min(node[1], o[v, k])
+                        node[2] = max(node[2], o[v, k])
+                        node[3 + k - k0] = o[v, k]
+                node_of[g, v] = found
+            n_nodes[s, g] = count
+    return tree, n_nodes
+
+
+@numba.njit(cache=True, inline="always")
+def _step(columns, slots, node, k0, m, lo, hi):  # pragma: no cover - compiled
+    """The values under anchors ``lo .. hi - 1`` at window step ``k0 + m`` of ``node``."""
+    o = node[3 + m]
+    return columns[slots[k0 + m]][lo + o : hi + o]
 
 
 @numba.njit(cache=True)
 def interval_profile(
-    columns, slots, offsets, signs, a, b, profile, direction
+    columns, slots, tree, n_nodes, signs, a, b, profile, direction
 ):  # pragma: no cover - compiled
     """Lowest exact-trajectory cost of each anchor row ``a <= r < b``.
 
     Args:
         columns: ``(n_columns, n_map)`` column-major values (``DD.T`` or a cache of
-            enhanced columns).
+            enhanced columns), float64 or float32 (the sums are then float32).
         slots: ``(W + 1,)`` int64 rows of ``columns`` forming the window, oldest first.
-        offsets: ``(n_sets, n_trajectories, W + 1)`` int64 row of each trajectory at each
-            window column relative to its anchor (``SearchConfig.anchor_offsets``).
+        tree, n_nodes: :func:`prefix_tree` of the ``(n_sets, n_trajectories, W + 1)``
+            offsets: the row of each trajectory at each window column relative to its
+            anchor (``SearchConfig.anchor_offsets``).
         signs: ``(n_sets,)`` int8 direction of each trajectory set.
         a, b: the anchors, ``0 <= a <= b <= n_map``.
-        profile: ``(b - a,)`` output: the cost of anchor ``a + i`` at ``i``, summed oldest
-            column first; ``+inf`` where no trajectory stays inside the map.
+        profile: ``(b - a,)`` output: the cost of anchor ``a + i`` at ``i``; ``+inf`` where
+            no trajectory stays inside the map.
         direction: ``(b - a,)`` int8 output: its set's sign (ties keep the first set).
 
-    Loops run over contiguous slices so that LLVM vectorises them.
+    Every trajectory is summed oldest column first, one addition after another, so the
+    costs are those of the plain loop bit for bit. Anchors go in blocks of
+    :data:`BLOCK_BYTES`; per block, each node of the tree adds its steps to its parent's
+    partial sums in one contiguous loop that LLVM vectorises, and each trajectory's sums go
+    into the minimum while they are in L1.
     """
-    n_sets, n_traj, n_steps = offsets.shape
+    block = BLOCK_BYTES // columns.itemsize
+    sums = np.empty((3, tree.shape[2], block), dtype=columns.dtype)
+    for r0 in range(a, b, block):
+        r1 = min(b, r0 + block)
+        _block_profile(
+            columns,
+            slots,
+            tree,
+            n_nodes,
+            signs,
+            r0,
+            r1,
+            profile[r0 - a : r1 - a],
+            direction[r0 - a : r1 - a],
+            sums,
+        )
+
+
+@numba.njit(cache=True)
+def _block_profile(
+    columns, slots, tree, n_nodes, signs, r0, r1, profile, direction, sums
+):  # pragma: no cover - compiled
+    """:func:`interval_profile` of the anchors ``r0 <= r < r1`` (at most ``block``)
+    into ``profile`` and ``direction`` (``(r1 - r0,)``); ``sums``: ``(3, n_trajectories,
+    block)`` scratch of the columns' dtype: the partial sums of two tree levels, and a
+    second set's lowest costs. Minima and the direction's choice are branch-free loops."""
+    n_sets, n_levels = tree.shape[0], tree.shape[1]
+    n_steps = slots.shape[0]
     n_map = columns.shape[1]
     profile[:] = np.inf
-    direction[:] = 0
-    acc = np.empty((n_traj, b - a))
-    va = np.empty(n_traj, dtype=np.int64)  # anchors whose trajectory stays in the map
-    vb = np.empty(n_traj, dtype=np.int64)
     for s in range(n_sets):
-        for v in range(n_traj):
-            va[v], vb[v] = a, b
-            for k in range(n_steps):
-                va[v] = max(va[v], -offsets[s, v, k])
-                vb[v] = min(vb[v], n_map - offsets[s, v, k])
-            vb[v] = max(vb[v], va[v])
-        for k in range(n_steps):
-            column = columns[slots[k]]
-            for v in range(n_traj):
-                o = offsets[s, v, k]
-                total = acc[v, va[v] - a : vb[v] - a]
-                values = column[va[v] + o : vb[v] + o]
-                if k == 0:
-                    for r in range(vb[v] - va[v]):
-                        total[r] = values[r]
-                else:
-                    for r in range(vb[v] - va[v]):
-                        total[r] += values[r]
+        # the set's lowest cost per anchor: into the profile (first set) or beside it
+        low = profile if s == 0 else sums[2, 0, : r1 - r0]
+        low[:] = np.inf
+        for g in range(n_levels):
+            k0, width = _level_steps(g, n_steps)
+            for j in range(n_nodes[s, g]):
+                node = tree[s, g, j]
+                lo = max(r0, -node[1])  # the anchors whose prefix stays in the map
+                hi = min(r1, n_map - node[2])
+                n = hi - lo
+                if n <= 0:
+                    continue
+                total = sums[g % 2, j, lo - r0 : hi - r0]
+                parent = sums[(g + 1) % 2, max(node[0], 0), lo - r0 : hi - r0]
+                if width == STEP_GROUP and g > 0:  # left to right: the plain loop's order
+                    x0 = _step(columns, slots, node, k0, 0, lo, hi)
+                    x1 = _step(columns, slots, node, k0, 1, lo, hi)
+                    x2 = _step(columns, slots, node, k0, 2, lo, hi)
+                    x3 = _step(columns, slots, node, k0, 3, lo, hi)
+                    x4 = _step(columns, slots, node, k0, 4, lo, hi)
+                    x5 = _step(columns, slots, node, k0, 5, lo, hi)
+                    x6 = _step(columns, slots, node, k0, 6, lo, hi)
+                    x7 = _step(columns, slots, node, k0, 7, lo, hi)
+                    for i in range(n):
+                        total[i] = (
+                            parent[i]
+                            + x0[i]
+                            + x1[i]
+                            + x2[i]
+                            + x3[i]
+                            + x4[i]
+                            + x5[i]
+                            + x6[i]
+                            + x7[i]
+                        )
+                else:  # the first level: step by step
+                    x = _step(columns, slots, node, k0, 0, lo, hi)
+                    for i in range(n):
+                        total[i] = x[i] if g == 0 else parent[i] + x[i]
+                    for m in range(1, width):
+                        x = _step(columns, slots, node, k0, m, lo, hi)
+                        for i in range(n):
+                            total[i] += x[i]
+                if g == n_levels - 1:  # a trajectory
+                    best = low[lo - r0 : hi - r0]
+                    for i in range(n):
+                        best[i] = min(best[i], total[i])
         sign = signs[s]
-        for v in range(n_traj):
-            total = acc[v, va[v] - a : vb[v] - a]
-            best = profile[va[v] - a : vb[v] - a]
-            best_dir = direction[va[v] - a : vb[v] - a]
-            for r in range(vb[v] - va[v]):
-                if total[r] < best[r]:  # strict: ties stay with the first set
-                    best[r] = total[r]
-                    best_dir[r] = sign
-    return
+        for i in range(r1 - r0):  # strict: ties stay with the first set
+            if s == 0:
+                direction[i] = sign if low[i] < np.inf else 0
+            else:
+                better = low[i] < profile[i]
+                direction[i] = sign if better else direction[i]
+                profile[i] = low[i] if better else profile[i]
+
+
+@numba.njit(cache=True)
+def _level_steps(g, n_steps):  # pragma: no cover - compiled
+    """``(k0, width)``: level ``g`` of a :func:`prefix_tree` covers window steps ``k0 ..
+    k0 + width - 1``; the first level the remainder (1 .. :data:`STEP_GROUP` steps), the
+    others :data:`STEP_GROUP` each."""
+    first = n_steps - STEP_GROUP * ((n_steps - 1) // STEP_GROUP)
+    if g == 0:
+        return 0, first
+    return first + (g - 1) * STEP_GROUP, STEP_GROUP
 
 
 @numba.njit(cache=True, parallel=True)
@@ -153,13 +311,16 @@ def region_profile(
     columns, slots, offsets, signs, lo, hi, starts, profile, direction
 ):  # pragma: no cover - compiled
     """:func:`interval_profile` of every interval ``[lo[i], hi[i])``, in parallel, into
-    ``profile`` and ``direction`` packed at ``starts`` (see the module docstring)."""
+    ``profile`` and ``direction`` packed at ``starts`` (see the module docstring);
+    ``offsets``: ``(n_sets, n_trajectories, len(slots))`` as ``SearchConfig.anchor_offsets``."""
+    tree, n_nodes = prefix_tree(offsets)
     for i in numba.prange(lo.shape[0]):
         n = hi[i] - lo[i]
         interval_profile(
             columns,
             slots,
-            offsets,
+            tree,
+            n_nodes,
             signs,
             lo[i],
             hi[i],
@@ -192,6 +353,8 @@ def _record(q, match, index_shift, n_map, index, score, dirs):  # pragma: no cov
 @numba.njit(cache=True, parallel=True)
 def search_exact(
     ddt,
+    rough,
+    error,
     offsets,
     signs,
     first_column,
@@ -205,11 +368,19 @@ def search_exact(
     dirs,
     profiles,
 ):  # pragma: no cover - compiled
-    """The exact search of queries ``q_lo <= q < q_hi``, in parallel over queries.
+    """The exact search of queries ``q_lo <= q < q_hi``, in parallel.
 
     Args:
-        ddt: ``(n_query, n_map)`` ``DD.T`` (query-major).
-        offsets, signs: as :func:`interval_profile`.
+        ddt: ``(n_query, n_map)`` ``DD.T``: C-contiguous, or with ``rough`` any view (only
+            single rows are summed from it then, and the profiles where more than
+            :data:`REFINED_ROWS` rows need them).
+        rough: ``(n_query, n_map)`` C-contiguous float32 ``DD.T``, or a ``(0, 1)``
+            placeholder. Given, the profiles are summed from it and only the rows that
+            could be the best or the second best are summed again from ``ddt``
+            (:func:`_refined_match`), which gives the float64 matches bit for bit.
+        error: a bound on the difference between any trajectory's float32 and float64
+            sums (``rough`` given).
+        offsets, signs: as :func:`region_profile`.
         first_column: the window of query ``q`` is columns ``q + first_column ..
             q + first_column + W``.
         index_shift: added to the best anchor row to give the reported index (clipped).
@@ -218,25 +389,188 @@ def search_exact(
             has (the trajectories summed over those columns only).
         index, score, dirs: ``(n_query,)`` outputs (int64, float64, int8), written at the
             searched queries that have a match.
-        profiles: ``(n_query, n_map)`` output of every profile, or a ``(0, 1)`` placeholder
-            when they are not wanted.
+        profiles: ``(n_query, n_map)`` output of every float64 profile, or a ``(0, 1)``
+            placeholder when they are not wanted (they are not, with ``rough``).
+
+    Full windows go in groups of :data:`QUERY_GROUP` consecutive queries, block by block
+    of anchor rows, so the columns the group shares are read from cache; partial windows
+    (their own trajectory tree) one by one.
     """
     n_query, n_map = ddt.shape
     n_steps = offsets.shape[2]
-    whole = np.zeros(1, dtype=np.int64)
-    end = np.full(1, n_map, dtype=np.int64)
-    for q in numba.prange(q_lo, q_hi):
+    tree, n_nodes = prefix_tree(offsets)
+    # the queries whose window lies inside the columns: [full_lo, full_hi)
+    full_lo = min(max(q_lo, -first_column), q_hi)
+    full_hi = max(min(q_hi, n_query - n_steps + 1 - first_column), full_lo)
+    n_before = full_lo - q_lo
+    for i in numba.prange(n_before + q_hi - full_hi):  # partial windows
+        q = q_lo + i if i < n_before else full_hi + i - n_before
         first = q + first_column
         k_lo, k_hi = _window_steps(first, n_steps, n_query, partial)
-        slots = np.arange(first + k_lo, first + k_hi)
-        profile = np.empty(n_map)
+        part_tree, part_nodes = prefix_tree(np.ascontiguousarray(offsets[:, :, k_lo:k_hi]))
         direction = np.empty(n_map, dtype=np.int8)
-        steps = offsets[:, :, k_lo:k_hi]
-        interval_profile(ddt, slots, steps, signs, 0, n_map, profile, direction)
-        if profiles.shape[0] > 0:
-            profiles[q] = profile
-        match = select(profile, direction, whole, end, whole, n_map, rwindow)
-        _record(q, match, index_shift, n_map, index, score, dirs)
+        slots = np.arange(first + k_lo, first + k_hi)
+        if rough.shape[0] > 0:
+            low = np.empty(n_map, dtype=np.float32)
+            interval_profile(rough, slots, part_tree, part_nodes, signs, 0, n_map, low, direction)
+            match = _refined_match(ddt, slots, part_tree, part_nodes, signs, low, error, rwindow)
+            _record(q, match, index_shift, n_map, index, score, dirs)
+        else:
+            profile = np.empty(n_map)
+            interval_profile(
+                ddt, slots, part_tree, part_nodes, signs, 0, n_map, profile, direction
+            )
+            _finish(q, profile, direction, index_shift, rwindow, index, score, dirs, profiles)
+    n_groups = (full_hi - full_lo + QUERY_GROUP - 1) // QUERY_GROUP
+    for g in numba.prange(n_groups):
+        qa = full_lo + g * QUERY_GROUP
+        qb = min(full_hi, qa + QUERY_GROUP)
+        columns = np.arange(qa + first_column, qb - 1 + first_column + n_steps)
+        direction = np.empty((qb - qa, n_map), dtype=np.int8)
+        if rough.shape[0] > 0:
+            low = np.empty((qb - qa, n_map), dtype=np.float32)
+            _group_profiles(rough, columns, tree, n_nodes, signs, low, direction)
+            for q in range(qa, qb):
+                slots = columns[q - qa : q - qa + n_steps]
+                match = _refined_match(
+                    ddt, slots, tree, n_nodes, signs, low[q - qa], error, rwindow
+                )
+                _record(q, match, index_shift, n_map, index, score, dirs)
+        else:
+            profile = np.empty((qb - qa, n_map))
+            _group_profiles(ddt, columns, tree, n_nodes, signs, profile, direction)
+            for q in range(qa, qb):
+                _finish(
+                    q,
+                    profile[q - qa],
+                    direction[q - qa],
+                    index_shift,
+                    rwindow,
+                    index,
+                    score,
+                    dirs,
+                    profiles,
+                )
+
+
+@numba.njit(cache=True)
+def _group_profiles(
+    columns, slots, tree, n_nodes, signs, profile, direction
+):  # pragma: no cover - compiled
+    """The profiles of ``n_group`` consecutive windows, ``slots[i : i + n_steps]`` for
+    window ``i``, into ``(n_group, n_map)`` ``profile`` (the columns' dtype) and
+    ``direction``, block by block of anchor rows (:data:`BLOCK_BYTES`), every window per
+    block."""
+    n_group, n_map = profile.shape
+    n_steps = slots.shape[0] - n_group + 1
+    block = BLOCK_BYTES // columns.itemsize
+    sums = np.empty((3, tree.shape[2], block), dtype=columns.dtype)
+    for r0 in range(0, n_map, block):
+        r1 = min(n_map, r0 + block)
+        for i in range(n_group):
+            _block_profile(
+                columns,
+                slots[i : i + n_steps],
+                tree,
+                n_nodes,
+                signs,
+                r0,
+                r1,
+                profile[i, r0:r1],
+                direction[i, r0:r1],
+                sums,
+            )
+
+
+@numba.njit(cache=True)
+def _refined_match(
+    ddt, slots, tree, n_nodes, signs, rough, error, rwindow
+):  # pragma: no cover - compiled
+    """:func:`select` over the whole map of the float64 profile of the window ``slots``,
+    from ``rough``, its ``(n_map,)`` float32 profile, within ``error`` of it at every row.
+
+    The best row is among the rows whose rough cost is within ``2 * error`` of the rough
+    minimum, and the second best among those outside its exclusion window within ``2 *
+    error`` of the rough minimum there: only those are summed in float64. Where either
+    holds more than :data:`REFINED_ROWS` rows, the whole float64 profile is computed.
+    Returns ``(row, score, direction)``.
+    """
+    n_map = rough.shape[0]
+    low = np.inf
+    for r in range(n_map):
+        low = min(low, rough[r])
+    if low == np.inf:
+        return -1, np.nan, 0
+    best, row, sign = _lowest_exact(ddt, slots, tree, n_nodes, signs, rough, low + 2 * error, 0, 0)
+    if row < 0:
+        return _whole_match(ddt, slots, tree, n_nodes, signs, rwindow)
+    first = max(0, row - rwindow // 2)
+    end = min(n_map, row + rwindow // 2)
+    low = np.inf
+    for r in range(first):
+        low = min(low, rough[r])
+    for r in range(end, n_map):
+        low = min(low, rough[r])
+    second = np.inf
+    if low < np.inf:
+        second, at, _ = _lowest_exact(
+            ddt, slots, tree, n_nodes, signs, rough, low + 2 * error, first, end
+        )
+        if at < 0:
+            return _whole_match(ddt, slots, tree, n_nodes, signs, rwindow)
+    return row, _score(best, second, first, end, n_map), sign
+
+
+@numba.njit(cache=True)
+def _lowest_exact(
+    ddt, slots, tree, n_nodes, signs, rough, threshold, skip_lo, skip_hi
+):  # pragma: no cover - compiled
+    """``(cost, row, direction)``: the lowest float64 cost (lowest row on a tie) among
+    the rows outside ``[skip_lo, skip_hi)`` whose ``rough`` cost is ``<= threshold``;
+    row -1 when they are more than :data:`REFINED_ROWS`."""
+    n_map = rough.shape[0]
+    count = 0
+    for r in range(n_map):
+        count += (r < skip_lo or r >= skip_hi) and rough[r] <= threshold
+    if count > REFINED_ROWS:
+        return np.inf, -1, 0
+    cost = np.empty(1)
+    sign = np.empty(1, dtype=np.int8)
+    sums = np.empty((3, tree.shape[2], 1))
+    best, best_row, best_sign = np.inf, -1, 0
+    for r in range(n_map):
+        if (r < skip_lo or r >= skip_hi) and rough[r] <= threshold:
+            _block_profile(ddt, slots, tree, n_nodes, signs, r, r + 1, cost, sign, sums)
+            if cost[0] < best:
+                best, best_row, best_sign = cost[0], r, int(sign[0])
+    return best, best_row, best_sign
+
+
+@numba.njit(cache=True)
+def _whole_match(ddt, slots, tree, n_nodes, signs, rwindow):  # pragma: no cover - compiled
+    """:func:`select` over the whole float64 profile of the window ``slots``."""
+    n_map = ddt.shape[1]
+    profile = np.empty(n_map)
+    direction = np.empty(n_map, dtype=np.int8)
+    interval_profile(ddt, slots, tree, n_nodes, signs, 0, n_map, profile, direction)
+    whole = np.zeros(1, dtype=np.int64)
+    return select(profile, direction, whole, whole + n_map, whole, n_map, rwindow)
+
+
+@numba.njit(cache=True)
+def _finish(
+    q, profile, direction, index_shift, rwindow, index, score, dirs, profiles
+):  # pragma: no cover - compiled
+    """Keep query ``q``'s ``(n_map,)`` profile if ``profiles`` is not the placeholder, and
+    record its match (:func:`select` over the whole map, :func:`_record`)."""
+    n_map = profile.shape[0]
+    if profiles.shape[0] > 0:
+        profiles[q] = profile
+    whole = np.zeros(1, dtype=np.int64)
+    match = select(
+        profile, direction, whole, np.full(1, n_map, dtype=np.int64), whole, n_map, rwindow
+    )
+    _record(q, match, index_shift, n_map, index, score, dirs)
 
 
 @numba.njit(cache=True, parallel=True)
@@ -564,35 +898,52 @@ def advance_lines(sums, new, old, floors, signs, has_previous, full, rwindow):  
     profile = np.full(n_map, np.inf)
     direction = np.zeros(n_map, dtype=np.int8)
     shifted = np.empty(n_map)
+    low = np.empty(n_map)  # one set's lowest sums
     for s in range(n_sets):
         sign = signs[s]
+        low[:] = np.inf
         for j in range(n_slopes):
             line = sums[s, j]
             step = sign * (floors[j, 0] - floors[j, 1]) if has_previous else 0
             # the line now at row e was at row e - step in the previous column
-            for e in range(n_map):
-                p = e - step
-                shifted[e] = line[p] if 0 <= p < n_map else 0.0
+            lo, hi = _shifted_rows(step, n_map)
+            shifted[:lo] = 0.0
+            shifted[hi:] = 0.0
+            shifted[lo:hi] = line[lo - step : hi - step]
             for e in range(n_map):
                 line[e] = shifted[e] + new[e]
             if old.shape[0] > 0:  # the column leaving the window
                 back = sign * (floors[j, 0] - floors[j, 2])
-                for e in range(n_map):
-                    p = e - back
-                    if 0 <= p < n_map:
-                        line[e] -= old[p]
+                lo, hi = _shifted_rows(back, n_map)
+                target = line[lo:hi]
+                leaving = old[lo - back : hi - back]
+                for e in range(hi - lo):
+                    target[e] -= leaving[e]
             if full:
                 reach = sign * (floors[j, 0] - floors[j, 3])  # rows covered by the window
-                for e in range(max(0, reach), min(n_map, n_map + reach)):
-                    if line[e] < profile[e]:  # strict: ties stay with the first set
-                        profile[e] = line[e]
-                        direction[e] = sign
+                lo, hi = _shifted_rows(reach, n_map)
+                best = low[lo:hi]
+                sums_in = line[lo:hi]
+                for e in range(hi - lo):
+                    best[e] = min(best[e], sums_in[e])
+        if full:  # branch-free: strict, ties stay with the first set
+            for e in range(n_map):
+                better = low[e] < profile[e]
+                direction[e] = sign if better else direction[e]
+                profile[e] = low[e] if better else profile[e]
     if not full:
         return -1, np.nan, 0
     whole = np.zeros(1, dtype=np.int64)
     return select(
         profile, direction, whole, np.full(1, n_map, dtype=np.int64), whole, n_map, rwindow
     )
+
+
+@numba.njit(cache=True)
+def _shifted_rows(shift, n_map):  # pragma: no cover - compiled
+    """``(lo, hi)``: the rows ``e`` with ``0 <= e - shift < n_map``, ``0 <= lo <= hi <= n_map``."""
+    lo = min(max(0, shift), n_map)
+    return lo, max(min(n_map, n_map + shift), lo)
 
 
 @numba.njit(cache=True, parallel=True)
@@ -641,13 +992,49 @@ def enhance_rows(D, half, out):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, parallel=True)
 def enhance_column(x, half, out):  # pragma: no cover - compiled
-    """One column ``(n_map,)`` of :func:`enhance_rows`, into ``out``, parallel over rows.
+    """One column ``(n_map,)`` of :func:`enhance_rows`, into ``out``, in parallel over
+    chunks of :data:`ROW_CHUNK` rows.
 
-    Same arithmetic, in the same order, as the matrix kernel, so the values are identical.
+    Same arithmetic, in the same order, as the matrix kernel (:func:`standardise` per row),
+    so the values are identical; the rows whose window is whole go in lockstep, which
+    LLVM vectorises.
     """
     n = x.shape[0]
-    for i in numba.prange(n):
-        out[i] = standardise(x, max(0, i - half), min(n - 1, i + half), i)
+    n_chunks = (n + ROW_CHUNK - 1) // ROW_CHUNK
+    for c in numba.prange(n_chunks):
+        a, b = c * ROW_CHUNK, min(n, (c + 1) * ROW_CHUNK)
+        lo = min(max(a, half), b)  # rows lo .. hi - 1 have the whole window
+        hi = max(min(b, n - half), lo)
+        for i in range(a, lo):
+            out[i] = standardise(x, max(0, i - half), min(n - 1, i + half), i)
+        for i in range(hi, b):
+            out[i] = standardise(x, max(0, i - half), min(n - 1, i + half), i)
+        # the others row by row in lockstep: window offset j outer, rows inner
+        m, count = hi - lo, 2 * half + 1
+        mean = np.zeros(m)
+        var = np.zeros(m)
+        spread = np.zeros(m, dtype=np.bool_)
+        top = x[lo - half : hi - half]
+        for j in range(count):
+            row = x[lo - half + j : hi - half + j]
+            for i in range(m):
+                mean[i] += row[i]
+                spread[i] |= row[i] != top[i]
+        for i in range(m):
+            mean[i] /= count
+        for j in range(count):
+            row = x[lo - half + j : hi - half + j]
+            for i in range(m):
+                dev = row[i] - mean[i]
+                var[i] += dev * dev
+        centre = x[lo:hi]
+        target = out[lo:hi]
+        for i in range(m):
+            scale = np.sqrt(var[i] / (count - 1))
+            if not spread[i] or scale == 0.0:  # no spread, or it underflows to 0
+                target[i] = 0.0
+            else:
+                target[i] = (centre[i] - mean[i]) / scale
 
 
 @numba.njit(cache=True)
@@ -696,10 +1083,10 @@ def refine_squared(product, a, b, a2, b2):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, parallel=True)
-def transpose(a):  # pragma: no cover - compiled
-    """C-contiguous ``a.T`` of a 2-D float64 array, in cache-sized tiles, in parallel."""
+def transpose(a, dtype=np.float64):  # pragma: no cover - compiled
+    """C-contiguous ``a.T`` of a 2-D array as ``dtype``, in cache-sized tiles, in parallel."""
     n_rows, n_cols = a.shape
-    out = np.empty((n_cols, n_rows))
+    out = np.empty((n_cols, n_rows), dtype=dtype)
     tile = 64
     n_tiles = (n_cols + tile - 1) // tile
     for tc in numba.prange(n_tiles):

@@ -42,11 +42,20 @@ class SearchInfo:
             imported when the search first runs (keeps this module light); None: the
             built-in search of ``direction``, nearest neighbour or the contrast-enhanced
             ``sequence_search`` (:func:`lookaround.match.search_difference`).
+        spaced: the search runs over keyframes of map and query spaced every
+            ``settings.spacing`` metres of their odometry, each scan taking its keyframe's
+            match (:mod:`lookaround.match.spacing`); it needs both odometries. A sequence
+            search only.
+        partial: the search always matches the columns near a query's ends with the part
+            of the window they have (``SearchConfig.partial``, whatever its settings say);
+            False: as its settings say. A sequence search only.
     """
 
     display: str
     direction: str | None
     run: str | SearchRun | None = None
+    spaced: bool = False
+    partial: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.display, str) or not self.display:
@@ -54,6 +63,16 @@ class SearchInfo:
         if self.direction not in (None, "forward", "backward", "both"):
             raise InputError(
                 f"direction must be None, 'forward', 'backward' or 'both', got {self.direction!r}"
+            )
+        if self.spaced is not False and (self.spaced is not True or self.direction is None):
+            raise InputError(
+                f"spaced must be True or False, and True only for a sequence search, got "
+                f"{self.spaced!r} with direction {self.direction!r}"
+            )
+        if self.partial is not False and (self.partial is not True or self.direction is None):
+            raise InputError(
+                f"partial must be True or False, and True only for a sequence search, got "
+                f"{self.partial!r} with direction {self.direction!r}"
             )
         if self.run is None:
             return
@@ -66,6 +85,11 @@ class SearchInfo:
                 f"run must be a callable or 'module:callable', got {type(self.run).__name__}"
             )
 
+    def settings(self, settings: SearchConfig) -> SearchConfig:
+        """The settings this search runs with: ``settings``, with partial windows when the
+        search always cuts them (:attr:`partial`)."""
+        return settings.replace(partial=True) if self.partial else settings
+
     def function(self) -> SearchRun | None:
         """The callable :attr:`run` names (imported now); None for a built-in search."""
         if not isinstance(self.run, str):
@@ -74,25 +98,30 @@ class SearchInfo:
         return cast("SearchRun", getattr(importlib.import_module(module), attribute))
 
 
-_FOLLOW = "lookaround.match.pipeline:search_follow"
+FOLLOW = "lookaround.match.pipeline:search_follow"
+"""The ``run`` of the speed-following searches."""
 
 SEARCHES: dict[str, SearchInfo] = {
     "nn": SearchInfo("NN", None),
     "seqslam": SearchInfo("SeqSLAM", "forward"),
     "lay": SearchInfo("LAY", "both"),
-    "seqslam-follow": SearchInfo("SeqSLAM-follow", "forward", _FOLLOW),
-    "lay-follow": SearchInfo("LAY-follow", "both", _FOLLOW),
+    "seqslam-follow": SearchInfo("SeqSLAM-follow", "forward", FOLLOW),
+    "lay-follow": SearchInfo("LAY-follow", "both", FOLLOW),
+    "seqslam-spaced": SearchInfo("SeqSLAM-spaced", "forward", spaced=True, partial=True),
+    "lay-spaced": SearchInfo("LAY-spaced", "both", spaced=True, partial=True),
 }
 """Search names, in table order: the paper's (NN, SeqSLAM, LAY), the speed-following
 SeqSLAM and LAY (``method="follow"``, :func:`lookaround.match.pipeline.search_follow`),
-then registered ones."""
+SeqSLAM and LAY over keyframes spaced by odometry (:mod:`lookaround.match.spacing`; their
+windows are cut at segment ends, so every keyframe is matched), then registered ones."""
 
 BUILT_IN: tuple[str, ...] = tuple(SEARCHES)
 """The searches that ship with lookaround (:func:`unregister_search` keeps them)."""
 
-BY_NAME_ONLY: tuple[str, ...] = ("seqslam-follow", "lay-follow")
+BY_NAME_ONLY: tuple[str, ...] = ("seqslam-follow", "lay-follow", "seqslam-spaced", "lay-spaced")
 """Built-in searches that run only where an experiment lists them (each adds a grid
-search per representation): :func:`default_searches` leaves them out."""
+search per representation; the spaced ones need odometry): :func:`default_searches` leaves
+them out."""
 
 SEQUENCE_SEARCHES: tuple[str, ...] = ("seqslam", "lay")
 """The paper's sequence searches (its Tables I and II have their numbers);
@@ -135,6 +164,11 @@ def check_search(name: str, argument: str = "search") -> str:
 def is_sequence_search(name: str) -> bool:
     """Whether search ``name`` is a sequence search (has a direction, and R and W)."""
     return SEARCHES[check_search(name)].direction is not None
+
+
+def is_spaced_search(name: str) -> bool:
+    """Whether search ``name`` runs over keyframes spaced by odometry (needs odometry)."""
+    return SEARCHES[check_search(name)].spaced
 
 
 def search_direction(name: str) -> str:

@@ -16,6 +16,7 @@ from lookaround.report.observations import (
     PairMetrics,
     Verdict,
     headline,
+    judge_following,
     judge_invariance,
     judge_observations,
 )
@@ -23,6 +24,7 @@ from lookaround.report.paired import PairedComparison, bootstrap_interval, compa
 from lookaround.report.plots import plot_pr_curves, plot_row_pr_curves, row_style
 from lookaround.report.tables import (
     Table,
+    average_coverage,
     average_recalls,
     average_reverse,
     average_summaries,
@@ -45,12 +47,14 @@ __all__ = [
     "Verdict",
     "average_recalls",
     "average_reverse",
+    "average_coverage",
     "average_summaries",
     "beside",
     "bootstrap_interval",
     "compare_pairs",
     "figure_four",
     "headline",
+    "judge_following",
     "judge_invariance",
     "judge_observations",
     "metrics_table",

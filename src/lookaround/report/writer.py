@@ -10,12 +10,14 @@ from pathlib import Path
 from lookaround.core.errors import InputError
 from lookaround.core.io import atomic_path
 from lookaround.evaluate.grid import GridChoice
+from lookaround.evaluate.ground_truth import Coverage
 from lookaround.evaluate.metrics import PRSummary
 from lookaround.evaluate.reverse import ReverseRevisits
 from lookaround.report import observations, paper
 from lookaround.report.observations import (
     PairMetrics,
     headline,
+    judge_following,
     judge_invariance,
     judge_observations,
 )
@@ -96,6 +98,27 @@ def _invariance_lines(judged: observations.Observation) -> list[str]:
     ]
 
 
+def _following_lines(judged: Sequence[observations.Observation]) -> list[str]:
+    if not any(o.comparisons for o in judged):
+        return []
+    lines = [
+        "",
+        "## Beyond the paper: following the vehicle through stops",
+        "",
+        "Each search that follows the vehicle's stops and changes of speed against the "
+        "paper's constant-speed search of the same direction, per representation, on AUC "
+        "and R@P=80% over all test queries (Table II's coverage and matched precision tell "
+        "apart what a search matches and how well).",
+        "",
+    ]
+    for o in judged:
+        held = sum(c.held for c in o.comparisons)
+        count = f" ({held} of {len(o.comparisons)} comparisons held)" if o.comparisons else ""
+        lines.append(f"- **{o.number}.** {o.statement} **{o.verdict.value}**{count}")
+        lines += [_comparison(c) for c in o.comparisons]
+    return lines
+
+
 def _headline_lines(pairs: Sequence[PairMetrics], resamples: int, seed: int) -> list[str]:
     found = headline(pairs, resamples, seed)
     if found is None:
@@ -129,6 +152,7 @@ def write_report(
     *,
     pairs: Sequence[PairMetrics] = (),
     reverse: Mapping[tuple[str, str], ReverseRevisits] | None = None,
+    coverage: Mapping[tuple[str, str], Coverage] | None = None,
     resamples: int = RESAMPLES,
     seed: int = 0,
 ) -> Path:
@@ -149,11 +173,13 @@ def write_report(
             observations and the headline are judged on them (untested without).
         reverse: Table II's reverse-revisit columns, ``{(representation, search): mean}``
             (:func:`lookaround.report.tables.average_reverse`).
+        coverage: Table II's coverage columns, ``{(representation, search): mean}``
+            (:func:`lookaround.report.tables.average_coverage`).
         resamples, seed: of every comparison's bootstrap.
     Returns the path of ``report.md``.
     """
     out = Path(out_dir)
-    second = table_two(rows, recall, reverse)
+    second = table_two(rows, recall, reverse, coverage)
     if pairs and set(observations.per_row(pairs)) != set(rows):
         raise InputError("pairs: their (representation, search) rows differ from rows'")
     versus_paper = beside(table_two(rows), paper.TABLE_TWO)
@@ -201,6 +227,7 @@ def write_report(
             lines += [f"![{caption}]({Path(link).as_posix()})", "", f"*{caption}*", ""]
     lines += _observation_lines(judged, resamples)
     lines += _invariance_lines(judge_invariance(pairs, resamples, seed))
+    lines += _following_lines(judge_following(pairs, resamples, seed))
     contests = observations.training_free_versus_networks(rows)
     if contests:
         won = sum(c.won for c in contests)
