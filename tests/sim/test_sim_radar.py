@@ -22,7 +22,9 @@ from lookaround.sim.output import (
     adjacent_bin_correlation,
     copula_mixing,
     correlated_quantiles,
+    draw_output,
     pooled_output_table,
+    pooling_lattice,
     table_level,
 )
 from lookaround.sim.radar import expected_power, power_parts
@@ -817,3 +819,54 @@ def test_rainy_days_draw_a_rain_rate_and_dry_days_only_the_receivers_noise():
         assert RAIN_RATES[0] <= rate <= RAIN_RATES[1]
         assert w.radome_loss_db == pytest.approx(Weather.rain(rate).radome_loss_db)
     assert all(w.attenuation_db_per_km == 0 and w.radome_loss_db == 0 for w in dry)
+
+
+def test_pooling_lattice_holds_the_sums_of_native_levels():
+    lattice = np.flatnonzero(pooling_lattice(7, 129.4))
+    # native levels of 1, 2, 3, 4, 5, 6 power counts: 0, 6, 9, 12, 14, 15; their sums of 7
+    assert lattice[:8].tolist() == [0, 6, 9, 12, 14, 15, 17, 18]
+    assert lattice[-1] == 255 * 7 and np.all(np.diff(lattice[10:]) == 1)
+    native = np.flatnonzero(pooling_lattice(1, 129.4))
+    assert native[:6].tolist() == [0, 6, 9, 12, 14, 15] and native[-1] == 255
+
+
+def test_outputs_lie_on_the_pooling_lattice_at_every_power():
+    # a scan's output is the mean of 7 native 8-bit bins, as the real pooled scans are:
+    # never one of the sums no native levels add up to (1-5, 7, 8, 10 ... output steps),
+    # at any power between the table's levels
+    config = dataclasses.replace(QUIET, gain_jitter_db=0.45, interference_rate=2.0)
+    s = scene([[x, y] for x in (20.0, 47.3, 81.1) for y in (-9.0, 3.3)], [0.7] * 6)
+    steps = 255 * config.native_per_bin
+    lattice = pooling_lattice(config.native_per_bin, config.db_per_unit)
+    for seed, noise_db in ((0, 0.0), (1, 0.37), (2, 1.9)):
+        scan = form_scan(s, np.zeros(3), config, np.random.default_rng(seed), Weather(noise_db))
+        k = np.rint(scan * steps).astype(int)
+        assert np.allclose(scan * steps, k, atol=1e-3)
+        assert lattice[k].all()
+        assert np.mean(k == 0) > 0.05 and np.mean((k > 0) & (k <= 18)) > 0.05
+
+
+def test_a_power_between_table_levels_mixes_the_two_levels():
+    # a bin of diffuse power a share x of the way (in log power) from one table level to
+    # the next is drawn from the upper level with chance x, so its mean output lies the
+    # same share of the way between theirs, and each output is one of theirs
+    config = QUIET
+    cell = config.speckle_cell / config.native_resolution
+    table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
+                                config.db_per_unit, config.diffuse_looks)  # fmt: skip
+    k = table_level(0.5)
+    lo, hi = float(table[0, k].mean()), float(table[0, k + 1].mean())
+    n_az, n_bins = 400, 512
+    rng = np.random.default_rng(3)
+    quantiles = rng.integers(0, 64, (n_az, n_bins), dtype=np.uint8)
+    dither = rng.integers(0, 256, (n_az, n_bins), dtype=np.uint8)
+    zeros, f32 = np.zeros((n_az, n_bins), dtype=np.float32), np.float32
+    near, rows, gain = np.zeros((n_az, 0), f32), np.zeros(n_az, f32), np.ones(n_az, f32)
+    for x in (0.0, 0.25, 0.7):
+        bins = np.full(n_bins, 10 ** (0.5 + 0.05 * x), f32)
+        out = draw_output(zeros, zeros, np.zeros(2, f32), near, bins, rows, gain, quantiles,
+                          dither, table, 255 * 7)  # fmt: skip
+        assert out.mean() == pytest.approx(lo + x * (hi - lo), abs=0.02 * (hi - lo) + 1e-4)
+        # every output is one the two levels hold, not a value between them
+        held = np.rint(table[0, k : k + 2] * 255 * 7)
+        assert np.isin(np.rint(out * 255 * 7), held).all()

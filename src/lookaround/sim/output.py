@@ -147,21 +147,54 @@ def draw_output(
     row_diffuse: np.ndarray,
     row_gain: np.ndarray,
     quantiles: np.ndarray,
+    dither: np.ndarray,
     table: np.ndarray,
     out_steps: int,
 ) -> np.ndarray:
     """Output of each bin (its power assembled from
     :class:`lookaround.sim.radar.PowerParts`, the receiver noise
     included in ``bin_diffuse``, times its azimuth's ``row_gain``): its quantile
-    ``quantiles`` ``(n_azimuths, n_bins)`` of the table at its diffuse share and expected
-    power, rounded to a multiple of ``1 / out_steps`` (a mean of 8-bit native bins)."""
+    ``quantiles`` ``(n_azimuths, n_bins)`` of the table at its diffuse share and at one of
+    the two table levels around its expected power, the upper with the chance of its
+    position between them (``dither`` ``(n_azimuths, n_bins)`` uint8, uniform draws in
+    256ths), so the output is one the table holds: a mean of ``out_steps / 255`` 8-bit
+    native bins, on the lattice real pooling gives (:func:`pooling_lattice`)."""
     coherent, diffuse = _assemble(
         points, walls, shares, self_coherent, bin_diffuse, row_diffuse, row_gain
     )
     total = coherent + diffuse
     return _look_up(
-        total, diffuse, np.log(total), quantiles, table, _TABLE_FLOOR, _TABLE_STEP, out_steps
+        total,
+        diffuse,
+        np.log(total),
+        quantiles,
+        dither,
+        table,
+        _TABLE_FLOOR,
+        _TABLE_STEP,
+        out_steps,
     )
+
+
+def pooling_lattice(n_native: int, db_per_unit: float) -> np.ndarray:
+    """``(255 n_native + 1,)`` bool: which sums of ``n_native`` native 8-bit levels the
+    sensor can report, index = the sum (the output in steps of ``1 / (255 n_native)``).
+    A native level is ``round(2550 / db_per_unit * log10(c))`` of an integer power count
+    ``c >= 1`` (0 below one count), clipped to 255, so near the floor only some levels
+    occur (0, 6, 9, 12, 14, ... at 129.4 dB a unit) and so only some of their sums."""
+    per_decade = 2550.0 / db_per_unit
+    # beyond a few counts the levels are consecutive (one count apart is under one level)
+    counts = np.arange(1, 1 + int(np.ceil(10 * per_decade)))
+    levels = np.minimum(np.round(per_decade * np.log10(counts)), 255).astype(int)
+    levels = np.union1d(levels, np.arange(levels[-1], 256))
+    reach = np.zeros(255 * n_native + 1, dtype=bool)
+    reach[0] = True
+    for _ in range(n_native):
+        nxt = np.zeros_like(reach)
+        for level in levels:
+            nxt[level:] |= reach[: len(reach) - level]
+        reach = nxt
+    return reach
 
 
 @numba.njit(cache=True, fastmath=True)
@@ -188,14 +221,15 @@ def _assemble(
 
 @numba.njit(cache=True, fastmath=True)
 def _look_up(
-    total, diffuse, log_total, quantiles, table, log_floor, log_step, out_steps
+    total, diffuse, log_total, quantiles, dither, table, log_floor, log_step, out_steps
 ):  # pragma: no cover
     """Table quantile of each bin of ``total`` power with ``diffuse`` power: at the
-    diffuse share's step (the nearest power of 1/2) and the power level (the table's first
-    level is ``10 ** log_floor``; ``log_total`` is the natural log of ``total``),
-    interpolated to the next level in log power, rounded to a multiple of
-    ``1 / out_steps``. Per row, the table positions first (a loop the
-    compiler vectorises), then the look-ups."""
+    diffuse share's step (the nearest power of 1/2) and at the power level below or above
+    ``total`` (the table's first level is ``10 ** log_floor``; ``log_total`` is the
+    natural log of ``total``), the level above with the chance of the bin's position
+    between the two in log power (``dither`` in 256ths), rounded to a multiple of
+    ``1 / out_steps`` (exact: the table holds such multiples). Per row, the table
+    positions first (a loop the compiler vectorises), then the look-ups."""
     n_az, n_bins = total.shape
     steps, top, n_q = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
     flat = table.ravel()
@@ -204,9 +238,9 @@ def _look_up(
     halves = (2.0 ** (np.arange(1, steps + 1) - 0.5)).astype(np.float32)  # j's boundaries
     out = np.empty_like(total)
     index = np.empty(n_bins, dtype=np.int64)
-    weight = np.empty(n_bins, dtype=np.float32)
     for i in range(n_az):
-        t_row, d_row, log_row, q_row = total[i], diffuse[i], log_total[i], quantiles[i]
+        t_row, d_row, log_row = total[i], diffuse[i], log_total[i]
+        q_row, u_row = quantiles[i], dither[i]
         for b in range(n_bins):
             ratio = t_row[b] / d_row[b]
             j = 0
@@ -215,10 +249,9 @@ def _look_up(
             f = max((log_row[b] - floor) / step, np.float32(0.0))
             k = min(int(f), top - 1)
             w = min(f - k, np.float32(1.0))
-            index[b] = (j * (top + 1) + k) * n_q + q_row[b]
-            weight[b] = w
+            up = (np.float32(u_row[b]) + np.float32(0.5)) * np.float32(1.0 / 256) < w
+            index[b] = (j * (top + 1) + k + up) * n_q + q_row[b]
         o = out[i]
         for b in range(n_bins):
-            v = flat[index[b]] * (1 - weight[b]) + flat[index[b] + n_q] * weight[b]
-            o[b] = np.floor(v * out_steps + 0.5) / out_steps
+            o[b] = np.floor(flat[index[b]] * out_steps + 0.5) / out_steps
     return out

@@ -124,8 +124,10 @@ def form_scan(
         quantiles = correlated_quantiles(
             draws.reshape(shape[0], shape[1] + 1), mixing, TABLE_QUANTILES
         )
+        dither = np.frombuffer(rng.bytes(shape[0] * shape[1]), dtype=np.uint8).reshape(shape)
     else:
         quantiles = np.full(shape, TABLE_QUANTILES // 2, dtype=np.uint8)
+        dither = np.full(shape, 128, dtype=np.uint8)  # the nearer table level
     bin_diffuse = parts.bin_diffuse + np.float32(10 ** (weather.noise_db / 10))  # + noise
     table = pooled_output_table(
         config.native_per_bin, cell, config.noise_counts, config.db_per_unit, config.diffuse_looks
@@ -140,6 +142,7 @@ def form_scan(
         row_diffuse,
         row_gain,
         quantiles,
+        dither,
         table,
         255 * config.native_per_bin,
     )
