@@ -29,7 +29,7 @@ from lookaround.sim.output import (
 )
 from lookaround.sim.radar import expected_power, power_parts
 from lookaround.sim.radar_config import RAIN_ATTENUATION, WET_RADOME_LOSS
-from lookaround.sim.rays import candidate_rays, cast_rays, facade_glint, passing
+from lookaround.sim.rays import candidate_rays, cast_rays, facade_glint, passing, wall_hits
 from lookaround.sim.realism import (
     patch_features,
     point_falloff,
@@ -46,7 +46,7 @@ from lookaround.sim.scatterers import (
     ground_clutter,
     inside_any,
 )
-from lookaround.sim.world import CAR_HEIGHT, Scene
+from lookaround.sim.world import CAR_HEIGHT, CAR_LOBES, Scene, car_panel_lobes
 
 QUIET = RadarConfig(self_return_profile=(), clutter_gain=0.0, phase_noise_gain=0.0,
                     interference_rate=0.0, gain_jitter_db=0.0, mirror_gain=0.0)  # fmt: skip
@@ -157,7 +157,8 @@ def test_beams_meet_the_walls_a_brute_force_search_finds():
         ones, keys = np.ones(40), np.arange(40, dtype=np.int64)
         # half the walls opaque buildings, half cars (0.5 m below the antenna)
         clearance = np.where(np.arange(40) % 2, 0.5, -np.inf)
-        args = (poses[:, :2], directions, segments, ones, 0.5 * ones, clearance, keys)
+        lobes = np.where(np.arange(40) % 4 == 1, 0.07, 0.0)  # some smooth panels
+        args = (poses[:, :2], directions, segments, ones, lobes, 0.5 * ones, clearance, keys)
         first, count = candidate_rays(poses[:, :2], directions, segments)
         assert count.sum() < 0.5 * n * len(segments) or trial % 2  # culling culls
         culled = cast_rays(*args, first, count, 0.08, 0.03, 0.4, 1.0, 4)
@@ -870,3 +871,41 @@ def test_a_power_between_table_levels_mixes_the_two_levels():
         # every output is one the two levels hold, not a value between them
         held = np.rint(table[0, k : k + 2] * 255 * 7)
         assert np.isin(np.rint(out * 255 * 7), held).all()
+
+
+def test_a_car_panel_returns_within_its_specular_lobe_a_brick_wall_at_every_incidence():
+    # the same 4.5 m wall 20 m ahead, once rough (brick) and once a car's long side
+    config = QUIET
+    n = config.n_azimuths
+    angles = -config.azimuths
+    directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    origins = np.zeros((n, 2))
+    wall = np.array([[[20.0, -2.25], [20.0, 2.25]]])
+    one, keys = np.ones(1), np.zeros(1, dtype=np.int64)
+    lobe = CAR_LOBES[0]
+    out = {}
+    for name, lobes in (("rough", np.zeros(1)), ("smooth", np.full(1, lobe))):
+        ranges, strength, _, which = wall_hits(
+            origins, directions, wall, 0.7 * one, lobes, one, np.full(1, -np.inf), keys, config
+        )
+        out[name] = np.where(which[:, 0] == 0, strength[:, 0], 0.0)
+    hit = out["rough"] > 0
+    assert hit.sum() >= 10 and np.array_equal(hit, out["smooth"] > 0)
+    theta = np.abs(np.angle(np.exp(1j * config.azimuths[hit])))  # from the panel's normal
+    np.testing.assert_allclose(out["smooth"][hit], 0.7 * np.exp(-0.5 * (theta / lobe) ** 2))
+    oblique = theta > 1.5 * lobe
+    assert oblique.any() and np.all(out["smooth"][hit][oblique] < 0.33 * 0.7)
+    # the rough wall: its incidence law 0.3 + 0.7 cos^2 times the glint of the cell hit
+    along = (20.0 * np.tan(angles[hit]) + 2.25) / config.wall_glint_cell
+    glint = [facade_glint(0, int(c), config.wall_glint_sigma) for c in along]
+    law = 0.7 * (0.3 + 0.7 * np.cos(theta) ** 2) * np.array(glint)
+    np.testing.assert_allclose(out["rough"][hit], law, rtol=1e-6)
+
+
+def test_car_panel_lobes_of_the_long_sides_and_the_ends():
+    car = np.array([[[0.0, 0.0], [4.5, 0.0]], [[4.5, 0.0], [4.5, 1.8]]])
+    lobes, peaks = car_panel_lobes(car)
+    np.testing.assert_allclose(lobes, CAR_LOBES)
+    # an end: 0.4 of the length, its power spread over a lobe 5 times as wide
+    np.testing.assert_allclose(peaks, [1.0, 0.4 * CAR_LOBES[0] / CAR_LOBES[1]])
+    assert peaks[1] == pytest.approx(0.08)

@@ -69,7 +69,7 @@ from lookaround.sim.receiver import (
     self_return,
 )
 from lookaround.sim.returns import add_wall_returns, splat_points
-from lookaround.sim.world import CAR_HEIGHT, Scene
+from lookaround.sim.world import CAR_HEIGHT, Scene, car_panel_lobes
 
 SCAN_MODEL = 17
 """Version of the simulator's output: raise it whenever the same configuration gives other
@@ -96,7 +96,9 @@ def form_scan(
             the expected power, without interference.
         weather: the day's conditions.
         transient: ``(K, 2, 2)`` extra wall segments of this moment only (moving traffic),
-            reflectivity 0.8, :data:`lookaround.sim.world.CAR_HEIGHT` tall.
+            cars' sides: reflectivity 0.8 in their specular lobes
+            (:func:`lookaround.sim.world.car_panel_lobes`),
+            :data:`lookaround.sim.world.CAR_HEIGHT` tall.
 
     Returns:
         ``(n_azimuths, n_bins)`` float32 in [0, 1], multiples of ``1 / (255 n)``: the
@@ -212,22 +214,26 @@ def power_parts(
         np.zeros(len(seg_ids)) if scene.transmission is None else scene.transmission[seg_ids]
     )
     heights = np.full(len(seg_ids), np.inf) if scene.heights is None else scene.heights[seg_ids]
+    lobes = np.zeros(len(seg_ids)) if scene.lobes is None else scene.lobes[seg_ids]
     keys = seg_ids.astype(np.int64)
     if transient is not None and len(transient):
+        car_lobes, car_peaks = car_panel_lobes(transient)
         segments = np.concatenate([segments, transient])
-        reflectivity = np.concatenate([reflectivity, np.full(len(transient), 0.8)])
+        reflectivity = np.concatenate([reflectivity, 0.8 * car_peaks])
+        lobes = np.concatenate([lobes, car_lobes])
         transmission = np.concatenate([transmission, np.zeros(len(transient))])
         heights = np.concatenate([heights, np.full(len(transient), CAR_HEIGHT)])
         keys = np.concatenate([keys, -1 - np.arange(len(transient), dtype=np.int64)])
     clearance = np.ascontiguousarray(config.antenna_height - heights, dtype=np.float64)
+    lobes = np.ascontiguousarray(lobes, dtype=np.float64)
     ranges, strength, smear, which = wall_hits(
-        origins, directions, segments, reflectivity, transmission, clearance, keys, config
+        origins, directions, segments, reflectivity, lobes, transmission, clearance, keys, config
     )
     nearest = which[:, 0]
     add_wall_returns(power, ranges, strength, smear, config.range_resolution, config.ghost_gain)
     if config.mirror_gain > 0 and len(segments):
         mirrored = mirror_hits(
-            origins, directions, segments, reflectivity, keys, ranges[:, 0], nearest, config
+            origins, directions, segments, reflectivity, lobes, keys, ranges[:, 0], nearest, config
         )
         add_wall_returns(power, *mirrored, config.range_resolution, 0.0)
     points = np.zeros_like(power)

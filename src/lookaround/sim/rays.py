@@ -16,6 +16,7 @@ def wall_hits(
     directions: np.ndarray,
     segments: np.ndarray,
     reflectivity: np.ndarray,
+    lobes: np.ndarray,
     transmission: np.ndarray,
     clearance: np.ndarray,
     keys: np.ndarray,
@@ -23,7 +24,8 @@ def wall_hits(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Per azimuth the ``MAX_HITS`` nearest walls along the beam, nearest first, each seen
     through those in front of it (:func:`passing`; ``transmission`` and ``clearance``
-    ``(S,)`` per wall).
+    ``(S,)`` per wall); ``lobes`` ``(S,)``: 0 for a rough wall, else the sd (radians) of a
+    smooth panel's specular lobe (:func:`_wall_seen`).
 
     Returns:
         ``ranges`` ``(n, K)`` metres (inf where fewer walls), ``strength`` ``(n, K)`` of
@@ -45,6 +47,7 @@ def wall_hits(
         directions,
         segments,
         reflectivity,
+        lobes,
         transmission,
         clearance,
         keys,
@@ -63,6 +66,7 @@ def mirror_hits(
     directions: np.ndarray,
     segments: np.ndarray,
     reflectivity: np.ndarray,
+    lobes: np.ndarray,
     keys: np.ndarray,
     first_range: np.ndarray,
     nearest: np.ndarray,
@@ -86,6 +90,7 @@ def mirror_hits(
         directions,
         np.ascontiguousarray(segments[subset]),
         reflectivity[subset],
+        lobes[subset],
         keys[subset],
         first_range,
         mirror,
@@ -103,6 +108,7 @@ def _cast_mirrored(
     directions,
     segments,
     reflectivity,
+    lobes,
     keys,
     first_range,
     mirror,
@@ -143,6 +149,7 @@ def _cast_mirrored(
         seen, smear[i, 0] = _wall_seen(
             segments,
             reflectivity,
+            lobes,
             keys,
             hit,
             where,
@@ -251,6 +258,7 @@ def cast_rays(
     directions,
     segments,
     reflectivity,
+    lobes,
     transmission,
     clearance,
     keys,
@@ -301,6 +309,7 @@ def cast_rays(
             seen, smear[i, k] = _wall_seen(
                 segments,
                 reflectivity,
+                lobes,
                 keys,
                 seg,
                 where[i, k],
@@ -319,17 +328,25 @@ def cast_rays(
 
 @numba.njit(cache=True, inline="always")
 def _wall_seen(
-    segments, reflectivity, keys, seg, where, dx, dy, r, beam_width, glint_cell, glint_sigma
+    segments, reflectivity, lobes, keys, seg, where, dx, dy, r, beam_width, glint_cell, glint_sigma
 ):  # pragma: no cover
     """What wall ``seg`` returns to a beam along ``(dx, dy)`` (unit) that meets it at
-    fraction ``where`` of its length, ``r`` metres away: its strength (reflectivity,
-    incidence ``0.3 + 0.7 cos^2`` and the glint of that cell) and the range smear of the
-    beam's footprint on it (metres, at most 10)."""
+    fraction ``where`` of its length, ``r`` metres away: its strength and the range smear
+    of the beam's footprint on it (metres, at most 10). A rough wall (``lobes[seg]`` 0:
+    brick, stone) returns its reflectivity times the incidence law ``0.3 + 0.7 cos^2``
+    and the glint of that cell; a smooth panel (a car's painted metal, a mirror at a few
+    millimetres) its reflectivity times its specular lobe ``exp(-theta^2 / 2 lobe^2)``
+    at the angle ``theta`` from its normal."""
     ex = segments[seg, 1, 0] - segments[seg, 0, 0]
     ey = segments[seg, 1, 1] - segments[seg, 0, 1]
     length = np.sqrt(ex * ex + ey * ey)
-    cos_inc = abs(dx * ey - dy * ex) / length
+    cos_inc = min(abs(dx * ey - dy * ex) / length, 1.0)
+    grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
+    smear = min(r * beam_width * grazing, 10.0)
+    lobe = lobes[seg]
+    if lobe > 0:
+        theta = np.arccos(cos_inc)
+        return reflectivity[seg] * np.exp(-0.5 * (theta / lobe) ** 2), smear
     glint = facade_glint(keys[seg], int(where * length / glint_cell), glint_sigma)
     incidence = 0.3 + 0.7 * cos_inc * cos_inc
-    grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
-    return reflectivity[seg] * incidence * glint, min(r * beam_width * grazing, 10.0)
+    return reflectivity[seg] * incidence * glint, smear

@@ -39,7 +39,28 @@ CAR_HEIGHT = 1.5
 """Metres: the roof of a parked or moving car above the road (a family car stands
 1.45-1.5 m tall). It hides from the radar only the rays that descend more steeply than
 its roof line (:func:`lookaround.sim.rays.passing`)."""
+CAR_LOBES = (np.deg2rad(4.0), np.deg2rad(20.0))
+"""Radians: sd of the specular lobe of a car's long sides and of its ends. A car's body is
+smooth painted metal, a mirror at a 3.9 mm wavelength, so a panel returns the beam only
+near normal incidence, within the spread of its surface's normals: a side 4.5 m long that
+bows out ~8 cm (a radius of ~30 m) spans about +-4 degrees, the ends (bumpers, bonnet,
+screens: ~0.3 m of curvature across 1.8 m, a radius of ~1.4 m) some +-40. Seen obliquely a
+car returns from its corners, wheels and mirrors instead
+(:func:`lookaround.sim.scatterers.car_scatterers`), as automotive radars measure it
+(a few scattering centres)."""
+CAR_LENGTH = 4.5  # metres: a family car's length, the long side its lobes are scaled to
 LIMB_SWAY = 0.1  # metres: sd of a tree limb's position from day to day (wind)
+
+
+def car_panel_lobes(sides: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Specular lobes of cars' ``(K, 2, 2)`` sides (walls, metres): ``(K,)`` lobe sd in
+    radians (:data:`CAR_LOBES`: a side longer than 3 m is a long side, the rest ends) and
+    ``(K,)`` the share of a long side's peak each returns at normal incidence: a panel
+    reflects power in proportion to its length, spread over its lobe, so
+    ``(length / CAR_LENGTH) (CAR_LOBES[0] / lobe)`` (about 0.08 for an end)."""
+    length = np.linalg.norm(sides[:, 1] - sides[:, 0], axis=1)
+    lobes = np.where(length > 3.0, CAR_LOBES[0], CAR_LOBES[1])
+    return lobes, np.minimum(length / CAR_LENGTH, 1.0) * CAR_LOBES[0] / lobes
 
 
 CITY_LIMITS = {
@@ -128,6 +149,9 @@ class Scene:
         n_ground: the last ``n_ground`` points lie on the rough ground: their
             ``point_rcs`` is that at normal incidence, and their return falls with the
             grazing angle.
+        lobes: ``(S,)`` radians: 0 for a rough wall (brick, stone: it returns at every
+            incidence), else the sd of a smooth panel's specular lobe (a car's body,
+            :data:`CAR_LOBES`); None: all rough.
     """
 
     segments: np.ndarray
@@ -138,6 +162,7 @@ class Scene:
     n_ground: int = 0
     heights: np.ndarray | None = None
     point_heights: np.ndarray | None = None
+    lobes: np.ndarray | None = None
     _index: _GridIndex | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -149,6 +174,7 @@ class Scene:
         for name, value, n, what in (
             ("heights", self.heights, len(self.segments), "segment"),
             ("point_heights", self.point_heights, len(self.points), "point"),
+            ("lobes", self.lobes, len(self.segments), "segment"),
         ):
             if value is not None and np.shape(value) != (n,):
                 raise InputError(
@@ -358,7 +384,12 @@ class City:
             ]
         )
         segments = np.concatenate([self.segments, car_segments])
-        reflectivity = np.concatenate([self.reflectivity, cars.reflectivity.reshape(-1)])
+        # a car's painted metal is smooth: each side returns within its specular lobe
+        car_lobes, car_peaks = car_panel_lobes(car_segments)
+        reflectivity = np.concatenate(
+            [self.reflectivity, cars.reflectivity.reshape(-1) * car_peaks]
+        )
+        lobes = np.concatenate([np.zeros(len(self.segments)), car_lobes])
         # a car's metal body passes nothing: what lies behind it sees the rays over its roof
         walls = np.full(len(self.segments), self.config.wall_transmission)
         transmission = np.concatenate([walls, np.zeros(len(car_segments))])
@@ -366,7 +397,15 @@ class City:
             [np.full(len(self.segments), np.inf), np.full(len(car_segments), CAR_HEIGHT)]
         )
         return Scene(
-            segments, reflectivity, points, rcs, transmission, len(ground), heights, point_heights
+            segments,
+            reflectivity,
+            points,
+            rcs,
+            transmission,
+            len(ground),
+            heights,
+            point_heights,
+            lobes,
         )
 
 
