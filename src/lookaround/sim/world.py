@@ -39,7 +39,7 @@ CAR_HEIGHT = 1.5
 """Metres: the roof of a parked or moving car above the road (a family car stands
 1.45-1.5 m tall). It hides from the radar only the rays that descend more steeply than
 its roof line (:func:`lookaround.sim.rays.passing`)."""
-CAR_LOBES = (np.deg2rad(4.0), np.deg2rad(20.0))
+CAR_LOBES: tuple[float, float] = (float(np.deg2rad(4.0)), float(np.deg2rad(20.0)))
 """Radians: sd of the specular lobe of a car's long sides and of its ends. A car's body is
 smooth painted metal, a mirror at a 3.9 mm wavelength, so a panel returns the beam only
 near normal incidence, within the spread of its surface's normals: a side 4.5 m long that
@@ -59,7 +59,7 @@ def car_panel_lobes(sides: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     reflects power in proportion to its length, spread over its lobe, so
     ``(length / CAR_LENGTH) (CAR_LOBES[0] / lobe)`` (about 0.08 for an end)."""
     length = np.linalg.norm(sides[:, 1] - sides[:, 0], axis=1)
-    lobes = np.where(length > 3.0, CAR_LOBES[0], CAR_LOBES[1])
+    lobes = np.where(length > 3.0, CAR_LOBES[0], CAR_LOBES[1]).astype(np.float64)
     return lobes, np.minimum(length / CAR_LENGTH, 1.0) * CAR_LOBES[0] / lobes
 
 
