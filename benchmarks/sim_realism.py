@@ -41,6 +41,7 @@ from lookaround.data.poses import read_oxford_odometry
 from lookaround.data.sequence import Trajectory
 from lookaround.report import new_figure, save_figure
 from lookaround.sim import RadarConfig, SimulationConfig, simulate
+from lookaround.sim.output import pooling_lattice
 from lookaround.sim.realism import (
     AUTOCORRELATION_LAGS,
     HISTOGRAM_EDGES,
@@ -193,6 +194,35 @@ def print_weak_returns(real: np.ndarray, sims: dict[int, np.ndarray]) -> float:
     return float(np.max(np.maximum(every, 1 / every)))
 
 
+LATTICE_STEPS = (6, 9, 12, 15, 18)  # output steps 1-3 native levels above the floor
+
+
+def print_lattice_steps(real: np.ndarray, sims: dict[int, np.ndarray]) -> None:
+    """How often bins sit at each of the first output steps above the floor that pooling
+    7 native 8-bit levels gives (:func:`lookaround.sim.output.pooling_lattice`: 6 = one
+    native bin at 2 power counts, 9 = one at 3, 12 = two at 2, ...), per range band, real
+    against every scan of the simulated runs at each seed, and the share of bins off that
+    lattice (none in the real scans)."""
+    width = PATCH_SHAPE[1] * RadarConfig().range_resolution
+    lattice = pooling_lattice(RadarConfig().native_per_bin, RadarConfig().db_per_unit)
+    sets = {"real": real, **{f"seed {s}": scans for s, scans in sims.items()}}
+    steps = {
+        k: np.rint(v * 255 * RadarConfig().native_per_bin).astype(int) for k, v in sets.items()
+    }
+    print("| band (m) | " + " | ".join(f"step {k}: " + " / ".join(sets) for k in LATTICE_STEPS)
+          + " | off the lattice: " + " / ".join(sets) + " |")  # fmt: skip
+    print("|---|" + "---|" * (len(LATTICE_STEPS) + 1))
+    for b in range(real.shape[2] // PATCH_SHAPE[1]):
+        band = {
+            k: v[:, :, b * PATCH_SHAPE[1] : (b + 1) * PATCH_SHAPE[1]] for k, v in steps.items()
+        }
+        cells = [
+            " / ".join(f"{np.mean(v == k):.4f}" for v in band.values()) for k in LATTICE_STEPS
+        ]
+        cells.append(" / ".join(f"{np.mean(~lattice[v]):.4f}" for v in band.values()))
+        print(f"| {b * width:.0f}-{(b + 1) * width:.0f} | " + " | ".join(cells) + " |")
+
+
 def one_scan_a_run(runs: list[tuple[np.ndarray, np.ndarray]], skip: int = -1) -> list:
     """One scan of each run (scan ``k % RUN`` of run ``k``), leaving run ``skip`` out."""
     return [scans[k % RUN] for k, (scans, _) in enumerate(runs) if k != skip]
@@ -309,6 +339,9 @@ def main() -> None:
                                      for s in args.seeds})  # fmt: skip
     print(f"largest factor between real and simulated weak returns: {weak:.2f} "
           f"(acceptance: within {TOLERANCE[0]}-{TOLERANCE[1]})")  # fmt: skip
+    print("share of bins at the first output steps above the floor, per range band:")
+    print_lattice_steps(real, {s: np.concatenate([scans for scans, _ in all_runs[s]])
+                               for s in args.seeds})  # fmt: skip
     one_a_run = {s: one_scan_a_run(all_runs[s]) for s in args.seeds}
     print_artefacts({"real": list(real), **{f"seed {s}": one_a_run[s] for s in args.seeds}})
     # the classifier's scans: one scan of each run

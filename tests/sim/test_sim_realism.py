@@ -158,3 +158,22 @@ def test_sim_realism_figure_takes_any_number_of_runs(n_runs):
     stats = bench.mean_statistics(runs)
     figure = bench.realism_figure(scans[0], chosen, stats, {0: stats})
     assert len(figure.axes) == 8
+
+
+def test_sim_realism_counts_the_lattice_steps_per_band(capsys):
+    bench = load_benchmark("sim_realism")
+    # one band of 64 bins: 8 bins at one native level of 2 counts (step 6), 4 at 3 counts
+    # (step 9), 2 off the lattice (step 3); the rest at the floor
+    steps = np.zeros((1, 2, 64), dtype=int)
+    steps[0, 0, :8] = 6
+    steps[0, 0, 8:12] = 9
+    steps[0, 1, :2] = 3
+    scans = steps / (255 * 7)
+    bench.print_lattice_steps(scans, {0: np.zeros((1, 2, 64))})
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 3  # header, rule, the one band
+    cells = [c.strip() for c in out[2].split("|")[1:-1]]
+    assert cells[1] == f"{8 / 128:.4f} / 0.0000"  # step 6
+    assert cells[2] == f"{4 / 128:.4f} / 0.0000"  # step 9
+    assert cells[3] == "0.0000 / 0.0000"  # step 12
+    assert cells[-1] == f"{2 / 128:.4f} / 0.0000"  # off the lattice
