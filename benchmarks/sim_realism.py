@@ -41,7 +41,7 @@ from lookaround.data.poses import read_oxford_odometry
 from lookaround.data.sequence import Trajectory
 from lookaround.report import new_figure, save_figure
 from lookaround.sim import RadarConfig, SimulationConfig, simulate
-from lookaround.sim.output import pooling_lattice
+from lookaround.sim.output import native_levels, pooling_lattice
 from lookaround.sim.realism import (
     AUTOCORRELATION_LAGS,
     HISTOGRAM_EDGES,
@@ -52,6 +52,8 @@ from lookaround.sim.realism import (
     band_quantiles,
     band_weak_returns,
     match_band_distributions,
+    native_count_ratios,
+    native_transitions,
     patch_features,
     point_falloff,
     quiet_azimuth_gain,
@@ -223,6 +225,36 @@ def print_lattice_steps(real: np.ndarray, sims: dict[int, np.ndarray]) -> None:
         print(f"| {b * width:.0f}-{(b + 1) * width:.0f} | " + " | ".join(cells) + " |")
 
 
+NATIVE_BAND = (116.0, 155.0)  # metres: the quietest real range, mostly receiver noise
+NATIVE_COUNTS = (2, 3, 4, 5, 6)  # power counts whose native levels no other count shares
+NATIVE_PAIRS = ((9, 0), (12, 6), (6, 6), (0, 0))  # native levels, one bin to the next
+
+
+def print_native_bins(native: np.ndarray) -> None:
+    """The real native 8-bit bins (``native`` ``(n_scans, n_azimuths, n_native)`` levels)
+    of :data:`NATIVE_BAND` against the native bins the output table models for a uniform
+    diffuse stretch (:func:`lookaround.sim.output.native_levels`) at the receiver noise
+    alone and 2 dB above it, with the configured looks and with one: the share at the
+    floor, how many more bins hold c counts than c + 1, and level-to-level transitions."""
+    config = RadarConfig()
+    lo, hi = (int(m / config.native_resolution) for m in NATIVE_BAND)
+    cell = config.speckle_cell / config.native_resolution
+    rows = {f"real {NATIVE_BAND[0]:.0f}-{NATIVE_BAND[1]:.0f} m": native[..., lo:hi]}
+    for looks in sorted({config.diffuse_looks, 1}, reverse=True):
+        for db in (0.0, 2.0):
+            rows[f"model, {looks} look{'s' * (looks > 1)}, noise + {db:g} dB"] = native_levels(
+                db / 10, 400_000, cell, config.noise_counts, config.db_per_unit, looks
+            )
+    heads = [f"{c}:{c + 1} counts" for c in NATIVE_COUNTS] + [f"{a}->{b}" for a, b in NATIVE_PAIRS]
+    print("| native bins | at the floor | " + " | ".join(heads) + " |")
+    print("|---|---|" + "---|" * len(heads))
+    for name, levels in rows.items():
+        ratios = native_count_ratios(levels, config.db_per_unit, NATIVE_COUNTS)
+        moves = native_transitions(levels, NATIVE_PAIRS)
+        cells = [f"{x:.2f}" for x in ratios] + [f"{x:.4f}" for x in moves]
+        print(f"| {name} | {np.mean(levels == 0):.3f} | " + " | ".join(cells) + " |")
+
+
 def one_scan_a_run(runs: list[tuple[np.ndarray, np.ndarray]], skip: int = -1) -> list:
     """One scan of each run (scan ``k % RUN`` of run ``k``), leaving run ``skip`` out."""
     return [scans[k % RUN] for k, (scans, _) in enumerate(runs) if k != skip]
@@ -342,6 +374,9 @@ def main() -> None:
     print("share of bins at the first output steps above the floor, per range band:")
     print_lattice_steps(real, {s: np.concatenate([scans for scans, _ in all_runs[s]])
                                for s in args.seeds})  # fmt: skip
+    print("native bins before pooling, real against the output table's model of them:")
+    native = np.stack([np.rint(real_seq.scan(i) * 255) for i in range(len(real_seq))])
+    print_native_bins(native.astype(int))
     one_a_run = {s: one_scan_a_run(all_runs[s]) for s in args.seeds}
     print_artefacts({"real": list(real), **{f"seed {s}": one_a_run[s] for s in args.seeds}})
     # the classifier's scans: one scan of each run

@@ -9,10 +9,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lookaround.core.errors import InputError
+from lookaround.sim.output import native_levels
 from lookaround.sim.realism import (
     band_quantiles,
     band_weak_returns,
     match_band_distributions,
+    native_count_ratios,
+    native_transitions,
     weak_returns,
 )
 
@@ -177,3 +180,49 @@ def test_sim_realism_counts_the_lattice_steps_per_band(capsys):
     assert cells[2] == f"{4 / 128:.4f} / 0.0000"  # step 9
     assert cells[3] == "0.0000 / 0.0000"  # step 12
     assert cells[-1] == f"{2 / 128:.4f} / 0.0000"  # off the lattice
+
+
+DB_PER_UNIT = 129.4
+# native levels of 1..7 power counts at 129.4 dB a unit: round(2550 / 129.4 log10 c)
+LEVEL = {1: 0, 2: 6, 3: 9, 4: 12, 5: 14, 6: 15, 7: 17}
+
+
+def test_native_count_ratios_known_answer():
+    # 8 bins at 2 counts, 4 at 3, 2 at 4, 1 at 5: each count twice as common as the next
+    levels = [LEVEL[2]] * 8 + [LEVEL[3]] * 4 + [LEVEL[4]] * 2 + [LEVEL[5]] + [LEVEL[1]] * 5
+    ratios = native_count_ratios(np.array(levels).reshape(4, 5), DB_PER_UNIT, (2, 3, 4))
+    np.testing.assert_allclose(ratios, [2.0, 2.0, 2.0])
+    with pytest.raises(InputError, match="share a native level"):
+        native_count_ratios(np.array(levels), DB_PER_UNIT, (11,))  # 11 and 12 counts: 21
+
+
+def test_native_transitions_known_answer():
+    levels = np.array([[9, 0, 0, 9, 9, 6], [12, 6, 6, 6, 0, 0]])
+    moves = native_transitions(levels, ((9, 0), (6, 6), (0, 0), (12, 6), (14, 0)))
+    np.testing.assert_allclose(moves[:4], [1 / 3, 2 / 3, 2 / 3, 1.0])
+    assert np.isnan(moves[4])  # no bin at level 14
+
+
+def test_native_levels_of_one_look_follow_the_exponential_law():
+    # one look of uniform diffuse power: counts floor(m E), E a unit exponential, so
+    # P(level 0) = P(count < 2) = 1 - exp(-2 / m) and each count is exp(1 / m) times as
+    # common as the next, whatever the correlation along range
+    m = 2.05
+    levels = native_levels(0.0, 200_000, 4.6, m, DB_PER_UNIT, looks=1, seed=3)
+    assert set(np.unique(levels)) <= {0, 6, 9, 12} | set(range(14, 256))
+    assert np.mean(levels == 0) == pytest.approx(1 - np.exp(-2 / m), abs=0.02)
+    ratios = native_count_ratios(levels, DB_PER_UNIT, (2, 3, 4))
+    np.testing.assert_allclose(ratios, np.exp(1 / m), rtol=0.06)
+
+
+def test_native_levels_of_two_looks_are_smoother_and_fall_faster():
+    # the mean of two looks: fewer deep drops from one bin to the next (9 -> 0), and the
+    # share of c counts over c + 1 grows with c (Gamma(2) law), where one look's is flat
+    args = (0.0, 200_000, 4.6, 2.05, DB_PER_UNIT)
+    one, two = (native_levels(*args, looks=k, seed=4) for k in (1, 2))
+    drop_one, drop_two = (native_transitions(x, ((9, 0),))[0] for x in (one, two))
+    assert drop_two < drop_one / 4
+    r1, r2 = (native_count_ratios(x, DB_PER_UNIT, (2, 5)) for x in (one, two))
+    assert r2[1] > r2[0] * 1.1 and abs(r1[1] / r1[0] - 1) < 0.1
+    with pytest.raises(InputError, match="looks"):
+        native_levels(*args, looks=0)

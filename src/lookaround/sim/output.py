@@ -122,6 +122,30 @@ def pooled_output_table(
     return table
 
 
+def native_levels(
+    log10_power: float,
+    n: int,
+    cell_bins: float,
+    noise_counts: float,
+    db_per_unit: float,
+    looks: int = 1,
+    seed: int = 0,
+) -> np.ndarray:
+    """``(n,)`` int native 8-bit levels along range of a stretch of diffuse returns (no
+    steady share) of uniform expected power ``10 ** log10_power`` in noise units, as the
+    output table models a native bin before pooling (:func:`pooled_output_table`): the
+    power count ``floor(T noise_counts mean_l |a_l|^2)`` of ``looks`` unit-power complex
+    Gaussian fields ``a_l`` correlated over ``cell_bins`` native bins, reported as
+    ``round(2550 / db_per_unit * log10(count))`` (0 below 1 count), clipped to 255."""
+    if looks < 1 or n < 1:
+        raise InputError(f"looks and n must be >= 1, got {looks} and {n}")
+    rng = np.random.default_rng(seed)
+    unit = np.mean([np.abs(_range_field(rng, n, cell_bins)) ** 2 for _ in range(looks)], axis=0)
+    counts = np.floor(10**log10_power * noise_counts * unit)
+    level = np.round(2550.0 / db_per_unit * np.log10(np.maximum(counts, 1.0)))
+    return np.minimum(level, 255).astype(int)
+
+
 def table_level(log10_power: float) -> int:
     """Index along :func:`pooled_output_table`'s power axis of the level
     ``10 ** log10_power`` (a multiple of the table's 0.05 step)."""

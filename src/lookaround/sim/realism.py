@@ -365,3 +365,36 @@ def point_falloff(
     n = scan.shape[0]
     sides = 0.5 * (scan[(rows - 1) % n, cols] + scan[(rows + 1) % n, cols])
     return (scan[rows, cols] - sides) * db_per_unit
+
+
+def native_count_ratios(
+    levels: np.ndarray, db_per_unit: float, counts: tuple[int, ...] = (2, 3, 4, 5, 6)
+) -> np.ndarray:
+    """``(len(counts),)`` how many more native bins hold ``c`` power counts than ``c + 1``,
+    for each ``c`` of ``counts``, from native 8-bit ``levels`` (any shape; a level is
+    ``round(2550 / db_per_unit * log10(c))``; counts that share a level are not allowed).
+    Speckle of ``L`` looks of mean ``m`` counts gives about
+    ``(c / (c + 1)) ** (L - 1) * exp(L / m)``: constant in ``c`` for one look, growing
+    with ``c`` for more."""
+    per_decade = 2550.0 / db_per_unit
+    level_of = {c: int(round(per_decade * np.log10(c))) for c in range(1, max(counts) + 2)}
+    for c in counts:
+        if level_of[c] == level_of[c + 1] or level_of[c] == level_of[c - 1]:
+            raise InputError(f"{c} power counts share a native level with a neighbour")
+    tally = np.bincount(np.asarray(levels, dtype=int).ravel(), minlength=256)
+    return np.array(
+        [tally[level_of[c]] / max(tally[level_of[c + 1]], 1) for c in counts], dtype=float
+    )
+
+
+def native_transitions(levels: np.ndarray, pairs: tuple[tuple[int, int], ...]) -> np.ndarray:
+    """``(len(pairs),)`` for each ``(a, b)`` of ``pairs`` the share of native bins at level
+    ``a`` whose next bin along range (the last axis of ``levels``) is at level ``b``
+    (NaN where no bin is at ``a``)."""
+    levels = np.asarray(levels, dtype=int)
+    here, after = levels[..., :-1], levels[..., 1:]
+    out = []
+    for a, b in pairs:
+        at = here == a
+        out.append(float((after[at] == b).mean()) if at.any() else float("nan"))
+    return np.array(out)
