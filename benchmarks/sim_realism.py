@@ -51,6 +51,7 @@ from lookaround.sim.realism import (
     WEAK_RETURNS,
     band_quantiles,
     band_weak_returns,
+    floor_clustering,
     match_band_distributions,
     native_count_ratios,
     native_transitions,
@@ -225,34 +226,43 @@ def print_lattice_steps(real: np.ndarray, sims: dict[int, np.ndarray]) -> None:
         print(f"| {b * width:.0f}-{(b + 1) * width:.0f} | " + " | ".join(cells) + " |")
 
 
-NATIVE_BAND = (116.0, 155.0)  # metres: the quietest real range, mostly receiver noise
+NATIVE_BANDS = ((39.0, 58.0), (116.0, 155.0))  # metres: a busy range, the quietest one
 NATIVE_COUNTS = (2, 3, 4, 5, 6)  # power counts whose native levels no other count shares
 NATIVE_PAIRS = ((9, 0), (12, 6), (6, 6), (0, 0))  # native levels, one bin to the next
 
 
 def print_native_bins(native: np.ndarray) -> None:
     """The real native 8-bit bins (``native`` ``(n_scans, n_azimuths, n_native)`` levels)
-    of :data:`NATIVE_BAND` against the native bins the output table models for a uniform
+    of :data:`NATIVE_BANDS` against the native bins the output table models for a uniform
     diffuse stretch (:func:`lookaround.sim.output.native_levels`) at the receiver noise
     alone and 2 dB above it, with the configured looks and with one: the share at the
-    floor, how many more bins hold c counts than c + 1, and level-to-level transitions."""
+    floor, how the floor clusters into pooled bins, how many more bins hold c counts than
+    c + 1, and level-to-level transitions."""
     config = RadarConfig()
-    lo, hi = (int(m / config.native_resolution) for m in NATIVE_BAND)
     cell = config.speckle_cell / config.native_resolution
-    rows = {f"real {NATIVE_BAND[0]:.0f}-{NATIVE_BAND[1]:.0f} m": native[..., lo:hi]}
+    rows = {}
+    for near, far in NATIVE_BANDS:
+        lo, hi = (int(m / config.native_resolution) for m in (near, far))
+        lo = -(-lo // config.native_per_bin) * config.native_per_bin  # on a pooled bin
+        rows[f"real {near:.0f}-{far:.0f} m"] = native[..., lo:hi]
     for looks in sorted({config.diffuse_looks, 1}, reverse=True):
         for db in (0.0, 2.0):
             rows[f"model, {looks} look{'s' * (looks > 1)}, noise + {db:g} dB"] = native_levels(
                 db / 10, 400_000, cell, config.noise_counts, config.db_per_unit, looks
             )
     heads = [f"{c}:{c + 1} counts" for c in NATIVE_COUNTS] + [f"{a}->{b}" for a, b in NATIVE_PAIRS]
-    print("| native bins | at the floor | " + " | ".join(heads) + " |")
-    print("|---|---|" + "---|" * len(heads))
+    print("| native bins | at the floor | all 7 of a pooled bin / 1 | " + " | ".join(heads) + " |")
+    print("|---|---|---|" + "---|" * len(heads))
     for name, levels in rows.items():
         ratios = native_count_ratios(levels, config.db_per_unit, NATIVE_COUNTS)
         moves = native_transitions(levels, NATIVE_PAIRS)
         cells = [f"{x:.2f}" for x in ratios] + [f"{x:.4f}" for x in moves]
-        print(f"| {name} | {np.mean(levels == 0):.3f} | " + " | ".join(cells) + " |")
+        clustered = floor_clustering(levels, config.native_per_bin)
+        print(
+            f"| {name} | {np.mean(levels == 0):.3f} | {clustered:.3f} | "
+            + " | ".join(cells)
+            + " |"
+        )
 
 
 def one_scan_a_run(runs: list[tuple[np.ndarray, np.ndarray]], skip: int = -1) -> list:

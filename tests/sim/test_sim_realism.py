@@ -13,6 +13,7 @@ from lookaround.sim.output import native_levels
 from lookaround.sim.realism import (
     band_quantiles,
     band_weak_returns,
+    floor_clustering,
     match_band_distributions,
     native_count_ratios,
     native_transitions,
@@ -226,3 +227,19 @@ def test_native_levels_of_two_looks_are_smoother_and_fall_faster():
     assert r2[1] > r2[0] * 1.1 and abs(r1[1] / r1[0] - 1) < 0.1
     with pytest.raises(InputError, match="looks"):
         native_levels(*args, looks=0)
+
+
+def test_floor_clustering_known_answer():
+    # 14 native bins, pooled by 7: the first pooled bin all at the floor, the second with
+    # 3 floor bins: 10 of 14 at the floor, 1 of 2 pooled bins -> (1 / 2) / (10 / 14)
+    levels = np.array([0] * 7 + [0, 6, 0, 9, 0, 12, 6])
+    assert floor_clustering(levels, 7) == pytest.approx((1 / 2) / (10 / 14))
+    assert np.isnan(floor_clustering(np.full((2, 14), 6), 7))
+    with pytest.raises(InputError, match="n_native"):
+        floor_clustering(levels[:5], 7)
+
+
+def test_floor_clustering_of_independent_bins_is_the_share_to_the_sixth():
+    rng = np.random.default_rng(5)
+    levels = np.where(rng.random((50, 7000)) < 0.6, 0, 6)
+    assert floor_clustering(levels, 7) == pytest.approx(0.6**6, rel=0.05)

@@ -398,3 +398,21 @@ def native_transitions(levels: np.ndarray, pairs: tuple[tuple[int, int], ...]) -
         at = here == a
         out.append(float((after[at] == b).mean()) if at.any() else float("nan"))
     return np.array(out)
+
+
+def floor_clustering(levels: np.ndarray, n_native: int = 7) -> float:
+    """How the native bins at the floor (level 0) cluster along range (the last axis of
+    ``levels``): the share of pooled bins (``n_native`` consecutive native bins from the
+    first) all at the floor over the share of native bins at it. 1: every floor bin lies
+    in a run that fills its pooled bin; the share at the floor ``** (n_native - 1)`` for
+    independent bins; NaN where no bin is at the floor."""
+    levels = np.asarray(levels)
+    n = levels.shape[-1] // n_native * n_native
+    if n_native < 1 or n == 0:
+        raise InputError(f"need n_native >= 1 and at least n_native bins, got {n_native}")
+    floor = levels[..., :n] == 0
+    share = floor.mean()
+    if share == 0:
+        return float("nan")
+    pooled = floor.reshape(*floor.shape[:-1], n // n_native, n_native).all(axis=-1)
+    return float(pooled.mean() / share)
