@@ -248,7 +248,13 @@ def print_native_bins(native: np.ndarray) -> None:
     for looks in sorted({config.diffuse_looks, 1}, reverse=True):
         for db in (0.0, 2.0):
             rows[f"model, {looks} look{'s' * (looks > 1)}, noise + {db:g} dB"] = native_levels(
-                db / 10, 400_000, cell, config.noise_counts, config.db_per_unit, looks
+                db / 10,
+                400_000,
+                cell,
+                config.noise_counts,
+                config.db_per_unit,
+                looks,
+                uncorrelated=config.uncorrelated_share,
             )
     heads = [f"{c}:{c + 1} counts" for c in NATIVE_COUNTS] + [f"{a}->{b}" for a, b in NATIVE_PAIRS]
     print("| native bins | at the floor | all 7 of a pooled bin / 1 | " + " | ".join(heads) + " |")

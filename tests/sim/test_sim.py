@@ -14,6 +14,7 @@ from lookaround.sim import (
     form_scan,
     simulate,
 )
+from lookaround.sim.output import TABLE_QUANTILES, pooled_output_table
 from lookaround.sim.radar import power_parts
 from lookaround.sim.receiver import clipping
 from lookaround.sim.traversal import write_simulated
@@ -57,12 +58,19 @@ def test_rotation_of_the_vehicle_rolls_the_scan():
     # the world rolls with the vehicle; the sensor's own returns, fixed in its frame and
     # gone by 3 m, do not
     own = int(np.ceil(3.0 / config.range_resolution)) + 1
+    cell = config.speckle_cell / config.native_resolution
+    table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
+                                config.db_per_unit, config.diffuse_looks,
+                                config.uncorrelated_share)  # fmt: skip
+    level_step = float(np.diff(table[:, :, TABLE_QUANTILES // 2], axis=1).max())
     for k in (1, 37, 200):
         turned = pose + np.array([0, 0, 2 * np.pi * k / config.n_azimuths])
         scan = form_scan(scene, turned, config)
-        np.testing.assert_allclose(
-            scan[:, own:], np.roll(base, k, axis=0)[:, own:], atol=1.5 / 255
-        )
+        # the same output but where rounding moves a bin's power across the boundary of
+        # two table levels (a few bins at most, by one level's step)
+        moved = np.abs(scan[:, own:] - np.roll(base, k, axis=0)[:, own:])
+        assert np.mean(moved > 1.5 / 255) < 1e-4
+        assert moved.max() <= level_step + 1e-6
         calm = ~(streaked | np.roll(streaked, k))
         assert calm.mean() > 0.6  # most rows: the comparison below is not vacuous
         np.testing.assert_allclose(scan[calm, :2], base[calm, :2], atol=1.5 / 255)

@@ -38,7 +38,13 @@ from lookaround.sim.realism import (
     streaks,
     travel_correlation,
 )
-from lookaround.sim.receiver import azimuth_gain, clipping, interference, self_return
+from lookaround.sim.receiver import (
+    azimuth_gain,
+    clipping,
+    interference,
+    point_range_gain,
+    self_return,
+)
 from lookaround.sim.returns import atan2
 from lookaround.sim.scatterers import (
     city_scatterers,
@@ -294,7 +300,8 @@ def test_neighbouring_bins_share_the_speckle_of_their_range_cell():
     assert abs(stats.spearmanr(x[:, :-2].ravel(), x[:, 2:].ravel()).statistic) < 0.03
     assert abs(stats.spearmanr(x[:-1].ravel(), x[1:].ravel()).statistic) < 0.03
     table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
-                                config.db_per_unit, config.diffuse_looks)  # fmt: skip
+                                config.db_per_unit, config.diffuse_looks,
+                                config.uncorrelated_share)  # fmt: skip
     k = table_level(2.0)  # 100 noise powers
     assert np.median(x) == pytest.approx(np.median(np.round(table[0, k] * 255) / 255), abs=2 / 255)
 
@@ -547,8 +554,25 @@ def test_scans_are_means_of_eight_bit_native_bins():
 def test_high_pass_suppresses_the_nearest_metres():
     near = parts(scene([[3.0, 0.0]], [1.0]), QUIET).points[0].max()
     far = parts(scene([[30.0, 0.0]], [1.0]), QUIET).points[0].max()
-    spreading = (30.0 / 3.0) ** QUIET.range_exponent
+    spreading = (30.0 / 3.0) ** (QUIET.range_exponent + 1)  # a point's law
     assert near < 0.1 * spreading * far
+
+
+def test_a_point_target_falls_one_power_of_range_faster_than_a_surface():
+    # the radar equation: a point target's return falls as r^-4, a surface filling the
+    # beam's width as r^-3; the simulator's wall law is r^-range_exponent, so a lone point
+    # twice as far returns 2^(range_exponent + 1) times less, and at the reference range
+    # it returns what the wall law gives
+    bins = np.array([15.0, 30.0, 60.0])
+    np.testing.assert_allclose(point_range_gain(bins, QUIET), [2.0, 1.0, 0.5])
+    near = parts(scene([[40.0, 0.0]], [1.0]), QUIET).points[0].max()
+    far = parts(scene([[80.0, 0.0]], [1.0]), QUIET).points[0].max()
+    assert near / far == pytest.approx(2 ** (QUIET.range_exponent + 1), rel=0.05)
+    moved = dataclasses.replace(QUIET, point_reference_range=60.0)
+    again = parts(scene([[40.0, 0.0]], [1.0]), moved).points[0].max()
+    assert again / near == pytest.approx(2.0, rel=1e-4)
+    with pytest.raises(InputError, match="point_reference_range"):
+        dataclasses.replace(QUIET, point_reference_range=0.0).check()
 
 
 def test_self_return_follows_its_profile_and_fixed_azimuth_pattern():
@@ -854,7 +878,8 @@ def test_a_power_between_table_levels_mixes_the_two_levels():
     config = QUIET
     cell = config.speckle_cell / config.native_resolution
     table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
-                                config.db_per_unit, config.diffuse_looks)  # fmt: skip
+                                config.db_per_unit, config.diffuse_looks,
+                                config.uncorrelated_share)  # fmt: skip
     k = table_level(0.5)
     lo, hi = float(table[0, k].mean()), float(table[0, k + 1].mean())
     n_az, n_bins = 400, 512

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lookaround.core.errors import InputError
-from lookaround.sim.output import native_levels
+from lookaround.sim.output import native_levels, pooled_output_table
 from lookaround.sim.realism import (
     band_quantiles,
     band_weak_returns,
@@ -227,6 +227,22 @@ def test_native_levels_of_two_looks_are_smoother_and_fall_faster():
     assert r2[1] > r2[0] * 1.1 and abs(r1[1] / r1[0] - 1) < 0.1
     with pytest.raises(InputError, match="looks"):
         native_levels(*args, looks=0)
+
+
+def test_an_uncorrelated_share_breaks_up_the_native_floor_at_the_same_power():
+    # a share of the diffuse power independent from native bin to native bin keeps the
+    # mean (the share at the floor) but makes a floor bin's neighbour along range less
+    # often at the floor too, and its pooled bins less often all at the floor
+    args = (0.0, 200_000, 4.6, 2.6, DB_PER_UNIT)
+    levels = {u: native_levels(*args, looks=2, seed=5, uncorrelated=u) for u in (0.0, 0.01, 0.05)}
+    floors = [np.mean(x == 0) for x in levels.values()]
+    assert max(floors) - min(floors) < 0.01
+    pairs = [native_transitions(x, ((0, 0),))[0] for x in levels.values()]
+    assert pairs[0] > pairs[1] + 0.01 > pairs[2] + 0.02
+    clustered = [floor_clustering(x) for x in levels.values()]
+    assert clustered[0] > clustered[1] > clustered[2]
+    with pytest.raises(InputError, match="uncorrelated"):
+        pooled_output_table(7, 4.6, 2.6, DB_PER_UNIT, 2, 1.0)
 
 
 def test_floor_clustering_known_answer():

@@ -73,7 +73,12 @@ def correlated_quantiles(draws, a, n_q):  # pragma: no cover
 
 @lru_cache(maxsize=8)
 def pooled_output_table(
-    n_native: int, cell_bins: float, noise_counts: float, db_per_unit: float, looks: int = 1
+    n_native: int,
+    cell_bins: float,
+    noise_counts: float,
+    db_per_unit: float,
+    looks: int = 1,
+    uncorrelated: float = 0.0,
 ) -> np.ndarray:
     """What the sensor reports for an expected power, as quantiles.
 
@@ -83,7 +88,9 @@ def pooled_output_table(
     receiver noise) share ``1 - f``: each native bin holds
     ``T * noise_counts * mean_l |sqrt(f) + sqrt(1 - f) a_l|^2`` power counts, the mean over
     ``looks`` independent ``a_l``, each a unit-power complex Gaussian correlated along range
-    over ``cell_bins`` native bins (the range impulse response's amplitude spread). The
+    over ``cell_bins`` native bins (the range impulse response's amplitude spread) but for
+    a share ``uncorrelated`` of its power, independent from native bin to native bin
+    (:func:`_mixed_in`). The
     sensor reports ``round(2550 / db_per_unit * log10(count))`` of the integer count (0
     below 1 count), clipped to 255, and ``n_native`` such bins are mean-pooled.
 
@@ -94,32 +101,46 @@ def pooled_output_table(
     """
     if looks < 1:
         raise InputError(f"looks must be >= 1, got {looks}")
+    if not 0 <= uncorrelated < 1:
+        raise InputError(f"uncorrelated must be in [0, 1), got {uncorrelated}")
     rng = np.random.default_rng(20200531)
     per_decade = 2550.0 / db_per_unit
     saturated = db_per_unit / 10 - np.log10(noise_counts) + 1.0
     log_t = np.arange(_TABLE_FLOOR, saturated + _TABLE_STEP / 2, _TABLE_STEP)
     samples = 2048
-    # each sample's n_native bins from the field, samples far enough apart to be independent
     stride = n_native + int(np.ceil(4 * cell_bins))
-    fields = [
-        _range_field(rng, samples * stride, cell_bins)
-        .reshape(samples, stride)[:, :n_native]
-        .ravel()
-        for _ in range(looks)
-    ]
-    phase = np.repeat(np.exp(2j * np.pi * rng.random(samples)), n_native)  # one per return
     picks = ((np.arange(TABLE_QUANTILES) + 0.5) / TABLE_QUANTILES * samples).astype(int)
     table = np.empty((_COHERENT_STEPS, len(log_t), TABLE_QUANTILES), dtype=np.float32)
-    for j in range(_COHERENT_STEPS):
-        share = 2.0**-j
-        unit = np.mean(
-            [np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * f) ** 2 for f in fields], axis=0
-        )
-        counts = np.floor(10 ** log_t[:, None] * noise_counts * unit[None, :])
-        level = np.minimum(np.round(per_decade * np.log10(np.maximum(counts, 1.0))), 255)
-        pooled = level.reshape(len(log_t), samples, n_native).mean(axis=2) / 255
-        table[j] = np.sort(pooled, axis=1)[:, picks]
-    return table
+    for k, log_power in enumerate(log_t):
+        # each level draws its own samples, so the sampling errors of neighbouring levels
+        # are independent and average out over the levels a scan's bins take (samples
+        # shared by all levels would bias every level alike); each sample's n_native bins
+        # from the field, samples far enough apart to be independent
+        fields = [
+            _mixed_in(
+                rng,
+                _range_field(rng, samples * stride, cell_bins)
+                .reshape(samples, stride)[:, :n_native]
+                .ravel(),
+                uncorrelated,
+            )
+            for _ in range(looks)
+        ]
+        phase = np.repeat(np.exp(2j * np.pi * rng.random(samples)), n_native)  # one per return
+        for j in range(_COHERENT_STEPS):
+            share = 2.0**-j
+            unit = np.mean(
+                [np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * f) ** 2 for f in fields],
+                axis=0,
+            )
+            counts = np.floor(10**log_power * noise_counts * unit)
+            level = np.minimum(np.round(per_decade * np.log10(np.maximum(counts, 1.0))), 255)
+            pooled = level.reshape(samples, n_native).mean(axis=1) / 255
+            table[j, k] = np.sort(pooled)[picks]
+    # each quantile grows with the power, as it does for any one sample; independent
+    # samples per level can break that by their sampling error, and sorting along the
+    # levels restores it without biasing them (monotone rearrangement)
+    return np.sort(table, axis=1)
 
 
 def native_levels(
@@ -130,17 +151,25 @@ def native_levels(
     db_per_unit: float,
     looks: int = 1,
     seed: int = 0,
+    uncorrelated: float = 0.0,
 ) -> np.ndarray:
     """``(n,)`` int native 8-bit levels along range of a stretch of diffuse returns (no
     steady share) of uniform expected power ``10 ** log10_power`` in noise units, as the
     output table models a native bin before pooling (:func:`pooled_output_table`): the
     power count ``floor(T noise_counts mean_l |a_l|^2)`` of ``looks`` unit-power complex
-    Gaussian fields ``a_l`` correlated over ``cell_bins`` native bins, reported as
+    Gaussian fields ``a_l`` correlated over ``cell_bins`` native bins but for a share
+    ``uncorrelated`` of their power (:func:`_mixed_in`), reported as
     ``round(2550 / db_per_unit * log10(count))`` (0 below 1 count), clipped to 255."""
     if looks < 1 or n < 1:
         raise InputError(f"looks and n must be >= 1, got {looks} and {n}")
     rng = np.random.default_rng(seed)
-    unit = np.mean([np.abs(_range_field(rng, n, cell_bins)) ** 2 for _ in range(looks)], axis=0)
+    unit = np.mean(
+        [
+            np.abs(_mixed_in(rng, _range_field(rng, n, cell_bins), uncorrelated)) ** 2
+            for _ in range(looks)
+        ],
+        axis=0,
+    )
     counts = np.floor(10**log10_power * noise_counts * unit)
     level = np.round(2550.0 / db_per_unit * np.log10(np.maximum(counts, 1.0)))
     return np.minimum(level, 255).astype(int)
@@ -156,10 +185,23 @@ def _range_field(rng: np.random.Generator, n: int, cell_bins: float) -> np.ndarr
     """``(n,)`` unit-power complex Gaussian along range, its amplitude correlated over
     ``cell_bins`` native bins (white noise through a Gaussian range impulse response)."""
     pad = int(np.ceil(4 * cell_bins)) + 1
-    noise = rng.standard_normal((2, n + 2 * pad))
-    kernel = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(cell_bins, 1e-3)) ** 2)
-    field = np.convolve(noise[0] + 1j * noise[1], kernel, mode="valid")[:n]
-    return field / np.sqrt(2 * np.sum(kernel**2))
+    noise = rng.standard_normal((2, n + 2 * pad), dtype=np.float32)
+    kernel = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(cell_bins, 1e-3)) ** 2).astype(
+        np.float32
+    )
+    real, imag = (np.convolve(part, kernel, mode="valid")[:n] for part in noise)
+    return (real + 1j * imag) / np.sqrt(2 * np.sum(kernel**2))
+
+
+def _mixed_in(rng: np.random.Generator, field: np.ndarray, uncorrelated: float) -> np.ndarray:
+    """The unit-power complex Gaussian ``field`` ``(n,)`` with a share ``uncorrelated`` of
+    its power replaced by one independent from native bin to native bin (still unit
+    power, still complex Gaussian: the diffuse amplitude's part the range response does
+    not correlate)."""
+    if uncorrelated == 0:
+        return field
+    white = (rng.standard_normal(len(field)) + 1j * rng.standard_normal(len(field))) / np.sqrt(2)
+    return np.sqrt(1 - uncorrelated) * field + np.sqrt(uncorrelated) * white
 
 
 def draw_output(

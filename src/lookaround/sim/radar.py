@@ -64,6 +64,7 @@ from lookaround.sim.receiver import (
     clipping,
     highpass,
     interference,
+    point_range_gain,
     radome_transmission,
     range_gain,
     self_return,
@@ -71,7 +72,7 @@ from lookaround.sim.receiver import (
 from lookaround.sim.returns import add_wall_returns, splat_points
 from lookaround.sim.world import CAR_HEIGHT, Scene, car_panel_lobes
 
-SCAN_MODEL = 17
+SCAN_MODEL = 18
 """Version of the simulator's output: raise it whenever the same configuration gives other
 scans (scan formation, the city, the driving). Written days and cached descriptors of
 simulated scans are keyed by it, with the configuration."""
@@ -132,7 +133,12 @@ def form_scan(
         dither = np.full(shape, 128, dtype=np.uint8)  # the nearer table level
     bin_diffuse = parts.bin_diffuse + np.float32(10 ** (weather.noise_db / 10))  # + noise
     table = pooled_output_table(
-        config.native_per_bin, cell, config.noise_counts, config.db_per_unit, config.diffuse_looks
+        config.native_per_bin,
+        cell,
+        config.noise_counts,
+        config.db_per_unit,
+        config.diffuse_looks,
+        config.uncorrelated_share,
     )
     shares = np.array([config.point_coherence, config.wall_coherence], dtype=np.float32)
     return draw_output(
@@ -262,7 +268,8 @@ def power_parts(
     gain = range_gain(bins, config, weather).astype(np.float32)
     taps = psf_taps(config)
     walls = spread_returns(power, gain, *taps)
-    points = spread_returns(points, gain, *taps)
+    point_gain = (gain * point_range_gain(bins, config)).astype(np.float32)
+    points = spread_returns(points, point_gain, *taps)
     own = self_return(config)
     # ground clutter comes through the radome; the leakage's phase noise arises inside it
     clutter = config.clutter_gain * radome_transmission(weather)

@@ -34,6 +34,9 @@ class RadarConfig:
     range_sidelobe_width: float = 0.6  # their decay scale, metres
     target_gain: float = 2.1e5  # power of a unit target at 10 m
     range_exponent: float = 1.3  # power falls as range ** -exponent
+    # a point target falls one more power of range than a surface filling the beam (r^-4
+    # against r^-3 in the radar equation); at this range both laws give the same power
+    point_reference_range: float = 30.0
     highpass_range: float = 7.0  # metres: corner of the receiver's 2nd-order high-pass
     wall_glint_sigma: float = 1.8  # log-spread of a wall's return from cell to cell
     wall_glint_cell: float = 0.8  # metres along a wall over which its return is constant
@@ -78,6 +81,8 @@ class RadarConfig:
     speckle_cell: float = 0.2  # metres: amplitude correlation length along range
     noise_counts: float = 2.05  # mean noise power in the sensor's integer power counts
     diffuse_looks: int = 2  # independent looks averaged into a bin's diffuse power
+    # share of the diffuse amplitude's power uncorrelated from native bin to native bin
+    uncorrelated_share: float = 0.01
     db_per_unit: float = 129.4  # output 1.0 = this many dB above one power count
 
     def check(self) -> None:
@@ -101,6 +106,7 @@ class RadarConfig:
             "db_per_unit",
             "mirror_reach",
             "antenna_height",
+            "point_reference_range",
         )
         for name in positive:
             if not getattr(self, name) > 0:
@@ -126,6 +132,10 @@ class RadarConfig:
             )
         if not (isinstance(self.diffuse_looks, int) and self.diffuse_looks >= 1):
             raise InputError(f"diffuse_looks must be an integer >= 1, got {self.diffuse_looks}")
+        if not 0 <= self.uncorrelated_share < 1:
+            raise InputError(
+                f"uncorrelated_share must be in [0, 1), got {self.uncorrelated_share}"
+            )
         if self.gain_jitter_db > 3.0:
             raise InputError(f"gain_jitter_db must be at most 3 dB, got {self.gain_jitter_db}")
         knots = np.asarray(self.self_return_profile, dtype=float)

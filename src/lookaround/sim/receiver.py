@@ -28,6 +28,15 @@ def range_gain(bins: np.ndarray, config: RadarConfig, weather: Weather) -> np.nd
     return spreading * attenuation * radome_transmission(weather) * highpass(bins, config)
 
 
+def point_range_gain(bins: np.ndarray, config: RadarConfig) -> np.ndarray:
+    """``(n_bins,)`` factor on :func:`range_gain` for point targets at ``bins`` metres:
+    ``point_reference_range / r``. A point target's return falls as ``r ** -4`` in the
+    radar equation, a surface that fills the beam's width (a wall, the ground) as
+    ``r ** -3``, its lit width growing with range; the two laws meet at the reference
+    range."""
+    return config.point_reference_range / np.maximum(bins, 1.0)
+
+
 def radome_transmission(weather: Weather) -> float:
     """Two-way share of the power from outside the sensor that passes its radome."""
     return 10 ** (-weather.radome_loss_db / 10)
