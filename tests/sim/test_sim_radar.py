@@ -89,9 +89,10 @@ def test_point_target_main_lobe_and_azimuth_sidelobes():
     row = p[:, b].astype(float)
     assert int(np.argmax(row)) == 0
     step = 2 * np.pi / config.n_azimuths
-    # Gaussian main lobe whose -3 dB width is that of the two-way pattern
+    # Gaussian main lobe whose -3 dB width is that of the two-way pattern, smeared by the
+    # turn while an azimuth is measured
     sigma = np.sqrt(-0.5 / np.log(row[1] / row[0]))  # azimuth steps
-    assert 2.355 * sigma * step == pytest.approx(config.beam_width / np.sqrt(2), rel=0.02)
+    assert 2.355 * sigma * step == pytest.approx(config.two_way_beam_width, rel=0.02)
     assert row[2] / row[0] == pytest.approx(np.exp(-2 / sigma**2), rel=0.02)
     # beyond the main lobe (2.5 sigma), sidelobes at the specified level relative to the
     # peak, decaying over the specified angle
@@ -106,12 +107,14 @@ def test_point_target_main_lobe_and_azimuth_sidelobes():
 
 def test_point_target_falls_as_the_real_ones_one_azimuth_off_its_peak():
     # the return passes the antenna twice: a 1.8 degree beam (one way) gives a point
-    # target's azimuth profile a 1.27 degree -3 dB width, 6.0 dB down one azimuth
-    # (0.9 degrees) off the peak (real Oxford point targets: 6.7 dB; the one-way
-    # pattern would give 3.0 dB)
+    # target's azimuth profile a 1.27 degree -3 dB width, and the turn of one azimuth
+    # while it is measured 1.41 degrees: 4.9 dB down one azimuth (0.9 degrees) off the
+    # peak in expected power (the one-way pattern alone would give 3.0 dB, the two-way
+    # unsmeared 6.0); the output's peaks, off the azimuth grid and quantised, measure
+    # more (point_falloff: real Oxford 6.8 dB)
     row = parts(scene([[30.0, 0.0]], [1.0])).points[:, int(30.0 / QUIET.range_resolution)]
-    assert db(row[0] / row[1]) == pytest.approx(6.0, abs=0.2)
-    assert db(row[0] / row[-1]) == pytest.approx(6.0, abs=0.2)
+    assert db(row[0] / row[1]) == pytest.approx(4.9, abs=0.2)
+    assert db(row[0] / row[-1]) == pytest.approx(4.9, abs=0.2)
 
 
 def test_point_target_range_lobe_and_sidelobes():
@@ -769,6 +772,15 @@ def test_point_falloff_measures_the_drop_one_azimuth_off_bright_peaks():
     np.testing.assert_allclose(drops, [0.02 * 129.4, 0.06 * 129.4], rtol=1e-6)
     with pytest.raises(InputError, match="first_bin"):
         point_falloff(scan, first_bin=512)
+
+
+def test_the_azimuth_profile_is_the_two_way_beam_smeared_by_one_azimuth_step():
+    # 1.8 degrees one way: 1.273 two way, sd 0.540; one step of 0.9 degrees turned while
+    # measuring adds 0.9^2 / 12 to the variance: sd 0.600, -3 dB width 1.412 degrees
+    config = RadarConfig(beam_width=np.deg2rad(1.8), n_azimuths=400)
+    assert np.rad2deg(config.two_way_beam_width) == pytest.approx(1.412, abs=0.001)
+    fine = dataclasses.replace(config, n_azimuths=8000)  # the smear vanishes with the step
+    assert np.rad2deg(fine.two_way_beam_width) == pytest.approx(1.8 / np.sqrt(2), abs=0.001)
 
 
 def test_a_simulated_point_target_falls_as_the_two_way_beam_predicts():

@@ -11,6 +11,7 @@ from lookaround.core.checks import positive_int
 from lookaround.core.errors import InputError
 
 MAX_AZIMUTHS = 8192  # azimuths per turn (the Navtech sensors of the datasets: 400)
+_FWHM_PER_SIGMA = 2 * np.sqrt(2 * np.log(2))  # a Gaussian's -3 dB width over its sd
 MAX_BINS = 16384  # range bins per azimuth (Oxford's CTS350-X: 3768)
 
 
@@ -160,9 +161,13 @@ class RadarConfig:
 
     @property
     def two_way_beam_width(self) -> float:
-        """-3 dB width (radians) of the two-way pattern, which a return's azimuth profile
-        shows (it passes the antenna twice): ``beam_width / sqrt 2`` for a Gaussian lobe."""
-        return self.beam_width / np.sqrt(2.0)
+        """-3 dB width (radians) of the pattern a return's azimuth profile shows: the
+        two-way pattern (it passes the antenna twice: ``beam_width / sqrt 2`` for a
+        Gaussian lobe) smeared by the turn of one azimuth step while the antenna measures
+        that azimuth (a uniform spread of variance ``step ** 2 / 12``)."""
+        sigma = self.beam_width / np.sqrt(2.0) / _FWHM_PER_SIGMA
+        step = 2 * np.pi / self.n_azimuths
+        return float(np.sqrt(sigma**2 + step**2 / 12) * _FWHM_PER_SIGMA)
 
     @property
     def ground_edge_range(self) -> float:
