@@ -187,7 +187,9 @@ def test_clipping_streaks_whole_chirps_with_the_chance_of_their_summed_power():
     chance = np.exp(-config.saturation_power / np.maximum(total, 1e-30))
     assert 0.2 < chance[0] < 0.8 and chance[200] < 1e-6  # the target's azimuth, and opposite
     expected = clipping(config, strong.row_total)
-    np.testing.assert_allclose(expected, chance * config.streak_fraction * total, rtol=1e-4)
+    np.testing.assert_allclose(
+        expected, chance * config.streak_fraction * total, rtol=1e-4, atol=1e-30
+    )
     # drawn per chirp: clipped with that chance, and then by the whole streak
     draws = np.stack([clipping(config, strong.row_total, np.random.default_rng(k))
                       for k in range(2000)])  # fmt: skip

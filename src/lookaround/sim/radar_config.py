@@ -73,7 +73,7 @@ class RadarConfig:
     self_return_pattern_azimuths: tuple[float, float] = (6.0, 1.0)
     phase_noise_gain: float = 0.28  # the leakage's phase-noise skirt, past the high-pass
     phase_noise_range: float = 70.0  # metres beyond which the skirt falls as range ** -2
-    saturation_power: float = 1.2e6  # summed power of a chirp that clips with probability 1/e
+    saturation_power: float = 2.0e6  # summed power of a chirp that clips with probability 1/e
     streak_fraction: float = 2.0e-6  # power per bin of a clipped chirp's streak per unit power
     interference_rate: float = 1.0  # interfering chirps per scan, on average
     interference_power: float = 30.0  # median power per bin of an interfering chirp
