@@ -90,9 +90,10 @@ def pooled_output_table(
     ``looks`` independent ``a_l``, each a unit-power complex Gaussian correlated along range
     over ``cell_bins`` native bins (the range impulse response's amplitude spread) but for
     a share ``uncorrelated`` of its power, independent from native bin to native bin
-    (:func:`_mixed_in`). The
-    sensor reports ``round(2550 / db_per_unit * log10(count))`` of the integer count (0
-    below 1 count), clipped to 255, and ``n_native`` such bins are mean-pooled.
+    (:func:`_mixed_in`). The sensor reports ``round(2550 / db_per_unit * log10(count))``
+    of the integer count (0 below 1 count), clipped to 255, and ``n_native`` such bins are
+    mean-pooled. Each power level draws its own 2048 samples; the quantiles are then
+    sorted along the power axis.
 
     Returns:
         ``(8, n_levels, 64)`` float32 output in [0, 1]: ``[j, k]`` holds the 64

@@ -11,8 +11,8 @@ from lookaround.core.checks import positive_int
 from lookaround.core.errors import InputError
 
 MAX_AZIMUTHS = 8192  # azimuths per turn (the Navtech sensors of the datasets: 400)
-_FWHM_PER_SIGMA = 2 * np.sqrt(2 * np.log(2))  # a Gaussian's -3 dB width over its sd
 MAX_BINS = 16384  # range bins per azimuth (Oxford's CTS350-X: 3768)
+_FWHM_PER_SIGMA = 2 * np.sqrt(2 * np.log(2))  # a Gaussian's -3 dB width over its sd
 
 
 @dataclass(frozen=True)
