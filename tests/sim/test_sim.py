@@ -147,6 +147,7 @@ def test_oxford_layout_round_trip(tmp_path):
         (SimulationConfig(route=RouteConfig(n_edges=4, retrace_edges=4)), "retrace_edges"),
         (SimulationConfig(city=CityConfig(resident_presence=0.0)), "resident_presence"),
         (SimulationConfig(city=CityConfig(resident_share=1.5)), "resident_share"),
+        (SimulationConfig(city=CityConfig(street_setback=-1.0)), "street_setback"),
     ],
 )
 def test_bad_parameters(config, message):
@@ -180,8 +181,8 @@ def test_city_around_a_given_path_keeps_the_road_clear(tmp_path):
 
 def test_facades_along_a_given_path_run_straight_with_the_street():
     # a straight street driven with a 0.5 m drift within the lane every 20 m: every wall
-    # runs along the street (not across the drift), 1-4 m behind the kerb, and a side's
-    # setback steps only between ~50 m pieces
+    # runs along the street (not across the drift), at least the 2 m footway behind the
+    # kerb, and a side's setback steps only between ~50 m pieces
     x = np.arange(0.0, 600.0, 1.0)
     driven = np.stack([x, 0.5 * np.sin(2 * np.pi * x / 20.0)], axis=1)
     city = build_city_along(driven, seed=5)
@@ -190,11 +191,30 @@ def test_facades_along_a_given_path_run_straight_with_the_street():
     for side in (1.0, -1.0):
         walls = inner & (np.sign(ends[:, 0]) == side)
         setback = np.abs(ends[walls]) - city.config.road_width / 2
-        assert setback.min() > 0.8 and setback.max() < 4.2  # (the drift, smoothed: +-0.1 m)
+        assert setback.min() > 0.9  # (the drift, smoothed: +-0.1 m)
         assert np.abs(setback[:, 1] - setback[:, 0]).max() < 0.15  # parallel to the street
         order = np.argsort(city.segments[walls, 0, 0])
         steps = np.abs(np.diff(setback[order].mean(axis=1))) > 0.3
         assert 3 <= steps.sum() <= 560 / 45 + 1  # several pieces, each one line
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_street_setback_scales_the_depth_behind_the_footway(seed):
+    # on an undrifted street a wall's distance from the road's middle is half the road,
+    # the 1 m of footway beyond it and the piece's exponential depth: with no setback
+    # every facade stands on the footway's edge, and doubling the mean doubles each depth
+    # (the same draws, scaled), while nothing else in the city moves
+    x = np.arange(0.0, 600.0, 1.0)
+    street = np.stack([x, np.zeros_like(x)], axis=1)
+    depth = {}
+    for mean in (0.0, 3.0, 6.0):
+        city = build_city_along(street, CityConfig(street_setback=mean), seed=seed)
+        depth[mean] = np.abs(city.segments[:, :, 1]) - city.config.road_width / 2 - 1.0
+        trees = city.trees
+    np.testing.assert_allclose(depth[0.0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(depth[6.0], 2 * depth[3.0], atol=1e-9)
+    assert depth[3.0].max() > 3.0  # some piece deeper than the mean
+    np.testing.assert_array_equal(trees, build_city_along(street, seed=seed).trees)
 
 
 def test_city_along_rejects_a_degenerate_path():

@@ -94,6 +94,9 @@ class CityConfig:
     resident_presence: float = 0.8
     scatterer_density: float = 1.0  # scale of the dense small scatterers (sim/scatterers.py)
     wall_transmission: float = 1e-4  # two-way power seen past a building wall (windows, gaps)
+    # mean depth of a facade behind a 2 m footway, in a city grown along a real route: each
+    # 50 m piece of a side draws its own, exponentially (:func:`build_city_along`)
+    street_setback: float = 3.0
 
     def check(self) -> None:
         """InputError naming the first field out of range, before any work: the sizes
@@ -126,6 +129,8 @@ class CityConfig:
             )
         if not self.scatterer_density > 0:
             raise InputError(f"scatterer_density must be > 0, got {self.scatterer_density}")
+        if not 0 <= self.street_setback <= 50:
+            raise InputError(f"street_setback must be in [0, 50] m, got {self.street_setback}")
 
 
 @dataclass
@@ -584,7 +589,9 @@ def _grow_along(
     The street follows the driven path, resampled every 2 m and smoothed over ~6 m (a
     car's drift within its lane is not the street's); each 50 m piece of each side keeps
     one setback, so a facade runs straight along the street and steps only between
-    pieces."""
+    pieces. A piece's facade stands 2 m behind the kerb (the footway) and a further
+    exponentially drawn depth of mean ``config.street_setback`` (front gardens,
+    forecourts, yards)."""
     half_road = config.road_width / 2
     arc = arc_length(path)
     along = np.arange(0.0, arc[-1] + 1e-9, 2.0)
@@ -597,7 +604,7 @@ def _grow_along(
     kinds = rng.random((n_pieces, 2))
     segments, reflectivity, trees, poles, slots = [], [], [], [], []
     for side, sign in enumerate((1.0, -1.0)):
-        setbacks = half_road + rng.uniform(1.0, 4.0, n_pieces)
+        setbacks = half_road + 1.0 + rng.exponential(config.street_setback, n_pieces)
         kerb = path + sign * normal * (half_road - 1.0)
         for k in range(n_pieces):
             idx = np.arange(k * 25, min((k + 1) * 25 + 1, len(path)))
