@@ -72,7 +72,7 @@ from lookaround.sim.receiver import (
 from lookaround.sim.returns import add_wall_returns, splat_points
 from lookaround.sim.world import CAR_HEIGHT, Scene, car_panel_lobes
 
-SCAN_MODEL = 21
+SCAN_MODEL = 22
 """Version of the simulator's output: raise it whenever the same configuration gives other
 scans (scan formation, the city, the driving). Written days and cached descriptors of
 simulated scans are keyed by it, with the configuration."""

@@ -38,7 +38,7 @@ class RadarConfig:
     # a point target falls one more power of range than a surface filling the beam (r^-4
     # against r^-3 in the radar equation); at this range both laws give the same power
     point_reference_range: float = 30.0
-    highpass_range: float = 7.0  # metres: corner of the receiver's 2nd-order high-pass
+    highpass_range: float = 10.0  # metres: corner of the receiver's 2nd-order high-pass
     wall_glint_sigma: float = 1.8  # log-spread of a wall's return from cell to cell
     wall_glint_cell: float = 0.8  # metres along a wall over which its return is constant
     wall_coherence: float = 0.5  # specular (steady) share of a wall's return, the rest speckles

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 GROUND_DENSITY = 1.0  # ground scatterers per square metre (at density 1)
-GROUND_RCS = (0.009, 0.7)  # their cross-section at normal incidence: median, log-spread
+GROUND_RCS = (0.012, 0.7)  # their cross-section at normal incidence: median, log-spread
 GROUND_REACH = 80.0  # metres from a road within which the ground is modelled
 _GROUND_CELL = 20.0  # metres: side of the squares the ground is drawn in
 FURNITURE_HEIGHT = 1.0  # metres: street furniture (bins, bollards, railings, sign posts)
@@ -79,7 +79,7 @@ def city_scatterers(
     # detail seen at any angle, and it stays bright at grazing incidence where the wall's
     # specular part fades (the real street corridor); one per 0.5 m of each face
     facade, facade_rcs = _along_segments(segments, 0.5 / density, 0.2, 0.2, rng)
-    facade_rcs *= _log_normal(rng, 4.5, 0.6, len(facade_rcs))
+    facade_rcs *= _log_normal(rng, 7.0, 0.6, len(facade_rcs))
     # street furniture: a few metres either side of the kerb
     furniture, _ = _along_segments(roads, 2.0 / density, half - 0.5, half + 2.5, rng)
     furniture_rcs = 10 ** rng.uniform(-2.0, 0.3, len(furniture))
