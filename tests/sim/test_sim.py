@@ -200,10 +200,11 @@ def test_facades_along_a_given_path_run_straight_with_the_street():
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_street_setback_scales_the_depth_behind_the_footway(seed):
-    # on an undrifted street a wall's distance from the road's middle is half the road,
-    # the 1 m of footway beyond it and the piece's exponential depth: with no setback
-    # every facade stands on the footway's edge, and doubling the mean doubles each depth
-    # (the same draws, scaled), while nothing else in the city moves
+    # on an undrifted street a wall's distance from the road's middle is half the road
+    # width (the kerb lies 1 m inside it), the footway's remaining 1 m and the piece's
+    # exponential depth: with no setback every facade stands on the footway's back edge,
+    # and doubling the mean doubles each depth (the same draws, scaled), while the trees
+    # stay where they were
     x = np.arange(0.0, 600.0, 1.0)
     street = np.stack([x, np.zeros_like(x)], axis=1)
     depth = {}
