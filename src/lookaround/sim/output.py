@@ -105,7 +105,6 @@ def pooled_output_table(
     if not 0 <= uncorrelated < 1:
         raise InputError(f"uncorrelated must be in [0, 1), got {uncorrelated}")
     rng = np.random.default_rng(20200531)
-    per_decade = 2550.0 / db_per_unit
     saturated = db_per_unit / 10 - np.log10(noise_counts) + 1.0
     log_t = np.arange(_TABLE_FLOOR, saturated + _TABLE_STEP / 2, _TABLE_STEP)
     samples = 2048
@@ -135,8 +134,9 @@ def pooled_output_table(
                 axis=0,
             )
             counts = np.floor(10**log_power * noise_counts * unit)
-            level = np.minimum(np.round(per_decade * np.log10(np.maximum(counts, 1.0))), 255)
-            pooled = level.reshape(samples, n_native).mean(axis=1) / 255
+            pooled = (
+                native_level(counts, db_per_unit).reshape(samples, n_native).mean(axis=1) / 255
+            )
             table[j, k] = np.sort(pooled)[picks]
     # each quantile grows with the power, as it does for any one sample; independent
     # samples per level can break that by their sampling error, and sorting along the
@@ -172,8 +172,14 @@ def native_levels(
         axis=0,
     )
     counts = np.floor(10**log10_power * noise_counts * unit)
-    level = np.round(2550.0 / db_per_unit * np.log10(np.maximum(counts, 1.0)))
-    return np.minimum(level, 255).astype(int)
+    return native_level(counts, db_per_unit).astype(int)
+
+
+def native_level(counts: np.ndarray, db_per_unit: float) -> np.ndarray:
+    """The sensor's native 8-bit level (float, same shape) of integer power ``counts``:
+    ``round(2550 / db_per_unit * log10(count))``, 0 below one count, clipped to 255."""
+    per_decade = 2550.0 / db_per_unit
+    return np.minimum(np.round(per_decade * np.log10(np.maximum(counts, 1.0))), 255)
 
 
 def table_level(log10_power: float) -> int:
@@ -249,10 +255,9 @@ def pooling_lattice(n_native: int, db_per_unit: float) -> np.ndarray:
     A native level is ``round(2550 / db_per_unit * log10(c))`` of an integer power count
     ``c >= 1`` (0 below one count), clipped to 255, so near the floor only some levels
     occur (0, 6, 9, 12, 14, ... at 129.4 dB a unit) and so only some of their sums."""
-    per_decade = 2550.0 / db_per_unit
     # beyond a few counts the levels are consecutive (one count apart is under one level)
-    counts = np.arange(1, 1 + int(np.ceil(10 * per_decade)))
-    levels = np.minimum(np.round(per_decade * np.log10(counts)), 255).astype(int)
+    counts = np.arange(1, 1 + int(np.ceil(25500.0 / db_per_unit)))
+    levels = native_level(counts, db_per_unit).astype(int)
     levels = np.union1d(levels, np.arange(levels[-1], 256))
     reach = np.zeros(255 * n_native + 1, dtype=bool)
     reach[0] = True

@@ -7,6 +7,7 @@ from scipy import ndimage
 
 from lookaround.core.checks import finite_matrix
 from lookaround.core.errors import InputError
+from lookaround.sim.output import native_level
 from lookaround.sim.radar_config import RadarConfig
 
 HISTOGRAM_EDGES = np.linspace(0.0, 1.0, 33)  # power histogram bins, output units
@@ -376,8 +377,9 @@ def native_count_ratios(
     Speckle of ``L`` looks of mean ``m`` counts gives about
     ``(c / (c + 1)) ** (L - 1) * exp(L / m)``: constant in ``c`` for one look, growing
     with ``c`` for more."""
-    per_decade = 2550.0 / db_per_unit
-    level_of = {c: int(round(per_decade * np.log10(c))) for c in range(1, max(counts) + 2)}
+    level_of = {
+        c: int(native_level(np.float64(c), db_per_unit)) for c in range(1, max(counts) + 2)
+    }
     for c in counts:
         if level_of[c] == level_of[c + 1] or level_of[c] == level_of[c - 1]:
             raise InputError(f"{c} power counts share a native level with a neighbour")
