@@ -8,6 +8,8 @@ e.g. python benchmarks/follow_days.py runs/demo kradar 1,2,3,4 20 60
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import sys
 import time
 from pathlib import Path
@@ -19,11 +21,23 @@ from lookaround.experiment.tasks import load_rows, search_segments
 from lookaround.experiment.traversals import open_traversals
 from lookaround.match import SearchConfig, difference_matrix, enhance_contrast
 from lookaround.match.pipeline import search_follow
+from lookaround.represent.registry import build_representation
 
 
-def descriptors(run: Path, day: int, representation: str) -> str:
-    """The run's cached descriptor file of one day and representation."""
-    (path,) = (run / "embeddings").glob(f"sim-seed0-day{day:02d}.{representation}-*.npy")
+def representation_key(run: Path, config, name: str, range_resolution: float) -> str:
+    """The key of representation ``name`` as the run embedded it: with the checkpoint the
+    run chose where it trained the network (the shipped weights share the variant's
+    name, so the key tells them apart)."""
+    (spec,) = [s for s in config.representations if s.name == name]
+    trained = json.loads((run / "config.json").read_text())["training"]
+    if name in trained:
+        spec = dataclasses.replace(spec, checkpoint=trained[name]["checkpoint"])
+    return build_representation(spec, range_resolution=range_resolution).key
+
+
+def descriptors(run: Path, day: int, key: str) -> str:
+    """The run's cached descriptor file of one day and representation key."""
+    (path,) = (run / "embeddings").glob(f"sim-seed0-day{day:02d}.{key}.*.npy")
     return str(path)
 
 
@@ -35,11 +49,12 @@ def main() -> None:
     queries = [int(d) for d in days.split(",")]
     portions = select_portions(config, sequences, 0, queries, map_places(config, sequences, 0))
     m = portions[0]
+    key = representation_key(run, config, representation, sequences[0].range_resolution)
     for day in queries:
         q = portions[day]
         D = difference_matrix(
-            load_rows(descriptors(run, 0, representation), m.runs),
-            load_rows(descriptors(run, day, representation), q.runs),
+            load_rows(descriptors(run, 0, key), m.runs),
+            load_rows(descriptors(run, day, key), q.runs),
         )
         DD = enhance_contrast(D, R=R)
         line = [f"{representation} day {day} ({D.shape[1]} scans), R={R} W={W}:"]
