@@ -72,6 +72,30 @@ def test_a_simulated_drive_is_measured_within_two_percent_and_stops_add_nothing(
     assert abs(np.unwrap(poses[:, 2])[-1] - (turned[-1] - turned[0])) < math.radians(3)
 
 
+def test_a_scan_from_elsewhere_does_not_throw_the_odometry_off(drive):
+    """One moving scan replaced by one from the far side of the drive: registered against
+    the keyframe it finds a wrong peak metres away; refused, it moves on as the scan
+    before it did, and the distance stays within 2 %."""
+    n = len(drive)
+    truth = np.maximum.accumulate(arc_length(drive.poses[:, :2]))
+    moving = np.flatnonzero(np.diff(truth) > 0.5)
+    swapped, elsewhere = moving[len(moving) // 4], (moving[len(moving) // 4] + n // 2) % n
+
+    def scans():
+        for i in range(n):
+            j = elsewhere if i == swapped else i
+            yield drive.scan(j), drive.azimuths(j)
+
+    def longest_step(poses):
+        return np.hypot(*np.diff(poses[:, :2], axis=0).T).max()
+
+    ungated = ScanOdometryConfig(max_step=1e6, max_step_turn=1e6)
+    assert longest_step(estimate_poses(scans(), float(drive.range_resolution), ungated)) > 5.0
+    poses = estimate_poses(scans(), float(drive.range_resolution))
+    assert longest_step(poses) < ScanOdometryConfig().max_step
+    assert abs(travelled(poses)[-1] - truth[-1]) < 0.02 * truth[-1]
+
+
 def test_the_real_oxford_scans_agree_with_oxford_radar_odometry(shared_data):
     """11 real scans, 19.4 m by Oxford's radar odometry (gt/radar_odometry.csv)."""
     seq = open_sequence(shared_data / "oxford-tiny")
@@ -88,6 +112,8 @@ def test_the_real_oxford_scans_agree_with_oxford_radar_odometry(shared_data):
         ("deadband", -1.0, "deadband must be a positive number"),
         ("keyframe_distance", math.nan, "keyframe_distance must be a positive number"),
         ("deadband", 5.0, r"deadband \(5.0 m\) must be below keyframe_distance"),
+        ("max_step", 0.0, "max_step must be a positive number"),
+        ("max_step_turn", math.inf, "max_step_turn must be a positive number"),
     ],
 )
 def test_bad_settings_are_named(field, value, message):

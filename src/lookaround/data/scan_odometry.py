@@ -20,6 +20,12 @@ growing); once the vehicle is ``keyframe_distance`` from the keyframe (or has tu
 ``keyframe_turn``), the scan becomes the next keyframe. Poses are composed from keyframe
 to keyframe in the first scan's frame (x forward, y left, yaw anticlockwise), so the
 distance drifts with the sum of the keyframe steps' errors, not with every scan's.
+
+A registration that would move the vehicle farther in one scan than it can go
+(``max_step`` metres or ``max_step_turn`` degrees from the last scan's pose) found a
+wrong correlation peak (a scan swamped by interference or clipping, a scene with little
+structure): that scan moves on as the scan before it did, and the next one is registered
+against the same keyframe.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from scipy import fft
 
 from lookaround.core.checks import positive_int
 from lookaround.core.errors import InputError
+from lookaround.core.geometry import compose, inverse
 from lookaround.data.cartesian import polar_to_cartesian
 from lookaround.data.sequence import Sequence
 
@@ -50,6 +57,10 @@ class ScanOdometryConfig:
         keyframe_distance: the scan this far from the keyframe becomes the next one.
         keyframe_turn: so does the scan turned this many degrees from it.
         max_turn: the largest heading change from the keyframe searched, degrees.
+        max_step: the farthest one scan can move from the last, metres (5 m: 20 m/s at
+            4 Hz); a registration beyond it is refused.
+        max_step_turn: the most one scan can turn from the last, degrees (45: 180 degrees
+            a second at 4 Hz; real Oxford drives turn at most 9 a scan).
     """
 
     metres_per_pixel: float = 0.5
@@ -59,11 +70,13 @@ class ScanOdometryConfig:
     keyframe_distance: float = 4.0
     keyframe_turn: float = 10.0
     max_turn: float = 30.0
+    max_step: float = 5.0
+    max_step_turn: float = 45.0
 
     def __post_init__(self) -> None:
         positive_int(self.size, "size")
         for name in ("metres_per_pixel", "min_range", "deadband", "keyframe_distance",
-                     "keyframe_turn", "max_turn"):  # fmt: skip
+                     "keyframe_turn", "max_turn", "max_step", "max_step_turn"):  # fmt: skip
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise InputError(f"{name} must be a positive number, got {value!r}")
@@ -216,25 +229,30 @@ def estimate_poses(
     poses: list[np.ndarray] = []
     key: ScanRegistration | None = None
     key_pose = np.zeros(3)
-    held = (0.0, 0.0)  # the last emitted pose's offset from the keyframe, metres
-    turn_limit = math.radians(c.keyframe_turn)
+    held = np.zeros(3)  # the last emitted pose in the keyframe's frame (metres, radians)
+    turn_limit, step_turn = math.radians(c.keyframe_turn), math.radians(c.max_step_turn)
     for power, azimuths in scans:
         current = ScanRegistration(power, azimuths, range_resolution, c)
         if key is None:
             key, pose = current, key_pose.copy()
         else:
-            dx, dy, dyaw = key.relative(current)
-            if math.hypot(dx - held[0], dy - held[1]) < c.deadband:
+            offset = np.array(key.relative(current))
+            if math.hypot(*(offset[:2] - held[:2])) < c.deadband:
                 pose = poses[-1].copy()  # standing still: the scan's jitter is not travel
             else:
-                new_key = math.hypot(dx, dy) >= c.keyframe_distance or abs(dyaw) >= turn_limit
+                new_key = _beyond(offset, c.keyframe_distance, turn_limit)
                 if new_key:  # its pose is carried on: refine its heading
-                    dx, dy, dyaw = key.refined(current, dyaw)
-                cos, sin = math.cos(key_pose[2]), math.sin(key_pose[2])
-                pose = key_pose + np.array([cos * dx - sin * dy, sin * dx + cos * dy, dyaw])
-                held = (dx, dy)
+                    offset = np.array(key.refined(current, float(offset[2])))
+                if _beyond(compose(inverse(held), offset), c.max_step, step_turn):
+                    # a wrong peak: move on as the last scan did, from the same keyframe
+                    before = poses[-2] if len(poses) > 1 else poses[-1]
+                    offset = compose(held, compose(inverse(before), poses[-1]))
+                    new_key = _beyond(offset, c.keyframe_distance, turn_limit)
+                pose = compose(key_pose, offset)
+                pose[2] = key_pose[2] + offset[2]  # unwrapped, as the poses are composed
+                held = offset
                 if new_key:
-                    key, key_pose, held = current, pose, (0.0, 0.0)
+                    key, key_pose, held = current, pose, np.zeros(3)
         poses.append(pose)
         if progress is not None:
             progress(len(poses))
@@ -243,6 +261,11 @@ def estimate_poses(
     out = np.array(poses)
     out[:, 2] = np.angle(np.exp(1j * out[:, 2]))
     return out
+
+
+def _beyond(offset: np.ndarray, distance: float, turn: float) -> bool:
+    """Whether the ``(3,)`` pose offset (metres, radians) reaches ``distance`` or ``turn``."""
+    return bool(math.hypot(offset[0], offset[1]) >= distance or abs(offset[2]) >= turn)
 
 
 def sequence_scan_odometry(
