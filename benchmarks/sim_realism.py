@@ -41,6 +41,7 @@ from lookaround.data.poses import read_oxford_odometry
 from lookaround.data.sequence import Trajectory
 from lookaround.report import new_figure, save_figure
 from lookaround.sim import RadarConfig, SimulationConfig, simulate
+from lookaround.sim.output import native_levels, pooling_lattice
 from lookaround.sim.realism import (
     AUTOCORRELATION_LAGS,
     HISTOGRAM_EDGES,
@@ -50,7 +51,10 @@ from lookaround.sim.realism import (
     WEAK_RETURNS,
     band_quantiles,
     band_weak_returns,
+    floor_clustering,
     match_band_distributions,
+    native_count_ratios,
+    native_transitions,
     patch_features,
     point_falloff,
     quiet_azimuth_gain,
@@ -193,6 +197,80 @@ def print_weak_returns(real: np.ndarray, sims: dict[int, np.ndarray]) -> float:
     return float(np.max(np.maximum(every, 1 / every)))
 
 
+LATTICE_STEPS = (6, 9, 12, 15, 18)  # output steps 1-3 native levels above the floor
+
+
+def print_lattice_steps(real: np.ndarray, sims: dict[int, np.ndarray]) -> None:
+    """How often bins sit at each of the first output steps above the floor that pooling
+    7 native 8-bit levels gives (:func:`lookaround.sim.output.pooling_lattice`: 6 = one
+    native bin at 2 power counts, 9 = one at 3, 12 = two at 2, ...), per range band, real
+    against every scan of the simulated runs at each seed, and the share of bins off that
+    lattice (none in the real scans)."""
+    width = PATCH_SHAPE[1] * RadarConfig().range_resolution
+    lattice = pooling_lattice(RadarConfig().native_per_bin, RadarConfig().db_per_unit)
+    sets = {"real": real, **{f"seed {s}": scans for s, scans in sims.items()}}
+    steps = {
+        k: np.rint(v * 255 * RadarConfig().native_per_bin).astype(int) for k, v in sets.items()
+    }
+    print("| band (m) | " + " | ".join(f"step {k}: " + " / ".join(sets) for k in LATTICE_STEPS)
+          + " | off the lattice: " + " / ".join(sets) + " |")  # fmt: skip
+    print("|---|" + "---|" * (len(LATTICE_STEPS) + 1))
+    for b in range(real.shape[2] // PATCH_SHAPE[1]):
+        band = {
+            k: v[:, :, b * PATCH_SHAPE[1] : (b + 1) * PATCH_SHAPE[1]] for k, v in steps.items()
+        }
+        cells = [
+            " / ".join(f"{np.mean(v == k):.4f}" for v in band.values()) for k in LATTICE_STEPS
+        ]
+        cells.append(" / ".join(f"{np.mean(~lattice[v]):.4f}" for v in band.values()))
+        print(f"| {b * width:.0f}-{(b + 1) * width:.0f} | " + " | ".join(cells) + " |")
+
+
+NATIVE_BANDS = ((39.0, 58.0), (116.0, 155.0))  # metres: a busy range, the quietest one
+NATIVE_COUNTS = (2, 3, 4, 5, 6)  # power counts whose native levels no other count shares
+NATIVE_PAIRS = ((9, 0), (12, 6), (6, 6), (0, 0))  # native levels, one bin to the next
+
+
+def print_native_bins(native: np.ndarray) -> None:
+    """The real native 8-bit bins (``native`` ``(n_scans, n_azimuths, n_native)`` levels)
+    of :data:`NATIVE_BANDS` against the native bins the output table models for a uniform
+    diffuse stretch (:func:`lookaround.sim.output.native_levels`) at the receiver noise
+    alone and 2 dB above it, with the configured looks and with one: the share at the
+    floor, how the floor clusters into pooled bins, how many more bins hold c counts than
+    c + 1, and level-to-level transitions."""
+    config = RadarConfig()
+    cell = config.speckle_cell / config.native_resolution
+    rows = {}
+    for near, far in NATIVE_BANDS:
+        lo, hi = (int(m / config.native_resolution) for m in (near, far))
+        lo = -(-lo // config.native_per_bin) * config.native_per_bin  # on a pooled bin
+        rows[f"real {near:.0f}-{far:.0f} m"] = native[..., lo:hi]
+    for looks in sorted({config.diffuse_looks, 1}, reverse=True):
+        for db in (0.0, 2.0):
+            rows[f"model, {looks} look{'s' * (looks > 1)}, noise + {db:g} dB"] = native_levels(
+                db / 10,
+                400_000,
+                cell,
+                config.noise_counts,
+                config.db_per_unit,
+                looks,
+                uncorrelated=config.uncorrelated_share,
+            )
+    heads = [f"{c}:{c + 1} counts" for c in NATIVE_COUNTS] + [f"{a}->{b}" for a, b in NATIVE_PAIRS]
+    print("| native bins | at the floor | all 7 of a pooled bin / 1 | " + " | ".join(heads) + " |")
+    print("|---|---|---|" + "---|" * len(heads))
+    for name, levels in rows.items():
+        ratios = native_count_ratios(levels, config.db_per_unit, NATIVE_COUNTS)
+        moves = native_transitions(levels, NATIVE_PAIRS)
+        cells = [f"{x:.2f}" for x in ratios] + [f"{x:.4f}" for x in moves]
+        clustered = floor_clustering(levels, config.native_per_bin)
+        print(
+            f"| {name} | {np.mean(levels == 0):.3f} | {clustered:.3f} | "
+            + " | ".join(cells)
+            + " |"
+        )
+
+
 def one_scan_a_run(runs: list[tuple[np.ndarray, np.ndarray]], skip: int = -1) -> list:
     """One scan of each run (scan ``k % RUN`` of run ``k``), leaving run ``skip`` out."""
     return [scans[k % RUN] for k, (scans, _) in enumerate(runs) if k != skip]
@@ -309,6 +387,12 @@ def main() -> None:
                                      for s in args.seeds})  # fmt: skip
     print(f"largest factor between real and simulated weak returns: {weak:.2f} "
           f"(acceptance: within {TOLERANCE[0]}-{TOLERANCE[1]})")  # fmt: skip
+    print("share of bins at the first output steps above the floor, per range band:")
+    print_lattice_steps(real, {s: np.concatenate([scans for scans, _ in all_runs[s]])
+                               for s in args.seeds})  # fmt: skip
+    print("native bins before pooling, real against the output table's model of them:")
+    native = np.stack([np.rint(real_seq.scan(i) * 255) for i in range(len(real_seq))])
+    print_native_bins(native.astype(int))
     one_a_run = {s: one_scan_a_run(all_runs[s]) for s in args.seeds}
     print_artefacts({"real": list(real), **{f"seed {s}": one_a_run[s] for s in args.seeds}})
     # the classifier's scans: one scan of each run

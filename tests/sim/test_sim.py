@@ -14,6 +14,7 @@ from lookaround.sim import (
     form_scan,
     simulate,
 )
+from lookaround.sim.output import TABLE_QUANTILES, pooled_output_table
 from lookaround.sim.radar import power_parts
 from lookaround.sim.receiver import clipping
 from lookaround.sim.traversal import write_simulated
@@ -57,12 +58,19 @@ def test_rotation_of_the_vehicle_rolls_the_scan():
     # the world rolls with the vehicle; the sensor's own returns, fixed in its frame and
     # gone by 3 m, do not
     own = int(np.ceil(3.0 / config.range_resolution)) + 1
+    cell = config.speckle_cell / config.native_resolution
+    table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
+                                config.db_per_unit, config.diffuse_looks,
+                                config.uncorrelated_share)  # fmt: skip
+    level_step = float(np.diff(table[:, :, TABLE_QUANTILES // 2], axis=1).max())
     for k in (1, 37, 200):
         turned = pose + np.array([0, 0, 2 * np.pi * k / config.n_azimuths])
         scan = form_scan(scene, turned, config)
-        np.testing.assert_allclose(
-            scan[:, own:], np.roll(base, k, axis=0)[:, own:], atol=1.5 / 255
-        )
+        # the same output but where rounding moves a bin's power across the boundary of
+        # two table levels (a few bins at most, by one level's step)
+        moved = np.abs(scan[:, own:] - np.roll(base, k, axis=0)[:, own:])
+        assert np.mean(moved > 1.5 / 255) < 1e-4
+        assert moved.max() <= level_step + 1e-6
         calm = ~(streaked | np.roll(streaked, k))
         assert calm.mean() > 0.6  # most rows: the comparison below is not vacuous
         np.testing.assert_allclose(scan[calm, :2], base[calm, :2], atol=1.5 / 255)
@@ -139,6 +147,7 @@ def test_oxford_layout_round_trip(tmp_path):
         (SimulationConfig(route=RouteConfig(n_edges=4, retrace_edges=4)), "retrace_edges"),
         (SimulationConfig(city=CityConfig(resident_presence=0.0)), "resident_presence"),
         (SimulationConfig(city=CityConfig(resident_share=1.5)), "resident_share"),
+        (SimulationConfig(city=CityConfig(street_setback=-1.0)), "street_setback"),
     ],
 )
 def test_bad_parameters(config, message):
@@ -172,8 +181,8 @@ def test_city_around_a_given_path_keeps_the_road_clear(tmp_path):
 
 def test_facades_along_a_given_path_run_straight_with_the_street():
     # a straight street driven with a 0.5 m drift within the lane every 20 m: every wall
-    # runs along the street (not across the drift), 1-4 m behind the kerb, and a side's
-    # setback steps only between ~50 m pieces
+    # runs along the street (not across the drift), at least the 2 m footway behind the
+    # kerb, and a side's setback steps only between ~50 m pieces
     x = np.arange(0.0, 600.0, 1.0)
     driven = np.stack([x, 0.5 * np.sin(2 * np.pi * x / 20.0)], axis=1)
     city = build_city_along(driven, seed=5)
@@ -182,11 +191,31 @@ def test_facades_along_a_given_path_run_straight_with_the_street():
     for side in (1.0, -1.0):
         walls = inner & (np.sign(ends[:, 0]) == side)
         setback = np.abs(ends[walls]) - city.config.road_width / 2
-        assert setback.min() > 0.8 and setback.max() < 4.2  # (the drift, smoothed: +-0.1 m)
+        assert setback.min() > 0.9  # (the drift, smoothed: +-0.1 m)
         assert np.abs(setback[:, 1] - setback[:, 0]).max() < 0.15  # parallel to the street
         order = np.argsort(city.segments[walls, 0, 0])
         steps = np.abs(np.diff(setback[order].mean(axis=1))) > 0.3
         assert 3 <= steps.sum() <= 560 / 45 + 1  # several pieces, each one line
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_street_setback_scales_the_depth_behind_the_footway(seed):
+    # on an undrifted street a wall's distance from the road's middle is half the road
+    # width (the kerb lies 1 m inside it), the footway's remaining 1 m and the piece's
+    # exponential depth: with no setback every facade stands on the footway's back edge,
+    # and doubling the mean doubles each depth (the same draws, scaled), while the trees
+    # stay where they were
+    x = np.arange(0.0, 600.0, 1.0)
+    street = np.stack([x, np.zeros_like(x)], axis=1)
+    depth = {}
+    for mean in (0.0, 3.0, 6.0):
+        city = build_city_along(street, CityConfig(street_setback=mean), seed=seed)
+        depth[mean] = np.abs(city.segments[:, :, 1]) - city.config.road_width / 2 - 1.0
+        trees = city.trees
+    np.testing.assert_allclose(depth[0.0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(depth[6.0], 2 * depth[3.0], atol=1e-9)
+    assert depth[3.0].max() > 3.0  # some piece deeper than the mean
+    np.testing.assert_array_equal(trees, build_city_along(street, seed=seed).trees)
 
 
 def test_city_along_rejects_a_degenerate_path():

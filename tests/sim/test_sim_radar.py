@@ -22,12 +22,14 @@ from lookaround.sim.output import (
     adjacent_bin_correlation,
     copula_mixing,
     correlated_quantiles,
+    draw_output,
     pooled_output_table,
+    pooling_lattice,
     table_level,
 )
 from lookaround.sim.radar import expected_power, power_parts
 from lookaround.sim.radar_config import RAIN_ATTENUATION, WET_RADOME_LOSS
-from lookaround.sim.rays import candidate_rays, cast_rays, facade_glint
+from lookaround.sim.rays import candidate_rays, cast_rays, facade_glint, passing, wall_hits
 from lookaround.sim.realism import (
     patch_features,
     point_falloff,
@@ -36,7 +38,13 @@ from lookaround.sim.realism import (
     streaks,
     travel_correlation,
 )
-from lookaround.sim.receiver import azimuth_gain, clipping, interference, self_return
+from lookaround.sim.receiver import (
+    azimuth_gain,
+    clipping,
+    interference,
+    point_range_gain,
+    self_return,
+)
 from lookaround.sim.returns import atan2
 from lookaround.sim.scatterers import (
     city_scatterers,
@@ -44,13 +52,15 @@ from lookaround.sim.scatterers import (
     ground_clutter,
     inside_any,
 )
-from lookaround.sim.world import Scene
+from lookaround.sim.world import CAR_HEIGHT, CAR_LOBES, Scene, car_panel_lobes
 
 QUIET = RadarConfig(self_return_profile=(), clutter_gain=0.0, phase_noise_gain=0.0,
                     interference_rate=0.0, gain_jitter_db=0.0, mirror_gain=0.0)  # fmt: skip
 
 
-def scene(points=(), rcs=(), segments=(), transmission=None, n_ground=0):
+def scene(
+    points=(), rcs=(), segments=(), transmission=None, n_ground=0, heights=None, point_heights=None
+):
     segments = np.array(segments, dtype=float).reshape(-1, 2, 2)
     return Scene(
         segments=segments,
@@ -59,6 +69,8 @@ def scene(points=(), rcs=(), segments=(), transmission=None, n_ground=0):
         point_rcs=np.array(rcs, dtype=float),
         transmission=None if transmission is None else np.asarray(transmission, dtype=float),
         n_ground=n_ground,
+        heights=None if heights is None else np.asarray(heights, dtype=float),
+        point_heights=None if point_heights is None else np.asarray(point_heights, dtype=float),
     )
 
 
@@ -77,9 +89,10 @@ def test_point_target_main_lobe_and_azimuth_sidelobes():
     row = p[:, b].astype(float)
     assert int(np.argmax(row)) == 0
     step = 2 * np.pi / config.n_azimuths
-    # Gaussian main lobe whose -3 dB width is that of the two-way pattern
+    # Gaussian main lobe whose -3 dB width is that of the two-way pattern, smeared by the
+    # turn while an azimuth is measured
     sigma = np.sqrt(-0.5 / np.log(row[1] / row[0]))  # azimuth steps
-    assert 2.355 * sigma * step == pytest.approx(config.beam_width / np.sqrt(2), rel=0.02)
+    assert 2.355 * sigma * step == pytest.approx(config.two_way_beam_width, rel=0.02)
     assert row[2] / row[0] == pytest.approx(np.exp(-2 / sigma**2), rel=0.02)
     # beyond the main lobe (2.5 sigma), sidelobes at the specified level relative to the
     # peak, decaying over the specified angle
@@ -94,12 +107,14 @@ def test_point_target_main_lobe_and_azimuth_sidelobes():
 
 def test_point_target_falls_as_the_real_ones_one_azimuth_off_its_peak():
     # the return passes the antenna twice: a 1.8 degree beam (one way) gives a point
-    # target's azimuth profile a 1.27 degree -3 dB width, 6.0 dB down one azimuth
-    # (0.9 degrees) off the peak (real Oxford point targets: 6.7 dB; the one-way
-    # pattern would give 3.0 dB)
+    # target's azimuth profile a 1.27 degree -3 dB width, and the turn of one azimuth
+    # while it is measured 1.41 degrees: 4.9 dB down one azimuth (0.9 degrees) off the
+    # peak in expected power (the one-way pattern alone would give 3.0 dB, the two-way
+    # unsmeared 6.0); the output's peaks, off the azimuth grid and quantised, measure
+    # more (point_falloff: real Oxford 6.8 dB)
     row = parts(scene([[30.0, 0.0]], [1.0])).points[:, int(30.0 / QUIET.range_resolution)]
-    assert db(row[0] / row[1]) == pytest.approx(6.0, abs=0.2)
-    assert db(row[0] / row[-1]) == pytest.approx(6.0, abs=0.2)
+    assert db(row[0] / row[1]) == pytest.approx(4.9, abs=0.2)
+    assert db(row[0] / row[-1]) == pytest.approx(4.9, abs=0.2)
 
 
 def test_point_target_range_lobe_and_sidelobes():
@@ -149,11 +164,14 @@ def test_beams_meet_the_walls_a_brute_force_search_finds():
         angles = poses[:, 2] - QUIET.azimuths
         directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
         ones, keys = np.ones(40), np.arange(40, dtype=np.int64)
-        args = (poses[:, :2], directions, segments, ones, 0.5 * ones, keys)
+        # half the walls opaque buildings, half cars (0.5 m below the antenna)
+        clearance = np.where(np.arange(40) % 2, 0.5, -np.inf)
+        lobes = np.where(np.arange(40) % 4 == 1, 0.07, 0.0)  # some smooth panels
+        args = (poses[:, :2], directions, segments, ones, lobes, 0.5 * ones, clearance, keys)
         first, count = candidate_rays(poses[:, :2], directions, segments)
         assert count.sum() < 0.5 * n * len(segments) or trial % 2  # culling culls
-        culled = cast_rays(*args, first, count, 0.03, 0.4, 1.0, 4)
-        every = cast_rays(*args, np.zeros(40, np.int64), np.full(40, n), 0.03, 0.4, 1.0, 4)
+        culled = cast_rays(*args, first, count, 0.08, 0.03, 0.4, 1.0, 4)
+        every = cast_rays(*args, np.zeros(40, np.int64), np.full(40, n), 0.08, 0.03, 0.4, 1.0, 4)
         for a, b in zip(culled, every, strict=True):
             np.testing.assert_array_equal(a, b)
 
@@ -169,7 +187,9 @@ def test_clipping_streaks_whole_chirps_with_the_chance_of_their_summed_power():
     chance = np.exp(-config.saturation_power / np.maximum(total, 1e-30))
     assert 0.2 < chance[0] < 0.8 and chance[200] < 1e-6  # the target's azimuth, and opposite
     expected = clipping(config, strong.row_total)
-    np.testing.assert_allclose(expected, chance * config.streak_fraction * total, rtol=1e-4)
+    np.testing.assert_allclose(
+        expected, chance * config.streak_fraction * total, rtol=1e-4, atol=1e-30
+    )
     # drawn per chirp: clipped with that chance, and then by the whole streak
     draws = np.stack([clipping(config, strong.row_total, np.random.default_rng(k))
                       for k in range(2000)])  # fmt: skip
@@ -285,7 +305,8 @@ def test_neighbouring_bins_share_the_speckle_of_their_range_cell():
     assert abs(stats.spearmanr(x[:, :-2].ravel(), x[:, 2:].ravel()).statistic) < 0.03
     assert abs(stats.spearmanr(x[:-1].ravel(), x[1:].ravel()).statistic) < 0.03
     table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
-                                config.db_per_unit, config.diffuse_looks)  # fmt: skip
+                                config.db_per_unit, config.diffuse_looks,
+                                config.uncorrelated_share)  # fmt: skip
     k = table_level(2.0)  # 100 noise powers
     assert np.median(x) == pytest.approx(np.median(np.round(table[0, k] * 255) / 255), abs=2 / 255)
 
@@ -332,6 +353,56 @@ def test_wall_transmission_weakens_what_lies_behind():
     one = parts(scene(segments=second, transmission=[0.3]), plain).walls[0, b2]
     two = parts(scene(segments=wall + second, transmission=[0.3, 0.3]), plain).walls[0, b2]
     assert two == pytest.approx(0.3 * one, rel=1e-4)
+
+
+def test_passing_over_a_car_is_the_beams_share_above_its_roof_line():
+    # the two-way elevation pattern 1 / (1 + (e / e0)^4), symmetric about the horizon:
+    # the share of it above the roof line's depression, by quadrature
+    tan_edge = np.tan(QUIET.ground_beam_edge)
+    x = np.linspace(-400.0, 400.0, 800001)
+    pattern = 1 / (1 + x**4)
+    below = np.concatenate([[0.0], np.cumsum((pattern[1:] + pattern[:-1]) / 2 * np.diff(x))])
+    for clearance, distance in ((0.5, 3.0), (0.5, 10.0), (0.3, 25.0), (1.0, 60.0)):
+        u = clearance / (distance * tan_edge)
+        share = np.interp(u, x, below) / below[-1]
+        assert passing(0.0, clearance, distance, tan_edge) == pytest.approx(share, abs=1e-4)
+    far = [passing(0.0, 0.5, d, tan_edge) for d in (1.0, 5.0, 20.0, 100.0, 1e7)]
+    assert np.all(np.diff(far) < 0) and far[0] > 0.99 and far[-1] == pytest.approx(0.5)
+    assert passing(0.7, 0.5, 1e7, tan_edge) == 0.7  # its own transmission, where more
+    assert passing(1e-4, -np.inf, 5.0, tan_edge) == 1e-4  # a building: nothing passes over
+
+
+def test_a_car_hides_what_stands_behind_it_by_how_far_it_is():
+    clearance = QUIET.antenna_height - CAR_HEIGHT
+    tan_edge = np.tan(QUIET.ground_beam_edge)
+    for d in (4.0, 12.0, 30.0):
+        car = [[[d, -1.0], [d, 1.0]]]
+        pole = [[d + 10.0, 0.0]]
+        b = int((d + 10.0) / QUIET.range_resolution)
+        alone = parts(scene(pole, [1.0])).points[0, b]
+        behind = parts(scene(pole, [1.0], car, [0.0], heights=[CAR_HEIGHT])).points[0, b]
+        assert behind == pytest.approx(passing(0.0, clearance, d, tan_edge) * alone, rel=1e-5)
+        # a building there hides it (its transmission only)
+        wall = parts(scene(pole, [1.0], car, [1e-3])).points[0, b]
+        assert wall == pytest.approx(1e-3 * alone, rel=1e-5)
+    # the one ray to a bollard 1 m tall at 20 m clears a car's roof (0.5 m below the
+    # antenna) only where the car stands nearer than 20 * 0.5 / (2 - 1) = 10 m
+    bollard = [[20.0, 0.0]]
+    b = int(20.0 / QUIET.range_resolution)
+    alone = parts(scene(bollard, [1.0], point_heights=[1.0])).points[0, b]
+    for d, expected in ((8.0, 1.0), (12.0, 0.0)):
+        car = [[[d, -1.0], [d, 1.0]]]
+        seen = parts(scene(bollard, [1.0], car, [0.0], heights=[CAR_HEIGHT], point_heights=[1.0]))
+        assert seen.points[0, b] == pytest.approx(expected * alone, rel=1e-5, abs=1e-12)
+    # the ray down to a ground scatterer at 40 m clears a car's roof only nearer than
+    # 40 * clearance / antenna_height = 10 m
+    ground = [[40.0, 0.0]]
+    b = int(40.0 / QUIET.range_resolution)
+    alone = parts(scene(ground, [1.0], n_ground=1)).points[0, b]
+    for d, expected in ((8.0, 1.0), (12.0, 0.0)):
+        car = [[[d, -1.0], [d, 1.0]]]
+        seen = parts(scene(ground, [1.0], car, [0.0], n_ground=1, heights=[CAR_HEIGHT]))
+        assert seen.points[0, b] == pytest.approx(expected * alone, rel=1e-5, abs=1e-12)
 
 
 def test_a_wall_seen_at_grazing_incidence_hides_only_what_lies_behind_it():
@@ -488,8 +559,25 @@ def test_scans_are_means_of_eight_bit_native_bins():
 def test_high_pass_suppresses_the_nearest_metres():
     near = parts(scene([[3.0, 0.0]], [1.0]), QUIET).points[0].max()
     far = parts(scene([[30.0, 0.0]], [1.0]), QUIET).points[0].max()
-    spreading = (30.0 / 3.0) ** QUIET.range_exponent
+    spreading = (30.0 / 3.0) ** (QUIET.range_exponent + 1)  # a point's law
     assert near < 0.1 * spreading * far
+
+
+def test_a_point_target_falls_one_power_of_range_faster_than_a_surface():
+    # the radar equation: a point target's return falls as r^-4, a surface filling the
+    # beam's width as r^-3; the simulator's wall law is r^-range_exponent, so a lone point
+    # twice as far returns 2^(range_exponent + 1) times less, and at the reference range
+    # it returns what the wall law gives
+    bins = np.array([15.0, 30.0, 60.0])
+    np.testing.assert_allclose(point_range_gain(bins, QUIET), [2.0, 1.0, 0.5])
+    near = parts(scene([[40.0, 0.0]], [1.0]), QUIET).points[0].max()
+    far = parts(scene([[80.0, 0.0]], [1.0]), QUIET).points[0].max()
+    assert near / far == pytest.approx(2 ** (QUIET.range_exponent + 1), rel=0.05)
+    moved = dataclasses.replace(QUIET, point_reference_range=60.0)
+    again = parts(scene([[40.0, 0.0]], [1.0]), moved).points[0].max()
+    assert again / near == pytest.approx(2.0, rel=1e-4)
+    with pytest.raises(InputError, match="point_reference_range"):
+        dataclasses.replace(QUIET, point_reference_range=0.0).check()
 
 
 def test_self_return_follows_its_profile_and_fixed_azimuth_pattern():
@@ -688,6 +776,15 @@ def test_point_falloff_measures_the_drop_one_azimuth_off_bright_peaks():
         point_falloff(scan, first_bin=512)
 
 
+def test_the_azimuth_profile_is_the_two_way_beam_smeared_by_one_azimuth_step():
+    # 1.8 degrees one way: 1.273 two way, sd 0.540; one step of 0.9 degrees turned while
+    # measuring adds 0.9^2 / 12 to the variance: sd 0.600, -3 dB width 1.412 degrees
+    config = RadarConfig(beam_width=np.deg2rad(1.8), n_azimuths=400)
+    assert np.rad2deg(config.two_way_beam_width) == pytest.approx(1.412, abs=0.001)
+    fine = dataclasses.replace(config, n_azimuths=8000)  # the smear vanishes with the step
+    assert np.rad2deg(fine.two_way_beam_width) == pytest.approx(1.8 / np.sqrt(2), abs=0.001)
+
+
 def test_a_simulated_point_target_falls_as_the_two_way_beam_predicts():
     # through the whole output chain (speckle-free median output, no noise floor in the
     # way): a strong point's drop one azimuth off its peak, in the sensor's dB output
@@ -761,3 +858,93 @@ def test_rainy_days_draw_a_rain_rate_and_dry_days_only_the_receivers_noise():
         assert RAIN_RATES[0] <= rate <= RAIN_RATES[1]
         assert w.radome_loss_db == pytest.approx(Weather.rain(rate).radome_loss_db)
     assert all(w.attenuation_db_per_km == 0 and w.radome_loss_db == 0 for w in dry)
+
+
+def test_pooling_lattice_holds_the_sums_of_native_levels():
+    lattice = np.flatnonzero(pooling_lattice(7, 129.4))
+    # native levels of 1, 2, 3, 4, 5, 6 power counts: 0, 6, 9, 12, 14, 15; their sums of 7
+    assert lattice[:8].tolist() == [0, 6, 9, 12, 14, 15, 17, 18]
+    assert lattice[-1] == 255 * 7 and np.all(np.diff(lattice[10:]) == 1)
+    native = np.flatnonzero(pooling_lattice(1, 129.4))
+    assert native[:6].tolist() == [0, 6, 9, 12, 14, 15] and native[-1] == 255
+
+
+def test_outputs_lie_on_the_pooling_lattice_at_every_power():
+    # a scan's output is the mean of 7 native 8-bit bins, as the real pooled scans are:
+    # never one of the sums no native levels add up to (1-5, 7, 8, 10 ... output steps),
+    # at any power between the table's levels
+    config = dataclasses.replace(QUIET, gain_jitter_db=0.45, interference_rate=2.0)
+    s = scene([[x, y] for x in (20.0, 47.3, 81.1) for y in (-9.0, 3.3)], [0.7] * 6)
+    steps = 255 * config.native_per_bin
+    lattice = pooling_lattice(config.native_per_bin, config.db_per_unit)
+    for seed, noise_db in ((0, 0.0), (1, 0.37), (2, 1.9)):
+        scan = form_scan(s, np.zeros(3), config, np.random.default_rng(seed), Weather(noise_db))
+        k = np.rint(scan * steps).astype(int)
+        assert np.allclose(scan * steps, k, atol=1e-3)
+        assert lattice[k].all()
+        assert np.mean(k == 0) > 0.05 and np.mean((k > 0) & (k <= 18)) > 0.05
+
+
+def test_a_power_between_table_levels_mixes_the_two_levels():
+    # a bin of diffuse power a share x of the way (in log power) from one table level to
+    # the next is drawn from the upper level with chance x, so its mean output lies the
+    # same share of the way between theirs, and each output is one of theirs
+    config = QUIET
+    cell = config.speckle_cell / config.native_resolution
+    table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
+                                config.db_per_unit, config.diffuse_looks,
+                                config.uncorrelated_share)  # fmt: skip
+    k = table_level(0.5)
+    lo, hi = float(table[0, k].mean()), float(table[0, k + 1].mean())
+    n_az, n_bins = 400, 512
+    rng = np.random.default_rng(3)
+    quantiles = rng.integers(0, 64, (n_az, n_bins), dtype=np.uint8)
+    dither = rng.integers(0, 256, (n_az, n_bins), dtype=np.uint8)
+    zeros, f32 = np.zeros((n_az, n_bins), dtype=np.float32), np.float32
+    near, rows, gain = np.zeros((n_az, 0), f32), np.zeros(n_az, f32), np.ones(n_az, f32)
+    for x in (0.0, 0.25, 0.7):
+        bins = np.full(n_bins, 10 ** (0.5 + 0.05 * x), f32)
+        out = draw_output(zeros, zeros, np.zeros(2, f32), near, bins, rows, gain, quantiles,
+                          dither, table, 255 * 7)  # fmt: skip
+        assert out.mean() == pytest.approx(lo + x * (hi - lo), abs=0.02 * (hi - lo) + 1e-4)
+        # every output is one the two levels hold, not a value between them
+        held = np.rint(table[0, k : k + 2] * 255 * 7)
+        assert np.isin(np.rint(out * 255 * 7), held).all()
+
+
+def test_a_car_panel_returns_within_its_specular_lobe_a_brick_wall_at_every_incidence():
+    # the same 4.5 m wall 20 m ahead, once rough (brick) and once a car's long side
+    config = QUIET
+    n = config.n_azimuths
+    angles = -config.azimuths
+    directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    origins = np.zeros((n, 2))
+    wall = np.array([[[20.0, -2.25], [20.0, 2.25]]])
+    one, keys = np.ones(1), np.zeros(1, dtype=np.int64)
+    lobe = CAR_LOBES[0]
+    out = {}
+    for name, lobes in (("rough", np.zeros(1)), ("smooth", np.full(1, lobe))):
+        ranges, strength, _, which = wall_hits(
+            origins, directions, wall, 0.7 * one, lobes, one, np.full(1, -np.inf), keys, config
+        )
+        out[name] = np.where(which[:, 0] == 0, strength[:, 0], 0.0)
+    hit = out["rough"] > 0
+    assert hit.sum() >= 10 and np.array_equal(hit, out["smooth"] > 0)
+    theta = np.abs(np.angle(np.exp(1j * config.azimuths[hit])))  # from the panel's normal
+    np.testing.assert_allclose(out["smooth"][hit], 0.7 * np.exp(-0.5 * (theta / lobe) ** 2))
+    oblique = theta > 1.5 * lobe
+    assert oblique.any() and np.all(out["smooth"][hit][oblique] < 0.33 * 0.7)
+    # the rough wall: its incidence law 0.3 + 0.7 cos^2 times the glint of the cell hit
+    along = (20.0 * np.tan(angles[hit]) + 2.25) / config.wall_glint_cell
+    glint = [facade_glint(0, int(c), config.wall_glint_sigma) for c in along]
+    law = 0.7 * (0.3 + 0.7 * np.cos(theta) ** 2) * np.array(glint)
+    np.testing.assert_allclose(out["rough"][hit], law, rtol=1e-6)
+
+
+def test_car_panel_lobes_of_the_long_sides_and_the_ends():
+    car = np.array([[[0.0, 0.0], [4.5, 0.0]], [[4.5, 0.0], [4.5, 1.8]]])
+    lobes, peaks = car_panel_lobes(car)
+    np.testing.assert_allclose(lobes, CAR_LOBES)
+    # an end: 0.4 of the length, its power spread over a lobe 5 times as wide
+    np.testing.assert_allclose(peaks, [1.0, 0.4 * CAR_LOBES[0] / CAR_LOBES[1]])
+    assert peaks[1] == pytest.approx(0.08)

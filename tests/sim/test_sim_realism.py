@@ -9,10 +9,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lookaround.core.errors import InputError
+from lookaround.sim.output import native_levels, pooled_output_table
 from lookaround.sim.realism import (
     band_quantiles,
     band_weak_returns,
+    floor_clustering,
     match_band_distributions,
+    native_count_ratios,
+    native_transitions,
     weak_returns,
 )
 
@@ -158,3 +162,100 @@ def test_sim_realism_figure_takes_any_number_of_runs(n_runs):
     stats = bench.mean_statistics(runs)
     figure = bench.realism_figure(scans[0], chosen, stats, {0: stats})
     assert len(figure.axes) == 8
+
+
+def test_sim_realism_counts_the_lattice_steps_per_band(capsys):
+    bench = load_benchmark("sim_realism")
+    # one band of 64 bins: 8 bins at one native level of 2 counts (step 6), 4 at 3 counts
+    # (step 9), 2 off the lattice (step 3); the rest at the floor
+    steps = np.zeros((1, 2, 64), dtype=int)
+    steps[0, 0, :8] = 6
+    steps[0, 0, 8:12] = 9
+    steps[0, 1, :2] = 3
+    scans = steps / (255 * 7)
+    bench.print_lattice_steps(scans, {0: np.zeros((1, 2, 64))})
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 3  # header, rule, the one band
+    cells = [c.strip() for c in out[2].split("|")[1:-1]]
+    assert cells[1] == f"{8 / 128:.4f} / 0.0000"  # step 6
+    assert cells[2] == f"{4 / 128:.4f} / 0.0000"  # step 9
+    assert cells[3] == "0.0000 / 0.0000"  # step 12
+    assert cells[-1] == f"{2 / 128:.4f} / 0.0000"  # off the lattice
+
+
+DB_PER_UNIT = 129.4
+# native levels of 1..7 power counts at 129.4 dB a unit: round(2550 / 129.4 log10 c)
+LEVEL = {1: 0, 2: 6, 3: 9, 4: 12, 5: 14, 6: 15, 7: 17}
+
+
+def test_native_count_ratios_known_answer():
+    # 8 bins at 2 counts, 4 at 3, 2 at 4, 1 at 5: each count twice as common as the next
+    levels = [LEVEL[2]] * 8 + [LEVEL[3]] * 4 + [LEVEL[4]] * 2 + [LEVEL[5]] + [LEVEL[1]] * 5
+    ratios = native_count_ratios(np.array(levels).reshape(4, 5), DB_PER_UNIT, (2, 3, 4))
+    np.testing.assert_allclose(ratios, [2.0, 2.0, 2.0])
+    with pytest.raises(InputError, match="share a native level"):
+        native_count_ratios(np.array(levels), DB_PER_UNIT, (11,))  # 11 and 12 counts: 21
+
+
+def test_native_transitions_known_answer():
+    levels = np.array([[9, 0, 0, 9, 9, 6], [12, 6, 6, 6, 0, 0]])
+    moves = native_transitions(levels, ((9, 0), (6, 6), (0, 0), (12, 6), (14, 0)))
+    np.testing.assert_allclose(moves[:4], [1 / 3, 2 / 3, 2 / 3, 1.0])
+    assert np.isnan(moves[4])  # no bin at level 14
+
+
+def test_native_levels_of_one_look_follow_the_exponential_law():
+    # one look of uniform diffuse power: counts floor(m E), E a unit exponential, so
+    # P(level 0) = P(count < 2) = 1 - exp(-2 / m) and each count is exp(1 / m) times as
+    # common as the next, whatever the correlation along range
+    m = 2.05
+    levels = native_levels(0.0, 200_000, 4.6, m, DB_PER_UNIT, looks=1, seed=3)
+    assert set(np.unique(levels)) <= {0, 6, 9, 12} | set(range(14, 256))
+    assert np.mean(levels == 0) == pytest.approx(1 - np.exp(-2 / m), abs=0.02)
+    ratios = native_count_ratios(levels, DB_PER_UNIT, (2, 3, 4))
+    np.testing.assert_allclose(ratios, np.exp(1 / m), rtol=0.06)
+
+
+def test_native_levels_of_two_looks_are_smoother_and_fall_faster():
+    # the mean of two looks: fewer deep drops from one bin to the next (9 -> 0), and the
+    # share of c counts over c + 1 grows with c (Gamma(2) law), where one look's is flat
+    args = (0.0, 200_000, 4.6, 2.05, DB_PER_UNIT)
+    one, two = (native_levels(*args, looks=k, seed=4) for k in (1, 2))
+    drop_one, drop_two = (native_transitions(x, ((9, 0),))[0] for x in (one, two))
+    assert drop_two < drop_one / 4
+    r1, r2 = (native_count_ratios(x, DB_PER_UNIT, (2, 5)) for x in (one, two))
+    assert r2[1] > r2[0] * 1.1 and abs(r1[1] / r1[0] - 1) < 0.1
+    with pytest.raises(InputError, match="looks"):
+        native_levels(*args, looks=0)
+
+
+def test_an_uncorrelated_share_breaks_up_the_native_floor_at_the_same_power():
+    # a share of the diffuse power independent from native bin to native bin keeps the
+    # mean (the share at the floor) but makes a floor bin's neighbour along range less
+    # often at the floor too, and its pooled bins less often all at the floor
+    args = (0.0, 200_000, 4.6, 2.6, DB_PER_UNIT)
+    levels = {u: native_levels(*args, looks=2, seed=5, uncorrelated=u) for u in (0.0, 0.01, 0.05)}
+    floors = [np.mean(x == 0) for x in levels.values()]
+    assert max(floors) - min(floors) < 0.01
+    pairs = [native_transitions(x, ((0, 0),))[0] for x in levels.values()]
+    assert pairs[0] > pairs[1] + 0.01 > pairs[2] + 0.02
+    clustered = [floor_clustering(x) for x in levels.values()]
+    assert clustered[0] > clustered[1] > clustered[2]
+    with pytest.raises(InputError, match="uncorrelated"):
+        pooled_output_table(7, 4.6, 2.6, DB_PER_UNIT, 2, 1.0)
+
+
+def test_floor_clustering_known_answer():
+    # 14 native bins, pooled by 7: the first pooled bin all at the floor, the second with
+    # 3 floor bins: 10 of 14 at the floor, 1 of 2 pooled bins -> (1 / 2) / (10 / 14)
+    levels = np.array([0] * 7 + [0, 6, 0, 9, 0, 12, 6])
+    assert floor_clustering(levels, 7) == pytest.approx((1 / 2) / (10 / 14))
+    assert np.isnan(floor_clustering(np.full((2, 14), 6), 7))
+    with pytest.raises(InputError, match="n_native"):
+        floor_clustering(levels[:5], 7)
+
+
+def test_floor_clustering_of_independent_bins_is_the_share_to_the_sixth():
+    rng = np.random.default_rng(5)
+    levels = np.where(rng.random((50, 7000)) < 0.6, 0, 6)
+    assert floor_clustering(levels, 7) == pytest.approx(0.6**6, rel=0.05)

@@ -73,7 +73,12 @@ def correlated_quantiles(draws, a, n_q):  # pragma: no cover
 
 @lru_cache(maxsize=8)
 def pooled_output_table(
-    n_native: int, cell_bins: float, noise_counts: float, db_per_unit: float, looks: int = 1
+    n_native: int,
+    cell_bins: float,
+    noise_counts: float,
+    db_per_unit: float,
+    looks: int = 1,
+    uncorrelated: float = 0.0,
 ) -> np.ndarray:
     """What the sensor reports for an expected power, as quantiles.
 
@@ -83,9 +88,12 @@ def pooled_output_table(
     receiver noise) share ``1 - f``: each native bin holds
     ``T * noise_counts * mean_l |sqrt(f) + sqrt(1 - f) a_l|^2`` power counts, the mean over
     ``looks`` independent ``a_l``, each a unit-power complex Gaussian correlated along range
-    over ``cell_bins`` native bins (the range impulse response's amplitude spread). The
-    sensor reports ``round(2550 / db_per_unit * log10(count))`` of the integer count (0
-    below 1 count), clipped to 255, and ``n_native`` such bins are mean-pooled.
+    over ``cell_bins`` native bins (the range impulse response's amplitude spread) but for
+    a share ``uncorrelated`` of its power, independent from native bin to native bin
+    (:func:`_mixed_in`). The sensor reports ``round(2550 / db_per_unit * log10(count))``
+    of the integer count (0 below 1 count), clipped to 255, and ``n_native`` such bins are
+    mean-pooled. Each power level draws its own 2048 samples; the quantiles are then
+    sorted along the power axis.
 
     Returns:
         ``(8, n_levels, 64)`` float32 output in [0, 1]: ``[j, k]`` holds the 64
@@ -94,32 +102,84 @@ def pooled_output_table(
     """
     if looks < 1:
         raise InputError(f"looks must be >= 1, got {looks}")
+    if not 0 <= uncorrelated < 1:
+        raise InputError(f"uncorrelated must be in [0, 1), got {uncorrelated}")
     rng = np.random.default_rng(20200531)
-    per_decade = 2550.0 / db_per_unit
     saturated = db_per_unit / 10 - np.log10(noise_counts) + 1.0
     log_t = np.arange(_TABLE_FLOOR, saturated + _TABLE_STEP / 2, _TABLE_STEP)
     samples = 2048
-    # each sample's n_native bins from the field, samples far enough apart to be independent
     stride = n_native + int(np.ceil(4 * cell_bins))
-    fields = [
-        _range_field(rng, samples * stride, cell_bins)
-        .reshape(samples, stride)[:, :n_native]
-        .ravel()
-        for _ in range(looks)
-    ]
-    phase = np.repeat(np.exp(2j * np.pi * rng.random(samples)), n_native)  # one per return
     picks = ((np.arange(TABLE_QUANTILES) + 0.5) / TABLE_QUANTILES * samples).astype(int)
     table = np.empty((_COHERENT_STEPS, len(log_t), TABLE_QUANTILES), dtype=np.float32)
-    for j in range(_COHERENT_STEPS):
-        share = 2.0**-j
-        unit = np.mean(
-            [np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * f) ** 2 for f in fields], axis=0
-        )
-        counts = np.floor(10 ** log_t[:, None] * noise_counts * unit[None, :])
-        level = np.minimum(np.round(per_decade * np.log10(np.maximum(counts, 1.0))), 255)
-        pooled = level.reshape(len(log_t), samples, n_native).mean(axis=2) / 255
-        table[j] = np.sort(pooled, axis=1)[:, picks]
-    return table
+    for k, log_power in enumerate(log_t):
+        # each level draws its own samples, so the sampling errors of neighbouring levels
+        # are independent and average out over the levels a scan's bins take (samples
+        # shared by all levels would bias every level alike); each sample's n_native bins
+        # from the field, samples far enough apart to be independent
+        fields = [
+            _mixed_in(
+                rng,
+                _range_field(rng, samples * stride, cell_bins)
+                .reshape(samples, stride)[:, :n_native]
+                .ravel(),
+                uncorrelated,
+            )
+            for _ in range(looks)
+        ]
+        phase = np.repeat(np.exp(2j * np.pi * rng.random(samples)), n_native)  # one per return
+        for j in range(_COHERENT_STEPS):
+            share = 2.0**-j
+            unit = np.mean(
+                [np.abs(np.sqrt(1 - share) * phase + np.sqrt(share) * f) ** 2 for f in fields],
+                axis=0,
+            )
+            counts = np.floor(10**log_power * noise_counts * unit)
+            pooled = (
+                native_level(counts, db_per_unit).reshape(samples, n_native).mean(axis=1) / 255
+            )
+            table[j, k] = np.sort(pooled)[picks]
+    # each quantile grows with the power, as it does for any one sample; independent
+    # samples per level can break that by their sampling error, and sorting along the
+    # levels restores it without biasing them (monotone rearrangement)
+    return np.sort(table, axis=1)
+
+
+def native_levels(
+    log10_power: float,
+    n: int,
+    cell_bins: float,
+    noise_counts: float,
+    db_per_unit: float,
+    looks: int = 1,
+    seed: int = 0,
+    uncorrelated: float = 0.0,
+) -> np.ndarray:
+    """``(n,)`` int native 8-bit levels along range of a stretch of diffuse returns (no
+    steady share) of uniform expected power ``10 ** log10_power`` in noise units, as the
+    output table models a native bin before pooling (:func:`pooled_output_table`): the
+    power count ``floor(T noise_counts mean_l |a_l|^2)`` of ``looks`` unit-power complex
+    Gaussian fields ``a_l`` correlated over ``cell_bins`` native bins but for a share
+    ``uncorrelated`` of their power (:func:`_mixed_in`), reported as
+    ``round(2550 / db_per_unit * log10(count))`` (0 below 1 count), clipped to 255."""
+    if looks < 1 or n < 1:
+        raise InputError(f"looks and n must be >= 1, got {looks} and {n}")
+    rng = np.random.default_rng(seed)
+    unit = np.mean(
+        [
+            np.abs(_mixed_in(rng, _range_field(rng, n, cell_bins), uncorrelated)) ** 2
+            for _ in range(looks)
+        ],
+        axis=0,
+    )
+    counts = np.floor(10**log10_power * noise_counts * unit)
+    return native_level(counts, db_per_unit).astype(int)
+
+
+def native_level(counts: np.ndarray, db_per_unit: float) -> np.ndarray:
+    """The sensor's native 8-bit level (float, same shape) of integer power ``counts``:
+    ``round(2550 / db_per_unit * log10(count))``, 0 below one count, clipped to 255."""
+    per_decade = 2550.0 / db_per_unit
+    return np.minimum(np.round(per_decade * np.log10(np.maximum(counts, 1.0))), 255)
 
 
 def table_level(log10_power: float) -> int:
@@ -132,10 +192,23 @@ def _range_field(rng: np.random.Generator, n: int, cell_bins: float) -> np.ndarr
     """``(n,)`` unit-power complex Gaussian along range, its amplitude correlated over
     ``cell_bins`` native bins (white noise through a Gaussian range impulse response)."""
     pad = int(np.ceil(4 * cell_bins)) + 1
-    noise = rng.standard_normal((2, n + 2 * pad))
-    kernel = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(cell_bins, 1e-3)) ** 2)
-    field = np.convolve(noise[0] + 1j * noise[1], kernel, mode="valid")[:n]
-    return field / np.sqrt(2 * np.sum(kernel**2))
+    noise = rng.standard_normal((2, n + 2 * pad), dtype=np.float32)
+    kernel = np.exp(-0.5 * (np.arange(-pad, pad + 1) / max(cell_bins, 1e-3)) ** 2).astype(
+        np.float32
+    )
+    real, imag = (np.convolve(part, kernel, mode="valid")[:n] for part in noise)
+    return (real + 1j * imag) / np.sqrt(2 * np.sum(kernel**2))
+
+
+def _mixed_in(rng: np.random.Generator, field: np.ndarray, uncorrelated: float) -> np.ndarray:
+    """The unit-power complex Gaussian ``field`` ``(n,)`` with a share ``uncorrelated`` of
+    its power replaced by one independent from native bin to native bin (still unit
+    power, still complex Gaussian: the diffuse amplitude's part the range response does
+    not correlate)."""
+    if uncorrelated == 0:
+        return field
+    white = (rng.standard_normal(len(field)) + 1j * rng.standard_normal(len(field))) / np.sqrt(2)
+    return np.sqrt(1 - uncorrelated) * field + np.sqrt(uncorrelated) * white
 
 
 def draw_output(
@@ -147,21 +220,53 @@ def draw_output(
     row_diffuse: np.ndarray,
     row_gain: np.ndarray,
     quantiles: np.ndarray,
+    dither: np.ndarray,
     table: np.ndarray,
     out_steps: int,
 ) -> np.ndarray:
     """Output of each bin (its power assembled from
     :class:`lookaround.sim.radar.PowerParts`, the receiver noise
     included in ``bin_diffuse``, times its azimuth's ``row_gain``): its quantile
-    ``quantiles`` ``(n_azimuths, n_bins)`` of the table at its diffuse share and expected
-    power, rounded to a multiple of ``1 / out_steps`` (a mean of 8-bit native bins)."""
+    ``quantiles`` ``(n_azimuths, n_bins)`` of the table at its diffuse share and at one of
+    the two table levels around its expected power, the upper with the chance of its
+    position between them (``dither`` ``(n_azimuths, n_bins)`` uint8, uniform draws in
+    256ths), so the output is one the table holds: a mean of ``out_steps / 255`` 8-bit
+    native bins, on the lattice real pooling gives (:func:`pooling_lattice`)."""
     coherent, diffuse = _assemble(
         points, walls, shares, self_coherent, bin_diffuse, row_diffuse, row_gain
     )
     total = coherent + diffuse
     return _look_up(
-        total, diffuse, np.log(total), quantiles, table, _TABLE_FLOOR, _TABLE_STEP, out_steps
+        total,
+        diffuse,
+        np.log(total),
+        quantiles,
+        dither,
+        table,
+        _TABLE_FLOOR,
+        _TABLE_STEP,
+        out_steps,
     )
+
+
+def pooling_lattice(n_native: int, db_per_unit: float) -> np.ndarray:
+    """``(255 n_native + 1,)`` bool: which sums of ``n_native`` native 8-bit levels the
+    sensor can report, index = the sum (the output in steps of ``1 / (255 n_native)``).
+    A native level is ``round(2550 / db_per_unit * log10(c))`` of an integer power count
+    ``c >= 1`` (0 below one count), clipped to 255, so near the floor only some levels
+    occur (0, 6, 9, 12, 14, ... at 129.4 dB a unit) and so only some of their sums."""
+    # beyond a few counts the levels are consecutive (one count apart is under one level)
+    counts = np.arange(1, 1 + int(np.ceil(25500.0 / db_per_unit)))
+    levels = native_level(counts, db_per_unit).astype(int)
+    levels = np.union1d(levels, np.arange(levels[-1], 256))
+    reach = np.zeros(255 * n_native + 1, dtype=bool)
+    reach[0] = True
+    for _ in range(n_native):
+        nxt = np.zeros_like(reach)
+        for level in levels:
+            nxt[level:] |= reach[: len(reach) - level]
+        reach = nxt
+    return reach
 
 
 @numba.njit(cache=True, fastmath=True)
@@ -188,14 +293,15 @@ def _assemble(
 
 @numba.njit(cache=True, fastmath=True)
 def _look_up(
-    total, diffuse, log_total, quantiles, table, log_floor, log_step, out_steps
+    total, diffuse, log_total, quantiles, dither, table, log_floor, log_step, out_steps
 ):  # pragma: no cover
     """Table quantile of each bin of ``total`` power with ``diffuse`` power: at the
-    diffuse share's step (the nearest power of 1/2) and the power level (the table's first
-    level is ``10 ** log_floor``; ``log_total`` is the natural log of ``total``),
-    interpolated to the next level in log power, rounded to a multiple of
-    ``1 / out_steps``. Per row, the table positions first (a loop the
-    compiler vectorises), then the look-ups."""
+    diffuse share's step (the nearest power of 1/2) and at the power level below or above
+    ``total`` (the table's first level is ``10 ** log_floor``; ``log_total`` is the
+    natural log of ``total``), the level above with the chance of the bin's position
+    between the two in log power (``dither`` in 256ths), rounded to a multiple of
+    ``1 / out_steps`` (exact: the table holds such multiples). Per row, the table
+    positions first (a loop the compiler vectorises), then the look-ups."""
     n_az, n_bins = total.shape
     steps, top, n_q = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
     flat = table.ravel()
@@ -204,9 +310,9 @@ def _look_up(
     halves = (2.0 ** (np.arange(1, steps + 1) - 0.5)).astype(np.float32)  # j's boundaries
     out = np.empty_like(total)
     index = np.empty(n_bins, dtype=np.int64)
-    weight = np.empty(n_bins, dtype=np.float32)
     for i in range(n_az):
-        t_row, d_row, log_row, q_row = total[i], diffuse[i], log_total[i], quantiles[i]
+        t_row, d_row, log_row = total[i], diffuse[i], log_total[i]
+        q_row, u_row = quantiles[i], dither[i]
         for b in range(n_bins):
             ratio = t_row[b] / d_row[b]
             j = 0
@@ -215,10 +321,9 @@ def _look_up(
             f = max((log_row[b] - floor) / step, np.float32(0.0))
             k = min(int(f), top - 1)
             w = min(f - k, np.float32(1.0))
-            index[b] = (j * (top + 1) + k) * n_q + q_row[b]
-            weight[b] = w
+            up = (np.float32(u_row[b]) + np.float32(0.5)) * np.float32(1.0 / 256) < w
+            index[b] = (j * (top + 1) + k + up) * n_q + q_row[b]
         o = out[i]
         for b in range(n_bins):
-            v = flat[index[b]] * (1 - weight[b]) + flat[index[b] + n_q] * weight[b]
-            o[b] = np.floor(v * out_steps + 0.5) / out_steps
+            o[b] = np.floor(flat[index[b]] * out_steps + 0.5) / out_steps
     return out

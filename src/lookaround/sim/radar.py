@@ -10,7 +10,8 @@ Expected received power, in units of the receiver noise power:
 - per azimuth the first wall along the beam returns power (stronger at normal incidence,
   smeared in range when the beam grazes it, varying along the wall with its facade
   detail) and shadows what lies behind: walls and point targets behind it return only
-  the share that passes it (over it, through gaps and windows: its ``transmission``); the
+  the share that passes it (through gaps and windows: its ``transmission``; over a car's
+  roof, the rays that descend less steeply than its roof line); the
   rough ground's scatterers return the less the lower they are seen (the grazing angle
   from the antenna's height), and the nearest ground lies below the fan beam's main lobe
   (``ground_beam_edge``); a multipath ghost appears at twice the nearest wall's range;
@@ -63,18 +64,18 @@ from lookaround.sim.receiver import (
     clipping,
     highpass,
     interference,
+    point_range_gain,
     radome_transmission,
     range_gain,
     self_return,
 )
 from lookaround.sim.returns import add_wall_returns, splat_points
-from lookaround.sim.world import Scene
+from lookaround.sim.world import CAR_HEIGHT, Scene, car_panel_lobes
 
-SCAN_MODEL = 16
+SCAN_MODEL = 22
 """Version of the simulator's output: raise it whenever the same configuration gives other
 scans (scan formation, the city, the driving). Written days and cached descriptors of
 simulated scans are keyed by it, with the configuration."""
-TRAFFIC_TRANSMISSION = 0.3  # two-way power passing over / under a moving car
 
 
 def form_scan(
@@ -96,7 +97,9 @@ def form_scan(
             the expected power, without interference.
         weather: the day's conditions.
         transient: ``(K, 2, 2)`` extra wall segments of this moment only (moving traffic),
-            reflectivity 0.8, transmission ``TRAFFIC_TRANSMISSION``.
+            cars' sides: reflectivity 0.8 in their specular lobes
+            (:func:`lookaround.sim.world.car_panel_lobes`),
+            :data:`lookaround.sim.world.CAR_HEIGHT` tall.
 
     Returns:
         ``(n_azimuths, n_bins)`` float32 in [0, 1], multiples of ``1 / (255 n)``: the
@@ -124,11 +127,18 @@ def form_scan(
         quantiles = correlated_quantiles(
             draws.reshape(shape[0], shape[1] + 1), mixing, TABLE_QUANTILES
         )
+        dither = np.frombuffer(rng.bytes(shape[0] * shape[1]), dtype=np.uint8).reshape(shape)
     else:
         quantiles = np.full(shape, TABLE_QUANTILES // 2, dtype=np.uint8)
+        dither = np.full(shape, 128, dtype=np.uint8)  # the nearer table level
     bin_diffuse = parts.bin_diffuse + np.float32(10 ** (weather.noise_db / 10))  # + noise
     table = pooled_output_table(
-        config.native_per_bin, cell, config.noise_counts, config.db_per_unit, config.diffuse_looks
+        config.native_per_bin,
+        cell,
+        config.noise_counts,
+        config.db_per_unit,
+        config.diffuse_looks,
+        config.uncorrelated_share,
     )
     shares = np.array([config.point_coherence, config.wall_coherence], dtype=np.float32)
     return draw_output(
@@ -140,6 +150,7 @@ def form_scan(
         row_diffuse,
         row_gain,
         quantiles,
+        dither,
         table,
         255 * config.native_per_bin,
     )
@@ -208,22 +219,27 @@ def power_parts(
     transmission = (
         np.zeros(len(seg_ids)) if scene.transmission is None else scene.transmission[seg_ids]
     )
+    heights = np.full(len(seg_ids), np.inf) if scene.heights is None else scene.heights[seg_ids]
+    lobes = np.zeros(len(seg_ids)) if scene.lobes is None else scene.lobes[seg_ids]
     keys = seg_ids.astype(np.int64)
     if transient is not None and len(transient):
+        car_lobes, car_peaks = car_panel_lobes(transient)
         segments = np.concatenate([segments, transient])
-        reflectivity = np.concatenate([reflectivity, np.full(len(transient), 0.8)])
-        transmission = np.concatenate(
-            [transmission, np.full(len(transient), TRAFFIC_TRANSMISSION)]
-        )
+        reflectivity = np.concatenate([reflectivity, 0.8 * car_peaks])
+        lobes = np.concatenate([lobes, car_lobes])
+        transmission = np.concatenate([transmission, np.zeros(len(transient))])
+        heights = np.concatenate([heights, np.full(len(transient), CAR_HEIGHT)])
         keys = np.concatenate([keys, -1 - np.arange(len(transient), dtype=np.int64)])
+    clearance = np.ascontiguousarray(config.antenna_height - heights, dtype=np.float64)
+    lobes = np.ascontiguousarray(lobes, dtype=np.float64)
     ranges, strength, smear, which = wall_hits(
-        origins, directions, segments, reflectivity, transmission, keys, config
+        origins, directions, segments, reflectivity, lobes, transmission, clearance, keys, config
     )
     nearest = which[:, 0]
     add_wall_returns(power, ranges, strength, smear, config.range_resolution, config.ghost_gain)
     if config.mirror_gain > 0 and len(segments):
         mirrored = mirror_hits(
-            origins, directions, segments, reflectivity, keys, ranges[:, 0], nearest, config
+            origins, directions, segments, reflectivity, lobes, keys, ranges[:, 0], nearest, config
         )
         add_wall_returns(power, *mirrored, config.range_resolution, 0.0)
     points = np.zeros_like(power)
@@ -241,6 +257,10 @@ def power_parts(
             which,
             np.ascontiguousarray(segments, dtype=np.float64),
             np.ascontiguousarray(transmission, dtype=np.float64),
+            clearance,
+            np.full(len(scene.points), np.inf)
+            if scene.point_heights is None
+            else np.ascontiguousarray(scene.point_heights, dtype=np.float64),
             config.range_resolution,
             config.antenna_height,
             config.ground_edge_range,
@@ -248,7 +268,8 @@ def power_parts(
     gain = range_gain(bins, config, weather).astype(np.float32)
     taps = psf_taps(config)
     walls = spread_returns(power, gain, *taps)
-    points = spread_returns(points, gain, *taps)
+    point_gain = (gain * point_range_gain(bins, config)).astype(np.float32)
+    points = spread_returns(points, point_gain, *taps)
     own = self_return(config)
     # ground clutter comes through the radome; the leakage's phase noise arises inside it
     clutter = config.clutter_gain * radome_transmission(weather)

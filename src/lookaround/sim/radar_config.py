@@ -12,6 +12,7 @@ from lookaround.core.errors import InputError
 
 MAX_AZIMUTHS = 8192  # azimuths per turn (the Navtech sensors of the datasets: 400)
 MAX_BINS = 16384  # range bins per azimuth (Oxford's CTS350-X: 3768)
+_FWHM_PER_SIGMA = 2 * np.sqrt(2 * np.log(2))  # a Gaussian's -3 dB width over its sd
 
 
 @dataclass(frozen=True)
@@ -34,7 +35,10 @@ class RadarConfig:
     range_sidelobe_width: float = 0.6  # their decay scale, metres
     target_gain: float = 2.1e5  # power of a unit target at 10 m
     range_exponent: float = 1.3  # power falls as range ** -exponent
-    highpass_range: float = 7.0  # metres: corner of the receiver's 2nd-order high-pass
+    # a point target falls one more power of range than a surface filling the beam (r^-4
+    # against r^-3 in the radar equation); at this range both laws give the same power
+    point_reference_range: float = 30.0
+    highpass_range: float = 10.0  # metres: corner of the receiver's 2nd-order high-pass
     wall_glint_sigma: float = 1.8  # log-spread of a wall's return from cell to cell
     wall_glint_cell: float = 0.8  # metres along a wall over which its return is constant
     wall_coherence: float = 0.5  # specular (steady) share of a wall's return, the rest speckles
@@ -69,7 +73,7 @@ class RadarConfig:
     self_return_pattern_azimuths: tuple[float, float] = (6.0, 1.0)
     phase_noise_gain: float = 0.28  # the leakage's phase-noise skirt, past the high-pass
     phase_noise_range: float = 70.0  # metres beyond which the skirt falls as range ** -2
-    saturation_power: float = 1.2e6  # summed power of a chirp that clips with probability 1/e
+    saturation_power: float = 2.0e6  # summed power of a chirp that clips with probability 1/e
     streak_fraction: float = 2.0e-6  # power per bin of a clipped chirp's streak per unit power
     interference_rate: float = 1.0  # interfering chirps per scan, on average
     interference_power: float = 30.0  # median power per bin of an interfering chirp
@@ -78,6 +82,8 @@ class RadarConfig:
     speckle_cell: float = 0.2  # metres: amplitude correlation length along range
     noise_counts: float = 2.05  # mean noise power in the sensor's integer power counts
     diffuse_looks: int = 2  # independent looks averaged into a bin's diffuse power
+    # share of the diffuse amplitude's power uncorrelated from native bin to native bin
+    uncorrelated_share: float = 0.01
     db_per_unit: float = 129.4  # output 1.0 = this many dB above one power count
 
     def check(self) -> None:
@@ -101,6 +107,7 @@ class RadarConfig:
             "db_per_unit",
             "mirror_reach",
             "antenna_height",
+            "point_reference_range",
         )
         for name in positive:
             if not getattr(self, name) > 0:
@@ -126,6 +133,10 @@ class RadarConfig:
             )
         if not (isinstance(self.diffuse_looks, int) and self.diffuse_looks >= 1):
             raise InputError(f"diffuse_looks must be an integer >= 1, got {self.diffuse_looks}")
+        if not 0 <= self.uncorrelated_share < 1:
+            raise InputError(
+                f"uncorrelated_share must be in [0, 1), got {self.uncorrelated_share}"
+            )
         if self.gain_jitter_db > 3.0:
             raise InputError(f"gain_jitter_db must be at most 3 dB, got {self.gain_jitter_db}")
         knots = np.asarray(self.self_return_profile, dtype=float)
@@ -150,9 +161,13 @@ class RadarConfig:
 
     @property
     def two_way_beam_width(self) -> float:
-        """-3 dB width (radians) of the two-way pattern, which a return's azimuth profile
-        shows (it passes the antenna twice): ``beam_width / sqrt 2`` for a Gaussian lobe."""
-        return self.beam_width / np.sqrt(2.0)
+        """-3 dB width (radians) of the pattern a return's azimuth profile shows: the
+        two-way pattern (it passes the antenna twice: ``beam_width / sqrt 2`` for a
+        Gaussian lobe) smeared by the turn of one azimuth step while the antenna measures
+        that azimuth (a uniform spread of variance ``step ** 2 / 12``)."""
+        sigma = self.beam_width / np.sqrt(2.0) / _FWHM_PER_SIGMA
+        step = 2 * np.pi / self.n_azimuths
+        return float(np.sqrt(sigma**2 + step**2 / 12) * _FWHM_PER_SIGMA)
 
     @property
     def ground_edge_range(self) -> float:

@@ -16,11 +16,16 @@ def wall_hits(
     directions: np.ndarray,
     segments: np.ndarray,
     reflectivity: np.ndarray,
+    lobes: np.ndarray,
     transmission: np.ndarray,
+    clearance: np.ndarray,
     keys: np.ndarray,
     config: RadarConfig,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per azimuth the ``MAX_HITS`` nearest walls along the beam, nearest first.
+    """Per azimuth the ``MAX_HITS`` nearest walls along the beam, nearest first, each seen
+    through those in front of it (:func:`passing`; ``transmission`` and ``clearance``
+    ``(S,)`` per wall); ``lobes`` ``(S,)``: 0 for a rough wall, else the sd (radians) of a
+    smooth panel's specular lobe (:func:`_wall_seen`).
 
     Returns:
         ``ranges`` ``(n, K)`` metres (inf where fewer walls), ``strength`` ``(n, K)`` of
@@ -42,10 +47,13 @@ def wall_hits(
         directions,
         segments,
         reflectivity,
+        lobes,
         transmission,
+        clearance,
         keys,
         first,
         count,
+        np.tan(config.ground_beam_edge),
         config.beam_width,
         config.wall_glint_cell,
         config.wall_glint_sigma,
@@ -58,6 +66,7 @@ def mirror_hits(
     directions: np.ndarray,
     segments: np.ndarray,
     reflectivity: np.ndarray,
+    lobes: np.ndarray,
     keys: np.ndarray,
     first_range: np.ndarray,
     nearest: np.ndarray,
@@ -81,6 +90,7 @@ def mirror_hits(
         directions,
         np.ascontiguousarray(segments[subset]),
         reflectivity[subset],
+        lobes[subset],
         keys[subset],
         first_range,
         mirror,
@@ -98,6 +108,7 @@ def _cast_mirrored(
     directions,
     segments,
     reflectivity,
+    lobes,
     keys,
     first_range,
     mirror,
@@ -138,6 +149,7 @@ def _cast_mirrored(
         seen, smear[i, 0] = _wall_seen(
             segments,
             reflectivity,
+            lobes,
             keys,
             hit,
             where,
@@ -198,6 +210,31 @@ def crossing(ox, oy, dx, dy, ax, ay, ex, ey):  # pragma: no cover
     return (wx * ey - wy * ex) / denom, (wx * dy - wy * dx) / denom
 
 
+@numba.njit(cache=True, inline="always")
+def passing(transmission, clearance, distance, tan_edge):  # pragma: no cover
+    """Two-way share of the beam's power that gets past a wall ``distance`` metres away
+    to what stands behind it: its ``transmission`` (through it, through gaps), or, where
+    its top lies ``clearance`` metres below the antenna (a car's roof; negative or -inf
+    for a building), the share of the fan beam that passes over it, if that is more.
+
+    The fan beam's two-way elevation pattern is taken symmetric about the horizon,
+    ``1 / (1 + (e / e0)^4)`` at a small elevation ``e`` off it (``e0`` its half-power
+    edge, ``tan_edge = tan e0``: the law by which the ground is lit, :func:`splat_points`
+    of :mod:`lookaround.sim.returns`), and a tall target behind the wall sees the rays
+    that descend less steeply than the roof line, ``atan(clearance / distance)``: their
+    share ``G(u) = 1/2 + (sqrt 2 / pi) F(u)``, ``u = clearance / (distance tan_edge)``,
+    ``F(u) = int_0^u dx / (1 + x^4)``. At 4.6 degrees and 0.5 m: 0.93 at 5 m, 0.77 at
+    10 m, 0.64 at 20 m, tending to 1/2 (the rays above the horizon) far away."""
+    if clearance <= 0.0:
+        return transmission
+    u = clearance / (max(distance, 1e-6) * tan_edge)
+    r2 = np.sqrt(2.0)
+    f = np.log((u * u + r2 * u + 1.0) / (u * u - r2 * u + 1.0)) / (4.0 * r2) + (
+        np.arctan(r2 * u + 1.0) + np.arctan(r2 * u - 1.0)
+    ) / (2.0 * r2)
+    return max(transmission, 0.5 + r2 / np.pi * f)
+
+
 @numba.njit(cache=True)
 def facade_glint(key, cell, sigma):  # pragma: no cover
     """Log-normal factor (mean 1, log-spread ``sigma``) fixed to wall ``key``'s ``cell``:
@@ -221,10 +258,13 @@ def cast_rays(
     directions,
     segments,
     reflectivity,
+    lobes,
     transmission,
+    clearance,
     keys,
     first,
     count,
+    tan_edge,
     beam_width,
     glint_cell,
     glint_sigma,
@@ -269,6 +309,7 @@ def cast_rays(
             seen, smear[i, k] = _wall_seen(
                 segments,
                 reflectivity,
+                lobes,
                 keys,
                 seg,
                 where[i, k],
@@ -280,24 +321,32 @@ def cast_rays(
                 glint_sigma,
             )
             strength[i, k] = through * seen
-            through *= transmission[seg]
+            through *= passing(transmission[seg], clearance[seg], ranges[i, k], tan_edge)
         which[i, found:] = -1
     return ranges, strength, smear, which
 
 
 @numba.njit(cache=True, inline="always")
 def _wall_seen(
-    segments, reflectivity, keys, seg, where, dx, dy, r, beam_width, glint_cell, glint_sigma
+    segments, reflectivity, lobes, keys, seg, where, dx, dy, r, beam_width, glint_cell, glint_sigma
 ):  # pragma: no cover
     """What wall ``seg`` returns to a beam along ``(dx, dy)`` (unit) that meets it at
-    fraction ``where`` of its length, ``r`` metres away: its strength (reflectivity,
-    incidence ``0.3 + 0.7 cos^2`` and the glint of that cell) and the range smear of the
-    beam's footprint on it (metres, at most 10)."""
+    fraction ``where`` of its length, ``r`` metres away: its strength and the range smear
+    of the beam's footprint on it (metres, at most 10). A rough wall (``lobes[seg]`` 0:
+    brick, stone) returns its reflectivity times the incidence law ``0.3 + 0.7 cos^2``
+    and the glint of that cell; a smooth panel (a car's painted metal, a mirror at a few
+    millimetres) its reflectivity times its specular lobe ``exp(-theta^2 / 2 lobe^2)``
+    at the angle ``theta`` from its normal."""
     ex = segments[seg, 1, 0] - segments[seg, 0, 0]
     ey = segments[seg, 1, 1] - segments[seg, 0, 1]
     length = np.sqrt(ex * ex + ey * ey)
-    cos_inc = abs(dx * ey - dy * ex) / length
+    cos_inc = min(abs(dx * ey - dy * ex) / length, 1.0)
+    grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
+    smear = min(r * beam_width * grazing, 10.0)
+    lobe = lobes[seg]
+    if lobe > 0:
+        theta = np.arccos(cos_inc)
+        return reflectivity[seg] * np.exp(-0.5 * (theta / lobe) ** 2), smear
     glint = facade_glint(keys[seg], int(where * length / glint_cell), glint_sigma)
     incidence = 0.3 + 0.7 * cos_inc * cos_inc
-    grazing = np.sqrt(max(1.0 - cos_inc * cos_inc, 0.0)) / max(cos_inc, 0.05)
-    return reflectivity[seg] * incidence * glint, min(r * beam_width * grazing, 10.0)
+    return reflectivity[seg] * incidence * glint, smear

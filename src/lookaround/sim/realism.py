@@ -7,6 +7,7 @@ from scipy import ndimage
 
 from lookaround.core.checks import finite_matrix
 from lookaround.core.errors import InputError
+from lookaround.sim.output import native_level
 from lookaround.sim.radar_config import RadarConfig
 
 HISTOGRAM_EDGES = np.linspace(0.0, 1.0, 33)  # power histogram bins, output units
@@ -365,3 +366,55 @@ def point_falloff(
     n = scan.shape[0]
     sides = 0.5 * (scan[(rows - 1) % n, cols] + scan[(rows + 1) % n, cols])
     return (scan[rows, cols] - sides) * db_per_unit
+
+
+def native_count_ratios(
+    levels: np.ndarray, db_per_unit: float, counts: tuple[int, ...] = (2, 3, 4, 5, 6)
+) -> np.ndarray:
+    """``(len(counts),)`` how many more native bins hold ``c`` power counts than ``c + 1``,
+    for each ``c`` of ``counts``, from native 8-bit ``levels`` (any shape; a level is
+    ``round(2550 / db_per_unit * log10(c))``; counts that share a level are not allowed).
+    Speckle of ``L`` looks of mean ``m`` counts gives about
+    ``(c / (c + 1)) ** (L - 1) * exp(L / m)``: constant in ``c`` for one look, growing
+    with ``c`` for more."""
+    level_of = {
+        c: int(native_level(np.float64(c), db_per_unit)) for c in range(1, max(counts) + 2)
+    }
+    for c in counts:
+        if level_of[c] == level_of[c + 1] or level_of[c] == level_of[c - 1]:
+            raise InputError(f"{c} power counts share a native level with a neighbour")
+    tally = np.bincount(np.asarray(levels, dtype=int).ravel(), minlength=256)
+    return np.array(
+        [tally[level_of[c]] / max(tally[level_of[c + 1]], 1) for c in counts], dtype=float
+    )
+
+
+def native_transitions(levels: np.ndarray, pairs: tuple[tuple[int, int], ...]) -> np.ndarray:
+    """``(len(pairs),)`` for each ``(a, b)`` of ``pairs`` the share of native bins at level
+    ``a`` whose next bin along range (the last axis of ``levels``) is at level ``b``
+    (NaN where no bin is at ``a``)."""
+    levels = np.asarray(levels, dtype=int)
+    here, after = levels[..., :-1], levels[..., 1:]
+    out = []
+    for a, b in pairs:
+        at = here == a
+        out.append(float((after[at] == b).mean()) if at.any() else float("nan"))
+    return np.array(out)
+
+
+def floor_clustering(levels: np.ndarray, n_native: int = 7) -> float:
+    """How the native bins at the floor (level 0) cluster along range (the last axis of
+    ``levels``): the share of pooled bins (``n_native`` consecutive native bins from the
+    first) all at the floor over the share of native bins at it. 1: every floor bin lies
+    in a run that fills its pooled bin; the share at the floor ``** (n_native - 1)`` for
+    independent bins; NaN where no bin is at the floor."""
+    levels = np.asarray(levels)
+    n = levels.shape[-1] // n_native * n_native
+    if n_native < 1 or n == 0:
+        raise InputError(f"need n_native >= 1 and at least n_native bins, got {n_native}")
+    floor = levels[..., :n] == 0
+    share = floor.mean()
+    if share == 0:
+        return float("nan")
+    pooled = floor.reshape(*floor.shape[:-1], n // n_native, n_native).all(axis=-1)
+    return float(pooled.mean() / share)

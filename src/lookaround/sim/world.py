@@ -21,6 +21,7 @@ from lookaround.core.checks import positive_int
 from lookaround.core.errors import InputError
 from lookaround.core.geometry import arc_length, even_path
 from lookaround.sim.scatterers import (
+    CAR_POINT_HEIGHT,
     Scatterers,
     car_scatterers,
     city_scatterers,
@@ -34,7 +35,32 @@ TRAFFIC_GAP = (7.0, 3.0)
 vehicle's heading, that other traffic keeps at least one of: a queue packs a lane at
 about 7 m a car (a car's length and the gap left behind it), and the next lane's cars
 pass a lane width, 3.0-3.65 m on UK roads, to the side."""
+CAR_HEIGHT = 1.5
+"""Metres: the roof of a parked or moving car above the road (a family car stands
+1.45-1.5 m tall). It hides from the radar only the rays that descend more steeply than
+its roof line (:func:`lookaround.sim.rays.passing`)."""
+CAR_LOBES: tuple[float, float] = (float(np.deg2rad(4.0)), float(np.deg2rad(20.0)))
+"""Radians: sd of the specular lobe of a car's long sides and of its ends. A car's body is
+smooth painted metal, a mirror at a 3.9 mm wavelength, so a panel returns the beam only
+near normal incidence, within the spread of its surface's normals: a side 4.5 m long that
+bows out ~8 cm (a radius of ~30 m) spans about +-4 degrees, the ends (bumpers, bonnet,
+screens: ~0.3 m of curvature across 1.8 m, a radius of ~1.4 m) some +-40. Seen obliquely a
+car returns from its corners, wheels and mirrors instead
+(:func:`lookaround.sim.scatterers.car_scatterers`), as automotive radars measure it
+(a few scattering centres)."""
+CAR_LENGTH = 4.5  # metres: a family car's length, the long side its lobes are scaled to
 LIMB_SWAY = 0.1  # metres: sd of a tree limb's position from day to day (wind)
+
+
+def car_panel_lobes(sides: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Specular lobes of cars' ``(K, 2, 2)`` sides (walls, metres): ``(K,)`` lobe sd in
+    radians (:data:`CAR_LOBES`: a side longer than 3 m is a long side, the rest ends) and
+    ``(K,)`` the share of a long side's peak each returns at normal incidence: a panel
+    reflects power in proportion to its length, spread over its lobe, so
+    ``(length / CAR_LENGTH) (CAR_LOBES[0] / lobe)`` (about 0.08 for an end)."""
+    length = np.linalg.norm(sides[:, 1] - sides[:, 0], axis=1)
+    lobes = np.where(length > 3.0, CAR_LOBES[0], CAR_LOBES[1]).astype(np.float64)
+    return lobes, np.minimum(length / CAR_LENGTH, 1.0) * CAR_LOBES[0] / lobes
 
 
 CITY_LIMITS = {
@@ -68,7 +94,9 @@ class CityConfig:
     resident_presence: float = 0.8
     scatterer_density: float = 1.0  # scale of the dense small scatterers (sim/scatterers.py)
     wall_transmission: float = 1e-4  # two-way power seen past a building wall (windows, gaps)
-    car_transmission: float = 0.3  # two-way power seen past a parked car
+    # mean depth of a facade behind a 2 m footway, in a city grown along a real route: each
+    # 50 m piece of a side draws its own, exponentially (:func:`build_city_along`)
+    street_setback: float = 3.0
 
     def check(self) -> None:
         """InputError naming the first field out of range, before any work: the sizes
@@ -87,7 +115,6 @@ class CityConfig:
             "canyon_fraction",
             "parked_car_fraction",
             "wall_transmission",
-            "car_transmission",
             "resident_share",
         ):
             value = getattr(self, name)
@@ -102,6 +129,8 @@ class CityConfig:
             )
         if not self.scatterer_density > 0:
             raise InputError(f"scatterer_density must be > 0, got {self.scatterer_density}")
+        if not 0 <= self.street_setback <= 50:
+            raise InputError(f"street_setback must be in [0, 50] m, got {self.street_setback}")
 
 
 @dataclass
@@ -114,10 +143,20 @@ class Scene:
         points: ``(P, 2)`` point targets in metres.
         point_rcs: ``(P,)`` relative radar cross-section of each point (linear).
         transmission: ``(S,)`` two-way share of power that passes each wall to the points
-            behind it (over it, through gaps); None: every wall is opaque.
+            behind it (through it, through gaps); None: every wall is opaque.
+        heights: ``(S,)`` metres of each wall's top above the ground (inf: taller than
+            the radar; a car: :data:`CAR_HEIGHT`): the beam passes over one lower than
+            the antenna in part (:func:`lookaround.sim.rays.passing`); None: all inf.
+        point_heights: ``(P,)`` metres of each point target above the ground: one lower
+            than the antenna is seen along its one ray, which clears a car's roof or not;
+            a taller one (inf) by the whole fan beam; None: all tall. The ground's
+            (the last ``n_ground``) lie at 0 whatever this holds.
         n_ground: the last ``n_ground`` points lie on the rough ground: their
             ``point_rcs`` is that at normal incidence, and their return falls with the
             grazing angle.
+        lobes: ``(S,)`` radians: 0 for a rough wall (brick, stone: it returns at every
+            incidence), else the sd of a smooth panel's specular lobe (a car's body,
+            :data:`CAR_LOBES`); None: all rough.
     """
 
     segments: np.ndarray
@@ -126,6 +165,9 @@ class Scene:
     point_rcs: np.ndarray
     transmission: np.ndarray | None = None
     n_ground: int = 0
+    heights: np.ndarray | None = None
+    point_heights: np.ndarray | None = None
+    lobes: np.ndarray | None = None
     _index: _GridIndex | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -134,6 +176,15 @@ class Scene:
                 f"n_ground must be in [0, {len(self.points)}] (the number of points), "
                 f"got {self.n_ground}"
             )
+        for name, value, n, what in (
+            ("heights", self.heights, len(self.segments), "segment"),
+            ("point_heights", self.point_heights, len(self.points), "point"),
+            ("lobes", self.lobes, len(self.segments), "segment"),
+        ):
+            if value is not None and np.shape(value) != (n,):
+                raise InputError(
+                    f"{name} must be ({n},), one per {what}, got shape {np.shape(value)}"
+                )
 
     def near(self, xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
         """Indices of the segments and points that may lie within ``radius`` of ``xy``."""
@@ -315,6 +366,19 @@ class City:
         )
         ground = self.scatterers.ground
         points = np.concatenate([self.poles, self.facade_points, limbs, dense, ground])
+        # poles, facades and trees are tall; the dense scatterers: the fixed ones, foliage
+        # (tree crowns, tall), the cars'
+        n_car_points = cars.points.shape[0] * cars.points.shape[1]
+        n_foliage = len(dense) - len(self.scatterers.fixed) - n_car_points
+        point_heights = np.concatenate(
+            [
+                np.full(len(self.poles) + len(self.facade_points) + len(limbs), np.inf),
+                self.scatterers.fixed_heights,
+                np.full(n_foliage, np.inf),
+                np.full(n_car_points, CAR_POINT_HEIGHT),
+                np.zeros(len(ground)),
+            ]
+        )
         rcs = np.concatenate(
             [
                 np.full(len(self.poles), 0.6),
@@ -325,14 +389,29 @@ class City:
             ]
         )
         segments = np.concatenate([self.segments, car_segments])
-        reflectivity = np.concatenate([self.reflectivity, cars.reflectivity.reshape(-1)])
-        transmission = np.concatenate(
-            [
-                np.full(len(self.segments), self.config.wall_transmission),
-                np.full(len(car_segments), self.config.car_transmission),
-            ]
+        # a car's painted metal is smooth: each side returns within its specular lobe
+        car_lobes, car_peaks = car_panel_lobes(car_segments)
+        reflectivity = np.concatenate(
+            [self.reflectivity, cars.reflectivity.reshape(-1) * car_peaks]
         )
-        return Scene(segments, reflectivity, points, rcs, transmission, len(ground))
+        lobes = np.concatenate([np.zeros(len(self.segments)), car_lobes])
+        # a car's metal body passes nothing: what lies behind it sees the rays over its roof
+        walls = np.full(len(self.segments), self.config.wall_transmission)
+        transmission = np.concatenate([walls, np.zeros(len(car_segments))])
+        heights = np.concatenate(
+            [np.full(len(self.segments), np.inf), np.full(len(car_segments), CAR_HEIGHT)]
+        )
+        return Scene(
+            segments,
+            reflectivity,
+            points,
+            rcs,
+            transmission,
+            len(ground),
+            heights,
+            point_heights,
+            lobes,
+        )
 
 
 def build_city(config: CityConfig | None = None, seed: int = 0) -> City:
@@ -510,7 +589,9 @@ def _grow_along(
     The street follows the driven path, resampled every 2 m and smoothed over ~6 m (a
     car's drift within its lane is not the street's); each 50 m piece of each side keeps
     one setback, so a facade runs straight along the street and steps only between
-    pieces."""
+    pieces. A piece's facade stands 2 m behind the kerb (the footway) and a further
+    exponentially drawn depth of mean ``config.street_setback`` (front gardens,
+    forecourts, yards)."""
     half_road = config.road_width / 2
     arc = arc_length(path)
     along = np.arange(0.0, arc[-1] + 1e-9, 2.0)
@@ -523,7 +604,7 @@ def _grow_along(
     kinds = rng.random((n_pieces, 2))
     segments, reflectivity, trees, poles, slots = [], [], [], [], []
     for side, sign in enumerate((1.0, -1.0)):
-        setbacks = half_road + rng.uniform(1.0, 4.0, n_pieces)
+        setbacks = half_road + 1.0 + rng.exponential(config.street_setback, n_pieces)
         kerb = path + sign * normal * (half_road - 1.0)
         for k in range(n_pieces):
             idx = np.arange(k * 25, min((k + 1) * 25 + 1, len(path)))
