@@ -1,6 +1,6 @@
 """Route realism: how the 27 real Oxford traversals and the simulator's default route
-(seeds 0, 1, 4) drive (revisits, stops, speed, lateral and heading deviation), side by
-side, computed by one function (lookaround.sim.statistics.route_statistics); then the
+(seeds 0, 1, 4) drive (revisits, stops, speed, lateral and heading deviation, turn rate),
+side by side, computed by one function (lookaround.sim.statistics.route_statistics); then the
 cost of driving the real routes: growing the city around all 27, its memory, and scans
 per second along one of them
 against the default procedural route, both measured in this run.
@@ -21,7 +21,13 @@ from lookaround.data import open_sequence
 from lookaround.data.align import align_traversals
 from lookaround.sim import SimulationConfig, simulate
 from lookaround.sim.route import expand_routes
-from lookaround.sim.statistics import COMPARED, OXFORD_ROUTES, relative_errors, route_statistics
+from lookaround.sim.statistics import (
+    COMPARED,
+    OXFORD_ROUTES,
+    REPORTED,
+    relative_errors,
+    route_statistics,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("LOOKAROUND_SHARED_DATA", ROOT.parent / "shared" / "data"))
@@ -45,16 +51,17 @@ def main() -> None:
     sims = {s: route_statistics([d.trajectory for d in simulate(SimulationConfig(seed=s))])
             for s in args.seeds}  # fmt: skip
     print(f"{'statistic':<16}{'real':>9}" + "".join(f"{'seed ' + str(s):>16}" for s in sims))
-    for name in ("length_km", *COMPARED):
+    for name in ("length_km", *COMPARED, *REPORTED):
         row = f"{name:<16}{getattr(real, name):9.3g}"
         for stats in sims.values():
-            error = relative_errors(stats, real).get(name)
+            error = None if name == "length_km" else getattr(stats, name) / getattr(real, name) - 1
             mark = "" if error is None else f" ({error:+.0%})"
             row += f"{getattr(stats, name):9.3g}{mark:>7}"
         print(row)
     for s, stats in sims.items():
         worst = max(relative_errors(stats, real).items(), key=lambda kv: abs(kv[1]))
-        print(f"seed {s}: worst {worst[0]} {worst[1]:+.1%} (tolerance 25 %)")
+        print(f"seed {s}: worst {worst[0]} {worst[1]:+.1%} (tolerance 25 %; "
+              f"{', '.join(REPORTED)} reported, not yet matched)")  # fmt: skip
     if not files:
         return
     start = time.perf_counter()

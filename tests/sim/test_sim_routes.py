@@ -11,7 +11,7 @@ import tomllib
 
 from lookaround.app import cli
 from lookaround.core.errors import InputError
-from lookaround.data import open_sequence, write_kitti_poses
+from lookaround.data import Trajectory, open_sequence, write_kitti_poses
 from lookaround.data.align import align_traversals
 from lookaround.experiment.config import parse_experiment
 from lookaround.sim import (
@@ -198,6 +198,18 @@ def test_default_route_statistics_are_oxford_like(seed):
     assert max(abs(e) for e in errors.values()) <= 0.25, errors
 
 
+def test_the_turn_rate_of_a_circle_is_its_speed_over_its_radius():
+    """Round a 10 m circle at 5 m/s, sampled at 4 Hz: 0.5 rad/s, 28.6 degrees a second,
+    on every moving step; the scans standing still at the start do not count."""
+    t = np.arange(300) * 0.25
+    angle = np.where(t < 5.0, 0.0, (t - 5.0) * 0.5)
+    poses = np.column_stack([10 * np.sin(angle), 10 - 10 * np.cos(angle), angle])
+    laps = Trajectory("circle", (t * 1e6).astype(np.int64), poses)
+    stats = route_statistics([laps, laps])
+    assert stats.yaw_rate_p99 == pytest.approx(np.rad2deg(0.5), rel=1e-6)
+    assert stats.stationary == pytest.approx(21 / 300)  # the 21 scans of the first 5 s
+
+
 @needs_routes
 def test_the_reference_statistics_are_those_of_the_real_routes():
     trajectories = [open_sequence(p).trajectory for p in expand_routes([ROUTES])]
@@ -206,6 +218,7 @@ def test_the_reference_statistics_are_those_of_the_real_routes():
     errors = relative_errors(real)
     assert max(abs(e) for e in errors.values()) < 0.01, errors
     assert real.length_km == pytest.approx(OXFORD_ROUTES.length_km, abs=0.01)
+    assert real.yaw_rate_p99 == pytest.approx(OXFORD_ROUTES.yaw_rate_p99, rel=0.01)
 
 
 @needs_routes

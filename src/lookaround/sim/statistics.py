@@ -49,6 +49,8 @@ class RouteStatistics:
             percentile of its absolute value.
         heading_median, heading_p90, heading_p99: absolute heading difference, degrees,
             pooled over queries.
+        yaw_rate_p99: the 99th percentile of the turn rate between moving scans, degrees
+            a second, pooled (:data:`REPORTED`: printed beside the compared ones).
     """
 
     length_km: float
@@ -69,6 +71,7 @@ class RouteStatistics:
     heading_median: float
     heading_p90: float
     heading_p99: float
+    yaw_rate_p99: float
 
     def as_dict(self) -> dict[str, float | tuple[float, float]]:
         """The fields by name (JSON-ready)."""
@@ -91,7 +94,11 @@ COMPARED = (
     "heading_p90",
     "heading_p99",
 )
-"""The statistics a simulated route must match (all but the length)."""
+"""The statistics a simulated route must match (all but the length and :data:`REPORTED`)."""
+
+REPORTED = ("yaw_rate_p99",)
+"""Statistics measured and printed but not yet matched: the default route turns its corners
+1.4-1.9 times as fast as the real drives do (99th percentile)."""
 
 OXFORD_ROUTES = RouteStatistics(
     length_km=9.04,
@@ -112,6 +119,7 @@ OXFORD_ROUTES = RouteStatistics(
     heading_median=0.99,
     heading_p90=4.57,
     heading_p99=13.1,
+    yaw_rate_p99=27.2,
 )
 """:func:`route_statistics` of the 27 Oxford Radar RobotCar ground-truth traversals of
 January 2019 (``../shared/data/oxford-routes/poses``), aligned by
@@ -168,6 +176,7 @@ def route_statistics(traversals: SequenceABC[Trajectory]) -> RouteStatistics:
         heading_median=float(np.median(pooled_heading)),
         heading_p90=float(np.percentile(pooled_heading, 90)),
         heading_p99=float(np.percentile(pooled_heading, 99)),
+        yaw_rate_p99=float(np.percentile(np.concatenate([_turn_rates(t) for t in clean]), 99)),
     )
 
 
@@ -201,6 +210,15 @@ def _speeds(t: Trajectory) -> np.ndarray:
     """``(N,)`` m/s of the step into each scan (scan 0: the step out of it)."""
     step = np.hypot(*np.diff(t.xy, axis=0).T) / (np.diff(t.timestamps) * 1e-6)
     return np.concatenate([step[:1], step])
+
+
+def _turn_rates(t: Trajectory) -> np.ndarray:
+    """Degrees a second the vehicle turns on each step between consecutive scans that moves
+    faster than ``STOP_SPEED``."""
+    seconds = np.diff(t.timestamps) * 1e-6
+    moving = np.hypot(*np.diff(t.xy, axis=0).T) / seconds >= STOP_SPEED
+    turn = np.abs(wrap_angle(np.diff(t.poses[:, 2])))
+    return np.rad2deg(turn[moving] / seconds[moving])
 
 
 def _stop_durations(t: Trajectory, speed: np.ndarray) -> np.ndarray:
@@ -241,6 +259,7 @@ def _same_place(
 __all__ = [
     "COMPARED",
     "OXFORD_ROUTES",
+    "REPORTED",
     "RouteStatistics",
     "relative_errors",
     "reverse_revisit_fraction",
