@@ -54,7 +54,7 @@ def main() -> None:
     for name in ("length_km", *COMPARED, *REPORTED):
         row = f"{name:<16}{getattr(real, name):9.3g}"
         for stats in sims.values():
-            error = None if name == "length_km" else getattr(stats, name) / getattr(real, name) - 1
+            error = relative_errors(stats, real, (*COMPARED, *REPORTED)).get(name)
             mark = "" if error is None else f" ({error:+.0%})"
             row += f"{getattr(stats, name):9.3g}{mark:>7}"
         print(row)

@@ -60,7 +60,8 @@ class ScanOdometryConfig:
         max_step: the farthest one scan can move from the last, metres (5 m: 20 m/s at
             4 Hz); a registration beyond it is refused.
         max_step_turn: the most one scan can turn from the last, degrees (45: 180 degrees
-            a second at 4 Hz; real Oxford drives turn at most 9 a scan).
+            a second at 4 Hz; the real Oxford drives' 99th percentile is 27 degrees a
+            second, ``benchmarks/route_realism.py``).
     """
 
     metres_per_pixel: float = 0.5

@@ -127,10 +127,12 @@ January 2019 (``../shared/data/oxford-routes/poses``), aligned by
 
 
 def relative_errors(
-    statistics: RouteStatistics, reference: RouteStatistics = OXFORD_ROUTES
+    statistics: RouteStatistics,
+    reference: RouteStatistics = OXFORD_ROUTES,
+    names: SequenceABC[str] = COMPARED,
 ) -> dict[str, float]:
-    """``value / reference - 1`` of each statistic in ``COMPARED``."""
-    return {k: getattr(statistics, k) / getattr(reference, k) - 1 for k in COMPARED}
+    """``value / reference - 1`` of each statistic in ``names``."""
+    return {k: getattr(statistics, k) / getattr(reference, k) - 1 for k in names}
 
 
 def route_statistics(traversals: SequenceABC[Trajectory]) -> RouteStatistics:
@@ -150,6 +152,7 @@ def route_statistics(traversals: SequenceABC[Trajectory]) -> RouteStatistics:
     stops = np.concatenate([_stop_durations(t, v) for t, v in zip(clean, speeds, strict=True)])
     stops = stops if len(stops) else np.zeros(1)
     moving = np.concatenate([v[v >= STOP_SPEED] for v in speeds])
+    turn_rates = np.concatenate([_turn_rates(t, v) for t, v in zip(clean, speeds, strict=True)])
     pairs = zip(clean[1:], speeds[1:], strict=True)
     lateral, heading = zip(*(_same_place(clean[0], q, v) for q, v in pairs), strict=True)
     sds = np.array([np.std(x) if len(x) > 1 else np.nan for x in lateral])
@@ -176,7 +179,7 @@ def route_statistics(traversals: SequenceABC[Trajectory]) -> RouteStatistics:
         heading_median=float(np.median(pooled_heading)),
         heading_p90=float(np.percentile(pooled_heading, 90)),
         heading_p99=float(np.percentile(pooled_heading, 99)),
-        yaw_rate_p99=float(np.percentile(np.concatenate([_turn_rates(t) for t in clean]), 99)),
+        yaw_rate_p99=float(np.percentile(turn_rates, 99)),
     )
 
 
@@ -212,13 +215,12 @@ def _speeds(t: Trajectory) -> np.ndarray:
     return np.concatenate([step[:1], step])
 
 
-def _turn_rates(t: Trajectory) -> np.ndarray:
+def _turn_rates(t: Trajectory, speed: np.ndarray) -> np.ndarray:
     """Degrees a second the vehicle turns on each step between consecutive scans that moves
-    faster than ``STOP_SPEED``."""
-    seconds = np.diff(t.timestamps) * 1e-6
-    moving = np.hypot(*np.diff(t.xy, axis=0).T) / seconds >= STOP_SPEED
-    turn = np.abs(wrap_angle(np.diff(t.poses[:, 2])))
-    return np.rad2deg(turn[moving] / seconds[moving])
+    faster than ``STOP_SPEED`` (``speed``: :func:`_speeds` of ``t``, the step into each scan)."""
+    moving = speed[1:] >= STOP_SPEED
+    seconds = np.diff(t.timestamps)[moving] * 1e-6
+    return np.rad2deg(np.abs(wrap_angle(np.diff(t.poses[:, 2])[moving])) / seconds)
 
 
 def _stop_durations(t: Trajectory, speed: np.ndarray) -> np.ndarray:
