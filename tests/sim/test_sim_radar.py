@@ -43,23 +43,32 @@ from lookaround.sim.receiver import (
     clipping,
     interference,
     point_range_gain,
+    range_gain,
     self_return,
 )
 from lookaround.sim.returns import atan2
 from lookaround.sim.scatterers import (
+    GROUND_CONTINUUM,
     city_scatterers,
     day_scatterers,
     ground_clutter,
     inside_any,
 )
-from lookaround.sim.world import CAR_HEIGHT, CAR_LOBES, Scene, car_panel_lobes
+from lookaround.sim.world import CAR_HEIGHT, CAR_LOBES, Scene, build_city, car_panel_lobes
 
 QUIET = RadarConfig(self_return_profile=(), clutter_gain=0.0, phase_noise_gain=0.0,
                     interference_rate=0.0, gain_jitter_db=0.0, mirror_gain=0.0)  # fmt: skip
 
 
 def scene(
-    points=(), rcs=(), segments=(), transmission=None, n_ground=0, heights=None, point_heights=None
+    points=(),
+    rcs=(),
+    segments=(),
+    transmission=None,
+    n_ground=0,
+    heights=None,
+    point_heights=None,
+    ground_continuum=0.0,
 ):
     segments = np.array(segments, dtype=float).reshape(-1, 2, 2)
     return Scene(
@@ -71,6 +80,7 @@ def scene(
         n_ground=n_ground,
         heights=None if heights is None else np.asarray(heights, dtype=float),
         point_heights=None if point_heights is None else np.asarray(point_heights, dtype=float),
+        ground_continuum=ground_continuum,
     )
 
 
@@ -367,7 +377,7 @@ def test_passing_over_a_car_is_the_beams_share_above_its_roof_line():
         share = np.interp(u, x, below) / below[-1]
         assert passing(0.0, clearance, distance, tan_edge) == pytest.approx(share, abs=1e-4)
     far = [passing(0.0, 0.5, d, tan_edge) for d in (1.0, 5.0, 20.0, 100.0, 1e7)]
-    assert np.all(np.diff(far) < 0) and far[0] > 0.99 and far[-1] == pytest.approx(0.5)
+    assert np.all(np.diff(far) < 0) and far[0] > 0.99 and far[-1] == pytest.approx(0.5, abs=1e-5)
     assert passing(0.7, 0.5, 1e7, tan_edge) == 0.7  # its own transmission, where more
     assert passing(1e-4, -np.inf, 5.0, tan_edge) == 1e-4  # a building: nothing passes over
 
@@ -457,13 +467,13 @@ def test_the_near_ground_lies_below_the_fan_beam():
     assert QUIET.ground_edge_range == pytest.approx(r0)
     flat = dataclasses.replace(QUIET, ground_beam_edge=np.pi / 2)
     ratio = {}
-    for r in (r0 / 4, r0, 4 * r0):
+    for r in (r0 / 4, r0, 3 * r0):
         b = int(r / QUIET.range_resolution)
         ground = scene([[r, 0.0]], [1.0], n_ground=1)
         ratio[r] = parts(ground).points[0, b] / parts(ground, flat).points[0, b]
     assert ratio[r0] == pytest.approx(0.5, rel=1e-4)
     assert ratio[r0 / 4] == pytest.approx(1 / 257, rel=1e-3)
-    assert ratio[4 * r0] == pytest.approx(256 / 257, rel=1e-4)
+    assert ratio[3 * r0] == pytest.approx(81 / 82, rel=1e-4)
     # a standing target at the same place is not affected
     b = int(r0 / 4 / QUIET.range_resolution)
     pole = scene([[r0 / 4, 0.0]], [1.0])
@@ -486,6 +496,74 @@ def test_ground_behind_two_walls_is_weakened_by_both():
         alone = parts(scene([[r, 0.0]], [1.0], n_ground=1)).points[0, b]
         behind = parts(scene([[r, 0.0]], [1.0], walls, [0.1, 0.5], n_ground=1)).points[0, b]
         assert behind == pytest.approx(expected * alone, rel=1e-5)
+
+
+def test_the_ground_continuum_is_its_cross_section_over_each_cells_area_seen_as_the_ground():
+    # no walls: every row gets sigma0 times its cell's area r dphi dr, seen as a ground
+    # scatterer at r is (sin grazing times the elevation pattern), with the point gain
+    sigma0 = 0.004
+    got = parts(scene(ground_continuum=sigma0)).ground
+    r = (np.arange(QUIET.n_bins) + 0.5) * QUIET.range_resolution
+    area = r * 2 * np.pi / QUIET.n_azimuths * QUIET.range_resolution
+    gain = range_gain(r, QUIET, Weather()) * point_range_gain(r, QUIET)
+    expected = sigma0 * area * ground_share(r) * gain
+    np.testing.assert_allclose(got, np.broadcast_to(expected, got.shape), rtol=1e-5)
+    # in expectation, the ground's scatterers at one per square metre of cross-section
+    # sigma0 give the same: one in the middle of a cell at 50 m carries that cell's share
+    b = int(50.0 / QUIET.range_resolution)
+    point = parts(scene([[r[b], 0.0]], [sigma0 * area[b]], n_ground=1)).points
+    assert point.sum() == pytest.approx(got[0, b], rel=0.02)  # its lobes spread it
+    assert not parts(scene()).ground.any()
+
+
+def test_the_ground_continuum_is_hidden_as_the_grounds_scatterers_are():
+    sigma0 = 1.0
+    alone = parts(scene(ground_continuum=sigma0)).ground[0]
+    bins = lambda r: int(r / QUIET.range_resolution)  # noqa: E731
+    # behind a building's wall its transmission passes, in front of it everything
+    wall = parts(scene(segments=[[[20.0, -5.0], [20.0, 5.0]]], transmission=[1e-3],
+                       ground_continuum=sigma0)).ground[0]  # fmt: skip
+    np.testing.assert_allclose(wall[: bins(19.5)], alone[: bins(19.5)], rtol=1e-6)
+    np.testing.assert_allclose(wall[bins(20.5) :], 1e-3 * alone[bins(20.5) :], rtol=1e-6)
+    # a car 10 m away hides the ground from just behind it out to 10 * h / clearance
+    # = 40 m, where the ray down clears its roof again (test_a_car_hides_...)
+    car = parts(scene(segments=[[[10.0, -1.0], [10.0, 1.0]]], transmission=[0.0],
+                      heights=[CAR_HEIGHT], ground_continuum=sigma0)).ground[0]  # fmt: skip
+    reach = 10.0 * QUIET.antenna_height / (QUIET.antenna_height - CAR_HEIGHT)
+    assert not car[bins(10.5) : bins(reach - 0.5)].any()
+    np.testing.assert_allclose(car[: bins(9.5)], alone[: bins(9.5)], rtol=1e-6)
+    np.testing.assert_allclose(car[bins(reach + 0.5) :], alone[bins(reach + 0.5) :], rtol=1e-6)
+    # rows the wall does not cross see all of it
+    np.testing.assert_allclose(parts(scene(segments=[[[20.0, -5.0], [20.0, 5.0]]],
+                                           transmission=[1e-3], ground_continuum=sigma0)
+                                     ).ground[100], alone, rtol=1e-6)  # fmt: skip
+
+
+def test_the_ground_continuum_speckles_it_is_not_steady():
+    # (an ADC that never clips, whose expected streaks would grow with the ground's power)
+    config = dataclasses.replace(QUIET, saturation_power=1e30)
+    walls = [[[25.0, -30.0], [25.0, 30.0]]]
+    poses = np.zeros((config.n_azimuths, 3))
+    bare = expected_power(scene(segments=walls, transmission=[0.0]), poses, config)
+    rough = scene(segments=walls, transmission=[0.0], ground_continuum=0.01)
+    coherent, diffuse = expected_power(rough, poses, config)
+    np.testing.assert_array_equal(coherent, bare[0])
+    ground = power_parts(rough, poses, config).ground
+    assert ground.max() > 0
+    np.testing.assert_allclose(diffuse, bare[1] + ground, rtol=1e-5, atol=1e-9)
+
+
+@pytest.mark.parametrize("value", [-1e-3, np.nan, np.inf])
+def test_a_scene_refuses_a_ground_continuum_that_is_not_a_cross_section(value):
+    with pytest.raises(InputError, match="ground_continuum"):
+        scene(ground_continuum=value)
+
+
+def test_a_citys_day_carries_the_ground_continuum_at_its_scatterer_density():
+    config = CityConfig(blocks_x=2, blocks_y=2, scatterer_density=0.5)
+    assert build_city(config, seed=0).day(0).ground_continuum == pytest.approx(
+        0.5 * GROUND_CONTINUUM
+    )
 
 
 def test_a_point_in_range_of_its_own_row_is_kept_however_far_from_the_middle_pose():
@@ -904,8 +982,8 @@ def test_a_power_between_table_levels_mixes_the_two_levels():
     near, rows, gain = np.zeros((n_az, 0), f32), np.zeros(n_az, f32), np.ones(n_az, f32)
     for x in (0.0, 0.25, 0.7):
         bins = np.full(n_bins, 10 ** (0.5 + 0.05 * x), f32)
-        out = draw_output(zeros, zeros, np.zeros(2, f32), near, bins, rows, gain, quantiles,
-                          dither, table, 255 * 7)  # fmt: skip
+        out = draw_output(zeros, zeros, np.zeros(2, f32), near, zeros, bins, rows, gain,
+                          quantiles, dither, table, 255 * 7)  # fmt: skip
         assert out.mean() == pytest.approx(lo + x * (hi - lo), abs=0.02 * (hi - lo) + 1e-4)
         # every output is one the two levels hold, not a value between them
         held = np.rint(table[0, k : k + 2] * 255 * 7)

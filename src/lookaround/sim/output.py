@@ -216,6 +216,7 @@ def draw_output(
     walls: np.ndarray,
     shares: np.ndarray,
     self_coherent: np.ndarray,
+    ground: np.ndarray,
     bin_diffuse: np.ndarray,
     row_diffuse: np.ndarray,
     row_gain: np.ndarray,
@@ -226,20 +227,20 @@ def draw_output(
 ) -> np.ndarray:
     """Output of each bin (its power assembled from
     :class:`lookaround.sim.radar.PowerParts`, the receiver noise
-    included in ``bin_diffuse``, times its azimuth's ``row_gain``): its quantile
+    included in ``bin_diffuse``, the rough ground's continuum ``ground`` ``(n_azimuths,
+    n_bins)`` diffuse, times its azimuth's ``row_gain``): its quantile
     ``quantiles`` ``(n_azimuths, n_bins)`` of the table at its diffuse share and at one of
     the two table levels around its expected power, the upper with the chance of its
     position between them (``dither`` ``(n_azimuths, n_bins)`` uint8, uniform draws in
     256ths), so the output is one the table holds: a mean of ``out_steps / 255`` 8-bit
     native bins, on the lattice real pooling gives (:func:`pooling_lattice`)."""
-    coherent, diffuse = _assemble(
-        points, walls, shares, self_coherent, bin_diffuse, row_diffuse, row_gain
+    total, diffuse, log_total = _assemble(
+        points, walls, shares, self_coherent, ground, bin_diffuse, row_diffuse, row_gain
     )
-    total = coherent + diffuse
     return _look_up(
         total,
         diffuse,
-        np.log(total),
+        log_total,
         quantiles,
         dither,
         table,
@@ -271,24 +272,28 @@ def pooling_lattice(n_native: int, db_per_unit: float) -> np.ndarray:
 
 @numba.njit(cache=True, fastmath=True)
 def _assemble(
-    points, walls, shares, self_coherent, bin_diffuse, row_diffuse, row_gain
+    points, walls, shares, self_coherent, ground, bin_diffuse, row_diffuse, row_gain
 ):  # pragma: no cover
-    """Coherent and diffuse (at least the receiver noise, 1) power of each bin, times its
-    azimuth's gain; ``shares``: the steady shares of the points' and the walls' power."""
+    """Total and diffuse (at least the receiver noise, 1) power of each bin, times its
+    azimuth's gain, and the total's natural log; ``shares``: the steady shares of the
+    points' and the walls' power."""
     n_az, n_bins = walls.shape
     n_near = self_coherent.shape[1]
-    coherent = np.empty_like(walls)
+    total = np.empty_like(walls)
     diffuse = np.empty_like(walls)
+    log_total = np.empty_like(walls)
     ps, ws = shares[0], shares[1]
     for i in range(n_az):
         g = row_gain[i]
         for b in range(n_bins):
             p, w = points[i, b], walls[i, b]
             own = self_coherent[i, b] if b < n_near else 0.0
-            coherent[i, b] = g * (ps * p + ws * w + own)
-            rest = (1 - ps) * p + (1 - ws) * w + bin_diffuse[b] + row_diffuse[i]
+            coherent = np.float32(g * (ps * p + ws * w + own))
+            rest = (1 - ps) * p + (1 - ws) * w + ground[i, b] + bin_diffuse[b] + row_diffuse[i]
             diffuse[i, b] = g * max(rest, 1.0)
-    return coherent, diffuse
+            total[i, b] = coherent + diffuse[i, b]
+            log_total[i, b] = np.log(total[i, b])
+    return total, diffuse, log_total
 
 
 @numba.njit(cache=True, fastmath=True)

@@ -3,19 +3,23 @@ response along range, main lobes and sidelobes."""
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numba
 import numpy as np
 
-from lookaround.sim.radar_config import RadarConfig
+from lookaround.sim.radar_config import FWHM_PER_SIGMA, RadarConfig
 
 
+@lru_cache(maxsize=8)
 def psf_taps(
     config: RadarConfig,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
     """Azimuth main-lobe taps (Gaussian, the two-way pattern, summing to 1), azimuth
     sidelobe taps (0 inside the main lobe; levels relative to its peak), range main-lobe
     and sidelobe taps (the same way) and the power below which a contribution is not
-    spread (3 % of the noise)."""
+    spread (3 % of the noise); cached per configuration (the arrays are shared: read
+    them, do not write them)."""
 
     def lobe(sigma):  # to 2.5 sigma, beyond which the lobe is below -13 dB of its peak
         half = max(1, int(np.ceil(2.5 * sigma)))
@@ -23,7 +27,7 @@ def psf_taps(
         return taps / taps.sum(), half
 
     step = 2 * np.pi / config.n_azimuths
-    main, half = lobe(config.two_way_beam_width / 2.355 / step)
+    main, half = lobe(config.two_way_beam_width / FWHM_PER_SIGMA / step)
     range_main, range_half = lobe(config.range_lobe / config.range_resolution)
 
     def sidelobes(db, width, spacing, inner, peak):

@@ -69,10 +69,10 @@ from lookaround.sim.receiver import (
     range_gain,
     self_return,
 )
-from lookaround.sim.returns import add_wall_returns, splat_points
+from lookaround.sim.returns import add_ground_continuum, add_wall_returns, splat_points
 from lookaround.sim.world import CAR_HEIGHT, Scene, car_panel_lobes
 
-SCAN_MODEL = 22
+SCAN_MODEL = 23
 """Version of the simulator's output: raise it whenever the same configuration gives other
 scans (scan formation, the city, the driving). Written days and cached descriptors of
 simulated scans are keyed by it, with the configuration."""
@@ -146,6 +146,7 @@ def form_scan(
         parts.walls,
         shares,
         parts.self_coherent,
+        parts.ground,
         bin_diffuse,
         row_diffuse,
         row_gain,
@@ -161,13 +162,15 @@ class PowerParts(NamedTuple):
     source: ``points`` and ``walls`` ``(n_azimuths, n_bins)`` (with their sidelobes; a
     share ``wall_coherence`` of the walls' power is steady, the rest speckles), the
     sensor's own steady returns ``self_coherent`` in the first bins (:func:`self_return`,
-    ``(n_azimuths, n_near)``), per-bin ``bin_diffuse`` (ground clutter, phase noise)
+    ``(n_azimuths, n_near)``), the rough ground's continuum ``ground`` ``(n_azimuths,
+    n_bins)`` (diffuse), per-bin ``bin_diffuse`` (near-range clutter, phase noise)
     ``(n_bins,)``, and per-azimuth ``row_total`` ``(n_azimuths,)``: the summed power each
     azimuth's chirp receives (:func:`clipping`)."""
 
     points: np.ndarray
     walls: np.ndarray
     self_coherent: np.ndarray
+    ground: np.ndarray
     bin_diffuse: np.ndarray
     row_total: np.ndarray
 
@@ -184,14 +187,15 @@ def expected_power(
     (a steady amplitude in each bin: point targets and the specular share
     ``wall_coherence`` of the walls, with their antenna and range sidelobes, the sensor's own
     returns) and diffuse (a random amplitude: the rest of the walls' return, rough at a few
-    millimetres' wavelength, ground clutter, phase noise, the expected streaks of a
-    clipping ADC)."""
+    millimetres' wavelength, the rough ground's continuum, near-range clutter, phase
+    noise, the expected streaks of a clipping ADC)."""
     parts = power_parts(scene, poses, config, weather, transient)
     ps, ws = np.float32(config.point_coherence), np.float32(config.wall_coherence)
     coherent = ps * parts.points + ws * parts.walls + _padded(parts.self_coherent, config.n_bins)
     diffuse = (
         (1 - ps) * parts.points
         + (1 - ws) * parts.walls
+        + parts.ground
         + parts.bin_diffuse[None, :]
         + clipping(config, parts.row_total)[:, None]
     )
@@ -270,6 +274,20 @@ def power_parts(
     walls = spread_returns(power, gain, *taps)
     point_gain = (gain * point_range_gain(bins, config)).astype(np.float32)
     points = spread_returns(points, point_gain, *taps)
+    ground = np.zeros_like(power)
+    if scene.ground_continuum > 0:
+        add_ground_continuum(
+            ground,
+            ranges,
+            which,
+            np.ascontiguousarray(transmission, dtype=np.float64),
+            clearance,
+            scene.ground_continuum,
+            config.range_resolution,
+            config.antenna_height,
+            config.ground_edge_range,
+        )
+        ground *= point_gain  # as the ground's scatterers fall with range
     own = self_return(config)
     # ground clutter comes through the radome; the leakage's phase noise arises inside it
     clutter = config.clutter_gain * radome_transmission(weather)
@@ -279,9 +297,9 @@ def power_parts(
         * highpass(bins, config)
         / (1.0 + (bins / config.phase_noise_range) ** 2)
     )
-    total = points.sum(axis=1) + walls.sum(axis=1) + own.sum(axis=1)
+    total = points.sum(axis=1) + walls.sum(axis=1) + own.sum(axis=1) + ground.sum(axis=1)
     f32 = np.float32
-    return PowerParts(points, walls, own, diffuse.astype(f32), total.astype(f32))
+    return PowerParts(points, walls, own, ground, diffuse.astype(f32), total.astype(f32))
 
 
 def _padded(near: np.ndarray, n_bins: int) -> np.ndarray:

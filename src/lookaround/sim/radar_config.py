@@ -12,7 +12,7 @@ from lookaround.core.errors import InputError
 
 MAX_AZIMUTHS = 8192  # azimuths per turn (the Navtech sensors of the datasets: 400)
 MAX_BINS = 16384  # range bins per azimuth (Oxford's CTS350-X: 3768)
-_FWHM_PER_SIGMA = 2 * np.sqrt(2 * np.log(2))  # a Gaussian's -3 dB width over its sd
+FWHM_PER_SIGMA = 2 * np.sqrt(2 * np.log(2))  # a Gaussian's -3 dB width over its sd
 
 
 @dataclass(frozen=True)
@@ -46,11 +46,11 @@ class RadarConfig:
     ghost_gain: float = 0.03  # multipath ghost power relative to the direct return
     mirror_gain: float = 0.1  # two-way specular share of a facade: what it shows mirrored
     mirror_reach: float = 60.0  # metres: farthest facade that mirrors, and reach behind it
-    clutter_gain: float = 0.3  # near-range ground clutter at 0 m, decaying over 20 m
+    clutter_gain: float = 0.4  # near-range ground clutter at 0 m, decaying over 20 m
     antenna_height: float = 2.0  # metres above the ground: the ground's grazing angle
     # depression angle of the fan beam's lower half-power edge (two-way): the ground at
     # range r is seen at 1 / (1 + (r0 / r)^4) of its power, r0 = antenna_height / tan(this)
-    ground_beam_edge: float = np.deg2rad(4.6)
+    ground_beam_edge: float = np.deg2rad(2.5)
     # the sensor's own returns (leakage, radome) in the vehicle's frame: their mean profile
     # as (metres, dB above the noise) knots, interpolated in dB, none beyond the last knot
     # (an empty tuple: none at all), and the sd (dB) and correlation length (azimuths) of
@@ -71,7 +71,7 @@ class RadarConfig:
     )
     self_return_pattern_db: tuple[float, float] = (3.4, 2.8)
     self_return_pattern_azimuths: tuple[float, float] = (6.0, 1.0)
-    phase_noise_gain: float = 0.28  # the leakage's phase-noise skirt, past the high-pass
+    phase_noise_gain: float = 0.17  # the leakage's phase-noise skirt, past the high-pass
     phase_noise_range: float = 70.0  # metres beyond which the skirt falls as range ** -2
     saturation_power: float = 2.0e6  # summed power of a chirp that clips with probability 1/e
     streak_fraction: float = 2.0e-6  # power per bin of a clipped chirp's streak per unit power
@@ -165,9 +165,9 @@ class RadarConfig:
         two-way pattern (it passes the antenna twice: ``beam_width / sqrt 2`` for a
         Gaussian lobe) smeared by the turn of one azimuth step while the antenna measures
         that azimuth (a uniform spread of variance ``step ** 2 / 12``)."""
-        sigma = self.beam_width / np.sqrt(2.0) / _FWHM_PER_SIGMA
+        sigma = self.beam_width / np.sqrt(2.0) / FWHM_PER_SIGMA
         step = 2 * np.pi / self.n_azimuths
-        return float(np.sqrt(sigma**2 + step**2 / 12) * _FWHM_PER_SIGMA)
+        return float(np.sqrt(sigma**2 + step**2 / 12) * FWHM_PER_SIGMA)
 
     @property
     def ground_edge_range(self) -> float:

@@ -223,8 +223,8 @@ def passing(transmission, clearance, distance, tan_edge):  # pragma: no cover
     of :mod:`lookaround.sim.returns`), and a tall target behind the wall sees the rays
     that descend less steeply than the roof line, ``atan(clearance / distance)``: their
     share ``G(u) = 1/2 + (sqrt 2 / pi) F(u)``, ``u = clearance / (distance tan_edge)``,
-    ``F(u) = int_0^u dx / (1 + x^4)``. At 4.6 degrees and 0.5 m: 0.93 at 5 m, 0.77 at
-    10 m, 0.64 at 20 m, tending to 1/2 (the rays above the horizon) far away."""
+    ``F(u) = int_0^u dx / (1 + x^4)``. At 2.5 degrees and 0.5 m: 0.99 at 5 m, 0.92 at
+    10 m, 0.75 at 20 m, 0.63 at 40 m, tending to 1/2 (the rays above the horizon) far away."""
     if clearance <= 0.0:
         return transmission
     u = clearance / (max(distance, 1e-6) * tan_edge)

@@ -1,5 +1,6 @@
 """Returns of the scene into range bins: the walls' (with the nearest wall's multipath
-ghost) and the point targets', the ground's among them."""
+ghost), the point targets' (the ground's scatterers among them) and the rough ground's
+continuum."""
 
 from __future__ import annotations
 
@@ -82,6 +83,51 @@ def atan2(y, x):  # pragma: no cover
     if x < 0:
         a = np.pi - a
     return -a if y < 0 else a
+
+
+@numba.njit(cache=True, fastmath=_FAST)
+def add_ground_continuum(
+    power, ranges, which, transmission, clearance, sigma0, resolution, height, edge_range
+):  # pragma: no cover
+    """The rough ground's continuum, added to ``power`` ``(n_az, n_bins)``: each bin of
+    each row gets ``sigma0`` (cross-section per square metre at normal incidence) times
+    its cell's ground area ``r * (2 pi / n_az) * resolution`` at its range ``r``, as the
+    ground's scatterers of :func:`splat_points` are seen: times the sine of the grazing
+    angle ``height / sqrt(height ** 2 + r ** 2)``, the elevation pattern
+    ``1 / (1 + (edge_range / r) ** 4)`` and what passes each of the row's walls nearer
+    than ``r`` (``which`` ``(n_az, K)`` indices into ``transmission`` and ``clearance``,
+    at ``ranges``): all of the beam where the ray down to the ground clears the wall's
+    top (a car nearer than ``clearance / height`` of ``r``), its ``transmission``
+    otherwise."""
+    n_az, n_bins = power.shape
+    cell = 2 * np.pi / n_az * resolution
+    seen = np.empty(n_bins)  # each bin's return with nothing in front
+    for b in range(n_bins):
+        r = (b + 0.5) * resolution
+        below = edge_range / r
+        below *= below
+        grazing = height / np.sqrt(height * height + r * r)
+        seen[b] = sigma0 * r * cell * grazing / (1 + below * below)
+    through = np.empty(n_bins)
+    for i in range(n_az):
+        through[:] = 1.0
+        for k in range(which.shape[1]):
+            s = which[i, k]
+            if s < 0:
+                continue
+            # hidden: the bins beyond the wall whose ray down passes below its top
+            first = max(0, int(np.ceil(ranges[i, k] / resolution - 0.5)))
+            if (first + 0.5) * resolution <= ranges[i, k]:
+                first += 1
+            last = n_bins
+            if clearance[s] > 0:  # a car: the rays down to the ground beyond r * c / h pass
+                reach = ranges[i, k] * height / clearance[s] / resolution - 0.5
+                if reach < n_bins:
+                    last = int(np.floor(reach)) + 1
+            for b in range(first, last):
+                through[b] *= transmission[s]
+        for b in range(n_bins):
+            power[i, b] += seen[b] * through[b]
 
 
 @numba.njit(cache=True, fastmath=_FAST)

@@ -7,8 +7,10 @@ cross-section. Most are fixed in the world; foliage moves a little and partly ch
 from day to day, and parked cars are those of the day (each car the same whenever it is
 parked: :func:`car_scatterers`). Beneath them all lies the rough
 ground itself (tarmac, paving, verges, gravel, yards): a carpet of weak scatterers, about
-one a square metre, whose return falls with the grazing angle and, near the sensor, the
-antenna's elevation pattern (:func:`ground_clutter`; ``RadarConfig.ground_beam_edge``).
+one a square metre (its cracks, stones and joints, :func:`ground_clutter`), over the
+continuum of its fine roughness, which fills every resolution cell
+(:data:`GROUND_CONTINUUM`); the return of both falls with the grazing angle and, near the
+sensor, the antenna's elevation pattern (``RadarConfig.ground_beam_edge``).
 Positions are metres in the world frame, cross-sections linear, relative to a pole's ~0.6.
 """
 
@@ -20,7 +22,10 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 GROUND_DENSITY = 1.0  # ground scatterers per square metre (at density 1)
-GROUND_RCS = (0.012, 0.7)  # their cross-section at normal incidence: median, log-spread
+GROUND_RCS = (0.0096, 0.7)  # their cross-section at normal incidence: median, log-spread
+# the rough ground's continuum (the fine roughness that fills every resolution cell): its
+# cross-section per square metre at normal incidence (``Scene.ground_continuum``)
+GROUND_CONTINUUM = 0.004
 GROUND_REACH = 80.0  # metres from a road within which the ground is modelled
 _GROUND_CELL = 20.0  # metres: side of the squares the ground is drawn in
 FURNITURE_HEIGHT = 1.0  # metres: street furniture (bins, bollards, railings, sign posts)
@@ -79,7 +84,7 @@ def city_scatterers(
     # detail seen at any angle, and it stays bright at grazing incidence where the wall's
     # specular part fades (the real street corridor); one per 0.5 m of each face
     facade, facade_rcs = _along_segments(segments, 0.5 / density, 0.2, 0.2, rng)
-    facade_rcs *= _log_normal(rng, 7.0, 0.6, len(facade_rcs))
+    facade_rcs *= _log_normal(rng, 9.0, 0.6, len(facade_rcs))
     # street furniture: a few metres either side of the kerb
     furniture, _ = _along_segments(roads, 2.0 / density, half - 0.5, half + 2.5, rng)
     furniture_rcs = 10 ** rng.uniform(-2.0, 0.3, len(furniture))

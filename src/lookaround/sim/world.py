@@ -22,6 +22,7 @@ from lookaround.core.errors import InputError
 from lookaround.core.geometry import arc_length, even_path
 from lookaround.sim.scatterers import (
     CAR_POINT_HEIGHT,
+    GROUND_CONTINUUM,
     Scatterers,
     car_scatterers,
     city_scatterers,
@@ -154,6 +155,10 @@ class Scene:
         n_ground: the last ``n_ground`` points lie on the rough ground: their
             ``point_rcs`` is that at normal incidence, and their return falls with the
             grazing angle.
+        ground_continuum: the rough ground's continuum beneath every point and wall (its
+            fine roughness, which fills every resolution cell): cross-section per square
+            metre at normal incidence, seen as the ground's points are and speckling
+            fully (:func:`lookaround.sim.returns.add_ground_continuum`); 0: none.
         lobes: ``(S,)`` radians: 0 for a rough wall (brick, stone: it returns at every
             incidence), else the sd of a smooth panel's specular lobe (a car's body,
             :data:`CAR_LOBES`); None: all rough.
@@ -168,6 +173,7 @@ class Scene:
     heights: np.ndarray | None = None
     point_heights: np.ndarray | None = None
     lobes: np.ndarray | None = None
+    ground_continuum: float = 0.0
     _index: _GridIndex | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -175,6 +181,10 @@ class Scene:
             raise InputError(
                 f"n_ground must be in [0, {len(self.points)}] (the number of points), "
                 f"got {self.n_ground}"
+            )
+        if not (np.isfinite(self.ground_continuum) and self.ground_continuum >= 0):
+            raise InputError(
+                f"ground_continuum must be finite and >= 0, got {self.ground_continuum}"
             )
         for name, value, n, what in (
             ("heights", self.heights, len(self.segments), "segment"),
@@ -411,6 +421,7 @@ class City:
             heights,
             point_heights,
             lobes,
+            GROUND_CONTINUUM * self.config.scatterer_density,
         )
 
 
