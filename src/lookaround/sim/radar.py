@@ -235,6 +235,7 @@ def power_parts(
         heights = np.concatenate([heights, np.full(len(transient), CAR_HEIGHT)])
         keys = np.concatenate([keys, -1 - np.arange(len(transient), dtype=np.int64)])
     clearance = np.ascontiguousarray(config.antenna_height - heights, dtype=np.float64)
+    transmission = np.ascontiguousarray(transmission, dtype=np.float64)
     lobes = np.ascontiguousarray(lobes, dtype=np.float64)
     ranges, strength, smear, which = wall_hits(
         origins, directions, segments, reflectivity, lobes, transmission, clearance, keys, config
@@ -260,7 +261,7 @@ def power_parts(
             ranges,
             which,
             np.ascontiguousarray(segments, dtype=np.float64),
-            np.ascontiguousarray(transmission, dtype=np.float64),
+            transmission,
             clearance,
             np.full(len(scene.points), np.inf)
             if scene.point_heights is None
@@ -280,7 +281,7 @@ def power_parts(
             ground,
             ranges,
             which,
-            np.ascontiguousarray(transmission, dtype=np.float64),
+            transmission,
             clearance,
             scene.ground_continuum,
             config.range_resolution,
