@@ -1026,3 +1026,27 @@ def test_car_panel_lobes_of_the_long_sides_and_the_ends():
     # an end: 0.4 of the length, its power spread over a lobe 5 times as wide
     np.testing.assert_allclose(peaks, [1.0, 0.4 * CAR_LOBES[0] / CAR_LOBES[1]])
     assert peaks[1] == pytest.approx(0.08)
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.lists(st.tuples(st.floats(-300, 300), st.floats(-300, 300)), min_size=1, max_size=6),
+)
+def test_a_scenes_index_finds_every_target_in_reach_and_answers_a_repeated_box_alike(seed, path):
+    # consecutive queries along a path (each repeated, and a step of 1 m on) answer as a
+    # fresh index does, and hold every segment and point within the radius
+    rng = np.random.default_rng(seed)
+    starts = rng.uniform(-400, 400, (60, 2))
+    segments = np.stack([starts, starts + rng.uniform(-30, 30, (60, 2))], axis=1)
+    points = rng.uniform(-400, 400, (2000, 2))
+    scene = Scene(segments, np.full(60, 0.5), points, np.ones(2000))
+    for x, y in path:
+        for xy in (np.array([x, y]), np.array([x, y]), np.array([x + 1.0, y])):
+            seg_ids, point_ids = scene.near(xy, 150.0)
+            fresh = Scene(segments, np.full(60, 0.5), points, np.ones(2000)).near(xy, 150.0)
+            assert np.array_equal(seg_ids, fresh[0]) and np.array_equal(point_ids, fresh[1])
+            within = np.flatnonzero(np.hypot(*(points - xy).T) <= 150.0)
+            assert np.isin(within, point_ids).all()
+            ends = np.hypot(*(segments - xy).transpose(2, 0, 1)).min(axis=1) <= 150.0
+            assert np.isin(np.flatnonzero(ends), seg_ids).all()

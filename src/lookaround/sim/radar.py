@@ -44,6 +44,7 @@ correlated as their pooled native fields are
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -78,6 +79,12 @@ scans (scan formation, the city, the driving). Written days and cached descripto
 simulated scans are keyed by it, with the configuration."""
 
 
+@lru_cache(maxsize=8)
+def _check(config: RadarConfig) -> None:
+    """:meth:`RadarConfig.check`, once per configuration (a failed check is not kept)."""
+    config.check()
+
+
 def form_scan(
     scene: Scene,
     pose: np.ndarray,
@@ -105,7 +112,7 @@ def form_scan(
         ``(n_azimuths, n_bins)`` float32 in [0, 1], multiples of ``1 / (255 n)``: the
         mean of the ``n`` (:attr:`RadarConfig.native_per_bin`) 8-bit native bins it pools.
     """
-    config.check()
+    _check(config)
     poses = np.asarray(pose, dtype=np.float64)
     if poses.shape == (3,):
         poses = np.broadcast_to(poses, (config.n_azimuths, 3))

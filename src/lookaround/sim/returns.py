@@ -193,18 +193,22 @@ def splat_points(
                 clear[i, k] = clearance[s]
     tan_edge = height / edge_range
     turn = 2 * np.pi
+    # those within reach (about two thirds of a square of index cells), gathered first
+    # and in their order, so that the bearings' loop vectorises
     m = len(ids)
+    kept = np.empty(m, dtype=np.int64)
     xs, ys = np.empty(m), np.empty(m)
-    for n in range(m):  # gathered first, so that the bearings' loop vectorises
-        xs[n] = points[ids[n], 0] - cx
-        ys[n] = points[ids[n], 1] - cy
-    bearing = np.empty(m)
+    n_kept = 0
     for n in range(m):
+        x, y = points[ids[n], 0] - cx, points[ids[n], 1] - cy
+        if x * x + y * y <= reach * reach:
+            kept[n_kept], xs[n_kept], ys[n_kept] = ids[n], x, y
+            n_kept += 1
+    bearing = np.empty(n_kept)
+    for n in range(n_kept):
         bearing[n] = atan2(ys[n], xs[n])
-    for n in range(m):
-        p = ids[n]
-        if xs[n] * xs[n] + ys[n] * ys[n] > reach * reach:
-            continue
+    for n in range(n_kept):
+        p = kept[n]
         azimuth = yaw - bearing[n]
         azimuth -= turn * np.floor(azimuth / turn)
         i = int(np.floor(azimuth / turn * n_az + 0.5))

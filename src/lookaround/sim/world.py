@@ -213,6 +213,7 @@ class _GridIndex:
         self.shape = tuple(((all_xy.max(axis=0) - self.origin) // _CELL + 2).astype(int))
         self.segment_cells = self._bucket_segments(segments)
         self.point_cells = self._bucket(self._cell_of(points), np.arange(len(points)))
+        self._last: tuple[tuple[int, int, int, int], tuple[np.ndarray, np.ndarray]] | None = None
 
     def _cell_of(self, xy: np.ndarray) -> np.ndarray:
         ij = ((xy - self.origin) // _CELL).astype(np.int64)
@@ -240,18 +241,27 @@ class _GridIndex:
         return self._bucket(np.concatenate(cells), np.concatenate(ids))
 
     def near(self, xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-        lo = ((xy - radius - self.origin) // _CELL).astype(int)
-        hi = ((xy + radius - self.origin) // _CELL).astype(int)
+        """The ids in the cells of the square around ``xy``; the last query's answer is
+        kept, since consecutive scans mostly share their cells (shared arrays: read
+        them, do not write them)."""
+        lo = np.maximum(((xy - radius - self.origin) // _CELL).astype(int), 0)
+        hi = np.minimum(
+            ((xy + radius - self.origin) // _CELL).astype(int), np.array(self.shape) - 1
+        )
+        box = (int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1]))
+        if self._last is not None and self._last[0] == box:
+            return self._last[1]
         keys = [
             i * self.shape[1] + j
-            for i in range(max(lo[0], 0), min(hi[0], self.shape[0] - 1) + 1)
-            for j in range(max(lo[1], 0), min(hi[1], self.shape[1] - 1) + 1)
+            for i in range(box[0], box[2] + 1)
+            for j in range(box[1], box[3] + 1)
         ]
         empty = np.zeros(0, dtype=np.int64)
         segs = [self.segment_cells[k] for k in keys if k in self.segment_cells]
         pts = [self.point_cells[k] for k in keys if k in self.point_cells]
         seg_ids = np.unique(np.concatenate(segs)) if segs else empty
         point_ids = np.concatenate(pts) if pts else empty
+        self._last = (box, (seg_ids, point_ids))
         return seg_ids, point_ids
 
 
