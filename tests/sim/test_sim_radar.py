@@ -347,6 +347,16 @@ def test_pooling_narrows_the_speckle_and_steady_returns_barely_vary():
     assert np.all(np.diff(table[0, :, 32]) >= 0)  # more power, more output
 
 
+@pytest.mark.parametrize("n_native", [1, 7])
+def test_the_output_table_holds_the_nearest_float32_to_pooled_levels(n_native):
+    # scans take its entries as they are: each a mean of n_native 8-bit levels, exactly
+    # the float32 nearest to k / (255 n_native)
+    table = pooled_output_table(n_native, 0.5, 2.3, 129.4)
+    steps = np.rint(table.astype(np.float64) * 255 * n_native)
+    assert np.array_equal(table, (steps / (255 * n_native)).astype(np.float32))
+    assert len(np.unique(steps)) > 20  # not a few levels only
+
+
 def test_wall_transmission_weakens_what_lies_behind():
     pole = [[33.0, 0.0]]
     wall = [[[20.0, -5.0], [20.0, 5.0]]]
@@ -983,7 +993,7 @@ def test_a_power_between_table_levels_mixes_the_two_levels():
     for x in (0.0, 0.25, 0.7):
         bins = np.full(n_bins, 10 ** (0.5 + 0.05 * x), f32)
         out = draw_output(zeros, zeros, np.zeros(2, f32), near, zeros, bins, rows, gain,
-                          quantiles, dither, table, 255 * 7)  # fmt: skip
+                          quantiles, dither, table)  # fmt: skip
         assert out.mean() == pytest.approx(lo + x * (hi - lo), abs=0.02 * (hi - lo) + 1e-4)
         # every output is one the two levels hold, not a value between them
         held = np.rint(table[0, k : k + 2] * 255 * 7)

@@ -96,8 +96,9 @@ def pooled_output_table(
     sorted along the power axis.
 
     Returns:
-        ``(8, n_levels, 64)`` float32 output in [0, 1]: ``[j, k]`` holds the 64
-        quantiles (at ``(q + 0.5) / 64``) for a diffuse share ``1 - f = 2 ** -j`` and
+        ``(8, n_levels, 64)`` float32 output in [0, 1], multiples of ``1 / (255
+        n_native)`` (the nearest float32): ``[j, k]`` holds the 64 quantiles (at
+        ``(q + 0.5) / 64``) for a diffuse share ``1 - f = 2 ** -j`` and
         ``log10 T = -1 + k * 0.05`` (:func:`table_level`). Deterministic.
     """
     if looks < 1:
@@ -140,8 +141,12 @@ def pooled_output_table(
             table[j, k] = np.sort(pooled)[picks]
     # each quantile grows with the power, as it does for any one sample; independent
     # samples per level can break that by their sampling error, and sorting along the
-    # levels restores it without biasing them (monotone rearrangement)
-    return np.sort(table, axis=1)
+    # levels restores it without biasing them (monotone rearrangement); each entry is
+    # made the nearest float32 to its multiple of 1 / (255 n_native), as the sensor's is
+    steps = 255 * n_native
+    return (np.floor(np.sort(table, axis=1).astype(np.float64) * steps + 0.5) / steps).astype(
+        np.float32
+    )
 
 
 def native_levels(
@@ -223,7 +228,6 @@ def draw_output(
     quantiles: np.ndarray,
     dither: np.ndarray,
     table: np.ndarray,
-    out_steps: int,
 ) -> np.ndarray:
     """Output of each bin (its power assembled from
     :class:`lookaround.sim.radar.PowerParts`, the receiver noise
@@ -232,8 +236,8 @@ def draw_output(
     ``quantiles`` ``(n_azimuths, n_bins)`` of the table at its diffuse share and at one of
     the two table levels around its expected power, the upper with the chance of its
     position between them (``dither`` ``(n_azimuths, n_bins)`` uint8, uniform draws in
-    256ths), so the output is one the table holds: a mean of ``out_steps / 255`` 8-bit
-    native bins, on the lattice real pooling gives (:func:`pooling_lattice`)."""
+    256ths), so the output is one the table holds (:func:`pooled_output_table`): a mean
+    of 8-bit native bins, on the lattice real pooling gives (:func:`pooling_lattice`)."""
     total, diffuse, log_total = _assemble(
         points, walls, shares, self_coherent, ground, bin_diffuse, row_diffuse, row_gain
     )
@@ -246,7 +250,6 @@ def draw_output(
         table,
         _TABLE_FLOOR,
         _TABLE_STEP,
-        out_steps,
     )
 
 
@@ -298,15 +301,15 @@ def _assemble(
 
 @numba.njit(cache=True, fastmath=True)
 def _look_up(
-    total, diffuse, log_total, quantiles, dither, table, log_floor, log_step, out_steps
+    total, diffuse, log_total, quantiles, dither, table, log_floor, log_step
 ):  # pragma: no cover
     """Table quantile of each bin of ``total`` power with ``diffuse`` power: at the
     diffuse share's step (the nearest power of 1/2) and at the power level below or above
     ``total`` (the table's first level is ``10 ** log_floor``; ``log_total`` is the
     natural log of ``total``), the level above with the chance of the bin's position
-    between the two in log power (``dither`` in 256ths), rounded to a multiple of
-    ``1 / out_steps`` (exact: the table holds such multiples). Per row, the table
-    positions first (a loop the compiler vectorises), then the look-ups."""
+    between the two in log power (``dither`` in 256ths): that entry of the table, as it
+    is. Per row, the table positions first (a loop the compiler vectorises), then the
+    look-ups."""
     n_az, n_bins = total.shape
     steps, top, n_q = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
     flat = table.ravel()
@@ -330,5 +333,5 @@ def _look_up(
             index[b] = (j * (top + 1) + k + up) * n_q + q_row[b]
         o = out[i]
         for b in range(n_bins):
-            o[b] = np.floor(flat[index[b]] * out_steps + 0.5) / out_steps
+            o[b] = flat[index[b]]
     return out

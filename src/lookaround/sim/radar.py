@@ -160,7 +160,6 @@ def form_scan(
         quantiles,
         dither,
         table,
-        255 * config.native_per_bin,
     )
 
 
