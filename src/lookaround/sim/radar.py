@@ -44,6 +44,7 @@ correlated as their pooled native fields are
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import NamedTuple
 
 import numpy as np
@@ -69,13 +70,19 @@ from lookaround.sim.receiver import (
     range_gain,
     self_return,
 )
-from lookaround.sim.returns import add_wall_returns, splat_points
+from lookaround.sim.returns import add_ground_continuum, add_wall_returns, splat_points
 from lookaround.sim.world import CAR_HEIGHT, Scene, car_panel_lobes
 
-SCAN_MODEL = 22
+SCAN_MODEL = 23
 """Version of the simulator's output: raise it whenever the same configuration gives other
 scans (scan formation, the city, the driving). Written days and cached descriptors of
 simulated scans are keyed by it, with the configuration."""
+
+
+@lru_cache(maxsize=8)
+def _check(config: RadarConfig) -> None:
+    """:meth:`RadarConfig.check`, once per configuration (a failed check is not kept)."""
+    config.check()
 
 
 def form_scan(
@@ -105,7 +112,7 @@ def form_scan(
         ``(n_azimuths, n_bins)`` float32 in [0, 1], multiples of ``1 / (255 n)``: the
         mean of the ``n`` (:attr:`RadarConfig.native_per_bin`) 8-bit native bins it pools.
     """
-    config.check()
+    _check(config)
     poses = np.asarray(pose, dtype=np.float64)
     if poses.shape == (3,):
         poses = np.broadcast_to(poses, (config.n_azimuths, 3))
@@ -146,13 +153,13 @@ def form_scan(
         parts.walls,
         shares,
         parts.self_coherent,
+        parts.ground,
         bin_diffuse,
         row_diffuse,
         row_gain,
         quantiles,
         dither,
         table,
-        255 * config.native_per_bin,
     )
 
 
@@ -161,13 +168,15 @@ class PowerParts(NamedTuple):
     source: ``points`` and ``walls`` ``(n_azimuths, n_bins)`` (with their sidelobes; a
     share ``wall_coherence`` of the walls' power is steady, the rest speckles), the
     sensor's own steady returns ``self_coherent`` in the first bins (:func:`self_return`,
-    ``(n_azimuths, n_near)``), per-bin ``bin_diffuse`` (ground clutter, phase noise)
+    ``(n_azimuths, n_near)``), the rough ground's continuum ``ground`` ``(n_azimuths,
+    n_bins)`` (diffuse), per-bin ``bin_diffuse`` (near-range clutter, phase noise)
     ``(n_bins,)``, and per-azimuth ``row_total`` ``(n_azimuths,)``: the summed power each
     azimuth's chirp receives (:func:`clipping`)."""
 
     points: np.ndarray
     walls: np.ndarray
     self_coherent: np.ndarray
+    ground: np.ndarray
     bin_diffuse: np.ndarray
     row_total: np.ndarray
 
@@ -184,14 +193,15 @@ def expected_power(
     (a steady amplitude in each bin: point targets and the specular share
     ``wall_coherence`` of the walls, with their antenna and range sidelobes, the sensor's own
     returns) and diffuse (a random amplitude: the rest of the walls' return, rough at a few
-    millimetres' wavelength, ground clutter, phase noise, the expected streaks of a
-    clipping ADC)."""
+    millimetres' wavelength, the rough ground's continuum, near-range clutter, phase
+    noise, the expected streaks of a clipping ADC)."""
     parts = power_parts(scene, poses, config, weather, transient)
     ps, ws = np.float32(config.point_coherence), np.float32(config.wall_coherence)
     coherent = ps * parts.points + ws * parts.walls + _padded(parts.self_coherent, config.n_bins)
     diffuse = (
         (1 - ps) * parts.points
         + (1 - ws) * parts.walls
+        + parts.ground
         + parts.bin_diffuse[None, :]
         + clipping(config, parts.row_total)[:, None]
     )
@@ -231,6 +241,7 @@ def power_parts(
         heights = np.concatenate([heights, np.full(len(transient), CAR_HEIGHT)])
         keys = np.concatenate([keys, -1 - np.arange(len(transient), dtype=np.int64)])
     clearance = np.ascontiguousarray(config.antenna_height - heights, dtype=np.float64)
+    transmission = np.ascontiguousarray(transmission, dtype=np.float64)
     lobes = np.ascontiguousarray(lobes, dtype=np.float64)
     ranges, strength, smear, which = wall_hits(
         origins, directions, segments, reflectivity, lobes, transmission, clearance, keys, config
@@ -256,7 +267,7 @@ def power_parts(
             ranges,
             which,
             np.ascontiguousarray(segments, dtype=np.float64),
-            np.ascontiguousarray(transmission, dtype=np.float64),
+            transmission,
             clearance,
             np.full(len(scene.points), np.inf)
             if scene.point_heights is None
@@ -270,6 +281,20 @@ def power_parts(
     walls = spread_returns(power, gain, *taps)
     point_gain = (gain * point_range_gain(bins, config)).astype(np.float32)
     points = spread_returns(points, point_gain, *taps)
+    ground = np.zeros_like(power)
+    if scene.ground_continuum > 0:
+        add_ground_continuum(
+            ground,
+            ranges,
+            which,
+            transmission,
+            clearance,
+            scene.ground_continuum,
+            config.range_resolution,
+            config.antenna_height,
+            config.ground_edge_range,
+        )
+        ground *= point_gain  # as the ground's scatterers fall with range
     own = self_return(config)
     # ground clutter comes through the radome; the leakage's phase noise arises inside it
     clutter = config.clutter_gain * radome_transmission(weather)
@@ -279,9 +304,9 @@ def power_parts(
         * highpass(bins, config)
         / (1.0 + (bins / config.phase_noise_range) ** 2)
     )
-    total = points.sum(axis=1) + walls.sum(axis=1) + own.sum(axis=1)
+    total = points.sum(axis=1) + walls.sum(axis=1) + own.sum(axis=1) + ground.sum(axis=1)
     f32 = np.float32
-    return PowerParts(points, walls, own, diffuse.astype(f32), total.astype(f32))
+    return PowerParts(points, walls, own, ground, diffuse.astype(f32), total.astype(f32))
 
 
 def _padded(near: np.ndarray, n_bins: int) -> np.ndarray:

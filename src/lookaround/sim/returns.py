@@ -1,5 +1,6 @@
 """Returns of the scene into range bins: the walls' (with the nearest wall's multipath
-ghost) and the point targets', the ground's among them."""
+ghost), the point targets' (the ground's scatterers among them) and the rough ground's
+continuum."""
 
 from __future__ import annotations
 
@@ -85,6 +86,51 @@ def atan2(y, x):  # pragma: no cover
 
 
 @numba.njit(cache=True, fastmath=_FAST)
+def add_ground_continuum(
+    power, ranges, which, transmission, clearance, sigma0, resolution, height, edge_range
+):  # pragma: no cover
+    """The rough ground's continuum, added to ``power`` ``(n_az, n_bins)``: each bin of
+    each row gets ``sigma0`` (cross-section per square metre at normal incidence) times
+    its cell's ground area ``r * (2 pi / n_az) * resolution`` at its range ``r``, as the
+    ground's scatterers of :func:`splat_points` are seen: times the sine of the grazing
+    angle ``height / sqrt(height ** 2 + r ** 2)``, the elevation pattern
+    ``1 / (1 + (edge_range / r) ** 4)`` and what passes each of the row's walls nearer
+    than ``r`` (``which`` ``(n_az, K)`` indices into ``transmission`` and ``clearance``,
+    at ``ranges``): all of the beam where the ray down to the ground clears the wall's
+    top (a car nearer than ``clearance / height`` of ``r``), its ``transmission``
+    otherwise."""
+    n_az, n_bins = power.shape
+    cell = 2 * np.pi / n_az * resolution
+    seen = np.empty(n_bins)  # each bin's return with nothing in front
+    for b in range(n_bins):
+        r = (b + 0.5) * resolution
+        below = edge_range / r
+        below *= below
+        grazing = height / np.sqrt(height * height + r * r)
+        seen[b] = sigma0 * r * cell * grazing / (1 + below * below)
+    through = np.empty(n_bins)
+    for i in range(n_az):
+        through[:] = 1.0
+        for k in range(which.shape[1]):
+            s = which[i, k]
+            if s < 0:
+                continue
+            # hidden: the bins beyond the wall whose ray down passes below its top
+            first = max(0, int(np.ceil(ranges[i, k] / resolution - 0.5)))
+            if (first + 0.5) * resolution <= ranges[i, k]:
+                first += 1
+            last = n_bins
+            if clearance[s] > 0:  # a car: the rays down to the ground beyond r * c / h pass
+                reach = ranges[i, k] * height / clearance[s] / resolution - 0.5
+                if reach < n_bins:
+                    last = int(np.floor(reach)) + 1
+            for b in range(first, last):
+                through[b] *= transmission[s]
+        for b in range(n_bins):
+            power[i, b] += seen[b] * through[b]
+
+
+@numba.njit(cache=True, fastmath=_FAST)
 def splat_points(
     power,
     origins,
@@ -147,18 +193,22 @@ def splat_points(
                 clear[i, k] = clearance[s]
     tan_edge = height / edge_range
     turn = 2 * np.pi
+    # those within reach (about two thirds of a square of index cells), gathered first
+    # and in their order, so that the bearings' loop vectorises
     m = len(ids)
+    kept = np.empty(m, dtype=np.int64)
     xs, ys = np.empty(m), np.empty(m)
-    for n in range(m):  # gathered first, so that the bearings' loop vectorises
-        xs[n] = points[ids[n], 0] - cx
-        ys[n] = points[ids[n], 1] - cy
-    bearing = np.empty(m)
+    n_kept = 0
     for n in range(m):
+        x, y = points[ids[n], 0] - cx, points[ids[n], 1] - cy
+        if x * x + y * y <= reach * reach:
+            kept[n_kept], xs[n_kept], ys[n_kept] = ids[n], x, y
+            n_kept += 1
+    bearing = np.empty(n_kept)
+    for n in range(n_kept):
         bearing[n] = atan2(ys[n], xs[n])
-    for n in range(m):
-        p = ids[n]
-        if xs[n] * xs[n] + ys[n] * ys[n] > reach * reach:
-            continue
+    for n in range(n_kept):
+        p = kept[n]
         azimuth = yaw - bearing[n]
         azimuth -= turn * np.floor(azimuth / turn)
         i = int(np.floor(azimuth / turn * n_az + 0.5))

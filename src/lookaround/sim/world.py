@@ -22,6 +22,7 @@ from lookaround.core.errors import InputError
 from lookaround.core.geometry import arc_length, even_path
 from lookaround.sim.scatterers import (
     CAR_POINT_HEIGHT,
+    GROUND_CONTINUUM,
     Scatterers,
     car_scatterers,
     city_scatterers,
@@ -154,6 +155,10 @@ class Scene:
         n_ground: the last ``n_ground`` points lie on the rough ground: their
             ``point_rcs`` is that at normal incidence, and their return falls with the
             grazing angle.
+        ground_continuum: the rough ground's continuum beneath every point and wall (its
+            fine roughness, which fills every resolution cell): cross-section per square
+            metre at normal incidence, seen as the ground's points are and speckling
+            fully (:func:`lookaround.sim.returns.add_ground_continuum`); 0: none.
         lobes: ``(S,)`` radians: 0 for a rough wall (brick, stone: it returns at every
             incidence), else the sd of a smooth panel's specular lobe (a car's body,
             :data:`CAR_LOBES`); None: all rough.
@@ -168,6 +173,7 @@ class Scene:
     heights: np.ndarray | None = None
     point_heights: np.ndarray | None = None
     lobes: np.ndarray | None = None
+    ground_continuum: float = 0.0
     _index: _GridIndex | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -175,6 +181,10 @@ class Scene:
             raise InputError(
                 f"n_ground must be in [0, {len(self.points)}] (the number of points), "
                 f"got {self.n_ground}"
+            )
+        if not (np.isfinite(self.ground_continuum) and self.ground_continuum >= 0):
+            raise InputError(
+                f"ground_continuum must be finite and >= 0, got {self.ground_continuum}"
             )
         for name, value, n, what in (
             ("heights", self.heights, len(self.segments), "segment"),
@@ -203,6 +213,7 @@ class _GridIndex:
         self.shape = tuple(((all_xy.max(axis=0) - self.origin) // _CELL + 2).astype(int))
         self.segment_cells = self._bucket_segments(segments)
         self.point_cells = self._bucket(self._cell_of(points), np.arange(len(points)))
+        self._last: tuple[tuple[int, int, int, int], tuple[np.ndarray, np.ndarray]] | None = None
 
     def _cell_of(self, xy: np.ndarray) -> np.ndarray:
         ij = ((xy - self.origin) // _CELL).astype(np.int64)
@@ -230,18 +241,27 @@ class _GridIndex:
         return self._bucket(np.concatenate(cells), np.concatenate(ids))
 
     def near(self, xy: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
-        lo = ((xy - radius - self.origin) // _CELL).astype(int)
-        hi = ((xy + radius - self.origin) // _CELL).astype(int)
+        """The ids in the cells of the square around ``xy``; the last query's answer is
+        kept, since consecutive scans mostly share their cells (shared arrays: read
+        them, do not write them)."""
+        lo = np.maximum(((xy - radius - self.origin) // _CELL).astype(int), 0)
+        hi = np.minimum(
+            ((xy + radius - self.origin) // _CELL).astype(int), np.array(self.shape) - 1
+        )
+        box = (int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1]))
+        if self._last is not None and self._last[0] == box:
+            return self._last[1]
         keys = [
             i * self.shape[1] + j
-            for i in range(max(lo[0], 0), min(hi[0], self.shape[0] - 1) + 1)
-            for j in range(max(lo[1], 0), min(hi[1], self.shape[1] - 1) + 1)
+            for i in range(box[0], box[2] + 1)
+            for j in range(box[1], box[3] + 1)
         ]
         empty = np.zeros(0, dtype=np.int64)
         segs = [self.segment_cells[k] for k in keys if k in self.segment_cells]
         pts = [self.point_cells[k] for k in keys if k in self.point_cells]
         seg_ids = np.unique(np.concatenate(segs)) if segs else empty
         point_ids = np.concatenate(pts) if pts else empty
+        self._last = (box, (seg_ids, point_ids))
         return seg_ids, point_ids
 
 
@@ -411,6 +431,7 @@ class City:
             heights,
             point_heights,
             lobes,
+            GROUND_CONTINUUM * self.config.scatterer_density,
         )
 
 
