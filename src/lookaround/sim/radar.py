@@ -129,12 +129,17 @@ def form_scan(
         # other radars' chirps come through the radome, as the scene's returns do
         row_diffuse += interference(config, rng) * np.float32(radome_transmission(weather))
         row_gain = azimuth_gain(config, rng)
-        draws = np.frombuffer(rng.bytes(2 * shape[0] * (shape[1] + 1)), dtype=np.uint16)
+        # uniform 16-bit draws for the quantiles and 8-bit ones for the dither, straight
+        # from the generator's 64-bit words
+        n_draws, n_dither = shape[0] * (shape[1] + 1), shape[0] * shape[1]
+        words = rng.bit_generator.random_raw(-(-(2 * n_draws + n_dither) // 8))
+        raw = words.view(np.uint8)
+        draws = raw[: 2 * n_draws].view(np.uint16)
         mixing = copula_mixing(config.native_per_bin, cell)
         quantiles = correlated_quantiles(
             draws.reshape(shape[0], shape[1] + 1), mixing, TABLE_QUANTILES
         )
-        dither = np.frombuffer(rng.bytes(shape[0] * shape[1]), dtype=np.uint8).reshape(shape)
+        dither = raw[2 * n_draws : 2 * n_draws + n_dither].reshape(shape)
     else:
         quantiles = np.full(shape, TABLE_QUANTILES // 2, dtype=np.uint8)
         dither = np.full(shape, 128, dtype=np.uint8)  # the nearer table level
