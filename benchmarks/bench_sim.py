@@ -1,7 +1,10 @@
 """Simulator benchmark: scans per second of scan formation at 400 x 512, one process and
 two, against the sensor's own rate (a Navtech turns at 4 Hz), measured in this run; with
 ``--baseline SRC`` also the same measurement of another checkout's ``src`` folder (e.g. the
-code before a change), in alternating rounds, and the ratio of the two.
+code before a change), in alternating rounds (each round the two in turn, the first of
+them alternating), and the ratio of the two: of their best rounds, and the median and range
+of the rounds' own ratios, which a slow change of the machine's speed during the run
+moves less.
 
 Run: python benchmarks/bench_sim.py [--scans N] [--rounds R] [--baseline PATH/TO/src]
 """
@@ -14,6 +17,8 @@ import os
 import subprocess
 import sys
 import time
+
+import numpy as np
 
 
 def measure(n_scans: int) -> dict[str, float]:
@@ -49,8 +54,9 @@ def main() -> None:
     if args.baseline:
         code["baseline"] = args.baseline
     results: dict[str, list[dict]] = {name: [] for name in code}
-    for _ in range(args.rounds):
-        for name, src in code.items():  # alternate, so that both see the same load
+    for k in range(args.rounds):
+        order = list(code.items()) if k % 2 == 0 else list(code.items())[::-1]
+        for name, src in order:  # in turn, so that both see the same load
             env = dict(os.environ, PYTHONPATH=os.path.abspath(src))
             line = subprocess.run(
                 [sys.executable, __file__, "--json", "--scans", str(args.scans)],
@@ -75,6 +81,14 @@ def main() -> None:
             f"{this['rate_2'] / base['rate_2']:.2f}x in 2, "
             f"{base['cpu_ms'] / this['cpu_ms']:.2f}x less CPU a scan"
         )
+        pairs = list(zip(results["this"], results["baseline"], strict=True))
+        medians = []
+        for w in (1, 2):
+            ratios = np.array([t[f"rate_{w}"] / b[f"rate_{w}"] for t, b in pairs])
+            medians.append(
+                f"median {np.median(ratios):.2f}x ({ratios.min():.2f}-{ratios.max():.2f}) in {w}"
+            )
+        print(f"per round, this / baseline: {medians[0]} process, {medians[1]}")
     total = this["total_scans"]
     print(
         f"the 8-day default benchmark ({total:.0f} scans) forms in ~{total / this['rate_2']:.0f} s"
