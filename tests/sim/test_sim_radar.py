@@ -2,6 +2,7 @@
 
 import dataclasses
 
+import numba
 import numpy as np
 import pytest
 from hypothesis import assume, given, settings
@@ -19,6 +20,10 @@ from lookaround.sim import (
     simulate,
 )
 from lookaround.sim.output import (
+    _LOG_SLACK,
+    _TABLE_FLOOR,
+    _TABLE_STEP,
+    _look_up,
     adjacent_bin_correlation,
     copula_mixing,
     correlated_quantiles,
@@ -998,6 +1003,66 @@ def test_a_power_between_table_levels_mixes_the_two_levels():
         # every output is one the two levels hold, not a value between them
         held = np.rint(table[0, k : k + 2] * 255 * 7)
         assert np.isin(np.rint(out * 255 * 7), held).all()
+
+
+@numba.njit(fastmath=True)
+def scalar_log(x):  # pragma: no cover
+    """Natural log of each element of a 2-d float32 array, one scalar ``logf`` at a time."""
+    out = np.empty_like(x)
+    for i in range(x.shape[0]):
+        for b in range(x.shape[1]):
+            out[i, b] = np.log(x[i, b])
+    return out
+
+
+def test_numpys_log_lies_well_within_the_slack_of_the_scalar_log():
+    # the look-up trusts the vectorised log only where a bin lies more than the slack
+    # from where its table level changes: its error must be far below that
+    x = (10.0 ** np.random.default_rng(5).uniform(-1, 14, (100, 10000))).astype(np.float32)
+    step = np.float32(_TABLE_STEP * np.log(10.0))
+    error = np.abs(np.log(x).astype(np.float64) - scalar_log(x)) / step
+    assert error.max() < _LOG_SLACK / 4
+
+
+def table_edges(n_az, n_bins, rng):
+    """Total powers (float32) at and within a few units in the last place of where a bin's
+    table level changes: whole table positions, or a dither's threshold between them; and
+    the dither that goes with them."""
+    floor, step = np.log(10.0) * _TABLE_FLOOR, np.log(10.0) * _TABLE_STEP
+    dither = rng.integers(0, 256, (n_az, n_bins), dtype=np.uint8)
+    whole = rng.integers(1, 200, (n_az, n_bins))
+    at_threshold = rng.random((n_az, n_bins)) < 0.5
+    position = whole + np.where(at_threshold, (dither + 0.5) / 256, 0.0)
+    total = np.exp(floor + position * step).astype(np.float32)
+    ulps = rng.integers(-3, 4, (n_az, n_bins)).astype(np.int32)
+    return (total.view(np.int32) + ulps).view(np.float32), dither
+
+
+def test_the_vectorised_log_places_every_bin_as_the_scalar_log_does():
+    # bins at their table levels' edges, with a log off by up to 40 % of the slack: the
+    # output is the one the scalar log gives, bit for bit
+    config = QUIET
+    cell = config.speckle_cell / config.native_resolution
+    table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
+                                config.db_per_unit, config.diffuse_looks,
+                                config.uncorrelated_share)  # fmt: skip
+    rng = np.random.default_rng(11)
+    n_az, n_bins = 300, 509  # not a multiple of the eight flags looked at a time
+    total, dither = table_edges(n_az, n_bins, rng)
+    diffuse = (total / rng.uniform(1, 300, (n_az, n_bins))).astype(np.float32)
+    quantiles = rng.integers(0, 64, (n_az, n_bins), dtype=np.uint8)
+    exact = scalar_log(total)
+    step = np.log(10.0) * _TABLE_STEP
+    off = (exact + rng.uniform(-0.4, 0.4, exact.shape) * _LOG_SLACK * step).astype(np.float32)
+    args = (quantiles, dither, table, _TABLE_FLOOR, _TABLE_STEP)
+    want = _look_up(total, diffuse, exact, *args)
+    for log_total in (np.log(total), off):
+        got = _look_up(total, diffuse, log_total, *args)
+        assert np.array_equal(got.view(np.uint32), want.view(np.uint32))
+    # the test bites: the log that is off moves many bins across a whole position
+    floor = np.log(10.0) * _TABLE_FLOOR
+    moved = np.floor((off - floor) / step) != np.floor((exact.astype(np.float64) - floor) / step)
+    assert moved.mean() > 0.05
 
 
 def test_a_car_panel_returns_within_its_specular_lobe_a_brick_wall_at_every_incidence():

@@ -16,6 +16,7 @@ TABLE_QUANTILES = 64  # quantiles per expected power in the output table
 _TABLE_STEP = 0.05  # log10 steps of expected power in the output table
 _TABLE_FLOOR = -1.0  # log10 of the lowest expected power in the table (gain below 1)
 _COHERENT_STEPS = 8  # diffuse shares 1, 1/2, ..., 1/128 in the output table
+_LOG_SLACK = 5e-4  # table steps from where a level changes within which the scalar log decides
 
 
 @lru_cache(maxsize=8)
@@ -238,13 +239,13 @@ def draw_output(
     position between them (``dither`` ``(n_azimuths, n_bins)`` uint8, uniform draws in
     256ths), so the output is one the table holds (:func:`pooled_output_table`): a mean
     of 8-bit native bins, on the lattice real pooling gives (:func:`pooling_lattice`)."""
-    total, diffuse, log_total = _assemble(
+    total, diffuse = _assemble(
         points, walls, shares, self_coherent, ground, bin_diffuse, row_diffuse, row_gain
     )
     return _look_up(
         total,
         diffuse,
-        log_total,
+        np.log(total),  # numpy's vectorised log: the table positions, but near their edges
         quantiles,
         dither,
         table,
@@ -278,13 +279,11 @@ def _assemble(
     points, walls, shares, self_coherent, ground, bin_diffuse, row_diffuse, row_gain
 ):  # pragma: no cover
     """Total and diffuse (at least the receiver noise, 1) power of each bin, times its
-    azimuth's gain, and the total's natural log; ``shares``: the steady shares of the
-    points' and the walls' power."""
+    azimuth's gain; ``shares``: the steady shares of the points' and the walls' power."""
     n_az, n_bins = walls.shape
     n_near = self_coherent.shape[1]
     total = np.empty_like(walls)
     diffuse = np.empty_like(walls)
-    log_total = np.empty_like(walls)
     ps, ws = shares[0], shares[1]
     for i in range(n_az):
         g = row_gain[i]
@@ -295,8 +294,7 @@ def _assemble(
             rest = (1 - ps) * p + (1 - ws) * w + ground[i, b] + bin_diffuse[b] + row_diffuse[i]
             diffuse[i, b] = g * max(rest, 1.0)
             total[i, b] = coherent + diffuse[i, b]
-            log_total[i, b] = np.log(total[i, b])
-    return total, diffuse, log_total
+    return total, diffuse
 
 
 @numba.njit(cache=True, fastmath=True)
@@ -305,33 +303,69 @@ def _look_up(
 ):  # pragma: no cover
     """Table quantile of each bin of ``total`` power with ``diffuse`` power: at the
     diffuse share's step (the nearest power of 1/2) and at the power level below or above
-    ``total`` (the table's first level is ``10 ** log_floor``; ``log_total`` is the
-    natural log of ``total``), the level above with the chance of the bin's position
-    between the two in log power (``dither`` in 256ths): that entry of the table, as it
-    is. Per row, the table positions first (a loop the compiler vectorises), then the
-    look-ups."""
+    ``total`` (the table's first level is ``10 ** log_floor``), the level above with the
+    chance of the bin's position between the two in log power (``dither`` in 256ths):
+    that entry of the table, as it is.
+
+    The position is that of the natural log of ``total`` as the scalar ``logf`` gives it.
+    ``log_total`` is that log from a vectorised routine, a few float32 units in the last
+    place from it (under 1e-4 table steps): it places each bin more than
+    :data:`_LOG_SLACK` steps from where its level changes, and the scalar log places the
+    rest (~0.2 % of bins), so the output is the same bit for bit. Per row, the table
+    positions first (a loop the compiler vectorises), then the near bins, found eight
+    flags at a time, then the look-ups."""
     n_az, n_bins = total.shape
     steps, top, n_q = table.shape[0] - 1, table.shape[1] - 1, table.shape[2]
     flat = table.ravel()
-    floor = np.float32(log_floor * np.log(10.0))  # natural logs (numpy's log is the faster)
+    floor = np.float32(log_floor * np.log(10.0))  # natural logs
     step = np.float32(log_step * np.log(10.0))
     halves = (2.0 ** (np.arange(1, steps + 1) - 0.5)).astype(np.float32)  # j's boundaries
+    slack = np.float32(_LOG_SLACK)
     out = np.empty_like(total)
     index = np.empty(n_bins, dtype=np.int64)
+    near = np.zeros(-(-n_bins // 8) * 8, dtype=np.uint8)
+    near_words = near.view(np.uint64)
     for i in range(n_az):
         t_row, d_row, log_row = total[i], diffuse[i], log_total[i]
         q_row, u_row = quantiles[i], dither[i]
         for b in range(n_bins):
-            ratio = t_row[b] / d_row[b]
-            j = 0
-            for m in range(steps):
-                j += ratio >= halves[m]
-            f = max((log_row[b] - floor) / step, np.float32(0.0))
-            k = min(int(f), top - 1)
-            w = min(f - k, np.float32(1.0))
-            up = (np.float32(u_row[b]) + np.float32(0.5)) * np.float32(1.0 / 256) < w
-            index[b] = (j * (top + 1) + k + up) * n_q + q_row[b]
+            j = _share_step(t_row[b] / d_row[b], halves)
+            level, margin = _level(log_row[b], u_row[b], floor, step, top)
+            index[b] = (j * (top + 1) + level) * n_q + q_row[b]
+            near[b] = margin < slack
+        for c in range(len(near_words)):
+            if near_words[c]:
+                for b in range(8 * c, min(8 * c + 8, n_bins)):
+                    if near[b]:
+                        j = _share_step(t_row[b] / d_row[b], halves)
+                        level = _level(np.log(t_row[b]), u_row[b], floor, step, top)[0]
+                        index[b] = (j * (top + 1) + level) * n_q + q_row[b]
         o = out[i]
         for b in range(n_bins):
             o[b] = flat[index[b]]
     return out
+
+
+@numba.njit(fastmath=True, inline="always")
+def _share_step(ratio, halves):  # pragma: no cover
+    """The table's diffuse-share step ``j`` of a bin whose total is ``ratio`` times its
+    diffuse power: how many of ``halves`` (``2 ** (m + 1/2)``) the ratio reaches."""
+    j = 0
+    for m in range(len(halves)):
+        j += ratio >= halves[m]
+    return j
+
+
+@numba.njit(fastmath=True, inline="always")
+def _level(log_total, dither, floor, step, top):  # pragma: no cover
+    """The table level (``0 .. top``) a bin takes: the one below its position
+    ``(log_total - floor) / step`` or, with the chance of where it lies between the two
+    (``dither`` in 256ths), the one above; and the margin, in table steps, from where the
+    level would change (the nearest whole position, the dither's threshold)."""
+    position = (log_total - floor) / step
+    f = max(position, np.float32(0.0))
+    k = min(int(f), top - 1)
+    w = min(f - np.float32(k), np.float32(1.0))  # exact: k is f's whole part or less
+    threshold = (np.float32(dither) + np.float32(0.5)) * np.float32(1.0 / 256)
+    edge = abs(position - np.floor(position + np.float32(0.5)))
+    return k + (threshold < w), min(edge, abs(w - threshold))
