@@ -97,6 +97,14 @@ def db(x):
     return 10 * np.log10(x)
 
 
+def output_table(config):
+    """The output table scans of ``config`` are drawn from."""
+    cell = config.speckle_cell / config.native_resolution
+    return pooled_output_table(config.native_per_bin, cell, config.noise_counts,
+                               config.db_per_unit, config.diffuse_looks,
+                               config.uncorrelated_share)  # fmt: skip
+
+
 def test_point_target_main_lobe_and_azimuth_sidelobes():
     config = QUIET
     p = parts(scene([[30.0, 0.0]], [1.0]), config).points
@@ -319,9 +327,7 @@ def test_neighbouring_bins_share_the_speckle_of_their_range_cell():
     assert lag1 == pytest.approx(expected, abs=0.05)
     assert abs(stats.spearmanr(x[:, :-2].ravel(), x[:, 2:].ravel()).statistic) < 0.03
     assert abs(stats.spearmanr(x[:-1].ravel(), x[1:].ravel()).statistic) < 0.03
-    table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
-                                config.db_per_unit, config.diffuse_looks,
-                                config.uncorrelated_share)  # fmt: skip
+    table = output_table(config)
     k = table_level(2.0)  # 100 noise powers
     assert np.median(x) == pytest.approx(np.median(np.round(table[0, k] * 255) / 255), abs=2 / 255)
 
@@ -982,11 +988,7 @@ def test_a_power_between_table_levels_mixes_the_two_levels():
     # a bin of diffuse power a share x of the way (in log power) from one table level to
     # the next is drawn from the upper level with chance x, so its mean output lies the
     # same share of the way between theirs, and each output is one of theirs
-    config = QUIET
-    cell = config.speckle_cell / config.native_resolution
-    table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
-                                config.db_per_unit, config.diffuse_looks,
-                                config.uncorrelated_share)  # fmt: skip
+    table = output_table(QUIET)
     k = table_level(0.5)
     lo, hi = float(table[0, k].mean()), float(table[0, k + 1].mean())
     n_az, n_bins = 400, 512
@@ -1041,11 +1043,7 @@ def table_edges(n_az, n_bins, rng):
 def test_the_vectorised_log_places_every_bin_as_the_scalar_log_does():
     # bins at their table levels' edges, with a log off by up to 40 % of the slack: the
     # output is the one the scalar log gives, bit for bit
-    config = QUIET
-    cell = config.speckle_cell / config.native_resolution
-    table = pooled_output_table(config.native_per_bin, cell, config.noise_counts,
-                                config.db_per_unit, config.diffuse_looks,
-                                config.uncorrelated_share)  # fmt: skip
+    table = output_table(QUIET)
     rng = np.random.default_rng(11)
     n_az, n_bins = 300, 509  # not a multiple of the eight flags looked at a time
     total, dither = table_edges(n_az, n_bins, rng)
