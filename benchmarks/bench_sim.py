@@ -28,13 +28,15 @@ def serve(n_scans: int) -> None:
     """A child: build the 8 default days, then answer each line ``1`` or ``2`` on stdin
     with one JSON line: the scans per second of forming ``n_scans`` scans of day 1 in that
     many processes, and the CPU ms a scan of this process."""
+    import lookaround
     from lookaround.sim import SimulationConfig, simulate
 
     days = simulate(SimulationConfig(seed=0, n_days=8))
     day = days[1]
     n = min(n_scans, len(day))
     day.scan(0)  # compile the kernels and build the day's scene outside the timing
-    print(json.dumps({"total_scans": sum(len(d) for d in days)}), flush=True)
+    total = sum(len(d) for d in days)
+    print(json.dumps({"total_scans": total, "package": lookaround.__file__}), flush=True)
     for line in sys.stdin:
         workers = int(line)
         start, cpu = time.perf_counter(), time.process_time()
@@ -43,6 +45,14 @@ def serve(n_scans: int) -> None:
         rate = n / (time.perf_counter() - start)
         cpu_ms = (time.process_time() - cpu) / n * 1e3
         print(json.dumps({"rate": rate, "cpu_ms": cpu_ms}), flush=True)
+
+
+def reply(child: subprocess.Popen, name: str) -> dict:
+    """The next JSON line of a child, or a clear error if it ended (its stderr is shown)."""
+    line = child.stdout.readline()
+    if not line:
+        raise RuntimeError(f"the {name} code's process ended early, exit code {child.wait()}")
+    return json.loads(line)
 
 
 def main() -> None:
@@ -68,7 +78,11 @@ def main() -> None:
             stdout=subprocess.PIPE,
             text=True,
         )
-    total = {name: json.loads(child.stdout.readline()) for name, child in children.items()}
+    total = {name: reply(child, name) for name, child in children.items()}
+    for name, src in code.items():  # not an installed copy found in place of a wrong path
+        package, folder = os.path.realpath(total[name]["package"]), os.path.realpath(src)
+        if os.path.commonpath([package, folder]) != folder:
+            raise SystemExit(f"{src} holds no lookaround package: it ran {total[name]['package']}")
     rates: dict[tuple[str, int], list[float]] = {(n, w): [] for n in code for w in (1, 2)}
     cpu_ms: dict[str, list[float]] = {name: [] for name in code}
     for k in range(args.rounds):
@@ -78,7 +92,7 @@ def main() -> None:
                 child = children[name]
                 child.stdin.write(f"{workers}\n")
                 child.stdin.flush()
-                result = json.loads(child.stdout.readline())
+                result = reply(child, name)
                 rates[name, workers].append(result["rate"])
                 if workers == 1:
                     cpu_ms[name].append(result["cpu_ms"])
